@@ -1,0 +1,112 @@
+"""The database: every captured sequence of one character."""
+
+from __future__ import annotations
+
+from typing import Any, Iterable, Iterator
+
+import numpy as np
+
+from surfanim.data.sequence import MeshSequence
+from surfanim.errors import InvalidMeshError
+from surfanim.tolerances import UNITS, UP_AXIS
+
+
+class DuplicateSequenceError(InvalidMeshError):
+    """Two sequences of one database share a name."""
+
+
+class Database:
+    """The named sequences of one character, in order, with a global frame index.
+
+    Frames are addressed as ``(sequence name, frame)`` or, across the database, by a global
+    index: sequence ``k``'s frame ``i`` is ``frame_offsets[k] + i``.
+
+    Canonical units are metres with y up and the ground at y = 0 (ingest converts).
+    ``metadata`` is free JSON-serialisable information (the studio stores its ground truth).
+    """
+
+    def __init__(
+        self,
+        sequences: Iterable[MeshSequence] = (),
+        *,
+        units: str = UNITS,
+        up_axis: str = UP_AXIS,
+        metadata: dict[str, Any] | None = None,
+    ) -> None:
+        self.units = units
+        self.up_axis = up_axis
+        self.metadata: dict[str, Any] = dict(metadata or {})
+        self._sequences: dict[str, MeshSequence] = {}
+        for seq in sequences:
+            self.add(seq)
+
+    # -- container ------------------------------------------------------------------------
+    def add(self, seq: MeshSequence, *, replace: bool = False) -> None:
+        if not isinstance(seq, MeshSequence):
+            raise TypeError(f"expected a MeshSequence, got {type(seq).__name__}")
+        if seq.name in self._sequences and not replace:
+            raise DuplicateSequenceError(f"sequence {seq.name!r} is already in the database")
+        self._sequences[seq.name] = seq
+
+    def __getitem__(self, name: str) -> MeshSequence:
+        try:
+            return self._sequences[name]
+        except KeyError:
+            known = ", ".join(self._sequences) or "none"
+            raise KeyError(f"no sequence {name!r} in the database (known: {known})") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._sequences
+
+    def __iter__(self) -> Iterator[MeshSequence]:
+        return iter(self._sequences.values())
+
+    def __len__(self) -> int:
+        return len(self._sequences)
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._sequences)
+
+    # -- global frame index -----------------------------------------------------------------
+    @property
+    def frame_offsets(self) -> np.ndarray:
+        """``(S + 1,) int64``: global index of each sequence's first frame, then the total."""
+        counts = [s.n_frames for s in self._sequences.values()]
+        return np.concatenate([[0], np.cumsum(counts, dtype=np.int64)]).astype(np.int64)
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.frame_offsets[-1])
+
+    def global_index(self, name: str, frame: int) -> int:
+        seq = self[name]
+        if not 0 <= frame < seq.n_frames:
+            raise IndexError(f"frame {frame} is outside sequence {name!r} (0..{seq.n_frames - 1})")
+        return int(self.frame_offsets[self.names.index(name)] + frame)
+
+    def locate(self, index: int) -> tuple[str, int]:
+        """``(sequence name, frame)`` of a global frame index."""
+        offsets = self.frame_offsets
+        if not 0 <= index < offsets[-1]:
+            raise IndexError(f"global frame {index} is outside the database (0..{offsets[-1] - 1})")
+        k = int(np.searchsorted(offsets, index, side="right") - 1)
+        return self.names[k], int(index - offsets[k])
+
+    # -- connectivity -----------------------------------------------------------------------
+    @property
+    def shared_topology(self) -> bool:
+        """True when every sequence is 4D video with one and the same connectivity.
+
+        This is what blending across sequences (transitions, parametric motion) needs.
+        """
+        seqs = list(self._sequences.values())
+        if not seqs or not all(s.consistent_topology for s in seqs):
+            return False
+        first = seqs[0]
+        return all(
+            s.n_vertices == first.n_vertices and np.array_equal(s.faces, first.faces) for s in seqs[1:]
+        )
+
+    def __repr__(self) -> str:
+        return f"Database({len(self)} sequences, {self.n_frames} frames, shared_topology={self.shared_topology})"

@@ -1,0 +1,80 @@
+"""Small geometric kernels over arrays, shared by every stage."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def face_areas_and_centres(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-face areas and centres for a batch of frames sharing ``faces``.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+    faces : (T, 3) int
+
+    Returns
+    -------
+    areas : (F, T) float64
+    centres : (F, T, 3) float64
+    """
+    tri = vertices[:, faces].astype(np.float64)  # (F, T, 3, 3)
+    cross = np.cross(tri[:, :, 1] - tri[:, :, 0], tri[:, :, 2] - tri[:, :, 0])
+    areas = 0.5 * np.linalg.norm(cross, axis=-1)
+    return areas, tri.mean(axis=2)
+
+
+def surface_centroids(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted surface centroid of each frame, ``(F, 3) float64``.
+
+    ``vertices : (F, V, 3)``, ``faces : (T, 3)``. A degenerate frame (zero area) falls
+    back to the mean of its vertices.
+    """
+    out = np.empty((vertices.shape[0], 3))
+    step = max(1, int(4e6 // max(1, faces.shape[0] * 9)))  # bound the (F, T, 3, 3) temporary
+    for start in range(0, vertices.shape[0], step):
+        block = vertices[start : start + step]
+        areas, centres = face_areas_and_centres(block, faces)
+        total = areas.sum(axis=1)
+        mean = np.einsum("ft,ftc->fc", areas, centres) / np.where(total > 0, total, 1.0)[:, None]
+        flat = block.mean(axis=1)
+        out[start : start + step] = np.where(total[:, None] > 0, mean, flat)
+    return out
+
+
+def ground_path_length(points: np.ndarray) -> float:
+    """Length of the ground-plane (x, z) projection of a ``(F, 3)`` y-up trajectory."""
+    if len(points) < 2:
+        return 0.0
+    step = np.diff(points[:, [0, 2]], axis=0)
+    return float(np.linalg.norm(step, axis=1).sum())
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals, ``(V, 3) float32`` for ``(V, 3)`` vertices."""
+    v = vertices.astype(np.float64)
+    tri = v[faces]
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length = 2 * area
+    normals = np.zeros_like(v)
+    for corner in range(3):
+        for axis in range(3):
+            normals[:, axis] += np.bincount(faces[:, corner], fn[:, axis], minlength=len(v))
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return (normals / np.where(length > 0, length, 1.0)).astype(np.float32)
+
+
+def rotation_y(angle: float) -> np.ndarray:
+    """``(3, 3)`` rotation by ``angle`` radians about the vertical (y) axis."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def up_axis_matrix(up: str) -> np.ndarray:
+    """``(3, 3)`` rotation taking a source with the given up axis to y up (right-handed)."""
+    if up == "y":
+        return np.eye(3)
+    if up == "z":  # z up, y forward -> y up, z towards the viewer
+        return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    if up == "x":
+        return np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    raise ValueError(f"up axis must be x, y or z, not {up!r}")

@@ -1,0 +1,53 @@
+"""Content hashes: the keys that make cached results impossible to reuse when stale."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Any, Iterable
+
+import numpy as np
+
+
+def canonical_json(value: Any) -> str:
+    """JSON with sorted keys and no whitespace: equal values give equal strings."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), default=_default)
+
+
+def _default(value: Any):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def hash_arrays(parts: Iterable[Any]) -> str:
+    """Hex digest over a mix of arrays (dtype, shape and bytes) and JSON-able values."""
+    h = hashlib.blake2b(digest_size=16)
+    for part in parts:
+        if part is None:
+            h.update(b"\x00none")
+        elif isinstance(part, np.ndarray):
+            h.update(f"{part.dtype.str}{part.shape}".encode())
+            h.update(np.ascontiguousarray(part).data)
+        else:
+            h.update(canonical_json(part).encode())
+    return h.hexdigest()
+
+
+def sequence_hash(seq) -> str:
+    """Content hash of a :class:`~surfanim.data.sequence.MeshSequence`."""
+    per_frame = not seq.consistent_topology
+    parts: list[Any] = [seq.name, seq.fps, per_frame, seq.metadata]
+    if per_frame:
+        parts += list(seq.vertices) + list(seq.faces) + list(seq.colors or [])
+    else:
+        parts += [seq.vertices, seq.faces, seq.colors]
+    parts += [seq.uv, seq.uv_faces, seq.texture]
+    return hash_arrays(parts)
+
+
+def combine(hashes: Iterable[str], extra: Any = None) -> str:
+    """One hash from an ordered list of hashes and optional JSON-able parameters."""
+    return hash_arrays([list(hashes), extra])

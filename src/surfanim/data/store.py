@@ -1,0 +1,479 @@
+"""The on-disk store of a database: zarr arrays plus one JSON manifest.
+
+Layout of a store folder ``DB/``::
+
+    surfanim.json              the manifest: the only thing a reader trusts
+    sequences/<id>/            one zarr group per sequence (arrays + attrs)
+    derived/<kind>-<key>/      one zarr group per derived result (histograms, graphs, ...)
+    .staging/                  groups being written; never read
+    .lock                      held by the one process writing
+
+Why it is safe:
+
+* Atomic writes. A group is written completely under ``.staging/`` and renamed into place;
+  only then is the manifest replaced (write to a temporary file, fsync, ``os.replace``).
+  A crash or Ctrl-C at any moment leaves the previous manifest, which names only complete
+  groups, so the store loads as it was before the write.
+* Content hashes. The manifest records each sequence's content hash, checked on load,
+  so a group damaged or copied halfway is reported, not silently read as zeros.
+* Derived data records the kind, its parameters and the hashes of its inputs; the key of a
+  result is a hash of all three, so a stale result can never be found and an unchanged one
+  always is.
+* One writer at a time: writers take ``.lock`` (waiting up to ``timeout`` seconds, then a
+  :class:`~surfanim.errors.StoreLockedError` with a clear message); the manifest is read,
+  changed and replaced while the lock is held, so no update is lost.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import time
+import uuid
+from pathlib import Path
+from typing import Any, Iterable, Iterator
+
+import numpy as np
+
+from surfanim.data.database import Database
+from surfanim.data.hashing import canonical_json, combine, sequence_hash
+from surfanim.data.sequence import MeshSequence
+from surfanim.errors import InvalidMeshError, StoreError, StoreLockedError
+from surfanim.tolerances import STORE_FRAME_CHUNK, STORE_LOCK_TIMEOUT, UNITS, UP_AXIS
+
+MANIFEST = "surfanim.json"
+FORMAT = "surfanim-store"
+VERSION = 1
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _fsync_dir(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _safe_id(name: str) -> str:
+    keep = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)[:40]
+    return keep.strip(".") or "seq"
+
+
+class Store:
+    """A database store on disk. Open with :meth:`open` or :meth:`create`."""
+
+    def __init__(self, path: Path, manifest: dict[str, Any], *, timeout: float = STORE_LOCK_TIMEOUT):
+        self.path = Path(path)
+        self._manifest = manifest
+        self.timeout = timeout
+
+    # -- opening ----------------------------------------------------------------------------
+    @staticmethod
+    def exists(path: str | os.PathLike) -> bool:
+        return (Path(path) / MANIFEST).is_file()
+
+    @classmethod
+    def open(cls, path: str | os.PathLike, *, timeout: float = STORE_LOCK_TIMEOUT) -> "Store":
+        """Open an existing store; :class:`StoreError` naming the path if it is not one."""
+        path = Path(path)
+        if not path.exists():
+            raise StoreError(f"{path}: no such database store")
+        if not path.is_dir():
+            raise StoreError(f"{path}: not a database store (it is a file)")
+        return cls(path, cls._read_manifest(path), timeout=timeout)
+
+    @classmethod
+    def create(
+        cls,
+        path: str | os.PathLike,
+        *,
+        units: str = UNITS,
+        up_axis: str = UP_AXIS,
+        metadata: dict[str, Any] | None = None,
+        timeout: float = STORE_LOCK_TIMEOUT,
+    ) -> "Store":
+        """Create an empty store, or open it if another process just created it."""
+        path = Path(path)
+        if path.exists() and not path.is_dir():
+            raise StoreError(f"{path}: exists and is a file, not a database store")
+        if path.is_dir() and not cls.exists(path) and any(p.name not in (".lock", ".staging") for p in path.iterdir()):
+            raise StoreError(f"{path}: folder exists, is not empty and is not a database store")
+        path.mkdir(parents=True, exist_ok=True)
+        store = cls(path, {}, timeout=timeout)
+        with store._locked():
+            if not cls.exists(path):
+                manifest = {
+                    "format": FORMAT,
+                    "version": VERSION,
+                    "units": units,
+                    "up_axis": up_axis,
+                    "metadata": dict(metadata or {}),
+                    "sequences": [],
+                    "derived": {},
+                }
+                _atomic_write_text(path / MANIFEST, json.dumps(manifest, indent=1))
+            store._manifest = cls._read_manifest(path)
+        return store
+
+    @classmethod
+    def open_or_create(cls, path: str | os.PathLike, **kwargs) -> "Store":
+        return cls.open(path, timeout=kwargs.get("timeout", STORE_LOCK_TIMEOUT)) if cls.exists(path) else cls.create(path, **kwargs)
+
+    @staticmethod
+    def _read_manifest(path: Path) -> dict[str, Any]:
+        file = path / MANIFEST
+        if not file.is_file():
+            raise StoreError(f"{path}: not a database store (no {MANIFEST}); it may have been written halfway")
+        try:
+            manifest = json.loads(file.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise StoreError(f"{file}: manifest is corrupted ({exc})") from None
+        if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+            raise StoreError(f"{file}: not a surfanim store manifest")
+        if manifest.get("version", 0) > VERSION:
+            raise StoreError(f"{file}: store version {manifest['version']} is newer than this surfanim ({VERSION})")
+        return manifest
+
+    def refresh(self) -> None:
+        self._manifest = self._read_manifest(self.path)
+
+    # -- locking ----------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def _locked(self) -> Iterator[None]:
+        from filelock import FileLock, Timeout
+
+        lock = FileLock(str(self.path / ".lock"))
+        try:
+            lock.acquire(timeout=self.timeout)
+        except Timeout:
+            raise StoreLockedError(
+                f"{self.path}: another process is writing this store; waited {self.timeout:g} s "
+                "(try again when it finishes)"
+            ) from None
+        try:
+            yield
+        finally:
+            lock.release()
+
+    # -- manifest views ---------------------------------------------------------------------
+    @property
+    def manifest(self) -> dict[str, Any]:
+        return json.loads(json.dumps(self._manifest))
+
+    @property
+    def sequence_names(self) -> list[str]:
+        return [e["name"] for e in self._manifest["sequences"]]
+
+    def _entry(self, name: str) -> dict[str, Any]:
+        for e in self._manifest["sequences"]:
+            if e["name"] == name:
+                return e
+        known = ", ".join(self.sequence_names) or "none"
+        raise KeyError(f"no sequence {name!r} in {self.path} (known: {known})")
+
+    @property
+    def content_hash(self) -> str:
+        """Hash of all sequences' content hashes, in order: the input key of derived data."""
+        return combine(e["hash"] for e in self._manifest["sequences"])
+
+    # -- staging ----------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def _staging(self) -> Iterator[Path]:
+        root = self.path / ".staging"
+        root.mkdir(exist_ok=True)
+        tmp = root / f"{os.getpid()}-{uuid.uuid4().hex[:12]}"
+        tmp.mkdir()
+        try:
+            yield tmp
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
+
+    def _commit(self, staged: dict[str, Path], change) -> None:
+        """Under the lock: move staged groups into place, apply ``change(manifest)``, replace
+        the manifest atomically, then delete groups the new manifest no longer names."""
+        with self._locked():
+            manifest = self._read_manifest(self.path)
+            for rel, src in staged.items():
+                dst = self.path / rel
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                os.rename(src, dst)
+                _fsync_dir(dst.parent)
+            change(manifest)
+            _atomic_write_text(self.path / MANIFEST, json.dumps(manifest, indent=1))
+            _fsync_dir(self.path)
+            self._manifest = manifest
+            self._collect_garbage(manifest)
+
+    def _collect_garbage(self, manifest: dict[str, Any]) -> None:
+        live = {e["path"] for e in manifest["sequences"]} | {e["path"] for e in manifest["derived"].values()}
+        for sub in ("sequences", "derived"):
+            folder = self.path / sub
+            if folder.is_dir():
+                for child in folder.iterdir():
+                    if f"{sub}/{child.name}" not in live:
+                        shutil.rmtree(child, ignore_errors=True)
+        staging = self.path / ".staging"
+        if staging.is_dir():  # leftovers of processes that died mid-write
+            for child in staging.iterdir():
+                pid = child.name.split("-", 1)[0]
+                if pid.isdigit() and not _pid_alive(int(pid)):
+                    shutil.rmtree(child, ignore_errors=True)
+
+    # -- sequences --------------------------------------------------------------------------
+    def write_sequences(self, sequences: Iterable[MeshSequence], *, replace: bool = False, progress=None) -> None:
+        """Add sequences in one atomic step. A name already present is an error unless
+        ``replace``; nothing is written when any sequence is refused."""
+        sequences = list(sequences)
+        names = [s.name for s in sequences]
+        dupes = {n for n in names if names.count(n) > 1}
+        if dupes:
+            raise InvalidMeshError(f"duplicate sequence names in one ingest: {', '.join(sorted(dupes))}")
+        if not replace:
+            clash = [n for n in names if n in self.sequence_names]
+            if clash:
+                raise InvalidMeshError(
+                    f"{self.path}: sequence {clash[0]!r} already exists (use another --name or --replace)"
+                )
+        with self._staging() as tmp:
+            staged: dict[str, Path] = {}
+            entries = []
+            for seq in sequences:
+                digest = sequence_hash(seq)
+                rel = f"sequences/{_safe_id(seq.name)}-{digest[:12]}"
+                _write_sequence_group(tmp / rel.replace("/", "_"), seq)
+                staged[rel] = tmp / rel.replace("/", "_")
+                entries.append(_sequence_entry(seq, rel, digest))
+                if progress is not None:
+                    progress(seq.name)
+
+            def change(manifest):
+                present = [e["name"] for e in manifest["sequences"]]
+                if not replace:
+                    clash = [e["name"] for e in entries if e["name"] in present]
+                    if clash:
+                        raise InvalidMeshError(f"{self.path}: sequence {clash[0]!r} already exists")
+                by_name = {e["name"]: e for e in manifest["sequences"]}
+                for e in entries:
+                    by_name[e["name"]] = e
+                order = present + [e["name"] for e in entries if e["name"] not in present]
+                manifest["sequences"] = [by_name[n] for n in order]
+
+            # A group that already exists under the same content hash is reused, not moved.
+            staged = {rel: src for rel, src in staged.items() if not (self.path / rel).exists()}
+            self._commit(staged, change)
+
+    def remove_sequences(self, names: Iterable[str]) -> None:
+        names = set(names)
+        for n in names:
+            self._entry(n)
+
+        def change(manifest):
+            manifest["sequences"] = [e for e in manifest["sequences"] if e["name"] not in names]
+
+        self._commit({}, change)
+
+    def update_metadata(self, metadata: dict[str, Any]) -> None:
+        def change(manifest):
+            manifest["metadata"].update(json.loads(canonical_json(metadata)))
+
+        self._commit({}, change)
+
+    def load_sequence(self, name: str, *, verify: bool = True) -> MeshSequence:
+        entry = self._entry(name)
+        group_path = self.path / entry["path"]
+        try:
+            seq = _read_sequence_group(group_path)
+        except (InvalidMeshError, StoreError) as exc:
+            raise StoreError(f"{group_path}: {exc}") from None
+        except Exception as exc:  # zarr/numcodecs raise many types on damaged chunks
+            raise StoreError(f"{group_path}: sequence {name!r} cannot be read ({type(exc).__name__}: {exc})") from None
+        if verify and sequence_hash(seq) != entry["hash"]:
+            raise StoreError(
+                f"{group_path}: sequence {name!r} does not match its recorded content hash "
+                "(damaged, or written halfway)"
+            )
+        return seq
+
+    def load(self, *, verify: bool = True, names: Iterable[str] | None = None) -> Database:
+        """The whole database (or the named sequences), validated and hash-checked."""
+        m = self._manifest
+        wanted = list(names) if names is not None else self.sequence_names
+        return Database(
+            (self.load_sequence(n, verify=verify) for n in wanted),
+            units=m.get("units", UNITS),
+            up_axis=m.get("up_axis", UP_AXIS),
+            metadata=m.get("metadata", {}),
+        )
+
+    # -- derived data -----------------------------------------------------------------------
+    @staticmethod
+    def derived_key(kind: str, params: dict[str, Any], inputs: Iterable[str]) -> str:
+        return combine(list(inputs), {"kind": kind, "params": params})
+
+    def find_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str]):
+        """The zarr group of a result computed from exactly these parameters and inputs,
+        or ``None``."""
+        import zarr
+
+        key = self.derived_key(kind, params, inputs)
+        entry = self._manifest["derived"].get(kind)
+        if entry is None or entry["key"] != key:
+            return None
+        path = self.path / entry["path"]
+        if not path.is_dir():
+            return None
+        return zarr.open_group(str(path), mode="r")
+
+    @contextlib.contextmanager
+    def write_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str]):
+        """Write a derived result into a fresh zarr group, committed atomically on exit.
+
+        The previous result of the same ``kind`` is replaced (and its files deleted) only
+        once the new one is complete; an exception inside the block commits nothing.
+        """
+        import zarr
+
+        inputs = list(inputs)
+        key = self.derived_key(kind, params, inputs)
+        with self._staging() as tmp:
+            group_path = tmp / "group"
+            group = zarr.open_group(str(group_path), mode="w")
+            group.attrs.update({"kind": kind, "params": json.loads(canonical_json(params)), "inputs": inputs})
+            yield group
+            rel = f"derived/{_safe_id(kind)}-{key[:16]}"
+            entry = {
+                "kind": kind,
+                "key": key,
+                "params": json.loads(canonical_json(params)),
+                "inputs": inputs,
+                "path": rel,
+                "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            }
+
+            def change(manifest):
+                manifest["derived"][kind] = entry
+
+            if (self.path / rel).exists():
+                shutil.rmtree(self.path / rel)
+            self._commit({rel: group_path}, change)
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:
+    return {
+        "name": seq.name,
+        "path": rel,
+        "hash": digest,
+        "frames": seq.n_frames,
+        "vertices": seq.n_vertices,
+        "faces": seq.n_faces,
+        "fps": seq.fps,
+        "consistent_topology": seq.consistent_topology,
+    }
+
+
+def _write_sequence_group(path: Path, seq: MeshSequence) -> None:
+    import zarr
+
+    g = zarr.open_group(str(path), mode="w")
+    g.attrs.update(
+        {
+            "name": seq.name,
+            "fps": seq.fps,
+            "layout": "shared" if seq.consistent_topology else "per-frame",
+            "metadata": json.loads(canonical_json(seq.metadata)),
+        }
+    )
+
+    def put(name: str, data: np.ndarray, chunks=None) -> None:
+        g.create_array(name, data=data, chunks=chunks if chunks is not None else "auto")
+
+    if seq.consistent_topology:
+        f, v, _ = seq.vertices.shape
+        put("vertices", seq.vertices, (min(f, STORE_FRAME_CHUNK), v, 3))
+        put("faces", seq.faces)
+        if seq.colors is not None:
+            put("colors", seq.colors)
+    else:
+        put("vertices", np.concatenate(seq.vertices))
+        put("vertex_offsets", np.cumsum([0] + [len(v) for v in seq.vertices], dtype=np.int64))
+        put("faces", np.concatenate(seq.faces))
+        put("face_offsets", np.cumsum([0] + [len(f) for f in seq.faces], dtype=np.int64))
+        if seq.colors is not None:
+            put("colors", np.concatenate(seq.colors))
+    for name in ("uv", "uv_faces", "texture"):
+        value = getattr(seq, name)
+        if value is not None:
+            put(name, value)
+
+
+def _read_sequence_group(path: Path) -> MeshSequence:
+    import zarr
+
+    if not path.is_dir():
+        raise StoreError("group is missing (store written halfway?)")
+    g = zarr.open_group(str(path), mode="r")
+    attrs = dict(g.attrs)
+    keys = set(g.array_keys())
+
+    def get(name):
+        return g[name][...] if name in keys else None
+
+    if attrs.get("layout") == "shared":
+        vertices, faces, colors = get("vertices"), get("faces"), get("colors")
+    elif attrs.get("layout") == "per-frame":
+        vo, fo = get("vertex_offsets"), get("face_offsets")
+        flat_v, flat_f, flat_c = get("vertices"), get("faces"), get("colors")
+        vertices = [flat_v[a:b] for a, b in zip(vo[:-1], vo[1:])]
+        faces = [flat_f[a:b] for a, b in zip(fo[:-1], fo[1:])]
+        colors = None if flat_c is None else [flat_c[a:b] for a, b in zip(vo[:-1], vo[1:])]
+    else:
+        raise StoreError(f"unknown sequence layout {attrs.get('layout')!r}")
+    return MeshSequence(
+        name=attrs["name"],
+        vertices=vertices,
+        faces=faces,
+        fps=attrs["fps"],
+        uv=get("uv"),
+        uv_faces=get("uv_faces"),
+        texture=get("texture"),
+        colors=colors,
+        metadata=attrs.get("metadata", {}),
+    )
+
+
+def save_database(db: Database, path: str | os.PathLike, *, replace: bool = True) -> Store:
+    """Write a whole :class:`Database` to a store (created if needed)."""
+    store = Store.open_or_create(path, units=db.units, up_axis=db.up_axis, metadata=db.metadata)
+    if db.metadata:
+        store.update_metadata(db.metadata)
+    store.write_sequences(db, replace=replace)
+    return store
+
+
+def load_database(path: str | os.PathLike, *, verify: bool = True) -> Database:
+    return Store.open(path).load(verify=verify)

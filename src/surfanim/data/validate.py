@@ -1,0 +1,149 @@
+"""Shared validators. Each names the sequence and frame it found a problem in."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from surfanim.errors import InvalidMeshError
+from surfanim.tolerances import MAX_ABS_COORDINATE
+
+if TYPE_CHECKING:
+    from surfanim.data.sequence import MeshSequence
+
+
+def _where(name: str, frame: int | None) -> str:
+    return f"sequence {name!r}" + (f", frame {frame}" if frame is not None else "")
+
+
+def mesh_arrays(vertices, faces, *, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """Check one mesh and return ``(V, 3) float32`` vertices and ``(T, 3) int32`` faces.
+
+    ``where`` says which file or frame the mesh came from, for the error message.
+    """
+    v = np.asarray(vertices)
+    f = np.asarray(faces)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InvalidMeshError(f"{where}: vertices must have shape (V, 3), got {v.shape}")
+    if v.shape[0] == 0:
+        raise InvalidMeshError(f"{where}: empty mesh (no vertices)")
+    if not np.issubdtype(v.dtype, np.floating):
+        raise InvalidMeshError(f"{where}: vertices must be floating point, got {v.dtype}")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise InvalidMeshError(f"{where}: faces must have shape (T, 3), got {f.shape}")
+    if f.shape[0] == 0:
+        raise InvalidMeshError(f"{where}: empty mesh (no faces)")
+    if not np.issubdtype(f.dtype, np.integer):
+        raise InvalidMeshError(f"{where}: face indices must be integers, got {f.dtype}")
+    bad = ~np.isfinite(v).all(axis=1)
+    if bad.any():
+        raise InvalidMeshError(
+            f"{where}: {int(bad.sum())} vertices have NaN or Inf coordinates "
+            f"(first: vertex {int(np.argmax(bad))})"
+        )
+    if np.abs(v).max() > MAX_ABS_COORDINATE:
+        raise InvalidMeshError(f"{where}: coordinates beyond {MAX_ABS_COORDINATE:g} look corrupt")
+    lo, hi = int(f.min()), int(f.max())
+    if lo < 0 or hi >= v.shape[0]:
+        raise InvalidMeshError(
+            f"{where}: face index out of range [{lo}, {hi}] for {v.shape[0]} vertices"
+        )
+    return np.ascontiguousarray(v, dtype=np.float32), np.ascontiguousarray(f, dtype=np.int32)
+
+
+def _colors(colors, n_vertices: int, where: str) -> np.ndarray:
+    c = np.asarray(colors)
+    if c.ndim != 2 or c.shape[0] != n_vertices or c.shape[1] not in (3, 4):
+        raise InvalidMeshError(f"{where}: colors must have shape ({n_vertices}, 3|4), got {c.shape}")
+    if c.dtype != np.uint8:
+        raise InvalidMeshError(f"{where}: colors must be uint8, got {c.dtype}")
+    return np.ascontiguousarray(c)
+
+
+def sequence_fields(seq: "MeshSequence") -> None:
+    """Validate and normalise a :class:`MeshSequence` in place."""
+    if not isinstance(seq.name, str) or not seq.name.strip():
+        raise InvalidMeshError(f"sequence name must be a non-empty string, got {seq.name!r}")
+    name = seq.name
+    if not (np.isfinite(seq.fps) and seq.fps > 0):
+        raise InvalidMeshError(f"{_where(name, None)}: fps must be positive, got {seq.fps}")
+    seq.fps = float(seq.fps)
+
+    if isinstance(seq.vertices, (list, tuple)):
+        _per_frame(seq)
+    else:
+        _shared(seq)
+    if not isinstance(seq.metadata, dict):
+        raise InvalidMeshError(f"{_where(name, None)}: metadata must be a dict")
+
+
+def _shared(seq: "MeshSequence") -> None:
+    name = seq.name
+    v = np.asarray(seq.vertices)
+    if v.ndim != 3 or v.shape[-1] != 3:
+        raise InvalidMeshError(f"{_where(name, None)}: vertices must have shape (F, V, 3), got {v.shape}")
+    if v.shape[0] == 0:
+        raise InvalidMeshError(f"{_where(name, None)}: sequence has no frames")
+    if not np.issubdtype(v.dtype, np.floating):
+        raise InvalidMeshError(f"{_where(name, None)}: vertices must be floating point, got {v.dtype}")
+    finite = np.isfinite(v).reshape(v.shape[0], -1).all(axis=1)
+    if not finite.all():
+        raise InvalidMeshError(f"{_where(name, int(np.argmin(finite)))}: NaN or Inf coordinates")
+    # Faces and the remaining checks once, on the first frame: they are shared.
+    _, faces = mesh_arrays(v[0], seq.faces, where=_where(name, 0))
+    if np.abs(v).max() > MAX_ABS_COORDINATE:
+        frame = int(np.argmax(np.abs(v).reshape(v.shape[0], -1).max(axis=1) > MAX_ABS_COORDINATE))
+        raise InvalidMeshError(f"{_where(name, frame)}: coordinates beyond {MAX_ABS_COORDINATE:g} look corrupt")
+    seq.vertices = np.ascontiguousarray(v, dtype=np.float32)
+    seq.faces = faces
+    n_vertices = v.shape[1]
+
+    if seq.uv is not None:
+        uv = np.asarray(seq.uv)
+        if uv.ndim != 2 or uv.shape[1] != 2 or not np.isfinite(uv).all():
+            raise InvalidMeshError(f"{_where(name, None)}: uv must be finite with shape (U, 2), got {uv.shape}")
+        if seq.uv_faces is None:
+            if uv.shape[0] != n_vertices:
+                raise InvalidMeshError(
+                    f"{_where(name, None)}: per-vertex uv needs {n_vertices} rows, got {uv.shape[0]}"
+                )
+        else:
+            uf = np.asarray(seq.uv_faces)
+            if uf.shape != faces.shape or not np.issubdtype(uf.dtype, np.integer):
+                raise InvalidMeshError(f"{_where(name, None)}: uv_faces must be integer with shape {faces.shape}")
+            if uf.min() < 0 or uf.max() >= uv.shape[0]:
+                raise InvalidMeshError(f"{_where(name, None)}: uv_faces index out of range for {uv.shape[0]} uvs")
+            seq.uv_faces = np.ascontiguousarray(uf, dtype=np.int32)
+        seq.uv = np.ascontiguousarray(uv, dtype=np.float32)
+    elif seq.uv_faces is not None:
+        raise InvalidMeshError(f"{_where(name, None)}: uv_faces given without uv")
+    if seq.texture is not None:
+        tex = np.asarray(seq.texture)
+        if tex.ndim != 3 or tex.shape[2] not in (3, 4) or tex.dtype != np.uint8 or min(tex.shape[:2]) == 0:
+            raise InvalidMeshError(f"{_where(name, None)}: texture must be (H, W, 3|4) uint8, got {tex.shape} {tex.dtype}")
+        if seq.uv is None:
+            raise InvalidMeshError(f"{_where(name, None)}: a texture needs uv coordinates")
+        seq.texture = np.ascontiguousarray(tex)
+    if seq.colors is not None:
+        seq.colors = _colors(seq.colors, n_vertices, _where(name, None))
+
+
+def _per_frame(seq: "MeshSequence") -> None:
+    name = seq.name
+    if not isinstance(seq.faces, (list, tuple)) or len(seq.faces) != len(seq.vertices):
+        raise InvalidMeshError(f"{_where(name, None)}: per-frame vertices need one face array per frame")
+    if len(seq.vertices) == 0:
+        raise InvalidMeshError(f"{_where(name, None)}: sequence has no frames")
+    checked = [mesh_arrays(v, f, where=_where(name, i)) for i, (v, f) in enumerate(zip(seq.vertices, seq.faces))]
+    seq.vertices = [v for v, _ in checked]
+    seq.faces = [f for _, f in checked]
+    if seq.uv is not None or seq.uv_faces is not None or seq.texture is not None:
+        raise InvalidMeshError(
+            f"{_where(name, None)}: texture coordinates need one connectivity for all frames; "
+            "use per-frame vertex colours for 3D video"
+        )
+    if seq.colors is not None:
+        if not isinstance(seq.colors, (list, tuple)) or len(seq.colors) != len(seq.vertices):
+            raise InvalidMeshError(f"{_where(name, None)}: 3D video needs one colour array per frame")
+        seq.colors = [_colors(c, len(v), _where(name, i)) for i, (c, v) in enumerate(zip(seq.colors, seq.vertices))]

@@ -1,0 +1,33 @@
+"""One exception hierarchy for the whole package.
+
+The command line turns any :class:`SurfanimError` into one line on stderr and a non-zero
+exit; everything else is a bug and keeps its traceback.
+"""
+
+
+class SurfanimError(Exception):
+    """Base of every error surfanim raises on purpose."""
+
+
+class InvalidMeshError(SurfanimError, ValueError):
+    """A mesh or sequence is malformed: bad file, NaN coordinates, indices out of range, ..."""
+
+
+class TopologyMismatchError(InvalidMeshError):
+    """Meshes that must share one connectivity do not."""
+
+
+class InputError(SurfanimError, ValueError):
+    """A path, option or argument the user gave cannot be used."""
+
+
+class StoreError(SurfanimError):
+    """A database store is missing, incomplete or corrupted."""
+
+
+class StoreLockedError(StoreError):
+    """Another process is writing the store."""
+
+
+class RenderError(SurfanimError):
+    """No OpenGL context could be created, or the video could not be written."""

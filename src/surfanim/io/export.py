@@ -1,0 +1,184 @@
+"""Export a sequence: USD (time-sampled points), GLB (playable animation), OBJ/PLY folders."""
+
+from __future__ import annotations
+
+import json
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from surfanim.errors import InputError
+from surfanim.io.meshfile import write_obj, write_ply
+
+
+def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=None) -> Path:
+    """Write ``seq`` to ``out``: ``.usd``/``.usdc``/``.usda``, ``.glb``, or a folder
+    (``fmt`` ``obj`` or ``ply``, one file per frame)."""
+    out = Path(out)
+    suffix = out.suffix.lower()
+    if suffix in (".usd", ".usdc", ".usda"):
+        from surfanim.io.usd import write_usd
+
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_usd(out, seq)
+    elif suffix == ".glb":
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_bytes(glb_bytes(seq))
+    elif suffix == "":
+        fmt = fmt or "obj"
+        if fmt not in ("obj", "ply"):
+            raise InputError(f"--format must be obj or ply, not {fmt!r}")
+        out.mkdir(parents=True, exist_ok=True)
+        stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in seq.name)
+        for i in range(seq.n_frames):
+            f = out / f"{stem}_{i:04d}.{fmt}"
+            if fmt == "obj":
+                write_obj(f, seq.frame_vertices(i), seq.frame_faces(i), uv=seq.uv, uv_faces=seq.uv_faces,
+                          texture=seq.texture if i == 0 else None)
+                if seq.texture is not None and i > 0:  # every frame points at the first frame's material
+                    text = f.read_text().replace(f"mtllib {f.stem}.mtl", f"mtllib {stem}_0000.mtl")
+                    f.write_text(text)
+            else:
+                write_ply(f, seq.frame_vertices(i), seq.frame_faces(i), colors=seq.frame_colors(i))
+            if progress is not None:
+                progress(i + 1, seq.n_frames)
+    else:
+        raise InputError(f"{out}: output must end in .usd, .usdc, .usda or .glb, or be a folder")
+    return out
+
+
+class _GlbBuilder:
+    def __init__(self):
+        self.blob = bytearray()
+        self.doc = {"asset": {"version": "2.0", "generator": "surfanim"}, "buffers": [], "bufferViews": [], "accessors": []}
+
+    def view(self, data: bytes, target: int | None = None) -> int:
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        view = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(data)}
+        if target:
+            view["target"] = target
+        self.blob += data
+        self.doc["bufferViews"].append(view)
+        return len(self.doc["bufferViews"]) - 1
+
+    def accessor(self, arr: np.ndarray, *, kind: str, target: int | None = None, normalized=False, minmax=False) -> int:
+        comp = {np.dtype("float32"): 5126, np.dtype("uint32"): 5125, np.dtype("uint8"): 5121, np.dtype("uint16"): 5123}[arr.dtype]
+        acc = {"bufferView": self.view(np.ascontiguousarray(arr).tobytes(), target), "componentType": comp,
+               "count": int(arr.shape[0]), "type": kind}
+        if normalized:
+            acc["normalized"] = True
+        if minmax:
+            flat = arr.reshape(arr.shape[0], -1)
+            acc["min"], acc["max"] = flat.min(0).tolist(), flat.max(0).tolist()
+        self.doc["accessors"].append(acc)
+        return len(self.doc["accessors"]) - 1
+
+    def finish(self) -> bytes:
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        self.doc["buffers"] = [{"byteLength": len(self.blob)}]
+        text = json.dumps(self.doc, separators=(",", ":")).encode()
+        text += b" " * (-len(text) % 4)
+        return (struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(text) + 8 + len(self.blob))
+                + struct.pack("<II", len(text), 0x4E4F534A) + text
+                + struct.pack("<II", len(self.blob), 0x004E4942) + bytes(self.blob))
+
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    c = c / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def glb_bytes(seq) -> bytes:
+    """A binary glTF that plays the sequence at its fps in any glTF viewer.
+
+    4D video becomes one mesh whose frames are morph targets (weights keyed per frame,
+    linearly interpolated); 3D video becomes one node per frame, shown in turn by a STEP
+    scale animation. Textures are embedded as PNG.
+    """
+    b = _GlbBuilder()
+    times = (np.arange(seq.n_frames) / seq.fps).astype(np.float32)
+    material = _material(b, seq)
+    if seq.consistent_topology:
+        faces, vmap, uv = _split_uv_seams(seq)
+        base = seq.vertices[0][vmap]
+        prim = {"attributes": {"POSITION": b.accessor(base, kind="VEC3", target=34962, minmax=True)},
+                "indices": b.accessor(faces.astype(np.uint32).reshape(-1), kind="SCALAR", target=34963)}
+        if uv is not None:
+            prim["attributes"]["TEXCOORD_0"] = b.accessor(np.stack([uv[:, 0], 1 - uv[:, 1]], 1).astype(np.float32), kind="VEC2", target=34962)
+        if seq.colors is not None:
+            prim["attributes"]["COLOR_0"] = b.accessor(_srgb_to_linear(seq.colors[vmap, :3].astype(np.float64)), kind="VEC3", target=34962)
+        if material is not None:
+            prim["material"] = material
+        mesh = {"name": seq.name, "primitives": [prim]}
+        b.doc["nodes"] = [{"name": seq.name, "mesh": 0}]
+        if seq.n_frames > 1:
+            prim["targets"] = [
+                {"POSITION": b.accessor((seq.vertices[k][vmap] - base).astype(np.float32), kind="VEC3", target=34962, minmax=True)}
+                for k in range(1, seq.n_frames)
+            ]
+            mesh["weights"] = [0.0] * (seq.n_frames - 1)
+            weights = np.zeros((seq.n_frames, seq.n_frames - 1), np.float32)
+            weights[np.arange(1, seq.n_frames), np.arange(seq.n_frames - 1)] = 1.0
+            b.doc["animations"] = [{
+                "name": seq.name,
+                "samplers": [{"input": b.accessor(times, kind="SCALAR", minmax=True),
+                              "output": b.accessor(weights.reshape(-1), kind="SCALAR"), "interpolation": "LINEAR"}],
+                "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+            }]
+        b.doc["meshes"] = [mesh]
+        b.doc["scenes"] = [{"nodes": [0]}]
+    else:
+        b.doc["meshes"], b.doc["nodes"] = [], [{"name": seq.name, "children": list(range(1, seq.n_frames + 1))}]
+        samplers, channels = [], []
+        dt = np.float32(1.0 / seq.fps)
+        for k in range(seq.n_frames):
+            v, f = seq.frame_vertices(k), seq.frame_faces(k)
+            prim = {"attributes": {"POSITION": b.accessor(v, kind="VEC3", target=34962, minmax=True)},
+                    "indices": b.accessor(f.astype(np.uint32).reshape(-1), kind="SCALAR", target=34963)}
+            c = seq.frame_colors(k)
+            if c is not None:
+                prim["attributes"]["COLOR_0"] = b.accessor(_srgb_to_linear(c[:, :3].astype(np.float64)), kind="VEC3", target=34962)
+            b.doc["meshes"].append({"primitives": [prim]})
+            b.doc["nodes"].append({"name": f"frame{k:04d}", "mesh": k, "scale": [1.0, 1.0, 1.0] if k == 0 else [0.0, 0.0, 0.0]})
+            t = np.array([0.0, k * dt, (k + 1) * dt], np.float32) if k > 0 else np.array([0.0, dt], np.float32)
+            s = np.array([[0, 0, 0], [1, 1, 1], [0, 0, 0]], np.float32) if k > 0 else np.array([[1, 1, 1], [0, 0, 0]], np.float32)
+            if k == seq.n_frames - 1:  # the last frame stays until the clip ends
+                t, s = t[:-1], s[:-1]
+            samplers.append({"input": b.accessor(t, kind="SCALAR", minmax=True), "output": b.accessor(s, kind="VEC3"), "interpolation": "STEP"})
+            channels.append({"sampler": k, "target": {"node": k + 1, "path": "scale"}})
+        if seq.n_frames > 1:
+            b.doc["animations"] = [{"name": seq.name, "samplers": samplers, "channels": channels}]
+        b.doc["scenes"] = [{"nodes": [0]}]
+    b.doc["scene"] = 0
+    return b.finish()
+
+
+def _split_uv_seams(seq):
+    """Faces, vertex map and per-vertex uv after splitting vertices where uv_faces differ."""
+    if seq.uv is None:
+        return seq.faces, np.arange(seq.n_vertices), None
+    if seq.uv_faces is None:
+        return seq.faces, np.arange(seq.n_vertices), seq.uv
+    key = seq.faces.astype(np.int64).reshape(-1) * len(seq.uv) + seq.uv_faces.reshape(-1)
+    uniq, inverse = np.unique(key, return_inverse=True)
+    return inverse.reshape(-1, 3), uniq // len(seq.uv), seq.uv[uniq % len(seq.uv)]
+
+
+def _material(b: _GlbBuilder, seq) -> int | None:
+    if seq.texture is None:
+        return None
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(seq.texture).save(buf, format="PNG")
+    b.doc["images"] = [{"bufferView": b.view(buf.getvalue()), "mimeType": "image/png"}]
+    b.doc["samplers"] = [{"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497}]
+    b.doc["textures"] = [{"source": 0, "sampler": 0}]
+    b.doc["materials"] = [{"name": "capture", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0},
+                                                                      "metallicFactor": 0.0, "roughnessFactor": 0.9}}]
+    return 0

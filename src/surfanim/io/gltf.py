@@ -1,0 +1,446 @@
+"""glTF 2.0 / GLB import: every animation clip baked into a mesh sequence.
+
+Each clip is sampled at a fixed frame rate; at each sample the node hierarchy is evaluated
+(translation, rotation, scale and morph-target weight channels; LINEAR, STEP and
+CUBICSPLINE interpolation) and every mesh of the scene is posed: skinned primitives by linear
+blend skinning with the skin's joint matrices, rigid ones by their node's world transform
+(parts parented to bones). All primitives are merged into one mesh, in a fixed order, so
+every frame of every clip has the same connectivity.
+
+Only the standard library, numpy and Pillow are used; the binary buffers are read with
+``np.frombuffer`` and accessor strides, never per element.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from surfanim.errors import InvalidMeshError
+
+_COMPONENT = {5120: "i1", 5121: "u1", 5122: "i2", 5123: "u2", 5125: "u4", 5126: "f4"}
+_NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+_NORM_MAX = {"i1": 127.0, "u1": 255.0, "i2": 32767.0, "u2": 65535.0, "u4": 4294967295.0}
+
+
+class GltfFile:
+    """The JSON document and binary buffers of a .gltf or .glb file."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        data = self.path.read_bytes()
+        self.buffers: list[bytes] = []
+        glb_bin = None
+        if data[:4] == b"glTF":
+            if len(data) < 20:
+                raise InvalidMeshError(f"{self.path}: truncated GLB (no JSON chunk)")
+            _, version, length = struct.unpack_from("<III", data, 0)
+            if version != 2:
+                raise InvalidMeshError(f"{self.path}: GLB version {version} is not supported (need 2)")
+            if length > len(data):
+                raise InvalidMeshError(f"{self.path}: truncated GLB ({len(data)} of {length} bytes)")
+            pos, chunks = 12, {}
+            while pos + 8 <= length:
+                clen, ctype = struct.unpack_from("<II", data, pos)
+                if pos + 8 + clen > length:
+                    raise InvalidMeshError(f"{self.path}: truncated GLB chunk")
+                chunks.setdefault(ctype, data[pos + 8 : pos + 8 + clen])
+                pos += 8 + ((clen + 3) & ~3)
+            if 0x4E4F534A not in chunks:
+                raise InvalidMeshError(f"{self.path}: GLB has no JSON chunk")
+            text = chunks[0x4E4F534A]
+            glb_bin = chunks.get(0x004E4942)
+        else:
+            text = data
+        try:
+            self.doc = json.loads(text.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InvalidMeshError(f"{self.path}: not a glTF file ({exc.__class__.__name__}: {exc})") from None
+        if not isinstance(self.doc, dict) or "asset" not in self.doc:
+            raise InvalidMeshError(f"{self.path}: not a glTF file (no 'asset')")
+        required = set(self.doc.get("extensionsRequired", []))
+        if required:
+            raise InvalidMeshError(f"{self.path}: needs unsupported glTF extensions: {', '.join(sorted(required))}")
+        for i, buf in enumerate(self.doc.get("buffers", [])):
+            uri = buf.get("uri")
+            if uri is None:
+                if glb_bin is None:
+                    raise InvalidMeshError(f"{self.path}: buffer {i} has no data")
+                self.buffers.append(glb_bin)
+            elif uri.startswith("data:"):
+                self.buffers.append(base64.b64decode(uri.split(",", 1)[1]))
+            else:
+                file = self.path.parent / uri
+                if not file.is_file():
+                    raise InvalidMeshError(f"{self.path}: buffer file {uri!r} is missing")
+                self.buffers.append(file.read_bytes())
+            if len(self.buffers[-1]) < buf.get("byteLength", 0):
+                raise InvalidMeshError(f"{self.path}: buffer {i} is truncated")
+
+    def view_bytes(self, index: int) -> tuple[bytes, int, int, int | None]:
+        view = self.doc["bufferViews"][index]
+        return self.buffers[view["buffer"]], view.get("byteOffset", 0), view["byteLength"], view.get("byteStride")
+
+    def accessor(self, index: int) -> np.ndarray:
+        """Accessor ``index`` as an array of shape ``(count, components)`` (float32 when
+        normalised or float, else the integer type)."""
+        try:
+            acc = self.doc["accessors"][index]
+            dtype = np.dtype("<" + _COMPONENT[acc["componentType"]])
+            ncomp = _NCOMP[acc["type"]]
+            count = acc["count"]
+        except (KeyError, IndexError, TypeError):
+            raise InvalidMeshError(f"{self.path}: accessor {index} is malformed") from None
+        if "bufferView" in acc:
+            buf, off, length, stride = self.view_bytes(acc["bufferView"])
+            off += acc.get("byteOffset", 0)
+            elem = dtype.itemsize * ncomp
+            stride = stride or elem
+            need = off + stride * (count - 1) + elem if count else off
+            if need > len(buf) or need > off - acc.get("byteOffset", 0) + length + acc.get("byteOffset", 0):
+                raise InvalidMeshError(f"{self.path}: accessor {index} reads past the end of its buffer (truncated file?)")
+            arr = np.ndarray((count, ncomp), dtype, buffer=buf, offset=off, strides=(stride, dtype.itemsize)).copy()
+        else:
+            arr = np.zeros((count, ncomp), dtype)
+        sparse = acc.get("sparse")
+        if sparse:
+            idx_acc = sparse["indices"]
+            buf, off, _, _ = self.view_bytes(idx_acc["bufferView"])
+            idx = np.frombuffer(buf, "<" + _COMPONENT[idx_acc["componentType"]], sparse["count"], off + idx_acc.get("byteOffset", 0))
+            val = sparse["values"]
+            buf, off, _, _ = self.view_bytes(val["bufferView"])
+            arr[idx] = np.frombuffer(buf, dtype, sparse["count"] * ncomp, off + val.get("byteOffset", 0)).reshape(-1, ncomp)
+        if acc.get("normalized") and dtype.kind in "iu":
+            return np.maximum(arr.astype(np.float32) / _NORM_MAX[dtype.str[1:]], -1.0)
+        return arr.astype(np.float32) if dtype.kind == "f" else arr
+
+    def image(self, index: int) -> np.ndarray:
+        from PIL import Image
+        import io as _io
+
+        img = self.doc["images"][index]
+        if "bufferView" in img:
+            buf, off, length, _ = self.view_bytes(img["bufferView"])
+            raw = buf[off : off + length]
+        elif img.get("uri", "").startswith("data:"):
+            raw = base64.b64decode(img["uri"].split(",", 1)[1])
+        else:
+            file = self.path.parent / img.get("uri", "")
+            if not file.is_file():
+                raise InvalidMeshError(f"{self.path}: image file {img.get('uri')!r} is missing")
+            raw = file.read_bytes()
+        try:
+            with Image.open(_io.BytesIO(raw)) as im:
+                return np.asarray(im.convert("RGBA" if "A" in im.mode else "RGB"), dtype=np.uint8).copy()
+        except OSError as exc:
+            raise InvalidMeshError(f"{self.path}: image {index} cannot be decoded ({exc})") from None
+
+
+# --------------------------------------------------------------------------- transforms
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """``(..., 4)`` unit quaternions (x, y, z, w) to ``(..., 3, 3)`` rotation matrices."""
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Spherical interpolation of ``(K, 4)`` quaternions at fractions ``u : (K,)``."""
+    dot = np.sum(q0 * q1, axis=-1)
+    q1 = np.where(dot[:, None] < 0, -q1, q1)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    small = theta < 1e-6
+    s = np.sin(np.where(small, 1.0, theta))
+    a = np.where(small, 1 - u, np.sin((1 - u) * theta) / s)
+    b = np.where(small, u, np.sin(u * theta) / s)
+    out = a[:, None] * q0 + b[:, None] * q1
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def sample_channel(times: np.ndarray, values: np.ndarray, interpolation: str, path: str, t: np.ndarray) -> np.ndarray:
+    """Evaluate one animation sampler at times ``t : (K,)`` (clamped to its range)."""
+    times = times.reshape(-1).astype(np.float64)
+    n = len(times)
+    if interpolation == "CUBICSPLINE":
+        values = values.reshape(n, 3, -1)  # in-tangent, value, out-tangent
+        key = values[:, 1]
+    else:
+        key = values.reshape(n, -1)
+    if n == 1:
+        return np.repeat(key[:1], len(t), axis=0).astype(np.float64)
+    tc = np.clip(t, times[0], times[-1])
+    i = np.clip(np.searchsorted(times, tc, side="right") - 1, 0, n - 2)
+    dt = times[i + 1] - times[i]
+    u = np.where(dt > 0, (tc - times[i]) / np.where(dt > 0, dt, 1.0), 0.0)
+    if interpolation == "STEP":
+        return np.where((u >= 1.0)[:, None], key[i + 1], key[i]).astype(np.float64)
+    if interpolation == "CUBICSPLINE":
+        u2, u3 = u * u, u * u * u
+        p0, m0 = key[i], values[i, 2] * dt[:, None]
+        p1, m1 = key[i + 1], values[i + 1, 0] * dt[:, None]
+        out = ((2 * u3 - 3 * u2 + 1)[:, None] * p0 + (u3 - 2 * u2 + u)[:, None] * m0
+               + (-2 * u3 + 3 * u2)[:, None] * p1 + (u3 - u2)[:, None] * m1)
+        if path == "rotation":
+            out /= np.linalg.norm(out, axis=-1, keepdims=True)
+        return out
+    if path == "rotation":
+        return slerp(key[i].astype(np.float64), key[i + 1].astype(np.float64), u)
+    return (1 - u)[:, None] * key[i] + u[:, None] * key[i + 1]
+
+
+def _trs_matrix(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
+    m = np.zeros(t.shape[:-1] + (4, 4))
+    m[..., :3, :3] = quat_to_matrix(r) * s[..., None, :]
+    m[..., :3, 3] = t
+    m[..., 3, 3] = 1.0
+    return m
+
+
+# --------------------------------------------------------------------------- baking
+@dataclass
+class BakedClip:
+    name: str
+    vertices: np.ndarray  # (F, V, 3) float32
+    duration: float
+
+
+@dataclass
+class GltfCharacter:
+    """The merged mesh of a glTF scene and every clip baked at one frame rate."""
+
+    faces: np.ndarray
+    clips: list[BakedClip]
+    uv: np.ndarray | None = None
+    texture: np.ndarray | None = None
+    colors: np.ndarray | None = None
+    rest: np.ndarray | None = None
+    metadata: dict = field(default_factory=dict)
+
+
+def _primitive_faces(prim: dict, gl: GltfFile, n_vertices: int) -> np.ndarray | None:
+    mode = prim.get("mode", 4)
+    idx = gl.accessor(prim["indices"]).reshape(-1).astype(np.int64) if "indices" in prim else np.arange(n_vertices)
+    if mode == 4:
+        if idx.size % 3:
+            raise InvalidMeshError(f"{gl.path}: triangle index count is not a multiple of 3")
+        return idx.reshape(-1, 3)
+    if mode == 5:  # strip: alternate winding
+        k = np.arange(idx.size - 2)
+        tri = np.stack([idx[k], idx[k + 1], idx[k + 2]], 1)
+        tri[1::2] = tri[1::2][:, [1, 0, 2]]
+        return tri
+    if mode == 6:  # fan
+        k = np.arange(1, idx.size - 1)
+        return np.stack([np.full(k.size, idx[0]), idx[k], idx[k + 1]], 1)
+    return None  # points and lines are not surfaces
+
+
+def load_gltf(path: str | Path, *, fps: float, clips: list[str] | None = None, progress=None) -> GltfCharacter:
+    """Read a glTF/GLB and bake its clips (all, or the named ones) at ``fps``."""
+    gl = GltfFile(path)
+    doc = gl.doc
+    nodes = doc.get("nodes", [])
+    parent = np.full(len(nodes), -1)
+    for i, node in enumerate(nodes):
+        for c in node.get("children", []):
+            parent[c] = i
+    scene = doc.get("scenes", [{}])[doc.get("scene", 0)] if doc.get("scenes") else {"nodes": [i for i in range(len(nodes)) if parent[i] < 0]}
+    order: list[int] = []  # parents before children, scene nodes only
+    stack = list(reversed(scene.get("nodes", [])))
+    while stack:
+        n = stack.pop()
+        order.append(n)
+        stack.extend(reversed(nodes[n].get("children", [])))
+
+    # Rest TRS of every node.
+    rest_t = np.zeros((len(nodes), 3))
+    rest_r = np.tile([0.0, 0.0, 0.0, 1.0], (len(nodes), 1))
+    rest_s = np.ones((len(nodes), 3))
+    rest_m = [None] * len(nodes)
+    for i, node in enumerate(nodes):
+        if "matrix" in node:
+            rest_m[i] = np.array(node["matrix"], dtype=np.float64).reshape(4, 4).T
+        rest_t[i] = node.get("translation", rest_t[i])
+        rest_r[i] = node.get("rotation", rest_r[i])
+        rest_s[i] = node.get("scale", rest_s[i])
+
+    # Primitives of mesh nodes, in scene order.
+    prims = []
+    for n in order:
+        node = nodes[n]
+        if "mesh" not in node:
+            continue
+        mesh = doc["meshes"][node["mesh"]]
+        for p_index, prim in enumerate(mesh["primitives"]):
+            if "POSITION" not in prim.get("attributes", {}):
+                continue
+            pos = gl.accessor(prim["attributes"]["POSITION"]).astype(np.float64)
+            faces = _primitive_faces(prim, gl, len(pos))
+            if faces is None or faces.size == 0:
+                continue
+            if faces.max() >= len(pos):
+                raise InvalidMeshError(f"{gl.path}: mesh {mesh.get('name', node['mesh'])!r} has indices beyond its vertices")
+            targets = [gl.accessor(t["POSITION"]).astype(np.float64) if "POSITION" in t else np.zeros_like(pos)
+                       for t in prim.get("targets", [])]
+            prims.append({
+                "node": n, "mesh": node["mesh"], "pos": pos, "faces": faces, "targets": targets,
+                "skin": node.get("skin"), "prim": prim,
+                "weights": np.array(node.get("weights", mesh.get("weights", [0.0] * len(targets))), dtype=np.float64),
+            })
+    if not prims:
+        raise InvalidMeshError(f"{gl.path}: no triangle meshes in the scene")
+
+    # Merge: faces, uv, appearance.
+    offsets = np.cumsum([0] + [len(p["pos"]) for p in prims])
+    faces = np.concatenate([p["faces"] + o for p, o in zip(prims, offsets[:-1])]).astype(np.int32)
+    uv, texture, colors = _appearance(gl, prims)
+
+    animations = doc.get("animations", [])
+    wanted = [a for a in animations if clips is None or a.get("name") in clips]
+    if clips is not None and len(wanted) != len(set(clips)):
+        have = [a.get("name") for a in animations]
+        missing = sorted(set(clips) - set(have))
+        raise InvalidMeshError(f"{gl.path}: no clip named {', '.join(missing)} (clips: {', '.join(map(str, have))})")
+
+    def pose(times: np.ndarray, anim: dict | None) -> np.ndarray:
+        k = len(times)
+        t = np.repeat(rest_t[None], k, 0)
+        r = np.repeat(rest_r[None], k, 0)
+        s = np.repeat(rest_s[None], k, 0)
+        weights = {}
+        animated = set()
+        for ch in (anim or {}).get("channels", []):
+            tgt = ch["target"]
+            if "node" not in tgt:
+                continue
+            smp = anim["samplers"][ch["sampler"]]
+            val = sample_channel(gl.accessor(smp["input"]), gl.accessor(smp["output"]), smp.get("interpolation", "LINEAR"), tgt["path"], times)
+            n = tgt["node"]
+            animated.add(n)
+            if tgt["path"] == "translation":
+                t[:, n] = val
+            elif tgt["path"] == "rotation":
+                r[:, n] = val
+            elif tgt["path"] == "scale":
+                s[:, n] = val
+            elif tgt["path"] == "weights":
+                weights[n] = val
+        world = np.zeros((len(nodes), k, 4, 4))
+        for n in order:
+            local = _trs_matrix(t[:, n], r[:, n], s[:, n]) if (rest_m[n] is None or n in animated) else np.repeat(rest_m[n][None], k, 0)
+            world[n] = local if parent[n] < 0 else world[parent[n]] @ local
+        out = np.zeros((k, offsets[-1], 3), np.float32)
+        for p, o in zip(prims, offsets[:-1]):
+            base = np.repeat(p["pos"][None], k, 0)
+            if p["targets"]:
+                w = weights.get(p["node"], np.repeat(p["weights"][None], k, 0))
+                base = base + np.einsum("kt,tvc->kvc", w[:, : len(p["targets"])], np.stack(p["targets"]))
+            homo = np.concatenate([base, np.ones(base.shape[:2] + (1,))], axis=2)
+            if p["skin"] is not None:
+                posed = _skin(gl, doc["skins"][p["skin"]], p["prim"], world, homo)
+            else:
+                posed = np.einsum("kij,kvj->kvi", world[p["node"]], homo)[..., :3]
+            out[:, o : o + len(p["pos"])] = posed
+        return out
+
+    baked = []
+    for a_index, anim in enumerate(wanted):
+        inputs = [gl.accessor(anim["samplers"][c["sampler"]]["input"]).reshape(-1) for c in anim["channels"]]
+        t0 = min(float(x.min()) for x in inputs) if inputs else 0.0
+        t1 = max(float(x.max()) for x in inputs) if inputs else 0.0
+        n_frames = max(1, int(round((t1 - t0) * fps)) + 1)
+        times = t0 + np.arange(n_frames) / fps
+        chunks = [pose(times[i : i + 64], anim) for i in range(0, n_frames, 64)]
+        baked.append(BakedClip(anim.get("name") or f"clip{a_index}", np.concatenate(chunks), t1 - t0))
+        if progress is not None:
+            progress(baked[-1].name)
+    rest = pose(np.zeros(1), None)[0]
+    return GltfCharacter(faces, baked, uv, texture, colors, rest, {"source": str(gl.path)})
+
+
+def _skin(gl: GltfFile, skin: dict, prim: dict, world: np.ndarray, homo: np.ndarray) -> np.ndarray:
+    joints = skin["joints"]
+    ibm = (gl.accessor(skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)
+           if "inverseBindMatrices" in skin else np.repeat(np.eye(4)[None], len(joints), 0))
+    jm = np.einsum("jkab,jbc->kjac", world[joints], ibm)  # (K, J, 4, 4)
+    attrs = prim["attributes"]
+    out = np.zeros(homo.shape[:2] + (3,))
+    total = np.zeros(homo.shape[1])
+    for set_index in range(4):
+        if f"JOINTS_{set_index}" not in attrs:
+            break
+        ji = gl.accessor(attrs[f"JOINTS_{set_index}"]).astype(np.int64)
+        wi = gl.accessor(attrs[f"WEIGHTS_{set_index}"]).astype(np.float64)
+        if ji.max() >= len(joints):
+            raise InvalidMeshError(f"{gl.path}: skin joint index out of range")
+        for c in range(ji.shape[1]):
+            m = jm[:, ji[:, c]]  # (K, V, 4, 4)
+            out += wi[None, :, c, None] * np.einsum("kvij,kvj->kvi", m, homo)[..., :3]
+            total += wi[:, c]
+    total = np.where(total > 0, total, 1.0)
+    return out / total[None, :, None]
+
+
+def _appearance(gl: GltfFile, prims: list[dict]):
+    """One texture with per-vertex uv when every primitive uses the same image; otherwise
+    per-vertex colours from base colour factors (and textures sampled at the vertices)."""
+    doc = gl.doc
+    materials = doc.get("materials", [])
+    info = []
+    for p in prims:
+        mat = materials[p["prim"]["material"]] if "material" in p["prim"] and p["prim"]["material"] < len(materials) else {}
+        pbr = mat.get("pbrMetallicRoughness", {})
+        factor = np.array(pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]))
+        image = None
+        tex = pbr.get("baseColorTexture")
+        if tex is not None and "TEXCOORD_%d" % tex.get("texCoord", 0) in p["prim"]["attributes"]:
+            image = doc["textures"][tex["index"]].get("source")
+        info.append((factor, image))
+    images = {im for _, im in info}
+    uv_all = []
+    if len(images) == 1 and None not in images:
+        for p, (_, _) in zip(prims, info):
+            tc = p["prim"]["attributes"]["TEXCOORD_0"]
+            uv = gl.accessor(tc).astype(np.float64)
+            uv_all.append(np.stack([uv[:, 0], 1.0 - uv[:, 1]], 1))  # glTF origin is top-left
+        texture = gl.image(images.pop())
+        return np.concatenate(uv_all).astype(np.float32), texture, None
+    if all(im is None for _, im in info) and all(np.allclose(f, info[0][0]) for f, _ in info) and np.allclose(info[0][0], 1):
+        colors = None
+        for p in prims:  # vertex colours of the file itself
+            if "COLOR_0" in p["prim"]["attributes"]:
+                colors = True
+        if colors is None:
+            return None, None, None
+    cols = []
+    cache: dict[int, np.ndarray] = {}
+    for p, (factor, image) in zip(prims, info):
+        c = np.ones((len(p["pos"]), 4)) * factor
+        if "COLOR_0" in p["prim"]["attributes"]:
+            vc = gl.accessor(p["prim"]["attributes"]["COLOR_0"]).astype(np.float64)
+            c[:, : vc.shape[1]] *= vc
+        if image is not None:
+            img = cache.setdefault(image, gl.image(image))
+            uv = gl.accessor(p["prim"]["attributes"]["TEXCOORD_0"]).astype(np.float64)
+            h, w = img.shape[:2]
+            px = np.clip((uv[:, 0] % 1.0) * (w - 1), 0, w - 1).astype(int)
+            py = np.clip((uv[:, 1] % 1.0) * (h - 1), 0, h - 1).astype(int)
+            c[:, :3] *= img[py, px, :3] / 255.0
+        cols.append(c)
+    # Base colour factors are linear; store display (sRGB) colours.
+    rgb = np.concatenate(cols)[:, :3]
+    srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * np.power(np.clip(rgb, 0, 1), 1 / 2.4) - 0.055)
+    return None, None, np.clip(np.round(srgb * 255), 0, 255).astype(np.uint8)

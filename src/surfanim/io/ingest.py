@@ -1,0 +1,137 @@
+"""Turn capture files into :class:`~surfanim.data.sequence.MeshSequence` objects.
+
+Sources:
+
+* a folder of per-frame OBJ/PLY files (natural order of names: ``f2`` before ``f10``);
+* a glTF/GLB file: one sequence per animation clip, baked by linear blend skinning;
+* a USD file with time-sampled mesh points;
+* a single OBJ/PLY file: a one-frame sequence.
+
+Every function here reads and validates everything before it returns, so a caller can
+write nothing at all when any input is bad.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from surfanim.data.geometry import up_axis_matrix
+from surfanim.data.sequence import MeshSequence
+from surfanim.errors import InputError, InvalidMeshError
+from surfanim.io.meshfile import MESH_SUFFIXES, read_mesh
+from surfanim.io.usd import USD_SUFFIXES
+from surfanim.tolerances import DEFAULT_FPS
+
+GLTF_SUFFIXES = (".glb", ".gltf")
+
+
+def natural_key(name: str):
+    """Sort key that orders embedded numbers numerically (``mesh_2`` < ``mesh_10``)."""
+    return [int(tok) if tok.isdigit() else tok.lower() for tok in re.split(r"(\d+)", name)]
+
+
+def mesh_files(folder: Path) -> list[Path]:
+    files = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES]
+    return sorted(files, key=lambda p: natural_key(p.name))
+
+
+def _transform(vertices, up: str, scale: float):
+    m = up_axis_matrix(up) * scale
+    if isinstance(vertices, list):
+        return [(v.astype(np.float64) @ m.T).astype(np.float32) for v in vertices]
+    return (vertices.astype(np.float64) @ m.T).astype(np.float32)
+
+
+def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: float,
+                progress: Callable[[int, int], None] | None = None) -> MeshSequence:
+    files = mesh_files(folder)
+    if not files:
+        raise InputError(f"{folder}: no OBJ or PLY files in this folder")
+    frames = []
+    for i, f in enumerate(files):
+        frames.append(read_mesh(f))
+        if progress is not None:
+            progress(i + 1, len(files))
+    first = frames[0]
+    same_faces = all(np.array_equal(m.faces, first.faces) for m in frames[1:])
+    same_count = all(len(m.vertices) == len(first.vertices) for m in frames[1:])
+    meta = {"source": str(folder), "files": [f.name for f in files[:1]] + ([files[-1].name] if len(files) > 1 else [])}
+    if same_faces:
+        vertices = np.stack([m.vertices for m in frames])
+        uv, uv_faces, texture = first.uv, first.uv_faces, first.texture
+        colors = first.colors if all(m.colors is not None and np.array_equal(m.colors, first.colors) for m in frames) else None
+        if colors is None and first.colors is not None:
+            meta["note"] = "per-frame vertex colours differ; the 4D sequence keeps none"
+        return MeshSequence(name or folder.name, _transform(vertices, up, scale), first.faces, fps=fps,
+                            uv=uv, uv_faces=uv_faces, texture=texture, colors=colors, metadata=meta)
+    if same_count:
+        # Same vertex count but different connectivity: independent reconstructions, not 4D video.
+        differ = next(i for i, m in enumerate(frames) if not np.array_equal(m.faces, first.faces))
+        meta["topology_note"] = (
+            f"frames share {len(first.vertices)} vertices but not connectivity "
+            f"(first difference at {files[differ].name}): treated as 3D video"
+        )
+    colors = [m.colors for m in frames] if all(m.colors is not None for m in frames) else None
+    return MeshSequence(name or folder.name, _transform([m.vertices for m in frames], up, scale),
+                        [m.faces for m in frames], fps=fps, colors=colors, metadata=meta)
+
+
+def read_gltf(path: Path, *, name: str | None, fps: float, up: str, scale: float,
+              progress: Callable[[str], None] | None = None) -> list[MeshSequence]:
+    from surfanim.io.gltf import load_gltf
+
+    char = load_gltf(path, fps=fps, progress=progress)
+    base = name or path.stem
+    if not char.clips:
+        return [MeshSequence(base, _transform(char.rest[None], up, scale), char.faces, fps=fps,
+                             uv=char.uv, texture=char.texture, colors=char.colors,
+                             metadata={"source": str(path), "clip": None})]
+    out = []
+    for clip in char.clips:
+        seq_name = f"{name}_{clip.name}" if name else clip.name
+        out.append(MeshSequence(seq_name, _transform(clip.vertices, up, scale), char.faces, fps=fps,
+                                uv=char.uv, texture=char.texture, colors=char.colors,
+                                metadata={"source": str(path), "clip": clip.name, "clip_duration": clip.duration}))
+    return out
+
+
+def read_usd_source(path: Path, *, name: str | None, fps: float | None, up: str | None, scale: float) -> MeshSequence:
+    from surfanim.io.usd import read_usd
+
+    vertices, faces, out_fps, stage_up, mpu = read_usd(path, fps=fps)
+    return MeshSequence(name or path.stem, _transform(vertices, up or stage_up, scale * mpu), faces, fps=out_fps,
+                        metadata={"source": str(path)})
+
+
+def read_source(src: str | Path, *, name: str | None = None, fps: float | None = None, up: str | None = None,
+                scale: float = 1.0, progress=None) -> list[MeshSequence]:
+    """Read one capture source into sequences (see the module docstring for the kinds)."""
+    path = Path(src)
+    if not path.exists():
+        raise InputError(f"{path}: no such file or folder")
+    if not (np.isfinite(scale) and scale > 0):
+        raise InputError(f"--scale must be positive, got {scale}")
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise InputError(f"--fps must be positive, got {fps}")
+    if up is not None and up not in ("x", "y", "z"):
+        raise InputError(f"--up must be x, y or z, got {up!r}")
+    if path.is_dir():
+        return [read_folder(path, name=name, fps=fps or DEFAULT_FPS, up=up or "y", scale=scale, progress=progress)]
+    suffix = path.suffix.lower()
+    if suffix in GLTF_SUFFIXES:
+        return read_gltf(path, name=name, fps=fps or DEFAULT_FPS, up=up or "y", scale=scale)
+    if suffix in USD_SUFFIXES:
+        return [read_usd_source(path, name=name, fps=fps, up=up, scale=scale)]
+    if suffix in MESH_SUFFIXES:
+        m = read_mesh(path)
+        return [MeshSequence(name or path.stem, _transform(m.vertices[None], up or "y", scale), m.faces,
+                             fps=fps or DEFAULT_FPS, uv=m.uv, uv_faces=m.uv_faces, texture=m.texture,
+                             colors=m.colors, metadata={"source": str(path)})]
+    raise InputError(
+        f"{path}: not a capture source (expected a folder of OBJ/PLY frames, "
+        f"{'/'.join(GLTF_SUFFIXES + USD_SUFFIXES)}, or one {'/'.join(MESH_SUFFIXES)} file)"
+    )

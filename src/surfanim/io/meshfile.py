@@ -1,0 +1,415 @@
+"""Single-frame mesh files: OBJ and PLY, read and written with vectorised numpy.
+
+Parsers work on the whole file at once (regular expressions and ``np.fromstring`` in C),
+never a Python loop over vertices, and keep vertex order exactly as in the file: in 4D video
+vertex ``i`` is the same surface point in every frame, so order is data.
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from surfanim.data.validate import mesh_arrays
+from surfanim.errors import InputError, InvalidMeshError
+
+MESH_SUFFIXES = (".obj", ".ply")
+
+
+@dataclass
+class MeshData:
+    """One mesh as read from a file.
+
+    vertices : (V, 3) float32
+    faces : (T, 3) int32, triangles (polygons are fan-triangulated)
+    uv : (U, 2) float32 or None, with uv_faces : (T, 3) int32 indexing it per corner
+    colors : (V, 3|4) uint8 or None
+    texture : (H, W, 3|4) uint8 or None (OBJ ``map_Kd`` of its material library)
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    uv: np.ndarray | None = None
+    uv_faces: np.ndarray | None = None
+    colors: np.ndarray | None = None
+    texture: np.ndarray | None = None
+
+
+def _numbers(text: bytes, path: Path, what: str) -> np.ndarray:
+    """Whitespace-separated numbers of ``text`` as float64; a clear error if any is not one."""
+    if not text.strip():
+        return np.zeros(0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            return np.fromstring(text, sep=" ")
+        except (ValueError, DeprecationWarning):
+            raise InvalidMeshError(f"{path}: malformed {what} (not all values are numbers)") from None
+
+
+def fan_triangulate(counts: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Triangulate polygons given as a flat corner list.
+
+    counts : (P,) int, corners per polygon (each >= 3)
+    corners : (sum(counts), ...) the corner values (indices, or index tuples)
+
+    Returns ``(sum(counts - 2), 3, ...)``: polygon ``p`` gives triangles (0, j, j + 1).
+    """
+    counts = np.asarray(counts, dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    n_tri = counts - 2
+    first = np.repeat(starts, n_tri)
+    offset = np.arange(n_tri.sum()) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+    idx = np.stack([first, first + offset, first + offset + 1], axis=1)
+    return corners[idx]
+
+
+# ---------------------------------------------------------------------------------- OBJ
+_OBJ_V = re.compile(rb"^v[ \t]+([^\r\n]*)", re.M)
+_OBJ_VT = re.compile(rb"^vt[ \t]+([^\r\n]*)", re.M)
+_OBJ_F = re.compile(rb"^f[ \t]+([^\r\n]*)", re.M)
+_OBJ_MTLLIB = re.compile(rb"^mtllib[ \t]+([^\r\n]+)", re.M)
+
+
+def _rows(lines: list[bytes], path: Path, what: str, allowed: tuple[int, ...]) -> np.ndarray:
+    counts = np.fromiter(map(len, map(bytes.split, lines)), dtype=np.int64, count=len(lines))
+    if len(lines) and (counts.min() != counts.max() or counts[0] not in allowed):
+        bad = int(np.argmax(~np.isin(counts, [counts[0]]))) if counts.min() != counts.max() else 0
+        raise InvalidMeshError(
+            f"{path}: malformed {what} line {bad + 1} ({int(counts[bad])} values; expected {'/'.join(map(str, allowed))})"
+        )
+    values = _numbers(b"\n".join(lines), path, what)
+    return values.reshape(len(lines), -1) if len(lines) else values.reshape(0, allowed[0])
+
+
+def _obj_index(raw: np.ndarray, count: int, path: Path, what: str) -> np.ndarray:
+    """OBJ indices are 1-based, negative ones count back from the last element."""
+    if np.any(raw != np.round(raw)):
+        raise InvalidMeshError(f"{path}: {what} indices must be integers")
+    idx = raw.astype(np.int64)
+    if np.any(idx == 0):
+        raise InvalidMeshError(f"{path}: {what} index 0 (OBJ indices start at 1)")
+    return np.where(idx < 0, idx + count, idx - 1)
+
+
+def read_obj(path: str | Path, *, load_texture: bool = True) -> MeshData:
+    path = Path(path)
+    data = path.read_bytes()
+    if b"\x00" in data[:4096]:
+        raise InvalidMeshError(f"{path}: not an OBJ file (binary content)")
+    v_lines = _OBJ_V.findall(data)
+    f_lines = _OBJ_F.findall(data)
+    if not v_lines:
+        raise InvalidMeshError(f"{path}: no vertices (not an OBJ mesh, or empty)")
+    if not f_lines:
+        raise InvalidMeshError(f"{path}: no faces (a point cloud is not a mesh)")
+    v = _rows(v_lines, path, "vertex", (3, 4, 6, 7))
+    colors = None
+    if v.shape[1] in (6, 7):  # x y z r g b (a common extension), w optional
+        rgb = v[:, -3:]
+        colors = np.clip(np.round(rgb * 255 if rgb.max() <= 1.0 else rgb), 0, 255).astype(np.uint8)
+    vertices = v[:, :3]
+
+    vt_lines = _OBJ_VT.findall(data)
+    uv = _rows(vt_lines, path, "texture coordinate", (1, 2, 3))[:, :2] if vt_lines else None
+
+    # Faces: corners "v", "v/vt", "v//vn" or "v/vt/vn"; polygons of any size.
+    counts = np.fromiter(map(len, map(bytes.split, f_lines)), dtype=np.int64, count=len(f_lines))
+    if counts.min() < 3:
+        raise InvalidMeshError(f"{path}: malformed face line {int(np.argmin(counts)) + 1} (fewer than 3 corners)")
+    first = f_lines[0].split()[0]
+    slashes = first.count(b"/")
+    has_vt = slashes >= 1 and b"//" not in first
+    text = b"\n".join(f_lines).replace(b"//", b"/0/") if b"//" in first else b"\n".join(f_lines)
+    numbers = _numbers(text.replace(b"/", b" "), path, "face")
+    stride = slashes + 1
+    if numbers.size != counts.sum() * stride:
+        raise InvalidMeshError(f"{path}: face corners mix index formats (v, v/vt, v//vn, v/vt/vn)")
+    corners = numbers.reshape(-1, stride)
+    faces = fan_triangulate(counts, _obj_index(corners[:, 0], len(vertices), path, "vertex"))
+    uv_faces = None
+    if has_vt and uv is not None:
+        uv_faces = fan_triangulate(counts, _obj_index(corners[:, 1], len(uv), path, "texture coordinate"))
+        if uv_faces.min() < 0 or uv_faces.max() >= len(uv):
+            raise InvalidMeshError(f"{path}: texture coordinate index out of range for {len(uv)} coordinates")
+    else:
+        uv = None
+
+    vertices, faces = mesh_arrays(vertices, faces, where=str(path))
+    texture = None
+    if uv is not None and load_texture:
+        texture = _obj_texture(path, data)
+    return MeshData(
+        vertices,
+        faces,
+        None if uv is None else uv.astype(np.float32),
+        None if uv_faces is None else uv_faces.astype(np.int32),
+        colors,
+        texture,
+    )
+
+
+def _obj_texture(path: Path, data: bytes) -> np.ndarray | None:
+    """The first ``map_Kd`` image of the OBJ's material library, if there is one."""
+    match = _OBJ_MTLLIB.search(data)
+    if not match:
+        return None
+    mtl = path.parent / match.group(1).decode("utf-8", "replace").strip()
+    if not mtl.is_file():
+        return None
+    for line in mtl.read_text(encoding="utf-8", errors="replace").splitlines():
+        parts = line.strip().split()
+        if parts and parts[0] == "map_Kd" and len(parts) > 1:
+            image = mtl.parent / parts[-1]
+            if image.is_file():
+                return read_image(image)
+    return None
+
+
+def read_image(path: Path) -> np.ndarray:
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as im:
+            im = im.convert("RGBA" if im.mode in ("RGBA", "LA", "P") else "RGB")
+            return np.asarray(im, dtype=np.uint8).copy()
+    except (UnidentifiedImageError, OSError) as exc:
+        raise InvalidMeshError(f"{path}: texture image cannot be read ({exc})") from None
+
+
+def _fmt_rows(prefix: str, rows: np.ndarray, fmt: str) -> str:
+    if len(rows) == 0:
+        return ""
+    line = prefix + " " + " ".join([fmt] * rows.shape[1]) + "\n"
+    return (line * len(rows)) % tuple(rows.ravel().tolist())
+
+
+def write_obj(path: str | Path, vertices, faces, *, uv=None, uv_faces=None, texture=None) -> None:
+    """Write one frame as OBJ (with ``vt``, a material and a PNG when textured)."""
+    path = Path(path)
+    parts = ["# written by surfanim\n"]
+    if texture is not None:
+        from PIL import Image
+
+        png = path.with_suffix(".png")
+        mtl = path.with_suffix(".mtl")
+        Image.fromarray(texture).save(png)
+        mtl.write_text(f"newmtl material0\nKd 1 1 1\nmap_Kd {png.name}\n")
+        parts.append(f"mtllib {mtl.name}\nusemtl material0\n")
+    parts.append(_fmt_rows("v", np.asarray(vertices, np.float64), "%.6g"))
+    if uv is not None:
+        parts.append(_fmt_rows("vt", np.asarray(uv, np.float64), "%.6g"))
+        uf = np.asarray(uv_faces if uv_faces is not None else faces)
+        corners = np.stack([np.asarray(faces) + 1, uf + 1], axis=-1).reshape(len(faces), 6)
+        parts.append(("f %d/%d %d/%d %d/%d\n" * len(corners)) % tuple(corners.ravel().tolist()))
+    else:
+        parts.append(_fmt_rows("f", np.asarray(faces, np.int64) + 1, "%d"))
+    path.write_text("".join(parts))
+
+
+# ---------------------------------------------------------------------------------- PLY
+_PLY_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}
+
+
+def _ply_header(data: bytes, path: Path):
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        raise InvalidMeshError(f"{path}: not a PLY file (no 'ply' magic or no end_header)")
+    nl = data.find(b"\n", end)
+    body_start = nl + 1 if nl >= 0 else len(data)
+    fmt = None
+    elements: list[dict] = []
+    for raw in data[:end].decode("ascii", "replace").splitlines()[1:]:
+        tok = raw.split()
+        if not tok or tok[0] in ("comment", "obj_info"):
+            continue
+        if tok[0] == "format":
+            fmt = tok[1]
+        elif tok[0] == "element":
+            elements.append({"name": tok[1], "count": int(tok[2]), "props": []})
+        elif tok[0] == "property" and elements:
+            try:
+                if tok[1] == "list":
+                    elements[-1]["props"].append((tok[4], _PLY_TYPES[tok[2]], _PLY_TYPES[tok[3]]))
+                else:
+                    elements[-1]["props"].append((tok[2], _PLY_TYPES[tok[1]], None))
+            except (KeyError, IndexError):
+                raise InvalidMeshError(f"{path}: malformed PLY header line {raw!r}") from None
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        raise InvalidMeshError(f"{path}: unknown PLY format {fmt!r}")
+    return fmt, elements, body_start
+
+
+def read_ply(path: str | Path) -> MeshData:
+    path = Path(path)
+    data = path.read_bytes()
+    try:
+        fmt, elements, start = _ply_header(data, path)
+    except ValueError as exc:
+        if isinstance(exc, InvalidMeshError):
+            raise
+        raise InvalidMeshError(f"{path}: malformed PLY header ({exc})") from None
+    names = [e["name"] for e in elements]
+    if "vertex" not in names:
+        raise InvalidMeshError(f"{path}: PLY has no vertex element")
+    if "face" not in names:
+        raise InvalidMeshError(f"{path}: PLY has no face element (a point cloud is not a mesh)")
+    if fmt == "ascii":
+        vert, face_counts, face_idx = _ply_ascii(data[start:], elements, path)
+    else:
+        vert, face_counts, face_idx = _ply_binary(data, start, elements, "<" if fmt.endswith("little_endian") else ">", path)
+    if face_counts.size and face_counts.min() < 3:
+        raise InvalidMeshError(f"{path}: a face has fewer than 3 corners")
+    faces = fan_triangulate(face_counts, face_idx)
+    props = vert.dtype.names
+    if not {"x", "y", "z"} <= set(props):
+        raise InvalidMeshError(f"{path}: PLY vertices have no x, y, z")
+    vertices = np.stack([vert["x"], vert["y"], vert["z"]], axis=1).astype(np.float64)
+    colors = None
+    rgb = [n for n in (("red", "green", "blue", "alpha"), ("r", "g", "b", "a")) if set(n[:3]) <= set(props)]
+    if rgb:
+        chans = [c for c in rgb[0] if c in props]
+        cols = np.stack([vert[c] for c in chans], axis=1)
+        colors = (np.clip(cols * 255, 0, 255) if cols.dtype.kind == "f" else np.clip(cols, 0, 255)).astype(np.uint8)
+    vertices, faces = mesh_arrays(vertices, faces, where=str(path))
+    return MeshData(vertices, faces, colors=colors)
+
+
+def _ply_ascii(body: bytes, elements, path: Path):
+    lines = body.split(b"\n")
+    pos = 0
+    vert = None
+    counts = np.zeros(0, np.int64)
+    corners = np.zeros(0, np.int64)
+    for el in elements:
+        block = lines[pos : pos + el["count"]]
+        if len(block) < el["count"] or (block and not block[-1].strip()):
+            raise InvalidMeshError(f"{path}: PLY is truncated in element {el['name']!r}")
+        pos += el["count"]
+        if el["name"] == "vertex":
+            if any(p[2] is not None for p in el["props"]):
+                raise InvalidMeshError(f"{path}: list properties on vertices are not supported")
+            values = _numbers(b"\n".join(block), path, "vertex")
+            if values.size != el["count"] * len(el["props"]):
+                raise InvalidMeshError(f"{path}: PLY vertex rows do not match the header")
+            dtype = np.dtype([(p[0], "f8") for p in el["props"]])
+            vert = np.zeros(el["count"], dtype)
+            table = values.reshape(el["count"], -1)
+            for i, p in enumerate(el["props"]):
+                vert[p[0]] = table[:, i]
+        elif el["name"] == "face":
+            if len(el["props"]) != 1 or el["props"][0][2] is None:
+                raise InvalidMeshError(f"{path}: PLY face element must hold one list of vertex indices")
+            values = _numbers(b"\n".join(block), path, "face").astype(np.int64)
+            counts = np.fromiter(map(len, map(bytes.split, block)), np.int64, len(block)) - 1
+            heads = np.concatenate([[0], np.cumsum(counts + 1)[:-1]])
+            if values.size != (counts + 1).sum() or np.any(values[heads] != counts):
+                raise InvalidMeshError(f"{path}: PLY face rows do not match their corner counts")
+            keep = np.ones(values.size, bool)
+            keep[heads] = False
+            corners = values[keep]
+    return vert, counts, corners
+
+
+def _ply_binary(data: bytes, start: int, elements, order: str, path: Path):
+    pos = start
+    vert = None
+    counts = np.zeros(0, np.int64)
+    corners = np.zeros(0, np.int64)
+    for el in elements:
+        lists = [p for p in el["props"] if p[2] is not None]
+        if not lists:
+            dtype = np.dtype([(p[0], order + p[1]) for p in el["props"]])
+            need = dtype.itemsize * el["count"]
+            if pos + need > len(data):
+                raise InvalidMeshError(f"{path}: PLY is truncated in element {el['name']!r}")
+            arr = np.frombuffer(data, dtype, el["count"], pos)
+            pos += need
+            if el["name"] == "vertex":
+                vert = arr
+            continue
+        if el["name"] != "face" or len(el["props"]) != 1:
+            if el["name"] in ("vertex", "face"):
+                raise InvalidMeshError(f"{path}: unsupported PLY {el['name']} layout")
+            break  # an unknown element with lists after what we need: stop reading
+        _, count_t, index_t = el["props"][0]
+        counts, corners, pos = _ply_binary_faces(data, pos, el["count"], order + count_t, order + index_t, path)
+    if vert is None:
+        raise InvalidMeshError(f"{path}: PLY vertex element could not be read")
+    return vert, counts, corners
+
+
+def _ply_binary_faces(data: bytes, pos: int, n: int, count_t: str, index_t: str, path: Path):
+    ct, it = np.dtype(count_t), np.dtype(index_t)
+    if pos + ct.itemsize > len(data) and n:
+        raise InvalidMeshError(f"{path}: PLY is truncated in element 'face'")
+    first = int(np.frombuffer(data, ct, 1, pos)[0]) if n else 3
+    # Fast path: every face has the same corner count (all triangles, or all quads).
+    rec = np.dtype([("n", ct), ("i", it, (first,))])
+    if pos + rec.itemsize * n <= len(data):
+        arr = np.frombuffer(data, rec, n, pos)
+        if np.all(arr["n"] == first):
+            return np.full(n, first, np.int64), arr["i"].reshape(-1).astype(np.int64), pos + rec.itemsize * n
+    # Mixed polygon sizes: the offsets depend on every count, so walk them (rare in captures).
+    counts = np.empty(n, np.int64)
+    chunks = []
+    for k in range(n):
+        if pos + ct.itemsize > len(data):
+            raise InvalidMeshError(f"{path}: PLY is truncated in element 'face'")
+        c = int(np.frombuffer(data, ct, 1, pos)[0])
+        pos += ct.itemsize
+        if pos + c * it.itemsize > len(data):
+            raise InvalidMeshError(f"{path}: PLY is truncated in element 'face'")
+        counts[k] = c
+        chunks.append(np.frombuffer(data, it, c, pos))
+        pos += c * it.itemsize
+    return counts, np.concatenate(chunks).astype(np.int64) if chunks else np.zeros(0, np.int64), pos
+
+
+def write_ply(path: str | Path, vertices, faces, *, colors=None) -> None:
+    """Write one frame as binary little-endian PLY."""
+    vertices = np.asarray(vertices, np.float32)
+    faces = np.asarray(faces, np.int32)
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    header = ["ply", "format binary_little_endian 1.0", "comment written by surfanim",
+              f"element vertex {len(vertices)}", "property float x", "property float y", "property float z"]
+    if colors is not None:
+        for c in "rgba"[: colors.shape[1]]:
+            name = {"r": "red", "g": "green", "b": "blue", "a": "alpha"}[c]
+            fields.append((name, "u1"))
+            header.append(f"property uchar {name}")
+    header += [f"element face {len(faces)}", "property list uchar int vertex_indices", "end_header"]
+    vrec = np.zeros(len(vertices), np.dtype(fields))
+    vrec["x"], vrec["y"], vrec["z"] = vertices.T
+    if colors is not None:
+        for i, (name, _) in enumerate(fields[3:]):
+            vrec[name] = colors[:, i]
+    frec = np.zeros(len(faces), np.dtype([("n", "u1"), ("i", "<i4", (3,))]))
+    frec["n"] = 3
+    frec["i"] = faces
+    with open(path, "wb") as fh:
+        fh.write(("\n".join(header) + "\n").encode("ascii"))
+        fh.write(vrec.tobytes())
+        fh.write(frec.tobytes())
+
+
+def read_mesh(path: str | Path, *, load_texture: bool = True) -> MeshData:
+    """Read an OBJ or PLY file; errors name the file."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    suffix = path.suffix.lower()
+    if suffix == ".obj":
+        return read_obj(path, load_texture=load_texture)
+    if suffix == ".ply":
+        return read_ply(path)
+    raise InputError(f"{path}: not a mesh file (expected {', '.join(MESH_SUFFIXES)})")

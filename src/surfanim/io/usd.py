@@ -1,0 +1,136 @@
+"""USD import and export of time-sampled meshes (needs the ``usd`` extra: usd-core)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from surfanim.errors import InputError, InvalidMeshError
+from surfanim.io.meshfile import fan_triangulate
+
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+
+
+def _pxr():
+    try:
+        from pxr import Gf, Sdf, Usd, UsdGeom, Vt  # noqa: F401
+    except ImportError:
+        raise InputError("USD support needs the 'usd' extra: pip install 'surfanim[usd]'") from None
+    import pxr
+
+    return pxr
+
+
+def read_usd(path: str | Path, *, fps: float | None = None):
+    """All meshes of a USD stage, merged, at each time sample.
+
+    Returns ``(vertices (F, V, 3) or list, faces (T, 3) or list, fps, up_axis, meters_per_unit)``.
+    Points are taken in world space (each prim's transform applied) at every time code
+    from the stage's start to its end; a mesh whose topology changes over time gives
+    per-frame lists (3D video).
+    """
+    pxr = _pxr()
+    Usd, UsdGeom = pxr.Usd, pxr.UsdGeom
+    path = Path(path)
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as exc:  # pxr raises Tf errors of its own type
+        raise InvalidMeshError(f"{path}: not a readable USD file ({str(exc).splitlines()[0][:200]})") from None
+    if stage is None:
+        raise InvalidMeshError(f"{path}: not a readable USD file")
+    meshes = [UsdGeom.Mesh(p) for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+    if not meshes:
+        raise InvalidMeshError(f"{path}: no meshes in the USD stage")
+    tps = stage.GetTimeCodesPerSecond() or 24.0
+    start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+    sampled = sorted({t for m in meshes for t in m.GetPointsAttr().GetTimeSamples()})
+    if sampled:
+        start, end = (start, end) if end > start else (sampled[0], sampled[-1])
+        step = tps / fps if fps else 1.0
+        times = np.arange(start, end + 1e-9, step)
+    else:
+        times = np.array([Usd.TimeCode.Default()])
+    out_fps = fps or tps
+    cache = UsdGeom.XformCache()
+    frames_v, frames_f = [], []
+    for t in times:
+        code = Usd.TimeCode(float(t)) if sampled else Usd.TimeCode.Default()
+        cache.SetTime(code)
+        vs, fs, offset = [], [], 0
+        for m in meshes:
+            pts = m.GetPointsAttr().Get(code)
+            counts = m.GetFaceVertexCountsAttr().Get(code)
+            idx = m.GetFaceVertexIndicesAttr().Get(code)
+            if pts is None or counts is None or idx is None or len(pts) == 0:
+                continue
+            p = np.asarray(pts, dtype=np.float64)
+            xf = np.asarray(cache.GetLocalToWorldTransform(m.GetPrim()), dtype=np.float64)  # row-vector convention
+            p = p @ xf[:3, :3] + xf[3, :3]
+            counts = np.asarray(counts, dtype=np.int64)
+            if counts.size == 0 or counts.min() < 3:
+                raise InvalidMeshError(f"{path}: mesh {m.GetPath()} has faces with fewer than 3 corners")
+            tri = fan_triangulate(counts, np.asarray(idx, dtype=np.int64))
+            if m.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+                tri = tri[:, [0, 2, 1]]
+            vs.append(p)
+            fs.append(tri + offset)
+            offset += len(p)
+        if not vs:
+            raise InvalidMeshError(f"{path}: no mesh points at time {t}")
+        frames_v.append(np.concatenate(vs))
+        frames_f.append(np.concatenate(fs))
+    up = UsdGeom.GetStageUpAxis(stage).lower()
+    mpu = UsdGeom.GetStageMetersPerUnit(stage) or 1.0
+    same = all(f.shape == frames_f[0].shape and np.array_equal(f, frames_f[0]) for f in frames_f)
+    if same:
+        return np.stack(frames_v), frames_f[0], out_fps, up, mpu
+    return frames_v, frames_f, out_fps, up, mpu
+
+
+def write_usd(path: str | Path, seq) -> None:
+    """Write a sequence as one ``UsdGeom.Mesh`` with time-sampled points (y up, metres)."""
+    pxr = _pxr()
+    Usd, UsdGeom, Vt, Sdf = pxr.Usd, pxr.UsdGeom, pxr.Vt, pxr.Sdf
+    path = Path(path)
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(seq.fps)
+    stage.SetFramesPerSecond(seq.fps)
+    stage.SetStartTimeCode(0)
+    stage.SetEndTimeCode(seq.n_frames - 1)
+    root = UsdGeom.Xform.Define(stage, "/Character")
+    stage.SetDefaultPrim(root.GetPrim())
+    prim_name = "".join(c if c.isalnum() else "_" for c in seq.name).lstrip("0123456789_") or "mesh"
+    mesh = UsdGeom.Mesh.Define(stage, f"/Character/{prim_name}")
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    points = mesh.CreatePointsAttr()
+    counts = mesh.CreateFaceVertexCountsAttr()
+    indices = mesh.CreateFaceVertexIndicesAttr()
+    extent = mesh.CreateExtentAttr()
+    if seq.consistent_topology:
+        counts.Set(Vt.IntArray.FromNumpy(np.full(seq.n_faces, 3, np.int32)))
+        indices.Set(Vt.IntArray.FromNumpy(seq.faces.reshape(-1)))
+    for i in range(seq.n_frames):
+        v = seq.frame_vertices(i)
+        code = Usd.TimeCode(i)
+        points.Set(Vt.Vec3fArray.FromNumpy(v), code)
+        extent.Set(Vt.Vec3fArray.FromNumpy(np.stack([v.min(0), v.max(0)])), code)
+        if not seq.consistent_topology:
+            f = seq.frame_faces(i)
+            counts.Set(Vt.IntArray.FromNumpy(np.full(len(f), 3, np.int32)), code)
+            indices.Set(Vt.IntArray.FromNumpy(f.reshape(-1)), code)
+    if seq.uv is not None:
+        api = UsdGeom.PrimvarsAPI(mesh)
+        if seq.uv_faces is not None:
+            st = api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
+            st.Set(Vt.Vec2fArray.FromNumpy(seq.uv))
+            st.SetIndices(Vt.IntArray.FromNumpy(seq.uv_faces.reshape(-1)))
+        else:
+            st = api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
+            st.Set(Vt.Vec2fArray.FromNumpy(seq.uv))
+    if seq.colors is not None and seq.consistent_topology:
+        col = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex)
+        col.Set(Vt.Vec3fArray.FromNumpy((seq.colors[:, :3] / 255.0).astype(np.float32)))
+    stage.GetRootLayer().Save()

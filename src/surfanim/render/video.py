@@ -1,0 +1,129 @@
+"""Rendering a sequence to an H.264 MP4 (and PNG frames)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from surfanim.errors import InputError, RenderError
+from surfanim.render.camera import CameraMode, camera_path
+
+
+class VideoWriter:
+    """H.264 (yuv420p) MP4 through the ffmpeg binary that ships with imageio-ffmpeg.
+
+    Written to a temporary file beside the target and renamed on :meth:`close`, so a failed
+    render leaves no half-written video.
+    """
+
+    def __init__(self, path: str | Path, width: int, height: int, fps: float, *, quality: int = 20):
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            raise RenderError("video output needs the 'render' extra: pip install 'surfanim[render]'") from None
+        if width % 2 or height % 2:
+            raise InputError(f"video size must be even, got {width}x{height}")
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".mp4", prefix=".partial-", dir=self.path.parent)
+        os.close(fd)
+        self._tmp = Path(tmp)
+        self._gen = imageio_ffmpeg.write_frames(
+            str(self._tmp), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
+            quality=None, macro_block_size=2, output_params=["-crf", str(quality), "-preset", "fast", "-movflags", "+faststart"],
+            ffmpeg_log_level="error",
+        )
+        self._gen.send(None)
+        self.frames = 0
+
+    def write(self, image: np.ndarray) -> None:
+        self._gen.send(np.ascontiguousarray(image))
+        self.frames += 1
+
+    def close(self) -> Path:
+        self._gen.close()
+        os.replace(self._tmp, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        try:
+            self._gen.close()
+        except Exception:  # ffmpeg may already be gone; we are cleaning up
+            pass
+        self._tmp.unlink(missing_ok=True)
+
+
+def render_sequence(
+    seq,
+    out: str | Path | None,
+    *,
+    width: int = 640,
+    height: int = 480,
+    camera: CameraMode = "follow",
+    frames_dir: str | Path | None = None,
+    renderer=None,
+    progress=None,
+) -> dict:
+    """Render ``seq`` to ``out`` (MP4) and/or PNG frames in ``frames_dir``.
+
+    Returns a dict with the frame count, seconds spent and frames per second.
+    """
+    import time
+
+    from surfanim.render.gl import OffscreenRenderer
+
+    if camera not in ("follow", "fixed", "orbit"):
+        raise InputError(f"--camera must be follow, fixed or orbit, not {camera!r}")
+    own = renderer is None
+    r = renderer or OffscreenRenderer(width, height)
+    r.set_texture(seq.texture)
+    eyes, targets = camera_path(seq.centroids(), seq.bounds(), mode=camera, aspect=r.width / r.height, fps=seq.fps)
+    writer = VideoWriter(out, r.width, r.height, seq.fps) if out is not None else None
+    frames_tmp = None
+    if frames_dir is not None:
+        frames_dir = Path(frames_dir)
+        frames_dir.parent.mkdir(parents=True, exist_ok=True)
+        frames_tmp = Path(tempfile.mkdtemp(prefix=".partial-frames-", dir=frames_dir.parent))
+    start = time.perf_counter()
+    try:
+        from PIL import Image
+
+        for i in range(seq.n_frames):
+            img = r.render(seq.frame_vertices(i), seq.frame_faces(i), eyes[i], targets[i],
+                           colors=seq.frame_colors(i), uv=seq.uv, uv_faces=seq.uv_faces)
+            if writer is not None:
+                writer.write(img)
+            if frames_tmp is not None:
+                Image.fromarray(img).save(frames_tmp / f"frame_{i:05d}.png", compress_level=1)
+            if progress is not None:
+                progress(i + 1, seq.n_frames)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        if frames_tmp is not None:
+            shutil.rmtree(frames_tmp, ignore_errors=True)
+        raise
+    finally:
+        if own:
+            r.release()
+    elapsed = time.perf_counter() - start
+    if writer is not None:
+        writer.close()
+    if frames_tmp is not None:
+        if frames_dir.exists():
+            shutil.rmtree(frames_dir)
+        os.replace(frames_tmp, frames_dir)
+    return {"frames": seq.n_frames, "seconds": elapsed, "fps": seq.n_frames / elapsed if elapsed > 0 else float("inf")}
+
+
+def render_still(seq, frame: int, renderer, *, camera: CameraMode = "follow") -> np.ndarray:
+    """One frame of ``seq`` as seen by the camera path of the whole sequence."""
+    renderer.set_texture(seq.texture)
+    eyes, targets = camera_path(seq.centroids(), seq.bounds(), mode=camera,
+                                aspect=renderer.width / renderer.height, fps=seq.fps)
+    return renderer.render(seq.frame_vertices(frame), seq.frame_faces(frame), eyes[frame], targets[frame],
+                           colors=seq.frame_colors(frame), uv=seq.uv, uv_faces=seq.uv_faces)

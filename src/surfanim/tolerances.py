@@ -1,0 +1,19 @@
+"""Defaults and tolerances, documented once (like trimesh's ``tol``)."""
+
+#: Frames per second when a source does not say (the chapter's capture rate).
+DEFAULT_FPS = 25.0
+
+#: Canonical units and orientation of a database: metres, y up, ground at y = 0.
+UNITS = "m"
+UP_AXIS = "y"
+
+#: Two frames "share connectivity" only if their face arrays are identical.
+#: Vertex positions of a capture are float32; coordinates beyond this magnitude
+#: (metres) are treated as corrupt rather than as a very large performer.
+MAX_ABS_COORDINATE = 1.0e6
+
+#: Chunk size of frames along the time axis in the store: one chunk holds this many frames.
+STORE_FRAME_CHUNK = 16
+
+#: Seconds a writer waits for another process's lock on a store before giving up.
+STORE_LOCK_TIMEOUT = 30.0

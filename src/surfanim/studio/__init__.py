@@ -1,0 +1,100 @@
+"""The built-in capture studio: a synthetic performer with exact ground truth.
+
+``build_studio()`` makes the character (one watertight, textured, skinned surface with a
+skirt that swings), performs the motion library with it, and returns a
+:class:`~surfanim.data.database.Database` whose metadata holds every motion's ground truth.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from surfanim.data.database import Database
+from surfanim.data.sequence import MeshSequence
+
+
+def perform(character, motion, fps: float) -> np.ndarray:
+    """Vertices ``(F, V, 3) float32`` of ``character`` performing ``motion``."""
+    from surfanim.studio.skeleton import bone_frames, joint_positions
+    from surfanim.studio.skinning import linear_blend_skinning, skirt_offsets
+
+    joints, axes = joint_positions(motion.pose)
+    rotations, origins = bone_frames(joints, axes)
+    verts = linear_blend_skinning(character.vertices, character.bone_index, character.bone_weight, rotations, origins)
+    lag = skirt_offsets(motion.pose["pelvis"], fps)
+    amount = character.skirt ** 1.5
+    verts += (amount[None, :, None] * lag[:, None, :]).astype(np.float32)
+    return verts
+
+
+def remesh_frame(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generator, fraction: float = 0.35):
+    """An independent triangulation of one frame's surface (for the 3D-video path).
+
+    A random subset of faces is split at a random interior point (the surface is unchanged,
+    the connectivity and vertex count are not), then vertex order is shuffled, as if the
+    frame had been reconstructed on its own.
+    """
+    T = len(faces)
+    pick = rng.random(T) < fraction
+    bary = rng.dirichlet((2.0, 2.0, 2.0), size=int(pick.sum()))
+    new_pts = np.einsum("tk,tkc->tc", bary, vertices[faces[pick]])
+    new_idx = len(vertices) + np.arange(len(new_pts))
+    f = faces[pick]
+    split = np.concatenate([
+        np.stack([f[:, 0], f[:, 1], new_idx], 1),
+        np.stack([f[:, 1], f[:, 2], new_idx], 1),
+        np.stack([f[:, 2], f[:, 0], new_idx], 1),
+    ])
+    all_v = np.concatenate([vertices, new_pts.astype(np.float32)])
+    all_f = np.concatenate([faces[~pick], split])
+    perm = rng.permutation(len(all_v))
+    inverse = np.empty_like(perm)
+    inverse[perm] = np.arange(len(perm))
+    return all_v[perm], inverse[all_f].astype(np.int32)
+
+
+def build_studio(*, n_vertices: int = 10000, seed: int = 0, remesh: bool = False, fps: float = 25.0,
+                 motions: list[str] | None = None, progress=None) -> Database:
+    """Generate the studio database.
+
+    n_vertices : approximate vertex count of the character (2,000 to 60,000)
+    remesh : give every frame its own triangulation (3D video) instead of one mesh (4D video)
+    motions : names of the motions to perform (default: the whole library)
+    progress : optional callable ``progress(name)`` after each motion
+    """
+    from surfanim.studio.character import build_character
+    from surfanim.studio.motions import motion_library
+
+    character = build_character(n_vertices)
+    library = motion_library(fps)
+    if motions is not None:
+        known = {m.name for m in library}
+        unknown = [m for m in motions if m not in known]
+        if unknown:
+            raise ValueError(f"unknown studio motion {unknown[0]!r} (known: {', '.join(sorted(known))})")
+        library = [m for m in library if m.name in motions]
+    rng = np.random.default_rng(seed)
+    sequences = []
+    for motion in library:
+        verts = perform(character, motion, fps)
+        truth = dict(motion.truth)
+        if remesh:
+            frames = [remesh_frame(v, character.faces, rng) for v in verts]
+            seq = MeshSequence(motion.name, [v for v, _ in frames], [f for _, f in frames], fps=fps,
+                               metadata={"ground_truth": truth, "source": "surfanim studio", "remeshed": True})
+        else:
+            seq = MeshSequence(motion.name, verts, character.faces, fps=fps, uv=character.uv,
+                               uv_faces=character.uv_faces, texture=character.texture,
+                               metadata={"ground_truth": truth, "source": "surfanim studio"})
+        sequences.append(seq)
+        if progress is not None:
+            progress(motion.name)
+    meta = {
+        "studio": {
+            "seed": seed, "vertices": int(len(character.vertices)), "faces": int(len(character.faces)),
+            "remesh": remesh, "fps": fps, "height_m": float(character.vertices[:, 1].max()),
+            "motions": [m.name for m in library],
+        },
+        "ground_truth": {s.name: s.metadata["ground_truth"] for s in sequences},
+    }
+    return Database(sequences, metadata=meta)

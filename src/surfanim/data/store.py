@@ -184,6 +184,12 @@ class Store:
         raise KeyError(f"no sequence {name!r} in {self.path} (known: {known})")
 
     @property
+    def shared_topology(self) -> bool:
+        """Every sequence is 4D video with one and the same connectivity."""
+        tops = [e.get("topology") for e in self._manifest["sequences"]]
+        return bool(tops) and None not in tops and len(set(tops)) == 1
+
+    @property
     def content_hash(self) -> str:
         """Hash of all sequences' content hashes, in order: the input key of derived data."""
         return combine(e["hash"] for e in self._manifest["sequences"])
@@ -383,7 +389,17 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def topology_hash(seq: MeshSequence) -> str | None:
+    """Hash of a 4D sequence's connectivity (None for 3D video): equal hashes mean the
+    sequences can be blended with one another."""
+    from surfanim.data.hashing import hash_arrays
+
+    return hash_arrays([seq.n_vertices, seq.faces]) if seq.consistent_topology else None
+
+
 def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:
+    """The manifest entry: enough to answer ``info`` without reading any array."""
+    bounds = seq.bounds()
     return {
         "name": seq.name,
         "path": rel,
@@ -392,7 +408,13 @@ def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:
         "vertices": seq.n_vertices,
         "faces": seq.n_faces,
         "fps": seq.fps,
+        "duration": seq.duration,
         "consistent_topology": seq.consistent_topology,
+        "topology": topology_hash(seq),
+        "bounds": bounds.round(6).tolist(),
+        "distance": round(seq.distance_travelled(), 6),
+        "textured": seq.texture is not None,
+        "colors": seq.colors is not None,
     }
 
 

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import struct
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -14,38 +17,52 @@ from surfanim.io.meshfile import write_obj, write_ply
 
 def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=None) -> Path:
     """Write ``seq`` to ``out``: ``.usd``/``.usdc``/``.usda``, ``.glb``, or a folder
-    (``fmt`` ``obj`` or ``ply``, one file per frame)."""
+    (``fmt`` ``obj`` or ``ply``, one file per frame).
+
+    Output is written beside the target under a temporary name and moved into place when
+    complete, so a failure leaves nothing half-written at ``out``.
+    """
     out = Path(out)
     suffix = out.suffix.lower()
-    if suffix in (".usd", ".usdc", ".usda"):
-        from surfanim.io.usd import write_usd
-
-        out.parent.mkdir(parents=True, exist_ok=True)
-        write_usd(out, seq)
-    elif suffix == ".glb":
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_bytes(glb_bytes(seq))
-    elif suffix == "":
-        fmt = fmt or "obj"
-        if fmt not in ("obj", "ply"):
-            raise InputError(f"--format must be obj or ply, not {fmt!r}")
-        out.mkdir(parents=True, exist_ok=True)
-        stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in seq.name)
-        for i in range(seq.n_frames):
-            f = out / f"{stem}_{i:04d}.{fmt}"
-            if fmt == "obj":
-                write_obj(f, seq.frame_vertices(i), seq.frame_faces(i), uv=seq.uv, uv_faces=seq.uv_faces,
-                          texture=seq.texture if i == 0 else None)
-                if seq.texture is not None and i > 0:  # every frame points at the first frame's material
-                    text = f.read_text().replace(f"mtllib {f.stem}.mtl", f"mtllib {stem}_0000.mtl")
-                    f.write_text(text)
-            else:
-                write_ply(f, seq.frame_vertices(i), seq.frame_faces(i), colors=seq.frame_colors(i))
-            if progress is not None:
-                progress(i + 1, seq.n_frames)
-    else:
+    if suffix not in ("", ".usd", ".usdc", ".usda", ".glb"):
         raise InputError(f"{out}: output must end in .usd, .usdc, .usda or .glb, or be a folder")
+    if suffix == "" and (fmt or "obj") not in ("obj", "ply"):
+        raise InputError(f"--format must be obj or ply, not {fmt!r}")
+    if suffix == "" and out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise InputError(f"{out}: exists and is not an empty folder; choose a new output folder")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".partial-{uuid.uuid4().hex[:10]}-{out.name}"
+    try:
+        if suffix in (".usd", ".usdc", ".usda"):
+            from surfanim.io.usd import write_usd
+
+            write_usd(tmp, seq)
+        elif suffix == ".glb":
+            tmp.write_bytes(glb_bytes(seq))
+        else:
+            _write_frames(seq, tmp, fmt or "obj", progress)
+        if suffix == "" and out.exists():
+            out.rmdir()  # empty, checked above
+        os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp) if tmp.is_dir() else tmp.unlink()
     return out
+
+
+def _write_frames(seq, folder: Path, fmt: str, progress) -> None:
+    folder.mkdir()
+    stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in seq.name)
+    for i in range(seq.n_frames):
+        f = folder / f"{stem}_{i:04d}.{fmt}"
+        if fmt == "obj":
+            write_obj(f, seq.frame_vertices(i), seq.frame_faces(i), uv=seq.uv, uv_faces=seq.uv_faces,
+                      texture=seq.texture if i == 0 else None,
+                      material=f"{stem}_0000" if seq.texture is not None else None)
+        else:
+            write_ply(f, seq.frame_vertices(i), seq.frame_faces(i), colors=seq.frame_colors(i))
+        if progress is not None:
+            progress(i + 1, seq.n_frames)
 
 
 class _GlbBuilder:

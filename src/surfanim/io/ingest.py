@@ -21,7 +21,7 @@ import numpy as np
 
 from surfanim.data.geometry import up_axis_matrix
 from surfanim.data.sequence import MeshSequence
-from surfanim.errors import InputError, InvalidMeshError
+from surfanim.errors import InputError, InvalidMeshError, TopologyMismatchError
 from surfanim.io.meshfile import MESH_SUFFIXES, read_mesh
 from surfanim.io.usd import USD_SUFFIXES
 from surfanim.tolerances import DEFAULT_FPS
@@ -46,7 +46,18 @@ def _transform(vertices, up: str, scale: float):
     return (vertices.astype(np.float64) @ m.T).astype(np.float32)
 
 
-def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: float,
+TOPOLOGY_MODES = ("consistent", "per-frame", "auto")
+
+
+def _topology_error(where: str, first: str, other: str, same_count: bool) -> TopologyMismatchError:
+    what = "the same vertex count but a different connectivity" if same_count else "a different vertex count"
+    return TopologyMismatchError(
+        f"{where}: {other} has {what} than {first}, so this is not 4D video (one mesh tracked over time); "
+        "if every frame was reconstructed on its own (3D video), ingest with --topology per-frame"
+    )
+
+
+def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: float, topology: str = "consistent",
                 progress: Callable[[int, int], None] | None = None) -> MeshSequence:
     files = mesh_files(folder)
     if not files:
@@ -60,7 +71,11 @@ def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: f
     same_faces = all(np.array_equal(m.faces, first.faces) for m in frames[1:])
     same_count = all(len(m.vertices) == len(first.vertices) for m in frames[1:])
     meta = {"source": str(folder), "files": [f.name for f in files[:1]] + ([files[-1].name] if len(files) > 1 else [])}
-    if same_faces:
+    if not same_faces and topology == "consistent":
+        differ = next(i for i, m in enumerate(frames) if not np.array_equal(m.faces, first.faces))
+        raise _topology_error(str(folder), files[0].name, files[differ].name,
+                              len(frames[differ].vertices) == len(first.vertices))
+    if same_faces and topology != "per-frame":
         vertices = np.stack([m.vertices for m in frames])
         uv, uv_faces, texture = first.uv, first.uv_faces, first.texture
         colors = first.colors if all(m.colors is not None and np.array_equal(m.colors, first.colors) for m in frames) else None
@@ -68,7 +83,7 @@ def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: f
             meta["note"] = "per-frame vertex colours differ; the 4D sequence keeps none"
         return MeshSequence(name or folder.name, _transform(vertices, up, scale), first.faces, fps=fps,
                             uv=uv, uv_faces=uv_faces, texture=texture, colors=colors, metadata=meta)
-    if same_count:
+    if same_count and not same_faces:
         # Same vertex count but different connectivity: independent reconstructions, not 4D video.
         differ = next(i for i, m in enumerate(frames) if not np.array_equal(m.faces, first.faces))
         meta["topology_note"] = (
@@ -99,18 +114,31 @@ def read_gltf(path: Path, *, name: str | None, fps: float, up: str, scale: float
     return out
 
 
-def read_usd_source(path: Path, *, name: str | None, fps: float | None, up: str | None, scale: float) -> MeshSequence:
+def read_usd_source(path: Path, *, name: str | None, fps: float | None, up: str | None, scale: float,
+                    topology: str = "consistent") -> MeshSequence:
     from surfanim.io.usd import read_usd
 
     vertices, faces, out_fps, stage_up, mpu = read_usd(path, fps=fps)
+    if isinstance(vertices, list) and topology == "consistent":
+        raise TopologyMismatchError(
+            f"{path}: the mesh topology changes over time, so this is not 4D video; "
+            "if every frame was reconstructed on its own (3D video), ingest with --topology per-frame"
+        )
     return MeshSequence(name or path.stem, _transform(vertices, up or stage_up, scale * mpu), faces, fps=out_fps,
                         metadata={"source": str(path)})
 
 
 def read_source(src: str | Path, *, name: str | None = None, fps: float | None = None, up: str | None = None,
-                scale: float = 1.0, progress=None) -> list[MeshSequence]:
-    """Read one capture source into sequences (see the module docstring for the kinds)."""
+                scale: float = 1.0, topology: str = "consistent", progress=None) -> list[MeshSequence]:
+    """Read one capture source into sequences (see the module docstring for the kinds).
+
+    topology : ``"consistent"`` (4D video: every frame must share one connectivity, else a
+        :class:`TopologyMismatchError` naming the first frame that differs), ``"per-frame"``
+        (3D video: keep each frame's own mesh) or ``"auto"`` (whichever the data is).
+    """
     path = Path(src)
+    if topology not in TOPOLOGY_MODES:
+        raise InputError(f"--topology must be one of {', '.join(TOPOLOGY_MODES)}, not {topology!r}")
     if not path.exists():
         raise InputError(f"{path}: no such file or folder")
     if not (np.isfinite(scale) and scale > 0):
@@ -120,12 +148,13 @@ def read_source(src: str | Path, *, name: str | None = None, fps: float | None =
     if up is not None and up not in ("x", "y", "z"):
         raise InputError(f"--up must be x, y or z, got {up!r}")
     if path.is_dir():
-        return [read_folder(path, name=name, fps=fps or DEFAULT_FPS, up=up or "y", scale=scale, progress=progress)]
+        return [read_folder(path, name=name, fps=fps or DEFAULT_FPS, up=up or "y", scale=scale, topology=topology,
+                            progress=progress)]
     suffix = path.suffix.lower()
     if suffix in GLTF_SUFFIXES:
         return read_gltf(path, name=name, fps=fps or DEFAULT_FPS, up=up or "y", scale=scale)
     if suffix in USD_SUFFIXES:
-        return [read_usd_source(path, name=name, fps=fps, up=up, scale=scale)]
+        return [read_usd_source(path, name=name, fps=fps, up=up, scale=scale, topology=topology)]
     if suffix in MESH_SUFFIXES:
         m = read_mesh(path)
         return [MeshSequence(name or path.stem, _transform(m.vertices[None], up or "y", scale), m.faces,

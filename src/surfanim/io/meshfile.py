@@ -188,18 +188,24 @@ def _fmt_rows(prefix: str, rows: np.ndarray, fmt: str) -> str:
     return (line * len(rows)) % tuple(rows.ravel().tolist())
 
 
-def write_obj(path: str | Path, vertices, faces, *, uv=None, uv_faces=None, texture=None) -> None:
-    """Write one frame as OBJ (with ``vt``, a material and a PNG when textured)."""
+def write_obj(path: str | Path, vertices, faces, *, uv=None, uv_faces=None, texture=None,
+              material: str | None = None) -> None:
+    """Write one frame as OBJ, with ``vt`` when there are uvs.
+
+    ``texture`` writes ``<stem>.mtl`` and ``<stem>.png`` beside the file; ``material`` names
+    the stem of an existing material library to refer to instead (frames of a sequence share
+    one texture).
+    """
     path = Path(path)
     parts = ["# written by surfanim\n"]
     if texture is not None:
         from PIL import Image
 
-        png = path.with_suffix(".png")
-        mtl = path.with_suffix(".mtl")
-        Image.fromarray(texture).save(png)
-        mtl.write_text(f"newmtl material0\nKd 1 1 1\nmap_Kd {png.name}\n")
-        parts.append(f"mtllib {mtl.name}\nusemtl material0\n")
+        Image.fromarray(texture).save(path.with_suffix(".png"))
+        path.with_suffix(".mtl").write_text(f"newmtl material0\nKd 1 1 1\nmap_Kd {path.stem}.png\n")
+        material = path.stem
+    if material is not None:
+        parts.append(f"mtllib {material}.mtl\nusemtl material0\n")
     parts.append(_fmt_rows("v", np.asarray(vertices, np.float64), "%.6g"))
     if uv is not None:
         parts.append(_fmt_rows("vt", np.asarray(uv, np.float64), "%.6g"))
@@ -301,7 +307,7 @@ def _ply_ascii(body: bytes, elements, path: Path):
             values = _numbers(b"\n".join(block), path, "vertex")
             if values.size != el["count"] * len(el["props"]):
                 raise InvalidMeshError(f"{path}: PLY vertex rows do not match the header")
-            dtype = np.dtype([(p[0], "f8") for p in el["props"]])
+            dtype = np.dtype([(p[0], p[1]) for p in el["props"]])  # declared types: uchar colours stay 0..255
             vert = np.zeros(el["count"], dtype)
             table = values.reshape(el["count"], -1)
             for i, p in enumerate(el["props"]):

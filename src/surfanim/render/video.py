@@ -120,10 +120,10 @@ def render_sequence(
     return {"frames": seq.n_frames, "seconds": elapsed, "fps": seq.n_frames / elapsed if elapsed > 0 else float("inf")}
 
 
-def render_still(seq, frame: int, renderer, *, camera: CameraMode = "follow") -> np.ndarray:
-    """One frame of ``seq`` as seen by the camera path of the whole sequence."""
+def render_stills(seq, frames, renderer, *, camera: CameraMode = "follow") -> list[np.ndarray]:
+    """Frames ``frames`` of ``seq`` as seen by the camera path of the whole sequence."""
     renderer.set_texture(seq.texture)
     eyes, targets = camera_path(seq.centroids(), seq.bounds(), mode=camera,
                                 aspect=renderer.width / renderer.height, fps=seq.fps)
-    return renderer.render(seq.frame_vertices(frame), seq.frame_faces(frame), eyes[frame], targets[frame],
-                           colors=seq.frame_colors(frame), uv=seq.uv, uv_faces=seq.uv_faces)
+    return [renderer.render(seq.frame_vertices(f), seq.frame_faces(f), eyes[f], targets[f],
+                            colors=seq.frame_colors(f), uv=seq.uv, uv_faces=seq.uv_faces) for f in frames]

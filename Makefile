@@ -1,0 +1,32 @@
+# surfanim: `make demo` runs the whole pipeline on the built-in studio; `make test` runs the suite.
+# Both create the virtual environment and install what they need (system packages included).
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV ?= .venv
+BIN := $(VENV)/bin
+OUT ?= out/demo
+
+.PHONY: demo test bench system-deps clean
+
+$(BIN)/.installed: pyproject.toml
+	bash scripts/system-deps.sh
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[all,test]'
+	touch $@
+
+system-deps:
+	bash scripts/system-deps.sh
+
+demo: $(BIN)/.installed
+	$(BIN)/surfanim demo -o $(OUT)
+
+test: $(BIN)/.installed
+	$(BIN)/python -m pytest
+
+bench: $(BIN)/.installed
+	$(BIN)/python benchmarks/bench_ingest.py
+	$(BIN)/python benchmarks/bench_render.py
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

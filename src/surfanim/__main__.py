@@ -1,0 +1,5 @@
+import sys
+
+from surfanim.cli import main
+
+sys.exit(main())

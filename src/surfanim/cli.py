@@ -1,0 +1,272 @@
+"""The ``surfanim`` command.
+
+Every subcommand turns a :class:`~surfanim.errors.SurfanimError` into one line on stderr
+and exit status 2; ``--verbose`` shows the traceback as well.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from surfanim.errors import InputError, SurfanimError
+
+EXIT_ERROR = 2
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def _even_size(text: str) -> int:
+    value = _positive_int(text)
+    if value % 2 or value < 16:
+        raise argparse.ArgumentTypeError(f"must be an even number of pixels >= 16 (H.264), got {text}")
+    return value
+
+
+# ----------------------------------------------------------------------------- commands
+def cmd_studio(args) -> int:
+    from surfanim.data.store import Store, save_database
+    from surfanim.progress import bar
+    from surfanim.studio import build_studio
+
+    out = Path(args.output)
+    if Store.exists(out) and not args.replace:
+        raise InputError(f"{out}: a database store already exists (use --replace to overwrite its sequences)")
+    if not 2000 <= args.vertices <= 60000:
+        raise InputError(f"--vertices must be between 2000 and 60000, got {args.vertices}")
+    start = time.perf_counter()
+    with bar(14, "studio", unit="motion") as step:
+        db = build_studio(n_vertices=args.vertices, seed=args.seed, remesh=args.remesh, fps=args.fps, progress=step)
+    with bar(len(db), "writing", unit="seq") as step:
+        save_database(db, out)
+    print(f"studio: {len(db)} motions, {db.n_frames} frames, {db.metadata['studio']['vertices']} vertices "
+          f"({'3D video, remeshed' if args.remesh else '4D video'}) -> {out} in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def cmd_ingest(args) -> int:
+    from surfanim.data.store import Store
+    from surfanim.io.ingest import read_source
+    from surfanim.progress import bar
+
+    if args.name and len(args.sources) > 1:
+        raise InputError("--name applies to a single source; ingest several sources without it")
+    sequences = []
+    for src in args.sources:  # read and validate everything before writing anything
+        with bar(None, f"reading {Path(src).name}") as step:
+            sequences += read_source(src, name=args.name, fps=args.fps, up=args.up, scale=args.scale,
+                                     topology=args.topology, progress=step)
+    names = [s.name for s in sequences]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise InputError(f"two sources give the sequence name {dupes[0]!r}; ingest them separately with --name")
+    store = Store.open_or_create(args.output)
+    store.write_sequences(sequences, replace=args.replace)
+    for s in sequences:
+        kind = "4D video" if s.consistent_topology else "3D video (per-frame topology)"
+        note = s.metadata.get("topology_note")
+        print(f"{s.name}: {s.n_frames} frames, {s.n_vertices} vertices, {s.n_faces} faces, {kind}"
+              + (f" [{note}]" if note else ""))
+    print(f"-> {args.output} ({len(store.sequence_names)} sequences)")
+    return 0
+
+
+def info_dict(store) -> dict:
+    seqs = []
+    for e in store.manifest["sequences"]:
+        seqs.append({
+            "name": e["name"], "frames": e["frames"], "vertices": e["vertices"], "faces": e["faces"],
+            "fps": e["fps"], "consistent_topology": e["consistent_topology"], "duration": e["duration"],
+            "bounds": e["bounds"], "distance": e["distance"], "textured": e.get("textured", False),
+        })
+    m = store.manifest
+    return {
+        "path": str(store.path), "units": m.get("units"), "up_axis": m.get("up_axis"),
+        "shared_topology": store.shared_topology, "frames": sum(s["frames"] for s in seqs),
+        "sequences": seqs, "derived": sorted(m.get("derived", {})),
+    }
+
+
+def cmd_info(args) -> int:
+    from surfanim.data.store import Store
+
+    store = Store.open(args.database)
+    info = info_dict(store)
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(f"{info['path']}: {len(info['sequences'])} sequences, {info['frames']} frames, "
+          f"units {info['units']}, {info['up_axis']} up, shared topology: {'yes' if info['shared_topology'] else 'no'}")
+    header = f"{'sequence':24s} {'frames':>6s} {'verts':>7s} {'faces':>7s} {'fps':>5s} {'secs':>6s} {'dist m':>7s}  topology  bounds (m)"
+    print(header)
+    for s in info["sequences"]:
+        lo, hi = s["bounds"]
+        print(f"{s['name'][:24]:24s} {s['frames']:6d} {s['vertices']:7d} {s['faces']:7d} {s['fps']:5g} {s['duration']:6.2f} "
+              f"{s['distance']:7.2f}  {'4D' if s['consistent_topology'] else '3D':8s}  "
+              f"[{lo[0]:.2f} {lo[1]:.2f} {lo[2]:.2f}]..[{hi[0]:.2f} {hi[1]:.2f} {hi[2]:.2f}]")
+    return 0
+
+
+def _load_one(database: str, name: str):
+    from surfanim.data.store import Store
+
+    store = Store.open(database)
+    if name not in store.sequence_names:
+        known = ", ".join(store.sequence_names) or "none"
+        raise InputError(f"--sequence {name!r} is not in {database} (known: {known})")
+    return store.load_sequence(name)
+
+
+def cmd_export(args) -> int:
+    from surfanim.io.export import export_sequence
+    from surfanim.progress import bar
+
+    seq = _load_one(args.database, args.sequence)
+    with bar(seq.n_frames, "export") as step:
+        out = export_sequence(seq, args.output, fmt=args.format, progress=step)
+    print(f"{seq.name}: {seq.n_frames} frames -> {out}")
+    return 0
+
+
+def cmd_render(args) -> int:
+    from surfanim.progress import bar
+    from surfanim.render.video import render_sequence
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".mp4":
+        raise InputError(f"{out}: output must be an .mp4 file")
+    seq = _load_one(args.database, args.sequence)
+    with bar(seq.n_frames, "render") as step:
+        stats = render_sequence(seq, out, width=args.width, height=args.height, camera=args.camera,
+                                frames_dir=args.frames_dir, progress=step)
+    print(f"{seq.name}: {stats['frames']} frames at {args.width}x{args.height} -> {out} ({stats['fps']:.1f} frames/s)")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from surfanim.demo import run_demo
+
+    run_demo(Path(args.output), vertices=args.vertices, width=args.width, height=args.height)
+    return 0
+
+
+# ------------------------------------------------------------------------------ parser
+def build_parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="store_true", help="show tracebacks on errors")
+    common.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+
+    p = argparse.ArgumentParser(prog="surfanim", parents=[common],
+                                description="Surface-based character animation from 4D video.")
+    from surfanim import __version__
+
+    p.add_argument("--version", action="version", version=f"surfanim {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    s = sub.add_parser("studio", parents=[common], help="generate the built-in capture studio database",
+                       description="Generate the built-in synthetic capture: a textured humanoid with a skirt "
+                                   "performing 14 motions with exact ground truth.")
+    s.add_argument("-o", "--output", required=True, metavar="DB", help="database store to write")
+    s.add_argument("--vertices", type=_positive_int, default=10000, help="approximate vertex count (default 10000)")
+    s.add_argument("--seed", type=int, default=0, help="random seed (remeshing, fabric noise)")
+    s.add_argument("--remesh", action="store_true", help="give every frame its own triangulation (3D video)")
+    s.add_argument("--fps", type=_positive_float, default=25.0, help="frame rate (default 25)")
+    s.add_argument("--replace", action="store_true", help="overwrite sequences of an existing store")
+    s.set_defaults(func=cmd_studio)
+
+    s = sub.add_parser("ingest", parents=[common], help="add capture files to a database",
+                       description="Add one sequence per source (folder of OBJ/PLY frames, USD file, single mesh) "
+                                   "or per animation clip (glTF/GLB) to a database store, creating it if needed.")
+    s.add_argument("sources", nargs="+", metavar="SRC")
+    s.add_argument("-o", "--output", required=True, metavar="DB")
+    s.add_argument("--name", help="sequence name (default: the folder or file name; a prefix for glTF clips)")
+    s.add_argument("--fps", type=_positive_float, help="frame rate (default: the file's, else 25)")
+    s.add_argument("--up", choices=["x", "y", "z"], help="the source's up axis (default: the file's, else y)")
+    s.add_argument("--scale", type=_positive_float, default=1.0, help="multiply coordinates to get metres")
+    s.add_argument("--topology", choices=["consistent", "per-frame", "auto"], default="consistent",
+                   help="consistent: 4D video, frames must share one mesh (default); per-frame: 3D video, "
+                        "each frame its own mesh; auto: whichever the data is")
+    s.add_argument("--replace", action="store_true", help="replace sequences of the same name")
+    s.set_defaults(func=cmd_ingest)
+
+    s = sub.add_parser("info", parents=[common], help="describe a database")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("--json", action="store_true", help="machine-readable output")
+    s.set_defaults(func=cmd_info)
+
+    s = sub.add_parser("export", parents=[common], help="write a sequence as USD, GLB or OBJ/PLY files")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("--sequence", required=True, metavar="NAME")
+    s.add_argument("-o", "--output", required=True, metavar="OUT", help="file.usd|.usdc|.usda|.glb, or a folder")
+    s.add_argument("--format", choices=["obj", "ply"], help="per-frame format when OUT is a folder (default obj)")
+    s.set_defaults(func=cmd_export)
+
+    s = sub.add_parser("render", parents=[common], help="render a sequence to an MP4 video",
+                       description="Offscreen (headless EGL) rendering of a sequence to H.264 MP4.")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("--sequence", required=True, metavar="NAME")
+    s.add_argument("-o", "--output", required=True, metavar="OUT.mp4")
+    s.add_argument("--width", type=_even_size, default=640)
+    s.add_argument("--height", type=_even_size, default=480)
+    s.add_argument("--camera", choices=["follow", "fixed", "orbit"], default="follow")
+    s.add_argument("--frames-dir", metavar="DIR", help="also write PNG frames here")
+    s.set_defaults(func=cmd_render)
+
+    s = sub.add_parser("demo", parents=[common], help="run the whole pipeline on the built-in studio",
+                       description="Studio -> store -> contact sheet and one MP4 per motion.")
+    s.add_argument("-o", "--output", default="out/demo", metavar="DIR", help="results folder (default out/demo)")
+    s.add_argument("--vertices", type=_positive_int, default=10000)
+    s.add_argument("--width", type=_even_size, default=640)
+    s.add_argument("--height", type=_even_size, default=480)
+    s.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from surfanim.progress import set_enabled
+
+    set_enabled(not args.quiet)
+    try:
+        return args.func(args)
+    except SurfanimError as exc:
+        if args.verbose:
+            import traceback
+
+            traceback.print_exc()
+        print(f"surfanim {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyError as exc:  # unknown sequence names and the like, raised with a message
+        if args.verbose:
+            raise
+        print(f"surfanim {args.command}: error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print(f"surfanim {args.command}: interrupted; nothing half-written was kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,220 @@
+import json
+import multiprocessing as mp
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from surfanim import Database, MeshSequence, StoreError, StoreLockedError
+from surfanim.data import store as store_mod
+from surfanim.data.store import Store, load_database, save_database
+from surfanim.errors import InvalidMeshError
+
+
+def make_seq(name, frames=4, n=50, seed=0, per_frame=False):
+    rng = np.random.default_rng(seed)
+    v = rng.random((frames, n, 3)).astype(np.float32)
+    f = rng.integers(0, n, (2 * n, 3)).astype(np.int32)
+    if per_frame:
+        return MeshSequence(name, list(v), [f] * frames, colors=[rng.integers(0, 255, (n, 3), dtype=np.uint8)] * frames)
+    return MeshSequence(name, v, f, fps=30.0, uv=rng.random((n, 2)), texture=rng.integers(0, 255, (8, 8, 3), dtype=np.uint8),
+                        metadata={"speed": 1.25, "nested": {"a": [1, 2]}})
+
+
+def assert_same(a, b):
+    assert a.name == b.name and a.fps == b.fps and a.metadata == b.metadata
+    assert a.consistent_topology == b.consistent_topology
+    for i in range(a.n_frames):
+        np.testing.assert_array_equal(a.frame_vertices(i), b.frame_vertices(i))
+        np.testing.assert_array_equal(a.frame_faces(i), b.frame_faces(i))
+    for field in ("uv", "uv_faces", "texture"):
+        x, y = getattr(a, field), getattr(b, field)
+        assert (x is None) == (y is None)
+        if x is not None:
+            np.testing.assert_array_equal(x, y)
+
+
+def test_roundtrip_4d_and_3d(tmp_path):
+    seqs = [make_seq("walk"), make_seq("recon", per_frame=True, seed=1)]
+    save_database(Database(seqs, metadata={"studio": {"seed": 3}}), tmp_path / "db")
+    db = load_database(tmp_path / "db")
+    assert db.names == ["walk", "recon"]
+    assert db.metadata == {"studio": {"seed": 3}}
+    for a in seqs:
+        assert_same(a, db[a.name])
+    np.testing.assert_array_equal(db["recon"].colors[2], seqs[1].colors[2])
+
+
+def test_manifest_answers_info_without_reading_arrays(tmp_path):
+    s = make_seq("walk")
+    store = save_database(Database([s]), tmp_path / "db")
+    entry = store.manifest["sequences"][0]
+    assert entry["frames"] == 4 and entry["vertices"] == 50
+    assert entry["distance"] == pytest.approx(s.distance_travelled(), abs=1e-5)
+    np.testing.assert_allclose(entry["bounds"], s.bounds(), atol=1e-5)
+
+
+def test_duplicate_names_refused_and_nothing_written(tmp_path):
+    store = save_database(Database([make_seq("walk")]), tmp_path / "db")
+    before = (tmp_path / "db" / "surfanim.json").read_text()
+    with pytest.raises(InvalidMeshError, match="already exists"):
+        store.write_sequences([make_seq("jog"), make_seq("walk", seed=5)])
+    assert (tmp_path / "db" / "surfanim.json").read_text() == before
+    assert Store.open(tmp_path / "db").sequence_names == ["walk"]
+    store.write_sequences([make_seq("walk", seed=5)], replace=True)
+    assert_same(load_database(tmp_path / "db")["walk"], make_seq("walk", seed=5))
+    # The replaced group was deleted, not left behind.
+    assert len(list((tmp_path / "db" / "sequences").iterdir())) == 1
+
+
+def test_interrupted_write_keeps_previous_state(tmp_path, monkeypatch):
+    store = save_database(Database([make_seq("walk")]), tmp_path / "db")
+    real = store_mod._write_sequence_group
+    calls = []
+
+    def crash_on_second(path, seq):
+        calls.append(seq.name)
+        if len(calls) == 2:
+            real(path, seq)  # half of the data is on disk ...
+            raise KeyboardInterrupt  # ... when the user presses Ctrl-C
+        real(path, seq)
+
+    monkeypatch.setattr(store_mod, "_write_sequence_group", crash_on_second)
+    with pytest.raises(KeyboardInterrupt):
+        store.write_sequences([make_seq("jog", seed=2), make_seq("run", seed=3)])
+    db = load_database(tmp_path / "db")
+    assert db.names == ["walk"]
+    assert not any((tmp_path / "db" / ".staging").iterdir())
+
+
+_WRITER = textwrap.dedent("""
+    import sys, numpy as np
+    from surfanim import MeshSequence
+    from surfanim.data.store import Store
+    store = Store.open(sys.argv[1])
+    v = np.random.default_rng(0).random((400, 30000, 3)).astype(np.float32)
+    f = np.random.default_rng(1).integers(0, 30000, (60000, 3)).astype(np.int32)
+    store.write_sequences([MeshSequence("huge", v, f)])
+""")
+
+
+def test_killed_writer_leaves_a_loadable_store(tmp_path):
+    db_path = tmp_path / "db"
+    save_database(Database([make_seq("walk")]), db_path)
+    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(db_path)])
+    staging = db_path / ".staging"
+    deadline = time.time() + 60
+    # Kill it (SIGKILL: no cleanup at all) once it has started writing arrays.
+    while time.time() < deadline:
+        if staging.is_dir() and any(p.is_dir() and any(p.rglob("c")) for p in staging.iterdir()):
+            break
+        if proc.poll() is not None:
+            pytest.fail("writer finished before it could be interrupted")
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert any(staging.iterdir()), "the killed writer should have left its staging folder"
+    db = load_database(db_path)
+    assert db.names == ["walk"]
+    # The next writer clears what the dead one left.
+    Store.open(db_path).write_sequences([make_seq("jog")])
+    assert not any(staging.iterdir())
+    assert load_database(db_path).names == ["walk", "jog"]
+
+
+def test_damaged_or_partial_store_is_reported(tmp_path):
+    db_path = tmp_path / "db"
+    save_database(Database([make_seq("walk")]), db_path)
+    chunk = next(p for p in (db_path / "sequences").rglob("*") if p.is_file() and p.parent.name == "0" and "vertices" in p.parts)
+    chunk.unlink()  # a chunk lost: zarr alone would read zeros
+    with pytest.raises(StoreError, match="content hash"):
+        load_database(db_path)
+    (db_path / "surfanim.json").write_text('{"format": "surfanim-store", "seq')  # truncated manifest
+    with pytest.raises(StoreError, match="manifest is corrupted"):
+        Store.open(db_path)
+    (db_path / "surfanim.json").unlink()
+    with pytest.raises(StoreError, match="written halfway"):
+        Store.open(db_path)
+    with pytest.raises(StoreError, match="no such"):
+        Store.open(tmp_path / "missing")
+
+
+def test_derived_cache_reuses_unchanged_and_never_stale(tmp_path):
+    store = save_database(Database([make_seq("walk")]), tmp_path / "db")
+    params = {"shells": 5, "phi": 20}
+    assert store.find_derived("histograms", params, [store.content_hash]) is None
+    with store.write_derived("histograms", params, [store.content_hash]) as g:
+        g.create_array("H", data=np.arange(6.0).reshape(2, 3))
+    hit = Store.open(tmp_path / "db").find_derived("histograms", params, [store.content_hash])
+    np.testing.assert_array_equal(hit["H"][...], np.arange(6.0).reshape(2, 3))
+    assert store.find_derived("histograms", {"shells": 6, "phi": 20}, [store.content_hash]) is None
+    old_hash = store.content_hash
+    store.write_sequences([make_seq("walk", seed=9)], replace=True)
+    assert store.content_hash != old_hash
+    assert store.find_derived("histograms", params, [store.content_hash]) is None
+
+
+def test_failed_derived_write_commits_nothing(tmp_path):
+    store = save_database(Database([make_seq("walk")]), tmp_path / "db")
+    with pytest.raises(RuntimeError):
+        with store.write_derived("similarity", {}, [store.content_hash]) as g:
+            g.create_array("C", data=np.ones((3, 3)))
+            raise RuntimeError("crash while computing")
+    assert store.find_derived("similarity", {}, [store.content_hash]) is None
+    assert "similarity" not in Store.open(tmp_path / "db").manifest["derived"]
+
+
+def _writer(path, names, seed):
+    store = Store.open(path, timeout=60)
+    for i, name in enumerate(names):
+        store.write_sequences([make_seq(name, frames=20, n=2000, seed=seed + i)])
+
+
+def test_concurrent_writers_lose_no_update(tmp_path):
+    path = tmp_path / "db"
+    save_database(Database([make_seq("base")]), path)
+    ctx = mp.get_context("spawn")
+    procs = [ctx.Process(target=_writer, args=(path, [f"p{k}_{i}" for i in range(3)], 10 * k)) for k in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(120)
+        assert p.exitcode == 0
+    db = load_database(path)
+    assert sorted(db.names) == sorted(["base"] + [f"p{k}_{i}" for k in range(2) for i in range(3)])
+
+
+def test_lock_held_by_another_process_gives_clear_error(tmp_path):
+    path = tmp_path / "db"
+    save_database(Database([make_seq("base")]), path)
+    holder = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+        import time
+        from filelock import FileLock
+        lock = FileLock({str(path / '.lock')!r}); lock.acquire()
+        print('locked', flush=True); time.sleep(30)
+    """)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        store = Store.open(path, timeout=0.3)
+        with pytest.raises(StoreLockedError, match="another process is writing"):
+            store.write_sequences([make_seq("jog")])
+    finally:
+        holder.kill()
+        holder.wait()
+        holder.stdout.close()
+    assert load_database(path).names == ["base"]
+
+
+def test_create_refuses_a_foreign_folder(tmp_path):
+    (tmp_path / "photos").mkdir()
+    (tmp_path / "photos" / "a.jpg").write_bytes(b"x")
+    with pytest.raises(StoreError, match="not empty"):
+        Store.create(tmp_path / "photos")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(StoreError, match="file"):
+        Store.create(tmp_path / "file")

@@ -1,0 +1,24 @@
+import json
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from surfanim.cli import main
+
+
+def test_demo_writes_store_sheet_and_videos(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "-o", str(out), "--vertices", "2000", "--width", "160", "--height", "120", "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["videos"]) == 14
+    assert all(Path(p).stat().st_size > 1000 for p in summary["videos"].values())
+    sheet = np.asarray(Image.open(out / "contact_sheet.png"))
+    assert sheet.shape[:2] == (14 * 192, 6 * 256)
+    capsys.readouterr()
+    assert main(["info", str(out / "studio"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert len(info["sequences"]) == 14 and info["shared_topology"] is True
+    names = {s["name"] for s in info["sequences"]}
+    assert {"stand", "walk_slow", "walk", "walk_fast", "jog", "run", "walk_turn_left", "walk_turn_right",
+            "jump_short", "jump_long", "jump_low", "jump_high", "hit", "wave"} == names

@@ -191,3 +191,20 @@ def test_robot_expressive_shared_topology(tmp_path, capsys):
     info = json.loads(run("info", db, "--json", capsys=capsys)[1])
     assert len(info["sequences"]) == 14 and info["shared_topology"] is True
     assert {s["vertices"] for s in info["sequences"]} == {7214}
+
+
+def test_parallel_folder_read_equals_sequential(tmp_path):
+    from surfanim.io.ingest import read_folder
+
+    src = obj_folder(tmp_path / "many", frames=20)
+    one = read_folder(src, name=None, fps=25, up="y", scale=1.0, workers=1)
+    two = read_folder(src, name=None, fps=25, up="y", scale=1.0, workers=2)
+    np.testing.assert_array_equal(one.vertices, two.vertices)
+    np.testing.assert_array_equal(one.faces, two.faces)
+    assert one.distance_travelled() == pytest.approx(19 * 0.2, rel=1e-5)
+
+
+def test_parallel_read_reports_the_bad_file(tmp_path, capsys):
+    src = obj_folder(tmp_path / "many", frames=20, nan_at=17)
+    code, out, err = run("ingest", src, "-o", tmp_path / "db", capsys=capsys)
+    _assert_clean_failure(code, out, err, "frame_17.obj")

@@ -28,17 +28,25 @@ def surface_centroids(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted surface centroid of each frame, ``(F, 3) float64``.
 
     ``vertices : (F, V, 3)``, ``faces : (T, 3)``. A degenerate frame (zero area) falls
-    back to the mean of its vertices.
+    back to the mean of its vertices. Each face contributes its area times its centre;
+    computed in float32 on blocks of frames (a relative error near 1e-6, a micrometre on a person).
     """
     out = np.empty((vertices.shape[0], 3))
-    step = max(1, int(4e6 // max(1, faces.shape[0] * 9)))  # bound the (F, T, 3, 3) temporary
+    step = max(1, int(8e6 // max(1, faces.shape[0] * 3)))  # bound the (f, T, 3) temporaries
+    i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
     for start in range(0, vertices.shape[0], step):
-        block = vertices[start : start + step]
-        areas, centres = face_areas_and_centres(block, faces)
-        total = areas.sum(axis=1)
-        mean = np.einsum("ft,ftc->fc", areas, centres) / np.where(total > 0, total, 1.0)[:, None]
-        flat = block.mean(axis=1)
-        out[start : start + step] = np.where(total[:, None] > 0, mean, flat)
+        block = np.asarray(vertices[start : start + step], dtype=np.float32)
+        p0, p1, p2 = block[:, i0], block[:, i1], block[:, i2]
+        e1, e2 = p1 - p0, p2 - p0
+        cx = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
+        cy = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
+        cz = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+        areas = np.sqrt(cx * cx + cy * cy + cz * cz)  # twice the area; the factor cancels
+        centres = p0 + p1 + p2  # three times the centre; the factor cancels below
+        total = areas.sum(axis=1, dtype=np.float64)
+        weighted = np.matmul(areas[:, None, :], centres)[:, 0].astype(np.float64) / 3.0
+        mean = weighted / np.where(total > 0, total, 1.0)[:, None]
+        out[start : start + step] = np.where(total[:, None] > 0, mean, block.mean(axis=1, dtype=np.float64))
     return out
 
 

@@ -13,6 +13,7 @@ write nothing at all when any input is bad.
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 from typing import Callable
@@ -57,16 +58,41 @@ def _topology_error(where: str, first: str, other: str, same_count: bool) -> Top
     )
 
 
+PARALLEL_MIN_FRAMES = 16
+
+
+def _read_frames(files: list[Path], workers: int | None, progress) -> list:
+    """Parse mesh files in order, on several processes when there are many (parsing is
+    CPU-bound and each file is independent)."""
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    import multiprocessing as mp
+
+    # fork: workers inherit the parsers without re-importing the caller's main module (which
+    # spawn/forkserver must do, and cannot from a REPL or stdin). Elsewhere: one process.
+    if workers <= 1 or len(files) < PARALLEL_MIN_FRAMES or "fork" not in mp.get_all_start_methods():
+        frames = []
+        for i, f in enumerate(files):
+            frames.append(read_mesh(f))
+            if progress is not None:
+                progress(i + 1, len(files))
+        return frames
+    from concurrent.futures import ProcessPoolExecutor
+
+    frames = []
+    with ProcessPoolExecutor(max_workers=min(workers, len(files)), mp_context=mp.get_context("fork")) as pool:
+        for i, m in enumerate(pool.map(read_mesh, files, chunksize=4)):
+            frames.append(m)
+            if progress is not None:
+                progress(i + 1, len(files))
+    return frames
+
+
 def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: float, topology: str = "consistent",
-                progress: Callable[[int, int], None] | None = None) -> MeshSequence:
+                workers: int | None = None, progress: Callable[[int, int], None] | None = None) -> MeshSequence:
     files = mesh_files(folder)
     if not files:
         raise InputError(f"{folder}: no OBJ or PLY files in this folder")
-    frames = []
-    for i, f in enumerate(files):
-        frames.append(read_mesh(f))
-        if progress is not None:
-            progress(i + 1, len(files))
+    frames = _read_frames(files, workers, progress)
     first = frames[0]
     same_faces = all(np.array_equal(m.faces, first.faces) for m in frames[1:])
     same_count = all(len(m.vertices) == len(first.vertices) for m in frames[1:])

@@ -69,21 +69,7 @@ def fan_triangulate(counts: np.ndarray, corners: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------- OBJ
-_OBJ_V = re.compile(rb"^v[ \t]+([^\r\n]*)", re.M)
-_OBJ_VT = re.compile(rb"^vt[ \t]+([^\r\n]*)", re.M)
-_OBJ_F = re.compile(rb"^f[ \t]+([^\r\n]*)", re.M)
 _OBJ_MTLLIB = re.compile(rb"^mtllib[ \t]+([^\r\n]+)", re.M)
-
-
-def _rows(lines: list[bytes], path: Path, what: str, allowed: tuple[int, ...]) -> np.ndarray:
-    counts = np.fromiter(map(len, map(bytes.split, lines)), dtype=np.int64, count=len(lines))
-    if len(lines) and (counts.min() != counts.max() or counts[0] not in allowed):
-        bad = int(np.argmax(~np.isin(counts, [counts[0]]))) if counts.min() != counts.max() else 0
-        raise InvalidMeshError(
-            f"{path}: malformed {what} line {bad + 1} ({int(counts[bad])} values; expected {'/'.join(map(str, allowed))})"
-        )
-    values = _numbers(b"\n".join(lines), path, what)
-    return values.reshape(len(lines), -1) if len(lines) else values.reshape(0, allowed[0])
 
 
 def _obj_index(raw: np.ndarray, count: int, path: Path, what: str) -> np.ndarray:
@@ -96,35 +82,118 @@ def _obj_index(raw: np.ndarray, count: int, path: Path, what: str) -> np.ndarray
     return np.where(idx < 0, idx + count, idx - 1)
 
 
+class _ObjLines:
+    """Line classification of an OBJ file with numpy over its bytes.
+
+    Finds every line's start, end, first two bytes and token count in a few vectorised
+    passes, then hands each record kind (``v``, ``vt``, ``f``) to ``np.fromstring`` as the
+    contiguous blocks it forms in practice, without a Python loop over lines.
+    """
+
+    def __init__(self, data: bytes):
+        self.data = data
+        buf = np.frombuffer(data, np.uint8)
+        n = len(buf)
+        nl = np.flatnonzero(buf == 10)
+        self.starts = np.concatenate([[0], nl + 1]).astype(np.int64)
+        self.ends = np.concatenate([nl, [n]]).astype(np.int64)
+        keep = self.starts < self.ends
+        self.starts, self.ends = self.starts[keep], self.ends[keep]
+        padded = np.concatenate([buf, [10, 10]])
+        self.c0 = padded[self.starts]
+        self.c1 = padded[self.starts + 1]
+        space = buf <= 32  # space, tab, CR, LF (and other control bytes)
+        tok_start = np.zeros(n, bool)
+        if n:
+            tok_start[0] = not space[0]
+            np.greater(space[:-1], space[1:], out=tok_start[1:])  # whitespace followed by a token
+        cs = np.zeros(n + 1, np.int32)
+        np.cumsum(tok_start, dtype=np.int32, out=cs[1:])
+        self.tokens = cs[self.ends] - cs[self.starts]
+
+    def select(self, keyword: bytes) -> np.ndarray:
+        """Indices of the lines whose first token is exactly ``keyword`` (one or two bytes)."""
+        m = self.c0 == keyword[0]
+        if len(keyword) == 2:
+            m &= self.c1 == keyword[1]
+            nxt = np.concatenate([np.frombuffer(self.data, np.uint8), [10, 10, 10]])[self.starts + 2]
+        else:
+            nxt = self.c1
+        return np.flatnonzero(m & ((nxt == 32) | (nxt == 9)))
+
+    def block(self, rows: np.ndarray) -> bytes | None:
+        """The selected lines' text without their keyword, or None if they are scattered."""
+        if rows.size == 0:
+            return b""
+        breaks = np.flatnonzero(np.diff(rows) != 1)
+        if breaks.size > 64:
+            return None
+        run_first = np.concatenate([[rows[0]], rows[breaks + 1]])
+        run_last = np.concatenate([rows[breaks], [rows[-1]]])
+        parts = [self.data[self.starts[a]:self.ends[b]] for a, b in zip(run_first, run_last)]
+        return b"\n".join(parts)
+
+
+def _strip_keyword(text: bytes, keyword: bytes) -> bytes:
+    # Keywords only start lines; numbers never contain these letters ('nan' has no v, t or f;
+    # 'inf' is not a face index).
+    return text.replace(b"\n" + keyword, b"\n ")[len(keyword):] if text.startswith(keyword) else text
+
+
 def read_obj(path: str | Path, *, load_texture: bool = True) -> MeshData:
     path = Path(path)
     data = path.read_bytes()
     if b"\x00" in data[:4096]:
         raise InvalidMeshError(f"{path}: not an OBJ file (binary content)")
-    v_lines = _OBJ_V.findall(data)
-    f_lines = _OBJ_F.findall(data)
-    if not v_lines:
+    lines = _ObjLines(data)
+    v_rows, f_rows = lines.select(b"v"), lines.select(b"f")
+    if not v_rows.size:
         raise InvalidMeshError(f"{path}: no vertices (not an OBJ mesh, or empty)")
-    if not f_lines:
+    if not f_rows.size:
         raise InvalidMeshError(f"{path}: no faces (a point cloud is not a mesh)")
-    v = _rows(v_lines, path, "vertex", (3, 4, 6, 7))
+
+    def table(rows, keyword, what, allowed):
+        counts = lines.tokens[rows] - 1
+        if counts.min() != counts.max() or counts[0] not in allowed:
+            bad = int(np.argmax(counts != counts[0])) if counts.min() != counts.max() else 0
+            raise InvalidMeshError(
+                f"{path}: malformed {what} on line {int(rows[bad]) + 1} "
+                f"({int(counts[bad])} values; expected {'/'.join(map(str, allowed))})"
+            )
+        text = lines.block(rows)
+        if text is None:  # interleaved records: fall back to a regular expression
+            text = b"\n".join(re.findall(rb"^" + keyword + rb"[ \t]+([^\r\n]*)", data, re.M))
+        else:
+            text = _strip_keyword(text, keyword)
+        values = _numbers(text, path, what)
+        if values.size != counts.sum():
+            raise InvalidMeshError(f"{path}: malformed {what} lines")
+        return values.reshape(len(rows), -1)
+
+    v = table(v_rows, b"v", "vertex", (3, 4, 6, 7))
     colors = None
     if v.shape[1] in (6, 7):  # x y z r g b (a common extension), w optional
         rgb = v[:, -3:]
         colors = np.clip(np.round(rgb * 255 if rgb.max() <= 1.0 else rgb), 0, 255).astype(np.uint8)
     vertices = v[:, :3]
 
-    vt_lines = _OBJ_VT.findall(data)
-    uv = _rows(vt_lines, path, "texture coordinate", (1, 2, 3))[:, :2] if vt_lines else None
+    vt_rows = lines.select(b"vt")
+    uv = table(vt_rows, b"vt", "texture coordinate", (1, 2, 3))[:, :2] if vt_rows.size else None
 
     # Faces: corners "v", "v/vt", "v//vn" or "v/vt/vn"; polygons of any size.
-    counts = np.fromiter(map(len, map(bytes.split, f_lines)), dtype=np.int64, count=len(f_lines))
+    counts = lines.tokens[f_rows] - 1
     if counts.min() < 3:
-        raise InvalidMeshError(f"{path}: malformed face line {int(np.argmin(counts)) + 1} (fewer than 3 corners)")
-    first = f_lines[0].split()[0]
+        raise InvalidMeshError(f"{path}: malformed face on line {int(f_rows[np.argmin(counts)]) + 1} (fewer than 3 corners)")
+    text = lines.block(f_rows)
+    if text is None:
+        text = b"\n".join(re.findall(rb"^f[ \t]+([^\r\n]*)", data, re.M))
+    else:
+        text = _strip_keyword(text, b"f")
+    first = text.split(None, 1)[0]
     slashes = first.count(b"/")
     has_vt = slashes >= 1 and b"//" not in first
-    text = b"\n".join(f_lines).replace(b"//", b"/0/") if b"//" in first else b"\n".join(f_lines)
+    if b"//" in first:
+        text = text.replace(b"//", b"/0/")
     numbers = _numbers(text.replace(b"/", b" "), path, "face")
     stride = slashes + 1
     if numbers.size != counts.sum() * stride:

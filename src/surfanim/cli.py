@@ -56,7 +56,9 @@ def cmd_studio(args) -> int:
     if not 2000 <= args.vertices <= 60000:
         raise InputError(f"--vertices must be between 2000 and 60000, got {args.vertices}")
     start = time.perf_counter()
-    with bar(14, "studio", unit="motion") as step:
+    from surfanim.studio.motions import motion_library
+
+    with bar(len(motion_library()), "studio", unit="motion") as step:
         db = build_studio(n_vertices=args.vertices, seed=args.seed, remesh=args.remesh, fps=args.fps, progress=step)
     with bar(len(db), "writing", unit="seq") as step:
         save_database(db, out)

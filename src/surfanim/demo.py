@@ -61,7 +61,9 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
 
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    with bar(14, "studio", unit="motion") as step:
+    from surfanim.studio.motions import motion_library
+
+    with bar(len(motion_library()), "studio", unit="motion") as step:
         db = build_studio(n_vertices=vertices, progress=step)
     store_path = out / "studio"
     save_database(db, store_path)
@@ -92,7 +94,7 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
         "store": str(store_path), "contact_sheet": str(out / "contact_sheet.png"),
         "videos": {n: str(videos / f"{n}.mp4") for n in stats},
         "render_fps": db.n_frames / total, "studio_seconds": t_studio,
-        "ground_truth": db.metadata["ground_truth"] and {n: truth_summary(t) for n, t in db.metadata["ground_truth"].items()},
+        "ground_truth": {n: truth_summary(t) for n, t in db.metadata["ground_truth"].items()},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"done in {time.perf_counter() - t0:.0f} s: open {out / 'contact_sheet.png'} and {videos / 'walk.mp4'}")

@@ -128,8 +128,11 @@ class Store:
         return store
 
     @classmethod
-    def open_or_create(cls, path: str | os.PathLike, **kwargs) -> "Store":
-        return cls.open(path, timeout=kwargs.get("timeout", STORE_LOCK_TIMEOUT)) if cls.exists(path) else cls.create(path, **kwargs)
+    def open_or_create(cls, path: str | os.PathLike, *, timeout: float = STORE_LOCK_TIMEOUT, **create_kwargs) -> "Store":
+        """Open the store at ``path``, creating it (with ``create_kwargs``) if there is none."""
+        if cls.exists(path):
+            return cls.open(path, timeout=timeout)
+        return cls.create(path, timeout=timeout, **create_kwargs)
 
     @staticmethod
     def _read_manifest(path: Path) -> dict[str, Any]:
@@ -208,16 +211,22 @@ class Store:
                 shutil.rmtree(tmp, ignore_errors=True)
 
     def _commit(self, staged: dict[str, Path], change) -> None:
-        """Under the lock: move staged groups into place, apply ``change(manifest)``, replace
-        the manifest atomically, then delete groups the new manifest no longer names."""
+        """Under the lock: apply ``change(manifest)`` (which may refuse), move staged groups
+        into place, replace the manifest atomically, then delete groups it no longer names.
+
+        Group paths are content-addressed (a sequence's path holds its content hash, a derived
+        result's its key), so a group already in place is identical and is kept as it is.
+        """
         with self._locked():
             manifest = self._read_manifest(self.path)
+            change(manifest)
             for rel, src in staged.items():
                 dst = self.path / rel
+                if dst.exists():
+                    continue
                 dst.parent.mkdir(parents=True, exist_ok=True)
                 os.rename(src, dst)
                 _fsync_dir(dst.parent)
-            change(manifest)
             _atomic_write_text(self.path / MANIFEST, json.dumps(manifest, indent=1))
             _fsync_dir(self.path)
             self._manifest = manifest
@@ -277,8 +286,6 @@ class Store:
                 order = present + [e["name"] for e in entries if e["name"] not in present]
                 manifest["sequences"] = [by_name[n] for n in order]
 
-            # A group that already exists under the same content hash is reused, not moved.
-            staged = {rel: src for rel, src in staged.items() if not (self.path / rel).exists()}
             self._commit(staged, change)
 
     def remove_sequences(self, names: Iterable[str]) -> None:
@@ -372,8 +379,6 @@ class Store:
             def change(manifest):
                 manifest["derived"][kind] = entry
 
-            if (self.path / rel).exists():
-                shutil.rmtree(self.path / rel)
             self._commit({rel: group_path}, change)
 
 

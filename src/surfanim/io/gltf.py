@@ -102,7 +102,8 @@ class GltfFile:
             elem = dtype.itemsize * ncomp
             stride = stride or elem
             need = off + stride * (count - 1) + elem if count else off
-            if need > len(buf) or need > off - acc.get("byteOffset", 0) + length + acc.get("byteOffset", 0):
+            view_end = off - acc.get("byteOffset", 0) + length
+            if need > len(buf) or need > view_end:
                 raise InvalidMeshError(f"{self.path}: accessor {index} reads past the end of its buffer (truncated file?)")
             arr = np.ndarray((count, ncomp), dtype, buffer=buf, offset=off, strides=(stride, dtype.itemsize)).copy()
         else:
@@ -410,21 +411,15 @@ def _appearance(gl: GltfFile, prims: list[dict]):
             image = doc["textures"][tex["index"]].get("source")
         info.append((factor, image))
     images = {im for _, im in info}
-    uv_all = []
     if len(images) == 1 and None not in images:
-        for p, (_, _) in zip(prims, info):
-            tc = p["prim"]["attributes"]["TEXCOORD_0"]
-            uv = gl.accessor(tc).astype(np.float64)
+        uv_all = []
+        for p in prims:
+            uv = gl.accessor(p["prim"]["attributes"]["TEXCOORD_0"]).astype(np.float64)
             uv_all.append(np.stack([uv[:, 0], 1.0 - uv[:, 1]], 1))  # glTF origin is top-left
-        texture = gl.image(images.pop())
-        return np.concatenate(uv_all).astype(np.float32), texture, None
-    if all(im is None for _, im in info) and all(np.allclose(f, info[0][0]) for f, _ in info) and np.allclose(info[0][0], 1):
-        colors = None
-        for p in prims:  # vertex colours of the file itself
-            if "COLOR_0" in p["prim"]["attributes"]:
-                colors = True
-        if colors is None:
-            return None, None, None
+        return np.concatenate(uv_all).astype(np.float32), gl.image(images.pop()), None
+    plain = images == {None} and all(np.allclose(f, 1.0) for f, _ in info)
+    if plain and not any("COLOR_0" in p["prim"]["attributes"] for p in prims):
+        return None, None, None  # nothing but white: leave the mesh uncoloured
     cols = []
     cache: dict[int, np.ndarray] = {}
     for p, (factor, image) in zip(prims, info):

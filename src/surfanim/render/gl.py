@@ -79,8 +79,13 @@ class OffscreenRenderer:
             raise RenderError("rendering needs the 'render' extra: pip install 'surfanim[render]'") from None
         if width < 16 or height < 16 or width > 8192 or height > 8192:
             raise RenderError(f"image size {width}x{height} is out of range (16..8192)")
+        import os
+
+        # Which EGL device: 0 is the first GPU where there is one, else Mesa's software
+        # device; SURFANIM_EGL_DEVICE picks another on multi-GPU machines.
+        device = int(os.environ.get("SURFANIM_EGL_DEVICE", "0"))
         try:
-            self.ctx = moderngl.create_context(standalone=True, backend="egl")
+            self.ctx = moderngl.create_context(standalone=True, backend="egl", device_index=device)
         except Exception as exc:
             raise RenderError(
                 f"cannot create a headless OpenGL context (EGL): {exc}. "

@@ -106,9 +106,6 @@ def locomotion(name: str, *, speed: float, duration: float, fps: float, stride_f
         idx = (k - ks[0]).astype(int)
         stance = u < duty
         su = np.clip(u / duty, 0, 1)
-        yaw = np.where(stance, mid_head[idx], 0.0)
-        pitch = np.zeros(n)
-        ankle = np.zeros((n, 3))
         # Stance: heel strike (rolls about the heel), flat, heel off (rolls about the ball).
         p_hs = hs_pitch * (1 - ramp(su, 0.0, 0.15))
         p_to = to_pitch * ramp(su, 0.55, 1.0)

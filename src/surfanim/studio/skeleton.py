@@ -177,7 +177,6 @@ def joint_positions(pose: dict) -> tuple[np.ndarray, dict]:
         out[:, J["toe" + s]] = toe + shift
         axes["foot_lat" + s] = apply(foot_rot, (1, 0, 0))
         axes["shin_lat" + s] = axes["pelvis_lat"] + axes["foot_lat" + s]
-        axes["foot_rot" + s] = foot_rot
     return out, axes
 
 

@@ -153,3 +153,16 @@ def test_unknown_suffix_and_missing_file(tmp_path):
         read_mesh(tmp_path / "notes.txt")
     with pytest.raises(InputError, match="no such file"):
         read_mesh(tmp_path / "nope.obj")
+
+
+def test_ply_texture_coordinates_and_texture_file(tmp_path):
+    from PIL import Image
+
+    Image.fromarray(np.full((4, 4, 3), 90, np.uint8)).save(tmp_path / "skin.png")
+    text = ("ply\nformat ascii 1.0\ncomment TextureFile skin.png\nelement vertex 3\nproperty float x\nproperty float y\n"
+            "property float z\nproperty float s\nproperty float t\nelement face 1\nproperty list uchar int vertex_indices\n"
+            "end_header\n0 0 0 0 0\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n")
+    (tmp_path / "t.ply").write_text(text)
+    m = read_ply(tmp_path / "t.ply")
+    np.testing.assert_array_equal(m.uv, [[0, 0], [1, 0], [0, 1]])
+    assert m.texture is not None and m.texture[0, 0, 0] == 90

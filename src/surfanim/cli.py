@@ -87,9 +87,14 @@ def cmd_ingest(args) -> int:
     store.write_sequences(sequences, replace=args.replace)
     for s in sequences:
         kind = "4D video" if s.consistent_topology else "3D video (per-frame topology)"
-        note = s.metadata.get("topology_note")
+        notes = [s.metadata[k] for k in ("topology_note", "texture_note", "note") if k in s.metadata]
         print(f"{s.name}: {s.n_frames} frames, {s.n_vertices} vertices, {s.n_faces} faces, {kind}"
-              + (f" [{note}]" if note else ""))
+              + "".join(f" [{n}]" for n in notes))
+    heights = [float(s.bounds()[1, 1] - s.bounds()[0, 1]) for s in sequences]
+    odd = [(s.name, h) for s, h in zip(sequences, heights) if not 0.3 < h < 3.0]
+    if odd:
+        print(f"note: {odd[0][0]} is {odd[0][1]:.3g} units tall (and {len(odd) - 1} more look off); surfanim works in "
+              "metres: re-ingest with --scale (e.g. 0.01 for centimetres) if this is not a giant", file=sys.stderr)
     print(f"-> {args.output} ({len(store.sequence_names)} sequences)")
     return 0
 

@@ -61,18 +61,34 @@ def _topology_error(where: str, first: str, other: str, same_count: bool) -> Top
 PARALLEL_MIN_FRAMES = 16
 
 
+def _read_with_texture(path: Path):
+    return read_mesh(path, load_texture=True)
+
+
+def _read_without_texture(path: Path):
+    return read_mesh(path, load_texture=False)
+
+
+def _call(fn, arg):
+    return fn(arg)
+
+
 def _read_frames(files: list[Path], workers: int | None, progress) -> list:
     """Parse mesh files in order, on several processes when there are many (parsing is
     CPU-bound and each file is independent)."""
     workers = (os.cpu_count() or 1) if workers is None else workers
     import multiprocessing as mp
 
+    # Only the first frame's texture image is decoded: 4D video shares one texture (and a
+    # per-frame texture atlas would not fit in memory as images anyway).
+    readers = [_read_with_texture] + [_read_without_texture] * (len(files) - 1)
+
     # fork: workers inherit the parsers without re-importing the caller's main module (which
     # spawn/forkserver must do, and cannot from a REPL or stdin). Elsewhere: one process.
     if workers <= 1 or len(files) < PARALLEL_MIN_FRAMES or "fork" not in mp.get_all_start_methods():
         frames = []
-        for i, f in enumerate(files):
-            frames.append(read_mesh(f))
+        for i, (read, f) in enumerate(zip(readers, files)):
+            frames.append(read(f))
             if progress is not None:
                 progress(i + 1, len(files))
         return frames
@@ -80,7 +96,7 @@ def _read_frames(files: list[Path], workers: int | None, progress) -> list:
 
     frames = []
     with ProcessPoolExecutor(max_workers=min(workers, len(files)), mp_context=mp.get_context("fork")) as pool:
-        for i, m in enumerate(pool.map(read_mesh, files, chunksize=4)):
+        for i, m in enumerate(pool.map(_call, readers, files, chunksize=4)):
             frames.append(m)
             if progress is not None:
                 progress(i + 1, len(files))
@@ -104,6 +120,8 @@ def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: f
     if same_faces and topology != "per-frame":
         vertices = np.stack([m.vertices for m in frames])
         uv, uv_faces, texture = first.uv, first.uv_faces, first.texture
+        if uv is not None and not all(m.uv is not None and np.array_equal(m.uv, uv) for m in frames[1:]):
+            meta["texture_note"] = "texture coordinates differ between frames (per-frame atlases); the first frame's are kept"
         colors = first.colors if all(m.colors is not None and np.array_equal(m.colors, first.colors) for m in frames) else None
         if colors is None and first.colors is not None:
             meta["note"] = "per-frame vertex colours differ; the 4D sequence keeps none"

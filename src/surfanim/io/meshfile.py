@@ -324,7 +324,7 @@ def _ply_header(data: bytes, path: Path):
     return fmt, elements, body_start
 
 
-def read_ply(path: str | Path) -> MeshData:
+def read_ply(path: str | Path, *, load_texture: bool = True) -> MeshData:
     path = Path(path)
     data = path.read_bytes()
     try:
@@ -355,8 +355,18 @@ def read_ply(path: str | Path) -> MeshData:
         chans = [c for c in rgb[0] if c in props]
         cols = np.stack([vert[c] for c in chans], axis=1)
         colors = (np.clip(cols * 255, 0, 255) if cols.dtype.kind == "f" else np.clip(cols, 0, 255)).astype(np.uint8)
+    uv = None
+    for u_name, v_name in (("s", "t"), ("u", "v"), ("texture_u", "texture_v"), ("texture_s", "texture_t")):
+        if u_name in props and v_name in props:
+            uv = np.stack([vert[u_name], vert[v_name]], axis=1).astype(np.float32)
+            break
+    texture = None
+    if uv is not None and load_texture:  # MeshLab's convention: "comment TextureFile name.png"
+        match = re.search(rb"^comment\s+TextureFile\s+(\S+)", data[:start], re.M)
+        if match and (path.parent / match.group(1).decode("utf-8", "replace")).is_file():
+            texture = read_image(path.parent / match.group(1).decode("utf-8", "replace"))
     vertices, faces = mesh_arrays(vertices, faces, where=str(path))
-    return MeshData(vertices, faces, colors=colors)
+    return MeshData(vertices, faces, uv=uv, colors=colors, texture=texture)
 
 
 def _ply_ascii(body: bytes, elements, path: Path):
@@ -486,5 +496,5 @@ def read_mesh(path: str | Path, *, load_texture: bool = True) -> MeshData:
     if suffix == ".obj":
         return read_obj(path, load_texture=load_texture)
     if suffix == ".ply":
-        return read_ply(path)
+        return read_ply(path, load_texture=load_texture)
     raise InputError(f"{path}: not a mesh file (expected {', '.join(MESH_SUFFIXES)})")

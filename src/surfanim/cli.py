@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from surfanim.errors import InputError, SurfanimError
 
 EXIT_ERROR = 2
@@ -171,6 +173,73 @@ def cmd_render(args) -> int:
     return 0
 
 
+def _graph_params(args):
+    from surfanim.graph.transitions import TransitionParams
+    from surfanim.shape.histogram import HistogramParams
+
+    for name in ("shells", "theta", "phi", "sub", "L_min", "L_max", "top", "block"):
+        if getattr(args, name) <= 0:
+            raise InputError(f"--{name.replace('_', '-')} must be positive")
+    if args.L_min > args.L_max:
+        raise InputError(f"--L-min ({args.L_min}) is larger than --L-max ({args.L_max})")
+    if args.voxel is not None and not args.voxel > 0:
+        raise InputError("--voxel must be positive (metres)")
+    if args.phi * args.sub > 32767:
+        raise InputError("--phi times --sub is too large")
+    hist = HistogramParams(shells=args.shells, theta=args.theta, phi=args.phi, sub=args.sub, voxel=args.voxel)
+    trans = TransitionParams(L_min=args.L_min, L_max=args.L_max, top=args.top, min_gap=args.min_gap,
+                             normalise=args.normalise)
+    return hist, trans
+
+
+def _build(args):
+    from surfanim.data.store import Store
+    from surfanim.graph.build import build_graph
+
+    store = Store.open(args.database)
+    hist, trans = _graph_params(args)
+    graph, sim, stages = build_graph(store, histogram=hist, transitions=trans, scheduler=args.scheduler, block=args.block)
+    for s in stages:
+        print(f"{s.name}: {'reused from the store' if s.cached else f'computed in {s.seconds:.1f} s'}", file=sys.stderr)
+    return store, graph, sim
+
+
+def cmd_graph(args) -> int:
+    store, graph, sim = _build(args)
+    if args.plot:
+        from surfanim.graph.plots import plot_graph, plot_similarity
+
+        out = Path(args.plot)
+        paths = plot_similarity(sim["dist"], graph, out) + plot_graph(graph, out)
+        (out / "graph.json").write_text(graph.to_json())
+        print(f"pictures -> {', '.join(str(p) for p in paths)}", file=sys.stderr)
+    if args.json:
+        print(graph.to_json())
+    else:
+        loops = sum(t["from"] == t["to"] for t in graph.transitions)
+        print(f"{store.path}: {len(graph.sequences)} sequences, {len(graph.transitions)} transitions ({loops} loops)")
+        for t in sorted(graph.transitions, key=lambda t: t["cost"])[: args.show]:
+            print(f"  {t['from']}:{t['m']} -> {t['to']}:{t['n']}  L={t['L']}  cost={t['cost']:.5f}  "
+                  f"angle={np.degrees(t['angle']):+.0f} deg")
+    return 0
+
+
+def cmd_similarity(args) -> int:
+    out = Path(args.output)
+    if out.suffix != ".npy" or (args.angles and Path(args.angles).suffix != ".npy"):
+        raise InputError("-o and --angles must be .npy files")
+    _, graph, sim = _build(args)
+    from surfanim.shape.similarity import shift_to_angle
+
+    n = sim["dist"].shape[0]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.save(out, np.asarray(sim["dist"][...]))
+    if args.angles:
+        np.save(args.angles, shift_to_angle(sim["shift"][...], int(sim.attrs["fine_bins"])).astype(np.float32))
+    print(f"{n}x{n} similarity matrix -> {out}" + (f", angles -> {args.angles}" if args.angles else ""))
+    return 0
+
+
 def cmd_demo(args) -> int:
     from surfanim.demo import run_demo
 
@@ -240,6 +309,41 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--frames-dir", metavar="DIR", help="also write PNG frames here")
     s.set_defaults(func=cmd_render)
 
+    graph_opts = argparse.ArgumentParser(add_help=False)
+    g = graph_opts.add_argument_group("shape histograms")
+    g.add_argument("--shells", type=int, default=5, help="radial shells (default 5)")
+    g.add_argument("--theta", type=int, default=10, help="polar bins (default 10)")
+    g.add_argument("--phi", type=int, default=20, help="azimuth bins about the vertical (default 20)")
+    g.add_argument("--sub", type=int, default=2, help="rotation search steps per azimuth bin (default 2: 9 degrees)")
+    g.add_argument("--voxel", type=float, help="voxel size in metres (default: the database's radius / 40)")
+    g = graph_opts.add_argument_group("transitions")
+    g.add_argument("--L-min", dest="L_min", type=int, default=2, help="shortest blend half-length in frames (default 2)")
+    g.add_argument("--L-max", dest="L_max", type=int, default=10, help="longest blend half-length (default 10)")
+    g.add_argument("--top", type=int, default=4, help="transitions kept per ordered pair of sequences (default 4)")
+    g.add_argument("--min-gap", type=int, default=10, help="shortest loop within a sequence, frames (default 10)")
+    g.add_argument("--normalise", choices=["mean", "sum"], default="mean",
+                   help="distortion as a weighted mean over the blend (default) or the chapter's raw sum")
+    g = graph_opts.add_argument_group("computation")
+    g.add_argument("--scheduler", default="threads",
+                   help="'threads' (dask, local threads; default), 'local' (no dask) or a dask.distributed address")
+    g.add_argument("--block", type=int, default=1024, help="similarity block size = store chunk (default 1024)")
+
+    s = sub.add_parser("graph", parents=[common, graph_opts], help="build the Surface Motion Graph",
+                       description="Shape histograms, similarity matrix and transitions of a database; each stage "
+                                   "is cached in the store and reused while its data and parameters are unchanged.")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("--plot", metavar="DIR", help="write the similarity matrix and graph pictures (PNG, SVG) and graph.json")
+    s.add_argument("--json", action="store_true", help="print the graph as JSON")
+    s.add_argument("--show", type=int, default=15, help="cheapest transitions to list (default 15)")
+    s.set_defaults(func=cmd_graph)
+
+    s = sub.add_parser("similarity", parents=[common, graph_opts], help="export the similarity matrix",
+                       description="Write the (N, N) shape similarity matrix (and the best rotation angles) as .npy.")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("-o", "--output", required=True, metavar="C.npy")
+    s.add_argument("--angles", metavar="A.npy", help="also write the best rotation about y (radians)")
+    s.set_defaults(func=cmd_similarity)
+
     s = sub.add_parser("demo", parents=[common], help="run the whole pipeline on the built-in studio",
                        description="Studio -> store -> contact sheet and one MP4 per motion.")
     s.add_argument("-o", "--output", default="out/demo", metavar="DIR", help="results folder (default out/demo)")
@@ -273,6 +377,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"surfanim {args.command}: interrupted; nothing half-written was kept", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `surfanim graph DB --json | head`
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

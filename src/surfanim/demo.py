@@ -1,7 +1,8 @@
 """``surfanim demo``: the whole pipeline on the built-in studio.
 
-For now: studio -> store -> a contact sheet (PNG) and one MP4 per motion. Later stages add
-the motion graph, synthesis, parametric control and video textures.
+Studio -> store -> a contact sheet (PNG) -> the Surface Motion Graph (similarity matrix and
+graph pictures, graph.json) -> one MP4 per motion. Later stages add synthesis, parametric
+control and video textures.
 """
 
 from __future__ import annotations
@@ -68,14 +69,30 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     store_path = out / "studio"
     save_database(db, store_path)
     t_studio = time.perf_counter() - t0
-    print(f"[1/3] studio: {len(db)} motions, {db.n_frames} frames, {db.metadata['studio']['vertices']} vertices "
+    print(f"[1/4] studio: {len(db)} motions, {db.n_frames} frames, {db.metadata['studio']['vertices']} vertices "
           f"-> {store_path} ({t_studio:.1f} s)")
 
     thumbs = OffscreenRenderer(256, 192)
     sheet = contact_sheet(db, thumbs)
     thumbs.release()
     Image.fromarray(sheet).save(out / "contact_sheet.png")
-    print(f"[2/3] contact sheet -> {out / 'contact_sheet.png'}")
+    print(f"[2/4] contact sheet -> {out / 'contact_sheet.png'}")
+
+    from surfanim.data.store import Store
+    from surfanim.graph.build import build_graph
+    from surfanim.graph.plots import plot_graph, plot_similarity
+
+    t_graph = time.perf_counter()
+    store = Store.open(store_path)
+    graph, sim, _ = build_graph(store)
+    graph_dir = out / "graph"
+    plot_similarity(sim["dist"], graph, graph_dir)
+    plot_graph(graph, graph_dir)
+    (graph_dir / "graph.json").write_text(graph.to_json())
+    loops = [t for t in graph.transitions if t["from"] == t["to"] == "walk"]
+    loop_note = f"; the walk loops every {abs(loops[0]['n'] - loops[0]['m'])} frames" if loops else ""
+    print(f"[3/4] Surface Motion Graph: {len(graph.transitions)} transitions -> {graph_dir}/ "
+          f"(similarity.png, graph.png, graph.json; {time.perf_counter() - t_graph:.1f} s){loop_note}")
 
     renderer = OffscreenRenderer(width, height)
     videos = out / "videos"
@@ -88,10 +105,12 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
             done += seq.n_frames
             stats[seq.name] = s
     total = sum(s["seconds"] for s in stats.values())
-    print(f"[3/3] {len(stats)} videos -> {videos}/ ({db.n_frames / total:.1f} frames/s on {renderer.renderer_name})")
+    print(f"[4/4] {len(stats)} videos -> {videos}/ ({db.n_frames / total:.1f} frames/s on {renderer.renderer_name})")
     renderer.release()
     summary = {
         "store": str(store_path), "contact_sheet": str(out / "contact_sheet.png"),
+        "graph": {"json": str(graph_dir / "graph.json"), "similarity": str(graph_dir / "similarity.png"),
+                  "diagram": str(graph_dir / "graph.png"), "transitions": len(graph.transitions)},
         "videos": {n: str(videos / f"{n}.mp4") for n in stats},
         "render_fps": db.n_frames / total, "studio_seconds": t_studio,
         "ground_truth": {n: truth_summary(t) for n, t in db.metadata["ground_truth"].items()},

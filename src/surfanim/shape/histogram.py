@@ -1,0 +1,187 @@
+"""Volumetric shape histograms (chapter Eq. 16.11).
+
+The volume a mesh encloses is voxelised (filled, robust to holes and interpenetration, see
+:mod:`surfanim.shape.voxel`) and its occupied voxels are binned in spherical coordinates
+(r, theta, phi) about their centre of mass: ``shells`` radial shells of equal width out to a
+radius fixed for the whole database, ``theta`` polar bins from the up axis (y), and ``phi``
+azimuth bins about it, each split into ``sub`` sub-bins so that rotations can be searched in
+steps finer than a bin. A rotation about y by one sub-bin is a circular shift of the last axis.
+
+Bin values are occupied volume (voxel count times voxel volume) divided by the database's
+mean frame volume, so they do not depend on the voxel size beyond sampling error, sum to
+about 1, and differences of size between frames still count.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from surfanim.shape.voxel import grid_for, voxelize
+
+
+@dataclass(frozen=True)
+class HistogramParams:
+    """Parameters of the shape histograms; ``None`` voxel/radius are chosen from the data."""
+
+    shells: int = 5
+    theta: int = 10
+    phi: int = 20
+    sub: int = 2  # rotation search step = 360 / (phi * sub) degrees (9 by default)
+    voxel: float | None = None  # metres; default radius / 40
+    radius: float | None = None  # metres; default the largest extent of any frame about its centroid
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def bins(self) -> int:
+        return self.shells * self.theta * self.phi
+
+
+_SUBSAMPLES = np.array([[x, y, z] for x in (-0.25, 0.25) for y in (-0.25, 0.25) for z in (-0.25, 0.25)])
+
+
+def frame_histogram(vertices: np.ndarray, faces: np.ndarray, *, radius: float, voxel: float,
+                    shells: int, theta: int, phi_fine: int) -> tuple[np.ndarray, float]:
+    """Raw histogram of one mesh: ``(shells, theta, phi_fine) float64`` occupied volume in m^3,
+    and the total volume."""
+    anchor = np.asarray(vertices, np.float64).mean(axis=0)  # any point that moves with the body
+    occupied, origin = voxelize(vertices, faces, voxel, anchor=anchor)
+    cos_edges = np.cos(np.arange(1, theta) * np.pi / theta)  # decreasing
+    h = _bin_kernel()(occupied, origin, float(voxel), float(radius), shells, theta, phi_fine, _SUBSAMPLES, cos_edges)
+    vol = voxel**3
+    return h * (vol / len(_SUBSAMPLES)), float(occupied.sum()) * vol
+
+
+_BIN = {}
+
+
+def _bin_kernel():
+    """Spherical binning of the occupied voxels (numba): each voxel is split into 2x2x2
+    samples, so one straddling a bin boundary counts partly on each side (far less sampling
+    noise); phi sub-bin k is centred on -pi + k * step, which keeps bin edges half a step off
+    the voxel grid's axes and diagonals."""
+    if _BIN:
+        return _BIN["k"]
+    import numba as nb
+
+    @nb.njit(cache=True, nogil=True, inline="always")
+    def fast_atan2(y, x):
+        """atan2 to about 1e-5 rad (a minimax polynomial on [0, 1])."""
+        ax, ay = abs(x), abs(y)
+        if ax == 0.0 and ay == 0.0:
+            return 0.0
+        swap = ay > ax
+        t = ax / ay if swap else ay / ax
+        t2 = t * t
+        a = t * (0.99997726 + t2 * (-0.33262347 + t2 * (0.19354346 + t2 * (-0.11643287 + t2 * (0.05265332 + t2 * -0.01172120)))))
+        if swap:
+            a = 0.5 * np.pi - a
+        if x < 0.0:
+            a = np.pi - a
+        return -a if y < 0.0 else a
+
+    @nb.njit(cache=True, nogil=True)
+    def bin_voxels(occ, origin, voxel, radius, shells, theta, phi_fine, subs, cos_edges):
+        nx, ny, nz = occ.shape
+        n = 0
+        cx = cy = cz = 0.0
+        for i in range(nx):
+            for j in range(ny):
+                for k in range(nz):
+                    if occ[i, j, k]:
+                        n += 1
+                        cx += i
+                        cy += j
+                        cz += k
+        h = np.zeros((shells, theta, phi_fine))
+        if n == 0:
+            return h
+        cx = origin[0] + (cx / n + 0.5) * voxel
+        cy = origin[1] + (cy / n + 0.5) * voxel
+        cz = origin[2] + (cz / n + 0.5) * voxel
+        two_pi = 2.0 * np.pi
+        for i in range(nx):
+            for j in range(ny):
+                for k in range(nz):
+                    if not occ[i, j, k]:
+                        continue
+                    x0 = origin[0] + (i + 0.5) * voxel - cx
+                    y0 = origin[1] + (j + 0.5) * voxel - cy
+                    z0 = origin[2] + (k + 0.5) * voxel - cz
+                    for s in range(subs.shape[0]):
+                        dx = x0 + subs[s, 0] * voxel
+                        dy = y0 + subs[s, 1] * voxel
+                        dz = z0 + subs[s, 2] * voxel
+                        r = np.sqrt(dx * dx + dy * dy + dz * dz)
+                        sh = min(int(r / radius * shells), shells - 1)
+                        ct = dy / r if r > 0 else 1.0
+                        th = 0
+                        while th < theta - 1 and ct < cos_edges[th]:
+                            th += 1
+                        ph = int(np.floor((fast_atan2(dx, dz) + np.pi) / two_pi * phi_fine + 0.5)) % phi_fine
+                        h[sh, th, ph] += 1.0
+        return h
+
+    _BIN["k"] = bin_voxels
+    return bin_voxels
+
+
+def database_radius(db) -> float:
+    """Largest distance of any vertex from its frame's vertex mean, over the database, with a
+    margin (the volume's centre of mass is not the vertex mean)."""
+    best = 0.0
+    for seq in db:
+        if seq.consistent_topology:
+            v = seq.vertices
+            best = max(best, float(np.linalg.norm(v - v.mean(axis=1, keepdims=True), axis=2).max()))
+        else:
+            for v in seq.vertices:
+                best = max(best, float(np.linalg.norm(v - v.mean(axis=0), axis=1).max()))
+    return best * 1.1
+
+
+def resolve_params(db, params: HistogramParams) -> HistogramParams:
+    radius = params.radius or database_radius(db)
+    voxel = params.voxel or radius / 40.0
+    if voxel <= 0 or radius <= 0:
+        raise ValueError("voxel and radius must be positive")
+    return HistogramParams(params.shells, params.theta, params.phi, params.sub, float(voxel), float(radius))
+
+
+def database_histograms(db, params: HistogramParams = HistogramParams(), *, progress=None):
+    """Histograms of every frame of ``db`` in global frame order.
+
+    ``db`` is a :class:`~surfanim.data.database.Database` or any re-iterable of sequences
+    with an ``n_frames`` total (a store view that loads one sequence at a time).
+
+    Returns ``(hist, params, volumes)``: ``hist : (N, shells, theta, phi * sub) float32``
+    normalised by the mean frame volume, the resolved parameters, and ``volumes : (N,)`` m^3.
+    """
+    p = resolve_params(db, params)
+    n = db.n_frames
+    fine = p.phi * p.sub
+    raw = np.zeros((n, p.shells, p.theta, fine), np.float64)
+    volumes = np.zeros(n)
+    g = 0
+    for seq in db:
+        for i in range(seq.n_frames):
+            raw[g], volumes[g] = frame_histogram(seq.frame_vertices(i), seq.frame_faces(i), radius=p.radius,
+                                                 voxel=p.voxel, shells=p.shells, theta=p.theta, phi_fine=fine)
+            g += 1
+            if progress is not None:
+                progress(g, n)
+    mean_volume = volumes.mean() if n and volumes.mean() > 0 else 1.0
+    return (raw / mean_volume).astype(np.float32), p, volumes
+
+
+def coarse(hist_fine: np.ndarray, sub: int, offset: int = 0) -> np.ndarray:
+    """Coarse histogram of a fine one rotated by ``offset`` sub-bins: ``(..., phi)``.
+
+    ``hist_fine : (..., phi * sub)``; the rotation is a circular shift of the last axis, then
+    each run of ``sub`` sub-bins is summed into one bin.
+    """
+    rolled = np.roll(hist_fine, offset, axis=-1) if offset else hist_fine
+    return rolled.reshape(rolled.shape[:-1] + (-1, sub)).sum(axis=-1)

@@ -1,0 +1,139 @@
+"""The rotation-invariant shape similarity matrix (chapter Eq. 16.12).
+
+c(r, s) = min over rotations about y of || H(M_r) - H(M_s rotated) ||, for every pair of the
+N frames of a database, with the minimising rotation. Rotations are searched in steps of one
+histogram sub-bin: a shift by ``q * sub + o`` sub-bins is the coarse histogram at sub-offset
+``o`` rolled by ``q`` bins. With ||a - b||^2 = ||a||^2 + ||b||^2 - 2 a.b, every shift of a
+column block is one slice of a single matrix product against the stacked, rolled column
+block, so the whole matrix costs about ``N^2 * bins * shifts`` flops of BLAS (the symmetric
+half), in blocks that bound memory and map onto store chunks. The same block kernel runs in
+process (:func:`similarity_matrix`) and as dask tasks (:mod:`surfanim.shape.distributed`).
+
+Numerical note: products are float32 (the machine's fast path). Histograms are centred on a
+rotation-invariant mean first, which keeps the cancellation in the expansion small; squared
+distances below ``1e-6`` of the squared norms are float32 noise and are reported as 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from surfanim.shape.histogram import coarse
+
+NOISE = 1e-6
+
+
+def rotation_invariant_mean(hist_fine: np.ndarray) -> np.ndarray:
+    """``(1, shells, theta, 1) float64``: the mean sub-bin over frames and over phi."""
+    return np.asarray(hist_fine, np.float64).mean(axis=(0, 3), keepdims=True)
+
+
+def prepare(hist_fine: np.ndarray, sub: int, mean: np.ndarray | None = None) -> np.ndarray:
+    """Centred coarse histograms at every sub-offset: ``(sub, N, shells * theta, phi) float32``.
+
+    ``hist_fine : (N, shells, theta, phi * sub)``. The mean subtracted (by default
+    :func:`rotation_invariant_mean` of these histograms; pass the database's when preparing
+    a block) is the same for every rotation, so distances are unchanged.
+    """
+    n, s, t, _ = hist_fine.shape
+    if mean is None:
+        mean = rotation_invariant_mean(hist_fine)
+    centred = (np.asarray(hist_fine, np.float64) - mean).astype(np.float32)
+    return np.stack([coarse(centred, sub, o).reshape(n, s * t, -1) for o in range(sub)])
+
+
+def _stack_shifts(cols: np.ndarray) -> np.ndarray:
+    """``cols : (sub, n, st, phi)`` -> ``(sub * phi * n, st * phi)``: every roll of every offset."""
+    sub, n, st, phi = cols.shape
+    out = np.empty((sub, phi, n, st * phi), np.float32)
+    for o in range(sub):
+        for q in range(phi):
+            out[o, q] = np.roll(cols[o], q, axis=2).reshape(n, st * phi)
+    return out.reshape(sub * phi * n, st * phi)
+
+
+def similarity_block(rows: np.ndarray, cols: np.ndarray, stacked: np.ndarray | None = None):
+    """Distances and best shifts between two blocks of prepared histograms.
+
+    rows : (sub, nI, st, phi); only offset 0 of the rows is used (the rows are the reference)
+    cols : (sub, nJ, st, phi)
+    stacked : optional precomputed :func:`_stack_shifts` of ``cols`` (reused across row blocks)
+
+    Returns ``dist : (nI, nJ) float32`` and ``shift : (nI, nJ) int16`` in sub-bins, the
+    rotation of the column frame that best matches the row frame.
+    """
+    sub, n_i, st, phi = rows.shape
+    n_j = cols.shape[1]
+    if stacked is None:
+        stacked = _stack_shifts(cols)
+    a = rows[0].reshape(n_i, st * phi)
+    na = np.einsum("ij,ij->i", a, a, dtype=np.float64)
+    nb = np.einsum("onk,onk->on", cols.reshape(sub, n_j, -1), cols.reshape(sub, n_j, -1), dtype=np.float64)
+    g = a @ stacked.T  # (nI, sub * phi * nJ): one BLAS call for every shift
+    g = g.reshape(n_i, sub, phi, n_j)
+    d2 = (na[:, None, None, None] + nb[None, :, None, :]) - 2.0 * g  # float64 from here
+    d2 = d2.reshape(n_i, sub * phi, n_j)
+    best = np.argmin(d2, axis=1)
+    dmin = np.take_along_axis(d2, best[:, None, :], axis=1)[:, 0]
+    floor = NOISE * (na[:, None] + nb[0][None, :])
+    dist = np.sqrt(np.where(dmin > floor, dmin, 0.0)).astype(np.float32)
+    o, q = np.divmod(best, phi)  # best = o * phi + q  ->  shift = q * sub + o sub-bins
+    return dist, (q * sub + o).astype(np.int16)
+
+
+def block_ranges(n: int, block: int) -> list[tuple[int, int]]:
+    return [(s, min(s + block, n)) for s in range(0, n, block)]
+
+
+def similarity_matrix(hist_fine: np.ndarray, sub: int, *, block: int = 1024, out_dist=None, out_shift=None,
+                      progress=None):
+    """The full symmetric matrix, computed in blocks (upper triangle, mirrored).
+
+    hist_fine : (N, shells, theta, phi * sub) float32
+    out_dist, out_shift : optional ``(N, N)`` array-likes to write into (e.g. zarr arrays of
+        the store, for databases that do not fit in memory); numpy arrays by default.
+
+    Returns ``(dist, shift)``: ``dist[r, s]`` is c(r, s); ``shift[r, s]`` the rotation of
+    frame s, in sub-bins, that best matches frame r (``shift[s, r] = -shift[r, s]`` mod phi*sub).
+    """
+    prepared = prepare(hist_fine, sub)
+    n = prepared.shape[1]
+    fine = prepared.shape[3] * sub
+    dist = out_dist if out_dist is not None else np.zeros((n, n), np.float32)
+    shift = out_shift if out_shift is not None else np.zeros((n, n), np.int16)
+    ranges = block_ranges(n, block)
+    done, total = 0, len(ranges) * (len(ranges) + 1) // 2
+    for jb, (j0, j1) in enumerate(ranges):
+        cols = prepared[:, j0:j1]
+        stacked = _stack_shifts(cols)
+        for (i0, i1) in ranges[: jb + 1]:
+            d, s = similarity_block(prepared[:, i0:i1], cols, stacked)
+            write_block(dist, shift, d, s, i0, i1, j0, j1, fine)
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    return dist, shift
+
+
+def write_block(dist, shift, d, s, i0, i1, j0, j1, fine: int) -> None:
+    """Write block (I, J) and its mirror (J, I); the diagonal is exactly zero."""
+    if i0 == j0:
+        np.fill_diagonal(d, 0.0)
+        np.fill_diagonal(s, 0)
+        # Keep the block symmetric: the upper triangle is the reference.
+        iu = np.triu_indices(i1 - i0, 1)
+        d[iu[1], iu[0]] = d[iu]
+        s[iu[1], iu[0]] = (-s[iu]) % fine
+        dist[i0:i1, j0:j1] = d
+        shift[i0:i1, j0:j1] = s
+        return
+    dist[i0:i1, j0:j1] = d
+    shift[i0:i1, j0:j1] = s
+    dist[j0:j1, i0:i1] = d.T
+    shift[j0:j1, i0:i1] = ((-s) % fine).T
+
+
+def shift_to_angle(shift: np.ndarray, fine: int) -> np.ndarray:
+    """Sub-bin shifts to radians in (-pi, pi]."""
+    a = np.asarray(shift, np.float64) * (2 * np.pi / fine)
+    return np.where(a > np.pi, a - 2 * np.pi, a)

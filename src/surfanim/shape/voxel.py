@@ -1,0 +1,162 @@
+"""Filled voxelisation robust to open and interpenetrating meshes.
+
+For each of the three axes, rays through the voxel centres are intersected with every
+triangle, each crossing adding +1 when the ray enters the surface (it crosses a face whose
+normal opposes the ray) and -1 when it leaves; the running sum along a ray is the winding
+number of the surface about each voxel centre along that ray. Winding numbers count
+interpenetrating parts correctly (inside two parts is 2, still inside), unlike parity. A hole
+corrupts only the rays that pass through it, so a voxel is occupied when at least two of the
+three axis estimates say so (ray-stabbing vote, after Nooruddin and Turk 2003).
+
+The kernels are numba-compiled loops over triangles (each touches the few rays its
+projection covers), so a 20k-triangle frame voxelises in about a millisecond.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_RAY_JITTER = 1.37e-4  # fraction of a voxel: keeps rays off exact vertices and edges of grid-aligned meshes
+
+
+def _numba():
+    import numba
+
+    return numba
+
+
+_KERNELS: dict = {}
+
+
+def _kernels():
+    if _KERNELS:
+        return _KERNELS
+    nb = _numba()
+
+    @nb.njit(cache=True, nogil=True)
+    def winding_along_axis(v, f, axis, origin, voxel, shape, jitter):
+        """Winding numbers ``(shape) int16`` about the voxel centres, from rays along ``axis``."""
+        a = axis
+        u = (axis + 1) % 3
+        w = (axis + 2) % 3
+        nu, nw, na = shape[u], shape[w], shape[a]
+        acc = np.zeros((nu, nw, na + 1), np.int16)
+        for t in range(f.shape[0]):
+            i0, i1, i2 = f[t, 0], f[t, 1], f[t, 2]
+            # Triangle in ray-grid units (u, w) and along the axis (a).
+            pu0 = (v[i0, u] - origin[u]) / voxel - 0.5 - jitter
+            pw0 = (v[i0, w] - origin[w]) / voxel - 0.5 - 0.61803 * jitter
+            pu1 = (v[i1, u] - origin[u]) / voxel - 0.5 - jitter
+            pw1 = (v[i1, w] - origin[w]) / voxel - 0.5 - 0.61803 * jitter
+            pu2 = (v[i2, u] - origin[u]) / voxel - 0.5 - jitter
+            pw2 = (v[i2, w] - origin[w]) / voxel - 0.5 - 0.61803 * jitter
+            area = (pu1 - pu0) * (pw2 - pw0) - (pu2 - pu0) * (pw1 - pw0)
+            if area == 0.0:
+                continue  # edge-on to this axis: no ray crosses it
+            # Entering (+1) when the face normal points against +axis.
+            sign = 1 if area < 0 else -1
+            lo_u = max(int(np.ceil(min(pu0, pu1, pu2))), 0)
+            hi_u = min(int(np.floor(max(pu0, pu1, pu2))), nu - 1)
+            lo_w = max(int(np.ceil(min(pw0, pw1, pw2))), 0)
+            hi_w = min(int(np.floor(max(pw0, pw1, pw2))), nw - 1)
+            inv = 1.0 / area
+            a0 = (v[i0, a] - origin[a]) / voxel - 0.5
+            a1 = (v[i1, a] - origin[a]) / voxel - 0.5
+            a2 = (v[i2, a] - origin[a]) / voxel - 0.5
+            for iu in range(lo_u, hi_u + 1):
+                for iw in range(lo_w, hi_w + 1):
+                    b0 = ((pu1 - iu) * (pw2 - iw) - (pu2 - iu) * (pw1 - iw)) * inv
+                    b1 = ((pu2 - iu) * (pw0 - iw) - (pu0 - iu) * (pw2 - iw)) * inv
+                    b2 = 1.0 - b0 - b1
+                    if b0 < 0.0 or b1 < 0.0 or b2 < 0.0:
+                        continue
+                    depth = b0 * a0 + b1 * a1 + b2 * a2  # in voxel-centre units
+                    k = int(np.ceil(depth))  # first voxel centre past the crossing
+                    if k < 0:
+                        k = 0
+                    elif k > na:
+                        k = na
+                    acc[iu, iw, k] += sign
+        # Running sums along each ray, written in (x, y, z) layout.
+        out = np.zeros((shape[0], shape[1], shape[2]), np.int16)
+        idx = np.zeros(3, np.int64)
+        for iu in range(nu):
+            for iw in range(nw):
+                s = 0
+                for k in range(na):
+                    s += acc[iu, iw, k]
+                    idx[u] = iu
+                    idx[w] = iw
+                    idx[a] = k
+                    out[idx[0], idx[1], idx[2]] = s
+        return out
+
+    @nb.njit(cache=True, nogil=True)
+    def vote(gx, gy, gz):
+        """Occupied where at least two of the three axis estimates have winding >= 1
+        (<= -1 for an inside-out mesh, judged by the sign of the total)."""
+        total = 0
+        for i in range(gx.shape[0]):
+            for j in range(gx.shape[1]):
+                for k in range(gx.shape[2]):
+                    total += gx[i, j, k] + gy[i, j, k] + gz[i, j, k]
+        sign = -1 if total < 0 else 1
+        occ = np.zeros(gx.shape, np.bool_)
+        for i in range(gx.shape[0]):
+            for j in range(gx.shape[1]):
+                for k in range(gx.shape[2]):
+                    n = ((sign * gx[i, j, k] >= 1) + (sign * gy[i, j, k] >= 1) + (sign * gz[i, j, k] >= 1))
+                    occ[i, j, k] = n >= 2
+        return occ
+
+    _KERNELS["vote"] = vote
+    _KERNELS["winding"] = winding_along_axis
+    return _KERNELS
+
+
+def grid_for(vertices: np.ndarray, voxel: float, pad: int = 1, anchor: np.ndarray | None = None
+             ) -> tuple[np.ndarray, tuple[int, int, int]]:
+    """Origin (corner) and shape of a voxel grid covering ``vertices`` with ``pad`` voxels spare.
+
+    With ``anchor`` (e.g. the mesh's centroid) a voxel *corner* sits exactly on it, so the grid
+    moves with the body (a translated copy is sampled identically, not with a new sub-voxel
+    offset) and no layer of voxel centres lies on the planes through the anchor.
+    """
+    lo = vertices.min(axis=0) - pad * voxel
+    hi = vertices.max(axis=0) + pad * voxel
+    if anchor is not None:
+        lo = anchor - voxel * np.ceil((anchor - lo) / voxel)
+    shape = tuple(int(x) for x in np.ceil((hi - lo) / voxel).astype(int) + 1)
+    return lo.astype(np.float64), shape
+
+
+def winding_grids(vertices: np.ndarray, faces: np.ndarray, voxel: float, origin: np.ndarray, shape) -> list[np.ndarray]:
+    """Winding numbers about every voxel centre, estimated along x, y and z: three ``shape`` int16 grids."""
+    k = _kernels()["winding"]
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    shp = np.array(shape, np.int64)
+    return [k(v, f, axis, np.asarray(origin, np.float64), float(voxel), shp, _RAY_JITTER) for axis in range(3)]
+
+
+def voxelize(vertices: np.ndarray, faces: np.ndarray, voxel: float, origin: np.ndarray | None = None,
+             shape: tuple[int, int, int] | None = None, anchor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Filled occupancy of the volume a mesh encloses.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (T, 3) int
+    voxel : edge length of a voxel (metres)
+    origin, shape : the grid (corner of voxel (0, 0, 0) and voxel counts); by default a grid
+        just covering the mesh
+
+    Returns
+    -------
+    occupied : (nx, ny, nz) bool, voxel centres at ``origin + (index + 0.5) * voxel``
+    origin : (3,) float64
+    """
+    if origin is None or shape is None:
+        origin, shape = grid_for(np.asarray(vertices, np.float64), voxel, anchor=anchor)
+    gx, gy, gz = winding_grids(vertices, faces, voxel, origin, shape)
+    return _kernels()["vote"](gx, gy, gz), np.asarray(origin, np.float64)

@@ -1,0 +1,158 @@
+"""Shape histograms and the similarity matrix, against brute force and known invariants."""
+
+import numpy as np
+import pytest
+
+from conftest import box_mesh, shared
+from surfanim.data.geometry import rotation_y
+from surfanim.shape.histogram import HistogramParams, coarse, database_histograms, frame_histogram
+from surfanim.shape.similarity import prepare, shift_to_angle, similarity_matrix
+from surfanim.shape.voxel import voxelize
+
+
+def exact_volume(v, f):
+    t = np.asarray(v, np.float64)[f]
+    return abs(np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum()) / 6
+
+
+def test_box_volume_exact_and_orientation_free():
+    v, f = box_mesh(0.8, centre=(0.1, 0.4, -0.2))
+    for faces in (f, f[:, ::-1]):
+        occ, _ = voxelize(v, faces, 0.05)
+        assert occ.sum() * 0.05**3 == pytest.approx(0.8**3, rel=1e-9)
+
+
+def test_character_volume_closed_open_and_overlapping(studio_db):
+    seq = studio_db["stand"]
+    v, f = seq.vertices[0], seq.faces
+    exact = exact_volume(v, f)
+    vol = voxelize(v, f, 0.015)[0].sum() * 0.015**3
+    assert vol == pytest.approx(exact, rel=0.03)
+    # A capture with holes: 3 % of the faces missing.
+    keep = np.random.default_rng(1).random(len(f)) > 0.03
+    open_vol = voxelize(v, f[keep], 0.015)[0].sum() * 0.015**3
+    assert open_vol == pytest.approx(exact, rel=0.04)
+    # Interpenetrating parts: the body plus a copy of its arm region pushed into it counts once.
+    shifted = v + [0.05, 0, 0]
+    both_v = np.vstack([v, shifted])
+    both_f = np.vstack([f, f + len(v)])
+    union = voxelize(both_v, both_f, 0.015)[0].sum() * 0.015**3
+    assert exact < union < 2 * exact * 0.9  # overlap counted once, not twice or cancelled by parity
+
+
+def generalized_winding(points, v, f):
+    """Exact generalized winding numbers by solid angles (van Oosterom and Strackee)."""
+    a = v[f[:, 0]][None] - points[:, None]
+    b = v[f[:, 1]][None] - points[:, None]
+    c = v[f[:, 2]][None] - points[:, None]
+    la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
+    num = np.einsum("ptk,ptk->pt", a, np.cross(b, c))
+    den = la * lb * lc + np.einsum("ptk,ptk->pt", a, b) * lc + np.einsum("ptk,ptk->pt", b, c) * la + np.einsum("ptk,ptk->pt", c, a) * lb
+    return 2 * np.arctan2(num, den).sum(axis=1) / (4 * np.pi)
+
+
+def test_interpenetrating_robot_agrees_with_exact_winding_numbers():
+    from surfanim.io.ingest import read_source
+
+    seq = read_source(shared("robot_expressive", "RobotExpressive.glb"), scale=0.38)[0]
+    v, f = seq.vertices[0].astype(np.float64), seq.faces
+    voxel = 0.02
+    occ, origin = voxelize(v, f, voxel)
+    rng = np.random.default_rng(0)
+    idx = np.argwhere(np.ones(occ.shape, bool))
+    pick = idx[rng.choice(len(idx), 1500, replace=False)]
+    centres = origin + (pick + 0.5) * voxel
+    inside = np.abs(generalized_winding(centres, v, f)) > 0.5
+    agree = (occ[tuple(pick.T)] == inside).mean()
+    assert agree > 0.97
+    assert occ.sum() > 0
+
+
+def test_histogram_brute_force_reference():
+    v, f = box_mesh(0.6, centre=(0.0, 0.5, 0.0))
+    v = (v.astype(np.float64) @ rotation_y(0.3).T) + [0.05, 0, 0]
+    voxel, radius, S, T, P = 0.05, 0.6, 3, 4, 8
+    h, total = frame_histogram(v, f, radius=radius, voxel=voxel, shells=S, theta=T, phi_fine=P)
+    occ, origin = voxelize(v, f, voxel, anchor=np.asarray(v).mean(0))
+    centres = [origin + (np.array(ijk) + 0.5) * voxel for ijk in np.argwhere(occ)]
+    com = np.mean(centres, axis=0)
+    ref = np.zeros((S, T, P))
+    for c in centres:  # plain loops: the definition
+        for dx in (-0.25, 0.25):
+            for dy in (-0.25, 0.25):
+                for dz in (-0.25, 0.25):
+                    d = c - com + np.array([dx, dy, dz]) * voxel
+                    r = np.linalg.norm(d)
+                    s = min(int(r / radius * S), S - 1)
+                    t = min(int(np.arccos(d[1] / r) / np.pi * T), T - 1)
+                    p = int(np.floor((np.arctan2(d[0], d[2]) + np.pi) / (2 * np.pi) * P + 0.5)) % P
+                    ref[s, t, p] += voxel**3 / 8
+    np.testing.assert_allclose(h, ref, atol=1e-12)
+    assert total == pytest.approx(occ.sum() * voxel**3)
+
+
+def brute_distance(ha, hb, sub):
+    """min over every sub-bin rotation of || coarse(a) - coarse(rotated b) ||, in float64."""
+    a = coarse(ha.astype(np.float64), sub)
+    best, arg = np.inf, 0
+    for s in range(ha.shape[-1]):
+        d = np.linalg.norm(a - coarse(np.roll(hb.astype(np.float64), s, axis=-1), sub))
+        if d < best:
+            best, arg = d, s
+    return best, arg
+
+
+def test_similarity_matrix_matches_brute_force():
+    rng = np.random.default_rng(3)
+    h = rng.random((37, 3, 4, 12)).astype(np.float32)
+    dist, shift = similarity_matrix(h, sub=2, block=16)  # several blocks, off-diagonal and diagonal
+    for r in range(37):
+        for s in range(r + 1, 37):
+            d, arg = brute_distance(h[r], h[s], 2)
+            assert dist[r, s] == pytest.approx(d, abs=1e-5)
+            assert shift[r, s] == arg
+    np.testing.assert_array_equal(dist, dist.T)
+    assert np.all(np.diag(dist) == 0)
+    np.testing.assert_array_equal((shift + shift.T) % 12, 0)
+
+
+def test_rotated_and_translated_copies(studio_db):
+    seq = studio_db["hit"]
+    v, f = seq.vertices[30].astype(np.float64), seq.faces
+    centre = v.mean(0)
+    step = 2 * np.pi / 40  # the default rotation step: 20 bins x 2 sub-bins
+    frames = [v, v + [1.3, 0.0, -0.7]]
+    for k in (3, 10, 17):
+        frames.append((v - centre) @ rotation_y(k * step).T + centre)
+    other = seq.vertices[0].astype(np.float64)  # a different pose
+    frames.append(other)
+    hist = np.stack([frame_histogram(x, f, radius=1.1, voxel=0.02, shells=5, theta=10, phi_fine=40)[0] for x in frames])
+    hist = (hist / hist[0].sum()).astype(np.float32)
+    dist, shift = similarity_matrix(hist, sub=2)
+    pose_change = dist[0, -1]
+    assert dist[0, 1] < 1e-6  # translation: the grid moves with the body
+    for col, k in zip((2, 3, 4), (3, 10, 17)):
+        assert dist[0, col] < 0.25 * pose_change  # sampling noise only
+        # The best rotation undoes the one applied (shift is the rotation of the column frame).
+        assert shift_to_angle(shift[0, col], 40) == pytest.approx(-k * step, abs=step + 1e-9)
+
+
+def test_voxel_size_independence(studio_db):
+    sub_db = type(studio_db)([studio_db["walk"]])
+    h1, p1, _ = database_histograms(sub_db, HistogramParams(voxel=0.02, radius=1.0))
+    h2, p2, _ = database_histograms(sub_db, HistogramParams(voxel=0.014, radius=1.0))
+    sums = h1.reshape(len(h1), -1).sum(1)
+    assert sums.mean() == pytest.approx(1.0, abs=1e-4)  # normalised by the mean frame volume
+    diff = np.linalg.norm((h1 - h2).reshape(len(h1), -1), axis=1)
+    between_poses = np.linalg.norm((h1[0] - h1[13]).ravel())
+    assert np.median(diff) < 0.5 * between_poses
+
+
+def test_prepare_centring_does_not_change_distances():
+    rng = np.random.default_rng(0)
+    h = rng.random((6, 2, 3, 8)).astype(np.float32) + 5.0  # a large common offset
+    p = prepare(h, 2)
+    raw = np.stack([coarse(h.astype(np.float64), 2, o).reshape(6, 6, -1) for o in range(2)])
+    d_prep = np.linalg.norm(p[0, 1] - np.roll(p[1, 2], 3, axis=1))
+    d_raw = np.linalg.norm(raw[0, 1] - np.roll(raw[1, 2], 3, axis=1))
+    assert d_prep == pytest.approx(d_raw, rel=1e-5)

@@ -152,7 +152,7 @@ def test_prepare_centring_does_not_change_distances():
     rng = np.random.default_rng(0)
     h = rng.random((6, 2, 3, 8)).astype(np.float32) + 5.0  # a large common offset
     p = prepare(h, 2)
-    raw = np.stack([coarse(h.astype(np.float64), 2, o).reshape(6, 6, -1) for o in range(2)])
-    d_prep = np.linalg.norm(p[0, 1] - np.roll(p[1, 2], 3, axis=1))
-    d_raw = np.linalg.norm(raw[0, 1] - np.roll(raw[1, 2], 3, axis=1))
+    raw = np.stack([np.moveaxis(coarse(h.astype(np.float64), 2, o).reshape(6, 6, -1), 2, 1) for o in range(2)])
+    d_prep = np.linalg.norm(p[0, 1] - np.roll(p[1, 2], 3, axis=0))
+    d_raw = np.linalg.norm(raw[0, 1] - np.roll(raw[1, 2], 3, axis=0))
     assert d_prep == pytest.approx(d_raw, rel=1e-5)

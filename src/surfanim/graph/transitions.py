@@ -26,8 +26,128 @@ from dataclasses import asdict, dataclass
 from typing import Literal
 
 import numpy as np
+import numba as nb
 
-_K: dict = {}
+# Kernels are module-level numba functions, compiled on first use and cached on disk. This
+# module is imported only when transitions are computed, so `import surfanim` stays light.
+
+
+@nb.njit(cache=True, nogil=True)
+def _diagonal(c, d, l_min, l_max, mean, tolerance, best, best_l):
+    """Best windows along the diagonal n - m = d of ``c`` (written into best, best_l)."""
+    ni, nj = c.shape
+    m0 = max(0, -d)
+    length = min(ni - m0, nj - (m0 + d))
+    if length < 2 * l_min + 1:
+        return
+    p = np.zeros(length + 1)
+    for t in range(length):
+        p[t + 1] = p[t] + c[m0 + t, m0 + t + d]
+    q = np.zeros(length + 2)
+    for t in range(length + 1):
+        q[t + 1] = q[t] + p[t]
+    inv = np.empty(l_max + 1)  # 1 / sum(alpha') * 1 / (2L) folded into one factor per L
+    for L in range(1, l_max + 1):
+        inv[L] = 1.0 / (L * L) if mean else 1.0 / (2.0 * L)
+    vals = np.empty(l_max + 1)
+    for t in range(l_min, length - l_min):
+        top = min(l_max, t, length - 1 - t)
+        b = np.inf
+        bl = 0
+        base = 2.0 * q[t + 1]
+        for L in range(l_min, top + 1):
+            tri = q[t + L + 1] - base + q[t - L + 1]  # sum (L - |k|) c(t + k)
+            val = tri * inv[L]
+            vals[L] = val
+            if val < b:
+                b = val
+                bl = L
+        if mean and tolerance > 0:
+            limit = b * (1.0 + tolerance)
+            for L in range(top, bl, -1):  # the longest window nearly as good
+                if vals[L] <= limit:
+                    b = vals[L]
+                    bl = L
+                    break
+        best[m0 + t, m0 + t + d] = b
+        best_l[m0 + t, m0 + t + d] = bl
+
+
+@nb.njit(cache=True, parallel=True)
+def _windows_parallel(c, l_min, l_max, mean, tolerance):
+    ni, nj = c.shape
+    best = np.full((ni, nj), np.inf, np.float32)
+    best_l = np.zeros((ni, nj), np.int16)
+    for dd in nb.prange(ni + nj - 1):
+        _diagonal(c, dd - (ni - 1), l_min, l_max, mean, tolerance, best, best_l)
+    return best, best_l
+
+
+@nb.njit(cache=True, nogil=True)
+def _block_transitions(c, is_self, l_min, l_max, mean, tolerance, min_gap, radius, top, out_m, out_n, out_l, out_c):
+    """One block of C: best windows, 3x3 local minima, greedy non-maximum suppression."""
+    ni, nj = c.shape
+    cost = np.full((ni, nj), np.inf, np.float32)
+    lens = np.zeros((ni, nj), np.int16)
+    for dd in range(ni + nj - 1):
+        _diagonal(c, dd - (ni - 1), l_min, l_max, mean, tolerance, cost, lens)
+    if is_self:
+        for m in range(ni):
+            for n in range(max(0, m - min_gap + 1), min(nj, m + min_gap)):
+                cost[m, n] = np.inf
+    cand_v = np.empty(ni * nj, np.float64)
+    cand_i = np.empty(ni * nj, np.int64)
+    k = 0
+    for m in range(ni):
+        for n in range(nj):
+            v = cost[m, n]
+            if not np.isfinite(v):
+                continue
+            ok = True
+            for dm in range(-1, 2):
+                for dn in range(-1, 2):
+                    mm = m + dm
+                    nn = n + dn
+                    if (dm != 0 or dn != 0) and 0 <= mm < ni and 0 <= nn < nj and cost[mm, nn] < v:
+                        ok = False
+            if ok:
+                cand_v[k] = v
+                cand_i[k] = m * nj + n
+                k += 1
+    order = np.argsort(cand_v[:k], kind="mergesort")
+    got = 0
+    for idx in order:
+        m = cand_i[idx] // nj
+        n = cand_i[idx] % nj
+        far = True
+        for a in range(got):
+            if max(abs(m - out_m[a]), abs(n - out_n[a])) <= radius:
+                far = False
+                break
+        if far:
+            out_m[got] = m
+            out_n[got] = n
+            out_l[got] = lens[m, n]
+            out_c[got] = cand_v[idx]
+            got += 1
+            if got == top:
+                break
+
+
+@nb.njit(cache=True, parallel=True)
+def _band_transitions(band, col_offsets, self_block, l_min, l_max, mean, tolerance, min_gap, radius, top):
+    """Every column block of one row band at once (blocks in parallel); ``top`` slots per
+    block, cost inf for empty slots."""
+    n_blocks = col_offsets.shape[0] - 1
+    out_m = np.full((n_blocks, top), -1, np.int64)
+    out_n = np.full((n_blocks, top), -1, np.int64)
+    out_l = np.zeros((n_blocks, top), np.int64)
+    out_c = np.full((n_blocks, top), np.inf)
+    for b in nb.prange(n_blocks):
+        c = band[:, col_offsets[b] : col_offsets[b + 1]]  # float32 view; prefix sums are float64
+        _block_transitions(c, b == self_block, l_min, l_max, mean, tolerance, min_gap, radius, top,
+                           out_m[b], out_n[b], out_l[b], out_c[b])
+    return out_m, out_n, out_l, out_c
 
 
 @dataclass(frozen=True)
@@ -48,62 +168,10 @@ class TransitionParams:
         return self.radius if self.radius is not None else max(self.L_max, 5)
 
 
-def _kernel():
-    if _K:
-        return _K["k"]
-    import numba as nb
-
-    @nb.njit(cache=True, parallel=True)
-    def best_windows(c, l_min, l_max, mean, tolerance):
-        """Best D and L for every (m, n) of one block ``c : (Ni, Nj)``; inf where no window fits."""
-        ni, nj = c.shape
-        best = np.full((ni, nj), np.inf, np.float32)
-        best_l = np.zeros((ni, nj), np.int16)
-        n_diag = ni + nj - 1
-        for dd in nb.prange(n_diag):
-            d = dd - (ni - 1)  # n - m
-            m0 = max(0, -d)
-            length = min(ni - m0, nj - (m0 + d))
-            if length < 2 * l_min + 1:
-                continue
-            p = np.zeros(length + 1)
-            for t in range(length):
-                p[t + 1] = p[t] + c[m0 + t, m0 + t + d]
-            q = np.zeros(length + 2)
-            for t in range(length + 1):
-                q[t + 1] = q[t] + p[t]
-            for t in range(l_min, length - l_min):
-                m = m0 + t
-                top = min(l_max, t, length - 1 - t)
-                b = np.inf
-                bl = 0
-                for L in range(l_min, top + 1):
-                    tri = q[t + L + 1] - 2.0 * q[t + 1] + q[t - L + 1]  # sum (L - |k|) c(t + k)
-                    val = tri / (L * L) if mean else tri / (2.0 * L)
-                    if val < b:
-                        b = val
-                        bl = L
-                if mean and tolerance > 0:
-                    limit = b * (1.0 + tolerance)
-                    for L in range(top, bl, -1):  # the longest window nearly as good
-                        tri = q[t + L + 1] - 2.0 * q[t + 1] + q[t - L + 1]
-                        val = tri / (L * L)
-                        if val <= limit:
-                            b = val
-                            bl = L
-                            break
-                best[m, m + d] = b
-                best_l[m, m + d] = bl
-        return best, best_l
-
-    _K["k"] = best_windows
-    return best_windows
-
-
 def window_costs(c: np.ndarray, params: TransitionParams) -> tuple[np.ndarray, np.ndarray]:
     """``(Ni, Nj)`` best distortion over L and the L achieving it, for one block of C."""
     c = np.ascontiguousarray(c, dtype=np.float64)
-    return _kernel()(c, params.L_min, params.L_max, params.normalise == "mean", float(params.tolerance))
+    return _windows_parallel(c, params.L_min, params.L_max, params.normalise == "mean", float(params.tolerance))
 
 
 def distortion(c: np.ndarray, m: int, n: int, L: int, *, normalise: str = "mean") -> float:
@@ -113,28 +181,6 @@ def distortion(c: np.ndarray, m: int, n: int, L: int, *, normalise: str = "mean"
     w = np.minimum(alpha, 1 - alpha)
     total = float(np.sum(w * c[m + k, n + k]))
     return total / w.sum() if normalise == "mean" else total
-
-
-def local_minima(cost: np.ndarray, radius: int, top: int) -> list[tuple[int, int]]:
-    """Up to ``top`` distinct local minima of ``cost`` (finite cells), best first, no two
-    within ``radius`` of each other in (m, n) (Chebyshev distance)."""
-    from scipy.ndimage import minimum_filter
-
-    finite = np.isfinite(cost)
-    if not finite.any():
-        return []
-    filled = np.where(finite, cost, np.inf)
-    # Candidates are the 3x3 local minima; the greedy pass below enforces the radius.
-    is_min = (filled == minimum_filter(filled, size=3, mode="constant", cval=np.inf)) & finite
-    cand = np.argwhere(is_min)
-    order = np.argsort(filled[is_min], kind="stable")
-    chosen: list[tuple[int, int]] = []
-    for m, n in cand[order]:
-        if all(max(abs(m - a), abs(n - b)) > radius for a, b in chosen):
-            chosen.append((int(m), int(n)))
-            if len(chosen) == top:
-                break
-    return chosen
 
 
 def find_transitions(dist, shift, offsets: np.ndarray, names: list[str], params: TransitionParams,
@@ -151,23 +197,21 @@ def find_transitions(dist, shift, offsets: np.ndarray, names: list[str], params:
 
     out = []
     S = len(names)
+    offsets = np.asarray(offsets, np.int64)
     for i in range(S):
         a0, a1 = int(offsets[i]), int(offsets[i + 1])
-        band = np.asarray(dist[a0:a1])  # one read of sequence i's rows (store chunks decoded once)
+        band = np.ascontiguousarray(np.asarray(dist[a0:a1]), dtype=np.float32)  # sequence i's rows, read once
         band_shift = np.asarray(shift[a0:a1])
+        ms, ns, ls, cs = _band_transitions(band, offsets, i, params.L_min, params.L_max, params.normalise == "mean",
+                                           float(params.tolerance), params.min_gap, params.nms_radius, params.top)
         for j in range(S):
-            b0, b1 = int(offsets[j]), int(offsets[j + 1])
-            block = band[:, b0:b1]
-            cost, best_l = window_costs(block, params)
-            if i == j:
-                m_idx, n_idx = np.indices(cost.shape)
-                cost[np.abs(m_idx - n_idx) < params.min_gap] = np.inf
-            for m, n in local_minima(cost, params.nms_radius, params.top):
+            for m, n, L, cost in zip(ms[j], ns[j], ls[j], cs[j]):
+                if not np.isfinite(cost):
+                    continue
                 out.append({
-                    "from": names[i], "m": m, "to": names[j], "n": n, "L": int(best_l[m, n]),
-                    "cost": float(cost[m, n]),
-                    "angle": float(shift_to_angle(band_shift[m, b0 + n], fine)),
+                    "from": names[i], "m": int(m), "to": names[j], "n": int(n), "L": int(L), "cost": float(cost),
+                    "angle": float(shift_to_angle(band_shift[m, offsets[j] + n], fine)),
                 })
-            if progress is not None:
-                progress(i * S + j + 1, S * S)
+        if progress is not None:
+            progress((i + 1) * S, S * S)
     return out

@@ -29,7 +29,10 @@ def rotation_invariant_mean(hist_fine: np.ndarray) -> np.ndarray:
 
 
 def prepare(hist_fine: np.ndarray, sub: int, mean: np.ndarray | None = None) -> np.ndarray:
-    """Centred coarse histograms at every sub-offset: ``(sub, N, shells * theta, phi) float32``.
+    """Centred coarse histograms at every sub-offset: ``(sub, N, phi, shells * theta) float32``.
+
+    phi is the major axis of each flattened vector, so a rotation (a roll along phi) moves
+    contiguous runs of ``shells * theta`` values.
 
     ``hist_fine : (N, shells, theta, phi * sub)``. The mean subtracted (by default
     :func:`rotation_invariant_mean` of these histograms; pass the database's when preparing
@@ -38,47 +41,79 @@ def prepare(hist_fine: np.ndarray, sub: int, mean: np.ndarray | None = None) -> 
     n, s, t, _ = hist_fine.shape
     if mean is None:
         mean = rotation_invariant_mean(hist_fine)
-    centred = (np.asarray(hist_fine, np.float64) - mean).astype(np.float32)
-    return np.stack([coarse(centred, sub, o).reshape(n, s * t, -1) for o in range(sub)])
+    centred = np.asarray(hist_fine, np.float32) - mean.astype(np.float32)  # float32: no N x bins float64 copy
+    return np.stack([np.ascontiguousarray(np.moveaxis(coarse(centred, sub, o).reshape(n, s * t, -1), 2, 1))
+                     for o in range(sub)])
 
 
 def _stack_shifts(cols: np.ndarray) -> np.ndarray:
-    """``cols : (sub, n, st, phi)`` -> ``(sub * phi * n, st * phi)``: every roll of every offset."""
-    sub, n, st, phi = cols.shape
-    out = np.empty((sub, phi, n, st * phi), np.float32)
+    """``cols : (sub, n, phi, st)`` -> ``(sub * phi * n, phi * st)``: every roll of every offset."""
+    sub, n, phi, st = cols.shape
+    out = np.empty((sub, phi, n, phi, st), np.float32)
     for o in range(sub):
-        for q in range(phi):
-            out[o, q] = np.roll(cols[o], q, axis=2).reshape(n, st * phi)
-    return out.reshape(sub * phi * n, st * phi)
+        for q in range(phi):  # np.roll(cols[o], q, axis=1), as two slice copies
+            out[o, q, :, q:] = cols[o, :, : phi - q]
+            out[o, q, :, :q] = cols[o, :, phi - q :]
+    return out.reshape(sub * phi * n, phi * st)
 
 
 def similarity_block(rows: np.ndarray, cols: np.ndarray, stacked: np.ndarray | None = None):
     """Distances and best shifts between two blocks of prepared histograms.
 
-    rows : (sub, nI, st, phi); only offset 0 of the rows is used (the rows are the reference)
-    cols : (sub, nJ, st, phi)
+    rows : (sub, nI, phi, st); only offset 0 of the rows is used (the rows are the reference)
+    cols : (sub, nJ, phi, st)
     stacked : optional precomputed :func:`_stack_shifts` of ``cols`` (reused across row blocks)
 
     Returns ``dist : (nI, nJ) float32`` and ``shift : (nI, nJ) int16`` in sub-bins, the
     rotation of the column frame that best matches the row frame.
     """
-    sub, n_i, st, phi = rows.shape
+    sub, n_i, phi, st = rows.shape
     n_j = cols.shape[1]
     if stacked is None:
         stacked = _stack_shifts(cols)
-    a = rows[0].reshape(n_i, st * phi)
+    a = rows[0].reshape(n_i, phi * st)
     na = np.einsum("ij,ij->i", a, a, dtype=np.float64)
     nb = np.einsum("onk,onk->on", cols.reshape(sub, n_j, -1), cols.reshape(sub, n_j, -1), dtype=np.float64)
     g = a @ stacked.T  # (nI, sub * phi * nJ): one BLAS call for every shift
-    g = g.reshape(n_i, sub, phi, n_j)
-    d2 = (na[:, None, None, None] + nb[None, :, None, :]) - 2.0 * g  # float64 from here
-    d2 = d2.reshape(n_i, sub * phi, n_j)
-    best = np.argmin(d2, axis=1)
-    dmin = np.take_along_axis(d2, best[:, None, :], axis=1)[:, 0]
-    floor = NOISE * (na[:, None] + nb[0][None, :])
-    dist = np.sqrt(np.where(dmin > floor, dmin, 0.0)).astype(np.float32)
-    o, q = np.divmod(best, phi)  # best = o * phi + q  ->  shift = q * sub + o sub-bins
-    return dist, (q * sub + o).astype(np.int16)
+    return _reduce_kernel()(g.reshape(n_i, sub, phi, n_j), na, nb, NOISE)
+
+
+_REDUCE: dict = {}
+
+
+def _reduce_kernel():
+    """The minimum over shifts, fused in one pass over the products (numba): for each
+    (row, column), D^2 = ||a||^2 + ||b_o||^2 - 2 g[o, q] in float64, smallest over (o, q)."""
+    if _REDUCE:
+        return _REDUCE["k"]
+    import numba as nb
+
+    # Serial on purpose: it is ~2 % of the block's time, and numba's worker threads would
+    # compete with the BLAS threads that are still spinning after the product.
+    @nb.njit(cache=True)
+    def reduce_shifts(g, na, nb_, noise):
+        n_i, sub, phi, n_j = g.shape
+        dist = np.empty((n_i, n_j), np.float32)
+        shift = np.empty((n_i, n_j), np.int16)
+        for i in range(n_i):
+            best = np.full(n_j, np.inf)
+            arg = np.zeros(n_j, np.int64)
+            for o in range(sub):
+                for q in range(phi):
+                    row = g[i, o, q]
+                    for j in range(n_j):
+                        d2 = na[i] + nb_[o, j] - 2.0 * row[j]
+                        if d2 < best[j]:
+                            best[j] = d2
+                            arg[j] = q * sub + o  # shift in sub-bins
+            for j in range(n_j):
+                floor = noise * (na[i] + nb_[0, j])
+                dist[i, j] = np.sqrt(best[j]) if best[j] > floor else 0.0
+                shift[i, j] = arg[j]
+        return dist, shift
+
+    _REDUCE["k"] = reduce_shifts
+    return reduce_shifts
 
 
 def block_ranges(n: int, block: int) -> list[tuple[int, int]]:
@@ -98,7 +133,7 @@ def similarity_matrix(hist_fine: np.ndarray, sub: int, *, block: int = 1024, out
     """
     prepared = prepare(hist_fine, sub)
     n = prepared.shape[1]
-    fine = prepared.shape[3] * sub
+    fine = prepared.shape[2] * sub
     dist = out_dist if out_dist is not None else np.zeros((n, n), np.float32)
     shift = out_shift if out_shift is not None else np.zeros((n, n), np.int16)
     ranges = block_ranges(n, block)

@@ -28,6 +28,8 @@ bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/bench_ingest.py
 	$(BIN)/python benchmarks/bench_render.py
 	$(BIN)/python benchmarks/bench_studio.py
+	$(BIN)/python benchmarks/bench_graph.py
+	$(BIN)/python benchmarks/bench_blend.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -240,6 +240,55 @@ def cmd_similarity(args) -> int:
     return 0
 
 
+def cmd_blend(args) -> int:
+    from surfanim.blend.timewarp import blend_sequences
+    from surfanim.data.sequence import MeshSequence
+    from surfanim.data.store import Store
+    from surfanim.errors import TopologyMismatchError
+    from surfanim.io.export import export_sequence
+    from surfanim.progress import bar
+
+    names = [n for n in args.sequences.split(",") if n]
+    try:
+        weights = [float(w) for w in args.weights.split(",")]
+    except ValueError:
+        raise InputError(f"--weights must be numbers separated by commas, got {args.weights!r}") from None
+    if len(names) < 2 or len(names) != len(weights):
+        raise InputError(f"--sequences and --weights need the same number (at least 2) of entries, got {len(names)} and {len(weights)}")
+    if any(w < 0 for w in weights) or sum(weights) <= 0:
+        raise InputError("--weights must be non-negative and not all zero")
+    store = Store.open(args.database)
+    for n in names:
+        if n not in store.sequence_names:
+            raise InputError(f"--sequences: {n!r} is not in {args.database} (known: {', '.join(store.sequence_names)})")
+    seqs = [store.load_sequence(n) for n in names]
+    if not all(s.consistent_topology for s in seqs) or not all(np.array_equal(s.faces, seqs[0].faces) for s in seqs):
+        raise TopologyMismatchError("blending needs sequences of one mesh connectivity (4D video of one character)")
+    out = Path(args.output)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise InputError(f"{out}: exists and is not an empty folder")
+    with bar(None, "blend") as step:
+        verts = blend_sequences([s.vertices for s in seqs], seqs[0].faces, weights, method=args.method, progress=step)
+    total = sum(weights)
+    name = args.name or "blend_" + "_".join(f"{n}{w / total:.2f}" for n, w in zip(names, weights))
+    seq = MeshSequence(name, verts, seqs[0].faces, fps=seqs[0].fps, uv=seqs[0].uv, uv_faces=seqs[0].uv_faces,
+                       texture=seqs[0].texture, colors=seqs[0].colors,
+                       metadata={"blend": {"sequences": names, "weights": [w / total for w in weights], "method": args.method}})
+    store.write_sequences([seq], replace=True)
+    out.mkdir(parents=True, exist_ok=True)
+    export_sequence(seq, out / f"{name}.glb")
+    try:
+        export_sequence(seq, out / f"{name}.usdc")
+    except SurfanimError as exc:  # USD is an optional extra
+        print(f"note: {exc}", file=sys.stderr)
+    if not args.no_video:
+        from surfanim.render.video import render_sequence
+
+        render_sequence(seq, out / f"{name}.mp4")
+    print(f"{name}: {seq.n_frames} frames ({args.method}) -> store {args.database}, {out}/")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from surfanim.demo import run_demo
 
@@ -343,6 +392,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("-o", "--output", required=True, metavar="C.npy")
     s.add_argument("--angles", metavar="A.npy", help="also write the best rotation about y (radians)")
     s.set_defaults(func=cmd_similarity)
+
+    s = sub.add_parser("blend", parents=[common], help="time-warped blend of related sequences",
+                       description="Time-warp related sequences onto one another (DTW on pose distance) and blend "
+                                   "them with the given weights; writes the result to the store, as GLB/USD and MP4.")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("--sequences", required=True, metavar="A,B[,C]")
+    s.add_argument("--weights", required=True, metavar="0.3,0.7")
+    s.add_argument("-o", "--output", required=True, metavar="DIR")
+    s.add_argument("--method", choices=["nonlinear", "linear"], default="nonlinear")
+    s.add_argument("--name", help="name of the blended sequence in the store")
+    s.add_argument("--no-video", action="store_true", help="skip the MP4")
+    s.set_defaults(func=cmd_blend)
 
     s = sub.add_parser("demo", parents=[common], help="run the whole pipeline on the built-in studio",
                        description="Studio -> store -> contact sheet and one MP4 per motion.")

@@ -1,0 +1,210 @@
+"""Non-linear blending of meshes with one connectivity (after Tejera, Casas and Hilton 2013).
+
+For every triangle, the deformation gradient of each input mesh relative to a reference mesh
+(Sumner and Popovic's frame of two edges and the scaled normal) is split by polar
+decomposition into a rotation and a stretch. A blend averages the rotations as rotations
+(unit quaternions, each flipped into the hemisphere of the most weighted input's, so that no
+triangle turns the long way round) and the stretches linearly, then recovers vertex positions
+by the Poisson (gradient-domain) system of the cotangent Laplacian, factorised once per
+connectivity (cholespy's sparse Cholesky; SciPy's SuperLU where cholespy is missing), so each
+blend is a sparse product and back-substitution. The result is placed where the linear blend
+is: rotation about y and ground translation fitted by least squares.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from surfanim.blend.align import align_rigid_y, apply_rigid_y
+from surfanim.errors import TopologyMismatchError
+
+
+def linear_blend(meshes: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted vertex average: ``meshes (N, V, 3)``, ``weights (N,)`` -> ``(V, 3) float32``."""
+    w = np.asarray(weights, np.float64)
+    return np.einsum("n,nvc->vc", w, np.asarray(meshes, np.float64)).astype(np.float32)
+
+
+def _frames(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(..., T, 3, 3)`` per-triangle frames [e1, e2, n / sqrt|n|] as columns."""
+    v = np.asarray(vertices, np.float64)
+    p0, p1, p2 = v[..., faces[:, 0], :], v[..., faces[:, 1], :], v[..., faces[:, 2], :]
+    e1, e2 = p1 - p0, p2 - p0
+    n = np.cross(e1, e2)
+    n = n / np.sqrt(np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-20))
+    return np.stack([e1, e2, n], axis=-1)
+
+
+def polar(j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``J = R S`` by SVD for ``(..., 3, 3)`` matrices: R a rotation (det +1), S symmetric.
+
+    (An iterative quaternion extraction, Mueller et al. 2016, was tried: 2.5x faster but it
+    stalls on large rotations such as a half-turning tube end; SVD is exact everywhere.)
+    """
+    u, s, vt = np.linalg.svd(j)
+    d = np.sign(np.linalg.det(u @ vt))
+    u[..., :, 2] *= d[..., None]
+    r = u @ vt
+    return r, np.swapaxes(r, -1, -2) @ j
+
+
+def matrix_to_quat(r: np.ndarray) -> np.ndarray:
+    """``(..., 3, 3)`` rotations to ``(..., 4)`` unit quaternions (w, x, y, z)."""
+    m = r
+    w = np.sqrt(np.maximum(0.0, 1 + m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2])) / 2
+    x = np.sqrt(np.maximum(0.0, 1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2])) / 2
+    y = np.sqrt(np.maximum(0.0, 1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2])) / 2
+    z = np.sqrt(np.maximum(0.0, 1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2])) / 2
+    x = np.copysign(x, m[..., 2, 1] - m[..., 1, 2])
+    y = np.copysign(y, m[..., 0, 2] - m[..., 2, 0])
+    z = np.copysign(z, m[..., 1, 0] - m[..., 0, 1])
+    q = np.stack([w, x, y, z], axis=-1)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def cotangent_weights(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(T, 3)`` half-cotangent of the angle at each corner (the weight of the opposite edge)."""
+    v = np.asarray(vertices, np.float64)
+    out = np.empty((len(faces), 3))
+    for c in range(3):
+        a, b, o = faces[:, c], faces[:, (c + 1) % 3], faces[:, (c + 2) % 3]
+        u, w = v[b] - v[a], v[o] - v[a]
+        cross = np.linalg.norm(np.cross(u, w), axis=1)
+        out[:, c] = 0.5 * np.einsum("ij,ij->i", u, w) / np.maximum(cross, 1e-12)
+    return np.clip(out, -1e3, 1e3)
+
+
+class _Solver:
+    """SPD sparse solve, factorised once: cholespy where available, else SuperLU."""
+
+    def __init__(self, a: sp.csr_matrix):
+        self.n = a.shape[0]
+        try:
+            from cholespy import CholeskySolverD, MatrixType
+
+            coo = a.tocoo()
+            self._chol = CholeskySolverD(self.n, coo.row.astype(np.int32), coo.col.astype(np.int32), coo.data.astype(np.float64),
+                                         MatrixType.COO)
+            self.backend = "cholespy"
+        except ImportError:
+            from scipy.sparse.linalg import splu
+
+            self._lu = splu(a.tocsc())
+            self.backend = "scipy-superlu"
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        if self.backend == "cholespy":
+            x = np.zeros_like(b, dtype=np.float64)
+            self._chol.solve(np.ascontiguousarray(b, dtype=np.float64), x)
+            return x
+        return self._lu.solve(b)
+
+
+class NonlinearBlender:
+    """Blends of meshes that share ``faces``, with everything per connectivity precomputed.
+
+    reference : (V, 3) the rest mesh the gradients are measured against (and whose cotangent
+        Laplacian is factorised)
+    faces : (T, 3)
+    """
+
+    def __init__(self, reference: np.ndarray, faces: np.ndarray, *, regularisation: float = 1e-8):
+        self.faces = np.asarray(faces, np.int64)
+        self.reference = np.asarray(reference, np.float64)
+        nv, nt = len(self.reference), len(self.faces)
+        self._ref_inv = np.linalg.inv(_frames(self.reference, self.faces))
+        cot = cotangent_weights(self.reference, self.faces)
+        # Edge c of a triangle joins corners (c+1, c+2), opposite corner c, weight cot[:, c].
+        ea = self.faces[:, [1, 2, 0]]
+        eb = self.faces[:, [2, 0, 1]]
+        w = cot.reshape(-1)
+        a, b = ea.reshape(-1), eb.reshape(-1)
+        lap = sp.coo_matrix((np.concatenate([w, w, -w, -w]), (np.concatenate([a, b, a, b]), np.concatenate([a, b, b, a]))),
+                            shape=(nv, nv)).tocsr()
+        self._eps = regularisation * float(np.abs(lap.diagonal()).mean())
+        self._solver = _Solver((lap + self._eps * sp.identity(nv)).tocsr())
+        # b = M @ E: each (triangle, edge) vector scattered to its two vertices with +-w.
+        idx = np.arange(3 * nt)
+        self._scatter = sp.coo_matrix((np.concatenate([w, -w]), (np.concatenate([a, b]), np.concatenate([idx, idx]))),
+                                      shape=(nv, 3 * nt)).tocsr()
+        self._ref_edges = (self.reference[ea] - self.reference[eb]).reshape(nt, 3, 3)  # (T, edge, xyz)
+        self.backend = self._solver.backend
+
+    def decompose(self, meshes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-input rotations as quaternions ``(N, T, 4)`` and stretches ``(N, T, 3, 3)``."""
+        meshes = np.asarray(meshes, np.float64)
+        if meshes.ndim != 3 or meshes.shape[1:] != self.reference.shape:
+            raise TopologyMismatchError(
+                f"meshes of shape {meshes.shape[1:]} cannot be blended on a connectivity of {self.reference.shape[0]} vertices")
+        j = _frames(meshes, self.faces) @ self._ref_inv
+        r, s = polar(j)
+        return matrix_to_quat(r), s
+
+    def blend_decomposed(self, quats: np.ndarray, stretch: np.ndarray, weights: np.ndarray, linear: np.ndarray) -> np.ndarray:
+        """Blend from :meth:`decompose` output; ``linear`` is the linear blend (for the
+        regularisation target and the final placement)."""
+        w = np.asarray(weights, np.float64)
+        lead = int(np.argmax(w))
+        sign = np.sign(np.einsum("ntk,tk->nt", quats, quats[lead]))
+        sign[sign == 0] = 1.0
+        q = np.einsum("n,nt,ntk->tk", w, sign, quats)
+        q /= np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
+        g = quat_to_matrix(q) @ np.einsum("n,ntij->tij", w, stretch)
+        edges = np.einsum("tij,tej->tei", g, self._ref_edges).reshape(-1, 3)
+        rhs = self._scatter @ edges + self._eps * linear
+        x = self._solver.solve(rhs)
+        angle, trans = align_rigid_y(x, linear)
+        return apply_rigid_y(x, angle, trans)
+
+    def blend(self, meshes: np.ndarray, weights) -> np.ndarray:
+        """Non-linear blend ``(V, 3) float32`` of ``meshes (N, V, 3)`` with ``weights (N,)``."""
+        weights = _check_weights(weights, len(meshes))
+        quats, stretch = self.decompose(meshes)
+        return self.blend_decomposed(quats, stretch, weights, linear_blend(meshes, weights))
+
+
+def _check_weights(weights, n: int) -> np.ndarray:
+    w = np.asarray(weights, np.float64).reshape(-1)
+    if w.size != n:
+        raise ValueError(f"{n} meshes need {n} weights, got {w.size}")
+    if not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+        raise ValueError(f"weights must be non-negative and not all zero, got {w.tolist()}")
+    return w / w.sum()
+
+
+class HybridBlender:
+    """Real-time blending: non-linear blends precomputed at sampled weights, linearly
+    interpolated at run time (the chapter's piece-wise linear hybrid blending).
+
+    For two meshes the samples are ``samples`` evenly spaced weights in [0, 1]; a request
+    w interpolates the two nearest samples, so its cost is one vertex lerp.
+    """
+
+    def __init__(self, blender: NonlinearBlender, meshes: np.ndarray, *, samples: int = 5):
+        if len(meshes) != 2:
+            raise ValueError("the hybrid blender samples the weight line between two meshes")
+        if samples < 2:
+            raise ValueError("samples must be at least 2")
+        self.alphas = np.linspace(0.0, 1.0, samples)
+        quats, stretch = blender.decompose(meshes)
+        self.samples = np.stack([
+            blender.blend_decomposed(quats, stretch, np.array([1 - a, a]), linear_blend(meshes, [1 - a, a]))
+            for a in self.alphas
+        ])
+
+    def blend(self, alpha: float) -> np.ndarray:
+        """The blend at weight ``alpha`` of the second mesh (``(1 - alpha, alpha)``)."""
+        a = float(np.clip(alpha, 0.0, 1.0))
+        k = min(int(a * (len(self.alphas) - 1)), len(self.alphas) - 2)
+        t = (a - self.alphas[k]) / (self.alphas[k + 1] - self.alphas[k])
+        return ((1 - t) * self.samples[k] + t * self.samples[k + 1]).astype(np.float32)

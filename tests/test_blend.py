@@ -1,0 +1,178 @@
+"""Blending: identities, independent quality metrics, hybrid convergence, time-warping."""
+
+import numpy as np
+import pytest
+
+from conftest import shared
+from surfanim.blend import HybridBlender, NonlinearBlender, align_rigid_y, apply_rigid_y, blend, linear_blend
+from surfanim.blend.nonlinear import polar
+from surfanim.blend.timewarp import blend_sequences, time_warp
+from surfanim.errors import TopologyMismatchError
+
+
+def bent_cylinder(bend, n_ring=24, n_len=48, r=0.08, length=1.0):
+    """A closed tube whose centreline is an arc turning ``bend`` radians over its length."""
+    th = np.linspace(0, 2 * np.pi, n_ring, endpoint=False)
+    rings = []
+    for tt in np.linspace(0, 1, n_len):
+        phi = bend * tt
+        c = np.array([0.0, tt * length, 0.0]) if abs(bend) < 1e-9 else np.array([(1 - np.cos(phi)) / bend, np.sin(phi) / bend, 0.0]) * length
+        u = np.array([np.cos(phi), -np.sin(phi), 0.0])
+        rings.append(c + r * (np.cos(th)[:, None] * u + np.sin(th)[:, None] * np.array([0.0, 0.0, 1.0])))
+    v = np.concatenate(rings)
+    f = []
+    for i in range(n_len - 1):
+        for j in range(n_ring):
+            a, b = i * n_ring + j, i * n_ring + (j + 1) % n_ring
+            f += [(a, b + n_ring, b), (a, a + n_ring, b + n_ring)]
+    n = len(v)
+    v = np.vstack([v, rings[0].mean(0), rings[-1].mean(0)])
+    o = (n_len - 1) * n_ring
+    for j in range(n_ring):
+        f += [(n, j, (j + 1) % n_ring), (n + 1, o + (j + 1) % n_ring, o + j)]
+    return v.astype(np.float32), np.array(f, np.int32)
+
+
+def edges(f):
+    return np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+
+
+def edge_error(x, ref_lengths, e):
+    length = np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1)
+    return float(np.mean(np.abs(length - ref_lengths) / ref_lengths))
+
+
+def volume(x, f):
+    t = np.asarray(x, np.float64)[f]
+    return float(np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum() / 6)
+
+
+def test_identities_and_continuity():
+    v0, f = bent_cylinder(0.0)
+    v1, _ = bent_cylinder(np.pi / 2)
+    meshes = np.stack([v0, v1])
+    b = NonlinearBlender(v0, f)
+    np.testing.assert_allclose(b.blend(np.stack([v1, v1]), [0.4, 0.6]), v1, atol=1e-5)  # with itself
+    np.testing.assert_allclose(b.blend(meshes, [1, 0]), v0, atol=1e-5)
+    np.testing.assert_allclose(b.blend(meshes, [0, 1]), v1, atol=1e-5)
+    ws = np.linspace(0, 1, 11)
+    out = [b.blend(meshes, [1 - w, w]) for w in ws]
+    steps = [np.abs(out[k + 1] - out[k]).max() for k in range(10)]
+    assert max(steps) < 3 * min(steps) + 1e-4  # varies smoothly, no jump
+    np.testing.assert_allclose(blend(meshes, [0.5, 0.5], faces=f), b.blend(meshes, [0.5, 0.5]), atol=1e-5)
+
+
+def test_bent_cylinder_keeps_lengths_and_volume():
+    v0, f = bent_cylinder(0.0)
+    v1, _ = bent_cylinder(np.pi)
+    e = edges(f)
+    l0 = np.linalg.norm(v0[e[:, 0]] - v0[e[:, 1]], axis=1)
+    l1 = np.linalg.norm(v1[e[:, 0]] - v1[e[:, 1]], axis=1)
+    b = NonlinearBlender(v0, f)
+    for w in (0.25, 0.5, 0.75):
+        ref = (1 - w) * l0 + w * l1
+        vol = (1 - w) * volume(v0, f) + w * volume(v1, f)
+        nl = b.blend(np.stack([v0, v1]), [1 - w, w])
+        li = linear_blend(np.stack([v0, v1]), [1 - w, w])
+        # measured: edges 0.03 % vs 25 % at w = 0.5, volume -0.01 % vs -50 %
+        assert edge_error(nl, ref, e) < 0.01 < 0.1 < edge_error(li, ref, e)
+        assert abs(volume(nl, f) / vol - 1) < 0.01 and abs(volume(li, f) / vol - 1) > 0.3
+
+
+def test_samba_frames_blend_better_than_linear():
+    from surfanim.io.ingest import read_source
+
+    seq = read_source(shared("vlasic_samba"))[0]
+    a, c = seq.vertices[20], seq.vertices[75]
+    angle, t = align_rigid_y(c, a)
+    c = apply_rigid_y(c, angle, t)
+    f = seq.faces
+    e = edges(f)
+    la = np.linalg.norm(a[e[:, 0]] - a[e[:, 1]], axis=1)
+    lc = np.linalg.norm(c[e[:, 0]] - c[e[:, 1]], axis=1)
+    ref = 0.5 * (la + lc)
+    nl = blend(np.stack([a, c]), [0.5, 0.5], faces=f)
+    li = linear_blend(np.stack([a, c]), [0.5, 0.5])
+    assert edge_error(nl, ref, e) < 0.7 * edge_error(li, ref, e)
+
+
+def test_hybrid_approaches_nonlinear():
+    v0, f = bent_cylinder(0.0)
+    v1, _ = bent_cylinder(np.pi)
+    meshes = np.stack([v0, v1])
+    b = NonlinearBlender(v0, f)
+    probes = np.linspace(0.05, 0.95, 7)
+    exact = [b.blend(meshes, [1 - w, w]) for w in probes]
+    errors = []
+    for k in (2, 3, 5, 9, 17):
+        h = HybridBlender(b, meshes, samples=k)
+        errors.append(max(np.abs(h.blend(w) - x).max() for w, x in zip(probes, exact)))
+    assert all(errors[i + 1] < errors[i] for i in range(len(errors) - 1))
+    assert errors[-1] < 0.05 * errors[0]
+
+
+def test_polar_decomposition():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(2)
+    r = Rotation.random(500, random_state=3).as_matrix()
+    a = rng.normal(size=(500, 3, 3))
+    s = np.einsum("tij,tkj->tik", a, a) * 0.2 + np.eye(3)  # symmetric positive definite
+    rot, stretch = polar(r @ s)
+    np.testing.assert_allclose(rot, r, atol=1e-8)
+    np.testing.assert_allclose(stretch, s, atol=1e-8)
+
+
+def test_rigid_y_alignment_recovers_a_known_motion():
+    rng = np.random.default_rng(0)
+    src = rng.normal(size=(200, 3)).astype(np.float32)
+    dst = apply_rigid_y(src, 0.7, np.array([1.5, 0.0, -2.0]))
+    angle, t = align_rigid_y(src, dst)
+    assert angle == pytest.approx(0.7, abs=1e-6)
+    np.testing.assert_allclose(t, [1.5, 0.0, -2.0], atol=1e-5)
+
+
+def test_refuses_other_connectivity():
+    v0, f = bent_cylinder(0.0)
+    b = NonlinearBlender(v0, f)
+    with pytest.raises(TopologyMismatchError):
+        b.blend(np.stack([v0[:-5], v0[:-5]]), [0.5, 0.5])
+
+
+def test_time_warp_aligns_foot_contacts(studio_db):
+    from surfanim.studio import build_studio
+
+    db = build_studio(n_vertices=2000, motions=["walk_slow", "walk_fast"])
+    slow, fast = db["walk_slow"], db["walk_fast"]
+    warp = time_warp([slow.vertices, fast.vertices])
+    assert np.all(np.diff(warp, axis=1) > 0)  # strictly monotone
+    k = np.arange(warp.shape[1])
+    for side in ("l", "r"):
+        s = np.array(slow.metadata["ground_truth"]["foot_strikes_s"][side]) * slow.fps
+        f = np.array(fast.metadata["ground_truth"]["foot_strikes_s"][side]) * fast.fps
+        n = min(len(s), len(f)) - 1  # the last strike can fall off the end of the shorter clip
+        us = np.interp(s[:n], warp[0], k)
+        uf = np.interp(f[:n], warp[1], k)
+        # within 2 frames of the slow walk (its cycle is 30 frames)
+        assert np.max(np.abs(us - uf)) < 2.0, (side, us, uf)
+    out = blend_sequences([slow.vertices, fast.vertices], slow.faces, [0.5, 0.5], method="linear")
+    assert len(out) == round(0.5 * slow.n_frames + 0.5 * fast.n_frames)
+
+
+def test_blend_command(studio_db, tmp_path, capsys):
+    from surfanim import Database
+    from surfanim.cli import main
+    from surfanim.data.store import load_database, save_database
+
+    save_database(Database([studio_db["walk"], studio_db["jog"]]), tmp_path / "db")
+    code = main(["blend", str(tmp_path / "db"), "--sequences", "walk,jog", "--weights", "0.5,0.5", "-o", str(tmp_path / "out"),
+                 "--name", "walk_jog", "--no-video", "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    db = load_database(tmp_path / "db")
+    seq = db["walk_jog"]
+    assert seq.metadata["blend"]["weights"] == [0.5, 0.5]
+    speed = seq.distance_travelled() / (seq.n_frames / seq.fps)
+    assert 1.3 < speed < 2.5  # between the walk's 1.3 and the jog's 2.5 m/s
+    assert (tmp_path / "out" / "walk_jog.glb").exists()
+    assert main(["blend", str(tmp_path / "db"), "--sequences", "walk", "--weights", "1", "-o", str(tmp_path / "o2")]) == 2
+    assert "at least 2" in capsys.readouterr().err

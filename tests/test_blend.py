@@ -60,6 +60,9 @@ def test_identities_and_continuity():
     steps = [np.abs(out[k + 1] - out[k]).max() for k in range(10)]
     assert max(steps) < 3 * min(steps) + 1e-4  # varies smoothly, no jump
     np.testing.assert_allclose(blend(meshes, [0.5, 0.5], faces=f), b.blend(meshes, [0.5, 0.5]), atol=1e-5)
+    # The hybrid is exact at its samples (w = 0.5 is one of 9) and close in between.
+    np.testing.assert_allclose(blend(meshes, [0.5, 0.5], faces=f, method="hybrid"), b.blend(meshes, [0.5, 0.5]), atol=1e-5)
+    assert np.abs(blend(meshes, [0.4, 0.6], faces=f, method="hybrid") - b.blend(meshes, [0.4, 0.6])).max() < 0.01
 
 
 def test_bent_cylinder_keeps_lengths_and_volume():

@@ -11,7 +11,7 @@ def test_demo_writes_store_sheet_and_videos(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "-o", str(out), "--vertices", "2000", "--width", "160", "--height", "120", "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert len(summary["videos"]) == 14
+    assert len(summary["videos"]) == 15  # 14 motions and the blended walk
     assert all(Path(p).stat().st_size > 1000 for p in summary["videos"].values())
     sheet = np.asarray(Image.open(out / "contact_sheet.png"))
     assert sheet.shape[:2] == (14 * 192, 6 * 256)

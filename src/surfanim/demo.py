@@ -1,8 +1,9 @@
 """``surfanim demo``: the whole pipeline on the built-in studio.
 
 Studio -> store -> a contact sheet (PNG) -> the Surface Motion Graph (similarity matrix and
-graph pictures, graph.json) -> one MP4 per motion. Later stages add synthesis, parametric
-control and video textures.
+graph pictures, graph.json) -> a time-warped non-linear blend of the slow and fast walks ->
+one MP4 per motion and for the blend. Later stages add synthesis, parametric control and
+video textures.
 """
 
 from __future__ import annotations
@@ -94,25 +95,39 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     print(f"[3/4] Surface Motion Graph: {len(graph.transitions)} transitions -> {graph_dir}/ "
           f"(similarity.png, graph.png, graph.json; {time.perf_counter() - t_graph:.1f} s){loop_note}")
 
+    from surfanim.blend.timewarp import blend_sequences
+    from surfanim.data.sequence import MeshSequence
+
+    t_blend = time.perf_counter()
+    slow, fast = db["walk_slow"], db["walk_fast"]
+    with bar(None, "blend") as step:
+        verts = blend_sequences([slow.vertices, fast.vertices], slow.faces, [0.5, 0.5], progress=step)
+    blended = MeshSequence("blend_walk_slow_fast", verts, slow.faces, fps=slow.fps, uv=slow.uv, uv_faces=slow.uv_faces,
+                           texture=slow.texture, metadata={"blend": {"sequences": ["walk_slow", "walk_fast"], "weights": [0.5, 0.5]}})
+    speed = blended.distance_travelled() / blended.duration
+    print(f"[3b] time-warped non-linear blend of walk_slow and walk_fast (0.5, 0.5): {blended.n_frames} frames, "
+          f"{speed:.2f} m/s ({time.perf_counter() - t_blend:.1f} s)")
+
     renderer = OffscreenRenderer(width, height)
     videos = out / "videos"
     stats = {}
-    with bar(db.n_frames, "render") as step:
+    with bar(db.n_frames + blended.n_frames, "render") as step:
         done = 0
-        for seq in db:
+        for seq in list(db) + [blended]:
             s = render_sequence(seq, videos / f"{seq.name}.mp4", renderer=renderer,
                                 progress=lambda i, n, base=done: step(base + i))
             done += seq.n_frames
             stats[seq.name] = s
     total = sum(s["seconds"] for s in stats.values())
-    print(f"[4/4] {len(stats)} videos -> {videos}/ ({db.n_frames / total:.1f} frames/s on {renderer.renderer_name})")
+    frames = db.n_frames + blended.n_frames
+    print(f"[4/4] {len(stats)} videos -> {videos}/ ({frames / total:.1f} frames/s on {renderer.renderer_name})")
     renderer.release()
     summary = {
         "store": str(store_path), "contact_sheet": str(out / "contact_sheet.png"),
         "graph": {"json": str(graph_dir / "graph.json"), "similarity": str(graph_dir / "similarity.png"),
                   "diagram": str(graph_dir / "graph.png"), "transitions": len(graph.transitions)},
         "videos": {n: str(videos / f"{n}.mp4") for n in stats},
-        "render_fps": db.n_frames / total, "studio_seconds": t_studio,
+        "render_fps": frames / total, "studio_seconds": t_studio,
         "ground_truth": {n: truth_summary(t) for n, t in db.metadata["ground_truth"].items()},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -6,32 +6,44 @@ from typing import Literal
 
 import numpy as np
 
-from surfanim.blend.nonlinear import NonlinearBlender, _check_weights, linear_blend
+from surfanim.blend.nonlinear import HybridBlender, NonlinearBlender, _check_weights, linear_blend
 
 _CACHE: dict = {}
 
 
-def blend(meshes, weights, *, faces=None, method: Literal["nonlinear", "linear"] = "nonlinear",
-          reference=None) -> np.ndarray:
+def blend(meshes, weights, *, faces=None, method: Literal["nonlinear", "linear", "hybrid"] = "nonlinear",
+          reference=None, samples: int = 9) -> np.ndarray:
     """Blend ``meshes (N, V, 3)`` sharing ``faces (T, 3)`` with ``weights (N,)``.
 
-    method : ``"nonlinear"`` (rotation-aware Poisson blend, the default) or ``"linear"``.
+    method : ``"nonlinear"`` (rotation-aware Poisson blend, the default), ``"linear"``, or
+        ``"hybrid"`` (two meshes: ``samples`` non-linear blends precomputed on first use,
+        then linear interpolation between the nearest two; for real-time use).
     reference : the mesh gradients are measured against (default: the first mesh). The
-        factorisation is cached per (reference, faces), so repeated blends on one
-        connectivity cost a back-substitution each.
+        factorisation (and the hybrid's samples) are cached for the last connectivity and mesh
+        pair, so repeated blends cost a back-substitution (or a lerp) each.
     """
     meshes = np.asarray(meshes, np.float32)
     w = _check_weights(weights, len(meshes))
     if method == "linear":
         return linear_blend(meshes, w)
-    if method != "nonlinear":
-        raise ValueError(f"method must be 'nonlinear' or 'linear', not {method!r}")
+    if method not in ("nonlinear", "hybrid"):
+        raise ValueError(f"method must be 'nonlinear', 'linear' or 'hybrid', not {method!r}")
     if faces is None:
         raise ValueError("the non-linear blend needs the shared faces")
     ref = meshes[0] if reference is None else np.asarray(reference, np.float32)
-    key = (ref.tobytes().__hash__(), np.asarray(faces).tobytes().__hash__())
+    key = (hash(ref.tobytes()), hash(np.asarray(faces).tobytes()))
     blender = _CACHE.get(key)
     if blender is None:
         _CACHE.clear()  # keep one connectivity: factorisations are large
         blender = _CACHE[key] = NonlinearBlender(ref, faces)
-    return blender.blend(meshes, w)
+    if method == "nonlinear":
+        return blender.blend(meshes, w)
+    if len(meshes) != 2:
+        raise ValueError("the hybrid blend interpolates between two meshes")
+    hkey = ("hybrid", key, hash(meshes.tobytes()), samples)
+    hybrid = _CACHE.get(hkey)
+    if hybrid is None:
+        for k in [k for k in _CACHE if k[0] == "hybrid"]:
+            del _CACHE[k]
+        hybrid = _CACHE[hkey] = HybridBlender(blender, meshes, samples=samples)
+    return hybrid.blend(w[1])

@@ -179,3 +179,21 @@ def test_blend_command(studio_db, tmp_path, capsys):
     assert (tmp_path / "out" / "walk_jog.glb").exists()
     assert main(["blend", str(tmp_path / "db"), "--sequences", "walk", "--weights", "1", "-o", str(tmp_path / "o2")]) == 2
     assert "at least 2" in capsys.readouterr().err
+
+
+def test_align_from_angle_turns_about_the_anchor():
+    from surfanim.blend.align import align_from_angle
+
+    rng = np.random.default_rng(5)
+    src = rng.normal(size=(50, 3)).astype(np.float32)
+    anchor_src = src.mean(0)
+    anchor_dst = np.array([3.0, 7.0, -1.0])
+    out, t = align_from_angle(src, np.pi / 2, anchor_src, anchor_dst)
+    # The anchor lands on the target's ground position (its height is kept) ...
+    moved = apply_rigid_y(anchor_src[None], np.pi / 2, t)[0]
+    np.testing.assert_allclose(moved[[0, 2]], anchor_dst[[0, 2]], atol=1e-5)
+    assert moved[1] == pytest.approx(anchor_src[1], abs=1e-6)
+    # ... and the shape turned a quarter about y: +z goes to +x.
+    d_src = src[1] - src[0]
+    d_out = out[1] - out[0]
+    np.testing.assert_allclose(d_out, [d_src[2], d_src[1], -d_src[0]], atol=1e-5)

@@ -134,6 +134,8 @@ def cmd_info(args) -> int:
         print(f"{s['name'][:24]:24s} {s['frames']:6d} {s['vertices']:7d} {s['faces']:7d} {s['fps']:5g} {s['duration']:6.2f} "
               f"{s['distance']:7.2f}  {'4D' if s['consistent_topology'] else '3D':8s}  "
               f"[{lo[0]:.2f} {lo[1]:.2f} {lo[2]:.2f}]..[{hi[0]:.2f} {hi[1]:.2f} {hi[2]:.2f}]")
+    if info["derived"]:
+        print(f"cached results: {', '.join(info['derived'])}")
     return 0
 
 

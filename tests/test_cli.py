@@ -166,7 +166,7 @@ def test_verbose_shows_traceback(tmp_path):
 
 
 def test_every_command_has_help(capsys):
-    for cmd in ("studio", "ingest", "info", "export", "render", "demo"):
+    for cmd in ("studio", "ingest", "info", "export", "render", "graph", "similarity", "blend", "demo"):
         with pytest.raises(SystemExit) as exc:
             main([cmd, "--help"])
         assert exc.value.code == 0
@@ -208,3 +208,42 @@ def test_parallel_read_reports_the_bad_file(tmp_path, capsys):
     src = obj_folder(tmp_path / "many", frames=20, nan_at=17)
     code, out, err = run("ingest", src, "-o", tmp_path / "db", capsys=capsys)
     _assert_clean_failure(code, out, err, "frame_17.obj")
+
+
+def test_x_up_source_is_turned_upright(tmp_path, capsys):
+    src = tmp_path / "xup"
+    src.mkdir()
+    v, f = box_mesh()
+    tall = v * [1.8, 0.4, 0.3]  # a body lying along +x, 1.8 m long
+    write_obj(src / "f_0.obj", tall + [0.9, 0, 0], f)
+    assert run("ingest", src, "-o", tmp_path / "db", "--up", "x", capsys=capsys)[0] == 0
+    from surfanim.data.store import load_database
+
+    seq = load_database(tmp_path / "db")["xup"]
+    lo, hi = seq.bounds()
+    # the source's +x is now +y: standing on the ground, 1.8 m tall
+    assert lo[1] == pytest.approx(0.0, abs=1e-6) and hi[1] == pytest.approx(1.8, abs=1e-6)
+
+
+def test_render_refuses_an_existing_frames_folder(tmp_path, capsys):
+    db = tmp_path / "db"
+    assert run("ingest", obj_folder(tmp_path / "cap"), "-o", db, capsys=capsys)[0] == 0
+    keep = tmp_path / "photos"
+    keep.mkdir()
+    (keep / "holiday.jpg").write_bytes(b"x")
+    code, out, err = run("render", db, "--sequence", "cap", "-o", tmp_path / "v.mp4", "--frames-dir", keep,
+                         "--width", "64", "--height", "48", capsys=capsys)
+    _assert_clean_failure(code, out, err, keep)
+    assert [p.name for p in keep.iterdir()] == ["holiday.jpg"] and not (tmp_path / "v.mp4").exists()
+
+
+def test_malformed_gltf_and_unwritable_output(tmp_path, capsys):
+    bad = tmp_path / "bad.gltf"
+    bad.write_text('{"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}]}')
+    code, out, err = run("ingest", bad, "-o", tmp_path / "db", capsys=capsys)
+    _assert_clean_failure(code, out, err, bad)
+    db = tmp_path / "db2"
+    assert run("ingest", obj_folder(tmp_path / "cap"), "-o", db, capsys=capsys)[0] == 0
+    (tmp_path / "adir.glb").mkdir()
+    code, out, err = run("export", db, "--sequence", "cap", "-o", tmp_path / "adir.glb", capsys=capsys)
+    _assert_clean_failure(code, out, err)

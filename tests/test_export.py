@@ -7,7 +7,7 @@ from surfanim.io.ingest import read_source
 
 
 def test_obj_folder_roundtrip_keeps_order_uv_and_texture(studio_db, tmp_path):
-    seq = studio_db["wave"] if "wave" in studio_db else studio_db["hit"]
+    seq = studio_db["hit"]
     out = export_sequence(seq, tmp_path / "frames", fmt="obj")
     back = read_source(out, fps=seq.fps)[0]
     assert back.consistent_topology and back.n_frames == seq.n_frames

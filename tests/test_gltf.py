@@ -186,3 +186,34 @@ def test_glb_export_3d_video_one_node_per_frame(box):
     doc, acc = _read_glb(glb_bytes(seq))
     assert len(doc["meshes"]) == 2 and len(doc["nodes"]) == 3
     np.testing.assert_allclose(acc(doc["meshes"][1]["primitives"][0]["attributes"]["POSITION"]), v[:6] * 2)
+
+
+def test_mixed_materials_bake_exact_display_colours(tmp_path):
+    import io
+
+    from PIL import Image
+
+    png = io.BytesIO()
+    Image.fromarray(np.full((2, 2, 3), (128, 64, 200), np.uint8)).save(png, format="PNG")
+    tri = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    uv = np.full((3, 2), 0.5, np.float32)
+    blob = tri.tobytes() + uv.tobytes() + png.getvalue()
+    views = [{"buffer": 0, "byteOffset": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 24},
+             {"buffer": 0, "byteOffset": 60, "byteLength": len(png.getvalue())}]
+    accessors = [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
+                 {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"}]
+    doc = {
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "material": 0},
+                                   {"attributes": {"POSITION": 0}, "material": 1}]}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}},
+                      {"pbrMetallicRoughness": {"baseColorFactor": [1.0, 0.0, 0.0, 1.0]}}],
+        "textures": [{"source": 0}], "images": [{"bufferView": 2, "mimeType": "image/png"}],
+        "accessors": accessors, "bufferViews": views,
+    }
+    path = tmp_path / "mixed.glb"
+    path.write_bytes(_glb(doc, blob))
+    char = load_gltf(path, fps=25)
+    assert char.texture is None  # two materials, one textured: colours are baked per vertex
+    np.testing.assert_allclose(char.colors[:3].astype(int), [[128, 64, 200]] * 3, atol=1)
+    np.testing.assert_array_equal(char.colors[3:], [[255, 0, 0]] * 3)

@@ -186,3 +186,16 @@ def test_robot_expressive_graph(tmp_path):
     walk_jump = min(t["cost"] for t in graph.edges("Walking", "Jump"))
     assert walk_run < walk_jump  # a person would agree: walking is closer to running than to jumping
     assert graph.edges("Idle", "Idle")
+
+
+def test_graph_and_blend_argument_checks(studio_db, tmp_path, capsys):
+    save_database(Database([studio_db["walk"], studio_db["jog"]]), tmp_path / "db")
+    assert main(["graph", str(tmp_path / "db"), "--min-gap", "0"]) == 2
+    assert "--min-gap" in capsys.readouterr().err
+    assert main(["blend", str(tmp_path / "db"), "--sequences", "walk,jog", "--weights", "nan,1", "-o", str(tmp_path / "o")]) == 2
+    assert "--weights" in capsys.readouterr().err
+    # A blend may not silently replace a captured sequence.
+    assert main(["blend", str(tmp_path / "db"), "--sequences", "walk,jog", "--weights", "1,1", "-o", str(tmp_path / "o"),
+                 "--name", "walk", "--no-video"]) == 2
+    assert "already a sequence" in capsys.readouterr().err
+    assert Store.open(tmp_path / "db").load_sequence("walk").n_frames == studio_db["walk"].n_frames

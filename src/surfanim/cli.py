@@ -62,8 +62,7 @@ def cmd_studio(args) -> int:
 
     with bar(len(motion_library()), "studio", unit="motion") as step:
         db = build_studio(n_vertices=args.vertices, seed=args.seed, remesh=args.remesh, fps=args.fps, progress=step)
-    with bar(len(db), "writing", unit="seq") as step:
-        save_database(db, out)
+    save_database(db, out)
     print(f"studio: {len(db)} motions, {db.n_frames} frames, {db.metadata['studio']['vertices']} vertices "
           f"({'3D video, remeshed' if args.remesh else '4D video'}) -> {out} in {time.perf_counter() - start:.1f} s")
     return 0
@@ -182,6 +181,10 @@ def _graph_params(args):
     for name in ("shells", "theta", "phi", "sub", "L_min", "L_max", "top", "block"):
         if getattr(args, name) <= 0:
             raise InputError(f"--{name.replace('_', '-')} must be positive")
+    if args.min_gap < 1:
+        raise InputError(f"--min-gap must be at least 1 frame (0 would report every frame as a loop onto itself), got {args.min_gap}")
+    if getattr(args, "show", 0) < 0:
+        raise InputError("--show must not be negative")
     if args.L_min > args.L_max:
         raise InputError(f"--L-min ({args.L_min}) is larger than --L-max ({args.L_max})")
     if args.voxel is not None and not args.voxel > 0:
@@ -257,8 +260,8 @@ def cmd_blend(args) -> int:
         raise InputError(f"--weights must be numbers separated by commas, got {args.weights!r}") from None
     if len(names) < 2 or len(names) != len(weights):
         raise InputError(f"--sequences and --weights need the same number (at least 2) of entries, got {len(names)} and {len(weights)}")
-    if any(w < 0 for w in weights) or sum(weights) <= 0:
-        raise InputError("--weights must be non-negative and not all zero")
+    if not all(np.isfinite(w) and w >= 0 for w in weights) or sum(weights) <= 0:
+        raise InputError(f"--weights must be finite, non-negative and not all zero, got {args.weights!r}")
     store = Store.open(args.database)
     for n in names:
         if n not in store.sequence_names:
@@ -269,14 +272,16 @@ def cmd_blend(args) -> int:
     out = Path(args.output)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"{out}: exists and is not an empty folder")
-    with bar(None, "blend") as step:
-        verts = blend_sequences([s.vertices for s in seqs], seqs[0].faces, weights, method=args.method, progress=step)
     total = sum(weights)
     name = args.name or "blend_" + "_".join(f"{n}{w / total:.2f}" for n, w in zip(names, weights))
+    if name in store.sequence_names and not args.replace:
+        raise InputError(f"--name: {name!r} is already a sequence of {args.database} (use --replace to overwrite it)")
+    with bar(None, "blend") as step:
+        verts = blend_sequences([s.vertices for s in seqs], seqs[0].faces, weights, method=args.method, progress=step)
     seq = MeshSequence(name, verts, seqs[0].faces, fps=seqs[0].fps, uv=seqs[0].uv, uv_faces=seqs[0].uv_faces,
                        texture=seqs[0].texture, colors=seqs[0].colors,
                        metadata={"blend": {"sequences": names, "weights": [w / total for w in weights], "method": args.method}})
-    store.write_sequences([seq], replace=True)
+    store.write_sequences([seq], replace=args.replace)
     out.mkdir(parents=True, exist_ok=True)
     export_sequence(seq, out / f"{name}.glb")
     try:
@@ -405,6 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--method", choices=["nonlinear", "linear"], default="nonlinear")
     s.add_argument("--name", help="name of the blended sequence in the store")
     s.add_argument("--no-video", action="store_true", help="skip the MP4")
+    s.add_argument("--replace", action="store_true", help="overwrite a sequence of the same name in the store")
     s.set_defaults(func=cmd_blend)
 
     s = sub.add_parser("demo", parents=[common], help="run the whole pipeline on the built-in studio",
@@ -443,6 +449,14 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `surfanim graph DB --json | head`
         sys.stderr.close()
         return 0
+    except OSError as exc:  # unreadable input, unwritable output, a folder where a file was expected
+        if args.verbose:
+            import traceback
+
+            traceback.print_exc()
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"surfanim {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_ERROR
 
 
 if __name__ == "__main__":

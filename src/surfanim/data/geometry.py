@@ -83,6 +83,6 @@ def up_axis_matrix(up: str) -> np.ndarray:
         return np.eye(3)
     if up == "z":  # z up, y forward -> y up, z towards the viewer
         return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
-    if up == "x":
-        return np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    if up == "x":  # x up -> y up: a quarter turn about z (x becomes y, y becomes -x)
+        return np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     raise ValueError(f"up axis must be x, y or z, not {up!r}")

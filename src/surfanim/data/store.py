@@ -44,17 +44,23 @@ from surfanim.errors import InvalidMeshError, StoreError, StoreLockedError
 from surfanim.tolerances import STORE_FRAME_CHUNK, STORE_LOCK_TIMEOUT, UNITS, UP_AXIS
 
 MANIFEST = "surfanim.json"
+# Staging folders carry the writer's host and pid: only this host's dead writers are cleaned,
+# never a live writer on another machine sharing the store.
+_HOST = "".join(c if c.isalnum() else "_" for c in __import__("socket").gethostname())[:40] or "host"
 FORMAT = "surfanim-store"
 VERSION = 1
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def _fsync_dir(path: Path) -> None:
@@ -202,7 +208,7 @@ class Store:
     def _staging(self) -> Iterator[Path]:
         root = self.path / ".staging"
         root.mkdir(exist_ok=True)
-        tmp = root / f"{os.getpid()}-{uuid.uuid4().hex[:12]}"
+        tmp = root / f"{_HOST}-{os.getpid()}-{uuid.uuid4().hex[:12]}"
         tmp.mkdir()
         try:
             yield tmp
@@ -241,10 +247,10 @@ class Store:
                     if f"{sub}/{child.name}" not in live:
                         shutil.rmtree(child, ignore_errors=True)
         staging = self.path / ".staging"
-        if staging.is_dir():  # leftovers of processes that died mid-write
+        if staging.is_dir():  # leftovers of processes of this host that died mid-write
             for child in staging.iterdir():
-                pid = child.name.split("-", 1)[0]
-                if pid.isdigit() and not _pid_alive(int(pid)):
+                host, _, pid = child.name.rpartition("-")[0].rpartition("-")  # HOST-PID-UNIQUE
+                if host == _HOST and pid.isdigit() and not _pid_alive(int(pid)):
                     shutil.rmtree(child, ignore_errors=True)
 
     # -- sequences --------------------------------------------------------------------------

@@ -94,9 +94,7 @@ def similarity_stage(store, hist_group, *, sub: int, scheduler: str | None, bloc
                         raise InputError("--scheduler needs the 'dask' extra: pip install 'surfanim[dask]'") from None
                     scheduler = "local"  # dask's local threads were only the default
             if scheduler in (None, "local"):
-                d, s = similarity_matrix(hist[...], sub, block=block, progress=step)
-                dist[...] = d
-                shift[...] = s
+                similarity_matrix(hist[...], sub, block=block, out_dist=dist, out_shift=shift, progress=step)
             else:
                 from surfanim.shape.distributed import similarity_dask
 

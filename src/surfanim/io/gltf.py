@@ -250,7 +250,19 @@ def _primitive_faces(prim: dict, gl: GltfFile, n_vertices: int) -> np.ndarray | 
 
 
 def load_gltf(path: str | Path, *, fps: float, clips: list[str] | None = None, progress=None) -> GltfCharacter:
-    """Read a glTF/GLB and bake its clips (all, or the named ones) at ``fps``."""
+    """Read a glTF/GLB and bake its clips (all, or the named ones) at ``fps``.
+
+    A document that refers to objects it does not have (a missing mesh, node or accessor)
+    raises :class:`InvalidMeshError` naming the file and the reference.
+    """
+    try:
+        return _load_gltf(path, fps=fps, clips=clips, progress=progress)
+    except (KeyError, IndexError, TypeError) as exc:
+        what = f"no {exc.args[0]!r}" if isinstance(exc, KeyError) and exc.args else f"{type(exc).__name__}: {exc}"
+        raise InvalidMeshError(f"{path}: malformed glTF document ({what})") from None
+
+
+def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
     gl = GltfFile(path)
     doc = gl.doc
     nodes = doc.get("nodes", [])
@@ -433,7 +445,8 @@ def _appearance(gl: GltfFile, prims: list[dict]):
             h, w = img.shape[:2]
             px = np.clip((uv[:, 0] % 1.0) * (w - 1), 0, w - 1).astype(int)
             py = np.clip((uv[:, 1] % 1.0) * (h - 1), 0, h - 1).astype(int)
-            c[:, :3] *= img[py, px, :3] / 255.0
+            texel = img[py, px, :3] / 255.0  # sRGB: to linear before it scales the linear factor
+            c[:, :3] *= np.where(texel <= 0.04045, texel / 12.92, ((texel + 0.055) / 1.055) ** 2.4)
         cols.append(c)
     # Base colour factors are linear; store display (sRGB) colours.
     rgb = np.concatenate(cols)[:, :3]

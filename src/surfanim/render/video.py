@@ -78,6 +78,8 @@ def render_sequence(
 
     if camera not in ("follow", "fixed", "orbit"):
         raise InputError(f"--camera must be follow, fixed or orbit, not {camera!r}")
+    if frames_dir is not None and Path(frames_dir).exists() and (not Path(frames_dir).is_dir() or any(Path(frames_dir).iterdir())):
+        raise InputError(f"{frames_dir}: exists and is not an empty folder; choose a new folder for the frames")
     own = renderer is None
     r = renderer or OffscreenRenderer(width, height)
     r.set_texture(seq.texture)
@@ -115,7 +117,7 @@ def render_sequence(
         writer.close()
     if frames_tmp is not None:
         if frames_dir.exists():
-            shutil.rmtree(frames_dir)
+            frames_dir.rmdir()  # empty: checked before rendering
         os.replace(frames_tmp, frames_dir)
     return {"frames": seq.n_frames, "seconds": elapsed, "fps": seq.n_frames / elapsed if elapsed > 0 else float("inf")}
 

@@ -34,7 +34,18 @@ def similarity_dask(hist_path: str, out_path: str, mean: np.ndarray, sub: int, n
     tasks = [dask.delayed(_block_task, pure=False)(hist_path, out_path, mean, sub, i0, i1, j0, j1)
              for jb, (j0, j1) in enumerate(block_ranges(n, block)) for (i0, i1) in block_ranges(n, block)[: jb + 1]]
     if scheduler in ("threads", "sync", "processes"):
-        dask.compute(*tasks, scheduler=scheduler)
+        from dask.callbacks import Callback
+
+        done = [0]
+
+        class _Progress(Callback):  # one tick per finished block task
+            def _posttask(self, key, result, dsk, state, worker_id):
+                if progress is not None and isinstance(result, int):
+                    done[0] += 1
+                    progress(done[0], len(tasks))
+
+        with _Progress():
+            dask.compute(*tasks, scheduler=scheduler)
     else:
         from distributed import Client, as_completed
 

@@ -125,17 +125,22 @@ def test_mixed_topology_is_3d_video_when_asked(tmp_path, capsys):
 
 
 def test_existing_store_untouched_by_a_bad_ingest(tmp_path, capsys):
-    db = tmp_path / "db"
-    assert run("ingest", obj_folder(tmp_path / "good"), "-o", db, capsys=capsys)[0] == 0
+    db = good_store(tmp_path, capsys)
     before = (db / "surfanim.json").read_text()
     code, out, err = run("ingest", obj_folder(tmp_path / "bad", nan_at=1), "-o", db, capsys=capsys)
     _assert_clean_failure(code, out, err, "frame_1.obj")
     assert (db / "surfanim.json").read_text() == before
 
 
-def test_half_written_store_and_unknown_sequence(tmp_path, capsys):
+def good_store(tmp_path, capsys):
+    """A store holding one good 4-frame capture named 'good'."""
     db = tmp_path / "db"
     assert run("ingest", obj_folder(tmp_path / "good"), "-o", db, capsys=capsys)[0] == 0
+    return db
+
+
+def test_half_written_store_and_unknown_sequence(tmp_path, capsys):
+    db = good_store(tmp_path, capsys)
     code, out, err = run("export", db, "--sequence", "nope", "-o", tmp_path / "x.glb", capsys=capsys)
     _assert_clean_failure(code, out, err, "nope")
     assert not (tmp_path / "x.glb").exists()
@@ -145,8 +150,7 @@ def test_half_written_store_and_unknown_sequence(tmp_path, capsys):
 
 
 def test_bad_arguments(tmp_path, capsys):
-    db = tmp_path / "db"
-    assert run("ingest", obj_folder(tmp_path / "good"), "-o", db, capsys=capsys)[0] == 0
+    db = good_store(tmp_path, capsys)
     code, out, err = run("export", db, "--sequence", "good", "-o", tmp_path / "x.fbx", capsys=capsys)
     _assert_clean_failure(code, out, err, "x.fbx")
     assert not (tmp_path / "x.fbx").exists()

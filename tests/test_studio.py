@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from surfanim.data.geometry import face_areas_and_centres
 from surfanim.studio import build_studio, remesh_frame
 from surfanim.studio.character import build_character
 from surfanim.studio.skinning import skirt_offsets
@@ -18,6 +17,11 @@ def edge_use_counts(faces):
     e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
     _, counts = np.unique(e, axis=0, return_counts=True)
     return counts
+
+
+def surface_area(v, f):
+    t = np.asarray(v, np.float64)[f]
+    return 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum()
 
 
 def signed_volume(v, f):
@@ -123,8 +127,8 @@ def test_remesh_changes_connectivity_not_surface(character):
     v, f = character.vertices, character.faces
     v2, f2 = remesh_frame(v, f, rng)
     assert len(v2) > len(v) and not np.array_equal(f2[: len(f)], f[: len(f2)])
-    area = face_areas_and_centres(v[None], f)[0].sum()
-    area2 = face_areas_and_centres(v2[None], f2)[0].sum()
+    area = surface_area(v, f)
+    area2 = surface_area(v2, f2)
     assert area2 == pytest.approx(area, rel=1e-5)
     assert np.all(edge_use_counts(f2) == 2)
 

@@ -5,25 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 
-def face_areas_and_centres(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-face areas and centres for a batch of frames sharing ``faces``.
-
-    Parameters
-    ----------
-    vertices : (F, V, 3) float
-    faces : (T, 3) int
-
-    Returns
-    -------
-    areas : (F, T) float64
-    centres : (F, T, 3) float64
-    """
-    tri = vertices[:, faces].astype(np.float64)  # (F, T, 3, 3)
-    cross = np.cross(tri[:, :, 1] - tri[:, :, 0], tri[:, :, 2] - tri[:, :, 0])
-    areas = 0.5 * np.linalg.norm(cross, axis=-1)
-    return areas, tri.mean(axis=2)
-
-
 def surface_centroids(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted surface centroid of each frame, ``(F, 3) float64``.
 

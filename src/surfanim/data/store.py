@@ -254,7 +254,7 @@ class Store:
                     shutil.rmtree(child, ignore_errors=True)
 
     # -- sequences --------------------------------------------------------------------------
-    def write_sequences(self, sequences: Iterable[MeshSequence], *, replace: bool = False, progress=None) -> None:
+    def write_sequences(self, sequences: Iterable[MeshSequence], *, replace: bool = False) -> None:
         """Add sequences in one atomic step. A name already present is an error unless
         ``replace``; nothing is written when any sequence is refused."""
         sequences = list(sequences)
@@ -277,8 +277,6 @@ class Store:
                 _write_sequence_group(tmp / rel.replace("/", "_"), seq)
                 staged[rel] = tmp / rel.replace("/", "_")
                 entries.append(_sequence_entry(seq, rel, digest))
-                if progress is not None:
-                    progress(seq.name)
 
             def change(manifest):
                 present = [e["name"] for e in manifest["sequences"]]

@@ -76,7 +76,6 @@ def similarity_stage(store, hist_group, *, sub: int, scheduler: str | None, bloc
     n = hist.shape[0]
     from surfanim.shape.similarity import rotation_invariant_mean, similarity_matrix
 
-    mean = rotation_invariant_mean(hist[...])
     with store.write_derived("similarity", params, inputs) as g:
         chunks = (min(block, n), min(block, n))
         dist = g.create_array("dist", shape=(n, n), dtype="float32", chunks=chunks)
@@ -98,6 +97,7 @@ def similarity_stage(store, hist_group, *, sub: int, scheduler: str | None, bloc
             else:
                 from surfanim.shape.distributed import similarity_dask
 
+                mean = rotation_invariant_mean(hist[...])  # the tasks centre their blocks on it
                 similarity_dask(str(hist_group.store.root), str(g.store.root), mean, sub, n, block,
                                 scheduler=scheduler, progress=step)
     return store.find_derived("similarity", params, inputs), False

@@ -82,8 +82,7 @@ def render_sequence(
         raise InputError(f"{frames_dir}: exists and is not an empty folder; choose a new folder for the frames")
     own = renderer is None
     r = renderer or OffscreenRenderer(width, height)
-    r.set_texture(seq.texture)
-    eyes, targets = camera_path(seq.centroids(), seq.bounds(), mode=camera, aspect=r.width / r.height, fps=seq.fps)
+    eyes, targets = _prepare(seq, r, camera)
     writer = VideoWriter(out, r.width, r.height, seq.fps) if out is not None else None
     frames_tmp = None
     if frames_dir is not None:
@@ -122,10 +121,14 @@ def render_sequence(
     return {"frames": seq.n_frames, "seconds": elapsed, "fps": seq.n_frames / elapsed if elapsed > 0 else float("inf")}
 
 
+def _prepare(seq, renderer, camera: CameraMode):
+    """Bind the sequence's texture and compute its camera path: eyes and targets ``(F, 3)``."""
+    renderer.set_texture(seq.texture)
+    return camera_path(seq.centroids(), seq.bounds(), mode=camera, aspect=renderer.width / renderer.height, fps=seq.fps)
+
+
 def render_stills(seq, frames, renderer, *, camera: CameraMode = "follow") -> list[np.ndarray]:
     """Frames ``frames`` of ``seq`` as seen by the camera path of the whole sequence."""
-    renderer.set_texture(seq.texture)
-    eyes, targets = camera_path(seq.centroids(), seq.bounds(), mode=camera,
-                                aspect=renderer.width / renderer.height, fps=seq.fps)
+    eyes, targets = _prepare(seq, renderer, camera)
     return [renderer.render(seq.frame_vertices(f), seq.frame_faces(f), eyes[f], targets[f],
                             colors=seq.frame_colors(f), uv=seq.uv, uv_faces=seq.uv_faces) for f in frames]

@@ -30,15 +30,16 @@ def brute_force(fr, steps, trans, start, end, max_edges, **targets):
     return best
 
 
+@pytest.mark.parametrize("solver", ["label", "milp"])
 @pytest.mark.parametrize("seed", range(12))
-def test_optimal_against_brute_force(seed):
+def test_optimal_against_brute_force(seed, solver):
     rng = np.random.default_rng(seed)
     fr, steps, trans = random_graph(rng, n_edges=6)
     start, end = ("s0", 1), ("s1", int(fr["s1"] - 2))
     targets = [dict(), dict(distance=2.5), dict(time=60), dict(distance=3.0, time=70)][seed % 4]
     ref = brute_force(fr, steps, trans, start, end, max_edges=4, **targets)
     try:
-        got = optimal_path(fr, steps, trans, start, end, **targets)
+        got = optimal_path(fr, steps, trans, start, end, solver=solver, **targets)
     except NoPathError:
         assert ref is None
         return
@@ -54,12 +55,30 @@ def test_optimal_against_brute_force(seed):
         assert got.cost["total"] == pytest.approx(ref[0], abs=1e-9)
 
 
-def test_loops_reach_a_distance_target():
+@pytest.mark.parametrize("seed", range(16))
+def test_label_search_and_integer_program_agree(seed):
+    # Larger graphs than brute force can enumerate: the two exact methods must agree.
+    rng = np.random.default_rng(100 + seed)
+    fr, steps, trans = random_graph(rng, n_seq=4, frames=30, n_edges=14)
+    start, end = ("s0", 0), ("s2", int(fr["s2"] - 1))
+    targets = [dict(distance=4.0), dict(time=90), dict(distance=5.0, time=100), dict(distance=1.0, time=40)][seed % 4]
+    try:
+        a = optimal_path(fr, steps, trans, start, end, **targets)
+    except NoPathError:
+        with pytest.raises(NoPathError):
+            optimal_path(fr, steps, trans, start, end, solver="milp", **targets)
+        return
+    b = optimal_path(fr, steps, trans, start, end, solver="milp", **targets)
+    assert a.cost["total"] == pytest.approx(b.cost["total"], abs=1e-7)
+
+
+@pytest.mark.parametrize("solver", ["label", "milp"])
+def test_loops_reach_a_distance_target(solver):
     # One walk of 30 frames moving 0.05 m per frame, with a loop from frame 27 back to frame 1.
     fr = {"walk": 30}
     steps = {"walk": np.full(30, 0.05)}
     trans = [{"from": "walk", "m": 27, "to": "walk", "n": 1, "cost": 0.01}]
-    got = optimal_path(fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0)
+    got = optimal_path(fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0, solver=solver)
     # Each loop adds 1.3 m, so 10 m is reached by repeating it; the best repeat count:
     by_hand = min((path_cost([0] * k, fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0)[0], k) for k in range(15))
     assert len(got.transitions) == by_hand[1] >= 6

@@ -2,35 +2,36 @@
 
 Frame accounting. A path is a list of segments; segment k plays frames start_k..end_k of
 sequence s_k. A transition (i, m) -> (j, n) ends a segment at frame m of S_i and starts the
-next at frame n + 1 of S_j. time(P) = sum of (end_k - start_k + 1) frames; dist(P) = the
-ground-plane displacements of consecutive output frames, taken from the source frames (within a
-segment frame f -> f + 1 of its sequence; across a transition the step n -> n + 1 of S_j).
-C(P) = C_tran + w_dist |dist - d_V| + w_time |time - t_V|, C_tran the sum of the transitions' D.
+next at frame n + 1 of S_j (the 2L + 1 blended frames are centred there: the blend changes
+what is shown, not how many frames there are). time(P) = sum of (end_k - start_k + 1) frames;
+dist(P) = the ground-plane displacements of consecutive output frames, taken from the source
+frames (within a segment frame f -> f + 1 of its sequence; across a transition the step
+n -> n + 1 of S_j). C(P) = C_tran + w_dist |dist - d_V| + w_time |time - t_V|, C_tran the sum
+of the transitions' D. Loops and repeated edges are allowed: a walk cycle repeated k times is
+how a path covers 10 m.
 
-Search. A state is where the next segment starts: the start key-frame, or "just took
-transition e". From a state, a label (frames played, metres, C_tran) either finishes in the end
-key-frame's sequence or takes any transition out of the current sequence at a frame not
-before the segment's start. Labels are expanded best-first by an admissible lower bound
-(distance and time only grow), so the first finished label whose cost is at most the best
-remaining bound is optimal. A label is dropped when another at the same state (and, with a
-time target, the same frame count) has c1 + w_dist |x1 - x2| <= c2: whatever follows, it can
-end no worse. Loops and repeated edges are allowed (a walk cycle repeated k times is how a
-path covers 10 m).
+Two exact solvers, cross-checked in the tests against each other and against brute force:
 
-Status (issue 5, in progress): exact and checked against brute force on small graphs, but a
-pure-Python label search: on the full studio graph (14 sequences, 784 transitions) with a
-250-frame time target it runs for minutes. To do: vectorise the expansion per state (numba),
-tighter bounds, the chapter's integer program on HiGHS as the cross-check, synthesis.
+- ``"label"`` (default): a label search over (state, frames played) with dominance and
+  lower-bound pruning, in numba (``label_search.py``). It runs with a guessed cost limit,
+  raised until a path under the limit exists; the first such path is optimal, as everything
+  pruned had a lower bound at or above the limit.
+- ``"milp"``: the chapter's integer program (Huang et al. 2009) on HiGHS (``milp.py``):
+  integer traversal counts on a graph of frame positions, time and distance linear in the
+  counts, connectivity enforced by lazily added cuts.
+
+Intervals between consecutive key-frames are independent (the key-frames are fixed), so a
+path through K key-frames is K - 1 solves; the frame shared by two intervals counts once.
 """
 
 from __future__ import annotations
 
-import heapq
+import time as _time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from surfanim.errors import SurfanimError
+from surfanim.errors import InputError, SurfanimError
 
 
 class NoPathError(SurfanimError):
@@ -44,99 +45,202 @@ class PathResult:
     frames: int
     distance: float
     cost: dict = field(default_factory=dict)  # total, transition, distance, time
+    solver: dict = field(default_factory=dict)  # name, seconds, ...
 
 
-def _lower_bound(c, x, t, d_target, t_target, w_dist, w_time):
-    lb = c
-    if d_target is not None:
-        lb += w_dist * max(0.0, x - d_target)
-    if t_target is not None:
-        lb += w_time * max(0.0, t - t_target)
-    return lb
+@dataclass
+class PathProblem:
+    """One interval's search graph, as arrays (see ``label_search``'s docstring).
+
+    State 0 is the start key-frame; state 1 + k is "just took transition k". Arc a goes from
+    state s to ``arc_to[a]`` adding ``arc_dt`` frames, ``arc_dx`` metres and ``arc_dc`` cost.
+    """
+
+    frames: dict
+    cum: dict  # per sequence (F,): metres from frame 0 to frame f along the sequence
+    transitions: list
+    start: tuple
+    end: tuple
+    arc_ptr: np.ndarray
+    arc_to: np.ndarray
+    arc_dt: np.ndarray
+    arc_dx: np.ndarray
+    arc_dc: np.ndarray
+    fin_dt: np.ndarray
+    fin_dx: np.ndarray
+
+
+def check_key(frames: dict, key: tuple) -> None:
+    name, f = key
+    if name not in frames:
+        raise NoPathError(f"unknown sequence {name!r} in key-frame {name}:{f} (known: {', '.join(frames)})")
+    if not 0 <= f < frames[name]:
+        raise NoPathError(f"key-frame {name}:{f} is outside {name} (frames 0..{frames[name] - 1})")
+
+
+def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transitions: list[dict],
+                  start: tuple[str, int], end: tuple[str, int]) -> PathProblem:
+    for key in (start, end):
+        check_key(frames, key)
+    for s in frames:
+        if len(steps[s]) != frames[s]:
+            raise InputError(f"steps of {s!r} has {len(steps[s])} entries for {frames[s]} frames")
+    cum = {s: np.concatenate([[0.0], np.cumsum(np.asarray(steps[s], np.float64)[:-1])]) for s in frames}
+    names = list(frames)
+    seq_of = {s: i for i, s in enumerate(names)}
+    # Transitions that lead nowhere (n + 1 past the target's end) or leave from outside the
+    # source are never usable.
+    usable = [k for k, e in enumerate(transitions)
+              if e["from"] in frames and e["to"] in frames and 0 <= e["m"] < frames[e["from"]]
+              and 0 <= e["n"] and e["n"] + 1 < frames[e["to"]]]
+    n_states = 1 + len(transitions)
+    state_seq = np.full(n_states, -1)
+    state_s0 = np.zeros(n_states, np.int64)
+    state_seq[0], state_s0[0] = seq_of[start[0]], start[1]
+    for k in usable:
+        state_seq[1 + k] = seq_of[transitions[k]["to"]]
+        state_s0[1 + k] = transitions[k]["n"] + 1
+    # Out-transitions per sequence, by exit frame.
+    out = {i: [] for i in range(len(names))}
+    for k in usable:
+        out[seq_of[transitions[k]["from"]]].append(k)
+    out_m = {i: np.array([transitions[k]["m"] for k in ks], np.int64) for i, ks in out.items()}
+    out_k = {i: np.array(ks, np.int64) for i, ks in out.items()}
+    ptr = [0]
+    to, dt, dx, dc = [], [], [], []
+    for s in range(n_states):
+        i = state_seq[s]
+        if i >= 0:
+            seq = names[i]
+            sel = out_m[i] >= state_s0[s]
+            ks, ms = out_k[i][sel], out_m[i][sel]
+            to.append(1 + ks)
+            dt.append(ms - state_s0[s] + 1)
+            dx.append(cum[seq][ms] - cum[seq][state_s0[s]]
+                      + np.array([steps[transitions[k]["to"]][transitions[k]["n"]] for k in ks], np.float64))
+            dc.append(np.array([float(transitions[k]["cost"]) for k in ks], np.float64))
+            ptr.append(ptr[-1] + len(ks))
+        else:
+            ptr.append(ptr[-1])
+    cat = lambda parts, dtype: np.concatenate(parts).astype(dtype) if parts else np.empty(0, dtype)  # noqa: E731
+    if any(c < 0 for c in (np.concatenate(dc) if dc else [])):
+        raise InputError("transition costs must be non-negative")
+    fin_dt = np.full(n_states, -1, np.int64)
+    fin_dx = np.zeros(n_states)
+    ok = (state_seq == seq_of[end[0]]) & (state_s0 <= end[1])
+    fin_dt[ok] = end[1] - state_s0[ok] + 1
+    fin_dx[ok] = cum[end[0]][end[1]] - cum[end[0]][state_s0[ok]]
+    return PathProblem(frames, cum, transitions, start, end, np.asarray(ptr, np.int64), cat(to, np.int64),
+                       cat(dt, np.int64), cat(dx, np.float64), cat(dc, np.float64), fin_dt, fin_dx)
+
+
+def _solve_label(p: PathProblem, distance, time, w_dist, w_time, max_frames):
+    """(transition ids, frames, metres, labels created) of the optimal path, or None."""
+    from surfanim.graph import label_search as ls
+
+    has_d, timed = distance is not None, time is not None
+    d = float(distance) if has_d else 0.0
+    T = int(time) if timed else 0
+    lo0u, lopu = ls.untimed_bound_tables(p.arc_ptr, p.arc_to, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx, w_dist)
+    if not np.isfinite(lo0u[0]):
+        return None  # the end key-frame cannot be reached at all
+    lam, lolam = 0.0, np.zeros(len(lo0u))
+    if has_d and not timed:
+        lam, lolam = ls.cost_per_metre_table(p.arc_ptr, p.arc_to, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx, w_dist)
+    labels = 0
+    limit = None  # the pass's cost limit; None until the root bound is known
+    reach = 1.0  # before that, how far past T (in cost units of time) the tables reach
+    # lam = 0 first; then +-w_dist and fractions of it (see timed_bound_tables).
+    lams = np.array([0.0] + [sgn * w_dist * f for f in (1.0, 0.25, 0.0625, 0.015625) for sgn in (1, -1)]
+                    if has_d else [0.0])
+    tables, tables_cap = None, -1
+    exact_pass = False
+    while True:
+        lo = np.zeros((1, 1, 1))
+        t_cap = max_frames
+        if timed:
+            # A path longer than T + limit / w_time frames costs more than the limit by itself.
+            t_cap = T + int(np.ceil((limit if limit is not None else reach) / w_time)) + 1
+            if max_frames is not None:
+                t_cap = min(t_cap, max_frames)
+            if t_cap > tables_cap:
+                tables = ls.timed_bound_tables(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx,
+                                               t_cap, lams)
+                tables_cap = t_cap
+            lo = tables  # exact frame counts: a longer table serves a shorter cap
+        if limit is None:
+            root = ls._bound(0, 0, 0.0, 0.0, 1e300, timed, T, has_d, d, w_dist, w_time, t_cap, lo, lams, lo0u, lopu, lam, lolam)
+            if np.isfinite(root):
+                # A first guess a little above the root bound, raised geometrically while too low.
+                limit = 1.1 * root + 1e-3
+            elif max_frames is not None and t_cap >= max_frames:
+                return None
+            else:
+                reach *= 4.0  # every path is longer than the tables reach: look further
+            continue
+        # With a time target, a cheap heuristic pass (one label per state and frame count)
+        # first finds a good path; the exact pass then runs with its cost as the limit.
+        beam = timed and has_d and not exact_pass
+        cost, n_frames, dist, arcs, n = ls.label_search(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt,
+                                                        p.fin_dx, timed, T, has_d, d, w_dist, w_time, t_cap,
+                                                        lo, lams, lo0u, lopu, lam, lolam, limit, beam)
+        if n < 0:
+            raise SurfanimError("the path search outgrew its memory budget (2^25 labels): add a key-frame between the "
+                                "two, loosen a target, or try --solver milp")
+        labels += int(n)
+        if np.isfinite(cost):
+            if not beam:
+                return [int(p.arc_to[a]) - 1 for a in arcs], int(n_frames), float(dist), labels
+            exact_pass = True
+            limit = cost * (1 + 1e-12) + 1e-12  # the heuristic's own path is found again, or a better one
+            continue
+        if max_frames is not None and t_cap >= max_frames and limit > 1e12:
+            return None
+        limit *= 1.25  # passes grow steeply with the limit: raise it gently
 
 
 def optimal_path(frames: dict[str, int], steps: dict[str, np.ndarray], transitions: list[dict],
                  start: tuple[str, int], end: tuple[str, int], *, distance: float | None = None,
                  time: int | None = None, w_dist: float = 1 / 0.3, w_time: float = 1 / 10,
-                 max_frames: int | None = None) -> PathResult:
+                 solver: str = "label", max_frames: int | None = None) -> "PathResult":
     """The path of least C(P) from key-frame ``start`` to key-frame ``end``.
 
     frames : frame count of every sequence; steps : per sequence ``(F,)`` ground distance from
     frame f to f + 1 (the last entry unused); transitions : dicts with from, m, to, n, cost.
-    distance (metres) and time (frames) are the optional soft targets d_V and t_V.
-    max_frames caps the search when there is a time target but no path yet bounds it
-    (default 10 t_V + 1000).
+    distance (metres) and time (frames, both key-frames included) are the optional soft
+    targets d_V and t_V. solver : ``"label"`` or ``"milp"``. max_frames caps the path length
+    (default: none with a time target, where the limit follows from the cost; 100,000 without).
     """
-    for name, f in (start, end):
-        if name not in frames:
-            raise NoPathError(f"unknown sequence {name!r} (known: {', '.join(frames)})")
-        if not 0 <= f < frames[name]:
-            raise NoPathError(f"key-frame {name}:{f} is outside {name} (0..{frames[name] - 1})")
-    cum = {s: np.concatenate([[0.0], np.cumsum(np.asarray(steps[s], np.float64)[:-1])]) for s in frames}
-    out_edges: dict[str, list[int]] = {s: [] for s in frames}
-    for k, t in enumerate(transitions):
-        out_edges[t["from"]].append(k)
-    cap = max_frames if max_frames is not None else (10 * time + 1000 if time is not None else None)
+    if distance is not None and not (np.isfinite(distance) and distance >= 0):
+        raise InputError(f"distance target must be a non-negative number of metres, got {distance}")
+    if time is not None and not time >= 1:
+        raise InputError(f"time target must be at least 1 frame, got {time}")
+    if not (w_dist >= 0 and w_time > 0 and np.isfinite(w_dist) and np.isfinite(w_time)):
+        raise InputError(f"weights must be finite, w_dist >= 0 and w_time > 0 (got {w_dist}, {w_time})")
+    p = build_problem(frames, steps, transitions, start, end)
+    if max_frames is None and time is None:
+        max_frames = 100_000
+    t0 = _time.perf_counter()
+    if solver == "label":
+        found = _solve_label(p, distance, time, w_dist, w_time, max_frames)
+        extra = {"labels": found[3]} if found else {}
+    elif solver == "milp":
+        from surfanim.graph.milp import solve_milp
 
-    def final_cost(c, x, t):
-        return (c + (w_dist * abs(x - distance) if distance is not None else 0.0)
-                + (w_time * abs(t - time) if time is not None else 0.0))
-
-    # Labels: (lower bound, tiebreak, state, frames, metres, C_tran, parent label id)
-    labels: list[tuple] = []  # id -> (state, t, x, c, parent, edge)
-    fronts: dict = {}
-    heap: list = []
-    best = (np.inf, None)
-
-    def push(state, t, x, c, parent, edge):
-        key = (state, t) if time is not None else state
-        front = fronts.setdefault(key, [])
-        for x2, c2 in front:
-            if c2 + (w_dist * abs(x - x2) if distance is not None else 0.0) <= c:
-                return  # dominated
-        front[:] = [(x2, c2) for x2, c2 in front if not (c + (w_dist * abs(x - x2) if distance is not None else 0.0) <= c2)]
-        front.append((x, c))
-        labels.append((state, t, x, c, parent, edge))
-        lb = _lower_bound(c, x, t, distance, time, w_dist, w_time)
-        heapq.heappush(heap, (lb, len(labels) - 1))
-
-    push(("start",), 0, 0.0, 0.0, -1, None)
-    while heap:
-        lb, lid = heapq.heappop(heap)
-        if lb >= best[0]:
-            break
-        state, t, x, c, _, _ = labels[lid]
-        seq, s0 = (start[0], start[1]) if state == ("start",) else (transitions[state[1]]["to"], transitions[state[1]]["n"] + 1)
-        if s0 >= frames[seq]:
-            continue
-        if seq == end[0] and end[1] >= s0:
-            tf = t + end[1] - s0 + 1
-            xf = x + cum[seq][end[1]] - cum[seq][s0]
-            cost = final_cost(c, xf, tf)
-            if cost < best[0]:
-                best = (cost, (lid, tf, xf))
-        for k in out_edges[seq]:
-            e = transitions[k]
-            if e["m"] < s0:
-                continue
-            t2 = t + e["m"] - s0 + 1
-            if cap is not None and t2 > cap:
-                continue
-            x2 = x + cum[seq][e["m"]] - cum[seq][s0] + float(steps[e["to"]][e["n"]])
-            c2 = c + float(e["cost"])
-            if _lower_bound(c2, x2, t2, distance, time, w_dist, w_time) < best[0]:
-                push(("edge", k), t2, x2, c2, lid, k)
-    if best[1] is None:
+        found = solve_milp(p, distance, time, w_dist, w_time, max_frames)
+        extra = {"cuts": found[3]} if found else {}
+    else:
+        raise InputError(f"unknown solver {solver!r} (choose label or milp)")
+    seconds = _time.perf_counter() - t0
+    if found is None:
         raise NoPathError(f"no path joins {start[0]}:{start[1]} to {end[0]}:{end[1]} in the graph")
-    lid, tf, xf = best[1]
-    edges = []
-    while lid >= 0:
-        _, _, _, _, parent, edge = labels[lid]
-        if edge is not None:
-            edges.append(edge)
-        lid = parent
-    edges.reverse()
-    return _assemble(edges, transitions, start, end, tf, xf, best[0], distance, time, w_dist, w_time)
+    edges, n_frames, dist = found[:3]
+    # Recount by direct frame accounting: the reported figures never depend on a solver's sums.
+    total, n_frames, dist = path_cost(edges, frames, steps, transitions, start, end, distance=distance, time=time,
+                                      w_dist=w_dist, w_time=w_time)
+    result = _assemble(edges, transitions, start, end, n_frames, dist, total, distance, time, w_dist, w_time)
+    result.solver = {"name": solver, "seconds": seconds, **extra}
+    return result
 
 
 def _assemble(edges, transitions, start, end, frames, dist, total, distance, time, w_dist, w_time) -> PathResult:

@@ -1,0 +1,382 @@
+"""Exact label search for the optimal Surface Motion Graph path (numba kernels).
+
+The problem arrives as a small graph of *states*: state 0 is the start key-frame, state
+1 + k means "just took transition k" (the next segment starts at frame n_k + 1 of its target).
+An arc a from state s to state 1 + k' is "play the current sequence up to frame m_k', then take
+transition k'": it adds ``dt`` frames, ``dx`` metres and ``dc`` transition cost, all
+non-negative, ``dt >= 1``. From a state the path may instead finish at the end key-frame
+(``fin_dt >= 0``: frames and metres ``fin_dt``, ``fin_dx``).
+
+Because every arc plays at least one frame, (state, frames played) is a DAG: labels are
+expanded bucket by bucket in increasing frame count, so no priority queue is needed. A label is
+kept only while
+- its lower bound is below the incumbent (or the pass's guess, see ``optimal_label_path``):
+  c + min over remaining frame counts r of [w_t |t + r - T| + max(L0, w_d (x - d) + L+,
+  -w_d (x - d) + L-)], with L0, L+, L- the least c, c + w_d x, c - w_d x of any completion
+  playing exactly r frames (tables from a backward DP over r); for every |lambda| <= w_d,
+  c + w_d |x - d| >= c + lambda (x - d), so this never exceeds the true remaining cost;
+- no other label at the same state (and, with a time target, the same frame count) has
+  c' + w_d |x - x'| <= c: whatever completes the one completes the other, no worse.
+Both rules only drop labels that cannot be strictly better than one kept, so the incumbent at
+the end is optimal.
+"""
+
+from __future__ import annotations
+
+import heapq
+
+import numpy as np
+from numba import njit
+
+INF = np.inf
+
+
+@njit(cache=True)
+def timed_bound_tables(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, t_cap, lams):
+    """For each lam in ``lams`` (``|lam| <= w_d``), the least c + lam x of a completion from
+    each state playing exactly r frames, r = 0 .. t_cap: ``(len(lams), n_states, t_cap + 1)``,
+    inf where impossible. lam = 0 is the least transition cost; lam = +-w_d bound the metres
+    a completion can cover; the lams between tighten the bound where covering a distance in a
+    given time needs costly transitions."""
+    n = len(fin_dt)
+    J = len(lams)
+    lo = np.full((J, n, t_cap + 1), INF)
+    for r in range(t_cap + 1):
+        for s in range(n):
+            if fin_dt[s] == r:
+                for j in range(J):
+                    lo[j, s, r] = lams[j] * fin_dx[s]
+            for a in range(arc_ptr[s], arc_ptr[s + 1]):
+                dt = arc_dt[a]
+                if dt > r:
+                    continue
+                s2 = arc_to[a]
+                rr = r - dt
+                if lo[0, s2, rr] == INF:
+                    continue
+                c = arc_dc[a]
+                dx = arc_dx[a]
+                for j in range(J):
+                    v = c + lams[j] * dx + lo[j, s2, rr]
+                    if v < lo[j, s, r]:
+                        lo[j, s, r] = v
+    return lo
+
+
+@njit(cache=True)
+def untimed_bound_tables(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, w_d):
+    """Least c and c + w_d x of any completion from each state (Bellman-Ford; every arc
+    weight is non-negative, so it settles in at most n_states sweeps)."""
+    n = len(fin_dt)
+    lo0 = np.full(n, INF)
+    lop = np.full(n, INF)
+    for s in range(n):
+        if fin_dt[s] >= 0:
+            lo0[s] = 0.0
+            lop[s] = w_d * fin_dx[s]
+    for _ in range(n + 1):
+        changed = False
+        for s in range(n):
+            for a in range(arc_ptr[s], arc_ptr[s + 1]):
+                s2 = arc_to[a]
+                if lo0[s2] == INF:
+                    continue
+                v0 = arc_dc[a] + lo0[s2]
+                vp = arc_dc[a] + w_d * arc_dx[a] + lop[s2]
+                if v0 < lo0[s]:
+                    lo0[s] = v0
+                    changed = True
+                if vp < lop[s]:
+                    lop[s] = vp
+                    changed = True
+        if not changed:
+            break
+    return lo0, lop
+
+
+@njit(cache=True)
+def _ratio_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, lam):
+    """min over completions of (c - lam x) per state, or an empty array when a cycle makes it
+    unbounded (c - lam x < 0 around some loop)."""
+    n = len(fin_dt)
+    lo = np.full(n, INF)
+    for s in range(n):
+        if fin_dt[s] >= 0:
+            lo[s] = -lam * fin_dx[s]
+    for _ in range(n + 1):
+        changed = False
+        for s in range(n):
+            for a in range(arc_ptr[s], arc_ptr[s + 1]):
+                s2 = arc_to[a]
+                if lo[s2] == INF:
+                    continue
+                v = arc_dc[a] - lam * arc_dx[a] + lo[s2]
+                if v < lo[s] - 1e-12:
+                    lo[s] = v
+                    changed = True
+        if not changed:
+            return lo
+    return np.empty(0)
+
+
+def cost_per_metre_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, w_d, iterations=30):
+    """The largest lam in [0, w_d] (to a bisection tolerance, rounded down) for which no
+    loop travels at less than lam cost per metre, and its table min(c - lam x) per state.
+
+    Every remaining metre short of the distance target then costs at least lam, so
+    c + lam (d - x) + table[s] is a lower bound for a label at state s without a time target.
+    """
+    lo_lam, hi_lam = 0.0, float(w_d)
+    best = _ratio_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, 0.0)
+    top = _ratio_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, hi_lam)
+    if len(top):
+        return hi_lam, top
+    for _ in range(iterations):
+        mid = 0.5 * (lo_lam + hi_lam)
+        t = _ratio_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, mid)
+        if len(t):
+            lo_lam, best = mid, t
+        else:
+            hi_lam = mid
+    return lo_lam, best
+
+
+@njit(cache=True)
+def _bound(s, t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam):
+    if not timed:
+        v = lo0u[s]
+        if has_d:
+            v = max(v, w_d * (x - d) + lopu[s], lam * (d - x) + lolam[s])
+        return c + v
+    # Only remaining frame counts whose time penalty alone stays under the limit can matter.
+    slack = (limit - c) / w_t
+    if slack < 0:
+        return INF
+    k = int(min(slack, t_cap)) + 1
+    r_lo = max(0, T - t - k)
+    r_hi = min(t_cap - t, T - t + k)
+    best = INF
+    J = len(lams) if has_d else 1
+    for r in range(r_lo, r_hi + 1):
+        if lo[0, s, r] == INF:
+            continue
+        v = -INF
+        for j in range(J):  # lams[0] is 0: the plain transition cost
+            v = max(v, lams[j] * (x - d) + lo[j, s, r])
+        v += w_t * abs(t + r - T)
+        if v < best:
+            best = v
+    return c + best
+
+
+@njit(cache=True)
+def _final_cost(c, xf, tf, timed, T, has_d, d, w_d, w_t):
+    cost = c
+    if has_d:
+        cost += w_d * abs(xf - d)
+    if timed:
+        cost += w_t * abs(tf - T)
+    return cost
+
+
+@njit(cache=True)
+def _trace(l_parent, l_arc, best_id):
+    depth = 0
+    p = best_id
+    while l_parent[p] >= 0:
+        depth += 1
+        p = l_parent[p]
+    arcs = np.empty(depth, np.int64)
+    p = best_id
+    for i in range(depth - 1, -1, -1):
+        arcs[i] = l_arc[p]
+        p = l_parent[p]
+    return arcs
+
+
+@njit(cache=True)
+def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed, T, has_d, d, w_d, w_t,
+                 t_cap, lo, lams, lo0u, lopu, lam, lolam, limit, beam=False, max_labels=1 << 25):
+    """Best path of cost < ``limit``. Returns (cost, frames, metres, arcs taken in order,
+    labels created); cost is inf when no path is cheaper than ``limit``, and labels is -1 when
+    the search would need more than ``max_labels`` labels (about 52 bytes each).
+
+    With a time target, labels are processed bucket by bucket of frames played; each bucket's
+    labels are sorted by (state, metres) and the cone-dominated ones dropped in two sweeps (in
+    a set sorted by x, only a label's neighbours can dominate it, so a running minimum of
+    c -+ w_d x suffices). Without one, frames do not matter and metres never decrease, so
+    labels are processed in order of metres (a heap) and a label is dominated when an earlier
+    one at its state has c' - w_d x' <= c - w_d x.
+    """
+    n_states = len(fin_dt)
+    cap = 1 << 14
+    l_state = np.empty(cap, np.int32)
+    l_t = np.empty(cap, np.int64)
+    l_x = np.empty(cap, np.float64)
+    l_c = np.empty(cap, np.float64)
+    l_parent = np.empty(cap, np.int64)
+    l_arc = np.empty(cap, np.int64)
+    l_next = np.empty(cap, np.int64)
+    wd = w_d if has_d else 0.0
+    l_state[0] = 0
+    l_t[0] = 0
+    l_x[0] = 0.0
+    l_c[0] = 0.0
+    l_parent[0] = -1
+    l_arc[0] = -1
+    l_next[0] = -1
+    n_labels = 1
+    best = limit
+    best_id = -1
+    best_t = 0
+    best_x = 0.0
+
+    if timed:
+        head = np.full(t_cap + 1, -1, np.int64)
+        head[0] = 0
+        # Per (state, frames) the cheapest label so far: a quick dominance check on insertion.
+        key_best = np.full(n_states * (t_cap + 1), -1, np.int64)
+        for t in range(t_cap + 1):
+            n_b = 0
+            lid = head[t]
+            while lid >= 0:
+                n_b += 1
+                lid = l_next[lid]
+            if n_b == 0:
+                continue
+            ids = np.empty(n_b, np.int64)
+            lid = head[t]
+            i = 0
+            while lid >= 0:
+                ids[i] = lid
+                i += 1
+                lid = l_next[lid]
+            xs = l_x[ids]
+            ids = ids[np.argsort(xs, kind="mergesort")]
+            ids = ids[np.argsort(l_state[ids], kind="mergesort")]
+            keep = np.ones(n_b, np.bool_)
+            g0 = 0
+            while g0 < n_b:
+                g1 = g0
+                while g1 < n_b and l_state[ids[g1]] == l_state[ids[g0]]:
+                    g1 += 1
+                run = INF  # min over earlier (left) labels of c - w x
+                for i in range(g0, g1):
+                    q = ids[i]
+                    if run + wd * l_x[q] <= l_c[q]:
+                        keep[i] = False
+                    else:
+                        run = min(run, l_c[q] - wd * l_x[q])
+                run = INF  # min over later (right) labels of c + w x, kept ones only
+                for i in range(g1 - 1, g0 - 1, -1):
+                    q = ids[i]
+                    if not keep[i]:
+                        continue
+                    if run - wd * l_x[q] < l_c[q]:  # strict: of two equal labels keep the left one
+                        keep[i] = False
+                    else:
+                        run = min(run, l_c[q] + wd * l_x[q])
+                if beam:
+                    # Heuristic pass: only the most promising label (least c + bound) per
+                    # (state, frames) goes on; it gives an upper bound for the exact pass.
+                    best_i = -1
+                    best_v = INF
+                    for i in range(g0, g1):
+                        if keep[i]:
+                            q = ids[i]
+                            v = _bound(l_state[q], t, l_x[q], l_c[q], best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams,
+                                       lo0u, lopu, lam, lolam)
+                            if v < best_v:
+                                best_v = v
+                                best_i = i
+                            keep[i] = False
+                    if best_i >= 0:
+                        keep[best_i] = True
+                g0 = g1
+            for i in range(n_b):
+                if not keep[i]:
+                    continue
+                lid = ids[i]
+                s = l_state[lid]
+                x = l_x[lid]
+                c = l_c[lid]
+                if _bound(s, t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
+                    continue
+                if fin_dt[s] >= 0:
+                    cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], timed, T, has_d, d, w_d, w_t)
+                    if cost < best:
+                        best, best_id, best_t, best_x = cost, lid, t + fin_dt[s], x + fin_dx[s]
+                for a in range(arc_ptr[s], arc_ptr[s + 1]):
+                    t2 = t + arc_dt[a]
+                    if t2 > t_cap:
+                        continue
+                    s2 = arc_to[a]
+                    x2 = x + arc_dx[a]
+                    c2 = c + arc_dc[a]
+                    if _bound(s2, t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
+                        continue
+                    key = s2 * (t_cap + 1) + t2
+                    kb = key_best[key]
+                    if kb >= 0 and l_c[kb] + wd * abs(x2 - l_x[kb]) <= c2:
+                        continue
+                    if n_labels == cap:
+                        if cap >= max_labels:
+                            return INF, 0, 0.0, np.empty(0, np.int64), -1
+                        cap *= 2
+                        l_state, l_t, l_x, l_c = _grow(l_state, cap), _grow(l_t, cap), _grow(l_x, cap), _grow(l_c, cap)
+                        l_parent, l_arc, l_next = _grow(l_parent, cap), _grow(l_arc, cap), _grow(l_next, cap)
+                    q = n_labels
+                    n_labels += 1
+                    l_state[q], l_t[q], l_x[q], l_c[q], l_parent[q], l_arc[q] = s2, t2, x2, c2, lid, a
+                    l_next[q] = head[t2]
+                    head[t2] = q
+                    if kb < 0 or c2 < l_c[kb]:
+                        key_best[key] = q
+    else:
+        heap = [(0.0, np.int64(0))]
+        left = np.full(n_states, INF)  # per state, min of c - w x over labels processed so far
+        while len(heap):
+            x, lid = heapq.heappop(heap)
+            s = l_state[lid]
+            c = l_c[lid]
+            if left[s] <= c - wd * x:
+                continue
+            left[s] = c - wd * x
+            t = l_t[lid]
+            if _bound(s, t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
+                continue
+            if fin_dt[s] >= 0:
+                cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], timed, T, has_d, d, w_d, w_t)
+                if cost < best:
+                    best, best_id, best_t, best_x = cost, lid, t + fin_dt[s], x + fin_dx[s]
+            for a in range(arc_ptr[s], arc_ptr[s + 1]):
+                t2 = t + arc_dt[a]
+                if t2 > t_cap:
+                    continue
+                s2 = arc_to[a]
+                x2 = x + arc_dx[a]
+                c2 = c + arc_dc[a]
+                if left[s2] <= c2 - wd * x2:
+                    continue
+                if _bound(s2, t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
+                    continue
+                if n_labels == cap:
+                    if cap >= max_labels:
+                        return INF, 0, 0.0, np.empty(0, np.int64), -1
+                    cap *= 2
+                    l_state, l_t, l_x, l_c = _grow(l_state, cap), _grow(l_t, cap), _grow(l_x, cap), _grow(l_c, cap)
+                    l_parent, l_arc, l_next = _grow(l_parent, cap), _grow(l_arc, cap), _grow(l_next, cap)
+                q = n_labels
+                n_labels += 1
+                l_state[q], l_t[q], l_x[q], l_c[q], l_parent[q], l_arc[q] = s2, t2, x2, c2, lid, a
+                heapq.heappush(heap, (x2, np.int64(q)))
+    if best_id < 0:
+        return INF, 0, 0.0, np.empty(0, np.int64), n_labels
+    return best, best_t, best_x, _trace(l_parent, l_arc, best_id), n_labels
+
+
+@njit(cache=True)
+def _grow(a, cap):
+    out = np.empty(cap, a.dtype)
+    out[: len(a)] = a
+    return out

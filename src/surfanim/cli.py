@@ -296,6 +296,70 @@ def cmd_blend(args) -> int:
     return 0
 
 
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value >= 0 and np.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text}")
+    return value
+
+
+class _Ordered(argparse.Action):
+    """Keeps --key, --distance and --frames in the order given: a target applies to the
+    interval ending at the next key-frame."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        items = getattr(namespace, "ordered", None) or []
+        items.append((self.dest, values))
+        namespace.ordered = items
+
+
+def _intervals(ordered):
+    from surfanim.synthesis.plan import Interval, parse_key
+
+    keys, intervals, pending = [], [], Interval()
+    for what, value in ordered or []:
+        if what == "key":
+            if keys:
+                intervals.append(pending)
+            elif pending.distance is not None or pending.frames is not None:
+                raise InputError("--distance/--frames before the first --key apply to no interval: "
+                                 "put them between the two key-frames they join")
+            keys.append(parse_key(value))
+            pending = Interval()
+        elif getattr(pending, what) is not None:
+            raise InputError(f"--{what} given twice for the interval ending at key-frame {len(keys) + 1}")
+        else:
+            setattr(pending, what, value)
+    if pending.distance is not None or pending.frames is not None:
+        raise InputError("--distance/--frames after the last --key apply to no interval: add the key-frame they lead to")
+    if len(keys) < 2:
+        raise InputError("give at least two key-frames: --key SEQUENCE:FRAME --key SEQUENCE:FRAME")
+    return keys, intervals
+
+
+def cmd_synthesize(args) -> int:
+    from surfanim.data.store import Store
+    from surfanim.synthesis.run import check_output, synthesize
+
+    keys, intervals = _intervals(args.ordered)
+    if not (args.w_dist >= 0 and args.w_time > 0):
+        raise InputError("--w-dist must be >= 0 and --w-time > 0")
+    check_output(Path(args.output), args.replace)
+    store = Store.open(args.database)
+    log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
+    report = synthesize(store, keys, intervals, args.output, w_dist=args.w_dist, w_time=args.w_time, solver=args.solver,
+                        name=args.name, video=not args.no_video, width=args.width, height=args.height,
+                        replace=args.replace, log=log)
+    a, c = report["achieved"], report["cost"]
+    print(f"{args.name}: {a['frames']} frames, {a['distance']:.2f} m, {len(report['transitions'])} transitions, "
+          f"cost {c['total']:.4f} (transitions {c['transition']:.4f}, distance {c['distance']:.4f}, "
+          f"time {c['time']:.4f}) -> {args.output}/")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from surfanim.demo import run_demo
 
@@ -412,6 +476,34 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-video", action="store_true", help="skip the MP4")
     s.add_argument("--replace", action="store_true", help="overwrite a sequence of the same name in the store")
     s.set_defaults(func=cmd_blend)
+
+    s = sub.add_parser("synthesize", parents=[common], help="new motion through key-frames (Surface Motion Graph)",
+                       description="The optimal path through the Surface Motion Graph between key-frames (hard) under "
+                                   "distance and time targets (soft), concatenated with aligned non-linear blends; "
+                                   "writes the sequence (store, GLB, USD), animation.mp4 and report.json to -o. "
+                                   "Each --distance/--frames applies to the interval that ends at the next --key. "
+                                   "--frames counts both key-frames of its interval.",
+                       epilog="example: surfanim synthesize out/demo/studio --key stand:0 --distance 10 --frames 250 "
+                              "--key hit:45 -o out/stand_to_hit")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("--key", action=_Ordered, metavar="SEQ:FRAME", help="a key-frame (at least two, in order)")
+    s.add_argument("--distance", action=_Ordered, type=_non_negative_float, metavar="METRES",
+                   help="target ground distance of the interval ending at the next key-frame")
+    s.add_argument("--frames", action=_Ordered, type=_positive_int, metavar="N",
+                   help="target frame count of the interval ending at the next key-frame (both key-frames included)")
+    s.add_argument("--w-dist", dest="w_dist", type=_non_negative_float, default=1 / 0.3,
+                   help="cost per metre of distance error (default 1/0.3, the chapter's)")
+    s.add_argument("--w-time", dest="w_time", type=_positive_float, default=0.1,
+                   help="cost per frame of time error (default 1/10, the chapter's)")
+    s.add_argument("--solver", choices=["label", "milp"], default="label",
+                   help="exact label search (default) or the integer program on HiGHS")
+    s.add_argument("-o", "--output", required=True, metavar="DIR")
+    s.add_argument("--name", default="synthesis", help="name of the synthesized sequence (default synthesis)")
+    s.add_argument("--no-video", action="store_true", help="skip animation.mp4")
+    s.add_argument("--width", type=_even_size, default=640)
+    s.add_argument("--height", type=_even_size, default=480)
+    s.add_argument("--replace", action="store_true", help="overwrite -o if it is not empty")
+    s.set_defaults(func=cmd_synthesize, ordered=None)
 
     s = sub.add_parser("demo", parents=[common], help="run the whole pipeline on the built-in studio",
                        description="Studio -> store -> contact sheet and one MP4 per motion.")

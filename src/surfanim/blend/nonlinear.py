@@ -36,6 +36,20 @@ def _frames(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.stack([e1, e2, n], axis=-1)
 
 
+def _robust_inverse(frames: np.ndarray) -> np.ndarray:
+    """Inverse of each reference frame; degenerate triangles (zero area, common in real
+    reconstructions) get the pseudo-inverse, so their gradient is the best least-squares one
+    instead of a failure for the whole mesh."""
+    det = np.linalg.det(frames)
+    scale = np.einsum("tij,tij->t", frames, frames) ** 1.5 + 1e-300
+    bad = ~(np.abs(det) > 1e-9 * scale)
+    out = np.empty_like(frames)
+    out[~bad] = np.linalg.inv(frames[~bad])
+    if bad.any():
+        out[bad] = np.linalg.pinv(frames[bad])
+    return out
+
+
 def polar(j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``J = R S`` by SVD for ``(..., 3, 3)`` matrices: R a rotation (det +1), S symmetric.
 
@@ -122,7 +136,7 @@ class NonlinearBlender:
         self.faces = np.asarray(faces, np.int64)
         self.reference = np.asarray(reference, np.float64)
         nv, nt = len(self.reference), len(self.faces)
-        self._ref_inv = np.linalg.inv(_frames(self.reference, self.faces))
+        self._ref_inv = _robust_inverse(_frames(self.reference, self.faces))
         cot = cotangent_weights(self.reference, self.faces)
         # Edge c of a triangle joins corners (c+1, c+2), opposite corner c, weight cot[:, c].
         ea = self.faces[:, [1, 2, 0]]

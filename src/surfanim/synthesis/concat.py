@@ -1,0 +1,143 @@
+"""Concatenative synthesis (chapter Sec. 16.2.3): play the plan's segments one after another,
+each placed rigidly so that position and heading continue, and blend the 2L + 1 frames around
+every transition non-linearly.
+
+Placement. Segment 0 stays where it was captured. At a transition (i, m) -> (j, n) the next
+sequence is turned about the vertical axis and moved on the ground so that its frame n lies
+on frame m as already placed: by a least-squares fit over all vertices when the two share one
+connectivity (4D video: exact correspondence), else by the histogram's rotation angle about the
+surface centroid. Transforms chain, so the global trajectory accumulates across segments.
+
+Blending. Output frame m + k (k = -L .. L) shows b(M_i(m + k), M_j(n + k); alpha(k)) with
+alpha(k) = (k + L) / (2L), both inputs placed as above, using the non-linear blend of the
+blending engine. L is the transition's, shortened where a segment is too short to hold its
+share of two windows or the sources lack frames beyond the cut (the report says when). Without
+one connectivity (3D video) there is no correspondence to blend: the sequence cuts at m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from surfanim.blend.align import align_rigid_y, apply_rigid_y
+from surfanim.data.geometry import rotation_y, surface_centroids
+
+
+def _place(vertices, angle, translation):
+    return apply_rigid_y(vertices, angle, translation)
+
+
+def _frame(seq, f):
+    """(vertices, faces, colours) of frame f, whichever layout ``seq`` has."""
+    if seq.consistent_topology:
+        return seq.vertices[f], seq.faces, seq.colors
+    return seq.vertices[f], seq.faces[f], None if seq.colors is None else seq.colors[f]
+
+
+def _placements(plan, seqs, blendable: bool):
+    """Per segment ``(angle, translation)`` about y taking its sequence into the output frame."""
+    out = [(0.0, np.zeros(3))]
+    for k, e in enumerate(plan.transitions):
+        a, b = seqs[e["from"]], seqs[e["to"]]
+        angle, trans = out[-1]
+        target = _place(a.vertices[e["m"]], angle, trans)
+        if blendable:
+            out.append(align_rigid_y(b.vertices[e["n"]], target))
+        else:
+            src, src_faces, _ = _frame(b, e["n"])
+            c_src = surface_centroids(np.asarray(src)[None], np.asarray(src_faces))[0]
+            c_dst = surface_centroids(np.asarray(target)[None], np.asarray(_frame(a, e["m"])[1]))[0]
+            new_angle = angle + float(e["angle"])
+            t = c_dst - rotation_y(new_angle) @ c_src
+            t[1] = 0.0
+            out.append((new_angle, t))
+    return out
+
+
+def blend_windows(plan, seqs) -> list[int]:
+    """The half-length each transition is blended over (see the module docstring)."""
+    lengths = [s["end"] - s["start"] + 1 for s in plan.segments]
+    used_in = 0  # frames at the start of the current segment taken by the incoming window
+    out = []
+    for k, e in enumerate(plan.transitions):
+        last = k + 1 == len(plan.transitions)
+        after = lengths[k + 1] if last else (lengths[k + 1] - 1) // 2
+        L = min(int(e.get("L", 0)), lengths[k] - 1 - used_in, after,
+                seqs[e["from"]].n_frames - 1 - e["m"], e["n"])
+        L = max(L, 0)
+        out.append(L)
+        used_in = L
+    return out
+
+
+def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, progress=None):
+    """The synthesized :class:`MeshSequence` of ``plan`` and per-transition details.
+
+    seqs : name -> MeshSequence for every sequence on the path. blender : a NonlinearBlender
+    for the shared connectivity (built from the first segment's first frame when omitted).
+    """
+    from surfanim.data.sequence import MeshSequence
+
+    first = seqs[plan.segments[0]["sequence"]]
+    on_path = [seqs[s["sequence"]] for s in plan.segments]
+    blendable = all(s.consistent_topology for s in on_path) and all(
+        s.vertices.shape[1] == first.vertices.shape[1] and np.array_equal(s.faces, first.faces) for s in on_path)
+    placements = _placements(plan, seqs, blendable)
+    offsets = np.concatenate([[0], np.cumsum([s["end"] - s["start"] + 1 for s in plan.segments])])
+    if blendable:
+        frames = np.empty((int(offsets[-1]),) + first.vertices.shape[1:], np.float32)
+    else:
+        frames, faces, colors = [], [], []
+    for k, seg in enumerate(plan.segments):
+        src = seqs[seg["sequence"]]
+        angle, trans = placements[k]
+        if blendable:
+            frames[offsets[k]: offsets[k + 1]] = _place(src.vertices[seg["start"]: seg["end"] + 1], angle, trans)
+        else:
+            for f in range(seg["start"], seg["end"] + 1):
+                v, fc, col = _frame(src, f)
+                frames.append(_place(v, angle, trans))
+                faces.append(np.asarray(fc))
+                colors.append(col)
+    details = []
+    windows = blend_windows(plan, seqs) if blendable else [0] * len(plan.transitions)
+    n_blend = sum(2 * L + 1 for L in windows if L > 0)
+    done = 0
+    if blendable and n_blend:
+        if blender is None:
+            from surfanim.blend.nonlinear import NonlinearBlender
+
+            blender = NonlinearBlender(first.vertices[plan.segments[0]["start"]], first.faces)
+    for k, (e, L) in enumerate(zip(plan.transitions, windows)):
+        centre = int(offsets[k] + e["m"] - plan.segments[k]["start"])  # output index of frame m
+        info = {"from": e["from"], "m": e["m"], "to": e["to"], "n": e["n"], "L": int(e.get("L", 0)),
+                "L_blend": int(L), "cost": float(e["cost"]), "output_frame": centre,
+                "method": "nonlinear blend" if blendable and L > 0 else "cut"}
+        if blendable and L > 0:
+            a, b = seqs[e["from"]], seqs[e["to"]]
+            pa, pb = placements[k], placements[k + 1]
+            win_a = _place(a.vertices[e["m"] - L: e["m"] + L + 1], *pa)
+            win_b = _place(b.vertices[e["n"] - L: e["n"] + L + 1], *pb)
+            info["pose_gap_mm"] = float(1000 * np.sqrt(((win_a[L] - win_b[L]) ** 2).sum(-1).mean()))
+            for i, kk in enumerate(range(-L, L + 1)):
+                alpha = (kk + L) / (2 * L)
+                if alpha == 0.0:
+                    out = win_a[i]
+                elif alpha == 1.0:
+                    out = win_b[i]
+                else:
+                    out = blender.blend(np.stack([win_a[i], win_b[i]]), [1 - alpha, alpha])
+                frames[centre + kk] = out
+                done += 1
+                if progress is not None:
+                    progress(done, n_blend)
+        details.append(info)
+    fps = first.fps
+    meta = {"synthesis": {"segments": plan.segments, "transitions": details}}
+    if blendable:
+        seq = MeshSequence(name, frames, first.faces, fps=fps, uv=first.uv, uv_faces=first.uv_faces,
+                           texture=first.texture, colors=first.colors, metadata=meta)
+    else:
+        cols = colors if all(c is not None for c in colors) else None
+        seq = MeshSequence(name, frames, faces, fps=fps, colors=cols, metadata=meta)
+    return seq, details

@@ -1,0 +1,90 @@
+"""A path through key-frames: one exact solve per interval, joined into one plan.
+
+Key-frame accounting. ``--frames T`` of an interval counts the frames played from its start
+key-frame through its end key-frame, both included, so the chapter's "stand frame 1 to hit
+frame 45 in 250 frames" is one interval of T = 250. Consecutive intervals share their
+key-frame, which is shown once: K key-frames make sum(T_k) - (K - 2) frames in all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from surfanim.errors import InputError
+from surfanim.graph.path import check_key, optimal_path
+
+
+@dataclass
+class Interval:
+    distance: float | None = None  # metres, d_V
+    frames: int | None = None  # frames, t_V, both key-frames included
+
+
+@dataclass
+class Plan:
+    segments: list[dict]  # {"sequence", "start", "end"}, in play order
+    transitions: list[dict]  # graph transitions between consecutive segments
+    intervals: list[dict]  # per interval: keys, target, achieved, cost, solver
+    frames: int
+    distance: float
+    cost: dict = field(default_factory=dict)
+
+
+def parse_key(text: str) -> tuple[str, int]:
+    """``"SEQ:FRAME"`` -> ``(SEQ, FRAME)``; the sequence name may itself contain colons."""
+    name, sep, frame = text.rpartition(":")
+    if not sep or not name:
+        raise InputError(f"--key {text!r}: expected SEQUENCE:FRAME, e.g. walk:10")
+    try:
+        f = int(frame)
+    except ValueError:
+        raise InputError(f"--key {text!r}: the frame {frame!r} is not an integer") from None
+    return name, f
+
+
+def ground_steps(centroids: np.ndarray) -> np.ndarray:
+    """``(F,)`` ground-plane distance from frame f to f + 1 of a y-up ``(F, 3)`` trajectory
+    (the last entry 0): the d of Eq. 16.3 frame by frame."""
+    steps = np.zeros(len(centroids))
+    if len(centroids) > 1:
+        steps[:-1] = np.linalg.norm(np.diff(centroids[:, [0, 2]], axis=0), axis=1)
+    return steps
+
+
+def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], intervals: list[Interval], *,
+              w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: str = "label") -> Plan:
+    """The optimal path through ``keys`` (at least two), interval k joining keys k and k + 1
+    under the soft targets ``intervals[k]`` (Eq. 16.7 for each; they are independent)."""
+    frames = {s["name"]: int(s["frames"]) for s in graph.sequences}
+    if len(keys) < 2:
+        raise InputError("give at least two --key SEQUENCE:FRAME key-frames (start and end)")
+    if len(intervals) != len(keys) - 1:
+        raise InputError(f"{len(keys)} key-frames make {len(keys) - 1} intervals, got targets for {len(intervals)}")
+    if not graph.transitions and len({k[0] for k in keys}) > 1:
+        raise InputError("the motion graph has no transitions: only a path within one sequence is possible")
+    for k in keys:
+        check_key(frames, k)
+    segments, transitions, info = [], [], []
+    total = {"total": 0.0, "transition": 0.0, "distance": 0.0, "time": 0.0}
+    for i, (a, b, iv) in enumerate(zip(keys[:-1], keys[1:], intervals)):
+        r = optimal_path(frames, steps, graph.transitions, a, b, distance=iv.distance, time=iv.frames,
+                         w_dist=w_dist, w_time=w_time, solver=solver)
+        segs = [dict(s) for s in r.segments]
+        if segments:
+            # The shared key-frame ends the previous interval and starts this one.
+            prev = segments[-1]
+            assert prev["sequence"] == segs[0]["sequence"] and prev["end"] == segs[0]["start"]
+            prev["end"] = segs[0]["end"]
+            segs = segs[1:]
+        segments.extend(segs)
+        transitions.extend(r.transitions)
+        for k in total:
+            total[k] += r.cost[k]
+        info.append({"from_key": f"{a[0]}:{a[1]}", "to_key": f"{b[0]}:{b[1]}",
+                     "target": {"distance": iv.distance, "frames": iv.frames},
+                     "achieved": {"distance": r.distance, "frames": r.frames},
+                     "cost": r.cost, "solver": r.solver})
+    n_frames = sum(s["end"] - s["start"] + 1 for s in segments)
+    return Plan(segments, transitions, info, n_frames, float(sum(i["achieved"]["distance"] for i in info)), total)

@@ -1,0 +1,92 @@
+"""Quality figures of a synthesized motion: the numbers users compare tools by.
+
+- Transition smoothness: the velocity jump, the RMS over vertices of the change of vertex
+  velocity between consecutive frames (m/s per frame), at its largest inside each blend window
+  and, for comparison, its 95th percentile over the frames outside every window (the motion's
+  own). A pop at a transition shows as a window figure far above the baseline.
+- The shape distance across the blend: the transition's distortion D (histogram units) and the
+  RMS distance between the two placed poses at the window centre (millimetres, from synthesis).
+- Foot sliding: the horizontal speed of vertices touching the ground (within ``contact`` of
+  the lowest point of the whole motion in two consecutive frames); mean and 95th percentile,
+  overall and inside the blend windows.
+- Constraint errors: achieved minus target distance and frames per interval, and the distance
+  measured on the synthesized surface itself against the plan's frame accounting.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from surfanim.data.geometry import ground_path_length
+
+
+def _velocity_changes(vertices: np.ndarray, fps: float) -> np.ndarray:
+    """(F,) RMS over vertices of |v(f) - v(f - 1)| in m/s, 0 at the ends."""
+    out = np.zeros(len(vertices))
+    for start in range(1, len(vertices) - 1, 64):  # blocks bound the temporaries
+        stop = min(start + 64, len(vertices) - 1)
+        p = vertices[start - 1: stop + 1].astype(np.float64)
+        acc = p[2:] - 2 * p[1:-1] + p[:-2]
+        out[start:stop] = np.sqrt((acc ** 2).sum(-1).mean(-1)) * fps
+    return out
+
+
+def foot_sliding(vertices: np.ndarray, fps: float, *, contact: float = 0.02, frames: np.ndarray | None = None) -> dict:
+    """Horizontal speed (m/s) of ground-contact vertices; ``frames`` restricts the frame
+    pairs (f, f + 1) considered to those with f in it."""
+    floor = float(vertices[..., 1].min())
+    speeds = []
+    pairs = np.arange(len(vertices) - 1) if frames is None else np.asarray(frames)
+    pairs = pairs[(pairs >= 0) & (pairs < len(vertices) - 1)]
+    for start in range(0, len(pairs), 64):
+        f = pairs[start: start + 64]
+        a, b = vertices[f], vertices[f + 1]
+        touching = (a[..., 1] < floor + contact) & (b[..., 1] < floor + contact)
+        step = np.linalg.norm((b[..., [0, 2]] - a[..., [0, 2]]).astype(np.float64), axis=-1) * fps
+        speeds.append(step[touching])
+    s = np.concatenate(speeds) if speeds else np.zeros(0)
+    if s.size == 0:
+        return {"mean": None, "p95": None, "samples": 0}
+    return {"mean": float(s.mean()), "p95": float(np.percentile(s, 95)), "samples": int(s.size)}
+
+
+def quality_report(seq, details: list[dict], plan, centroids: np.ndarray) -> dict:
+    """Figures for a synthesized ``seq`` (see the module docstring); ``details`` come from
+    :func:`surfanim.synthesis.concat.concatenate`, ``centroids`` are the output's."""
+    fps = float(seq.fps)
+    n = seq.n_frames
+    in_window = np.zeros(n, bool)
+    for d in details:
+        L = max(d["L_blend"], 1)
+        in_window[max(0, d["output_frame"] - L - 1): d["output_frame"] + L + 2] = True
+    if seq.consistent_topology:
+        dv = _velocity_changes(seq.vertices, fps)
+        what = "vertices"
+    else:  # no correspondence between frames: the surface centroid is what can be tracked
+        dv = _velocity_changes(centroids[:, None, :], fps)
+        what = "centroid"
+    outside = dv[1:-1][~in_window[1:-1]]
+    baseline = float(np.percentile(outside, 95)) if outside.size else None
+    transitions = []
+    for d in details:
+        L = max(d["L_blend"], 1)
+        lo, hi = max(1, d["output_frame"] - L - 1), min(n - 1, d["output_frame"] + L + 2)
+        entry = {k: d[k] for k in ("from", "m", "to", "n", "L", "L_blend", "method", "output_frame", "cost")}
+        entry["velocity_jump"] = float(dv[lo:hi].max()) if hi > lo else 0.0
+        if "pose_gap_mm" in d:
+            entry["pose_gap_mm"] = d["pose_gap_mm"]
+        transitions.append(entry)
+    report = {
+        "velocity_jump": {"measured_on": what, "units": "m/s per frame", "baseline_p95": baseline,
+                          "transitions": transitions},
+        "constraints": [{"interval": f"{i['from_key']} -> {i['to_key']}",
+                         "distance_error": None if i["target"]["distance"] is None else i["achieved"]["distance"] - i["target"]["distance"],
+                         "frames_error": None if i["target"]["frames"] is None else i["achieved"]["frames"] - i["target"]["frames"]}
+                        for i in plan.intervals],
+        "distance_on_surface": ground_path_length(centroids),
+        "distance_planned": plan.distance,
+    }
+    if seq.consistent_topology:
+        report["foot_sliding"] = {"units": "m/s", "contact_height": 0.02, "all": foot_sliding(seq.vertices, fps),
+                                  "transitions": foot_sliding(seq.vertices, fps, frames=np.flatnonzero(in_window))}
+    return report

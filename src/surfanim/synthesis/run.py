@@ -1,0 +1,140 @@
+"""``surfanim synthesize``: key-frames and targets in, a new motion with its exports, video and
+report out. Everything is checked before any work starts, and the output folder appears only
+when complete (it is assembled beside ``out`` and renamed into place)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from surfanim.errors import InputError, SurfanimError
+from surfanim.synthesis.plan import Interval, ground_steps, plan_path
+
+CENTROIDS_ALGORITHM = 1
+
+
+def database_steps(store, bar=None) -> dict[str, np.ndarray]:
+    """Per sequence ``(F,)`` ground distance frame to frame of the surface centroid, cached in
+    the store (keyed by its content hash)."""
+    inputs = [store.content_hash]
+    params = {"algorithm": CENTROIDS_ALGORITHM}
+    found = store.find_derived("centroids", params, inputs)
+    if found is None:
+        with store.write_derived("centroids", params, inputs) as g:
+            for name in store.sequence_names:
+                g.create_array(name, data=store.load_sequence(name).centroids())
+        found = store.find_derived("centroids", params, inputs)
+    return {name: ground_steps(np.asarray(found[name][...])) for name in store.sequence_names}
+
+
+def check_output(out: Path, replace: bool) -> None:
+    if out.exists() and not replace and (not out.is_dir() or any(out.iterdir())):
+        raise InputError(f"{out}: exists and is not an empty folder (use --replace to overwrite it)")
+
+
+def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], out: str | Path, *,
+               w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: str = "label", name: str = "synthesis",
+               video: bool = True, width: int = 640, height: int = 480, replace: bool = False,
+               graph=None, bar=None, log=print) -> dict:
+    """Plan, synthesize, measure and write (see ``docs/synthesis.md``); returns the report."""
+    from surfanim.data.store import Store
+    from surfanim.synthesis.concat import concatenate
+    from surfanim.synthesis.quality import quality_report
+
+    if bar is None:
+        from surfanim.progress import bar
+    out = Path(out)
+    check_output(out, replace)
+    if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
+        raise InputError(f"--name {name!r}: must be a plain file name")
+    for iv in intervals:
+        if iv.distance is not None and not (np.isfinite(iv.distance) and iv.distance >= 0):
+            raise InputError(f"--distance must be a non-negative number of metres, got {iv.distance}")
+        if iv.frames is not None and iv.frames < 1:
+            raise InputError(f"--frames must be at least 1, got {iv.frames}")
+    names = store.sequence_names
+    for seq, f in keys:
+        if seq not in names:
+            raise InputError(f"--key {seq}:{f}: no sequence {seq!r} in {store.path} (known: {', '.join(names)})")
+    timings = {}
+    t = time.perf_counter()
+    if graph is None:
+        from surfanim.graph.build import build_graph
+
+        graph, _, _ = build_graph(store, bar=bar)
+    timings["graph"] = time.perf_counter() - t
+    if not graph.sequences:
+        raise InputError(f"{store.path}: the motion graph is empty")
+    t = time.perf_counter()
+    steps = database_steps(store)
+    timings["steps"] = time.perf_counter() - t
+    t = time.perf_counter()
+    plan = plan_path(graph, steps, keys, intervals, w_dist=w_dist, w_time=w_time, solver=solver)
+    timings["solve"] = time.perf_counter() - t
+    log(f"path: {len(plan.segments)} segments, {len(plan.transitions)} transitions, {plan.frames} frames, "
+        f"{plan.distance:.2f} m, cost {plan.cost['total']:.4f} ({solver}, {timings['solve']:.2f} s)")
+    t = time.perf_counter()
+    seqs = {s: store.load_sequence(s) for s in {seg["sequence"] for seg in plan.segments}}
+    with bar(None, "blend", unit="frame") as step:
+        seq, details = concatenate(plan, seqs, name=name, progress=step)
+    timings["synthesis"] = time.perf_counter() - t
+    centroids = seq.centroids()
+    quality = quality_report(seq, details, plan, centroids)
+    known = intervals
+    target = {"distance": sum(iv.distance for iv in known) if all(iv.distance is not None for iv in known) else None,
+              "frames": (sum(iv.frames for iv in known) - (len(known) - 1)) if all(iv.frames is not None for iv in known) else None}
+    report = {
+        "keys": [f"{k[0]}:{k[1]}" for k in keys],
+        "segments": plan.segments,
+        "transitions": [{k: d[k] for k in ("from", "m", "to", "n", "L", "L_blend", "cost", "method", "output_frame")}
+                        for d in details],
+        "achieved": {"distance": plan.distance, "frames": plan.frames},
+        "target": target,
+        "cost": plan.cost,
+        "weights": {"w_dist": w_dist, "w_time": w_time},
+        "intervals": plan.intervals,
+        "solver": {"name": solver, "seconds": timings["solve"]},
+        "quality": quality,
+        "timings": timings,
+        "blending": "non-linear" if seq.consistent_topology else "cut (no shared connectivity: 3D video)",
+    }
+    if not seq.consistent_topology:
+        log("note: the path's sequences do not share one connectivity (3D video): transitions are cuts, not blends")
+    # Assemble beside the target, then move into place.
+    staging = out.parent / f".{out.name}.partial-{int(time.time() * 1e6)}"
+    try:
+        staging.mkdir(parents=True)
+        Store.create(staging / "store").write_sequences([seq])
+        from surfanim.io.export import export_sequence
+
+        export_sequence(seq, staging / f"{name}.glb")
+        try:
+            export_sequence(seq, staging / f"{name}.usdc")
+        except SurfanimError as exc:  # USD is an optional extra
+            log(f"note: {exc}")
+        if video:
+            from surfanim.render.video import render_sequence
+
+            t = time.perf_counter()
+            with bar(seq.n_frames, "render") as step:
+                render_sequence(seq, staging / "animation.mp4", width=width, height=height, progress=step)
+            timings["render"] = time.perf_counter() - t
+        report["outputs"] = sorted(p.name for p in staging.iterdir())
+        (staging / "report.json").write_text(json.dumps(report, indent=1, default=_json_default))
+        if out.exists():
+            shutil.rmtree(out) if out.is_dir() else out.unlink()
+        staging.rename(out)
+    finally:
+        if staging.exists():
+            shutil.rmtree(staging, ignore_errors=True)
+    return report
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o)}")

@@ -1,0 +1,207 @@
+"""Concatenative synthesis against the studio's ground truth and direct frame accounting."""
+
+import json
+
+import numpy as np
+import pytest
+
+from surfanim.cli import main
+from surfanim.data.geometry import rotation_y
+from surfanim.data.sequence import MeshSequence
+from surfanim.data.store import Store, save_database
+from surfanim.errors import InputError
+from surfanim.graph.build import build_graph
+from surfanim.graph.motion_graph import SurfaceMotionGraph
+from surfanim.graph.path import path_cost
+from surfanim.synthesis.concat import blend_windows, concatenate
+from surfanim.synthesis.plan import Interval, ground_steps, plan_path
+from surfanim.synthesis.run import database_steps
+
+
+@pytest.fixture(scope="module")
+def studio_store(studio_db, tmp_path_factory):
+    store = save_database(studio_db, tmp_path_factory.mktemp("syn") / "db")
+    graph, _, _ = build_graph(store, scheduler="local")
+    return store, graph
+
+
+def test_walk_loops_continue_position_and_heading(studio_store, studio_db):
+    store, graph = studio_store
+    steps = database_steps(store)
+    walk = studio_db["walk"]
+    # Only the walk's own loops: the path must repeat its cycle to cover 12 m.
+    loops = SurfaceMotionGraph(graph.sequences, [t for t in graph.transitions if t["from"] == t["to"] == "walk"])
+    plan = plan_path(loops, steps, [("walk", 0), ("walk", walk.n_frames - 1)], [Interval(distance=12.0)])
+    assert len(plan.transitions) >= 2 and abs(plan.distance - 12.0) < 0.3
+    seq, details = concatenate(plan, {"walk": walk})
+    assert seq.n_frames == plan.frames
+    c = seq.centroids()
+    step = np.linalg.norm(np.diff(c[:, [0, 2]], axis=0), axis=1)
+    src = np.linalg.norm(np.diff(walk.centroids()[:, [0, 2]], axis=0), axis=1)
+    # No jump in the root: every output step is one the walk itself makes (within 1 cm).
+    assert step.max() < src.max() + 0.01
+    # The distance on the surface matches the plan's accounting.
+    assert abs(c[-1, [0, 2]] - c[0, [0, 2]]).sum() > 0
+    assert np.sum(step) == pytest.approx(plan.distance, rel=0.03)
+    # The walk goes straight on: the ground path stays on one line (heading carried over).
+    u = c[-1, [0, 2]] - c[0, [0, 2]]
+    u = u / np.linalg.norm(u)
+    rel = c[:, [0, 2]] - c[0, [0, 2]]
+    lateral = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
+    assert lateral.max() < 0.15
+    for d in details:
+        assert d["method"] == "nonlinear blend" and d["L_blend"] >= 1
+        assert d["pose_gap_mm"] < 40
+
+
+def test_blend_window_ends_are_the_placed_sources(studio_store, studio_db):
+    store, graph = studio_store
+    steps = database_steps(store)
+    plan = plan_path(graph, steps, [("stand", 0), ("walk", 60)], [Interval()])
+    seqs = {s["sequence"]: studio_db[s["sequence"]] for s in plan.segments}
+    seq, details = concatenate(plan, seqs)
+    # Outside every window the output is the source frame, placed rigidly: edge lengths equal.
+    faces = seq.faces
+    for k, s in enumerate(plan.segments):
+        src = seqs[s["sequence"]].vertices[s["start"] + (1 if k else 0)]
+        out_f = sum(x["end"] - x["start"] + 1 for x in plan.segments[:k]) + (1 if k else 0)
+        inside = any(abs(out_f - d["output_frame"]) <= d["L_blend"] for d in details)
+        if inside:
+            continue
+        e_src = np.linalg.norm(src[faces[:, 0]] - src[faces[:, 1]], axis=1)
+        e_out = np.linalg.norm(seq.vertices[out_f][faces[:, 0]] - seq.vertices[out_f][faces[:, 1]], axis=1)
+        np.testing.assert_allclose(e_out, e_src, atol=1e-5)
+
+
+def test_synthesis_is_rotation_and_translation_covariant(studio_db):
+    # Turning and moving the start sequence turns and moves the whole synthesized motion.
+    stand, walk = studio_db["stand"], studio_db["walk"]
+    plan = type("P", (), {})()
+    plan.segments = [{"sequence": "stand", "start": 0, "end": 30}, {"sequence": "walk", "start": 4, "end": 50}]
+    plan.transitions = [{"from": "stand", "m": 30, "to": "walk", "n": 3, "L": 3, "cost": 0.0, "angle": 0.0}]
+    a, _ = concatenate(plan, {"stand": stand, "walk": walk})
+    r, t = rotation_y(0.7), np.array([2.0, 0.0, -1.0])
+    moved = MeshSequence("stand", (stand.vertices.astype(np.float64) @ r.T + t).astype(np.float32), stand.faces)
+    b, _ = concatenate(plan, {"stand": moved, "walk": walk})
+    np.testing.assert_allclose(b.vertices, (a.vertices.astype(np.float64) @ r.T + t), atol=2e-3)
+
+
+def test_short_segments_shorten_the_blend():
+    plan = type("P", (), {})()
+    plan.segments = [{"sequence": "a", "start": 0, "end": 20}, {"sequence": "b", "start": 5, "end": 8},
+                     {"sequence": "a", "start": 3, "end": 30}]
+    plan.transitions = [{"from": "a", "m": 20, "to": "b", "n": 4, "L": 6}, {"from": "b", "m": 8, "to": "a", "n": 2, "L": 6}]
+    seqs = {"a": type("S", (), {"n_frames": 40})(), "b": type("S", (), {"n_frames": 40})()}
+    # b plays 4 frames: the first window may take (4 - 1) // 2 of them, the second what is left.
+    assert blend_windows(plan, seqs) == [1, 2]
+
+
+def test_three_d_video_cuts_instead_of_blending(studio_db):
+    walk = studio_db["walk"]
+    frames = [walk.vertices[f] for f in range(walk.n_frames)]
+    seq3d = MeshSequence("walk", frames, [walk.faces] * walk.n_frames, fps=walk.fps)
+    plan = type("P", (), {})()
+    plan.segments = [{"sequence": "walk", "start": 0, "end": 40}, {"sequence": "walk", "start": 15, "end": 60}]
+    plan.transitions = [{"from": "walk", "m": 40, "to": "walk", "n": 14, "L": 3, "cost": 0.01, "angle": 0.0}]
+    out, details = concatenate(plan, {"walk": seq3d})
+    assert not out.consistent_topology and out.n_frames == 41 + 46
+    assert details[0]["method"] == "cut"
+    # The cut still continues the root: frame 41 is frame 15 placed where frame 14 would follow 40.
+    c = out.centroids()
+    step = np.linalg.norm(np.diff(c[:, [0, 2]], axis=0), axis=1)
+    assert step[40] < 3 * np.median(step)
+
+
+def test_key_frames_share_their_frame(studio_store):
+    store, graph = studio_store
+    steps = database_steps(store)
+    keys = [("stand", 0), ("walk", 40), ("hit", 45)]
+    plan = plan_path(graph, steps, keys, [Interval(frames=80), Interval(frames=90)])
+    assert plan.frames == sum(i["achieved"]["frames"] for i in plan.intervals) - 1
+    assert plan.frames == sum(s["end"] - s["start"] + 1 for s in plan.segments)
+    # The middle key-frame is on the path.
+    assert any(s["sequence"] == "walk" and s["start"] <= 40 <= s["end"] for s in plan.segments)
+
+
+def test_synthesize_cli_outputs_and_report(studio_store, tmp_path, capsys):
+    store, graph = studio_store
+    out = tmp_path / "syn"
+    assert main(["synthesize", str(store.path), "--key", "stand:0", "--distance", "4", "--frames", "120",
+                 "--key", "hit:45", "-o", str(out), "--width", "160", "--height", "120", "--quiet"]) == 0
+    assert "frames" in capsys.readouterr().out
+    report = json.loads((out / "report.json").read_text())
+    assert {"synthesis.glb", "synthesis.usdc", "animation.mp4", "store", "report.json"} <= {p.name for p in out.iterdir()}
+    assert (out / "animation.mp4").stat().st_size > 1000
+    synth = Store.open(out / "store").load_sequence("synthesis")
+    assert synth.n_frames == report["achieved"]["frames"]
+    # The report's figures are those of direct frame accounting of its own path.
+    frames = {s["name"]: s["frames"] for s in graph.sequences}
+    steps = database_steps(store)
+    ids = [next(i for i, t in enumerate(graph.transitions) if all(t[k] == r[k] for k in ("from", "m", "to", "n")))
+           for r in report["transitions"]]
+    cost, n, dist = path_cost(ids, frames, steps, graph.transitions, ("stand", 0), ("hit", 45), distance=4.0, time=120)
+    assert report["cost"]["total"] == pytest.approx(cost)
+    assert report["achieved"] == {"distance": pytest.approx(dist), "frames": n}
+    assert abs(report["achieved"]["distance"] - 4.0) < 0.3 and abs(report["achieved"]["frames"] - 120) <= 10
+    q = report["quality"]
+    assert q["foot_sliding"]["all"]["mean"] < 0.2
+    assert len(q["velocity_jump"]["transitions"]) == len(report["transitions"])
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--key", "nope:0", "--key", "hit:45"], "no sequence 'nope'"),
+    (["--key", "stand:0", "--key", "hit:999"], "hit:999 is outside hit"),
+    (["--key", "stand:0"], "at least two key-frames"),
+    (["--distance", "3", "--key", "stand:0", "--key", "hit:45"], "before the first --key"),
+    (["--key", "stand:0", "--key", "hit:45", "--frames", "30"], "after the last --key"),
+    (["--key", "stand:0", "--frames", "30", "--frames", "40", "--key", "hit:45"], "--frames given twice"),
+    (["--key", "stand", "--key", "hit:45"], "expected SEQUENCE:FRAME"),
+    (["--key", "stand:x", "--key", "hit:45"], "not an integer"),
+])
+def test_synthesize_bad_input(studio_store, tmp_path, capsys, args, message):
+    store, _ = studio_store
+    out = tmp_path / "bad"
+    assert main(["synthesize", str(store.path), *args, "-o", str(out), "--no-video"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_synthesize_refuses_negative_targets_and_a_used_folder(studio_store, tmp_path, capsys):
+    store, _ = studio_store
+    with pytest.raises(SystemExit) as e:
+        main(["synthesize", str(store.path), "--key", "stand:0", "--distance", "-2", "--key", "hit:45", "-o", str(tmp_path / "x")])
+    assert e.value.code == 2 and "non-negative" in capsys.readouterr().err
+    used = tmp_path / "used"
+    used.mkdir()
+    (used / "keep.txt").write_text("mine")
+    assert main(["synthesize", str(store.path), "--key", "stand:0", "--key", "hit:45", "-o", str(used), "--no-video"]) == 2
+    assert "not an empty folder" in capsys.readouterr().err
+    assert [p.name for p in used.iterdir()] == ["keep.txt"]
+
+
+def test_ground_steps_are_the_centroid_path():
+    c = np.array([[0, 1, 0], [3, 1, 4], [3, 5, 4]], float)
+    np.testing.assert_allclose(ground_steps(c), [5.0, 0.0, 0.0])
+
+
+def test_empty_graph_is_refused(studio_store):
+    store, graph = studio_store
+    empty = SurfaceMotionGraph(graph.sequences, [])
+    with pytest.raises(InputError, match="no transitions"):
+        plan_path(empty, database_steps(store), [("stand", 0), ("hit", 45)], [Interval()])
+    # Within one sequence a path needs no transition.
+    plan = plan_path(empty, database_steps(store), [("walk", 3), ("walk", 40)], [Interval()])
+    assert plan.segments == [{"sequence": "walk", "start": 3, "end": 40}]
+
+
+def test_degenerate_triangles_blend(studio_db):
+    from surfanim.blend.nonlinear import NonlinearBlender
+
+    walk = studio_db["walk"]
+    ref = walk.vertices[0].copy()
+    f = walk.faces[0]
+    ref[f[1]] = ref[f[0]]  # one zero-area triangle, as real scans have
+    out = NonlinearBlender(ref, walk.faces).blend(walk.vertices[[0, 1]], [0.5, 0.5])
+    assert np.isfinite(out).all()
+    np.testing.assert_allclose(out, 0.5 * (walk.vertices[0] + walk.vertices[1]), atol=0.01)

@@ -86,6 +86,7 @@ def quality_report(seq, details: list[dict], plan, centroids: np.ndarray) -> dic
         "distance_on_surface": ground_path_length(centroids),
         "distance_planned": plan.distance,
     }
+    report["_velocity_changes"] = dv  # for the picture; not written to report.json
     if seq.consistent_topology:
         report["foot_sliding"] = {"units": "m/s", "contact_height": 0.02, "all": foot_sliding(seq.vertices, fps),
                                   "transitions": foot_sliding(seq.vertices, fps, frames=np.flatnonzero(in_window))}

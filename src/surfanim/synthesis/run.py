@@ -84,6 +84,7 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
     timings["synthesis"] = time.perf_counter() - t
     centroids = seq.centroids()
     quality = quality_report(seq, details, plan, centroids)
+    velocity_changes = quality.pop("_velocity_changes")
     known = intervals
     target = {"distance": sum(iv.distance for iv in known) if all(iv.distance is not None for iv in known) else None,
               "frames": (sum(iv.frames for iv in known) - (len(known) - 1)) if all(iv.frames is not None for iv in known) else None}
@@ -116,6 +117,13 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
             export_sequence(seq, staging / f"{name}.usdc")
         except SurfanimError as exc:  # USD is an optional extra
             log(f"note: {exc}")
+        try:
+            from surfanim.synthesis.plots import plot_synthesis
+
+            plot_synthesis(centroids, plan.segments, {**quality, "_velocity_changes": velocity_changes},
+                           staging / "path.png")
+        except ImportError:  # matplotlib is the optional 'plot' extra
+            log("note: install surfanim[plot] for path.png")
         if video:
             from surfanim.render.video import render_sequence
 

@@ -31,6 +31,7 @@ bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/bench_studio.py
 	$(BIN)/python benchmarks/bench_graph.py
 	$(BIN)/python benchmarks/bench_blend.py
+	$(BIN)/python benchmarks/bench_synthesis.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -28,6 +28,11 @@ def plot_synthesis(centroids: np.ndarray, segments: list[dict], report: dict, ou
         ax.plot(centroids[f, 0], centroids[f, 2], "k^" if t["method"] != "cut" else "rx", ms=7)
     ax.plot(centroids[0, 0], centroids[0, 2], "go", ms=9, label="start")
     ax.plot(centroids[-1, 0], centroids[-1, 2], "rs", ms=9, label="end")
+    # Equal scales, but never squeezed to a sliver when the path runs straight.
+    cx, cz = centroids[:, 0], centroids[:, 2]
+    span = max(np.ptp(cx), np.ptp(cz), 1.0) / 2 + 0.3
+    ax.set_xlim(cx.mean() - span, cx.mean() + span)
+    ax.set_ylim(cz.mean() - span, cz.mean() + span)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")

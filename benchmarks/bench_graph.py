@@ -126,7 +126,6 @@ def bench_big(n: int):
     """Out-of-core similarity through the store at N frames; peak memory of this process."""
     import zarr
 
-    from surfanim.shape.similarity import block_ranges, similarity_block, write_block
 
     h = synthetic_histograms(n)
     with tempfile.TemporaryDirectory() as tmp:

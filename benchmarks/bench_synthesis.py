@@ -116,7 +116,7 @@ def synthesis_speed():
         t = time.perf_counter()
         seq, details = concatenate(plan, seqs)
         dt = time.perf_counter() - t
-    blended = sum(2 * d["L_blend"] + 1 for d in details if d["L_blend"] > 0)
+    blended = sum(2 * d["L_blend"] - 1 for d in details if d["L_blend"] > 0)
     print(f"\n## synthesis at {db['walk'].vertices.shape[1]} vertices")
     print(f"{seq.n_frames} frames with {len(details)} transitions ({blended} blended frames) in {dt:.2f} s: "
           f"{seq.n_frames / dt:.0f} frames/s overall, {blended / dt:.1f} blended frames/s")

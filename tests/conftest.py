@@ -39,3 +39,21 @@ def box_mesh(size=1.0, centre=(0.0, 0.0, 0.0)):
 @pytest.fixture
 def box():
     return box_mesh()
+
+
+def segment_accounting(segments, transitions, steps, *, distance=None, time=None, w_dist=1 / 0.3, w_time=1 / 10):
+    """(C, frames, metres) of a path from its segments, summed with numpy slices: an
+    accounting independent of ``surfanim.graph.path.path_cost`` and of the solvers' own sums.
+    Also checks that the segments and transitions fit together."""
+    assert len(segments) == len(transitions) + 1
+    for seg, nxt, e in zip(segments[:-1], segments[1:], transitions):
+        assert (seg["sequence"], seg["end"], nxt["sequence"], nxt["start"]) == (e["from"], e["m"], e["to"], e["n"] + 1)
+    frames = sum(s["end"] - s["start"] + 1 for s in segments)
+    metres = sum(float(np.sum(steps[s["sequence"]][s["start"]: s["end"]])) for s in segments)
+    metres += sum(float(steps[e["to"]][e["n"]]) for e in transitions)
+    cost = sum(e["cost"] for e in transitions)
+    if distance is not None:
+        cost += w_dist * abs(metres - distance)
+    if time is not None:
+        cost += w_time * abs(frames - time)
+    return cost, frames, metres

@@ -1,7 +1,6 @@
 """The command line, run as a user runs it: exit codes, one-line errors, nothing written on bad input."""
 
 import json
-import shutil
 import subprocess
 import sys
 

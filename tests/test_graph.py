@@ -129,7 +129,7 @@ def test_stages_are_cached_and_invalidated_exactly(studio_db, tmp_path):
 
 
 def test_dask_cluster_gives_identical_results(studio_db, tmp_path):
-    from distributed import Client, LocalCluster
+    from distributed import LocalCluster
 
     db = Database([studio_db["walk"], studio_db["hit"], studio_db["stand"]])
     store = save_database(db, tmp_path / "db")

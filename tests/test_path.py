@@ -4,6 +4,7 @@ import itertools
 
 import numpy as np
 import pytest
+from conftest import segment_accounting
 
 from surfanim.graph.path import NoPathError, optimal_path, path_cost
 
@@ -46,9 +47,10 @@ def test_optimal_against_brute_force(seed, solver):
     assert ref is not None
     # The solver may use more than 4 transitions; it can only be as good or better.
     assert got.cost["total"] <= ref[0] + 1e-9
-    # Its reported cost is what direct frame accounting gives for its own path.
+    # Its path is valid, and its reported figures are what summing its segments gives.
     ids = [trans.index(t) for t in got.transitions]
-    check = path_cost(ids, fr, steps, trans, start, end, **targets)
+    assert path_cost(ids, fr, steps, trans, start, end, **targets) is not None
+    check = segment_accounting(got.segments, got.transitions, steps, **targets)
     assert check is not None and check[0] == pytest.approx(got.cost["total"], abs=1e-9)
     assert got.frames == check[1] and got.distance == pytest.approx(check[2])
     if len(got.transitions) <= 4:

@@ -1,6 +1,4 @@
-import json
 import multiprocessing as mp
-import os
 import signal
 import subprocess
 import sys

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import segment_accounting
 
 from surfanim.cli import main
 from surfanim.data.geometry import rotation_y
@@ -12,7 +13,6 @@ from surfanim.data.store import Store, save_database
 from surfanim.errors import InputError
 from surfanim.graph.build import build_graph
 from surfanim.graph.motion_graph import SurfaceMotionGraph
-from surfanim.graph.path import path_cost
 from surfanim.synthesis.concat import blend_windows, concatenate
 from surfanim.synthesis.plan import Interval, ground_steps, plan_path
 from surfanim.synthesis.run import database_steps
@@ -41,7 +41,7 @@ def test_walk_loops_continue_position_and_heading(studio_store, studio_db):
     # No jump in the root: every output step is one the walk itself makes (within 1 cm).
     assert step.max() < src.max() + 0.01
     # The distance on the surface matches the plan's accounting.
-    assert abs(c[-1, [0, 2]] - c[0, [0, 2]]).sum() > 0
+    assert np.linalg.norm(c[-1, [0, 2]] - c[0, [0, 2]]) > 10.0  # 12 m walked, nearly straight
     assert np.sum(step) == pytest.approx(plan.distance, rel=0.03)
     # The walk goes straight on: the ground path stays on one line (heading carried over).
     u = c[-1, [0, 2]] - c[0, [0, 2]]
@@ -124,7 +124,7 @@ def test_key_frames_share_their_frame(studio_store):
 
 
 def test_synthesize_cli_outputs_and_report(studio_store, tmp_path, capsys):
-    store, graph = studio_store
+    store, _ = studio_store
     out = tmp_path / "syn"
     assert main(["synthesize", str(store.path), "--key", "stand:0", "--distance", "4", "--frames", "120",
                  "--key", "hit:45", "-o", str(out), "--width", "160", "--height", "120", "--quiet"]) == 0
@@ -134,12 +134,9 @@ def test_synthesize_cli_outputs_and_report(studio_store, tmp_path, capsys):
     assert (out / "animation.mp4").stat().st_size > 1000
     synth = Store.open(out / "store").load_sequence("synthesis")
     assert synth.n_frames == report["achieved"]["frames"]
-    # The report's figures are those of direct frame accounting of its own path.
-    frames = {s["name"]: s["frames"] for s in graph.sequences}
+    # The report's figures are what summing its own segments gives (an independent accounting).
     steps = database_steps(store)
-    ids = [next(i for i, t in enumerate(graph.transitions) if all(t[k] == r[k] for k in ("from", "m", "to", "n")))
-           for r in report["transitions"]]
-    cost, n, dist = path_cost(ids, frames, steps, graph.transitions, ("stand", 0), ("hit", 45), distance=4.0, time=120)
+    cost, n, dist = segment_accounting(report["segments"], report["transitions"], steps, distance=4.0, time=120)
     assert report["cost"]["total"] == pytest.approx(cost)
     assert report["achieved"] == {"distance": pytest.approx(dist), "frames": n}
     assert abs(report["achieved"]["distance"] - 4.0) < 0.3 and abs(report["achieved"]["frames"] - 120) <= 10

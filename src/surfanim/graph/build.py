@@ -65,8 +65,6 @@ def histograms_stage(store, params: HistogramParams, bar):
 
 
 def similarity_stage(store, hist_group, *, sub: int, scheduler: str | None, block: int, bar):
-    import zarr
-
     inputs = [_key(store, "histograms")]
     params = {"sub": sub, "block": block, "algorithm": ALGORITHM["similarity"]}
     found = store.find_derived("similarity", params, inputs)

@@ -10,11 +10,12 @@ non-negative, ``dt >= 1``. From a state the path may instead finish at the end k
 Because every arc plays at least one frame, (state, frames played) is a DAG: labels are
 expanded bucket by bucket in increasing frame count, so no priority queue is needed. A label is
 kept only while
-- its lower bound is below the incumbent (or the pass's guess, see ``optimal_label_path``):
-  c + min over remaining frame counts r of [w_t |t + r - T| + max(L0, w_d (x - d) + L+,
-  -w_d (x - d) + L-)], with L0, L+, L- the least c, c + w_d x, c - w_d x of any completion
-  playing exactly r frames (tables from a backward DP over r); for every |lambda| <= w_d,
-  c + w_d |x - d| >= c + lambda (x - d), so this never exceeds the true remaining cost;
+- its lower bound is below the limit (the incumbent, or the pass's limit set by
+  ``surfanim.graph.path``): c + min over remaining frame counts r of [w_t |t + r - T| + max
+  over lambda of (lambda (x - d) + L_lambda(r))], L_lambda(r) the least c + lambda x of any
+  completion playing exactly r frames (tables from a backward DP over r, for a few lambda in
+  [-w_d, w_d], 0 included); for every |lambda| <= w_d, c + w_d |x - d| >= c + lambda (x - d),
+  so this never exceeds the true remaining cost;
 - no other label at the same state (and, with a time target, the same frame count) has
   c' + w_d |x - x'| <= c: whatever completes the one completes the other, no worse.
 Both rules only drop labels that cannot be strictly better than one kept, so the incumbent at
@@ -194,12 +195,35 @@ def _trace(l_parent, l_arc, best_id):
     return arcs
 
 
+# Label store: one int64 row (state, frames, parent label, arc taken, next label in the same
+# frame bucket) and one float64 row (metres, cost) per label.
+_S, _T, _PARENT, _ARC, _NEXT = 0, 1, 2, 3, 4
+_X, _C = 0, 1
+
+
+@njit(cache=True)
+def _push(li, lf, n, state, t, x, c, parent, arc, max_labels):
+    """Append a label as row n, doubling the store when full; returns the (possibly new)
+    arrays, or empty ones when the store may not grow past ``max_labels``."""
+    if n == len(li):
+        if n >= max_labels:
+            return np.empty((0, 5), np.int64), np.empty((0, 2))
+        grown_i = np.empty((2 * n, 5), np.int64)
+        grown_f = np.empty((2 * n, 2))
+        grown_i[:n] = li
+        grown_f[:n] = lf
+        li, lf = grown_i, grown_f
+    li[n, _S], li[n, _T], li[n, _PARENT], li[n, _ARC], li[n, _NEXT] = state, t, parent, arc, -1
+    lf[n, _X], lf[n, _C] = x, c
+    return li, lf
+
+
 @njit(cache=True)
 def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed, T, has_d, d, w_d, w_t,
                  t_cap, lo, lams, lo0u, lopu, lam, lolam, limit, beam=False, max_labels=1 << 25):
     """Best path of cost < ``limit``. Returns (cost, frames, metres, arcs taken in order,
     labels created); cost is inf when no path is cheaper than ``limit``, and labels is -1 when
-    the search would need more than ``max_labels`` labels (about 52 bytes each).
+    the search would need more than ``max_labels`` labels (56 bytes each).
 
     With a time target, labels are processed bucket by bucket of frames played; each bucket's
     labels are sorted by (state, metres) and the cone-dominated ones dropped in two sweeps (in
@@ -209,23 +233,11 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
     one at its state has c' - w_d x' <= c - w_d x.
     """
     n_states = len(fin_dt)
-    cap = 1 << 14
-    l_state = np.empty(cap, np.int32)
-    l_t = np.empty(cap, np.int64)
-    l_x = np.empty(cap, np.float64)
-    l_c = np.empty(cap, np.float64)
-    l_parent = np.empty(cap, np.int64)
-    l_arc = np.empty(cap, np.int64)
-    l_next = np.empty(cap, np.int64)
-    wd = w_d if has_d else 0.0
-    l_state[0] = 0
-    l_t[0] = 0
-    l_x[0] = 0.0
-    l_c[0] = 0.0
-    l_parent[0] = -1
-    l_arc[0] = -1
-    l_next[0] = -1
+    li = np.empty((1 << 14, 5), np.int64)
+    lf = np.empty((1 << 14, 2))
+    li, lf = _push(li, lf, 0, 0, 0, 0.0, 0.0, -1, -1, max_labels)
     n_labels = 1
+    wd = w_d if has_d else 0.0
     best = limit
     best_id = -1
     best_t = 0
@@ -241,41 +253,38 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
             lid = head[t]
             while lid >= 0:
                 n_b += 1
-                lid = l_next[lid]
+                lid = li[lid, _NEXT]
             if n_b == 0:
                 continue
             ids = np.empty(n_b, np.int64)
             lid = head[t]
-            i = 0
-            while lid >= 0:
+            for i in range(n_b):
                 ids[i] = lid
-                i += 1
-                lid = l_next[lid]
-            xs = l_x[ids]
-            ids = ids[np.argsort(xs, kind="mergesort")]
-            ids = ids[np.argsort(l_state[ids], kind="mergesort")]
+                lid = li[lid, _NEXT]
+            ids = ids[np.argsort(lf[ids, _X], kind="mergesort")]
+            ids = ids[np.argsort(li[ids, _S], kind="mergesort")]
             keep = np.ones(n_b, np.bool_)
             g0 = 0
             while g0 < n_b:
                 g1 = g0
-                while g1 < n_b and l_state[ids[g1]] == l_state[ids[g0]]:
+                while g1 < n_b and li[ids[g1], _S] == li[ids[g0], _S]:
                     g1 += 1
                 run = INF  # min over earlier (left) labels of c - w x
                 for i in range(g0, g1):
                     q = ids[i]
-                    if run + wd * l_x[q] <= l_c[q]:
+                    if run + wd * lf[q, _X] <= lf[q, _C]:
                         keep[i] = False
                     else:
-                        run = min(run, l_c[q] - wd * l_x[q])
+                        run = min(run, lf[q, _C] - wd * lf[q, _X])
                 run = INF  # min over later (right) labels of c + w x, kept ones only
                 for i in range(g1 - 1, g0 - 1, -1):
                     q = ids[i]
                     if not keep[i]:
                         continue
-                    if run - wd * l_x[q] < l_c[q]:  # strict: of two equal labels keep the left one
+                    if run - wd * lf[q, _X] < lf[q, _C]:  # strict: of two equal labels keep the left one
                         keep[i] = False
                     else:
-                        run = min(run, l_c[q] + wd * l_x[q])
+                        run = min(run, lf[q, _C] + wd * lf[q, _X])
                 if beam:
                     # Heuristic pass: only the most promising label (least c + bound) per
                     # (state, frames) goes on; it gives an upper bound for the exact pass.
@@ -284,8 +293,8 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                     for i in range(g0, g1):
                         if keep[i]:
                             q = ids[i]
-                            v = _bound(l_state[q], t, l_x[q], l_c[q], best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams,
-                                       lo0u, lopu, lam, lolam)
+                            v = _bound(li[q, _S], t, lf[q, _X], lf[q, _C], best, timed, T, has_d, d, w_d, w_t, t_cap,
+                                       lo, lams, lo0u, lopu, lam, lolam)
                             if v < best_v:
                                 best_v = v
                                 best_i = i
@@ -297,9 +306,7 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                 if not keep[i]:
                     continue
                 lid = ids[i]
-                s = l_state[lid]
-                x = l_x[lid]
-                c = l_c[lid]
+                s, x, c = li[lid, _S], lf[lid, _X], lf[lid, _C]
                 if _bound(s, t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
                     continue
                 if fin_dt[s] >= 0:
@@ -317,32 +324,25 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                         continue
                     key = s2 * (t_cap + 1) + t2
                     kb = key_best[key]
-                    if kb >= 0 and l_c[kb] + wd * abs(x2 - l_x[kb]) <= c2:
+                    if kb >= 0 and lf[kb, _C] + wd * abs(x2 - lf[kb, _X]) <= c2:
                         continue
-                    if n_labels == cap:
-                        if cap >= max_labels:
-                            return INF, 0, 0.0, np.empty(0, np.int64), -1
-                        cap *= 2
-                        l_state, l_t, l_x, l_c = _grow(l_state, cap), _grow(l_t, cap), _grow(l_x, cap), _grow(l_c, cap)
-                        l_parent, l_arc, l_next = _grow(l_parent, cap), _grow(l_arc, cap), _grow(l_next, cap)
-                    q = n_labels
+                    li, lf = _push(li, lf, n_labels, s2, t2, x2, c2, lid, a, max_labels)
+                    if len(li) == 0:
+                        return INF, 0, 0.0, np.empty(0, np.int64), -1
+                    li[n_labels, _NEXT] = head[t2]
+                    head[t2] = n_labels
+                    if kb < 0 or c2 < lf[kb, _C]:
+                        key_best[key] = n_labels
                     n_labels += 1
-                    l_state[q], l_t[q], l_x[q], l_c[q], l_parent[q], l_arc[q] = s2, t2, x2, c2, lid, a
-                    l_next[q] = head[t2]
-                    head[t2] = q
-                    if kb < 0 or c2 < l_c[kb]:
-                        key_best[key] = q
     else:
         heap = [(0.0, np.int64(0))]
         left = np.full(n_states, INF)  # per state, min of c - w x over labels processed so far
         while len(heap):
             x, lid = heapq.heappop(heap)
-            s = l_state[lid]
-            c = l_c[lid]
+            s, t, c = li[lid, _S], li[lid, _T], lf[lid, _C]
             if left[s] <= c - wd * x:
                 continue
             left[s] = c - wd * x
-            t = l_t[lid]
             if _bound(s, t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
                 continue
             if fin_dt[s] >= 0:
@@ -360,23 +360,11 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                     continue
                 if _bound(s2, t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
                     continue
-                if n_labels == cap:
-                    if cap >= max_labels:
-                        return INF, 0, 0.0, np.empty(0, np.int64), -1
-                    cap *= 2
-                    l_state, l_t, l_x, l_c = _grow(l_state, cap), _grow(l_t, cap), _grow(l_x, cap), _grow(l_c, cap)
-                    l_parent, l_arc, l_next = _grow(l_parent, cap), _grow(l_arc, cap), _grow(l_next, cap)
-                q = n_labels
+                li, lf = _push(li, lf, n_labels, s2, t2, x2, c2, lid, a, max_labels)
+                if len(li) == 0:
+                    return INF, 0, 0.0, np.empty(0, np.int64), -1
+                heapq.heappush(heap, (x2, np.int64(n_labels)))
                 n_labels += 1
-                l_state[q], l_t[q], l_x[q], l_c[q], l_parent[q], l_arc[q] = s2, t2, x2, c2, lid, a
-                heapq.heappush(heap, (x2, np.int64(q)))
     if best_id < 0:
         return INF, 0, 0.0, np.empty(0, np.int64), n_labels
-    return best, best_t, best_x, _trace(l_parent, l_arc, best_id), n_labels
-
-
-@njit(cache=True)
-def _grow(a, cap):
-    out = np.empty(cap, a.dtype)
-    out[: len(a)] = a
-    return out
+    return best, best_t, best_x, _trace(li[:, _PARENT], li[:, _ARC], best_id), n_labels

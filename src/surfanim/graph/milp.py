@@ -29,9 +29,9 @@ from scipy.sparse.csgraph import connected_components
 def _position_graph(p):
     """Nodes (sequence, frame), arcs (tail, head, frames, metres, cost, transition id or -1)."""
     names = list(p.frames)
-    usable = [k for k, e in enumerate(p.transitions)
-              if e["from"] in p.frames and e["to"] in p.frames and 0 <= e["m"] < p.frames[e["from"]]
-              and 0 <= e["n"] and e["n"] + 1 < p.frames[e["to"]]]
+    from surfanim.graph.path import usable_transitions
+
+    usable = usable_transitions(p.frames, p.transitions)
     pos = {s: set() for s in names}
     pos[p.start[0]].add(p.start[1])
     pos[p.end[0]].add(p.end[1])

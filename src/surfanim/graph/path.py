@@ -78,6 +78,15 @@ def check_key(frames: dict, key: tuple) -> None:
         raise NoPathError(f"key-frame {name}:{f} is outside {name} (frames 0..{frames[name] - 1})")
 
 
+def usable_transitions(frames: dict[str, int], transitions: list[dict]) -> list[int]:
+    """Indices of the transitions a path can take: both ends in known sequences, m a frame of
+    the source and n + 1 a frame of the target (one that lands on a target's last frame leads
+    nowhere)."""
+    return [k for k, e in enumerate(transitions)
+            if e["from"] in frames and e["to"] in frames and 0 <= e["m"] < frames[e["from"]]
+            and 0 <= e["n"] and e["n"] + 1 < frames[e["to"]]]
+
+
 def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transitions: list[dict],
                   start: tuple[str, int], end: tuple[str, int]) -> PathProblem:
     for key in (start, end):
@@ -85,53 +94,52 @@ def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transiti
     for s in frames:
         if len(steps[s]) != frames[s]:
             raise InputError(f"steps of {s!r} has {len(steps[s])} entries for {frames[s]} frames")
+    cost = np.array([float(e["cost"]) for e in transitions])
+    if (cost < 0).any():
+        raise InputError("transition costs must be non-negative")
     cum = {s: np.concatenate([[0.0], np.cumsum(np.asarray(steps[s], np.float64)[:-1])]) for s in frames}
     names = list(frames)
     seq_of = {s: i for i, s in enumerate(names)}
-    # Transitions that lead nowhere (n + 1 past the target's end) or leave from outside the
-    # source are never usable.
-    usable = [k for k, e in enumerate(transitions)
-              if e["from"] in frames and e["to"] in frames and 0 <= e["m"] < frames[e["from"]]
-              and 0 <= e["n"] and e["n"] + 1 < frames[e["to"]]]
+    usable = usable_transitions(frames, transitions)
     n_states = 1 + len(transitions)
     state_seq = np.full(n_states, -1)
     state_s0 = np.zeros(n_states, np.int64)
     state_seq[0], state_s0[0] = seq_of[start[0]], start[1]
+    # Per transition: where it leaves (m) and the metres of the step n -> n + 1 it enters on.
+    exit_m = np.zeros(len(transitions), np.int64)
+    entry_dx = np.zeros(len(transitions))
     for k in usable:
-        state_seq[1 + k] = seq_of[transitions[k]["to"]]
-        state_s0[1 + k] = transitions[k]["n"] + 1
-    # Out-transitions per sequence, by exit frame.
+        e = transitions[k]
+        state_seq[1 + k], state_s0[1 + k] = seq_of[e["to"]], e["n"] + 1
+        exit_m[k], entry_dx[k] = e["m"], steps[e["to"]][e["n"]]
+    # Out-transitions per sequence.
     out = {i: [] for i in range(len(names))}
     for k in usable:
         out[seq_of[transitions[k]["from"]]].append(k)
-    out_m = {i: np.array([transitions[k]["m"] for k in ks], np.int64) for i, ks in out.items()}
     out_k = {i: np.array(ks, np.int64) for i, ks in out.items()}
     ptr = [0]
     to, dt, dx, dc = [], [], [], []
     for s in range(n_states):
-        i = state_seq[s]
-        if i >= 0:
-            seq = names[i]
-            sel = out_m[i] >= state_s0[s]
-            ks, ms = out_k[i][sel], out_m[i][sel]
-            to.append(1 + ks)
-            dt.append(ms - state_s0[s] + 1)
-            dx.append(cum[seq][ms] - cum[seq][state_s0[s]]
-                      + np.array([steps[transitions[k]["to"]][transitions[k]["n"]] for k in ks], np.float64))
-            dc.append(np.array([float(transitions[k]["cost"]) for k in ks], np.float64))
-            ptr.append(ptr[-1] + len(ks))
+        i, s0 = state_seq[s], state_s0[s]
+        if i < 0:  # an unusable transition's state: no arcs
+            ks = np.empty(0, np.int64)
+            ms, along = ks, np.zeros(0)
         else:
-            ptr.append(ptr[-1])
-    cat = lambda parts, dtype: np.concatenate(parts).astype(dtype) if parts else np.empty(0, dtype)  # noqa: E731
-    if any(c < 0 for c in (np.concatenate(dc) if dc else [])):
-        raise InputError("transition costs must be non-negative")
+            ks = out_k[i][exit_m[out_k[i]] >= s0]
+            ms = exit_m[ks]
+            along = cum[names[i]][ms] - cum[names[i]][s0]
+        to.append(1 + ks)
+        dt.append(ms - s0 + 1)
+        dx.append(along + entry_dx[ks])
+        dc.append(cost[ks])
+        ptr.append(ptr[-1] + len(ks))
     fin_dt = np.full(n_states, -1, np.int64)
     fin_dx = np.zeros(n_states)
     ok = (state_seq == seq_of[end[0]]) & (state_s0 <= end[1])
     fin_dt[ok] = end[1] - state_s0[ok] + 1
     fin_dx[ok] = cum[end[0]][end[1]] - cum[end[0]][state_s0[ok]]
-    return PathProblem(frames, cum, transitions, start, end, np.asarray(ptr, np.int64), cat(to, np.int64),
-                       cat(dt, np.int64), cat(dx, np.float64), cat(dc, np.float64), fin_dt, fin_dx)
+    return PathProblem(frames, cum, transitions, start, end, np.asarray(ptr, np.int64), np.concatenate(to),
+                       np.concatenate(dt), np.concatenate(dx), np.concatenate(dc), fin_dt, fin_dx)
 
 
 def _solve_label(p: PathProblem, distance, time, w_dist, w_time, max_frames):
@@ -234,7 +242,7 @@ def optimal_path(frames: dict[str, int], steps: dict[str, np.ndarray], transitio
     seconds = _time.perf_counter() - t0
     if found is None:
         raise NoPathError(f"no path joins {start[0]}:{start[1]} to {end[0]}:{end[1]} in the graph")
-    edges, n_frames, dist = found[:3]
+    edges = found[0]
     # Recount by direct frame accounting: the reported figures never depend on a solver's sums.
     total, n_frames, dist = path_cost(edges, frames, steps, transitions, start, end, distance=distance, time=time,
                                       w_dist=w_dist, w_time=w_time)

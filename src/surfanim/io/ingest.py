@@ -22,7 +22,7 @@ import numpy as np
 
 from surfanim.data.geometry import up_axis_matrix
 from surfanim.data.sequence import MeshSequence
-from surfanim.errors import InputError, InvalidMeshError, TopologyMismatchError
+from surfanim.errors import InputError, TopologyMismatchError
 from surfanim.io.meshfile import MESH_SUFFIXES, read_mesh
 from surfanim.io.usd import USD_SUFFIXES
 from surfanim.tolerances import DEFAULT_FPS

@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from surfanim.shape.voxel import grid_for, voxelize
+from surfanim.shape.voxel import voxelize
 
 
 @dataclass(frozen=True)

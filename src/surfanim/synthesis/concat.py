@@ -23,10 +23,6 @@ from surfanim.blend.align import align_rigid_y, apply_rigid_y
 from surfanim.data.geometry import rotation_y, surface_centroids
 
 
-def _place(vertices, angle, translation):
-    return apply_rigid_y(vertices, angle, translation)
-
-
 def _frame(seq, f):
     """(vertices, faces, colours) of frame f, whichever layout ``seq`` has."""
     if seq.consistent_topology:
@@ -40,7 +36,7 @@ def _placements(plan, seqs, blendable: bool):
     for k, e in enumerate(plan.transitions):
         a, b = seqs[e["from"]], seqs[e["to"]]
         angle, trans = out[-1]
-        target = _place(a.vertices[e["m"]], angle, trans)
+        target = apply_rigid_y(a.vertices[e["m"]], angle, trans)
         if blendable:
             out.append(align_rigid_y(b.vertices[e["n"]], target))
         else:
@@ -92,16 +88,17 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
         src = seqs[seg["sequence"]]
         angle, trans = placements[k]
         if blendable:
-            frames[offsets[k]: offsets[k + 1]] = _place(src.vertices[seg["start"]: seg["end"] + 1], angle, trans)
+            frames[offsets[k]: offsets[k + 1]] = apply_rigid_y(src.vertices[seg["start"]: seg["end"] + 1], angle, trans)
         else:
             for f in range(seg["start"], seg["end"] + 1):
                 v, fc, col = _frame(src, f)
-                frames.append(_place(v, angle, trans))
+                frames.append(apply_rigid_y(v, angle, trans))
                 faces.append(np.asarray(fc))
                 colors.append(col)
     details = []
     windows = blend_windows(plan, seqs) if blendable else [0] * len(plan.transitions)
-    n_blend = sum(2 * L + 1 for L in windows if L > 0)
+    # The window's end frames (alpha 0 and 1) are the placed sources, already in place.
+    n_blend = sum(2 * L - 1 for L in windows if L > 0)
     done = 0
     if blendable and n_blend:
         if blender is None:
@@ -116,18 +113,12 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
         if blendable and L > 0:
             a, b = seqs[e["from"]], seqs[e["to"]]
             pa, pb = placements[k], placements[k + 1]
-            win_a = _place(a.vertices[e["m"] - L: e["m"] + L + 1], *pa)
-            win_b = _place(b.vertices[e["n"] - L: e["n"] + L + 1], *pb)
+            win_a = apply_rigid_y(a.vertices[e["m"] - L: e["m"] + L + 1], *pa)
+            win_b = apply_rigid_y(b.vertices[e["n"] - L: e["n"] + L + 1], *pb)
             info["pose_gap_mm"] = float(1000 * np.sqrt(((win_a[L] - win_b[L]) ** 2).sum(-1).mean()))
-            for i, kk in enumerate(range(-L, L + 1)):
+            for kk in range(-L + 1, L):
                 alpha = (kk + L) / (2 * L)
-                if alpha == 0.0:
-                    out = win_a[i]
-                elif alpha == 1.0:
-                    out = win_b[i]
-                else:
-                    out = blender.blend(np.stack([win_a[i], win_b[i]]), [1 - alpha, alpha])
-                frames[centre + kk] = out
+                frames[centre + kk] = blender.blend(np.stack([win_a[kk + L], win_b[kk + L]]), [1 - alpha, alpha])
                 done += 1
                 if progress is not None:
                     progress(done, n_blend)

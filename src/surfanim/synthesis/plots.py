@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 
 
-def plot_synthesis(centroids: np.ndarray, segments: list[dict], report: dict, out: str | Path) -> Path:
+def plot_synthesis(centroids: np.ndarray, segments: list[dict], quality: dict, velocity_changes: np.ndarray,
+                   out: str | Path) -> Path:
+    """``quality`` and ``velocity_changes`` as returned by ``quality_report``."""
     from surfanim.graph.plots import _plt
 
     plt = _plt()
@@ -17,13 +19,14 @@ def plot_synthesis(centroids: np.ndarray, segments: list[dict], report: dict, ou
     offsets = np.concatenate([[0], np.cumsum([s["end"] - s["start"] + 1 for s in segments])])
     cmap = plt.get_cmap("tab10")
     names = list(dict.fromkeys(s["sequence"] for s in segments))
+    labelled = set()
     for k, s in enumerate(segments):
         a, b = offsets[k], min(offsets[k + 1] + 1, len(centroids))
-        colour = cmap(names.index(s["sequence"]) % 10)
-        ax.plot(centroids[a:b, 0], centroids[a:b, 2], "-", color=colour, lw=2.5,
-                label=s["sequence"] if names.index(s["sequence"]) == len({x["sequence"] for x in segments[:k + 1]}) - 1
-                and s["sequence"] not in [x["sequence"] for x in segments[:k]] else None)
-    for t in report["velocity_jump"]["transitions"]:
+        name = s["sequence"]
+        ax.plot(centroids[a:b, 0], centroids[a:b, 2], "-", color=cmap(names.index(name) % 10), lw=2.5,
+                label=None if name in labelled else name)  # one legend entry per sequence
+        labelled.add(name)
+    for t in quality["velocity_jump"]["transitions"]:
         f = t["output_frame"]
         ax.plot(centroids[f, 0], centroids[f, 2], "k^" if t["method"] != "cut" else "rx", ms=7)
     ax.plot(centroids[0, 0], centroids[0, 2], "go", ms=9, label="start")
@@ -39,20 +42,18 @@ def plot_synthesis(centroids: np.ndarray, segments: list[dict], report: dict, ou
     ax.set_title("ground trajectory (from above); triangles: blended transitions")
     ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
-    dv = report.get("_velocity_changes")
-    if dv is not None:
-        ax2.plot(dv, color="0.3", lw=1)
-        for t in report["velocity_jump"]["transitions"]:
-            L = max(t["L_blend"], 1)
-            ax2.axvspan(t["output_frame"] - L, t["output_frame"] + L, color="tab:orange", alpha=0.3)
-        base = report["velocity_jump"]["baseline_p95"]
-        if base is not None:
-            ax2.axhline(base, color="tab:blue", ls="--", label="95th percentile outside transitions")
-            ax2.legend(fontsize=8)
-        ax2.set_xlabel("output frame")
-        ax2.set_ylabel("velocity change (m/s per frame, RMS over vertices)")
-        ax2.set_title("smoothness: blend windows shaded")
-        ax2.grid(alpha=0.3)
+    ax2.plot(velocity_changes, color="0.3", lw=1)
+    for t in quality["velocity_jump"]["transitions"]:
+        L = max(t["L_blend"], 1)
+        ax2.axvspan(t["output_frame"] - L, t["output_frame"] + L, color="tab:orange", alpha=0.3)
+    base = quality["velocity_jump"]["baseline_p95"]
+    if base is not None:
+        ax2.axhline(base, color="tab:blue", ls="--", label="95th percentile outside transitions")
+        ax2.legend(fontsize=8)
+    ax2.set_xlabel("output frame")
+    ax2.set_ylabel("velocity change (m/s per frame, RMS over vertices)")
+    ax2.set_title("smoothness: blend windows shaded")
+    ax2.grid(alpha=0.3)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

@@ -50,8 +50,9 @@ def foot_sliding(vertices: np.ndarray, fps: float, *, contact: float = 0.02, fra
     return {"mean": float(s.mean()), "p95": float(np.percentile(s, 95)), "samples": int(s.size)}
 
 
-def quality_report(seq, details: list[dict], plan, centroids: np.ndarray) -> dict:
-    """Figures for a synthesized ``seq`` (see the module docstring); ``details`` come from
+def quality_report(seq, details: list[dict], plan, centroids: np.ndarray) -> tuple[dict, np.ndarray]:
+    """Figures for a synthesized ``seq`` (see the module docstring) and the per-frame velocity
+    change they summarise (for the picture); ``details`` come from
     :func:`surfanim.synthesis.concat.concatenate`, ``centroids`` are the output's."""
     fps = float(seq.fps)
     n = seq.n_frames
@@ -86,8 +87,7 @@ def quality_report(seq, details: list[dict], plan, centroids: np.ndarray) -> dic
         "distance_on_surface": ground_path_length(centroids),
         "distance_planned": plan.distance,
     }
-    report["_velocity_changes"] = dv  # for the picture; not written to report.json
     if seq.consistent_topology:
         report["foot_sliding"] = {"units": "m/s", "contact_height": 0.02, "all": foot_sliding(seq.vertices, fps),
                                   "transitions": foot_sliding(seq.vertices, fps, frames=np.flatnonzero(in_window))}
-    return report
+    return report, dv

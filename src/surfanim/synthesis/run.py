@@ -83,11 +83,11 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
         seq, details = concatenate(plan, seqs, name=name, progress=step)
     timings["synthesis"] = time.perf_counter() - t
     centroids = seq.centroids()
-    quality = quality_report(seq, details, plan, centroids)
-    velocity_changes = quality.pop("_velocity_changes")
-    known = intervals
-    target = {"distance": sum(iv.distance for iv in known) if all(iv.distance is not None for iv in known) else None,
-              "frames": (sum(iv.frames for iv in known) - (len(known) - 1)) if all(iv.frames is not None for iv in known) else None}
+    quality, velocity_changes = quality_report(seq, details, plan, centroids)
+    target = {"distance": sum(iv.distance for iv in intervals) if all(iv.distance is not None for iv in intervals) else None,
+              # consecutive intervals share their key-frame
+              "frames": (sum(iv.frames for iv in intervals) - (len(intervals) - 1))
+              if all(iv.frames is not None for iv in intervals) else None}
     report = {
         "keys": [f"{k[0]}:{k[1]}" for k in keys],
         "segments": plan.segments,
@@ -120,8 +120,7 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
         try:
             from surfanim.synthesis.plots import plot_synthesis
 
-            plot_synthesis(centroids, plan.segments, {**quality, "_velocity_changes": velocity_changes},
-                           staging / "path.png")
+            plot_synthesis(centroids, plan.segments, quality, velocity_changes, staging / "path.png")
         except ImportError:  # matplotlib is the optional 'plot' extra
             log("note: install surfanim[plot] for path.png")
         if video:

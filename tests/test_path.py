@@ -97,3 +97,28 @@ def test_no_path_and_bad_key_frames():
         optimal_path(fr, steps, [], ("a", 12), ("a", 5))
     with pytest.raises(NoPathError, match="unknown sequence"):
         optimal_path(fr, steps, [], ("c", 0), ("a", 5))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_binned_table_bounds_every_path(seed):
+    # Every path of the graph must find, in the bin of its metres at its frame count, an
+    # entry no larger than its transition cost (else the bound could prune an optimum).
+    from surfanim.graph.label_search import binned_tables
+    from surfanim.graph.path import build_problem
+
+    rng = np.random.default_rng(200 + seed)
+    fr, steps, trans = random_graph(rng, n_edges=6)
+    start, end = ("s0", 1), ("s1", int(fr["s1"] - 2))
+    p = build_problem(fr, steps, trans, start, end)
+    delta, nb = 0.2, 12
+    table = binned_tables(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx, 150, delta, nb)
+    checked = 0
+    for k in range(4):
+        for combo in itertools.product(range(len(trans)), repeat=k):
+            r = path_cost(list(combo), fr, steps, trans, start, end)
+            if r is None or r[1] > 150:
+                continue
+            c, frames, metres = r
+            assert table[0, frames, min(int(metres / delta), nb - 1)] <= c + 1e-6
+            checked += 1
+    assert checked > 0

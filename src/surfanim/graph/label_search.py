@@ -15,7 +15,8 @@ kept only while
   over lambda of (lambda (x - d) + L_lambda(r))], L_lambda(r) the least c + lambda x of any
   completion playing exactly r frames (tables from a backward DP over r, for a few lambda in
   [-w_d, w_d], 0 included); for every |lambda| <= w_d, c + w_d |x - d| >= c + lambda (x - d),
-  so this never exceeds the true remaining cost;
+  so this never exceeds the true remaining cost; with a distance target also the least cost
+  of a completion of r frames whose metres fall in the bin of d - x (``binned_tables``);
 - no other label at the same state (and, with a time target, the same frame count) has
   c' + w_d |x - x'| <= c: whatever completes the one completes the other, no worse.
 Both rules only drop labels that cannot be strictly better than one kept, so the incumbent at
@@ -143,7 +144,7 @@ def cost_per_metre_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, w_d, i
 
 
 @njit(cache=True)
-def _bound(s, t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam):
+def _bound(s, t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta):
     if not timed:
         v = lo0u[s]
         if has_d:
@@ -164,10 +165,91 @@ def _bound(s, t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0
         v = -INF
         for j in range(J):  # lams[0] is 0: the plain transition cost
             v = max(v, lams[j] * (x - d) + lo[j, s, r])
+        if delta > 0.0:
+            v = max(v, _binned_term(binned, s, r, d - x, (limit - c) / w_d, delta, w_d))
         v += w_t * abs(t + r - T)
         if v < best:
             best = v
     return c + best
+
+
+@njit(cache=True)
+def binned_tables(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, t_cap, delta, nb):
+    """Least transition cost of a completion from each state playing exactly r frames with
+    its metres in bin b = [b delta, (b + 1) delta) (the last bin open-ended):
+    ``(n_states, t_cap + 1, nb) float32``, inf where none.
+
+    A completion's metres are known only to a bin, so an arc's shift dx lands an entry on the
+    two bins its interval overlaps; each completion is thus counted in its true bin (and maybe
+    a neighbour), which keeps every entry a lower bound of the least cost in its bin.
+    Unlike the lambda tables this sees that covering d metres in r frames may need costly
+    transitions even when going shorter and going further are both cheap."""
+    n = len(fin_dt)
+    B = np.full((n, t_cap + 1, nb), np.float32(INF), np.float32)
+    # The finite entries of B[s, r] lie in bins first[s, r] .. final[s, r]: loops visit only those.
+    first = np.full((n, t_cap + 1), nb, np.int64)
+    final = np.full((n, t_cap + 1), -1, np.int64)
+    last = nb - 1
+    for r in range(t_cap + 1):
+        for s in range(n):
+            if fin_dt[s] == r:
+                b = min(int(fin_dx[s] / delta), last)
+                B[s, r, b] = 0.0
+                first[s, r] = min(first[s, r], b)
+                final[s, r] = max(final[s, r], b)
+            for a in range(arc_ptr[s], arc_ptr[s + 1]):
+                dt = arc_dt[a]
+                if dt > r:
+                    continue
+                s2 = arc_to[a]
+                rr = r - dt
+                if final[s2, rr] < 0:
+                    continue
+                shift = arc_dx[a] / delta
+                k0 = int(shift)
+                spill = shift > k0
+                dc = np.float32(arc_dc[a])
+                for b2 in range(first[s2, rr], final[s2, rr] + 1):
+                    v = B[s2, rr, b2]
+                    if v == INF:
+                        continue
+                    v = v + dc
+                    lo_b = min(b2 + k0, last) if b2 < last else last
+                    hi_b = min(lo_b + 1, last) if spill else lo_b
+                    if v < B[s, r, lo_b]:
+                        B[s, r, lo_b] = v
+                    if v < B[s, r, hi_b]:
+                        B[s, r, hi_b] = v
+                    first[s, r] = min(first[s, r], lo_b)
+                    final[s, r] = max(final[s, r], hi_b)
+    return B
+
+
+@njit(cache=True)
+def _binned_term(B, s, r, need, margin, delta, w_d):
+    """min over bins of B + w_d * (distance from ``need`` metres to the bin); only bins within
+    ``margin`` metres can come in under the limit."""
+    nb = B.shape[2]
+    if margin < 0:
+        return INF
+    margin = min(margin, nb * delta + abs(need))  # no wider than every bin (and no overflow)
+    b_lo = max(0, int((need - margin) / delta)) if need - margin > 0 else 0
+    b_hi = min(nb - 1, int((need + margin) / delta)) if need + margin > 0 else -1
+    best = INF
+    for b in range(b_lo, b_hi + 1):
+        v = B[s, r, b]
+        if v == INF:
+            continue
+        lo_edge = b * delta
+        gap = 0.0
+        if need < lo_edge:
+            gap = lo_edge - need
+        elif b < nb - 1 and need > lo_edge + delta:
+            gap = need - lo_edge - delta
+        v = v + w_d * gap
+        if v < best:
+            best = v
+    return best
 
 
 @njit(cache=True)
@@ -220,7 +302,7 @@ def _push(li, lf, n, state, t, x, c, parent, arc, max_labels):
 
 @njit(cache=True)
 def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed, T, has_d, d, w_d, w_t,
-                 t_cap, lo, lams, lo0u, lopu, lam, lolam, limit, beam=False, max_labels=1 << 25):
+                 t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta, limit, beam=False, max_labels=1 << 25):
     """Best path of cost < ``limit``. Returns (cost, frames, metres, arcs taken in order,
     labels created); cost is inf when no path is cheaper than ``limit``, and labels is -1 when
     the search would need more than ``max_labels`` labels (56 bytes each).
@@ -294,7 +376,7 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                         if keep[i]:
                             q = ids[i]
                             v = _bound(li[q, _S], t, lf[q, _X], lf[q, _C], best, timed, T, has_d, d, w_d, w_t, t_cap,
-                                       lo, lams, lo0u, lopu, lam, lolam)
+                                       lo, lams, lo0u, lopu, lam, lolam, binned, delta)
                             if v < best_v:
                                 best_v = v
                                 best_i = i
@@ -307,7 +389,7 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                     continue
                 lid = ids[i]
                 s, x, c = li[lid, _S], lf[lid, _X], lf[lid, _C]
-                if _bound(s, t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
+                if _bound(s, t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
                     continue
                 if fin_dt[s] >= 0:
                     cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], timed, T, has_d, d, w_d, w_t)
@@ -320,7 +402,7 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                     s2 = arc_to[a]
                     x2 = x + arc_dx[a]
                     c2 = c + arc_dc[a]
-                    if _bound(s2, t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
+                    if _bound(s2, t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
                         continue
                     key = s2 * (t_cap + 1) + t2
                     kb = key_best[key]
@@ -343,7 +425,7 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
             if left[s] <= c - wd * x:
                 continue
             left[s] = c - wd * x
-            if _bound(s, t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
+            if _bound(s, t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
                 continue
             if fin_dt[s] >= 0:
                 cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], timed, T, has_d, d, w_d, w_t)
@@ -358,7 +440,7 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                 c2 = c + arc_dc[a]
                 if left[s2] <= c2 - wd * x2:
                     continue
-                if _bound(s2, t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam) >= best:
+                if _bound(s2, t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
                     continue
                 li, lf = _push(li, lf, n_labels, s2, t2, x2, c2, lid, a, max_labels)
                 if len(li) == 0:

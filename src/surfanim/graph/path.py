@@ -34,6 +34,12 @@ import numpy as np
 from surfanim.errors import InputError, SurfanimError
 
 
+#: Binned bound (label search, distance and time targets): bins of at least this many metres,
+#: at most ``MAX_BINS`` of them, and no table over ``MAX_BIN_ENTRIES`` entries (float32) -
+#: beyond that the search runs on the lambda bound alone.
+BIN_METRES, MAX_BINS, MAX_BIN_ENTRIES = 0.5, 64, 1 << 26
+
+
 class NoPathError(SurfanimError):
     """No path joins two key-frames."""
 
@@ -162,6 +168,7 @@ def _solve_label(p: PathProblem, distance, time, w_dist, w_time, max_frames):
     lams = np.array([0.0] + [sgn * w_dist * f for f in (1.0, 0.25, 0.0625, 0.015625) for sgn in (1, -1)]
                     if has_d else [0.0])
     tables, tables_cap = None, -1
+    binned, delta = np.zeros((1, 1, 1), np.float32), 0.0  # delta 0: no binned bound
     exact_pass = False
     while True:
         lo = np.zeros((1, 1, 1))
@@ -174,10 +181,17 @@ def _solve_label(p: PathProblem, distance, time, w_dist, w_time, max_frames):
             if t_cap > tables_cap:
                 tables = ls.timed_bound_tables(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx,
                                                t_cap, lams)
+                delta = max(BIN_METRES, (d + 1.0) / (MAX_BINS - 2)) if has_d else 0.0
+                nb = int((d + 1.0) / delta) + 2 if has_d else 0  # beyond d + 1 m one open-ended bin
+                if has_d and len(p.fin_dt) * (t_cap + 1) * nb <= MAX_BIN_ENTRIES:
+                    binned = ls.binned_tables(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx,
+                                              t_cap, delta, nb)
+                else:
+                    binned, delta = np.zeros((1, 1, 1), np.float32), 0.0
                 tables_cap = t_cap
             lo = tables  # exact frame counts: a longer table serves a shorter cap
         if limit is None:
-            root = ls._bound(0, 0, 0.0, 0.0, 1e300, timed, T, has_d, d, w_dist, w_time, t_cap, lo, lams, lo0u, lopu, lam, lolam)
+            root = ls._bound(0, 0, 0.0, 0.0, 1e300, timed, T, has_d, d, w_dist, w_time, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta)
             if np.isfinite(root):
                 # A first guess a little above the root bound, raised geometrically while too low.
                 limit = 1.1 * root + 1e-3
@@ -191,7 +205,7 @@ def _solve_label(p: PathProblem, distance, time, w_dist, w_time, max_frames):
         beam = timed and has_d and not exact_pass
         cost, n_frames, dist, arcs, n = ls.label_search(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt,
                                                         p.fin_dx, timed, T, has_d, d, w_dist, w_time, t_cap,
-                                                        lo, lams, lo0u, lopu, lam, lolam, limit, beam)
+                                                        lo, lams, lo0u, lopu, lam, lolam, binned, delta, limit, beam)
         if n < 0:
             raise SurfanimError("the path search outgrew its memory budget (2^25 labels): add a key-frame between the "
                                 "two, loosen a target, or try --solver milp")

@@ -101,24 +101,62 @@ def test_no_path_and_bad_key_frames():
 
 @pytest.mark.parametrize("seed", range(4))
 def test_binned_table_bounds_every_path(seed):
-    # Every path of the graph must find, in the bin of its metres at its frame count, an
-    # entry no larger than its transition cost (else the bound could prune an optimum).
-    from surfanim.graph.label_search import binned_tables
-    from surfanim.graph.path import build_problem
+    # Every path of the graph, seen from any distance still needed, must find a bin whose bound
+    # is no larger than the path's cost for that need (else the bound could prune an optimum),
+    # and its own bin at its frame count an entry no larger than its transition cost.
+    from surfanim.graph.label_search import _binned_term, binned_tables
+    from surfanim.graph.path import build_problem, position_arrays
 
     rng = np.random.default_rng(200 + seed)
     fr, steps, trans = random_graph(rng, n_edges=6)
     start, end = ("s0", 1), ("s1", int(fr["s1"] - 2))
     p = build_problem(fr, steps, trans, start, end)
-    delta, nb = 0.2, 12
-    table = binned_tables(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx, 150, delta, nb)
-    checked = 0
+    delta, nb, w_d = 0.2, 12, 3.0
+    table = binned_tables(*position_arrays(p), 150, delta, nb)
+    checked = tight = 0
     for k in range(4):
         for combo in itertools.product(range(len(trans)), repeat=k):
             r = path_cost(list(combo), fr, steps, trans, start, end)
             if r is None or r[1] > 150:
                 continue
             c, frames, metres = r
-            assert table[0, frames, min(int(metres / delta), nb - 1)] <= c + 1e-6
+            row = p.pos.st_pos[0]
+            assert table[row, frames, min(int(metres / delta), nb - 1)] <= c + 1e-6
+            for need in metres + np.array([0.0, 0.05, -0.05, 0.13, -0.13, 0.5, -0.5]):
+                bound = _binned_term(table, row, frames, need, 1e9, delta, w_d)
+                assert bound <= c + w_d * abs(metres - need) + 1e-9
+                tight += bound > c + w_d * abs(metres - need) - 1e-3
             checked += 1
     assert checked > 0
+    assert tight > 0  # and the bound is exact for some (not vacuous)
+
+
+def arc_lambda_tables(p, t_cap, lams):
+    """Reference for the position-graph kernel: the backward DP over the state graph's arcs,
+    plainly (least c + lam x of a completion of exactly r frames from each state)."""
+    lo = np.full((len(lams), len(p.fin_dt), t_cap + 1), np.inf)
+    for r in range(t_cap + 1):
+        for s in range(len(p.fin_dt)):
+            if p.fin_dt[s] == r:
+                lo[:, s, r] = lams * p.fin_dx[s]
+            for a in range(p.arc_ptr[s], p.arc_ptr[s + 1]):
+                rr = r - p.arc_dt[a]
+                if rr >= 0 and np.isfinite(lo[0, p.arc_to[a], rr]):
+                    lo[:, s, r] = np.minimum(lo[:, s, r], p.arc_dc[a] + lams * p.arc_dx[a] + lo[:, p.arc_to[a], rr])
+    return lo
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_lambda_tables_match_the_arc_dp(seed):
+    from surfanim.graph.label_search import timed_bound_tables
+    from surfanim.graph.path import build_problem, position_arrays
+
+    rng = np.random.default_rng(300 + seed)
+    fr, steps, trans = random_graph(rng, n_seq=3 + seed % 2, n_edges=10 + 2 * seed)
+    p = build_problem(fr, steps, trans, ("s0", 1), ("s1", int(fr["s1"] - 2)))
+    lams = np.array([0.0, 3.0, -3.0, 0.75, -0.75])
+    got = np.moveaxis(timed_bound_tables(*position_arrays(p), 120, lams)[p.pos.st_pos], 2, 0)
+    want = arc_lambda_tables(p, 120, lams)
+    assert np.isfinite(want).sum() > 100  # the comparison covers many reachable entries
+    np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))
+    np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], atol=1e-9)

@@ -13,8 +13,8 @@ kept only while
 - its lower bound is below the limit (the incumbent, or the pass's limit set by
   ``surfanim.graph.path``): c + min over remaining frame counts r of [w_t |t + r - T| + max
   over lambda of (lambda (x - d) + L_lambda(r))], L_lambda(r) the least c + lambda x of any
-  completion playing exactly r frames (tables from a backward DP over r, for a few lambda in
-  [-w_d, w_d], 0 included); for every |lambda| <= w_d, c + w_d |x - d| >= c + lambda (x - d),
+  completion playing exactly r frames (tables from a backward DP over r on the position graph
+  of ``surfanim.graph.path.PositionGraph``, for a few lambda in [-w_d, w_d], 0 included); for every |lambda| <= w_d, c + w_d |x - d| >= c + lambda (x - d),
   so this never exceeds the true remaining cost; with a distance target also the least cost
   of a completion of r frames whose metres fall in the bin of d - x (``binned_tables``);
 - no other label at the same state (and, with a time target, the same frame count) has
@@ -28,40 +28,65 @@ from __future__ import annotations
 import heapq
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 INF = np.inf
 
 
 @njit(cache=True)
-def timed_bound_tables(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, t_cap, lams):
+def timed_bound_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0, pos_cum, ring,
+                       pos_fin_dt, pos_fin_dx, t_cap, lams):
     """For each lam in ``lams`` (``|lam| <= w_d``), the least c + lam x of a completion from
-    each state playing exactly r frames, r = 0 .. t_cap: ``(len(lams), n_states, t_cap + 1)``,
+    each position (``PositionGraph``) playing exactly r frames, r = 0 .. t_cap: ``(n_positions, t_cap + 1, len(lams))``,
     inf where impossible. lam = 0 is the least transition cost; lam = +-w_d bound the metres
     a completion can cover; the lams between tighten the bound where covering a distance in a
-    given time needs costly transitions."""
-    n = len(fin_dt)
+    given time needs costly transitions.
+
+    Built on the position graph (``surfanim.graph.path.PositionGraph``): Q[g, tau] = least
+    c + lam xi over the completions leaving by group g or a later one, in the sequence's
+    absolute coordinates, kept for ``ring`` steps; a state at s0 reads Q[its group, r + s0]
+    - lam cum[s0]. Exact: shifting c + lam x by a constant loses nothing."""
+    n = len(pos_fin_dt)
     J = len(lams)
-    lo = np.full((J, n, t_cap + 1), INF)
+    G = len(grp_m)
+    lo = np.full((n, t_cap + 1, J), INF)
+    Q = np.full((G, ring, J), INF)
     for r in range(t_cap + 1):
         for s in range(n):
-            if fin_dt[s] == r:
+            if pos_fin_dt[s] == r:
                 for j in range(J):
-                    lo[j, s, r] = lams[j] * fin_dx[s]
-            for a in range(arc_ptr[s], arc_ptr[s + 1]):
-                dt = arc_dt[a]
-                if dt > r:
-                    continue
-                s2 = arc_to[a]
-                rr = r - dt
-                if lo[0, s2, rr] == INF:
-                    continue
-                c = arc_dc[a]
-                dx = arc_dx[a]
+                    lo[s, r, j] = min(lo[s, r, j], lams[j] * pos_fin_dx[s])
+            g = pos_grp[s]
+            if g < 0:
+                continue
+            tau = r + pos_s0[s]
+            if tau - grp_m[g] - 1 < 0:
+                continue  # too few frames to reach the group's exit
+            slot = tau % ring
+            if Q[g, slot, 0] == INF:
+                continue
+            for j in range(J):
+                v = Q[g, slot, j] - lams[j] * pos_cum[s]
+                if v < lo[s, r, j]:
+                    lo[s, r, j] = v
+        # Row tau = r + m_g + 1 of every group: its exits lead to completions of r frames.
+        for g in range(G):
+            tau = r + grp_m[g] + 1
+            slot = tau % ring
+            pg = grp_prev[g]
+            for j in range(J):
+                Q[g, slot, j] = INF
+            if pg >= 0 and tau - grp_m[pg] - 1 >= 0:
                 for j in range(J):
-                    v = c + lams[j] * dx + lo[j, s2, rr]
-                    if v < lo[j, s, r]:
-                        lo[j, s, r] = v
+                    Q[g, slot, j] = Q[pg, slot, j]
+            for e in range(grp_ptr[g], grp_ptr[g + 1]):
+                s2 = ex_pos[e]
+                if lo[s2, r, 0] == INF:
+                    continue
+                for j in range(J):
+                    v = ex_dc[e] + lams[j] * ex_x[e] + lo[s2, r, j]
+                    if v < Q[g, slot, j]:
+                        Q[g, slot, j] = v
     return lo
 
 
@@ -144,7 +169,7 @@ def cost_per_metre_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, w_d, i
 
 
 @njit(cache=True)
-def _bound(s, t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta):
+def _bound(s, row, t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta):
     if not timed:
         v = lo0u[s]
         if has_d:
@@ -160,69 +185,119 @@ def _bound(s, t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0
     best = INF
     J = len(lams) if has_d else 1
     for r in range(r_lo, r_hi + 1):
-        if lo[0, s, r] == INF:
+        if lo[row, r, 0] == INF:
             continue
         v = -INF
         for j in range(J):  # lams[0] is 0: the plain transition cost
-            v = max(v, lams[j] * (x - d) + lo[j, s, r])
+            v = max(v, lams[j] * (x - d) + lo[row, r, j])
         if delta > 0.0:
-            v = max(v, _binned_term(binned, s, r, d - x, (limit - c) / w_d, delta, w_d))
+            v = max(v, _binned_term(binned, row, r, d - x, (limit - c) / w_d, delta, w_d))
         v += w_t * abs(t + r - T)
         if v < best:
             best = v
     return c + best
 
 
-@njit(cache=True)
-def binned_tables(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, t_cap, delta, nb):
+@njit(cache=True, parallel=True)
+def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0, pos_cum, ring,
+                  pos_fin_dt, pos_fin_dx, t_cap, delta, nb):
     """Least transition cost of a completion from each state playing exactly r frames with
-    its metres in bin b = [b delta, (b + 1) delta) (the last bin open-ended):
-    ``(n_states, t_cap + 1, nb) float32``, inf where none.
+    its metres in bin b = [b delta, (b + 1) delta) (the last bin open-ended), per position:
+    ``(n_positions, t_cap + 1, nb) float32``, inf where none.
 
-    A completion's metres are known only to a bin, so an arc's shift dx lands an entry on the
-    two bins its interval overlaps; each completion is thus counted in its true bin (and maybe
-    a neighbour), which keeps every entry a lower bound of the least cost in its bin.
-    Unlike the lambda tables this sees that covering d metres in r frames may need costly
-    transitions even when going shorter and going further are both cheap."""
-    n = len(fin_dt)
-    B = np.full((n, t_cap + 1, nb), np.float32(INF), np.float32)
-    # The finite entries of B[s, r] lie in bins first[s, r] .. final[s, r]: loops visit only those.
+    Built on the position graph like ``timed_bound_tables``, with the group rows binned in the
+    sequence's absolute metres xi. Metres are known only to a bin, so each shift (exit: +X_e,
+    entry: -cum[s0]) lands an entry on the two bins its interval overlaps; every completion is
+    thus counted in its true bin (and maybe a neighbour or two), which keeps every entry a
+    lower bound of the least cost in its bin. Completions already in the open last bin stay
+    there whatever the shift (a row's ``tail``). Unlike the lambda tables this sees that
+    covering d metres in r frames may need costly transitions even when going shorter and
+    going further are both cheap."""
+    n = len(pos_fin_dt)
+    G = len(grp_m)
+    last = nb - 1
+    f_inf = np.float32(INF)
+    B = np.full((n, t_cap + 1, nb), f_inf, np.float32)
+    # The finite entries of B[s, r] lie in bins first .. final: loops visit only those.
     first = np.full((n, t_cap + 1), nb, np.int64)
     final = np.full((n, t_cap + 1), -1, np.int64)
-    last = nb - 1
+    nq = int(ex_x.max() / delta) + nb + 2 if len(ex_x) else 1
+    Q = np.full((G, ring, nq), f_inf, np.float32)
+    q_first = np.full((G, ring), nq, np.int64)
+    q_final = np.full((G, ring), -1, np.int64)
+    tail = np.full((G, ring), f_inf, np.float32)
     for r in range(t_cap + 1):
-        for s in range(n):
-            if fin_dt[s] == r:
-                b = min(int(fin_dx[s] / delta), last)
+        for s in prange(n):
+            if pos_fin_dt[s] == r:
+                b = min(int(pos_fin_dx[s] / delta), last)
                 B[s, r, b] = 0.0
                 first[s, r] = min(first[s, r], b)
                 final[s, r] = max(final[s, r], b)
-            for a in range(arc_ptr[s], arc_ptr[s + 1]):
-                dt = arc_dt[a]
-                if dt > r:
+            g = pos_grp[s]
+            if g < 0:
+                continue
+            tau = r + pos_s0[s]
+            if tau - grp_m[g] - 1 < 0:
+                continue  # too few frames to reach the group's exit
+            slot = tau % ring
+            if tail[g, slot] < B[s, r, last]:
+                B[s, r, last] = tail[g, slot]
+                final[s, r] = last
+                first[s, r] = min(first[s, r], last)
+            shift = pos_cum[s] / delta
+            for q in range(q_first[g, slot], q_final[g, slot] + 1):
+                v = Q[g, slot, q]
+                if v == f_inf:
                     continue
-                s2 = arc_to[a]
-                rr = r - dt
-                if final[s2, rr] < 0:
+                lo_f = q - shift  # the bin's lower edge in the state's metres, in bins
+                b0 = min(int(np.floor(lo_f)) if lo_f > 0 else 0, last)
+                b1 = min(b0 + 1, last)
+                if v < B[s, r, b0]:
+                    B[s, r, b0] = v
+                if v < B[s, r, b1]:
+                    B[s, r, b1] = v
+                first[s, r] = min(first[s, r], b0)
+                final[s, r] = max(final[s, r], b1)
+        # Row tau = r + m_g + 1 of every group: its exits lead to completions of r frames.
+        for g in prange(G):
+            tau = r + grp_m[g] + 1
+            slot = tau % ring
+            pg = grp_prev[g]
+            for q in range(q_first[g, slot], q_final[g, slot] + 1):
+                Q[g, slot, q] = f_inf
+            q_first[g, slot], q_final[g, slot], tail[g, slot] = nq, -1, f_inf
+            if pg >= 0 and tau - grp_m[pg] - 1 >= 0:
+                for q in range(q_first[pg, slot], q_final[pg, slot] + 1):
+                    Q[g, slot, q] = Q[pg, slot, q]
+                q_first[g, slot], q_final[g, slot], tail[g, slot] = q_first[pg, slot], q_final[pg, slot], tail[pg, slot]
+            for e in range(grp_ptr[g], grp_ptr[g + 1]):
+                s2 = ex_pos[e]
+                if final[s2, r] < 0:
                     continue
-                shift = arc_dx[a] / delta
-                k0 = int(shift)
-                spill = shift > k0
-                dc = np.float32(arc_dc[a])
-                for b2 in range(first[s2, rr], final[s2, rr] + 1):
-                    v = B[s2, rr, b2]
-                    if v == INF:
+                dc = np.float32(ex_dc[e])
+                shift = ex_x[e] / delta
+                for b in range(first[s2, r], final[s2, r] + 1):
+                    v = B[s2, r, b]
+                    if v == f_inf:
                         continue
                     v = v + dc
-                    lo_b = min(b2 + k0, last) if b2 < last else last
-                    hi_b = min(lo_b + 1, last) if spill else lo_b
-                    if v < B[s, r, lo_b]:
-                        B[s, r, lo_b] = v
-                    if v < B[s, r, hi_b]:
-                        B[s, r, hi_b] = v
-                    first[s, r] = min(first[s, r], lo_b)
-                    final[s, r] = max(final[s, r], hi_b)
+                    if b == last:
+                        if v < tail[g, slot]:
+                            tail[g, slot] = v
+                        continue
+                    q0 = int(b + shift)
+                    if v < Q[g, slot, q0]:
+                        Q[g, slot, q0] = v
+                    if v < Q[g, slot, q0 + 1]:
+                        Q[g, slot, q0 + 1] = v
+                    q_first[g, slot] = min(q_first[g, slot], q0)
+                    q_final[g, slot] = max(q_final[g, slot], q0 + 1)
     return B
+
+
+#: The tables are float32: a bound read from them is lowered by this fraction (plus as much
+#: in cost units) so that rounding can never lift it above the true least cost.
+_F32_SLACK = 1e-6
 
 
 @njit(cache=True)
@@ -246,7 +321,7 @@ def _binned_term(B, s, r, need, margin, delta, w_d):
             gap = lo_edge - need
         elif b < nb - 1 and need > lo_edge + delta:
             gap = need - lo_edge - delta
-        v = v + w_d * gap
+        v = v * (1.0 - _F32_SLACK) - _F32_SLACK + w_d * gap
         if v < best:
             best = v
     return best
@@ -301,8 +376,8 @@ def _push(li, lf, n, state, t, x, c, parent, arc, max_labels):
 
 
 @njit(cache=True)
-def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed, T, has_d, d, w_d, w_t,
-                 t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta, limit, beam=False, max_labels=1 << 25):
+def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, st_pos, timed, T, has_d, d, w_d, w_t,
+                 t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta, limit, max_labels=1 << 25):
     """Best path of cost < ``limit``. Returns (cost, frames, metres, arcs taken in order,
     labels created); cost is inf when no path is cheaper than ``limit``, and labels is -1 when
     the search would need more than ``max_labels`` labels (56 bytes each).
@@ -367,29 +442,13 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                         keep[i] = False
                     else:
                         run = min(run, lf[q, _C] + wd * lf[q, _X])
-                if beam:
-                    # Heuristic pass: only the most promising label (least c + bound) per
-                    # (state, frames) goes on; it gives an upper bound for the exact pass.
-                    best_i = -1
-                    best_v = INF
-                    for i in range(g0, g1):
-                        if keep[i]:
-                            q = ids[i]
-                            v = _bound(li[q, _S], t, lf[q, _X], lf[q, _C], best, timed, T, has_d, d, w_d, w_t, t_cap,
-                                       lo, lams, lo0u, lopu, lam, lolam, binned, delta)
-                            if v < best_v:
-                                best_v = v
-                                best_i = i
-                            keep[i] = False
-                    if best_i >= 0:
-                        keep[best_i] = True
                 g0 = g1
             for i in range(n_b):
                 if not keep[i]:
                     continue
                 lid = ids[i]
                 s, x, c = li[lid, _S], lf[lid, _X], lf[lid, _C]
-                if _bound(s, t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
+                if _bound(s, st_pos[s], t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
                     continue
                 if fin_dt[s] >= 0:
                     cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], timed, T, has_d, d, w_d, w_t)
@@ -402,7 +461,7 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                     s2 = arc_to[a]
                     x2 = x + arc_dx[a]
                     c2 = c + arc_dc[a]
-                    if _bound(s2, t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
+                    if _bound(s2, st_pos[s2], t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
                         continue
                     key = s2 * (t_cap + 1) + t2
                     kb = key_best[key]
@@ -425,7 +484,7 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
             if left[s] <= c - wd * x:
                 continue
             left[s] = c - wd * x
-            if _bound(s, t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
+            if _bound(s, st_pos[s], t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
                 continue
             if fin_dt[s] >= 0:
                 cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], timed, T, has_d, d, w_d, w_t)
@@ -440,7 +499,7 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, timed,
                 c2 = c + arc_dc[a]
                 if left[s2] <= c2 - wd * x2:
                     continue
-                if _bound(s2, t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
+                if _bound(s2, st_pos[s2], t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
                     continue
                 li, lf = _push(li, lf, n_labels, s2, t2, x2, c2, lid, a, max_labels)
                 if len(li) == 0:

@@ -37,7 +37,13 @@ from surfanim.errors import InputError, SurfanimError
 #: Binned bound (label search, distance and time targets): bins of at least this many metres,
 #: at most ``MAX_BINS`` of them, and no table over ``MAX_BIN_ENTRIES`` entries (float32) -
 #: beyond that the search runs on the lambda bound alone.
-BIN_METRES, MAX_BINS, MAX_BIN_ENTRIES = 0.5, 64, 1 << 26
+BIN_METRES, MAX_BINS, MAX_BIN_ENTRIES = 0.25, 128, 1 << 27
+
+#: Label search passes: the cost limit starts at the root's lower bound and grows by this
+#: factor while no path is under it. A pass's work grows steeply with its limit (at 20
+#: sequences and 500 frames: 32k labels at the optimum, 306k at 1.1x it, 6.6M at 1.25x), so
+#: small steps from below beat a heuristic upper bound, which lands well above the optimum.
+LIMIT_GROWTH = 1.05
 
 
 class NoPathError(SurfanimError):
@@ -74,6 +80,35 @@ class PathProblem:
     arc_dc: np.ndarray
     fin_dt: np.ndarray
     fin_dx: np.ndarray
+    pos: "PositionGraph | None" = None
+
+
+@dataclass
+class PositionGraph:
+    """The same arcs grouped by where they leave, for the bound tables.
+
+    An arc from state s (entering its sequence at frame s0) to the exit at frame m plays
+    m - s0 + 1 frames and covers X_e - cum[s0] metres, X_e = cum[m] + the step it enters on. So
+    in per-sequence absolute coordinates (frames tau = r + s0, metres xi = x + cum[s0]) every
+    state of a sequence sees the same completions, restricted to the exits at or after s0: a
+    suffix minimum over the sequence's exit frames. Groups are the distinct exit frames of a
+    sequence in decreasing order; ``grp_prev`` is the group before (later frame) or -1.
+    """
+
+    grp_m: np.ndarray  # (G,) exit frame
+    grp_prev: np.ndarray  # (G,)
+    grp_ptr: np.ndarray  # (G + 1,) exits of group g: grp_ptr[g] .. grp_ptr[g + 1]
+    ex_pos: np.ndarray  # (E,) position reached
+    ex_x: np.ndarray  # (E,) X_e
+    ex_dc: np.ndarray  # (E,) transition cost
+    # Positions: the distinct (sequence, entry frame s0) of the states, one table row each.
+    pos_grp: np.ndarray  # (P,) first group at or after s0, or -1
+    pos_s0: np.ndarray  # (P,)
+    pos_cum: np.ndarray  # (P,) cum[s0]
+    pos_fin_dt: np.ndarray  # (P,) frames to the end key-frame from s0, -1 where it is not ahead
+    pos_fin_dx: np.ndarray  # (P,)
+    st_pos: np.ndarray  # (n_states,) each state's position
+    ring: int  # more than any sequence's frame count: rows of a group live this many steps
 
 
 def check_key(frames: dict, key: tuple) -> None:
@@ -144,8 +179,44 @@ def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transiti
     ok = (state_seq == seq_of[end[0]]) & (state_s0 <= end[1])
     fin_dt[ok] = end[1] - state_s0[ok] + 1
     fin_dx[ok] = cum[end[0]][end[1]] - cum[end[0]][state_s0[ok]]
+    # Position graph: per sequence its exits grouped by frame, latest first.
+    grp_m, grp_prev, grp_ptr, ex_k = [], [], [0], []
+    st_grp = np.full(n_states, -1, np.int64)
+    for i, name in enumerate(names):
+        ks = out_k[i]
+        ms = np.unique(exit_m[ks])[::-1]
+        g0 = len(grp_m)
+        for j, m in enumerate(ms):
+            grp_m.append(m)
+            grp_prev.append(g0 + j - 1 if j else -1)
+            ex_k.extend(ks[exit_m[ks] == m])
+            grp_ptr.append(len(ex_k))
+        mine = np.flatnonzero(state_seq == i)
+        # The first group at or after s0 is the one with the smallest m >= s0.
+        n_at_or_after = np.searchsorted(-ms, -state_s0[mine], side="right")
+        st_grp[mine] = np.where(n_at_or_after > 0, g0 + n_at_or_after - 1, -1)
+    ex_k = np.asarray(ex_k, np.int64)
+    # States entering the same frame of the same sequence have the same completions: one
+    # position (table row) each; unusable transitions' states share a dead row.
+    key = np.where(state_seq >= 0, state_seq * (max(frames.values()) + 1) + state_s0, -1)
+    keys, st_pos = np.unique(key, return_inverse=True)
+    first_state = np.zeros(len(keys), np.int64)
+    first_state[st_pos[::-1]] = np.arange(n_states)[::-1]
+    pos_cum = np.array([cum[names[state_seq[s]]][state_s0[s]] if state_seq[s] >= 0 else 0.0 for s in first_state])
+    ex_x = np.array([cum[transitions[k]["from"]][exit_m[k]] for k in ex_k]).reshape(-1) + entry_dx[ex_k]
+    pos = PositionGraph(np.asarray(grp_m, np.int64), np.asarray(grp_prev, np.int64), np.asarray(grp_ptr, np.int64),
+                        st_pos[1 + ex_k].astype(np.int64), ex_x, cost[ex_k], st_grp[first_state],
+                        state_s0[first_state].astype(np.int64), pos_cum, fin_dt[first_state], fin_dx[first_state],
+                        st_pos.astype(np.int64), max(frames.values()) + 1)
     return PathProblem(frames, cum, transitions, start, end, np.asarray(ptr, np.int64), np.concatenate(to),
-                       np.concatenate(dt), np.concatenate(dx), np.concatenate(dc), fin_dt, fin_dx)
+                       np.concatenate(dt), np.concatenate(dx), np.concatenate(dc), fin_dt, fin_dx, pos)
+
+
+def position_arrays(p: PathProblem) -> tuple:
+    """The position graph, in the argument order of the bound-table kernels."""
+    g = p.pos
+    return (g.grp_m, g.grp_prev, g.grp_ptr, g.ex_pos, g.ex_x, g.ex_dc, g.pos_grp, g.pos_s0, g.pos_cum, g.ring,
+            g.pos_fin_dt, g.pos_fin_dx)
 
 
 def _solve_label(p: PathProblem, distance, time, w_dist, w_time, max_frames):
@@ -169,7 +240,6 @@ def _solve_label(p: PathProblem, distance, time, w_dist, w_time, max_frames):
                     if has_d else [0.0])
     tables, tables_cap = None, -1
     binned, delta = np.zeros((1, 1, 1), np.float32), 0.0  # delta 0: no binned bound
-    exact_pass = False
     while True:
         lo = np.zeros((1, 1, 1))
         t_cap = max_frames
@@ -179,46 +249,41 @@ def _solve_label(p: PathProblem, distance, time, w_dist, w_time, max_frames):
             if max_frames is not None:
                 t_cap = min(t_cap, max_frames)
             if t_cap > tables_cap:
-                tables = ls.timed_bound_tables(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx,
-                                               t_cap, lams)
+                # Built with room for the limit to double, so the next passes reuse them.
+                build_cap = T + int(np.ceil(2 * (limit if limit is not None else reach) / w_time)) + 1
+                if max_frames is not None:
+                    build_cap = min(build_cap, max_frames)
+                t_cap = max(t_cap, build_cap)
+                tables = ls.timed_bound_tables(*position_arrays(p), t_cap, lams)
                 delta = max(BIN_METRES, (d + 1.0) / (MAX_BINS - 2)) if has_d else 0.0
                 nb = int((d + 1.0) / delta) + 2 if has_d else 0  # beyond d + 1 m one open-ended bin
-                if has_d and len(p.fin_dt) * (t_cap + 1) * nb <= MAX_BIN_ENTRIES:
-                    binned = ls.binned_tables(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx,
-                                              t_cap, delta, nb)
+                if has_d and len(p.pos.pos_fin_dt) * (t_cap + 1) * nb <= MAX_BIN_ENTRIES:
+                    binned = ls.binned_tables(*position_arrays(p), t_cap, delta, nb)
                 else:
                     binned, delta = np.zeros((1, 1, 1), np.float32), 0.0
                 tables_cap = t_cap
             lo = tables  # exact frame counts: a longer table serves a shorter cap
         if limit is None:
-            root = ls._bound(0, 0, 0.0, 0.0, 1e300, timed, T, has_d, d, w_dist, w_time, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta)
+            root = ls._bound(0, p.pos.st_pos[0], 0, 0.0, 0.0, 1e300, timed, T, has_d, d, w_dist, w_time, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta)
             if np.isfinite(root):
-                # A first guess a little above the root bound, raised geometrically while too low.
-                limit = 1.1 * root + 1e-3
+                limit = root * LIMIT_GROWTH + 1e-4
             elif max_frames is not None and t_cap >= max_frames:
                 return None
             else:
                 reach *= 4.0  # every path is longer than the tables reach: look further
             continue
-        # With a time target, a cheap heuristic pass (one label per state and frame count)
-        # first finds a good path; the exact pass then runs with its cost as the limit.
-        beam = timed and has_d and not exact_pass
         cost, n_frames, dist, arcs, n = ls.label_search(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt,
-                                                        p.fin_dx, timed, T, has_d, d, w_dist, w_time, t_cap,
-                                                        lo, lams, lo0u, lopu, lam, lolam, binned, delta, limit, beam)
+                                                        p.fin_dx, p.pos.st_pos, timed, T, has_d, d, w_dist, w_time, t_cap,
+                                                        lo, lams, lo0u, lopu, lam, lolam, binned, delta, limit)
         if n < 0:
             raise SurfanimError("the path search outgrew its memory budget (2^25 labels): add a key-frame between the "
                                 "two, loosen a target, or try --solver milp")
         labels += int(n)
         if np.isfinite(cost):
-            if not beam:
-                return [int(p.arc_to[a]) - 1 for a in arcs], int(n_frames), float(dist), labels
-            exact_pass = True
-            limit = cost * (1 + 1e-12) + 1e-12  # the heuristic's own path is found again, or a better one
-            continue
+            return [int(p.arc_to[a]) - 1 for a in arcs], int(n_frames), float(dist), labels
         if max_frames is not None and t_cap >= max_frames and limit > 1e12:
             return None
-        limit *= 1.25  # passes grow steeply with the limit: raise it gently
+        limit = limit * LIMIT_GROWTH + 1e-6
 
 
 def optimal_path(frames: dict[str, int], steps: dict[str, np.ndarray], transitions: list[dict],

@@ -360,6 +360,31 @@ def cmd_synthesize(args) -> int:
     return 0
 
 
+def cmd_play(args) -> int:
+    from surfanim.data.store import Store
+    from surfanim.parametric.build import read_layout
+    from surfanim.synthesis.run import check_output
+
+    layout = read_layout(args.spaces) if args.spaces else None
+    if args.script is None:
+        from surfanim.viewer.server import serve
+
+        return serve(args.database, layout, host=args.host, port=args.port)
+    from surfanim.parametric.run import play_script, read_script
+
+    if args.output is None:
+        raise InputError("--script needs -o OUT for the stored run")
+    script = read_script(args.script)
+    check_output(Path(args.output), args.replace)
+    store = Store.open(args.database)
+    log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
+    report = play_script(store, script, args.output, layout=layout, name=args.name, video=not args.no_video,
+                         width=args.width, height=args.height, replace=args.replace, log=log)
+    print(f"{args.name}: {report['frames']} frames, {len(report['transitions'])} transitions, "
+          f"{len(report['messages'])} messages, tick {report['tick_ms']['mean']:.2f} ms mean -> {args.output}/")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from surfanim.demo import run_demo
 
@@ -504,6 +529,25 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--height", type=_even_size, default=480)
     s.add_argument("--replace", action="store_true", help="overwrite -o if it is not empty")
     s.set_defaults(func=cmd_synthesize, ordered=None)
+
+    s = sub.add_parser("play", parents=[common], help="the interactive character (4D Parametric Motion Graph)",
+                       description="Builds parametric spaces (speed, direction, jump length and height) and their "
+                                   "links from the database, then either drives the character with a JSON script "
+                                   "(--script, -o: stored sequence, GLB, animation.mp4, parameters.png, report.json) "
+                                   "or starts the browser viewer (bound to 127.0.0.1 unless --host says otherwise).",
+                       epilog="example: surfanim play out/demo/studio --script run.json -o out/run")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("--script", metavar="JSON", help="commands with times: {\"commands\": [{\"t\": 1, \"speed\": 1.3}, ...]}")
+    s.add_argument("--spaces", metavar="JSON", help="spaces, links and roles (default: the studio's layout)")
+    s.add_argument("-o", "--output", metavar="DIR")
+    s.add_argument("--name", default="play", help="name of the stored sequence (default play)")
+    s.add_argument("--no-video", action="store_true", help="skip animation.mp4")
+    s.add_argument("--width", type=_even_size, default=640)
+    s.add_argument("--height", type=_even_size, default=480)
+    s.add_argument("--replace", action="store_true", help="overwrite -o if it is not empty")
+    s.add_argument("--host", default="127.0.0.1", help="viewer address (default 127.0.0.1: this machine only)")
+    s.add_argument("--port", type=int, default=8080, help="viewer port (default 8080)")
+    s.set_defaults(func=cmd_play)
 
     s = sub.add_parser("demo", parents=[common], help="run the whole pipeline on the built-in studio",
                        description="Studio -> store -> contact sheet and one MP4 per motion.")

@@ -70,14 +70,14 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     store_path = out / "studio"
     save_database(db, store_path)
     t_studio = time.perf_counter() - t0
-    print(f"[1/5] studio: {len(db)} motions, {db.n_frames} frames, {db.metadata['studio']['vertices']} vertices "
+    print(f"[1/6] studio: {len(db)} motions, {db.n_frames} frames, {db.metadata['studio']['vertices']} vertices "
           f"-> {store_path} ({t_studio:.1f} s)")
 
     thumbs = OffscreenRenderer(256, 192)
     sheet = contact_sheet(db, thumbs)
     thumbs.release()
     Image.fromarray(sheet).save(out / "contact_sheet.png")
-    print(f"[2/5] contact sheet -> {out / 'contact_sheet.png'}")
+    print(f"[2/6] contact sheet -> {out / 'contact_sheet.png'}")
 
     from surfanim.data.store import Store
     from surfanim.graph.build import build_graph
@@ -92,7 +92,7 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     (graph_dir / "graph.json").write_text(graph.to_json())
     loops = [t for t in graph.transitions if t["from"] == t["to"] == "walk"]
     loop_note = f"; the walk loops every {abs(loops[0]['n'] - loops[0]['m'])} frames" if loops else ""
-    print(f"[3/5] Surface Motion Graph: {len(graph.transitions)} transitions -> {graph_dir}/ "
+    print(f"[3/6] Surface Motion Graph: {len(graph.transitions)} transitions -> {graph_dir}/ "
           f"(similarity.png, graph.png, graph.json; {time.perf_counter() - t_graph:.1f} s){loop_note}")
 
     from surfanim.blend.timewarp import blend_sequences
@@ -120,7 +120,7 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
             stats[seq.name] = s
     total = sum(s["seconds"] for s in stats.values())
     frames = db.n_frames + blended.n_frames
-    print(f"[4/5] {len(stats)} videos -> {videos}/ ({frames / total:.1f} frames/s on {renderer.renderer_name})")
+    print(f"[4/6] {len(stats)} videos -> {videos}/ ({frames / total:.1f} frames/s on {renderer.renderer_name})")
     renderer.release()
 
     # The chapter's example (Sec. 16.2.4): stand frame 0 to hit frame 45, 10 m in 250 frames.
@@ -133,10 +133,22 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
                         name="stand_to_hit", width=width, height=height, replace=True, graph=graph, log=lambda m: None)
     a = report["achieved"]
     route = " -> ".join(f"{s['sequence']}[{s['start']}..{s['end']}]" for s in report["segments"])
-    print(f"[5/5] synthesis stand:0 -> hit:45, target 10 m in 250 frames: {a['distance']:.2f} m in {a['frames']} frames, "
+    print(f"[5/6] synthesis stand:0 -> hit:45, target 10 m in 250 frames: {a['distance']:.2f} m in {a['frames']} frames, "
           f"{len(report['transitions'])} transitions, cost {report['cost']['total']:.4f} "
           f"(solved in {report['solver']['seconds']:.2f} s): {route} -> {syn_dir}/ "
           f"({time.perf_counter() - t_syn:.1f} s)")
+    # The interactive character, scripted: stand -> walk -> speed up -> turn left -> jump -> stop.
+    from surfanim.parametric.run import DEMO_SCRIPT, play_script
+
+    t_play = time.perf_counter()
+    play_dir = out / "interactive"
+    play = play_script(store, DEMO_SCRIPT, play_dir, name="interactive", width=width, height=height, replace=True,
+                       log=lambda m: None)
+    route = " -> ".join(dict.fromkeys([tr["from"] for tr in play["transitions"]] + [play["transitions"][-1]["to"]])) \
+        if play["transitions"] else "stand"
+    print(f"[6/6] 4D Parametric Motion Graph, scripted run: {play['frames']} frames, {len(play['transitions'])} "
+          f"transitions ({route}), query {max(t['query_ms'] for t in play['transitions']):.1f} ms at most, tick "
+          f"{play['tick_ms']['mean']:.2f} ms mean -> {play_dir}/ ({time.perf_counter() - t_play:.1f} s)")
     summary = {
         "store": str(store_path), "contact_sheet": str(out / "contact_sheet.png"),
         "graph": {"json": str(graph_dir / "graph.json"), "similarity": str(graph_dir / "similarity.png"),
@@ -146,8 +158,9 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
         "synthesis": {"folder": str(syn_dir), "achieved": report["achieved"], "cost": report["cost"],
                       "segments": report["segments"]},
         "ground_truth": {n: truth_summary(t) for n, t in db.metadata["ground_truth"].items()},
+        "interactive": {"folder": str(play_dir), "transitions": play["transitions"], "messages": play["messages"]},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"done in {time.perf_counter() - t0:.0f} s: open {out / 'contact_sheet.png'}, {videos / 'walk.mp4'} and "
-          f"{syn_dir / 'animation.mp4'}")
+          f"{syn_dir / 'animation.mp4'}, {play_dir / 'animation.mp4'}")
     return summary

@@ -1,0 +1,92 @@
+"""Building a 4D Parametric Motion Graph from a database: which spaces, which links.
+
+A graph is described by a JSON file (``--spaces``)::
+
+    {"spaces": {"stand": {"sources": ["stand"]},
+                "locomotion": {"sources": ["walk_slow", "walk", "run"], "parameter": "speed"},
+                "jump_length": {"sources": ["jump_short", "jump_long"], "parameter": "length", "cyclic": false}},
+     "links": [["stand", "locomotion"], ["locomotion", "jump_length"], ["jump_length", "stand"]],
+     "roles": {"idle": "stand", "locomotion": "locomotion", "jump_length": "jump_length"}}
+
+Sources of a space are listed in the order of their parameter. Without a file the studio's
+layout is used (``STUDIO_LAYOUT``), restricted to the spaces whose sequences the database has.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from surfanim.errors import InputError
+from surfanim.parametric.controller import Roles
+from surfanim.parametric.graph import ParametricGraph
+from surfanim.parametric.space import SpaceSpec, build_space
+
+STUDIO_LAYOUT = {
+    "spaces": {
+        "stand": {"sources": ["stand"]},
+        "locomotion": {"sources": ["walk_slow", "walk", "walk_fast", "jog", "run"], "parameter": "speed"},
+        "turn": {"sources": ["walk_turn_right", "walk", "walk_turn_left"], "parameter": "direction"},
+        "jump_length": {"sources": ["jump_short", "jump_long"], "parameter": "length", "cyclic": False},
+        "jump_height": {"sources": ["jump_low", "jump_high"], "parameter": "height", "cyclic": False},
+    },
+    "links": [["stand", "locomotion"], ["locomotion", "turn"], ["locomotion", "jump_length"], ["stand", "jump_length"],
+              ["stand", "jump_height"], ["locomotion", "jump_height"]],
+    "roles": {"idle": "stand", "locomotion": "locomotion", "turn": "turn", "jump_length": "jump_length",
+              "jump_height": "jump_height"},
+}
+
+
+def read_layout(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        layout = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: cannot read the spaces file ({exc})") from None
+    if not isinstance(layout, dict) or not isinstance(layout.get("spaces"), dict):
+        raise InputError(f"{path}: expected an object with \"spaces\" (see docs/parametric.md)")
+    return layout
+
+
+def build_parametric_graph(sequences: dict, layout: dict | None = None, *, hybrid: int = 3, bar=None,
+                           log=None) -> tuple[ParametricGraph, Roles]:
+    """Spaces, links and roles from ``layout`` (default: the studio's, keeping the spaces the
+    database can build). ``sequences``: name -> MeshSequence."""
+    studio = layout is None
+    layout = layout or STUDIO_LAYOUT
+    specs = []
+    for name, d in layout["spaces"].items():
+        if not isinstance(d, dict) or not isinstance(d.get("sources"), list):
+            raise InputError(f"space {name!r}: expected {{\"sources\": [...], \"parameter\": ...}}")
+        sources = list(d["sources"])
+        missing = [s for s in sources if s not in sequences]
+        if missing and studio:
+            # The studio layout adapts to what the database has: the motions present, if they
+            # still span the parameter (two or more) or the space needs none.
+            sources = [s for s in sources if s in sequences]
+            if len(sources) < (2 if d.get("parameter") else 1):
+                continue
+        elif missing:
+            raise InputError(f"space {name!r}: no sequence {missing[0]!r} in the database")
+        specs.append(SpaceSpec(name, sources, d.get("parameter"), bool(d.get("cyclic", True))))
+    roles = Roles(**{k: v for k, v in layout.get("roles", {}).items() if k in Roles.__dataclass_fields__})
+    built = {s.name for s in specs}
+    for role in ("idle", "locomotion"):
+        if getattr(roles, role) not in built:
+            raise InputError(f"the graph needs a {role} space ({getattr(roles, role)!r} is not one of: "
+                             f"{', '.join(sorted(built)) or 'none'}); give --spaces")
+    for role in ("turn", "jump_length", "jump_height"):
+        if getattr(roles, role) not in built:
+            setattr(roles, role, None)
+    first = sequences[specs[0].sources[0]]
+    canonical = first.vertices[0]
+    if bar is None:
+        from surfanim.progress import bar
+    spaces = {}
+    for spec in specs:
+        if log:
+            log(f"space {spec.name}: {', '.join(spec.sources)}")
+        with bar(None, f"space {spec.name}", unit="sample") as step:
+            spaces[spec.name] = build_space(spec, sequences, canonical, first.faces, hybrid=hybrid, progress=step)
+    links = [tuple(link) for link in layout.get("links", []) if link[0] in spaces and link[1] in spaces]
+    return ParametricGraph(spaces, links), roles

@@ -1,0 +1,308 @@
+"""A real-time character on a 4D Parametric Motion Graph.
+
+Each tick the controller advances time, follows the user's current commands (``speed`` m/s,
+``direction`` deg/s, ``jump`` with a ``height`` or ``length``, ``stop``), makes transitions
+between spaces when the commands ask for another one (found at run time on the trellises of
+``surfanim.graph``'s parametric counterpart, ``ParametricGraph.transition``), and returns the
+mesh on its integrated root. Internally it steps whole frames of the data's frame rate; a tick
+of any length runs the frames that are due and interpolates the shown mesh between the last
+two, so a 60 Hz display stays smooth over 25 fps data.
+
+Bad commands (unknown names, parameters outside a space's range, a jump with neither height nor
+length) leave a message in ``messages`` and the character carries on with the last valid state:
+out-of-range values are clamped to the range, unknown commands ignored.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from surfanim.parametric.graph import L_MAX, ParametricGraph
+from surfanim.parametric.motion import place
+
+#: Frames over which a switch between spaces is cross-faded, and the most the weight moves
+#: per frame during free play (so speed and direction change smoothly).
+CROSSFADE, DU_FREE = 5, 0.04
+COMMANDS = ("speed", "direction", "jump", "stop")
+
+
+@dataclass
+class Roles:
+    """Which space plays which part (names in the graph)."""
+
+    idle: str = "stand"
+    locomotion: str = "locomotion"
+    turn: str | None = "turn"
+    jump_length: str | None = "jump_length"
+    jump_height: str | None = "jump_height"
+
+
+@dataclass
+class State:
+    node: str
+    k: float
+    u: float
+    x: float = 0.0
+    z: float = 0.0
+    heading: float = 0.0
+
+
+@dataclass
+class Fade:
+    node: str
+    k: float
+    u: float
+    left: int
+
+
+@dataclass
+class Controller:
+    graph: ParametricGraph
+    roles: Roles = field(default_factory=Roles)
+    fps: float = 25.0
+    start_heading: float = 0.0
+
+    def __post_init__(self):
+        g = self.graph
+        for role in ("idle", "locomotion"):
+            if getattr(self.roles, role) not in g.spaces:
+                raise ValueError(f"the graph has no {role} space {getattr(self.roles, role)!r}")
+        self.state = State(self.roles.idle, 0.0, 0.0, heading=self.start_heading)
+        self.u_target = 0.0
+        self.speed = 0.0
+        self.direction = 0.0
+        self.stopped = True
+        self.jump: dict | None = None
+        self.plan: deque = deque()
+        self.fade: Fade | None = None
+        self.frame = 0
+        self.messages: list[dict] = []
+        self.transitions: list[dict] = []
+        self._clock = 0.0
+        self._last = self._pose()
+        self._prev = self._last
+
+    # -- commands -----------------------------------------------------------------------------
+
+    def command(self, cmd: dict) -> None:
+        """Apply one command dict (see the module docstring); problems become messages."""
+        if not isinstance(cmd, dict) or not cmd:
+            self._say(f"ignored command {cmd!r}: expected an object such as {{\"speed\": 1.2}}")
+            return
+        for key, value in cmd.items():
+            if key == "t":
+                continue
+            if key not in COMMANDS:
+                self._say(f"unknown command {key!r} (known: {', '.join(COMMANDS)}); ignored")
+            elif key == "stop":
+                self.stopped, self.speed, self.direction = True, 0.0, 0.0
+            elif key == "speed":
+                v = self._number(key, value)
+                if v is not None:
+                    self.speed = self._clamped(self.roles.locomotion, "speed", v)
+                    self.stopped = self.speed <= 0
+            elif key == "direction":
+                v = self._number(key, value)
+                if v is not None:
+                    self.direction = self._clamped(self.roles.turn, "direction", v) if self.roles.turn else 0.0
+                    if self.stopped and self.direction:
+                        self._say("direction given while stopped: it applies once a speed is set")
+            elif key == "jump":
+                self._jump(value)
+
+    def _jump(self, value) -> None:
+        if not isinstance(value, dict) or len({"length", "height"} & set(value)) != 1:
+            self._say(f"jump {value!r}: give exactly one of {{\"length\": m}} or {{\"height\": m}}; ignored")
+            return
+        kind = "length" if "length" in value else "height"
+        role = self.roles.jump_length if kind == "length" else self.roles.jump_height
+        if role is None or role not in self.graph.spaces:
+            self._say(f"jump {kind}: this graph has no such jump space; ignored")
+            return
+        v = self._number(f"jump {kind}", value[kind])
+        if v is not None:
+            self.jump = {"space": role, kind: self._clamped(role, kind, v)}
+
+    def _number(self, name, value):
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            v = float("nan")
+        if not np.isfinite(v):
+            self._say(f"{name} {value!r} is not a number; ignored")
+            return None
+        return v
+
+    def _clamped(self, space: str, parameter: str, value: float) -> float:
+        m = self.graph.spaces[space].map
+        if parameter == "speed" and value <= 0:
+            return 0.0
+        if parameter == "direction" and abs(value) < 1.0:
+            return 0.0
+        lo, hi = m.range
+        if not lo - 1e-9 <= value <= hi + 1e-9:
+            clamped = float(np.clip(value, lo, hi))
+            self._say(f"{parameter} {value:g} is outside {space}'s range {lo:.2f}..{hi:.2f}: using {clamped:.2f}")
+            return clamped
+        return value
+
+    def _say(self, text: str) -> None:
+        self.messages.append({"frame": self.frame, "time_s": self.frame / self.fps, "message": text})
+
+    # -- what the commands ask for ------------------------------------------------------------
+
+    def _wanted(self) -> tuple[str, float]:
+        """(space, weight) the current commands ask for."""
+        r = self.roles
+        if self.jump is not None:
+            sp = self.graph.spaces[self.jump["space"]]
+            kind = "length" if "length" in self.jump else "height"
+            return self.jump["space"], sp.map.inverse(self.jump[kind])[0]
+        if self.stopped or self.speed <= 0:
+            return r.idle, 0.0
+        if self.direction and r.turn is not None:
+            sp = self.graph.spaces[r.turn]
+            return r.turn, sp.map.inverse(self.direction, near=self.state.u)[0]
+        sp = self.graph.spaces[r.locomotion]
+        return r.locomotion, sp.map.inverse(self.speed, near=self.state.u)[0]
+
+    def _route(self, src: str, dst: str) -> str:
+        """The next space towards ``dst``: itself when linked, else a space linked to both."""
+        if self.graph.linked(src, dst):
+            return dst
+        for mid in self.graph.spaces:
+            if self.graph.linked(src, mid) and self.graph.linked(mid, dst):
+                return mid
+        return src  # unreachable: stay (and say so once)
+
+    # -- time -----------------------------------------------------------------------------------
+
+    def tick(self, dt: float) -> tuple[np.ndarray, dict]:
+        """Advance ``dt`` seconds; returns the world mesh ``(V, 3)`` and a status dict."""
+        t0 = time.perf_counter()
+        self._clock += dt * self.fps
+        while self._clock >= 1.0:
+            self._clock -= 1.0
+            self._step()
+        a = float(self._clock)
+        mesh = self._last if a < 1e-6 else ((1 - a) * self._prev + a * self._last).astype(np.float32)
+        return mesh, self.status(time.perf_counter() - t0)
+
+    def status(self, seconds: float = 0.0) -> dict:
+        s = self.state
+        sp = self.graph.spaces[s.node]
+        return {"frame": self.frame, "node": s.node, "k": s.k, "u": s.u, "weights": sp.weights(s.u).round(3).tolist(),
+                "sources": sp.spec.sources, "x": s.x, "z": s.z, "heading_deg": float(np.degrees(s.heading)),
+                "in_transition": bool(self.plan) or self.fade is not None, "tick_ms": 1000 * seconds}
+
+    def _rate(self, node: str, u: float) -> float:
+        sp = self.graph.spaces[node]
+        return sp.samples / sp.duration(u)
+
+    def _advance_root(self, node: str, k: float, u: float, samples: float) -> None:
+        step = self.graph.spaces[node].step(k, u) * samples
+        s = self.state
+        c, sn = np.cos(s.heading), np.sin(s.heading)
+        s.x += c * step[0] + sn * step[1]
+        s.z += -sn * step[0] + c * step[1]
+        s.heading += step[2]
+
+    def _step(self) -> None:
+        s = self.state
+        self.frame += 1
+        if self.plan:
+            node, k, u = self.plan.popleft()
+            if node == s.node:
+                dk = (k - s.k) % self.graph.spaces[node].samples if self.graph.spaces[node].cyclic else k - s.k
+                self._advance_root(node, s.k, s.u, dk)
+            else:  # the switch: root steps on at the destination's rate
+                self._advance_root(node, k, u, self._rate(node, u))
+                self.fade = Fade(s.node, s.k, s.u, CROSSFADE)
+            s.node, s.k, s.u = node, k, u
+        else:
+            sp = self.graph.spaces[s.node]
+            want, u_want = self._wanted()
+            if want == s.node:
+                self.u_target = u_want
+            clip_done = not sp.cyclic and s.k >= sp.samples - 1 - L_MAX * self._rate(s.node, s.u)
+            if clip_done and self.jump is not None and want == s.node:
+                self.jump = None  # the jump is played out: go back to what the commands say
+                want, u_want = self._wanted()
+            if want != s.node and (sp.cyclic or clip_done):
+                hop = self._route(s.node, want)
+                self._start_transition(hop, u_want if hop == want else None)
+                if self.plan:
+                    return self._step_again()
+            rate = self._rate(s.node, s.u)
+            self._advance_root(s.node, s.k, s.u, rate)
+            s.k = (s.k + rate) % sp.samples if sp.cyclic else min(s.k + rate, sp.samples - 1)
+            s.u = float(s.u + np.clip(self.u_target - s.u, -DU_FREE, DU_FREE))
+        if self.fade is not None:
+            f = self.fade
+            f.k = (f.k + self._rate(f.node, f.u)) % self.graph.spaces[f.node].samples if self.graph.spaces[f.node].cyclic \
+                else min(f.k + self._rate(f.node, f.u), self.graph.spaces[f.node].samples - 1)
+            f.left -= 1
+            if f.left <= 0:
+                self.fade = None
+        self._prev, self._last = self._last, self._pose()
+
+    def _step_again(self) -> None:
+        self.frame -= 1
+        self._step()
+
+    def _start_transition(self, dst: str, u_d: float | None) -> None:
+        s = self.state
+        D = self.graph.spaces[dst]
+        if dst == s.node:
+            return
+        if u_d is None:  # a space on the way: its weight for the current speed, or straight
+            u_d = 0.0
+            if D.spec.parameter == "speed":
+                u_d = D.map.inverse(max(self.speed, D.map.range[0]), near=s.u)[0]
+            elif D.spec.parameter == "direction":
+                u_d = D.map.inverse(0.0)[0]
+        tr = self.graph.transition(s.node, s.k, s.u, dst, u_d)
+        steps = [(s.node, k, u) for k, u in tr.forward[1:]]
+        steps += [(dst, k, u) for k, u in tr.backward]
+        self.plan.extend(steps)
+        self.u_target = u_d
+        self.transitions.append({"frame": self.frame, "time_s": self.frame / self.fps, "from": s.node, "to": dst,
+                                 "switch_after_frames": len(tr.forward) - 1, "latency_frames": tr.latency,
+                                 "shape_cost": tr.shape, "cost": tr.cost, "query_ms": 1000 * tr.seconds})
+
+    def _pose(self) -> np.ndarray:
+        s = self.state
+        p = self.graph.spaces[s.node].pose(s.k, s.u)
+        if self.fade is not None:
+            f = self.fade
+            a = 1.0 - f.left / (CROSSFADE + 1)
+            p = ((1 - a) * self.graph.spaces[f.node].pose(f.k, f.u) + a * p).astype(np.float32)
+        return place(p, s.x, s.z, s.heading)
+
+
+def run_script(controller: Controller, commands: list[dict], seconds: float, progress=None) -> dict:
+    """Drive ``controller`` offline at its frame rate: ``commands`` sorted by their ``t``
+    (seconds). Returns vertices ``(F, V, 3)`` and per-frame status, requested and achieved
+    parameters."""
+    n = int(round(seconds * controller.fps))
+    dt = 1.0 / controller.fps
+    cmds = sorted(commands, key=lambda c: float(c.get("t", 0.0)))
+    i = 0
+    verts, status, requested = [], [], []
+    for f in range(n):
+        t = f * dt
+        while i < len(cmds) and float(cmds[i].get("t", 0.0)) <= t + 1e-9:
+            controller.command(cmds[i])
+            i += 1
+        mesh, st = controller.tick(dt) if f else (controller._last, controller.status())
+        verts.append(mesh)
+        status.append(st)
+        requested.append({"speed": 0.0 if controller.stopped else controller.speed, "direction": controller.direction,
+                          "jump": dict(controller.jump) if controller.jump else None})
+        if progress is not None:
+            progress(f + 1, n)
+    return {"vertices": np.stack(verts), "status": status, "requested": requested}

@@ -1,0 +1,152 @@
+"""4D Parametric Motion Graphs (chapter Eq. 16.15, Casas et al. 2013).
+
+Nodes are parametric spaces, edges the links a user allows. For every link the shape and motion
+dissimilarity of every pair of source samples is precomputed (one matrix product per pair of
+motions): D[i, j, k, k'] = RMS distance of the local poses + ``motion_weight`` x RMS distance of
+their vertex velocities (metres per frame). At run time the dissimilarity of two parametric
+poses (k, u) and (k', u') is interpolated from these by the weights, bilinearly:
+E_S = sum_ij w_i(u) w_j(u') D[i, j, k, k'] (nearest samples in time) - no mesh is compared online.
+
+A transition from the current pose (k_s, u_s) towards the target (k_d, u_d) is found on two
+trellises: forward in the source, depth a = 0..l_max frames, the weight moving by up to
+``du`` per frame; backward from the target in the destination, depth b = 0..l_max, likewise.
+Every (forward node, backward node) pair is a candidate switch; the chosen one minimises
+E_S + lam * E_L, E_L = a + b frames of latency. For a cyclic destination every phase k_d is a
+target (the one with the least cost is taken); for a clip (a jump) the target is its sample
+``entry`` and the backward trellis reaches back towards its start. (With a free phase the
+backward nodes deeper than their weight offset land on the same poses later, so only depth |j|
+is kept: the same optimum from far fewer candidates.)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from surfanim.errors import InputError
+from surfanim.parametric.space import Space
+
+#: Defaults of the transition search (documented in docs/parametric.md).
+L_MAX, DU_PER_FRAME, LATENCY_WEIGHT, MOTION_WEIGHT = 10, 0.1, 0.002, 5.0
+
+
+def pair_dissimilarity(a: Space, b: Space, motion_weight: float = MOTION_WEIGHT) -> np.ndarray:
+    """``(N_a, N_b, K_a, K_b) float32`` dissimilarity of every pair of source samples."""
+
+    def rms_matrix(x, y):  # (K, V, 3), (K', V, 3) -> (K, K')
+        xf, yf = x.reshape(len(x), -1).astype(np.float64), y.reshape(len(y), -1).astype(np.float64)
+        d2 = (xf * xf).sum(1)[:, None] + (yf * yf).sum(1)[None] - 2 * xf @ yf.T
+        return np.sqrt(np.maximum(d2, 0) / x.shape[1])
+
+    out = np.empty((a.n, b.n, a.samples, b.samples), np.float32)
+    for i in range(a.n):
+        for j in range(b.n):
+            out[i, j] = rms_matrix(a.poses[i], b.poses[j]) + motion_weight * rms_matrix(a.velocities[i], b.velocities[j])
+    return out
+
+
+@dataclass
+class Transition:
+    source: str
+    destination: str
+    forward: list  # [(k, u)] per frame in the source, the switch after the last
+    backward: list  # [(k, u)] per frame in the destination from the landing pose to the target
+    cost: float
+    shape: float  # E_S at the switch
+    latency: int  # E_L frames
+    seconds: float  # query time
+
+
+class ParametricGraph:
+    """Spaces by name and the allowed links (both directions), with their precomputed
+    dissimilarities."""
+
+    def __init__(self, spaces: dict[str, Space], links: list[tuple[str, str]], *, motion_weight: float = MOTION_WEIGHT):
+        self.spaces = spaces
+        self.links: dict[tuple[str, str], np.ndarray] = {}
+        for a, b in links:
+            for x in (a, b):
+                if x not in spaces:
+                    raise InputError(f"link {a}-{b}: no space {x!r} (spaces: {', '.join(spaces)})")
+            sa, sb = spaces[a], spaces[b]
+            if sa.poses.shape[2] != sb.poses.shape[2]:
+                raise InputError(f"link {a}-{b}: {sa.poses.shape[2]} and {sb.poses.shape[2]} vertices, no correspondence")
+            self.links[(a, b)] = pair_dissimilarity(sa, sb, motion_weight)
+            self.links[(b, a)] = np.ascontiguousarray(self.links[(a, b)].transpose(1, 0, 3, 2))
+
+    def linked(self, a: str, b: str) -> bool:
+        return (a, b) in self.links
+
+    def transition(self, source: str, k_s: float, u_s: float, destination: str, u_d: float, *,
+                   k_d: float | None = None, l_max: int = L_MAX, du: float = DU_PER_FRAME,
+                   lam: float = LATENCY_WEIGHT, entry: int | None = None) -> Transition:
+        """The least E_S + lam E_L switch from (k_s, u_s) in ``source`` to the target u_d (and
+        phase k_d, default: any for a cyclic destination, ``entry`` for a clip) in
+        ``destination``."""
+        t0 = time.perf_counter()
+        if not self.linked(source, destination):
+            raise InputError(f"no link from space {source!r} to {destination!r}")
+        S, D = self.spaces[source], self.spaces[destination]
+        table = self.links[(source, destination)]
+        # Forward trellis: depth a, weight offset j (|j| <= a), frames advance at the blend's rate.
+        fa, fj = _trellis(l_max)
+        fu = np.clip(u_s + fj * du, 0.0, S.u_max)
+        rate_s = S.samples / S.duration(u_s)
+        fk = k_s + fa * rate_s
+        if not S.cyclic:
+            keep = fk <= S.samples - 1
+            fa, fj, fu, fk = fa[keep], fj[keep], fu[keep], fk[keep]
+        # Backward trellis from the target. With a free phase (cyclic destination, k_d None)
+        # every sample is a target, so the landing poses are all phases at weight offsets j,
+        # reached at best with depth b = |j| (deeper nodes land on the same poses, later).
+        rate_d = D.samples / D.duration(u_d)
+        if D.cyclic and k_d is None:
+            j = np.arange(-l_max, l_max + 1, dtype=float)
+            ba_flat = np.tile(np.abs(j), D.samples)
+            bu_flat = np.clip(u_d + np.tile(j, D.samples) * du, 0.0, D.u_max)
+            bk_flat = np.repeat(np.arange(D.samples, dtype=float), len(j))
+        else:
+            target = float(k_d) if k_d is not None else float(min(l_max, D.samples - 1) if entry is None else entry)
+            ba_flat, bj = _trellis(l_max)
+            bu_flat = np.clip(u_d + bj * du, 0.0, D.u_max)
+            bk_flat = target - ba_flat * rate_d
+            if not D.cyclic:
+                ok = bk_flat >= 0
+                ba_flat, bu_flat, bk_flat = ba_flat[ok], bu_flat[ok], bk_flat[ok]
+        # E_S of every pair: sum over the two weights' non-zero motions (bilinear).
+        wi, ii = _chain_weights(S, fu)  # (F, 2) weights and motion indices
+        wj, jj = _chain_weights(D, bu_flat)  # (B, 2)
+        ks = np.rint(fk).astype(int) % S.samples
+        kd = np.rint(bk_flat).astype(int) % D.samples
+        es = np.zeros((len(fu), len(bu_flat)))
+        for x in range(2):
+            for y in range(2):
+                es += (wi[:, x, None] * wj[None, :, y]) * table[ii[:, x, None], jj[None, :, y], ks[:, None], kd[None, :]]
+        cost = es + lam * (fa[:, None] + ba_flat[None, :])
+        f, b = np.unravel_index(int(np.argmin(cost)), cost.shape)
+        a_f, a_b = int(fa[f]), int(ba_flat[b])
+        # The frames the transition plays: weights move linearly along the trellis paths.
+        forward = [(k_s + n * rate_s, u_s + (fu[f] - u_s) * n / max(a_f, 1)) for n in range(a_f + 1)]
+        backward = [(bk_flat[b] + n * rate_d, bu_flat[b] + (u_d - bu_flat[b]) * n / max(a_b, 1)) for n in range(a_b + 1)]
+        if D.cyclic:
+            backward = [(k % D.samples, u) for k, u in backward]
+        return Transition(source, destination, forward, backward, float(cost[f, b]), float(es[f, b]), a_f + a_b,
+                          time.perf_counter() - t0)
+
+
+def _trellis(l_max: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes (depth a, weight offset j) with |j| <= a <= l_max."""
+    a = np.concatenate([np.full(2 * d + 1, d) for d in range(l_max + 1)])
+    j = np.concatenate([np.arange(-d, d + 1) for d in range(l_max + 1)])
+    return a.astype(float), j.astype(float)
+
+
+def _chain_weights(space: Space, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per weight u the two motions it blends and their weights: ``(M, 2)`` each."""
+    if space.n == 1:
+        return np.stack([np.ones(len(u)), np.zeros(len(u))], 1), np.zeros((len(u), 2), int)
+    i = np.minimum(np.floor(u).astype(int), space.n - 2)
+    a = u - i
+    return np.stack([1 - a, a], 1), np.stack([i, i + 1], 1)

@@ -1,0 +1,189 @@
+"""``surfanim play DB --script S -o OUT``: a scripted interactive run, stored and rendered.
+
+A script is JSON: ``{"seconds": 16, "commands": [{"t": 1.0, "speed": 1.3}, {"t": 7, "direction": 25},
+{"t": 11, "jump": {"length": 0.8}}, {"t": 14, "stop": true}]}`` (or just the list of commands,
+then ``seconds`` is 3 s past the last command). The output folder (assembled beside ``OUT`` and
+renamed into place, like ``synthesize``) holds ``store/`` with the sequence, ``NAME.glb``,
+``animation.mp4``, ``parameters.png`` (requested and achieved speed, direction, height over
+time) and ``report.json`` (transitions with their costs and query times, messages).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from surfanim.errors import InputError
+
+#: The demo's script: stand -> walk -> speed up -> turn left -> jump -> stop.
+DEMO_SCRIPT = {"seconds": 17.0, "commands": [
+    {"t": 1.0, "speed": 1.3}, {"t": 4.0, "speed": 2.2}, {"t": 7.0, "speed": 1.3, "direction": 25.0},
+    {"t": 10.0, "direction": 0.0}, {"t": 11.5, "jump": {"length": 0.8}}, {"t": 14.5, "stop": True}]}
+
+
+def read_script(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        script = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: cannot read the script ({exc})") from None
+    return check_script(script, str(path))
+
+
+def check_script(script, where: str = "script") -> dict:
+    if isinstance(script, list):
+        script = {"commands": script}
+    if not isinstance(script, dict) or not isinstance(script.get("commands"), list):
+        raise InputError(f"{where}: expected {{\"commands\": [{{\"t\": seconds, ...}}, ...]}} or a list of commands")
+    for i, c in enumerate(script["commands"]):
+        if not isinstance(c, dict):
+            raise InputError(f"{where}: command {i} is not an object: {c!r}")
+        try:
+            t = float(c.get("t", 0.0))
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: command {i} has a non-numeric time t={c.get('t')!r}") from None
+        if not (np.isfinite(t) and t >= 0):
+            raise InputError(f"{where}: command {i} has time t={c.get('t')!r}; times are seconds >= 0")
+    last = max([float(c.get("t", 0.0)) for c in script["commands"]], default=0.0)
+    seconds = script.get("seconds", last + 3.0)
+    try:
+        seconds = float(seconds)
+    except (TypeError, ValueError):
+        seconds = float("nan")
+    if not (np.isfinite(seconds) and 0 < seconds <= 3600):
+        raise InputError(f"{where}: seconds must be a duration in (0, 3600], got {script.get('seconds')!r}")
+    return {"seconds": seconds, "commands": script["commands"]}
+
+
+def achieved_parameters(vertices: np.ndarray, fps: float, window_s: float = 1.0) -> dict:
+    """Per frame: speed (m/s) and direction (deg/s) of the root over a centred window, and
+    the centroid height (m) - measured on the output meshes themselves."""
+    from surfanim.parametric.motion import headings
+
+    cen = vertices.mean(1)
+    heading = np.degrees(headings(vertices, vertices[0]))
+    n = len(vertices)
+    h = max(1, int(round(window_s * fps / 2)))
+    lo, hi = np.clip(np.arange(n) - h, 0, n - 1), np.clip(np.arange(n) + h, 0, n - 1)
+    span = np.maximum(hi - lo, 1) / fps
+    speed = np.linalg.norm(cen[hi][:, [0, 2]] - cen[lo][:, [0, 2]], axis=1) / span
+    direction = (heading[hi] - heading[lo]) / span
+    return {"speed": speed, "direction": direction, "height": cen[:, 1] - cen[0, 1]}
+
+
+def play_script(store, script: dict, out: str | Path, *, layout: dict | None = None, name: str = "play",
+                video: bool = True, width: int = 640, height: int = 480, replace: bool = False, bar=None,
+                log=print) -> dict:
+    from surfanim.data.sequence import MeshSequence
+    from surfanim.data.store import Store
+    from surfanim.parametric.build import build_parametric_graph
+    from surfanim.parametric.controller import Controller, run_script
+    from surfanim.synthesis.run import _json_default, check_output
+
+    if bar is None:
+        from surfanim.progress import bar
+    out = Path(out)
+    check_output(out, replace)
+    script = check_script(script)
+    timings = {}
+    t = time.perf_counter()
+    sequences = {n: store.load_sequence(n) for n in store.sequence_names}
+    graph, roles = build_parametric_graph(sequences, layout, bar=bar, log=log)
+    timings["build"] = time.perf_counter() - t
+    fps = float(next(iter(graph.spaces.values())).fps)
+    controller = Controller(graph, roles, fps=fps)
+    t = time.perf_counter()
+    with bar(None, "controller", unit="frame") as step:
+        run = run_script(controller, script["commands"], script["seconds"], progress=step)
+    timings["controller"] = time.perf_counter() - t
+    faces = sequences[graph.spaces[roles.idle].spec.sources[0]].faces
+    first = sequences[graph.spaces[roles.idle].spec.sources[0]]
+    seq = MeshSequence(name, run["vertices"], faces, fps=fps, uv=first.uv, uv_faces=first.uv_faces, texture=first.texture,
+                       metadata={"source": "surfanim play", "script": script})
+    achieved = achieved_parameters(run["vertices"], fps)
+    ticks = np.array([s["tick_ms"] for s in run["status"][1:]])
+    report = {
+        "script": script,
+        "frames": len(run["vertices"]), "fps": fps,
+        "spaces": {n: {"sources": sp.spec.sources, "parameter": sp.spec.parameter,
+                       "range": sp.map.range if sp.map else None, "samples": sp.samples} for n, sp in graph.spaces.items()},
+        "links": sorted({tuple(sorted(k)) for k in graph.links}),
+        "transitions": controller.transitions,
+        "messages": controller.messages,
+        "tick_ms": {"mean": float(ticks.mean()) if len(ticks) else 0.0, "max": float(ticks.max()) if len(ticks) else 0.0},
+        "timings": timings,
+    }
+    for m in controller.messages:
+        log(f"note: t={m['time_s']:.2f} s: {m['message']}")
+    staging = out.parent / f".{out.name}.partial-{int(time.time() * 1e6)}"
+    try:
+        staging.mkdir(parents=True)
+        Store.create(staging / "store").write_sequences([seq])
+        from surfanim.io.export import export_sequence
+
+        export_sequence(seq, staging / f"{name}.glb")
+        try:
+            plot_parameters(run["requested"], run["status"], achieved, fps, staging / "parameters.png")
+        except ImportError:
+            log("note: install surfanim[plot] for parameters.png")
+        if video:
+            from surfanim.render.video import render_sequence
+
+            t = time.perf_counter()
+            with bar(seq.n_frames, "render") as step:
+                render_sequence(seq, staging / "animation.mp4", width=width, height=height, progress=step)
+            timings["render"] = time.perf_counter() - t
+        report["outputs"] = sorted(p.name for p in staging.iterdir())
+        (staging / "report.json").write_text(json.dumps(report, indent=1, default=_json_default))
+        if out.exists():
+            shutil.rmtree(out) if out.is_dir() else out.unlink()
+        staging.rename(out)
+    finally:
+        if staging.exists():
+            shutil.rmtree(staging, ignore_errors=True)
+    return report
+
+
+def plot_parameters(requested: list, status: list, achieved: dict, fps: float, out: Path) -> None:
+    """Requested against achieved speed, direction and centroid height, with the active space."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.arange(len(status)) / fps
+    fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    ax[0].plot(t, [r["speed"] for r in requested], "k--", label="requested")
+    ax[0].plot(t, achieved["speed"], "C0", label="achieved (root, 1 s window)")
+    ax[0].set_ylabel("speed (m/s)")
+    ax[1].plot(t, [r["direction"] for r in requested], "k--")
+    ax[1].plot(t, achieved["direction"], "C1")
+    ax[1].set_ylabel("direction (deg/s)")
+    jump = [r["jump"] for r in requested]
+    ax[2].plot(t, achieved["height"], "C2", label="centroid height above start")
+    for i, j in enumerate(jump):
+        if j is not None and (i == 0 or jump[i - 1] != j):
+            ax[2].axvline(t[i], color="k", ls=":")
+            ax[2].text(t[i], 0.02, " jump " + ", ".join(f"{k} {v:.2f}" for k, v in j.items() if k != "space"), fontsize=8)
+    ax[2].set_ylabel("height (m)")
+    ax[2].set_xlabel("time (s)")
+    # Shade the active space.
+    nodes = [s["node"] for s in status]
+    names = list(dict.fromkeys(nodes))
+    for a in ax:
+        start = 0
+        for i in range(1, len(nodes) + 1):
+            if i == len(nodes) or nodes[i] != nodes[start]:
+                a.axvspan(t[start], t[min(i, len(t) - 1)], color=f"C{names.index(nodes[start]) % 10}", alpha=0.08, lw=0)
+                start = i
+    handles = [plt.Rectangle((0, 0), 1, 1, color=f"C{i % 10}", alpha=0.25) for i in range(len(names))]
+    ax[0].legend(loc="upper right", fontsize=8)
+    ax[1].legend(handles, names, loc="upper right", fontsize=8, title="space")
+    fig.suptitle("Scripted run: requested vs achieved parameters")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,317 @@
+"""Parametric motion spaces (chapter Eq. 16.14, Casas et al. 2012, 2013).
+
+A space holds N >= 1 related motions ordered along one high-level parameter (walks from slow
+to fast, turns from right to left, jumps from short to long): each resampled to K samples of
+one cycle (locomotion) or of the whole clip (a jump), in local coordinates, time-warped onto
+the first so that corresponding poses coincide. Its weight space is the chain u in [0, N - 1]:
+u = i + a blends motions i and i + 1 with weights (1 - a, a). Blending is the chapter's hybrid
+real-time scheme: non-linear blends (``surfanim.blend.nonlinear``) precomputed per sample at
+``hybrid`` evenly spaced weights of every neighbouring pair, linearly interpolated at run time
+(in weight and in time), so a pose costs a few vertex lerps.
+
+High-level parameters are measured on the blended motion itself, from its root steps and
+centroid heights (both linear in the hybrid samples, so the measurement is exact for what the
+controller plays): ``speed`` (m/s over a cycle), ``direction`` (heading change, deg/s), jump
+``length`` (m) and ``height`` (m, peak centroid rise). The map u -> p is sampled densely; its
+inverse is the piecewise-linear interpolation of the samples (Ahmed et al. 2001), clamped to
+the sampled range with a flag saying so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from surfanim.errors import InputError
+
+PARAMETERS = ("speed", "direction", "length", "height")
+
+
+@dataclass
+class SpaceSpec:
+    """What a space is made of: its motions in parameter order, the parameter, cyclic or not."""
+
+    name: str
+    sources: list[str]
+    parameter: str | None = None  # one of PARAMETERS; None for a single motion (stand)
+    cyclic: bool = True
+
+    def __post_init__(self):
+        if not self.sources:
+            raise InputError(f"space {self.name!r}: no source sequences")
+        if self.parameter is not None and self.parameter not in PARAMETERS:
+            raise InputError(f"space {self.name!r}: unknown parameter {self.parameter!r} (known: {', '.join(PARAMETERS)})")
+        if len(self.sources) > 1 and self.parameter is None:
+            raise InputError(f"space {self.name!r}: {len(self.sources)} motions need a parameter to order them by")
+
+
+@dataclass
+class ParameterMap:
+    """Samples of u -> p and their piecewise-linear inverse."""
+
+    u: np.ndarray
+    p: np.ndarray
+
+    @property
+    def range(self) -> tuple[float, float]:
+        return float(self.p.min()), float(self.p.max())
+
+    def inverse(self, value: float, near: float | None = None) -> tuple[float, bool]:
+        """(u, clamped): the weight whose blend has parameter ``value``; where several do
+        (a non-monotone map), the one nearest ``near``. Outside the sampled range the nearest
+        end, with clamped True."""
+        lo, hi = self.range
+        clamped = not lo - 1e-9 <= value <= hi + 1e-9
+        value = float(np.clip(value, lo, hi))
+        p0, p1 = self.p[:-1], self.p[1:]
+        inside = (np.minimum(p0, p1) <= value + 1e-12) & (value - 1e-12 <= np.maximum(p0, p1))
+        seg = np.flatnonzero(inside)
+        den = np.where(p1[seg] != p0[seg], p1[seg] - p0[seg], 1.0)
+        a = np.clip((value - p0[seg]) / den, 0.0, 1.0)
+        cand = self.u[seg] + a * (self.u[seg + 1] - self.u[seg])
+        if near is None:
+            return float(cand[0]), clamped
+        return float(cand[np.argmin(np.abs(cand - near))]), clamped
+
+
+@dataclass
+class Space:
+    spec: SpaceSpec
+    fps: float
+    poses: np.ndarray  # (N, K, V, 3) float32 local poses, time-warped onto the first motion
+    steps: np.ndarray  # (N, K, 3) root steps (dx, dz local; dheading) from sample k to k + 1
+    heights: np.ndarray  # (N, K) centroid height
+    frames: np.ndarray  # (N,) frames of one cycle / of the clip in each source
+    mids: np.ndarray  # (N - 1, S - 2, K, V, 3) float32 non-linear blends at interior weights
+    map: ParameterMap | None = None
+    velocities: np.ndarray | None = field(default=None, repr=False)  # (N, K, V, 3) per-frame local vertex velocity
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def n(self) -> int:
+        return len(self.poses)
+
+    @property
+    def samples(self) -> int:
+        return self.poses.shape[1]
+
+    @property
+    def cyclic(self) -> bool:
+        return self.spec.cyclic
+
+    @property
+    def u_max(self) -> float:
+        return float(self.n - 1)
+
+    def alphas(self) -> np.ndarray:
+        return np.linspace(0.0, 1.0, self.mids.shape[1] + 2)
+
+    def pair(self, u: float) -> tuple[int, float]:
+        """(i, a): u blends motions i and i + 1 with weights (1 - a, a)."""
+        if self.n == 1:
+            return 0, 0.0
+        u = float(np.clip(u, 0.0, self.u_max))
+        i = min(int(u), self.n - 2)
+        return i, u - i
+
+    def weights(self, u: float) -> np.ndarray:
+        w = np.zeros(self.n)
+        i, a = self.pair(u)
+        w[i] += 1 - a
+        if self.n > 1:
+            w[i + 1] += a
+        return w
+
+    def duration(self, u: float) -> float:
+        """Frames of one cycle (or of the clip) of the blend: timing follows the weights."""
+        return float(self.weights(u) @ self.frames)
+
+    def _sample(self, k: int, i: int, a: float) -> np.ndarray:
+        """Hybrid blend of motions i, i + 1 at sample k (integer)."""
+        if self.n == 1:
+            return self.poses[0, k]
+        al = self.alphas()
+        j = min(int(a * (len(al) - 1)), len(al) - 2)
+        t = (a - al[j]) / (al[j + 1] - al[j])
+        lo = self.poses[i, k] if j == 0 else self.mids[i, j - 1, k]
+        hi = self.poses[i + 1, k] if j == len(al) - 2 else self.mids[i, j, k]
+        return (1 - t) * lo + t * hi
+
+    def _time(self, k: float) -> tuple[int, int, float]:
+        K = self.samples
+        if self.cyclic:
+            k = k % K
+            k0 = int(k)
+            return k0, (k0 + 1) % K, k - k0
+        k = float(np.clip(k, 0.0, K - 1))
+        k0 = min(int(k), K - 2) if K > 1 else 0
+        return k0, min(k0 + 1, K - 1), k - k0
+
+    def pose(self, k: float, u: float) -> np.ndarray:
+        """Local pose ``(V, 3)`` at fractional sample k and weight u."""
+        i, a = self.pair(u)
+        k0, k1, b = self._time(k)
+        p = self._sample(k0, i, a)
+        if b > 1e-6:
+            p = (1 - b) * p + b * self._sample(k1, i, a)
+        return p.astype(np.float32, copy=False)
+
+    def step(self, k: float, u: float) -> np.ndarray:
+        """Root step (dx, dz, dheading) per sample at fractional sample k and weight u."""
+        w = self.weights(u)
+        k0, k1, b = self._time(k)
+        return w @ ((1 - b) * self.steps[:, k0] + b * self.steps[:, k1])
+
+    # -- parameters -------------------------------------------------------------------------
+
+    def measure(self, u: float) -> dict:
+        """High-level parameters of the blend at u, measured on its root and centroid."""
+        w = self.weights(u)
+        steps = w @ self.steps.transpose(1, 0, 2)  # (K, 3)
+        heading = np.concatenate([[0.0], np.cumsum(steps[:, 2])])
+        c, s = np.cos(heading[:-1]), np.sin(heading[:-1])
+        world = np.stack([c * steps[:, 0] + s * steps[:, 1], -s * steps[:, 0] + c * steps[:, 1]], 1)
+        metres = float(np.linalg.norm(world.sum(0)))
+        seconds = self.duration(u) / self.fps
+        heights = self._heights(u)
+        return {
+            "speed": metres / seconds if self.cyclic else float("nan"),
+            "direction": float(np.degrees(heading[-1]) / seconds) if self.cyclic else float("nan"),
+            "length": metres,
+            "height": float(heights.max() - heights[0]),
+        }
+
+    def _heights(self, u: float) -> np.ndarray:
+        """Centroid height per sample of the hybrid blend (the lerp of its samples' heights)."""
+        i, a = self.pair(u)
+        if self.n == 1:
+            return self.heights[0]
+        al = self.alphas()
+        j = min(int(a * (len(al) - 1)), len(al) - 2)
+        t = (a - al[j]) / (al[j + 1] - al[j])
+        lo = self.heights[i] if j == 0 else self.mids[i, j - 1][..., 1].mean(-1)
+        hi = self.heights[i + 1] if j == len(al) - 2 else self.mids[i, j][..., 1].mean(-1)
+        return (1 - t) * lo + t * hi
+
+    def parameter_map(self, per_pair: int = 16) -> ParameterMap | None:
+        if self.spec.parameter is None:
+            return None
+        u = np.linspace(0.0, self.u_max, per_pair * (self.n - 1) + 1)
+        p = np.array([self.measure(x)[self.spec.parameter] for x in u])
+        return ParameterMap(u, p)
+
+
+def build_space(spec: SpaceSpec, sequences: dict, canonical: np.ndarray, faces: np.ndarray, *,
+                samples: int | None = None, hybrid: int = 3, progress=None) -> Space:
+    """Build a space from ``sequences`` (name -> MeshSequence, 4D video, one connectivity).
+
+    samples : K (default: the first motion's frames per cycle, or clip frames); hybrid : the
+    number of weights sampled per neighbouring pair, ends included (>= 2; 2 is a linear blend).
+    """
+    from surfanim.blend.nonlinear import NonlinearBlender
+    from surfanim.blend.timewarp import time_warp
+    from surfanim.parametric.motion import find_cycle, interp_frames, local_poses, resample, root_motion
+
+    if hybrid < 2:
+        raise InputError("hybrid must be at least 2 weights per pair (the two motions themselves)")
+    seqs = []
+    for name in spec.sources:
+        if name not in sequences:
+            raise InputError(f"space {spec.name!r}: no sequence {name!r} in the database")
+        seq = sequences[name]
+        if not seq.consistent_topology:
+            raise InputError(f"space {spec.name!r}: {name!r} has no vertex correspondence (3D video); parametric "
+                             "blending needs 4D video")
+        if seq.n_vertices != len(canonical):
+            raise InputError(f"space {spec.name!r}: {name!r} has {seq.n_vertices} vertices, the others {len(canonical)}: "
+                             "motions without correspondence cannot be blended")
+        seqs.append(seq)
+    fps = float(seqs[0].fps)
+    periods, starts, locals_ = [], [], []
+    for seq in seqs:
+        ground, heading = root_motion(seq.vertices, canonical)
+        local = local_poses(seq.vertices, ground, heading)
+        locals_.append(local)
+        if spec.cyclic:
+            try:
+                periods.append(find_cycle(local, fps))
+            except ValueError as exc:
+                raise InputError(f"space {spec.name!r}: {seq.name}: {exc}") from None
+        else:
+            periods.append(float(seq.n_frames - 1))
+    if samples is None:
+        samples = max(8, int(round(periods[0])))
+    # Cycles start at the pose that best matches the first motion's first frame, so that
+    # phases agree before the warp refines them.
+    for i, local in enumerate(locals_):
+        if not spec.cyclic or i == 0:
+            starts.append(0.0)
+            continue
+        span = min(int(np.ceil(periods[i])), len(local) - int(np.ceil(periods[i])) - 1)
+        d = pose_rms(locals_[0][0], local[: max(span, 1)])
+        starts.append(float(np.argmin(d)))
+    raw = []
+    for i, seq in enumerate(seqs):
+        raw.append(resample(seq.vertices, canonical, samples, start=starts[i],
+                            period=periods[i] if spec.cyclic else None))
+    # Time-warp every motion onto the first (over the K samples), then re-sample at the warp.
+    warps = time_warp([r[0] for r in raw], reference=0, samples=samples) if len(raw) > 1 else np.arange(samples)[None].astype(float)
+    poses = np.empty((len(raw), samples) + raw[0][0].shape[1:], np.float32)
+    steps = np.empty((len(raw), samples, 3))
+    heights = np.empty((len(raw), samples))
+    for i, (local, st, h) in enumerate(raw):
+        t = warps[i]
+        poses[i] = interp_frames(local, t)
+        # Steps per warped sample: the root's motion between warped samples (a cycle's steps sum to the same total).
+        cum = np.concatenate([np.zeros((1, 3)), np.cumsum(st, 0)])
+        t_next = np.append(t[1:], samples if spec.cyclic else t[-1])
+        steps[i] = interp_frames(cum, t_next) - interp_frames(cum, t)
+        heights[i] = interp_frames(h, t)
+    n_pairs = len(raw) - 1
+    mids = np.zeros((max(n_pairs, 0), hybrid - 2, samples) + poses.shape[2:], np.float32)
+    if n_pairs and hybrid > 2:
+        blender = NonlinearBlender(canonical_local(canonical), faces)
+        alphas = np.linspace(0.0, 1.0, hybrid)[1:-1]
+        total, done = n_pairs * samples, 0
+        for k in range(samples):
+            q, s = blender.decompose(poses[:, k])
+            for i in range(n_pairs):
+                for j, a in enumerate(alphas):
+                    w = np.zeros(len(raw))
+                    w[i], w[i + 1] = 1 - a, a
+                    mids[i, j, k] = blender.blend_decomposed(q, s, w, (w[:, None, None] * poses[:, k]).sum(0))
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+    space = Space(spec, fps, poses, steps, heights, np.asarray(periods), mids)
+    space.velocities = local_velocities(space)
+    space.map = space.parameter_map()
+    return space
+
+
+def canonical_local(canonical: np.ndarray) -> np.ndarray:
+    """The canonical pose with its root removed (the blender's reference)."""
+    from surfanim.parametric.motion import local_poses, root_motion
+
+    g, h = root_motion(canonical[None], canonical)
+    return local_poses(canonical[None], g, h)[0]
+
+
+def pose_rms(a: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """RMS vertex distance of pose ``a (V, 3)`` to each of ``frames (F, V, 3)``."""
+    return np.sqrt(((frames - a[None]) ** 2).sum(-1).mean(-1))
+
+
+def local_velocities(space: Space) -> np.ndarray:
+    """Per-frame vertex velocity of each motion's samples (metres per frame, local frame)."""
+    p = space.poses
+    if space.cyclic:
+        nxt = np.roll(p, -1, axis=1)
+    else:
+        nxt = np.concatenate([p[:, 1:], p[:, -1:]], axis=1)
+    per_sample = space.frames[:, None, None, None] / space.samples  # frames per sample
+    return ((nxt - p) / per_sample).astype(np.float32)

@@ -1,0 +1,215 @@
+"""Parametric spaces, the 4D Parametric Motion Graph's run-time transitions and the controller,
+against the studio's ground truth and brute-force references."""
+
+import json
+
+import numpy as np
+import pytest
+
+from surfanim.parametric.build import build_parametric_graph
+from surfanim.parametric.controller import Controller, run_script
+from surfanim.parametric.graph import _chain_weights, _trellis
+from surfanim.parametric.motion import find_cycle, headings, local_poses, root_motion
+
+MOTIONS = ["stand", "walk_slow", "walk", "jog", "walk_turn_left", "walk_turn_right", "jump_short", "jump_long"]
+
+
+@pytest.fixture(scope="module")
+def studio():
+    from surfanim.studio import build_studio
+
+    db = build_studio(n_vertices=2000, motions=MOTIONS)
+    return {s.name: s for s in db}
+
+
+@pytest.fixture(scope="module")
+def pgraph(studio):
+    layout = {
+        "spaces": {"stand": {"sources": ["stand"]},
+                   "locomotion": {"sources": ["walk_slow", "walk", "jog"], "parameter": "speed"},
+                   "turn": {"sources": ["walk_turn_right", "walk", "walk_turn_left"], "parameter": "direction"},
+                   "jump_length": {"sources": ["jump_short", "jump_long"], "parameter": "length", "cyclic": False}},
+        "links": [["stand", "locomotion"], ["locomotion", "turn"], ["locomotion", "jump_length"], ["stand", "jump_length"]],
+        "roles": {"idle": "stand", "locomotion": "locomotion", "turn": "turn", "jump_length": "jump_length"},
+    }
+    return build_parametric_graph(studio, layout, log=None)
+
+
+def truth(seq):
+    return seq.metadata["ground_truth"]
+
+
+@pytest.mark.parametrize("name", ["walk", "jog", "walk_turn_left"])
+def test_cycle_and_heading_match_the_studio(studio, name):
+    seq = studio[name]
+    ground, heading = root_motion(seq.vertices, studio["stand"].vertices[0])
+    period = find_cycle(local_poses(seq.vertices, ground, heading), seq.fps)
+    assert abs(period - truth(seq)["cycle_frames"]) < 0.3
+    rate = np.degrees(heading[-1] - heading[0]) / ((seq.n_frames - 1) / seq.fps)
+    assert abs(rate - truth(seq)["turn_rate_deg_s"]) < 1.5
+
+
+def test_heading_is_rotation_covariant(studio):
+    from surfanim.data.geometry import rotation_y
+
+    v = studio["walk"].vertices
+    canon = studio["stand"].vertices[0]
+    turned = (v.astype(np.float64) @ rotation_y(0.7).T).astype(np.float32)
+    np.testing.assert_allclose(headings(turned, canon) - headings(v, canon), 0.7, atol=1e-4)
+
+
+def test_source_parameters_match_ground_truth(studio, pgraph):
+    graph, _ = pgraph
+    checks = [("locomotion", "speed", ["walk_slow", "walk", "jog"], "speed"),
+              ("turn", "direction", ["walk_turn_right", "walk", "walk_turn_left"], "turn_rate_deg_s"),
+              ("jump_length", "length", ["jump_short", "jump_long"], "jump_length")]
+    for space, parameter, names, key in checks:
+        sp = graph.spaces[space]
+        want = np.array([truth(studio[n])[key] for n in names])
+        got = np.array([sp.measure(u)[parameter] for u in range(sp.n)])
+        span = want.max() - want.min()
+        assert np.abs(got - want).max() <= 0.02 * span, (space, got, want)
+
+
+def test_inverse_map_round_trip_and_clamping(pgraph):
+    graph, _ = pgraph
+    rng = np.random.default_rng(0)
+    for name in ("locomotion", "turn", "jump_length"):
+        sp = graph.spaces[name]
+        lo, hi = sp.map.range
+        for p in rng.uniform(lo, hi, 12):
+            u, clamped = sp.map.inverse(p)
+            assert not clamped
+            assert abs(sp.measure(u)[sp.spec.parameter] - p) <= 0.02 * (hi - lo)
+        u, clamped = sp.map.inverse(hi + 10)
+        assert clamped and abs(u - sp.u_max) < 1e-6 or abs(u) < 1e-6
+
+
+def test_dissimilarity_table_matches_direct_distances(pgraph):
+    graph, _ = pgraph
+    a, b = graph.spaces["locomotion"], graph.spaces["turn"]
+    table = graph.links[("locomotion", "turn")]
+    i, j, k, kk = 2, 0, 5, 11
+    shape = np.sqrt(((a.poses[i, k] - b.poses[j, kk]) ** 2).sum(1).mean())
+    motion = np.sqrt(((a.velocities[i, k] - b.velocities[j, kk]) ** 2).sum(1).mean())
+    assert table[i, j, k, kk] == pytest.approx(shape + 5.0 * motion, rel=1e-4)
+    np.testing.assert_allclose(graph.links[("turn", "locomotion")][j, i, kk, k], table[i, j, k, kk], rtol=1e-6)
+
+
+def brute_force_transition(graph, src, k_s, u_s, dst, u_d, l_max, du, lam):
+    """Every (forward, backward) trellis node pair, one at a time."""
+    S, D = graph.spaces[src], graph.spaces[dst]
+    table = graph.links[(src, dst)]
+    best = np.inf
+    rate_s = S.samples / S.duration(u_s)
+    for a in range(l_max + 1):
+        for jf in range(-a, a + 1):
+            uf = float(np.clip(u_s + jf * du, 0, S.u_max))
+            kf = int(np.rint(k_s + a * rate_s)) % S.samples
+            wf, idf = _chain_weights(S, np.array([uf]))
+            for kd in range(D.samples):
+                for b in range(l_max + 1):
+                    for jb in range(-b, b + 1):
+                        ub = float(np.clip(u_d + jb * du, 0, D.u_max))
+                        wb, idb = _chain_weights(D, np.array([ub]))
+                        es = sum(wf[0, x] * wb[0, y] * table[idf[0, x], idb[0, y], kf, kd] for x in range(2) for y in range(2))
+                        best = min(best, es + lam * (a + b))
+    return best
+
+
+def test_transition_query_is_the_trellis_optimum(pgraph):
+    graph, _ = pgraph
+    for k_s, u_s, u_d in [(3.0, 0.4, 1.2), (17.5, 2.0, 0.5)]:
+        tr = graph.transition("locomotion", k_s, u_s, "turn", u_d, l_max=3, du=0.2, lam=0.01)
+        assert tr.cost == pytest.approx(brute_force_transition(graph, "locomotion", k_s, u_s, "turn", u_d, 3, 0.2, 0.01), rel=1e-6)
+        assert tr.latency == len(tr.forward) - 1 + len(tr.backward) - 1
+    a, j = _trellis(3)
+    assert len(a) == 16 and (np.abs(j) <= a).all()
+
+
+SCRIPT = [{"t": 0.5, "speed": 1.3}, {"t": 3.0, "speed": 2.0}, {"t": 5.5, "speed": 1.3, "direction": 25},
+          {"t": 8.0, "direction": 0}, {"t": 9.0, "jump": {"length": 0.8}}, {"t": 11.5, "stop": True},
+          {"t": 12.0, "fly": 1}, {"t": 12.1, "speed": 9.0}, {"t": 12.2, "stop": True}]
+
+
+def test_scripted_run_follows_commands_smoothly(pgraph):
+    graph, roles = pgraph
+    c = Controller(graph, roles)
+    run = run_script(c, SCRIPT, 14.0)
+    again = run_script(Controller(graph, roles), SCRIPT, 14.0)
+    np.testing.assert_array_equal(run["vertices"], again["vertices"])  # deterministic
+    from surfanim.parametric.run import achieved_parameters
+
+    ach = achieved_parameters(run["vertices"], 25.0)
+    fr = lambda t: int(t * 25)  # noqa: E731
+    assert abs(ach["speed"][fr(2.5)] - 1.3) < 0.1
+    assert abs(ach["speed"][fr(5.0)] - 2.0) < 0.15
+    assert ach["direction"][fr(7.5)] > 15  # turning left
+    nodes = [s["node"] for s in run["status"]]
+    assert "jump_length" in nodes[fr(9.0):fr(11.5)]
+    jump = slice(nodes.index("jump_length"), len(nodes) - nodes[::-1].index("jump_length"))
+    assert ach["height"][jump].max() > 0.1
+    assert nodes[-1] == "stand"
+    texts = " ".join(m["message"] for m in c.messages)
+    assert "unknown command 'fly'" in texts and "outside locomotion's range" in texts
+    # No pops: around each switch of space the centroid's velocity changes no more than twice
+    # as much per frame as it does within the motions themselves (their 99th percentile).
+    cen = run["vertices"].mean(1)
+    acc = np.linalg.norm(np.diff(cen, 2, axis=0), axis=1)
+    switches = [f for f in range(1, len(nodes)) if nodes[f] != nodes[f - 1]]
+    near = np.zeros(len(acc), bool)
+    for f in switches:
+        near[max(f - 4, 0):f + 4] = True
+    assert len(switches) >= 5
+    assert acc[near].max() <= 2.0 * np.percentile(acc[~near], 99)
+
+
+def test_bad_commands_keep_the_character_running(pgraph):
+    graph, roles = pgraph
+    c = Controller(graph, roles)
+    for bad in [{"speed": "fast"}, {"jump": {"length": 1, "height": 1}}, {"jump": 3}, "walk", {}]:
+        c.command(bad)
+    assert len(c.messages) == 5
+    mesh, status = c.tick(1.0)
+    assert np.isfinite(mesh).all() and status["node"] == "stand"
+
+
+def test_spaces_without_correspondence_are_refused(studio):
+    from surfanim.data.sequence import MeshSequence
+    from surfanim.errors import InputError
+
+    other = MeshSequence("blob", studio["walk"].vertices[:, :1500], np.array([[0, 1, 2]], np.int32), fps=25.0)
+    seqs = dict(studio, blob=other)
+    layout = {"spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk", "blob"], "parameter": "speed"}},
+              "links": [["stand", "locomotion"]]}
+    with pytest.raises(InputError, match="no correspondence|cannot be blended"):
+        build_parametric_graph(seqs, layout)
+
+
+def test_play_cli_writes_the_run_and_rejects_bad_scripts(studio, tmp_path, capsys):
+    from surfanim.cli import main
+    from surfanim.data.store import Store
+
+    store = Store.create(tmp_path / "db")
+    store.write_sequences([studio[n] for n in ["stand", "walk_slow", "walk", "jump_short", "jump_long"]])
+    script = tmp_path / "run.json"
+    script.write_text(json.dumps({"seconds": 6, "commands": [{"t": 0.5, "speed": 1.0}, {"t": 3, "jump": {"length": 0.7}},
+                                                             {"t": 4.5, "stop": True}, {"t": 5, "moonwalk": True}]}))
+    out = tmp_path / "run"
+    assert main(["play", str(store.path), "--script", str(script), "-o", str(out), "--width", "160", "--height", "120",
+                 "--quiet"]) == 0
+    assert "transitions" in capsys.readouterr().out
+    report = json.loads((out / "report.json").read_text())
+    assert {"play.glb", "animation.mp4", "parameters.png", "store", "report.json"} <= {p.name for p in out.iterdir()}
+    assert report["frames"] == 150 and len(report["transitions"]) >= 3
+    assert any("moonwalk" in m["message"] for m in report["messages"])
+    assert Store.open(out / "store").load_sequence("play").n_frames == 150
+    bad = tmp_path / "bad.json"
+    for text, message in [("{", "cannot read the script"), ('{"commands": [{"t": -1}]}', "times are seconds"),
+                          ('{"commands": 3}', "expected")]:
+        bad.write_text(text)
+        target = tmp_path / "never"
+        assert main(["play", str(store.path), "--script", str(bad), "-o", str(target)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and len(err.splitlines()) == 1
+        assert not target.exists()

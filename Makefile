@@ -32,6 +32,7 @@ bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/bench_graph.py
 	$(BIN)/python benchmarks/bench_blend.py
 	$(BIN)/python benchmarks/bench_synthesis.py
+	$(BIN)/python benchmarks/bench_parametric.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -27,6 +27,33 @@ def studio_db():
     return build_studio(n_vertices=3000, motions=["stand", "walk", "jog", "walk_turn_left", "jump_long", "jump_high", "hit"])
 
 
+PARAMETRIC_MOTIONS = ["stand", "walk_slow", "walk", "jog", "walk_turn_left", "walk_turn_right", "jump_short", "jump_long"]
+
+
+@pytest.fixture(scope="session")
+def parametric_studio():
+    """A 2,000-vertex studio with the motions of a small parametric graph: name -> sequence."""
+    from surfanim.studio import build_studio
+
+    return {s.name: s for s in build_studio(n_vertices=2000, motions=PARAMETRIC_MOTIONS)}
+
+
+@pytest.fixture(scope="session")
+def parametric_graph(parametric_studio):
+    """(graph, roles): stand, locomotion (speed), turn (direction), jump_length."""
+    from surfanim.parametric.build import build_parametric_graph
+
+    layout = {
+        "spaces": {"stand": {"sources": ["stand"]},
+                   "locomotion": {"sources": ["walk_slow", "walk", "jog"], "parameter": "speed"},
+                   "turn": {"sources": ["walk_turn_right", "walk", "walk_turn_left"], "parameter": "direction"},
+                   "jump_length": {"sources": ["jump_short", "jump_long"], "parameter": "length", "cyclic": False}},
+        "links": [["stand", "locomotion"], ["locomotion", "turn"], ["locomotion", "jump_length"], ["stand", "jump_length"]],
+        "roles": {"idle": "stand", "locomotion": "locomotion", "turn": "turn", "jump_length": "jump_length"},
+    }
+    return build_parametric_graph(parametric_studio, layout, log=None)
+
+
 def box_mesh(size=1.0, centre=(0.0, 0.0, 0.0)):
     """A closed, outward-wound box: ``(8, 3)`` vertices and ``(12, 3)`` faces."""
     c = np.array(centre, float)

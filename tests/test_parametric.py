@@ -11,28 +11,14 @@ from surfanim.parametric.controller import Controller, run_script
 from surfanim.parametric.graph import _chain_weights, _trellis
 from surfanim.parametric.motion import find_cycle, headings, local_poses, root_motion
 
-MOTIONS = ["stand", "walk_slow", "walk", "jog", "walk_turn_left", "walk_turn_right", "jump_short", "jump_long"]
+@pytest.fixture(scope="module")
+def studio(parametric_studio):
+    return parametric_studio
 
 
 @pytest.fixture(scope="module")
-def studio():
-    from surfanim.studio import build_studio
-
-    db = build_studio(n_vertices=2000, motions=MOTIONS)
-    return {s.name: s for s in db}
-
-
-@pytest.fixture(scope="module")
-def pgraph(studio):
-    layout = {
-        "spaces": {"stand": {"sources": ["stand"]},
-                   "locomotion": {"sources": ["walk_slow", "walk", "jog"], "parameter": "speed"},
-                   "turn": {"sources": ["walk_turn_right", "walk", "walk_turn_left"], "parameter": "direction"},
-                   "jump_length": {"sources": ["jump_short", "jump_long"], "parameter": "length", "cyclic": False}},
-        "links": [["stand", "locomotion"], ["locomotion", "turn"], ["locomotion", "jump_length"], ["stand", "jump_length"]],
-        "roles": {"idle": "stand", "locomotion": "locomotion", "turn": "turn", "jump_length": "jump_length"},
-    }
-    return build_parametric_graph(studio, layout, log=None)
+def pgraph(parametric_graph):
+    return parametric_graph
 
 
 def truth(seq):

@@ -144,8 +144,7 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     play_dir = out / "interactive"
     play = play_script(store, DEMO_SCRIPT, play_dir, name="interactive", width=width, height=height, replace=True,
                        log=lambda m: None)
-    route = " -> ".join(dict.fromkeys([tr["from"] for tr in play["transitions"]] + [play["transitions"][-1]["to"]])) \
-        if play["transitions"] else "stand"
+    route = " -> ".join([t["from"] for t in play["transitions"][:1]] + [t["to"] for t in play["transitions"]])
     print(f"[6/6] 4D Parametric Motion Graph, scripted run: {play['frames']} frames, {len(play['transitions'])} "
           f"transitions ({route}), query {max(t['query_ms'] for t in play['transitions']):.1f} ms at most, tick "
           f"{play['tick_ms']['mean']:.2f} ms mean -> {play_dir}/ ({time.perf_counter() - t_play:.1f} s)")

@@ -1,0 +1,248 @@
+"""``surfanim play DB``: the interactive character in the browser (viser).
+
+The server runs the controller at ``hz`` ticks per second in a thread and streams the mesh to
+every connected page (viser updates the vertex buffer in place; stale updates are dropped when a
+page falls behind, so nothing queues up). The page shows the character on a ground grid with
+sliders for speed, direction and jump, buttons for jump and stop, the current space, weights,
+tick time and update rate, and a list of the stored sequences to play back.
+
+Keyboard: viser sends no key events to Python, so a small script in a GUI HTML element (an
+``onerror`` handler: viser inserts the HTML without running ``<script>`` tags) listens on the
+page, before viser's own camera keys, and writes the held keys into a text field whose updates
+reach Python. W/up and S/down change speed, A/left and D/right turn, space jumps.
+
+Bound to 127.0.0.1 unless the user asks for another address.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+KEY_PREFIX = "keys:"
+_KEYS = ("KeyW", "KeyA", "KeyS", "KeyD", "ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "Space")
+# Runs once per page: capture-phase key listeners (ahead of viser's camera keys, which they
+# stop for these keys only, and never while typing in a field) that write the set of held keys
+# into the text field starting with KEY_PREFIX, through React's own value setter and an input
+# event, so the field's on_update fires in Python.
+_BRIDGE_JS = """
+if(!window.__surfanimKeys){window.__surfanimKeys=1;
+ const held=new Set(); const KEYS=new Set(%s);
+ const push=()=>{const f=[...document.querySelectorAll('input')].find(e=>e.value.startsWith('%s'));
+   if(!f)return; const v='%s'+[...held].sort().join(','); if(f.value===v)return;
+   Object.getOwnPropertyDescriptor(HTMLInputElement.prototype,'value').set.call(f,v);
+   f.dispatchEvent(new Event('input',{bubbles:true}));};
+ const h=(e)=>{const t=e.target; if(t&&(t.tagName==='INPUT'||t.tagName==='TEXTAREA'||t.isContentEditable))return;
+   if(!KEYS.has(e.code))return; e.stopPropagation(); e.preventDefault();
+   if(e.type==='keydown')held.add(e.code); else held.delete(e.code); push();};
+ window.addEventListener('keydown',h,true); window.addEventListener('keyup',h,true);
+ window.addEventListener('blur',()=>{held.clear();push();});}
+""" % (list(_KEYS), KEY_PREFIX, KEY_PREFIX)
+KEY_BRIDGE_HTML = ('<img src="data:," style="display:none" onerror="' + _BRIDGE_JS.replace("\n", " ").replace('"', "&quot;")
+                   + '"><small>keys: W/S or up/down speed, A/D or left/right turn, space jump</small>')
+
+#: Keyboard rates: speed change per second held, direction while a turn key is held.
+SPEED_PER_S, TURN_DEG_S = 1.0, 25.0
+
+
+class Viewer:
+    """The viewer server around a controller; ``start()`` runs it, ``stop()`` ends it."""
+
+    def __init__(self, graph, roles, faces, *, sequences: dict | None = None, host: str = "127.0.0.1",
+                 port: int = 8080, hz: float = 30.0, color=(214, 160, 120)):
+        import viser
+
+        from surfanim.parametric.controller import Controller
+
+        self.graph, self.roles = graph, roles
+        self.controller = Controller(graph, roles)
+        self.sequences = sequences or {}
+        self.hz = float(hz)
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.host, self.port = host, self.server.get_port()  # viser moves on when the port is busy
+        self.updates = 0  # mesh updates sent
+        self.rate = 0.0  # of the last half second
+        self.held: set[str] = set()
+        self.playback: tuple | None = None  # (sequence, frame) while playing a stored one
+        self._root = None  # the character's ground position last time the cameras followed
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        s = self.server
+        s.scene.set_up_direction("+y")
+        s.initial_camera.position = (0.0, 1.6, 4.5)
+        s.initial_camera.look_at = (0.0, 0.9, 0.0)
+        s.scene.add_grid("/ground", width=40, height=40, plane="xz", cell_size=0.5, section_size=2.0)
+        mesh, _ = self.controller.tick(0.0)
+        self.mesh = s.scene.add_mesh_simple("/character", vertices=mesh, faces=np.asarray(faces, np.uint32), color=color)
+        self._gui()
+        self._thread = threading.Thread(target=self._loop, daemon=True, name="surfanim-viewer")
+
+    # -- page ---------------------------------------------------------------------------------
+
+    def _gui(self) -> None:
+        s, g, r = self.server, self.graph, self.roles
+        self.status_md = s.gui.add_markdown("starting")
+        loc = g.spaces[r.locomotion].map
+        self.speed = s.gui.add_slider("speed (m/s)", min=0.0, max=round(loc.range[1], 2), step=0.05, initial_value=0.0)
+        self.direction = None
+        if r.turn:
+            lo, hi = g.spaces[r.turn].map.range
+            self.direction = s.gui.add_slider("direction (deg/s)", min=round(lo, 1), max=round(hi, 1), step=1.0,
+                                              initial_value=0.0)
+        self.jump_kind = self.jump_value = None
+        kinds = [k for k, role in (("length", r.jump_length), ("height", r.jump_height)) if role]
+        if kinds:
+            self.jump_kind = s.gui.add_dropdown("jump by", options=kinds, initial_value=kinds[0])
+            space = g.spaces[r.jump_length if kinds[0] == "length" else r.jump_height]
+            lo, hi = space.map.range
+            self.jump_value = s.gui.add_slider("jump (m)", min=round(lo, 2), max=round(hi, 2), step=0.01,
+                                               initial_value=round((lo + hi) / 2, 2))
+            jump = s.gui.add_button("jump (space)")
+            jump.on_click(lambda _: self._jump())
+
+            @self.jump_kind.on_update
+            def _(_):
+                sp = g.spaces[r.jump_length if self.jump_kind.value == "length" else r.jump_height]
+                lo, hi = sp.map.range
+                self.jump_value.min, self.jump_value.max = round(lo, 2), round(hi, 2)
+                self.jump_value.value = round((lo + hi) / 2, 2)
+        stop = s.gui.add_button("stop")
+        stop.on_click(lambda _: self._command({"stop": True}, sliders=True))
+        self.speed.on_update(lambda _: self._command({"speed": self.speed.value}))
+        if self.direction is not None:
+            self.direction.on_update(lambda _: self._command({"direction": self.direction.value}))
+        if self.sequences:
+            names = ["(interactive)"] + sorted(self.sequences)
+            self.play_list = s.gui.add_dropdown("play back", options=names, initial_value=names[0])
+
+            @self.play_list.on_update
+            def _(_):
+                name = self.play_list.value
+                with self._lock:
+                    self.playback = None if name == "(interactive)" else (name, 0.0)
+        self.follow = s.gui.add_checkbox("camera follows", initial_value=True)
+        self.keys_field = s.gui.add_text("keyboard", initial_value=KEY_PREFIX)
+        s.gui.add_html(KEY_BRIDGE_HTML)
+
+        @self.keys_field.on_update
+        def _(_):
+            v = self.keys_field.value
+            self.held = set(filter(None, v[len(KEY_PREFIX):].split(","))) if v.startswith(KEY_PREFIX) else set()
+            if "Space" in self.held:
+                self._jump()
+
+    def _command(self, cmd: dict, sliders: bool = False) -> None:
+        with self._lock:
+            self.controller.command(cmd)
+        if sliders:
+            self.speed.value = 0.0
+            if self.direction is not None:
+                self.direction.value = 0.0
+
+    def _jump(self) -> None:
+        if self.jump_kind is not None:
+            self._command({"jump": {self.jump_kind.value: float(self.jump_value.value)}})
+
+    # -- loop ---------------------------------------------------------------------------------
+
+    def _keys(self, dt: float) -> None:
+        h = self.held
+        up = ("KeyW" in h or "ArrowUp" in h) - ("KeyS" in h or "ArrowDown" in h)
+        turn = ("KeyA" in h or "ArrowLeft" in h) - ("KeyD" in h or "ArrowRight" in h)
+        if up:
+            self.speed.value = float(np.clip(self.speed.value + up * SPEED_PER_S * dt, 0.0, self.speed.max))
+        if self.direction is not None:
+            want = float(np.clip(turn * TURN_DEG_S, self.direction.min, self.direction.max))
+            if (turn or self._turning) and self.direction.value != want:
+                self.direction.value = want
+            self._turning = bool(turn)
+
+    def _loop(self) -> None:
+        self._turning = False
+        period = 1.0 / self.hz
+        next_t = last = time.perf_counter()
+        count_t, count_n = last, 0
+        while not self._stop.is_set():
+            now = time.perf_counter()
+            dt = min(now - last, 0.25)
+            last = now
+            self._keys(dt)
+            with self._lock:
+                if self.playback is not None:
+                    name, f = self.playback
+                    seq = self.sequences[name]
+                    f = (f + dt * seq.fps) % seq.n_frames
+                    self.playback = (name, f)
+                    mesh, status = seq.vertices[int(f)], {"node": f"playback {name}", "frame": int(f), "weights": [],
+                                                         "tick_ms": 0.0, "sources": []}
+                else:
+                    mesh, status = self.controller.tick(dt)
+            self.mesh.vertices = mesh
+            self.updates += 1
+            self._follow(mesh)
+            if now - count_t >= 0.5:
+                self.rate = (self.updates - count_n) / (now - count_t)
+                count_t, count_n = now, self.updates
+                weights = ", ".join(f"{n} {w:.2f}" for n, w in zip(status["sources"], status["weights"]) if w > 0)
+                msgs = self.controller.messages[-1:]
+                self.status_md.content = (f"**space** {status['node']}  \n**weights** {weights or '-'}  \n"
+                                          f"**updates** {self.rate:.1f}/s, tick {status['tick_ms']:.2f} ms  \n"
+                                          + (f"*{msgs[0]['message']}*" if msgs else ""))
+            next_t += period
+            pause = next_t - time.perf_counter()
+            if pause > 0:
+                time.sleep(pause)
+            else:
+                next_t = time.perf_counter()
+
+    def _follow(self, mesh: np.ndarray) -> None:
+        """Keep every page's camera on the character, each from its user's own angle and
+        distance (the offset from the point it looks at)."""
+        root = mesh[:, [0, 2]].mean(0)
+        if self._root is not None and float(np.hypot(*(root - self._root))) < 0.05:
+            return
+        self._root = root
+        if not self.follow.value:
+            return
+        target = np.array([root[0], 0.9, root[1]])
+        for client in self.server.get_clients().values():
+            offset = np.asarray(client.camera.position) - np.asarray(client.camera.look_at)
+            with client.atomic():
+                client.camera.look_at = tuple(target)
+                client.camera.position = tuple(target + offset)
+
+    def start(self) -> "Viewer":
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+        self.server.stop()
+
+
+def serve(database: str, layout: dict | None, *, host: str = "127.0.0.1", port: int = 8080, hz: float = 30.0,
+          log=print) -> int:
+    """Build the graph from the store at ``database`` and serve it until Ctrl-C."""
+    from surfanim.data.store import Store
+    from surfanim.parametric.build import build_parametric_graph
+
+    store = Store.open(database)
+    sequences = {n: store.load_sequence(n) for n in store.sequence_names}
+    graph, roles = build_parametric_graph(sequences, layout, log=log)
+    faces = sequences[graph.spaces[roles.idle].spec.sources[0]].faces
+    playable = {n: s for n, s in sequences.items()
+                if s.consistent_topology and s.faces.shape == faces.shape and np.array_equal(s.faces, faces)}
+    viewer = Viewer(graph, roles, faces, sequences=playable, host=host, port=port, hz=hz).start()
+    log(f"surfanim viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()
+    return 0

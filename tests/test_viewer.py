@@ -1,0 +1,92 @@
+"""The browser viewer for real: the server, a headless Chromium page, a screenshot of the
+character, the page's own count of mesh updates, keyboard control and the GUI buttons.
+
+Needs Chromium (Debian's ``chromium``; ``.ci/run`` installs it and sets SURFANIM_REQUIRE_BROWSER
+so that CI fails instead of skipping)."""
+
+import asyncio
+import os
+import time
+
+import numpy as np
+import pytest
+
+browser = pytest.importorskip("browser")
+pytest.importorskip("viser")
+
+
+@pytest.fixture(scope="module")
+def viewer(parametric_graph, parametric_studio):
+    if browser.chromium() is None:
+        if os.environ.get("SURFANIM_REQUIRE_BROWSER"):
+            pytest.fail("chromium is required (SURFANIM_REQUIRE_BROWSER) but not installed")
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    from surfanim.viewer.server import Viewer
+
+    graph, roles = parametric_graph
+    seqs = {"walk": parametric_studio["walk"]}
+    v = Viewer(graph, roles, parametric_studio["stand"].faces, sequences=seqs, port=0, hz=30).start()
+    yield v
+    v.stop()
+
+
+def character_pixels(path) -> int:
+    from PIL import Image
+
+    a = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    h, w = a.shape[:2]
+    c = a[h // 5: 4 * h // 5, w // 5: 4 * w // 5]
+    # The character's skin-like colour (214, 160, 120), shaded: red clearly above blue.
+    return int(((c[..., 0] - c[..., 2] > 40) & (c[..., 0] > 90)).sum())
+
+
+def test_viewer_binds_to_loopback_by_default(viewer):
+    assert viewer.host == "127.0.0.1" and viewer.port > 0
+
+
+def test_page_shows_the_character_and_streams_at_25_hz(viewer, tmp_path):
+    shot = tmp_path / "viewer.png"
+
+    async def scenario(page):
+        await asyncio.sleep(3.0)  # the scene arrives, shaders compile
+        await page.js("window.__batches=0; window.__vertexUpdates=0")
+        n0, t0 = viewer.updates, time.perf_counter()
+        await asyncio.sleep(4.0)
+        counted = await page.js("window.__vertexUpdates")
+        dt = time.perf_counter() - t0
+        await browser.screenshot(page, shot)
+        return counted / dt, (viewer.updates - n0) / dt
+
+    page_rate, server_rate = asyncio.run(browser.drive(f"http://127.0.0.1:{viewer.port}", scenario))
+    assert server_rate >= 25
+    assert page_rate >= 25  # mesh updates that reached the page, counted there
+    assert character_pixels(shot) > 2000
+
+
+def test_keyboard_and_buttons_steer_the_character(viewer):
+    async def scenario(page):
+        await asyncio.sleep(2.0)
+        await page.key("keyDown", "KeyW", "w", 87)
+        t = time.perf_counter()
+        while viewer.speed.value < 1.0 and time.perf_counter() - t < 8:
+            await asyncio.sleep(0.05)
+        await page.key("keyUp", "KeyW", "w", 87)
+        held_speed = viewer.speed.value
+        await asyncio.sleep(3.0)  # walking now
+        node_walking = viewer.controller.state.node
+        x0, z0 = viewer.controller.state.x, viewer.controller.state.z
+        await asyncio.sleep(1.0)
+        moved = float(np.hypot(viewer.controller.state.x - x0, viewer.controller.state.z - z0))
+        await page.key("keyDown", "KeyA", "a", 65)
+        await asyncio.sleep(0.5)
+        turning = viewer.direction.value
+        await page.key("keyUp", "KeyA", "a", 65)
+        await page.js("[...document.querySelectorAll('button')].find(b => b.textContent.trim() === 'stop').click()")
+        await asyncio.sleep(0.5)
+        return held_speed, node_walking, moved, turning, viewer.controller.stopped
+
+    held_speed, node, moved, turning, stopped = asyncio.run(browser.drive(f"http://127.0.0.1:{viewer.port}", scenario))
+    assert held_speed >= 1.0  # holding W raised the speed slider
+    assert node in ("locomotion", "turn") and moved > 0.3
+    assert turning > 0  # A turns left
+    assert stopped  # the page's stop button reached the controller

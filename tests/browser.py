@@ -82,7 +82,8 @@ async def drive(url: str, scenario, *, size=(800, 600)):
         target = None
         for _ in range(200):
             try:
-                targets = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json"))
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/json") as fh:
+                    targets = json.load(fh)
                 target = next(t for t in targets if t["type"] == "page")
                 break
             except Exception:

@@ -199,3 +199,27 @@ def test_play_cli_writes_the_run_and_rejects_bad_scripts(studio, tmp_path, capsy
         err = capsys.readouterr().err.strip()
         assert message in err and len(err.splitlines()) == 1
         assert not target.exists()
+
+
+def test_spaces_are_cached_in_the_store(parametric_studio, tmp_path):
+    from surfanim.data.store import Store
+
+    store = Store.create(tmp_path / "db")
+    store.write_sequences([parametric_studio[n] for n in ["stand", "walk_slow", "walk"]])
+    seqs = {n: store.load_sequence(n) for n in store.sequence_names}
+    fresh, _ = build_parametric_graph(seqs, store=store)
+    assert store.find_derived("parametric-locomotion", *_key_args(store)) is not None
+    again, _ = build_parametric_graph(seqs, store=store)
+    a, b = fresh.spaces["locomotion"], again.spaces["locomotion"]
+    for k in ("poses", "steps", "heights", "frames", "mids", "velocities"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+    np.testing.assert_array_equal(a.map.p, b.map.p)
+
+
+def _key_args(store):
+    from surfanim.parametric.build import _space_key
+    from surfanim.parametric.space import SpaceSpec
+
+    spec = SpaceSpec("locomotion", ["walk_slow", "walk"], "speed")
+    _, params, inputs = _space_key(store, spec, SpaceSpec("stand", ["stand"]), 3)
+    return params, inputs

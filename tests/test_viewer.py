@@ -25,7 +25,7 @@ def viewer(parametric_graph, parametric_studio):
 
     graph, roles = parametric_graph
     seqs = {"walk": parametric_studio["walk"]}
-    v = Viewer(graph, roles, parametric_studio["stand"].faces, sequences=seqs, port=0, hz=30).start()
+    v = Viewer(graph, roles, parametric_studio["stand"].faces, sequences=seqs, port=0).start()
     yield v
     v.stop()
 
@@ -90,3 +90,36 @@ def test_keyboard_and_buttons_steer_the_character(viewer):
     assert node in ("locomotion", "turn") and moved > 0.3
     assert turning > 0  # A turns left
     assert stopped  # the page's stop button reached the controller
+
+
+def test_play_command_serves_on_loopback_and_stops_on_ctrl_c(parametric_studio, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+
+    from surfanim.data.store import Store
+
+    store = Store.create(tmp_path / "db")
+    store.write_sequences([parametric_studio[n] for n in ["stand", "walk_slow", "walk"]])
+    proc = subprocess.Popen([sys.executable, "-m", "surfanim", "play", str(store.path), "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        url = None
+        t = time.perf_counter()
+        while url is None and time.perf_counter() - t < 120:
+            line = proc.stdout.readline()
+            if not line and proc.poll() is not None:
+                break
+            if "viewer on http://" in line:
+                url = line.split("viewer on ")[1].split()[0]
+        assert url is not None and url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=10) as page:
+            assert page.status == 200
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()

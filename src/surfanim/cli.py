@@ -371,9 +371,10 @@ def cmd_play(args) -> int:
 
         if not 0 <= args.port <= 65535:
             raise InputError(f"--port must be 0..65535, got {args.port}")
-        Store.open(args.database)  # a clear error before the long build
+        for path in [args.database, *args.playback]:
+            Store.open(path)  # a clear error before the long build
         log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
-        return serve(args.database, layout, host=args.host, port=args.port, hz=args.hz, log=log)
+        return serve(args.database, layout, host=args.host, port=args.port, hz=args.hz, playback=args.playback, log=log)
     from surfanim.parametric.run import play_script, read_script
 
     if args.output is None:
@@ -551,7 +552,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--replace", action="store_true", help="overwrite -o if it is not empty")
     s.add_argument("--host", default="127.0.0.1", help="viewer address (default 127.0.0.1: this machine only)")
     s.add_argument("--port", type=int, default=8080, help="viewer port (default 8080; the next free one if busy)")
-    s.add_argument("--hz", type=_positive_float, default=30.0, help="viewer ticks per second (default 30)")
+    s.add_argument("--hz", type=_positive_float, default=40.0, help="viewer ticks per second (default 40)")
+    s.add_argument("--playback", action="append", default=[], metavar="STORE",
+                   help="also list this store's sequences for playback (e.g. a synthesize run's OUT/store)")
     s.set_defaults(func=cmd_play)
 
     s = sub.add_parser("demo", parents=[common], help="run the whole pipeline on the built-in studio",

@@ -185,6 +185,10 @@ class Store:
     def sequence_names(self) -> list[str]:
         return [e["name"] for e in self._manifest["sequences"]]
 
+    def hash_of(self, name: str) -> str:
+        """Content hash of one stored sequence (keys caches that depend on it alone)."""
+        return self._entry(name)["hash"]
+
     def _entry(self, name: str) -> dict[str, Any]:
         for e in self._manifest["sequences"]:
             if e["name"] == name:

@@ -48,10 +48,16 @@ def read_layout(path: str | Path) -> dict:
     return layout
 
 
+#: Bump when a space's arrays would come out differently (invalidates cached spaces).
+SPACE_ALGORITHM = 1
+
+
 def build_parametric_graph(sequences: dict, layout: dict | None = None, *, hybrid: int = 3, bar=None,
-                           log=None) -> tuple[ParametricGraph, Roles]:
+                           log=None, store=None) -> tuple[ParametricGraph, Roles]:
     """Spaces, links and roles from ``layout`` (default: the studio's, keeping the spaces the
-    database can build). ``sequences``: name -> MeshSequence."""
+    database can build). ``sequences``: name -> MeshSequence. With ``store`` (the store they
+    come from) each space is cached in it as derived data, keyed by its definition and its
+    sources' content hashes, so the next run starts in seconds."""
     studio = layout is None
     layout = layout or STUDIO_LAYOUT
     specs = []
@@ -86,7 +92,49 @@ def build_parametric_graph(sequences: dict, layout: dict | None = None, *, hybri
     for spec in specs:
         if log:
             log(f"space {spec.name}: {', '.join(spec.sources)}")
+        cached = _cached_space(store, spec, specs[0], hybrid)
+        if cached is not None:
+            spaces[spec.name] = cached
+            continue
         with bar(None, f"space {spec.name}", unit="sample") as step:
             spaces[spec.name] = build_space(spec, sequences, canonical, first.faces, hybrid=hybrid, progress=step)
+        _cache_space(store, spaces[spec.name], specs[0], hybrid)
     links = [tuple(link) for link in layout.get("links", []) if link[0] in spaces and link[1] in spaces]
     return ParametricGraph(spaces, links), roles
+
+
+def _space_key(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int):
+    params = {"algorithm": SPACE_ALGORITHM, "sources": spec.sources, "parameter": spec.parameter,
+              "cyclic": spec.cyclic, "hybrid": hybrid, "canonical": first.sources[0]}
+    names = [first.sources[0]] + spec.sources
+    return f"parametric-{spec.name}", params, [store.hash_of(n) for n in names]
+
+
+def _cached_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int):
+    if store is None:
+        return None
+    import numpy as np
+
+    from surfanim.parametric.space import ParameterMap, Space
+
+    found = store.find_derived(*_space_key(store, spec, first, hybrid))
+    if found is None:
+        return None
+    arrays = {k: np.asarray(found[k][...]) for k in ("poses", "steps", "heights", "frames", "mids", "velocities")}
+    space = Space(spec, float(found.attrs["fps"]), arrays["poses"], arrays["steps"], arrays["heights"], arrays["frames"],
+                  arrays["mids"], velocities=arrays["velocities"])
+    if "map_u" in found:
+        space.map = ParameterMap(np.asarray(found["map_u"][...]), np.asarray(found["map_p"][...]))
+    return space
+
+
+def _cache_space(store, space, first: SpaceSpec, hybrid: int) -> None:
+    if store is None:
+        return
+    with store.write_derived(*_space_key(store, space.spec, first, hybrid)) as g:
+        g.attrs["fps"] = space.fps
+        for k in ("poses", "steps", "heights", "frames", "mids", "velocities"):
+            g.create_array(k, data=getattr(space, k))
+        if space.map is not None:
+            g.create_array("map_u", data=space.map.u)
+            g.create_array("map_p", data=space.map.p)

@@ -92,7 +92,7 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
     timings = {}
     t = time.perf_counter()
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}
-    graph, roles = build_parametric_graph(sequences, layout, bar=bar, log=log)
+    graph, roles = build_parametric_graph(sequences, layout, bar=bar, log=log, store=store)
     timings["build"] = time.perf_counter() - t
     fps = float(next(iter(graph.spaces.values())).fps)
     controller = Controller(graph, roles, fps=fps)

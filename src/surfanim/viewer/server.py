@@ -51,7 +51,7 @@ class Viewer:
     """The viewer server around a controller; ``start()`` runs it, ``stop()`` ends it."""
 
     def __init__(self, graph, roles, faces, *, sequences: dict | None = None, host: str = "127.0.0.1",
-                 port: int = 8080, hz: float = 30.0, color=(214, 160, 120)):
+                 port: int = 8080, hz: float = 40.0, color=(214, 160, 120)):
         import viser
 
         from surfanim.parametric.controller import Controller
@@ -224,18 +224,26 @@ class Viewer:
         self.server.stop()
 
 
-def serve(database: str, layout: dict | None, *, host: str = "127.0.0.1", port: int = 8080, hz: float = 30.0,
-          log=print) -> int:
-    """Build the graph from the store at ``database`` and serve it until Ctrl-C."""
+def serve(database: str, layout: dict | None, *, host: str = "127.0.0.1", port: int = 8080, hz: float = 40.0,
+          playback: list[str] = (), log=print) -> int:
+    """Build the graph from the store at ``database`` and serve it until Ctrl-C; the
+    sequences of the ``playback`` stores (synthesized runs, say) join the database's in the
+    page's playback list."""
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
 
     store = Store.open(database)
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}
-    graph, roles = build_parametric_graph(sequences, layout, log=log)
+    graph, roles = build_parametric_graph(sequences, layout, log=log, store=store)
     faces = sequences[graph.spaces[roles.idle].spec.sources[0]].faces
-    playable = {n: s for n, s in sequences.items()
+    extra = {}
+    for path in playback:
+        other = Store.open(path)
+        extra.update({f"{n} ({path})": other.load_sequence(n) for n in other.sequence_names})
+    playable = {n: s for n, s in {**sequences, **extra}.items()
                 if s.consistent_topology and s.faces.shape == faces.shape and np.array_equal(s.faces, faces)}
+    for n in sorted(set(extra) - set(playable)):
+        log(f"note: {n} has another connectivity than the character: not in the playback list")
     viewer = Viewer(graph, roles, faces, sequences=playable, host=host, port=port, hz=hz).start()
     log(f"surfanim viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
     try:

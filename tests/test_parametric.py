@@ -190,6 +190,8 @@ def test_play_cli_writes_the_run_and_rejects_bad_scripts(studio, tmp_path, capsy
     assert report["frames"] == 150 and len(report["transitions"]) >= 3
     assert any("moonwalk" in m["message"] for m in report["messages"])
     assert Store.open(out / "store").load_sequence("play").n_frames == 150
+    assert main(["play", str(store.path), "--script", str(script), "-o", str(tmp_path / "never"), "--l-max", "0"]) == 2
+    assert "--l-max must be at least 1" in capsys.readouterr().err
     bad = tmp_path / "bad.json"
     for text, message in [("{", "cannot read the script"), ('{"commands": [{"t": -1}]}', "times are seconds"),
                           ('{"commands": 3}', "expected")]:

@@ -360,6 +360,12 @@ def cmd_synthesize(args) -> int:
     return 0
 
 
+def _transition_options(args) -> dict:
+    if args.l_max < 1:
+        raise InputError(f"--l-max must be at least 1 frame, got {args.l_max}")
+    return {"l_max": args.l_max, "du": args.du, "lam": args.latency_weight}
+
+
 def cmd_play(args) -> int:
     from surfanim.data.store import Store
     from surfanim.parametric.build import read_layout
@@ -374,7 +380,8 @@ def cmd_play(args) -> int:
         for path in [args.database, *args.playback]:
             Store.open(path)  # a clear error before the long build
         log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
-        return serve(args.database, layout, host=args.host, port=args.port, hz=args.hz, playback=args.playback, log=log)
+        return serve(args.database, layout, host=args.host, port=args.port, hz=args.hz, playback=args.playback,
+                     transition_options=_transition_options(args), log=log)
     from surfanim.parametric.run import play_script, read_script
 
     if args.output is None:
@@ -384,7 +391,8 @@ def cmd_play(args) -> int:
     store = Store.open(args.database)
     log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
     report = play_script(store, script, args.output, layout=layout, name=args.name, video=not args.no_video,
-                         width=args.width, height=args.height, replace=args.replace, log=log)
+                         width=args.width, height=args.height, replace=args.replace,
+                         transition_options=_transition_options(args), log=log)
     print(f"{args.name}: {report['frames']} frames, {len(report['transitions'])} transitions, "
           f"{len(report['messages'])} messages, tick {report['tick_ms']['mean']:.2f} ms mean -> {args.output}/")
     return 0
@@ -553,6 +561,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--host", default="127.0.0.1", help="viewer address (default 127.0.0.1: this machine only)")
     s.add_argument("--port", type=int, default=8080, help="viewer port (default 8080; the next free one if busy)")
     s.add_argument("--hz", type=_positive_float, default=40.0, help="viewer ticks per second (default 40)")
+    s.add_argument("--l-max", dest="l_max", type=int, default=10,
+                   help="transition trellis depth in frames on each side (default 10)")
+    s.add_argument("--du", type=_positive_float, default=0.1,
+                   help="weight change per frame along a trellis (default 0.1)")
+    s.add_argument("--latency-weight", dest="latency_weight", type=_non_negative_float, default=0.002,
+                   help="lambda: cost per frame of transition latency against shape mismatch (default 0.002)")
     s.add_argument("--playback", action="append", default=[], metavar="STORE",
                    help="also list this store's sequences for playback (e.g. a synthesize run's OUT/store)")
     s.set_defaults(func=cmd_play)

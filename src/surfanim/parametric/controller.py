@@ -65,6 +65,8 @@ class Controller:
     roles: Roles = field(default_factory=Roles)
     fps: float = 25.0
     start_heading: float = 0.0
+    #: Options of every transition query (``l_max``, ``du``, ``lam``; see ``ParametricGraph.transition``).
+    transition_options: dict = field(default_factory=dict)
 
     def __post_init__(self):
         g = self.graph
@@ -228,7 +230,8 @@ class Controller:
             want, u_want = self._wanted()
             if want == s.node:
                 self.u_target = u_want
-            clip_done = not sp.cyclic and s.k >= sp.samples - 1 - L_MAX * self._rate(s.node, s.u)
+            l_max = self.transition_options.get("l_max", L_MAX)
+            clip_done = not sp.cyclic and s.k >= sp.samples - 1 - l_max * self._rate(s.node, s.u)
             if clip_done and self.jump is not None and want == s.node:
                 self.jump = None  # the jump is played out: go back to what the commands say
                 want, u_want = self._wanted()
@@ -265,7 +268,7 @@ class Controller:
                 u_d = D.map.inverse(max(self.speed, D.map.range[0]), near=s.u)[0]
             elif D.spec.parameter == "direction":
                 u_d = D.map.inverse(0.0)[0]
-        tr = self.graph.transition(s.node, s.k, s.u, dst, u_d)
+        tr = self.graph.transition(s.node, s.k, s.u, dst, u_d, **self.transition_options)
         steps = [(s.node, k, u) for k, u in tr.forward[1:]]
         steps += [(dst, k, u) for k, u in tr.backward]
         self.plan.extend(steps)

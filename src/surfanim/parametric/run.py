@@ -76,8 +76,8 @@ def achieved_parameters(vertices: np.ndarray, fps: float, window_s: float = 1.0)
 
 
 def play_script(store, script: dict, out: str | Path, *, layout: dict | None = None, name: str = "play",
-                video: bool = True, width: int = 640, height: int = 480, replace: bool = False, bar=None,
-                log=print) -> dict:
+                video: bool = True, width: int = 640, height: int = 480, replace: bool = False,
+                transition_options: dict | None = None, bar=None, log=print) -> dict:
     from surfanim.data.sequence import MeshSequence
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
@@ -95,7 +95,7 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
     graph, roles = build_parametric_graph(sequences, layout, bar=bar, log=log, store=store)
     timings["build"] = time.perf_counter() - t
     fps = float(next(iter(graph.spaces.values())).fps)
-    controller = Controller(graph, roles, fps=fps)
+    controller = Controller(graph, roles, fps=fps, transition_options=dict(transition_options or {}))
     t = time.perf_counter()
     with bar(None, "controller", unit="frame") as step:
         run = run_script(controller, script["commands"], script["seconds"], progress=step)
@@ -112,6 +112,7 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
         "spaces": {n: {"sources": sp.spec.sources, "parameter": sp.spec.parameter,
                        "range": sp.map.range if sp.map else None, "samples": sp.samples} for n, sp in graph.spaces.items()},
         "links": sorted({tuple(sorted(k)) for k in graph.links}),
+        "transition_options": controller.transition_options,
         "transitions": controller.transitions,
         "messages": controller.messages,
         "tick_ms": {"mean": float(ticks.mean()) if len(ticks) else 0.0, "max": float(ticks.max()) if len(ticks) else 0.0},

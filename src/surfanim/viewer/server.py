@@ -51,13 +51,13 @@ class Viewer:
     """The viewer server around a controller; ``start()`` runs it, ``stop()`` ends it."""
 
     def __init__(self, graph, roles, faces, *, sequences: dict | None = None, host: str = "127.0.0.1",
-                 port: int = 8080, hz: float = 40.0, color=(214, 160, 120)):
+                 port: int = 8080, hz: float = 40.0, color=(214, 160, 120), transition_options: dict | None = None):
         import viser
 
         from surfanim.parametric.controller import Controller
 
         self.graph, self.roles = graph, roles
-        self.controller = Controller(graph, roles)
+        self.controller = Controller(graph, roles, transition_options=dict(transition_options or {}))
         self.sequences = sequences or {}
         self.hz = float(hz)
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
@@ -225,7 +225,7 @@ class Viewer:
 
 
 def serve(database: str, layout: dict | None, *, host: str = "127.0.0.1", port: int = 8080, hz: float = 40.0,
-          playback: list[str] = (), log=print) -> int:
+          playback: list[str] = (), transition_options: dict | None = None, log=print) -> int:
     """Build the graph from the store at ``database`` and serve it until Ctrl-C; the
     sequences of the ``playback`` stores (synthesized runs, say) join the database's in the
     page's playback list."""
@@ -244,7 +244,8 @@ def serve(database: str, layout: dict | None, *, host: str = "127.0.0.1", port: 
                 if s.consistent_topology and s.faces.shape == faces.shape and np.array_equal(s.faces, faces)}
     for n in sorted(set(extra) - set(playable)):
         log(f"note: {n} has another connectivity than the character: not in the playback list")
-    viewer = Viewer(graph, roles, faces, sequences=playable, host=host, port=port, hz=hz).start()
+    viewer = Viewer(graph, roles, faces, sequences=playable, host=host, port=port, hz=hz,
+                    transition_options=transition_options).start()
     log(f"surfanim viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
     try:
         while True:

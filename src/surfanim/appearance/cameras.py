@@ -1,0 +1,146 @@
+"""Calibrated cameras, OpenCV conventions: a world point X maps to camera coordinates
+x = R X + t (the camera looks down +z, image y points down) and to pixel K x / x_z, pixel
+centres at integer coordinates, (0, 0) the centre of the top-left pixel.
+
+Calibration files are JSON::
+
+    {"cameras": [{"name": "cam00", "width": 512, "height": 512,
+                  "K": [[fx, 0, cx], [0, fy, cy], [0, 0, 1]],
+                  "R": [[...], [...], [...]], "t": [tx, ty, tz],
+                  "dist": [k1, k2, p1, p2, k3]}]}       # dist optional (zero)
+
+in metres, the world y up like everything else in surfanim.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from surfanim.errors import InputError
+
+
+@dataclass
+class Camera:
+    name: str
+    K: np.ndarray  # (3, 3)
+    R: np.ndarray  # (3, 3) world -> camera rotation
+    t: np.ndarray  # (3,)
+    width: int
+    height: int
+    dist: np.ndarray = field(default_factory=lambda: np.zeros(5))
+
+    @property
+    def centre(self) -> np.ndarray:
+        """The camera's position in the world, -R^T t."""
+        return -self.R.T @ self.t
+
+    def to_camera(self, points: np.ndarray) -> np.ndarray:
+        return np.asarray(points, np.float64) @ self.R.T + self.t
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates ``(N, 2)`` (x right, y down) and depth ``(N,)`` (camera z) of
+        world points; lens distortion applied when the camera has any."""
+        x = self.to_camera(points)
+        z = x[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = x[:, 0] / z, x[:, 1] / z
+        if np.any(self.dist):
+            k1, k2, p1, p2, k3 = (list(self.dist) + [0.0] * 5)[:5]
+            r2 = a * a + b * b
+            radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 ** 3
+            a, b = a * radial + 2 * p1 * a * b + p2 * (r2 + 2 * a * a), b * radial + p1 * (r2 + 2 * b * b) + 2 * p2 * a * b
+        uv = np.stack([self.K[0, 0] * a + self.K[0, 1] * b + self.K[0, 2], self.K[1, 1] * b + self.K[1, 2]], axis=1)
+        return uv, z
+
+    def gl_projection(self, near: float = 0.05, far: float = 100.0) -> np.ndarray:
+        """``(4, 4)`` OpenGL clip matrix (world -> clip) rendering exactly this camera's
+        pinhole image, row 0 at the top once the framebuffer is read bottom-up and flipped."""
+        fx, fy, cx, cy, s = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2], self.K[0, 1]
+        w, h = self.width, self.height
+        # Camera coordinates (OpenCV) to GL eye coordinates: flip y and z.
+        flip = np.diag([1.0, -1.0, -1.0, 1.0])
+        view = np.eye(4)
+        view[:3, :3], view[:3, 3] = self.R, self.t
+        # Pixel centre (0, 0) is at NDC -1 + 1/w: the half-pixel offsets below.
+        proj = np.array([
+            [2 * fx / w, -2 * s / w, 1 - 2 * (cx + 0.5) / w, 0.0],
+            [0.0, 2 * fy / h, 2 * (cy + 0.5) / h - 1, 0.0],
+            [0.0, 0.0, -(far + near) / (far - near), -2 * far * near / (far - near)],
+            [0.0, 0.0, -1.0, 0.0],
+        ])
+        return proj @ flip @ view
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "width": int(self.width), "height": int(self.height), "K": self.K.tolist(),
+                "R": self.R.tolist(), "t": self.t.tolist(), "dist": np.asarray(self.dist).tolist()}
+
+
+def look_at_camera(name: str, eye, target, *, width: int, height: int, fovy_deg: float, up=(0.0, 1.0, 0.0)) -> Camera:
+    """A pinhole camera at ``eye`` looking at ``target`` (square pixels, centred principal point)."""
+    eye, target, up = (np.asarray(v, np.float64) for v in (eye, target, up))
+    z = target - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)  # right: with y down and z forward, x = z cross (-y) ... = z x up
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)  # down
+    R = np.stack([x, y, z])
+    f = 0.5 * height / np.tan(np.radians(fovy_deg) / 2)
+    K = np.array([[f, 0.0, (width - 1) / 2], [0.0, f, (height - 1) / 2], [0.0, 0.0, 1.0]])
+    return Camera(name, K, R, -R @ eye, int(width), int(height))
+
+
+def camera_ring(n: int = 8, *, radius: float = 3.6, height: float = 1.5, target=(0.0, 0.9, 0.0), width: int = 512,
+                image_height: int = 512, fovy_deg: float = 40.0, centre=(0.0, 0.0)) -> list[Camera]:
+    """``n`` cameras evenly around a vertical axis through ``centre`` (x, z), all looking at
+    ``target``: the studio's capture rig."""
+    if n < 2:
+        raise InputError(f"a camera ring needs at least 2 cameras, got {n}")
+    cams = []
+    for i in range(n):
+        a = 2 * np.pi * i / n
+        eye = (centre[0] + radius * np.sin(a), height, centre[1] + radius * np.cos(a))
+        tgt = (centre[0] + target[0], target[1], centre[1] + target[2])
+        cams.append(look_at_camera(f"cam{i:02d}", eye, tgt, width=width, height=image_height, fovy_deg=fovy_deg))
+    return cams
+
+
+def write_calibration(path: str | Path, cameras: list[Camera]) -> None:
+    Path(path).write_text(json.dumps({"cameras": [c.to_json() for c in cameras]}, indent=1))
+
+
+def read_calibration(path: str | Path) -> list[Camera]:
+    """Cameras from a calibration JSON (see the module docstring); one clear line on any problem."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: cannot read the calibration ({exc})") from None
+    cams = data.get("cameras") if isinstance(data, dict) else None
+    if not isinstance(cams, list) or not cams:
+        raise InputError(f"{path}: expected {{\"cameras\": [{{\"name\", \"width\", \"height\", \"K\", \"R\", \"t\"}}, ...]}}")
+    out = []
+    for i, c in enumerate(cams):
+        where = f"{path}: camera {i} ({c.get('name', '?') if isinstance(c, dict) else '?'})"
+        try:
+            K = np.asarray(c["K"], np.float64)
+            R = np.asarray(c["R"], np.float64)
+            t = np.asarray(c["t"], np.float64).reshape(3)
+            w, h = int(c["width"]), int(c["height"])
+            dist = np.asarray(c.get("dist", [0.0] * 5), np.float64).reshape(-1)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{where}: {exc.__class__.__name__} {exc}: needs K (3x3), R (3x3), t (3), width, height") from None
+        if K.shape != (3, 3) or R.shape != (3, 3) or not (np.isfinite(K).all() and np.isfinite(R).all() and np.isfinite(t).all()):
+            raise InputError(f"{where}: K and R must be finite 3x3 matrices")
+        if abs(np.linalg.det(R) - 1) > 1e-3 or np.abs(R @ R.T - np.eye(3)).max() > 1e-3:
+            raise InputError(f"{where}: R is not a rotation (det {np.linalg.det(R):.4f}); OpenCV world-to-camera expected")
+        if K[0, 0] <= 0 or K[1, 1] <= 0 or w < 1 or h < 1:
+            raise InputError(f"{where}: focal lengths and image size must be positive")
+        out.append(Camera(str(c.get("name", f"cam{i:02d}")), K, R, t, w, h, dist))
+    names = [c.name for c in out]
+    if len(set(names)) != len(names):
+        raise InputError(f"{path}: camera names must be unique")
+    return out

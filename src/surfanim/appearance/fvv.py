@@ -1,0 +1,175 @@
+"""Free-viewpoint rendering from multi-view images, 4D Video Textures, and image-quality figures.
+
+A view is rendered from its triangle/barycentric map (``ViewRenderer.barycentric``): every
+pixel is a point of a triangle of the mesh. Given the geometry of a *captured* frame with the
+same connectivity (the frame itself, or, for 4D Video Textures, the source frame that
+corresponds to a new pose), the pixel's point on that frame is projected into every capture
+camera and coloured by bilinear sampling of the camera's image where the camera sees it
+(per-vertex visibility from the capture's depth test: all three corners visible). Cameras are
+blended with unstructured-lumigraph weights (Buehler et al. 2001): with a_c the angle at the
+point between the camera's ray and the view's, and a_k the k-th smallest angle among the cameras
+that see it, w_c = max(0, 1 - a_c / a_(k+1)) / a_c, normalised, so the nearest cameras dominate
+and weights fall smoothly to zero: no seams where the set of cameras changes.
+
+4D Video Textures (chapter Eq. 16.16, Casas et al. 2014): the proxy M(t, w) is rendered once per
+source i with non-zero weight, textured from source i's own images at its time-warped frame,
+giving R_i; the R_i are aligned to one another by dense optical flow (OpenCV's DIS), each
+warped part of the way by the weights, and their colours blended by w.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from surfanim.appearance.cameras import Camera
+
+
+def vertex_visibility(vertices: np.ndarray, cameras: list[Camera], depths: np.ndarray, *,
+                      tolerance: float = 0.01) -> np.ndarray:
+    """``(C, V) bool``: vertex v is seen by camera c (its depth matches the camera's depth map
+    at its pixel, within ``tolerance`` x depth)."""
+    vis = np.zeros((len(cameras), len(vertices)), bool)
+    for c, cam in enumerate(cameras):
+        uv, z = cam.project(vertices)
+        x, y = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
+        inside = (z > 0) & (x >= 0) & (y >= 0) & (x < cam.width) & (y < cam.height)
+        d = np.full(len(vertices), np.inf, np.float32)
+        d[inside] = depths[c][y[inside], x[inside]]
+        vis[c] = inside & (np.abs(z - d) <= tolerance * np.maximum(z, 1.0))
+    return vis
+
+
+def sample_bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """``image (H, W, C)`` at fractional pixel coordinates ``uv (N, 2)`` (x, y), edges clamped."""
+    h, w = image.shape[:2]
+    x = np.clip(uv[:, 0], 0, w - 1)
+    y = np.clip(uv[:, 1], 0, h - 1)
+    x0 = np.minimum(np.floor(x).astype(int), w - 2)
+    y0 = np.minimum(np.floor(y).astype(int), h - 2)
+    ax, ay = (x - x0)[:, None], (y - y0)[:, None]
+    im = image.astype(np.float32)
+    top = (1 - ax) * im[y0, x0] + ax * im[y0, x0 + 1]
+    bot = (1 - ax) * im[y0 + 1, x0] + ax * im[y0 + 1, x0 + 1]
+    return (1 - ay) * top + ay * bot
+
+
+def lumigraph_weights(angles: np.ndarray, k: int = 3) -> np.ndarray:
+    """Unstructured-lumigraph weights ``(C, N)`` from camera angles ``(C, N)`` (inf: unseen)."""
+    C = len(angles)
+    finite = np.isfinite(angles)
+    safe = np.where(finite, angles, 0.0)
+    order = np.sort(angles, axis=0)
+    thresh = order[min(k, C - 1)].copy()
+    fewer = ~np.isfinite(thresh)
+    if fewer.any():  # fewer than k + 1 cameras see the point: widen past the largest seen
+        largest = np.where(finite, angles, -np.inf).max(0)
+        thresh[fewer] = largest[fewer] * 1.5 + 1e-3
+    w = np.where(finite, np.clip(1 - safe / thresh[None], 0, None) / (safe + 1e-4), 0.0)
+    total = w.sum(0)
+    w = np.divide(w, total[None], out=np.zeros_like(w), where=total[None] > 0)
+    return w
+
+
+def render_view(tri: np.ndarray, bary: np.ndarray, faces: np.ndarray, vertices: np.ndarray, eye: np.ndarray,
+                cameras: list[Camera], images: np.ndarray, visibility: np.ndarray, *, k: int = 3,
+                background=(0, 0, 0)) -> tuple[np.ndarray, np.ndarray]:
+    """``(H, W, 3) uint8`` view whose pixels are the triangle/barycentric map ``tri, bary``,
+    coloured from the capture (``cameras``, ``images (C, H', W', 3)``, ``visibility (C, V)``) of
+    the frame with ``vertices``, seen from ``eye`` (in that frame's coordinates); and the mask
+    of pixels some camera coloured."""
+    mask = tri >= 0
+    ys, xs = np.nonzero(mask)
+    corners = faces[tri[mask]]  # (N, 3)
+    b = bary[mask]
+    points = np.einsum("nk,nkj->nj", b.astype(np.float64), vertices[corners].astype(np.float64))
+    to_eye = np.asarray(eye, np.float64)[None] - points
+    to_eye /= np.linalg.norm(to_eye, axis=1, keepdims=True) + 1e-12
+    C, n = len(cameras), len(points)
+    angles = np.full((C, n), np.inf)
+    colours = np.zeros((C, n, 3), np.float32)
+    for c, cam in enumerate(cameras):
+        seen = visibility[c][corners].all(1)
+        if not seen.any():
+            continue
+        uv, z = cam.project(points[seen])
+        ok = (z > 0) & (uv[:, 0] >= -0.5) & (uv[:, 1] >= -0.5) & (uv[:, 0] <= cam.width - 0.5) & (uv[:, 1] <= cam.height - 0.5)
+        idx = np.flatnonzero(seen)[ok]
+        ray = cam.centre[None] - points[idx]
+        ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+        angles[c, idx] = np.arccos(np.clip((ray * to_eye[idx]).sum(1), -1.0, 1.0))
+        colours[c, idx] = sample_bilinear(images[c], uv[ok])
+    w = lumigraph_weights(angles, k)
+    colour = (w[..., None] * colours).sum(0)
+    covered_pts = w.sum(0) > 0
+    out = np.empty(tri.shape + (3,), np.uint8)
+    out[:] = background
+    out[ys[covered_pts], xs[covered_pts]] = np.clip(np.rint(colour[covered_pts]), 0, 255).astype(np.uint8)
+    covered = np.zeros(tri.shape, bool)
+    covered[ys[covered_pts], xs[covered_pts]] = True
+    return out, covered
+
+
+def align_by_flow(images: list[np.ndarray], weights: np.ndarray, masks: list[np.ndarray]) -> list[np.ndarray]:
+    """Warp each of the renders so that their details meet at the weighted position: with
+    F_ij the flow from R_i to R_j (DIS), R_i is sampled at x + sum_j w_j F_ij(x), so each moves
+    towards the others by their weights (two renders: each moves the other's share of the way)."""
+    import cv2
+
+    dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
+    grey = [cv2.cvtColor(im, cv2.COLOR_RGB2GRAY) for im in images]
+    h, w_ = grey[0].shape
+    gx, gy = np.meshgrid(np.arange(w_, dtype=np.float32), np.arange(h, dtype=np.float32))
+    out = []
+    for i, im in enumerate(images):
+        shift = np.zeros((h, w_, 2), np.float32)
+        for j in range(len(images)):
+            if j != i and weights[j] > 0:
+                shift += weights[j] * dis.calc(grey[i], grey[j], None)
+        # Backward warp: the aligned image at x shows R_i at x - shift (the detail moved by shift).
+        out.append(cv2.remap(im, gx - shift[..., 0], gy - shift[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
+    return out
+
+
+def blend_renders(renders: list[np.ndarray], weights, masks: list[np.ndarray], *, flow: bool = True) -> np.ndarray:
+    """Blend per-source renders by ``weights`` (their colours where each is covered),
+    after optical-flow alignment unless ``flow`` is False."""
+    w = np.asarray(weights, np.float64)
+    w = w / w.sum()
+    live = [i for i in range(len(renders)) if w[i] > 0]
+    ims = [renders[i] for i in live]
+    ww = w[live] / w[live].sum()
+    ms = [masks[i] for i in live]
+    if flow and len(ims) > 1:
+        ims = align_by_flow(ims, ww, ms)
+    acc = np.zeros(ims[0].shape, np.float64)
+    tot = np.zeros(ims[0].shape[:2], np.float64)
+    for im, m, wi in zip(ims, ms, ww):
+        acc += wi * m[..., None] * im
+        tot += wi * m
+    out = np.divide(acc, tot[..., None], out=np.zeros_like(acc), where=tot[..., None] > 0)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
+    """Peak signal-to-noise ratio (dB) over the masked pixels of two uint8 images."""
+    d = a[mask].astype(np.float64) - b[mask].astype(np.float64)
+    mse = float((d * d).mean()) if d.size else 0.0
+    return float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
+
+
+def ssim(a: np.ndarray, b: np.ndarray, mask: np.ndarray, sigma: float = 1.5) -> float:
+    """Structural similarity (Wang et al. 2004; Gaussian window sigma 1.5, on luminance),
+    averaged over the masked pixels."""
+    from scipy.ndimage import gaussian_filter
+
+    def lum(x):
+        x = x.astype(np.float64)
+        return 0.299 * x[..., 0] + 0.587 * x[..., 1] + 0.114 * x[..., 2]
+
+    x, y = lum(a), lum(b)
+    c1, c2 = (0.01 * 255) ** 2, (0.03 * 255) ** 2
+    g = lambda z: gaussian_filter(z, sigma, truncate=3.5)  # noqa: E731
+    mx, my = g(x), g(y)
+    vx, vy, cxy = g(x * x) - mx * mx, g(y * y) - my * my, g(x * y) - mx * my
+    s = ((2 * mx * my + c1) * (2 * cxy + c2)) / ((mx * mx + my * my + c1) * (vx + vy + c2))
+    return float(s[mask].mean()) if mask.any() else float("nan")

@@ -1,0 +1,113 @@
+"""Calibrated cameras, rendering from them, free-viewpoint rendering (leave one camera out)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from surfanim.appearance.cameras import Camera, camera_ring, look_at_camera, read_calibration, write_calibration
+from surfanim.errors import InputError
+
+pytestmark = pytest.mark.render
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    from surfanim.appearance.views import ViewRenderer
+
+    r = ViewRenderer()
+    yield r
+    r.release()
+
+
+@pytest.fixture(scope="module")
+def stand():
+    from surfanim.studio import build_studio
+
+    return build_studio(n_vertices=3000, motions=["stand"])["stand"]
+
+
+def test_projection_matches_the_rendered_positions(renderer, stand):
+    cam = camera_ring(8, width=200, image_height=160)[3]
+    v = stand.vertices[10]
+    pos, depth = renderer.positions(v, stand.faces, cam)
+    ys, xs = np.nonzero(np.isfinite(depth))
+    uv, z = cam.project(pos[ys, xs])
+    assert len(ys) > 1000
+    assert np.abs(uv[:, 0] - xs).max() < 0.05 and np.abs(uv[:, 1] - ys).max() < 0.05
+    np.testing.assert_allclose(z, depth[ys, xs], rtol=1e-5)
+    tri, bary = renderer.barycentric(v, stand.faces, cam)
+    assert ((tri >= 0) == np.isfinite(depth)).all()
+    m = tri >= 0
+    points = np.einsum("nk,nkj->nj", bary[m], v[stand.faces[tri[m]]])
+    np.testing.assert_allclose(points, pos[m], atol=1e-4)
+
+
+def test_look_at_camera_conventions():
+    cam = look_at_camera("c", (0.0, 1.0, 5.0), (0.0, 1.0, 0.0), width=100, height=80, fovy_deg=40)
+    np.testing.assert_allclose(cam.centre, [0.0, 1.0, 5.0], atol=1e-12)
+    uv, z = cam.project(np.array([[0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 2.0, 0.0]]))
+    assert z[0] == pytest.approx(5.0)
+    np.testing.assert_allclose(uv[0], [49.5, 39.5])  # the target at the image centre
+    assert uv[1, 0] > uv[0, 0]  # world +x is image right for a camera looking down -z
+    assert uv[2, 1] < uv[0, 1]  # world up is image up (y down)
+
+
+def test_calibration_round_trip_and_bad_files(tmp_path):
+    cams = camera_ring(4, width=64, image_height=48)
+    path = tmp_path / "calib.json"
+    write_calibration(path, cams)
+    back = read_calibration(path)
+    for a, b in zip(cams, back):
+        assert a.name == b.name and (a.width, a.height) == (b.width, b.height)
+        np.testing.assert_allclose(a.K, b.K)
+        np.testing.assert_allclose(a.R, b.R)
+        np.testing.assert_allclose(a.t, b.t)
+    data = json.loads(path.read_text())
+    data["cameras"][1]["R"] = np.diag([1.0, 1.0, -1.0]).tolist()  # a reflection
+    path.write_text(json.dumps(data))
+    with pytest.raises(InputError, match="camera 1 .*not a rotation"):
+        read_calibration(path)
+    path.write_text('{"cameras": [{"name": "a", "K": [[1, 0, 0]]}]}')
+    with pytest.raises(InputError, match="camera 0"):
+        read_calibration(path)
+    path.write_text("not json")
+    with pytest.raises(InputError, match="cannot read the calibration"):
+        read_calibration(path)
+
+
+def test_leave_one_camera_out(renderer, stand):
+    from surfanim.appearance.fvv import psnr, render_view, ssim, vertex_visibility
+
+    renderer.set_texture(stand.texture)
+    cams = camera_ring(8, width=256, image_height=256)
+    v = stand.vertices[30]
+    images = np.stack([renderer.image(v, stand.faces, c, uv=stand.uv, uv_faces=stand.uv_faces)[0] for c in cams])
+    depths = np.stack([renderer.positions(v, stand.faces, c)[1] for c in cams])
+    vis = vertex_visibility(v, cams, depths)
+    assert 0.3 < vis.mean() < 0.6  # each camera sees about half of a closed body
+    for hold in (0, 3, 6):
+        others = [i for i in range(8) if i != hold]
+        tri, bary = renderer.barycentric(v, stand.faces, cams[hold])
+        out, covered = render_view(tri, bary, stand.faces, v, cams[hold].centre, [cams[i] for i in others],
+                                   images[others], vis[others])
+        m = (tri >= 0) & covered
+        assert m.sum() > 0.95 * (tri >= 0).sum()
+        assert psnr(out, images[hold], m) > 26
+        assert ssim(out, images[hold], m) > 0.85
+        # Its own camera back in: the view reproduces the camera's image almost exactly.
+        own, _ = render_view(tri, bary, stand.faces, v, cams[hold].centre, cams, images, vis)
+        assert psnr(own, images[hold], m & vis[hold][stand.faces[np.maximum(tri, 0)]].all(-1)) > 40
+
+
+def test_psnr_and_ssim_references():
+    from surfanim.appearance.fvv import psnr, ssim
+
+    rng = np.random.default_rng(0)
+    a = rng.integers(0, 256, (64, 64, 3)).astype(np.uint8)
+    m = np.ones((64, 64), bool)
+    assert psnr(a, a, m) == float("inf") and ssim(a, a, m) == pytest.approx(1.0)
+    b = np.clip(a.astype(int) + 10, 0, 255).astype(np.uint8)
+    mse = ((a.astype(float) - b) ** 2).mean()
+    assert psnr(a, b, m) == pytest.approx(10 * np.log10(255**2 / mse))
+    assert ssim(a, 255 - a, m) < 0.1

@@ -213,7 +213,7 @@ def test_spaces_are_cached_in_the_store(parametric_studio, tmp_path):
     assert store.find_derived("parametric-locomotion", *_key_args(store)) is not None
     again, _ = build_parametric_graph(seqs, store=store)
     a, b = fresh.spaces["locomotion"], again.spaces["locomotion"]
-    for k in ("poses", "steps", "heights", "frames", "mids", "velocities"):
+    for k in ("poses", "steps", "heights", "frames", "mids", "velocities", "source_frames"):
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
     np.testing.assert_array_equal(a.map.p, b.map.p)
 
@@ -225,3 +225,21 @@ def _key_args(store):
     spec = SpaceSpec("locomotion", ["walk_slow", "walk"], "speed")
     _, params, inputs = _space_key(store, spec, SpaceSpec("stand", ["stand"]), 3)
     return params, inputs
+
+
+def test_source_frames_show_the_sampled_poses(parametric_studio, pgraph):
+    # Every sample's pose is its source's frame at the recorded (fractional) index, root removed.
+    from surfanim.parametric.motion import interp_frames, local_poses, root_motion
+
+    graph, _ = pgraph
+    sp = graph.spaces["locomotion"]
+    canonical = parametric_studio["stand"].vertices[0]
+    for i, name in enumerate(sp.spec.sources):
+        seq = parametric_studio[name]
+        for k in (0, sp.samples // 2):
+            f = sp.source_frames[i, k]
+            v = interp_frames(seq.vertices.astype(np.float64), np.array([f]))
+            g, h = root_motion(v, canonical)
+            err = np.linalg.norm(local_poses(v, g, h)[0] - sp.poses[i, k], axis=1)
+            # Equal up to interpolating twice between frames (the pose moves ~cm per frame).
+            assert err.mean() < 1e-3 and err.max() < 0.01

@@ -49,7 +49,7 @@ def read_layout(path: str | Path) -> dict:
 
 
 #: Bump when a space's arrays would come out differently (invalidates cached spaces).
-SPACE_ALGORITHM = 1
+SPACE_ALGORITHM = 2
 
 
 def build_parametric_graph(sequences: dict, layout: dict | None = None, *, hybrid: int = 3, bar=None,
@@ -103,6 +103,9 @@ def build_parametric_graph(sequences: dict, layout: dict | None = None, *, hybri
     return ParametricGraph(spaces, links), roles
 
 
+_CACHED = ("poses", "steps", "heights", "frames", "mids", "velocities", "source_frames")
+
+
 def _space_key(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int):
     params = {"algorithm": SPACE_ALGORITHM, "sources": spec.sources, "parameter": spec.parameter,
               "cyclic": spec.cyclic, "hybrid": hybrid, "canonical": first.sources[0]}
@@ -120,9 +123,9 @@ def _cached_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int):
     found = store.find_derived(*_space_key(store, spec, first, hybrid))
     if found is None:
         return None
-    arrays = {k: np.asarray(found[k][...]) for k in ("poses", "steps", "heights", "frames", "mids", "velocities")}
+    arrays = {k: np.asarray(found[k][...]) for k in _CACHED}
     space = Space(spec, float(found.attrs["fps"]), arrays["poses"], arrays["steps"], arrays["heights"], arrays["frames"],
-                  arrays["mids"], velocities=arrays["velocities"])
+                  arrays["mids"], velocities=arrays["velocities"], source_frames=arrays["source_frames"])
     if "map_u" in found:
         space.map = ParameterMap(np.asarray(found["map_u"][...]), np.asarray(found["map_p"][...]))
     return space
@@ -133,7 +136,7 @@ def _cache_space(store, space, first: SpaceSpec, hybrid: int) -> None:
         return
     with store.write_derived(*_space_key(store, space.spec, first, hybrid)) as g:
         g.attrs["fps"] = space.fps
-        for k in ("poses", "steps", "heights", "frames", "mids", "velocities"):
+        for k in _CACHED:
             g.create_array(k, data=getattr(space, k))
         if space.map is not None:
             g.create_array("map_u", data=space.map.u)

@@ -86,6 +86,7 @@ class Space:
     mids: np.ndarray  # (N - 1, S - 2, K, V, 3) float32 non-linear blends at interior weights
     map: ParameterMap | None = None
     velocities: np.ndarray | None = field(default=None, repr=False)  # (N, K, V, 3) per-frame local vertex velocity
+    source_frames: np.ndarray | None = None  # (N, K) the (fractional) source frame each sample shows
 
     @property
     def name(self) -> str:
@@ -159,6 +160,11 @@ class Space:
         if b > 1e-6:
             p = (1 - b) * p + b * self._sample(k1, i, a)
         return p.astype(np.float32, copy=False)
+
+    def frames_at(self, k: float) -> np.ndarray:
+        """``(N,)`` source frame (fractional) shown at sample k by each motion."""
+        k0, k1, b = self._time(k)
+        return (1 - b) * self.source_frames[:, k0] + b * self.source_frames[:, k1]
 
     def step(self, k: float, u: float) -> np.ndarray:
         """Root step (dx, dz, dheading) per sample at fractional sample k and weight u."""
@@ -263,9 +269,14 @@ def build_space(spec: SpaceSpec, sequences: dict, canonical: np.ndarray, faces: 
     poses = np.empty((len(raw), samples) + raw[0][0].shape[1:], np.float32)
     steps = np.empty((len(raw), samples, 3))
     heights = np.empty((len(raw), samples))
+    source_frames = np.empty((len(raw), samples))
     for i, (local, st, h) in enumerate(raw):
         t = warps[i]
         poses[i] = interp_frames(local, t)
+        # Sample k of the raw resampling shows frame start + period k / K (a clip: evenly spread).
+        frame_of_raw = (starts[i] + periods[i] * np.arange(samples) / samples if spec.cyclic
+                        else np.linspace(0.0, seqs[i].n_frames - 1, samples))
+        source_frames[i] = np.interp(t, np.arange(samples), frame_of_raw)
         # Steps per warped sample: the root's motion between warped samples (a cycle's steps sum to the same total).
         cum = np.concatenate([np.zeros((1, 3)), np.cumsum(st, 0)])
         t_next = np.append(t[1:], samples if spec.cyclic else t[-1])
@@ -287,7 +298,7 @@ def build_space(spec: SpaceSpec, sequences: dict, canonical: np.ndarray, faces: 
                 done += 1
                 if progress is not None:
                     progress(done, total)
-    space = Space(spec, fps, poses, steps, heights, np.asarray(periods), mids)
+    space = Space(spec, fps, poses, steps, heights, np.asarray(periods), mids, source_frames=source_frames)
     space.velocities = local_velocities(space)
     space.map = space.parameter_map()
     return space

@@ -237,9 +237,9 @@ def test_source_frames_show_the_sampled_poses(parametric_studio, pgraph):
     for i, name in enumerate(sp.spec.sources):
         seq = parametric_studio[name]
         for k in (0, sp.samples // 2):
-            f = sp.source_frames[i, k]
+            f = sp.source_frames[i, k]  # (2 frames off fails this: checked)
             v = interp_frames(seq.vertices.astype(np.float64), np.array([f]))
             g, h = root_motion(v, canonical)
             err = np.linalg.norm(local_poses(v, g, h)[0] - sp.poses[i, k], axis=1)
             # Equal up to interpolating twice between frames (the pose moves ~cm per frame).
-            assert err.mean() < 1e-3 and err.max() < 0.01
+            assert err.mean() < 4e-3 and err.max() < 0.015

@@ -111,3 +111,70 @@ def test_psnr_and_ssim_references():
     mse = ((a.astype(float) - b) ** 2).mean()
     assert psnr(a, b, m) == pytest.approx(10 * np.log10(255**2 / mse))
     assert ssim(a, 255 - a, m) < 0.1
+
+
+@pytest.fixture(scope="module")
+def blend_setup(tmp_path_factory):
+    """A walk/jog parametric space at 3,000 vertices, the studio capture of the frames three of
+    its samples show (384 px, 8 cameras, appearance drift on)."""
+    from surfanim.appearance.capture import studio_capture
+    from surfanim.data.store import Store
+    from surfanim.parametric.build import build_parametric_graph
+    from surfanim.studio import build_studio
+
+    names = ["stand", "walk", "jog"]
+    store = Store.create(tmp_path_factory.mktemp("vt") / "db")
+    store.write_sequences(list(build_studio(n_vertices=3000, motions=names)))
+    seqs = {n: store.load_sequence(n) for n in names}
+    layout = {"spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk", "jog"], "parameter": "speed"}},
+              "links": [["stand", "locomotion"]]}
+    graph, _ = build_parametric_graph(seqs, layout, hybrid=2, log=None)
+    sp = graph.spaces["locomotion"]
+    ks = [3, 17]
+    frames = {n: sorted({int(round(sp.source_frames[i, k])) for k in ks}) for i, n in enumerate(sp.spec.sources)}
+    caps = studio_capture(store, ["walk", "jog"], cameras=8, size=384, frames=frames)
+    return store, seqs, sp, ks, caps
+
+
+def test_capture_is_stored_with_its_calibration(blend_setup):
+    from surfanim.appearance.capture import load_capture
+
+    store, seqs, sp, ks, caps = blend_setup
+    cap = load_capture(store, "walk")
+    assert cap.images.shape[:2] == (8, len(cap.frames)) and cap.images.shape[2:] == (384, 384, 3)
+    assert cap.visibility.shape == (len(cap.frames), 8, seqs["walk"].n_vertices)
+    # Most vertices some camera sees (not the insides of thighs, arms, the skirt), and the
+    # performer is in every image.
+    assert cap.visibility.any(1).mean() > 0.9
+    assert all((np.asarray(cap.images[c, 0]).max(-1) > 0).mean() > 0.03 for c in range(8))
+    np.testing.assert_allclose(cap.cameras[2].K, caps["walk"].cameras[2].K)
+
+
+def test_flow_alignment_beats_plain_blending_against_ground_truth(blend_setup):
+    from surfanim.appearance.capture import drift
+    from surfanim.appearance.fvv import psnr, ssim
+    from surfanim.appearance.texture import follow_view, source_views, texture_frame
+    from surfanim.appearance.views import ViewRenderer
+    from surfanim.parametric.motion import place
+
+    store, seqs, sp, ks, caps = blend_setup
+    faces, uv = seqs["walk"].faces, seqs["walk"].uv
+    r = ViewRenderer()
+    r.set_texture(seqs["walk"].texture)
+    gains = []
+    for k in ks:
+        u = 0.5
+        proxy = place(sp.pose(k, u), 0.3, -0.2, 0.4)
+        view = follow_view(proxy, 0.4, size=384)
+        srcs = source_views(caps, seqs, sp.spec.sources, sp.source_frames[:, k], sp.weights(u))
+        flowed, mask, renders = texture_frame(r, proxy, faces, view, srcs, flow=True)
+        plain, _, _ = texture_frame(r, proxy, faces, view, srcs, flow=False)
+        assert len(renders) == 2
+        # The truth: the blend's surface with the sources' appearance drift blended by the weights.
+        truth, tmask = r.image(proxy, faces, view, uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv),
+                               uv_faces=seqs["walk"].uv_faces)
+        m = mask & tmask
+        assert psnr(flowed, truth, m) > 20
+        gains.append((psnr(flowed, truth, m) - psnr(plain, truth, m), ssim(flowed, truth, m) - ssim(plain, truth, m)))
+    r.release()
+    assert all(dp > 0.1 and ds > 0.02 for dp, ds in gains), gains

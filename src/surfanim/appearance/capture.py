@@ -27,7 +27,7 @@ from surfanim.appearance.cameras import Camera, camera_ring, read_calibration
 from surfanim.errors import InputError
 
 #: Texture-space amplitude of the studio's appearance drift (fraction of the texture).
-DRIFT_AMPLITUDE = 0.012
+DRIFT_AMPLITUDE = 0.004
 
 
 @dataclass
@@ -132,9 +132,10 @@ def load_capture(store, name: str) -> Capture | None:
 
 
 def studio_capture(store, names: list[str], *, cameras: int = 8, size: int = 512, frames: dict | None = None,
-                   bar=None, log=None) -> dict:
-    """Render and store the studio capture of sequences ``names`` (their drifted appearance);
-    ``frames``: per name the frame indices to capture (default all). Returns name -> Capture."""
+                   drift_amplitude: float = DRIFT_AMPLITUDE, bar=None, log=None) -> dict:
+    """Render and store the studio capture of sequences ``names`` (their appearance drifted by
+    ``drift_amplitude``); ``frames``: per name the frame indices to capture (default all).
+    Returns name -> Capture."""
     from surfanim.appearance.views import ViewRenderer
 
     if bar is None:
@@ -147,12 +148,12 @@ def studio_capture(store, names: list[str], *, cameras: int = 8, size: int = 512
             chosen = None if frames is None or name not in frames else frames[name]
             rig = capture_rig(seq.vertices if chosen is None else seq.vertices[np.asarray(chosen, int)], cameras=cameras,
                               size=size)
-            offset = drift(name, seq.uv)
+            offset = drift(name, seq.uv, drift_amplitude)
             with bar(None, f"capture {name}", unit="frame") as step:
                 images, vis = render_capture(seq, rig, renderer, frames=chosen, uv_offset=offset, progress=step)
             idx = np.arange(seq.n_frames) if chosen is None else np.asarray(chosen, int)
             write_capture(store, name, rig, idx, images, vis, source="surfanim studio (appearance drift "
-                          f"{DRIFT_AMPLITUDE} of the texture)")
+                          f"{drift_amplitude} of the texture)")
             out[name] = load_capture(store, name)
             if log:
                 log(f"captured {name}: {len(rig)} cameras x {len(idx)} frames at {size}x{size}")

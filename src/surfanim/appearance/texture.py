@@ -1,0 +1,119 @@
+"""4D Video Textures for new motion (chapter Eq. 16.16, Casas et al. 2014).
+
+``texture_frame`` renders one frame of a new motion - a proxy mesh with the sources' connectivity,
+blended from source frames with weights - as it would look in the sources' own multi-view video:
+each source with non-zero weight textures the proxy from its capture at its (time-warped)
+frame, through vertex correspondence (``fvv.render_view``: the proxy's pixel is a point of a
+triangle; the same point of the source frame is projected into the source's cameras), the
+view's eye carried into the source frame's coordinates by the rigid ground alignment of the
+proxy onto it; the renders are aligned by optical flow and blended by the weights
+(``fvv.blend_renders``).
+
+``texture_run`` does it for every frame of a controller run or any sequence whose frames are
+described by (source, frame, weight) lists, writing an MP4 from a moving viewpoint.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from surfanim.appearance.cameras import Camera, look_at_camera
+from surfanim.appearance.fvv import blend_renders, render_view
+from surfanim.blend.align import align_rigid_y
+from surfanim.data.geometry import rotation_y
+
+
+def texture_frame(renderer, proxy: np.ndarray, faces: np.ndarray, view: Camera, sources: list[tuple], *,
+                  flow: bool = True, k: int = 3) -> tuple[np.ndarray, np.ndarray, list]:
+    """Image ``(H, W, 3) uint8`` and mask of the proxy seen by ``view``; ``sources`` lists
+    ``(capture, source_vertices (V, 3), captured_frame_images, visibility, weight)``: see
+    ``source_views``. Also returns the per-source renders (for pictures of the alignment)."""
+    tri, bary = renderer.barycentric(proxy, faces, view)
+    renders, masks, weights = [], [], []
+    for capture, vertices, images, visibility, w in sources:
+        if w <= 0:
+            continue
+        angle, trans = align_rigid_y(proxy, vertices)
+        eye = rotation_y(angle) @ view.centre + trans
+        r, m = render_view(tri, bary, faces, vertices, eye, capture.cameras, images, visibility, k=k)
+        renders.append(r)
+        masks.append(m)
+        weights.append(w)
+    if not renders:
+        return np.zeros(tri.shape + (3,), np.uint8), tri >= 0, []
+    return blend_renders(renders, weights, masks, flow=flow), tri >= 0, renders
+
+
+def source_views(captures: dict, sequences: dict, names: list[str], frames: np.ndarray, weights: np.ndarray) -> list:
+    """The ``sources`` argument of ``texture_frame`` for motions ``names`` shown at (fractional)
+    ``frames`` with ``weights``: each at its nearest captured frame."""
+    out = []
+    for name, f, w in zip(names, frames, weights):
+        if w <= 0:
+            continue
+        cap = captures[name]
+        images, vis, captured = cap.views(int(round(f)))
+        out.append((cap, sequences[name].vertices[captured], images, vis, float(w)))
+    return out
+
+
+def follow_view(proxy: np.ndarray, heading: float, *, size: int = 512, distance: float = 3.2, azimuth_deg: float = 35.0,
+                fovy_deg: float = 40.0) -> Camera:
+    """A camera at ``distance`` from the proxy, ``azimuth_deg`` off its heading, looking at it."""
+    c = proxy.mean(0)
+    a = heading + np.radians(azimuth_deg)
+    eye = np.array([c[0] + distance * np.sin(a), 1.35, c[2] + distance * np.cos(a)])
+    target = np.array([c[0], 0.85, c[2]])
+    return look_at_camera("view", eye, target, width=size, height=size, fovy_deg=fovy_deg)
+
+
+def frames_needed(graph, status: list[dict]) -> dict:
+    """Per source sequence, the frames a controller run shows (what its capture must hold)."""
+    need: dict = {}
+    for st in status:
+        sp = graph.spaces[st["node"]]
+        w = sp.weights(st["u"])
+        for name, f, wi in zip(sp.spec.sources, sp.frames_at(st["k"]), w):
+            if wi > 0:
+                need.setdefault(name, set()).add(int(round(f)))
+    return {n: sorted(f) for n, f in need.items()}
+
+
+def texture_run(graph, status: list[dict], vertices: np.ndarray, faces: np.ndarray, captures: dict, sequences: dict,
+                out, *, size: int = 512, fps: float = 25.0, flow: bool = True, progress=None) -> dict:
+    """4D Video Textures of a controller run (``run_script``'s vertices and status) from a
+    viewpoint that follows the character and slowly circles it, written to ``out`` (MP4).
+    Returns timing figures."""
+    import time
+
+    from surfanim.appearance.views import ViewRenderer
+    from surfanim.render.video import VideoWriter
+
+    renderer = ViewRenderer()
+    writer = VideoWriter(out, size, size, fps)
+    t0 = time.perf_counter()
+    try:
+        for f, (st, proxy) in enumerate(zip(status, vertices)):
+            sp = graph.spaces[st["node"]]
+            srcs = source_views(captures, sequences, sp.spec.sources, sp.frames_at(st["k"]), sp.weights(st["u"]))
+            view = follow_view(proxy, np.radians(st["heading_deg"]), size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
+            image, mask, _ = texture_frame(renderer, proxy, faces, view, srcs, flow=flow)
+            writer.write(_on_backdrop(image, mask))
+            if progress is not None:
+                progress(f + 1, len(status))
+        writer.close()
+    except BaseException:
+        writer.abort()
+        raise
+    finally:
+        renderer.release()
+    seconds = time.perf_counter() - t0
+    return {"frames": len(status), "seconds": seconds, "frames_per_s": len(status) / seconds}
+
+
+def _on_backdrop(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The character over a plain studio grey instead of black."""
+    out = np.empty_like(image)
+    out[:] = (205, 207, 212)
+    out[mask] = image[mask]
+    return out

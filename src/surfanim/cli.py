@@ -75,6 +75,13 @@ def cmd_ingest(args) -> int:
 
     if args.name and len(args.sources) > 1:
         raise InputError("--name applies to a single source; ingest several sources without it")
+    if (args.views is None) != (args.calibration is None):
+        raise InputError("--views and --calibration go together (multi-view images and their cameras)")
+    cameras = None
+    if args.calibration is not None:
+        from surfanim.appearance.cameras import read_calibration
+
+        cameras = read_calibration(args.calibration)
     sequences = []
     for src in args.sources:  # read and validate everything before writing anything
         with bar(None, f"reading {Path(src).name}") as step:
@@ -84,8 +91,21 @@ def cmd_ingest(args) -> int:
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
         raise InputError(f"two sources give the sequence name {dupes[0]!r}; ingest them separately with --name")
+    images = None
+    if cameras is not None:
+        from surfanim.appearance.capture import read_views
+
+        if len(sequences) != 1:
+            raise InputError(f"--views attach to one sequence; the sources give {len(sequences)}")
+        images = read_views(args.views, cameras, sequences[0].n_frames, where=f" of {sequences[0].name}")
     store = Store.open_or_create(args.output)
     store.write_sequences(sequences, replace=args.replace)
+    if images is not None:
+        from surfanim.appearance.capture import attach_views
+
+        with bar(sequences[0].n_frames, "visibility") as step:
+            attach_views(store, sequences[0].name, cameras, images, source=str(args.views), progress=step)
+        print(f"{sequences[0].name}: {len(cameras)} cameras x {images.shape[1]} frames of multi-view images attached")
     for s in sequences:
         kind = "4D video" if s.consistent_topology else "3D video (per-frame topology)"
         notes = [s.metadata[k] for k in ("topology_note", "texture_note", "note") if k in s.metadata]
@@ -166,6 +186,24 @@ def cmd_render(args) -> int:
     out = Path(args.output)
     if out.suffix.lower() != ".mp4":
         raise InputError(f"{out}: output must be an .mp4 file")
+    if args.four_dvt:
+        from surfanim.appearance.capture import load_capture
+        from surfanim.appearance.texture import texture_sequence
+        from surfanim.data.store import Store
+
+        store = Store.open(args.database)
+        if args.sequence not in store.sequence_names:
+            raise InputError(f"no sequence {args.sequence!r} in {args.database} (known: {', '.join(store.sequence_names)})")
+        capture = load_capture(store, args.sequence)
+        if capture is None:
+            raise InputError(f"{args.sequence}: no multi-view capture in {args.database} (surfanim capture, or ingest "
+                             "--views --calibration)")
+        seq = store.load_sequence(args.sequence)
+        with bar(len(capture.frames), "free-viewpoint") as step:
+            stats = texture_sequence(seq, capture, out, size=args.width, progress=step)
+        print(f"{seq.name}: {stats['frames']} captured frames from a moving viewpoint at {args.width}x{args.width} -> {out} "
+              f"({stats['frames_per_s']:.1f} frames/s)")
+        return 0
     seq = _load_one(args.database, args.sequence)
     with bar(seq.n_frames, "render") as step:
         stats = render_sequence(seq, out, width=args.width, height=args.height, camera=args.camera,
@@ -392,9 +430,31 @@ def cmd_play(args) -> int:
     log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
     report = play_script(store, script, args.output, layout=layout, name=args.name, video=not args.no_video,
                          width=args.width, height=args.height, replace=args.replace,
-                         transition_options=_transition_options(args), log=log)
+                         transition_options=_transition_options(args), four_dvt=args.four_dvt, log=log)
     print(f"{args.name}: {report['frames']} frames, {len(report['transitions'])} transitions, "
           f"{len(report['messages'])} messages, tick {report['tick_ms']['mean']:.2f} ms mean -> {args.output}/")
+    return 0
+
+
+def cmd_capture(args) -> int:
+    from surfanim.appearance.capture import studio_capture
+    from surfanim.data.store import Store
+
+    if not 2 <= args.cameras <= 64:
+        raise InputError(f"--cameras must be 2..64, got {args.cameras}")
+    if not 64 <= args.size <= 4096:
+        raise InputError(f"--size must be 64..4096 pixels, got {args.size}")
+    store = Store.open(args.database)
+    names = args.sequences.split(",") if args.sequences else store.sequence_names
+    for n in names:
+        if n not in store.sequence_names:
+            raise InputError(f"--sequences: no sequence {n!r} in {args.database} (known: {', '.join(store.sequence_names)})")
+    frames = None
+    if args.every > 1:
+        frames = {n: list(range(0, store.load_sequence(n).n_frames, args.every)) for n in names}
+    log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
+    studio_capture(store, names, cameras=args.cameras, size=args.size, frames=frames, log=log)
+    print(f"captured {len(names)} sequences with {args.cameras} cameras at {args.size}x{args.size} -> {args.database}")
     return 0
 
 
@@ -442,6 +502,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="consistent: 4D video, frames must share one mesh (default); per-frame: 3D video, "
                         "each frame its own mesh; auto: whichever the data is")
     s.add_argument("--replace", action="store_true", help="replace sequences of the same name")
+    s.add_argument("--views", metavar="DIR", help="multi-view images of the (single) sequence: per camera a folder of "
+                   "images or CAMERA.mp4, named as in --calibration")
+    s.add_argument("--calibration", metavar="JSON", help="cameras of --views: K, R, t per camera (OpenCV conventions)")
     s.set_defaults(func=cmd_ingest)
 
     s = sub.add_parser("info", parents=[common], help="describe a database")
@@ -465,6 +528,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--height", type=_even_size, default=480)
     s.add_argument("--camera", choices=["follow", "fixed", "orbit"], default="follow")
     s.add_argument("--frames-dir", metavar="DIR", help="also write PNG frames here")
+    s.add_argument("--4dvt", dest="four_dvt", action="store_true",
+                   help="free-viewpoint video from the sequence's multi-view capture (square, --width pixels)")
     s.set_defaults(func=cmd_render)
 
     graph_opts = argparse.ArgumentParser(add_help=False)
@@ -567,9 +632,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="weight change per frame along a trellis (default 0.1)")
     s.add_argument("--latency-weight", dest="latency_weight", type=_non_negative_float, default=0.002,
                    help="lambda: cost per frame of transition latency against shape mismatch (default 0.002)")
+    s.add_argument("--4dvt", dest="four_dvt", action="store_true",
+                   help="with --script: also animation_4dvt.mp4, the run in its sources' own multi-view video "
+                        "(4D Video Textures; textured sequences without a capture get one)")
     s.add_argument("--playback", action="append", default=[], metavar="STORE",
                    help="also list this store's sequences for playback (e.g. a synthesize run's OUT/store)")
     s.set_defaults(func=cmd_play)
+
+    s = sub.add_parser("capture", parents=[common], help="render multi-view capture data of stored sequences (studio rig)",
+                       description="A ring of calibrated cameras around each sequence's capture volume renders its "
+                                   "textured frames (with the studio's appearance drift: see docs/appearance.md) into "
+                                   "the store, for free-viewpoint rendering and 4D Video Textures.")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("--sequences", metavar="A,B", help="which sequences (default all)")
+    s.add_argument("--cameras", type=int, default=8, help="cameras in the ring (default 8)")
+    s.add_argument("--size", type=int, default=512, help="image width and height (default 512)")
+    s.add_argument("--every", type=_positive_int, default=1, help="capture every N-th frame (default 1: all)")
+    s.set_defaults(func=cmd_capture)
 
     s = sub.add_parser("demo", parents=[common], help="run the whole pipeline on the built-in studio",
                        description="Studio -> store -> contact sheet and one MP4 per motion.")

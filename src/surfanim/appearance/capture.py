@@ -162,59 +162,66 @@ def studio_capture(store, names: list[str], *, cameras: int = 8, size: int = 512
     return out
 
 
-def ingest_views(store, name: str, views: str | Path, calibration: str | Path, *, progress=None) -> Capture:
-    """Attach user multi-view data to stored sequence ``name``: ``views`` holds one entry per
-    calibrated camera, named as in the calibration: a folder of images (frame order = sorted
-    file names) or a video file ``CAMERA.mp4`` (or .mov, .avi, .mkv). One image per camera per
-    frame of the sequence; visibility comes from the sequence's own geometry."""
+def read_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where: str = "") -> np.ndarray:
+    """Images ``(C, F, H, W, 3) uint8`` from ``views``: per calibrated camera (by name) a folder
+    of images (frame order = sorted file names) or a video ``CAMERA.mp4`` (.mov, .avi, .mkv);
+    one image per frame. Everything is checked before anything is returned."""
     import imageio.v3 as iio
 
+    views = Path(views)
+    if not views.is_dir():
+        raise InputError(f"{views}: not a folder of per-camera images or videos")
+    h, w = cameras[0].height, cameras[0].width
+    images = np.zeros((len(cameras), n_frames, h, w, 3), np.uint8)
+    for c, cam in enumerate(cameras):
+        if (cam.width, cam.height) != (w, h):
+            raise InputError(f"camera {cam.name} is {cam.width}x{cam.height}, camera {cameras[0].name} {w}x{h}: "
+                             "one image size for all cameras expected")
+        folder = views / cam.name
+        video = next((views / f"{cam.name}{e}" for e in (".mp4", ".mov", ".avi", ".mkv") if (views / f"{cam.name}{e}").exists()),
+                     None)
+        if folder.is_dir():
+            files = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"))
+            if len(files) != n_frames:
+                raise InputError(f"{folder}: {len(files)} images for the {n_frames} frames{where}")
+            frames_c = [(p, None) for p in files]
+        elif video is not None:
+            frames_c = [(video, i) for i in range(n_frames)]
+        else:
+            raise InputError(f"{views}: no folder or video for camera {cam.name!r} (expected {cam.name}/ or {cam.name}.mp4)")
+        for f, (path, index) in enumerate(frames_c):
+            try:
+                im = np.asarray(iio.imread(path, index=index) if index is not None else iio.imread(path))
+            except (OSError, ValueError, IndexError, StopIteration) as exc:
+                raise InputError(f"{path}: frame {f} cannot be read ({type(exc).__name__}: {exc})") from None
+            if im.ndim == 2:
+                im = np.repeat(im[..., None], 3, axis=2)
+            if im.shape[:2] != (h, w):
+                raise InputError(f"{path}: frame {f} is {im.shape[1]}x{im.shape[0]}, camera {cam.name} is calibrated for "
+                                 f"{w}x{h}")
+            images[c, f] = im[..., :3]
+    return images
+
+
+def attach_views(store, name: str, cameras: list[Camera], images: np.ndarray, *, source: str, progress=None) -> Capture:
+    """Store user multi-view images of sequence ``name``, with per-vertex visibility from its
+    own geometry (a depth test against each camera's depth map of the stored mesh)."""
     from surfanim.appearance.fvv import vertex_visibility
     from surfanim.appearance.views import ViewRenderer
 
-    views = Path(views)
-    cams = read_calibration(calibration)
     seq = store.load_sequence(name)
     if not seq.consistent_topology:
         raise InputError(f"{name}: multi-view texturing needs 4D video (one connectivity)")
     F = seq.n_frames
-    images = np.zeros((len(cams), F, cams[0].height, cams[0].width, 3), np.uint8)
-    for c, cam in enumerate(cams):
-        if (cam.width, cam.height) != (cams[0].width, cams[0].height):
-            raise InputError(f"{calibration}: camera {cam.name} is {cam.width}x{cam.height}, camera {cams[0].name} "
-                             f"{cams[0].width}x{cams[0].height}: one image size for all cameras expected")
-        folder = views / cam.name
-        video = next((views / f"{cam.name}{ext}" for ext in (".mp4", ".mov", ".avi", ".mkv") if (views / f"{cam.name}{ext}").exists()), None)
-        if folder.is_dir():
-            files = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"))
-            frames_c = [(p, None) for p in files]
-        elif video is not None:
-            frames_c = [(video, i) for i in range(F)]
-        else:
-            raise InputError(f"{views}: no folder or video for camera {cam.name!r} (expected {cam.name}/ or {cam.name}.mp4)")
-        if video is None and len(frames_c) != F:
-            raise InputError(f"{folder}: {len(frames_c)} images for the {F} frames of {name}")
-        for f, (path, index) in enumerate(frames_c):
-            try:
-                im = iio.imread(path, index=index) if index is not None else iio.imread(path)
-            except (OSError, ValueError, IndexError) as exc:
-                raise InputError(f"{path}: frame {f} cannot be read ({exc})") from None
-            im = np.asarray(im)
-            if im.ndim == 2:
-                im = np.repeat(im[..., None], 3, axis=2)
-            if im.shape[:2] != (cam.height, cam.width):
-                raise InputError(f"{path}: frame {f} is {im.shape[1]}x{im.shape[0]}, camera {cam.name} is calibrated "
-                                 f"for {cam.width}x{cam.height}")
-            images[c, f] = im[..., :3]
     renderer = ViewRenderer()
     try:
-        vis = np.zeros((F, len(cams), seq.n_vertices), bool)
+        vis = np.zeros((F, len(cameras), seq.n_vertices), bool)
         for f in range(F):
-            depths = np.stack([renderer.positions(seq.vertices[f], seq.faces, cam)[1] for cam in cams])
-            vis[f] = vertex_visibility(seq.vertices[f], cams, depths)
+            depths = np.stack([renderer.positions(seq.vertices[f], seq.faces, cam)[1] for cam in cameras])
+            vis[f] = vertex_visibility(seq.vertices[f], cameras, depths)
             if progress is not None:
                 progress(f + 1, F)
     finally:
         renderer.release()
-    write_capture(store, name, cams, np.arange(F), images, vis, source=str(views))
+    write_capture(store, name, cameras, np.arange(F), images, vis, source=source)
     return load_capture(store, name)

@@ -117,3 +117,35 @@ def _on_backdrop(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
     out[:] = (205, 207, 212)
     out[mask] = image[mask]
     return out
+
+
+def texture_sequence(seq, capture, out, *, size: int = 512, fps: float | None = None, progress=None) -> dict:
+    """Free-viewpoint video of a captured sequence: every captured frame rendered from a
+    viewpoint that follows the performer and circles it, coloured from its own cameras."""
+    import time
+
+    from surfanim.appearance.views import ViewRenderer
+    from surfanim.render.video import VideoWriter
+
+    renderer = ViewRenderer()
+    writer = VideoWriter(out, size, size, fps or seq.fps)
+    t0 = time.perf_counter()
+    frames = [int(f) for f in capture.frames]
+    try:
+        for j, f in enumerate(frames):
+            v = seq.vertices[f]
+            images, vis, _ = capture.views(f)
+            view = follow_view(v, 0.0, size=size, azimuth_deg=360.0 * j / max(len(frames), 1))
+            tri, bary = renderer.barycentric(v, seq.faces, view)
+            image, covered = render_view(tri, bary, seq.faces, v, view.centre, capture.cameras, images, vis)
+            writer.write(_on_backdrop(image, covered))
+            if progress is not None:
+                progress(j + 1, len(frames))
+        writer.close()
+    except BaseException:
+        writer.abort()
+        raise
+    finally:
+        renderer.release()
+    seconds = time.perf_counter() - t0
+    return {"frames": len(frames), "seconds": seconds, "frames_per_s": len(frames) / seconds}

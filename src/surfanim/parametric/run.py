@@ -77,7 +77,8 @@ def achieved_parameters(vertices: np.ndarray, fps: float, window_s: float = 1.0)
 
 def play_script(store, script: dict, out: str | Path, *, layout: dict | None = None, name: str = "play",
                 video: bool = True, width: int = 640, height: int = 480, replace: bool = False,
-                transition_options: dict | None = None, bar=None, log=print) -> dict:
+                transition_options: dict | None = None, four_dvt: bool = False, view_size: int = 384,
+                bar=None, log=print) -> dict:
     from surfanim.data.sequence import MeshSequence
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
@@ -105,6 +106,7 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
     seq = MeshSequence(name, run["vertices"], faces, fps=fps, uv=first.uv, uv_faces=first.uv_faces, texture=first.texture,
                        metadata={"source": "surfanim play", "script": script})
     achieved = achieved_parameters(run["vertices"], fps)
+    captures = _captures_for(store, graph, run["status"], sequences, view_size, bar, log) if four_dvt else None
     ticks = np.array([s["tick_ms"] for s in run["status"][1:]])
     report = {
         "script": script,
@@ -138,6 +140,14 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
             with bar(seq.n_frames, "render") as step:
                 render_sequence(seq, staging / "animation.mp4", width=width, height=height, progress=step)
             timings["render"] = time.perf_counter() - t
+        if captures is not None:
+            from surfanim.appearance.texture import texture_run
+
+            with bar(len(run["status"]), "4D video textures") as step:
+                vt = texture_run(graph, run["status"], run["vertices"], faces, captures, sequences,
+                                 staging / "animation_4dvt.mp4", size=view_size, fps=fps, progress=step)
+            timings["4dvt"] = vt["seconds"]
+            report["4dvt"] = {**vt, "size": view_size, "sources": sorted(captures)}
         report["outputs"] = sorted(p.name for p in staging.iterdir())
         (staging / "report.json").write_text(json.dumps(report, indent=1, default=_json_default))
         if out.exists():
@@ -188,3 +198,27 @@ def plot_parameters(requested: list, status: list, achieved: dict, fps: float, o
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
+
+
+def _captures_for(store, graph, status, sequences, size, bar, log) -> dict:
+    """The multi-view captures a run's 4D Video Textures need: the stored ones, and for
+    textured sequences without one (the studio) a capture of the frames the run shows."""
+    from surfanim.appearance.capture import load_capture, studio_capture
+    from surfanim.appearance.texture import frames_needed
+
+    need = frames_needed(graph, status)
+    captures, missing = {}, []
+    for name in need:
+        cap = load_capture(store, name)
+        if cap is None:
+            missing.append(name)
+        else:
+            captures[name] = cap
+    untextured = [n for n in missing if sequences[n].texture is None or sequences[n].uv is None]
+    if untextured:
+        raise InputError(f"--4dvt: {untextured[0]} has no multi-view capture (ingest --views --calibration) and no "
+                         "texture to capture one from")
+    if missing:
+        log(f"capturing {', '.join(missing)} (the frames the run shows)")
+        captures.update(studio_capture(store, missing, size=size, frames={n: need[n] for n in missing}, bar=bar))
+    return captures

@@ -178,3 +178,77 @@ def test_flow_alignment_beats_plain_blending_against_ground_truth(blend_setup):
         gains.append((psnr(flowed, truth, m) - psnr(plain, truth, m), ssim(flowed, truth, m) - ssim(plain, truth, m)))
     r.release()
     assert all(dp > 0.1 and ds > 0.02 for dp, ds in gains), gains
+
+
+@pytest.fixture(scope="module")
+def small_store(tmp_path_factory):
+    from surfanim.data.store import Store
+    from surfanim.studio import build_studio
+
+    store = Store.create(tmp_path_factory.mktemp("cli") / "db")
+    store.write_sequences(list(build_studio(n_vertices=2000, motions=["stand", "walk_slow", "walk"])))
+    return store
+
+
+def test_capture_render_and_play_with_4dvt_from_the_command_line(small_store, tmp_path, capsys):
+    from surfanim.appearance.capture import load_capture
+    from surfanim.cli import main
+    from surfanim.data.store import Store
+
+    db = str(small_store.path)
+    assert main(["capture", db, "--sequences", "walk", "--cameras", "4", "--size", "128", "--every", "10", "--quiet"]) == 0
+    cap = load_capture(Store.open(db), "walk")
+    assert cap.images.shape[:3] == (4, 11, 128) and list(cap.frames[:3]) == [0, 10, 20]
+    out = tmp_path / "fvv.mp4"
+    assert main(["render", db, "--sequence", "walk", "--4dvt", "--width", "128", "-o", str(out), "--quiet"]) == 0
+    from test_render import decode_mp4
+
+    frames, _ = decode_mp4(out, 128, 128)
+    assert len(frames) == 11 and frames.std() > 5  # a picture, not a blank
+    assert main(["render", db, "--sequence", "stand", "--4dvt", "-o", str(tmp_path / "x.mp4")]) == 2
+    assert "no multi-view capture" in capsys.readouterr().err
+    script = tmp_path / "run.json"
+    script.write_text(json.dumps([{"t": 0.2, "speed": 1.0}, {"t": 1.5, "stop": True}]))
+    run = tmp_path / "run"
+    assert main(["play", db, "--script", str(script), "-o", str(run), "--4dvt", "--no-video", "--quiet"]) == 0
+    report = json.loads((run / "report.json").read_text())
+    assert (run / "animation_4dvt.mp4").exists() and report["4dvt"]["frames"] == report["frames"]
+    assert set(report["4dvt"]["sources"]) <= {"stand", "walk_slow", "walk"}
+
+
+def test_ingest_attaches_user_views(small_store, tmp_path, capsys):
+    import imageio.v3 as iio
+
+    from surfanim.appearance.capture import load_capture
+    from surfanim.appearance.views import ViewRenderer
+    from surfanim.cli import main
+    from surfanim.data.store import Store
+    from surfanim.io.export import export_sequence
+
+    seq = small_store.load_sequence("walk_slow")
+    seq = type(seq)("clip", seq.vertices[:6], seq.faces, fps=seq.fps)
+    frames_dir = tmp_path / "clip"
+    export_sequence(seq, frames_dir, fmt="obj")
+    cams = camera_ring(3, width=96, image_height=80)
+    write_calibration(tmp_path / "calib.json", cams)
+    views = tmp_path / "views"
+    r = ViewRenderer()
+    for cam in cams:
+        (views / cam.name).mkdir(parents=True)
+        for f in range(6):
+            iio.imwrite(views / cam.name / f"{f:04d}.png", r.image(seq.vertices[f], seq.faces, cam)[0])
+    r.release()
+    db = tmp_path / "user_db"
+    # A camera with one image too few: one line, nothing written.
+    (views / "cam01" / "0005.png").rename(tmp_path / "spare.png")
+    assert main(["ingest", str(frames_dir), "-o", str(db), "--views", str(views), "--calibration",
+                 str(tmp_path / "calib.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "5 images for the 6 frames" in err and len(err.splitlines()) == 1 and not db.exists()
+    (tmp_path / "spare.png").rename(views / "cam01" / "0005.png")
+    assert main(["ingest", str(frames_dir), "-o", str(db), "--views", str(views), "--calibration",
+                 str(tmp_path / "calib.json"), "--quiet"]) == 0
+    cap = load_capture(Store.open(db), "clip")
+    assert cap.images.shape == (3, 6, 80, 96, 3) and [c.name for c in cap.cameras] == [c.name for c in cams]
+    np.testing.assert_array_equal(np.asarray(cap.images[2, 4]), iio.imread(views / "cam02" / "0004.png")[..., :3])
+    assert cap.visibility.any()

@@ -33,6 +33,7 @@ bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/bench_blend.py
 	$(BIN)/python benchmarks/bench_synthesis.py
 	$(BIN)/python benchmarks/bench_parametric.py
+	$(BIN)/python benchmarks/bench_appearance.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -143,11 +143,13 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     t_play = time.perf_counter()
     play_dir = out / "interactive"
     play = play_script(store, DEMO_SCRIPT, play_dir, name="interactive", width=width, height=height, replace=True,
-                       log=lambda m: None)
+                       four_dvt=True, view_size=384, log=lambda m: None)
     route = " -> ".join([t["from"] for t in play["transitions"][:1]] + [t["to"] for t in play["transitions"]])
     print(f"[6/6] 4D Parametric Motion Graph, scripted run: {play['frames']} frames, {len(play['transitions'])} "
           f"transitions ({route}), query {max(t['query_ms'] for t in play['transitions']):.1f} ms at most, tick "
-          f"{play['tick_ms']['mean']:.2f} ms mean -> {play_dir}/ ({time.perf_counter() - t_play:.1f} s)")
+          f"{play['tick_ms']['mean']:.2f} ms mean; 4D Video Textures from a moving viewpoint "
+          f"({play['4dvt']['frames_per_s']:.1f} frames/s at 384x384, sources {', '.join(play['4dvt']['sources'])}) "
+          f"-> {play_dir}/ ({time.perf_counter() - t_play:.1f} s)")
     summary = {
         "store": str(store_path), "contact_sheet": str(out / "contact_sheet.png"),
         "graph": {"json": str(graph_dir / "graph.json"), "similarity": str(graph_dir / "similarity.png"),
@@ -161,5 +163,5 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"done in {time.perf_counter() - t0:.0f} s: open {out / 'contact_sheet.png'}, {videos / 'walk.mp4'} and "
-          f"{syn_dir / 'animation.mp4'}, {play_dir / 'animation.mp4'}")
+          f"{syn_dir / 'animation.mp4'}, {play_dir / 'animation.mp4'}, {play_dir / 'animation_4dvt.mp4'}")
     return summary

@@ -109,23 +109,40 @@ def render_view(tri: np.ndarray, bary: np.ndarray, faces: np.ndarray, vertices: 
     return out, covered
 
 
-def align_by_flow(images: list[np.ndarray], weights: np.ndarray, masks: list[np.ndarray]) -> list[np.ndarray]:
+#: DIS optical-flow preset (OpenCV): "medium" aligns the studio's drifted details about twice as
+#: well as "fast" (SSIM gain 0.045-0.054 against 0.016-0.029 at 384 px); "fast" and
+#: "ultrafast" trade that for speed.
+FLOW_PRESET = "medium"
+
+
+def align_by_flow(images: list[np.ndarray], weights: np.ndarray, masks: list[np.ndarray],
+                  preset: str | None = None) -> list[np.ndarray]:
     """Warp each of the renders so that their details meet at the weighted position: with
-    F_ij the flow from R_i to R_j (DIS), R_i is sampled at x + sum_j w_j F_ij(x), so each moves
-    towards the others by their weights (two renders: each moves the other's share of the way)."""
+    F_ij the flow from R_i to R_j (DIS: R_j(x + F_ij(x)) ~ R_i(x)), R_i is sampled at
+    x - sum_j w_j F_ij(x), so each detail moves towards the others by their weights (two
+    renders: each moves the other's share of the way). For two renders one flow serves both
+    (F_ji ~ -F_ij, the displacements being small and smooth)."""
     import cv2
 
-    dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
+    presets = {"ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST, "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+               "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM}
+    dis = cv2.DISOpticalFlow_create(presets[preset or FLOW_PRESET])
     grey = [cv2.cvtColor(im, cv2.COLOR_RGB2GRAY) for im in images]
     h, w_ = grey[0].shape
     gx, gy = np.meshgrid(np.arange(w_, dtype=np.float32), np.arange(h, dtype=np.float32))
+    n = len(images)
+    flows = {}
+    for i in range(n):
+        for j in range(n):
+            if i < j and (weights[i] > 0 or weights[j] > 0):
+                flows[(i, j)] = dis.calc(grey[i], grey[j], None)
+                flows[(j, i)] = -flows[(i, j)] if n == 2 else dis.calc(grey[j], grey[i], None)
     out = []
     for i, im in enumerate(images):
         shift = np.zeros((h, w_, 2), np.float32)
-        for j in range(len(images)):
+        for j in range(n):
             if j != i and weights[j] > 0:
-                shift += weights[j] * dis.calc(grey[i], grey[j], None)
-        # Backward warp: the aligned image at x shows R_i at x - shift (the detail moved by shift).
+                shift += weights[j] * flows[(i, j)]
         out.append(cv2.remap(im, gx - shift[..., 0], gy - shift[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
     return out
 

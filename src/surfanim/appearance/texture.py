@@ -57,7 +57,7 @@ def source_views(captures: dict, sequences: dict, names: list[str], frames: np.n
     return out
 
 
-def follow_view(proxy: np.ndarray, heading: float, *, size: int = 512, distance: float = 3.2, azimuth_deg: float = 35.0,
+def follow_view(proxy: np.ndarray, heading: float, *, size: int = 512, distance: float = 3.6, azimuth_deg: float = 35.0,
                 fovy_deg: float = 40.0) -> Camera:
     """A camera at ``distance`` from the proxy, ``azimuth_deg`` off its heading, looking at it."""
     c = proxy.mean(0)

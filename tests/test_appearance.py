@@ -252,3 +252,15 @@ def test_ingest_attaches_user_views(small_store, tmp_path, capsys):
     assert cap.images.shape == (3, 6, 80, 96, 3) and [c.name for c in cap.cameras] == [c.name for c in cams]
     np.testing.assert_array_equal(np.asarray(cap.images[2, 4]), iio.imread(views / "cam02" / "0004.png")[..., :3])
     assert cap.visibility.any()
+
+
+def test_synthesis_sources_follow_segments_and_blend_windows():
+    from surfanim.appearance.texture import frames_needed, synthesis_sources
+
+    segments = [{"sequence": "a", "start": 0, "end": 9}, {"sequence": "b", "start": 5, "end": 14}]
+    details = [{"from": "a", "m": 9, "to": "b", "n": 4, "L_blend": 2, "output_frame": 9, "method": "nonlinear blend"}]
+    per = synthesis_sources(segments, details)
+    assert len(per) == 20 and per[0] == [("a", 0.0, 1.0)] and per[19] == [("b", 14.0, 1.0)]
+    assert per[8] == [("a", 8.0, 0.75), ("b", 3.0, 0.25)] and per[10] == [("a", 10.0, 0.25), ("b", 5.0, 0.75)]
+    assert per[7] == [("a", 7.0, 1.0)] and per[11] == [("b", 6.0, 1.0)]  # window ends are the sources
+    assert frames_needed(per)["a"] == list(range(11)) and frames_needed(per)["b"] == list(range(3, 15))

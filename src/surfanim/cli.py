@@ -390,7 +390,7 @@ def cmd_synthesize(args) -> int:
     log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
     report = synthesize(store, keys, intervals, args.output, w_dist=args.w_dist, w_time=args.w_time, solver=args.solver,
                         name=args.name, video=not args.no_video, width=args.width, height=args.height,
-                        replace=args.replace, log=log)
+                        replace=args.replace, four_dvt=args.four_dvt, log=log)
     a, c = report["achieved"], report["cost"]
     print(f"{args.name}: {a['frames']} frames, {a['distance']:.2f} m, {len(report['transitions'])} transitions, "
           f"cost {c['total']:.4f} (transitions {c['transition']:.4f}, distance {c['distance']:.4f}, "
@@ -606,6 +606,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--width", type=_even_size, default=640)
     s.add_argument("--height", type=_even_size, default=480)
     s.add_argument("--replace", action="store_true", help="overwrite -o if it is not empty")
+    s.add_argument("--4dvt", dest="four_dvt", action="store_true",
+                   help="also animation_4dvt.mp4: the new motion in its sources' own multi-view video (4D Video "
+                        "Textures; textured sequences without a capture get one of the frames shown)")
     s.set_defaults(func=cmd_synthesize, ordered=None)
 
     s = sub.add_parser("play", parents=[common], help="the interactive character (4D Parametric Motion Graph)",

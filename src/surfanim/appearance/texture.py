@@ -9,8 +9,9 @@ view's eye carried into the source frame's coordinates by the rigid ground align
 proxy onto it; the renders are aligned by optical flow and blended by the weights
 (``fvv.blend_renders``).
 
-``texture_run`` does it for every frame of a controller run or any sequence whose frames are
-described by (source, frame, weight) lists, writing an MP4 from a moving viewpoint.
+``texture_video`` does it for every frame of a controller run (``run_sources``) or a
+concatenative synthesis (``synthesis_sources``): any new motion whose frames are described by
+(source, frame, weight) lists, written to MP4 from a moving viewpoint.
 """
 
 from __future__ import annotations
@@ -67,23 +68,49 @@ def follow_view(proxy: np.ndarray, heading: float, *, size: int = 512, distance:
     return look_at_camera("view", eye, target, width=size, height=size, fovy_deg=fovy_deg)
 
 
-def frames_needed(graph, status: list[dict]) -> dict:
-    """Per source sequence, the frames a controller run shows (what its capture must hold)."""
-    need: dict = {}
+def run_sources(graph, status: list[dict]) -> list[list[tuple]]:
+    """Per frame of a controller run, the (source, fractional frame, weight) it shows."""
+    out = []
     for st in status:
         sp = graph.spaces[st["node"]]
-        w = sp.weights(st["u"])
-        for name, f, wi in zip(sp.spec.sources, sp.frames_at(st["k"]), w):
-            if wi > 0:
+        out.append([(n, float(f), float(w)) for n, f, w in zip(sp.spec.sources, sp.frames_at(st["k"]), sp.weights(st["u"]))
+                    if w > 0])
+    return out
+
+
+def synthesis_sources(segments: list[dict], details: list[dict]) -> list[list[tuple]]:
+    """Per output frame of a concatenative synthesis, the (source, frame, weight) it shows:
+    the segment's frame, and inside a blend window both sources with alpha (see
+    ``surfanim.synthesis.concat``)."""
+    out = []
+    for seg in segments:
+        out += [[(seg["sequence"], float(f), 1.0)] for f in range(seg["start"], seg["end"] + 1)]
+    for d in details:
+        L, c = d["L_blend"], d["output_frame"]
+        if d["method"] == "cut" or L <= 0:
+            continue
+        for kk in range(-L + 1, L):
+            a = (kk + L) / (2 * L)
+            out[c + kk] = [(d["from"], float(d["m"] + kk), 1 - a), (d["to"], float(d["n"] + kk), a)]
+    return out
+
+
+def frames_needed(per_frame: list[list[tuple]]) -> dict:
+    """Per source sequence, the frames some output frame shows (what its capture must hold)."""
+    need: dict = {}
+    for srcs in per_frame:
+        for name, f, w in srcs:
+            if w > 0:
                 need.setdefault(name, set()).add(int(round(f)))
     return {n: sorted(f) for n, f in need.items()}
 
 
-def texture_run(graph, status: list[dict], vertices: np.ndarray, faces: np.ndarray, captures: dict, sequences: dict,
-                out, *, size: int = 512, fps: float = 25.0, flow: bool = True, progress=None) -> dict:
-    """4D Video Textures of a controller run (``run_script``'s vertices and status) from a
-    viewpoint that follows the character and slowly circles it, written to ``out`` (MP4).
-    Returns timing figures."""
+def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[tuple]], captures: dict,
+                  sequences: dict, out, *, size: int = 512, fps: float = 25.0, headings=None, flow: bool = True,
+                  progress=None) -> dict:
+    """4D Video Textures of a new motion (``vertices (F, V, 3)``, each frame showing the
+    sources ``per_frame[f]``) from a viewpoint that follows the character and swings around it,
+    written to ``out`` (MP4). Returns timing figures."""
     import time
 
     from surfanim.appearance.views import ViewRenderer
@@ -93,14 +120,16 @@ def texture_run(graph, status: list[dict], vertices: np.ndarray, faces: np.ndarr
     writer = VideoWriter(out, size, size, fps)
     t0 = time.perf_counter()
     try:
-        for f, (st, proxy) in enumerate(zip(status, vertices)):
-            sp = graph.spaces[st["node"]]
-            srcs = source_views(captures, sequences, sp.spec.sources, sp.frames_at(st["k"]), sp.weights(st["u"]))
-            view = follow_view(proxy, np.radians(st["heading_deg"]), size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
-            image, mask, _ = texture_frame(renderer, proxy, faces, view, srcs, flow=flow)
+        for f, (srcs, proxy) in enumerate(zip(per_frame, vertices)):
+            names = [n for n, _, _ in srcs]
+            views = source_views(captures, sequences, names, np.array([fr for _, fr, _ in srcs]),
+                                 np.array([w for _, _, w in srcs]))
+            heading = 0.0 if headings is None else float(headings[f])
+            view = follow_view(proxy, heading, size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
+            image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
             writer.write(_on_backdrop(image, mask))
             if progress is not None:
-                progress(f + 1, len(status))
+                progress(f + 1, len(per_frame))
         writer.close()
     except BaseException:
         writer.abort()
@@ -108,7 +137,31 @@ def texture_run(graph, status: list[dict], vertices: np.ndarray, faces: np.ndarr
     finally:
         renderer.release()
     seconds = time.perf_counter() - t0
-    return {"frames": len(status), "seconds": seconds, "frames_per_s": len(status) / seconds}
+    return {"frames": len(per_frame), "seconds": seconds, "frames_per_s": len(per_frame) / seconds}
+
+
+def captures_for(store, need: dict, sequences: dict, *, size: int = 384, bar=None, log=None) -> dict:
+    """The multi-view captures ``need`` (name -> frames) calls for: the stored ones, and for
+    textured sequences without one (the studio) a new capture of exactly those frames."""
+    from surfanim.appearance.capture import load_capture, studio_capture
+    from surfanim.errors import InputError
+
+    captures, missing = {}, []
+    for name in need:
+        cap = load_capture(store, name)
+        if cap is None:
+            missing.append(name)
+        else:
+            captures[name] = cap
+    untextured = [n for n in missing if sequences[n].texture is None or sequences[n].uv is None]
+    if untextured:
+        raise InputError(f"--4dvt: {untextured[0]} has no multi-view capture (ingest --views --calibration) and no "
+                         "texture to capture one from")
+    if missing:
+        if log:
+            log(f"capturing {', '.join(missing)} (the frames shown)")
+        captures.update(studio_capture(store, missing, size=size, frames={n: need[n] for n in missing}, bar=bar))
+    return captures
 
 
 def _on_backdrop(image: np.ndarray, mask: np.ndarray) -> np.ndarray:

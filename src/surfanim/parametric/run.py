@@ -106,7 +106,12 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
     seq = MeshSequence(name, run["vertices"], faces, fps=fps, uv=first.uv, uv_faces=first.uv_faces, texture=first.texture,
                        metadata={"source": "surfanim play", "script": script})
     achieved = achieved_parameters(run["vertices"], fps)
-    captures = _captures_for(store, graph, run["status"], sequences, view_size, bar, log) if four_dvt else None
+    captures = per_frame = None
+    if four_dvt:
+        from surfanim.appearance.texture import captures_for, frames_needed, run_sources
+
+        per_frame = run_sources(graph, run["status"])
+        captures = captures_for(store, frames_needed(per_frame), sequences, size=view_size, bar=bar, log=log)
     ticks = np.array([s["tick_ms"] for s in run["status"][1:]])
     report = {
         "script": script,
@@ -141,11 +146,12 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
                 render_sequence(seq, staging / "animation.mp4", width=width, height=height, progress=step)
             timings["render"] = time.perf_counter() - t
         if captures is not None:
-            from surfanim.appearance.texture import texture_run
+            from surfanim.appearance.texture import texture_video
 
             with bar(len(run["status"]), "4D video textures") as step:
-                vt = texture_run(graph, run["status"], run["vertices"], faces, captures, sequences,
-                                 staging / "animation_4dvt.mp4", size=view_size, fps=fps, progress=step)
+                vt = texture_video(run["vertices"], faces, per_frame, captures, sequences, staging / "animation_4dvt.mp4",
+                                   size=view_size, fps=fps, headings=np.radians([s["heading_deg"] for s in run["status"]]),
+                                   progress=step)
             timings["4dvt"] = vt["seconds"]
             report["4dvt"] = {**vt, "size": view_size, "sources": sorted(captures)}
         report["outputs"] = sorted(p.name for p in staging.iterdir())
@@ -199,26 +205,3 @@ def plot_parameters(requested: list, status: list, achieved: dict, fps: float, o
     fig.savefig(out, dpi=110)
     plt.close(fig)
 
-
-def _captures_for(store, graph, status, sequences, size, bar, log) -> dict:
-    """The multi-view captures a run's 4D Video Textures need: the stored ones, and for
-    textured sequences without one (the studio) a capture of the frames the run shows."""
-    from surfanim.appearance.capture import load_capture, studio_capture
-    from surfanim.appearance.texture import frames_needed
-
-    need = frames_needed(graph, status)
-    captures, missing = {}, []
-    for name in need:
-        cap = load_capture(store, name)
-        if cap is None:
-            missing.append(name)
-        else:
-            captures[name] = cap
-    untextured = [n for n in missing if sequences[n].texture is None or sequences[n].uv is None]
-    if untextured:
-        raise InputError(f"--4dvt: {untextured[0]} has no multi-view capture (ingest --views --calibration) and no "
-                         "texture to capture one from")
-    if missing:
-        log(f"capturing {', '.join(missing)} (the frames the run shows)")
-        captures.update(studio_capture(store, missing, size=size, frames={n: need[n] for n in missing}, bar=bar))
-    return captures

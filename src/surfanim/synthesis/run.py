@@ -39,7 +39,7 @@ def check_output(out: Path, replace: bool) -> None:
 def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], out: str | Path, *,
                w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: str = "label", name: str = "synthesis",
                video: bool = True, width: int = 640, height: int = 480, replace: bool = False,
-               graph=None, bar=None, log=print) -> dict:
+               graph=None, four_dvt: bool = False, view_size: int = 384, bar=None, log=print) -> dict:
     """Plan, synthesize, measure and write (see ``docs/synthesis.md``); returns the report."""
     from surfanim.data.store import Store
     from surfanim.synthesis.concat import concatenate
@@ -105,6 +105,14 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
     }
     if not seq.consistent_topology:
         log("note: the path's sequences do not share one connectivity (3D video): transitions are cuts, not blends")
+    captures = per_frame = None
+    if four_dvt:
+        from surfanim.appearance.texture import captures_for, frames_needed, synthesis_sources
+
+        if not seq.consistent_topology:
+            raise InputError("--4dvt needs 4D video (one connectivity): the path's sequences have none")
+        per_frame = synthesis_sources(plan.segments, details)
+        captures = captures_for(store, frames_needed(per_frame), seqs, size=view_size, bar=bar, log=log)
     # Assemble beside the target, then move into place.
     staging = out.parent / f".{out.name}.partial-{int(time.time() * 1e6)}"
     try:
@@ -130,6 +138,13 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
             with bar(seq.n_frames, "render") as step:
                 render_sequence(seq, staging / "animation.mp4", width=width, height=height, progress=step)
             timings["render"] = time.perf_counter() - t
+        if captures is not None:
+            from surfanim.appearance.texture import texture_video
+
+            with bar(seq.n_frames, "4D video textures") as step:
+                vt = texture_video(seq.vertices, seq.faces, per_frame, captures, seqs, staging / "animation_4dvt.mp4",
+                                   size=view_size, fps=seq.fps, progress=step)
+            report["4dvt"] = {**vt, "size": view_size, "sources": sorted(captures)}
         report["outputs"] = sorted(p.name for p in staging.iterdir())
         (staging / "report.json").write_text(json.dumps(report, indent=1, default=_json_default))
         if out.exists():

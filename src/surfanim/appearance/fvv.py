@@ -46,15 +46,18 @@ def sample_bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
     y = np.clip(uv[:, 1], 0, h - 1)
     x0 = np.minimum(np.floor(x).astype(int), w - 2)
     y0 = np.minimum(np.floor(y).astype(int), h - 2)
-    ax, ay = (x - x0)[:, None], (y - y0)[:, None]
-    im = image.astype(np.float32)
-    top = (1 - ax) * im[y0, x0] + ax * im[y0, x0 + 1]
-    bot = (1 - ax) * im[y0 + 1, x0] + ax * im[y0 + 1, x0 + 1]
-    return (1 - ay) * top + ay * bot
+    ax, ay = (x - x0).astype(np.float32)[:, None], (y - y0).astype(np.float32)[:, None]
+    # Gather first, convert after: the image itself stays uint8.
+    p00, p01 = image[y0, x0].astype(np.float32), image[y0, x0 + 1].astype(np.float32)
+    p10, p11 = image[y0 + 1, x0].astype(np.float32), image[y0 + 1, x0 + 1].astype(np.float32)
+    top = p00 + ax * (p01 - p00)
+    bot = p10 + ax * (p11 - p10)
+    return top + ay * (bot - top)
 
 
 def lumigraph_weights(angles: np.ndarray, k: int = 3) -> np.ndarray:
-    """Unstructured-lumigraph weights ``(C, N)`` from camera angles ``(C, N)`` (inf: unseen)."""
+    """Unstructured-lumigraph weights ``(C, N)`` from camera angles ``(C, N)`` (inf: unseen);
+    at most k cameras per point have a non-zero weight."""
     C = len(angles)
     finite = np.isfinite(angles)
     safe = np.where(finite, angles, 0.0)
@@ -76,31 +79,39 @@ def render_view(tri: np.ndarray, bary: np.ndarray, faces: np.ndarray, vertices: 
     """``(H, W, 3) uint8`` view whose pixels are the triangle/barycentric map ``tri, bary``,
     coloured from the capture (``cameras``, ``images (C, H', W', 3)``, ``visibility (C, V)``) of
     the frame with ``vertices``, seen from ``eye`` (in that frame's coordinates); and the mask
-    of pixels some camera coloured."""
+    of pixels some camera coloured.
+
+    Angles (and so weights) need only the cameras' positions, so they come first; a camera is
+    then projected and sampled only at the pixels where its weight is not zero (at most k of
+    them per pixel)."""
     mask = tri >= 0
     ys, xs = np.nonzero(mask)
     corners = faces[tri[mask]]  # (N, 3)
-    b = bary[mask]
-    points = np.einsum("nk,nkj->nj", b.astype(np.float64), vertices[corners].astype(np.float64))
-    to_eye = np.asarray(eye, np.float64)[None] - points
+    points = np.einsum("nk,nkj->nj", bary[mask], np.asarray(vertices, np.float32)[corners])
+    to_eye = np.asarray(eye, np.float32)[None] - points
     to_eye /= np.linalg.norm(to_eye, axis=1, keepdims=True) + 1e-12
     C, n = len(cameras), len(points)
-    angles = np.full((C, n), np.inf)
-    colours = np.zeros((C, n, 3), np.float32)
+    angles = np.full((C, n), np.inf, np.float32)
     for c, cam in enumerate(cameras):
         seen = visibility[c][corners].all(1)
         if not seen.any():
             continue
-        uv, z = cam.project(points[seen])
-        ok = (z > 0) & (uv[:, 0] >= -0.5) & (uv[:, 1] >= -0.5) & (uv[:, 0] <= cam.width - 0.5) & (uv[:, 1] <= cam.height - 0.5)
-        idx = np.flatnonzero(seen)[ok]
-        ray = cam.centre[None] - points[idx]
+        ray = cam.centre.astype(np.float32)[None] - points[seen]
         ray /= np.linalg.norm(ray, axis=1, keepdims=True)
-        angles[c, idx] = np.arccos(np.clip((ray * to_eye[idx]).sum(1), -1.0, 1.0))
-        colours[c, idx] = sample_bilinear(images[c], uv[ok])
+        angles[c, seen] = np.arccos(np.clip((ray * to_eye[seen]).sum(1), -1.0, 1.0))
     w = lumigraph_weights(angles, k)
-    colour = (w[..., None] * colours).sum(0)
-    covered_pts = w.sum(0) > 0
+    colour = np.zeros((n, 3), np.float32)
+    for c, cam in enumerate(cameras):
+        idx = np.flatnonzero(w[c] > 0)
+        if not len(idx):
+            continue
+        uv, z = cam.project(points[idx])
+        ok = (z > 0) & (uv[:, 0] >= -0.5) & (uv[:, 1] >= -0.5) & (uv[:, 0] <= cam.width - 0.5) & (uv[:, 1] <= cam.height - 0.5)
+        colour[idx[ok]] += w[c, idx[ok], None] * sample_bilinear(images[c], uv[ok])
+        w[c, idx[~ok]] = 0.0  # outside its image after all (visibility said otherwise): no say
+    total = w.sum(0)
+    covered_pts = total > 0
+    colour[covered_pts] /= total[covered_pts, None]
     out = np.empty(tri.shape + (3,), np.uint8)
     out[:] = background
     out[ys[covered_pts], xs[covered_pts]] = np.clip(np.rint(colour[covered_pts]), 0, 255).astype(np.uint8)
@@ -115,6 +126,27 @@ def render_view(tri: np.ndarray, bary: np.ndarray, faces: np.ndarray, vertices: 
 FLOW_PRESET = "medium"
 
 
+#: Optical flow is computed on images at most this many pixels across.
+FLOW_SIZE = 512
+_DIS: dict = {}
+
+
+def _dis(preset: str):
+    import cv2
+
+    if preset not in _DIS:
+        presets = {"ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST, "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+                   "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM}
+        _DIS[preset] = cv2.DISOpticalFlow_create(presets[preset])
+    return _DIS[preset]
+
+
+def _upscaled(flow: np.ndarray, scale: int, w: int, h: int) -> np.ndarray:
+    import cv2
+
+    return flow if scale == 1 else cv2.resize(flow, (w, h), interpolation=cv2.INTER_LINEAR) * np.float32(scale)
+
+
 def align_by_flow(images: list[np.ndarray], weights: np.ndarray, masks: list[np.ndarray],
                   preset: str | None = None) -> list[np.ndarray]:
     """Warp each of the renders so that their details meet at the weighted position: with
@@ -124,19 +156,21 @@ def align_by_flow(images: list[np.ndarray], weights: np.ndarray, masks: list[np.
     (F_ji ~ -F_ij, the displacements being small and smooth)."""
     import cv2
 
-    presets = {"ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST, "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
-               "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM}
-    dis = cv2.DISOpticalFlow_create(presets[preset or FLOW_PRESET])
+    dis = _dis(preset or FLOW_PRESET)
+    h, w_ = images[0].shape[:2]
+    # Flow at most FLOW_SIZE pixels across (the drift is smooth), scaled back up.
+    scale = max(1, int(np.ceil(max(h, w_) / FLOW_SIZE)))
     grey = [cv2.cvtColor(im, cv2.COLOR_RGB2GRAY) for im in images]
-    h, w_ = grey[0].shape
+    if scale > 1:
+        grey = [cv2.resize(g, (w_ // scale, h // scale), interpolation=cv2.INTER_AREA) for g in grey]
     gx, gy = np.meshgrid(np.arange(w_, dtype=np.float32), np.arange(h, dtype=np.float32))
     n = len(images)
     flows = {}
     for i in range(n):
         for j in range(n):
             if i < j and (weights[i] > 0 or weights[j] > 0):
-                flows[(i, j)] = dis.calc(grey[i], grey[j], None)
-                flows[(j, i)] = -flows[(i, j)] if n == 2 else dis.calc(grey[j], grey[i], None)
+                flows[(i, j)] = _upscaled(dis.calc(grey[i], grey[j], None), scale, w_, h)
+                flows[(j, i)] = -flows[(i, j)] if n == 2 else _upscaled(dis.calc(grey[j], grey[i], None), scale, w_, h)
     out = []
     for i, im in enumerate(images):
         shift = np.zeros((h, w_, 2), np.float32)
@@ -158,11 +192,12 @@ def blend_renders(renders: list[np.ndarray], weights, masks: list[np.ndarray], *
     ms = [masks[i] for i in live]
     if flow and len(ims) > 1:
         ims = align_by_flow(ims, ww, ms)
-    acc = np.zeros(ims[0].shape, np.float64)
-    tot = np.zeros(ims[0].shape[:2], np.float64)
+    acc = np.zeros(ims[0].shape, np.float32)
+    tot = np.zeros(ims[0].shape[:2], np.float32)
     for im, m, wi in zip(ims, ms, ww):
-        acc += wi * m[..., None] * im
-        tot += wi * m
+        wm = np.float32(wi) * m
+        acc += wm[..., None] * im
+        tot += wm
     out = np.divide(acc, tot[..., None], out=np.zeros_like(acc), where=tot[..., None] > 0)
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 

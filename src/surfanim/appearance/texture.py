@@ -30,19 +30,36 @@ def texture_frame(renderer, proxy: np.ndarray, faces: np.ndarray, view: Camera, 
     ``(capture, source_vertices (V, 3), captured_frame_images, visibility, weight)``: see
     ``source_views``. Also returns the per-source renders (for pictures of the alignment)."""
     tri, bary = renderer.barycentric(proxy, faces, view)
-    renders, masks, weights = [], [], []
-    for capture, vertices, images, visibility, w in sources:
-        if w <= 0:
-            continue
+    live = [s for s in sources if s[4] > 0]
+
+    def one(source):
+        capture, vertices, images, visibility, _ = source
         angle, trans = align_rigid_y(proxy, vertices)
         eye = rotation_y(angle) @ view.centre + trans
-        r, m = render_view(tri, bary, faces, vertices, eye, capture.cameras, images, visibility, k=k)
-        renders.append(r)
-        masks.append(m)
-        weights.append(w)
+        return render_view(tri, bary, faces, vertices, eye, capture.cameras, images, visibility, k=k)
+
+    # The sources' renders are independent and numpy releases the GIL in their big gathers.
+    if len(live) > 1:
+        done = list(_pool().map(one, live))
+    else:
+        done = [one(s) for s in live]
+    renders, masks, weights = [r for r, _ in done], [m for _, m in done], [s[4] for s in live]
     if not renders:
         return np.zeros(tri.shape + (3,), np.uint8), tri >= 0, []
     return blend_renders(renders, weights, masks, flow=flow), tri >= 0, renders
+
+
+_POOL = None
+
+
+def _pool():
+    global _POOL
+    if _POOL is None:
+        import os
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1), thread_name_prefix="surfanim-4dvt")
+    return _POOL
 
 
 def source_views(captures: dict, sequences: dict, names: list[str], frames: np.ndarray, weights: np.ndarray) -> list:

@@ -86,9 +86,10 @@ def main(quick: bool, picture: str | None) -> None:
         truth, tmask = r.image(proxy, faces, view, uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv),
                                uv_faces=seqs["walk"].uv_faces)
         for name, flow in (("flow", True), ("no flow", False)):
-            t = time.perf_counter()
-            img, mask, _ = texture_frame(r, proxy, faces, view, srcs, flow=flow)
-            rows[name][2].append(time.perf_counter() - t)
+            for _ in range(3):  # the shared CPU is noisy: the median of three runs of each frame
+                t = time.perf_counter()
+                img, mask, _ = texture_frame(r, proxy, faces, view, srcs, flow=flow)
+                rows[name][2].append(time.perf_counter() - t)
             m = mask & tmask
             rows[name][0].append(psnr(img, truth, m))
             rows[name][1].append(ssim(img, truth, m))

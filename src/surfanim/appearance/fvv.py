@@ -86,14 +86,16 @@ def render_view(tri: np.ndarray, bary: np.ndarray, faces: np.ndarray, vertices: 
     them per pixel)."""
     mask = tri >= 0
     ys, xs = np.nonzero(mask)
-    corners = faces[tri[mask]]  # (N, 3)
+    tris = tri[mask]
+    corners = faces[tris]  # (N, 3)
     points = np.einsum("nk,nkj->nj", bary[mask], np.asarray(vertices, np.float32)[corners])
+    face_seen = visibility[:, faces].all(-1)  # (C, T): a camera sees a triangle when it sees its corners
     to_eye = np.asarray(eye, np.float32)[None] - points
     to_eye /= np.linalg.norm(to_eye, axis=1, keepdims=True) + 1e-12
     C, n = len(cameras), len(points)
     angles = np.full((C, n), np.inf, np.float32)
     for c, cam in enumerate(cameras):
-        seen = visibility[c][corners].all(1)
+        seen = face_seen[c][tris]
         if not seen.any():
             continue
         ray = cam.centre.astype(np.float32)[None] - points[seen]
@@ -147,7 +149,7 @@ def _upscaled(flow: np.ndarray, scale: int, w: int, h: int) -> np.ndarray:
     return flow if scale == 1 else cv2.resize(flow, (w, h), interpolation=cv2.INTER_LINEAR) * np.float32(scale)
 
 
-def align_by_flow(images: list[np.ndarray], weights: np.ndarray, masks: list[np.ndarray],
+def align_by_flow(images: list[np.ndarray], weights: np.ndarray, masks=None,
                   preset: str | None = None) -> list[np.ndarray]:
     """Warp each of the renders so that their details meet at the weighted position: with
     F_ij the flow from R_i to R_j (DIS: R_j(x + F_ij(x)) ~ R_i(x)), R_i is sampled at
@@ -191,7 +193,16 @@ def blend_renders(renders: list[np.ndarray], weights, masks: list[np.ndarray], *
     ww = w[live] / w[live].sum()
     ms = [masks[i] for i in live]
     if flow and len(ims) > 1:
-        ims = align_by_flow(ims, ww, ms)
+        # Flow only where the character is: its bounding box with a margin.
+        union = np.logical_or.reduce(ms)
+        if union.any():
+            ys, xs = np.nonzero(union)
+            y0, y1 = max(ys.min() - 16, 0), min(ys.max() + 17, union.shape[0])
+            x0, x1 = max(xs.min() - 16, 0), min(xs.max() + 17, union.shape[1])
+            crops = align_by_flow([np.ascontiguousarray(im[y0:y1, x0:x1]) for im in ims], ww, None)
+            ims = [im.copy() for im in ims]
+            for im, crop in zip(ims, crops):
+                im[y0:y1, x0:x1] = crop
     acc = np.zeros(ims[0].shape, np.float32)
     tot = np.zeros(ims[0].shape[:2], np.float32)
     for im, m, wi in zip(ims, ms, ww):

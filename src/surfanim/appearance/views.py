@@ -111,12 +111,12 @@ class ViewRenderer:
                                    None)
         return self._fbos[key]
 
-    def _upload(self, vertices, faces, uv, uv_faces) -> int:
+    def _upload(self, vertices, faces, uv, uv_faces, *, normals: bool = True) -> int:
         corners = np.asarray(faces).reshape(-1)
-        normals = vertex_normals(vertices, faces)
         data = np.empty((corners.size, 11), np.float32)
         data[:, 0:3] = vertices[corners]
-        data[:, 3:6] = normals[corners]
+        # Only the lit image needs normals; the geometric passes skip computing them.
+        data[:, 3:6] = vertex_normals(vertices, faces)[corners] if normals else 0.0
         if uv is not None:
             data[:, 6:8] = uv[np.asarray(uv_faces).reshape(-1)] if uv_faces is not None else uv[corners]
         else:
@@ -157,7 +157,7 @@ class ViewRenderer:
     def positions(self, vertices, faces, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
         """World position ``(H, W, 3) float32`` of the visible surface and camera depth
         ``(H, W) float32`` (inf where no surface)."""
-        n = self._upload(np.asarray(vertices, np.float32), faces, None, None)
+        n = self._upload(np.asarray(vertices, np.float32), faces, None, None, normals=False)
         fbo, _ = self._fbo(camera.width, camera.height, "pos")
         fbo.use()
         self.ctx.enable(self.ctx.DEPTH_TEST)
@@ -176,7 +176,7 @@ class ViewRenderer:
         """Which triangle every pixel sees, ``(H, W) int32`` (-1 on the background), and where
         in it, ``(H, W, 3) float32`` barycentric weights of its corners: the correspondence a
         re-textured proxy needs (vertex i of the proxy is vertex i of every source)."""
-        n = self._upload(np.asarray(vertices, np.float32), faces, None, None)
+        n = self._upload(np.asarray(vertices, np.float32), faces, None, None, normals=False)
         fbo, _ = self._fbo(camera.width, camera.height, "pos")
         fbo.use()
         self.ctx.enable(self.ctx.DEPTH_TEST)

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from surfanim.appearance.cameras import Camera, camera_ring, look_at_camera, read_calibration, write_calibration
+from surfanim.appearance.cameras import camera_ring, look_at_camera, read_calibration, write_calibration
 from surfanim.errors import InputError
 
 pytestmark = pytest.mark.render

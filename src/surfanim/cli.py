@@ -57,6 +57,8 @@ def cmd_studio(args) -> int:
         raise InputError(f"{out}: a database store already exists (use --replace to overwrite its sequences)")
     if not 2000 <= args.vertices <= 60000:
         raise InputError(f"--vertices must be between 2000 and 60000, got {args.vertices}")
+    if args.capture and args.remesh:
+        raise InputError("--capture renders 4D video (one textured connectivity): not with --remesh")
     start = time.perf_counter()
     from surfanim.studio.motions import motion_library
 
@@ -65,6 +67,13 @@ def cmd_studio(args) -> int:
     save_database(db, out)
     print(f"studio: {len(db)} motions, {db.n_frames} frames, {db.metadata['studio']['vertices']} vertices "
           f"({'3D video, remeshed' if args.remesh else '4D video'}) -> {out} in {time.perf_counter() - start:.1f} s")
+    if args.capture:
+        from surfanim.appearance.capture import studio_capture
+
+        t = time.perf_counter()
+        studio_capture(Store.open(out), [s.name for s in db], cameras=8, size=args.capture_size)
+        print(f"multi-view capture: 8 cameras x {db.n_frames} frames at {args.capture_size}x{args.capture_size} "
+              f"({time.perf_counter() - t:.0f} s)")
     return 0
 
 
@@ -487,6 +496,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--remesh", action="store_true", help="give every frame its own triangulation (3D video)")
     s.add_argument("--fps", type=_positive_float, default=25.0, help="frame rate (default 25)")
     s.add_argument("--replace", action="store_true", help="overwrite sequences of an existing store")
+    s.add_argument("--capture", action="store_true",
+                   help="also the multi-view capture of every motion (8 cameras; minutes): see surfanim capture")
+    s.add_argument("--capture-size", dest="capture_size", type=_positive_int, default=512,
+                   help="capture image size (default 512)")
     s.set_defaults(func=cmd_studio)
 
     s = sub.add_parser("ingest", parents=[common], help="add capture files to a database",

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from surfanim.appearance.cameras import Camera, camera_ring, read_calibration
+from surfanim.appearance.cameras import Camera, camera_ring
 from surfanim.errors import InputError
 
 #: Texture-space amplitude of the studio's appearance drift (fraction of the texture).

@@ -207,11 +207,14 @@ class Viewer:
         if not self.follow.value:
             return
         target = np.array([root[0], 0.9, root[1]])
-        for client in self.server.get_clients().values():
-            offset = np.asarray(client.camera.position) - np.asarray(client.camera.look_at)
-            with client.atomic():
-                client.camera.look_at = tuple(target)
-                client.camera.position = tuple(target + offset)
+        for client in list(self.server.get_clients().values()):
+            try:
+                offset = np.asarray(client.camera.position) - np.asarray(client.camera.look_at)
+                with client.atomic():
+                    client.camera.look_at = tuple(target)
+                    client.camera.position = tuple(target + offset)
+            except Exception:  # noqa: BLE001 - a page closing mid-update (viser warns or raises): skip that page
+                continue
 
     def start(self) -> "Viewer":
         self._thread.start()

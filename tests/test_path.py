@@ -104,7 +104,7 @@ def test_binned_table_bounds_every_path(seed):
     # Every path of the graph, seen from any distance still needed, must find a bin whose bound
     # is no larger than the path's cost for that need (else the bound could prune an optimum),
     # and its own bin at its frame count an entry no larger than its transition cost.
-    from surfanim.graph.label_search import _binned_term, binned_tables
+    from surfanim.graph.label_search import _Q_UNIT, _binned_term, binned_tables
     from surfanim.graph.path import build_problem, position_arrays
 
     rng = np.random.default_rng(200 + seed)
@@ -121,7 +121,7 @@ def test_binned_table_bounds_every_path(seed):
                 continue
             c, frames, metres = r
             row = p.pos.st_pos[0]
-            assert table[row, frames, min(int(metres / delta), nb - 1)] <= c + 1e-6
+            assert table[row, frames, min(int(metres / delta), nb - 1)] * _Q_UNIT <= c + 1e-9
             for need in metres + np.array([0.0, 0.05, -0.05, 0.13, -0.13, 0.5, -0.5]):
                 bound = _binned_term(table, row, frames, need, 1e9, delta, w_d)
                 assert bound <= c + w_d * abs(metres - need) + 1e-9

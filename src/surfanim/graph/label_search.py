@@ -190,7 +190,7 @@ def _bound(s, row, t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams
         v = -INF
         for j in range(J):  # lams[0] is 0: the plain transition cost
             v = max(v, lams[j] * (x - d) + lo[row, r, j])
-        if delta > 0.0:
+        if delta > 0.0 and r < binned.shape[1]:  # the binned table may stop short of t_cap
             v = max(v, _binned_term(binned, row, r, d - x, (limit - c) / w_d, delta, w_d))
         v += w_t * abs(t + r - T)
         if v < best:
@@ -203,7 +203,9 @@ def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0
                   pos_fin_dt, pos_fin_dx, t_cap, delta, nb):
     """Least transition cost of a completion from each state playing exactly r frames with
     its metres in bin b = [b delta, (b + 1) delta) (the last bin open-ended), per position:
-    ``(n_positions, t_cap + 1, nb) float32``, inf where none.
+    ``(n_positions, t_cap + 1, nb) uint16`` in quanta of ``_Q_UNIT`` rounded down (costs from
+    ``_Q_MAX`` quanta on saturate there, ``_Q_NONE`` where no completion): half the memory of
+    float32, which is what building it costs.
 
     Built on the position graph like ``timed_bound_tables``, with the group rows binned in the
     sequence's absolute metres xi. Metres are known only to a bin, so each shift (exit: +X_e,
@@ -216,21 +218,21 @@ def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0
     n = len(pos_fin_dt)
     G = len(grp_m)
     last = nb - 1
-    f_inf = np.float32(INF)
-    B = np.full((n, t_cap + 1, nb), f_inf, np.float32)
+    f_inf = _Q_NONE
+    B = np.full((n, t_cap + 1, nb), f_inf, np.uint16)
     # The finite entries of B[s, r] lie in bins first .. final: loops visit only those.
     first = np.full((n, t_cap + 1), nb, np.int64)
     final = np.full((n, t_cap + 1), -1, np.int64)
     nq = int(ex_x.max() / delta) + nb + 2 if len(ex_x) else 1
-    Q = np.full((G, ring, nq), f_inf, np.float32)
+    Q = np.full((G, ring, nq), f_inf, np.uint16)
     q_first = np.full((G, ring), nq, np.int64)
     q_final = np.full((G, ring), -1, np.int64)
-    tail = np.full((G, ring), f_inf, np.float32)
+    tail = np.full((G, ring), f_inf, np.uint16)
     for r in range(t_cap + 1):
         for s in prange(n):
             if pos_fin_dt[s] == r:
                 b = min(int(pos_fin_dx[s] / delta), last)
-                B[s, r, b] = 0.0
+                B[s, r, b] = 0
                 first[s, r] = min(first[s, r], b)
                 final[s, r] = max(final[s, r], b)
             g = pos_grp[s]
@@ -274,13 +276,14 @@ def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0
                 s2 = ex_pos[e]
                 if final[s2, r] < 0:
                     continue
-                dc = np.float32(ex_dc[e])
+                # Costs in whole quanta, rounded down: every entry stays a lower bound.
+                dq = int(ex_dc[e] / _Q_UNIT)
                 shift = ex_x[e] / delta
                 for b in range(first[s2, r], final[s2, r] + 1):
                     v = B[s2, r, b]
                     if v == f_inf:
                         continue
-                    v = v + dc
+                    v = np.uint16(min(int(v) + dq, _Q_MAX))
                     if b == last:
                         if v < tail[g, slot]:
                             tail[g, slot] = v
@@ -295,9 +298,12 @@ def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0
     return B
 
 
-#: The tables are float32: a bound read from them is lowered by this fraction (plus as much
-#: in cost units) so that rounding can never lift it above the true least cost.
-_F32_SLACK = 1e-6
+#: Binned-table cost quantum (cost units) and its largest and "no completion" codes. Rounding
+#: down at every step keeps each entry a lower bound; a saturated entry means "at least
+#: _Q_MAX quanta", still a bound.
+_Q_UNIT = 2.0 / 65534
+_Q_MAX = 65534
+_Q_NONE = np.uint16(65535)
 
 
 @njit(cache=True)
@@ -312,16 +318,17 @@ def _binned_term(B, s, r, need, margin, delta, w_d):
     b_hi = min(nb - 1, int((need + margin) / delta)) if need + margin > 0 else -1
     best = INF
     for b in range(b_lo, b_hi + 1):
-        v = B[s, r, b]
-        if v == INF:
+        q = B[s, r, b]
+        if q == _Q_NONE:
             continue
+        v = q * _Q_UNIT
         lo_edge = b * delta
         gap = 0.0
         if need < lo_edge:
             gap = lo_edge - need
         elif b < nb - 1 and need > lo_edge + delta:
             gap = need - lo_edge - delta
-        v = v * (1.0 - _F32_SLACK) - _F32_SLACK + w_d * gap
+        v = v + w_d * gap
         if v < best:
             best = v
     return best

@@ -35,7 +35,7 @@ from surfanim.errors import InputError, SurfanimError
 
 
 #: Binned bound (label search, distance and time targets): bins of at least this many metres,
-#: at most ``MAX_BINS`` of them, and no table over ``MAX_BIN_ENTRIES`` entries (float32) -
+#: at most ``MAX_BINS`` of them, and no table over ``MAX_BIN_ENTRIES`` entries (uint16) -
 #: beyond that the search runs on the lambda bound alone.
 BIN_METRES, MAX_BINS, MAX_BIN_ENTRIES = 0.25, 128, 1 << 27
 
@@ -239,7 +239,7 @@ def _solve_label(p: PathProblem, distance, time, w_dist, w_time, max_frames):
     lams = np.array([0.0] + [sgn * w_dist * f for f in (1.0, 0.25, 0.0625, 0.015625) for sgn in (1, -1)]
                     if has_d else [0.0])
     tables, tables_cap = None, -1
-    binned, delta = np.zeros((1, 1, 1), np.float32), 0.0  # delta 0: no binned bound
+    binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0  # delta 0: no binned bound
     while True:
         lo = np.zeros((1, 1, 1))
         t_cap = max_frames
@@ -260,7 +260,7 @@ def _solve_label(p: PathProblem, distance, time, w_dist, w_time, max_frames):
                 if has_d and len(p.pos.pos_fin_dt) * (t_cap + 1) * nb <= MAX_BIN_ENTRIES:
                     binned = ls.binned_tables(*position_arrays(p), t_cap, delta, nb)
                 else:
-                    binned, delta = np.zeros((1, 1, 1), np.float32), 0.0
+                    binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0
                 tables_cap = t_cap
             lo = tables  # exact frame counts: a longer table serves a shorter cap
         if limit is None:

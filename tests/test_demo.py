@@ -13,6 +13,11 @@ def test_demo_writes_store_sheet_and_videos(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["videos"]) == 15  # 14 motions and the blended walk
     assert all(Path(p).stat().st_size > 1000 for p in summary["videos"].values())
+    # The scripted interactive run: its transitions, its video and its 4D Video Textures video.
+    inter = Path(summary["interactive"]["folder"])
+    assert len(summary["interactive"]["transitions"]) >= 5
+    assert {"animation.mp4", "animation_4dvt.mp4", "parameters.png", "report.json"} <= {p.name for p in inter.iterdir()}
+    assert (inter / "animation_4dvt.mp4").stat().st_size > 1000
     sheet = np.asarray(Image.open(out / "contact_sheet.png"))
     assert sheet.shape[:2] == (14 * 192, 6 * 256)
     capsys.readouterr()

@@ -49,7 +49,7 @@ def timed(fn):
 
 
 def solve_table(quick: bool):
-    print("\n## optimal path solve time (s); cost of the optimum; labels created (label search)")
+    print("\n## optimal path solve time (s, label search: median of 3); cost of the optimum; labels created")
     print("| sequences | transitions | target frames | target m | label s | labels | MILP s | cost |")
     print("|---|---|---|---|---|---|---|---|")
     cases = [(5, 4, 250), (10, 4, 250), (14, 4, 250), (20, 4, 250), (20, 4, 500)]
@@ -59,7 +59,9 @@ def solve_table(quick: bool):
         frames, steps, trans, start, end = random_graph(n_seq, per_pair)
         d = 0.04 * T
         optimal_path(frames, steps, trans, start, end, distance=d, time=T)  # compile / warm caches
-        t_label, r = timed(lambda: optimal_path(frames, steps, trans, start, end, distance=d, time=T))
+        # The median of three solves: this shared CPU's speed varies by tens of percent run to run.
+        runs = [timed(lambda: optimal_path(frames, steps, trans, start, end, distance=d, time=T)) for _ in range(3)]
+        t_label, r = float(np.median([t for t, _ in runs])), runs[0][1]
         milp_s = "-"
         if n_seq <= 5:
             t_milp, rm = timed(lambda: optimal_path(frames, steps, trans, start, end, distance=d, time=T, solver="milp"))

@@ -382,6 +382,36 @@ def _push(li, lf, n, state, t, x, c, parent, arc, max_labels):
     return li, lf
 
 
+@njit(cache=True, parallel=True)
+def _bucket_bounds(kept, li, lf, st_pos, arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, t, limit, timed, T, has_d, d, w_d,
+                   w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta):
+    """For labels ``kept`` (all at frame count t): whether each one's bound is under ``limit``
+    and, flattened per label from ``offs``, whether each of its children's is."""
+    n = len(kept)
+    offs = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        s = li[kept[i], _S]
+        offs[i + 1] = offs[i] + arc_ptr[s + 1] - arc_ptr[s]
+    own_ok = np.zeros(n, np.bool_)
+    child_ok = np.zeros(offs[n], np.bool_)
+    for i in prange(n):
+        lid = kept[i]
+        s, x, c = li[lid, _S], lf[lid, _X], lf[lid, _C]
+        if _bound(s, st_pos[s], t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam,
+                  binned, delta) >= limit:
+            continue
+        own_ok[i] = True
+        for a in range(arc_ptr[s], arc_ptr[s + 1]):
+            t2 = t + arc_dt[a]
+            if t2 > t_cap:
+                continue
+            s2 = arc_to[a]
+            child_ok[offs[i] + a - arc_ptr[s]] = _bound(s2, st_pos[s2], t2, x + arc_dx[a], c + arc_dc[a], limit, timed, T,
+                                                        has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam,
+                                                        binned, delta) < limit
+    return own_ok, child_ok, offs
+
+
 @njit(cache=True)
 def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, st_pos, timed, T, has_d, d, w_d, w_t,
                  t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta, limit, max_labels=1 << 25):
@@ -450,26 +480,29 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, st_pos
                     else:
                         run = min(run, lf[q, _C] + wd * lf[q, _X])
                 g0 = g1
-            for i in range(n_b):
-                if not keep[i]:
+            kept = ids[keep]
+            # The bounds (most of the work) for the bucket's labels and all their children at
+            # once, in parallel, against the limit as it stands; the pushes then run in order.
+            # A bound computed with a higher limit only prunes less, so this stays exact.
+            own_ok, child_ok, offs = _bucket_bounds(kept, li, lf, st_pos, arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, t,
+                                                    best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu,
+                                                    lam, lolam, binned, delta)
+            for i in range(len(kept)):
+                if not own_ok[i]:
                     continue
-                lid = ids[i]
+                lid = kept[i]
                 s, x, c = li[lid, _S], lf[lid, _X], lf[lid, _C]
-                if _bound(s, st_pos[s], t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
-                    continue
                 if fin_dt[s] >= 0:
                     cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], timed, T, has_d, d, w_d, w_t)
                     if cost < best:
                         best, best_id, best_t, best_x = cost, lid, t + fin_dt[s], x + fin_dx[s]
                 for a in range(arc_ptr[s], arc_ptr[s + 1]):
-                    t2 = t + arc_dt[a]
-                    if t2 > t_cap:
+                    if not child_ok[offs[i] + a - arc_ptr[s]]:
                         continue
+                    t2 = t + arc_dt[a]
                     s2 = arc_to[a]
                     x2 = x + arc_dx[a]
                     c2 = c + arc_dc[a]
-                    if _bound(s2, st_pos[s2], t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
-                        continue
                     key = s2 * (t_cap + 1) + t2
                     kb = key_best[key]
                     if kb >= 0 and lf[kb, _C] + wd * abs(x2 - lf[kb, _X]) <= c2:

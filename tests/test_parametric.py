@@ -68,7 +68,8 @@ def test_inverse_map_round_trip_and_clamping(pgraph):
             assert not clamped
             assert abs(sp.measure(u)[sp.spec.parameter] - p) <= 0.02 * (hi - lo)
         u, clamped = sp.map.inverse(hi + 10)
-        assert clamped and abs(u - sp.u_max) < 1e-6 or abs(u) < 1e-6
+        # Clamped to the weight with the largest sampled parameter.
+        assert clamped and abs(u - sp.map.u[np.argmax(sp.map.p)]) < 1e-6
 
 
 def test_dissimilarity_table_matches_direct_distances(pgraph):

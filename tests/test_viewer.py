@@ -41,7 +41,23 @@ def character_pixels(path) -> int:
 
 
 def test_viewer_binds_to_loopback_by_default(viewer):
+    import socket
+
     assert viewer.host == "127.0.0.1" and viewer.port > 0
+    with socket.create_connection(("127.0.0.1", viewer.port), timeout=5):
+        pass  # served on loopback
+    # ... and not on this machine's other address, when it has one.
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.connect(("10.255.255.255", 1))
+        own = probe.getsockname()[0]
+    except OSError:
+        own = "127.0.0.1"
+    finally:
+        probe.close()
+    if not own.startswith("127."):
+        with pytest.raises(OSError):
+            socket.create_connection((own, viewer.port), timeout=2).close()
 
 
 def test_page_shows_the_character_and_streams_at_25_hz(viewer, tmp_path):

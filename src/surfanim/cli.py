@@ -389,7 +389,8 @@ def _intervals(ordered):
 
 def cmd_synthesize(args) -> int:
     from surfanim.data.store import Store
-    from surfanim.synthesis.run import check_output, synthesize
+    from surfanim.outputs import check_output
+    from surfanim.synthesis.run import synthesize
 
     keys, intervals = _intervals(args.ordered)
     if not (args.w_dist >= 0 and args.w_time > 0):
@@ -416,7 +417,7 @@ def _transition_options(args) -> dict:
 def cmd_play(args) -> int:
     from surfanim.data.store import Store
     from surfanim.parametric.build import read_layout
-    from surfanim.synthesis.run import check_output
+    from surfanim.outputs import check_output
 
     layout = read_layout(args.spaces) if args.spaces else None
     if args.script is None:

@@ -114,11 +114,10 @@ def write_calibration(path: str | Path, cameras: list[Camera]) -> None:
 
 def read_calibration(path: str | Path) -> list[Camera]:
     """Cameras from a calibration JSON (see the module docstring); one clear line on any problem."""
+    from surfanim.io.jsonfile import read_json
+
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: cannot read the calibration ({exc})") from None
+    data = read_json(path, "calibration")
     cams = data.get("cameras") if isinstance(data, dict) else None
     if not isinstance(cams, list) or not cams:
         raise InputError(f"{path}: expected {{\"cameras\": [{{\"name\", \"width\", \"height\", \"K\", \"R\", \"t\"}}, ...]}}")

@@ -132,10 +132,11 @@ def load_capture(store, name: str) -> Capture | None:
 
 
 def studio_capture(store, names: list[str], *, cameras: int = 8, size: int = 512, frames: dict | None = None,
-                   drift_amplitude: float = DRIFT_AMPLITUDE, bar=None, log=None) -> dict:
+                   drift_amplitude: float = DRIFT_AMPLITUDE, sequences: dict | None = None, bar=None,
+                   log=None) -> dict:
     """Render and store the studio capture of sequences ``names`` (their appearance drifted by
-    ``drift_amplitude``); ``frames``: per name the frame indices to capture (default all).
-    Returns name -> Capture."""
+    ``drift_amplitude``); ``frames``: per name the frame indices to capture (default all);
+    ``sequences``: those already loaded from the store. Returns name -> Capture."""
     from surfanim.appearance.views import ViewRenderer
 
     if bar is None:
@@ -144,7 +145,7 @@ def studio_capture(store, names: list[str], *, cameras: int = 8, size: int = 512
     out = {}
     try:
         for name in names:
-            seq = store.load_sequence(name)
+            seq = sequences[name] if sequences and name in sequences else store.load_sequence(name)
             chosen = None if frames is None or name not in frames else frames[name]
             rig = capture_rig(seq.vertices if chosen is None else seq.vertices[np.asarray(chosen, int)], cameras=cameras,
                               size=size)

@@ -149,8 +149,7 @@ def _upscaled(flow: np.ndarray, scale: int, w: int, h: int) -> np.ndarray:
     return flow if scale == 1 else cv2.resize(flow, (w, h), interpolation=cv2.INTER_LINEAR) * np.float32(scale)
 
 
-def align_by_flow(images: list[np.ndarray], weights: np.ndarray, masks=None,
-                  preset: str | None = None) -> list[np.ndarray]:
+def align_by_flow(images: list[np.ndarray], weights: np.ndarray, preset: str | None = None) -> list[np.ndarray]:
     """Warp each of the renders so that their details meet at the weighted position: with
     F_ij the flow from R_i to R_j (DIS: R_j(x + F_ij(x)) ~ R_i(x)), R_i is sampled at
     x - sum_j w_j F_ij(x), so each detail moves towards the others by their weights (two
@@ -199,7 +198,7 @@ def blend_renders(renders: list[np.ndarray], weights, masks: list[np.ndarray], *
             ys, xs = np.nonzero(union)
             y0, y1 = max(ys.min() - 16, 0), min(ys.max() + 17, union.shape[0])
             x0, x1 = max(xs.min() - 16, 0), min(xs.max() + 17, union.shape[1])
-            crops = align_by_flow([np.ascontiguousarray(im[y0:y1, x0:x1]) for im in ims], ww, None)
+            crops = align_by_flow([np.ascontiguousarray(im[y0:y1, x0:x1]) for im in ims], ww)
             ims = [im.copy() for im in ims]
             for im, crop in zip(ims, crops):
                 im[y0:y1, x0:x1] = crop

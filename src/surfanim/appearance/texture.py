@@ -122,12 +122,10 @@ def frames_needed(per_frame: list[list[tuple]]) -> dict:
     return {n: sorted(f) for n, f in need.items()}
 
 
-def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[tuple]], captures: dict,
-                  sequences: dict, out, *, size: int = 512, fps: float = 25.0, headings=None, flow: bool = True,
-                  progress=None) -> dict:
-    """4D Video Textures of a new motion (``vertices (F, V, 3)``, each frame showing the
-    sources ``per_frame[f]``) from a viewpoint that follows the character and swings around it,
-    written to ``out`` (MP4). Returns timing figures."""
+def _write_video(out, size: int, fps: float, n: int, draw, progress=None) -> dict:
+    """An MP4 of ``n`` frames, frame i drawn by ``draw(renderer, i) -> (image, mask)`` on the
+    studio backdrop; returns timing figures. The renderer and the file are released and the
+    partial video removed on any failure."""
     import time
 
     from surfanim.appearance.views import ViewRenderer
@@ -137,16 +135,10 @@ def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[
     writer = VideoWriter(out, size, size, fps)
     t0 = time.perf_counter()
     try:
-        for f, (srcs, proxy) in enumerate(zip(per_frame, vertices)):
-            names = [n for n, _, _ in srcs]
-            views = source_views(captures, sequences, names, np.array([fr for _, fr, _ in srcs]),
-                                 np.array([w for _, _, w in srcs]))
-            heading = 0.0 if headings is None else float(headings[f])
-            view = follow_view(proxy, heading, size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
-            image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
-            writer.write(_on_backdrop(image, mask))
+        for i in range(n):
+            writer.write(_on_backdrop(*draw(renderer, i)))
             if progress is not None:
-                progress(f + 1, len(per_frame))
+                progress(i + 1, n)
         writer.close()
     except BaseException:
         writer.abort()
@@ -154,7 +146,35 @@ def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[
     finally:
         renderer.release()
     seconds = time.perf_counter() - t0
-    return {"frames": len(per_frame), "seconds": seconds, "frames_per_s": len(per_frame) / seconds}
+    return {"frames": n, "seconds": seconds, "frames_per_s": n / seconds}
+
+
+def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[tuple]], captures: dict,
+                  sequences: dict, out, *, size: int = 512, fps: float = 25.0, headings=None, flow: bool = True,
+                  progress=None) -> dict:
+    """4D Video Textures of a new motion (``vertices (F, V, 3)``, each frame showing the
+    sources ``per_frame[f]``) from a viewpoint that follows the character and swings around it,
+    written to ``out`` (MP4). Returns timing figures."""
+
+    def draw(renderer, f):
+        srcs, proxy = per_frame[f], vertices[f]
+        views = source_views(captures, sequences, [n for n, _, _ in srcs], np.array([fr for _, fr, _ in srcs]),
+                             np.array([w for _, _, w in srcs]))
+        heading = 0.0 if headings is None else float(headings[f])
+        view = follow_view(proxy, heading, size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
+        image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
+        return image, mask
+
+    return _write_video(out, size, fps, len(per_frame), draw, progress)
+
+
+def write_4dvt(folder, vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[tuple]], captures: dict,
+               sequences: dict, *, size: int, fps: float, bar, headings=None) -> dict:
+    """``animation_4dvt.mp4`` in an output folder, with a progress bar; the report's entry."""
+    with bar(len(per_frame), "4D video textures") as step:
+        figures = texture_video(vertices, faces, per_frame, captures, sequences, folder / "animation_4dvt.mp4",
+                                size=size, fps=fps, headings=headings, progress=step)
+    return {**figures, "size": size, "sources": sorted(captures)}
 
 
 def captures_for(store, need: dict, sequences: dict, *, size: int = 384, bar=None, log=None) -> dict:
@@ -177,7 +197,8 @@ def captures_for(store, need: dict, sequences: dict, *, size: int = 384, bar=Non
     if missing:
         if log:
             log(f"capturing {', '.join(missing)} (the frames shown)")
-        captures.update(studio_capture(store, missing, size=size, frames={n: need[n] for n in missing}, bar=bar))
+        captures.update(studio_capture(store, missing, size=size, frames={n: need[n] for n in missing},
+                                       sequences=sequences, bar=bar))
     return captures
 
 
@@ -192,30 +213,13 @@ def _on_backdrop(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
 def texture_sequence(seq, capture, out, *, size: int = 512, fps: float | None = None, progress=None) -> dict:
     """Free-viewpoint video of a captured sequence: every captured frame rendered from a
     viewpoint that follows the performer and circles it, coloured from its own cameras."""
-    import time
-
-    from surfanim.appearance.views import ViewRenderer
-    from surfanim.render.video import VideoWriter
-
-    renderer = ViewRenderer()
-    writer = VideoWriter(out, size, size, fps or seq.fps)
-    t0 = time.perf_counter()
     frames = [int(f) for f in capture.frames]
-    try:
-        for j, f in enumerate(frames):
-            v = seq.vertices[f]
-            images, vis, _ = capture.views(f)
-            view = follow_view(v, 0.0, size=size, azimuth_deg=360.0 * j / max(len(frames), 1))
-            tri, bary = renderer.barycentric(v, seq.faces, view)
-            image, covered = render_view(tri, bary, seq.faces, v, view.centre, capture.cameras, images, vis)
-            writer.write(_on_backdrop(image, covered))
-            if progress is not None:
-                progress(j + 1, len(frames))
-        writer.close()
-    except BaseException:
-        writer.abort()
-        raise
-    finally:
-        renderer.release()
-    seconds = time.perf_counter() - t0
-    return {"frames": len(frames), "seconds": seconds, "frames_per_s": len(frames) / seconds}
+
+    def draw(renderer, j):
+        v = seq.vertices[frames[j]]
+        images, vis, _ = capture.views(frames[j])
+        view = follow_view(v, 0.0, size=size, azimuth_deg=360.0 * j / max(len(frames), 1))
+        tri, bary = renderer.barycentric(v, seq.faces, view)
+        return render_view(tri, bary, seq.faces, v, view.centre, capture.cameras, images, vis)
+
+    return _write_video(out, size, fps or seq.fps, len(frames), draw, progress)

@@ -83,6 +83,7 @@ class ViewRenderer:
         self._vbo = None
         self._vaos: dict = {}
         self._capacity = 0
+        self._corner_bary = np.zeros((0, 3), np.float32)
 
     def set_texture(self, image: np.ndarray | None) -> None:
         import moderngl
@@ -121,7 +122,9 @@ class ViewRenderer:
             data[:, 6:8] = uv[np.asarray(uv_faces).reshape(-1)] if uv_faces is not None else uv[corners]
         else:
             data[:, 6:8] = 0.0
-        data[:, 8:11] = np.tile(np.eye(3, dtype=np.float32), (len(corners) // 3, 1))  # corner barycentrics
+        if len(self._corner_bary) != len(corners):  # the same for every mesh of one connectivity
+            self._corner_bary = np.tile(np.eye(3, dtype=np.float32), (len(corners) // 3, 1))
+        data[:, 8:11] = self._corner_bary
         if self._vbo is None or data.nbytes > self._capacity:
             if self._vbo is not None:
                 self._vbo.release()

@@ -34,6 +34,30 @@ INF = np.inf
 
 
 @njit(cache=True)
+def _entry_slot(s, r, pos_grp, pos_s0, grp_m, ring):
+    """Ring slot of the group row that position s reads with r frames to play: its first group
+    at or after its entry frame, at tau = r + s0; -1 when it has none or r frames cannot reach
+    that group's exit."""
+    g = pos_grp[s]
+    if g < 0:
+        return -1
+    tau = r + pos_s0[s]
+    if tau - grp_m[g] - 1 < 0:
+        return -1
+    return tau % ring
+
+
+@njit(cache=True)
+def _later_row(g, r, grp_m, grp_prev):
+    """The group after g (a later exit frame) whose row for the same tau = r + m_g + 1 group g
+    starts from (the suffix minimum), or -1 when there is none or that row does not exist yet."""
+    pg = grp_prev[g]
+    if pg < 0 or r + grp_m[g] - grp_m[pg] < 0:
+        return -1
+    return pg
+
+
+@njit(cache=True)
 def timed_bound_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0, pos_cum, ring,
                        pos_fin_dt, pos_fin_dx, t_cap, lams):
     """For each lam in ``lams`` (``|lam| <= w_d``), the least c + lam x of a completion from
@@ -56,13 +80,10 @@ def timed_bound_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, p
             if pos_fin_dt[s] == r:
                 for j in range(J):
                     lo[s, r, j] = min(lo[s, r, j], lams[j] * pos_fin_dx[s])
-            g = pos_grp[s]
-            if g < 0:
+            slot = _entry_slot(s, r, pos_grp, pos_s0, grp_m, ring)
+            if slot < 0:
                 continue
-            tau = r + pos_s0[s]
-            if tau - grp_m[g] - 1 < 0:
-                continue  # too few frames to reach the group's exit
-            slot = tau % ring
+            g = pos_grp[s]
             if Q[g, slot, 0] == INF:
                 continue
             for j in range(J):
@@ -71,12 +92,11 @@ def timed_bound_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, p
                     lo[s, r, j] = v
         # Row tau = r + m_g + 1 of every group: its exits lead to completions of r frames.
         for g in range(G):
-            tau = r + grp_m[g] + 1
-            slot = tau % ring
-            pg = grp_prev[g]
+            slot = (r + grp_m[g] + 1) % ring
+            pg = _later_row(g, r, grp_m, grp_prev)
             for j in range(J):
                 Q[g, slot, j] = INF
-            if pg >= 0 and tau - grp_m[pg] - 1 >= 0:
+            if pg >= 0:
                 for j in range(J):
                     Q[g, slot, j] = Q[pg, slot, j]
             for e in range(grp_ptr[g], grp_ptr[g + 1]):
@@ -218,16 +238,16 @@ def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0
     n = len(pos_fin_dt)
     G = len(grp_m)
     last = nb - 1
-    f_inf = _Q_NONE
-    B = np.full((n, t_cap + 1, nb), f_inf, np.uint16)
+    none = _Q_NONE
+    B = np.full((n, t_cap + 1, nb), none, np.uint16)
     # The finite entries of B[s, r] lie in bins first .. final: loops visit only those.
     first = np.full((n, t_cap + 1), nb, np.int64)
     final = np.full((n, t_cap + 1), -1, np.int64)
     nq = int(ex_x.max() / delta) + nb + 2 if len(ex_x) else 1
-    Q = np.full((G, ring, nq), f_inf, np.uint16)
+    Q = np.full((G, ring, nq), none, np.uint16)
     q_first = np.full((G, ring), nq, np.int64)
     q_final = np.full((G, ring), -1, np.int64)
-    tail = np.full((G, ring), f_inf, np.uint16)
+    tail = np.full((G, ring), none, np.uint16)
     for r in range(t_cap + 1):
         for s in prange(n):
             if pos_fin_dt[s] == r:
@@ -235,13 +255,10 @@ def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0
                 B[s, r, b] = 0
                 first[s, r] = min(first[s, r], b)
                 final[s, r] = max(final[s, r], b)
-            g = pos_grp[s]
-            if g < 0:
+            slot = _entry_slot(s, r, pos_grp, pos_s0, grp_m, ring)
+            if slot < 0:
                 continue
-            tau = r + pos_s0[s]
-            if tau - grp_m[g] - 1 < 0:
-                continue  # too few frames to reach the group's exit
-            slot = tau % ring
+            g = pos_grp[s]
             if tail[g, slot] < B[s, r, last]:
                 B[s, r, last] = tail[g, slot]
                 final[s, r] = last
@@ -249,7 +266,7 @@ def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0
             shift = pos_cum[s] / delta
             for q in range(q_first[g, slot], q_final[g, slot] + 1):
                 v = Q[g, slot, q]
-                if v == f_inf:
+                if v == none:
                     continue
                 lo_f = q - shift  # the bin's lower edge in the state's metres, in bins
                 b0 = min(int(np.floor(lo_f)) if lo_f > 0 else 0, last)
@@ -262,13 +279,12 @@ def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0
                 final[s, r] = max(final[s, r], b1)
         # Row tau = r + m_g + 1 of every group: its exits lead to completions of r frames.
         for g in prange(G):
-            tau = r + grp_m[g] + 1
-            slot = tau % ring
-            pg = grp_prev[g]
+            slot = (r + grp_m[g] + 1) % ring
+            pg = _later_row(g, r, grp_m, grp_prev)
             for q in range(q_first[g, slot], q_final[g, slot] + 1):
-                Q[g, slot, q] = f_inf
-            q_first[g, slot], q_final[g, slot], tail[g, slot] = nq, -1, f_inf
-            if pg >= 0 and tau - grp_m[pg] - 1 >= 0:
+                Q[g, slot, q] = none
+            q_first[g, slot], q_final[g, slot], tail[g, slot] = nq, -1, none
+            if pg >= 0:
                 for q in range(q_first[pg, slot], q_final[pg, slot] + 1):
                     Q[g, slot, q] = Q[pg, slot, q]
                 q_first[g, slot], q_final[g, slot], tail[g, slot] = q_first[pg, slot], q_final[pg, slot], tail[pg, slot]
@@ -281,7 +297,7 @@ def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0
                 shift = ex_x[e] / delta
                 for b in range(first[s2, r], final[s2, r] + 1):
                     v = B[s2, r, b]
-                    if v == f_inf:
+                    if v == none:
                         continue
                     v = np.uint16(min(int(v) + dq, _Q_MAX))
                     if b == last:

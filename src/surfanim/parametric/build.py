@@ -14,7 +14,6 @@ layout is used (``STUDIO_LAYOUT``), restricted to the spaces whose sequences the
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from surfanim.errors import InputError
@@ -38,11 +37,10 @@ STUDIO_LAYOUT = {
 
 
 def read_layout(path: str | Path) -> dict:
+    from surfanim.io.jsonfile import read_json
+
     path = Path(path)
-    try:
-        layout = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: cannot read the spaces file ({exc})") from None
+    layout = read_json(path, "spaces file")
     if not isinstance(layout, dict) or not isinstance(layout.get("spaces"), dict):
         raise InputError(f"{path}: expected an object with \"spaces\" (see docs/parametric.md)")
     return layout

@@ -214,48 +214,54 @@ class Controller:
         s.heading += step[2]
 
     def _step(self) -> None:
-        s = self.state
+        """One frame: follow a planned transition, or play freely (which may plan one, played
+        from its first frame right away); then the cross-fade and the pose."""
         self.frame += 1
+        if not self.plan:
+            self._free_play()
         if self.plan:
-            node, k, u = self.plan.popleft()
-            if node == s.node:
-                dk = (k - s.k) % self.graph.spaces[node].samples if self.graph.spaces[node].cyclic else k - s.k
-                self._advance_root(node, s.k, s.u, dk)
-            else:  # the switch: root steps on at the destination's rate
-                self._advance_root(node, k, u, self._rate(node, u))
-                self.fade = Fade(s.node, s.k, s.u, CROSSFADE)
-            s.node, s.k, s.u = node, k, u
-        else:
-            sp = self.graph.spaces[s.node]
-            want, u_want = self._wanted()
-            if want == s.node:
-                self.u_target = u_want
-            l_max = self.transition_options.get("l_max", L_MAX)
-            clip_done = not sp.cyclic and s.k >= sp.samples - 1 - l_max * self._rate(s.node, s.u)
-            if clip_done and self.jump is not None and want == s.node:
-                self.jump = None  # the jump is played out: go back to what the commands say
-                want, u_want = self._wanted()
-            if want != s.node and (sp.cyclic or clip_done):
-                hop = self._route(s.node, want)
-                self._start_transition(hop, u_want if hop == want else None)
-                if self.plan:
-                    return self._step_again()
-            rate = self._rate(s.node, s.u)
-            self._advance_root(s.node, s.k, s.u, rate)
-            s.k = (s.k + rate) % sp.samples if sp.cyclic else min(s.k + rate, sp.samples - 1)
-            s.u = float(s.u + np.clip(self.u_target - s.u, -DU_FREE, DU_FREE))
+            self._follow_plan()
         if self.fade is not None:
             f = self.fade
-            f.k = (f.k + self._rate(f.node, f.u)) % self.graph.spaces[f.node].samples if self.graph.spaces[f.node].cyclic \
-                else min(f.k + self._rate(f.node, f.u), self.graph.spaces[f.node].samples - 1)
+            f.k = self.graph.spaces[f.node].advance(f.k, self._rate(f.node, f.u))
             f.left -= 1
             if f.left <= 0:
                 self.fade = None
         self._prev, self._last = self._last, self._pose()
 
-    def _step_again(self) -> None:
-        self.frame -= 1
-        self._step()
+    def _follow_plan(self) -> None:
+        s = self.state
+        node, k, u = self.plan.popleft()
+        if node == s.node:
+            sp = self.graph.spaces[node]
+            self._advance_root(node, s.k, s.u, (k - s.k) % sp.samples if sp.cyclic else k - s.k)
+        else:  # the switch: root steps on at the destination's rate
+            self._advance_root(node, k, u, self._rate(node, u))
+            self.fade = Fade(s.node, s.k, s.u, CROSSFADE)
+        s.node, s.k, s.u = node, k, u
+
+    def _free_play(self) -> None:
+        """Advance within the current space towards the commands' weight, or plan the
+        transition the commands ask for (leaving the frame to the plan)."""
+        s = self.state
+        sp = self.graph.spaces[s.node]
+        want, u_want = self._wanted()
+        if want == s.node:
+            self.u_target = u_want
+        l_max = self.transition_options.get("l_max", L_MAX)
+        clip_done = not sp.cyclic and s.k >= sp.samples - 1 - l_max * self._rate(s.node, s.u)
+        if clip_done and self.jump is not None and want == s.node:
+            self.jump = None  # the jump is played out: go back to what the commands say
+            want, u_want = self._wanted()
+        if want != s.node and (sp.cyclic or clip_done):
+            hop = self._route(s.node, want)
+            self._start_transition(hop, u_want if hop == want else None)
+            if self.plan:
+                return
+        rate = self._rate(s.node, s.u)
+        self._advance_root(s.node, s.k, s.u, rate)
+        s.k = sp.advance(s.k, rate)
+        s.u = float(s.u + np.clip(self.u_target - s.u, -DU_FREE, DU_FREE))
 
     def _start_transition(self, dst: str, u_d: float | None) -> None:
         s = self.state

@@ -10,14 +10,13 @@ time) and ``report.json`` (transitions with their costs and query times, message
 
 from __future__ import annotations
 
-import json
-import shutil
 import time
 from pathlib import Path
 
 import numpy as np
 
 from surfanim.errors import InputError
+from surfanim.outputs import check_output, render_animation, staged_folder, write_report
 
 #: The demo's script: stand -> walk -> speed up -> turn left -> jump -> stop.
 DEMO_SCRIPT = {"seconds": 17.0, "commands": [
@@ -26,12 +25,9 @@ DEMO_SCRIPT = {"seconds": 17.0, "commands": [
 
 
 def read_script(path: str | Path) -> dict:
-    path = Path(path)
-    try:
-        script = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: cannot read the script ({exc})") from None
-    return check_script(script, str(path))
+    from surfanim.io.jsonfile import read_json
+
+    return check_script(read_json(path, "script"), str(path))
 
 
 def check_script(script, where: str = "script") -> dict:
@@ -83,7 +79,6 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
     from surfanim.parametric.controller import Controller, run_script
-    from surfanim.synthesis.run import _json_default, check_output
 
     if bar is None:
         from surfanim.progress import bar
@@ -127,9 +122,7 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
     }
     for m in controller.messages:
         log(f"note: t={m['time_s']:.2f} s: {m['message']}")
-    staging = out.parent / f".{out.name}.partial-{int(time.time() * 1e6)}"
-    try:
-        staging.mkdir(parents=True)
+    with staged_folder(out) as staging:
         Store.create(staging / "store").write_sequences([seq])
         from surfanim.io.export import export_sequence
 
@@ -139,29 +132,14 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
         except ImportError:
             log("note: install surfanim[plot] for parameters.png")
         if video:
-            from surfanim.render.video import render_sequence
-
-            t = time.perf_counter()
-            with bar(seq.n_frames, "render") as step:
-                render_sequence(seq, staging / "animation.mp4", width=width, height=height, progress=step)
-            timings["render"] = time.perf_counter() - t
+            timings["render"] = render_animation(seq, staging, width=width, height=height, bar=bar)
         if captures is not None:
-            from surfanim.appearance.texture import texture_video
+            from surfanim.appearance.texture import write_4dvt
 
-            with bar(len(run["status"]), "4D video textures") as step:
-                vt = texture_video(run["vertices"], faces, per_frame, captures, sequences, staging / "animation_4dvt.mp4",
-                                   size=view_size, fps=fps, headings=np.radians([s["heading_deg"] for s in run["status"]]),
-                                   progress=step)
-            timings["4dvt"] = vt["seconds"]
-            report["4dvt"] = {**vt, "size": view_size, "sources": sorted(captures)}
-        report["outputs"] = sorted(p.name for p in staging.iterdir())
-        (staging / "report.json").write_text(json.dumps(report, indent=1, default=_json_default))
-        if out.exists():
-            shutil.rmtree(out) if out.is_dir() else out.unlink()
-        staging.rename(out)
-    finally:
-        if staging.exists():
-            shutil.rmtree(staging, ignore_errors=True)
+            report["4dvt"] = write_4dvt(staging, run["vertices"], faces, per_frame, captures, sequences, size=view_size,
+                                        fps=fps, headings=np.radians([s["heading_deg"] for s in run["status"]]), bar=bar)
+            timings["4dvt"] = report["4dvt"]["seconds"]
+        write_report(staging, report)
     return report
 
 

@@ -20,6 +20,7 @@ the sampled range with a flag saying so.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -108,9 +109,6 @@ class Space:
     def u_max(self) -> float:
         return float(self.n - 1)
 
-    def alphas(self) -> np.ndarray:
-        return np.linspace(0.0, 1.0, self.mids.shape[1] + 2)
-
     def pair(self, u: float) -> tuple[int, float]:
         """(i, a): u blends motions i and i + 1 with weights (1 - a, a)."""
         if self.n == 1:
@@ -131,16 +129,23 @@ class Space:
         """Frames of one cycle (or of the clip) of the blend: timing follows the weights."""
         return float(self.weights(u) @ self.frames)
 
+    def _hybrid(self, ends: np.ndarray, mids: np.ndarray, i: int, a: float) -> np.ndarray:
+        """The hybrid blend of motions i, i + 1 at weight a of any per-sample quantity:
+        ``ends (N, ...)`` the motions' own values, ``mids (N - 1, S - 2, ...)`` the non-linear
+        blends' at the S - 2 interior weights (evenly spaced: sample j is a = j / (S - 1));
+        a lerp of the two samples around a."""
+        if self.n == 1:
+            return ends[0]
+        S = mids.shape[1] + 2
+        j = min(int(a * (S - 1)), S - 2)
+        t = a * (S - 1) - j
+        lo = ends[i] if j == 0 else mids[i, j - 1]
+        hi = ends[i + 1] if j == S - 2 else mids[i, j]
+        return (1 - t) * lo + t * hi
+
     def _sample(self, k: int, i: int, a: float) -> np.ndarray:
         """Hybrid blend of motions i, i + 1 at sample k (integer)."""
-        if self.n == 1:
-            return self.poses[0, k]
-        al = self.alphas()
-        j = min(int(a * (len(al) - 1)), len(al) - 2)
-        t = (a - al[j]) / (al[j + 1] - al[j])
-        lo = self.poses[i, k] if j == 0 else self.mids[i, j - 1, k]
-        hi = self.poses[i + 1, k] if j == len(al) - 2 else self.mids[i, j, k]
-        return (1 - t) * lo + t * hi
+        return self._hybrid(self.poses[:, k], self.mids[:, :, k], i, a)
 
     def _time(self, k: float) -> tuple[int, int, float]:
         K = self.samples
@@ -151,6 +156,10 @@ class Space:
         k = float(np.clip(k, 0.0, K - 1))
         k0 = min(int(k), K - 2) if K > 1 else 0
         return k0, min(k0 + 1, K - 1), k - k0
+
+    def advance(self, k: float, dk: float) -> float:
+        """Sample k moved on by dk: around the cycle, or along the clip up to its end."""
+        return (k + dk) % self.samples if self.cyclic else min(k + dk, self.samples - 1)
 
     def pose(self, k: float, u: float) -> np.ndarray:
         """Local pose ``(V, 3)`` at fractional sample k and weight u."""
@@ -191,17 +200,15 @@ class Space:
             "height": float(heights.max() - heights[0]),
         }
 
+    @cached_property
+    def _mid_heights(self) -> np.ndarray:
+        """``(N - 1, S - 2, K)`` centroid heights of the non-linear hybrid samples."""
+        return self.mids[..., 1].mean(-1)
+
     def _heights(self, u: float) -> np.ndarray:
         """Centroid height per sample of the hybrid blend (the lerp of its samples' heights)."""
         i, a = self.pair(u)
-        if self.n == 1:
-            return self.heights[0]
-        al = self.alphas()
-        j = min(int(a * (len(al) - 1)), len(al) - 2)
-        t = (a - al[j]) / (al[j + 1] - al[j])
-        lo = self.heights[i] if j == 0 else self.mids[i, j - 1][..., 1].mean(-1)
-        hi = self.heights[i + 1] if j == len(al) - 2 else self.mids[i, j][..., 1].mean(-1)
-        return (1 - t) * lo + t * hi
+        return self._hybrid(self.heights, self._mid_heights, i, a)
 
     def parameter_map(self, per_pair: int = 16) -> ParameterMap | None:
         if self.spec.parameter is None:

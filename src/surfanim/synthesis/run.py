@@ -4,14 +4,13 @@ when complete (it is assembled beside ``out`` and renamed into place)."""
 
 from __future__ import annotations
 
-import json
-import shutil
 import time
 from pathlib import Path
 
 import numpy as np
 
 from surfanim.errors import InputError, SurfanimError
+from surfanim.outputs import check_output, render_animation, staged_folder, write_report
 from surfanim.synthesis.plan import Interval, ground_steps, plan_path
 
 CENTROIDS_ALGORITHM = 1
@@ -29,11 +28,6 @@ def database_steps(store, bar=None) -> dict[str, np.ndarray]:
                 g.create_array(name, data=store.load_sequence(name).centroids())
         found = store.find_derived("centroids", params, inputs)
     return {name: ground_steps(np.asarray(found[name][...])) for name in store.sequence_names}
-
-
-def check_output(out: Path, replace: bool) -> None:
-    if out.exists() and not replace and (not out.is_dir() or any(out.iterdir())):
-        raise InputError(f"{out}: exists and is not an empty folder (use --replace to overwrite it)")
 
 
 def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], out: str | Path, *,
@@ -113,10 +107,7 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
             raise InputError("--4dvt needs 4D video (one connectivity): the path's sequences have none")
         per_frame = synthesis_sources(plan.segments, details)
         captures = captures_for(store, frames_needed(per_frame), seqs, size=view_size, bar=bar, log=log)
-    # Assemble beside the target, then move into place.
-    staging = out.parent / f".{out.name}.partial-{int(time.time() * 1e6)}"
-    try:
-        staging.mkdir(parents=True)
+    with staged_folder(out) as staging:
         Store.create(staging / "store").write_sequences([seq])
         from surfanim.io.export import export_sequence
 
@@ -132,31 +123,12 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
         except ImportError:  # matplotlib is the optional 'plot' extra
             log("note: install surfanim[plot] for path.png")
         if video:
-            from surfanim.render.video import render_sequence
-
-            t = time.perf_counter()
-            with bar(seq.n_frames, "render") as step:
-                render_sequence(seq, staging / "animation.mp4", width=width, height=height, progress=step)
-            timings["render"] = time.perf_counter() - t
+            timings["render"] = render_animation(seq, staging, width=width, height=height, bar=bar)
         if captures is not None:
-            from surfanim.appearance.texture import texture_video
+            from surfanim.appearance.texture import write_4dvt
 
-            with bar(seq.n_frames, "4D video textures") as step:
-                vt = texture_video(seq.vertices, seq.faces, per_frame, captures, seqs, staging / "animation_4dvt.mp4",
-                                   size=view_size, fps=seq.fps, progress=step)
-            report["4dvt"] = {**vt, "size": view_size, "sources": sorted(captures)}
-        report["outputs"] = sorted(p.name for p in staging.iterdir())
-        (staging / "report.json").write_text(json.dumps(report, indent=1, default=_json_default))
-        if out.exists():
-            shutil.rmtree(out) if out.is_dir() else out.unlink()
-        staging.rename(out)
-    finally:
-        if staging.exists():
-            shutil.rmtree(staging, ignore_errors=True)
+            report["4dvt"] = write_4dvt(staging, seq.vertices, seq.faces, per_frame, captures, seqs, size=view_size,
+                                        fps=seq.fps, bar=bar)
+        write_report(staging, report)
     return report
 
-
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    raise TypeError(f"not JSON serialisable: {type(o)}")

@@ -67,6 +67,7 @@ class Viewer:
         self.held: set[str] = set()
         self.playback: tuple | None = None  # (sequence, frame) while playing a stored one
         self._root = None  # the character's ground position last time the cameras followed
+        self._turning = False  # a turn key was held last tick (releasing it straightens the slider)
         self._stop = threading.Event()
         self._lock = threading.Lock()
         s = self.server
@@ -160,7 +161,6 @@ class Viewer:
             self._turning = bool(turn)
 
     def _loop(self) -> None:
-        self._turning = False
         period = 1.0 / self.hz
         next_t = last = time.perf_counter()
         count_t, count_n = last, 0

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from surfanim import Database, InvalidMeshError, MeshSequence
-from surfanim.data.database import DuplicateSequenceError
+from surfanim.errors import DuplicateSequenceError
 from surfanim.data.geometry import ground_path_length, surface_centroids, vertex_normals
 
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from conftest import segment_accounting
 
-from surfanim.graph.path import NoPathError, optimal_path, path_cost
+from surfanim.errors import NoPathError
+from surfanim.graph.path import optimal_path, path_cost
 
 
 def random_graph(rng, n_seq=3, frames=20, n_edges=8):

@@ -17,6 +17,10 @@ class TopologyMismatchError(InvalidMeshError):
     """Meshes that must share one connectivity do not."""
 
 
+class DuplicateSequenceError(InvalidMeshError):
+    """Two sequences of one database share a name."""
+
+
 class InputError(SurfanimError, ValueError):
     """A path, option or argument the user gave cannot be used."""
 
@@ -29,5 +33,19 @@ class StoreLockedError(StoreError):
     """Another process is writing the store."""
 
 
+class UnknownSequenceError(InputError, KeyError):
+    """A sequence name that is not in the database or store.
+
+    Also a ``KeyError``, as a missing key of a mapping is.
+    """
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
 class RenderError(SurfanimError):
     """No OpenGL context could be created, or the video could not be written."""
+
+
+class NoPathError(SurfanimError):
+    """No path through the graph joins two key-frames."""

@@ -7,12 +7,8 @@ from typing import Any, Iterable, Iterator
 import numpy as np
 
 from surfanim.data.sequence import MeshSequence
-from surfanim.errors import InvalidMeshError
+from surfanim.errors import DuplicateSequenceError, UnknownSequenceError
 from surfanim.tolerances import UNITS, UP_AXIS
-
-
-class DuplicateSequenceError(InvalidMeshError):
-    """Two sequences of one database share a name."""
 
 
 class Database:
@@ -53,7 +49,7 @@ class Database:
             return self._sequences[name]
         except KeyError:
             known = ", ".join(self._sequences) or "none"
-            raise KeyError(f"no sequence {name!r} in the database (known: {known})") from None
+            raise UnknownSequenceError(f"no sequence {name!r} in the database (known: {known})") from None
 
     def __contains__(self, name: object) -> bool:
         return name in self._sequences

@@ -40,7 +40,7 @@ import numpy as np
 from surfanim.data.database import Database
 from surfanim.data.hashing import canonical_json, combine, sequence_hash
 from surfanim.data.sequence import MeshSequence
-from surfanim.errors import InvalidMeshError, StoreError, StoreLockedError
+from surfanim.errors import InvalidMeshError, StoreError, StoreLockedError, UnknownSequenceError
 from surfanim.tolerances import STORE_FRAME_CHUNK, STORE_LOCK_TIMEOUT, UNITS, UP_AXIS
 
 MANIFEST = "surfanim.json"
@@ -194,7 +194,7 @@ class Store:
             if e["name"] == name:
                 return e
         known = ", ".join(self.sequence_names) or "none"
-        raise KeyError(f"no sequence {name!r} in {self.path} (known: {known})")
+        raise UnknownSequenceError(f"no sequence {name!r} in {self.path} (known: {known})")
 
     @property
     def shared_topology(self) -> bool:

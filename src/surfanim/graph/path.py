@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from surfanim.errors import InputError, SurfanimError
+from surfanim.errors import InputError, NoPathError, SurfanimError
 
 
 #: Binned bound (label search, distance and time targets): bins of at least this many metres,
@@ -44,10 +44,6 @@ BIN_METRES, MAX_BINS, MAX_BIN_ENTRIES = 0.25, 128, 1 << 27
 #: sequences and 500 frames: 32k labels at the optimum, 306k at 1.1x it, 6.6M at 1.25x), so
 #: small steps from below beat a heuristic upper bound, which lands well above the optimum.
 LIMIT_GROWTH = 1.05
-
-
-class NoPathError(SurfanimError):
-    """No path joins two key-frames."""
 
 
 @dataclass

@@ -1,0 +1,28 @@
+"""Small frozen records passed between stages.
+
+Inside the library these are attribute-access dataclasses; they become dicts only where JSON
+is read or written (``to_dict`` / ``from_dict``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+
+@dataclass(frozen=True, slots=True)
+class FrameSource:
+    """One stored frame that an output frame shows, and with what weight.
+
+    A new motion (a concatenative synthesis, a controller run) shows at every output frame one
+    or more source frames: ``sequence`` at the (fractional, time-warped) ``frame``, blended with
+    ``weight`` (the weights of one output frame sum to 1). 4D Video Textures colour the output
+    from exactly these frames' multi-view images.
+    """
+
+    sequence: str
+    frame: float
+    weight: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)

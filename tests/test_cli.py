@@ -250,3 +250,28 @@ def test_malformed_gltf_and_unwritable_output(tmp_path, capsys):
     (tmp_path / "adir.glb").mkdir()
     code, out, err = run("export", db, "--sequence", "cap", "-o", tmp_path / "adir.glb", capsys=capsys)
     _assert_clean_failure(code, out, err)
+
+
+def test_global_flags_before_and_after_the_command(tmp_path):
+    for argv in (["-v", "info", str(tmp_path / "nowhere")], ["info", str(tmp_path / "nowhere"), "-v"]):
+        proc = subprocess.run([sys.executable, "-m", "surfanim", *argv], capture_output=True, text=True)
+        assert proc.returncode == 2 and "Traceback" in proc.stderr, argv
+    proc = subprocess.run([sys.executable, "-m", "surfanim", "info", str(tmp_path / "nowhere")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+
+
+def test_library_parameter_errors_name_the_option(tmp_path, capsys):
+    from surfanim.errors import ParameterError
+    from surfanim.graph.transitions import TransitionParams
+    from surfanim.shape.histogram import HistogramParams
+
+    with pytest.raises(ParameterError, match="L_min"):
+        TransitionParams(L_min=5, L_max=3)
+    with pytest.raises(ParameterError, match="shells"):
+        HistogramParams(shells=0)
+    db = good_store(tmp_path, capsys)
+    code, out, err = run("graph", db, "--shells", "0", capsys=capsys)
+    _assert_clean_failure(code, out, err, "--shells")
+    code, out, err = run("graph", db, "--phi", "200", "--sub", "200", capsys=capsys)
+    _assert_clean_failure(code, out, err, "--phi", "--sub")

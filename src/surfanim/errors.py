@@ -33,6 +33,18 @@ class StoreLockedError(StoreError):
     """Another process is writing the store."""
 
 
+class ParameterError(InputError):
+    """A parameter's value is out of range.
+
+    ``names`` are the parameters the message mentions, spelled as in Python
+    (``L_min``); the command line prints them as its options (``--L-min``).
+    """
+
+    def __init__(self, message: str, *names: str):
+        super().__init__(message)
+        self.names = names
+
+
 class UnknownSequenceError(InputError, KeyError):
     """A sequence name that is not in the database or store.
 

@@ -1,6 +1,18 @@
-"""Result folders (``synthesize -o``, ``play --script -o``): checked before any work, assembled
-in a hidden sibling folder and renamed into place only when complete, so a failure or Ctrl-C
-leaves nothing half-written at ``out``."""
+"""Result folders: what ``synthesize -o``, ``play --script -o`` and ``blend -o`` write.
+
+Every result folder has one layout::
+
+    OUT/store/        a database store holding the new sequence (``surfanim info OUT/store``)
+    OUT/NAME.glb      the sequence for any glTF viewer
+    OUT/NAME.usdc     the sequence for USD tools (with the 'usd' extra)
+    OUT/animation.mp4 the sequence rendered, camera following (unless --no-video)
+    OUT/*.png         the stage's pictures
+    OUT/report.json   what was asked, what was achieved, timings; lists the other files
+
+The folder is checked before any work (:func:`check_output`), assembled in a hidden sibling
+and renamed into place only when complete (:func:`result_folder`), so a failure or Ctrl-C
+leaves nothing half-written at ``OUT``.
+"""
 
 from __future__ import annotations
 
@@ -8,20 +20,45 @@ import contextlib
 import json
 import shutil
 import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from surfanim.errors import InputError
+from surfanim.errors import InputError, SurfanimError
+
+__all__ = ["ResultFolder", "check_name", "check_output", "json_default", "result_folder", "staged_folder"]
 
 
 def check_output(out: Path, replace: bool) -> None:
+    """Refuse an output folder that exists and is not empty, unless ``replace``.
+
+    Raises
+    ------
+    InputError
+        ``out`` is a file, or a folder with something in it, and ``replace`` is False.
+    """
     if out.exists() and not replace and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"{out}: exists and is not an empty folder (use --replace to overwrite it)")
 
 
+def check_name(name: str, option: str = "--name") -> str:
+    """A sequence name that is also a plain file name (the result files are named after it).
+
+    Raises
+    ------
+    InputError
+        ``name`` is empty, ``.``/``..`` or holds a path separator or NUL.
+    """
+    if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
+        raise InputError(f"{option} {name!r}: must be a plain file name")
+    return name
+
+
 @contextlib.contextmanager
-def staged_folder(out: Path):
+def staged_folder(out: Path) -> Iterator[Path]:
     """Yield an empty folder beside ``out``; on success it replaces ``out``, on failure it goes."""
     staging = out.parent / f".{out.name}.partial-{int(time.time() * 1e6)}"
     try:
@@ -35,23 +72,68 @@ def staged_folder(out: Path):
             shutil.rmtree(staging, ignore_errors=True)
 
 
-def json_default(o):
+def json_default(o: Any) -> Any:
+    """``json.dumps(default=...)`` for numpy scalars and the library's records."""
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
+    if hasattr(o, "to_dict"):
+        return o.to_dict()
     raise TypeError(f"not JSON serialisable: {type(o)}")
 
 
+@dataclass
+class ResultFolder:
+    """A result folder being assembled; its files go to ``path`` (the staging folder)."""
+
+    path: Path
+    log: Callable[[str], None]
+
+    def add_sequence(self, seq, *, usd: bool = True) -> None:
+        """``store/`` holding ``seq``, ``NAME.glb`` and (when the USD extra is there) ``NAME.usdc``."""
+        from surfanim.data.store import Store
+        from surfanim.io.export import export_sequence
+
+        Store.create(self.path / "store").write_sequences([seq])
+        export_sequence(seq, self.path / f"{seq.name}.glb")
+        if usd:
+            try:
+                export_sequence(seq, self.path / f"{seq.name}.usdc")
+            except SurfanimError as exc:  # USD is an optional extra
+                self.log(f"note: {exc}")
+
+    def add_video(self, seq, *, width: int, height: int, bar) -> float:
+        """``animation.mp4`` of ``seq`` (camera following); returns the seconds it took."""
+        from surfanim.render.video import render_sequence
+
+        t = time.perf_counter()
+        with bar(seq.n_frames, "render") as step:
+            render_sequence(seq, self.path / "animation.mp4", width=width, height=height, progress=step)
+        return time.perf_counter() - t
+
+    def add_picture(self, name: str, draw: Callable[[Path], None]) -> None:
+        """``draw(path)`` writes a picture; without matplotlib (the 'plot' extra) a note instead."""
+        try:
+            draw(self.path / name)
+        except ImportError:
+            self.log(f"note: install surfanim[plot] for {name}")
+
+    def add_report(self, report: dict) -> None:
+        """``report.json``, listing the folder's other files under ``outputs``."""
+        report["outputs"] = sorted(p.name for p in self.path.iterdir())
+        (self.path / "report.json").write_text(json.dumps(report, indent=1, default=json_default))
+
+
+@contextlib.contextmanager
+def result_folder(out: str | Path, *, log: Callable[[str], None] = print) -> Iterator[ResultFolder]:
+    """Assemble a result folder for ``out``: renamed into place on success, gone on failure."""
+    with staged_folder(Path(out)) as staging:
+        yield ResultFolder(staging, log)
+
+
+# TODO(restructure): removed once synthesis/run.py and parametric/run.py use ResultFolder.
 def write_report(folder: Path, report: dict) -> None:
-    """``report.json``, listing the folder's other outputs under ``outputs``."""
-    report["outputs"] = sorted(p.name for p in folder.iterdir())
-    (folder / "report.json").write_text(json.dumps(report, indent=1, default=json_default))
+    ResultFolder(folder, print).add_report(report)
 
 
 def render_animation(seq, folder: Path, *, width: int, height: int, bar) -> float:
-    """``animation.mp4`` of ``seq`` (camera following); returns the seconds it took."""
-    from surfanim.render.video import render_sequence
-
-    t = time.perf_counter()
-    with bar(seq.n_frames, "render") as step:
-        render_sequence(seq, folder / "animation.mp4", width=width, height=height, progress=step)
-    return time.perf_counter() - t
+    return ResultFolder(folder, print).add_video(seq, width=width, height=height, bar=bar)

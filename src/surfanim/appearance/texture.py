@@ -223,3 +223,29 @@ def texture_sequence(seq, capture, out, *, size: int = 512, fps: float | None = 
         return render_view(tri, bary, seq.faces, v, view.centre, capture.cameras, images, vis)
 
     return _write_video(out, size, fps or seq.fps, len(frames), draw, progress)
+
+
+def free_viewpoint_video(store, name: str, out, *, size: int = 512, bar=None) -> dict:
+    """``surfanim render --4dvt``: the free-viewpoint video of stored sequence ``name`` from its
+    multi-view capture (:func:`texture_sequence`), written to ``out`` (MP4).
+
+    Raises
+    ------
+    UnknownSequenceError
+        ``name`` is not in the store.
+    InputError
+        The sequence has no multi-view capture.
+    """
+    from surfanim.appearance.capture import load_capture
+    from surfanim.errors import InputError
+
+    if bar is None:
+        from surfanim.progress import bar
+    store.require([name], option="--sequence")
+    capture = load_capture(store, name)
+    if capture is None:
+        raise InputError(f"{name}: no multi-view capture in {store.path} (surfanim capture, or ingest "
+                         "--views --calibration)")
+    seq = store.load_sequence(name)
+    with bar(len(capture.frames), "free-viewpoint") as step:
+        return texture_sequence(seq, capture, out, size=size, progress=step)

@@ -7,6 +7,7 @@ from typing import Literal
 import numpy as np
 
 from surfanim.blend.nonlinear import HybridBlender, NonlinearBlender, _check_weights, linear_blend
+from surfanim.errors import InputError, ParameterError
 
 _CACHE: dict = {}
 
@@ -27,9 +28,9 @@ def blend(meshes, weights, *, faces=None, method: Literal["nonlinear", "linear",
     if method == "linear":
         return linear_blend(meshes, w)
     if method not in ("nonlinear", "hybrid"):
-        raise ValueError(f"method must be 'nonlinear', 'linear' or 'hybrid', not {method!r}")
+        raise ParameterError(f"method must be 'nonlinear', 'linear' or 'hybrid', not {method!r}", "method")
     if faces is None:
-        raise ValueError("the non-linear blend needs the shared faces")
+        raise InputError("the non-linear blend needs the shared faces")
     ref = meshes[0] if reference is None else np.asarray(reference, np.float32)
     key = (hash(ref.tobytes()), hash(np.asarray(faces).tobytes()))
     blender = _CACHE.get(key)
@@ -39,7 +40,7 @@ def blend(meshes, weights, *, faces=None, method: Literal["nonlinear", "linear",
     if method == "nonlinear":
         return blender.blend(meshes, w)
     if len(meshes) != 2:
-        raise ValueError("the hybrid blend interpolates between two meshes")
+        raise InputError("the hybrid blend interpolates between two meshes")
     hkey = ("hybrid", key, hash(meshes.tobytes()), samples)
     hybrid = _CACHE.get(hkey)
     if hybrid is None:

@@ -18,6 +18,7 @@ import scipy.sparse as sp
 
 from surfanim.blend.align import align_rigid_y, apply_rigid_y
 from surfanim.errors import TopologyMismatchError
+from surfanim.errors import InputError, ParameterError
 
 
 def linear_blend(meshes: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -190,9 +191,9 @@ class NonlinearBlender:
 def _check_weights(weights, n: int) -> np.ndarray:
     w = np.asarray(weights, np.float64).reshape(-1)
     if w.size != n:
-        raise ValueError(f"{n} meshes need {n} weights, got {w.size}")
+        raise ParameterError(f"{n} meshes need {n} weights, got {w.size}", "weights")
     if not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
-        raise ValueError(f"weights must be non-negative and not all zero, got {w.tolist()}")
+        raise ParameterError(f"weights must be non-negative and not all zero, got {w.tolist()}", "weights")
     return w / w.sum()
 
 
@@ -206,9 +207,9 @@ class HybridBlender:
 
     def __init__(self, blender: NonlinearBlender, meshes: np.ndarray, *, samples: int = 5):
         if len(meshes) != 2:
-            raise ValueError("the hybrid blender samples the weight line between two meshes")
+            raise InputError("the hybrid blender samples the weight line between two meshes")
         if samples < 2:
-            raise ValueError("samples must be at least 2")
+            raise ParameterError("samples must be at least 2", "samples")
         self.alphas = np.linspace(0.0, 1.0, samples)
         quats, stretch = blender.decompose(meshes)
         self.samples = np.stack([

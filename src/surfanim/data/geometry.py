@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from surfanim.errors import ParameterError
 
 
 def surface_centroids(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -66,4 +67,4 @@ def up_axis_matrix(up: str) -> np.ndarray:
         return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
     if up == "x":  # x up -> y up: a quarter turn about z (x becomes y, y becomes -x)
         return np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    raise ValueError(f"up axis must be x, y or z, not {up!r}")
+    raise ParameterError(f"up axis must be x, y or z, not {up!r}", "up")

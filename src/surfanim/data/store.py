@@ -193,8 +193,50 @@ class Store:
         for e in self._manifest["sequences"]:
             if e["name"] == name:
                 return e
-        known = ", ".join(self.sequence_names) or "none"
-        raise UnknownSequenceError(f"no sequence {name!r} in {self.path} (known: {known})")
+        self.require([name])
+        raise AssertionError  # unreachable: require raised
+
+    def require(self, names: Iterable[str], *, option: str | None = None) -> None:
+        """Check that every name is a stored sequence.
+
+        Parameters
+        ----------
+        names : iterable of str
+            Sequence names.
+        option : str, optional
+            The option or argument the names came from (``"--sequence"``), named in the error.
+
+        Raises
+        ------
+        UnknownSequenceError
+            Naming the first unknown sequence, the store and the sequences it holds.
+        """
+        present = self.sequence_names
+        for name in names:
+            if name not in present:
+                known = ", ".join(present) or "none"
+                where = f"{option}: " if option else ""
+                raise UnknownSequenceError(f"{where}no sequence {name!r} in {self.path} (known: {known})")
+
+    def describe(self) -> dict[str, Any]:
+        """What ``surfanim info --json`` prints, from the manifest alone (no array is read).
+
+        Returns
+        -------
+        dict
+            ``path``, ``units``, ``up_axis``, ``shared_topology``, ``frames`` (total),
+            ``sequences`` (per sequence: name, frames, vertices, faces, fps,
+            consistent_topology, duration in s, bounds in m, distance in m, textured) and
+            ``derived`` (the kinds of cached results). See docs/formats.md.
+        """
+        keys = ("name", "frames", "vertices", "faces", "fps", "consistent_topology", "duration", "bounds", "distance")
+        seqs = [{**{k: e[k] for k in keys}, "textured": e.get("textured", False)} for e in self._manifest["sequences"]]
+        m = self._manifest
+        return {
+            "path": str(self.path), "units": m.get("units"), "up_axis": m.get("up_axis"),
+            "shared_topology": self.shared_topology, "frames": sum(s["frames"] for s in seqs),
+            "sequences": seqs, "derived": sorted(m.get("derived", {})),
+        }
 
     @property
     def shared_topology(self) -> bool:

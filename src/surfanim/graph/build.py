@@ -148,3 +148,18 @@ def build_graph(store, *, histogram: HistogramParams = HistogramParams(), transi
     stages.append(StageInfo("transitions", cached, time.perf_counter() - t))
     graph.params["histogram"] = dict(hist.attrs["resolved"])
     return graph, sim, stages
+
+
+def export_similarity(sim, out, *, angles=None) -> int:
+    """Write a similarity stage's ``(N, N) float32`` matrix to ``out`` (.npy) and, with
+    ``angles``, the best rotation about y of every pair (radians, float32); returns N."""
+    from pathlib import Path
+
+    from surfanim.shape.similarity import shift_to_angle
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.save(out, np.asarray(sim["dist"][...]))
+    if angles:
+        np.save(angles, shift_to_angle(sim["shift"][...], int(sim.attrs["fine_bins"])).astype(np.float32))
+    return int(sim["dist"].shape[0])

@@ -28,6 +28,8 @@ from typing import Literal
 import numpy as np
 import numba as nb
 
+from surfanim.errors import ParameterError
+
 # Kernels are module-level numba functions, compiled on first use and cached on disk. This
 # module is imported only when transitions are computed, so `import surfanim` stays light.
 
@@ -159,6 +161,23 @@ class TransitionParams:
     radius: int | None = None  # non-maximum suppression radius in (m, n); default max(L_max, 5)
     normalise: Literal["mean", "sum"] = "mean"
     tolerance: float = 0.15  # with "mean": the longest L within this fraction of the best mean
+
+    def __post_init__(self) -> None:
+        for name in ("L_min", "L_max", "top"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or value <= 0:
+                raise ParameterError(f"{name} must be a positive integer, got {value!r}", name)
+        if self.min_gap < 1:
+            raise ParameterError(f"min_gap must be at least 1 frame (0 would report every frame as a loop onto "
+                                 f"itself), got {self.min_gap}", "min_gap")
+        if self.L_min > self.L_max:
+            raise ParameterError(f"L_min ({self.L_min}) is larger than L_max ({self.L_max})", "L_min", "L_max")
+        if self.radius is not None and self.radius < 0:
+            raise ParameterError(f"radius must not be negative, got {self.radius}", "radius")
+        if self.normalise not in ("mean", "sum"):
+            raise ParameterError(f"normalise must be 'mean' or 'sum', got {self.normalise!r}", "normalise")
+        if not 0 <= self.tolerance < 1:
+            raise ParameterError(f"tolerance must be in [0, 1), got {self.tolerance}", "tolerance")
 
     def to_dict(self) -> dict:
         return asdict(self)

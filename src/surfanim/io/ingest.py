@@ -208,3 +208,89 @@ def read_source(src: str | Path, *, name: str | None = None, fps: float | None =
         f"{path}: not a capture source (expected a folder of OBJ/PLY frames, "
         f"{'/'.join(GLTF_SUFFIXES + USD_SUFFIXES)}, or one {'/'.join(MESH_SUFFIXES)} file)"
     )
+
+
+def ingest(sources: list[str | Path], output: str | Path, *, name: str | None = None, fps: float | None = None,
+           up: str | None = None, scale: float = 1.0, topology: str = "consistent", replace: bool = False,
+           views: str | Path | None = None, calibration: str | Path | None = None, bar=None) -> dict:
+    """Read, validate and store capture sources: ``surfanim ingest``.
+
+    Everything is read and validated before anything is written, and the store is written in
+    one atomic step, so a bad source leaves the store as it was.
+
+    Parameters
+    ----------
+    sources : list of path
+        Folders of OBJ/PLY frames, glTF/GLB, USD or single mesh files (see :func:`read_source`).
+    output : path
+        The database store, created if needed.
+    name, fps, up, scale, topology
+        As :func:`read_source`; ``name`` only with a single source.
+    replace : bool
+        Replace stored sequences of the same names.
+    views, calibration : path, optional
+        Multi-view images of the (single) sequence and their cameras (JSON, OpenCV
+        conventions), stored as its capture for free-viewpoint rendering and 4D Video Textures.
+
+    Returns
+    -------
+    dict
+        ``sequences`` (per sequence: name, frames, vertices, faces, consistent_topology,
+        notes), ``views`` (when given), ``warnings`` (e.g. a scale that does not look like
+        metres) and ``stored`` (the store's sequence count).
+
+    Raises
+    ------
+    InputError, InvalidMeshError
+        A source cannot be read or is malformed (naming the file and frame), two sources
+        give one name, ``--views`` without ``--calibration`` or for several sequences.
+    """
+    from surfanim.data.store import Store
+
+    if bar is None:
+        from surfanim.progress import bar
+    if name and len(sources) > 1:
+        raise InputError("--name applies to a single source; ingest several sources without it")
+    if (views is None) != (calibration is None):
+        raise InputError("--views and --calibration go together (multi-view images and their cameras)")
+    cameras = None
+    if calibration is not None:
+        from surfanim.appearance.cameras import read_calibration
+
+        cameras = read_calibration(calibration)
+    sequences: list[MeshSequence] = []
+    for src in sources:
+        with bar(None, f"reading {Path(src).name}") as step:
+            sequences += read_source(src, name=name, fps=fps, up=up, scale=scale, topology=topology, progress=step)
+    names = [s.name for s in sequences]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise InputError(f"two sources give the sequence name {dupes[0]!r}; ingest them separately with --name")
+    images = None
+    if cameras is not None:
+        from surfanim.appearance.capture import read_views
+
+        if len(sequences) != 1:
+            raise InputError(f"--views attach to one sequence; the sources give {len(sequences)}")
+        images = read_views(views, cameras, sequences[0].n_frames, where=f" of {sequences[0].name}")
+    store = Store.open_or_create(output)
+    store.write_sequences(sequences, replace=replace)
+    report: dict = {}
+    if images is not None:
+        from surfanim.appearance.capture import attach_views
+
+        with bar(sequences[0].n_frames, "visibility") as step:
+            attach_views(store, sequences[0].name, cameras, images, source=str(views), progress=step)
+        report["views"] = {"sequence": sequences[0].name, "cameras": len(cameras), "frames": int(images.shape[1])}
+    report["sequences"] = [
+        {"name": s.name, "frames": s.n_frames, "vertices": s.n_vertices, "faces": s.n_faces,
+         "consistent_topology": s.consistent_topology,
+         "notes": [s.metadata[k] for k in ("topology_note", "texture_note", "note") if k in s.metadata]}
+        for s in sequences]
+    heights = [float(s.bounds()[1, 1] - s.bounds()[0, 1]) for s in sequences]
+    odd = [(s.name, h) for s, h in zip(sequences, heights) if not 0.3 < h < 3.0]
+    report["warnings"] = [] if not odd else [
+        f"{odd[0][0]} is {odd[0][1]:.3g} units tall (and {len(odd) - 1} more look off); surfanim works in metres: "
+        "re-ingest with --scale (e.g. 0.01 for centimetres) if this is not a giant"]
+    report["stored"] = len(store.sequence_names)
+    return report

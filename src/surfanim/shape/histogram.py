@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from surfanim.errors import ParameterError
 from surfanim.shape.voxel import voxelize
 
 
@@ -31,6 +32,18 @@ class HistogramParams:
     sub: int = 2  # rotation search step = 360 / (phi * sub) degrees (9 by default)
     voxel: float | None = None  # metres; default radius / 40
     radius: float | None = None  # metres; default the largest extent of any frame about its centroid
+
+    def __post_init__(self) -> None:
+        for name in ("shells", "theta", "phi", "sub"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or value <= 0:
+                raise ParameterError(f"{name} must be a positive integer, got {value!r}", name)
+        for name in ("voxel", "radius"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} must be positive (metres), got {value!r}", name)
+        if self.phi * self.sub > 32767:  # shifts are stored as int16
+            raise ParameterError(f"phi times sub is too large ({self.phi * self.sub} > 32767)", "phi", "sub")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -147,7 +160,7 @@ def resolve_params(db, params: HistogramParams) -> HistogramParams:
     radius = params.radius or database_radius(db)
     voxel = params.voxel or radius / 40.0
     if voxel <= 0 or radius <= 0:
-        raise ValueError("voxel and radius must be positive")
+        raise ParameterError("voxel and radius must be positive", "voxel", "radius")
     return HistogramParams(params.shells, params.theta, params.phi, params.sub, float(voxel), float(radius))
 
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from surfanim.data.database import Database
 from surfanim.data.sequence import MeshSequence
+from surfanim.errors import InputError
 
 
 def perform(character, motion, fps: float) -> np.ndarray:
@@ -71,7 +72,7 @@ def build_studio(*, n_vertices: int = 10000, seed: int = 0, remesh: bool = False
         known = {m.name for m in library}
         unknown = [m for m in motions if m not in known]
         if unknown:
-            raise ValueError(f"unknown studio motion {unknown[0]!r} (known: {', '.join(sorted(known))})")
+            raise InputError(f"unknown studio motion {unknown[0]!r} (known: {', '.join(sorted(known))})")
         library = [m for m in library if m.name in motions]
     rng = np.random.default_rng(seed)
     sequences = []

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from surfanim.studio.skeleton import BONE_NAMES, J, REST_JOINTS
+from surfanim.errors import ParameterError
 
 RJ = REST_JOINTS[0]
 
@@ -321,7 +322,7 @@ def _face_majority(labels: np.ndarray) -> np.ndarray:
 def build_character(n_vertices: int = 10000) -> Character:
     """Polygonise the body at a spacing that gives about ``n_vertices`` vertices."""
     if not 2000 <= n_vertices <= 60000:
-        raise ValueError(f"vertices must be between 2,000 and 60,000, got {n_vertices}")
+        raise ParameterError(f"vertices must be between 2,000 and 60,000, got {n_vertices}", "vertices")
     probe = 0.03
     v0, _ = _polygonise(probe)
     spacing = probe * np.sqrt(len(v0) / n_vertices)

@@ -88,3 +88,46 @@ def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], 
                      "cost": r.cost, "solver": r.solver})
     n_frames = sum(s["end"] - s["start"] + 1 for s in segments)
     return Plan(segments, transitions, info, n_frames, float(sum(i["achieved"]["distance"] for i in info)), total)
+
+
+def intervals_from_options(ordered: list[tuple[str, object]] | None) -> tuple[list[tuple[str, int]], list[Interval]]:
+    """Key-frames and interval targets from ``--key``/``--distance``/``--frames`` in the
+    order given: a target applies to the interval that ends at the next key-frame.
+
+    Parameters
+    ----------
+    ordered : list of (str, value)
+        ``("key", "SEQ:FRAME")``, ``("distance", metres)`` or ``("frames", count)`` items.
+
+    Returns
+    -------
+    keys : list of (str, int)
+    intervals : list of Interval
+        One per pair of consecutive key-frames.
+
+    Raises
+    ------
+    InputError
+        Fewer than two key-frames, a target outside any interval, or one given twice.
+    """
+    keys: list[tuple[str, int]] = []
+    intervals: list[Interval] = []
+    pending = Interval()
+    for what, value in ordered or []:
+        if what == "key":
+            if keys:
+                intervals.append(pending)
+            elif pending.distance is not None or pending.frames is not None:
+                raise InputError("--distance/--frames before the first --key apply to no interval: "
+                                 "put them between the two key-frames they join")
+            keys.append(parse_key(str(value)))
+            pending = Interval()
+        elif getattr(pending, what) is not None:
+            raise InputError(f"--{what} given twice for the interval ending at key-frame {len(keys) + 1}")
+        else:
+            setattr(pending, what, value)
+    if pending.distance is not None or pending.frames is not None:
+        raise InputError("--distance/--frames after the last --key apply to no interval: add the key-frame they lead to")
+    if len(keys) < 2:
+        raise InputError("give at least two key-frames: --key SEQUENCE:FRAME --key SEQUENCE:FRAME")
+    return keys, intervals

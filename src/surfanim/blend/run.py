@@ -1,0 +1,93 @@
+"""``surfanim blend``: a time-warped blend of stored sequences, stored and written out."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from surfanim.errors import InputError, ParameterError, TopologyMismatchError
+from surfanim.outputs import check_name, check_output, result_folder
+
+__all__ = ["blend_run"]
+
+
+def blend_run(store, names: list[str], weights: list[float], out: str | Path, *,
+              method: Literal["nonlinear", "linear"] = "nonlinear", name: str | None = None, video: bool = True,
+              width: int = 640, height: int = 480, replace: bool = False, bar=None, log=print) -> dict:
+    """Time-warp stored sequences ``names`` onto one another and blend them with ``weights``.
+
+    The blend is added to ``store`` (as today's quick start expects) and written to the result
+    folder ``out`` (``store/``, ``NAME.glb``, ``NAME.usdc``, ``animation.mp4``, ``report.json``:
+    see :mod:`surfanim.outputs`).
+
+    Parameters
+    ----------
+    store : Store
+        The database holding the sources; the blend is written into it too.
+    names : list of str
+        At least two sequences of one connectivity (4D video of one character).
+    weights : list of float
+        One non-negative weight per sequence, not all zero; normalised to sum to 1.
+    method : {"nonlinear", "linear"}
+        Rotation-aware Poisson blend (default) or vertex interpolation.
+    name : str, optional
+        The blend's sequence name (default ``blend_<name><weight>_...``); a plain file name.
+
+    Returns
+    -------
+    dict
+        The report (sources, normalised weights, method, frames, speed in m/s, timings).
+
+    Raises
+    ------
+    ParameterError
+        Fewer than two sequences, a weight per sequence missing, weights negative or all zero.
+    UnknownSequenceError
+        A name not in the store.
+    TopologyMismatchError
+        The sequences do not share one connectivity.
+    InputError
+        ``out`` not empty (without ``replace``); ``name`` already a stored sequence (without
+        ``replace``) or not a plain file name.
+    """
+    from surfanim.blend.timewarp import blend_sequences
+    from surfanim.data.sequence import MeshSequence
+
+    if bar is None:
+        from surfanim.progress import bar
+    if len(names) < 2 or len(names) != len(weights):
+        raise ParameterError(f"sequences and weights need the same number (at least 2) of entries, got {len(names)} "
+                             f"and {len(weights)}", "sequences", "weights")
+    if not all(np.isfinite(w) and w >= 0 for w in weights) or sum(weights) <= 0:
+        raise ParameterError(f"weights must be finite, non-negative and not all zero, got {list(weights)}", "weights")
+    out = Path(out)
+    check_output(out, replace)
+    store.require(names, option="--sequences")
+    seqs = [store.load_sequence(n) for n in names]
+    if not all(s.consistent_topology for s in seqs) or not all(np.array_equal(s.faces, seqs[0].faces) for s in seqs):
+        raise TopologyMismatchError("blending needs sequences of one mesh connectivity (4D video of one character)")
+    total = sum(weights)
+    share = [w / total for w in weights]
+    name = check_name(name or "blend_" + "_".join(f"{n}{w:.2f}" for n, w in zip(names, share)))
+    if name in store.sequence_names and not replace:
+        raise InputError(f"--name: {name!r} is already a sequence of {store.path} (use --replace to overwrite it)")
+    t = time.perf_counter()
+    with bar(None, "blend") as step:
+        verts = blend_sequences([s.vertices for s in seqs], seqs[0].faces, weights, method=method, progress=step)
+    timings = {"blend": time.perf_counter() - t}
+    first = seqs[0]
+    seq = MeshSequence(name, verts, first.faces, fps=first.fps, uv=first.uv, uv_faces=first.uv_faces,
+                       texture=first.texture, colors=first.colors,
+                       metadata={"blend": {"sequences": names, "weights": share, "method": method}})
+    report = {"sequences": names, "weights": share, "method": method, "name": name, "frames": seq.n_frames,
+              "speed": seq.distance_travelled() / seq.duration, "timings": timings}
+    with result_folder(out, log=log) as folder:
+        folder.add_sequence(seq)
+        if video:
+            timings["render"] = folder.add_video(seq, width=width, height=height, bar=bar)
+        folder.add_report(report)
+    store.write_sequences([seq], replace=replace)
+    return report

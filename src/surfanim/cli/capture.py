@@ -1,0 +1,39 @@
+"""``surfanim capture``: render multi-view capture data of stored sequences (studio rig)."""
+
+from __future__ import annotations
+
+from surfanim.cli.options import positive_int, quiet_log
+
+
+def add_parser(sub, parents):
+    s = sub.add_parser("capture", parents=parents, help="render multi-view capture data of stored sequences (studio rig)",
+                       description="A ring of calibrated cameras around each sequence's capture volume renders its "
+                                   "textured frames (with the studio's appearance drift: see docs/appearance.md) into "
+                                   "the store, for free-viewpoint rendering and 4D Video Textures.")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("--sequences", metavar="A,B", help="which sequences (default all)")
+    s.add_argument("--cameras", type=int, default=8, help="cameras in the ring (default 8)")
+    s.add_argument("--size", type=int, default=512, help="image width and height (default 512)")
+    s.add_argument("--every", type=positive_int, default=1, help="capture every N-th frame (default 1: all)")
+    return s
+
+
+def run(args) -> int:
+    from surfanim.appearance.capture import studio_capture
+    from surfanim.data.store import Store
+    from surfanim.errors import InputError
+
+    if not 2 <= args.cameras <= 64:
+        raise InputError(f"--cameras must be 2..64, got {args.cameras}")
+    if not 64 <= args.size <= 4096:
+        raise InputError(f"--size must be 64..4096 pixels, got {args.size}")
+    store = Store.open(args.database)
+    names = args.sequences.split(",") if args.sequences else store.sequence_names
+    store.require(names, option="--sequences")
+    frames = None
+    if args.every > 1:
+        counts = {s["name"]: s["frames"] for s in store.describe()["sequences"]}
+        frames = {n: list(range(0, counts[n], args.every)) for n in names}
+    studio_capture(store, names, cameras=args.cameras, size=args.size, frames=frames, log=quiet_log(args))
+    print(f"captured {len(names)} sequences with {args.cameras} cameras at {args.size}x{args.size} -> {args.database}")
+    return 0

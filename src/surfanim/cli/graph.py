@@ -1,0 +1,69 @@
+"""``surfanim graph``: build the Surface Motion Graph (every stage cached in the store)."""
+
+from __future__ import annotations
+
+from surfanim.cli.options import add_graph_options
+
+
+def add_parser(sub, parents):
+    s = sub.add_parser("graph", parents=parents, help="build the Surface Motion Graph",
+                       description="Shape histograms, similarity matrix and transitions of a database; each stage "
+                                   "is cached in the store and reused while its data and parameters are unchanged.")
+    s.add_argument("database", metavar="DB")
+    add_graph_options(s)
+    s.add_argument("--plot", metavar="DIR", help="write the similarity matrix and graph pictures (PNG, SVG) and graph.json")
+    s.add_argument("--json", action="store_true", help="print the graph as JSON")
+    s.add_argument("--show", type=int, default=15, help="cheapest transitions to list (default 15)")
+    return s
+
+
+def build(args):
+    """The graph of ``args.database`` with the options of :func:`add_graph_options`;
+    ``(store, graph, similarity group)``. Says on stderr which stages were reused."""
+    import sys
+
+    from surfanim.data.store import Store
+    from surfanim.graph.build import build_graph
+    from surfanim.graph.transitions import TransitionParams
+    from surfanim.shape.histogram import HistogramParams
+
+    hist = HistogramParams(shells=args.shells, theta=args.theta, phi=args.phi, sub=args.sub, voxel=args.voxel)
+    trans = TransitionParams(L_min=args.L_min, L_max=args.L_max, top=args.top, min_gap=args.min_gap,
+                             normalise=args.normalise)
+    store = Store.open(args.database)
+    graph, sim, stages = build_graph(store, histogram=hist, transitions=trans, scheduler=args.scheduler, block=args.block)
+    if not args.quiet:
+        for s in stages:
+            print(f"{s.name}: {'reused from the store' if s.cached else f'computed in {s.seconds:.1f} s'}",
+                  file=sys.stderr)
+    return store, graph, sim
+
+
+def run(args) -> int:
+    import sys
+
+    import numpy as np
+
+    from surfanim.errors import InputError
+
+    if args.show < 0:
+        raise InputError("--show must not be negative")
+    store, graph, sim = build(args)
+    if args.plot:
+        from pathlib import Path
+
+        from surfanim.graph.plots import plot_graph, plot_similarity
+
+        out = Path(args.plot)
+        paths = plot_similarity(sim["dist"], graph, out) + plot_graph(graph, out)
+        (out / "graph.json").write_text(graph.to_json())
+        print(f"pictures -> {', '.join(str(p) for p in paths)}", file=sys.stderr)
+    if args.json:
+        print(graph.to_json())
+        return 0
+    loops = sum(t["from"] == t["to"] for t in graph.transitions)
+    print(f"{store.path}: {len(graph.sequences)} sequences, {len(graph.transitions)} transitions ({loops} loops)")
+    for t in sorted(graph.transitions, key=lambda t: t["cost"])[: args.show]:
+        print(f"  {t['from']}:{t['m']} -> {t['to']}:{t['n']}  L={t['L']}  cost={t['cost']:.5f}  "
+              f"angle={np.degrees(t['angle']):+.0f} deg")
+    return 0

@@ -1,0 +1,118 @@
+"""Option types and option groups shared by several commands: one place for each.
+
+Values are checked by ``type=`` validators at parse time (argparse prints the one-line usage
+error); what needs the data to check (a sequence name, a key-frame) is checked by the stage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+
+__all__ = [
+    "add_graph_options",
+    "add_output_options",
+    "add_video_options",
+    "common_parent",
+    "even_size",
+    "non_negative_float",
+    "positive_float",
+    "positive_int",
+    "quiet_log",
+]
+
+
+def _number(kind: Callable, text: str, what: str):
+    try:
+        return kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not {what}: {text!r}") from None
+
+
+def positive_float(text: str) -> float:
+    value = _number(float, text, "a number")
+    if not value > 0 or value == math.inf:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    value = _number(float, text, "a number")
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    value = _number(int, text, "an integer")
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def even_size(text: str) -> int:
+    value = positive_int(text)
+    if value % 2 or value < 16:
+        raise argparse.ArgumentTypeError(f"must be an even number of pixels >= 16 (H.264), got {text}")
+    return value
+
+
+def common_parent(*, top_level: bool) -> argparse.ArgumentParser:
+    """``-v`` and ``-q``, accepted before and after the subcommand.
+
+    The subcommands' copies default to ``SUPPRESS`` so that a flag given before the
+    subcommand is not reset to False by the subparser's own default.
+    """
+    parent = argparse.ArgumentParser(add_help=False)
+    default = False if top_level else argparse.SUPPRESS
+    parent.add_argument("-v", "--verbose", action="store_true", default=default, help="show tracebacks on errors")
+    parent.add_argument("-q", "--quiet", action="store_true", default=default, help="no progress bars or notes")
+    return parent
+
+
+def quiet_log(args) -> Callable[[str], None]:
+    """Where notes go: stderr, or nowhere with ``-q``."""
+    import sys
+
+    if args.quiet:
+        return lambda msg: None
+    return lambda msg: print(msg, file=sys.stderr)
+
+
+def add_video_options(p: argparse.ArgumentParser, *, width: int = 640, height: int = 480) -> None:
+    p.add_argument("--width", type=even_size, default=width, help=f"video width in pixels (default {width})")
+    p.add_argument("--height", type=even_size, default=height, help=f"video height in pixels (default {height})")
+
+
+def add_output_options(p: argparse.ArgumentParser, *, what: str) -> None:
+    """``-o DIR``, ``--no-video`` and ``--replace`` of the commands that write a result folder."""
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help=f"result folder ({what})")
+    p.add_argument("--no-video", action="store_true", help="skip animation.mp4")
+    p.add_argument("--replace", action="store_true", help="overwrite -o if it is not empty")
+
+
+def add_graph_options(p: argparse.ArgumentParser) -> None:
+    """The shape histogram, transition and computation options of ``graph`` and ``similarity``.
+
+    Their values are checked by :class:`~surfanim.shape.histogram.HistogramParams` and
+    :class:`~surfanim.graph.transitions.TransitionParams`, where the library's users meet
+    the same checks.
+    """
+    g = p.add_argument_group("shape histograms")
+    g.add_argument("--shells", type=int, default=5, help="radial shells (default 5)")
+    g.add_argument("--theta", type=int, default=10, help="polar bins (default 10)")
+    g.add_argument("--phi", type=int, default=20, help="azimuth bins about the vertical (default 20)")
+    g.add_argument("--sub", type=int, default=2, help="rotation search steps per azimuth bin (default 2: 9 degrees)")
+    g.add_argument("--voxel", type=float, help="voxel size in metres (default: the database's radius / 40)")
+    g = p.add_argument_group("transitions")
+    g.add_argument("--L-min", dest="L_min", type=int, default=2, help="shortest blend half-length in frames (default 2)")
+    g.add_argument("--L-max", dest="L_max", type=int, default=10, help="longest blend half-length (default 10)")
+    g.add_argument("--top", type=int, default=4, help="transitions kept per ordered pair of sequences (default 4)")
+    g.add_argument("--min-gap", type=int, default=10, help="shortest loop within a sequence, frames (default 10)")
+    g.add_argument("--normalise", choices=["mean", "sum"], default="mean",
+                   help="distortion as a weighted mean over the blend (default) or the chapter's raw sum")
+    g = p.add_argument_group("computation")
+    g.add_argument("--scheduler", default="threads",
+                   help="'threads' (dask, local threads; default), 'local' (no dask) or a dask.distributed address")
+    g.add_argument("--block", type=int, default=1024, help="similarity block size = store chunk (default 1024)")

@@ -1,0 +1,48 @@
+"""``surfanim render``: a stored sequence to an MP4 video (or its free-viewpoint video)."""
+
+from __future__ import annotations
+
+from surfanim.cli.options import add_video_options
+
+
+def add_parser(sub, parents):
+    s = sub.add_parser("render", parents=parents, help="render a sequence to an MP4 video",
+                       description="Offscreen (headless EGL) rendering of a sequence to H.264 MP4.")
+    s.add_argument("database", metavar="DB")
+    s.add_argument("--sequence", required=True, metavar="NAME")
+    s.add_argument("-o", "--output", required=True, metavar="OUT.mp4")
+    add_video_options(s)
+    s.add_argument("--camera", choices=["follow", "fixed", "orbit"], default="follow")
+    s.add_argument("--frames-dir", metavar="DIR", help="also write PNG frames here")
+    s.add_argument("--4dvt", dest="four_dvt", action="store_true",
+                   help="free-viewpoint video from the sequence's multi-view capture (square, --width pixels)")
+    return s
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from surfanim.data.store import Store
+    from surfanim.errors import InputError
+    from surfanim.progress import bar
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".mp4":
+        raise InputError(f"{out}: output must be an .mp4 file")
+    store = Store.open(args.database)
+    store.require([args.sequence], option="--sequence")
+    if args.four_dvt:
+        from surfanim.appearance.texture import free_viewpoint_video
+
+        stats = free_viewpoint_video(store, args.sequence, out, size=args.width)
+        print(f"{args.sequence}: {stats['frames']} captured frames from a moving viewpoint at {args.width}x{args.width} "
+              f"-> {out} ({stats['frames_per_s']:.1f} frames/s)")
+        return 0
+    from surfanim.render.video import render_sequence
+
+    seq = store.load_sequence(args.sequence)
+    with bar(seq.n_frames, "render") as step:
+        stats = render_sequence(seq, out, width=args.width, height=args.height, camera=args.camera,
+                                frames_dir=args.frames_dir, progress=step)
+    print(f"{seq.name}: {stats['frames']} frames at {args.width}x{args.height} -> {out} ({stats['fps']:.1f} frames/s)")
+    return 0

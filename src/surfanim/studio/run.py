@@ -1,0 +1,67 @@
+"""``surfanim studio``: the built-in database, written to a store (and optionally captured)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from surfanim.errors import InputError
+
+__all__ = ["make_studio"]
+
+
+def make_studio(out: str | Path, *, vertices: int = 10000, seed: int = 0, remesh: bool = False, fps: float = 25.0,
+                replace: bool = False, capture: bool = False, capture_size: int = 512, cameras: int = 8,
+                bar=None, log=print) -> dict:
+    """Generate the studio and write it to the store ``out``.
+
+    Parameters
+    ----------
+    out : path
+        The store to write (created; an existing one only with ``replace``).
+    vertices : int
+        Approximate vertex count, 2,000 to 60,000.
+    seed, remesh, fps
+        As :func:`surfanim.studio.build_studio`.
+    capture : bool
+        Also render every motion's multi-view capture (``cameras`` cameras, ``capture_size``
+        pixels square) into the store.
+
+    Returns
+    -------
+    dict
+        ``motions``, ``frames``, ``vertices``, ``seconds`` and, with ``capture``, a
+        ``capture`` entry (``cameras``, ``size``, ``seconds``).
+
+    Raises
+    ------
+    InputError
+        ``out`` is already a store and ``replace`` is False; ``vertices`` out of range;
+        ``capture`` with ``remesh`` (3D video has no single texture to capture).
+    """
+    from surfanim.data.store import Store, save_database
+    from surfanim.studio import build_studio
+    from surfanim.studio.motions import motion_library
+
+    if bar is None:
+        from surfanim.progress import bar
+    out = Path(out)
+    if Store.exists(out) and not replace:
+        raise InputError(f"{out}: a database store already exists (use --replace to overwrite its sequences)")
+    if not 2000 <= vertices <= 60000:
+        raise InputError(f"--vertices must be between 2000 and 60000, got {vertices}")
+    if capture and remesh:
+        raise InputError("--capture renders 4D video (one textured connectivity): not with --remesh")
+    start = time.perf_counter()
+    with bar(len(motion_library()), "studio", unit="motion") as step:
+        db = build_studio(n_vertices=vertices, seed=seed, remesh=remesh, fps=fps, progress=step)
+    save_database(db, out)
+    report = {"motions": len(db), "frames": db.n_frames, "vertices": db.metadata["studio"]["vertices"],
+              "seconds": time.perf_counter() - start}
+    if capture:
+        from surfanim.appearance.capture import studio_capture
+
+        t = time.perf_counter()
+        studio_capture(Store.open(out), [s.name for s in db], cameras=cameras, size=capture_size, log=log)
+        report["capture"] = {"cameras": cameras, "size": capture_size, "seconds": time.perf_counter() - t}
+    return report

@@ -33,8 +33,8 @@ def build(args):
     store = Store.open(args.database)
     graph, sim, stages = build_graph(store, histogram=hist, transitions=trans, scheduler=args.scheduler, block=args.block)
     if not args.quiet:
-        for s in stages:
-            print(f"{s.name}: {'reused from the store' if s.cached else f'computed in {s.seconds:.1f} s'}",
+        for s in stages:  # the "graph" stage finds the transitions
+            print(f"{'transitions' if s.kind == 'graph' else s.kind}: {'reused from the store' if s.cached else f'computed in {s.seconds:.1f} s'}",
                   file=sys.stderr)
     return store, graph, sim
 

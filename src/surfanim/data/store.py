@@ -33,7 +33,9 @@ import shutil
 import time
 import uuid
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -382,6 +384,51 @@ class Store:
         )
 
     # -- derived data -----------------------------------------------------------------------
+    def stage(self, kind: str, params: dict[str, Any], inputs: Iterable[str], version: int,
+              compute: Callable[[Any], None]) -> StageResult:
+        """The cached result of one stage, computed and stored first if there is none.
+
+        Every derived result (histograms, similarity, transitions, ground steps, parametric
+        spaces, captures) goes through here: the result is keyed by ``kind``, ``params``,
+        ``version`` and ``inputs``, so a change to any of them computes anew and an unchanged
+        rerun reads the stored group.
+
+        Parameters
+        ----------
+        kind : str
+            The result's name in the manifest (one result per kind is kept).
+        params : dict
+            JSON-serialisable parameters of the computation.
+        inputs : iterable of str
+            Content hashes or stage keys the result depends on (e.g. ``[store.content_hash]``,
+            or the ``key`` of the stage it reads).
+        version : int
+            The algorithm's version: bump it when the computation changes, so results of
+            older code are never reused.
+        compute : callable
+            ``compute(group)`` fills a fresh zarr group (arrays, attrs). An exception inside
+            it stores nothing.
+
+        Returns
+        -------
+        StageResult
+            ``group`` (read-only zarr group), ``key`` (to pass on as the next stage's input),
+            ``cached`` and ``seconds``.
+        """
+        inputs = list(inputs)
+        keyed = {**params, "algorithm": version}
+        key = self.derived_key(kind, keyed, inputs)
+        start = time.perf_counter()
+        group = self.find_derived(kind, keyed, inputs)
+        cached = group is not None
+        if group is None:
+            with self.write_derived(kind, keyed, inputs) as g:
+                compute(g)
+            group = self.find_derived(kind, keyed, inputs)
+            if group is None:  # another writer replaced it at once: ours was complete, read it back
+                raise StoreError(f"{self.path}: the {kind} result was replaced while it was written; run again")
+        return StageResult(kind, group, key, cached, time.perf_counter() - start)
+
     @staticmethod
     def derived_key(kind: str, params: dict[str, Any], inputs: Iterable[str]) -> str:
         return combine(list(inputs), {"kind": kind, "params": params})
@@ -430,6 +477,17 @@ class Store:
                 manifest["derived"][kind] = entry
 
             self._commit({rel: group_path}, change)
+
+
+@dataclass(frozen=True)
+class StageResult:
+    """What :meth:`Store.stage` returns: the stored group of a stage and how it was had."""
+
+    kind: str
+    group: Any  # zarr.Group, read-only
+    key: str  # the result's key: the input of the stages that read it
+    cached: bool  # read from the store rather than computed
+    seconds: float
 
 
 def _pid_alive(pid: int) -> bool:

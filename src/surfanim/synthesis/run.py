@@ -19,14 +19,12 @@ CENTROIDS_ALGORITHM = 1
 def database_steps(store, bar=None) -> dict[str, np.ndarray]:
     """Per sequence ``(F,)`` ground distance frame to frame of the surface centroid, cached in
     the store (keyed by its content hash)."""
-    inputs = [store.content_hash]
-    params = {"algorithm": CENTROIDS_ALGORITHM}
-    found = store.find_derived("centroids", params, inputs)
-    if found is None:
-        with store.write_derived("centroids", params, inputs) as g:
-            for name in store.sequence_names:
-                g.create_array(name, data=store.load_sequence(name).centroids())
-        found = store.find_derived("centroids", params, inputs)
+
+    def compute(g):
+        for name in store.sequence_names:
+            g.create_array(name, data=store.load_sequence(name).centroids())
+
+    found = store.stage("centroids", {}, [store.content_hash], CENTROIDS_ALGORITHM, compute).group
     return {name: ground_steps(np.asarray(found[name][...])) for name in store.sequence_names}
 
 

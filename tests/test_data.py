@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
+from conftest import box_mesh
 from surfanim import Database, InvalidMeshError, MeshSequence
 from surfanim.errors import DuplicateSequenceError
-from surfanim.data.geometry import ground_path_length, surface_centroids, vertex_normals
+from surfanim.data.geometry import ground_path_length, packed_surface_centroids, surface_centroids, vertex_normals
 
 
 def seq_from_box(box, frames=3, name="box", shift=(0.1, 0.0, 0.0)):
@@ -20,6 +21,103 @@ def test_sequence_layouts(box):
     s3 = MeshSequence("r", [v, v[:6]], [f, f[f.max(1) < 6]])
     assert not s3.consistent_topology and s3.n_frames == 2
     assert s3.frame_vertices(1).shape == (6, 3)
+
+
+def three_d_video(seed=0, counts=(8, 5, 11, 6)):
+    """Per-frame lists of independent random meshes: vertices, faces (local), RGBA colours."""
+    rng = np.random.default_rng(seed)
+    verts = [(rng.random((n, 3)) - 0.5).astype(np.float32) + np.float32(0.3 * i) for i, n in enumerate(counts)]
+    faces = [rng.integers(0, n, (2 * n - 3, 3)).astype(np.int32) for n in counts]
+    colors = [rng.integers(0, 255, (n, 4), dtype=np.uint8) for n in counts]
+    return verts, faces, colors
+
+
+def test_3d_video_is_packed_and_read_per_frame():
+    verts, faces, colors = three_d_video()
+    s = MeshSequence.from_frames("recon", verts, faces, colors=colors, fps=12.0)
+    assert not s.consistent_topology and (s.n_frames, s.n_vertices, s.n_faces) == (4, 8, 13)
+    # Packed: one array each, cut by offsets that rise from 0 by each frame's count.
+    assert s.vertices.shape == (30, 3) and s.vertices.dtype == np.float32
+    assert s.faces.shape == (48, 3) and s.faces.dtype == np.int32
+    assert s.colors.shape == (30, 4) and s.colors.dtype == np.uint8
+    assert s.vertex_offsets.dtype == np.int64 and s.face_offsets.dtype == np.int64
+    assert s.vertex_offsets.tolist() == [0, 8, 13, 24, 30] and s.face_offsets.tolist() == [0, 13, 20, 39, 48]
+    assert s.vertex_counts.tolist() == [8, 5, 11, 6] and s.face_counts.tolist() == [13, 7, 19, 9]
+    for i in range(4):
+        v, f = s.frame(i)
+        np.testing.assert_array_equal(v, verts[i])
+        np.testing.assert_array_equal(f, faces[i])  # local indices, as given
+        np.testing.assert_array_equal(s.frame_vertices(i), verts[i])
+        np.testing.assert_array_equal(s.frame_faces(i), faces[i])
+        np.testing.assert_array_equal(s.frame_colors(i), colors[i])
+    np.testing.assert_array_equal(s.frame_vertices(-1), verts[-1])
+    with pytest.raises(IndexError):
+        s.frame_vertices(4)
+    # The constructor takes the lists too, and the packed arrays themselves.
+    same = MeshSequence("recon", verts, faces, fps=12.0, colors=colors)
+    packed = MeshSequence("recon", s.vertices, s.faces, fps=12.0, colors=s.colors,
+                          vertex_offsets=s.vertex_offsets, face_offsets=s.face_offsets)
+    for other in (same, packed):
+        for field in ("vertices", "faces", "colors", "vertex_offsets", "face_offsets"):
+            np.testing.assert_array_equal(getattr(other, field), getattr(s, field))
+    # A 4D sequence answers the same accessors.
+    v, f = box_mesh()
+    s4 = MeshSequence("box", np.stack([v, v + 1]), f, colors=np.zeros((8, 3), np.uint8))
+    assert s4.vertex_counts.tolist() == [8, 8] and s4.face_counts.tolist() == [12, 12]
+    np.testing.assert_array_equal(s4.frame(1)[0], v + 1)
+    assert s4.frame(1)[1] is s4.faces and s4.frame_colors(1) is s4.colors
+
+
+def test_3d_video_centroids_and_bounds_match_each_frame_alone():
+    verts, faces, _ = three_d_video(seed=3, counts=(9, 4, 7, 12, 5))
+    faces[1] = np.array([[0, 0, 1], [2, 2, 2]], np.int32)  # zero area: falls back to the vertex mean
+    s = MeshSequence.from_frames("recon", verts, faces)
+    brute = np.stack([surface_centroids(v[None], f)[0] for v, f in zip(verts, faces)])
+    np.testing.assert_allclose(s.centroids(), brute, atol=1e-6)
+    np.testing.assert_allclose(s.centroids()[1], verts[1].mean(0), atol=1e-7)
+    lo = np.array([v.min(0) for v in verts], np.float64)
+    hi = np.array([v.max(0) for v in verts], np.float64)
+    np.testing.assert_array_equal(s.frame_bounds(), np.stack([lo, hi], axis=1))
+    np.testing.assert_array_equal(s.bounds(), [lo.min(0), hi.max(0)])
+    assert s.distance_travelled() == pytest.approx(ground_path_length(brute), abs=1e-5)
+
+
+@pytest.mark.parametrize("block_faces", [1, 50, 100, 10_000])
+def test_3d_video_centroids_across_blocks(block_faces):
+    """Frames split over blocks of any size (even below one frame's faces) give each frame's own centroid."""
+    verts, faces, _ = three_d_video(seed=5, counts=(30, 20, 40, 25, 35, 10))
+    s = MeshSequence.from_frames("recon", verts, faces)
+    brute = np.stack([surface_centroids(v[None], f)[0] for v, f in zip(verts, faces)])
+    c = packed_surface_centroids(s.vertices, s.faces, s.vertex_offsets, s.face_offsets, block_faces=block_faces)
+    np.testing.assert_allclose(c, brute, atol=1e-6)
+
+
+def test_packed_validation_names_the_frame():
+    verts, faces, colors = three_d_video()
+    s = MeshSequence.from_frames("recon", verts, faces)
+    bad_f = s.faces.copy()
+    bad_f[s.face_offsets[2]] = [0, 1, 11]  # frame 2 has 11 vertices: index 11 is out of range
+    with pytest.raises(InvalidMeshError, match="'recon', frame 2: face index out of range"):
+        MeshSequence("recon", s.vertices, bad_f, vertex_offsets=s.vertex_offsets, face_offsets=s.face_offsets)
+    bad_v = s.vertices.copy()
+    bad_v[s.vertex_offsets[3] + 1] = np.nan
+    with pytest.raises(InvalidMeshError, match="frame 3: 1 vertices have NaN"):
+        MeshSequence("recon", bad_v, s.faces, vertex_offsets=s.vertex_offsets, face_offsets=s.face_offsets)
+    with pytest.raises(InvalidMeshError, match="vertex_offsets must rise from 0 to 30"):
+        MeshSequence("recon", s.vertices, s.faces, vertex_offsets=s.vertex_offsets[:-1], face_offsets=s.face_offsets)
+    with pytest.raises(InvalidMeshError, match="vertex_offsets give 3 frames, face_offsets 4"):
+        MeshSequence("recon", s.vertices, s.faces, vertex_offsets=[0, 8, 13, 30], face_offsets=s.face_offsets)
+    with pytest.raises(InvalidMeshError, match="both vertex_offsets and face_offsets"):
+        MeshSequence("recon", s.vertices, s.faces, vertex_offsets=s.vertex_offsets)
+    with pytest.raises(InvalidMeshError, match="frame 1: empty mesh"):
+        MeshSequence("recon", s.vertices, s.faces, vertex_offsets=[0, 8, 8, 24, 30], face_offsets=s.face_offsets)
+    with pytest.raises(InvalidMeshError, match="colors must have shape"):
+        MeshSequence("recon", s.vertices, s.faces, colors=colors[0], vertex_offsets=s.vertex_offsets,
+                     face_offsets=s.face_offsets)
+    with pytest.raises(InvalidMeshError, match="frame 1: colors have 3 channels, frame 0's 4"):
+        MeshSequence.from_frames("recon", verts, faces, colors=[colors[0], colors[1][:, :3]] + colors[2:])
+    with pytest.raises(InvalidMeshError, match="frame 2: colors must have shape"):
+        MeshSequence.from_frames("recon", verts, faces, colors=colors[:2] + [colors[3], colors[2]])
 
 
 def test_distance_is_ground_path_of_centroid(box):

@@ -1,15 +1,19 @@
+import importlib.util
 import multiprocessing as mp
+import shutil
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from surfanim import Database, MeshSequence, StoreError, StoreLockedError
 from surfanim.data import store as store_mod
+from surfanim.data.hashing import sequence_hash
 from surfanim.data.store import Store, load_database, save_database
 from surfanim.errors import InvalidMeshError
 
@@ -27,10 +31,13 @@ def make_seq(name, frames=4, n=50, seed=0, per_frame=False):
 def assert_same(a, b):
     assert a.name == b.name and a.fps == b.fps and a.metadata == b.metadata
     assert a.consistent_topology == b.consistent_topology
+    assert a.n_frames == b.n_frames and (a.colors is None) == (b.colors is None)
     for i in range(a.n_frames):
         np.testing.assert_array_equal(a.frame_vertices(i), b.frame_vertices(i))
         np.testing.assert_array_equal(a.frame_faces(i), b.frame_faces(i))
-    for field in ("uv", "uv_faces", "texture"):
+        if a.colors is not None:
+            np.testing.assert_array_equal(a.frame_colors(i), b.frame_colors(i))
+    for field in ("uv", "uv_faces", "texture", "vertex_offsets", "face_offsets"):
         x, y = getattr(a, field), getattr(b, field)
         assert (x is None) == (y is None)
         if x is not None:
@@ -45,7 +52,53 @@ def test_roundtrip_4d_and_3d(tmp_path):
     assert db.metadata == {"studio": {"seed": 3}}
     for a in seqs:
         assert_same(a, db[a.name])
-    np.testing.assert_array_equal(db["recon"].colors[2], seqs[1].colors[2])
+        assert sequence_hash(db[a.name]) == sequence_hash(a)
+    recon = db["recon"]  # read back packed, as it is stored
+    assert recon.vertices.shape == (200, 3) and recon.faces.shape == (400, 3) and recon.colors.shape == (200, 3)
+    assert recon.vertex_offsets.tolist() == [0, 50, 100, 150, 200] and recon.face_offsets.tolist() == [0, 100, 200, 300, 400]
+    np.testing.assert_array_equal(recon.frame_colors(2), seqs[1].frame_colors(2))
+
+
+DATA = Path(__file__).parent / "data"
+# The content hashes tests/data/make_store_v1.py printed when it wrote data/store_v1 at commit
+# 79c799c, while 3D video was still held as per-frame lists. They are recorded in stores, so a
+# change here means stores written before can no longer be verified: never update them.
+V1_HASHES = {"recon": "73d6b0e5c1720a6537b5efd2d47957f0", "walk": "e57b5dc7e412caf36a4e7561d01b0f78"}
+
+
+def _v1_sequences():
+    spec = importlib.util.spec_from_file_location("make_store_v1", DATA / "make_store_v1.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.fixture_sequences()
+
+
+def test_store_written_before_packing_still_loads_with_its_hashes(tmp_path):
+    import zarr
+
+    old = tmp_path / "v1"
+    shutil.copytree(DATA / "store_v1", old)  # a copy: tests/data stays as it was written
+    stored = Store.open(old)
+    assert {e["name"]: e["hash"] for e in stored.manifest["sequences"]} == V1_HASHES
+    db = stored.load()  # verifies every sequence against its recorded hash
+    expected = _v1_sequences()
+    for seq in expected:
+        assert_same(seq, db[seq.name])
+        assert sequence_hash(seq) == sequence_hash(db[seq.name]) == V1_HASHES[seq.name]
+    assert db["recon"].vertex_offsets.tolist() == [0, 5, 12, 16] and not db["recon"].consistent_topology
+    # Written today: the same manifest entries and the same arrays, chunks and attributes on disk.
+    now = save_database(Database(expected), tmp_path / "now")
+    for a, b in zip(stored.manifest["sequences"], now.manifest["sequences"]):
+        # 3D video's centroids are now summed in float64 (surface_centroids sums in float32): the
+        # distance may move in its last recorded digit (a micrometre), nothing else may move at all.
+        assert b.pop("distance") == pytest.approx(a.pop("distance"), abs=2e-6)
+        assert a == b
+        ga, gb = zarr.open_group(str(old / a["path"]), mode="r"), zarr.open_group(str(tmp_path / "now" / b["path"]), mode="r")
+        assert dict(ga.attrs) == dict(gb.attrs) and sorted(ga.array_keys()) == sorted(gb.array_keys())
+        for key in ga.array_keys():
+            x, y = ga[key], gb[key]
+            assert (x.dtype, x.shape, x.chunks) == (y.dtype, y.shape, y.chunks), key
+            np.testing.assert_array_equal(x[...], y[...])
 
 
 def test_manifest_answers_info_without_reading_arrays(tmp_path):

@@ -140,7 +140,7 @@ def test_studio_database_is_deterministic_and_remesh_gives_3d_video():
     r = build_studio(n_vertices=2000, motions=["wave"], remesh=True, seed=1)
     seq = r["wave"]
     assert not seq.consistent_topology
-    assert len({len(v) for v in seq.vertices}) > 1
+    assert len(set(seq.vertex_counts.tolist())) > 1
     assert r.metadata["ground_truth"]["wave"]["motion"] == "wave"
     with pytest.raises(ValueError, match="unknown studio motion"):
         build_studio(n_vertices=2000, motions=["moonwalk"])

@@ -31,6 +31,47 @@ def surface_centroids(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out
 
 
+def packed_surface_centroids(vertices: np.ndarray, faces: np.ndarray, vertex_offsets: np.ndarray,
+                             face_offsets: np.ndarray, *, block_faces: int = 8_000_000 // 3) -> np.ndarray:
+    """Area-weighted surface centroid of each frame of packed 3D video, ``(F, 3) float64``.
+
+    ``vertices : (sum V_f, 3)`` with frame ``f`` at ``vertex_offsets[f]:vertex_offsets[f + 1]``,
+    ``faces : (sum T_f, 3)`` at ``face_offsets[f]:face_offsets[f + 1]`` indexing that frame's
+    own vertices; every frame has at least one vertex and one face. The per-face areas and
+    centres are those of :func:`surface_centroids` (float32); their per-frame sums are taken
+    in float64 with ``np.add.reduceat``. Frames are taken in blocks of at most ``block_faces``
+    faces (or one frame, if larger), which bounds the ``(T, 3)`` temporaries; the default keeps
+    them to 8e6 values, as in :func:`surface_centroids`.
+    """
+    vo = np.asarray(vertex_offsets, dtype=np.int64)
+    fo = np.asarray(face_offsets, dtype=np.int64)
+    n = len(vo) - 1
+    out = np.zeros((n, 3))
+    start = 0
+    while start < n:
+        stop = int(np.searchsorted(fo, fo[start] + block_faces, side="right")) - 1
+        stop = min(max(stop, start + 1), n)
+        v0, f0 = vo[start], fo[start]
+        block = np.asarray(vertices[v0: vo[stop]], dtype=np.float32)
+        shift = np.repeat(vo[start:stop] - v0, np.diff(fo[start: stop + 1]))
+        tri = np.asarray(faces[f0: fo[stop]], dtype=np.int64) + shift[:, None]  # block-global indices
+        p0, p1, p2 = block[tri[:, 0]], block[tri[:, 1]], block[tri[:, 2]]
+        e1, e2 = p1 - p0, p2 - p0
+        cx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+        cy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+        cz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        areas = np.sqrt(cx * cx + cy * cy + cz * cz).astype(np.float64)  # twice the area; cancels
+        centres = p0 + p1 + p2  # three times the centre; cancels below
+        face_starts = fo[start:stop] - f0
+        total = np.add.reduceat(areas, face_starts)
+        weighted = np.add.reduceat(areas[:, None] * centres, face_starts, axis=0) / 3.0
+        mean = weighted / np.where(total > 0, total, 1.0)[:, None]
+        vertex_mean = np.add.reduceat(block.astype(np.float64), vo[start:stop] - v0, axis=0) / np.diff(vo[start: stop + 1])[:, None]
+        out[start:stop] = np.where(total[:, None] > 0, mean, vertex_mean)
+        start = stop
+    return out
+
+
 def ground_path_length(points: np.ndarray) -> float:
     """Length of the ground-plane (x, z) projection of a ``(F, 3)`` y-up trajectory."""
     if len(points) < 2:

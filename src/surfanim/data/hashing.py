@@ -37,11 +37,18 @@ def hash_arrays(parts: Iterable[Any]) -> str:
 
 
 def sequence_hash(seq) -> str:
-    """Content hash of a :class:`~surfanim.data.sequence.MeshSequence`."""
+    """Content hash of a :class:`~surfanim.data.sequence.MeshSequence`.
+
+    Stores record it, so its input never changes: 3D video is hashed frame by frame (every
+    frame's vertices, then faces, then colours), as when it was held as per-frame lists.
+    """
     per_frame = not seq.consistent_topology
     parts: list[Any] = [seq.name, seq.fps, per_frame, seq.metadata]
     if per_frame:
-        parts += list(seq.vertices) + list(seq.faces) + list(seq.colors or [])
+        frames = range(seq.n_frames)
+        parts += [seq.frame_vertices(i) for i in frames] + [seq.frame_faces(i) for i in frames]
+        if seq.colors is not None:
+            parts += [seq.frame_colors(i) for i in frames]
     else:
         parts += [seq.vertices, seq.faces, seq.colors]
     parts += [seq.uv, seq.uv_faces, seq.texture]

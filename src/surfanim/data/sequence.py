@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,50 +16,99 @@ from surfanim.tolerances import DEFAULT_FPS
 class MeshSequence:
     """One motion of a performer: a mesh per frame.
 
-    Two layouts, told apart by the type of ``vertices``:
+    Two layouts, told apart by ``vertex_offsets`` (None for 4D video, see
+    :attr:`consistent_topology`):
 
-    * 4D video (consistent topology): ``vertices : (F, V, 3) float32`` and one
-      ``faces : (T, 3) int32`` shared by every frame; vertex ``i`` is the same surface
-      point in every frame.
-    * 3D video (each frame reconstructed on its own): ``vertices`` is a list of
-      ``(V_f, 3) float32`` and ``faces`` a list of ``(T_f, 3) int32``, one per frame.
+    * 4D video (consistent topology, each vertex the same surface point in every frame):
+      ``vertices`` is ``(F, V, 3)`` and one ``faces (T, 3)`` serves every frame.
+    * 3D video (each frame reconstructed on its own), packed: ``vertices`` holds every
+      frame's vertices one after another, frame ``f`` at rows
+      ``vertex_offsets[f]:vertex_offsets[f + 1]``; ``faces`` likewise at
+      ``face_offsets[f]:face_offsets[f + 1]``. A frame's faces index its own vertices
+      (``0 <= faces < V_f``), so a frame's two slices are a mesh as they stand.
 
-    Appearance (optional):
+    Read a frame the same way in either layout with :meth:`frame`, :meth:`frame_vertices`,
+    :meth:`frame_faces` and :meth:`frame_colors`; :meth:`centroids`, :meth:`bounds`,
+    :meth:`frame_bounds`, :attr:`vertex_counts` and :attr:`face_counts` cover all frames at
+    once. Code that needs one connectivity (blending, morph targets, texture capture) checks
+    :attr:`consistent_topology`, then uses the ``(F, V, 3)`` array as it is.
 
-    * ``uv : (U, 2) float32`` texture coordinates, OpenGL convention (origin bottom-left).
-      With ``uv_faces : (T, 3) int32`` they are indexed per face corner (like OBJ ``vt``,
-      which allows seams); without it ``U == V`` and they are per vertex.
-      ``texture : (H, W, 3|4) uint8`` is the image they address. 4D video only.
-    * ``colors``: per-vertex colours, ``(V, 3|4) uint8`` for 4D video or a list of
-      ``(V_f, 3|4) uint8`` for 3D video.
+    Parameters
+    ----------
+    name : str
+        Non-empty; names the sequence in a database and in every error message.
+    vertices : (F, V, 3) float32 or (sum V_f, 3) float32
+        4D video, or packed 3D video. At construction 3D video may also be a list of
+        ``(V_f, 3)`` arrays (then ``faces`` and ``colors`` are lists too and the offsets are
+        left out): the frames are checked one by one and packed, as :meth:`from_frames` does.
+    faces : (T, 3) int32 or (sum T_f, 3) int32
+        Triangles: shared by all frames, or packed per frame with frame-local indices.
+    fps : float
+        Frames per second, positive.
+    uv : (U, 2) float32, optional
+        Texture coordinates, OpenGL convention (origin bottom-left). 4D video only.
+    uv_faces : (T, 3) int32, optional
+        Per face corner indices into ``uv`` (like OBJ ``vt``, which allows seams); without it
+        ``U == V`` and ``uv`` is per vertex.
+    texture : (H, W, 3|4) uint8, optional
+        The image ``uv`` addresses. 4D video only.
+    colors : (V, 3|4) uint8 or (sum V_f, 3|4) uint8, optional
+        Per-vertex colours: shared by the frames of 4D video, or packed like ``vertices``
+        (one channel count for all frames).
+    metadata : dict
+        Free JSON-serialisable information (the studio's ground truth lives here).
+    vertex_offsets : (F + 1,) int64, optional
+        3D video only: rises from 0 to ``sum V_f``; ``np.diff`` gives each frame's count.
+    face_offsets : (F + 1,) int64, optional
+        3D video only: rises from 0 to ``sum T_f``.
 
-    ``metadata`` is free JSON-serialisable information (the studio's ground truth lives here).
-    Construction validates everything and raises :class:`surfanim.InvalidMeshError`
-    naming the sequence and frame.
+    Raises
+    ------
+    surfanim.InvalidMeshError
+        On any invalid field, naming the sequence and the frame.
     """
 
     name: str
-    vertices: np.ndarray | list[np.ndarray]
-    faces: np.ndarray | list[np.ndarray]
+    vertices: np.ndarray
+    faces: np.ndarray
     fps: float = DEFAULT_FPS
     uv: np.ndarray | None = None
     uv_faces: np.ndarray | None = None
     texture: np.ndarray | None = None
-    colors: np.ndarray | list[np.ndarray] | None = None
+    colors: np.ndarray | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
+    vertex_offsets: np.ndarray | None = None
+    face_offsets: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         validate.sequence_fields(self)
+
+    @classmethod
+    def from_frames(
+        cls,
+        name: str,
+        vertices: Sequence[np.ndarray],
+        faces: Sequence[np.ndarray],
+        *,
+        colors: Sequence[np.ndarray] | None = None,
+        fps: float = DEFAULT_FPS,
+        metadata: dict[str, Any] | None = None,
+    ) -> MeshSequence:
+        """3D video from per-frame meshes: ``vertices[f] : (V_f, 3)``, ``faces[f] : (T_f, 3)``
+        (indices into frame ``f``'s vertices) and optional ``colors[f] : (V_f, 3|4) uint8``
+        (one channel count for all frames)."""
+        return cls(name, list(vertices), list(faces), fps=fps, colors=None if colors is None else list(colors),
+                   metadata={} if metadata is None else metadata)
 
     # -- layout ---------------------------------------------------------------------------
     @property
     def consistent_topology(self) -> bool:
         """True for 4D video: one connectivity shared by all frames."""
-        return isinstance(self.vertices, np.ndarray)
+        return self.vertex_offsets is None
 
     @property
     def n_frames(self) -> int:
-        return len(self.vertices)
+        return len(self.vertices) if self.vertex_offsets is None else len(self.vertex_offsets) - 1
 
     @property
     def n_vertices(self) -> int:
@@ -71,22 +121,53 @@ class MeshSequence:
         return int(self.frame_faces(0).shape[0])
 
     @property
+    def vertex_counts(self) -> np.ndarray:
+        """``(F,) int64`` vertex count of every frame."""
+        if self.vertex_offsets is None:
+            return np.full(self.n_frames, self.vertices.shape[1], np.int64)
+        return np.diff(self.vertex_offsets)
+
+    @property
+    def face_counts(self) -> np.ndarray:
+        """``(F,) int64`` face count of every frame."""
+        if self.face_offsets is None:
+            return np.full(self.n_frames, len(self.faces), np.int64)
+        return np.diff(self.face_offsets)
+
+    @property
     def duration(self) -> float:
         """Seconds from the first frame to one frame past the last (``F / fps``)."""
         return self.n_frames / self.fps
 
+    def _frame_index(self, index: int) -> int:
+        return range(self.n_frames)[index]  # IndexError out of range; negative counts from the end
+
     def frame_vertices(self, index: int) -> np.ndarray:
-        """``(V_f, 3) float32`` vertices of frame ``index``."""
-        return self.vertices[index]
+        """``(V_f, 3) float32`` vertices of frame ``index`` (a view, not a copy)."""
+        if self.vertex_offsets is None:
+            return self.vertices[index]
+        i = self._frame_index(index)
+        return self.vertices[self.vertex_offsets[i]: self.vertex_offsets[i + 1]]
 
     def frame_faces(self, index: int) -> np.ndarray:
-        """``(T_f, 3) int32`` faces of frame ``index``."""
-        return self.faces if self.consistent_topology else self.faces[index]
+        """``(T_f, 3) int32`` faces of frame ``index``, indexing :meth:`frame_vertices`."""
+        if self.face_offsets is None:
+            return self.faces
+        i = self._frame_index(index)
+        return self.faces[self.face_offsets[i]: self.face_offsets[i + 1]]
 
     def frame_colors(self, index: int) -> np.ndarray | None:
+        """``(V_f, 3|4) uint8`` vertex colours of frame ``index``, or None without colours."""
         if self.colors is None:
             return None
-        return self.colors if self.consistent_topology else self.colors[index]
+        if self.vertex_offsets is None:
+            return self.colors
+        i = self._frame_index(index)
+        return self.colors[self.vertex_offsets[i]: self.vertex_offsets[i + 1]]
+
+    def frame(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(vertices (V_f, 3) float32, faces (T_f, 3) int32)`` of frame ``index``."""
+        return self.frame_vertices(index), self.frame_faces(index)
 
     # -- derived geometry -----------------------------------------------------------------
     def centroids(self) -> np.ndarray:
@@ -95,22 +176,25 @@ class MeshSequence:
         Area weighting makes it independent of how densely a reconstruction is triangulated,
         so 3D video and 4D video of one motion travel the same distance.
         """
-        from surfanim.data.geometry import surface_centroids
+        from surfanim.data.geometry import packed_surface_centroids, surface_centroids
 
-        if self.consistent_topology:
+        if self.vertex_offsets is None:
             return surface_centroids(self.vertices, self.faces)
-        return np.stack(
-            [surface_centroids(v[None], f)[0] for v, f in zip(self.vertices, self.faces)]
-        )
+        return packed_surface_centroids(self.vertices, self.faces, self.vertex_offsets, self.face_offsets)
 
     def bounds(self) -> np.ndarray:
         """``(2, 3) float64``: min and max corner over all frames."""
-        if self.consistent_topology:
-            flat = self.vertices.reshape(-1, 3)
-            return np.stack([flat.min(0), flat.max(0)]).astype(np.float64)
-        lo = np.min([v.min(0) for v in self.vertices], axis=0)
-        hi = np.max([v.max(0) for v in self.vertices], axis=0)
-        return np.stack([lo, hi]).astype(np.float64)
+        flat = self.vertices.reshape(-1, 3)
+        return np.stack([flat.min(0), flat.max(0)]).astype(np.float64)
+
+    def frame_bounds(self) -> np.ndarray:
+        """``(F, 2, 3) float64``: min and max corner of every frame."""
+        if self.vertex_offsets is None:
+            lo, hi = self.vertices.min(axis=1), self.vertices.max(axis=1)
+        else:
+            starts = self.vertex_offsets[:-1]
+            lo, hi = np.minimum.reduceat(self.vertices, starts), np.maximum.reduceat(self.vertices, starts)
+        return np.stack([lo, hi], axis=1).astype(np.float64)
 
     def distance_travelled(self) -> float:
         """Path length in metres of the centroid's ground projection (chapter Eq. 16.3)."""

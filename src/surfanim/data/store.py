@@ -434,12 +434,13 @@ def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:
 def _write_sequence_group(path: Path, seq: MeshSequence) -> None:
     import zarr
 
+    shared = seq.consistent_topology
     g = zarr.open_group(str(path), mode="w")
     g.attrs.update(
         {
             "name": seq.name,
             "fps": seq.fps,
-            "layout": "shared" if seq.consistent_topology else "per-frame",
+            "layout": "shared" if shared else "per-frame",
             "metadata": json.loads(canonical_json(seq.metadata)),
         }
     )
@@ -447,20 +448,9 @@ def _write_sequence_group(path: Path, seq: MeshSequence) -> None:
     def put(name: str, data: np.ndarray, chunks=None) -> None:
         g.create_array(name, data=data, chunks=chunks if chunks is not None else "auto")
 
-    if seq.consistent_topology:
-        f, v, _ = seq.vertices.shape
-        put("vertices", seq.vertices, (min(f, STORE_FRAME_CHUNK), v, 3))
-        put("faces", seq.faces)
-        if seq.colors is not None:
-            put("colors", seq.colors)
-    else:
-        put("vertices", np.concatenate(seq.vertices))
-        put("vertex_offsets", np.cumsum([0] + [len(v) for v in seq.vertices], dtype=np.int64))
-        put("faces", np.concatenate(seq.faces))
-        put("face_offsets", np.cumsum([0] + [len(f) for f in seq.faces], dtype=np.int64))
-        if seq.colors is not None:
-            put("colors", np.concatenate(seq.colors))
-    for name in ("uv", "uv_faces", "texture"):
+    # 4D video is chunked by frames; packed 3D video (with its offsets) is written as it is held.
+    put("vertices", seq.vertices, (min(seq.n_frames, STORE_FRAME_CHUNK),) + seq.vertices.shape[1:] if shared else None)
+    for name in ("faces", "colors", "vertex_offsets", "face_offsets", "uv", "uv_faces", "texture"):
         value = getattr(seq, name)
         if value is not None:
             put(name, value)
@@ -478,26 +468,24 @@ def _read_sequence_group(path: Path) -> MeshSequence:
     def get(name):
         return g[name][...] if name in keys else None
 
-    if attrs.get("layout") == "shared":
-        vertices, faces, colors = get("vertices"), get("faces"), get("colors")
-    elif attrs.get("layout") == "per-frame":
-        vo, fo = get("vertex_offsets"), get("face_offsets")
-        flat_v, flat_f, flat_c = get("vertices"), get("faces"), get("colors")
-        vertices = [flat_v[a:b] for a, b in zip(vo[:-1], vo[1:])]
-        faces = [flat_f[a:b] for a, b in zip(fo[:-1], fo[1:])]
-        colors = None if flat_c is None else [flat_c[a:b] for a, b in zip(vo[:-1], vo[1:])]
-    else:
-        raise StoreError(f"unknown sequence layout {attrs.get('layout')!r}")
-    return MeshSequence(
+    layout = attrs.get("layout")
+    if layout not in ("shared", "per-frame"):
+        raise StoreError(f"unknown sequence layout {layout!r}")
+    per_frame = layout == "per-frame"
+    if per_frame and not keys.issuperset(("vertex_offsets", "face_offsets")):
+        raise StoreError("per-frame sequence group without its vertex_offsets and face_offsets")
+    return MeshSequence(  # packed 3D video is read as it is stored, not split into frames
         name=attrs["name"],
-        vertices=vertices,
-        faces=faces,
+        vertices=get("vertices"),
+        faces=get("faces"),
         fps=attrs["fps"],
         uv=get("uv"),
         uv_faces=get("uv_faces"),
         texture=get("texture"),
-        colors=colors,
+        colors=get("colors"),
         metadata=attrs.get("metadata", {}),
+        vertex_offsets=get("vertex_offsets") if per_frame else None,
+        face_offsets=get("face_offsets") if per_frame else None,
     )
 
 

@@ -71,7 +71,9 @@ def sequence_fields(seq: "MeshSequence") -> None:
     seq.fps = float(seq.fps)
 
     if isinstance(seq.vertices, (list, tuple)):
-        _per_frame(seq)
+        _per_frame_lists(seq)
+    elif seq.vertex_offsets is not None or seq.face_offsets is not None:
+        _packed(seq)
     else:
         _shared(seq)
     if not isinstance(seq.metadata, dict):
@@ -129,21 +131,78 @@ def _shared(seq: "MeshSequence") -> None:
         seq.colors = _colors(seq.colors, n_vertices, _where(name, None))
 
 
-def _per_frame(seq: "MeshSequence") -> None:
+def _per_frame_lists(seq: MeshSequence) -> None:
+    """3D video given as per-frame lists: check each frame (naming it), then pack."""
     name = seq.name
+    if seq.vertex_offsets is not None or seq.face_offsets is not None:
+        raise InvalidMeshError(f"{_where(name, None)}: offsets go with packed arrays, not with per-frame lists")
     if not isinstance(seq.faces, (list, tuple)) or len(seq.faces) != len(seq.vertices):
         raise InvalidMeshError(f"{_where(name, None)}: per-frame vertices need one face array per frame")
     if len(seq.vertices) == 0:
         raise InvalidMeshError(f"{_where(name, None)}: sequence has no frames")
     checked = [mesh_arrays(v, f, where=_where(name, i)) for i, (v, f) in enumerate(zip(seq.vertices, seq.faces))]
-    seq.vertices = [v for v, _ in checked]
-    seq.faces = [f for _, f in checked]
+    _no_texture(seq)
+    colors = None
+    if seq.colors is not None:
+        if not isinstance(seq.colors, (list, tuple)) or len(seq.colors) != len(checked):
+            raise InvalidMeshError(f"{_where(name, None)}: 3D video needs one colour array per frame")
+        colors = [_colors(c, len(v), _where(name, i)) for i, (c, (v, _)) in enumerate(zip(seq.colors, checked))]
+        for i, c in enumerate(colors):
+            if c.shape[1] != colors[0].shape[1]:
+                raise InvalidMeshError(
+                    f"{_where(name, i)}: colors have {c.shape[1]} channels, frame 0's {colors[0].shape[1]}: "
+                    "3D video needs one colour layout for all frames"
+                )
+    seq.vertices = np.concatenate([v for v, _ in checked])
+    seq.faces = np.concatenate([f for _, f in checked])
+    seq.vertex_offsets = np.concatenate([[0], np.cumsum([len(v) for v, _ in checked])]).astype(np.int64)
+    seq.face_offsets = np.concatenate([[0], np.cumsum([len(f) for _, f in checked])]).astype(np.int64)
+    seq.colors = None if colors is None else np.concatenate(colors)
+
+
+def _offsets(values, total: int, what: str, name: str) -> np.ndarray:
+    o = np.asarray(values)
+    if o.ndim != 1 or o.size == 0 or not np.issubdtype(o.dtype, np.integer):
+        raise InvalidMeshError(f"{_where(name, None)}: {what} must be integers with shape (F + 1,), got {o.shape} {o.dtype}")
+    if o[0] != 0 or o[-1] != total or (np.diff(o) < 0).any():
+        raise InvalidMeshError(f"{_where(name, None)}: {what} must rise from 0 to {total}, got {o[0]} .. {o[-1]}")
+    return np.ascontiguousarray(o, dtype=np.int64)
+
+
+def _packed(seq: MeshSequence) -> None:
+    """3D video given packed: whole-array checks, then each frame's (naming it) on views."""
+    name = seq.name
+    if seq.vertex_offsets is None or seq.face_offsets is None:
+        raise InvalidMeshError(f"{_where(name, None)}: packed 3D video needs both vertex_offsets and face_offsets")
+    v, f = np.asarray(seq.vertices), np.asarray(seq.faces)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InvalidMeshError(f"{_where(name, None)}: packed vertices must have shape (sum V_f, 3), got {v.shape}")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise InvalidMeshError(f"{_where(name, None)}: packed faces must have shape (sum T_f, 3), got {f.shape}")
+    if not np.issubdtype(v.dtype, np.floating):
+        raise InvalidMeshError(f"{_where(name, None)}: vertices must be floating point, got {v.dtype}")
+    if not np.issubdtype(f.dtype, np.integer):
+        raise InvalidMeshError(f"{_where(name, None)}: face indices must be integers, got {f.dtype}")
+    vo = _offsets(seq.vertex_offsets, len(v), "vertex_offsets", name)
+    fo = _offsets(seq.face_offsets, len(f), "face_offsets", name)
+    if len(vo) != len(fo):
+        raise InvalidMeshError(
+            f"{_where(name, None)}: vertex_offsets give {len(vo) - 1} frames, face_offsets {len(fo) - 1}"
+        )
+    if len(vo) < 2:
+        raise InvalidMeshError(f"{_where(name, None)}: sequence has no frames")
+    for i in range(len(vo) - 1):  # views; a copy only where the dtypes are not float32 and int32
+        mesh_arrays(v[vo[i]: vo[i + 1]], f[fo[i]: fo[i + 1]], where=_where(name, i))
+    v, f = np.ascontiguousarray(v, dtype=np.float32), np.ascontiguousarray(f, dtype=np.int32)
+    _no_texture(seq)
+    if seq.colors is not None:
+        seq.colors = _colors(seq.colors, len(v), _where(name, None))
+    seq.vertices, seq.faces, seq.vertex_offsets, seq.face_offsets = v, f, vo, fo
+
+
+def _no_texture(seq: MeshSequence) -> None:
     if seq.uv is not None or seq.uv_faces is not None or seq.texture is not None:
         raise InvalidMeshError(
-            f"{_where(name, None)}: texture coordinates need one connectivity for all frames; "
+            f"{_where(seq.name, None)}: texture coordinates need one connectivity for all frames; "
             "use per-frame vertex colours for 3D video"
         )
-    if seq.colors is not None:
-        if not isinstance(seq.colors, (list, tuple)) or len(seq.colors) != len(seq.vertices):
-            raise InvalidMeshError(f"{_where(name, None)}: 3D video needs one colour array per frame")
-        seq.colors = [_colors(c, len(v), _where(name, i)) for i, (c, v) in enumerate(zip(seq.colors, seq.vertices))]

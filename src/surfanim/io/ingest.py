@@ -135,8 +135,8 @@ def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: f
             f"(first difference at {files[differ].name}): treated as 3D video"
         )
     colors = [m.colors for m in frames] if all(m.colors is not None for m in frames) else None
-    return MeshSequence(name or folder.name, _transform([m.vertices for m in frames], up, scale),
-                        [m.faces for m in frames], fps=fps, colors=colors, metadata=meta)
+    return MeshSequence.from_frames(name or folder.name, _transform([m.vertices for m in frames], up, scale),
+                                    [m.faces for m in frames], fps=fps, colors=colors, metadata=meta)
 
 
 def read_gltf(path: Path, *, name: str | None, fps: float, up: str, scale: float,

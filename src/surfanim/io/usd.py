@@ -109,16 +109,17 @@ def write_usd(path: str | Path, seq) -> None:
     counts = mesh.CreateFaceVertexCountsAttr()
     indices = mesh.CreateFaceVertexIndicesAttr()
     extent = mesh.CreateExtentAttr()
-    if seq.consistent_topology:
+    static = seq.consistent_topology  # one connectivity: written once, not per time code
+    if static:
         counts.Set(Vt.IntArray.FromNumpy(np.full(seq.n_faces, 3, np.int32)))
         indices.Set(Vt.IntArray.FromNumpy(seq.faces.reshape(-1)))
+    extents = seq.frame_bounds().astype(np.float32)
     for i in range(seq.n_frames):
-        v = seq.frame_vertices(i)
+        v, f = seq.frame(i)
         code = Usd.TimeCode(i)
         points.Set(Vt.Vec3fArray.FromNumpy(v), code)
-        extent.Set(Vt.Vec3fArray.FromNumpy(np.stack([v.min(0), v.max(0)])), code)
-        if not seq.consistent_topology:
-            f = seq.frame_faces(i)
+        extent.Set(Vt.Vec3fArray.FromNumpy(extents[i]), code)
+        if not static:
             counts.Set(Vt.IntArray.FromNumpy(np.full(len(f), 3, np.int32)), code)
             indices.Set(Vt.IntArray.FromNumpy(f.reshape(-1)), code)
     if seq.uv is not None:
@@ -130,7 +131,7 @@ def write_usd(path: str | Path, seq) -> None:
         else:
             st = api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
             st.Set(Vt.Vec2fArray.FromNumpy(seq.uv))
-    if seq.colors is not None and seq.consistent_topology:
+    if seq.colors is not None and static:  # per-vertex colours of a changing mesh are not written
         col = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex)
         col.Set(Vt.Vec3fArray.FromNumpy((seq.colors[:, :3] / 255.0).astype(np.float32)))
     stage.GetRootLayer().Save()

@@ -134,12 +134,9 @@ def database_radius(db) -> float:
     margin (the volume's centre of mass is not the vertex mean)."""
     best = 0.0
     for seq in db:
-        if seq.consistent_topology:
-            v = seq.vertices
-            best = max(best, float(np.linalg.norm(v - v.mean(axis=1, keepdims=True), axis=2).max()))
-        else:
-            for v in seq.vertices:
-                best = max(best, float(np.linalg.norm(v - v.mean(axis=0), axis=1).max()))
+        for i in range(seq.n_frames):
+            v = seq.frame_vertices(i)
+            best = max(best, float(np.linalg.norm(v - v.mean(axis=0), axis=1).max()))
     return best * 1.1
 
 

@@ -23,26 +23,19 @@ from surfanim.blend.align import align_rigid_y, apply_rigid_y
 from surfanim.data.geometry import rotation_y, surface_centroids
 
 
-def _frame(seq, f):
-    """(vertices, faces, colours) of frame f, whichever layout ``seq`` has."""
-    if seq.consistent_topology:
-        return seq.vertices[f], seq.faces, seq.colors
-    return seq.vertices[f], seq.faces[f], None if seq.colors is None else seq.colors[f]
-
-
 def _placements(plan, seqs, blendable: bool):
     """Per segment ``(angle, translation)`` about y taking its sequence into the output frame."""
     out = [(0.0, np.zeros(3))]
     for k, e in enumerate(plan.transitions):
         a, b = seqs[e["from"]], seqs[e["to"]]
         angle, trans = out[-1]
-        target = apply_rigid_y(a.vertices[e["m"]], angle, trans)
+        target = apply_rigid_y(a.frame_vertices(e["m"]), angle, trans)
         if blendable:
-            out.append(align_rigid_y(b.vertices[e["n"]], target))
+            out.append(align_rigid_y(b.frame_vertices(e["n"]), target))
         else:
-            src, src_faces, _ = _frame(b, e["n"])
-            c_src = surface_centroids(np.asarray(src)[None], np.asarray(src_faces))[0]
-            c_dst = surface_centroids(np.asarray(target)[None], np.asarray(_frame(a, e["m"])[1]))[0]
+            src, src_faces = b.frame(e["n"])
+            c_src = surface_centroids(src[None], src_faces)[0]
+            c_dst = surface_centroids(np.asarray(target)[None], a.frame_faces(e["m"]))[0]
             new_angle = angle + float(e["angle"])
             t = c_dst - rotation_y(new_angle) @ c_src
             t[1] = 0.0
@@ -91,10 +84,9 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
             frames[offsets[k]: offsets[k + 1]] = apply_rigid_y(src.vertices[seg["start"]: seg["end"] + 1], angle, trans)
         else:
             for f in range(seg["start"], seg["end"] + 1):
-                v, fc, col = _frame(src, f)
-                frames.append(apply_rigid_y(v, angle, trans))
-                faces.append(np.asarray(fc))
-                colors.append(col)
+                frames.append(apply_rigid_y(src.frame_vertices(f), angle, trans))
+                faces.append(src.frame_faces(f))
+                colors.append(src.frame_colors(f))
     details = []
     windows = blend_windows(plan, seqs) if blendable else [0] * len(plan.transitions)
     # The window's end frames (alpha 0 and 1) are the placed sources, already in place.
@@ -130,5 +122,5 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
                            texture=first.texture, colors=first.colors, metadata=meta)
     else:
         cols = colors if all(c is not None for c in colors) else None
-        seq = MeshSequence(name, frames, faces, fps=fps, colors=cols, metadata=meta)
+        seq = MeshSequence.from_frames(name, frames, faces, fps=fps, colors=cols, metadata=meta)
     return seq, details

@@ -1,8 +1,12 @@
 """Mesh blending: rigid alignment, linear and non-linear (Poisson) blends, hybrid real-time
 blending and time-warping. ``blend(meshes, weights, method=...)`` is the entry point."""
 
-from surfanim.blend.align import align_rigid_y, apply_rigid_y
-from surfanim.blend.api import blend
-from surfanim.blend.nonlinear import HybridBlender, NonlinearBlender, linear_blend
+from surfanim._lazy import attach
 
-__all__ = ["HybridBlender", "NonlinearBlender", "align_rigid_y", "apply_rigid_y", "blend", "linear_blend"]
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "align": ["align_rigid_y", "apply_rigid_y"],
+    "api": ["blend"],
+    "nonlinear": ["HybridBlender", "NonlinearBlender", "linear_blend"],
+    "run": ["blend_run"],
+    "timewarp": ["blend_sequences", "time_warp"],
+})

@@ -1,0 +1,12 @@
+"""Reading captures (OBJ/PLY frame folders, glTF/GLB clips, USD) and writing sequences
+(USD, GLB, OBJ/PLY folders)."""
+
+from surfanim._lazy import attach
+
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "export": ["export_sequence"],
+    "gltf": ["load_gltf"],
+    "ingest": ["ingest", "read_source"],
+    "meshfile": ["read_mesh", "read_obj", "read_ply", "write_obj", "write_ply"],
+    "usd": ["read_usd", "write_usd"],
+})

@@ -1,0 +1,10 @@
+"""Shape histograms of every frame and the rotation-invariant similarity matrix (in process
+and on dask)."""
+
+from surfanim._lazy import attach
+
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "histogram": ["HistogramParams", "database_histograms", "frame_histogram"],
+    "similarity": ["shift_to_angle", "similarity_matrix"],
+    "voxel": ["voxelize"],
+})

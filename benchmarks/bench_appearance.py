@@ -25,7 +25,6 @@ from _machine import header  # noqa: E402
 
 
 def main(quick: bool, picture: str | None) -> None:
-    from surfanim.appearance.capture import drift, studio_capture
     from surfanim.appearance.fvv import psnr, render_view, ssim
     from surfanim.appearance.texture import follow_view, source_views, texture_frame
     from surfanim.appearance.views import ViewRenderer
@@ -33,6 +32,7 @@ def main(quick: bool, picture: str | None) -> None:
     from surfanim.parametric.build import build_parametric_graph
     from surfanim.parametric.motion import place
     from surfanim.studio import build_studio
+    from surfanim.studio.capture import drift, studio_capture
 
     header("Free-viewpoint rendering and 4D Video Textures")
     n_vertices, size = (3000, 384) if quick else (10000, 512)

@@ -20,9 +20,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import header  # noqa: E402
 
-from surfanim.parametric.build import STUDIO_LAYOUT, build_parametric_graph  # noqa: E402
+from surfanim.parametric.build import build_parametric_graph  # noqa: E402
 from surfanim.parametric.controller import Controller, run_script  # noqa: E402
-from surfanim.parametric.run import DEMO_SCRIPT  # noqa: E402
+from surfanim.studio.layout import STUDIO_LAYOUT, default_layout  # noqa: E402
+from surfanim.studio.scripts import DEMO_SCRIPT  # noqa: E402
 
 TRUTH_KEY = {"speed": "speed", "direction": "turn_rate_deg_s", "length": "jump_length"}
 
@@ -49,7 +50,7 @@ def main(quick: bool) -> None:
     db = build_studio(n_vertices=n_vertices)
     seqs = {s.name: s for s in db}
     t = time.perf_counter()
-    graph, roles = build_parametric_graph(seqs, log=None)
+    graph, roles = build_parametric_graph(seqs, default_layout(seqs), log=None)
     print(f"\nstudio {n_vertices} vertices ({seqs['walk'].n_vertices} actual): spaces built in {time.perf_counter() - t:.1f} s "
           f"(hybrid: 3 weights per pair, one non-linear blend per sample and pair)")
 

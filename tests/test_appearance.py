@@ -117,10 +117,10 @@ def test_psnr_and_ssim_references():
 def blend_setup(tmp_path_factory):
     """A walk/jog parametric space at 3,000 vertices, the studio capture of the frames three of
     its samples show (384 px, 8 cameras, appearance drift on)."""
-    from surfanim.appearance.capture import studio_capture
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
     from surfanim.studio import build_studio
+    from surfanim.studio.capture import studio_capture
 
     names = ["stand", "walk", "jog"]
     store = Store.create(tmp_path_factory.mktemp("vt") / "db")
@@ -151,11 +151,11 @@ def test_capture_is_stored_with_its_calibration(blend_setup):
 
 
 def test_flow_alignment_beats_plain_blending_against_ground_truth(blend_setup):
-    from surfanim.appearance.capture import drift
     from surfanim.appearance.fvv import psnr, ssim
     from surfanim.appearance.texture import follow_view, source_views, texture_frame
     from surfanim.appearance.views import ViewRenderer
     from surfanim.parametric.motion import place
+    from surfanim.studio.capture import drift
 
     store, seqs, sp, ks, caps = blend_setup
     faces, uv = seqs["walk"].faces, seqs["walk"].uv
@@ -255,12 +255,14 @@ def test_ingest_attaches_user_views(small_store, tmp_path, capsys):
 
 
 def test_synthesis_sources_follow_segments_and_blend_windows():
-    from surfanim.appearance.texture import frames_needed, synthesis_sources
+    from surfanim.appearance.texture import frames_needed
+    from surfanim.data.records import FrameSource as S
+    from surfanim.synthesis.sources import frame_sources
 
     segments = [{"sequence": "a", "start": 0, "end": 9}, {"sequence": "b", "start": 5, "end": 14}]
     details = [{"from": "a", "m": 9, "to": "b", "n": 4, "L_blend": 2, "output_frame": 9, "method": "nonlinear blend"}]
-    per = synthesis_sources(segments, details)
-    assert len(per) == 20 and per[0] == [("a", 0.0, 1.0)] and per[19] == [("b", 14.0, 1.0)]
-    assert per[8] == [("a", 8.0, 0.75), ("b", 3.0, 0.25)] and per[10] == [("a", 10.0, 0.25), ("b", 5.0, 0.75)]
-    assert per[7] == [("a", 7.0, 1.0)] and per[11] == [("b", 6.0, 1.0)]  # window ends are the sources
+    per = frame_sources(segments, details)
+    assert len(per) == 20 and per[0] == [S("a", 0.0, 1.0)] and per[19] == [S("b", 14.0, 1.0)]
+    assert per[8] == [S("a", 8.0, 0.75), S("b", 3.0, 0.25)] and per[10] == [S("a", 10.0, 0.25), S("b", 5.0, 0.75)]
+    assert per[7] == [S("a", 7.0, 1.0)] and per[11] == [S("b", 6.0, 1.0)]  # window ends are the sources
     assert frames_needed(per)["a"] == list(range(11)) and frames_needed(per)["b"] == list(range(3, 15))

@@ -119,6 +119,22 @@ SCRIPT = [{"t": 0.5, "speed": 1.3}, {"t": 3.0, "speed": 2.0}, {"t": 5.5, "speed"
           {"t": 12.0, "fly": 1}, {"t": 12.1, "speed": 9.0}, {"t": 12.2, "stop": True}]
 
 
+def test_frame_sources_are_the_frames_each_run_frame_shows(pgraph, studio):
+    # Per output frame: sources of the frame's space only, positive weights summing to 1, at
+    # frames inside their sequences; with a speed change there are frames that blend two.
+    from surfanim.parametric.run import frame_sources
+
+    graph, roles = pgraph
+    run = run_script(Controller(graph, roles), SCRIPT[:3], 7.0)
+    per = frame_sources(graph, run["status"])
+    assert len(per) == len(run["status"]) == len(run["vertices"])
+    for st, srcs in zip(run["status"], per):
+        assert srcs and {s.sequence for s in srcs} <= set(graph.spaces[st["node"]].spec.sources)
+        assert sum(s.weight for s in srcs) == pytest.approx(1.0)
+        assert all(s.weight > 0 and 0 <= s.frame <= studio[s.sequence].n_frames - 1 for s in srcs)
+    assert any(len(srcs) == 2 for srcs in per)
+
+
 def test_scripted_run_follows_commands_smoothly(pgraph):
     graph, roles = pgraph
     c = Controller(graph, roles)
@@ -206,13 +222,15 @@ def test_play_cli_writes_the_run_and_rejects_bad_scripts(studio, tmp_path, capsy
 
 def test_spaces_are_cached_in_the_store(parametric_studio, tmp_path):
     from surfanim.data.store import Store
+    from surfanim.studio.layout import default_layout
 
     store = Store.create(tmp_path / "db")
     store.write_sequences([parametric_studio[n] for n in ["stand", "walk_slow", "walk"]])
     seqs = {n: store.load_sequence(n) for n in store.sequence_names}
-    fresh, _ = build_parametric_graph(seqs, store=store)
+    layout = default_layout(seqs)
+    fresh, _ = build_parametric_graph(seqs, layout, store=store)
     assert store.find_derived("parametric-locomotion", *_key_args(store)) is not None
-    again, _ = build_parametric_graph(seqs, store=store)
+    again, _ = build_parametric_graph(seqs, layout, store=store)
     a, b = fresh.spaces["locomotion"], again.spaces["locomotion"]
     for k in ("poses", "steps", "heights", "frames", "mids", "velocities", "source_frames"):
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))

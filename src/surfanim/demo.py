@@ -138,7 +138,8 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
           f"(solved in {report['solver']['seconds']:.2f} s): {route} -> {syn_dir}/ "
           f"({time.perf_counter() - t_syn:.1f} s)")
     # The interactive character, scripted: stand -> walk -> speed up -> turn left -> jump -> stop.
-    from surfanim.parametric.run import DEMO_SCRIPT, play_script
+    from surfanim.parametric.run import play_script
+    from surfanim.studio.scripts import DEMO_SCRIPT
 
     t_play = time.perf_counter()
     play_dir = out / "interactive"

@@ -5,29 +5,20 @@ keyed by its content hash): ``images (C, F, H, W, 3) uint8`` chunked per image, 
 ``visibility (F, C, V)`` from a depth test against each camera's depth map (what texturing
 needs, computed once), the calibration and the captured frame indices as attributes.
 
-The studio captures its own sequences (``studio_capture``) from a ring of cameras around each
-motion's path. Like a real reconstruction, whose tracked surface drifts against the cloth it
-follows, each studio sequence's appearance is offset from its vertices by a smooth,
-sequence-specific field in texture space (``drift``): the same surface point carries slightly
-different texture in a walk and a run. Blending two sequences' appearance by vertex
-correspondence alone then ghosts; 4D Video Textures' optical-flow alignment removes it. The
-studio knows the fields, so the exact appearance of any blend (the offset blended by the
-weights) is ground truth.
+A capture comes from the user (``read_views`` + ``attach_views``: per-camera images or videos
+with their calibration) or from the built-in studio (``surfanim.studio.capture``, which renders
+its textured sequences from a ring of cameras with a deliberate appearance drift).
 """
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from surfanim.appearance.cameras import Camera, camera_ring
+from surfanim.appearance.cameras import Camera
 from surfanim.errors import InputError
-
-#: Texture-space amplitude of the studio's appearance drift (fraction of the texture).
-DRIFT_AMPLITUDE = 0.004
 
 
 @dataclass
@@ -46,57 +37,6 @@ class Capture:
         """(images (C, H, W, 3), visibility (C, V), captured frame) nearest ``frame``."""
         j = self.frame_index(frame)
         return np.asarray(self.images[:, j]), self.visibility[j], int(self.frames[j])
-
-
-def drift(name: str, uv: np.ndarray, amplitude: float = DRIFT_AMPLITUDE) -> np.ndarray:
-    """The studio's appearance offset of sequence ``name`` at texture coordinates ``uv (N, 2)``:
-    a smooth field with a phase from the name, so every sequence drifts its own way."""
-    h = hashlib.sha256(name.encode()).digest()
-    p, q = (h[0] / 255.0) * 2 * np.pi, (h[1] / 255.0) * 2 * np.pi
-    u, v = uv[:, 0], uv[:, 1]
-    return amplitude * np.stack([np.sin(2 * np.pi * 3 * v + p), np.cos(2 * np.pi * 2 * u + q)], axis=1).astype(np.float32)
-
-
-def capture_rig(vertices: np.ndarray, *, cameras: int = 8, size: int = 512) -> list[Camera]:
-    """A ring of cameras around the capture volume (the ground extent of ``vertices``, all
-    the frames to capture), 1.6 m outside it, with a field of view that keeps the performer in
-    every image wherever in the volume they are."""
-    ground = vertices[..., [0, 2]].reshape(-1, 2)
-    lo, hi = ground.min(0), ground.max(0)
-    centre = (lo + hi) / 2
-    extent = float(np.linalg.norm(hi - lo)) / 2 + 0.4
-    top = float(vertices[..., 1].max())
-    radius = extent + 1.6
-    near = radius - extent  # the closest the performer comes to a camera
-    fov = float(np.clip(2 * np.degrees(np.arctan(max(0.58 * top, 0.8 * extent) / near)), 30.0, 80.0))
-    return camera_ring(cameras, radius=radius, height=0.55 * top + 0.3, target=(0.0, 0.5 * top, 0.0),
-                       width=size, image_height=size, fovy_deg=fov, centre=tuple(centre))
-
-
-def render_capture(seq, cameras: list[Camera], renderer, *, frames=None, uv_offset: np.ndarray | None = None,
-                   progress=None) -> tuple[np.ndarray, np.ndarray]:
-    """Images ``(C, F, H, W, 3)`` and per-vertex visibility ``(F, C, V)`` of ``seq``'s frames
-    (default all) seen by ``cameras``; ``uv_offset (U, 2)`` moves the texture coordinates."""
-    from surfanim.appearance.fvv import vertex_visibility
-
-    if not seq.consistent_topology or seq.texture is None or seq.uv is None:
-        raise InputError(f"{seq.name}: the studio capture renders textured 4D video (one connectivity, uv and texture)")
-    frames = np.arange(seq.n_frames) if frames is None else np.asarray(frames, int)
-    uv = seq.uv if uv_offset is None else seq.uv + uv_offset
-    renderer.set_texture(seq.texture)
-    C, F = len(cameras), len(frames)
-    images = np.zeros((C, F, cameras[0].height, cameras[0].width, 3), np.uint8)
-    vis = np.zeros((F, C, seq.n_vertices), bool)
-    for j, f in enumerate(frames):
-        v = seq.vertices[f]
-        depths = []
-        for c, cam in enumerate(cameras):
-            images[c, j] = renderer.image(v, seq.faces, cam, uv=uv, uv_faces=seq.uv_faces)[0]
-            depths.append(renderer.positions(v, seq.faces, cam)[1])
-        vis[j] = vertex_visibility(v, cameras, np.stack(depths))
-        if progress is not None:
-            progress(j + 1, F)
-    return images, vis
 
 
 def _key(store, name: str):
@@ -129,38 +69,6 @@ def load_capture(store, name: str) -> Capture | None:
                    np.asarray(c.get("dist", [0.0] * 5))) for c in found.attrs["cameras"]]
     vis = np.unpackbits(np.asarray(found["visibility"][...]), axis=-1, count=int(found.attrs["vertices"])).astype(bool)
     return Capture(name, cams, np.asarray(found.attrs["frames"]), found["images"], vis)
-
-
-def studio_capture(store, names: list[str], *, cameras: int = 8, size: int = 512, frames: dict | None = None,
-                   drift_amplitude: float = DRIFT_AMPLITUDE, sequences: dict | None = None, bar=None,
-                   log=None) -> dict:
-    """Render and store the studio capture of sequences ``names`` (their appearance drifted by
-    ``drift_amplitude``); ``frames``: per name the frame indices to capture (default all);
-    ``sequences``: those already loaded from the store. Returns name -> Capture."""
-    from surfanim.appearance.views import ViewRenderer
-
-    if bar is None:
-        from surfanim.progress import bar
-    renderer = ViewRenderer()
-    out = {}
-    try:
-        for name in names:
-            seq = sequences[name] if sequences and name in sequences else store.load_sequence(name)
-            chosen = None if frames is None or name not in frames else frames[name]
-            rig = capture_rig(seq.vertices if chosen is None else seq.vertices[np.asarray(chosen, int)], cameras=cameras,
-                              size=size)
-            offset = drift(name, seq.uv, drift_amplitude)
-            with bar(None, f"capture {name}", unit="frame") as step:
-                images, vis = render_capture(seq, rig, renderer, frames=chosen, uv_offset=offset, progress=step)
-            idx = np.arange(seq.n_frames) if chosen is None else np.asarray(chosen, int)
-            write_capture(store, name, rig, idx, images, vis, source="surfanim studio (appearance drift "
-                          f"{drift_amplitude} of the texture)")
-            out[name] = load_capture(store, name)
-            if log:
-                log(f"captured {name}: {len(rig)} cameras x {len(idx)} frames at {size}x{size}")
-    finally:
-        renderer.release()
-    return out
 
 
 def read_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where: str = "") -> np.ndarray:
@@ -226,3 +134,14 @@ def attach_views(store, name: str, cameras: list[Camera], images: np.ndarray, *,
         renderer.release()
     write_capture(store, name, cameras, np.arange(F), images, vis, source=source)
     return load_capture(store, name)
+
+
+def __getattr__(name: str):
+    # Transitional, for ``surfanim.cli`` only (``from surfanim.appearance.capture import
+    # studio_capture``): the studio's capture lives in ``surfanim.studio.capture``. Remove once
+    # the command line imports it from there; nothing in the library resolves it here.
+    if name == "studio_capture":
+        from surfanim.studio.capture import studio_capture
+
+        return studio_capture
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -9,41 +9,66 @@ view's eye carried into the source frame's coordinates by the rigid ground align
 proxy onto it; the renders are aligned by optical flow and blended by the weights
 (``fvv.blend_renders``).
 
-``texture_video`` does it for every frame of a controller run (``run_sources``) or a
-concatenative synthesis (``synthesis_sources``): any new motion whose frames are described by
-(source, frame, weight) lists, written to MP4 from a moving viewpoint.
+``texture_video`` does it for every frame of any new motion whose frames are described by
+lists of ``FrameSource`` (source sequence, fractional frame, weight): each producer says which
+frames its output shows (``surfanim.parametric.run.frame_sources`` for a controller run,
+``surfanim.synthesis.sources.frame_sources`` for a concatenative synthesis). The video is
+written to MP4 from a moving viewpoint.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 
 from surfanim.appearance.cameras import Camera, look_at_camera
+from surfanim.appearance.capture import Capture
 from surfanim.appearance.fvv import blend_renders, render_view
 from surfanim.blend.align import align_rigid_y
 from surfanim.data.geometry import rotation_y
+from surfanim.data.records import FrameSource
 
 
-def texture_frame(renderer, proxy: np.ndarray, faces: np.ndarray, view: Camera, sources: list[tuple], *,
+@dataclass(frozen=True, eq=False)
+class SourceView:
+    """One source frame as 4D Video Textures read it: its captured frame's multi-view images.
+
+    Made by ``source_views``; compared by identity (the fields are arrays).
+    """
+
+    #: The source sequence's capture (its cameras).
+    capture: Capture
+    #: ``(V, 3) float32`` the source's vertices at the captured frame.
+    vertices: np.ndarray
+    #: ``(C, H, W, 3) uint8`` that frame's image in each of the capture's cameras.
+    images: np.ndarray
+    #: ``(C, V) bool`` which vertices each camera sees at that frame.
+    visibility: np.ndarray
+    #: The source's blend weight in the output frame.
+    weight: float
+
+
+def texture_frame(renderer, proxy: np.ndarray, faces: np.ndarray, view: Camera, sources: list[SourceView], *,
                   flow: bool = True, k: int = 3) -> tuple[np.ndarray, np.ndarray, list]:
-    """Image ``(H, W, 3) uint8`` and mask of the proxy seen by ``view``; ``sources`` lists
-    ``(capture, source_vertices (V, 3), captured_frame_images, visibility, weight)``: see
+    """Image ``(H, W, 3) uint8`` and mask of the proxy seen by ``view``; ``sources``: see
     ``source_views``. Also returns the per-source renders (for pictures of the alignment)."""
     tri, bary = renderer.barycentric(proxy, faces, view)
-    live = [s for s in sources if s[4] > 0]
+    live = [s for s in sources if s.weight > 0]
 
-    def one(source):
-        capture, vertices, images, visibility, _ = source
-        angle, trans = align_rigid_y(proxy, vertices)
+    def one(source: SourceView):
+        angle, trans = align_rigid_y(proxy, source.vertices)
         eye = rotation_y(angle) @ view.centre + trans
-        return render_view(tri, bary, faces, vertices, eye, capture.cameras, images, visibility, k=k)
+        return render_view(tri, bary, faces, source.vertices, eye, source.capture.cameras, source.images,
+                           source.visibility, k=k)
 
     # The sources' renders are independent and numpy releases the GIL in their big gathers.
     if len(live) > 1:
         done = list(_pool().map(one, live))
     else:
         done = [one(s) for s in live]
-    renders, masks, weights = [r for r, _ in done], [m for _, m in done], [s[4] for s in live]
+    renders, masks, weights = [r for r, _ in done], [m for _, m in done], [s.weight for s in live]
     if not renders:
         return np.zeros(tri.shape + (3,), np.uint8), tri >= 0, []
     return blend_renders(renders, weights, masks, flow=flow), tri >= 0, renders
@@ -62,16 +87,36 @@ def _pool():
     return _POOL
 
 
-def source_views(captures: dict, sequences: dict, names: list[str], frames: np.ndarray, weights: np.ndarray) -> list:
+def source_views(captures: dict, sequences: dict, names: list[str], frames: np.ndarray,
+                 weights: np.ndarray) -> list[SourceView]:
     """The ``sources`` argument of ``texture_frame`` for motions ``names`` shown at (fractional)
-    ``frames`` with ``weights``: each at its nearest captured frame."""
+    ``frames`` with ``weights``: each at its nearest captured frame.
+
+    Parameters
+    ----------
+    captures : dict
+        Name -> ``Capture``.
+    sequences : dict
+        Name -> MeshSequence (4D video) the captures are of.
+    names : list of str
+        The motions shown.
+    frames : (N,) float
+        Their (fractional) frames.
+    weights : (N,) float
+        Their weights; those not above 0 are left out.
+
+    Returns
+    -------
+    list of SourceView
+        One per motion with weight above 0, in order.
+    """
     out = []
     for name, f, w in zip(names, frames, weights):
         if w <= 0:
             continue
         cap = captures[name]
         images, vis, captured = cap.views(int(round(f)))
-        out.append((cap, sequences[name].vertices[captured], images, vis, float(w)))
+        out.append(SourceView(cap, sequences[name].vertices[captured], images, vis, float(w)))
     return out
 
 
@@ -85,40 +130,13 @@ def follow_view(proxy: np.ndarray, heading: float, *, size: int = 512, distance:
     return look_at_camera("view", eye, target, width=size, height=size, fovy_deg=fovy_deg)
 
 
-def run_sources(graph, status: list[dict]) -> list[list[tuple]]:
-    """Per frame of a controller run, the (source, fractional frame, weight) it shows."""
-    out = []
-    for st in status:
-        sp = graph.spaces[st["node"]]
-        out.append([(n, float(f), float(w)) for n, f, w in zip(sp.spec.sources, sp.frames_at(st["k"]), sp.weights(st["u"]))
-                    if w > 0])
-    return out
-
-
-def synthesis_sources(segments: list[dict], details: list[dict]) -> list[list[tuple]]:
-    """Per output frame of a concatenative synthesis, the (source, frame, weight) it shows:
-    the segment's frame, and inside a blend window both sources with alpha (see
-    ``surfanim.synthesis.concat``)."""
-    out = []
-    for seg in segments:
-        out += [[(seg["sequence"], float(f), 1.0)] for f in range(seg["start"], seg["end"] + 1)]
-    for d in details:
-        L, c = d["L_blend"], d["output_frame"]
-        if d["method"] == "cut" or L <= 0:
-            continue
-        for kk in range(-L + 1, L):
-            a = (kk + L) / (2 * L)
-            out[c + kk] = [(d["from"], float(d["m"] + kk), 1 - a), (d["to"], float(d["n"] + kk), a)]
-    return out
-
-
-def frames_needed(per_frame: list[list[tuple]]) -> dict:
+def frames_needed(per_frame: list[list[FrameSource]]) -> dict:
     """Per source sequence, the frames some output frame shows (what its capture must hold)."""
     need: dict = {}
     for srcs in per_frame:
-        for name, f, w in srcs:
-            if w > 0:
-                need.setdefault(name, set()).add(int(round(f)))
+        for s in srcs:
+            if s.weight > 0:
+                need.setdefault(s.sequence, set()).add(int(round(s.frame)))
     return {n: sorted(f) for n, f in need.items()}
 
 
@@ -149,7 +167,7 @@ def _write_video(out, size: int, fps: float, n: int, draw, progress=None) -> dic
     return {"frames": n, "seconds": seconds, "frames_per_s": n / seconds}
 
 
-def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[tuple]], captures: dict,
+def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[FrameSource]], captures: dict,
                   sequences: dict, out, *, size: int = 512, fps: float = 25.0, headings=None, flow: bool = True,
                   progress=None) -> dict:
     """4D Video Textures of a new motion (``vertices (F, V, 3)``, each frame showing the
@@ -158,8 +176,8 @@ def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[
 
     def draw(renderer, f):
         srcs, proxy = per_frame[f], vertices[f]
-        views = source_views(captures, sequences, [n for n, _, _ in srcs], np.array([fr for _, fr, _ in srcs]),
-                             np.array([w for _, _, w in srcs]))
+        views = source_views(captures, sequences, [s.sequence for s in srcs], np.array([s.frame for s in srcs]),
+                             np.array([s.weight for s in srcs]))
         heading = 0.0 if headings is None else float(headings[f])
         view = follow_view(proxy, heading, size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
         image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
@@ -168,7 +186,7 @@ def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[
     return _write_video(out, size, fps, len(per_frame), draw, progress)
 
 
-def write_4dvt(folder, vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[tuple]], captures: dict,
+def write_4dvt(folder, vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[FrameSource]], captures: dict,
                sequences: dict, *, size: int, fps: float, bar, headings=None) -> dict:
     """``animation_4dvt.mp4`` in an output folder, with a progress bar; the report's entry."""
     with bar(len(per_frame), "4D video textures") as step:
@@ -177,10 +195,43 @@ def write_4dvt(folder, vertices: np.ndarray, faces: np.ndarray, per_frame: list[
     return {**figures, "size": size, "sources": sorted(captures)}
 
 
-def captures_for(store, need: dict, sequences: dict, *, size: int = 384, bar=None, log=None) -> dict:
-    """The multi-view captures ``need`` (name -> frames) calls for: the stored ones, and for
-    textured sequences without one (the studio) a new capture of exactly those frames."""
-    from surfanim.appearance.capture import load_capture, studio_capture
+def captures_for(store, need: dict, sequences: dict, *, size: int = 384, bar=None, log=None,
+                 make_missing: Callable[..., dict] | None = None) -> dict:
+    """The multi-view captures ``need`` calls for: the stored ones, and for textured sequences
+    without one a new capture of exactly the frames needed, made by ``make_missing``.
+
+    Parameters
+    ----------
+    store : Store
+        Where the captures are (and new ones go).
+    need : dict
+        Name -> sorted frame indices (``frames_needed``).
+    sequences : dict
+        Name -> MeshSequence of ``store``, every name of ``need`` included.
+    size : int
+        Square image size (pixels) of new captures.
+    bar : callable, optional
+        Progress-bar factory for new captures.
+    log : callable, optional
+        ``log(message)`` before new captures are made.
+    make_missing : callable, optional
+        ``make_missing(store, names, *, size, frames, sequences, bar) -> {name: Capture}``
+        captures (and stores) textured sequences that have none, such as
+        ``surfanim.studio.capture.studio_capture``. Without it every sequence needs a stored
+        capture.
+
+    Returns
+    -------
+    dict
+        Name -> ``Capture`` for every name of ``need``.
+
+    Raises
+    ------
+    InputError
+        Where a sequence has no capture and none can be made (no texture, or no
+        ``make_missing``).
+    """
+    from surfanim.appearance.capture import load_capture
     from surfanim.errors import InputError
 
     captures, missing = {}, []
@@ -194,11 +245,13 @@ def captures_for(store, need: dict, sequences: dict, *, size: int = 384, bar=Non
     if untextured:
         raise InputError(f"--4dvt: {untextured[0]} has no multi-view capture (ingest --views --calibration) and no "
                          "texture to capture one from")
+    if missing and make_missing is None:
+        raise InputError(f"--4dvt: {missing[0]} has no multi-view capture (ingest --views --calibration)")
     if missing:
         if log:
             log(f"capturing {', '.join(missing)} (the frames shown)")
-        captures.update(studio_capture(store, missing, size=size, frames={n: need[n] for n in missing},
-                                       sequences=sequences, bar=bar))
+        captures.update(make_missing(store, missing, size=size, frames={n: need[n] for n in missing},
+                                     sequences=sequences, bar=bar))
     return captures
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from surfanim.appearance.cameras import Camera
 from surfanim.data.geometry import vertex_normals
-from surfanim.errors import RenderError
+from surfanim.render.context import Target, VertexBuffer, bind_texture, create_context, replace_texture, write_matrix
 
 _VS = """
 #version 330
@@ -61,56 +61,34 @@ void main() { f_pos = vec4(v_pos, 1.0); }
 
 
 class ViewRenderer:
-    """Renders meshes from calibrated cameras; one EGL context, reused."""
+    """Renders meshes from calibrated cameras; one EGL context, reused (see
+    ``surfanim.render.context``)."""
 
     def __init__(self):
-        try:
-            import moderngl
-        except ImportError:
-            raise RenderError("rendering needs the 'render' extra: pip install 'surfanim[render]'") from None
-        import os
-
-        device = int(os.environ.get("SURFANIM_EGL_DEVICE", "0"))
-        try:
-            self.ctx = moderngl.create_context(standalone=True, backend="egl", device_index=device)
-        except Exception as exc:
-            raise RenderError(f"cannot create a headless OpenGL context (EGL): {exc}") from None
+        self.ctx = create_context()
         self._image_prog = self.ctx.program(vertex_shader=_VS, fragment_shader=_IMAGE_FS)
         self._pos_prog = self.ctx.program(vertex_shader=_VS, fragment_shader=_POS_FS)
         self._bary_prog = self.ctx.program(vertex_shader=_BARY_VS, fragment_shader=_BARY_FS)
-        self._fbos: dict = {}
+        self._targets: dict = {}
         self._texture = None
-        self._vbo = None
-        self._vaos: dict = {}
-        self._capacity = 0
+        self._buffer = VertexBuffer(self.ctx, {  # the position pass reads only the position (the rest is skipped)
+            "image": (self._image_prog, "3f 3f 2f 3x4", "in_pos", "in_normal", "in_uv"),
+            "pos": (self._pos_prog, "3f 8x4", "in_pos"),
+            "bary": (self._bary_prog, "3f 5x4 3f", "in_pos", "in_bary"),
+        })
         self._corner_bary = np.zeros((0, 3), np.float32)
 
     def set_texture(self, image: np.ndarray | None) -> None:
-        import moderngl
+        """Texture ``(H, W, 3|4) uint8`` (rows top-down) for ``uv``-mapped images; None: none."""
+        self._texture = replace_texture(self.ctx, self._texture, image)
 
-        if self._texture is not None:
-            self._texture.release()
-            self._texture = None
-        if image is not None:
-            img = np.ascontiguousarray(image[::-1, :, :3])
-            self._texture = self.ctx.texture((img.shape[1], img.shape[0]), 3, img.tobytes())
-            self._texture.build_mipmaps()
-            self._texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-
-    def _fbo(self, w: int, h: int, kind: str):
+    def _target(self, w: int, h: int, kind: str) -> Target:
         key = (w, h, kind)
-        if key not in self._fbos:
-            ctx = self.ctx
-            if kind == "image":
-                color = ctx.renderbuffer((w, h), 4, samples=min(4, ctx.max_samples))
-                depth = ctx.depth_renderbuffer((w, h), samples=min(4, ctx.max_samples))
-                resolve = ctx.framebuffer(color_attachments=[ctx.renderbuffer((w, h), 4)])
-                self._fbos[key] = (ctx.framebuffer(color_attachments=[color], depth_attachment=depth), resolve)
-            else:
-                color = ctx.renderbuffer((w, h), 4, dtype="f4")
-                self._fbos[key] = (ctx.framebuffer(color_attachments=[color], depth_attachment=ctx.depth_renderbuffer((w, h))),
-                                   None)
-        return self._fbos[key]
+        if key not in self._targets:
+            # The picture is multisampled; positions and barycentrics are exact float32 samples.
+            self._targets[key] = (Target(self.ctx, w, h, samples=4) if kind == "image" else
+                                  Target(self.ctx, w, h, dtype="f4"))
+        return self._targets[key]
 
     def _upload(self, vertices, faces, uv, uv_faces, *, normals: bool = True) -> int:
         corners = np.asarray(faces).reshape(-1)
@@ -125,50 +103,29 @@ class ViewRenderer:
         if len(self._corner_bary) != len(corners):  # the same for every mesh of one connectivity
             self._corner_bary = np.tile(np.eye(3, dtype=np.float32), (len(corners) // 3, 1))
         data[:, 8:11] = self._corner_bary
-        if self._vbo is None or data.nbytes > self._capacity:
-            if self._vbo is not None:
-                self._vbo.release()
-            self._capacity = int(data.nbytes * 1.25)
-            self._vbo = self.ctx.buffer(reserve=self._capacity)
-            self._vaos = {  # the position pass reads only the position (the rest is skipped)
-                "image": self.ctx.vertex_array(self._image_prog, [(self._vbo, "3f 3f 2f 3x4", "in_pos", "in_normal", "in_uv")]),
-                "pos": self.ctx.vertex_array(self._pos_prog, [(self._vbo, "3f 8x4", "in_pos")]),
-                "bary": self.ctx.vertex_array(self._bary_prog, [(self._vbo, "3f 5x4 3f", "in_pos", "in_bary")]),
-            }
-        self._vbo.write(data.tobytes())
+        self._buffer.write(data)
         return corners.size
 
     def image(self, vertices, faces, camera: Camera, *, uv=None, uv_faces=None) -> tuple[np.ndarray, np.ndarray]:
         """``(H, W, 3) uint8`` picture and ``(H, W) bool`` mask of the surface."""
         n = self._upload(np.asarray(vertices, np.float32), faces, uv, uv_faces)
-        fbo, resolve = self._fbo(camera.width, camera.height, "image")
-        fbo.use()
-        self.ctx.enable(self.ctx.DEPTH_TEST)
-        self.ctx.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        self._image_prog["mvp"].write(camera.gl_projection().astype(np.float32).T.copy().tobytes())
-        use_tex = uv is not None and self._texture is not None
-        self._image_prog["use_texture"].value = bool(use_tex)
-        if use_tex:
-            self._texture.use(0)
-            self._image_prog["tex"].value = 0
-        self._vaos["image"].render(vertices=n)
-        self.ctx.copy_framebuffer(resolve, fbo)
-        raw = np.frombuffer(resolve.read(components=4, alignment=1), np.uint8)
-        rgba = raw.reshape(camera.height, camera.width, 4)[::-1]
+        target = self._target(camera.width, camera.height, "image")
+        target.begin((0.0, 0.0, 0.0, 0.0))
+        write_matrix(self._image_prog, "mvp", camera.gl_projection())
+        bind_texture(self._image_prog, self._texture if uv is not None else None)
+        self._buffer.render("image", n)
+        rgba = target.read(4)
         return np.ascontiguousarray(rgba[..., :3]), rgba[..., 3] > 127
 
     def positions(self, vertices, faces, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
         """World position ``(H, W, 3) float32`` of the visible surface and camera depth
         ``(H, W) float32`` (inf where no surface)."""
         n = self._upload(np.asarray(vertices, np.float32), faces, None, None, normals=False)
-        fbo, _ = self._fbo(camera.width, camera.height, "pos")
-        fbo.use()
-        self.ctx.enable(self.ctx.DEPTH_TEST)
-        self.ctx.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        self._pos_prog["mvp"].write(camera.gl_projection().astype(np.float32).T.copy().tobytes())
-        self._vaos["pos"].render(vertices=n)
-        raw = np.frombuffer(fbo.read(components=4, dtype="f4", alignment=1), np.float32)
-        p = raw.reshape(camera.height, camera.width, 4)[::-1]
+        target = self._target(camera.width, camera.height, "pos")
+        target.begin((0.0, 0.0, 0.0, 0.0))
+        write_matrix(self._pos_prog, "mvp", camera.gl_projection())
+        self._buffer.render("pos", n)
+        p = target.read(4)
         mask = p[..., 3] > 0.5
         pos = np.ascontiguousarray(p[..., :3])
         depth = np.full(mask.shape, np.inf, np.float32)
@@ -180,14 +137,11 @@ class ViewRenderer:
         in it, ``(H, W, 3) float32`` barycentric weights of its corners: the correspondence a
         re-textured proxy needs (vertex i of the proxy is vertex i of every source)."""
         n = self._upload(np.asarray(vertices, np.float32), faces, None, None, normals=False)
-        fbo, _ = self._fbo(camera.width, camera.height, "pos")
-        fbo.use()
-        self.ctx.enable(self.ctx.DEPTH_TEST)
-        self.ctx.clear(-1.0, 0.0, 0.0, 0.0, depth=1.0)
-        self._bary_prog["mvp"].write(camera.gl_projection().astype(np.float32).T.copy().tobytes())
-        self._vaos["bary"].render(vertices=n)
-        raw = np.frombuffer(fbo.read(components=4, dtype="f4", alignment=1), np.float32)
-        p = raw.reshape(camera.height, camera.width, 4)[::-1]
+        target = self._target(camera.width, camera.height, "pos")
+        target.begin((-1.0, 0.0, 0.0, 0.0))
+        write_matrix(self._bary_prog, "mvp", camera.gl_projection())
+        self._buffer.render("bary", n)
+        p = target.read(4)
         mask = p[..., 3] > 0.5
         tri = np.where(mask, np.rint(p[..., 0]), -1).astype(np.int32)
         b = np.zeros(p.shape[:2] + (3,), np.float32)

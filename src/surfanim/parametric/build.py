@@ -8,8 +8,9 @@ A graph is described by a JSON file (``--spaces``)::
      "links": [["stand", "locomotion"], ["locomotion", "jump_length"], ["jump_length", "stand"]],
      "roles": {"idle": "stand", "locomotion": "locomotion", "jump_length": "jump_length"}}
 
-Sources of a space are listed in the order of their parameter. Without a file the studio's
-layout is used (``STUDIO_LAYOUT``), restricted to the spaces whose sequences the database has.
+Sources of a space are listed in the order of their parameter. Every source must be in the
+database. Without a file the caller picks a layout; the command line takes the studio's
+(``surfanim.studio.layout.default_layout``: its spaces the database has the motions of).
 """
 
 from __future__ import annotations
@@ -20,20 +21,6 @@ from surfanim.errors import InputError
 from surfanim.parametric.controller import Roles
 from surfanim.parametric.graph import ParametricGraph
 from surfanim.parametric.space import SpaceSpec, build_space
-
-STUDIO_LAYOUT = {
-    "spaces": {
-        "stand": {"sources": ["stand"]},
-        "locomotion": {"sources": ["walk_slow", "walk", "walk_fast", "jog", "run"], "parameter": "speed"},
-        "turn": {"sources": ["walk_turn_right", "walk", "walk_turn_left"], "parameter": "direction"},
-        "jump_length": {"sources": ["jump_short", "jump_long"], "parameter": "length", "cyclic": False},
-        "jump_height": {"sources": ["jump_low", "jump_high"], "parameter": "height", "cyclic": False},
-    },
-    "links": [["stand", "locomotion"], ["locomotion", "turn"], ["locomotion", "jump_length"], ["stand", "jump_length"],
-              ["stand", "jump_height"], ["locomotion", "jump_height"]],
-    "roles": {"idle": "stand", "locomotion": "locomotion", "turn": "turn", "jump_length": "jump_length",
-              "jump_height": "jump_height"},
-}
 
 
 def read_layout(path: str | Path) -> dict:
@@ -50,27 +37,20 @@ def read_layout(path: str | Path) -> dict:
 SPACE_ALGORITHM = 2
 
 
-def build_parametric_graph(sequences: dict, layout: dict | None = None, *, hybrid: int = 3, bar=None,
+def build_parametric_graph(sequences: dict, layout: dict, *, hybrid: int = 3, bar=None,
                            log=None, store=None) -> tuple[ParametricGraph, Roles]:
-    """Spaces, links and roles from ``layout`` (default: the studio's, keeping the spaces the
-    database can build). ``sequences``: name -> MeshSequence. With ``store`` (the store they
-    come from) each space is cached in it as derived data, keyed by its definition and its
-    sources' content hashes, so the next run starts in seconds."""
-    studio = layout is None
-    layout = layout or STUDIO_LAYOUT
+    """Spaces, links and roles from ``layout`` (every source a sequence of ``sequences``;
+    ``surfanim.studio.layout.default_layout`` makes the studio's for a database).
+    ``sequences``: name -> MeshSequence. With ``store`` (the store they come from) each space
+    is cached in it as derived data, keyed by its definition and its sources' content hashes,
+    so the next run starts in seconds."""
     specs = []
     for name, d in layout["spaces"].items():
         if not isinstance(d, dict) or not isinstance(d.get("sources"), list):
             raise InputError(f"space {name!r}: expected {{\"sources\": [...], \"parameter\": ...}}")
         sources = list(d["sources"])
         missing = [s for s in sources if s not in sequences]
-        if missing and studio:
-            # The studio layout adapts to what the database has: the motions present, if they
-            # still span the parameter (two or more) or the space needs none.
-            sources = [s for s in sources if s in sequences]
-            if len(sources) < (2 if d.get("parameter") else 1):
-                continue
-        elif missing:
+        if missing:
             raise InputError(f"space {name!r}: no sequence {missing[0]!r} in the database")
         specs.append(SpaceSpec(name, sources, d.get("parameter"), bool(d.get("cyclic", True))))
     roles = Roles(**{k: v for k, v in layout.get("roles", {}).items() if k in Roles.__dataclass_fields__})

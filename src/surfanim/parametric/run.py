@@ -15,13 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from surfanim.data.records import FrameSource
 from surfanim.errors import InputError
 from surfanim.outputs import check_output, render_animation, staged_folder, write_report
-
-#: The demo's script: stand -> walk -> speed up -> turn left -> jump -> stop.
-DEMO_SCRIPT = {"seconds": 17.0, "commands": [
-    {"t": 1.0, "speed": 1.3}, {"t": 4.0, "speed": 2.2}, {"t": 7.0, "speed": 1.3, "direction": 25.0},
-    {"t": 10.0, "direction": 0.0}, {"t": 11.5, "jump": {"length": 0.8}}, {"t": 14.5, "stop": True}]}
 
 
 def read_script(path: str | Path) -> dict:
@@ -71,6 +67,32 @@ def achieved_parameters(vertices: np.ndarray, fps: float, window_s: float = 1.0)
     return {"speed": speed, "direction": direction, "height": cen[:, 1] - cen[0, 1]}
 
 
+def frame_sources(graph, status: list[dict]) -> list[list[FrameSource]]:
+    """Per frame of a controller run, the source frames it shows (what 4D Video Textures
+    colour it from).
+
+    Parameters
+    ----------
+    graph : ParametricGraph
+        The graph the run was made on.
+    status : list of dict
+        ``run_script``'s per-frame status: the space (``node``), its fractional sample ``k``
+        (of the space's time-warped timeline) and its weight ``u``.
+
+    Returns
+    -------
+    list of list of FrameSource
+        One list per frame: every source of the frame's space with non-zero weight, at its
+        fractional frame (in the source sequence) at sample ``k``, the weights summing to 1.
+    """
+    out = []
+    for st in status:
+        sp = graph.spaces[st["node"]]
+        out.append([FrameSource(n, float(f), float(w))
+                    for n, f, w in zip(sp.spec.sources, sp.frames_at(st["k"]), sp.weights(st["u"])) if w > 0])
+    return out
+
+
 def play_script(store, script: dict, out: str | Path, *, layout: dict | None = None, name: str = "play",
                 video: bool = True, width: int = 640, height: int = 480, replace: bool = False,
                 transition_options: dict | None = None, four_dvt: bool = False, view_size: int = 384,
@@ -88,6 +110,10 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
     timings = {}
     t = time.perf_counter()
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}
+    if layout is None:
+        from surfanim.studio.layout import default_layout
+
+        layout = default_layout(sequences)
     graph, roles = build_parametric_graph(sequences, layout, bar=bar, log=log, store=store)
     timings["build"] = time.perf_counter() - t
     fps = float(next(iter(graph.spaces.values())).fps)
@@ -103,10 +129,12 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
     achieved = achieved_parameters(run["vertices"], fps)
     captures = per_frame = None
     if four_dvt:
-        from surfanim.appearance.texture import captures_for, frames_needed, run_sources
+        from surfanim.appearance.texture import captures_for, frames_needed
+        from surfanim.studio.capture import studio_capture
 
-        per_frame = run_sources(graph, run["status"])
-        captures = captures_for(store, frames_needed(per_frame), sequences, size=view_size, bar=bar, log=log)
+        per_frame = frame_sources(graph, run["status"])
+        captures = captures_for(store, frames_needed(per_frame), sequences, size=view_size, bar=bar, log=log,
+                                make_missing=studio_capture)
     ticks = np.array([s["tick_ms"] for s in run["status"][1:]])
     report = {
         "script": script,

@@ -7,6 +7,8 @@ import numpy as np
 from surfanim.data.geometry import vertex_normals
 from surfanim.errors import RenderError
 from surfanim.render.camera import look_at, perspective
+from surfanim.render.context import (Target, VertexBuffer, bind_texture, create_context, replace_texture,
+                                     require_moderngl, write_matrix)
 
 _MESH_VS = """
 #version 330
@@ -69,71 +71,30 @@ class OffscreenRenderer:
     """Renders one mesh on a ground grid to an ``(H, W, 3) uint8`` image.
 
     The EGL context works without a display: on Mesa's software rasteriser (llvmpipe)
-    where there is no GPU, on the GPU where there is one.
+    where there is no GPU, on the GPU where there is one (see ``surfanim.render.context``).
     """
 
     def __init__(self, width: int = 640, height: int = 480, *, samples: int = 4, fovy: float = 35.0):
-        try:
-            import moderngl
-        except ImportError:
-            raise RenderError("rendering needs the 'render' extra: pip install 'surfanim[render]'") from None
+        require_moderngl()
         if width < 16 or height < 16 or width > 8192 or height > 8192:
             raise RenderError(f"image size {width}x{height} is out of range (16..8192)")
-        import os
-
-        # Which EGL device: 0 is the first GPU where there is one, else Mesa's software
-        # device; SURFANIM_EGL_DEVICE picks another on multi-GPU machines.
-        device = int(os.environ.get("SURFANIM_EGL_DEVICE", "0"))
-        try:
-            self.ctx = moderngl.create_context(standalone=True, backend="egl", device_index=device)
-        except Exception as exc:
-            raise RenderError(
-                f"cannot create a headless OpenGL context (EGL): {exc}. "
-                "On Debian/Ubuntu install libegl1 libgl1-mesa-dri"
-            ) from None
+        self.ctx = ctx = create_context()
         self.width, self.height, self.fovy = width, height, fovy
-        ctx = self.ctx
-        max_samples = ctx.max_samples
-        samples = min(samples, max_samples)
-        self._msaa = ctx.framebuffer(
-            color_attachments=[ctx.renderbuffer((width, height), samples=samples)],
-            depth_attachment=ctx.depth_renderbuffer((width, height), samples=samples),
-        )
-        self._resolve = ctx.framebuffer(color_attachments=[ctx.renderbuffer((width, height))])
+        self._target = Target(ctx, width, height, samples=samples)
         self._mesh_prog = ctx.program(vertex_shader=_MESH_VS, fragment_shader=_MESH_FS)
         self._ground_prog = ctx.program(vertex_shader=_GROUND_VS, fragment_shader=_GROUND_FS)
         self._texture = None
-        self._vbo = None
-        self._capacity = 0
+        self._mesh = VertexBuffer(ctx, {"mesh": (self._mesh_prog, "3f 3f 3f 2f", "in_pos", "in_normal", "in_color",
+                                                 "in_uv")})
         size = 60.0
         quad = np.array([[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, -1], [1, 0, 1], [-1, 0, 1]], np.float32) * size
-        self._ground_vbo = ctx.buffer(quad.tobytes())
-        self._ground_vao = ctx.vertex_array(self._ground_prog, [(self._ground_vbo, "3f", "in_pos")])
+        self._ground = VertexBuffer(ctx, {"ground": (self._ground_prog, "3f", "in_pos")})
+        self._ground.write(quad)
         self.renderer_name = ctx.info.get("GL_RENDERER", "unknown")
 
     def set_texture(self, image: np.ndarray | None) -> None:
-        if self._texture is not None:
-            self._texture.release()
-            self._texture = None
-        if image is not None:
-            img = np.ascontiguousarray(image[::-1])  # image rows top-down; GL expects bottom-up
-            tex = self.ctx.texture((img.shape[1], img.shape[0]), img.shape[2], img.tobytes())
-            tex.build_mipmaps()
-            import moderngl
-
-            tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-            self._texture = tex
-
-    def _upload(self, data: np.ndarray) -> None:
-        if self._vbo is None or data.nbytes > self._capacity:
-            if self._vbo is not None:
-                self._vbo.release()
-            self._capacity = int(data.nbytes * 1.25)
-            self._vbo = self.ctx.buffer(reserve=self._capacity)
-            self._vao = self.ctx.vertex_array(
-                self._mesh_prog, [(self._vbo, "3f 3f 3f 2f", "in_pos", "in_normal", "in_color", "in_uv")]
-            )
-        self._vbo.write(data.tobytes())
+        """Texture ``(H, W, 3|4) uint8`` (rows top-down) for ``uv``-mapped renders; None: none."""
+        self._texture = replace_texture(self.ctx, self._texture, image)
 
     def render(
         self,
@@ -154,7 +115,6 @@ class OffscreenRenderer:
         uv_faces (per corner) or alone (per vertex) samples the texture set by
         :meth:`set_texture`.
         """
-        ctx = self.ctx
         corners = faces.reshape(-1)
         normals = vertex_normals(vertices, faces)
         n = corners.size
@@ -167,33 +127,25 @@ class OffscreenRenderer:
             data[:, 9:11] = uv[uv_faces.reshape(-1)] if uv_faces is not None else uv[corners]
         else:
             data[:, 9:11] = 0.0
-        self._upload(data)
+        self._mesh.write(data)
 
         view = look_at(np.asarray(eye, float), np.asarray(target, float))
         proj = perspective(self.fovy, self.width / self.height, 0.05, 200.0)
-        mvp = (proj @ view).astype(np.float32)
-        self._msaa.use()
-        ctx.enable(ctx.DEPTH_TEST)
-        ctx.clear(0.93, 0.94, 0.96, 1.0, depth=1.0)
-        mvp_bytes = mvp.T.copy().tobytes()  # GLSL matrices are column-major
+        mvp = proj @ view
+        self._target.begin((0.93, 0.94, 0.96, 1.0))
         if ground:
             centre = vertices.mean(axis=0)
-            self._ground_prog["mvp"].write(mvp_bytes)
+            write_matrix(self._ground_prog, "mvp", mvp)
             self._ground_prog["shadow_centre"].value = tuple(float(x) for x in centre)
             self._ground_prog["shadow_radius"].value = float(shadow_radius)
             self._ground_prog["eye"].value = tuple(float(x) for x in eye)
-            self._ground_vao.render()
+            self._ground.render("ground", 6)
         prog = self._mesh_prog
-        prog["mvp"].write(mvp_bytes)
+        write_matrix(prog, "mvp", mvp)
         prog["eye"].value = tuple(float(x) for x in eye)
-        prog["use_texture"].value = bool(use_texture)
-        if use_texture:
-            self._texture.use(0)
-            prog["tex"].value = 0
-        self._vao.render(vertices=n)
-        ctx.copy_framebuffer(self._resolve, self._msaa)
-        raw = self._resolve.read(components=3, alignment=1)
-        return np.frombuffer(raw, np.uint8).reshape(self.height, self.width, 3)[::-1].copy()
+        bind_texture(prog, self._texture if use_texture else None)
+        self._mesh.render("mesh", n)
+        return self._target.read(3).copy()
 
     def release(self) -> None:
         self.ctx.release()

@@ -3,6 +3,10 @@
 ``build_studio()`` makes the character (one watertight, textured, skinned surface with a
 skirt that swings), performs the motion library with it, and returns a
 :class:`~surfanim.data.database.Database` whose metadata holds every motion's ground truth.
+
+What else is the studio's, not the library's: its multi-view capture rig and appearance drift
+(``studio.capture``), the parametric layout of its motions (``studio.layout``) and the demo's
+scripted run (``studio.scripts``).
 """
 
 from __future__ import annotations

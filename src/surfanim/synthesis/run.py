@@ -101,12 +101,15 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
         log("note: the path's sequences do not share one connectivity (3D video): transitions are cuts, not blends")
     captures = per_frame = None
     if four_dvt:
-        from surfanim.appearance.texture import captures_for, frames_needed, synthesis_sources
+        from surfanim.appearance.texture import captures_for, frames_needed
+        from surfanim.studio.capture import studio_capture
+        from surfanim.synthesis.sources import frame_sources
 
         if not seq.consistent_topology:
             raise InputError("--4dvt needs 4D video (one connectivity): the path's sequences have none")
-        per_frame = synthesis_sources(plan.segments, details)
-        captures = captures_for(store, frames_needed(per_frame), seqs, size=view_size, bar=bar, log=log)
+        per_frame = frame_sources(plan.segments, details)
+        captures = captures_for(store, frames_needed(per_frame), seqs, size=view_size, bar=bar, log=log,
+                                make_missing=studio_capture)
     with staged_folder(out) as staging:
         Store.create(staging / "store").write_sequences([seq])
         from surfanim.io.export import export_sequence

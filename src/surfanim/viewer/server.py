@@ -231,12 +231,16 @@ def serve(database: str, layout: dict | None, *, host: str = "127.0.0.1", port: 
           playback: list[str] = (), transition_options: dict | None = None, log=print) -> int:
     """Build the graph from the store at ``database`` and serve it until Ctrl-C; the
     sequences of the ``playback`` stores (synthesized runs, say) join the database's in the
-    page's playback list."""
+    page's playback list. ``layout`` None: the studio's (``surfanim.studio.layout.default_layout``)."""
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
 
     store = Store.open(database)
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}
+    if layout is None:
+        from surfanim.studio.layout import default_layout
+
+        layout = default_layout(sequences)
     graph, roles = build_parametric_graph(sequences, layout, log=log, store=store)
     faces = sequences[graph.spaces[roles.idle].spec.sources[0]].faces
     extra = {}

@@ -1,0 +1,46 @@
+"""The source frames every output frame of a concatenative synthesis shows.
+
+4D Video Textures colour a new motion from the multi-view images of exactly the stored frames
+it is made of; ``frame_sources`` lists them, per output frame, from the plan's segments and the
+blend windows ``surfanim.synthesis.concat.concatenate`` reports.
+"""
+
+from __future__ import annotations
+
+from surfanim.data.records import FrameSource
+
+__all__ = ["frame_sources"]
+
+
+def frame_sources(segments: list[dict], details: list[dict]) -> list[list[FrameSource]]:
+    """Per output frame of a concatenative synthesis, the source frames it shows.
+
+    Parameters
+    ----------
+    segments : list of dict
+        The plan's segments in play order: ``sequence``, ``start`` and ``end`` (frames, both
+        included).
+    details : list of dict
+        ``concatenate``'s per-transition details: ``from``, ``m``, ``to``, ``n``, the blend
+        half-length ``L_blend`` (frames), the ``output_frame`` of its centre and ``method``
+        (``"cut"`` has no window).
+
+    Returns
+    -------
+    list of list of FrameSource
+        One list per output frame: the segment's frame with weight 1, and inside a blend
+        window (output frames ``c + k``, ``k = -L + 1 .. L - 1``) both sources at ``m + k`` and
+        ``n + k`` with weights ``1 - alpha`` and ``alpha = (k + L) / (2L)`` (see
+        ``surfanim.synthesis.concat``); the window's end frames are the sources themselves.
+    """
+    out = []
+    for seg in segments:
+        out += [[FrameSource(seg["sequence"], float(f), 1.0)] for f in range(seg["start"], seg["end"] + 1)]
+    for d in details:
+        L, c = d["L_blend"], d["output_frame"]
+        if d["method"] == "cut" or L <= 0:
+            continue
+        for kk in range(-L + 1, L):
+            a = (kk + L) / (2 * L)
+            out[c + kk] = [FrameSource(d["from"], float(d["m"] + kk), 1 - a), FrameSource(d["to"], float(d["n"] + kk), a)]
+    return out

@@ -134,14 +134,3 @@ def attach_views(store, name: str, cameras: list[Camera], images: np.ndarray, *,
         renderer.release()
     write_capture(store, name, cameras, np.arange(F), images, vis, source=source)
     return load_capture(store, name)
-
-
-def __getattr__(name: str):
-    # Transitional, for ``surfanim.cli`` only (``from surfanim.appearance.capture import
-    # studio_capture``): the studio's capture lives in ``surfanim.studio.capture``. Remove once
-    # the command line imports it from there; nothing in the library resolves it here.
-    if name == "studio_capture":
-        from surfanim.studio.capture import studio_capture
-
-        return studio_capture
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

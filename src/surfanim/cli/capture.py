@@ -19,7 +19,7 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    from surfanim.appearance.capture import studio_capture
+    from surfanim.studio.capture import studio_capture
     from surfanim.data.store import Store
     from surfanim.errors import InputError
 

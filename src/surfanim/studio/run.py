@@ -59,7 +59,7 @@ def make_studio(out: str | Path, *, vertices: int = 10000, seed: int = 0, remesh
     report = {"motions": len(db), "frames": db.n_frames, "vertices": db.metadata["studio"]["vertices"],
               "seconds": time.perf_counter() - start}
     if capture:
-        from surfanim.appearance.capture import studio_capture
+        from surfanim.studio.capture import studio_capture
 
         t = time.perf_counter()
         studio_capture(Store.open(out), [s.name for s in db], cameras=cameras, size=capture_size, log=log)

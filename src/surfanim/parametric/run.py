@@ -17,7 +17,7 @@ import numpy as np
 
 from surfanim.data.records import FrameSource
 from surfanim.errors import InputError
-from surfanim.outputs import check_output, render_animation, staged_folder, write_report
+from surfanim.outputs import check_name, check_output, result_folder
 
 
 def read_script(path: str | Path) -> dict:
@@ -97,8 +97,36 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
                 video: bool = True, width: int = 640, height: int = 480, replace: bool = False,
                 transition_options: dict | None = None, four_dvt: bool = False, view_size: int = 384,
                 bar=None, log=print) -> dict:
+    """Drive the character with a script and write the run as a result folder.
+
+    Parameters
+    ----------
+    store : Store
+        The database the parametric spaces are built from (and cached in).
+    script : dict
+        ``{"seconds": s, "commands": [{"t": seconds, ...}, ...]}`` (see :func:`check_script`).
+    out : path
+        The result folder: ``store/``, ``NAME.glb``, ``NAME.usdc``, ``animation.mp4``,
+        ``parameters.png``, ``report.json`` (and ``animation_4dvt.mp4`` with ``four_dvt``).
+    layout : dict, optional
+        Spaces, links and roles; default the studio's layout for what the store holds.
+    name : str
+        The run's sequence name (a plain file name).
+    transition_options : dict, optional
+        ``l_max`` (frames), ``du`` (weight per frame), ``lam`` (latency weight).
+
+    Returns
+    -------
+    dict
+        The report (also written as ``report.json``).
+
+    Raises
+    ------
+    InputError
+        A bad script, ``out`` not empty without ``replace``, ``name`` not a plain file name,
+        a layout the database cannot fill.
+    """
     from surfanim.data.sequence import MeshSequence
-    from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
     from surfanim.parametric.controller import Controller, run_script
 
@@ -106,6 +134,7 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
         from surfanim.progress import bar
     out = Path(out)
     check_output(out, replace)
+    check_name(name)
     script = check_script(script)
     timings = {}
     t = time.perf_counter()
@@ -150,24 +179,20 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
     }
     for m in controller.messages:
         log(f"note: t={m['time_s']:.2f} s: {m['message']}")
-    with staged_folder(out) as staging:
-        Store.create(staging / "store").write_sequences([seq])
-        from surfanim.io.export import export_sequence
-
-        export_sequence(seq, staging / f"{name}.glb")
-        try:
-            plot_parameters(run["requested"], run["status"], achieved, fps, staging / "parameters.png")
-        except ImportError:
-            log("note: install surfanim[plot] for parameters.png")
+    with result_folder(out, log=log) as folder:
+        folder.add_sequence(seq)
+        folder.add_picture("parameters.png",
+                           lambda path: plot_parameters(run["requested"], run["status"], achieved, fps, path))
         if video:
-            timings["render"] = render_animation(seq, staging, width=width, height=height, bar=bar)
+            timings["render"] = folder.add_video(seq, width=width, height=height, bar=bar)
         if captures is not None:
             from surfanim.appearance.texture import write_4dvt
 
-            report["4dvt"] = write_4dvt(staging, run["vertices"], faces, per_frame, captures, sequences, size=view_size,
-                                        fps=fps, headings=np.radians([s["heading_deg"] for s in run["status"]]), bar=bar)
+            report["4dvt"] = write_4dvt(folder.path, run["vertices"], faces, per_frame, captures, sequences,
+                                        size=view_size, fps=fps,
+                                        headings=np.radians([s["heading_deg"] for s in run["status"]]), bar=bar)
             timings["4dvt"] = report["4dvt"]["seconds"]
-        write_report(staging, report)
+        folder.add_report(report)
     return report
 
 

@@ -40,8 +40,10 @@ def main(quick: bool, picture: str | None) -> None:
     store = Store.create(Path(tempfile.mkdtemp()) / "db")
     store.write_sequences(list(build_studio(n_vertices=n_vertices, motions=names)))
     seqs = {n: store.load_sequence(n) for n in names}
-    layout = {"spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk", "jog"], "parameter": "speed"}},
-              "links": [["stand", "locomotion"]]}
+    layout = {
+        "spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk", "jog"], "parameter": "speed"}},
+        "links": [["stand", "locomotion"]],
+    }
     graph, _ = build_parametric_graph(seqs, layout, hybrid=2, log=None)
     sp = graph.spaces["locomotion"]
     ks = list(range(0, sp.samples, max(1, sp.samples // (3 if quick else 6))))
@@ -49,9 +51,11 @@ def main(quick: bool, picture: str | None) -> None:
     t = time.perf_counter()
     caps = studio_capture(store, ["walk", "jog"], cameras=8, size=size, frames=frames)
     n_imgs = 8 * sum(len(f) for f in frames.values())
-    print(f"\nstudio {seqs['walk'].n_vertices} vertices; capture: 8 cameras x {sum(len(f) for f in frames.values())} "
-          f"frames at {size}x{size} in {time.perf_counter() - t:.1f} s ({n_imgs / (time.perf_counter() - t):.1f} images/s "
-          "with depth and visibility)")
+    print(
+        f"\nstudio {seqs['walk'].n_vertices} vertices; capture: 8 cameras x {sum(len(f) for f in frames.values())} "
+        f"frames at {size}x{size} in {time.perf_counter() - t:.1f} s ({n_imgs / (time.perf_counter() - t):.1f} images/s "
+        "with depth and visibility)"
+    )
     r = ViewRenderer()
     faces, uv = seqs["walk"].faces, seqs["walk"].uv
 
@@ -65,15 +69,25 @@ def main(quick: bool, picture: str | None) -> None:
             others = [c for c in range(8) if c != hold]
             t = time.perf_counter()
             tri, bary = r.barycentric(v, faces, cap.cameras[hold])
-            out, covered = render_view(tri, bary, faces, v, cap.cameras[hold].centre, [cap.cameras[c] for c in others],
-                                       images[others], vis[others])
+            out, covered = render_view(
+                tri,
+                bary,
+                faces,
+                v,
+                cap.cameras[hold].centre,
+                [cap.cameras[c] for c in others],
+                images[others],
+                vis[others],
+            )
             times.append(time.perf_counter() - t)
             m = (tri >= 0) & covered
             ps.append(psnr(out, images[hold], m))
             ss.append(ssim(out, images[hold], m))
-    print(f"{len(ps)} views: PSNR {np.mean(ps):.2f} dB (min {np.min(ps):.2f}), SSIM {np.mean(ss):.3f} (min {np.min(ss):.3f}), "
-          f"masked to the character; {1 / np.median(times):.1f} frames/s at {size}x{size} (median {1000 * np.median(times):.0f} ms,"
-          " GL barycentric pass included)")
+    print(
+        f"{len(ps)} views: PSNR {np.mean(ps):.2f} dB (min {np.min(ps):.2f}), SSIM {np.mean(ss):.3f} (min {np.min(ss):.3f}), "
+        f"masked to the character; {1 / np.median(times):.1f} frames/s at {size}x{size} (median {1000 * np.median(times):.0f} ms,"
+        " GL barycentric pass included)"
+    )
 
     print("\n## 4D Video Textures of a walk/jog blend (w = 0.5) against the exact appearance")
     rows = {"flow": ([], [], []), "no flow": ([], [], [])}
@@ -83,8 +97,9 @@ def main(quick: bool, picture: str | None) -> None:
         proxy = place(sp.pose(k, 0.5), 0.3, -0.2, 0.4)
         view = follow_view(proxy, 0.4, size=size)
         srcs = source_views(caps, seqs, sp.spec.sources, sp.source_frames[:, k], sp.weights(0.5))
-        truth, tmask = r.image(proxy, faces, view, uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv),
-                               uv_faces=seqs["walk"].uv_faces)
+        truth, tmask = r.image(
+            proxy, faces, view, uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv), uv_faces=seqs["walk"].uv_faces
+        )
         for name, flow in (("flow", True), ("no flow", False)):
             for _ in range(3):  # the shared CPU is noisy: the median of three runs of each frame
                 t = time.perf_counter()

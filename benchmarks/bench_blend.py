@@ -15,7 +15,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import header  # noqa: E402
-
 from surfanim.blend.nonlinear import HybridBlender, NonlinearBlender, linear_blend  # noqa: E402
 from surfanim.studio import build_studio  # noqa: E402
 
@@ -47,16 +46,23 @@ def bench(n_vertices: int):
     for k in range(n):
         hybrid.blend((k % 100) / 99)
     rate = n / (time.perf_counter() - t)
-    print(f"{len(a)} vertices, {len(faces)} faces ({blender.backend}): factorise {t_factor * 1000:.0f} ms | "
-          f"non-linear blend {t_blend * 1000:.1f} ms (inputs decomposed), {t_full * 1000:.1f} ms from scratch | "
-          f"hybrid {rate:.0f} blends/s")
+    print(
+        f"{len(a)} vertices, {len(faces)} faces ({blender.backend}): factorise {t_factor * 1000:.0f} ms | "
+        f"non-linear blend {t_blend * 1000:.1f} ms (inputs decomposed), {t_full * 1000:.1f} ms from scratch | "
+        f"hybrid {rate:.0f} blends/s"
+    )
     probes = np.linspace(0.05, 0.95, 10)
-    exact = [blender.blend_decomposed(quats, stretch, np.array([1 - w, w]), linear_blend(meshes, [1 - w, w])) for w in probes]
+    exact = [
+        blender.blend_decomposed(quats, stretch, np.array([1 - w, w]), linear_blend(meshes, [1 - w, w])) for w in probes
+    ]
     errs = []
     for k in (2, 3, 5, 9, 17):
         h = HybridBlender(blender, meshes, samples=k)
-        errs.append((k, max(float(np.abs(h.blend(w) - x).max()) for w, x in zip(probes, exact))))
-    print("  hybrid max vertex error vs full non-linear blend (mm): " + ", ".join(f"{k} samples {e * 1000:.2f}" for k, e in errs))
+        errs.append((k, max(float(np.abs(h.blend(w) - x).max()) for w, x in zip(probes, exact, strict=False))))
+    print(
+        "  hybrid max vertex error vs full non-linear blend (mm): "
+        + ", ".join(f"{k} samples {e * 1000:.2f}" for k, e in errs)
+    )
 
 
 def tube(bend, n_ring=32, n_len=64, r=0.08, length=1.0):
@@ -94,12 +100,19 @@ def quality(label, a, b, faces, w=0.5):
         t_pre = time.perf_counter() - t
         t = time.perf_counter()
         arap = igl.arap_solve(lin[anchors], data, lin)
-        rows.append(("libigl ARAP (5 % anchors on the linear blend, 10 iterations)", arap, t_pre, time.perf_counter() - t))
+        rows.append(
+            ("libigl ARAP (5 % anchors on the linear blend, 10 iterations)", arap, t_pre, time.perf_counter() - t)
+        )
     except ImportError:
         print("  (libigl not installed: pip install libigl for the ARAP comparison)")
-    print(f"{label}, w = {w}: " + " | ".join(
-        f"{name}: edges {np.mean(np.abs(lengths(x) - ref_l) / ref_l) * 100:.2f} %, volume {(vol(x) / ref_v - 1) * 100:+.2f} %, "
-        f"precompute {pre * 1000:.0f} ms, blend {bt * 1000:.0f} ms" for name, x, pre, bt in rows))
+    print(
+        f"{label}, w = {w}: "
+        + " | ".join(
+            f"{name}: edges {np.mean(np.abs(lengths(x) - ref_l) / ref_l) * 100:.2f} %, volume {(vol(x) / ref_v - 1) * 100:+.2f} %, "
+            f"precompute {pre * 1000:.0f} ms, blend {bt * 1000:.0f} ms"
+            for name, x, pre, bt in rows
+        )
+    )
 
 
 def pictures(out_dir: Path):
@@ -124,7 +137,9 @@ def pictures(out_dir: Path):
         meshes = np.stack([a, b])
         cen = meshes.reshape(-1, 3).mean(0)
         bounds = np.stack([meshes.reshape(-1, 3).min(0), meshes.reshape(-1, 3).max(0)])
-        eye, target = camera_path(cen[None], bounds, mode="fixed", aspect=1.0, azimuth=np.radians(70 if name == "hit" else 0))
+        eye, target = camera_path(
+            cen[None], bounds, mode="fixed", aspect=1.0, azimuth=np.radians(70 if name == "hit" else 0)
+        )
         rows = []
         for method in ("linear", "nonlinear"):
             tiles = []
@@ -150,7 +165,12 @@ if __name__ == "__main__":
     a, faces = tube(0.0)
     quality("tube bent by 180 degrees", a, tube(np.pi)[0], faces)
     hit = build_studio(n_vertices=10000, motions=["hit"])["hit"]
-    quality("studio hit: guard -> punch", hit.vertices[12], hit.vertices[hit.metadata["ground_truth"]["punch_frame"]], hit.faces)
+    quality(
+        "studio hit: guard -> punch",
+        hit.vertices[12],
+        hit.vertices[hit.metadata["ground_truth"]["punch_frame"]],
+        hit.faces,
+    )
     samba = Path(__file__).resolve().parents[2] / "shared" / "data" / "vlasic_samba"
     if samba.exists():
         from surfanim.blend import align_rigid_y, apply_rigid_y

@@ -22,7 +22,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import header, matmul_gflops  # noqa: E402
-
 from surfanim.graph.transitions import TransitionParams, find_transitions  # noqa: E402
 from surfanim.shape.histogram import frame_histogram  # noqa: E402
 from surfanim.shape.similarity import _stack_shifts, prepare, similarity_matrix  # noqa: E402
@@ -51,8 +50,10 @@ def bench_histograms():
     for v in seq.vertices:
         frame_histogram(v, seq.faces, radius=1.0, voxel=0.0245, shells=5, theta=10, phi_fine=40)
     dt = time.perf_counter() - t
-    print(f"histograms: {seq.n_vertices} vertices, voxel 2.45 cm: {seq.n_frames / dt:.0f} frames/s on one core "
-          f"({dt / seq.n_frames * 1000:.1f} ms/frame)")
+    print(
+        f"histograms: {seq.n_vertices} vertices, voxel 2.45 cm: {seq.n_frames / dt:.0f} frames/s on one core "
+        f"({dt / seq.n_frames * 1000:.1f} ms/frame)"
+    )
 
 
 def matmul_time(n: int, flops_rate: float) -> float:
@@ -76,9 +77,11 @@ def bench_similarity(n: int, rate: float):
     a @ st.T
     gemm = time.perf_counter() - t
     blocks = (n / 1024) ** 2 / 2
-    print(f"similarity N={n}: {dt:.1f} s | BLAS alone at {rate:.0f} GFLOP/s: {ideal:.1f} s "
-          f"(ratio {dt / ideal:.2f}) | measured GEMM at these shapes x blocks: {gemm * blocks:.1f} s "
-          f"(ratio {dt / (gemm * blocks):.2f})")
+    print(
+        f"similarity N={n}: {dt:.1f} s | BLAS alone at {rate:.0f} GFLOP/s: {ideal:.1f} s "
+        f"(ratio {dt / ideal:.2f}) | measured GEMM at these shapes x blocks: {gemm * blocks:.1f} s "
+        f"(ratio {dt / (gemm * blocks):.2f})"
+    )
     return h
 
 
@@ -95,8 +98,10 @@ def bench_cdist(h: np.ndarray, n_full: int):
         rolled = coarse(np.roll(h[:sample], s, axis=-1), SUB).reshape(sample, -1)
         np.minimum(best, cdist(x, rolled), out=best)
     dt = time.perf_counter() - t
-    print(f"  cdist once per rotation (what a user would write), {sample}^2 sample: {dt:.1f} s "
-          f"-> {dt * (n_full / sample) ** 2:.0f} s at N={n_full}")
+    print(
+        f"  cdist once per rotation (what a user would write), {sample}^2 sample: {dt:.1f} s "
+        f"-> {dt * (n_full / sample) ** 2:.0f} s at N={n_full}"
+    )
 
 
 def bench_transitions(n: int, sequences: int, kind: str = "smooth"):
@@ -126,7 +131,6 @@ def bench_big(n: int):
     """Out-of-core similarity through the store at N frames; peak memory of this process."""
     import zarr
 
-
     h = synthetic_histograms(n)
     with tempfile.TemporaryDirectory() as tmp:
         g = zarr.open_group(tmp, mode="w")
@@ -135,7 +139,7 @@ def bench_big(n: int):
         t = time.perf_counter()
         similarity_matrix(h, SUB, block=1024, out_dist=dist, out_shift=shift)
         dt = time.perf_counter() - t
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 ** 2
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
     print(f"similarity N={n} out of core (zarr, 1024 blocks): {dt:.0f} s, peak memory {peak:.2f} GB")
 
 

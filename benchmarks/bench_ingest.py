@@ -12,7 +12,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import header  # noqa: E402
-
 from surfanim.data.store import Store  # noqa: E402
 from surfanim.io.ingest import read_source  # noqa: E402
 
@@ -32,9 +31,11 @@ def bench(label: str, src: Path, **kwargs) -> None:
         Store.create(Path(tmp) / "db").write_sequences(seqs)
         t_store = time.perf_counter() - t
     vertices = seqs[0].n_vertices
-    print(f"{label}: {len(seqs)} sequences, {frames} frames, {vertices} vertices | "
-          f"parse {frames / t_read:.1f} frames/s ({t_read:.2f} s) | store write {frames / t_store:.1f} frames/s ({t_store:.2f} s) | "
-          f"total {frames / (t_read + t_store):.1f} frames/s")
+    print(
+        f"{label}: {len(seqs)} sequences, {frames} frames, {vertices} vertices | "
+        f"parse {frames / t_read:.1f} frames/s ({t_read:.2f} s) | store write {frames / t_store:.1f} frames/s ({t_store:.2f} s) | "
+        f"total {frames / (t_read + t_store):.1f} frames/s"
+    )
 
 
 if __name__ == "__main__":

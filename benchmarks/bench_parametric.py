@@ -19,7 +19,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import header  # noqa: E402
-
 from surfanim.parametric.build import build_parametric_graph  # noqa: E402
 from surfanim.parametric.controller import Controller, run_script  # noqa: E402
 from surfanim.studio.layout import STUDIO_LAYOUT, default_layout  # noqa: E402
@@ -37,8 +36,15 @@ def nonlinear_measure(space, u, canonical, faces):
     w = space.weights(u)
     live = np.flatnonzero(w > 0)
     poses = np.stack([blender.blend(space.poses[live, k], w[live]) for k in range(space.samples)])
-    one = Space(space.spec, space.fps, poses[None], (w @ space.steps.transpose(1, 0, 2))[None],
-                poses[..., 1].mean(-1)[None], np.array([space.duration(u)]), np.zeros((0, 1) + poses.shape, np.float32))
+    one = Space(
+        space.spec,
+        space.fps,
+        poses[None],
+        (w @ space.steps.transpose(1, 0, 2))[None],
+        poses[..., 1].mean(-1)[None],
+        np.array([space.duration(u)]),
+        np.zeros((0, 1) + poses.shape, np.float32),
+    )
     return one.measure(0.0)[space.spec.parameter]
 
 
@@ -51,8 +57,10 @@ def main(quick: bool) -> None:
     seqs = {s.name: s for s in db}
     t = time.perf_counter()
     graph, roles = build_parametric_graph(seqs, default_layout(seqs), log=None)
-    print(f"\nstudio {n_vertices} vertices ({seqs['walk'].n_vertices} actual): spaces built in {time.perf_counter() - t:.1f} s "
-          f"(hybrid: 3 weights per pair, one non-linear blend per sample and pair)")
+    print(
+        f"\nstudio {n_vertices} vertices ({seqs['walk'].n_vertices} actual): spaces built in {time.perf_counter() - t:.1f} s "
+        f"(hybrid: 3 weights per pair, one non-linear blend per sample and pair)"
+    )
 
     print("\n## parameter accuracy (% of the parameter's range)")
     print("| space | parameter | range | sources vs ground truth, max | inverse map on the non-linear blend, max |")
@@ -79,7 +87,12 @@ def main(quick: bool) -> None:
 
     print("\n## run-time transition query (ms)")
     times = []
-    for src, dst in [("stand", "locomotion"), ("locomotion", "turn"), ("locomotion", "jump_length"), ("jump_length", "locomotion")]:
+    for src, dst in [
+        ("stand", "locomotion"),
+        ("locomotion", "turn"),
+        ("locomotion", "jump_length"),
+        ("jump_length", "locomotion"),
+    ]:
         S = graph.spaces[src]
         for k in np.linspace(0, S.samples - 12, 8):
             t = time.perf_counter()
@@ -91,8 +104,10 @@ def main(quick: bool) -> None:
     c = Controller(graph, roles)
     run = run_script(c, DEMO_SCRIPT["commands"], DEMO_SCRIPT["seconds"])
     ticks = np.array([s["tick_ms"] for s in run["status"][1:]])
-    print(f"{len(ticks)} ticks at {n_vertices} vertices: mean {ticks.mean():.2f} ms, p99 {np.percentile(ticks, 99):.2f} ms, "
-          f"max {ticks.max():.2f} ms (goal <= 5 ms); {len(c.transitions)} transitions")
+    print(
+        f"{len(ticks)} ticks at {n_vertices} vertices: mean {ticks.mean():.2f} ms, p99 {np.percentile(ticks, 99):.2f} ms, "
+        f"max {ticks.max():.2f} ms (goal <= 5 ms); {len(c.transitions)} transitions"
+    )
 
 
 if __name__ == "__main__":

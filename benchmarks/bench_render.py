@@ -13,7 +13,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import header  # noqa: E402
-
 from surfanim.io.ingest import read_source  # noqa: E402
 from surfanim.render.camera import camera_path  # noqa: E402
 from surfanim.render.gl import OffscreenRenderer  # noqa: E402
@@ -29,13 +28,22 @@ def bench(label, seq, renderer):
     renderer.render(seq.frame_vertices(0), seq.frame_faces(0), eyes[0], targets[0])
     t = time.perf_counter()
     for i in range(seq.n_frames):
-        renderer.render(seq.frame_vertices(i), seq.frame_faces(i), eyes[i], targets[i], colors=seq.frame_colors(i),
-                        uv=seq.uv, uv_faces=seq.uv_faces)
+        renderer.render(
+            seq.frame_vertices(i),
+            seq.frame_faces(i),
+            eyes[i],
+            targets[i],
+            colors=seq.frame_colors(i),
+            uv=seq.uv,
+            uv_faces=seq.uv_faces,
+        )
     only = seq.n_frames / (time.perf_counter() - t)
     with tempfile.TemporaryDirectory() as tmp:
         stats = render_sequence(seq, Path(tmp) / "v.mp4", renderer=renderer)
-    print(f"{label}: {seq.n_frames} frames, {seq.n_vertices} vertices | render {only:.1f} frames/s | "
-          f"render + H.264 {stats['fps']:.1f} frames/s")
+    print(
+        f"{label}: {seq.n_frames} frames, {seq.n_vertices} vertices | render {only:.1f} frames/s | "
+        f"render + H.264 {stats['fps']:.1f} frames/s"
+    )
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import header  # noqa: E402
-
 from surfanim.studio import build_studio  # noqa: E402
 
 if __name__ == "__main__":
@@ -20,8 +19,10 @@ if __name__ == "__main__":
         t = time.perf_counter()
         db = build_studio(n_vertices=n)
         dt = time.perf_counter() - t
-        print(f"{db.metadata['studio']['vertices']} vertices: {len(db)} motions, {db.n_frames} frames in {dt:.1f} s "
-              f"({db.n_frames / dt:.0f} frames/s)")
+        print(
+            f"{db.metadata['studio']['vertices']} vertices: {len(db)} motions, {db.n_frames} frames in {dt:.1f} s "
+            f"({db.n_frames / dt:.0f} frames/s)"
+        )
     t = time.perf_counter()
     db = build_studio(n_vertices=10000, remesh=True)
     print(f"--remesh at 10k: {time.perf_counter() - t:.1f} s")

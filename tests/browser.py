@@ -29,13 +29,26 @@ window.Worker=function(...a){const w=new _W(...a);
 window.Worker.prototype=_W.prototype;
 """
 
-FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-         "--hide-scrollbars", "--mute-audio", "--no-first-run", "--no-default-browser-check"]
+FLAGS = [
+    "--headless=new",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--hide-scrollbars",
+    "--mute-audio",
+    "--no-first-run",
+    "--no-default-browser-check",
+]
 
 
 def chromium() -> str | None:
-    for p in ("/usr/lib/chromium/chromium", shutil.which("chromium") or "", shutil.which("chromium-browser") or "",
-              shutil.which("google-chrome") or ""):
+    for p in (
+        "/usr/lib/chromium/chromium",
+        shutil.which("chromium") or "",
+        shutil.which("chromium-browser") or "",
+        shutil.which("google-chrome") or "",
+    ):
         if p and os.path.exists(p):
             return p
     return None
@@ -76,8 +89,11 @@ async def drive(url: str, scenario, *, size=(800, 600)):
 
     port = _free_port()
     profile = tempfile.mkdtemp(prefix="surfanim-chromium-")
-    proc = subprocess.Popen([chromium(), *FLAGS, f"--remote-debugging-port={port}", f"--user-data-dir={profile}",
-                             "about:blank"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [chromium(), *FLAGS, f"--remote-debugging-port={port}", f"--user-data-dir={profile}", "about:blank"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         target = None
         for _ in range(200):
@@ -93,8 +109,9 @@ async def drive(url: str, scenario, *, size=(800, 600)):
         async with websockets.connect(target["webSocketDebuggerUrl"], max_size=2**28) as ws:
             page = Page(ws)
             await page.call("Page.enable")
-            await page.call("Emulation.setDeviceMetricsOverride", width=size[0], height=size[1], deviceScaleFactor=1,
-                            mobile=False)
+            await page.call(
+                "Emulation.setDeviceMetricsOverride", width=size[0], height=size[1], deviceScaleFactor=1, mobile=False
+            )
             await page.call("Page.addScriptToEvaluateOnNewDocument", source=WORKER_COUNTER_JS)
             await page.call("Page.navigate", url=url)
             t = time.perf_counter()

@@ -16,7 +16,11 @@ def bent_cylinder(bend, n_ring=24, n_len=48, r=0.08, length=1.0):
     rings = []
     for tt in np.linspace(0, 1, n_len):
         phi = bend * tt
-        c = np.array([0.0, tt * length, 0.0]) if abs(bend) < 1e-9 else np.array([(1 - np.cos(phi)) / bend, np.sin(phi) / bend, 0.0]) * length
+        c = (
+            np.array([0.0, tt * length, 0.0])
+            if abs(bend) < 1e-9
+            else np.array([(1 - np.cos(phi)) / bend, np.sin(phi) / bend, 0.0]) * length
+        )
         u = np.array([np.cos(phi), -np.sin(phi), 0.0])
         rings.append(c + r * (np.cos(th)[:, None] * u + np.sin(th)[:, None] * np.array([0.0, 0.0, 1.0])))
     v = np.concatenate(rings)
@@ -61,7 +65,9 @@ def test_identities_and_continuity():
     assert max(steps) < 3 * min(steps) + 1e-4  # varies smoothly, no jump
     np.testing.assert_allclose(blend(meshes, [0.5, 0.5], faces=f), b.blend(meshes, [0.5, 0.5]), atol=1e-5)
     # The hybrid is exact at its samples (w = 0.5 is one of 9) and close in between.
-    np.testing.assert_allclose(blend(meshes, [0.5, 0.5], faces=f, method="hybrid"), b.blend(meshes, [0.5, 0.5]), atol=1e-5)
+    np.testing.assert_allclose(
+        blend(meshes, [0.5, 0.5], faces=f, method="hybrid"), b.blend(meshes, [0.5, 0.5]), atol=1e-5
+    )
     assert np.abs(blend(meshes, [0.4, 0.6], faces=f, method="hybrid") - b.blend(meshes, [0.4, 0.6])).max() < 0.01
 
 
@@ -109,7 +115,7 @@ def test_hybrid_approaches_nonlinear():
     errors = []
     for k in (2, 3, 5, 9, 17):
         h = HybridBlender(b, meshes, samples=k)
-        errors.append(max(np.abs(h.blend(w) - x).max() for w, x in zip(probes, exact)))
+        errors.append(max(np.abs(h.blend(w) - x).max() for w, x in zip(probes, exact, strict=False)))
     assert all(errors[i + 1] < errors[i] for i in range(len(errors) - 1))
     assert errors[-1] < 0.05 * errors[0]
 
@@ -168,8 +174,22 @@ def test_blend_command(studio_db, tmp_path, capsys):
     from surfanim.data.store import load_database, save_database
 
     save_database(Database([studio_db["walk"], studio_db["jog"]]), tmp_path / "db")
-    code = main(["blend", str(tmp_path / "db"), "--sequences", "walk,jog", "--weights", "0.5,0.5", "-o", str(tmp_path / "out"),
-                 "--name", "walk_jog", "--no-video", "--quiet"])
+    code = main(
+        [
+            "blend",
+            str(tmp_path / "db"),
+            "--sequences",
+            "walk,jog",
+            "--weights",
+            "0.5,0.5",
+            "-o",
+            str(tmp_path / "out"),
+            "--name",
+            "walk_jog",
+            "--no-video",
+            "--quiet",
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     db = load_database(tmp_path / "db")
     seq = db["walk_jog"]
@@ -177,7 +197,9 @@ def test_blend_command(studio_db, tmp_path, capsys):
     speed = seq.distance_travelled() / (seq.n_frames / seq.fps)
     assert 1.3 < speed < 2.5  # between the walk's 1.3 and the jog's 2.5 m/s
     assert (tmp_path / "out" / "walk_jog.glb").exists()
-    assert main(["blend", str(tmp_path / "db"), "--sequences", "walk", "--weights", "1", "-o", str(tmp_path / "o2")]) == 2
+    assert (
+        main(["blend", str(tmp_path / "db"), "--sequences", "walk", "--weights", "1", "-o", str(tmp_path / "o2")]) == 2
+    )
     assert "at least 2" in capsys.readouterr().err
 
 

@@ -63,14 +63,16 @@ def test_scale_and_up_axis(tmp_path, capsys):
 
 def _assert_clean_failure(code, out, err, *must_name):
     assert code == 2
-    lines = [l for l in err.strip().splitlines() if l.strip()]
+    lines = [line for line in err.strip().splitlines() if line.strip()]
     assert len(lines) == 1, err
     assert "Traceback" not in err
     for name in must_name:
         assert str(name) in lines[0], lines[0]
 
 
-@pytest.mark.parametrize("case", ["missing", "empty", "not_mesh", "nan", "truncated", "mixed", "mixed_count", "bad_glb", "bad_ply"])
+@pytest.mark.parametrize(
+    "case", ["missing", "empty", "not_mesh", "nan", "truncated", "mixed", "mixed_count", "bad_glb", "bad_ply"]
+)
 def test_bad_input_one_line_and_nothing_written(tmp_path, capsys, case):
     db = tmp_path / "out_db"
     if case == "missing":
@@ -160,11 +162,26 @@ def test_bad_arguments(tmp_path, capsys):
 
 
 def test_verbose_shows_traceback(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "surfanim", "ingest", str(tmp_path / "nowhere"), "-o", str(tmp_path / "db"), "--verbose"],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "surfanim",
+            "ingest",
+            str(tmp_path / "nowhere"),
+            "-o",
+            str(tmp_path / "db"),
+            "--verbose",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2 and "Traceback" in proc.stderr and "no such file" in proc.stderr
-    proc = subprocess.run([sys.executable, "-m", "surfanim", "ingest", str(tmp_path / "nowhere"), "-o", str(tmp_path / "db")],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "surfanim", "ingest", str(tmp_path / "nowhere"), "-o", str(tmp_path / "db")],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
 
 
@@ -234,8 +251,21 @@ def test_render_refuses_an_existing_frames_folder(tmp_path, capsys):
     keep = tmp_path / "photos"
     keep.mkdir()
     (keep / "holiday.jpg").write_bytes(b"x")
-    code, out, err = run("render", db, "--sequence", "cap", "-o", tmp_path / "v.mp4", "--frames-dir", keep,
-                         "--width", "64", "--height", "48", capsys=capsys)
+    code, out, err = run(
+        "render",
+        db,
+        "--sequence",
+        "cap",
+        "-o",
+        tmp_path / "v.mp4",
+        "--frames-dir",
+        keep,
+        "--width",
+        "64",
+        "--height",
+        "48",
+        capsys=capsys,
+    )
     _assert_clean_failure(code, out, err, keep)
     assert [p.name for p in keep.iterdir()] == ["holiday.jpg"] and not (tmp_path / "v.mp4").exists()
 
@@ -256,8 +286,9 @@ def test_global_flags_before_and_after_the_command(tmp_path):
     for argv in (["-v", "info", str(tmp_path / "nowhere")], ["info", str(tmp_path / "nowhere"), "-v"]):
         proc = subprocess.run([sys.executable, "-m", "surfanim", *argv], capture_output=True, text=True)
         assert proc.returncode == 2 and "Traceback" in proc.stderr, argv
-    proc = subprocess.run([sys.executable, "-m", "surfanim", "info", str(tmp_path / "nowhere")],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "surfanim", "info", str(tmp_path / "nowhere")], capture_output=True, text=True
+    )
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
 
 

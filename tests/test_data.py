@@ -3,8 +3,8 @@ import pytest
 
 from conftest import box_mesh
 from surfanim import Database, InvalidMeshError, MeshSequence
-from surfanim.errors import DuplicateSequenceError
 from surfanim.data.geometry import ground_path_length, packed_surface_centroids, surface_centroids, vertex_normals
+from surfanim.errors import DuplicateSequenceError
 
 
 def seq_from_box(box, frames=3, name="box", shift=(0.1, 0.0, 0.0)):
@@ -55,8 +55,15 @@ def test_3d_video_is_packed_and_read_per_frame():
         s.frame_vertices(4)
     # The constructor takes the lists too, and the packed arrays themselves.
     same = MeshSequence("recon", verts, faces, fps=12.0, colors=colors)
-    packed = MeshSequence("recon", s.vertices, s.faces, fps=12.0, colors=s.colors,
-                          vertex_offsets=s.vertex_offsets, face_offsets=s.face_offsets)
+    packed = MeshSequence(
+        "recon",
+        s.vertices,
+        s.faces,
+        fps=12.0,
+        colors=s.colors,
+        vertex_offsets=s.vertex_offsets,
+        face_offsets=s.face_offsets,
+    )
     for other in (same, packed):
         for field in ("vertices", "faces", "colors", "vertex_offsets", "face_offsets"):
             np.testing.assert_array_equal(getattr(other, field), getattr(s, field))
@@ -72,7 +79,7 @@ def test_3d_video_centroids_and_bounds_match_each_frame_alone():
     verts, faces, _ = three_d_video(seed=3, counts=(9, 4, 7, 12, 5))
     faces[1] = np.array([[0, 0, 1], [2, 2, 2]], np.int32)  # zero area: falls back to the vertex mean
     s = MeshSequence.from_frames("recon", verts, faces)
-    brute = np.stack([surface_centroids(v[None], f)[0] for v, f in zip(verts, faces)])
+    brute = np.stack([surface_centroids(v[None], f)[0] for v, f in zip(verts, faces, strict=False)])
     np.testing.assert_allclose(s.centroids(), brute, atol=1e-6)
     np.testing.assert_allclose(s.centroids()[1], verts[1].mean(0), atol=1e-7)
     lo = np.array([v.min(0) for v in verts], np.float64)
@@ -87,7 +94,7 @@ def test_3d_video_centroids_across_blocks(block_faces):
     """Frames split over blocks of any size (even below one frame's faces) give each frame's own centroid."""
     verts, faces, _ = three_d_video(seed=5, counts=(30, 20, 40, 25, 35, 10))
     s = MeshSequence.from_frames("recon", verts, faces)
-    brute = np.stack([surface_centroids(v[None], f)[0] for v, f in zip(verts, faces)])
+    brute = np.stack([surface_centroids(v[None], f)[0] for v, f in zip(verts, faces, strict=False)])
     c = packed_surface_centroids(s.vertices, s.faces, s.vertex_offsets, s.face_offsets, block_faces=block_faces)
     np.testing.assert_allclose(c, brute, atol=1e-6)
 
@@ -112,8 +119,9 @@ def test_packed_validation_names_the_frame():
     with pytest.raises(InvalidMeshError, match="frame 1: empty mesh"):
         MeshSequence("recon", s.vertices, s.faces, vertex_offsets=[0, 8, 8, 24, 30], face_offsets=s.face_offsets)
     with pytest.raises(InvalidMeshError, match="colors must have shape"):
-        MeshSequence("recon", s.vertices, s.faces, colors=colors[0], vertex_offsets=s.vertex_offsets,
-                     face_offsets=s.face_offsets)
+        MeshSequence(
+            "recon", s.vertices, s.faces, colors=colors[0], vertex_offsets=s.vertex_offsets, face_offsets=s.face_offsets
+        )
     with pytest.raises(InvalidMeshError, match="frame 1: colors have 3 channels, frame 0's 4"):
         MeshSequence.from_frames("recon", verts, faces, colors=[colors[0], colors[1][:, :3]] + colors[2:])
     with pytest.raises(InvalidMeshError, match="frame 2: colors must have shape"):

@@ -25,5 +25,19 @@ def test_demo_writes_store_sheet_and_videos(tmp_path, capsys):
     info = json.loads(capsys.readouterr().out)
     assert len(info["sequences"]) == 14 and info["shared_topology"] is True
     names = {s["name"] for s in info["sequences"]}
-    assert {"stand", "walk_slow", "walk", "walk_fast", "jog", "run", "walk_turn_left", "walk_turn_right",
-            "jump_short", "jump_long", "jump_low", "jump_high", "hit", "wave"} == names
+    assert {
+        "stand",
+        "walk_slow",
+        "walk",
+        "walk_fast",
+        "jog",
+        "run",
+        "walk_turn_left",
+        "walk_turn_right",
+        "jump_short",
+        "jump_long",
+        "jump_low",
+        "jump_high",
+        "hit",
+        "wave",
+    } == names

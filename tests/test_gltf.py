@@ -18,8 +18,13 @@ def _glb(doc: dict, blob: bytes) -> bytes:
     doc = dict(doc, buffers=[{"byteLength": len(blob)}])
     text = json.dumps(doc).encode()
     text += b" " * (-len(text) % 4)
-    return (struct.pack("<III", 0x46546C67, 2, 28 + len(text) + len(blob))
-            + struct.pack("<II", len(text), 0x4E4F534A) + text + struct.pack("<II", len(blob), 0x004E4942) + blob)
+    return (
+        struct.pack("<III", 0x46546C67, 2, 28 + len(text) + len(blob))
+        + struct.pack("<II", len(text), 0x4E4F534A)
+        + text
+        + struct.pack("<II", len(blob), 0x004E4942)
+        + blob
+    )
 
 
 def two_bone_glb(path):
@@ -47,12 +52,19 @@ def two_bone_glb(path):
     s = np.sin(np.pi / 4)
     rots = np.array([[0, 0, 0, 1], [0, 0, s, s]], np.float32)
     a = {
-        "pos": add(pos, "VEC3", 5126), "idx": add(idx, "SCALAR", 5123), "j": add(joints, "VEC4", 5121),
-        "w": add(weights, "VEC4", 5126), "ibm": add(ibm.reshape(2, 16), "MAT4", 5126),
-        "tri": add(tri, "VEC3", 5126), "t": add(times, "SCALAR", 5126), "r": add(rots, "VEC4", 5126),
+        "pos": add(pos, "VEC3", 5126),
+        "idx": add(idx, "SCALAR", 5123),
+        "j": add(joints, "VEC4", 5121),
+        "w": add(weights, "VEC4", 5126),
+        "ibm": add(ibm.reshape(2, 16), "MAT4", 5126),
+        "tri": add(tri, "VEC3", 5126),
+        "t": add(times, "SCALAR", 5126),
+        "r": add(rots, "VEC4", 5126),
     }
     doc = {
-        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0, 2]}],
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 2]}],
         "nodes": [
             {"name": "bone0", "children": [1]},
             {"name": "bone1", "translation": [0, 1, 0], "children": [3]},
@@ -60,13 +72,23 @@ def two_bone_glb(path):
             {"name": "rigid", "mesh": 1, "translation": [0, 0.5, 0]},
         ],
         "meshes": [
-            {"primitives": [{"attributes": {"POSITION": a["pos"], "JOINTS_0": a["j"], "WEIGHTS_0": a["w"]}, "indices": a["idx"]}]},
+            {
+                "primitives": [
+                    {"attributes": {"POSITION": a["pos"], "JOINTS_0": a["j"], "WEIGHTS_0": a["w"]}, "indices": a["idx"]}
+                ]
+            },
             {"primitives": [{"attributes": {"POSITION": a["tri"]}}]},
         ],
         "skins": [{"joints": [0, 1], "inverseBindMatrices": a["ibm"]}],
-        "animations": [{"name": "bend", "samplers": [{"input": a["t"], "output": a["r"]}],
-                        "channels": [{"sampler": 0, "target": {"node": 1, "path": "rotation"}}]}],
-        "accessors": accessors, "bufferViews": views,
+        "animations": [
+            {
+                "name": "bend",
+                "samplers": [{"input": a["t"], "output": a["r"]}],
+                "channels": [{"sampler": 0, "target": {"node": 1, "path": "rotation"}}],
+            }
+        ],
+        "accessors": accessors,
+        "bufferViews": views,
     }
     path.write_bytes(_glb(doc, bytes(blob)))
 
@@ -137,7 +159,7 @@ def test_truncated_glb_is_reported(tmp_path, cut):
 
 def test_not_gltf(tmp_path):
     p = tmp_path / "x.gltf"
-    p.write_text("{\"hello\": 1}")
+    p.write_text('{"hello": 1}')
     with pytest.raises(InvalidMeshError, match="not a glTF"):
         load_gltf(p, fps=25)
 
@@ -198,18 +220,36 @@ def test_mixed_materials_bake_exact_display_colours(tmp_path):
     tri = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
     uv = np.full((3, 2), 0.5, np.float32)
     blob = tri.tobytes() + uv.tobytes() + png.getvalue()
-    views = [{"buffer": 0, "byteOffset": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 24},
-             {"buffer": 0, "byteOffset": 60, "byteLength": len(png.getvalue())}]
-    accessors = [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
-                 {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"}]
+    views = [
+        {"buffer": 0, "byteOffset": 0, "byteLength": 36},
+        {"buffer": 0, "byteOffset": 36, "byteLength": 24},
+        {"buffer": 0, "byteOffset": 60, "byteLength": len(png.getvalue())},
+    ]
+    accessors = [
+        {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
+        {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"},
+    ]
     doc = {
-        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "material": 0},
-                                   {"attributes": {"POSITION": 0}, "material": 1}]}],
-        "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}},
-                      {"pbrMetallicRoughness": {"baseColorFactor": [1.0, 0.0, 0.0, 1.0]}}],
-        "textures": [{"source": 0}], "images": [{"bufferView": 2, "mimeType": "image/png"}],
-        "accessors": accessors, "bufferViews": views,
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [
+            {
+                "primitives": [
+                    {"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "material": 0},
+                    {"attributes": {"POSITION": 0}, "material": 1},
+                ]
+            }
+        ],
+        "materials": [
+            {"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}},
+            {"pbrMetallicRoughness": {"baseColorFactor": [1.0, 0.0, 0.0, 1.0]}},
+        ],
+        "textures": [{"source": 0}],
+        "images": [{"bufferView": 2, "mimeType": "image/png"}],
+        "accessors": accessors,
+        "bufferViews": views,
     }
     path = tmp_path / "mixed.glb"
     path.write_bytes(_glb(doc, blob))

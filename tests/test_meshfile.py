@@ -64,13 +64,20 @@ def test_obj_roundtrip_with_seam_uvs(tmp_path, box):
 
 
 def _ascii_ply(v, f, extra_header="", color=None):
-    lines = ["ply", "format ascii 1.0", f"element vertex {len(v)}", "property float x", "property float y", "property float z"]
+    lines = [
+        "ply",
+        "format ascii 1.0",
+        f"element vertex {len(v)}",
+        "property float x",
+        "property float y",
+        "property float z",
+    ]
     if color is not None:
         lines += ["property uchar red", "property uchar green", "property uchar blue"]
     lines += [f"element face {len(f)}", "property list uchar int vertex_indices", extra_header, "end_header"]
     body = [" ".join(map(str, list(p) + ([] if color is None else list(color[i])))) for i, p in enumerate(v)]
     body += [" ".join(map(str, [len(t)] + list(t))) for t in f]
-    return "\n".join([l for l in lines if l] + body) + "\n"
+    return "\n".join([line for line in lines if line] + body) + "\n"
 
 
 def test_ply_ascii_with_quads_and_colours(tmp_path):
@@ -88,8 +95,10 @@ def test_ply_ascii_with_quads_and_colours(tmp_path):
 def test_ply_binary_written_independently(tmp_path, box, order):
     v, f = box
     name = "binary_little_endian" if order == "<" else "binary_big_endian"
-    header = (f"ply\nformat {name} 1.0\nelement vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
-              f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n").encode()
+    header = (
+        f"ply\nformat {name} 1.0\nelement vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
+        f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n"
+    ).encode()
     body = b"".join(struct.pack(order + "3f", *p) for p in v) + b"".join(struct.pack(order + "B3i", 3, *t) for t in f)
     p = tmp_path / "b.ply"
     p.write_bytes(header + body)
@@ -159,9 +168,11 @@ def test_ply_texture_coordinates_and_texture_file(tmp_path):
     from PIL import Image
 
     Image.fromarray(np.full((4, 4, 3), 90, np.uint8)).save(tmp_path / "skin.png")
-    text = ("ply\nformat ascii 1.0\ncomment TextureFile skin.png\nelement vertex 3\nproperty float x\nproperty float y\n"
-            "property float z\nproperty float s\nproperty float t\nelement face 1\nproperty list uchar int vertex_indices\n"
-            "end_header\n0 0 0 0 0\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n")
+    text = (
+        "ply\nformat ascii 1.0\ncomment TextureFile skin.png\nelement vertex 3\nproperty float x\nproperty float y\n"
+        "property float z\nproperty float s\nproperty float t\nelement face 1\nproperty list uchar int vertex_indices\n"
+        "end_header\n0 0 0 0 0\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n"
+    )
     (tmp_path / "t.ply").write_text(text)
     m = read_ply(tmp_path / "t.ply")
     np.testing.assert_array_equal(m.uv, [[0, 0], [1, 0], [0, 1]])

@@ -11,6 +11,7 @@ from surfanim.parametric.controller import Controller, run_script
 from surfanim.parametric.graph import _chain_weights, _trellis
 from surfanim.parametric.motion import find_cycle, headings, local_poses, root_motion
 
+
 @pytest.fixture(scope="module")
 def studio(parametric_studio):
     return parametric_studio
@@ -46,9 +47,11 @@ def test_heading_is_rotation_covariant(studio):
 
 def test_source_parameters_match_ground_truth(studio, pgraph):
     graph, _ = pgraph
-    checks = [("locomotion", "speed", ["walk_slow", "walk", "jog"], "speed"),
-              ("turn", "direction", ["walk_turn_right", "walk", "walk_turn_left"], "turn_rate_deg_s"),
-              ("jump_length", "length", ["jump_short", "jump_long"], "jump_length")]
+    checks = [
+        ("locomotion", "speed", ["walk_slow", "walk", "jog"], "speed"),
+        ("turn", "direction", ["walk_turn_right", "walk", "walk_turn_left"], "turn_rate_deg_s"),
+        ("jump_length", "length", ["jump_short", "jump_long"], "jump_length"),
+    ]
     for space, parameter, names, key in checks:
         sp = graph.spaces[space]
         want = np.array([truth(studio[n])[key] for n in names])
@@ -99,7 +102,11 @@ def brute_force_transition(graph, src, k_s, u_s, dst, u_d, l_max, du, lam):
                     for jb in range(-b, b + 1):
                         ub = float(np.clip(u_d + jb * du, 0, D.u_max))
                         wb, idb = _chain_weights(D, np.array([ub]))
-                        es = sum(wf[0, x] * wb[0, y] * table[idf[0, x], idb[0, y], kf, kd] for x in range(2) for y in range(2))
+                        es = sum(
+                            wf[0, x] * wb[0, y] * table[idf[0, x], idb[0, y], kf, kd]
+                            for x in range(2)
+                            for y in range(2)
+                        )
                         best = min(best, es + lam * (a + b))
     return best
 
@@ -108,15 +115,25 @@ def test_transition_query_is_the_trellis_optimum(pgraph):
     graph, _ = pgraph
     for k_s, u_s, u_d in [(3.0, 0.4, 1.2), (17.5, 2.0, 0.5)]:
         tr = graph.transition("locomotion", k_s, u_s, "turn", u_d, l_max=3, du=0.2, lam=0.01)
-        assert tr.cost == pytest.approx(brute_force_transition(graph, "locomotion", k_s, u_s, "turn", u_d, 3, 0.2, 0.01), rel=1e-6)
+        assert tr.cost == pytest.approx(
+            brute_force_transition(graph, "locomotion", k_s, u_s, "turn", u_d, 3, 0.2, 0.01), rel=1e-6
+        )
         assert tr.latency == len(tr.forward) - 1 + len(tr.backward) - 1
     a, j = _trellis(3)
     assert len(a) == 16 and (np.abs(j) <= a).all()
 
 
-SCRIPT = [{"t": 0.5, "speed": 1.3}, {"t": 3.0, "speed": 2.0}, {"t": 5.5, "speed": 1.3, "direction": 25},
-          {"t": 8.0, "direction": 0}, {"t": 9.0, "jump": {"length": 0.8}}, {"t": 11.5, "stop": True},
-          {"t": 12.0, "fly": 1}, {"t": 12.1, "speed": 9.0}, {"t": 12.2, "stop": True}]
+SCRIPT = [
+    {"t": 0.5, "speed": 1.3},
+    {"t": 3.0, "speed": 2.0},
+    {"t": 5.5, "speed": 1.3, "direction": 25},
+    {"t": 8.0, "direction": 0},
+    {"t": 9.0, "jump": {"length": 0.8}},
+    {"t": 11.5, "stop": True},
+    {"t": 12.0, "fly": 1},
+    {"t": 12.1, "speed": 9.0},
+    {"t": 12.2, "stop": True},
+]
 
 
 def test_frame_sources_are_the_frames_each_run_frame_shows(pgraph, studio):
@@ -128,7 +145,7 @@ def test_frame_sources_are_the_frames_each_run_frame_shows(pgraph, studio):
     run = run_script(Controller(graph, roles), SCRIPT[:3], 7.0)
     per = frame_sources(graph, run["status"])
     assert len(per) == len(run["status"]) == len(run["vertices"])
-    for st, srcs in zip(run["status"], per):
+    for st, srcs in zip(run["status"], per, strict=False):
         assert srcs and {s.sequence for s in srcs} <= set(graph.spaces[st["node"]].spec.sources)
         assert sum(s.weight for s in srcs) == pytest.approx(1.0)
         assert all(s.weight > 0 and 0 <= s.frame <= studio[s.sequence].n_frames - 1 for s in srcs)
@@ -149,7 +166,7 @@ def test_scripted_run_follows_commands_smoothly(pgraph):
     assert abs(ach["speed"][fr(5.0)] - 2.0) < 0.15
     assert ach["direction"][fr(7.5)] > 15  # turning left
     nodes = [s["node"] for s in run["status"]]
-    assert "jump_length" in nodes[fr(9.0):fr(11.5)]
+    assert "jump_length" in nodes[fr(9.0) : fr(11.5)]
     jump = slice(nodes.index("jump_length"), len(nodes) - nodes[::-1].index("jump_length"))
     assert ach["height"][jump].max() > 0.1
     assert nodes[-1] == "stand"
@@ -162,7 +179,7 @@ def test_scripted_run_follows_commands_smoothly(pgraph):
     switches = [f for f in range(1, len(nodes)) if nodes[f] != nodes[f - 1]]
     near = np.zeros(len(acc), bool)
     for f in switches:
-        near[max(f - 4, 0):f + 4] = True
+        near[max(f - 4, 0) : f + 4] = True
     assert len(switches) >= 5
     assert acc[near].max() <= 2.0 * np.percentile(acc[~near], 99)
 
@@ -183,8 +200,10 @@ def test_spaces_without_correspondence_are_refused(studio):
 
     other = MeshSequence("blob", studio["walk"].vertices[:, :1500], np.array([[0, 1, 2]], np.int32), fps=25.0)
     seqs = dict(studio, blob=other)
-    layout = {"spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk", "blob"], "parameter": "speed"}},
-              "links": [["stand", "locomotion"]]}
+    layout = {
+        "spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk", "blob"], "parameter": "speed"}},
+        "links": [["stand", "locomotion"]],
+    }
     with pytest.raises(InputError, match="no correspondence|cannot be blended"):
         build_parametric_graph(seqs, layout)
 
@@ -196,11 +215,38 @@ def test_play_cli_writes_the_run_and_rejects_bad_scripts(studio, tmp_path, capsy
     store = Store.create(tmp_path / "db")
     store.write_sequences([studio[n] for n in ["stand", "walk_slow", "walk", "jump_short", "jump_long"]])
     script = tmp_path / "run.json"
-    script.write_text(json.dumps({"seconds": 6, "commands": [{"t": 0.5, "speed": 1.0}, {"t": 3, "jump": {"length": 0.7}},
-                                                             {"t": 4.5, "stop": True}, {"t": 5, "moonwalk": True}]}))
+    script.write_text(
+        json.dumps(
+            {
+                "seconds": 6,
+                "commands": [
+                    {"t": 0.5, "speed": 1.0},
+                    {"t": 3, "jump": {"length": 0.7}},
+                    {"t": 4.5, "stop": True},
+                    {"t": 5, "moonwalk": True},
+                ],
+            }
+        )
+    )
     out = tmp_path / "run"
-    assert main(["play", str(store.path), "--script", str(script), "-o", str(out), "--width", "160", "--height", "120",
-                 "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "play",
+                str(store.path),
+                "--script",
+                str(script),
+                "-o",
+                str(out),
+                "--width",
+                "160",
+                "--height",
+                "120",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert "transitions" in capsys.readouterr().out
     report = json.loads((out / "report.json").read_text())
     assert {"play.glb", "animation.mp4", "parameters.png", "store", "report.json"} <= {p.name for p in out.iterdir()}
@@ -210,8 +256,11 @@ def test_play_cli_writes_the_run_and_rejects_bad_scripts(studio, tmp_path, capsy
     assert main(["play", str(store.path), "--script", str(script), "-o", str(tmp_path / "never"), "--l-max", "0"]) == 2
     assert "--l-max must be at least 1" in capsys.readouterr().err
     bad = tmp_path / "bad.json"
-    for text, message in [("{", "cannot read the script"), ('{"commands": [{"t": -1}]}', "times are seconds"),
-                          ('{"commands": 3}', "expected")]:
+    for text, message in [
+        ("{", "cannot read the script"),
+        ('{"commands": [{"t": -1}]}', "times are seconds"),
+        ('{"commands": 3}', "expected"),
+    ]:
         bad.write_text(text)
         target = tmp_path / "never"
         assert main(["play", str(store.path), "--script", str(bad), "-o", str(target)]) == 2

@@ -30,7 +30,9 @@ def project(points, eye, target, w, h, fovy=35.0):
 def test_silhouette_matches_pinhole_projection(renderer):
     v, f = box_mesh(0.5, centre=(0.2, 1.0, 0.0))
     eye, target = (0.5, 1.3, 3.0), (0.0, 1.0, 0.0)
-    img = renderer.render(v, f, np.array(eye), np.array(target), colors=np.full((8, 3), (200, 30, 30), np.uint8), ground=False)
+    img = renderer.render(
+        v, f, np.array(eye), np.array(target), colors=np.full((8, 3), (200, 30, 30), np.uint8), ground=False
+    )
     mask = np.abs(img.astype(float) - BG).sum(axis=2) > 30
     ys, xs = np.nonzero(mask)
     uv = project(v, eye, target, 320, 240)
@@ -57,7 +59,11 @@ def test_texture_orientation(renderer):
         img = renderer.render(v, f, np.array([0.0, 1.0, 4.0]), np.array([0.0, 1.0, 0.0]), uv=uv, ground=False)
     finally:
         renderer.set_texture(None)
-    uvp = project(np.array([[-0.5, 1.0, 0], [0.5, 1.0, 0], [0.0, 1.95, 0]]), (0, 1, 4), (0, 1, 0), 320, 240).round().astype(int)
+    uvp = (
+        project(np.array([[-0.5, 1.0, 0], [0.5, 1.0, 0], [0.0, 1.95, 0]]), (0, 1, 4), (0, 1, 0), 320, 240)
+        .round()
+        .astype(int)
+    )
     left, right, top = (img[y, x].astype(int) for x, y in uvp)
     assert left[0] > 100 and left[2] < 50
     assert right[2] > 100 and right[0] < 50
@@ -90,8 +96,11 @@ def decode_mp4(path, width, height):
 
     import imageio_ffmpeg
 
-    proc = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(path), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
-                          capture_output=True, check=True)
+    proc = subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(path), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
+        capture_output=True,
+        check=True,
+    )
     frames = np.frombuffer(proc.stdout, np.uint8).reshape(-1, height, width, 3)
     return frames, proc.stderr.decode(errors="replace")
 
@@ -130,7 +139,9 @@ def test_textured_studio_character_renders(studio_db, renderer):
     seq = studio_db["walk"]
     eyes, targets = camera_path(seq.centroids(), seq.bounds(), aspect=320 / 240, fps=seq.fps)
     renderer.set_texture(seq.texture)
-    img = renderer.render(seq.vertices[10], seq.faces, eyes[10], targets[10], uv=seq.uv, uv_faces=seq.uv_faces, ground=False)
+    img = renderer.render(
+        seq.vertices[10], seq.faces, eyes[10], targets[10], uv=seq.uv, uv_faces=seq.uv_faces, ground=False
+    )
     renderer.set_texture(None)
     mask = np.abs(img.astype(float) - BG).sum(axis=2) > 60
     # The character fills a plausible part of the frame and shows several texture colours.

@@ -47,7 +47,12 @@ def generalized_winding(points, v, f):
     c = v[f[:, 2]][None] - points[:, None]
     la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
     num = np.einsum("ptk,ptk->pt", a, np.cross(b, c))
-    den = la * lb * lc + np.einsum("ptk,ptk->pt", a, b) * lc + np.einsum("ptk,ptk->pt", b, c) * la + np.einsum("ptk,ptk->pt", c, a) * lb
+    den = (
+        la * lb * lc
+        + np.einsum("ptk,ptk->pt", a, b) * lc
+        + np.einsum("ptk,ptk->pt", b, c) * la
+        + np.einsum("ptk,ptk->pt", c, a) * lb
+    )
     return 2 * np.arctan2(num, den).sum(axis=1) / (4 * np.pi)
 
 
@@ -131,7 +136,7 @@ def test_rotated_and_translated_copies(studio_db):
     dist, shift = similarity_matrix(hist, sub=2)
     pose_change = dist[0, -1]
     assert dist[0, 1] < 1e-6  # translation: the grid moves with the body
-    for col, k in zip((2, 3, 4), (3, 10, 17)):
+    for col, k in zip((2, 3, 4), (3, 10, 17), strict=False):
         assert dist[0, col] < 0.25 * pose_change  # sampling noise only
         # The best rotation undoes the one applied (shift is the rotation of the column frame).
         assert shift_to_angle(shift[0, col], 40) == pytest.approx(-k * step, abs=step + 1e-9)

@@ -24,8 +24,15 @@ def make_seq(name, frames=4, n=50, seed=0, per_frame=False):
     f = rng.integers(0, n, (2 * n, 3)).astype(np.int32)
     if per_frame:
         return MeshSequence(name, list(v), [f] * frames, colors=[rng.integers(0, 255, (n, 3), dtype=np.uint8)] * frames)
-    return MeshSequence(name, v, f, fps=30.0, uv=rng.random((n, 2)), texture=rng.integers(0, 255, (8, 8, 3), dtype=np.uint8),
-                        metadata={"speed": 1.25, "nested": {"a": [1, 2]}})
+    return MeshSequence(
+        name,
+        v,
+        f,
+        fps=30.0,
+        uv=rng.random((n, 2)),
+        texture=rng.integers(0, 255, (8, 8, 3), dtype=np.uint8),
+        metadata={"speed": 1.25, "nested": {"a": [1, 2]}},
+    )
 
 
 def assert_same(a, b):
@@ -55,7 +62,13 @@ def test_roundtrip_4d_and_3d(tmp_path):
         assert sequence_hash(db[a.name]) == sequence_hash(a)
     recon = db["recon"]  # read back packed, as it is stored
     assert recon.vertices.shape == (200, 3) and recon.faces.shape == (400, 3) and recon.colors.shape == (200, 3)
-    assert recon.vertex_offsets.tolist() == [0, 50, 100, 150, 200] and recon.face_offsets.tolist() == [0, 100, 200, 300, 400]
+    assert recon.vertex_offsets.tolist() == [0, 50, 100, 150, 200] and recon.face_offsets.tolist() == [
+        0,
+        100,
+        200,
+        300,
+        400,
+    ]
     np.testing.assert_array_equal(recon.frame_colors(2), seqs[1].frame_colors(2))
 
 
@@ -88,12 +101,15 @@ def test_store_written_before_packing_still_loads_with_its_hashes(tmp_path):
     assert db["recon"].vertex_offsets.tolist() == [0, 5, 12, 16] and not db["recon"].consistent_topology
     # Written today: the same manifest entries and the same arrays, chunks and attributes on disk.
     now = save_database(Database(expected), tmp_path / "now")
-    for a, b in zip(stored.manifest["sequences"], now.manifest["sequences"]):
+    for a, b in zip(stored.manifest["sequences"], now.manifest["sequences"], strict=False):
         # 3D video's centroids are now summed in float64 (surface_centroids sums in float32): the
         # distance may move in its last recorded digit (a micrometre), nothing else may move at all.
         assert b.pop("distance") == pytest.approx(a.pop("distance"), abs=2e-6)
         assert a == b
-        ga, gb = zarr.open_group(str(old / a["path"]), mode="r"), zarr.open_group(str(tmp_path / "now" / b["path"]), mode="r")
+        ga, gb = (
+            zarr.open_group(str(old / a["path"]), mode="r"),
+            zarr.open_group(str(tmp_path / "now" / b["path"]), mode="r"),
+        )
         assert dict(ga.attrs) == dict(gb.attrs) and sorted(ga.array_keys()) == sorted(gb.array_keys())
         for key in ga.array_keys():
             x, y = ga[key], gb[key]
@@ -181,7 +197,9 @@ def test_killed_writer_leaves_a_loadable_store(tmp_path):
 def test_damaged_or_partial_store_is_reported(tmp_path):
     db_path = tmp_path / "db"
     save_database(Database([make_seq("walk")]), db_path)
-    chunk = next(p for p in (db_path / "sequences").rglob("*") if p.is_file() and p.parent.name == "0" and "vertices" in p.parts)
+    chunk = next(
+        p for p in (db_path / "sequences").rglob("*") if p.is_file() and p.parent.name == "0" and "vertices" in p.parts
+    )
     chunk.unlink()  # a chunk lost: zarr alone would read zeros
     with pytest.raises(StoreError, match="content hash"):
         load_database(db_path)
@@ -243,12 +261,20 @@ def test_concurrent_writers_lose_no_update(tmp_path):
 def test_lock_held_by_another_process_gives_clear_error(tmp_path):
     path = tmp_path / "db"
     save_database(Database([make_seq("base")]), path)
-    holder = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent(f"""
         import time
         from filelock import FileLock
-        lock = FileLock({str(path / '.lock')!r}); lock.acquire()
+        lock = FileLock({str(path / ".lock")!r}); lock.acquire()
         print('locked', flush=True); time.sleep(30)
-    """)], stdout=subprocess.PIPE, text=True)
+    """),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout.readline().strip() == "locked"
         store = Store.open(path, timeout=0.3)

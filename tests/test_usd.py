@@ -31,7 +31,9 @@ def test_z_up_centimetre_stage_is_converted(tmp_path):
     mesh.CreateFaceVertexIndicesAttr(Vt.IntArray([0, 1, 2, 3]))
     pts = mesh.CreatePointsAttr()
     for t in range(3):
-        pts.Set(Vt.Vec3fArray.FromNumpy(np.array([[0, 0, 0], [100, 0, 0], [100, 0, 170], [0, 0, 170 + t]], np.float32)), t)
+        pts.Set(
+            Vt.Vec3fArray.FromNumpy(np.array([[0, 0, 0], [100, 0, 0], [100, 0, 170], [0, 0, 170 + t]], np.float32)), t
+        )
     stage.GetRootLayer().Save()
     seq = read_source(tmp_path / "z.usda")[0]
     assert seq.n_frames == 3 and seq.fps == 24 and seq.n_faces == 2

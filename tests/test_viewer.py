@@ -35,7 +35,7 @@ def character_pixels(path) -> int:
 
     a = np.asarray(Image.open(path).convert("RGB")).astype(int)
     h, w = a.shape[:2]
-    c = a[h // 5: 4 * h // 5, w // 5: 4 * w // 5]
+    c = a[h // 5 : 4 * h // 5, w // 5 : 4 * w // 5]
     # The character's skin-like colour (214, 160, 120), shaded: red clearly above blue.
     return int(((c[..., 0] - c[..., 2] > 40) & (c[..., 0] > 90)).sum())
 
@@ -118,8 +118,12 @@ def test_play_command_serves_on_loopback_and_stops_on_ctrl_c(parametric_studio, 
 
     store = Store.create(tmp_path / "db")
     store.write_sequences([parametric_studio[n] for n in ["stand", "walk_slow", "walk"]])
-    proc = subprocess.Popen([sys.executable, "-m", "surfanim", "play", str(store.path), "--port", "0"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "surfanim", "play", str(store.path), "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         url = None
         t = time.perf_counter()

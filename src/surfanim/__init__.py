@@ -4,6 +4,8 @@ The core (data model, store, mesh I/O) imports only numpy; rendering, USD and th
 studio's heavier helpers are imported when first used, so ``import surfanim`` is fast.
 """
 
+from surfanim.data.database import Database
+from surfanim.data.sequence import MeshSequence
 from surfanim.errors import (
     InvalidMeshError,
     StoreError,
@@ -11,8 +13,6 @@ from surfanim.errors import (
     SurfanimError,
     TopologyMismatchError,
 )
-from surfanim.data.sequence import MeshSequence
-from surfanim.data.database import Database
 
 __version__ = "0.1.0"
 

@@ -25,8 +25,9 @@ def _similarity(db: Database, histogram: HistogramParams, block: int):
     return dist, shift, hist.shape[3]
 
 
-def similarity(db: Database, *, histogram: HistogramParams = HistogramParams(),
-               block: int = 1024) -> tuple[np.ndarray, np.ndarray]:
+def similarity(
+    db: Database, *, histogram: HistogramParams = HistogramParams(), block: int = 1024
+) -> tuple[np.ndarray, np.ndarray]:
     """Rotation-invariant shape dissimilarity of every pair of frames (chapter Eq. 16.12).
 
     Parameters
@@ -60,8 +61,13 @@ def similarity(db: Database, *, histogram: HistogramParams = HistogramParams(),
     return dist, shift_to_angle(shift, fine).astype(np.float32)
 
 
-def transitions(db: Database, *, histogram: HistogramParams = HistogramParams(),
-                params: TransitionParams = TransitionParams(), block: int = 1024) -> list:
+def transitions(
+    db: Database,
+    *,
+    histogram: HistogramParams = HistogramParams(),
+    params: TransitionParams = TransitionParams(),
+    block: int = 1024,
+) -> list:
     """Transitions between and within the sequences of ``db`` (chapter Eq. 16.8-16.10).
 
     Parameters

@@ -21,8 +21,15 @@ def bar(total: int | None, desc: str, unit: str = "frame"):
     """
     from tqdm import tqdm
 
-    pbar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=None if _enabled else True,
-                leave=False, dynamic_ncols=True)
+    pbar = tqdm(
+        total=total,
+        desc=desc,
+        unit=unit,
+        file=sys.stderr,
+        disable=None if _enabled else True,
+        leave=False,
+        dynamic_ncols=True,
+    )
 
     def step(done=None, new_total=None):
         if isinstance(done, str):  # callbacks that report a name

@@ -23,8 +23,13 @@ def fixture_sequences() -> list[MeshSequence]:
     faces = [rng.integers(0, n, (n + 1, 3)).astype(np.int32) for n in counts]
     colors = [rng.integers(0, 255, (n, 3), dtype=np.uint8) for n in counts]
     recon = MeshSequence("recon", verts, faces, fps=30.0, colors=colors, metadata={"source": "fixture"})
-    walk = MeshSequence("walk", rng.random((3, 6, 3)).astype(np.float32), faces[0], fps=25.0,
-                        colors=rng.integers(0, 255, (6, 4), dtype=np.uint8))
+    walk = MeshSequence(
+        "walk",
+        rng.random((3, 6, 3)).astype(np.float32),
+        faces[0],
+        fps=25.0,
+        colors=rng.integers(0, 255, (6, 4), dtype=np.uint8),
+    )
     return [recon, walk]
 
 

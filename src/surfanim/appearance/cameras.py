@@ -51,8 +51,11 @@ class Camera:
         if np.any(self.dist):
             k1, k2, p1, p2, k3 = (list(self.dist) + [0.0] * 5)[:5]
             r2 = a * a + b * b
-            radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 ** 3
-            a, b = a * radial + 2 * p1 * a * b + p2 * (r2 + 2 * a * a), b * radial + p1 * (r2 + 2 * b * b) + 2 * p2 * a * b
+            radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2**3
+            a, b = (
+                a * radial + 2 * p1 * a * b + p2 * (r2 + 2 * a * a),
+                b * radial + p1 * (r2 + 2 * b * b) + 2 * p2 * a * b,
+            )
         uv = np.stack([self.K[0, 0] * a + self.K[0, 1] * b + self.K[0, 2], self.K[1, 1] * b + self.K[1, 2]], axis=1)
         return uv, z
 
@@ -66,17 +69,26 @@ class Camera:
         view = np.eye(4)
         view[:3, :3], view[:3, 3] = self.R, self.t
         # Pixel centre (0, 0) is at NDC -1 + 1/w: the half-pixel offsets below.
-        proj = np.array([
-            [2 * fx / w, -2 * s / w, 1 - 2 * (cx + 0.5) / w, 0.0],
-            [0.0, 2 * fy / h, 2 * (cy + 0.5) / h - 1, 0.0],
-            [0.0, 0.0, -(far + near) / (far - near), -2 * far * near / (far - near)],
-            [0.0, 0.0, -1.0, 0.0],
-        ])
+        proj = np.array(
+            [
+                [2 * fx / w, -2 * s / w, 1 - 2 * (cx + 0.5) / w, 0.0],
+                [0.0, 2 * fy / h, 2 * (cy + 0.5) / h - 1, 0.0],
+                [0.0, 0.0, -(far + near) / (far - near), -2 * far * near / (far - near)],
+                [0.0, 0.0, -1.0, 0.0],
+            ]
+        )
         return proj @ flip @ view
 
     def to_json(self) -> dict:
-        return {"name": self.name, "width": int(self.width), "height": int(self.height), "K": self.K.tolist(),
-                "R": self.R.tolist(), "t": self.t.tolist(), "dist": np.asarray(self.dist).tolist()}
+        return {
+            "name": self.name,
+            "width": int(self.width),
+            "height": int(self.height),
+            "K": self.K.tolist(),
+            "R": self.R.tolist(),
+            "t": self.t.tolist(),
+            "dist": np.asarray(self.dist).tolist(),
+        }
 
 
 def look_at_camera(name: str, eye, target, *, width: int, height: int, fovy_deg: float, up=(0.0, 1.0, 0.0)) -> Camera:
@@ -93,8 +105,17 @@ def look_at_camera(name: str, eye, target, *, width: int, height: int, fovy_deg:
     return Camera(name, K, R, -R @ eye, int(width), int(height))
 
 
-def camera_ring(n: int = 8, *, radius: float = 3.6, height: float = 1.5, target=(0.0, 0.9, 0.0), width: int = 512,
-                image_height: int = 512, fovy_deg: float = 40.0, centre=(0.0, 0.0)) -> list[Camera]:
+def camera_ring(
+    n: int = 8,
+    *,
+    radius: float = 3.6,
+    height: float = 1.5,
+    target=(0.0, 0.9, 0.0),
+    width: int = 512,
+    image_height: int = 512,
+    fovy_deg: float = 40.0,
+    centre=(0.0, 0.0),
+) -> list[Camera]:
     """``n`` cameras evenly around a vertical axis through ``centre`` (x, z), all looking at
     ``target``: the studio's capture rig."""
     if n < 2:
@@ -120,7 +141,7 @@ def read_calibration(path: str | Path) -> list[Camera]:
     data = read_json(path, "calibration")
     cams = data.get("cameras") if isinstance(data, dict) else None
     if not isinstance(cams, list) or not cams:
-        raise InputError(f"{path}: expected {{\"cameras\": [{{\"name\", \"width\", \"height\", \"K\", \"R\", \"t\"}}, ...]}}")
+        raise InputError(f'{path}: expected {{"cameras": [{{"name", "width", "height", "K", "R", "t"}}, ...]}}')
     out = []
     for i, c in enumerate(cams):
         where = f"{path}: camera {i} ({c.get('name', '?') if isinstance(c, dict) else '?'})"
@@ -131,11 +152,19 @@ def read_calibration(path: str | Path) -> list[Camera]:
             w, h = int(c["width"]), int(c["height"])
             dist = np.asarray(c.get("dist", [0.0] * 5), np.float64).reshape(-1)
         except (KeyError, TypeError, ValueError) as exc:
-            raise InputError(f"{where}: {exc.__class__.__name__} {exc}: needs K (3x3), R (3x3), t (3), width, height") from None
-        if K.shape != (3, 3) or R.shape != (3, 3) or not (np.isfinite(K).all() and np.isfinite(R).all() and np.isfinite(t).all()):
+            raise InputError(
+                f"{where}: {exc.__class__.__name__} {exc}: needs K (3x3), R (3x3), t (3), width, height"
+            ) from None
+        if (
+            K.shape != (3, 3)
+            or R.shape != (3, 3)
+            or not (np.isfinite(K).all() and np.isfinite(R).all() and np.isfinite(t).all())
+        ):
             raise InputError(f"{where}: K and R must be finite 3x3 matrices")
         if abs(np.linalg.det(R) - 1) > 1e-3 or np.abs(R @ R.T - np.eye(3)).max() > 1e-3:
-            raise InputError(f"{where}: R is not a rotation (det {np.linalg.det(R):.4f}); OpenCV world-to-camera expected")
+            raise InputError(
+                f"{where}: R is not a rotation (det {np.linalg.det(R):.4f}); OpenCV world-to-camera expected"
+            )
         if K[0, 0] <= 0 or K[1, 1] <= 0 or w < 1 or h < 1:
             raise InputError(f"{where}: focal lengths and image size must be positive")
         out.append(Camera(str(c.get("name", f"cam{i:02d}")), K, R, t, w, h, dist))

@@ -43,8 +43,9 @@ def _key(store, name: str):
     return f"capture-{name}", {"format": 1}, [store.hash_of(name)]
 
 
-def write_capture(store, name: str, cameras: list[Camera], frames, images: np.ndarray, visibility: np.ndarray,
-                  *, source: str) -> None:
+def write_capture(
+    store, name: str, cameras: list[Camera], frames, images: np.ndarray, visibility: np.ndarray, *, source: str
+) -> None:
     """Store a capture of sequence ``name`` (replacing any earlier one)."""
     C, F = images.shape[:2]
     if len(cameras) != C or len(frames) != F or visibility.shape[:2] != (F, C):
@@ -65,8 +66,18 @@ def load_capture(store, name: str) -> Capture | None:
         return None
     from surfanim.appearance.cameras import Camera
 
-    cams = [Camera(c["name"], np.asarray(c["K"]), np.asarray(c["R"]), np.asarray(c["t"]), c["width"], c["height"],
-                   np.asarray(c.get("dist", [0.0] * 5))) for c in found.attrs["cameras"]]
+    cams = [
+        Camera(
+            c["name"],
+            np.asarray(c["K"]),
+            np.asarray(c["R"]),
+            np.asarray(c["t"]),
+            c["width"],
+            c["height"],
+            np.asarray(c.get("dist", [0.0] * 5)),
+        )
+        for c in found.attrs["cameras"]
+    ]
     vis = np.unpackbits(np.asarray(found["visibility"][...]), axis=-1, count=int(found.attrs["vertices"])).astype(bool)
     return Capture(name, cams, np.asarray(found.attrs["frames"]), found["images"], vis)
 
@@ -84,20 +95,28 @@ def read_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where
     images = np.zeros((len(cameras), n_frames, h, w, 3), np.uint8)
     for c, cam in enumerate(cameras):
         if (cam.width, cam.height) != (w, h):
-            raise InputError(f"camera {cam.name} is {cam.width}x{cam.height}, camera {cameras[0].name} {w}x{h}: "
-                             "one image size for all cameras expected")
+            raise InputError(
+                f"camera {cam.name} is {cam.width}x{cam.height}, camera {cameras[0].name} {w}x{h}: "
+                "one image size for all cameras expected"
+            )
         folder = views / cam.name
-        video = next((views / f"{cam.name}{e}" for e in (".mp4", ".mov", ".avi", ".mkv") if (views / f"{cam.name}{e}").exists()),
-                     None)
+        video = next(
+            (views / f"{cam.name}{e}" for e in (".mp4", ".mov", ".avi", ".mkv") if (views / f"{cam.name}{e}").exists()),
+            None,
+        )
         if folder.is_dir():
-            files = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"))
+            files = sorted(
+                p for p in folder.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+            )
             if len(files) != n_frames:
                 raise InputError(f"{folder}: {len(files)} images for the {n_frames} frames{where}")
             frames_c = [(p, None) for p in files]
         elif video is not None:
             frames_c = [(video, i) for i in range(n_frames)]
         else:
-            raise InputError(f"{views}: no folder or video for camera {cam.name!r} (expected {cam.name}/ or {cam.name}.mp4)")
+            raise InputError(
+                f"{views}: no folder or video for camera {cam.name!r} (expected {cam.name}/ or {cam.name}.mp4)"
+            )
         for f, (path, index) in enumerate(frames_c):
             try:
                 im = np.asarray(iio.imread(path, index=index) if index is not None else iio.imread(path))
@@ -106,8 +125,9 @@ def read_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where
             if im.ndim == 2:
                 im = np.repeat(im[..., None], 3, axis=2)
             if im.shape[:2] != (h, w):
-                raise InputError(f"{path}: frame {f} is {im.shape[1]}x{im.shape[0]}, camera {cam.name} is calibrated for "
-                                 f"{w}x{h}")
+                raise InputError(
+                    f"{path}: frame {f} is {im.shape[1]}x{im.shape[0]}, camera {cam.name} is calibrated for {w}x{h}"
+                )
             images[c, f] = im[..., :3]
     return images
 

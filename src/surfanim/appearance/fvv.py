@@ -24,8 +24,9 @@ import numpy as np
 from surfanim.appearance.cameras import Camera
 
 
-def vertex_visibility(vertices: np.ndarray, cameras: list[Camera], depths: np.ndarray, *,
-                      tolerance: float = 0.01) -> np.ndarray:
+def vertex_visibility(
+    vertices: np.ndarray, cameras: list[Camera], depths: np.ndarray, *, tolerance: float = 0.01
+) -> np.ndarray:
     """``(C, V) bool``: vertex v is seen by camera c (its depth matches the camera's depth map
     at its pixel, within ``tolerance`` x depth)."""
     vis = np.zeros((len(cameras), len(vertices)), bool)
@@ -73,9 +74,19 @@ def lumigraph_weights(angles: np.ndarray, k: int = 3) -> np.ndarray:
     return w
 
 
-def render_view(tri: np.ndarray, bary: np.ndarray, faces: np.ndarray, vertices: np.ndarray, eye: np.ndarray,
-                cameras: list[Camera], images: np.ndarray, visibility: np.ndarray, *, k: int = 3,
-                background=(0, 0, 0)) -> tuple[np.ndarray, np.ndarray]:
+def render_view(
+    tri: np.ndarray,
+    bary: np.ndarray,
+    faces: np.ndarray,
+    vertices: np.ndarray,
+    eye: np.ndarray,
+    cameras: list[Camera],
+    images: np.ndarray,
+    visibility: np.ndarray,
+    *,
+    k: int = 3,
+    background=(0, 0, 0),
+) -> tuple[np.ndarray, np.ndarray]:
     """``(H, W, 3) uint8`` view whose pixels are the triangle/barycentric map ``tri, bary``,
     coloured from the capture (``cameras``, ``images (C, H', W', 3)``, ``visibility (C, V)``) of
     the frame with ``vertices``, seen from ``eye`` (in that frame's coordinates); and the mask
@@ -108,7 +119,13 @@ def render_view(tri: np.ndarray, bary: np.ndarray, faces: np.ndarray, vertices: 
         if not len(idx):
             continue
         uv, z = cam.project(points[idx])
-        ok = (z > 0) & (uv[:, 0] >= -0.5) & (uv[:, 1] >= -0.5) & (uv[:, 0] <= cam.width - 0.5) & (uv[:, 1] <= cam.height - 0.5)
+        ok = (
+            (z > 0)
+            & (uv[:, 0] >= -0.5)
+            & (uv[:, 1] >= -0.5)
+            & (uv[:, 0] <= cam.width - 0.5)
+            & (uv[:, 1] <= cam.height - 0.5)
+        )
         colour[idx[ok]] += w[c, idx[ok], None] * sample_bilinear(images[c], uv[ok])
         w[c, idx[~ok]] = 0.0  # outside its image after all (visibility said otherwise): no say
     total = w.sum(0)
@@ -137,8 +154,11 @@ def _dis(preset: str):
     import cv2
 
     if preset not in _DIS:
-        presets = {"ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST, "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
-                   "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM}
+        presets = {
+            "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
+            "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+            "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+        }
         _DIS[preset] = cv2.DISOpticalFlow_create(presets[preset])
     return _DIS[preset]
 
@@ -178,7 +198,9 @@ def align_by_flow(images: list[np.ndarray], weights: np.ndarray, preset: str | N
         for j in range(n):
             if j != i and weights[j] > 0:
                 shift += weights[j] * flows[(i, j)]
-        out.append(cv2.remap(im, gx - shift[..., 0], gy - shift[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
+        out.append(
+            cv2.remap(im, gx - shift[..., 0], gy - shift[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        )
     return out
 
 
@@ -200,11 +222,11 @@ def blend_renders(renders: list[np.ndarray], weights, masks: list[np.ndarray], *
             x0, x1 = max(xs.min() - 16, 0), min(xs.max() + 17, union.shape[1])
             crops = align_by_flow([np.ascontiguousarray(im[y0:y1, x0:x1]) for im in ims], ww)
             ims = [im.copy() for im in ims]
-            for im, crop in zip(ims, crops):
+            for im, crop in zip(ims, crops, strict=False):
                 im[y0:y1, x0:x1] = crop
     acc = np.zeros(ims[0].shape, np.float32)
     tot = np.zeros(ims[0].shape[:2], np.float32)
-    for im, m, wi in zip(ims, ms, ww):
+    for im, m, wi in zip(ims, ms, ww, strict=False):
         wm = np.float32(wi) * m
         acc += wm[..., None] * im
         tot += wm

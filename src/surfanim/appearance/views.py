@@ -71,11 +71,14 @@ class ViewRenderer:
         self._bary_prog = self.ctx.program(vertex_shader=_BARY_VS, fragment_shader=_BARY_FS)
         self._targets: dict = {}
         self._texture = None
-        self._buffer = VertexBuffer(self.ctx, {  # the position pass reads only the position (the rest is skipped)
-            "image": (self._image_prog, "3f 3f 2f 3x4", "in_pos", "in_normal", "in_uv"),
-            "pos": (self._pos_prog, "3f 8x4", "in_pos"),
-            "bary": (self._bary_prog, "3f 5x4 3f", "in_pos", "in_bary"),
-        })
+        self._buffer = VertexBuffer(
+            self.ctx,
+            {  # the position pass reads only the position (the rest is skipped)
+                "image": (self._image_prog, "3f 3f 2f 3x4", "in_pos", "in_normal", "in_uv"),
+                "pos": (self._pos_prog, "3f 8x4", "in_pos"),
+                "bary": (self._bary_prog, "3f 5x4 3f", "in_pos", "in_bary"),
+            },
+        )
         self._corner_bary = np.zeros((0, 3), np.float32)
 
     def set_texture(self, image: np.ndarray | None) -> None:
@@ -86,8 +89,9 @@ class ViewRenderer:
         key = (w, h, kind)
         if key not in self._targets:
             # The picture is multisampled; positions and barycentrics are exact float32 samples.
-            self._targets[key] = (Target(self.ctx, w, h, samples=4) if kind == "image" else
-                                  Target(self.ctx, w, h, dtype="f4"))
+            self._targets[key] = (
+                Target(self.ctx, w, h, samples=4) if kind == "image" else Target(self.ctx, w, h, dtype="f4")
+            )
         return self._targets[key]
 
     def _upload(self, vertices, faces, uv, uv_faces, *, normals: bool = True) -> int:

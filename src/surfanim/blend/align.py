@@ -8,7 +8,9 @@ import numpy as np
 from surfanim.data.geometry import rotation_y
 
 
-def align_rigid_y(source: np.ndarray, target: np.ndarray, weights: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+def align_rigid_y(
+    source: np.ndarray, target: np.ndarray, weights: np.ndarray | None = None
+) -> tuple[float, np.ndarray]:
     """Least-squares ``(angle, translation)`` taking ``source`` onto ``target``.
 
     source, target : (V, 3) corresponding points; weights : optional (V,) non-negative.

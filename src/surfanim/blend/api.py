@@ -12,8 +12,15 @@ from surfanim.errors import InputError, ParameterError
 _CACHE: dict = {}
 
 
-def blend(meshes, weights, *, faces=None, method: Literal["nonlinear", "linear", "hybrid"] = "nonlinear",
-          reference=None, samples: int = 9) -> np.ndarray:
+def blend(
+    meshes,
+    weights,
+    *,
+    faces=None,
+    method: Literal["nonlinear", "linear", "hybrid"] = "nonlinear",
+    reference=None,
+    samples: int = 9,
+) -> np.ndarray:
     """Blend ``meshes (N, V, 3)`` sharing ``faces (T, 3)`` with ``weights (N,)``.
 
     method : ``"nonlinear"`` (rotation-aware Poisson blend, the default), ``"linear"``, or

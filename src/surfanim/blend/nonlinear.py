@@ -17,8 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from surfanim.blend.align import align_rigid_y, apply_rigid_y
-from surfanim.errors import TopologyMismatchError
-from surfanim.errors import InputError, ParameterError
+from surfanim.errors import InputError, ParameterError, TopologyMismatchError
 
 
 def linear_blend(meshes: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -80,11 +79,14 @@ def matrix_to_quat(r: np.ndarray) -> np.ndarray:
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def cotangent_weights(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -108,8 +110,9 @@ class _Solver:
             from cholespy import CholeskySolverD, MatrixType
 
             coo = a.tocoo()
-            self._chol = CholeskySolverD(self.n, coo.row.astype(np.int32), coo.col.astype(np.int32), coo.data.astype(np.float64),
-                                         MatrixType.COO)
+            self._chol = CholeskySolverD(
+                self.n, coo.row.astype(np.int32), coo.col.astype(np.int32), coo.data.astype(np.float64), MatrixType.COO
+            )
             self.backend = "cholespy"
         except ImportError:
             from scipy.sparse.linalg import splu
@@ -144,14 +147,17 @@ class NonlinearBlender:
         eb = self.faces[:, [2, 0, 1]]
         w = cot.reshape(-1)
         a, b = ea.reshape(-1), eb.reshape(-1)
-        lap = sp.coo_matrix((np.concatenate([w, w, -w, -w]), (np.concatenate([a, b, a, b]), np.concatenate([a, b, b, a]))),
-                            shape=(nv, nv)).tocsr()
+        lap = sp.coo_matrix(
+            (np.concatenate([w, w, -w, -w]), (np.concatenate([a, b, a, b]), np.concatenate([a, b, b, a]))),
+            shape=(nv, nv),
+        ).tocsr()
         self._eps = regularisation * float(np.abs(lap.diagonal()).mean())
         self._solver = _Solver((lap + self._eps * sp.identity(nv)).tocsr())
         # b = M @ E: each (triangle, edge) vector scattered to its two vertices with +-w.
         idx = np.arange(3 * nt)
-        self._scatter = sp.coo_matrix((np.concatenate([w, -w]), (np.concatenate([a, b]), np.concatenate([idx, idx]))),
-                                      shape=(nv, 3 * nt)).tocsr()
+        self._scatter = sp.coo_matrix(
+            (np.concatenate([w, -w]), (np.concatenate([a, b]), np.concatenate([idx, idx]))), shape=(nv, 3 * nt)
+        ).tocsr()
         self._ref_edges = (self.reference[ea] - self.reference[eb]).reshape(nt, 3, 3)  # (T, edge, xyz)
         self.backend = self._solver.backend
 
@@ -160,12 +166,15 @@ class NonlinearBlender:
         meshes = np.asarray(meshes, np.float64)
         if meshes.ndim != 3 or meshes.shape[1:] != self.reference.shape:
             raise TopologyMismatchError(
-                f"meshes of shape {meshes.shape[1:]} cannot be blended on a connectivity of {self.reference.shape[0]} vertices")
+                f"meshes of shape {meshes.shape[1:]} cannot be blended on a connectivity of {self.reference.shape[0]} vertices"
+            )
         j = _frames(meshes, self.faces) @ self._ref_inv
         r, s = polar(j)
         return matrix_to_quat(r), s
 
-    def blend_decomposed(self, quats: np.ndarray, stretch: np.ndarray, weights: np.ndarray, linear: np.ndarray) -> np.ndarray:
+    def blend_decomposed(
+        self, quats: np.ndarray, stretch: np.ndarray, weights: np.ndarray, linear: np.ndarray
+    ) -> np.ndarray:
         """Blend from :meth:`decompose` output; ``linear`` is the linear blend (for the
         regularisation target and the final placement)."""
         w = np.asarray(weights, np.float64)
@@ -212,10 +221,12 @@ class HybridBlender:
             raise ParameterError("samples must be at least 2", "samples")
         self.alphas = np.linspace(0.0, 1.0, samples)
         quats, stretch = blender.decompose(meshes)
-        self.samples = np.stack([
-            blender.blend_decomposed(quats, stretch, np.array([1 - a, a]), linear_blend(meshes, [1 - a, a]))
-            for a in self.alphas
-        ])
+        self.samples = np.stack(
+            [
+                blender.blend_decomposed(quats, stretch, np.array([1 - a, a]), linear_blend(meshes, [1 - a, a]))
+                for a in self.alphas
+            ]
+        )
 
     def blend(self, alpha: float) -> np.ndarray:
         """The blend at weight ``alpha`` of the second mesh (``(1 - alpha, alpha)``)."""

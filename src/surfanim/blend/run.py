@@ -14,9 +14,21 @@ from surfanim.outputs import check_name, check_output, result_folder
 __all__ = ["blend_run"]
 
 
-def blend_run(store, names: list[str], weights: list[float], out: str | Path, *,
-              method: Literal["nonlinear", "linear"] = "nonlinear", name: str | None = None, video: bool = True,
-              width: int = 640, height: int = 480, replace: bool = False, bar=None, log=print) -> dict:
+def blend_run(
+    store,
+    names: list[str],
+    weights: list[float],
+    out: str | Path,
+    *,
+    method: Literal["nonlinear", "linear"] = "nonlinear",
+    name: str | None = None,
+    video: bool = True,
+    width: int = 640,
+    height: int = 480,
+    replace: bool = False,
+    bar=None,
+    log=print,
+) -> dict:
     """Time-warp stored sequences ``names`` onto one another and blend them with ``weights``.
 
     The blend is added to ``store`` (as today's quick start expects) and written to the result
@@ -59,8 +71,11 @@ def blend_run(store, names: list[str], weights: list[float], out: str | Path, *,
     if bar is None:
         from surfanim.progress import bar
     if len(names) < 2 or len(names) != len(weights):
-        raise ParameterError(f"sequences and weights need the same number (at least 2) of entries, got {len(names)} "
-                             f"and {len(weights)}", "sequences", "weights")
+        raise ParameterError(
+            f"sequences and weights need the same number (at least 2) of entries, got {len(names)} and {len(weights)}",
+            "sequences",
+            "weights",
+        )
     if not all(np.isfinite(w) and w >= 0 for w in weights) or sum(weights) <= 0:
         raise ParameterError(f"weights must be finite, non-negative and not all zero, got {list(weights)}", "weights")
     out = Path(out)
@@ -71,7 +86,7 @@ def blend_run(store, names: list[str], weights: list[float], out: str | Path, *,
         raise TopologyMismatchError("blending needs sequences of one mesh connectivity (4D video of one character)")
     total = sum(weights)
     share = [w / total for w in weights]
-    name = check_name(name or "blend_" + "_".join(f"{n}{w:.2f}" for n, w in zip(names, share)))
+    name = check_name(name or "blend_" + "_".join(f"{n}{w:.2f}" for n, w in zip(names, share, strict=False)))
     if name in store.sequence_names and not replace:
         raise InputError(f"--name: {name!r} is already a sequence of {store.path} (use --replace to overwrite it)")
     t = time.perf_counter()
@@ -79,11 +94,26 @@ def blend_run(store, names: list[str], weights: list[float], out: str | Path, *,
         verts = blend_sequences([s.vertices for s in seqs], seqs[0].faces, weights, method=method, progress=step)
     timings = {"blend": time.perf_counter() - t}
     first = seqs[0]
-    seq = MeshSequence(name, verts, first.faces, fps=first.fps, uv=first.uv, uv_faces=first.uv_faces,
-                       texture=first.texture, colors=first.colors,
-                       metadata={"blend": {"sequences": names, "weights": share, "method": method}})
-    report = {"sequences": names, "weights": share, "method": method, "name": name, "frames": seq.n_frames,
-              "speed": seq.distance_travelled() / seq.duration, "timings": timings}
+    seq = MeshSequence(
+        name,
+        verts,
+        first.faces,
+        fps=first.fps,
+        uv=first.uv,
+        uv_faces=first.uv_faces,
+        texture=first.texture,
+        colors=first.colors,
+        metadata={"blend": {"sequences": names, "weights": share, "method": method}},
+    )
+    report = {
+        "sequences": names,
+        "weights": share,
+        "method": method,
+        "name": name,
+        "frames": seq.n_frames,
+        "speed": seq.distance_travelled() / seq.duration,
+        "timings": timings,
+    }
     with result_folder(out, log=log) as folder:
         folder.add_sequence(seq)
         if video:

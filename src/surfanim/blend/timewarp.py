@@ -18,7 +18,9 @@ def pose_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``(Fa, Fb)`` RMS vertex distance between the frames of ``a (Fa, V, 3)`` and
     ``b (Fb, V, 3)`` after moving each frame's centroid to the origin of the ground plane."""
     if a.shape[1:] != b.shape[1:]:
-        raise TopologyMismatchError(f"sequences with {a.shape[1]} and {b.shape[1]} vertices cannot be time-warped together")
+        raise TopologyMismatchError(
+            f"sequences with {a.shape[1]} and {b.shape[1]} vertices cannot be time-warped together"
+        )
 
     def centred(x):
         x = np.asarray(x, np.float64).copy()
@@ -89,15 +91,22 @@ def sample_frames(vertices: np.ndarray, t: np.ndarray) -> np.ndarray:
     return ((1 - a) * vertices[i0] + a * vertices[i1]).astype(np.float32)
 
 
-def blend_sequences(sequences: list[np.ndarray], faces: np.ndarray, weights, *, method: str = "nonlinear",
-                    reference_mesh: np.ndarray | None = None, progress=None) -> np.ndarray:
+def blend_sequences(
+    sequences: list[np.ndarray],
+    faces: np.ndarray,
+    weights,
+    *,
+    method: str = "nonlinear",
+    reference_mesh: np.ndarray | None = None,
+    progress=None,
+) -> np.ndarray:
     """Time-warped blend of related sequences: ``(F, V, 3)`` with F the weighted mean length,
     so blended timing follows the weights."""
     from surfanim.blend.nonlinear import NonlinearBlender, _check_weights, linear_blend
 
     w = _check_weights(weights, len(sequences))
     lead = int(np.argmax(w))
-    n_out = max(2, int(round(sum(wi * len(s) for wi, s in zip(w, sequences)))))
+    n_out = max(2, int(round(sum(wi * len(s) for wi, s in zip(w, sequences, strict=False)))))
     warps = time_warp(sequences, reference=lead, samples=n_out)
     posed = [sample_frames(s, warps[i]) for i, s in enumerate(sequences)]
     blender = None

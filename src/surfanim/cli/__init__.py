@@ -47,8 +47,11 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     from surfanim import __version__
 
-    p = _Parser(prog="surfanim", parents=[common_parent(top_level=True)],
-                description="Surface-based character animation from 4D video.")
+    p = _Parser(
+        prog="surfanim",
+        parents=[common_parent(top_level=True)],
+        description="Surface-based character animation from 4D video.",
+    )
     p.add_argument("--version", action="version", version=f"surfanim {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     parent = common_parent(top_level=False)

@@ -6,10 +6,14 @@ from surfanim.cli.options import add_output_options, add_video_options, quiet_lo
 
 
 def add_parser(sub, parents):
-    s = sub.add_parser("blend", parents=parents, help="time-warped blend of related sequences",
-                       description="Time-warp related sequences onto one another (DTW on pose distance) and blend "
-                                   "them with the given weights; writes the result to the store and to a result "
-                                   "folder (store/, GLB, USD, animation.mp4, report.json).")
+    s = sub.add_parser(
+        "blend",
+        parents=parents,
+        help="time-warped blend of related sequences",
+        description="Time-warp related sequences onto one another (DTW on pose distance) and blend "
+        "them with the given weights; writes the result to the store and to a result "
+        "folder (store/, GLB, USD, animation.mp4, report.json).",
+    )
     s.add_argument("database", metavar="DB")
     s.add_argument("--sequences", required=True, metavar="A,B[,C]")
     s.add_argument("--weights", required=True, metavar="0.3,0.7")
@@ -30,8 +34,18 @@ def run(args) -> int:
         weights = [float(w) for w in args.weights.split(",")]
     except ValueError:
         raise InputError(f"--weights must be numbers separated by commas, got {args.weights!r}") from None
-    r = blend_run(Store.open(args.database), names, weights, args.output, method=args.method, name=args.name,
-                  video=not args.no_video, width=args.width, height=args.height, replace=args.replace,
-                  log=quiet_log(args))
+    r = blend_run(
+        Store.open(args.database),
+        names,
+        weights,
+        args.output,
+        method=args.method,
+        name=args.name,
+        video=not args.no_video,
+        width=args.width,
+        height=args.height,
+        replace=args.replace,
+        log=quiet_log(args),
+    )
     print(f"{r['name']}: {r['frames']} frames ({args.method}) -> store {args.database}, {args.output}/")
     return 0

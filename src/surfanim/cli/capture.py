@@ -6,10 +6,14 @@ from surfanim.cli.options import positive_int, quiet_log
 
 
 def add_parser(sub, parents):
-    s = sub.add_parser("capture", parents=parents, help="render multi-view capture data of stored sequences (studio rig)",
-                       description="A ring of calibrated cameras around each sequence's capture volume renders its "
-                                   "textured frames (with the studio's appearance drift: see docs/appearance.md) into "
-                                   "the store, for free-viewpoint rendering and 4D Video Textures.")
+    s = sub.add_parser(
+        "capture",
+        parents=parents,
+        help="render multi-view capture data of stored sequences (studio rig)",
+        description="A ring of calibrated cameras around each sequence's capture volume renders its "
+        "textured frames (with the studio's appearance drift: see docs/appearance.md) into "
+        "the store, for free-viewpoint rendering and 4D Video Textures.",
+    )
     s.add_argument("database", metavar="DB")
     s.add_argument("--sequences", metavar="A,B", help="which sequences (default all)")
     s.add_argument("--cameras", type=int, default=8, help="cameras in the ring (default 8)")
@@ -19,9 +23,9 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    from surfanim.studio.capture import studio_capture
     from surfanim.data.store import Store
     from surfanim.errors import InputError
+    from surfanim.studio.capture import studio_capture
 
     if not 2 <= args.cameras <= 64:
         raise InputError(f"--cameras must be 2..64, got {args.cameras}")

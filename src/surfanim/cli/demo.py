@@ -6,9 +6,13 @@ from surfanim.cli.options import add_video_options, positive_int
 
 
 def add_parser(sub, parents):
-    s = sub.add_parser("demo", parents=parents, help="run the whole pipeline on the built-in studio",
-                       description="Studio -> store -> contact sheet, the Surface Motion Graph, a blend, a synthesis, "
-                                   "a scripted interactive run and its 4D Video Textures, with one MP4 per motion.")
+    s = sub.add_parser(
+        "demo",
+        parents=parents,
+        help="run the whole pipeline on the built-in studio",
+        description="Studio -> store -> contact sheet, the Surface Motion Graph, a blend, a synthesis, "
+        "a scripted interactive run and its 4D Video Textures, with one MP4 per motion.",
+    )
     s.add_argument("-o", "--output", default="out/demo", metavar="DIR", help="results folder (default out/demo)")
     s.add_argument("--vertices", type=positive_int, default=10000)
     add_video_options(s)

@@ -6,12 +6,18 @@ from surfanim.cli.options import add_graph_options
 
 
 def add_parser(sub, parents):
-    s = sub.add_parser("graph", parents=parents, help="build the Surface Motion Graph",
-                       description="Shape histograms, similarity matrix and transitions of a database; each stage "
-                                   "is cached in the store and reused while its data and parameters are unchanged.")
+    s = sub.add_parser(
+        "graph",
+        parents=parents,
+        help="build the Surface Motion Graph",
+        description="Shape histograms, similarity matrix and transitions of a database; each stage "
+        "is cached in the store and reused while its data and parameters are unchanged.",
+    )
     s.add_argument("database", metavar="DB")
     add_graph_options(s)
-    s.add_argument("--plot", metavar="DIR", help="write the similarity matrix and graph pictures (PNG, SVG) and graph.json")
+    s.add_argument(
+        "--plot", metavar="DIR", help="write the similarity matrix and graph pictures (PNG, SVG) and graph.json"
+    )
     s.add_argument("--json", action="store_true", help="print the graph as JSON")
     s.add_argument("--show", type=int, default=15, help="cheapest transitions to list (default 15)")
     return s
@@ -28,14 +34,19 @@ def build(args):
     from surfanim.shape.histogram import HistogramParams
 
     hist = HistogramParams(shells=args.shells, theta=args.theta, phi=args.phi, sub=args.sub, voxel=args.voxel)
-    trans = TransitionParams(L_min=args.L_min, L_max=args.L_max, top=args.top, min_gap=args.min_gap,
-                             normalise=args.normalise)
+    trans = TransitionParams(
+        L_min=args.L_min, L_max=args.L_max, top=args.top, min_gap=args.min_gap, normalise=args.normalise
+    )
     store = Store.open(args.database)
-    graph, sim, stages = build_graph(store, histogram=hist, transitions=trans, scheduler=args.scheduler, block=args.block)
+    graph, sim, stages = build_graph(
+        store, histogram=hist, transitions=trans, scheduler=args.scheduler, block=args.block
+    )
     if not args.quiet:
         for s in stages:  # the "graph" stage finds the transitions
-            print(f"{'transitions' if s.kind == 'graph' else s.kind}: {'reused from the store' if s.cached else f'computed in {s.seconds:.1f} s'}",
-                  file=sys.stderr)
+            print(
+                f"{'transitions' if s.kind == 'graph' else s.kind}: {'reused from the store' if s.cached else f'computed in {s.seconds:.1f} s'}",
+                file=sys.stderr,
+            )
     return store, graph, sim
 
 
@@ -64,6 +75,8 @@ def run(args) -> int:
     loops = sum(t["from"] == t["to"] for t in graph.transitions)
     print(f"{store.path}: {len(graph.sequences)} sequences, {len(graph.transitions)} transitions ({loops} loops)")
     for t in sorted(graph.transitions, key=lambda t: t["cost"])[: args.show]:
-        print(f"  {t['from']}:{t['m']} -> {t['to']}:{t['n']}  L={t['L']}  cost={t['cost']:.5f}  "
-              f"angle={np.degrees(t['angle']):+.0f} deg")
+        print(
+            f"  {t['from']}:{t['m']} -> {t['to']}:{t['n']}  L={t['L']}  cost={t['cost']:.5f}  "
+            f"angle={np.degrees(t['angle']):+.0f} deg"
+        )
     return 0

@@ -19,15 +19,21 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
-    print(f"{info['path']}: {len(info['sequences'])} sequences, {info['frames']} frames, "
-          f"units {info['units']}, {info['up_axis']} up, shared topology: {'yes' if info['shared_topology'] else 'no'}")
-    print(f"{'sequence':24s} {'frames':>6s} {'verts':>7s} {'faces':>7s} {'fps':>5s} {'secs':>6s} {'dist m':>7s}  "
-          "topology  bounds (m)")
+    print(
+        f"{info['path']}: {len(info['sequences'])} sequences, {info['frames']} frames, "
+        f"units {info['units']}, {info['up_axis']} up, shared topology: {'yes' if info['shared_topology'] else 'no'}"
+    )
+    print(
+        f"{'sequence':24s} {'frames':>6s} {'verts':>7s} {'faces':>7s} {'fps':>5s} {'secs':>6s} {'dist m':>7s}  "
+        "topology  bounds (m)"
+    )
     for s in info["sequences"]:
         lo, hi = s["bounds"]
-        print(f"{s['name'][:24]:24s} {s['frames']:6d} {s['vertices']:7d} {s['faces']:7d} {s['fps']:5g} "
-              f"{s['duration']:6.2f} {s['distance']:7.2f}  {'4D' if s['consistent_topology'] else '3D':8s}  "
-              f"[{lo[0]:.2f} {lo[1]:.2f} {lo[2]:.2f}]..[{hi[0]:.2f} {hi[1]:.2f} {hi[2]:.2f}]")
+        print(
+            f"{s['name'][:24]:24s} {s['frames']:6d} {s['vertices']:7d} {s['faces']:7d} {s['fps']:5g} "
+            f"{s['duration']:6.2f} {s['distance']:7.2f}  {'4D' if s['consistent_topology'] else '3D':8s}  "
+            f"[{lo[0]:.2f} {lo[1]:.2f} {lo[2]:.2f}]..[{hi[0]:.2f} {hi[1]:.2f} {hi[2]:.2f}]"
+        )
     if info["derived"]:
         print(f"cached results: {', '.join(info['derived'])}")
     return 0

@@ -6,21 +6,33 @@ from surfanim.cli.options import positive_float
 
 
 def add_parser(sub, parents):
-    s = sub.add_parser("ingest", parents=parents, help="add capture files to a database",
-                       description="Add one sequence per source (folder of OBJ/PLY frames, USD file, single mesh) "
-                                   "or per animation clip (glTF/GLB) to a database store, creating it if needed.")
+    s = sub.add_parser(
+        "ingest",
+        parents=parents,
+        help="add capture files to a database",
+        description="Add one sequence per source (folder of OBJ/PLY frames, USD file, single mesh) "
+        "or per animation clip (glTF/GLB) to a database store, creating it if needed.",
+    )
     s.add_argument("sources", nargs="+", metavar="SRC")
     s.add_argument("-o", "--output", required=True, metavar="DB")
     s.add_argument("--name", help="sequence name (default: the folder or file name; a prefix for glTF clips)")
     s.add_argument("--fps", type=positive_float, help="frame rate (default: the file's, else 25)")
     s.add_argument("--up", choices=["x", "y", "z"], help="the source's up axis (default: the file's, else y)")
     s.add_argument("--scale", type=positive_float, default=1.0, help="multiply coordinates to get metres")
-    s.add_argument("--topology", choices=["consistent", "per-frame", "auto"], default="consistent",
-                   help="consistent: 4D video, frames must share one mesh (default); per-frame: 3D video, "
-                        "each frame its own mesh; auto: whichever the data is")
+    s.add_argument(
+        "--topology",
+        choices=["consistent", "per-frame", "auto"],
+        default="consistent",
+        help="consistent: 4D video, frames must share one mesh (default); per-frame: 3D video, "
+        "each frame its own mesh; auto: whichever the data is",
+    )
     s.add_argument("--replace", action="store_true", help="replace sequences of the same name")
-    s.add_argument("--views", metavar="DIR", help="multi-view images of the (single) sequence: per camera a folder of "
-                   "images or CAMERA.mp4, named as in --calibration")
+    s.add_argument(
+        "--views",
+        metavar="DIR",
+        help="multi-view images of the (single) sequence: per camera a folder of "
+        "images or CAMERA.mp4, named as in --calibration",
+    )
     s.add_argument("--calibration", metavar="JSON", help="cameras of --views: K, R, t per camera (OpenCV conventions)")
     return s
 
@@ -30,15 +42,27 @@ def run(args) -> int:
 
     from surfanim.io.ingest import ingest
 
-    r = ingest(args.sources, args.output, name=args.name, fps=args.fps, up=args.up, scale=args.scale,
-               topology=args.topology, replace=args.replace, views=args.views, calibration=args.calibration)
+    r = ingest(
+        args.sources,
+        args.output,
+        name=args.name,
+        fps=args.fps,
+        up=args.up,
+        scale=args.scale,
+        topology=args.topology,
+        replace=args.replace,
+        views=args.views,
+        calibration=args.calibration,
+    )
     if "views" in r:
         v = r["views"]
         print(f"{v['sequence']}: {v['cameras']} cameras x {v['frames']} frames of multi-view images attached")
     for s in r["sequences"]:
         kind = "4D video" if s["consistent_topology"] else "3D video (per-frame topology)"
-        print(f"{s['name']}: {s['frames']} frames, {s['vertices']} vertices, {s['faces']} faces, {kind}"
-              + "".join(f" [{n}]" for n in s["notes"]))
+        print(
+            f"{s['name']}: {s['frames']} frames, {s['vertices']} vertices, {s['faces']} faces, {kind}"
+            + "".join(f" [{n}]" for n in s["notes"])
+        )
     for warning in r["warnings"]:
         print(f"note: {warning}", file=sys.stderr)
     print(f"-> {args.output} ({r['stored']} sequences)")

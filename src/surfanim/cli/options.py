@@ -106,13 +106,22 @@ def add_graph_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--sub", type=int, default=2, help="rotation search steps per azimuth bin (default 2: 9 degrees)")
     g.add_argument("--voxel", type=float, help="voxel size in metres (default: the database's radius / 40)")
     g = p.add_argument_group("transitions")
-    g.add_argument("--L-min", dest="L_min", type=int, default=2, help="shortest blend half-length in frames (default 2)")
+    g.add_argument(
+        "--L-min", dest="L_min", type=int, default=2, help="shortest blend half-length in frames (default 2)"
+    )
     g.add_argument("--L-max", dest="L_max", type=int, default=10, help="longest blend half-length (default 10)")
     g.add_argument("--top", type=int, default=4, help="transitions kept per ordered pair of sequences (default 4)")
     g.add_argument("--min-gap", type=int, default=10, help="shortest loop within a sequence, frames (default 10)")
-    g.add_argument("--normalise", choices=["mean", "sum"], default="mean",
-                   help="distortion as a weighted mean over the blend (default) or the chapter's raw sum")
+    g.add_argument(
+        "--normalise",
+        choices=["mean", "sum"],
+        default="mean",
+        help="distortion as a weighted mean over the blend (default) or the chapter's raw sum",
+    )
     g = p.add_argument_group("computation")
-    g.add_argument("--scheduler", default="threads",
-                   help="'threads' (dask, local threads; default), 'local' (no dask) or a dask.distributed address")
+    g.add_argument(
+        "--scheduler",
+        default="threads",
+        help="'threads' (dask, local threads; default), 'local' (no dask) or a dask.distributed address",
+    )
     g.add_argument("--block", type=int, default=1024, help="similarity block size = store chunk (default 1024)")

@@ -6,14 +6,18 @@ from surfanim.cli.options import add_video_options, non_negative_float, positive
 
 
 def add_parser(sub, parents):
-    s = sub.add_parser("play", parents=parents, help="the interactive character (4D Parametric Motion Graph)",
-                       description="Builds parametric spaces (speed, direction, jump length and height) and their "
-                                   "links from the database, then either drives the character with a JSON script "
-                                   "(--script, -o: stored sequence, GLB, animation.mp4, parameters.png, report.json) "
-                                   "or starts the browser viewer (bound to 127.0.0.1 unless --host says otherwise).",
-                       epilog="example: surfanim play out/demo/studio --script run.json -o out/run")
+    s = sub.add_parser(
+        "play",
+        parents=parents,
+        help="the interactive character (4D Parametric Motion Graph)",
+        description="Builds parametric spaces (speed, direction, jump length and height) and their "
+        "links from the database, then either drives the character with a JSON script "
+        "(--script, -o: stored sequence, GLB, animation.mp4, parameters.png, report.json) "
+        "or starts the browser viewer (bound to 127.0.0.1 unless --host says otherwise).",
+        epilog="example: surfanim play out/demo/studio --script run.json -o out/run",
+    )
     s.add_argument("database", metavar="DB")
-    s.add_argument("--script", metavar="JSON", help="commands with times: {\"commands\": [{\"t\": 1, \"speed\": 1.3}, ...]}")
+    s.add_argument("--script", metavar="JSON", help='commands with times: {"commands": [{"t": 1, "speed": 1.3}, ...]}')
     s.add_argument("--spaces", metavar="JSON", help="spaces, links and roles (default: the studio's layout)")
     s.add_argument("-o", "--output", metavar="DIR", help="with --script: the result folder")
     s.add_argument("--name", default="play", help="name of the stored sequence (default play)")
@@ -23,17 +27,37 @@ def add_parser(sub, parents):
     s.add_argument("--host", default="127.0.0.1", help="viewer address (default 127.0.0.1: this machine only)")
     s.add_argument("--port", type=int, default=8080, help="viewer port (default 8080; the next free one if busy)")
     s.add_argument("--hz", type=positive_float, default=40.0, help="viewer ticks per second (default 40)")
-    s.add_argument("--l-max", dest="l_max", type=int, default=10,
-                   help="transition trellis depth in frames on each side (default 10)")
-    s.add_argument("--du", type=positive_float, default=0.1,
-                   help="weight change per frame along a trellis (default 0.1)")
-    s.add_argument("--latency-weight", dest="latency_weight", type=non_negative_float, default=0.002,
-                   help="lambda: cost per frame of transition latency against shape mismatch (default 0.002)")
-    s.add_argument("--4dvt", dest="four_dvt", action="store_true",
-                   help="with --script: also animation_4dvt.mp4, the run in its sources' own multi-view video "
-                        "(4D Video Textures; textured sequences without a capture get one)")
-    s.add_argument("--playback", action="append", default=[], metavar="STORE",
-                   help="also list this store's sequences for playback (e.g. a synthesize run's OUT/store)")
+    s.add_argument(
+        "--l-max",
+        dest="l_max",
+        type=int,
+        default=10,
+        help="transition trellis depth in frames on each side (default 10)",
+    )
+    s.add_argument(
+        "--du", type=positive_float, default=0.1, help="weight change per frame along a trellis (default 0.1)"
+    )
+    s.add_argument(
+        "--latency-weight",
+        dest="latency_weight",
+        type=non_negative_float,
+        default=0.002,
+        help="lambda: cost per frame of transition latency against shape mismatch (default 0.002)",
+    )
+    s.add_argument(
+        "--4dvt",
+        dest="four_dvt",
+        action="store_true",
+        help="with --script: also animation_4dvt.mp4, the run in its sources' own multi-view video "
+        "(4D Video Textures; textured sequences without a capture get one)",
+    )
+    s.add_argument(
+        "--playback",
+        action="append",
+        default=[],
+        metavar="STORE",
+        help="also list this store's sequences for playback (e.g. a synthesize run's OUT/store)",
+    )
     return s
 
 
@@ -54,15 +78,36 @@ def run(args) -> int:
             raise InputError(f"--port must be 0..65535, got {args.port}")
         for path in [args.database, *args.playback]:
             Store.open(path)  # a clear error before the long build
-        return serve(args.database, layout, host=args.host, port=args.port, hz=args.hz, playback=args.playback,
-                     transition_options=options, log=log)
+        return serve(
+            args.database,
+            layout,
+            host=args.host,
+            port=args.port,
+            hz=args.hz,
+            playback=args.playback,
+            transition_options=options,
+            log=log,
+        )
     from surfanim.parametric.run import play_script, read_script
 
     if args.output is None:
         raise InputError("--script needs -o OUT for the stored run")
-    report = play_script(Store.open(args.database), read_script(args.script), args.output, layout=layout,
-                         name=args.name, video=not args.no_video, width=args.width, height=args.height,
-                         replace=args.replace, transition_options=options, four_dvt=args.four_dvt, log=log)
-    print(f"{args.name}: {report['frames']} frames, {len(report['transitions'])} transitions, "
-          f"{len(report['messages'])} messages, tick {report['tick_ms']['mean']:.2f} ms mean -> {args.output}/")
+    report = play_script(
+        Store.open(args.database),
+        read_script(args.script),
+        args.output,
+        layout=layout,
+        name=args.name,
+        video=not args.no_video,
+        width=args.width,
+        height=args.height,
+        replace=args.replace,
+        transition_options=options,
+        four_dvt=args.four_dvt,
+        log=log,
+    )
+    print(
+        f"{args.name}: {report['frames']} frames, {len(report['transitions'])} transitions, "
+        f"{len(report['messages'])} messages, tick {report['tick_ms']['mean']:.2f} ms mean -> {args.output}/"
+    )
     return 0

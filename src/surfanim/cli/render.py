@@ -6,16 +6,24 @@ from surfanim.cli.options import add_video_options
 
 
 def add_parser(sub, parents):
-    s = sub.add_parser("render", parents=parents, help="render a sequence to an MP4 video",
-                       description="Offscreen (headless EGL) rendering of a sequence to H.264 MP4.")
+    s = sub.add_parser(
+        "render",
+        parents=parents,
+        help="render a sequence to an MP4 video",
+        description="Offscreen (headless EGL) rendering of a sequence to H.264 MP4.",
+    )
     s.add_argument("database", metavar="DB")
     s.add_argument("--sequence", required=True, metavar="NAME")
     s.add_argument("-o", "--output", required=True, metavar="OUT.mp4")
     add_video_options(s)
     s.add_argument("--camera", choices=["follow", "fixed", "orbit"], default="follow")
     s.add_argument("--frames-dir", metavar="DIR", help="also write PNG frames here")
-    s.add_argument("--4dvt", dest="four_dvt", action="store_true",
-                   help="free-viewpoint video from the sequence's multi-view capture (square, --width pixels)")
+    s.add_argument(
+        "--4dvt",
+        dest="four_dvt",
+        action="store_true",
+        help="free-viewpoint video from the sequence's multi-view capture (square, --width pixels)",
+    )
     return s
 
 
@@ -35,14 +43,23 @@ def run(args) -> int:
         from surfanim.appearance.texture import free_viewpoint_video
 
         stats = free_viewpoint_video(store, args.sequence, out, size=args.width)
-        print(f"{args.sequence}: {stats['frames']} captured frames from a moving viewpoint at {args.width}x{args.width} "
-              f"-> {out} ({stats['frames_per_s']:.1f} frames/s)")
+        print(
+            f"{args.sequence}: {stats['frames']} captured frames from a moving viewpoint at {args.width}x{args.width} "
+            f"-> {out} ({stats['frames_per_s']:.1f} frames/s)"
+        )
         return 0
     from surfanim.render.video import render_sequence
 
     seq = store.load_sequence(args.sequence)
     with bar(seq.n_frames, "render") as step:
-        stats = render_sequence(seq, out, width=args.width, height=args.height, camera=args.camera,
-                                frames_dir=args.frames_dir, progress=step)
+        stats = render_sequence(
+            seq,
+            out,
+            width=args.width,
+            height=args.height,
+            camera=args.camera,
+            frames_dir=args.frames_dir,
+            progress=step,
+        )
     print(f"{seq.name}: {stats['frames']} frames at {args.width}x{args.height} -> {out} ({stats['fps']:.1f} frames/s)")
     return 0

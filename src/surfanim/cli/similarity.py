@@ -6,8 +6,12 @@ from surfanim.cli.options import add_graph_options
 
 
 def add_parser(sub, parents):
-    s = sub.add_parser("similarity", parents=parents, help="export the similarity matrix",
-                       description="Write the (N, N) shape similarity matrix (and the best rotation angles) as .npy.")
+    s = sub.add_parser(
+        "similarity",
+        parents=parents,
+        help="export the similarity matrix",
+        description="Write the (N, N) shape similarity matrix (and the best rotation angles) as .npy.",
+    )
     s.add_argument("database", metavar="DB")
     add_graph_options(s)
     s.add_argument("-o", "--output", required=True, metavar="C.npy")

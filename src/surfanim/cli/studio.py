@@ -6,31 +6,52 @@ from surfanim.cli.options import positive_float, positive_int, quiet_log
 
 
 def add_parser(sub, parents):
-    s = sub.add_parser("studio", parents=parents, help="generate the built-in capture studio database",
-                       description="Generate the built-in synthetic capture: a textured humanoid with a skirt "
-                                   "performing 14 motions with exact ground truth.")
+    s = sub.add_parser(
+        "studio",
+        parents=parents,
+        help="generate the built-in capture studio database",
+        description="Generate the built-in synthetic capture: a textured humanoid with a skirt "
+        "performing 14 motions with exact ground truth.",
+    )
     s.add_argument("-o", "--output", required=True, metavar="DB", help="database store to write")
     s.add_argument("--vertices", type=positive_int, default=10000, help="approximate vertex count (default 10000)")
     s.add_argument("--seed", type=int, default=0, help="random seed (remeshing, fabric noise)")
     s.add_argument("--remesh", action="store_true", help="give every frame its own triangulation (3D video)")
     s.add_argument("--fps", type=positive_float, default=25.0, help="frame rate (default 25)")
     s.add_argument("--replace", action="store_true", help="overwrite sequences of an existing store")
-    s.add_argument("--capture", action="store_true",
-                   help="also the multi-view capture of every motion (8 cameras; minutes): see surfanim capture")
-    s.add_argument("--capture-size", dest="capture_size", type=positive_int, default=512,
-                   help="capture image size (default 512)")
+    s.add_argument(
+        "--capture",
+        action="store_true",
+        help="also the multi-view capture of every motion (8 cameras; minutes): see surfanim capture",
+    )
+    s.add_argument(
+        "--capture-size", dest="capture_size", type=positive_int, default=512, help="capture image size (default 512)"
+    )
     return s
 
 
 def run(args) -> int:
     from surfanim.studio.run import make_studio
 
-    r = make_studio(args.output, vertices=args.vertices, seed=args.seed, remesh=args.remesh, fps=args.fps,
-                    replace=args.replace, capture=args.capture, capture_size=args.capture_size, log=quiet_log(args))
-    print(f"studio: {r['motions']} motions, {r['frames']} frames, {r['vertices']} vertices "
-          f"({'3D video, remeshed' if args.remesh else '4D video'}) -> {args.output} in {r['seconds']:.1f} s")
+    r = make_studio(
+        args.output,
+        vertices=args.vertices,
+        seed=args.seed,
+        remesh=args.remesh,
+        fps=args.fps,
+        replace=args.replace,
+        capture=args.capture,
+        capture_size=args.capture_size,
+        log=quiet_log(args),
+    )
+    print(
+        f"studio: {r['motions']} motions, {r['frames']} frames, {r['vertices']} vertices "
+        f"({'3D video, remeshed' if args.remesh else '4D video'}) -> {args.output} in {r['seconds']:.1f} s"
+    )
     if "capture" in r:
         c = r["capture"]
-        print(f"multi-view capture: {c['cameras']} cameras x {r['frames']} frames at {c['size']}x{c['size']} "
-              f"({c['seconds']:.0f} s)")
+        print(
+            f"multi-view capture: {c['cameras']} cameras x {r['frames']} frames at {c['size']}x{c['size']} "
+            f"({c['seconds']:.0f} s)"
+        )
     return 0

@@ -25,32 +25,64 @@ class _Ordered(argparse.Action):
 
 
 def add_parser(sub, parents):
-    s = sub.add_parser("synthesize", parents=parents, help="new motion through key-frames (Surface Motion Graph)",
-                       description="The optimal path through the Surface Motion Graph between key-frames (hard) under "
-                                   "distance and time targets (soft), concatenated with aligned non-linear blends; "
-                                   "writes the sequence (store, GLB, USD), animation.mp4 and report.json to -o. "
-                                   "Each --distance/--frames applies to the interval that ends at the next --key. "
-                                   "--frames counts both key-frames of its interval.",
-                       epilog="example: surfanim synthesize out/demo/studio --key stand:0 --distance 10 --frames 250 "
-                              "--key hit:45 -o out/stand_to_hit")
+    s = sub.add_parser(
+        "synthesize",
+        parents=parents,
+        help="new motion through key-frames (Surface Motion Graph)",
+        description="The optimal path through the Surface Motion Graph between key-frames (hard) under "
+        "distance and time targets (soft), concatenated with aligned non-linear blends; "
+        "writes the sequence (store, GLB, USD), animation.mp4 and report.json to -o. "
+        "Each --distance/--frames applies to the interval that ends at the next --key. "
+        "--frames counts both key-frames of its interval.",
+        epilog="example: surfanim synthesize out/demo/studio --key stand:0 --distance 10 --frames 250 "
+        "--key hit:45 -o out/stand_to_hit",
+    )
     s.add_argument("database", metavar="DB")
     s.add_argument("--key", action=_Ordered, metavar="SEQ:FRAME", help="a key-frame (at least two, in order)")
-    s.add_argument("--distance", action=_Ordered, type=non_negative_float, metavar="METRES",
-                   help="target ground distance of the interval ending at the next key-frame")
-    s.add_argument("--frames", action=_Ordered, type=positive_int, metavar="N",
-                   help="target frame count of the interval ending at the next key-frame (both key-frames included)")
-    s.add_argument("--w-dist", dest="w_dist", type=non_negative_float, default=1 / 0.3,
-                   help="cost per metre of distance error (default 1/0.3, the chapter's)")
-    s.add_argument("--w-time", dest="w_time", type=positive_float, default=0.1,
-                   help="cost per frame of time error (default 1/10, the chapter's)")
-    s.add_argument("--solver", choices=["label", "milp"], default="label",
-                   help="exact label search (default) or the integer program on HiGHS")
+    s.add_argument(
+        "--distance",
+        action=_Ordered,
+        type=non_negative_float,
+        metavar="METRES",
+        help="target ground distance of the interval ending at the next key-frame",
+    )
+    s.add_argument(
+        "--frames",
+        action=_Ordered,
+        type=positive_int,
+        metavar="N",
+        help="target frame count of the interval ending at the next key-frame (both key-frames included)",
+    )
+    s.add_argument(
+        "--w-dist",
+        dest="w_dist",
+        type=non_negative_float,
+        default=1 / 0.3,
+        help="cost per metre of distance error (default 1/0.3, the chapter's)",
+    )
+    s.add_argument(
+        "--w-time",
+        dest="w_time",
+        type=positive_float,
+        default=0.1,
+        help="cost per frame of time error (default 1/10, the chapter's)",
+    )
+    s.add_argument(
+        "--solver",
+        choices=["label", "milp"],
+        default="label",
+        help="exact label search (default) or the integer program on HiGHS",
+    )
     add_output_options(s, what="store/, NAME.glb, NAME.usdc, animation.mp4, path.png, report.json")
     s.add_argument("--name", default="synthesis", help="name of the synthesized sequence (default synthesis)")
     add_video_options(s)
-    s.add_argument("--4dvt", dest="four_dvt", action="store_true",
-                   help="also animation_4dvt.mp4: the new motion in its sources' own multi-view video (4D Video "
-                        "Textures; textured sequences without a capture get one of the frames shown)")
+    s.add_argument(
+        "--4dvt",
+        dest="four_dvt",
+        action="store_true",
+        help="also animation_4dvt.mp4: the new motion in its sources' own multi-view video (4D Video "
+        "Textures; textured sequences without a capture get one of the frames shown)",
+    )
     s.set_defaults(ordered=None)
     return s
 
@@ -61,12 +93,26 @@ def run(args) -> int:
     from surfanim.synthesis.run import synthesize
 
     keys, intervals = intervals_from_options(args.ordered)
-    report = synthesize(Store.open(args.database), keys, intervals, args.output, w_dist=args.w_dist,
-                        w_time=args.w_time, solver=args.solver, name=args.name, video=not args.no_video,
-                        width=args.width, height=args.height, replace=args.replace, four_dvt=args.four_dvt,
-                        log=quiet_log(args))
+    report = synthesize(
+        Store.open(args.database),
+        keys,
+        intervals,
+        args.output,
+        w_dist=args.w_dist,
+        w_time=args.w_time,
+        solver=args.solver,
+        name=args.name,
+        video=not args.no_video,
+        width=args.width,
+        height=args.height,
+        replace=args.replace,
+        four_dvt=args.four_dvt,
+        log=quiet_log(args),
+    )
     a, c = report["achieved"], report["cost"]
-    print(f"{args.name}: {a['frames']} frames, {a['distance']:.2f} m, {len(report['transitions'])} transitions, "
-          f"cost {c['total']:.4f} (transitions {c['transition']:.4f}, distance {c['distance']:.4f}, "
-          f"time {c['time']:.4f}) -> {args.output}/")
+    print(
+        f"{args.name}: {a['frames']} frames, {a['distance']:.2f} m, {len(report['transitions'])} transitions, "
+        f"cost {c['total']:.4f} (transitions {c['transition']:.4f}, distance {c['distance']:.4f}, "
+        f"time {c['time']:.4f}) -> {args.output}/"
+    )
     return 0

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Iterator
+from collections.abc import Iterable, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -100,9 +101,7 @@ class Database:
         if not seqs or not all(s.consistent_topology for s in seqs):
             return False
         first = seqs[0]
-        return all(
-            s.n_vertices == first.n_vertices and np.array_equal(s.faces, first.faces) for s in seqs[1:]
-        )
+        return all(s.n_vertices == first.n_vertices and np.array_equal(s.faces, first.faces) for s in seqs[1:])
 
     def __repr__(self) -> str:
         return f"Database({len(self)} sequences, {self.n_frames} frames, shared_topology={self.shared_topology})"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from surfanim.errors import ParameterError
 
 
@@ -32,8 +33,14 @@ def surface_centroids(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out
 
 
-def packed_surface_centroids(vertices: np.ndarray, faces: np.ndarray, vertex_offsets: np.ndarray,
-                             face_offsets: np.ndarray, *, block_faces: int = 8_000_000 // 3) -> np.ndarray:
+def packed_surface_centroids(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    vertex_offsets: np.ndarray,
+    face_offsets: np.ndarray,
+    *,
+    block_faces: int = 8_000_000 // 3,
+) -> np.ndarray:
     """Area-weighted surface centroid of each frame of packed 3D video, ``(F, 3) float64``.
 
     ``vertices : (sum V_f, 3)`` with frame ``f`` at ``vertex_offsets[f]:vertex_offsets[f + 1]``,
@@ -53,9 +60,9 @@ def packed_surface_centroids(vertices: np.ndarray, faces: np.ndarray, vertex_off
         stop = int(np.searchsorted(fo, fo[start] + block_faces, side="right")) - 1
         stop = min(max(stop, start + 1), n)
         v0, f0 = vo[start], fo[start]
-        block = np.asarray(vertices[v0: vo[stop]], dtype=np.float32)
-        shift = np.repeat(vo[start:stop] - v0, np.diff(fo[start: stop + 1]))
-        tri = np.asarray(faces[f0: fo[stop]], dtype=np.int64) + shift[:, None]  # block-global indices
+        block = np.asarray(vertices[v0 : vo[stop]], dtype=np.float32)
+        shift = np.repeat(vo[start:stop] - v0, np.diff(fo[start : stop + 1]))
+        tri = np.asarray(faces[f0 : fo[stop]], dtype=np.int64) + shift[:, None]  # block-global indices
         p0, p1, p2 = block[tri[:, 0]], block[tri[:, 1]], block[tri[:, 2]]
         e1, e2 = p1 - p0, p2 - p0
         cx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
@@ -67,7 +74,10 @@ def packed_surface_centroids(vertices: np.ndarray, faces: np.ndarray, vertex_off
         total = np.add.reduceat(areas, face_starts)
         weighted = np.add.reduceat(areas[:, None] * centres, face_starts, axis=0) / 3.0
         mean = weighted / np.where(total > 0, total, 1.0)[:, None]
-        vertex_mean = np.add.reduceat(block.astype(np.float64), vo[start:stop] - v0, axis=0) / np.diff(vo[start: stop + 1])[:, None]
+        vertex_mean = (
+            np.add.reduceat(block.astype(np.float64), vo[start:stop] - v0, axis=0)
+            / np.diff(vo[start : stop + 1])[:, None]
+        )
         out[start:stop] = np.where(total[:, None] > 0, mean, vertex_mean)
         start = stop
     return out

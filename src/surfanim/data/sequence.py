@@ -97,8 +97,14 @@ class MeshSequence:
         """3D video from per-frame meshes: ``vertices[f] : (V_f, 3)``, ``faces[f] : (T_f, 3)``
         (indices into frame ``f``'s vertices) and optional ``colors[f] : (V_f, 3|4) uint8``
         (one channel count for all frames)."""
-        return cls(name, list(vertices), list(faces), fps=fps, colors=None if colors is None else list(colors),
-                   metadata={} if metadata is None else metadata)
+        return cls(
+            name,
+            list(vertices),
+            list(faces),
+            fps=fps,
+            colors=None if colors is None else list(colors),
+            metadata={} if metadata is None else metadata,
+        )
 
     # -- layout ---------------------------------------------------------------------------
     @property
@@ -147,14 +153,14 @@ class MeshSequence:
         if self.vertex_offsets is None:
             return self.vertices[index]
         i = self._frame_index(index)
-        return self.vertices[self.vertex_offsets[i]: self.vertex_offsets[i + 1]]
+        return self.vertices[self.vertex_offsets[i] : self.vertex_offsets[i + 1]]
 
     def frame_faces(self, index: int) -> np.ndarray:
         """``(T_f, 3) int32`` faces of frame ``index``, indexing :meth:`frame_vertices`."""
         if self.face_offsets is None:
             return self.faces
         i = self._frame_index(index)
-        return self.faces[self.face_offsets[i]: self.face_offsets[i + 1]]
+        return self.faces[self.face_offsets[i] : self.face_offsets[i + 1]]
 
     def frame_colors(self, index: int) -> np.ndarray | None:
         """``(V_f, 3|4) uint8`` vertex colours of frame ``index``, or None without colours."""
@@ -163,7 +169,7 @@ class MeshSequence:
         if self.vertex_offsets is None:
             return self.colors
         i = self._frame_index(index)
-        return self.colors[self.vertex_offsets[i]: self.vertex_offsets[i + 1]]
+        return self.colors[self.vertex_offsets[i] : self.vertex_offsets[i + 1]]
 
     def frame(self, index: int) -> tuple[np.ndarray, np.ndarray]:
         """``(vertices (V_f, 3) float32, faces (T_f, 3) int32)`` of frame ``index``."""

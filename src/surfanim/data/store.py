@@ -32,9 +32,9 @@ import os
 import shutil
 import time
 import uuid
-from pathlib import Path
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -93,7 +93,7 @@ class Store:
         return (Path(path) / MANIFEST).is_file()
 
     @classmethod
-    def open(cls, path: str | os.PathLike, *, timeout: float = STORE_LOCK_TIMEOUT) -> "Store":
+    def open(cls, path: str | os.PathLike, *, timeout: float = STORE_LOCK_TIMEOUT) -> Store:
         """Open an existing store; :class:`StoreError` naming the path if it is not one."""
         path = Path(path)
         if not path.exists():
@@ -111,7 +111,7 @@ class Store:
         up_axis: str = UP_AXIS,
         metadata: dict[str, Any] | None = None,
         timeout: float = STORE_LOCK_TIMEOUT,
-    ) -> "Store":
+    ) -> Store:
         """Create an empty store, or open it if another process just created it."""
         path = Path(path)
         if path.exists() and not path.is_dir():
@@ -136,7 +136,7 @@ class Store:
         return store
 
     @classmethod
-    def open_or_create(cls, path: str | os.PathLike, *, timeout: float = STORE_LOCK_TIMEOUT, **create_kwargs) -> "Store":
+    def open_or_create(cls, path: str | os.PathLike, *, timeout: float = STORE_LOCK_TIMEOUT, **create_kwargs) -> Store:
         """Open the store at ``path``, creating it (with ``create_kwargs``) if there is none."""
         if cls.exists(path):
             return cls.open(path, timeout=timeout)
@@ -235,9 +235,13 @@ class Store:
         seqs = [{**{k: e[k] for k in keys}, "textured": e.get("textured", False)} for e in self._manifest["sequences"]]
         m = self._manifest
         return {
-            "path": str(self.path), "units": m.get("units"), "up_axis": m.get("up_axis"),
-            "shared_topology": self.shared_topology, "frames": sum(s["frames"] for s in seqs),
-            "sequences": seqs, "derived": sorted(m.get("derived", {})),
+            "path": str(self.path),
+            "units": m.get("units"),
+            "up_axis": m.get("up_axis"),
+            "shared_topology": self.shared_topology,
+            "frames": sum(s["frames"] for s in seqs),
+            "sequences": seqs,
+            "derived": sorted(m.get("derived", {})),
         }
 
     @property
@@ -384,8 +388,9 @@ class Store:
         )
 
     # -- derived data -----------------------------------------------------------------------
-    def stage(self, kind: str, params: dict[str, Any], inputs: Iterable[str], version: int,
-              compute: Callable[[Any], None]) -> StageResult:
+    def stage(
+        self, kind: str, params: dict[str, Any], inputs: Iterable[str], version: int, compute: Callable[[Any], None]
+    ) -> StageResult:
         """The cached result of one stage, computed and stored first if there is none.
 
         Every derived result (histograms, similarity, transitions, ground steps, parametric

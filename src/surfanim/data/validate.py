@@ -39,16 +39,13 @@ def mesh_arrays(vertices, faces, *, where: str) -> tuple[np.ndarray, np.ndarray]
     bad = ~np.isfinite(v).all(axis=1)
     if bad.any():
         raise InvalidMeshError(
-            f"{where}: {int(bad.sum())} vertices have NaN or Inf coordinates "
-            f"(first: vertex {int(np.argmax(bad))})"
+            f"{where}: {int(bad.sum())} vertices have NaN or Inf coordinates (first: vertex {int(np.argmax(bad))})"
         )
     if np.abs(v).max() > MAX_ABS_COORDINATE:
         raise InvalidMeshError(f"{where}: coordinates beyond {MAX_ABS_COORDINATE:g} look corrupt")
     lo, hi = int(f.min()), int(f.max())
     if lo < 0 or hi >= v.shape[0]:
-        raise InvalidMeshError(
-            f"{where}: face index out of range [{lo}, {hi}] for {v.shape[0]} vertices"
-        )
+        raise InvalidMeshError(f"{where}: face index out of range [{lo}, {hi}] for {v.shape[0]} vertices")
     return np.ascontiguousarray(v, dtype=np.float32), np.ascontiguousarray(f, dtype=np.int32)
 
 
@@ -61,7 +58,7 @@ def _colors(colors, n_vertices: int, where: str) -> np.ndarray:
     return np.ascontiguousarray(c)
 
 
-def sequence_fields(seq: "MeshSequence") -> None:
+def sequence_fields(seq: MeshSequence) -> None:
     """Validate and normalise a :class:`MeshSequence` in place."""
     if not isinstance(seq.name, str) or not seq.name.strip():
         raise InvalidMeshError(f"sequence name must be a non-empty string, got {seq.name!r}")
@@ -80,7 +77,7 @@ def sequence_fields(seq: "MeshSequence") -> None:
         raise InvalidMeshError(f"{_where(name, None)}: metadata must be a dict")
 
 
-def _shared(seq: "MeshSequence") -> None:
+def _shared(seq: MeshSequence) -> None:
     name = seq.name
     v = np.asarray(seq.vertices)
     if v.ndim != 3 or v.shape[-1] != 3:
@@ -123,7 +120,9 @@ def _shared(seq: "MeshSequence") -> None:
     if seq.texture is not None:
         tex = np.asarray(seq.texture)
         if tex.ndim != 3 or tex.shape[2] not in (3, 4) or tex.dtype != np.uint8 or min(tex.shape[:2]) == 0:
-            raise InvalidMeshError(f"{_where(name, None)}: texture must be (H, W, 3|4) uint8, got {tex.shape} {tex.dtype}")
+            raise InvalidMeshError(
+                f"{_where(name, None)}: texture must be (H, W, 3|4) uint8, got {tex.shape} {tex.dtype}"
+            )
         if seq.uv is None:
             raise InvalidMeshError(f"{_where(name, None)}: a texture needs uv coordinates")
         seq.texture = np.ascontiguousarray(tex)
@@ -140,13 +139,17 @@ def _per_frame_lists(seq: MeshSequence) -> None:
         raise InvalidMeshError(f"{_where(name, None)}: per-frame vertices need one face array per frame")
     if len(seq.vertices) == 0:
         raise InvalidMeshError(f"{_where(name, None)}: sequence has no frames")
-    checked = [mesh_arrays(v, f, where=_where(name, i)) for i, (v, f) in enumerate(zip(seq.vertices, seq.faces))]
+    checked = [
+        mesh_arrays(v, f, where=_where(name, i)) for i, (v, f) in enumerate(zip(seq.vertices, seq.faces, strict=False))
+    ]
     _no_texture(seq)
     colors = None
     if seq.colors is not None:
         if not isinstance(seq.colors, (list, tuple)) or len(seq.colors) != len(checked):
             raise InvalidMeshError(f"{_where(name, None)}: 3D video needs one colour array per frame")
-        colors = [_colors(c, len(v), _where(name, i)) for i, (c, (v, _)) in enumerate(zip(seq.colors, checked))]
+        colors = [
+            _colors(c, len(v), _where(name, i)) for i, (c, (v, _)) in enumerate(zip(seq.colors, checked, strict=False))
+        ]
         for i, c in enumerate(colors):
             if c.shape[1] != colors[0].shape[1]:
                 raise InvalidMeshError(
@@ -163,7 +166,9 @@ def _per_frame_lists(seq: MeshSequence) -> None:
 def _offsets(values, total: int, what: str, name: str) -> np.ndarray:
     o = np.asarray(values)
     if o.ndim != 1 or o.size == 0 or not np.issubdtype(o.dtype, np.integer):
-        raise InvalidMeshError(f"{_where(name, None)}: {what} must be integers with shape (F + 1,), got {o.shape} {o.dtype}")
+        raise InvalidMeshError(
+            f"{_where(name, None)}: {what} must be integers with shape (F + 1,), got {o.shape} {o.dtype}"
+        )
     if o[0] != 0 or o[-1] != total or (np.diff(o) < 0).any():
         raise InvalidMeshError(f"{_where(name, None)}: {what} must rise from 0 to {total}, got {o[0]} .. {o[-1]}")
     return np.ascontiguousarray(o, dtype=np.int64)
@@ -192,7 +197,7 @@ def _packed(seq: MeshSequence) -> None:
     if len(vo) < 2:
         raise InvalidMeshError(f"{_where(name, None)}: sequence has no frames")
     for i in range(len(vo) - 1):  # views; a copy only where the dtypes are not float32 and int32
-        mesh_arrays(v[vo[i]: vo[i + 1]], f[fo[i]: fo[i + 1]], where=_where(name, i))
+        mesh_arrays(v[vo[i] : vo[i + 1]], f[fo[i] : fo[i + 1]], where=_where(name, i))
     v, f = np.ascontiguousarray(v, dtype=np.float32), np.ascontiguousarray(f, dtype=np.int32)
     _no_texture(seq)
     if seq.colors is not None:

@@ -16,7 +16,6 @@ from surfanim.graph.motion_graph import SurfaceMotionGraph
 from surfanim.graph.transitions import TransitionParams, find_transitions
 from surfanim.shape.histogram import HistogramParams, database_histograms
 
-
 #: Bumped whenever a stage's algorithm changes, so results of older code are never reused.
 ALGORITHM = {"histograms": 2, "similarity": 1, "graph": 2}
 
@@ -64,8 +63,9 @@ def _usable_scheduler(scheduler: str | None) -> str | None:
     return scheduler
 
 
-def similarity_stage(store, histograms: StageResult, *, sub: int, scheduler: str | None, block: int,
-                     bar) -> StageResult:
+def similarity_stage(
+    store, histograms: StageResult, *, sub: int, scheduler: str | None, block: int, bar
+) -> StageResult:
     """The rotation-invariant similarity matrix: ``dist (N, N) float32`` and the best shift
     ``shift (N, N) int16``, in ``block``-square chunks, on dask unless ``scheduler="local"``."""
     from surfanim.shape.similarity import rotation_invariant_mean, similarity_matrix
@@ -88,8 +88,16 @@ def similarity_stage(store, histograms: StageResult, *, sub: int, scheduler: str
                 from surfanim.shape.distributed import similarity_dask
 
                 mean = rotation_invariant_mean(hist[...])  # the tasks centre their blocks on it
-                similarity_dask(str(hist_group.store.root), str(g.store.root), mean, sub, n, block,
-                                scheduler=scheduler, progress=step)
+                similarity_dask(
+                    str(hist_group.store.root),
+                    str(g.store.root),
+                    mean,
+                    sub,
+                    n,
+                    block,
+                    scheduler=scheduler,
+                    progress=step,
+                )
 
     return store.stage("similarity", {"sub": sub, "block": block}, [histograms.key], ALGORITHM["similarity"], compute)
 
@@ -105,16 +113,23 @@ def transitions_stage(store, similarity: StageResult, params: TransitionParams, 
         fine = int(sim.attrs["fine_bins"])
         with bar(len(names) ** 2, "transitions", unit="pair") as step:
             trans = find_transitions(sim["dist"], sim["shift"], offsets, names, params, fine, progress=step)
-        graph = SurfaceMotionGraph([{"name": e["name"], "frames": e["frames"]} for e in entries], trans,
-                                   {"transitions": params.to_dict()})
+        graph = SurfaceMotionGraph(
+            [{"name": e["name"], "frames": e["frames"]} for e in entries], trans, {"transitions": params.to_dict()}
+        )
         g.attrs["graph"] = graph.to_dict()
 
     return store.stage("graph", params.to_dict(), [similarity.key], ALGORITHM["graph"], compute)
 
 
-def build_graph(store, *, histogram: HistogramParams = HistogramParams(),
-                transitions: TransitionParams = TransitionParams(), scheduler: str | None = "threads",
-                block: int = 1024, bar=None) -> tuple[SurfaceMotionGraph, object, list[StageResult]]:
+def build_graph(
+    store,
+    *,
+    histogram: HistogramParams = HistogramParams(),
+    transitions: TransitionParams = TransitionParams(),
+    scheduler: str | None = "threads",
+    block: int = 1024,
+    bar=None,
+) -> tuple[SurfaceMotionGraph, object, list[StageResult]]:
     """Histograms, similarity matrix and transitions of ``store``, each reused when cached.
 
     Parameters

@@ -3,10 +3,13 @@
 
 from surfanim._lazy import attach
 
-__getattr__, __dir__, __all__ = attach(__name__, {
-    "export": ["export_sequence"],
-    "gltf": ["load_gltf"],
-    "ingest": ["ingest", "read_source"],
-    "meshfile": ["read_mesh", "read_obj", "read_ply", "write_obj", "write_ply"],
-    "usd": ["read_usd", "write_usd"],
-})
+__getattr__, __dir__, __all__ = attach(
+    __name__,
+    {
+        "export": ["export_sequence"],
+        "gltf": ["load_gltf"],
+        "ingest": ["ingest", "read_source"],
+        "meshfile": ["read_mesh", "read_obj", "read_ply", "write_obj", "write_ply"],
+        "usd": ["read_usd", "write_usd"],
+    },
+)

@@ -56,9 +56,15 @@ def _write_frames(seq, folder: Path, fmt: str, progress) -> None:
     for i in range(seq.n_frames):
         f = folder / f"{stem}_{i:04d}.{fmt}"
         if fmt == "obj":
-            write_obj(f, seq.frame_vertices(i), seq.frame_faces(i), uv=seq.uv, uv_faces=seq.uv_faces,
-                      texture=seq.texture if i == 0 else None,
-                      material=f"{stem}_0000" if seq.texture is not None else None)
+            write_obj(
+                f,
+                seq.frame_vertices(i),
+                seq.frame_faces(i),
+                uv=seq.uv,
+                uv_faces=seq.uv_faces,
+                texture=seq.texture if i == 0 else None,
+                material=f"{stem}_0000" if seq.texture is not None else None,
+            )
         else:
             write_ply(f, seq.frame_vertices(i), seq.frame_faces(i), colors=seq.frame_colors(i))
         if progress is not None:
@@ -68,7 +74,12 @@ def _write_frames(seq, folder: Path, fmt: str, progress) -> None:
 class _GlbBuilder:
     def __init__(self):
         self.blob = bytearray()
-        self.doc = {"asset": {"version": "2.0", "generator": "surfanim"}, "buffers": [], "bufferViews": [], "accessors": []}
+        self.doc = {
+            "asset": {"version": "2.0", "generator": "surfanim"},
+            "buffers": [],
+            "bufferViews": [],
+            "accessors": [],
+        }
 
     def view(self, data: bytes, target: int | None = None) -> int:
         while len(self.blob) % 4:
@@ -81,9 +92,15 @@ class _GlbBuilder:
         return len(self.doc["bufferViews"]) - 1
 
     def accessor(self, arr: np.ndarray, *, kind: str, target: int | None = None, normalized=False, minmax=False) -> int:
-        comp = {np.dtype("float32"): 5126, np.dtype("uint32"): 5125, np.dtype("uint8"): 5121, np.dtype("uint16"): 5123}[arr.dtype]
-        acc = {"bufferView": self.view(np.ascontiguousarray(arr).tobytes(), target), "componentType": comp,
-               "count": int(arr.shape[0]), "type": kind}
+        comp = {np.dtype("float32"): 5126, np.dtype("uint32"): 5125, np.dtype("uint8"): 5121, np.dtype("uint16"): 5123}[
+            arr.dtype
+        ]
+        acc = {
+            "bufferView": self.view(np.ascontiguousarray(arr).tobytes(), target),
+            "componentType": comp,
+            "count": int(arr.shape[0]),
+            "type": kind,
+        }
         if normalized:
             acc["normalized"] = True
         if minmax:
@@ -98,9 +115,13 @@ class _GlbBuilder:
         self.doc["buffers"] = [{"byteLength": len(self.blob)}]
         text = json.dumps(self.doc, separators=(",", ":")).encode()
         text += b" " * (-len(text) % 4)
-        return (struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(text) + 8 + len(self.blob))
-                + struct.pack("<II", len(text), 0x4E4F534A) + text
-                + struct.pack("<II", len(self.blob), 0x004E4942) + bytes(self.blob))
+        return (
+            struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(text) + 8 + len(self.blob))
+            + struct.pack("<II", len(text), 0x4E4F534A)
+            + text
+            + struct.pack("<II", len(self.blob), 0x004E4942)
+            + bytes(self.blob)
+        )
 
 
 def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -121,30 +142,47 @@ def glb_bytes(seq) -> bytes:
     if seq.consistent_topology:
         faces, vmap, uv = _split_uv_seams(seq)
         base = seq.vertices[0][vmap]
-        prim = {"attributes": {"POSITION": b.accessor(base, kind="VEC3", target=34962, minmax=True)},
-                "indices": b.accessor(faces.astype(np.uint32).reshape(-1), kind="SCALAR", target=34963)}
+        prim = {
+            "attributes": {"POSITION": b.accessor(base, kind="VEC3", target=34962, minmax=True)},
+            "indices": b.accessor(faces.astype(np.uint32).reshape(-1), kind="SCALAR", target=34963),
+        }
         if uv is not None:
-            prim["attributes"]["TEXCOORD_0"] = b.accessor(np.stack([uv[:, 0], 1 - uv[:, 1]], 1).astype(np.float32), kind="VEC2", target=34962)
+            prim["attributes"]["TEXCOORD_0"] = b.accessor(
+                np.stack([uv[:, 0], 1 - uv[:, 1]], 1).astype(np.float32), kind="VEC2", target=34962
+            )
         if seq.colors is not None:
-            prim["attributes"]["COLOR_0"] = b.accessor(_srgb_to_linear(seq.colors[vmap, :3].astype(np.float64)), kind="VEC3", target=34962)
+            prim["attributes"]["COLOR_0"] = b.accessor(
+                _srgb_to_linear(seq.colors[vmap, :3].astype(np.float64)), kind="VEC3", target=34962
+            )
         if material is not None:
             prim["material"] = material
         mesh = {"name": seq.name, "primitives": [prim]}
         b.doc["nodes"] = [{"name": seq.name, "mesh": 0}]
         if seq.n_frames > 1:
             prim["targets"] = [
-                {"POSITION": b.accessor((seq.vertices[k][vmap] - base).astype(np.float32), kind="VEC3", target=34962, minmax=True)}
+                {
+                    "POSITION": b.accessor(
+                        (seq.vertices[k][vmap] - base).astype(np.float32), kind="VEC3", target=34962, minmax=True
+                    )
+                }
                 for k in range(1, seq.n_frames)
             ]
             mesh["weights"] = [0.0] * (seq.n_frames - 1)
             weights = np.zeros((seq.n_frames, seq.n_frames - 1), np.float32)
             weights[np.arange(1, seq.n_frames), np.arange(seq.n_frames - 1)] = 1.0
-            b.doc["animations"] = [{
-                "name": seq.name,
-                "samplers": [{"input": b.accessor(times, kind="SCALAR", minmax=True),
-                              "output": b.accessor(weights.reshape(-1), kind="SCALAR"), "interpolation": "LINEAR"}],
-                "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
-            }]
+            b.doc["animations"] = [
+                {
+                    "name": seq.name,
+                    "samplers": [
+                        {
+                            "input": b.accessor(times, kind="SCALAR", minmax=True),
+                            "output": b.accessor(weights.reshape(-1), kind="SCALAR"),
+                            "interpolation": "LINEAR",
+                        }
+                    ],
+                    "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+                }
+            ]
         b.doc["meshes"] = [mesh]
         b.doc["scenes"] = [{"nodes": [0]}]
     else:
@@ -153,18 +191,34 @@ def glb_bytes(seq) -> bytes:
         dt = np.float32(1.0 / seq.fps)
         for k in range(seq.n_frames):
             v, f = seq.frame_vertices(k), seq.frame_faces(k)
-            prim = {"attributes": {"POSITION": b.accessor(v, kind="VEC3", target=34962, minmax=True)},
-                    "indices": b.accessor(f.astype(np.uint32).reshape(-1), kind="SCALAR", target=34963)}
+            prim = {
+                "attributes": {"POSITION": b.accessor(v, kind="VEC3", target=34962, minmax=True)},
+                "indices": b.accessor(f.astype(np.uint32).reshape(-1), kind="SCALAR", target=34963),
+            }
             c = seq.frame_colors(k)
             if c is not None:
-                prim["attributes"]["COLOR_0"] = b.accessor(_srgb_to_linear(c[:, :3].astype(np.float64)), kind="VEC3", target=34962)
+                prim["attributes"]["COLOR_0"] = b.accessor(
+                    _srgb_to_linear(c[:, :3].astype(np.float64)), kind="VEC3", target=34962
+                )
             b.doc["meshes"].append({"primitives": [prim]})
-            b.doc["nodes"].append({"name": f"frame{k:04d}", "mesh": k, "scale": [1.0, 1.0, 1.0] if k == 0 else [0.0, 0.0, 0.0]})
+            b.doc["nodes"].append(
+                {"name": f"frame{k:04d}", "mesh": k, "scale": [1.0, 1.0, 1.0] if k == 0 else [0.0, 0.0, 0.0]}
+            )
             t = np.array([0.0, k * dt, (k + 1) * dt], np.float32) if k > 0 else np.array([0.0, dt], np.float32)
-            s = np.array([[0, 0, 0], [1, 1, 1], [0, 0, 0]], np.float32) if k > 0 else np.array([[1, 1, 1], [0, 0, 0]], np.float32)
+            s = (
+                np.array([[0, 0, 0], [1, 1, 1], [0, 0, 0]], np.float32)
+                if k > 0
+                else np.array([[1, 1, 1], [0, 0, 0]], np.float32)
+            )
             if k == seq.n_frames - 1:  # the last frame stays until the clip ends
                 t, s = t[:-1], s[:-1]
-            samplers.append({"input": b.accessor(t, kind="SCALAR", minmax=True), "output": b.accessor(s, kind="VEC3"), "interpolation": "STEP"})
+            samplers.append(
+                {
+                    "input": b.accessor(t, kind="SCALAR", minmax=True),
+                    "output": b.accessor(s, kind="VEC3"),
+                    "interpolation": "STEP",
+                }
+            )
             channels.append({"sampler": k, "target": {"node": k + 1, "path": "scale"}})
         if seq.n_frames > 1:
             b.doc["animations"] = [{"name": seq.name, "samplers": samplers, "channels": channels}]
@@ -196,6 +250,10 @@ def _material(b: _GlbBuilder, seq) -> int | None:
     b.doc["images"] = [{"bufferView": b.view(buf.getvalue()), "mimeType": "image/png"}]
     b.doc["samplers"] = [{"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497}]
     b.doc["textures"] = [{"source": 0, "sampler": 0}]
-    b.doc["materials"] = [{"name": "capture", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0},
-                                                                      "metallicFactor": 0.0, "roughnessFactor": 0.9}}]
+    b.doc["materials"] = [
+        {
+            "name": "capture",
+            "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0.0, "roughnessFactor": 0.9},
+        }
+    ]
     return 0

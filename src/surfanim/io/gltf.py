@@ -104,7 +104,9 @@ class GltfFile:
             need = off + stride * (count - 1) + elem if count else off
             view_end = off - acc.get("byteOffset", 0) + length
             if need > len(buf) or need > view_end:
-                raise InvalidMeshError(f"{self.path}: accessor {index} reads past the end of its buffer (truncated file?)")
+                raise InvalidMeshError(
+                    f"{self.path}: accessor {index} reads past the end of its buffer (truncated file?)"
+                )
             arr = np.ndarray((count, ncomp), dtype, buffer=buf, offset=off, strides=(stride, dtype.itemsize)).copy()
         else:
             arr = np.zeros((count, ncomp), dtype)
@@ -112,17 +114,22 @@ class GltfFile:
         if sparse:
             idx_acc = sparse["indices"]
             buf, off, _, _ = self.view_bytes(idx_acc["bufferView"])
-            idx = np.frombuffer(buf, "<" + _COMPONENT[idx_acc["componentType"]], sparse["count"], off + idx_acc.get("byteOffset", 0))
+            idx = np.frombuffer(
+                buf, "<" + _COMPONENT[idx_acc["componentType"]], sparse["count"], off + idx_acc.get("byteOffset", 0)
+            )
             val = sparse["values"]
             buf, off, _, _ = self.view_bytes(val["bufferView"])
-            arr[idx] = np.frombuffer(buf, dtype, sparse["count"] * ncomp, off + val.get("byteOffset", 0)).reshape(-1, ncomp)
+            arr[idx] = np.frombuffer(buf, dtype, sparse["count"] * ncomp, off + val.get("byteOffset", 0)).reshape(
+                -1, ncomp
+            )
         if acc.get("normalized") and dtype.kind in "iu":
             return np.maximum(arr.astype(np.float32) / _NORM_MAX[dtype.str[1:]], -1.0)
         return arr.astype(np.float32) if dtype.kind == "f" else arr
 
     def image(self, index: int) -> np.ndarray:
-        from PIL import Image
         import io as _io
+
+        from PIL import Image
 
         img = self.doc["images"][index]
         if "bufferView" in img:
@@ -192,8 +199,12 @@ def sample_channel(times: np.ndarray, values: np.ndarray, interpolation: str, pa
         u2, u3 = u * u, u * u * u
         p0, m0 = key[i], values[i, 2] * dt[:, None]
         p1, m1 = key[i + 1], values[i + 1, 0] * dt[:, None]
-        out = ((2 * u3 - 3 * u2 + 1)[:, None] * p0 + (u3 - 2 * u2 + u)[:, None] * m0
-               + (-2 * u3 + 3 * u2)[:, None] * p1 + (u3 - u2)[:, None] * m1)
+        out = (
+            (2 * u3 - 3 * u2 + 1)[:, None] * p0
+            + (u3 - 2 * u2 + u)[:, None] * m0
+            + (-2 * u3 + 3 * u2)[:, None] * p1
+            + (u3 - u2)[:, None] * m1
+        )
         if path == "rotation":
             out /= np.linalg.norm(out, axis=-1, keepdims=True)
         return out
@@ -270,7 +281,11 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
     for i, node in enumerate(nodes):
         for c in node.get("children", []):
             parent[c] = i
-    scene = doc.get("scenes", [{}])[doc.get("scene", 0)] if doc.get("scenes") else {"nodes": [i for i in range(len(nodes)) if parent[i] < 0]}
+    scene = (
+        doc.get("scenes", [{}])[doc.get("scene", 0)]
+        if doc.get("scenes")
+        else {"nodes": [i for i in range(len(nodes)) if parent[i] < 0]}
+    )
     order: list[int] = []  # parents before children, scene nodes only
     stack = list(reversed(scene.get("nodes", [])))
     while stack:
@@ -297,7 +312,7 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
         if "mesh" not in node:
             continue
         mesh = doc["meshes"][node["mesh"]]
-        for p_index, prim in enumerate(mesh["primitives"]):
+        for prim in mesh["primitives"]:
             if "POSITION" not in prim.get("attributes", {}):
                 continue
             pos = gl.accessor(prim["attributes"]["POSITION"]).astype(np.float64)
@@ -305,20 +320,33 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
             if faces is None or faces.size == 0:
                 continue
             if faces.max() >= len(pos):
-                raise InvalidMeshError(f"{gl.path}: mesh {mesh.get('name', node['mesh'])!r} has indices beyond its vertices")
-            targets = [gl.accessor(t["POSITION"]).astype(np.float64) if "POSITION" in t else np.zeros_like(pos)
-                       for t in prim.get("targets", [])]
-            prims.append({
-                "node": n, "mesh": node["mesh"], "pos": pos, "faces": faces, "targets": targets,
-                "skin": node.get("skin"), "prim": prim,
-                "weights": np.array(node.get("weights", mesh.get("weights", [0.0] * len(targets))), dtype=np.float64),
-            })
+                raise InvalidMeshError(
+                    f"{gl.path}: mesh {mesh.get('name', node['mesh'])!r} has indices beyond its vertices"
+                )
+            targets = [
+                gl.accessor(t["POSITION"]).astype(np.float64) if "POSITION" in t else np.zeros_like(pos)
+                for t in prim.get("targets", [])
+            ]
+            prims.append(
+                {
+                    "node": n,
+                    "mesh": node["mesh"],
+                    "pos": pos,
+                    "faces": faces,
+                    "targets": targets,
+                    "skin": node.get("skin"),
+                    "prim": prim,
+                    "weights": np.array(
+                        node.get("weights", mesh.get("weights", [0.0] * len(targets))), dtype=np.float64
+                    ),
+                }
+            )
     if not prims:
         raise InvalidMeshError(f"{gl.path}: no triangle meshes in the scene")
 
     # Merge: faces, uv, appearance.
     offsets = np.cumsum([0] + [len(p["pos"]) for p in prims])
-    faces = np.concatenate([p["faces"] + o for p, o in zip(prims, offsets[:-1])]).astype(np.int32)
+    faces = np.concatenate([p["faces"] + o for p, o in zip(prims, offsets[:-1], strict=False)]).astype(np.int32)
     uv, texture, colors = _appearance(gl, prims)
 
     animations = doc.get("animations", [])
@@ -340,7 +368,13 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
             if "node" not in tgt:
                 continue
             smp = anim["samplers"][ch["sampler"]]
-            val = sample_channel(gl.accessor(smp["input"]), gl.accessor(smp["output"]), smp.get("interpolation", "LINEAR"), tgt["path"], times)
+            val = sample_channel(
+                gl.accessor(smp["input"]),
+                gl.accessor(smp["output"]),
+                smp.get("interpolation", "LINEAR"),
+                tgt["path"],
+                times,
+            )
             n = tgt["node"]
             animated.add(n)
             if tgt["path"] == "translation":
@@ -353,10 +387,14 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
                 weights[n] = val
         world = np.zeros((len(nodes), k, 4, 4))
         for n in order:
-            local = _trs_matrix(t[:, n], r[:, n], s[:, n]) if (rest_m[n] is None or n in animated) else np.repeat(rest_m[n][None], k, 0)
+            local = (
+                _trs_matrix(t[:, n], r[:, n], s[:, n])
+                if (rest_m[n] is None or n in animated)
+                else np.repeat(rest_m[n][None], k, 0)
+            )
             world[n] = local if parent[n] < 0 else world[parent[n]] @ local
         out = np.zeros((k, offsets[-1], 3), np.float32)
-        for p, o in zip(prims, offsets[:-1]):
+        for p, o in zip(prims, offsets[:-1], strict=False):
             base = np.repeat(p["pos"][None], k, 0)
             if p["targets"]:
                 w = weights.get(p["node"], np.repeat(p["weights"][None], k, 0))
@@ -386,8 +424,11 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
 
 def _skin(gl: GltfFile, skin: dict, prim: dict, world: np.ndarray, homo: np.ndarray) -> np.ndarray:
     joints = skin["joints"]
-    ibm = (gl.accessor(skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)
-           if "inverseBindMatrices" in skin else np.repeat(np.eye(4)[None], len(joints), 0))
+    ibm = (
+        gl.accessor(skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)
+        if "inverseBindMatrices" in skin
+        else np.repeat(np.eye(4)[None], len(joints), 0)
+    )
     jm = np.einsum("jkab,jbc->kjac", world[joints], ibm)  # (K, J, 4, 4)
     attrs = prim["attributes"]
     out = np.zeros(homo.shape[:2] + (3,))
@@ -414,12 +455,16 @@ def _appearance(gl: GltfFile, prims: list[dict]):
     materials = doc.get("materials", [])
     info = []
     for p in prims:
-        mat = materials[p["prim"]["material"]] if "material" in p["prim"] and p["prim"]["material"] < len(materials) else {}
+        mat = (
+            materials[p["prim"]["material"]]
+            if "material" in p["prim"] and p["prim"]["material"] < len(materials)
+            else {}
+        )
         pbr = mat.get("pbrMetallicRoughness", {})
         factor = np.array(pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]))
         image = None
         tex = pbr.get("baseColorTexture")
-        if tex is not None and "TEXCOORD_%d" % tex.get("texCoord", 0) in p["prim"]["attributes"]:
+        if tex is not None and f"TEXCOORD_{tex.get('texCoord', 0)}" in p["prim"]["attributes"]:
             image = doc["textures"][tex["index"]].get("source")
         info.append((factor, image))
     images = {im for _, im in info}
@@ -434,7 +479,7 @@ def _appearance(gl: GltfFile, prims: list[dict]):
         return None, None, None  # nothing but white: leave the mesh uncoloured
     cols = []
     cache: dict[int, np.ndarray] = {}
-    for p, (factor, image) in zip(prims, info):
+    for p, (factor, image) in zip(prims, info, strict=False):
         c = np.ones((len(p["pos"]), 4)) * factor
         if "COLOR_0" in p["prim"]["attributes"]:
             vc = gl.accessor(p["prim"]["attributes"]["COLOR_0"]).astype(np.float64)

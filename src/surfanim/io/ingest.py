@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -87,7 +87,7 @@ def _read_frames(files: list[Path], workers: int | None, progress) -> list:
     # spawn/forkserver must do, and cannot from a REPL or stdin). Elsewhere: one process.
     if workers <= 1 or len(files) < PARALLEL_MIN_FRAMES or "fork" not in mp.get_all_start_methods():
         frames = []
-        for i, (read, f) in enumerate(zip(readers, files)):
+        for i, (read, f) in enumerate(zip(readers, files, strict=False)):
             frames.append(read(f))
             if progress is not None:
                 progress(i + 1, len(files))
@@ -103,8 +103,17 @@ def _read_frames(files: list[Path], workers: int | None, progress) -> list:
     return frames
 
 
-def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: float, topology: str = "consistent",
-                workers: int | None = None, progress: Callable[[int, int], None] | None = None) -> MeshSequence:
+def read_folder(
+    folder: Path,
+    *,
+    name: str | None,
+    fps: float,
+    up: str,
+    scale: float,
+    topology: str = "consistent",
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> MeshSequence:
     files = mesh_files(folder)
     if not files:
         raise InputError(f"{folder}: no OBJ or PLY files in this folder")
@@ -115,18 +124,34 @@ def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: f
     meta = {"source": str(folder), "files": [f.name for f in files[:1]] + ([files[-1].name] if len(files) > 1 else [])}
     if not same_faces and topology == "consistent":
         differ = next(i for i, m in enumerate(frames) if not np.array_equal(m.faces, first.faces))
-        raise _topology_error(str(folder), files[0].name, files[differ].name,
-                              len(frames[differ].vertices) == len(first.vertices))
+        raise _topology_error(
+            str(folder), files[0].name, files[differ].name, len(frames[differ].vertices) == len(first.vertices)
+        )
     if same_faces and topology != "per-frame":
         vertices = np.stack([m.vertices for m in frames])
         uv, uv_faces, texture = first.uv, first.uv_faces, first.texture
         if uv is not None and not all(m.uv is not None and np.array_equal(m.uv, uv) for m in frames[1:]):
-            meta["texture_note"] = "texture coordinates differ between frames (per-frame atlases); the first frame's are kept"
-        colors = first.colors if all(m.colors is not None and np.array_equal(m.colors, first.colors) for m in frames) else None
+            meta["texture_note"] = (
+                "texture coordinates differ between frames (per-frame atlases); the first frame's are kept"
+            )
+        colors = (
+            first.colors
+            if all(m.colors is not None and np.array_equal(m.colors, first.colors) for m in frames)
+            else None
+        )
         if colors is None and first.colors is not None:
             meta["note"] = "per-frame vertex colours differ; the 4D sequence keeps none"
-        return MeshSequence(name or folder.name, _transform(vertices, up, scale), first.faces, fps=fps,
-                            uv=uv, uv_faces=uv_faces, texture=texture, colors=colors, metadata=meta)
+        return MeshSequence(
+            name or folder.name,
+            _transform(vertices, up, scale),
+            first.faces,
+            fps=fps,
+            uv=uv,
+            uv_faces=uv_faces,
+            texture=texture,
+            colors=colors,
+            metadata=meta,
+        )
     if same_count and not same_faces:
         # Same vertex count but different connectivity: independent reconstructions, not 4D video.
         differ = next(i for i, m in enumerate(frames) if not np.array_equal(m.faces, first.faces))
@@ -135,31 +160,57 @@ def read_folder(folder: Path, *, name: str | None, fps: float, up: str, scale: f
             f"(first difference at {files[differ].name}): treated as 3D video"
         )
     colors = [m.colors for m in frames] if all(m.colors is not None for m in frames) else None
-    return MeshSequence.from_frames(name or folder.name, _transform([m.vertices for m in frames], up, scale),
-                                    [m.faces for m in frames], fps=fps, colors=colors, metadata=meta)
+    return MeshSequence.from_frames(
+        name or folder.name,
+        _transform([m.vertices for m in frames], up, scale),
+        [m.faces for m in frames],
+        fps=fps,
+        colors=colors,
+        metadata=meta,
+    )
 
 
-def read_gltf(path: Path, *, name: str | None, fps: float, up: str, scale: float,
-              progress: Callable[[str], None] | None = None) -> list[MeshSequence]:
+def read_gltf(
+    path: Path, *, name: str | None, fps: float, up: str, scale: float, progress: Callable[[str], None] | None = None
+) -> list[MeshSequence]:
     from surfanim.io.gltf import load_gltf
 
     char = load_gltf(path, fps=fps, progress=progress)
     base = name or path.stem
     if not char.clips:
-        return [MeshSequence(base, _transform(char.rest[None], up, scale), char.faces, fps=fps,
-                             uv=char.uv, texture=char.texture, colors=char.colors,
-                             metadata={"source": str(path), "clip": None})]
+        return [
+            MeshSequence(
+                base,
+                _transform(char.rest[None], up, scale),
+                char.faces,
+                fps=fps,
+                uv=char.uv,
+                texture=char.texture,
+                colors=char.colors,
+                metadata={"source": str(path), "clip": None},
+            )
+        ]
     out = []
     for clip in char.clips:
         seq_name = f"{name}_{clip.name}" if name else clip.name
-        out.append(MeshSequence(seq_name, _transform(clip.vertices, up, scale), char.faces, fps=fps,
-                                uv=char.uv, texture=char.texture, colors=char.colors,
-                                metadata={"source": str(path), "clip": clip.name, "clip_duration": clip.duration}))
+        out.append(
+            MeshSequence(
+                seq_name,
+                _transform(clip.vertices, up, scale),
+                char.faces,
+                fps=fps,
+                uv=char.uv,
+                texture=char.texture,
+                colors=char.colors,
+                metadata={"source": str(path), "clip": clip.name, "clip_duration": clip.duration},
+            )
+        )
     return out
 
 
-def read_usd_source(path: Path, *, name: str | None, fps: float | None, up: str | None, scale: float,
-                    topology: str = "consistent") -> MeshSequence:
+def read_usd_source(
+    path: Path, *, name: str | None, fps: float | None, up: str | None, scale: float, topology: str = "consistent"
+) -> MeshSequence:
     from surfanim.io.usd import read_usd
 
     vertices, faces, out_fps, stage_up, mpu = read_usd(path, fps=fps)
@@ -168,12 +219,25 @@ def read_usd_source(path: Path, *, name: str | None, fps: float | None, up: str 
             f"{path}: the mesh topology changes over time, so this is not 4D video; "
             "if every frame was reconstructed on its own (3D video), ingest with --topology per-frame"
         )
-    return MeshSequence(name or path.stem, _transform(vertices, up or stage_up, scale * mpu), faces, fps=out_fps,
-                        metadata={"source": str(path)})
+    return MeshSequence(
+        name or path.stem,
+        _transform(vertices, up or stage_up, scale * mpu),
+        faces,
+        fps=out_fps,
+        metadata={"source": str(path)},
+    )
 
 
-def read_source(src: str | Path, *, name: str | None = None, fps: float | None = None, up: str | None = None,
-                scale: float = 1.0, topology: str = "consistent", progress=None) -> list[MeshSequence]:
+def read_source(
+    src: str | Path,
+    *,
+    name: str | None = None,
+    fps: float | None = None,
+    up: str | None = None,
+    scale: float = 1.0,
+    topology: str = "consistent",
+    progress=None,
+) -> list[MeshSequence]:
     """Read one capture source into sequences (see the module docstring for the kinds).
 
     topology : ``"consistent"`` (4D video: every frame must share one connectivity, else a
@@ -192,8 +256,11 @@ def read_source(src: str | Path, *, name: str | None = None, fps: float | None =
     if up is not None and up not in ("x", "y", "z"):
         raise InputError(f"--up must be x, y or z, got {up!r}")
     if path.is_dir():
-        return [read_folder(path, name=name, fps=fps or DEFAULT_FPS, up=up or "y", scale=scale, topology=topology,
-                            progress=progress)]
+        return [
+            read_folder(
+                path, name=name, fps=fps or DEFAULT_FPS, up=up or "y", scale=scale, topology=topology, progress=progress
+            )
+        ]
     suffix = path.suffix.lower()
     if suffix in GLTF_SUFFIXES:
         return read_gltf(path, name=name, fps=fps or DEFAULT_FPS, up=up or "y", scale=scale)
@@ -201,18 +268,39 @@ def read_source(src: str | Path, *, name: str | None = None, fps: float | None =
         return [read_usd_source(path, name=name, fps=fps, up=up, scale=scale, topology=topology)]
     if suffix in MESH_SUFFIXES:
         m = read_mesh(path)
-        return [MeshSequence(name or path.stem, _transform(m.vertices[None], up or "y", scale), m.faces,
-                             fps=fps or DEFAULT_FPS, uv=m.uv, uv_faces=m.uv_faces, texture=m.texture,
-                             colors=m.colors, metadata={"source": str(path)})]
+        return [
+            MeshSequence(
+                name or path.stem,
+                _transform(m.vertices[None], up or "y", scale),
+                m.faces,
+                fps=fps or DEFAULT_FPS,
+                uv=m.uv,
+                uv_faces=m.uv_faces,
+                texture=m.texture,
+                colors=m.colors,
+                metadata={"source": str(path)},
+            )
+        ]
     raise InputError(
         f"{path}: not a capture source (expected a folder of OBJ/PLY frames, "
         f"{'/'.join(GLTF_SUFFIXES + USD_SUFFIXES)}, or one {'/'.join(MESH_SUFFIXES)} file)"
     )
 
 
-def ingest(sources: list[str | Path], output: str | Path, *, name: str | None = None, fps: float | None = None,
-           up: str | None = None, scale: float = 1.0, topology: str = "consistent", replace: bool = False,
-           views: str | Path | None = None, calibration: str | Path | None = None, bar=None) -> dict:
+def ingest(
+    sources: list[str | Path],
+    output: str | Path,
+    *,
+    name: str | None = None,
+    fps: float | None = None,
+    up: str | None = None,
+    scale: float = 1.0,
+    topology: str = "consistent",
+    replace: bool = False,
+    views: str | Path | None = None,
+    calibration: str | Path | None = None,
+    bar=None,
+) -> dict:
     """Read, validate and store capture sources: ``surfanim ingest``.
 
     Everything is read and validated before anything is written, and the store is written in
@@ -283,14 +371,25 @@ def ingest(sources: list[str | Path], output: str | Path, *, name: str | None = 
             attach_views(store, sequences[0].name, cameras, images, source=str(views), progress=step)
         report["views"] = {"sequence": sequences[0].name, "cameras": len(cameras), "frames": int(images.shape[1])}
     report["sequences"] = [
-        {"name": s.name, "frames": s.n_frames, "vertices": s.n_vertices, "faces": s.n_faces,
-         "consistent_topology": s.consistent_topology,
-         "notes": [s.metadata[k] for k in ("topology_note", "texture_note", "note") if k in s.metadata]}
-        for s in sequences]
+        {
+            "name": s.name,
+            "frames": s.n_frames,
+            "vertices": s.n_vertices,
+            "faces": s.n_faces,
+            "consistent_topology": s.consistent_topology,
+            "notes": [s.metadata[k] for k in ("topology_note", "texture_note", "note") if k in s.metadata],
+        }
+        for s in sequences
+    ]
     heights = [float(s.bounds()[1, 1] - s.bounds()[0, 1]) for s in sequences]
-    odd = [(s.name, h) for s, h in zip(sequences, heights) if not 0.3 < h < 3.0]
-    report["warnings"] = [] if not odd else [
-        f"{odd[0][0]} is {odd[0][1]:.3g} units tall (and {len(odd) - 1} more look off); surfanim works in metres: "
-        "re-ingest with --scale (e.g. 0.01 for centimetres) if this is not a giant"]
+    odd = [(s.name, h) for s, h in zip(sequences, heights, strict=False) if not 0.3 < h < 3.0]
+    report["warnings"] = (
+        []
+        if not odd
+        else [
+            f"{odd[0][0]} is {odd[0][1]:.3g} units tall (and {len(odd) - 1} more look off); surfanim works in metres: "
+            "re-ingest with --scale (e.g. 0.01 for centimetres) if this is not a giant"
+        ]
+    )
     report["stored"] = len(store.sequence_names)
     return report

@@ -130,14 +130,14 @@ class _ObjLines:
             return None
         run_first = np.concatenate([[rows[0]], rows[breaks + 1]])
         run_last = np.concatenate([rows[breaks], [rows[-1]]])
-        parts = [self.data[self.starts[a]:self.ends[b]] for a, b in zip(run_first, run_last)]
+        parts = [self.data[self.starts[a] : self.ends[b]] for a, b in zip(run_first, run_last, strict=False)]
         return b"\n".join(parts)
 
 
 def _strip_keyword(text: bytes, keyword: bytes) -> bytes:
     # Keywords only start lines; numbers never contain these letters ('nan' has no v, t or f;
     # 'inf' is not a face index).
-    return text.replace(b"\n" + keyword, b"\n ")[len(keyword):] if text.startswith(keyword) else text
+    return text.replace(b"\n" + keyword, b"\n ")[len(keyword) :] if text.startswith(keyword) else text
 
 
 def read_obj(path: str | Path, *, load_texture: bool = True) -> MeshData:
@@ -183,7 +183,9 @@ def read_obj(path: str | Path, *, load_texture: bool = True) -> MeshData:
     # Faces: corners "v", "v/vt", "v//vn" or "v/vt/vn"; polygons of any size.
     counts = lines.tokens[f_rows] - 1
     if counts.min() < 3:
-        raise InvalidMeshError(f"{path}: malformed face on line {int(f_rows[np.argmin(counts)]) + 1} (fewer than 3 corners)")
+        raise InvalidMeshError(
+            f"{path}: malformed face on line {int(f_rows[np.argmin(counts)]) + 1} (fewer than 3 corners)"
+        )
     text = lines.block(f_rows)
     if text is None:
         text = b"\n".join(re.findall(rb"^f[ \t]+([^\r\n]*)", data, re.M))
@@ -257,8 +259,9 @@ def _fmt_rows(prefix: str, rows: np.ndarray, fmt: str) -> str:
     return (line * len(rows)) % tuple(rows.ravel().tolist())
 
 
-def write_obj(path: str | Path, vertices, faces, *, uv=None, uv_faces=None, texture=None,
-              material: str | None = None) -> None:
+def write_obj(
+    path: str | Path, vertices, faces, *, uv=None, uv_faces=None, texture=None, material: str | None = None
+) -> None:
     """Write one frame as OBJ, with ``vt`` when there are uvs.
 
     ``texture`` writes ``<stem>.mtl`` and ``<stem>.png`` beside the file; ``material`` names
@@ -288,10 +291,22 @@ def write_obj(path: str | Path, vertices, faces, *, uv=None, uv_faces=None, text
 
 # ---------------------------------------------------------------------------------- PLY
 _PLY_TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
-    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
 }
 
 
@@ -341,7 +356,9 @@ def read_ply(path: str | Path, *, load_texture: bool = True) -> MeshData:
     if fmt == "ascii":
         vert, face_counts, face_idx = _ply_ascii(data[start:], elements, path)
     else:
-        vert, face_counts, face_idx = _ply_binary(data, start, elements, "<" if fmt.endswith("little_endian") else ">", path)
+        vert, face_counts, face_idx = _ply_binary(
+            data, start, elements, "<" if fmt.endswith("little_endian") else ">", path
+        )
     if face_counts.size and face_counts.min() < 3:
         raise InvalidMeshError(f"{path}: a face has fewer than 3 corners")
     faces = fan_triangulate(face_counts, face_idx)
@@ -465,8 +482,15 @@ def write_ply(path: str | Path, vertices, faces, *, colors=None) -> None:
     vertices = np.asarray(vertices, np.float32)
     faces = np.asarray(faces, np.int32)
     fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
-    header = ["ply", "format binary_little_endian 1.0", "comment written by surfanim",
-              f"element vertex {len(vertices)}", "property float x", "property float y", "property float z"]
+    header = [
+        "ply",
+        "format binary_little_endian 1.0",
+        "comment written by surfanim",
+        f"element vertex {len(vertices)}",
+        "property float x",
+        "property float y",
+        "property float z",
+    ]
     if colors is not None:
         for c in "rgba"[: colors.shape[1]]:
             name = {"r": "red", "g": "green", "b": "blue", "a": "alpha"}[c]

@@ -132,6 +132,8 @@ def write_usd(path: str | Path, seq) -> None:
             st = api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
             st.Set(Vt.Vec2fArray.FromNumpy(seq.uv))
     if seq.colors is not None and static:  # per-vertex colours of a changing mesh are not written
-        col = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex)
+        col = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
+            "displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex
+        )
         col.Set(Vt.Vec3fArray.FromNumpy((seq.colors[:, :3] / 255.0).astype(np.float32)))
     stage.GetRootLayer().Save()

@@ -29,7 +29,7 @@ def read_layout(path: str | Path) -> dict:
     path = Path(path)
     layout = read_json(path, "spaces file")
     if not isinstance(layout, dict) or not isinstance(layout.get("spaces"), dict):
-        raise InputError(f"{path}: expected an object with \"spaces\" (see docs/parametric.md)")
+        raise InputError(f'{path}: expected an object with "spaces" (see docs/parametric.md)')
     return layout
 
 
@@ -37,8 +37,9 @@ def read_layout(path: str | Path) -> dict:
 SPACE_ALGORITHM = 2
 
 
-def build_parametric_graph(sequences: dict, layout: dict, *, hybrid: int = 3, bar=None,
-                           log=None, store=None) -> tuple[ParametricGraph, Roles]:
+def build_parametric_graph(
+    sequences: dict, layout: dict, *, hybrid: int = 3, bar=None, log=None, store=None
+) -> tuple[ParametricGraph, Roles]:
     """Spaces, links and roles from ``layout`` (every source a sequence of ``sequences``;
     ``surfanim.studio.layout.default_layout`` makes the studio's for a database).
     ``sequences``: name -> MeshSequence. With ``store`` (the store they come from) each space
@@ -47,7 +48,7 @@ def build_parametric_graph(sequences: dict, layout: dict, *, hybrid: int = 3, ba
     specs = []
     for name, d in layout["spaces"].items():
         if not isinstance(d, dict) or not isinstance(d.get("sources"), list):
-            raise InputError(f"space {name!r}: expected {{\"sources\": [...], \"parameter\": ...}}")
+            raise InputError(f'space {name!r}: expected {{"sources": [...], "parameter": ...}}')
         sources = list(d["sources"])
         missing = [s for s in sources if s not in sequences]
         if missing:
@@ -57,8 +58,10 @@ def build_parametric_graph(sequences: dict, layout: dict, *, hybrid: int = 3, ba
     built = {s.name for s in specs}
     for role in ("idle", "locomotion"):
         if getattr(roles, role) not in built:
-            raise InputError(f"the graph needs a {role} space ({getattr(roles, role)!r} is not one of: "
-                             f"{', '.join(sorted(built)) or 'none'}); give --spaces")
+            raise InputError(
+                f"the graph needs a {role} space ({getattr(roles, role)!r} is not one of: "
+                f"{', '.join(sorted(built)) or 'none'}); give --spaces"
+            )
     for role in ("turn", "jump_length", "jump_height"):
         if getattr(roles, role) not in built:
             setattr(roles, role, None)
@@ -85,8 +88,14 @@ _CACHED = ("poses", "steps", "heights", "frames", "mids", "velocities", "source_
 
 
 def _space_key(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int):
-    params = {"algorithm": SPACE_ALGORITHM, "sources": spec.sources, "parameter": spec.parameter,
-              "cyclic": spec.cyclic, "hybrid": hybrid, "canonical": first.sources[0]}
+    params = {
+        "algorithm": SPACE_ALGORITHM,
+        "sources": spec.sources,
+        "parameter": spec.parameter,
+        "cyclic": spec.cyclic,
+        "hybrid": hybrid,
+        "canonical": first.sources[0],
+    }
     names = [first.sources[0]] + spec.sources
     return f"parametric-{spec.name}", params, [store.hash_of(n) for n in names]
 
@@ -102,8 +111,17 @@ def _cached_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int):
     if found is None:
         return None
     arrays = {k: np.asarray(found[k][...]) for k in _CACHED}
-    space = Space(spec, float(found.attrs["fps"]), arrays["poses"], arrays["steps"], arrays["heights"], arrays["frames"],
-                  arrays["mids"], velocities=arrays["velocities"], source_frames=arrays["source_frames"])
+    space = Space(
+        spec,
+        float(found.attrs["fps"]),
+        arrays["poses"],
+        arrays["steps"],
+        arrays["heights"],
+        arrays["frames"],
+        arrays["mids"],
+        velocities=arrays["velocities"],
+        source_frames=arrays["source_frames"],
+    )
     if "map_u" in found:
         space.map = ParameterMap(np.asarray(found["map_u"][...]), np.asarray(found["map_p"][...]))
     return space

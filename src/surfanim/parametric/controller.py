@@ -93,7 +93,7 @@ class Controller:
     def command(self, cmd: dict) -> None:
         """Apply one command dict (see the module docstring); problems become messages."""
         if not isinstance(cmd, dict) or not cmd:
-            self._say(f"ignored command {cmd!r}: expected an object such as {{\"speed\": 1.2}}")
+            self._say(f'ignored command {cmd!r}: expected an object such as {{"speed": 1.2}}')
             return
         for key, value in cmd.items():
             if key == "t":
@@ -118,7 +118,7 @@ class Controller:
 
     def _jump(self, value) -> None:
         if not isinstance(value, dict) or len({"length", "height"} & set(value)) != 1:
-            self._say(f"jump {value!r}: give exactly one of {{\"length\": m}} or {{\"height\": m}}; ignored")
+            self._say(f'jump {value!r}: give exactly one of {{"length": m}} or {{"height": m}}; ignored')
             return
         kind = "length" if "length" in value else "height"
         role = self.roles.jump_length if kind == "length" else self.roles.jump_height
@@ -197,9 +197,19 @@ class Controller:
     def status(self, seconds: float = 0.0) -> dict:
         s = self.state
         sp = self.graph.spaces[s.node]
-        return {"frame": self.frame, "node": s.node, "k": s.k, "u": s.u, "weights": sp.weights(s.u).round(3).tolist(),
-                "sources": sp.spec.sources, "x": s.x, "z": s.z, "heading_deg": float(np.degrees(s.heading)),
-                "in_transition": bool(self.plan) or self.fade is not None, "tick_ms": 1000 * seconds}
+        return {
+            "frame": self.frame,
+            "node": s.node,
+            "k": s.k,
+            "u": s.u,
+            "weights": sp.weights(s.u).round(3).tolist(),
+            "sources": sp.spec.sources,
+            "x": s.x,
+            "z": s.z,
+            "heading_deg": float(np.degrees(s.heading)),
+            "in_transition": bool(self.plan) or self.fade is not None,
+            "tick_ms": 1000 * seconds,
+        }
 
     def _rate(self, node: str, u: float) -> float:
         sp = self.graph.spaces[node]
@@ -279,9 +289,19 @@ class Controller:
         steps += [(dst, k, u) for k, u in tr.backward]
         self.plan.extend(steps)
         self.u_target = u_d
-        self.transitions.append({"frame": self.frame, "time_s": self.frame / self.fps, "from": s.node, "to": dst,
-                                 "switch_after_frames": len(tr.forward) - 1, "latency_frames": tr.latency,
-                                 "shape_cost": tr.shape, "cost": tr.cost, "query_ms": 1000 * tr.seconds})
+        self.transitions.append(
+            {
+                "frame": self.frame,
+                "time_s": self.frame / self.fps,
+                "from": s.node,
+                "to": dst,
+                "switch_after_frames": len(tr.forward) - 1,
+                "latency_frames": tr.latency,
+                "shape_cost": tr.shape,
+                "cost": tr.cost,
+                "query_ms": 1000 * tr.seconds,
+            }
+        )
 
     def _pose(self) -> np.ndarray:
         s = self.state
@@ -310,8 +330,13 @@ def run_script(controller: Controller, commands: list[dict], seconds: float, pro
         mesh, st = controller.tick(dt) if f else (controller._last, controller.status())
         verts.append(mesh)
         status.append(st)
-        requested.append({"speed": 0.0 if controller.stopped else controller.speed, "direction": controller.direction,
-                          "jump": dict(controller.jump) if controller.jump else None})
+        requested.append(
+            {
+                "speed": 0.0 if controller.stopped else controller.speed,
+                "direction": controller.direction,
+                "jump": dict(controller.jump) if controller.jump else None,
+            }
+        )
         if progress is not None:
             progress(f + 1, n)
     return {"vertices": np.stack(verts), "status": status, "requested": requested}

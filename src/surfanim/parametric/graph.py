@@ -43,7 +43,9 @@ def pair_dissimilarity(a: Space, b: Space, motion_weight: float = MOTION_WEIGHT)
     out = np.empty((a.n, b.n, a.samples, b.samples), np.float32)
     for i in range(a.n):
         for j in range(b.n):
-            out[i, j] = rms_matrix(a.poses[i], b.poses[j]) + motion_weight * rms_matrix(a.velocities[i], b.velocities[j])
+            out[i, j] = rms_matrix(a.poses[i], b.poses[j]) + motion_weight * rms_matrix(
+                a.velocities[i], b.velocities[j]
+            )
     return out
 
 
@@ -72,16 +74,29 @@ class ParametricGraph:
                     raise InputError(f"link {a}-{b}: no space {x!r} (spaces: {', '.join(spaces)})")
             sa, sb = spaces[a], spaces[b]
             if sa.poses.shape[2] != sb.poses.shape[2]:
-                raise InputError(f"link {a}-{b}: {sa.poses.shape[2]} and {sb.poses.shape[2]} vertices, no correspondence")
+                raise InputError(
+                    f"link {a}-{b}: {sa.poses.shape[2]} and {sb.poses.shape[2]} vertices, no correspondence"
+                )
             self.links[(a, b)] = pair_dissimilarity(sa, sb, motion_weight)
             self.links[(b, a)] = np.ascontiguousarray(self.links[(a, b)].transpose(1, 0, 3, 2))
 
     def linked(self, a: str, b: str) -> bool:
         return (a, b) in self.links
 
-    def transition(self, source: str, k_s: float, u_s: float, destination: str, u_d: float, *,
-                   k_d: float | None = None, l_max: int = L_MAX, du: float = DU_PER_FRAME,
-                   lam: float = LATENCY_WEIGHT, entry: int | None = None) -> Transition:
+    def transition(
+        self,
+        source: str,
+        k_s: float,
+        u_s: float,
+        destination: str,
+        u_d: float,
+        *,
+        k_d: float | None = None,
+        l_max: int = L_MAX,
+        du: float = DU_PER_FRAME,
+        lam: float = LATENCY_WEIGHT,
+        entry: int | None = None,
+    ) -> Transition:
         """The least E_S + lam E_L switch from (k_s, u_s) in ``source`` to the target u_d (and
         phase k_d, default: any for a cyclic destination, ``entry`` for a clip) in
         ``destination``."""
@@ -123,17 +138,29 @@ class ParametricGraph:
         es = np.zeros((len(fu), len(bu_flat)))
         for x in range(2):
             for y in range(2):
-                es += (wi[:, x, None] * wj[None, :, y]) * table[ii[:, x, None], jj[None, :, y], ks[:, None], kd[None, :]]
+                es += (wi[:, x, None] * wj[None, :, y]) * table[
+                    ii[:, x, None], jj[None, :, y], ks[:, None], kd[None, :]
+                ]
         cost = es + lam * (fa[:, None] + ba_flat[None, :])
         f, b = np.unravel_index(int(np.argmin(cost)), cost.shape)
         a_f, a_b = int(fa[f]), int(ba_flat[b])
         # The frames the transition plays: weights move linearly along the trellis paths.
         forward = [(k_s + n * rate_s, u_s + (fu[f] - u_s) * n / max(a_f, 1)) for n in range(a_f + 1)]
-        backward = [(bk_flat[b] + n * rate_d, bu_flat[b] + (u_d - bu_flat[b]) * n / max(a_b, 1)) for n in range(a_b + 1)]
+        backward = [
+            (bk_flat[b] + n * rate_d, bu_flat[b] + (u_d - bu_flat[b]) * n / max(a_b, 1)) for n in range(a_b + 1)
+        ]
         if D.cyclic:
             backward = [(k % D.samples, u) for k, u in backward]
-        return Transition(source, destination, forward, backward, float(cost[f, b]), float(es[f, b]), a_f + a_b,
-                          time.perf_counter() - t0)
+        return Transition(
+            source,
+            destination,
+            forward,
+            backward,
+            float(cost[f, b]),
+            float(es[f, b]),
+            a_f + a_b,
+            time.perf_counter() - t0,
+        )
 
 
 def _trellis(l_max: int) -> tuple[np.ndarray, np.ndarray]:

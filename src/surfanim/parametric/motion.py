@@ -94,8 +94,9 @@ def interp_frames(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     return (1 - a) * x[i0] + a * x[i1]
 
 
-def resample(vertices: np.ndarray, canonical: np.ndarray, samples: int, *, start: float = 0.0,
-             period: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def resample(
+    vertices: np.ndarray, canonical: np.ndarray, samples: int, *, start: float = 0.0, period: float | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Local poses ``(K, V, 3)``, root steps ``(K, 3)`` and centroid heights ``(K,)`` at K
     samples: one period from ``start`` (a cycle: sample K is sample 0 one period later) or, with
     ``period=None``, the whole clip (the last step is zero).
@@ -110,7 +111,9 @@ def resample(vertices: np.ndarray, canonical: np.ndarray, samples: int, *, start
         t_next = np.append(t[1:], t[-1])
     else:
         if start + period > len(v) - 1 + 1e-9:
-            raise ValueError(f"a period of {period:.1f} frames from frame {start:.1f} runs past the last frame {len(v) - 1}")
+            raise ValueError(
+                f"a period of {period:.1f} frames from frame {start:.1f} runs past the last frame {len(v) - 1}"
+            )
         t = start + period * np.arange(samples) / samples
         t_next = start + period * np.arange(1, samples + 1) / samples
     g0, g1 = interp_frames(ground, t), interp_frames(ground, t_next)

@@ -30,7 +30,7 @@ def check_script(script, where: str = "script") -> dict:
     if isinstance(script, list):
         script = {"commands": script}
     if not isinstance(script, dict) or not isinstance(script.get("commands"), list):
-        raise InputError(f"{where}: expected {{\"commands\": [{{\"t\": seconds, ...}}, ...]}} or a list of commands")
+        raise InputError(f'{where}: expected {{"commands": [{{"t": seconds, ...}}, ...]}} or a list of commands')
     for i, c in enumerate(script["commands"]):
         if not isinstance(c, dict):
             raise InputError(f"{where}: command {i} is not an object: {c!r}")
@@ -88,15 +88,33 @@ def frame_sources(graph, status: list[dict]) -> list[list[FrameSource]]:
     out = []
     for st in status:
         sp = graph.spaces[st["node"]]
-        out.append([FrameSource(n, float(f), float(w))
-                    for n, f, w in zip(sp.spec.sources, sp.frames_at(st["k"]), sp.weights(st["u"])) if w > 0])
+        out.append(
+            [
+                FrameSource(n, float(f), float(w))
+                for n, f, w in zip(sp.spec.sources, sp.frames_at(st["k"]), sp.weights(st["u"]), strict=False)
+                if w > 0
+            ]
+        )
     return out
 
 
-def play_script(store, script: dict, out: str | Path, *, layout: dict | None = None, name: str = "play",
-                video: bool = True, width: int = 640, height: int = 480, replace: bool = False,
-                transition_options: dict | None = None, four_dvt: bool = False, view_size: int = 384,
-                bar=None, log=print) -> dict:
+def play_script(
+    store,
+    script: dict,
+    out: str | Path,
+    *,
+    layout: dict | None = None,
+    name: str = "play",
+    video: bool = True,
+    width: int = 640,
+    height: int = 480,
+    replace: bool = False,
+    transition_options: dict | None = None,
+    four_dvt: bool = False,
+    view_size: int = 384,
+    bar=None,
+    log=print,
+) -> dict:
     """Drive the character with a script and write the run as a result folder.
 
     Parameters
@@ -153,8 +171,16 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
     timings["controller"] = time.perf_counter() - t
     faces = sequences[graph.spaces[roles.idle].spec.sources[0]].faces
     first = sequences[graph.spaces[roles.idle].spec.sources[0]]
-    seq = MeshSequence(name, run["vertices"], faces, fps=fps, uv=first.uv, uv_faces=first.uv_faces, texture=first.texture,
-                       metadata={"source": "surfanim play", "script": script})
+    seq = MeshSequence(
+        name,
+        run["vertices"],
+        faces,
+        fps=fps,
+        uv=first.uv,
+        uv_faces=first.uv_faces,
+        texture=first.texture,
+        metadata={"source": "surfanim play", "script": script},
+    )
     achieved = achieved_parameters(run["vertices"], fps)
     captures = per_frame = None
     if four_dvt:
@@ -162,35 +188,57 @@ def play_script(store, script: dict, out: str | Path, *, layout: dict | None = N
         from surfanim.studio.capture import studio_capture
 
         per_frame = frame_sources(graph, run["status"])
-        captures = captures_for(store, frames_needed(per_frame), sequences, size=view_size, bar=bar, log=log,
-                                make_missing=studio_capture)
+        captures = captures_for(
+            store, frames_needed(per_frame), sequences, size=view_size, bar=bar, log=log, make_missing=studio_capture
+        )
     ticks = np.array([s["tick_ms"] for s in run["status"][1:]])
     report = {
         "script": script,
-        "frames": len(run["vertices"]), "fps": fps,
-        "spaces": {n: {"sources": sp.spec.sources, "parameter": sp.spec.parameter,
-                       "range": sp.map.range if sp.map else None, "samples": sp.samples} for n, sp in graph.spaces.items()},
+        "frames": len(run["vertices"]),
+        "fps": fps,
+        "spaces": {
+            n: {
+                "sources": sp.spec.sources,
+                "parameter": sp.spec.parameter,
+                "range": sp.map.range if sp.map else None,
+                "samples": sp.samples,
+            }
+            for n, sp in graph.spaces.items()
+        },
         "links": sorted({tuple(sorted(k)) for k in graph.links}),
         "transition_options": controller.transition_options,
         "transitions": controller.transitions,
         "messages": controller.messages,
-        "tick_ms": {"mean": float(ticks.mean()) if len(ticks) else 0.0, "max": float(ticks.max()) if len(ticks) else 0.0},
+        "tick_ms": {
+            "mean": float(ticks.mean()) if len(ticks) else 0.0,
+            "max": float(ticks.max()) if len(ticks) else 0.0,
+        },
         "timings": timings,
     }
     for m in controller.messages:
         log(f"note: t={m['time_s']:.2f} s: {m['message']}")
     with result_folder(out, log=log) as folder:
         folder.add_sequence(seq)
-        folder.add_picture("parameters.png",
-                           lambda path: plot_parameters(run["requested"], run["status"], achieved, fps, path))
+        folder.add_picture(
+            "parameters.png", lambda path: plot_parameters(run["requested"], run["status"], achieved, fps, path)
+        )
         if video:
             timings["render"] = folder.add_video(seq, width=width, height=height, bar=bar)
         if captures is not None:
             from surfanim.appearance.texture import write_4dvt
 
-            report["4dvt"] = write_4dvt(folder.path, run["vertices"], faces, per_frame, captures, sequences,
-                                        size=view_size, fps=fps,
-                                        headings=np.radians([s["heading_deg"] for s in run["status"]]), bar=bar)
+            report["4dvt"] = write_4dvt(
+                folder.path,
+                run["vertices"],
+                faces,
+                per_frame,
+                captures,
+                sequences,
+                size=view_size,
+                fps=fps,
+                headings=np.radians([s["heading_deg"] for s in run["status"]]),
+                bar=bar,
+            )
             timings["4dvt"] = report["4dvt"]["seconds"]
         folder.add_report(report)
     return report
@@ -216,7 +264,9 @@ def plot_parameters(requested: list, status: list, achieved: dict, fps: float, o
     for i, j in enumerate(jump):
         if j is not None and (i == 0 or jump[i - 1] != j):
             ax[2].axvline(t[i], color="k", ls=":")
-            ax[2].text(t[i], 0.02, " jump " + ", ".join(f"{k} {v:.2f}" for k, v in j.items() if k != "space"), fontsize=8)
+            ax[2].text(
+                t[i], 0.02, " jump " + ", ".join(f"{k} {v:.2f}" for k, v in j.items() if k != "space"), fontsize=8
+            )
     ax[2].set_ylabel("height (m)")
     ax[2].set_xlabel("time (s)")
     # Shade the active space.
@@ -235,4 +285,3 @@ def plot_parameters(requested: list, status: list, achieved: dict, fps: float, o
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
-

@@ -42,7 +42,9 @@ class SpaceSpec:
         if not self.sources:
             raise InputError(f"space {self.name!r}: no source sequences")
         if self.parameter is not None and self.parameter not in PARAMETERS:
-            raise InputError(f"space {self.name!r}: unknown parameter {self.parameter!r} (known: {', '.join(PARAMETERS)})")
+            raise InputError(
+                f"space {self.name!r}: unknown parameter {self.parameter!r} (known: {', '.join(PARAMETERS)})"
+            )
         if len(self.sources) > 1 and self.parameter is None:
             raise InputError(f"space {self.name!r}: {len(self.sources)} motions need a parameter to order them by")
 
@@ -218,8 +220,16 @@ class Space:
         return ParameterMap(u, p)
 
 
-def build_space(spec: SpaceSpec, sequences: dict, canonical: np.ndarray, faces: np.ndarray, *,
-                samples: int | None = None, hybrid: int = 3, progress=None) -> Space:
+def build_space(
+    spec: SpaceSpec,
+    sequences: dict,
+    canonical: np.ndarray,
+    faces: np.ndarray,
+    *,
+    samples: int | None = None,
+    hybrid: int = 3,
+    progress=None,
+) -> Space:
     """Build a space from ``sequences`` (name -> MeshSequence, 4D video, one connectivity).
 
     samples : K (default: the first motion's frames per cycle, or clip frames); hybrid : the
@@ -237,11 +247,15 @@ def build_space(spec: SpaceSpec, sequences: dict, canonical: np.ndarray, faces: 
             raise InputError(f"space {spec.name!r}: no sequence {name!r} in the database")
         seq = sequences[name]
         if not seq.consistent_topology:
-            raise InputError(f"space {spec.name!r}: {name!r} has no vertex correspondence (3D video); parametric "
-                             "blending needs 4D video")
+            raise InputError(
+                f"space {spec.name!r}: {name!r} has no vertex correspondence (3D video); parametric "
+                "blending needs 4D video"
+            )
         if seq.n_vertices != len(canonical):
-            raise InputError(f"space {spec.name!r}: {name!r} has {seq.n_vertices} vertices, the others {len(canonical)}: "
-                             "motions without correspondence cannot be blended")
+            raise InputError(
+                f"space {spec.name!r}: {name!r} has {seq.n_vertices} vertices, the others {len(canonical)}: "
+                "motions without correspondence cannot be blended"
+            )
         seqs.append(seq)
     fps = float(seqs[0].fps)
     periods, starts, locals_ = [], [], []
@@ -269,10 +283,15 @@ def build_space(spec: SpaceSpec, sequences: dict, canonical: np.ndarray, faces: 
         starts.append(float(np.argmin(d)))
     raw = []
     for i, seq in enumerate(seqs):
-        raw.append(resample(seq.vertices, canonical, samples, start=starts[i],
-                            period=periods[i] if spec.cyclic else None))
+        raw.append(
+            resample(seq.vertices, canonical, samples, start=starts[i], period=periods[i] if spec.cyclic else None)
+        )
     # Time-warp every motion onto the first (over the K samples), then re-sample at the warp.
-    warps = time_warp([r[0] for r in raw], reference=0, samples=samples) if len(raw) > 1 else np.arange(samples)[None].astype(float)
+    warps = (
+        time_warp([r[0] for r in raw], reference=0, samples=samples)
+        if len(raw) > 1
+        else np.arange(samples)[None].astype(float)
+    )
     poses = np.empty((len(raw), samples) + raw[0][0].shape[1:], np.float32)
     steps = np.empty((len(raw), samples, 3))
     heights = np.empty((len(raw), samples))
@@ -281,8 +300,11 @@ def build_space(spec: SpaceSpec, sequences: dict, canonical: np.ndarray, faces: 
         t = warps[i]
         poses[i] = interp_frames(local, t)
         # Sample k of the raw resampling shows frame start + period k / K (a clip: evenly spread).
-        frame_of_raw = (starts[i] + periods[i] * np.arange(samples) / samples if spec.cyclic
-                        else np.linspace(0.0, seqs[i].n_frames - 1, samples))
+        frame_of_raw = (
+            starts[i] + periods[i] * np.arange(samples) / samples
+            if spec.cyclic
+            else np.linspace(0.0, seqs[i].n_frames - 1, samples)
+        )
         source_frames[i] = np.interp(t, np.arange(samples), frame_of_raw)
         # Steps per warped sample: the root's motion between warped samples (a cycle's steps sum to the same total).
         cum = np.concatenate([np.zeros((1, 3)), np.cumsum(st, 0)])

@@ -17,8 +17,15 @@ import numpy as np
 
 from surfanim.errors import RenderError
 
-__all__ = ["VertexBuffer", "Target", "require_moderngl", "create_context", "replace_texture", "write_matrix",
-           "bind_texture"]
+__all__ = [
+    "VertexBuffer",
+    "Target",
+    "require_moderngl",
+    "create_context",
+    "replace_texture",
+    "write_matrix",
+    "bind_texture",
+]
 
 #: How much larger than the mesh a vertex buffer is made when it must grow (so a sequence whose
 #: meshes differ a little in size does not reallocate every frame).
@@ -59,8 +66,7 @@ def create_context():
         return moderngl.create_context(standalone=True, backend="egl", device_index=device)
     except Exception as exc:
         raise RenderError(
-            f"cannot create a headless OpenGL context (EGL): {exc}. "
-            "On Debian/Ubuntu install libegl1 libgl1-mesa-dri"
+            f"cannot create a headless OpenGL context (EGL): {exc}. On Debian/Ubuntu install libegl1 libgl1-mesa-dri"
         ) from None
 
 
@@ -132,8 +138,10 @@ class VertexBuffer:
                 self._vbo.release()
             self.capacity = int(data.nbytes * BUFFER_GROWTH)
             self._vbo = self.ctx.buffer(reserve=self.capacity)
-            self.arrays = {name: self.ctx.vertex_array(program, [(self._vbo, fmt, *attributes)])
-                           for name, (program, fmt, *attributes) in self.layouts.items()}
+            self.arrays = {
+                name: self.ctx.vertex_array(program, [(self._vbo, fmt, *attributes)])
+                for name, (program, fmt, *attributes) in self.layouts.items()
+            }
         self._vbo.write(data.tobytes())
 
     def render(self, name: str, vertices: int) -> None:
@@ -159,8 +167,10 @@ class Target:
     def __init__(self, ctx, width: int, height: int, *, samples: int = 0, dtype: str = "f1"):
         self.ctx, self.width, self.height, self.dtype = ctx, width, height, dtype
         size, n = (width, height), min(samples, ctx.max_samples)
-        self.fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4, samples=n, dtype=dtype)],
-                                   depth_attachment=ctx.depth_renderbuffer(size, samples=n))
+        self.fbo = ctx.framebuffer(
+            color_attachments=[ctx.renderbuffer(size, 4, samples=n, dtype=dtype)],
+            depth_attachment=ctx.depth_renderbuffer(size, samples=n),
+        )
         self._resolve = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4, dtype=dtype)]) if samples else None
 
     def begin(self, clear: tuple[float, float, float, float]) -> None:

@@ -7,8 +7,15 @@ import numpy as np
 from surfanim.data.geometry import vertex_normals
 from surfanim.errors import RenderError
 from surfanim.render.camera import look_at, perspective
-from surfanim.render.context import (Target, VertexBuffer, bind_texture, create_context, replace_texture,
-                                     require_moderngl, write_matrix)
+from surfanim.render.context import (
+    Target,
+    VertexBuffer,
+    bind_texture,
+    create_context,
+    replace_texture,
+    require_moderngl,
+    write_matrix,
+)
 
 _MESH_VS = """
 #version 330
@@ -84,8 +91,9 @@ class OffscreenRenderer:
         self._mesh_prog = ctx.program(vertex_shader=_MESH_VS, fragment_shader=_MESH_FS)
         self._ground_prog = ctx.program(vertex_shader=_GROUND_VS, fragment_shader=_GROUND_FS)
         self._texture = None
-        self._mesh = VertexBuffer(ctx, {"mesh": (self._mesh_prog, "3f 3f 3f 2f", "in_pos", "in_normal", "in_color",
-                                                 "in_uv")})
+        self._mesh = VertexBuffer(
+            ctx, {"mesh": (self._mesh_prog, "3f 3f 3f 2f", "in_pos", "in_normal", "in_color", "in_uv")}
+        )
         size = 60.0
         quad = np.array([[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, -1], [1, 0, 1], [-1, 0, 1]], np.float32) * size
         self._ground = VertexBuffer(ctx, {"ground": (self._ground_prog, "3f", "in_pos")})

@@ -33,8 +33,14 @@ class VideoWriter:
         os.close(fd)
         self._tmp = Path(tmp)
         self._gen = imageio_ffmpeg.write_frames(
-            str(self._tmp), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
-            quality=None, macro_block_size=2, output_params=["-crf", str(quality), "-preset", "fast", "-movflags", "+faststart"],
+            str(self._tmp),
+            (width, height),
+            fps=fps,
+            codec="libx264",
+            pix_fmt_out="yuv420p",
+            quality=None,
+            macro_block_size=2,
+            output_params=["-crf", str(quality), "-preset", "fast", "-movflags", "+faststart"],
             ffmpeg_log_level="error",
         )
         self._gen.send(None)
@@ -78,7 +84,11 @@ def render_sequence(
 
     if camera not in ("follow", "fixed", "orbit"):
         raise InputError(f"--camera must be follow, fixed or orbit, not {camera!r}")
-    if frames_dir is not None and Path(frames_dir).exists() and (not Path(frames_dir).is_dir() or any(Path(frames_dir).iterdir())):
+    if (
+        frames_dir is not None
+        and Path(frames_dir).exists()
+        and (not Path(frames_dir).is_dir() or any(Path(frames_dir).iterdir()))
+    ):
         raise InputError(f"{frames_dir}: exists and is not an empty folder; choose a new folder for the frames")
     own = renderer is None
     r = renderer or OffscreenRenderer(width, height)
@@ -94,8 +104,15 @@ def render_sequence(
         from PIL import Image
 
         for i in range(seq.n_frames):
-            img = r.render(seq.frame_vertices(i), seq.frame_faces(i), eyes[i], targets[i],
-                           colors=seq.frame_colors(i), uv=seq.uv, uv_faces=seq.uv_faces)
+            img = r.render(
+                seq.frame_vertices(i),
+                seq.frame_faces(i),
+                eyes[i],
+                targets[i],
+                colors=seq.frame_colors(i),
+                uv=seq.uv,
+                uv_faces=seq.uv_faces,
+            )
             if writer is not None:
                 writer.write(img)
             if frames_tmp is not None:
@@ -130,5 +147,15 @@ def _prepare(seq, renderer, camera: CameraMode):
 def render_stills(seq, frames, renderer, *, camera: CameraMode = "follow") -> list[np.ndarray]:
     """Frames ``frames`` of ``seq`` as seen by the camera path of the whole sequence."""
     eyes, targets = _prepare(seq, renderer, camera)
-    return [renderer.render(seq.frame_vertices(f), seq.frame_faces(f), eyes[f], targets[f],
-                            colors=seq.frame_colors(f), uv=seq.uv, uv_faces=seq.uv_faces) for f in frames]
+    return [
+        renderer.render(
+            seq.frame_vertices(f),
+            seq.frame_faces(f),
+            eyes[f],
+            targets[f],
+            colors=seq.frame_colors(f),
+            uv=seq.uv,
+            uv_faces=seq.uv_faces,
+        )
+        for f in frames
+    ]

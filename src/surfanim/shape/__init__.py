@@ -3,8 +3,11 @@ and on dask)."""
 
 from surfanim._lazy import attach
 
-__getattr__, __dir__, __all__ = attach(__name__, {
-    "histogram": ["HistogramParams", "database_histograms", "frame_histogram"],
-    "similarity": ["shift_to_angle", "similarity_matrix"],
-    "voxel": ["voxelize"],
-})
+__getattr__, __dir__, __all__ = attach(
+    __name__,
+    {
+        "histogram": ["HistogramParams", "database_histograms", "frame_histogram"],
+        "similarity": ["shift_to_angle", "similarity_matrix"],
+        "voxel": ["voxelize"],
+    },
+)

@@ -26,13 +26,24 @@ def _block_task(hist_path: str, out_path: str, mean: np.ndarray, sub: int, i0: i
     return (i1 - i0) * (j1 - j0)
 
 
-def similarity_dask(hist_path: str, out_path: str, mean: np.ndarray, sub: int, n: int, block: int,
-                    scheduler: str = "threads", progress=None) -> None:
+def similarity_dask(
+    hist_path: str,
+    out_path: str,
+    mean: np.ndarray,
+    sub: int,
+    n: int,
+    block: int,
+    scheduler: str = "threads",
+    progress=None,
+) -> None:
     """Fill ``out_path``'s ``dist`` and ``shift`` arrays (chunks of ``block``) with dask."""
     import dask
 
-    tasks = [dask.delayed(_block_task, pure=False)(hist_path, out_path, mean, sub, i0, i1, j0, j1)
-             for jb, (j0, j1) in enumerate(block_ranges(n, block)) for (i0, i1) in block_ranges(n, block)[: jb + 1]]
+    tasks = [
+        dask.delayed(_block_task, pure=False)(hist_path, out_path, mean, sub, i0, i1, j0, j1)
+        for jb, (j0, j1) in enumerate(block_ranges(n, block))
+        for (i0, i1) in block_ranges(n, block)[: jb + 1]
+    ]
     if scheduler in ("threads", "sync", "processes"):
         from dask.callbacks import Callback
 

@@ -56,8 +56,9 @@ class HistogramParams:
 _SUBSAMPLES = np.array([[x, y, z] for x in (-0.25, 0.25) for y in (-0.25, 0.25) for z in (-0.25, 0.25)])
 
 
-def frame_histogram(vertices: np.ndarray, faces: np.ndarray, *, radius: float, voxel: float,
-                    shells: int, theta: int, phi_fine: int) -> tuple[np.ndarray, float]:
+def frame_histogram(
+    vertices: np.ndarray, faces: np.ndarray, *, radius: float, voxel: float, shells: int, theta: int, phi_fine: int
+) -> tuple[np.ndarray, float]:
     """Raw histogram of one mesh: ``(shells, theta, phi_fine) float64`` occupied volume in m^3,
     and the total volume."""
     anchor = np.asarray(vertices, np.float64).mean(axis=0)  # any point that moves with the body
@@ -89,7 +90,10 @@ def _bin_kernel():
         swap = ay > ax
         t = ax / ay if swap else ay / ax
         t2 = t * t
-        a = t * (0.99997726 + t2 * (-0.33262347 + t2 * (0.19354346 + t2 * (-0.11643287 + t2 * (0.05265332 + t2 * -0.01172120)))))
+        a = t * (
+            0.99997726
+            + t2 * (-0.33262347 + t2 * (0.19354346 + t2 * (-0.11643287 + t2 * (0.05265332 + t2 * -0.01172120))))
+        )
         if swap:
             a = 0.5 * np.pi - a
         if x < 0.0:
@@ -178,8 +182,15 @@ def database_histograms(db, params: HistogramParams = HistogramParams(), *, prog
     g = 0
     for seq in db:
         for i in range(seq.n_frames):
-            raw[g], volumes[g] = frame_histogram(seq.frame_vertices(i), seq.frame_faces(i), radius=p.radius,
-                                                 voxel=p.voxel, shells=p.shells, theta=p.theta, phi_fine=fine)
+            raw[g], volumes[g] = frame_histogram(
+                seq.frame_vertices(i),
+                seq.frame_faces(i),
+                radius=p.radius,
+                voxel=p.voxel,
+                shells=p.shells,
+                theta=p.theta,
+                phi_fine=fine,
+            )
             g += 1
             if progress is not None:
                 progress(g, n)

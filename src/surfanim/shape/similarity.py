@@ -42,8 +42,9 @@ def prepare(hist_fine: np.ndarray, sub: int, mean: np.ndarray | None = None) -> 
     if mean is None:
         mean = rotation_invariant_mean(hist_fine)
     centred = np.asarray(hist_fine, np.float32) - mean.astype(np.float32)  # float32: no N x bins float64 copy
-    return np.stack([np.ascontiguousarray(np.moveaxis(coarse(centred, sub, o).reshape(n, s * t, -1), 2, 1))
-                     for o in range(sub)])
+    return np.stack(
+        [np.ascontiguousarray(np.moveaxis(coarse(centred, sub, o).reshape(n, s * t, -1), 2, 1)) for o in range(sub)]
+    )
 
 
 def _stack_shifts(cols: np.ndarray) -> np.ndarray:
@@ -120,8 +121,9 @@ def block_ranges(n: int, block: int) -> list[tuple[int, int]]:
     return [(s, min(s + block, n)) for s in range(0, n, block)]
 
 
-def similarity_matrix(hist_fine: np.ndarray, sub: int, *, block: int = 1024, out_dist=None, out_shift=None,
-                      progress=None):
+def similarity_matrix(
+    hist_fine: np.ndarray, sub: int, *, block: int = 1024, out_dist=None, out_shift=None, progress=None
+):
     """The full symmetric matrix, computed in blocks (upper triangle, mirrored).
 
     hist_fine : (N, shells, theta, phi * sub) float32
@@ -141,7 +143,7 @@ def similarity_matrix(hist_fine: np.ndarray, sub: int, *, block: int = 1024, out
     for jb, (j0, j1) in enumerate(ranges):
         cols = prepared[:, j0:j1]
         stacked = _stack_shifts(cols)
-        for (i0, i1) in ranges[: jb + 1]:
+        for i0, i1 in ranges[: jb + 1]:
             d, s = similarity_block(prepared[:, i0:i1], cols, stacked)
             write_block(dist, shift, d, s, i0, i1, j0, j1, fine)
             done += 1

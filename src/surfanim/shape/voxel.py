@@ -105,7 +105,7 @@ def _kernels():
         for i in range(gx.shape[0]):
             for j in range(gx.shape[1]):
                 for k in range(gx.shape[2]):
-                    n = ((sign * gx[i, j, k] >= 1) + (sign * gy[i, j, k] >= 1) + (sign * gz[i, j, k] >= 1))
+                    n = (sign * gx[i, j, k] >= 1) + (sign * gy[i, j, k] >= 1) + (sign * gz[i, j, k] >= 1)
                     occ[i, j, k] = n >= 2
         return occ
 
@@ -114,8 +114,9 @@ def _kernels():
     return _KERNELS
 
 
-def grid_for(vertices: np.ndarray, voxel: float, pad: int = 1, anchor: np.ndarray | None = None
-             ) -> tuple[np.ndarray, tuple[int, int, int]]:
+def grid_for(
+    vertices: np.ndarray, voxel: float, pad: int = 1, anchor: np.ndarray | None = None
+) -> tuple[np.ndarray, tuple[int, int, int]]:
     """Origin (corner) and shape of a voxel grid covering ``vertices`` with ``pad`` voxels spare.
 
     With ``anchor`` (e.g. the mesh's centroid) a voxel *corner* sits exactly on it, so the grid
@@ -139,8 +140,14 @@ def winding_grids(vertices: np.ndarray, faces: np.ndarray, voxel: float, origin:
     return [k(v, f, axis, np.asarray(origin, np.float64), float(voxel), shp, _RAY_JITTER) for axis in range(3)]
 
 
-def voxelize(vertices: np.ndarray, faces: np.ndarray, voxel: float, origin: np.ndarray | None = None,
-             shape: tuple[int, int, int] | None = None, anchor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def voxelize(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    voxel: float,
+    origin: np.ndarray | None = None,
+    shape: tuple[int, int, int] | None = None,
+    anchor: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Filled occupancy of the volume a mesh encloses.
 
     Parameters

@@ -27,7 +27,7 @@ def perform(character, motion, fps: float) -> np.ndarray:
     rotations, origins = bone_frames(joints, axes)
     verts = linear_blend_skinning(character.vertices, character.bone_index, character.bone_weight, rotations, origins)
     lag = skirt_offsets(motion.pose["pelvis"], fps)
-    amount = character.skirt ** 1.5
+    amount = character.skirt**1.5
     verts += (amount[None, :, None] * lag[:, None, :]).astype(np.float32)
     return verts
 
@@ -45,11 +45,13 @@ def remesh_frame(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generat
     new_pts = np.einsum("tk,tkc->tc", bary, vertices[faces[pick]])
     new_idx = len(vertices) + np.arange(len(new_pts))
     f = faces[pick]
-    split = np.concatenate([
-        np.stack([f[:, 0], f[:, 1], new_idx], 1),
-        np.stack([f[:, 1], f[:, 2], new_idx], 1),
-        np.stack([f[:, 2], f[:, 0], new_idx], 1),
-    ])
+    split = np.concatenate(
+        [
+            np.stack([f[:, 0], f[:, 1], new_idx], 1),
+            np.stack([f[:, 1], f[:, 2], new_idx], 1),
+            np.stack([f[:, 2], f[:, 0], new_idx], 1),
+        ]
+    )
     all_v = np.concatenate([vertices, new_pts.astype(np.float32)])
     all_f = np.concatenate([faces[~pick], split])
     perm = rng.permutation(len(all_v))
@@ -58,8 +60,15 @@ def remesh_frame(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generat
     return all_v[perm], inverse[all_f].astype(np.int32)
 
 
-def build_studio(*, n_vertices: int = 10000, seed: int = 0, remesh: bool = False, fps: float = 25.0,
-                 motions: list[str] | None = None, progress=None) -> Database:
+def build_studio(
+    *,
+    n_vertices: int = 10000,
+    seed: int = 0,
+    remesh: bool = False,
+    fps: float = 25.0,
+    motions: list[str] | None = None,
+    progress=None,
+) -> Database:
     """Generate the studio database.
 
     n_vertices : approximate vertex count of the character (2,000 to 60,000)
@@ -85,19 +94,35 @@ def build_studio(*, n_vertices: int = 10000, seed: int = 0, remesh: bool = False
         truth = dict(motion.truth)
         if remesh:
             frames = [remesh_frame(v, character.faces, rng) for v in verts]
-            seq = MeshSequence(motion.name, [v for v, _ in frames], [f for _, f in frames], fps=fps,
-                               metadata={"ground_truth": truth, "source": "surfanim studio", "remeshed": True})
+            seq = MeshSequence(
+                motion.name,
+                [v for v, _ in frames],
+                [f for _, f in frames],
+                fps=fps,
+                metadata={"ground_truth": truth, "source": "surfanim studio", "remeshed": True},
+            )
         else:
-            seq = MeshSequence(motion.name, verts, character.faces, fps=fps, uv=character.uv,
-                               uv_faces=character.uv_faces, texture=character.texture,
-                               metadata={"ground_truth": truth, "source": "surfanim studio"})
+            seq = MeshSequence(
+                motion.name,
+                verts,
+                character.faces,
+                fps=fps,
+                uv=character.uv,
+                uv_faces=character.uv_faces,
+                texture=character.texture,
+                metadata={"ground_truth": truth, "source": "surfanim studio"},
+            )
         sequences.append(seq)
         if progress is not None:
             progress(motion.name)
     meta = {
         "studio": {
-            "seed": seed, "vertices": int(len(character.vertices)), "faces": int(len(character.faces)),
-            "remesh": remesh, "fps": fps, "height_m": float(character.vertices[:, 1].max()),
+            "seed": seed,
+            "vertices": int(len(character.vertices)),
+            "faces": int(len(character.faces)),
+            "remesh": remesh,
+            "fps": fps,
+            "height_m": float(character.vertices[:, 1].max()),
             "motions": [m.name for m in library],
         },
         "ground_truth": {s.name: s.metadata["ground_truth"] for s in sequences},

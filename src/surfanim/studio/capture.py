@@ -48,7 +48,9 @@ def drift(name: str, uv: np.ndarray, amplitude: float = DRIFT_AMPLITUDE) -> np.n
     h = hashlib.sha256(name.encode()).digest()
     p, q = (h[0] / 255.0) * 2 * np.pi, (h[1] / 255.0) * 2 * np.pi
     u, v = uv[:, 0], uv[:, 1]
-    return amplitude * np.stack([np.sin(2 * np.pi * 3 * v + p), np.cos(2 * np.pi * 2 * u + q)], axis=1).astype(np.float32)
+    return amplitude * np.stack([np.sin(2 * np.pi * 3 * v + p), np.cos(2 * np.pi * 2 * u + q)], axis=1).astype(
+        np.float32
+    )
 
 
 def capture_rig(vertices: np.ndarray, *, cameras: int = 8, size: int = 512) -> list[Camera]:
@@ -77,12 +79,21 @@ def capture_rig(vertices: np.ndarray, *, cameras: int = 8, size: int = 512) -> l
     radius = extent + 1.6
     near = radius - extent  # the closest the performer comes to a camera
     fov = float(np.clip(2 * np.degrees(np.arctan(max(0.58 * top, 0.8 * extent) / near)), 30.0, 80.0))
-    return camera_ring(cameras, radius=radius, height=0.55 * top + 0.3, target=(0.0, 0.5 * top, 0.0),
-                       width=size, image_height=size, fovy_deg=fov, centre=tuple(centre))
+    return camera_ring(
+        cameras,
+        radius=radius,
+        height=0.55 * top + 0.3,
+        target=(0.0, 0.5 * top, 0.0),
+        width=size,
+        image_height=size,
+        fovy_deg=fov,
+        centre=tuple(centre),
+    )
 
 
-def render_capture(seq, cameras: list[Camera], renderer, *, frames=None, uv_offset: np.ndarray | None = None,
-                   progress=None) -> tuple[np.ndarray, np.ndarray]:
+def render_capture(
+    seq, cameras: list[Camera], renderer, *, frames=None, uv_offset: np.ndarray | None = None, progress=None
+) -> tuple[np.ndarray, np.ndarray]:
     """What ``cameras`` see of ``seq``'s textured frames, and which vertices each sees.
 
     Parameters
@@ -133,9 +144,18 @@ def render_capture(seq, cameras: list[Camera], renderer, *, frames=None, uv_offs
     return images, vis
 
 
-def studio_capture(store, names: list[str], *, cameras: int = 8, size: int = 512, frames: dict | None = None,
-                   drift_amplitude: float = DRIFT_AMPLITUDE, sequences: dict | None = None, bar=None,
-                   log=None) -> dict:
+def studio_capture(
+    store,
+    names: list[str],
+    *,
+    cameras: int = 8,
+    size: int = 512,
+    frames: dict | None = None,
+    drift_amplitude: float = DRIFT_AMPLITUDE,
+    sequences: dict | None = None,
+    bar=None,
+    log=None,
+) -> dict:
     """Render and store the studio capture of sequences ``names``, their appearance drifted.
 
     Parameters
@@ -179,14 +199,22 @@ def studio_capture(store, names: list[str], *, cameras: int = 8, size: int = 512
         for name in names:
             seq = sequences[name] if sequences and name in sequences else store.load_sequence(name)
             chosen = None if frames is None or name not in frames else frames[name]
-            rig = capture_rig(seq.vertices if chosen is None else seq.vertices[np.asarray(chosen, int)], cameras=cameras,
-                              size=size)
+            rig = capture_rig(
+                seq.vertices if chosen is None else seq.vertices[np.asarray(chosen, int)], cameras=cameras, size=size
+            )
             offset = drift(name, seq.uv, drift_amplitude)
             with bar(None, f"capture {name}", unit="frame") as step:
                 images, vis = render_capture(seq, rig, renderer, frames=chosen, uv_offset=offset, progress=step)
             idx = np.arange(seq.n_frames) if chosen is None else np.asarray(chosen, int)
-            write_capture(store, name, rig, idx, images, vis, source="surfanim studio (appearance drift "
-                          f"{drift_amplitude} of the texture)")
+            write_capture(
+                store,
+                name,
+                rig,
+                idx,
+                images,
+                vis,
+                source=f"surfanim studio (appearance drift {drift_amplitude} of the texture)",
+            )
             out[name] = load_capture(store, name)
             if log:
                 log(f"captured {name}: {len(rig)} cameras x {len(idx)} frames at {size}x{size}")

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from surfanim.studio.skeleton import BONE_NAMES, J, REST_JOINTS
 from surfanim.errors import ParameterError
+from surfanim.studio.skeleton import BONE_NAMES, REST_JOINTS, J
 
 RJ = REST_JOINTS[0]
 
@@ -32,12 +32,32 @@ _PARTS = [
 for _s, _x in (("l", 1.0), ("r", -1.0)):
     _PARTS += [
         (f"shoulder_{_s}", "chest", "chest", f"shoulder_{_s}", 0.060, 0.055, 1.0, (0, 0.12, 0), (0, 0, 0)),
-        (f"upper_arm_{_s}", f"upper_arm_{_s}", f"shoulder_{_s}", f"elbow_{_s}", 0.052, 0.040, 1.0, (0, 0, 0), (0, 0, 0)),
+        (
+            f"upper_arm_{_s}",
+            f"upper_arm_{_s}",
+            f"shoulder_{_s}",
+            f"elbow_{_s}",
+            0.052,
+            0.040,
+            1.0,
+            (0, 0, 0),
+            (0, 0, 0),
+        ),
         (f"forearm_{_s}", f"forearm_{_s}", f"elbow_{_s}", f"wrist_{_s}", 0.039, 0.029, 1.0, (0, 0, 0), (0, 0, 0)),
         (f"hand_{_s}", f"hand_{_s}", f"wrist_{_s}", f"hand_{_s}", 0.030, 0.024, 0.55, (0, -0.01, 0), (0, 0.02, 0)),
         (f"thigh_{_s}", f"thigh_{_s}", f"hip_{_s}", f"knee_{_s}", 0.084, 0.055, 1.0, (0.012 * _x, 0.0, 0), (0, 0, 0)),
         (f"shin_{_s}", f"shin_{_s}", f"knee_{_s}", f"ankle_{_s}", 0.052, 0.036, 1.0, (0, 0, 0), (0, 0.0, 0)),
-        (f"foot_{_s}", f"foot_{_s}", f"ankle_{_s}", f"toe_{_s}", 0.045, 0.030, 1.0, (0, -0.04, -0.05), (0, 0.01, -0.02)),
+        (
+            f"foot_{_s}",
+            f"foot_{_s}",
+            f"ankle_{_s}",
+            f"toe_{_s}",
+            0.045,
+            0.030,
+            1.0,
+            (0, -0.04, -0.05),
+            (0, 0.01, -0.02),
+        ),
     ]
 
 PART_NAMES = [p[0] for p in _PARTS] + ["skirt"]
@@ -330,5 +350,14 @@ def build_character(n_vertices: int = 10000) -> Character:
     verts = _project_to_surface(verts)
     bone_index, bone_weight, skirt, part = _weights(verts)
     uv, uv_faces = _uv(verts, faces, part)
-    return Character(verts.astype(np.float32), faces.astype(np.int32), bone_index, bone_weight, skirt,
-                     uv, uv_faces, _paint_atlas(), part)
+    return Character(
+        verts.astype(np.float32),
+        faces.astype(np.int32),
+        bone_index,
+        bone_weight,
+        skirt,
+        uv,
+        uv_faces,
+        _paint_atlas(),
+        part,
+    )

@@ -19,10 +19,21 @@ STUDIO_LAYOUT = {
         "jump_length": {"sources": ["jump_short", "jump_long"], "parameter": "length", "cyclic": False},
         "jump_height": {"sources": ["jump_low", "jump_high"], "parameter": "height", "cyclic": False},
     },
-    "links": [["stand", "locomotion"], ["locomotion", "turn"], ["locomotion", "jump_length"], ["stand", "jump_length"],
-              ["stand", "jump_height"], ["locomotion", "jump_height"]],
-    "roles": {"idle": "stand", "locomotion": "locomotion", "turn": "turn", "jump_length": "jump_length",
-              "jump_height": "jump_height"},
+    "links": [
+        ["stand", "locomotion"],
+        ["locomotion", "turn"],
+        ["locomotion", "jump_length"],
+        ["stand", "jump_length"],
+        ["stand", "jump_height"],
+        ["locomotion", "jump_height"],
+    ],
+    "roles": {
+        "idle": "stand",
+        "locomotion": "locomotion",
+        "turn": "turn",
+        "jump_length": "jump_length",
+        "jump_height": "jump_height",
+    },
 }
 
 

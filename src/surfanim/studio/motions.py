@@ -15,12 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from surfanim.studio.skeleton import (
-    J,
     REST_JOINTS,
     STAND_PELVIS_Y,
+    J,
+    apply,
     leg_reach_height,
     rot_y,
-    apply,
 )
 
 G = 9.81
@@ -77,9 +77,23 @@ def _foot_point(plant: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, pivot_loc
     return plant + apply(rot, -pivot_local)
 
 
-def locomotion(name: str, *, speed: float, duration: float, fps: float, stride_freq: float, duty: float,
-               turn_deg_s: float = 0.0, lift: float = 0.12, bob: float = 0.02, arm_swing: float = 0.35,
-               elbow: float = 0.25, lean: float = 0.04, width: float = 0.09, run: bool = False) -> Motion:
+def locomotion(
+    name: str,
+    *,
+    speed: float,
+    duration: float,
+    fps: float,
+    stride_freq: float,
+    duty: float,
+    turn_deg_s: float = 0.0,
+    lift: float = 0.12,
+    bob: float = 0.02,
+    arm_swing: float = 0.35,
+    elbow: float = 0.25,
+    lean: float = 0.04,
+    width: float = 0.09,
+    run: bool = False,
+) -> Motion:
     """A cyclic walk/jog/run at constant ``speed`` (m/s) and turn rate along a planned path."""
     n = int(round(duration * fps))
     t = np.arange(n) / fps
@@ -148,19 +162,21 @@ def locomotion(name: str, *, speed: float, duration: float, fps: float, stride_f
         y = np.minimum(y, leg_reach_height(HIP_DROP, pose[f"ankle_{side}"], hip_xz))
     y = np.minimum(_smooth(y, 1.0), y + 0.004)
     pelvis[:, 1] = y
-    pose.update({
-        "pelvis": pelvis,
-        "yaw": pelvis_yaw,
-        "chest_yaw": -1.3 * yaw_osc,
-        "lean": np.full(n, lean) + 0.02 * np.cos(4 * np.pi * ul),
-        "pelvis_roll": 0.03 * np.cos(2 * np.pi * (ul - duty / 2)),
-        "arm_swing_l": -arm_swing * np.cos(2 * np.pi * ul),
-        "arm_swing_r": arm_swing * np.cos(2 * np.pi * ul),
-        "elbow_l": elbow + 0.5 * elbow * (1 - np.cos(2 * np.pi * ul)) * 0.5,
-        "elbow_r": elbow + 0.5 * elbow * (1 + np.cos(2 * np.pi * ul)) * 0.5,
-        "arm_abduct_l": np.full(n, 0.04),
-        "arm_abduct_r": np.full(n, 0.04),
-    })
+    pose.update(
+        {
+            "pelvis": pelvis,
+            "yaw": pelvis_yaw,
+            "chest_yaw": -1.3 * yaw_osc,
+            "lean": np.full(n, lean) + 0.02 * np.cos(4 * np.pi * ul),
+            "pelvis_roll": 0.03 * np.cos(2 * np.pi * (ul - duty / 2)),
+            "arm_swing_l": -arm_swing * np.cos(2 * np.pi * ul),
+            "arm_swing_r": arm_swing * np.cos(2 * np.pi * ul),
+            "elbow_l": elbow + 0.5 * elbow * (1 - np.cos(2 * np.pi * ul)) * 0.5,
+            "elbow_r": elbow + 0.5 * elbow * (1 + np.cos(2 * np.pi * ul)) * 0.5,
+            "arm_abduct_l": np.full(n, 0.04),
+            "arm_abduct_r": np.full(n, 0.04),
+        }
+    )
     truth = {
         "motion": "run" if run else "walk",
         "speed": speed,
@@ -191,17 +207,29 @@ def idle(name: str, *, duration: float, fps: float) -> Motion:
     _standing_feet(pose, n)
     sway = 0.018 * np.sin(2 * np.pi * 0.22 * t)
     breathe = 0.004 * np.sin(2 * np.pi * 0.3 * t)
-    pose.update({
-        "pelvis": np.stack([sway, STAND_PELVIS_Y - 0.012 + breathe + 0.004 * np.cos(4 * np.pi * 0.22 * t), 0.004 * np.sin(2 * np.pi * 0.13 * t)], 1),
-        "yaw": 0.03 * np.sin(2 * np.pi * 0.11 * t),
-        "chest_yaw": 0.04 * np.sin(2 * np.pi * 0.17 * t + 1.0),
-        "lean": 0.01 + 0.01 * np.sin(2 * np.pi * 0.3 * t),
-        "pelvis_roll": -0.02 * np.sin(2 * np.pi * 0.22 * t),
-        "head_nod": 0.05 * np.sin(2 * np.pi * 0.19 * t + 0.5),
-        "arm_swing_l": 0.03 * np.sin(2 * np.pi * 0.22 * t), "arm_swing_r": -0.03 * np.sin(2 * np.pi * 0.22 * t),
-        "elbow_l": np.full(n, 0.15), "elbow_r": np.full(n, 0.15),
-        "arm_abduct_l": np.full(n, 0.05), "arm_abduct_r": np.full(n, 0.05),
-    })
+    pose.update(
+        {
+            "pelvis": np.stack(
+                [
+                    sway,
+                    STAND_PELVIS_Y - 0.012 + breathe + 0.004 * np.cos(4 * np.pi * 0.22 * t),
+                    0.004 * np.sin(2 * np.pi * 0.13 * t),
+                ],
+                1,
+            ),
+            "yaw": 0.03 * np.sin(2 * np.pi * 0.11 * t),
+            "chest_yaw": 0.04 * np.sin(2 * np.pi * 0.17 * t + 1.0),
+            "lean": 0.01 + 0.01 * np.sin(2 * np.pi * 0.3 * t),
+            "pelvis_roll": -0.02 * np.sin(2 * np.pi * 0.22 * t),
+            "head_nod": 0.05 * np.sin(2 * np.pi * 0.19 * t + 0.5),
+            "arm_swing_l": 0.03 * np.sin(2 * np.pi * 0.22 * t),
+            "arm_swing_r": -0.03 * np.sin(2 * np.pi * 0.22 * t),
+            "elbow_l": np.full(n, 0.15),
+            "elbow_r": np.full(n, 0.15),
+            "arm_abduct_l": np.full(n, 0.05),
+            "arm_abduct_r": np.full(n, 0.05),
+        }
+    )
     truth = {"motion": "stand", "speed": 0.0, "contacts": {"l": [1] * n, "r": [1] * n}}
     return Motion(name, pose, truth)
 
@@ -210,7 +238,15 @@ def jump(name: str, *, length: float, height: float, fps: float) -> Motion:
     """A standing jump: crouch, take off, ballistic flight of ``height`` (m, rise of the
     pelvis) over ``length`` (m, from take-off to landing plant), land, recover."""
     t_flight = 2 * np.sqrt(2 * height / G)
-    phases = [("stand", 0.4), ("crouch", 0.45), ("push", 0.18), ("flight", t_flight), ("land", 0.22), ("recover", 0.5), ("stand2", 0.35)]
+    phases = [
+        ("stand", 0.4),
+        ("crouch", 0.45),
+        ("push", 0.18),
+        ("flight", t_flight),
+        ("land", 0.22),
+        ("recover", 0.5),
+        ("stand2", 0.35),
+    ]
     edges = np.cumsum([0.0] + [d for _, d in phases])
     T = {p: (edges[i], edges[i + 1]) for i, (p, _) in enumerate(phases)}
     n = int(round(edges[-1] * fps)) + 1
@@ -245,22 +281,36 @@ def jump(name: str, *, length: float, height: float, fps: float) -> Motion:
         pose[f"ankle_{side}"] = ankle
         pose[f"foot_yaw_{side}"] = np.full(n, 0.06 * sign)
         pose[f"foot_pitch_{side}"] = np.where(t < t0, pitch, np.where(t <= t1, 0.6 * (1 - ease(fu)), 0.0))
-    swing = (-0.7 * ramp(t, *T["crouch"]) + 2.1 * ramp(t, T["push"][0], t0 + 0.3 * t_flight)
-             - 1.4 * ramp(t, t0 + 0.3 * t_flight, T["land"][1]) - 0.0 * after)
+    swing = (
+        -0.7 * ramp(t, *T["crouch"])
+        + 2.1 * ramp(t, T["push"][0], t0 + 0.3 * t_flight)
+        - 1.4 * ramp(t, t0 + 0.3 * t_flight, T["land"][1])
+        - 0.0 * after
+    )
     swing = np.where(after, 0.0 + (1 - ramp(t, *T["recover"])) * 0.2, swing)
-    pose.update({
-        "yaw": np.zeros(n),
-        "lean": 0.05 + 0.35 * ramp(t, *T["crouch"]) * (1 - ramp(t, *T["push"])) + 0.25 * ramp(t, *T["land"]) * (1 - ramp(t, *T["recover"])),
-        "arm_swing_l": swing, "arm_swing_r": swing,
-        "elbow_l": 0.2 + 0.3 * ramp(t, *T["push"]) * (1 - ramp(t, *T["recover"])),
-        "elbow_r": 0.2 + 0.3 * ramp(t, *T["push"]) * (1 - ramp(t, *T["recover"])),
-        "arm_abduct_l": np.full(n, 0.08), "arm_abduct_r": np.full(n, 0.08),
-    })
+    pose.update(
+        {
+            "yaw": np.zeros(n),
+            "lean": 0.05
+            + 0.35 * ramp(t, *T["crouch"]) * (1 - ramp(t, *T["push"]))
+            + 0.25 * ramp(t, *T["land"]) * (1 - ramp(t, *T["recover"])),
+            "arm_swing_l": swing,
+            "arm_swing_r": swing,
+            "elbow_l": 0.2 + 0.3 * ramp(t, *T["push"]) * (1 - ramp(t, *T["recover"])),
+            "elbow_r": 0.2 + 0.3 * ramp(t, *T["push"]) * (1 - ramp(t, *T["recover"])),
+            "arm_abduct_l": np.full(n, 0.08),
+            "arm_abduct_r": np.full(n, 0.08),
+        }
+    )
     contact = ((t < t0) | (t > t1)).astype(int).tolist()
     truth = {
-        "motion": "jump", "jump_length": length, "jump_height": height,
-        "takeoff_frame": int(np.floor(t0 * fps)), "landing_frame": int(np.ceil(t1 * fps)),
-        "flight_time_s": t_flight, "contacts": {"l": contact, "r": contact},
+        "motion": "jump",
+        "jump_length": length,
+        "jump_height": height,
+        "takeoff_frame": int(np.floor(t0 * fps)),
+        "landing_frame": int(np.ceil(t1 * fps)),
+        "flight_time_s": t_flight,
+        "contacts": {"l": contact, "r": contact},
     }
     return Motion(name, pose, truth)
 
@@ -268,7 +318,7 @@ def jump(name: str, *, length: float, height: float, fps: float) -> Motion:
 def _arm_targets(n: int, keys: list[tuple[float, np.ndarray]], t: np.ndarray) -> np.ndarray:
     """Piecewise eased interpolation of ``(time, offset)`` keys, ``(n, 3)``."""
     out = np.tile(keys[0][1], (n, 1)).astype(float)
-    for (ta, a), (tb, b) in zip(keys[:-1], keys[1:]):
+    for (ta, a), (tb, b) in zip(keys[:-1], keys[1:], strict=False):
         s = ramp(t, ta, tb)[:, None]
         inside = (t >= ta)[:, None]
         out = np.where(inside, a + (b - a) * s, out)
@@ -292,15 +342,25 @@ def hit(name: str, *, fps: float) -> Motion:
     t = np.arange(n) / fps
     pose: dict = {}
     _standing_feet(pose, n, left=(0.0, 0.06), right=(0.0, -0.06))
-    twist = 0.45 * ramp(t, 1.05, 1.22) * (1 - ramp(t, 1.42, 1.9)) - 0.12 * ramp(t, 0.85, 1.05) * (1 - ramp(t, 1.05, 1.2))
-    pose.update({
-        "pelvis": np.stack([np.zeros(n), STAND_PELVIS_Y - 0.02 - 0.03 * ramp(t, 0.4, 0.8) * (1 - ramp(t, 1.9, 2.3)),
-                            0.05 * ramp(t, 1.05, 1.22) * (1 - ramp(t, 1.42, 1.9))], 1),
-        "yaw": 0.5 * twist,
-        "chest_yaw": twist,
-        "lean": 0.03 + 0.08 * ramp(t, 1.05, 1.22) * (1 - ramp(t, 1.42, 1.9)),
-        "head_nod": np.full(n, 0.05),
-    })
+    twist = 0.45 * ramp(t, 1.05, 1.22) * (1 - ramp(t, 1.42, 1.9)) - 0.12 * ramp(t, 0.85, 1.05) * (
+        1 - ramp(t, 1.05, 1.2)
+    )
+    pose.update(
+        {
+            "pelvis": np.stack(
+                [
+                    np.zeros(n),
+                    STAND_PELVIS_Y - 0.02 - 0.03 * ramp(t, 0.4, 0.8) * (1 - ramp(t, 1.9, 2.3)),
+                    0.05 * ramp(t, 1.05, 1.22) * (1 - ramp(t, 1.42, 1.9)),
+                ],
+                1,
+            ),
+            "yaw": 0.5 * twist,
+            "chest_yaw": twist,
+            "lean": 0.03 + 0.08 * ramp(t, 1.05, 1.22) * (1 - ramp(t, 1.42, 1.9)),
+            "head_nod": np.full(n, 0.05),
+        }
+    )
     rest_l = RJ[J["wrist_l"]] - RJ[J["chest"]]
     rest_r = RJ[J["wrist_r"]] - RJ[J["chest"]]
     guard_l = np.array([0.10, 0.20, 0.22])
@@ -308,8 +368,20 @@ def hit(name: str, *, fps: float) -> Motion:
     wind_r = np.array([-0.13, 0.14, 0.12])
     punch_r = np.array([-0.02, 0.20, 0.60])
     left = _arm_targets(n, [(0.0, rest_l), (0.4, rest_l), (0.85, guard_l), (1.9, guard_l), (2.35, rest_l)], t)
-    right = _arm_targets(n, [(0.0, rest_r), (0.4, rest_r), (0.85, guard_r), (1.05, wind_r), (1.22, punch_r), (1.42, punch_r),
-                             (1.9, guard_r), (2.35, rest_r)], t)
+    right = _arm_targets(
+        n,
+        [
+            (0.0, rest_r),
+            (0.4, rest_r),
+            (0.85, guard_r),
+            (1.05, wind_r),
+            (1.22, punch_r),
+            (1.42, punch_r),
+            (1.9, guard_r),
+            (2.35, rest_r),
+        ],
+        t,
+    )
     pose["wrist_l"] = _chest_point(pose, left)
     pose["wrist_r"] = _chest_point(pose, right)
     punch_frame = int(round(1.22 * fps))
@@ -324,12 +396,20 @@ def wave(name: str, *, fps: float) -> Motion:
     t = np.arange(n) / fps
     pose: dict = {}
     _standing_feet(pose, n)
-    pose.update({
-        "pelvis": np.stack([0.015 * np.sin(2 * np.pi * 0.25 * t), np.full(n, STAND_PELVIS_Y - 0.012), np.zeros(n)], 1),
-        "yaw": np.zeros(n), "chest_yaw": 0.05 * np.sin(2 * np.pi * 1.4 * t) * ramp(t, 0.6, 1.0),
-        "lean": np.full(n, 0.0), "head_nod": np.full(n, -0.05),
-        "arm_swing_l": np.zeros(n), "elbow_l": np.full(n, 0.15), "arm_abduct_l": np.full(n, 0.05),
-    })
+    pose.update(
+        {
+            "pelvis": np.stack(
+                [0.015 * np.sin(2 * np.pi * 0.25 * t), np.full(n, STAND_PELVIS_Y - 0.012), np.zeros(n)], 1
+            ),
+            "yaw": np.zeros(n),
+            "chest_yaw": 0.05 * np.sin(2 * np.pi * 1.4 * t) * ramp(t, 0.6, 1.0),
+            "lean": np.full(n, 0.0),
+            "head_nod": np.full(n, -0.05),
+            "arm_swing_l": np.zeros(n),
+            "elbow_l": np.full(n, 0.15),
+            "arm_abduct_l": np.full(n, 0.05),
+        }
+    )
     rest_r = RJ[J["wrist_r"]] - RJ[J["chest"]]
     up = np.array([-0.36, 0.42, 0.10])
     base = _arm_targets(n, [(0.0, rest_r), (0.3, rest_r), (0.9, up), (3.1, up), (3.7, rest_r)], t)
@@ -347,11 +427,39 @@ def motion_library(fps: float = 25.0) -> list[Motion]:
         idle("stand", duration=4.0, fps=fps),
         locomotion("walk_slow", speed=0.8, duration=4.8, fps=fps, stride_freq=0.84, **walk),
         locomotion("walk", speed=1.3, duration=4.2, fps=fps, stride_freq=0.96, **walk),
-        locomotion("walk_fast", speed=1.8, duration=3.7, fps=fps, stride_freq=1.08, **{**walk, "duty": 0.58, "arm_swing": 0.42}),
-        locomotion("jog", speed=2.5, duration=3.0, fps=fps, stride_freq=1.34, duty=0.40, lift=0.17, bob=0.035,
-                   arm_swing=0.5, elbow=1.2, lean=0.09, width=0.07, run=True),
-        locomotion("run", speed=3.5, duration=2.6, fps=fps, stride_freq=1.46, duty=0.33, lift=0.24, bob=0.045,
-                   arm_swing=0.7, elbow=1.45, lean=0.14, width=0.06, run=True),
+        locomotion(
+            "walk_fast", speed=1.8, duration=3.7, fps=fps, stride_freq=1.08, **{**walk, "duty": 0.58, "arm_swing": 0.42}
+        ),
+        locomotion(
+            "jog",
+            speed=2.5,
+            duration=3.0,
+            fps=fps,
+            stride_freq=1.34,
+            duty=0.40,
+            lift=0.17,
+            bob=0.035,
+            arm_swing=0.5,
+            elbow=1.2,
+            lean=0.09,
+            width=0.07,
+            run=True,
+        ),
+        locomotion(
+            "run",
+            speed=3.5,
+            duration=2.6,
+            fps=fps,
+            stride_freq=1.46,
+            duty=0.33,
+            lift=0.24,
+            bob=0.045,
+            arm_swing=0.7,
+            elbow=1.45,
+            lean=0.14,
+            width=0.06,
+            run=True,
+        ),
         locomotion("walk_turn_left", speed=1.3, duration=6.0, fps=fps, stride_freq=0.96, turn_deg_s=30.0, **walk),
         locomotion("walk_turn_right", speed=1.3, duration=6.0, fps=fps, stride_freq=0.96, turn_deg_s=-30.0, **walk),
         jump("jump_short", length=0.5, height=0.20, fps=fps),

@@ -10,9 +10,20 @@ from surfanim.errors import InputError
 __all__ = ["make_studio"]
 
 
-def make_studio(out: str | Path, *, vertices: int = 10000, seed: int = 0, remesh: bool = False, fps: float = 25.0,
-                replace: bool = False, capture: bool = False, capture_size: int = 512, cameras: int = 8,
-                bar=None, log=print) -> dict:
+def make_studio(
+    out: str | Path,
+    *,
+    vertices: int = 10000,
+    seed: int = 0,
+    remesh: bool = False,
+    fps: float = 25.0,
+    replace: bool = False,
+    capture: bool = False,
+    capture_size: int = 512,
+    cameras: int = 8,
+    bar=None,
+    log=print,
+) -> dict:
     """Generate the studio and write it to the store ``out``.
 
     Parameters
@@ -56,8 +67,12 @@ def make_studio(out: str | Path, *, vertices: int = 10000, seed: int = 0, remesh
     with bar(len(motion_library()), "studio", unit="motion") as step:
         db = build_studio(n_vertices=vertices, seed=seed, remesh=remesh, fps=fps, progress=step)
     save_database(db, out)
-    report = {"motions": len(db), "frames": db.n_frames, "vertices": db.metadata["studio"]["vertices"],
-              "seconds": time.perf_counter() - start}
+    report = {
+        "motions": len(db),
+        "frames": db.n_frames,
+        "vertices": db.metadata["studio"]["vertices"],
+        "seconds": time.perf_counter() - start,
+    }
     if capture:
         from surfanim.studio.capture import studio_capture
 

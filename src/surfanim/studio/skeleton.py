@@ -52,14 +52,16 @@ BONES = {
     "head": ("neck", "head_top", "chest_fwd"),
 }
 for side in "lr":
-    BONES.update({
-        f"upper_arm_{side}": (f"shoulder_{side}", f"elbow_{side}", "chest_lat"),
-        f"forearm_{side}": (f"elbow_{side}", f"wrist_{side}", "chest_lat"),
-        f"hand_{side}": (f"wrist_{side}", f"hand_{side}", "chest_lat"),
-        f"thigh_{side}": (f"hip_{side}", f"knee_{side}", "pelvis_lat"),
-        f"shin_{side}": (f"knee_{side}", f"ankle_{side}", f"shin_lat_{side}"),
-        f"foot_{side}": (f"ankle_{side}", f"toe_{side}", f"foot_lat_{side}"),
-    })
+    BONES.update(
+        {
+            f"upper_arm_{side}": (f"shoulder_{side}", f"elbow_{side}", "chest_lat"),
+            f"forearm_{side}": (f"elbow_{side}", f"wrist_{side}", "chest_lat"),
+            f"hand_{side}": (f"wrist_{side}", f"hand_{side}", "chest_lat"),
+            f"thigh_{side}": (f"hip_{side}", f"knee_{side}", "pelvis_lat"),
+            f"shin_{side}": (f"knee_{side}", f"ankle_{side}", f"shin_lat_{side}"),
+            f"foot_{side}": (f"ankle_{side}", f"toe_{side}", f"foot_lat_{side}"),
+        }
+    )
 BONE_NAMES = list(BONES)
 
 LEG_UPPER = float(np.linalg.norm(REST_POSITIONS[J["hip_l"]] - REST_POSITIONS[J["knee_l"]]))
@@ -129,7 +131,9 @@ def joint_positions(pose: dict) -> tuple[np.ndarray, dict]:
     r_pelvis = rot_y(yaw) @ rot_z(pose.get("pelvis_roll", np.zeros(F)))
     r_chest = rot_y(yaw + pose.get("chest_yaw", np.zeros(F))) @ rot_x(pose.get("lean", np.zeros(F)))
     out[:, J["pelvis"]] = P
-    out[:, J["spine"]] = P + apply(r_pelvis @ rot_x(0.5 * pose.get("lean", np.zeros(F))), R[J["spine"]] - R[J["pelvis"]])
+    out[:, J["spine"]] = P + apply(
+        r_pelvis @ rot_x(0.5 * pose.get("lean", np.zeros(F))), R[J["spine"]] - R[J["pelvis"]]
+    )
     for name in ("chest", "neck", "head", "head_top"):
         out[:, J[name]] = out[:, J["spine"]] + apply(r_chest, R[J[name]] - R[J["spine"]])
     if "head_nod" in pose:
@@ -137,8 +141,10 @@ def joint_positions(pose: dict) -> tuple[np.ndarray, dict]:
         for name in ("head", "head_top"):
             out[:, J[name]] = out[:, J["neck"]] + apply(r_head, R[J[name]] - R[J["neck"]])
     axes = {
-        "pelvis_fwd": apply(r_pelvis, (0, 0, 1)), "pelvis_lat": apply(r_pelvis, (1, 0, 0)),
-        "chest_fwd": apply(r_chest, (0, 0, 1)), "chest_lat": apply(r_chest, (1, 0, 0)),
+        "pelvis_fwd": apply(r_pelvis, (0, 0, 1)),
+        "pelvis_lat": apply(r_pelvis, (1, 0, 0)),
+        "chest_fwd": apply(r_chest, (0, 0, 1)),
+        "chest_lat": apply(r_chest, (1, 0, 0)),
     }
     for side, sign in (("l", 1.0), ("r", -1.0)):
         s = f"_{side}"
@@ -198,7 +204,7 @@ def bone_frames(joints: np.ndarray, axes: dict) -> tuple[np.ndarray, np.ndarray]
     F = joints.shape[0]
     rots = np.zeros((F, len(BONES), 3, 3))
     origins = np.zeros((F, len(BONES), 3))
-    for b, (name, (a, c, pole)) in enumerate(BONES.items()):
+    for b, (a, c, pole) in enumerate(BONES.values()):
         pose_frame = _frame(joints[:, J[c]] - joints[:, J[a]], axes[pole])
         rest_frame = _frame(rest_joints[:, J[c]] - rest_joints[:, J[a]], rest_axes[pole])
         rots[:, b] = pose_frame @ np.swapaxes(rest_frame, -1, -2)

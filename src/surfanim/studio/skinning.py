@@ -7,8 +7,15 @@ import numpy as np
 from surfanim.studio.skeleton import BONE_REST_ORIGINS
 
 
-def linear_blend_skinning(rest: np.ndarray, bone_index: np.ndarray, bone_weight: np.ndarray,
-                          rotations: np.ndarray, origins: np.ndarray, *, chunk: int = 16) -> np.ndarray:
+def linear_blend_skinning(
+    rest: np.ndarray,
+    bone_index: np.ndarray,
+    bone_weight: np.ndarray,
+    rotations: np.ndarray,
+    origins: np.ndarray,
+    *,
+    chunk: int = 16,
+) -> np.ndarray:
     """Pose ``rest : (V, 3)`` by bones ``rotations : (F, B, 3, 3)``, ``origins : (F, B, 3)``.
 
     ``bone_index, bone_weight : (V, K)``. Each bone maps ``x`` to
@@ -30,8 +37,9 @@ def linear_blend_skinning(rest: np.ndarray, bone_index: np.ndarray, bone_weight:
     return out
 
 
-def skirt_offsets(pelvis: np.ndarray, fps: float, *, freq: float = 1.7, damping: float = 0.22,
-                  limit: float = 0.10, substeps: int = 8) -> np.ndarray:
+def skirt_offsets(
+    pelvis: np.ndarray, fps: float, *, freq: float = 1.7, damping: float = 0.22, limit: float = 0.10, substeps: int = 8
+) -> np.ndarray:
     """Lag of the skirt hem behind the pelvis: a damped spring driven by the pelvis's
     acceleration, ``(F, 3)`` metres (world space). Starts at rest."""
     acc = np.gradient(np.gradient(pelvis, axis=0), axis=0) * fps * fps

@@ -42,5 +42,8 @@ def frame_sources(segments: list[dict], details: list[dict]) -> list[list[FrameS
             continue
         for kk in range(-L + 1, L):
             a = (kk + L) / (2 * L)
-            out[c + kk] = [FrameSource(d["from"], float(d["m"] + kk), 1 - a), FrameSource(d["to"], float(d["n"] + kk), a)]
+            out[c + kk] = [
+                FrameSource(d["from"], float(d["m"] + kk), 1 - a),
+                FrameSource(d["to"], float(d["n"] + kk), a),
+            ]
     return out

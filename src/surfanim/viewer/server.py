@@ -29,9 +29,9 @@ _KEYS = ("KeyW", "KeyA", "KeyS", "KeyD", "ArrowUp", "ArrowDown", "ArrowLeft", "A
 # event, so the field's on_update fires in Python.
 _BRIDGE_JS = """
 if(!window.__surfanimKeys){window.__surfanimKeys=1;
- const held=new Set(); const KEYS=new Set(%s);
- const push=()=>{const f=[...document.querySelectorAll('input')].find(e=>e.value.startsWith('%s'));
-   if(!f)return; const v='%s'+[...held].sort().join(','); if(f.value===v)return;
+ const held=new Set(); const KEYS=new Set(__KEYS__);
+ const push=()=>{const f=[...document.querySelectorAll('input')].find(e=>e.value.startsWith('__PREFIX__'));
+   if(!f)return; const v='__PREFIX__'+[...held].sort().join(','); if(f.value===v)return;
    Object.getOwnPropertyDescriptor(HTMLInputElement.prototype,'value').set.call(f,v);
    f.dispatchEvent(new Event('input',{bubbles:true}));};
  const h=(e)=>{const t=e.target; if(t&&(t.tagName==='INPUT'||t.tagName==='TEXTAREA'||t.isContentEditable))return;
@@ -39,9 +39,12 @@ if(!window.__surfanimKeys){window.__surfanimKeys=1;
    if(e.type==='keydown')held.add(e.code); else held.delete(e.code); push();};
  window.addEventListener('keydown',h,true); window.addEventListener('keyup',h,true);
  window.addEventListener('blur',()=>{held.clear();push();});}
-""" % (list(_KEYS), KEY_PREFIX, KEY_PREFIX)
-KEY_BRIDGE_HTML = ('<img src="data:," style="display:none" onerror="' + _BRIDGE_JS.replace("\n", " ").replace('"', "&quot;")
-                   + '"><small>keys: W/S or up/down speed, A/D or left/right turn, space jump</small>')
+""".replace("__KEYS__", str(list(_KEYS))).replace("__PREFIX__", KEY_PREFIX)
+KEY_BRIDGE_HTML = (
+    '<img src="data:," style="display:none" onerror="'
+    + _BRIDGE_JS.replace("\n", " ").replace('"', "&quot;")
+    + '"><small>keys: W/S or up/down speed, A/D or left/right turn, space jump</small>'
+)
 
 #: Keyboard rates: speed change per second held, direction while a turn key is held.
 SPEED_PER_S, TURN_DEG_S = 1.0, 25.0
@@ -50,8 +53,19 @@ SPEED_PER_S, TURN_DEG_S = 1.0, 25.0
 class Viewer:
     """The viewer server around a controller; ``start()`` runs it, ``stop()`` ends it."""
 
-    def __init__(self, graph, roles, faces, *, sequences: dict | None = None, host: str = "127.0.0.1",
-                 port: int = 8080, hz: float = 40.0, color=(214, 160, 120), transition_options: dict | None = None):
+    def __init__(
+        self,
+        graph,
+        roles,
+        faces,
+        *,
+        sequences: dict | None = None,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        hz: float = 40.0,
+        color=(214, 160, 120),
+        transition_options: dict | None = None,
+    ):
         import viser
 
         from surfanim.parametric.controller import Controller
@@ -76,7 +90,9 @@ class Viewer:
         s.initial_camera.look_at = (0.0, 0.9, 0.0)
         s.scene.add_grid("/ground", width=40, height=40, plane="xz", cell_size=0.5, section_size=2.0)
         mesh, _ = self.controller.tick(0.0)
-        self.mesh = s.scene.add_mesh_simple("/character", vertices=mesh, faces=np.asarray(faces, np.uint32), color=color)
+        self.mesh = s.scene.add_mesh_simple(
+            "/character", vertices=mesh, faces=np.asarray(faces, np.uint32), color=color
+        )
         self._gui()
         self._thread = threading.Thread(target=self._loop, daemon=True, name="surfanim-viewer")
 
@@ -90,16 +106,18 @@ class Viewer:
         self.direction = None
         if r.turn:
             lo, hi = g.spaces[r.turn].map.range
-            self.direction = s.gui.add_slider("direction (deg/s)", min=round(lo, 1), max=round(hi, 1), step=1.0,
-                                              initial_value=0.0)
+            self.direction = s.gui.add_slider(
+                "direction (deg/s)", min=round(lo, 1), max=round(hi, 1), step=1.0, initial_value=0.0
+            )
         self.jump_kind = self.jump_value = None
         kinds = [k for k, role in (("length", r.jump_length), ("height", r.jump_height)) if role]
         if kinds:
             self.jump_kind = s.gui.add_dropdown("jump by", options=kinds, initial_value=kinds[0])
             space = g.spaces[r.jump_length if kinds[0] == "length" else r.jump_height]
             lo, hi = space.map.range
-            self.jump_value = s.gui.add_slider("jump (m)", min=round(lo, 2), max=round(hi, 2), step=0.01,
-                                               initial_value=round((lo + hi) / 2, 2))
+            self.jump_value = s.gui.add_slider(
+                "jump (m)", min=round(lo, 2), max=round(hi, 2), step=0.01, initial_value=round((lo + hi) / 2, 2)
+            )
             jump = s.gui.add_button("jump (space)")
             jump.on_click(lambda _: self._jump())
 
@@ -109,6 +127,7 @@ class Viewer:
                 lo, hi = sp.map.range
                 self.jump_value.min, self.jump_value.max = round(lo, 2), round(hi, 2)
                 self.jump_value.value = round((lo + hi) / 2, 2)
+
         stop = s.gui.add_button("stop")
         stop.on_click(lambda _: self._command({"stop": True}, sliders=True))
         self.speed.on_update(lambda _: self._command({"speed": self.speed.value}))
@@ -123,6 +142,7 @@ class Viewer:
                 name = self.play_list.value
                 with self._lock:
                     self.playback = None if name == "(interactive)" else (name, 0.0)
+
         self.follow = s.gui.add_checkbox("camera follows", initial_value=True)
         self.keys_field = s.gui.add_text("keyboard", initial_value=KEY_PREFIX)
         s.gui.add_html(KEY_BRIDGE_HTML)
@@ -130,7 +150,7 @@ class Viewer:
         @self.keys_field.on_update
         def _(_):
             v = self.keys_field.value
-            self.held = set(filter(None, v[len(KEY_PREFIX):].split(","))) if v.startswith(KEY_PREFIX) else set()
+            self.held = set(filter(None, v[len(KEY_PREFIX) :].split(","))) if v.startswith(KEY_PREFIX) else set()
             if "Space" in self.held:
                 self._jump()
 
@@ -175,8 +195,10 @@ class Viewer:
                     seq = self.sequences[name]
                     f = (f + dt * seq.fps) % seq.n_frames
                     self.playback = (name, f)
-                    mesh, status = seq.vertices[int(f)], {"node": f"playback {name}", "frame": int(f), "weights": [],
-                                                         "tick_ms": 0.0, "sources": []}
+                    mesh, status = (
+                        seq.vertices[int(f)],
+                        {"node": f"playback {name}", "frame": int(f), "weights": [], "tick_ms": 0.0, "sources": []},
+                    )
                 else:
                     mesh, status = self.controller.tick(dt)
             self.mesh.vertices = mesh
@@ -185,11 +207,15 @@ class Viewer:
             if now - count_t >= 0.5:
                 self.rate = (self.updates - count_n) / (now - count_t)
                 count_t, count_n = now, self.updates
-                weights = ", ".join(f"{n} {w:.2f}" for n, w in zip(status["sources"], status["weights"]) if w > 0)
+                weights = ", ".join(
+                    f"{n} {w:.2f}" for n, w in zip(status["sources"], status["weights"], strict=False) if w > 0
+                )
                 msgs = self.controller.messages[-1:]
-                self.status_md.content = (f"**space** {status['node']}  \n**weights** {weights or '-'}  \n"
-                                          f"**updates** {self.rate:.1f}/s, tick {status['tick_ms']:.2f} ms  \n"
-                                          + (f"*{msgs[0]['message']}*" if msgs else ""))
+                self.status_md.content = (
+                    f"**space** {status['node']}  \n**weights** {weights or '-'}  \n"
+                    f"**updates** {self.rate:.1f}/s, tick {status['tick_ms']:.2f} ms  \n"
+                    + (f"*{msgs[0]['message']}*" if msgs else "")
+                )
             next_t += period
             pause = next_t - time.perf_counter()
             if pause > 0:
@@ -216,7 +242,7 @@ class Viewer:
             except Exception:  # noqa: BLE001 - a page closing mid-update (viser warns or raises): skip that page
                 continue
 
-    def start(self) -> "Viewer":
+    def start(self) -> Viewer:
         self._thread.start()
         return self
 
@@ -227,8 +253,17 @@ class Viewer:
         self.server.stop()
 
 
-def serve(database: str, layout: dict | None, *, host: str = "127.0.0.1", port: int = 8080, hz: float = 40.0,
-          playback: list[str] = (), transition_options: dict | None = None, log=print) -> int:
+def serve(
+    database: str,
+    layout: dict | None,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    hz: float = 40.0,
+    playback: list[str] = (),
+    transition_options: dict | None = None,
+    log=print,
+) -> int:
     """Build the graph from the store at ``database`` and serve it until Ctrl-C; the
     sequences of the ``playback`` stores (synthesized runs, say) join the database's in the
     page's playback list. ``layout`` None: the studio's (``surfanim.studio.layout.default_layout``)."""
@@ -247,12 +282,16 @@ def serve(database: str, layout: dict | None, *, host: str = "127.0.0.1", port: 
     for path in playback:
         other = Store.open(path)
         extra.update({f"{n} ({path})": other.load_sequence(n) for n in other.sequence_names})
-    playable = {n: s for n, s in {**sequences, **extra}.items()
-                if s.consistent_topology and s.faces.shape == faces.shape and np.array_equal(s.faces, faces)}
+    playable = {
+        n: s
+        for n, s in {**sequences, **extra}.items()
+        if s.consistent_topology and s.faces.shape == faces.shape and np.array_equal(s.faces, faces)
+    }
     for n in sorted(set(extra) - set(playable)):
         log(f"note: {n} has another connectivity than the character: not in the playback list")
-    viewer = Viewer(graph, roles, faces, sequences=playable, host=host, port=port, hz=hz,
-                    transition_options=transition_options).start()
+    viewer = Viewer(
+        graph, roles, faces, sequences=playable, host=host, port=port, hz=hz, transition_options=transition_options
+    ).start()
     log(f"surfanim viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
     try:
         while True:

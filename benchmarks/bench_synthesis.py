@@ -23,6 +23,7 @@ from _machine import header  # noqa: E402
 
 from surfanim.errors import SurfanimError  # noqa: E402
 from surfanim.graph.path import optimal_path  # noqa: E402
+from surfanim.graph.records import Transition  # noqa: E402
 
 
 def random_graph(n_seq: int, per_pair: int, seed: int = 0):
@@ -34,8 +35,8 @@ def random_graph(n_seq: int, per_pair: int, seed: int = 0):
     for a in names:
         for b in names:
             for _ in range(per_pair):
-                trans.append({"from": a, "m": int(rng.integers(10, frames[a] - 10)), "to": b,
-                              "n": int(rng.integers(10, frames[b] - 10)), "cost": float(rng.uniform(0.002, 0.03))})
+                trans.append(Transition(a, int(rng.integers(10, frames[a] - 10)), b, int(rng.integers(10, frames[b] - 10)),
+                                        L=2, cost=float(rng.uniform(0.002, 0.03)), angle=0.0))
     return frames, steps, trans, ("s0", 0), ("s1", frames["s1"] - 1)
 
 
@@ -113,12 +114,12 @@ def synthesis_speed():
         graph, _, _ = build_graph(store, scheduler="local")
         steps = database_steps(store)
         plan = plan_path(graph, steps, [("stand", 0), ("hit", 45)], [Interval(distance=8.0, frames=250)])
-        seqs = {s: db[s] for s in {x["sequence"] for x in plan.segments}}
+        seqs = {s: db[s] for s in {x.sequence for x in plan.segments}}
         concatenate(plan, seqs)  # warm
         t = time.perf_counter()
         seq, details = concatenate(plan, seqs)
         dt = time.perf_counter() - t
-    blended = sum(2 * d["L_blend"] - 1 for d in details if d["L_blend"] > 0)
+    blended = sum(2 * d.L_blend - 1 for d in details if d.L_blend > 0)
     print(f"\n## synthesis at {db['walk'].vertices.shape[1]} vertices")
     print(f"{seq.n_frames} frames with {len(details)} transitions ({blended} blended frames) in {dt:.2f} s: "
           f"{seq.n_frames / dt:.0f} frames/s overall, {blended / dt:.1f} blended frames/s")

@@ -256,9 +256,12 @@ def test_ingest_attaches_user_views(small_store, tmp_path, capsys):
 
 def test_synthesis_sources_follow_segments_and_blend_windows():
     from surfanim.appearance.texture import frames_needed, synthesis_sources
+    from surfanim.graph.records import Segment, Transition
+    from surfanim.synthesis.concat import TransitionBlend
 
-    segments = [{"sequence": "a", "start": 0, "end": 9}, {"sequence": "b", "start": 5, "end": 14}]
-    details = [{"from": "a", "m": 9, "to": "b", "n": 4, "L_blend": 2, "output_frame": 9, "method": "nonlinear blend"}]
+    segments = [Segment("a", 0, 9), Segment("b", 5, 14)]
+    details = [TransitionBlend(Transition("a", 9, "b", 4, L=2, cost=0.0, angle=0.0), L_blend=2, output_frame=9,
+                               method="nonlinear blend")]
     per = synthesis_sources(segments, details)
     assert len(per) == 20 and per[0] == [("a", 0.0, 1.0)] and per[19] == [("b", 14.0, 1.0)]
     assert per[8] == [("a", 8.0, 0.75), ("b", 3.0, 0.25)] and per[10] == [("a", 10.0, 0.25), ("b", 5.0, 0.75)]

@@ -52,9 +52,9 @@ def test_transitions_are_distinct_sorted_local_minima():
     trans = find_transitions(dist, np.zeros_like(dist, np.int16), np.array([0, n, 2 * n]), ["a", "b"], params, 40)
     for src in "ab":
         for dst in "ab":
-            picked = [t for t in trans if t["from"] == src and t["to"] == dst]
+            picked = [t for t in trans if t.source == src and t.target == dst]
             assert len(picked) == 6
-            costs = [t["cost"] for t in picked]
+            costs = [t.cost for t in picked]
             assert costs == sorted(costs)
             block = dist[(src == "b") * n:(src == "b") * n + n, (dst == "b") * n:(dst == "b") * n + n]
             full, lens = window_costs(block, params)
@@ -63,13 +63,13 @@ def test_transitions_are_distinct_sorted_local_minima():
                 full[np.abs(mm - nn) < 10] = np.inf
             assert costs[0] == pytest.approx(float(full.min()), abs=1e-6)  # the best is the global minimum
             for t in picked:
-                assert t["cost"] == pytest.approx(float(full[t["m"], t["n"]]), abs=1e-6) and t["L"] == lens[t["m"], t["n"]]
+                assert t.cost == pytest.approx(float(full[t.m, t.n]), abs=1e-6) and t.L == lens[t.m, t.n]
                 if src == dst:
-                    assert abs(t["m"] - t["n"]) >= 10
+                    assert abs(t.m - t.n) >= 10
             for x in range(6):
                 for y in range(x + 1, 6):
                     a, b = picked[x], picked[y]
-                    assert max(abs(a["m"] - b["m"]), abs(a["n"] - b["n"])) > params.nms_radius
+                    assert max(abs(a.m - b.m), abs(a.n - b.n)) > params.nms_radius
 
 
 def graph_of(db, tmp_path, **kw):
@@ -82,9 +82,9 @@ def test_a_sequence_followed_by_its_copy_finds_the_splice(studio_db, tmp_path):
     part = walk.vertices[:45]
     twice = MeshSequence("twice", np.concatenate([part, part]), walk.faces)
     (graph, _, _), _ = graph_of(Database([twice]), tmp_path)
-    best = min(graph.edges("twice", "twice"), key=lambda t: t["cost"])
-    assert abs(best["n"] - best["m"]) == 45
-    assert best["cost"] < 1e-6
+    best = min(graph.edges("twice", "twice"), key=lambda t: t.cost)
+    assert abs(best.n - best.m) == 45
+    assert best.cost < 1e-6
 
 
 def test_walk_loops_over_one_cycle(studio_db, tmp_path):
@@ -92,15 +92,15 @@ def test_walk_loops_over_one_cycle(studio_db, tmp_path):
     (graph, _, _), _ = graph_of(db, tmp_path)
     for name in ("walk", "jog"):
         cycle = studio_db[name].metadata["ground_truth"]["cycle_frames"]
-        best = min(graph.edges(name, name), key=lambda t: t["cost"])
-        span = abs(best["n"] - best["m"])
+        best = min(graph.edges(name, name), key=lambda t: t.cost)
+        span = abs(best.n - best.m)
         assert min(abs(span - k * cycle) for k in (1, 2, 3)) <= 1.0, (name, span, cycle)
     # walk and jog connect both ways; every transition's window fits its sequences
     assert graph.edges("walk", "jog") and graph.edges("jog", "walk")
     frames = {s["name"]: s["frames"] for s in graph.sequences}
     for t in graph.transitions:
-        assert t["L"] <= t["m"] < frames[t["from"]] - t["L"]
-        assert t["L"] <= t["n"] < frames[t["to"]] - t["L"]
+        assert t.L <= t.m < frames[t.source] - t.L
+        assert t.L <= t.n < frames[t.target] - t.L
 
 
 def test_turning_walk_transitions_carry_the_heading(studio_db, tmp_path):
@@ -110,8 +110,8 @@ def test_turning_walk_transitions_carry_the_heading(studio_db, tmp_path):
     rate = np.radians(studio_db["walk_turn_left"].metadata["ground_truth"]["turn_rate_deg_s"])
     for t in graph.edges("walk_turn_left", "walk"):
         # Frame m of the turning walk faces rate * m / fps; the straight walk faces +z.
-        expected = (rate * t["m"] / fps + np.pi) % (2 * np.pi) - np.pi
-        assert abs((t["angle"] - expected + np.pi) % (2 * np.pi) - np.pi) < np.radians(12)
+        expected = (rate * t.m / fps + np.pi) % (2 * np.pi) - np.pi
+        assert abs((t.angle - expected + np.pi) % (2 * np.pi) - np.pi) < np.radians(12)
 
 
 def test_stages_are_cached_and_invalidated_exactly(studio_db, tmp_path):
@@ -182,8 +182,8 @@ def test_robot_expressive_graph(tmp_path):
     seqs = read_source(shared("robot_expressive", "RobotExpressive.glb"), scale=0.38)
     keep = [s for s in seqs if s.name in ("Idle", "Walking", "Running", "Standing", "Jump")]
     (graph, _, _), _ = graph_of(Database(keep), tmp_path)
-    walk_run = min(t["cost"] for t in graph.edges("Walking", "Running"))
-    walk_jump = min(t["cost"] for t in graph.edges("Walking", "Jump"))
+    walk_run = min(t.cost for t in graph.edges("Walking", "Running"))
+    walk_jump = min(t.cost for t in graph.edges("Walking", "Jump"))
     assert walk_run < walk_jump  # a person would agree: walking is closer to running than to jumping
     assert graph.edges("Idle", "Idle")
 

@@ -13,6 +13,7 @@ from surfanim.data.store import Store, save_database
 from surfanim.errors import InputError
 from surfanim.graph.build import build_graph
 from surfanim.graph.motion_graph import SurfaceMotionGraph
+from surfanim.graph.records import Segment, Transition
 from surfanim.synthesis.concat import blend_windows, concatenate
 from surfanim.synthesis.plan import Interval, ground_steps, plan_path
 from surfanim.synthesis.run import database_steps
@@ -30,7 +31,7 @@ def test_walk_loops_continue_position_and_heading(studio_store, studio_db):
     steps = database_steps(store)
     walk = studio_db["walk"]
     # Only the walk's own loops: the path must repeat its cycle to cover 12 m.
-    loops = SurfaceMotionGraph(graph.sequences, [t for t in graph.transitions if t["from"] == t["to"] == "walk"])
+    loops = SurfaceMotionGraph(graph.sequences, [t for t in graph.transitions if t.source == t.target == "walk"])
     plan = plan_path(loops, steps, [("walk", 0), ("walk", walk.n_frames - 1)], [Interval(distance=12.0)])
     assert len(plan.transitions) >= 2 and abs(plan.distance - 12.0) < 0.3
     seq, details = concatenate(plan, {"walk": walk})
@@ -50,22 +51,22 @@ def test_walk_loops_continue_position_and_heading(studio_store, studio_db):
     lateral = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
     assert lateral.max() < 0.15
     for d in details:
-        assert d["method"] == "nonlinear blend" and d["L_blend"] >= 1
-        assert d["pose_gap_mm"] < 40
+        assert d.method == "nonlinear blend" and d.L_blend >= 1
+        assert d.pose_gap_mm < 40
 
 
 def test_blend_window_ends_are_the_placed_sources(studio_store, studio_db):
     store, graph = studio_store
     steps = database_steps(store)
     plan = plan_path(graph, steps, [("stand", 0), ("walk", 60)], [Interval()])
-    seqs = {s["sequence"]: studio_db[s["sequence"]] for s in plan.segments}
+    seqs = {s.sequence: studio_db[s.sequence] for s in plan.segments}
     seq, details = concatenate(plan, seqs)
     # Outside every window the output is the source frame, placed rigidly: edge lengths equal.
     faces = seq.faces
     for k, s in enumerate(plan.segments):
-        src = seqs[s["sequence"]].vertices[s["start"] + (1 if k else 0)]
-        out_f = sum(x["end"] - x["start"] + 1 for x in plan.segments[:k]) + (1 if k else 0)
-        inside = any(abs(out_f - d["output_frame"]) <= d["L_blend"] for d in details)
+        src = seqs[s.sequence].vertices[s.start + (1 if k else 0)]
+        out_f = sum(x.end - x.start + 1 for x in plan.segments[:k]) + (1 if k else 0)
+        inside = any(abs(out_f - d.output_frame) <= d.L_blend for d in details)
         if inside:
             continue
         e_src = np.linalg.norm(src[faces[:, 0]] - src[faces[:, 1]], axis=1)
@@ -77,8 +78,8 @@ def test_synthesis_is_rotation_and_translation_covariant(studio_db):
     # Turning and moving the start sequence turns and moves the whole synthesized motion.
     stand, walk = studio_db["stand"], studio_db["walk"]
     plan = type("P", (), {})()
-    plan.segments = [{"sequence": "stand", "start": 0, "end": 30}, {"sequence": "walk", "start": 4, "end": 50}]
-    plan.transitions = [{"from": "stand", "m": 30, "to": "walk", "n": 3, "L": 3, "cost": 0.0, "angle": 0.0}]
+    plan.segments = [Segment("stand", 0, 30), Segment("walk", 4, 50)]
+    plan.transitions = [Transition("stand", 30, "walk", 3, L=3, cost=0.0, angle=0.0)]
     a, _ = concatenate(plan, {"stand": stand, "walk": walk})
     r, t = rotation_y(0.7), np.array([2.0, 0.0, -1.0])
     moved = MeshSequence("stand", (stand.vertices.astype(np.float64) @ r.T + t).astype(np.float32), stand.faces)
@@ -88,9 +89,9 @@ def test_synthesis_is_rotation_and_translation_covariant(studio_db):
 
 def test_short_segments_shorten_the_blend():
     plan = type("P", (), {})()
-    plan.segments = [{"sequence": "a", "start": 0, "end": 20}, {"sequence": "b", "start": 5, "end": 8},
-                     {"sequence": "a", "start": 3, "end": 30}]
-    plan.transitions = [{"from": "a", "m": 20, "to": "b", "n": 4, "L": 6}, {"from": "b", "m": 8, "to": "a", "n": 2, "L": 6}]
+    plan.segments = [Segment("a", 0, 20), Segment("b", 5, 8), Segment("a", 3, 30)]
+    plan.transitions = [Transition("a", 20, "b", 4, L=6, cost=0.0, angle=0.0),
+                        Transition("b", 8, "a", 2, L=6, cost=0.0, angle=0.0)]
     seqs = {"a": type("S", (), {"n_frames": 40})(), "b": type("S", (), {"n_frames": 40})()}
     # b plays 4 frames: the first window may take (4 - 1) // 2 of them, the second what is left.
     assert blend_windows(plan, seqs) == [1, 2]
@@ -101,11 +102,11 @@ def test_three_d_video_cuts_instead_of_blending(studio_db):
     frames = [walk.vertices[f] for f in range(walk.n_frames)]
     seq3d = MeshSequence("walk", frames, [walk.faces] * walk.n_frames, fps=walk.fps)
     plan = type("P", (), {})()
-    plan.segments = [{"sequence": "walk", "start": 0, "end": 40}, {"sequence": "walk", "start": 15, "end": 60}]
-    plan.transitions = [{"from": "walk", "m": 40, "to": "walk", "n": 14, "L": 3, "cost": 0.01, "angle": 0.0}]
+    plan.segments = [Segment("walk", 0, 40), Segment("walk", 15, 60)]
+    plan.transitions = [Transition("walk", 40, "walk", 14, L=3, cost=0.01, angle=0.0)]
     out, details = concatenate(plan, {"walk": seq3d})
     assert not out.consistent_topology and out.n_frames == 41 + 46
-    assert details[0]["method"] == "cut"
+    assert details[0].method == "cut"
     # The cut still continues the root: frame 41 is frame 15 placed where frame 14 would follow 40.
     c = out.centroids()
     step = np.linalg.norm(np.diff(c[:, [0, 2]], axis=0), axis=1)
@@ -118,9 +119,9 @@ def test_key_frames_share_their_frame(studio_store):
     keys = [("stand", 0), ("walk", 40), ("hit", 45)]
     plan = plan_path(graph, steps, keys, [Interval(frames=80), Interval(frames=90)])
     assert plan.frames == sum(i["achieved"]["frames"] for i in plan.intervals) - 1
-    assert plan.frames == sum(s["end"] - s["start"] + 1 for s in plan.segments)
+    assert plan.frames == sum(s.end - s.start + 1 for s in plan.segments)
     # The middle key-frame is on the path.
-    assert any(s["sequence"] == "walk" and s["start"] <= 40 <= s["end"] for s in plan.segments)
+    assert any(s.sequence == "walk" and s.start <= 40 <= s.end for s in plan.segments)
 
 
 def test_synthesize_cli_outputs_and_report(studio_store, tmp_path, capsys):
@@ -189,7 +190,7 @@ def test_empty_graph_is_refused(studio_store):
         plan_path(empty, database_steps(store), [("stand", 0), ("hit", 45)], [Interval()])
     # Within one sequence a path needs no transition.
     plan = plan_path(empty, database_steps(store), [("walk", 3), ("walk", 40)], [Interval()])
-    assert plan.segments == [{"sequence": "walk", "start": 3, "end": 40}]
+    assert plan.segments == [Segment("walk", 3, 40)]
 
 
 def test_degenerate_triangles_blend(studio_db):

@@ -90,8 +90,8 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     plot_similarity(sim["dist"], graph, graph_dir)
     plot_graph(graph, graph_dir)
     (graph_dir / "graph.json").write_text(graph.to_json())
-    loops = [t for t in graph.transitions if t["from"] == t["to"] == "walk"]
-    loop_note = f"; the walk loops every {abs(loops[0]['n'] - loops[0]['m'])} frames" if loops else ""
+    loops = [t for t in graph.transitions if t.source == t.target == "walk"]
+    loop_note = f"; the walk loops every {abs(loops[0].n - loops[0].m)} frames" if loops else ""
     print(f"[3/6] Surface Motion Graph: {len(graph.transitions)} transitions -> {graph_dir}/ "
           f"(similarity.png, graph.png, graph.json; {time.perf_counter() - t_graph:.1f} s){loop_note}")
 

@@ -95,20 +95,28 @@ def run_sources(graph, status: list[dict]) -> list[list[tuple]]:
     return out
 
 
-def synthesis_sources(segments: list[dict], details: list[dict]) -> list[list[tuple]]:
+def synthesis_sources(segments: list, details: list) -> list[list[tuple]]:
     """Per output frame of a concatenative synthesis, the (source, frame, weight) it shows:
     the segment's frame, and inside a blend window both sources with alpha (see
-    ``surfanim.synthesis.concat``)."""
+    ``surfanim.synthesis.concat``).
+
+    Parameters
+    ----------
+    segments : list of Segment
+        The plan's, in play order.
+    details : list of TransitionBlend
+        As ``concatenate`` returns them.
+    """
     out = []
     for seg in segments:
-        out += [[(seg["sequence"], float(f), 1.0)] for f in range(seg["start"], seg["end"] + 1)]
+        out += [[(seg.sequence, float(f), 1.0)] for f in range(seg.start, seg.end + 1)]
     for d in details:
-        L, c = d["L_blend"], d["output_frame"]
-        if d["method"] == "cut" or L <= 0:
+        L, c, e = d.L_blend, d.output_frame, d.transition
+        if d.method == "cut" or L <= 0:
             continue
         for kk in range(-L + 1, L):
             a = (kk + L) / (2 * L)
-            out[c + kk] = [(d["from"], float(d["m"] + kk), 1 - a), (d["to"], float(d["n"] + kk), a)]
+            out[c + kk] = [(e.source, float(e.m + kk), 1 - a), (e.target, float(e.n + kk), a)]
     return out
 
 

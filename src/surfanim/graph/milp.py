@@ -37,8 +37,8 @@ def _position_graph(p):
     pos[p.end[0]].add(p.end[1])
     for k in usable:
         e = p.transitions[k]
-        pos[e["from"]].add(e["m"])
-        pos[e["to"]].add(e["n"] + 1)
+        pos[e.source].add(e.m)
+        pos[e.target].add(e.n + 1)
     node = {}
     for s in names:
         for f in sorted(pos[s]):
@@ -51,9 +51,9 @@ def _position_graph(p):
             dt.append(b - a), dx.append(p.cum[s][b] - p.cum[s][a]), dc.append(0.0), tid.append(-1)
     for k in usable:
         e = p.transitions[k]
-        cum = p.cum[e["to"]]
-        tail.append(node[(e["from"], e["m"])]), head.append(node[(e["to"], e["n"] + 1)])
-        dt.append(1), dx.append(cum[e["n"] + 1] - cum[e["n"]]), dc.append(float(e["cost"])), tid.append(k)
+        cum = p.cum[e.target]
+        tail.append(node[(e.source, e.m)]), head.append(node[(e.target, e.n + 1)])
+        dt.append(1), dx.append(cum[e.n + 1] - cum[e.n]), dc.append(float(e.cost)), tid.append(k)
     return node, (np.array(tail, np.int64), np.array(head, np.int64), np.array(dt, np.float64),
                   np.array(dx, np.float64), np.array(dc, np.float64), np.array(tid, np.int64))
 

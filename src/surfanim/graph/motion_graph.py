@@ -10,6 +10,8 @@ JSON schema (``SurfaceMotionGraph.to_json``)::
 A transition (from, m) -> (to, n) blends the 2L + 1 frames m - L .. m + L of ``from`` with
 n - L .. n + L of ``to``; ``cost`` is its distortion D and ``angle`` (radians) the rotation
 about y that best aligns frame n of ``to`` with frame m of ``from``. ``from == to`` is a loop.
+In memory a transition is a :class:`~surfanim.graph.records.Transition` (``from`` is its
+``source``, ``to`` its ``target``); the dicts above exist only in JSON.
 """
 
 from __future__ import annotations
@@ -17,29 +19,48 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 
+from surfanim.graph.records import Transition
+
+__all__ = ["SurfaceMotionGraph", "Transition"]
+
 
 @dataclass
 class SurfaceMotionGraph:
+    """Sequences (``{"name": str, "frames": int}``, in database order), the transitions
+    between them and the parameters that built them."""
+
     sequences: list[dict]
-    transitions: list[dict]
+    transitions: list[Transition]
     params: dict = field(default_factory=dict)
 
     @property
     def names(self) -> list[str]:
         return [s["name"] for s in self.sequences]
 
-    def edges(self, source: str | None = None, target: str | None = None) -> list[dict]:
-        return [t for t in self.transitions if (source is None or t["from"] == source) and (target is None or t["to"] == target)]
+    def edges(self, source: str | None = None, target: str | None = None) -> list[Transition]:
+        """The transitions leaving ``source`` and entering ``target`` (either or both given)."""
+        return [t for t in self.transitions
+                if (source is None or t.source == source) and (target is None or t.target == target)]
 
     def to_dict(self) -> dict:
-        return {"sequences": self.sequences, "transitions": self.transitions, "params": self.params}
+        """The JSON form of the module docstring."""
+        return {"sequences": self.sequences, "transitions": [t.to_dict() for t in self.transitions],
+                "params": self.params}
 
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "SurfaceMotionGraph":
-        return cls(list(d["sequences"]), list(d["transitions"]), dict(d.get("params", {})))
+    def from_dict(cls, d: dict) -> SurfaceMotionGraph:
+        """The graph of a JSON dict (``to_dict``'s form).
+
+        Raises
+        ------
+        KeyError
+            When ``"sequences"`` or ``"transitions"`` is missing, or a transition lacks a key.
+        """
+        return cls(list(d["sequences"]), [Transition.from_dict(t) for t in d["transitions"]],
+                   dict(d.get("params", {})))
 
     def to_networkx(self):
         """A ``networkx.MultiDiGraph``: one node per sequence (attribute ``frames``), one edge
@@ -50,5 +71,5 @@ class SurfaceMotionGraph:
         for s in self.sequences:
             g.add_node(s["name"], frames=s["frames"])
         for t in self.transitions:
-            g.add_edge(t["from"], t["to"], **{k: t[k] for k in ("m", "n", "L", "cost", "angle")})
+            g.add_edge(t.source, t.target, m=t.m, n=t.n, L=t.L, cost=t.cost, angle=t.angle)
         return g

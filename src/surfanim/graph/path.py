@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from surfanim.errors import InputError, NoPathError, SurfanimError
+from surfanim.graph.records import Segment, Transition
 
 
 #: Binned bound (label search, distance and time targets): bins of at least this many metres,
@@ -48,8 +49,8 @@ LIMIT_GROWTH = 1.05
 
 @dataclass
 class PathResult:
-    segments: list[dict]  # {"sequence", "start", "end"}
-    transitions: list[dict]  # the graph's transition dicts, in order
+    segments: list[Segment]
+    transitions: list[Transition]  # the graph's transitions, in order
     frames: int
     distance: float
     cost: dict = field(default_factory=dict)  # total, transition, distance, time
@@ -120,8 +121,8 @@ def usable_transitions(frames: dict[str, int], transitions: list[dict]) -> list[
     the source and n + 1 a frame of the target (one that lands on a target's last frame leads
     nowhere)."""
     return [k for k, e in enumerate(transitions)
-            if e["from"] in frames and e["to"] in frames and 0 <= e["m"] < frames[e["from"]]
-            and 0 <= e["n"] and e["n"] + 1 < frames[e["to"]]]
+            if e.source in frames and e.target in frames and 0 <= e.m < frames[e.source]
+            and 0 <= e.n and e.n + 1 < frames[e.target]]
 
 
 def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transitions: list[dict],
@@ -131,7 +132,7 @@ def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transiti
     for s in frames:
         if len(steps[s]) != frames[s]:
             raise InputError(f"steps of {s!r} has {len(steps[s])} entries for {frames[s]} frames")
-    cost = np.array([float(e["cost"]) for e in transitions])
+    cost = np.array([float(e.cost) for e in transitions])
     if (cost < 0).any():
         raise InputError("transition costs must be non-negative")
     cum = {s: np.concatenate([[0.0], np.cumsum(np.asarray(steps[s], np.float64)[:-1])]) for s in frames}
@@ -147,12 +148,12 @@ def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transiti
     entry_dx = np.zeros(len(transitions))
     for k in usable:
         e = transitions[k]
-        state_seq[1 + k], state_s0[1 + k] = seq_of[e["to"]], e["n"] + 1
-        exit_m[k], entry_dx[k] = e["m"], steps[e["to"]][e["n"]]
+        state_seq[1 + k], state_s0[1 + k] = seq_of[e.target], e.n + 1
+        exit_m[k], entry_dx[k] = e.m, steps[e.target][e.n]
     # Out-transitions per sequence.
     out = {i: [] for i in range(len(names))}
     for k in usable:
-        out[seq_of[transitions[k]["from"]]].append(k)
+        out[seq_of[transitions[k].source]].append(k)
     out_k = {i: np.array(ks, np.int64) for i, ks in out.items()}
     ptr = [0]
     to, dt, dx, dc = [], [], [], []
@@ -199,7 +200,7 @@ def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transiti
     first_state = np.zeros(len(keys), np.int64)
     first_state[st_pos[::-1]] = np.arange(n_states)[::-1]
     pos_cum = np.array([cum[names[state_seq[s]]][state_s0[s]] if state_seq[s] >= 0 else 0.0 for s in first_state])
-    ex_x = np.array([cum[transitions[k]["from"]][exit_m[k]] for k in ex_k]).reshape(-1) + entry_dx[ex_k]
+    ex_x = np.array([cum[transitions[k].source][exit_m[k]] for k in ex_k]).reshape(-1) + entry_dx[ex_k]
     pos = PositionGraph(np.asarray(grp_m, np.int64), np.asarray(grp_prev, np.int64), np.asarray(grp_ptr, np.int64),
                         st_pos[1 + ex_k].astype(np.int64), ex_x, cost[ex_k], st_grp[first_state],
                         state_s0[first_state].astype(np.int64), pos_cum, fin_dt[first_state], fin_dx[first_state],
@@ -330,10 +331,10 @@ def _assemble(edges, transitions, start, end, frames, dist, total, distance, tim
     segments, seq, s0 = [], start[0], start[1]
     for k in edges:
         e = transitions[k]
-        segments.append({"sequence": seq, "start": s0, "end": e["m"]})
-        seq, s0 = e["to"], e["n"] + 1
-    segments.append({"sequence": seq, "start": s0, "end": end[1]})
-    c_tran = float(sum(transitions[k]["cost"] for k in edges))
+        segments.append(Segment(seq, s0, e.m))
+        seq, s0 = e.target, e.n + 1
+    segments.append(Segment(seq, s0, end[1]))
+    c_tran = float(sum(transitions[k].cost for k in edges))
     return PathResult(segments, [transitions[k] for k in edges], frames, float(dist), {
         "total": float(total), "transition": c_tran,
         "distance": w_dist * abs(dist - distance) if distance is not None else 0.0,
@@ -351,14 +352,14 @@ def path_cost(path_edges: list[int], frames, steps, transitions, start, end, *, 
     c = 0.0
     for k in path_edges:
         e = transitions[k]
-        if e["from"] != seq or e["m"] < s0 or s0 >= frames[seq]:
+        if e.source != seq or e.m < s0 or s0 >= frames[seq]:
             return None
-        for f in range(s0, e["m"]):
+        for f in range(s0, e.m):
             x += steps[seq][f]
-        t += e["m"] - s0 + 1
-        x += steps[e["to"]][e["n"]]
-        c += e["cost"]
-        seq, s0 = e["to"], e["n"] + 1
+        t += e.m - s0 + 1
+        x += steps[e.target][e.n]
+        c += e.cost
+        seq, s0 = e.target, e.n + 1
     if seq != end[0] or end[1] < s0 or s0 >= frames[seq]:
         return None
     for f in range(s0, end[1]):

@@ -48,9 +48,9 @@ def plot_similarity(dist, graph, out_dir: Path, *, name: str = "similarity") -> 
     ax.set_xticks(centres, names, rotation=90, fontsize=7)
     ax.set_yticks(centres, names, fontsize=7)
     if graph.transitions:
-        rows = [offsets[index[t["from"]]] + t["m"] for t in graph.transitions]
-        cols = [offsets[index[t["to"]]] + t["n"] for t in graph.transitions]
-        loops = [t["from"] == t["to"] for t in graph.transitions]
+        rows = [offsets[index[t.source]] + t.m for t in graph.transitions]
+        cols = [offsets[index[t.target]] + t.n for t in graph.transitions]
+        loops = [t.is_loop for t in graph.transitions]
         ax.scatter(np.array(cols)[~np.array(loops)], np.array(rows)[~np.array(loops)], s=9, facecolors="none",
                    edgecolors="red", linewidths=0.7, label="transition")
         ax.scatter(np.array(cols)[np.array(loops)], np.array(rows)[np.array(loops)], s=12, marker="x", c="orange",
@@ -74,8 +74,8 @@ def plot_graph(graph, out_dir: Path, *, name: str = "graph", keep: float = 0.35)
     pos = {n: (np.cos(a), np.sin(a)) for n, a in zip(names, ang)}
     best: dict[tuple[str, str], float] = {}
     for t in graph.transitions:
-        key = (t["from"], t["to"])
-        best[key] = min(best.get(key, np.inf), t["cost"])
+        key = (t.source, t.target)
+        best[key] = min(best.get(key, np.inf), t.cost)
     shown = len(best)
     if best and keep < 1:
         cut = float(np.quantile([c for (a, b), c in best.items() if a != b] or [0.0], keep))

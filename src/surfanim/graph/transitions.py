@@ -28,6 +28,8 @@ from typing import Literal
 import numpy as np
 import numba as nb
 
+from surfanim.graph.records import Transition
+
 # Kernels are module-level numba functions, compiled on first use and cached on disk. This
 # module is imported only when transitions are computed, so `import surfanim` stays light.
 
@@ -184,14 +186,30 @@ def distortion(c: np.ndarray, m: int, n: int, L: int, *, normalise: str = "mean"
 
 
 def find_transitions(dist, shift, offsets: np.ndarray, names: list[str], params: TransitionParams,
-                     fine: int, *, progress=None) -> list[dict]:
+                     fine: int, *, progress=None) -> list[Transition]:
     """Transitions for every ordered pair of sequences, ``i == j`` included.
 
-    dist, shift : (N, N) the similarity matrix and its best rotations (array-likes: numpy or
-        zarr; each pair's block is read once)
-    offsets : (S + 1,) global index of each sequence's first frame
-    Returns a list of dicts ``{from, m, to, n, L, cost, angle}`` with angle in radians (the
-    rotation about y that aligns the incoming sequence's frame n to frame m).
+    Parameters
+    ----------
+    dist : (N, N) float32 array-like
+        The similarity matrix (numpy or zarr; each sequence's row band is read once).
+    shift : (N, N) int16 array-like
+        The best rotation of each pair, in fine histogram bins.
+    offsets : (S + 1,) int
+        Global index of each sequence's first frame (and N last).
+    names : list of S str
+        The sequences, in the order of ``offsets``.
+    params : TransitionParams
+    fine : int
+        Fine bins per turn of ``shift``.
+    progress : callable, optional
+        ``progress(done, total)`` after each row band, in ordered pairs.
+
+    Returns
+    -------
+    list of Transition
+        Per ordered pair (source-major) up to ``params.top`` transitions, cheapest first; angle in
+        radians (the rotation about y that aligns the incoming sequence's frame n to frame m).
     """
     from surfanim.shape.similarity import shift_to_angle
 
@@ -208,10 +226,8 @@ def find_transitions(dist, shift, offsets: np.ndarray, names: list[str], params:
             for m, n, L, cost in zip(ms[j], ns[j], ls[j], cs[j]):
                 if not np.isfinite(cost):
                     continue
-                out.append({
-                    "from": names[i], "m": int(m), "to": names[j], "n": int(n), "L": int(L), "cost": float(cost),
-                    "angle": float(shift_to_angle(band_shift[m, offsets[j] + n], fine)),
-                })
+                out.append(Transition(names[i], int(m), names[j], int(n), int(L), float(cost),
+                                      float(shift_to_angle(band_shift[m, offsets[j] + n], fine))))
         if progress is not None:
             progress((i + 1) * S, S * S)
     return out

@@ -17,10 +17,52 @@ one connectivity (3D video) there is no correspondence to blend: the sequence cu
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any, Literal
+
 import numpy as np
 
 from surfanim.blend.align import align_rigid_y, apply_rigid_y
 from surfanim.data.geometry import rotation_y, surface_centroids
+from surfanim.graph.records import Transition
+
+__all__ = ["TransitionBlend", "blend_windows", "concatenate"]
+
+
+@dataclass(frozen=True, slots=True)
+class TransitionBlend:
+    """How one transition of a plan was played in the synthesized motion.
+
+    Attributes
+    ----------
+    transition : Transition
+        The graph's transition.
+    L_blend : int
+        Half-length of the window actually blended, in frames (at most the transition's ``L``;
+        0 for a cut).
+    output_frame : int
+        Output frame showing the transition's frame m (the window's centre).
+    method : {"nonlinear blend", "cut"}
+    pose_gap_mm : float or None
+        RMS distance between the two placed poses at the window's centre, in millimetres;
+        None for a cut.
+    """
+
+    transition: Transition
+    L_blend: int
+    output_frame: int
+    method: Literal["nonlinear blend", "cut"]
+    pose_gap_mm: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form: ``{"from", "m", "to", "n", "L", "L_blend", "cost", "output_frame",
+        "method"}`` and ``"pose_gap_mm"`` for a blend."""
+        e = self.transition
+        out = {"from": e.source, "m": e.m, "to": e.target, "n": e.n, "L": e.L, "L_blend": self.L_blend,
+               "cost": e.cost, "output_frame": self.output_frame, "method": self.method}
+        if self.pose_gap_mm is not None:
+            out["pose_gap_mm"] = self.pose_gap_mm
+        return out
 
 
 def _frame(seq, f):
@@ -34,16 +76,16 @@ def _placements(plan, seqs, blendable: bool):
     """Per segment ``(angle, translation)`` about y taking its sequence into the output frame."""
     out = [(0.0, np.zeros(3))]
     for k, e in enumerate(plan.transitions):
-        a, b = seqs[e["from"]], seqs[e["to"]]
+        a, b = seqs[e.source], seqs[e.target]
         angle, trans = out[-1]
-        target = apply_rigid_y(a.vertices[e["m"]], angle, trans)
+        target = apply_rigid_y(a.vertices[e.m], angle, trans)
         if blendable:
-            out.append(align_rigid_y(b.vertices[e["n"]], target))
+            out.append(align_rigid_y(b.vertices[e.n], target))
         else:
-            src, src_faces, _ = _frame(b, e["n"])
+            src, src_faces, _ = _frame(b, e.n)
             c_src = surface_centroids(np.asarray(src)[None], np.asarray(src_faces))[0]
-            c_dst = surface_centroids(np.asarray(target)[None], np.asarray(_frame(a, e["m"])[1]))[0]
-            new_angle = angle + float(e["angle"])
+            c_dst = surface_centroids(np.asarray(target)[None], np.asarray(_frame(a, e.m)[1]))[0]
+            new_angle = angle + float(e.angle)
             t = c_dst - rotation_y(new_angle) @ c_src
             t[1] = 0.0
             out.append((new_angle, t))
@@ -51,15 +93,27 @@ def _placements(plan, seqs, blendable: bool):
 
 
 def blend_windows(plan, seqs) -> list[int]:
-    """The half-length each transition is blended over (see the module docstring)."""
-    lengths = [s["end"] - s["start"] + 1 for s in plan.segments]
+    """The half-length each transition is blended over (see the module docstring).
+
+    Parameters
+    ----------
+    plan : Plan
+        Its ``segments`` (Segment) and ``transitions`` (Transition) are read.
+    seqs : dict
+        Name -> sequence (anything with ``n_frames``) for every sequence on the path.
+
+    Returns
+    -------
+    list of int
+        Per transition, the blended half-length in frames (0: none).
+    """
+    lengths = [s.n_frames for s in plan.segments]
     used_in = 0  # frames at the start of the current segment taken by the incoming window
     out = []
     for k, e in enumerate(plan.transitions):
         last = k + 1 == len(plan.transitions)
         after = lengths[k + 1] if last else (lengths[k + 1] - 1) // 2
-        L = min(int(e.get("L", 0)), lengths[k] - 1 - used_in, after,
-                seqs[e["from"]].n_frames - 1 - e["m"], e["n"])
+        L = min(int(e.L), lengths[k] - 1 - used_in, after, seqs[e.source].n_frames - 1 - e.m, e.n)
         L = max(L, 0)
         out.append(L)
         used_in = L
@@ -67,30 +121,48 @@ def blend_windows(plan, seqs) -> list[int]:
 
 
 def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, progress=None):
-    """The synthesized :class:`MeshSequence` of ``plan`` and per-transition details.
+    """The synthesized :class:`MeshSequence` of ``plan`` and how each transition was played.
 
-    seqs : name -> MeshSequence for every sequence on the path. blender : a NonlinearBlender
-    for the shared connectivity (built from the first segment's first frame when omitted).
+    Parameters
+    ----------
+    plan : Plan
+        Its ``segments`` (Segment) and ``transitions`` (Transition) are read.
+    seqs : dict
+        Name -> MeshSequence for every sequence on the path.
+    name : str
+        The new sequence's name.
+    blender : NonlinearBlender, optional
+        For the shared connectivity (built from the first segment's first frame when omitted).
+    progress : callable, optional
+        ``progress(done, total)`` per blended frame.
+
+    Returns
+    -------
+    seq : MeshSequence
+        ``sum(segment.n_frames)`` frames; its metadata's ``"synthesis"`` holds the segments and
+        the ``TransitionBlend.to_dict`` of each transition.
+    details : list of TransitionBlend
+        One per transition of the plan, in order.
     """
     from surfanim.data.sequence import MeshSequence
 
-    first = seqs[plan.segments[0]["sequence"]]
-    on_path = [seqs[s["sequence"]] for s in plan.segments]
+    first = seqs[plan.segments[0].sequence]
+    on_path = [seqs[s.sequence] for s in plan.segments]
     blendable = all(s.consistent_topology for s in on_path) and all(
         s.vertices.shape[1] == first.vertices.shape[1] and np.array_equal(s.faces, first.faces) for s in on_path)
     placements = _placements(plan, seqs, blendable)
-    offsets = np.concatenate([[0], np.cumsum([s["end"] - s["start"] + 1 for s in plan.segments])])
+    offsets = np.concatenate([[0], np.cumsum([s.n_frames for s in plan.segments])])
     if blendable:
         frames = np.empty((int(offsets[-1]),) + first.vertices.shape[1:], np.float32)
     else:
         frames, faces, colors = [], [], []
     for k, seg in enumerate(plan.segments):
-        src = seqs[seg["sequence"]]
+        src = seqs[seg.sequence]
         angle, trans = placements[k]
         if blendable:
-            frames[offsets[k]: offsets[k + 1]] = apply_rigid_y(src.vertices[seg["start"]: seg["end"] + 1], angle, trans)
+            frames[offsets[k]: offsets[k + 1]] = apply_rigid_y(src.vertices[seg.start: seg.end + 1], angle, trans)
         else:
-            for f in range(seg["start"], seg["end"] + 1):
+            for f in range(seg.start, seg.end + 1):
                 v, fc, col = _frame(src, f)
                 frames.append(apply_rigid_y(v, angle, trans))
                 faces.append(np.asarray(fc))
@@ -104,27 +176,26 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
         if blender is None:
             from surfanim.blend.nonlinear import NonlinearBlender
 
-            blender = NonlinearBlender(first.vertices[plan.segments[0]["start"]], first.faces)
+            blender = NonlinearBlender(first.vertices[plan.segments[0].start], first.faces)
     for k, (e, L) in enumerate(zip(plan.transitions, windows)):
-        centre = int(offsets[k] + e["m"] - plan.segments[k]["start"])  # output index of frame m
-        info = {"from": e["from"], "m": e["m"], "to": e["to"], "n": e["n"], "L": int(e.get("L", 0)),
-                "L_blend": int(L), "cost": float(e["cost"]), "output_frame": centre,
-                "method": "nonlinear blend" if blendable and L > 0 else "cut"}
+        centre = int(offsets[k] + e.m - plan.segments[k].start)  # output index of frame m
+        gap = None
         if blendable and L > 0:
-            a, b = seqs[e["from"]], seqs[e["to"]]
+            a, b = seqs[e.source], seqs[e.target]
             pa, pb = placements[k], placements[k + 1]
-            win_a = apply_rigid_y(a.vertices[e["m"] - L: e["m"] + L + 1], *pa)
-            win_b = apply_rigid_y(b.vertices[e["n"] - L: e["n"] + L + 1], *pb)
-            info["pose_gap_mm"] = float(1000 * np.sqrt(((win_a[L] - win_b[L]) ** 2).sum(-1).mean()))
+            win_a = apply_rigid_y(a.vertices[e.m - L: e.m + L + 1], *pa)
+            win_b = apply_rigid_y(b.vertices[e.n - L: e.n + L + 1], *pb)
+            gap = float(1000 * np.sqrt(((win_a[L] - win_b[L]) ** 2).sum(-1).mean()))
             for kk in range(-L + 1, L):
                 alpha = (kk + L) / (2 * L)
                 frames[centre + kk] = blender.blend(np.stack([win_a[kk + L], win_b[kk + L]]), [1 - alpha, alpha])
                 done += 1
                 if progress is not None:
                     progress(done, n_blend)
-        details.append(info)
+        details.append(TransitionBlend(e, int(L), centre, "nonlinear blend" if blendable and L > 0 else "cut", gap))
     fps = first.fps
-    meta = {"synthesis": {"segments": plan.segments, "transitions": details}}
+    meta = {"synthesis": {"segments": [s.to_dict() for s in plan.segments],
+                          "transitions": [d.to_dict() for d in details]}}
     if blendable:
         seq = MeshSequence(name, frames, first.faces, fps=fps, uv=first.uv, uv_faces=first.uv_faces,
                            texture=first.texture, colors=first.colors, metadata=meta)

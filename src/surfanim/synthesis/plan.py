@@ -8,12 +8,13 @@ key-frame, which is shown once: K key-frames make sum(T_k) - (K - 2) frames in a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from surfanim.errors import InputError
 from surfanim.graph.path import check_key, optimal_path
+from surfanim.graph.records import Segment, Transition
 
 
 @dataclass
@@ -24,8 +25,8 @@ class Interval:
 
 @dataclass
 class Plan:
-    segments: list[dict]  # {"sequence", "start", "end"}, in play order
-    transitions: list[dict]  # graph transitions between consecutive segments
+    segments: list[Segment]  # in play order
+    transitions: list[Transition]  # graph transitions between consecutive segments
     intervals: list[dict]  # per interval: keys, target, achieved, cost, solver
     frames: int
     distance: float
@@ -71,12 +72,12 @@ def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], 
     for i, (a, b, iv) in enumerate(zip(keys[:-1], keys[1:], intervals)):
         r = optimal_path(frames, steps, graph.transitions, a, b, distance=iv.distance, time=iv.frames,
                          w_dist=w_dist, w_time=w_time, solver=solver)
-        segs = [dict(s) for s in r.segments]
+        segs = list(r.segments)
         if segments:
             # The shared key-frame ends the previous interval and starts this one.
             prev = segments[-1]
-            assert prev["sequence"] == segs[0]["sequence"] and prev["end"] == segs[0]["start"]
-            prev["end"] = segs[0]["end"]
+            assert prev.sequence == segs[0].sequence and prev.end == segs[0].start
+            segments[-1] = replace(prev, end=segs[0].end)
             segs = segs[1:]
         segments.extend(segs)
         transitions.extend(r.transitions)
@@ -86,5 +87,5 @@ def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], 
                      "target": {"distance": iv.distance, "frames": iv.frames},
                      "achieved": {"distance": r.distance, "frames": r.frames},
                      "cost": r.cost, "solver": r.solver})
-    n_frames = sum(s["end"] - s["start"] + 1 for s in segments)
+    n_frames = sum(s.n_frames for s in segments)
     return Plan(segments, transitions, info, n_frames, float(sum(i["achieved"]["distance"] for i in info)), total)

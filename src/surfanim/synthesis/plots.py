@@ -8,21 +8,36 @@ from pathlib import Path
 import numpy as np
 
 
-def plot_synthesis(centroids: np.ndarray, segments: list[dict], quality: dict, velocity_changes: np.ndarray,
+def plot_synthesis(centroids: np.ndarray, segments: list, quality: dict, velocity_changes: np.ndarray,
                    out: str | Path) -> Path:
-    """``quality`` and ``velocity_changes`` as returned by ``quality_report``."""
+    """The picture of the module docstring, written to ``out`` (PNG).
+
+    Parameters
+    ----------
+    centroids : (F, 3) float
+        The output's surface centroids, metres (y up).
+    segments : list of Segment
+        The plan's, in play order (``sum(n_frames) == F``).
+    quality, velocity_changes : dict, (F,) float
+        As returned by ``quality_report``.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
     from surfanim.graph.plots import _plt
 
     plt = _plt()
     out = Path(out)
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [1.2, 1]})
-    offsets = np.concatenate([[0], np.cumsum([s["end"] - s["start"] + 1 for s in segments])])
+    offsets = np.concatenate([[0], np.cumsum([s.n_frames for s in segments])])
     cmap = plt.get_cmap("tab10")
-    names = list(dict.fromkeys(s["sequence"] for s in segments))
+    names = list(dict.fromkeys(s.sequence for s in segments))
     labelled = set()
     for k, s in enumerate(segments):
         a, b = offsets[k], min(offsets[k + 1] + 1, len(centroids))
-        name = s["sequence"]
+        name = s.sequence
         ax.plot(centroids[a:b, 0], centroids[a:b, 2], "-", color=cmap(names.index(name) % 10), lw=2.5,
                 label=None if name in labelled else name)  # one legend entry per sequence
         labelled.add(name)

@@ -50,16 +50,34 @@ def foot_sliding(vertices: np.ndarray, fps: float, *, contact: float = 0.02, fra
     return {"mean": float(s.mean()), "p95": float(np.percentile(s, 95)), "samples": int(s.size)}
 
 
-def quality_report(seq, details: list[dict], plan, centroids: np.ndarray) -> tuple[dict, np.ndarray]:
+def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dict, np.ndarray]:
     """Figures for a synthesized ``seq`` (see the module docstring) and the per-frame velocity
-    change they summarise (for the picture); ``details`` come from
-    :func:`surfanim.synthesis.concat.concatenate`, ``centroids`` are the output's."""
+    change they summarise (for the picture).
+
+    Parameters
+    ----------
+    seq : MeshSequence
+        The synthesized motion, F frames.
+    details : list of TransitionBlend
+        As :func:`surfanim.synthesis.concat.concatenate` returns them.
+    plan : Plan
+        Its ``intervals`` and ``distance`` (metres) are read.
+    centroids : (F, 3) float
+        The output's surface centroids, metres.
+
+    Returns
+    -------
+    report : dict
+        The JSON figures (each transition as ``TransitionBlend.to_dict`` plus ``velocity_jump``).
+    velocity_changes : (F,) float
+        m/s per frame.
+    """
     fps = float(seq.fps)
     n = seq.n_frames
     in_window = np.zeros(n, bool)
     for d in details:
-        L = max(d["L_blend"], 1)
-        in_window[max(0, d["output_frame"] - L - 1): d["output_frame"] + L + 2] = True
+        L = max(d.L_blend, 1)
+        in_window[max(0, d.output_frame - L - 1): d.output_frame + L + 2] = True
     if seq.consistent_topology:
         dv = _velocity_changes(seq.vertices, fps)
         what = "vertices"
@@ -70,12 +88,13 @@ def quality_report(seq, details: list[dict], plan, centroids: np.ndarray) -> tup
     baseline = float(np.percentile(outside, 95)) if outside.size else None
     transitions = []
     for d in details:
-        L = max(d["L_blend"], 1)
-        lo, hi = max(1, d["output_frame"] - L - 1), min(n - 1, d["output_frame"] + L + 2)
-        entry = {k: d[k] for k in ("from", "m", "to", "n", "L", "L_blend", "method", "output_frame", "cost")}
+        L = max(d.L_blend, 1)
+        lo, hi = max(1, d.output_frame - L - 1), min(n - 1, d.output_frame + L + 2)
+        row = d.to_dict()
+        entry = {k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "method", "output_frame", "cost")}
         entry["velocity_jump"] = float(dv[lo:hi].max()) if hi > lo else 0.0
-        if "pose_gap_mm" in d:
-            entry["pose_gap_mm"] = d["pose_gap_mm"]
+        if d.pose_gap_mm is not None:
+            entry["pose_gap_mm"] = d.pose_gap_mm
         transitions.append(entry)
     report = {
         "velocity_jump": {"measured_on": what, "units": "m/s per frame", "baseline_p95": baseline,

@@ -72,7 +72,7 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
     log(f"path: {len(plan.segments)} segments, {len(plan.transitions)} transitions, {plan.frames} frames, "
         f"{plan.distance:.2f} m, cost {plan.cost['total']:.4f} ({solver}, {timings['solve']:.2f} s)")
     t = time.perf_counter()
-    seqs = {s: store.load_sequence(s) for s in {seg["sequence"] for seg in plan.segments}}
+    seqs = {s: store.load_sequence(s) for s in {seg.sequence for seg in plan.segments}}
     with bar(None, "blend", unit="frame") as step:
         seq, details = concatenate(plan, seqs, name=name, progress=step)
     timings["synthesis"] = time.perf_counter() - t
@@ -84,9 +84,9 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
               if all(iv.frames is not None for iv in intervals) else None}
     report = {
         "keys": [f"{k[0]}:{k[1]}" for k in keys],
-        "segments": plan.segments,
-        "transitions": [{k: d[k] for k in ("from", "m", "to", "n", "L", "L_blend", "cost", "method", "output_frame")}
-                        for d in details],
+        "segments": [s.to_dict() for s in plan.segments],
+        "transitions": [{k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "cost", "method", "output_frame")}
+                        for row in (d.to_dict() for d in details)],
         "achieved": {"distance": plan.distance, "frames": plan.frames},
         "target": target,
         "cost": plan.cost,

@@ -70,7 +70,7 @@ def box():
 
 def segment_accounting(segments, transitions, steps, *, distance=None, time=None, w_dist=1 / 0.3, w_time=1 / 10):
     """(C, frames, metres) of a path from its segments, summed with numpy slices: an
-    accounting independent of ``surfanim.graph.path.path_cost`` and of the solvers' own sums.
+    accounting independent of ``surfanim.graph.problem.path_cost`` and of the solvers' own sums.
     Also checks that the segments and transitions fit together."""
     assert len(segments) == len(transitions) + 1
     for seg, nxt, e in zip(segments[:-1], segments[1:], transitions):

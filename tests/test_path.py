@@ -7,7 +7,8 @@ import pytest
 from conftest import segment_accounting
 
 from surfanim.errors import NoPathError
-from surfanim.graph.path import optimal_path, path_cost
+from surfanim.graph.path import optimal_path
+from surfanim.graph.problem import path_cost
 from surfanim.graph.records import Transition
 
 
@@ -107,8 +108,9 @@ def test_binned_table_bounds_every_path(seed):
     # Every path of the graph, seen from any distance still needed, must find a bin whose bound
     # is no larger than the path's cost for that need (else the bound could prune an optimum),
     # and its own bin at its frame count an entry no larger than its transition cost.
-    from surfanim.graph.label_search import _Q_UNIT, _binned_term, binned_tables
-    from surfanim.graph.path import build_problem, position_arrays
+    from surfanim.graph.problem import build_problem
+    from surfanim.solvers._label_kernels import _Q_UNIT, _binned_term, binned_tables
+    from surfanim.solvers.label import position_arrays
 
     rng = np.random.default_rng(200 + seed)
     fr, steps, trans = random_graph(rng, n_edges=6)
@@ -151,8 +153,9 @@ def arc_lambda_tables(p, t_cap, lams):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_lambda_tables_match_the_arc_dp(seed):
-    from surfanim.graph.label_search import timed_bound_tables
-    from surfanim.graph.path import build_problem, position_arrays
+    from surfanim.graph.problem import build_problem
+    from surfanim.solvers._label_kernels import timed_bound_tables
+    from surfanim.solvers.label import position_arrays
 
     rng = np.random.default_rng(300 + seed)
     fr, steps, trans = random_graph(rng, n_seq=3 + seed % 2, n_edges=10 + 2 * seed)

@@ -13,8 +13,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from surfanim.errors import InputError
-from surfanim.graph.path import check_key, optimal_path
+from surfanim.graph.path import optimal_path
+from surfanim.graph.problem import check_key
 from surfanim.graph.records import Segment, Transition
+from surfanim.solvers import Solver
 
 
 @dataclass
@@ -55,9 +57,38 @@ def ground_steps(centroids: np.ndarray) -> np.ndarray:
 
 
 def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], intervals: list[Interval], *,
-              w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: str = "label") -> Plan:
+              w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: Solver = "label") -> Plan:
     """The optimal path through ``keys`` (at least two), interval k joining keys k and k + 1
-    under the soft targets ``intervals[k]`` (Eq. 16.7 for each; they are independent)."""
+    under the soft targets ``intervals[k]`` (Eq. 16.7 for each; they are independent).
+
+    Parameters
+    ----------
+    graph : SurfaceMotionGraph
+    steps : dict of str to (F,) float
+        Per sequence, the ground distance in metres from frame f to f + 1 (``database_steps``).
+    keys : list of (str, int)
+        The key-frames (sequence, frame), in play order.
+    intervals : list of Interval
+        One per consecutive pair of ``keys``: the soft targets (metres, frames).
+    w_dist, w_time : float
+        Cost per metre off a distance target, per frame off a time target.
+    solver : {"label", "milp"}
+        A key of ``surfanim.solvers.SOLVERS``.
+
+    Returns
+    -------
+    Plan
+        The joined segments (a shared key-frame is played once) and transitions, the summed
+        cost terms and, per interval, its targets, achieved figures, cost and solver stats.
+
+    Raises
+    ------
+    InputError
+        Fewer than two key-frames, a target count that does not match them, a graph without
+        transitions for a path between sequences, or anything ``optimal_path`` refuses.
+    NoPathError
+        When a key-frame is not a frame of a known sequence, or no path joins two of them.
+    """
     frames = {s["name"]: int(s["frames"]) for s in graph.sequences}
     if len(keys) < 2:
         raise InputError("give at least two --key SEQUENCE:FRAME key-frames (start and end)")

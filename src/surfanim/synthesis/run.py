@@ -11,6 +11,7 @@ import numpy as np
 
 from surfanim.errors import InputError, SurfanimError
 from surfanim.outputs import check_output, render_animation, staged_folder, write_report
+from surfanim.solvers import Solver
 from surfanim.synthesis.plan import Interval, ground_steps, plan_path
 
 CENTROIDS_ALGORITHM = 1
@@ -31,7 +32,7 @@ def database_steps(store, bar=None) -> dict[str, np.ndarray]:
 
 
 def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], out: str | Path, *,
-               w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: str = "label", name: str = "synthesis",
+               w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: Solver = "label", name: str = "synthesis",
                video: bool = True, width: int = 640, height: int = 480, replace: bool = False,
                graph=None, four_dvt: bool = False, view_size: int = 384, bar=None, log=print) -> dict:
     """Plan, synthesize, measure and write (see ``docs/synthesis.md``); returns the report."""

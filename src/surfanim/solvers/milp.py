@@ -20,17 +20,57 @@ solved again, until the used arcs are connected. An Euler trail of the counts is
 
 from __future__ import annotations
 
+import time as _time
+
 import numpy as np
-import scipy.sparse as sp
-from scipy.optimize import Bounds, LinearConstraint, milp
-from scipy.sparse.csgraph import connected_components
+
+from surfanim.errors import SurfanimError
+from surfanim.graph.problem import PathProblem, SolverResult, Targets, usable_transitions
+
+__all__ = ["solve"]
 
 
-def _position_graph(p):
+def solve(problem: PathProblem, targets: Targets, *, time_limit: float = 600.0, max_rounds: int = 200) -> SolverResult:
+    """The optimal path of ``problem`` under ``targets`` by the integer program on HiGHS.
+
+    Parameters
+    ----------
+    problem : PathProblem
+        From ``build_problem`` (its frames, cumulative metres, transitions and key-frames).
+    targets : Targets
+        ``frame_cap`` caps the walk's length (default 4 t_V + 1000 with a time target); it is
+        also the big-M of the connectivity cuts.
+    time_limit : float
+        Seconds HiGHS may spend on each round.
+    max_rounds : int
+        Rounds of connectivity cuts before giving up.
+
+    Returns
+    -------
+    SolverResult
+        ``stats``: ``seconds`` and ``cuts`` (connectivity cuts added).
+
+    Raises
+    ------
+    NoPathError
+        When no path joins the key-frames (the program is infeasible).
+    SurfanimError
+        When HiGHS stops without proving optimality, or the used arcs are still disconnected
+        after ``max_rounds`` rounds.
+    """
+    t0 = _time.perf_counter()
+    found = _program(problem, targets.distance, targets.time, targets.w_dist, targets.w_time, targets.frame_cap,
+                     time_limit=time_limit, max_rounds=max_rounds)
+    seconds = _time.perf_counter() - t0
+    if found is None:
+        raise problem.no_path()
+    edges, frames, metres, cuts = found
+    return SolverResult(tuple(edges), frames, metres, {"seconds": seconds, "cuts": cuts})
+
+
+def _position_graph(p: PathProblem):
     """Nodes (sequence, frame), arcs (tail, head, frames, metres, cost, transition id or -1)."""
     names = list(p.frames)
-    from surfanim.graph.path import usable_transitions
-
     usable = usable_transitions(p.frames, p.transitions)
     pos = {s: set() for s in names}
     pos[p.start[0]].add(p.start[1])
@@ -58,12 +98,13 @@ def _position_graph(p):
                   np.array(dx, np.float64), np.array(dc, np.float64), np.array(tid, np.int64))
 
 
-def solve_milp(p, distance, time, w_dist, w_time, max_frames, *, time_limit: float = 600.0, max_rounds: int = 200):
-    """(transition ids, frames, metres, cuts added) of the optimal path, or None.
+def _program(p: PathProblem, distance, time, w_dist, w_time, max_frames, *, time_limit: float, max_rounds: int):
+    """(transition ids, frames, metres, cuts added) of the optimal path, or None."""
+    # scipy.optimize takes about 0.4 s to import: only when this solver runs.
+    import scipy.sparse as sp
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse.csgraph import connected_components
 
-    max_frames caps the walk's length (default 4 t_V + 1000 with a time target); it is also
-    the big-M of the connectivity cuts.
-    """
     node, (tail, head, dt, dx, dc, tid) = _position_graph(p)
     n_nodes, n_arcs = len(node), len(tail)
     src, dst = node[p.start], node[p.end]
@@ -101,8 +142,6 @@ def solve_milp(p, distance, time, w_dist, w_time, max_frames, *, time_limit: flo
         if res.status == 2 or res.x is None:  # infeasible
             return None
         if res.status != 0:
-            from surfanim.errors import SurfanimError
-
             raise SurfanimError(f"HiGHS stopped without proving optimality: {res.message}")
         z = np.rint(res.x[:n_arcs]).astype(np.int64)
         used = z > 0
@@ -120,8 +159,6 @@ def solve_milp(p, distance, time, w_dist, w_time, max_frames, *, time_limit: flo
             row[:n_arcs] = inside.astype(float) - cap * entering.astype(float)
             rows.append(LinearConstraint(row[None], -np.inf, 0.0))
             cuts += 1
-    from surfanim.errors import SurfanimError
-
     raise SurfanimError(f"HiGHS path: still disconnected after {max_rounds} rounds of cuts")
 
 

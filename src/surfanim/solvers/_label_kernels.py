@@ -11,10 +11,10 @@ Because every arc plays at least one frame, (state, frames played) is a DAG: lab
 expanded bucket by bucket in increasing frame count, so no priority queue is needed. A label is
 kept only while
 - its lower bound is below the limit (the incumbent, or the pass's limit set by
-  ``surfanim.graph.path``): c + min over remaining frame counts r of [w_t |t + r - T| + max
+  ``surfanim.solvers.label``): c + min over remaining frame counts r of [w_t |t + r - T| + max
   over lambda of (lambda (x - d) + L_lambda(r))], L_lambda(r) the least c + lambda x of any
   completion playing exactly r frames (tables from a backward DP over r on the position graph
-  of ``surfanim.graph.path.PositionGraph``, for a few lambda in [-w_d, w_d], 0 included); for every |lambda| <= w_d, c + w_d |x - d| >= c + lambda (x - d),
+  of ``surfanim.graph.problem.PositionGraph``, for a few lambda in [-w_d, w_d], 0 included); for every |lambda| <= w_d, c + w_d |x - d| >= c + lambda (x - d),
   so this never exceeds the true remaining cost; with a distance target also the least cost
   of a completion of r frames whose metres fall in the bin of d - x (``binned_tables``);
 - no other label at the same state (and, with a time target, the same frame count) has
@@ -66,7 +66,7 @@ def timed_bound_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, p
     a completion can cover; the lams between tighten the bound where covering a distance in a
     given time needs costly transitions.
 
-    Built on the position graph (``surfanim.graph.path.PositionGraph``): Q[g, tau] = least
+    Built on the position graph (``surfanim.graph.problem.PositionGraph``): Q[g, tau] = least
     c + lam xi over the completions leaving by group g or a later one, in the sequence's
     absolute coordinates, kept for ``ring`` steps; a state at s0 reads Q[its group, r + s0]
     - lam cum[s0]. Exact: shifting c + lam x by a constant loses nothing."""

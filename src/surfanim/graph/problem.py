@@ -1,0 +1,353 @@
+"""The optimal-path problem shared by every solver, and its independent cost accounting.
+
+Frame accounting. A path is a list of segments; segment k plays frames start_k..end_k of
+sequence s_k. A transition (i, m) -> (j, n) ends a segment at frame m of S_i and starts the
+next at frame n + 1 of S_j (the 2L + 1 blended frames are centred there: the blend changes
+what is shown, not how many frames there are). time(P) = sum of (end_k - start_k + 1) frames;
+dist(P) = the ground-plane displacements of consecutive output frames, taken from the source
+frames (within a segment frame f -> f + 1 of its sequence; across a transition the step
+n -> n + 1 of S_j). C(P) = C_tran + w_dist |dist - d_V| + w_time |time - t_V|, C_tran the sum
+of the transitions' D. Loops and repeated edges are allowed: a walk cycle repeated k times is
+how a path covers 10 m.
+
+``build_problem`` turns one interval (a start and an end key-frame) into arrays: the state
+graph the label search walks and the position graph its bound tables are built on (the integer
+program builds its own graph of frame positions from the same problem). ``path_cost`` recounts
+any explicit path by the accounting above, independently of every solver: the reported figures
+never depend on a solver's sums. Every solver (``surfanim.solvers``) answers a
+:class:`PathProblem` and :class:`Targets` with the same :class:`SolverResult`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from surfanim.errors import InputError, NoPathError
+from surfanim.graph.records import Transition
+
+__all__ = ["PathProblem", "PositionGraph", "SolverResult", "Targets", "build_problem", "check_key", "path_cost",
+           "usable_transitions"]
+
+#: Without a time target, paths are capped at this many frames (with one the cost caps them).
+MAX_FRAMES_UNTIMED = 100_000
+
+
+@dataclass(frozen=True, slots=True)
+class Targets:
+    """The soft targets of one interval, their weights and the path-length cap (Eq. 16.7).
+
+    Attributes
+    ----------
+    distance : float or None
+        d_V, metres.
+    time : int or None
+        t_V, frames played, both key-frames included.
+    w_dist : float
+        Cost per metre of ``|dist - d_V|``.
+    w_time : float
+        Cost per frame of ``|time - t_V|``.
+    max_frames : int or None
+        The longest path considered, in frames. None: no cap with a time target (the label
+        search's follows from the cost, the integer program takes 4 t_V + 1000), and
+        ``MAX_FRAMES_UNTIMED`` without one (see ``frame_cap``).
+
+    Raises
+    ------
+    InputError
+        When ``distance`` is negative or not finite, ``time`` is below 1, or a weight is not
+        finite, ``w_dist`` negative or ``w_time`` not positive.
+    """
+
+    distance: float | None = None
+    time: int | None = None
+    w_dist: float = 1 / 0.3
+    w_time: float = 1 / 10
+    max_frames: int | None = None
+
+    def __post_init__(self) -> None:
+        distance, time, w_dist, w_time = self.distance, self.time, self.w_dist, self.w_time
+        if distance is not None and not (np.isfinite(distance) and distance >= 0):
+            raise InputError(f"distance target must be a non-negative number of metres, got {distance}")
+        if time is not None and not time >= 1:
+            raise InputError(f"time target must be at least 1 frame, got {time}")
+        if not (w_dist >= 0 and w_time > 0 and np.isfinite(w_dist) and np.isfinite(w_time)):
+            raise InputError(f"weights must be finite, w_dist >= 0 and w_time > 0 (got {w_dist}, {w_time})")
+
+    @property
+    def frame_cap(self) -> int | None:
+        """``max_frames``, or ``MAX_FRAMES_UNTIMED`` when neither it nor a time target is given."""
+        if self.max_frames is None and self.time is None:
+            return MAX_FRAMES_UNTIMED
+        return self.max_frames
+
+
+@dataclass(frozen=True, slots=True)
+class SolverResult:
+    """What every solver answers: the optimal path as transition ids, and its own figures.
+
+    Attributes
+    ----------
+    edges : tuple of int
+        Indices into ``PathProblem.transitions`` of the transitions taken, in order.
+    frames : int
+        Frames played, by the solver's own sums.
+    metres : float
+        Distance covered, by the solver's own sums (``path_cost`` recounts both).
+    stats : dict
+        ``seconds`` (wall time of the solve), then the solver's own counts (label search:
+        ``labels`` created; integer program: connectivity ``cuts`` added).
+    """
+
+    edges: tuple[int, ...]
+    frames: int
+    metres: float
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class PathProblem:
+    """One interval's search graph, as arrays (see ``surfanim.solvers.label``'s docstring).
+
+    State 0 is the start key-frame; state 1 + k is "just took transition k". Arc a goes from
+    state s to ``arc_to[a]`` adding ``arc_dt`` frames, ``arc_dx`` metres and ``arc_dc`` cost.
+    From state s the path may finish at the end key-frame when ``fin_dt[s] >= 0``, adding
+    ``fin_dt[s]`` frames and ``fin_dx[s]`` metres.
+    """
+
+    frames: dict[str, int]
+    cum: dict[str, np.ndarray]  # per sequence (F,): metres from frame 0 to frame f along the sequence
+    transitions: list[Transition]
+    start: tuple[str, int]
+    end: tuple[str, int]
+    arc_ptr: np.ndarray  # (n_states + 1,) int64: arcs of state s are arc_ptr[s] .. arc_ptr[s + 1]
+    arc_to: np.ndarray  # (A,) int64
+    arc_dt: np.ndarray  # (A,) int64, >= 1
+    arc_dx: np.ndarray  # (A,) float64, metres
+    arc_dc: np.ndarray  # (A,) float64, transition cost
+    fin_dt: np.ndarray  # (n_states,) int64, -1 where the end key-frame is not ahead
+    fin_dx: np.ndarray  # (n_states,) float64
+    pos: "PositionGraph | None" = None
+
+    def no_path(self) -> NoPathError:
+        """The error for "no path joins the two key-frames" (for a solver to raise)."""
+        return NoPathError(f"no path joins {self.start[0]}:{self.start[1]} to {self.end[0]}:{self.end[1]} in the graph")
+
+
+@dataclass
+class PositionGraph:
+    """The same arcs grouped by where they leave, for the bound tables.
+
+    An arc from state s (entering its sequence at frame s0) to the exit at frame m plays
+    m - s0 + 1 frames and covers X_e - cum[s0] metres, X_e = cum[m] + the step it enters on. So
+    in per-sequence absolute coordinates (frames tau = r + s0, metres xi = x + cum[s0]) every
+    state of a sequence sees the same completions, restricted to the exits at or after s0: a
+    suffix minimum over the sequence's exit frames. Groups are the distinct exit frames of a
+    sequence in decreasing order; ``grp_prev`` is the group before (later frame) or -1.
+    """
+
+    grp_m: np.ndarray  # (G,) exit frame
+    grp_prev: np.ndarray  # (G,)
+    grp_ptr: np.ndarray  # (G + 1,) exits of group g: grp_ptr[g] .. grp_ptr[g + 1]
+    ex_pos: np.ndarray  # (E,) position reached
+    ex_x: np.ndarray  # (E,) X_e
+    ex_dc: np.ndarray  # (E,) transition cost
+    # Positions: the distinct (sequence, entry frame s0) of the states, one table row each.
+    pos_grp: np.ndarray  # (P,) first group at or after s0, or -1
+    pos_s0: np.ndarray  # (P,)
+    pos_cum: np.ndarray  # (P,) cum[s0]
+    pos_fin_dt: np.ndarray  # (P,) frames to the end key-frame from s0, -1 where it is not ahead
+    pos_fin_dx: np.ndarray  # (P,)
+    st_pos: np.ndarray  # (n_states,) each state's position
+    ring: int  # more than any sequence's frame count: rows of a group live this many steps
+
+
+def check_key(frames: dict[str, int], key: tuple[str, int]) -> None:
+    """Check that key-frame ``key = (sequence, frame)`` is a frame of a sequence in ``frames``.
+
+    Raises
+    ------
+    NoPathError
+        When the sequence is unknown or the frame lies outside it.
+    """
+    name, f = key
+    if name not in frames:
+        raise NoPathError(f"unknown sequence {name!r} in key-frame {name}:{f} (known: {', '.join(frames)})")
+    if not 0 <= f < frames[name]:
+        raise NoPathError(f"key-frame {name}:{f} is outside {name} (frames 0..{frames[name] - 1})")
+
+
+def usable_transitions(frames: dict[str, int], transitions: list[Transition]) -> list[int]:
+    """Indices of the transitions a path can take: both ends in known sequences, m a frame of
+    the source and n + 1 a frame of the target (one that lands on a target's last frame leads
+    nowhere).
+
+    Parameters
+    ----------
+    frames : dict of str to int
+        Frame count of every sequence.
+    transitions : list of Transition
+
+    Returns
+    -------
+    list of int
+        Indices into ``transitions``, in order.
+    """
+    return [k for k, e in enumerate(transitions)
+            if e.source in frames and e.target in frames and 0 <= e.m < frames[e.source]
+            and 0 <= e.n and e.n + 1 < frames[e.target]]
+
+
+def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transitions: list[Transition],
+                  start: tuple[str, int], end: tuple[str, int]) -> PathProblem:
+    """The arrays of one interval: its state graph and position graph.
+
+    Parameters
+    ----------
+    frames : dict of str to int
+        Frame count F of every sequence.
+    steps : dict of str to (F,) float
+        Per sequence, the ground distance in metres from frame f to f + 1 (the last entry unused).
+    transitions : list of Transition
+        The graph's; those ``usable_transitions`` leaves out get states without arcs.
+    start, end : (str, int)
+        The key-frames (sequence, frame).
+
+    Returns
+    -------
+    PathProblem
+
+    Raises
+    ------
+    NoPathError
+        When a key-frame names an unknown sequence or a frame outside it.
+    InputError
+        When a sequence's ``steps`` has the wrong length or a transition cost is negative.
+    """
+    for key in (start, end):
+        check_key(frames, key)
+    for s in frames:
+        if len(steps[s]) != frames[s]:
+            raise InputError(f"steps of {s!r} has {len(steps[s])} entries for {frames[s]} frames")
+    cost = np.array([float(e.cost) for e in transitions])
+    if (cost < 0).any():
+        raise InputError("transition costs must be non-negative")
+    cum = {s: np.concatenate([[0.0], np.cumsum(np.asarray(steps[s], np.float64)[:-1])]) for s in frames}
+    names = list(frames)
+    seq_of = {s: i for i, s in enumerate(names)}
+    usable = usable_transitions(frames, transitions)
+    n_states = 1 + len(transitions)
+    state_seq = np.full(n_states, -1)
+    state_s0 = np.zeros(n_states, np.int64)
+    state_seq[0], state_s0[0] = seq_of[start[0]], start[1]
+    # Per transition: where it leaves (m) and the metres of the step n -> n + 1 it enters on.
+    exit_m = np.zeros(len(transitions), np.int64)
+    entry_dx = np.zeros(len(transitions))
+    for k in usable:
+        e = transitions[k]
+        state_seq[1 + k], state_s0[1 + k] = seq_of[e.target], e.n + 1
+        exit_m[k], entry_dx[k] = e.m, steps[e.target][e.n]
+    # Out-transitions per sequence.
+    out = {i: [] for i in range(len(names))}
+    for k in usable:
+        out[seq_of[transitions[k].source]].append(k)
+    out_k = {i: np.array(ks, np.int64) for i, ks in out.items()}
+    ptr = [0]
+    to, dt, dx, dc = [], [], [], []
+    for s in range(n_states):
+        i, s0 = state_seq[s], state_s0[s]
+        if i < 0:  # an unusable transition's state: no arcs
+            ks = np.empty(0, np.int64)
+            ms, along = ks, np.zeros(0)
+        else:
+            ks = out_k[i][exit_m[out_k[i]] >= s0]
+            ms = exit_m[ks]
+            along = cum[names[i]][ms] - cum[names[i]][s0]
+        to.append(1 + ks)
+        dt.append(ms - s0 + 1)
+        dx.append(along + entry_dx[ks])
+        dc.append(cost[ks])
+        ptr.append(ptr[-1] + len(ks))
+    fin_dt = np.full(n_states, -1, np.int64)
+    fin_dx = np.zeros(n_states)
+    ok = (state_seq == seq_of[end[0]]) & (state_s0 <= end[1])
+    fin_dt[ok] = end[1] - state_s0[ok] + 1
+    fin_dx[ok] = cum[end[0]][end[1]] - cum[end[0]][state_s0[ok]]
+    # Position graph: per sequence its exits grouped by frame, latest first.
+    grp_m, grp_prev, grp_ptr, ex_k = [], [], [0], []
+    st_grp = np.full(n_states, -1, np.int64)
+    for i, name in enumerate(names):
+        ks = out_k[i]
+        ms = np.unique(exit_m[ks])[::-1]
+        g0 = len(grp_m)
+        for j, m in enumerate(ms):
+            grp_m.append(m)
+            grp_prev.append(g0 + j - 1 if j else -1)
+            ex_k.extend(ks[exit_m[ks] == m])
+            grp_ptr.append(len(ex_k))
+        mine = np.flatnonzero(state_seq == i)
+        # The first group at or after s0 is the one with the smallest m >= s0.
+        n_at_or_after = np.searchsorted(-ms, -state_s0[mine], side="right")
+        st_grp[mine] = np.where(n_at_or_after > 0, g0 + n_at_or_after - 1, -1)
+    ex_k = np.asarray(ex_k, np.int64)
+    # States entering the same frame of the same sequence have the same completions: one
+    # position (table row) each; unusable transitions' states share a dead row.
+    key = np.where(state_seq >= 0, state_seq * (max(frames.values()) + 1) + state_s0, -1)
+    keys, st_pos = np.unique(key, return_inverse=True)
+    first_state = np.zeros(len(keys), np.int64)
+    first_state[st_pos[::-1]] = np.arange(n_states)[::-1]
+    pos_cum = np.array([cum[names[state_seq[s]]][state_s0[s]] if state_seq[s] >= 0 else 0.0 for s in first_state])
+    ex_x = np.array([cum[transitions[k].source][exit_m[k]] for k in ex_k]).reshape(-1) + entry_dx[ex_k]
+    pos = PositionGraph(np.asarray(grp_m, np.int64), np.asarray(grp_prev, np.int64), np.asarray(grp_ptr, np.int64),
+                        st_pos[1 + ex_k].astype(np.int64), ex_x, cost[ex_k], st_grp[first_state],
+                        state_s0[first_state].astype(np.int64), pos_cum, fin_dt[first_state], fin_dx[first_state],
+                        st_pos.astype(np.int64), max(frames.values()) + 1)
+    return PathProblem(frames, cum, transitions, start, end, np.asarray(ptr, np.int64), np.concatenate(to),
+                       np.concatenate(dt), np.concatenate(dx), np.concatenate(dc), fin_dt, fin_dx, pos)
+
+
+def path_cost(path_edges: list[int], frames: dict[str, int], steps: dict[str, np.ndarray],
+              transitions: list[Transition], start: tuple[str, int], end: tuple[str, int], *,
+              distance: float | None = None, time: int | None = None, w_dist: float = 1 / 0.3,
+              w_time: float = 1 / 10) -> tuple[float, int, float] | None:
+    """C(P) of an explicit transition sequence by direct frame accounting (the module
+    docstring), independent of every solver: the figures ``optimal_path`` reports and a
+    reference for tests.
+
+    Parameters
+    ----------
+    path_edges : list of int
+        Indices into ``transitions``, in the order taken.
+    frames, steps, transitions, start, end
+        As for ``build_problem``.
+    distance, time, w_dist, w_time
+        As for :class:`Targets` (metres, frames, cost per metre, cost per frame).
+
+    Returns
+    -------
+    (cost, frames, metres) : (float, int, float) or None
+        None when the transitions do not make a path from ``start`` to ``end``.
+    """
+    seq, s0 = start
+    t = 0
+    x = 0.0
+    c = 0.0
+    for k in path_edges:
+        e = transitions[k]
+        if e.source != seq or e.m < s0 or s0 >= frames[seq]:
+            return None
+        for f in range(s0, e.m):
+            x += steps[seq][f]
+        t += e.m - s0 + 1
+        x += steps[e.target][e.n]
+        c += e.cost
+        seq, s0 = e.target, e.n + 1
+    if seq != end[0] or end[1] < s0 or s0 >= frames[seq]:
+        return None
+    for f in range(s0, end[1]):
+        x += steps[seq][f]
+    t += end[1] - s0 + 1
+    return (c + (w_dist * abs(x - distance) if distance is not None else 0.0)
+            + (w_time * abs(t - time) if time is not None else 0.0)), t, x

@@ -1,0 +1,133 @@
+"""The label-search solver (default): exact, numba (kernels in ``_label_kernels``).
+
+A search over (state, frames played) of the problem's state graph with dominance and lower-bound
+pruning (see ``_label_kernels``' docstring). It runs in passes with a cost limit: the first pass's
+limit is the root's lower bound (times ``LIMIT_GROWTH``), raised by ``LIMIT_GROWTH`` while no
+path is under it; the first path found under a limit is optimal, as everything pruned had a
+lower bound at or above the limit.
+"""
+
+from __future__ import annotations
+
+import time as _time
+
+import numpy as np
+
+from surfanim.errors import SurfanimError
+from surfanim.graph.problem import PathProblem, SolverResult, Targets
+from surfanim.solvers import _label_kernels as kernels
+
+__all__ = ["BIN_METRES", "LIMIT_GROWTH", "MAX_BINS", "MAX_BIN_ENTRIES", "position_arrays", "solve"]
+
+#: Binned bound (label search, distance and time targets): bins of at least this many metres,
+#: at most ``MAX_BINS`` of them, and no table over ``MAX_BIN_ENTRIES`` entries (uint16) -
+#: beyond that the search runs on the lambda bound alone.
+BIN_METRES, MAX_BINS, MAX_BIN_ENTRIES = 0.25, 128, 1 << 27
+
+#: Label search passes: the cost limit starts at the root's lower bound and grows by this
+#: factor while no path is under it. A pass's work grows steeply with its limit (at 20
+#: sequences and 500 frames: 32k labels at the optimum, 306k at 1.1x it, 6.6M at 1.25x), so
+#: small steps from below beat a heuristic upper bound, which lands well above the optimum.
+LIMIT_GROWTH = 1.05
+
+
+def solve(problem: PathProblem, targets: Targets) -> SolverResult:
+    """The optimal path of ``problem`` under ``targets`` by label search.
+
+    Parameters
+    ----------
+    problem : PathProblem
+        From ``build_problem``.
+    targets : Targets
+
+    Returns
+    -------
+    SolverResult
+        ``stats``: ``seconds`` and ``labels`` (created over all passes).
+
+    Raises
+    ------
+    NoPathError
+        When no path joins the key-frames (within ``targets.frame_cap`` frames).
+    SurfanimError
+        When a pass would need more than 2^25 labels (its memory budget).
+    """
+    t0 = _time.perf_counter()
+    found = _search(problem, targets.distance, targets.time, targets.w_dist, targets.w_time, targets.frame_cap)
+    seconds = _time.perf_counter() - t0
+    if found is None:
+        raise problem.no_path()
+    edges, frames, metres, labels = found
+    return SolverResult(tuple(edges), frames, metres, {"seconds": seconds, "labels": labels})
+
+
+def position_arrays(p: PathProblem) -> tuple:
+    """The position graph, in the argument order of the bound-table kernels."""
+    g = p.pos
+    return (g.grp_m, g.grp_prev, g.grp_ptr, g.ex_pos, g.ex_x, g.ex_dc, g.pos_grp, g.pos_s0, g.pos_cum, g.ring,
+            g.pos_fin_dt, g.pos_fin_dx)
+
+
+def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
+    """(transition ids, frames, metres, labels created) of the optimal path, or None."""
+    has_d, timed = distance is not None, time is not None
+    d = float(distance) if has_d else 0.0
+    T = int(time) if timed else 0
+    lo0u, lopu = kernels.untimed_bound_tables(p.arc_ptr, p.arc_to, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx, w_dist)
+    if not np.isfinite(lo0u[0]):
+        return None  # the end key-frame cannot be reached at all
+    lam, lolam = 0.0, np.zeros(len(lo0u))
+    if has_d and not timed:
+        lam, lolam = kernels.cost_per_metre_table(p.arc_ptr, p.arc_to, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx, w_dist)
+    labels = 0
+    limit = None  # the pass's cost limit; None until the root bound is known
+    reach = 1.0  # before that, how far past T (in cost units of time) the tables reach
+    # lam = 0 first; then +-w_dist and fractions of it (see timed_bound_tables).
+    lams = np.array([0.0] + [sgn * w_dist * f for f in (1.0, 0.25, 0.0625, 0.015625) for sgn in (1, -1)]
+                    if has_d else [0.0])
+    tables, tables_cap = None, -1
+    binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0  # delta 0: no binned bound
+    while True:
+        lo = np.zeros((1, 1, 1))
+        t_cap = cap
+        if timed:
+            # A path longer than T + limit / w_time frames costs more than the limit by itself.
+            t_cap = T + int(np.ceil((limit if limit is not None else reach) / w_time)) + 1
+            if cap is not None:
+                t_cap = min(t_cap, cap)
+            if t_cap > tables_cap:
+                # Built with room for the limit to double, so the next passes reuse them.
+                build_cap = T + int(np.ceil(2 * (limit if limit is not None else reach) / w_time)) + 1
+                if cap is not None:
+                    build_cap = min(build_cap, cap)
+                t_cap = max(t_cap, build_cap)
+                tables = kernels.timed_bound_tables(*position_arrays(p), t_cap, lams)
+                delta = max(BIN_METRES, (d + 1.0) / (MAX_BINS - 2)) if has_d else 0.0
+                nb = int((d + 1.0) / delta) + 2 if has_d else 0  # beyond d + 1 m one open-ended bin
+                if has_d and len(p.pos.pos_fin_dt) * (t_cap + 1) * nb <= MAX_BIN_ENTRIES:
+                    binned = kernels.binned_tables(*position_arrays(p), t_cap, delta, nb)
+                else:
+                    binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0
+                tables_cap = t_cap
+            lo = tables  # exact frame counts: a longer table serves a shorter cap
+        if limit is None:
+            root = kernels._bound(0, p.pos.st_pos[0], 0, 0.0, 0.0, 1e300, timed, T, has_d, d, w_dist, w_time, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta)
+            if np.isfinite(root):
+                limit = root * LIMIT_GROWTH + 1e-4
+            elif cap is not None and t_cap >= cap:
+                return None
+            else:
+                reach *= 4.0  # every path is longer than the tables reach: look further
+            continue
+        cost, n_frames, dist, arcs, n = kernels.label_search(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt,
+                                                        p.fin_dx, p.pos.st_pos, timed, T, has_d, d, w_dist, w_time, t_cap,
+                                                        lo, lams, lo0u, lopu, lam, lolam, binned, delta, limit)
+        if n < 0:
+            raise SurfanimError("the path search outgrew its memory budget (2^25 labels): add a key-frame between the "
+                                "two, loosen a target, or try --solver milp")
+        labels += int(n)
+        if np.isfinite(cost):
+            return [int(p.arc_to[a]) - 1 for a in arcs], int(n_frames), float(dist), labels
+        if cap is not None and t_cap >= cap and limit > 1e12:
+            return None
+        limit = limit * LIMIT_GROWTH + 1e-6

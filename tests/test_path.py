@@ -110,14 +110,13 @@ def test_binned_table_bounds_every_path(seed):
     # and its own bin at its frame count an entry no larger than its transition cost.
     from surfanim.graph.problem import build_problem
     from surfanim.solvers._label_kernels import _Q_UNIT, _binned_term, binned_tables
-    from surfanim.solvers.label import position_arrays
 
     rng = np.random.default_rng(200 + seed)
     fr, steps, trans = random_graph(rng, n_edges=6)
     start, end = ("s0", 1), ("s1", int(fr["s1"] - 2))
     p = build_problem(fr, steps, trans, start, end)
     delta, nb, w_d = 0.2, 12, 3.0
-    table = binned_tables(*position_arrays(p), 150, delta, nb)
+    table = binned_tables(p.pos, 150, delta, nb)
     checked = tight = 0
     for k in range(4):
         for combo in itertools.product(range(len(trans)), repeat=k):
@@ -139,15 +138,16 @@ def test_binned_table_bounds_every_path(seed):
 def arc_lambda_tables(p, t_cap, lams):
     """Reference for the position-graph kernel: the backward DP over the state graph's arcs,
     plainly (least c + lam x of a completion of exactly r frames from each state)."""
-    lo = np.full((len(lams), len(p.fin_dt), t_cap + 1), np.inf)
+    g = p.states
+    lo = np.full((len(lams), len(g.fin_dt), t_cap + 1), np.inf)
     for r in range(t_cap + 1):
-        for s in range(len(p.fin_dt)):
-            if p.fin_dt[s] == r:
-                lo[:, s, r] = lams * p.fin_dx[s]
-            for a in range(p.arc_ptr[s], p.arc_ptr[s + 1]):
-                rr = r - p.arc_dt[a]
-                if rr >= 0 and np.isfinite(lo[0, p.arc_to[a], rr]):
-                    lo[:, s, r] = np.minimum(lo[:, s, r], p.arc_dc[a] + lams * p.arc_dx[a] + lo[:, p.arc_to[a], rr])
+        for s in range(len(g.fin_dt)):
+            if g.fin_dt[s] == r:
+                lo[:, s, r] = lams * g.fin_dx[s]
+            for a in range(g.arc_ptr[s], g.arc_ptr[s + 1]):
+                rr = r - g.arc_dt[a]
+                if rr >= 0 and np.isfinite(lo[0, g.arc_to[a], rr]):
+                    lo[:, s, r] = np.minimum(lo[:, s, r], g.arc_dc[a] + lams * g.arc_dx[a] + lo[:, g.arc_to[a], rr])
     return lo
 
 
@@ -155,13 +155,12 @@ def arc_lambda_tables(p, t_cap, lams):
 def test_lambda_tables_match_the_arc_dp(seed):
     from surfanim.graph.problem import build_problem
     from surfanim.solvers._label_kernels import timed_bound_tables
-    from surfanim.solvers.label import position_arrays
 
     rng = np.random.default_rng(300 + seed)
     fr, steps, trans = random_graph(rng, n_seq=3 + seed % 2, n_edges=10 + 2 * seed)
     p = build_problem(fr, steps, trans, ("s0", 1), ("s1", int(fr["s1"] - 2)))
     lams = np.array([0.0, 3.0, -3.0, 0.75, -0.75])
-    got = np.moveaxis(timed_bound_tables(*position_arrays(p), 120, lams)[p.pos.st_pos], 2, 0)
+    got = np.moveaxis(timed_bound_tables(p.pos, 120, lams)[p.pos.st_pos], 2, 0)
     want = arc_lambda_tables(p, 120, lams)
     assert np.isfinite(want).sum() > 100  # the comparison covers many reachable entries
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))

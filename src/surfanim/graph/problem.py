@@ -21,15 +21,15 @@ never depend on a solver's sums. Every solver (``surfanim.solvers``) answers a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from surfanim.errors import InputError, NoPathError
 from surfanim.graph.records import Transition
 
-__all__ = ["PathProblem", "PositionGraph", "SolverResult", "Targets", "build_problem", "check_key", "path_cost",
-           "usable_transitions"]
+__all__ = ["PathProblem", "PositionGraph", "SolverResult", "StateGraph", "Targets", "build_problem", "check_key",
+           "path_cost", "usable_transitions"]
 
 #: Without a time target, paths are capped at this many frames (with one the cost caps them).
 MAX_FRAMES_UNTIMED = 100_000
@@ -107,38 +107,28 @@ class SolverResult:
     stats: dict[str, Any] = field(default_factory=dict)
 
 
-@dataclass
-class PathProblem:
-    """One interval's search graph, as arrays (see ``surfanim.solvers.label``'s docstring).
+class StateGraph(NamedTuple):
+    """One interval's search graph, as arrays (see ``surfanim.solvers._label_kernels``).
 
     State 0 is the start key-frame; state 1 + k is "just took transition k". Arc a goes from
     state s to ``arc_to[a]`` adding ``arc_dt`` frames, ``arc_dx`` metres and ``arc_dc`` cost.
     From state s the path may finish at the end key-frame when ``fin_dt[s] >= 0``, adding
-    ``fin_dt[s]`` frames and ``fin_dx[s]`` metres.
+    ``fin_dt[s]`` frames and ``fin_dx[s]`` metres. A tuple of arrays, so that the numba kernels
+    take it as one argument.
     """
 
-    frames: dict[str, int]
-    cum: dict[str, np.ndarray]  # per sequence (F,): metres from frame 0 to frame f along the sequence
-    transitions: list[Transition]
-    start: tuple[str, int]
-    end: tuple[str, int]
     arc_ptr: np.ndarray  # (n_states + 1,) int64: arcs of state s are arc_ptr[s] .. arc_ptr[s + 1]
     arc_to: np.ndarray  # (A,) int64
-    arc_dt: np.ndarray  # (A,) int64, >= 1
+    arc_dt: np.ndarray  # (A,) int64, >= 1 frames
     arc_dx: np.ndarray  # (A,) float64, metres
     arc_dc: np.ndarray  # (A,) float64, transition cost
-    fin_dt: np.ndarray  # (n_states,) int64, -1 where the end key-frame is not ahead
-    fin_dx: np.ndarray  # (n_states,) float64
-    pos: "PositionGraph | None" = None
-
-    def no_path(self) -> NoPathError:
-        """The error for "no path joins the two key-frames" (for a solver to raise)."""
-        return NoPathError(f"no path joins {self.start[0]}:{self.start[1]} to {self.end[0]}:{self.end[1]} in the graph")
+    fin_dt: np.ndarray  # (n_states,) int64 frames, -1 where the end key-frame is not ahead
+    fin_dx: np.ndarray  # (n_states,) float64 metres
 
 
-@dataclass
-class PositionGraph:
-    """The same arcs grouped by where they leave, for the bound tables.
+class PositionGraph(NamedTuple):
+    """The same arcs grouped by where they leave, for the bound tables (a tuple of arrays, one
+    argument of the numba kernels).
 
     An arc from state s (entering its sequence at frame s0) to the exit at frame m plays
     m - s0 + 1 frames and covers X_e - cum[s0] metres, X_e = cum[m] + the step it enters on. So
@@ -148,20 +138,41 @@ class PositionGraph:
     sequence in decreasing order; ``grp_prev`` is the group before (later frame) or -1.
     """
 
-    grp_m: np.ndarray  # (G,) exit frame
-    grp_prev: np.ndarray  # (G,)
-    grp_ptr: np.ndarray  # (G + 1,) exits of group g: grp_ptr[g] .. grp_ptr[g + 1]
-    ex_pos: np.ndarray  # (E,) position reached
-    ex_x: np.ndarray  # (E,) X_e
-    ex_dc: np.ndarray  # (E,) transition cost
+    grp_m: np.ndarray  # (G,) int64 exit frame
+    grp_prev: np.ndarray  # (G,) int64
+    grp_ptr: np.ndarray  # (G + 1,) int64 exits of group g: grp_ptr[g] .. grp_ptr[g + 1]
+    ex_pos: np.ndarray  # (E,) int64 position reached
+    ex_x: np.ndarray  # (E,) float64 X_e, metres
+    ex_dc: np.ndarray  # (E,) float64 transition cost
     # Positions: the distinct (sequence, entry frame s0) of the states, one table row each.
-    pos_grp: np.ndarray  # (P,) first group at or after s0, or -1
-    pos_s0: np.ndarray  # (P,)
-    pos_cum: np.ndarray  # (P,) cum[s0]
-    pos_fin_dt: np.ndarray  # (P,) frames to the end key-frame from s0, -1 where it is not ahead
-    pos_fin_dx: np.ndarray  # (P,)
-    st_pos: np.ndarray  # (n_states,) each state's position
+    pos_grp: np.ndarray  # (P,) int64 first group at or after s0, or -1
+    pos_s0: np.ndarray  # (P,) int64
+    pos_cum: np.ndarray  # (P,) float64 cum[s0], metres
+    pos_fin_dt: np.ndarray  # (P,) int64 frames to the end key-frame from s0, -1 where it is not ahead
+    pos_fin_dx: np.ndarray  # (P,) float64 metres
+    st_pos: np.ndarray  # (n_states,) int64 each state's position
     ring: int  # more than any sequence's frame count: rows of a group live this many steps
+
+
+@dataclass
+class PathProblem:
+    """One interval: its key-frames, the graph's transitions and the arrays the solvers search.
+
+    ``states`` is the state graph (``StateGraph``), ``pos`` the same arcs grouped by where they
+    leave (``PositionGraph``, for the label search's bound tables).
+    """
+
+    frames: dict[str, int]
+    cum: dict[str, np.ndarray]  # per sequence (F,): metres from frame 0 to frame f along the sequence
+    transitions: list[Transition]
+    start: tuple[str, int]
+    end: tuple[str, int]
+    states: StateGraph
+    pos: PositionGraph
+
+    def no_path(self) -> NoPathError:
+        """The error for "no path joins the two key-frames" (for a solver to raise)."""
+        return NoPathError(f"no path joins {self.start[0]}:{self.start[1]} to {self.end[0]}:{self.end[1]} in the graph")
 
 
 def check_key(frames: dict[str, int], key: tuple[str, int]) -> None:
@@ -303,9 +314,10 @@ def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transiti
     pos = PositionGraph(np.asarray(grp_m, np.int64), np.asarray(grp_prev, np.int64), np.asarray(grp_ptr, np.int64),
                         st_pos[1 + ex_k].astype(np.int64), ex_x, cost[ex_k], st_grp[first_state],
                         state_s0[first_state].astype(np.int64), pos_cum, fin_dt[first_state], fin_dx[first_state],
-                        st_pos.astype(np.int64), max(frames.values()) + 1)
-    return PathProblem(frames, cum, transitions, start, end, np.asarray(ptr, np.int64), np.concatenate(to),
-                       np.concatenate(dt), np.concatenate(dx), np.concatenate(dc), fin_dt, fin_dx, pos)
+                        st_pos.astype(np.int64), int(max(frames.values())) + 1)
+    states = StateGraph(np.asarray(ptr, np.int64), np.concatenate(to), np.concatenate(dt), np.concatenate(dx),
+                        np.concatenate(dc), fin_dt, fin_dx)
+    return PathProblem(frames, cum, transitions, start, end, states, pos)
 
 
 def path_cost(path_edges: list[int], frames: dict[str, int], steps: dict[str, np.ndarray],

@@ -26,11 +26,41 @@ the end is optimal.
 from __future__ import annotations
 
 import heapq
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
+__all__ = ["BoundTables", "binned_tables", "cost_per_metre_table", "label_search", "timed_bound_tables",
+           "untimed_bound_tables"]
+
 INF = np.inf
+
+
+class BoundTables(NamedTuple):
+    """Everything a label's lower bound (``_bound``) reads besides the label itself: the targets
+    in kernel form and the tables of one pass, one argument of the kernels (numba takes a
+    named tuple of arrays and scalars as one typed argument).
+
+    ``lo`` and ``binned`` may reach further than ``t_cap`` (exact frame counts: a longer table
+    serves a shorter cap); P is the number of positions (``PositionGraph``), J of lambdas.
+    """
+
+    timed: bool  # a time target is set
+    T: int  # the time target, frames (0 without one)
+    has_d: bool  # a distance target is set
+    d: float  # the distance target, metres (0.0 without one)
+    w_d: float  # cost per metre off d
+    w_t: float  # cost per frame off T
+    t_cap: int  # the longest path this pass considers, frames
+    lo: np.ndarray  # (P, >= t_cap + 1, J) float64 ``timed_bound_tables``; (1, 1, 1) zeros without a time target
+    lams: np.ndarray  # (J,) float64, lams[0] == 0
+    lo0u: np.ndarray  # (n_states,) float64 least transition cost of any completion (``untimed_bound_tables``)
+    lopu: np.ndarray  # (n_states,) float64 least c + w_d x of any completion
+    lam: float  # least cost per metre of any loop (``cost_per_metre_table``); 0.0 unless only d is set
+    lolam: np.ndarray  # (n_states,) float64 its table of min(c - lam x)
+    binned: np.ndarray  # (P, >= t_cap + 1, nb) uint16 ``binned_tables``; (1, 1, 1) when delta is 0
+    delta: float  # bin width of ``binned``, metres; 0.0: no binned bound
 
 
 @njit(cache=True)
@@ -58,11 +88,10 @@ def _later_row(g, r, grp_m, grp_prev):
 
 
 @njit(cache=True)
-def timed_bound_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0, pos_cum, ring,
-                       pos_fin_dt, pos_fin_dx, t_cap, lams):
+def timed_bound_tables(pos, t_cap, lams):
     """For each lam in ``lams`` (``|lam| <= w_d``), the least c + lam x of a completion from
-    each position (``PositionGraph``) playing exactly r frames, r = 0 .. t_cap: ``(n_positions, t_cap + 1, len(lams))``,
-    inf where impossible. lam = 0 is the least transition cost; lam = +-w_d bound the metres
+    each position of ``pos`` (a ``PositionGraph``) playing exactly r frames, r = 0 .. t_cap:
+    ``(n_positions, t_cap + 1, len(lams))`` float64, inf where impossible. lam = 0 is the least transition cost; lam = +-w_d bound the metres
     a completion can cover; the lams between tighten the bound where covering a distance in a
     given time needs costly transitions.
 
@@ -70,6 +99,9 @@ def timed_bound_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, p
     c + lam xi over the completions leaving by group g or a later one, in the sequence's
     absolute coordinates, kept for ``ring`` steps; a state at s0 reads Q[its group, r + s0]
     - lam cum[s0]. Exact: shifting c + lam x by a constant loses nothing."""
+    grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc = pos.grp_m, pos.grp_prev, pos.grp_ptr, pos.ex_pos, pos.ex_x, pos.ex_dc
+    pos_grp, pos_s0, pos_cum, ring = pos.pos_grp, pos.pos_s0, pos.pos_cum, pos.ring
+    pos_fin_dt, pos_fin_dx = pos.pos_fin_dt, pos.pos_fin_dx
     n = len(pos_fin_dt)
     J = len(lams)
     G = len(grp_m)
@@ -111,9 +143,12 @@ def timed_bound_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, p
 
 
 @njit(cache=True)
-def untimed_bound_tables(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, w_d):
-    """Least c and c + w_d x of any completion from each state (Bellman-Ford; every arc
-    weight is non-negative, so it settles in at most n_states sweeps)."""
+def untimed_bound_tables(states, w_d):
+    """Least c and c + w_d x of any completion from each state of ``states`` (a
+    ``StateGraph``): two ``(n_states,)`` float64, inf where the end cannot be reached
+    (Bellman-Ford; every arc weight is non-negative, so it settles in at most n_states sweeps)."""
+    arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx = (states.arc_ptr, states.arc_to, states.arc_dx, states.arc_dc,
+                                                       states.fin_dt, states.fin_dx)
     n = len(fin_dt)
     lo0 = np.full(n, INF)
     lop = np.full(n, INF)
@@ -142,9 +177,11 @@ def untimed_bound_tables(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, w_d):
 
 
 @njit(cache=True)
-def _ratio_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, lam):
+def _ratio_table(states, lam):
     """min over completions of (c - lam x) per state, or an empty array when a cycle makes it
     unbounded (c - lam x < 0 around some loop)."""
+    arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx = (states.arc_ptr, states.arc_to, states.arc_dx, states.arc_dc,
+                                                       states.fin_dt, states.fin_dx)
     n = len(fin_dt)
     lo = np.full(n, INF)
     for s in range(n):
@@ -166,21 +203,22 @@ def _ratio_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, lam):
     return np.empty(0)
 
 
-def cost_per_metre_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, w_d, iterations=30):
+def cost_per_metre_table(states, w_d, iterations=30):
     """The largest lam in [0, w_d] (to a bisection tolerance, rounded down) for which no
-    loop travels at less than lam cost per metre, and its table min(c - lam x) per state.
+    loop of ``states`` (a ``StateGraph``) travels at less than lam cost per metre, and its
+    ``(n_states,)`` float64 table min(c - lam x) per state.
 
     Every remaining metre short of the distance target then costs at least lam, so
     c + lam (d - x) + table[s] is a lower bound for a label at state s without a time target.
     """
     lo_lam, hi_lam = 0.0, float(w_d)
-    best = _ratio_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, 0.0)
-    top = _ratio_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, hi_lam)
+    best = _ratio_table(states, 0.0)
+    top = _ratio_table(states, hi_lam)
     if len(top):
         return hi_lam, top
     for _ in range(iterations):
         mid = 0.5 * (lo_lam + hi_lam)
-        t = _ratio_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, mid)
+        t = _ratio_table(states, mid)
         if len(t):
             lo_lam, best = mid, t
         else:
@@ -189,7 +227,14 @@ def cost_per_metre_table(arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx, w_d, i
 
 
 @njit(cache=True)
-def _bound(s, row, t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta):
+def _bound(s, row, t, x, c, limit, bounds):
+    """Lower bound on the cost of any path through a label at state s (table row ``row``)
+    with t frames, x metres and cost c so far; ``limit`` narrows the frame counts looked at
+    (a bound at or above it is all that matters). ``bounds``: the ``BoundTables``."""
+    timed, T, has_d, d = bounds.timed, bounds.T, bounds.has_d, bounds.d
+    w_d, w_t, t_cap = bounds.w_d, bounds.w_t, bounds.t_cap
+    lo, lams, lo0u, lopu = bounds.lo, bounds.lams, bounds.lo0u, bounds.lopu
+    lam, lolam, binned, delta = bounds.lam, bounds.lolam, bounds.binned, bounds.delta
     if not timed:
         v = lo0u[s]
         if has_d:
@@ -219,10 +264,10 @@ def _bound(s, row, t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams
 
 
 @njit(cache=True, parallel=True)
-def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0, pos_cum, ring,
-                  pos_fin_dt, pos_fin_dx, t_cap, delta, nb):
+def binned_tables(pos, t_cap, delta, nb):
     """Least transition cost of a completion from each state playing exactly r frames with
-    its metres in bin b = [b delta, (b + 1) delta) (the last bin open-ended), per position:
+    its metres in bin b = [b delta, (b + 1) delta) (the last bin open-ended), per position of
+    ``pos`` (a ``PositionGraph``):
     ``(n_positions, t_cap + 1, nb) uint16`` in quanta of ``_Q_UNIT`` rounded down (costs from
     ``_Q_MAX`` quanta on saturate there, ``_Q_NONE`` where no completion): half the memory of
     float32, which is what building it costs.
@@ -235,6 +280,9 @@ def binned_tables(grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc, pos_grp, pos_s0
     there whatever the shift (a row's ``tail``). Unlike the lambda tables this sees that
     covering d metres in r frames may need costly transitions even when going shorter and
     going further are both cheap."""
+    grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc = pos.grp_m, pos.grp_prev, pos.grp_ptr, pos.ex_pos, pos.ex_x, pos.ex_dc
+    pos_grp, pos_s0, pos_cum, ring = pos.pos_grp, pos.pos_s0, pos.pos_cum, pos.ring
+    pos_fin_dt, pos_fin_dx = pos.pos_fin_dt, pos.pos_fin_dx
     n = len(pos_fin_dt)
     G = len(grp_m)
     last = nb - 1
@@ -351,12 +399,13 @@ def _binned_term(B, s, r, need, margin, delta, w_d):
 
 
 @njit(cache=True)
-def _final_cost(c, xf, tf, timed, T, has_d, d, w_d, w_t):
+def _final_cost(c, xf, tf, bounds):
+    """C(P) of a finished path: transition cost c, xf metres, tf frames (``bounds``: BoundTables)."""
     cost = c
-    if has_d:
-        cost += w_d * abs(xf - d)
-    if timed:
-        cost += w_t * abs(tf - T)
+    if bounds.has_d:
+        cost += bounds.w_d * abs(xf - bounds.d)
+    if bounds.timed:
+        cost += bounds.w_t * abs(tf - bounds.T)
     return cost
 
 
@@ -399,10 +448,11 @@ def _push(li, lf, n, state, t, x, c, parent, arc, max_labels):
 
 
 @njit(cache=True, parallel=True)
-def _bucket_bounds(kept, li, lf, st_pos, arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, t, limit, timed, T, has_d, d, w_d,
-                   w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta):
+def _bucket_bounds(kept, li, lf, st_pos, states, t, limit, bounds):
     """For labels ``kept`` (all at frame count t): whether each one's bound is under ``limit``
     and, flattened per label from ``offs``, whether each of its children's is."""
+    arc_ptr, arc_to, arc_dt, arc_dx, arc_dc = states.arc_ptr, states.arc_to, states.arc_dt, states.arc_dx, states.arc_dc
+    t_cap = bounds.t_cap
     n = len(kept)
     offs = np.zeros(n + 1, np.int64)
     for i in range(n):
@@ -413,8 +463,7 @@ def _bucket_bounds(kept, li, lf, st_pos, arc_ptr, arc_to, arc_dt, arc_dx, arc_dc
     for i in prange(n):
         lid = kept[i]
         s, x, c = li[lid, _S], lf[lid, _X], lf[lid, _C]
-        if _bound(s, st_pos[s], t, x, c, limit, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam,
-                  binned, delta) >= limit:
+        if _bound(s, st_pos[s], t, x, c, limit, bounds) >= limit:
             continue
         own_ok[i] = True
         for a in range(arc_ptr[s], arc_ptr[s + 1]):
@@ -422,18 +471,18 @@ def _bucket_bounds(kept, li, lf, st_pos, arc_ptr, arc_to, arc_dt, arc_dx, arc_dc
             if t2 > t_cap:
                 continue
             s2 = arc_to[a]
-            child_ok[offs[i] + a - arc_ptr[s]] = _bound(s2, st_pos[s2], t2, x + arc_dx[a], c + arc_dc[a], limit, timed, T,
-                                                        has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam,
-                                                        binned, delta) < limit
+            child_ok[offs[i] + a - arc_ptr[s]] = _bound(s2, st_pos[s2], t2, x + arc_dx[a], c + arc_dc[a], limit,
+                                                        bounds) < limit
     return own_ok, child_ok, offs
 
 
 @njit(cache=True)
-def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, st_pos, timed, T, has_d, d, w_d, w_t,
-                 t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta, limit, max_labels=1 << 25):
-    """Best path of cost < ``limit``. Returns (cost, frames, metres, arcs taken in order,
-    labels created); cost is inf when no path is cheaper than ``limit``, and labels is -1 when
-    the search would need more than ``max_labels`` labels (56 bytes each).
+def label_search(states, st_pos, bounds, limit, max_labels=1 << 25):
+    """Best path of cost < ``limit`` through ``states`` (a ``StateGraph``; ``st_pos`` maps its
+    states to the table rows of ``bounds``, the pass's ``BoundTables``). Returns (cost, frames,
+    metres, arcs taken in order, labels created); cost is inf when no path is cheaper than
+    ``limit``, and labels is -1 when the search would need more than ``max_labels`` labels
+    (56 bytes each).
 
     With a time target, labels are processed bucket by bucket of frames played; each bucket's
     labels are sorted by (state, metres) and the cone-dominated ones dropped in two sweeps (in
@@ -442,6 +491,9 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, st_pos
     labels are processed in order of metres (a heap) and a label is dominated when an earlier
     one at its state has c' - w_d x' <= c - w_d x.
     """
+    arc_ptr, arc_to, arc_dt, arc_dx, arc_dc = states.arc_ptr, states.arc_to, states.arc_dt, states.arc_dx, states.arc_dc
+    fin_dt, fin_dx = states.fin_dt, states.fin_dx
+    timed, has_d, w_d, t_cap = bounds.timed, bounds.has_d, bounds.w_d, bounds.t_cap
     n_states = len(fin_dt)
     li = np.empty((1 << 14, 5), np.int64)
     lf = np.empty((1 << 14, 2))
@@ -500,16 +552,14 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, st_pos
             # The bounds (most of the work) for the bucket's labels and all their children at
             # once, in parallel, against the limit as it stands; the pushes then run in order.
             # A bound computed with a higher limit only prunes less, so this stays exact.
-            own_ok, child_ok, offs = _bucket_bounds(kept, li, lf, st_pos, arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, t,
-                                                    best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu,
-                                                    lam, lolam, binned, delta)
+            own_ok, child_ok, offs = _bucket_bounds(kept, li, lf, st_pos, states, t, best, bounds)
             for i in range(len(kept)):
                 if not own_ok[i]:
                     continue
                 lid = kept[i]
                 s, x, c = li[lid, _S], lf[lid, _X], lf[lid, _C]
                 if fin_dt[s] >= 0:
-                    cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], timed, T, has_d, d, w_d, w_t)
+                    cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], bounds)
                     if cost < best:
                         best, best_id, best_t, best_x = cost, lid, t + fin_dt[s], x + fin_dx[s]
                 for a in range(arc_ptr[s], arc_ptr[s + 1]):
@@ -540,10 +590,10 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, st_pos
             if left[s] <= c - wd * x:
                 continue
             left[s] = c - wd * x
-            if _bound(s, st_pos[s], t, x, c, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
+            if _bound(s, st_pos[s], t, x, c, best, bounds) >= best:
                 continue
             if fin_dt[s] >= 0:
-                cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], timed, T, has_d, d, w_d, w_t)
+                cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], bounds)
                 if cost < best:
                     best, best_id, best_t, best_x = cost, lid, t + fin_dt[s], x + fin_dx[s]
             for a in range(arc_ptr[s], arc_ptr[s + 1]):
@@ -555,7 +605,7 @@ def label_search(arc_ptr, arc_to, arc_dt, arc_dx, arc_dc, fin_dt, fin_dx, st_pos
                 c2 = c + arc_dc[a]
                 if left[s2] <= c2 - wd * x2:
                     continue
-                if _bound(s2, st_pos[s2], t2, x2, c2, best, timed, T, has_d, d, w_d, w_t, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta) >= best:
+                if _bound(s2, st_pos[s2], t2, x2, c2, best, bounds) >= best:
                     continue
                 li, lf = _push(li, lf, n_labels, s2, t2, x2, c2, lid, a, max_labels)
                 if len(li) == 0:

@@ -17,7 +17,7 @@ from surfanim.errors import SurfanimError
 from surfanim.graph.problem import PathProblem, SolverResult, Targets
 from surfanim.solvers import _label_kernels as kernels
 
-__all__ = ["BIN_METRES", "LIMIT_GROWTH", "MAX_BINS", "MAX_BIN_ENTRIES", "position_arrays", "solve"]
+__all__ = ["BIN_METRES", "LIMIT_GROWTH", "MAX_BINS", "MAX_BIN_ENTRIES", "solve"]
 
 #: Binned bound (label search, distance and time targets): bins of at least this many metres,
 #: at most ``MAX_BINS`` of them, and no table over ``MAX_BIN_ENTRIES`` entries (uint16) -
@@ -61,24 +61,18 @@ def solve(problem: PathProblem, targets: Targets) -> SolverResult:
     return SolverResult(tuple(edges), frames, metres, {"seconds": seconds, "labels": labels})
 
 
-def position_arrays(p: PathProblem) -> tuple:
-    """The position graph, in the argument order of the bound-table kernels."""
-    g = p.pos
-    return (g.grp_m, g.grp_prev, g.grp_ptr, g.ex_pos, g.ex_x, g.ex_dc, g.pos_grp, g.pos_s0, g.pos_cum, g.ring,
-            g.pos_fin_dt, g.pos_fin_dx)
-
-
 def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
     """(transition ids, frames, metres, labels created) of the optimal path, or None."""
     has_d, timed = distance is not None, time is not None
     d = float(distance) if has_d else 0.0
     T = int(time) if timed else 0
-    lo0u, lopu = kernels.untimed_bound_tables(p.arc_ptr, p.arc_to, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx, w_dist)
+    w_dist, w_time = float(w_dist), float(w_time)
+    lo0u, lopu = kernels.untimed_bound_tables(p.states, w_dist)
     if not np.isfinite(lo0u[0]):
         return None  # the end key-frame cannot be reached at all
     lam, lolam = 0.0, np.zeros(len(lo0u))
     if has_d and not timed:
-        lam, lolam = kernels.cost_per_metre_table(p.arc_ptr, p.arc_to, p.arc_dx, p.arc_dc, p.fin_dt, p.fin_dx, w_dist)
+        lam, lolam = kernels.cost_per_metre_table(p.states, w_dist)
     labels = 0
     limit = None  # the pass's cost limit; None until the root bound is known
     reach = 1.0  # before that, how far past T (in cost units of time) the tables reach
@@ -101,17 +95,20 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
                 if cap is not None:
                     build_cap = min(build_cap, cap)
                 t_cap = max(t_cap, build_cap)
-                tables = kernels.timed_bound_tables(*position_arrays(p), t_cap, lams)
+                tables = kernels.timed_bound_tables(p.pos, t_cap, lams)
                 delta = max(BIN_METRES, (d + 1.0) / (MAX_BINS - 2)) if has_d else 0.0
                 nb = int((d + 1.0) / delta) + 2 if has_d else 0  # beyond d + 1 m one open-ended bin
                 if has_d and len(p.pos.pos_fin_dt) * (t_cap + 1) * nb <= MAX_BIN_ENTRIES:
-                    binned = kernels.binned_tables(*position_arrays(p), t_cap, delta, nb)
+                    binned = kernels.binned_tables(p.pos, t_cap, delta, nb)
                 else:
                     binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0
                 tables_cap = t_cap
             lo = tables  # exact frame counts: a longer table serves a shorter cap
+        # One argument for the kernels: the targets, this pass's cap and the tables.
+        bounds = kernels.BoundTables(timed, T, has_d, d, w_dist, w_time, int(t_cap), lo, lams, lo0u, lopu, float(lam),
+                                     lolam, binned, float(delta))
         if limit is None:
-            root = kernels._bound(0, p.pos.st_pos[0], 0, 0.0, 0.0, 1e300, timed, T, has_d, d, w_dist, w_time, t_cap, lo, lams, lo0u, lopu, lam, lolam, binned, delta)
+            root = kernels._bound(0, p.pos.st_pos[0], 0, 0.0, 0.0, 1e300, bounds)
             if np.isfinite(root):
                 limit = root * LIMIT_GROWTH + 1e-4
             elif cap is not None and t_cap >= cap:
@@ -119,15 +116,13 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
             else:
                 reach *= 4.0  # every path is longer than the tables reach: look further
             continue
-        cost, n_frames, dist, arcs, n = kernels.label_search(p.arc_ptr, p.arc_to, p.arc_dt, p.arc_dx, p.arc_dc, p.fin_dt,
-                                                        p.fin_dx, p.pos.st_pos, timed, T, has_d, d, w_dist, w_time, t_cap,
-                                                        lo, lams, lo0u, lopu, lam, lolam, binned, delta, limit)
+        cost, n_frames, dist, arcs, n = kernels.label_search(p.states, p.pos.st_pos, bounds, limit)
         if n < 0:
             raise SurfanimError("the path search outgrew its memory budget (2^25 labels): add a key-frame between the "
                                 "two, loosen a target, or try --solver milp")
         labels += int(n)
         if np.isfinite(cost):
-            return [int(p.arc_to[a]) - 1 for a in arcs], int(n_frames), float(dist), labels
+            return [int(p.states.arc_to[a]) - 1 for a in arcs], int(n_frames), float(dist), labels
         if cap is not None and t_cap >= cap and limit > 1e12:
             return None
         limit = limit * LIMIT_GROWTH + 1e-6

@@ -7,7 +7,9 @@ import pytest
 from conftest import segment_accounting
 
 from surfanim.errors import NoPathError
-from surfanim.graph.path import optimal_path, path_cost
+from surfanim.graph.path import optimal_path
+from surfanim.graph.problem import path_cost
+from surfanim.graph.records import Transition
 
 
 def random_graph(rng, n_seq=3, frames=20, n_edges=8):
@@ -17,8 +19,8 @@ def random_graph(rng, n_seq=3, frames=20, n_edges=8):
     trans = []
     for _ in range(n_edges):
         a, b = rng.choice(names, 2)
-        trans.append({"from": str(a), "m": int(rng.integers(2, fr[a] - 2)), "to": str(b), "n": int(rng.integers(2, fr[b] - 2)),
-                      "cost": float(rng.uniform(0.0, 0.5))})
+        trans.append(Transition(str(a), int(rng.integers(2, fr[a] - 2)), str(b), int(rng.integers(2, fr[b] - 2)),
+                                L=2, cost=float(rng.uniform(0.0, 0.5)), angle=0.0))
     return fr, steps, trans
 
 
@@ -51,7 +53,8 @@ def test_optimal_against_brute_force(seed, solver):
     # Its path is valid, and its reported figures are what summing its segments gives.
     ids = [trans.index(t) for t in got.transitions]
     assert path_cost(ids, fr, steps, trans, start, end, **targets) is not None
-    check = segment_accounting(got.segments, got.transitions, steps, **targets)
+    check = segment_accounting([s.to_dict() for s in got.segments], [t.to_dict() for t in got.transitions], steps,
+                               **targets)
     assert check is not None and check[0] == pytest.approx(got.cost["total"], abs=1e-9)
     assert got.frames == check[1] and got.distance == pytest.approx(check[2])
     if len(got.transitions) <= 4:
@@ -80,7 +83,7 @@ def test_loops_reach_a_distance_target(solver):
     # One walk of 30 frames moving 0.05 m per frame, with a loop from frame 27 back to frame 1.
     fr = {"walk": 30}
     steps = {"walk": np.full(30, 0.05)}
-    trans = [{"from": "walk", "m": 27, "to": "walk", "n": 1, "cost": 0.01}]
+    trans = [Transition("walk", 27, "walk", 1, L=2, cost=0.01, angle=0.0)]
     got = optimal_path(fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0, solver=solver)
     # Each loop adds 1.3 m, so 10 m is reached by repeating it; the best repeat count:
     by_hand = min((path_cost([0] * k, fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0)[0], k) for k in range(15))
@@ -105,15 +108,15 @@ def test_binned_table_bounds_every_path(seed):
     # Every path of the graph, seen from any distance still needed, must find a bin whose bound
     # is no larger than the path's cost for that need (else the bound could prune an optimum),
     # and its own bin at its frame count an entry no larger than its transition cost.
-    from surfanim.graph.label_search import _Q_UNIT, _binned_term, binned_tables
-    from surfanim.graph.path import build_problem, position_arrays
+    from surfanim.graph.problem import build_problem
+    from surfanim.solvers._label_kernels import _Q_UNIT, _binned_term, binned_tables
 
     rng = np.random.default_rng(200 + seed)
     fr, steps, trans = random_graph(rng, n_edges=6)
     start, end = ("s0", 1), ("s1", int(fr["s1"] - 2))
     p = build_problem(fr, steps, trans, start, end)
     delta, nb, w_d = 0.2, 12, 3.0
-    table = binned_tables(*position_arrays(p), 150, delta, nb)
+    table = binned_tables(p.pos, 150, delta, nb)
     checked = tight = 0
     for k in range(4):
         for combo in itertools.product(range(len(trans)), repeat=k):
@@ -135,28 +138,29 @@ def test_binned_table_bounds_every_path(seed):
 def arc_lambda_tables(p, t_cap, lams):
     """Reference for the position-graph kernel: the backward DP over the state graph's arcs,
     plainly (least c + lam x of a completion of exactly r frames from each state)."""
-    lo = np.full((len(lams), len(p.fin_dt), t_cap + 1), np.inf)
+    g = p.states
+    lo = np.full((len(lams), len(g.fin_dt), t_cap + 1), np.inf)
     for r in range(t_cap + 1):
-        for s in range(len(p.fin_dt)):
-            if p.fin_dt[s] == r:
-                lo[:, s, r] = lams * p.fin_dx[s]
-            for a in range(p.arc_ptr[s], p.arc_ptr[s + 1]):
-                rr = r - p.arc_dt[a]
-                if rr >= 0 and np.isfinite(lo[0, p.arc_to[a], rr]):
-                    lo[:, s, r] = np.minimum(lo[:, s, r], p.arc_dc[a] + lams * p.arc_dx[a] + lo[:, p.arc_to[a], rr])
+        for s in range(len(g.fin_dt)):
+            if g.fin_dt[s] == r:
+                lo[:, s, r] = lams * g.fin_dx[s]
+            for a in range(g.arc_ptr[s], g.arc_ptr[s + 1]):
+                rr = r - g.arc_dt[a]
+                if rr >= 0 and np.isfinite(lo[0, g.arc_to[a], rr]):
+                    lo[:, s, r] = np.minimum(lo[:, s, r], g.arc_dc[a] + lams * g.arc_dx[a] + lo[:, g.arc_to[a], rr])
     return lo
 
 
 @pytest.mark.parametrize("seed", range(6))
 def test_lambda_tables_match_the_arc_dp(seed):
-    from surfanim.graph.label_search import timed_bound_tables
-    from surfanim.graph.path import build_problem, position_arrays
+    from surfanim.graph.problem import build_problem
+    from surfanim.solvers._label_kernels import timed_bound_tables
 
     rng = np.random.default_rng(300 + seed)
     fr, steps, trans = random_graph(rng, n_seq=3 + seed % 2, n_edges=10 + 2 * seed)
     p = build_problem(fr, steps, trans, ("s0", 1), ("s1", int(fr["s1"] - 2)))
     lams = np.array([0.0, 3.0, -3.0, 0.75, -0.75])
-    got = np.moveaxis(timed_bound_tables(*position_arrays(p), 120, lams)[p.pos.st_pos], 2, 0)
+    got = np.moveaxis(timed_bound_tables(p.pos, 120, lams)[p.pos.st_pos], 2, 0)
     want = arc_lambda_tables(p, 120, lams)
     assert np.isfinite(want).sum() > 100  # the comparison covers many reachable entries
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))

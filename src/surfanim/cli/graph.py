@@ -72,11 +72,8 @@ def run(args) -> int:
     if args.json:
         print(graph.to_json())
         return 0
-    loops = sum(t["from"] == t["to"] for t in graph.transitions)
+    loops = sum(t.is_loop for t in graph.transitions)
     print(f"{store.path}: {len(graph.sequences)} sequences, {len(graph.transitions)} transitions ({loops} loops)")
-    for t in sorted(graph.transitions, key=lambda t: t["cost"])[: args.show]:
-        print(
-            f"  {t['from']}:{t['m']} -> {t['to']}:{t['n']}  L={t['L']}  cost={t['cost']:.5f}  "
-            f"angle={np.degrees(t['angle']):+.0f} deg"
-        )
+    for t in sorted(graph.transitions, key=lambda t: t.cost)[: args.show]:
+        print(f"  {t.source}:{t.m} -> {t.target}:{t.n}  L={t.L}  cost={t.cost:.5f}  angle={np.degrees(t.angle):+.0f} deg")
     return 0

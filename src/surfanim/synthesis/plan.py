@@ -8,12 +8,15 @@ key-frame, which is shown once: K key-frames make sum(T_k) - (K - 2) frames in a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from surfanim.errors import InputError
-from surfanim.graph.path import check_key, optimal_path
+from surfanim.graph.path import optimal_path
+from surfanim.graph.problem import check_key
+from surfanim.graph.records import Segment, Transition
+from surfanim.solvers import Solver
 
 
 @dataclass
@@ -24,8 +27,8 @@ class Interval:
 
 @dataclass
 class Plan:
-    segments: list[dict]  # {"sequence", "start", "end"}, in play order
-    transitions: list[dict]  # graph transitions between consecutive segments
+    segments: list[Segment]  # in play order
+    transitions: list[Transition]  # graph transitions between consecutive segments
     intervals: list[dict]  # per interval: keys, target, achieved, cost, solver
     frames: int
     distance: float
@@ -54,9 +57,38 @@ def ground_steps(centroids: np.ndarray) -> np.ndarray:
 
 
 def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], intervals: list[Interval], *,
-              w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: str = "label") -> Plan:
+              w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: Solver = "label") -> Plan:
     """The optimal path through ``keys`` (at least two), interval k joining keys k and k + 1
-    under the soft targets ``intervals[k]`` (Eq. 16.7 for each; they are independent)."""
+    under the soft targets ``intervals[k]`` (Eq. 16.7 for each; they are independent).
+
+    Parameters
+    ----------
+    graph : SurfaceMotionGraph
+    steps : dict of str to (F,) float
+        Per sequence, the ground distance in metres from frame f to f + 1 (``database_steps``).
+    keys : list of (str, int)
+        The key-frames (sequence, frame), in play order.
+    intervals : list of Interval
+        One per consecutive pair of ``keys``: the soft targets (metres, frames).
+    w_dist, w_time : float
+        Cost per metre off a distance target, per frame off a time target.
+    solver : {"label", "milp"}
+        A key of ``surfanim.solvers.SOLVERS``.
+
+    Returns
+    -------
+    Plan
+        The joined segments (a shared key-frame is played once) and transitions, the summed
+        cost terms and, per interval, its targets, achieved figures, cost and solver stats.
+
+    Raises
+    ------
+    InputError
+        Fewer than two key-frames, a target count that does not match them, a graph without
+        transitions for a path between sequences, or anything ``optimal_path`` refuses.
+    NoPathError
+        When a key-frame is not a frame of a known sequence, or no path joins two of them.
+    """
     frames = {s["name"]: int(s["frames"]) for s in graph.sequences}
     if len(keys) < 2:
         raise InputError("give at least two --key SEQUENCE:FRAME key-frames (start and end)")
@@ -71,12 +103,12 @@ def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], 
     for i, (a, b, iv) in enumerate(zip(keys[:-1], keys[1:], intervals)):
         r = optimal_path(frames, steps, graph.transitions, a, b, distance=iv.distance, time=iv.frames,
                          w_dist=w_dist, w_time=w_time, solver=solver)
-        segs = [dict(s) for s in r.segments]
+        segs = list(r.segments)
         if segments:
             # The shared key-frame ends the previous interval and starts this one.
             prev = segments[-1]
-            assert prev["sequence"] == segs[0]["sequence"] and prev["end"] == segs[0]["start"]
-            prev["end"] = segs[0]["end"]
+            assert prev.sequence == segs[0].sequence and prev.end == segs[0].start
+            segments[-1] = replace(prev, end=segs[0].end)
             segs = segs[1:]
         segments.extend(segs)
         transitions.extend(r.transitions)
@@ -86,7 +118,7 @@ def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], 
                      "target": {"distance": iv.distance, "frames": iv.frames},
                      "achieved": {"distance": r.distance, "frames": r.frames},
                      "cost": r.cost, "solver": r.solver})
-    n_frames = sum(s["end"] - s["start"] + 1 for s in segments)
+    n_frames = sum(s.n_frames for s in segments)
     return Plan(segments, transitions, info, n_frames, float(sum(i["achieved"]["distance"] for i in info)), total)
 
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from surfanim.errors import InputError, SurfanimError
 from surfanim.outputs import check_output, render_animation, staged_folder, write_report
+from surfanim.solvers import Solver
 from surfanim.synthesis.plan import Interval, ground_steps, plan_path
 
 CENTROIDS_ALGORITHM = 1
@@ -29,7 +30,7 @@ def database_steps(store, bar=None) -> dict[str, np.ndarray]:
 
 
 def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], out: str | Path, *,
-               w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: str = "label", name: str = "synthesis",
+               w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: Solver = "label", name: str = "synthesis",
                video: bool = True, width: int = 640, height: int = 480, replace: bool = False,
                graph=None, four_dvt: bool = False, view_size: int = 384, bar=None, log=print) -> dict:
     """Plan, synthesize, measure and write (see ``docs/synthesis.md``); returns the report."""
@@ -70,7 +71,7 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
     log(f"path: {len(plan.segments)} segments, {len(plan.transitions)} transitions, {plan.frames} frames, "
         f"{plan.distance:.2f} m, cost {plan.cost['total']:.4f} ({solver}, {timings['solve']:.2f} s)")
     t = time.perf_counter()
-    seqs = {s: store.load_sequence(s) for s in {seg["sequence"] for seg in plan.segments}}
+    seqs = {s: store.load_sequence(s) for s in {seg.sequence for seg in plan.segments}}
     with bar(None, "blend", unit="frame") as step:
         seq, details = concatenate(plan, seqs, name=name, progress=step)
     timings["synthesis"] = time.perf_counter() - t
@@ -82,9 +83,9 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
               if all(iv.frames is not None for iv in intervals) else None}
     report = {
         "keys": [f"{k[0]}:{k[1]}" for k in keys],
-        "segments": plan.segments,
-        "transitions": [{k: d[k] for k in ("from", "m", "to", "n", "L", "L_blend", "cost", "method", "output_frame")}
-                        for d in details],
+        "segments": [s.to_dict() for s in plan.segments],
+        "transitions": [{k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "cost", "method", "output_frame")}
+                        for row in (d.to_dict() for d in details)],
         "achieved": {"distance": plan.distance, "frames": plan.frames},
         "target": target,
         "cost": plan.cost,

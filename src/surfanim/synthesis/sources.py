@@ -7,23 +7,28 @@ blend windows ``surfanim.synthesis.concat.concatenate`` reports.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from surfanim.data.records import FrameSource
+
+if TYPE_CHECKING:
+    from surfanim.graph.records import Segment
+    from surfanim.synthesis.concat import TransitionBlend
 
 __all__ = ["frame_sources"]
 
 
-def frame_sources(segments: list[dict], details: list[dict]) -> list[list[FrameSource]]:
+def frame_sources(segments: list[Segment], details: list[TransitionBlend]) -> list[list[FrameSource]]:
     """Per output frame of a concatenative synthesis, the source frames it shows.
 
     Parameters
     ----------
-    segments : list of dict
-        The plan's segments in play order: ``sequence``, ``start`` and ``end`` (frames, both
-        included).
-    details : list of dict
-        ``concatenate``'s per-transition details: ``from``, ``m``, ``to``, ``n``, the blend
-        half-length ``L_blend`` (frames), the ``output_frame`` of its centre and ``method``
-        (``"cut"`` has no window).
+    segments : list of Segment
+        The plan's segments in play order (``sequence``, frames ``start`` to ``end`` included).
+    details : list of TransitionBlend
+        ``concatenate``'s per-transition details: the transition ``(source, m) -> (target,
+        n)``, the blend half-length ``L_blend`` (frames), the ``output_frame`` of its centre and
+        ``method`` (``"cut"`` has no window).
 
     Returns
     -------
@@ -35,15 +40,12 @@ def frame_sources(segments: list[dict], details: list[dict]) -> list[list[FrameS
     """
     out = []
     for seg in segments:
-        out += [[FrameSource(seg["sequence"], float(f), 1.0)] for f in range(seg["start"], seg["end"] + 1)]
+        out += [[FrameSource(seg.sequence, float(f), 1.0)] for f in range(seg.start, seg.end + 1)]
     for d in details:
-        L, c = d["L_blend"], d["output_frame"]
-        if d["method"] == "cut" or L <= 0:
+        L, c, e = d.L_blend, d.output_frame, d.transition
+        if d.method == "cut" or L <= 0:
             continue
         for kk in range(-L + 1, L):
             a = (kk + L) / (2 * L)
-            out[c + kk] = [
-                FrameSource(d["from"], float(d["m"] + kk), 1 - a),
-                FrameSource(d["to"], float(d["n"] + kk), a),
-            ]
+            out[c + kk] = [FrameSource(e.source, float(e.m + kk), 1 - a), FrameSource(e.target, float(e.n + kk), a)]
     return out

@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import header  # noqa: E402
-
 from surfanim.errors import SurfanimError  # noqa: E402
 from surfanim.graph.path import optimal_path  # noqa: E402
 from surfanim.graph.records import Transition  # noqa: E402
@@ -35,8 +35,17 @@ def random_graph(n_seq: int, per_pair: int, seed: int = 0):
     for a in names:
         for b in names:
             for _ in range(per_pair):
-                trans.append(Transition(a, int(rng.integers(10, frames[a] - 10)), b, int(rng.integers(10, frames[b] - 10)),
-                                        L=2, cost=float(rng.uniform(0.002, 0.03)), angle=0.0))
+                trans.append(
+                    Transition(
+                        a,
+                        int(rng.integers(10, frames[a] - 10)),
+                        b,
+                        int(rng.integers(10, frames[b] - 10)),
+                        L=2,
+                        cost=float(rng.uniform(0.002, 0.03)),
+                        angle=0.0,
+                    )
+                )
     return frames, steps, trans, ("s0", 0), ("s1", frames["s1"] - 1)
 
 
@@ -61,11 +70,13 @@ def solve_table(quick: bool):
         d = 0.04 * T
         optimal_path(frames, steps, trans, start, end, distance=d, time=T)  # compile / warm caches
         # The median of three solves: this shared CPU's speed varies by tens of percent run to run.
-        runs = [timed(lambda: optimal_path(frames, steps, trans, start, end, distance=d, time=T)) for _ in range(3)]
+        runs = [timed(partial(optimal_path, frames, steps, trans, start, end, distance=d, time=T)) for _ in range(3)]
         t_label, r = float(np.median([t for t, _ in runs])), runs[0][1]
         milp_s = "-"
         if n_seq <= 5:
-            t_milp, rm = timed(lambda: optimal_path(frames, steps, trans, start, end, distance=d, time=T, solver="milp"))
+            t_milp, rm = timed(
+                partial(optimal_path, frames, steps, trans, start, end, distance=d, time=T, solver="milp")
+            )
             milp_s = f"{t_milp:.1f}" if not isinstance(rm, str) else f"{t_milp:.0f} {rm}"
             if not isinstance(rm, str) and not isinstance(r, str):
                 assert abs(rm.cost["total"] - r.cost["total"]) < 1e-6, (rm.cost, r.cost)
@@ -91,22 +102,25 @@ def studio_case():
     print("| targets | label s | labels | cost | frames | metres |")
     print("|---|---|---|---|---|---|")
     for kw in (dict(), dict(time=250), dict(distance=10.0, time=250), dict(distance=10.0)):
-        t, r = timed(lambda: optimal_path(frames, steps, graph.transitions, ("stand", 0), ("hit", 45), **kw))
+        t, r = timed(partial(optimal_path, frames, steps, graph.transitions, ("stand", 0), ("hit", 45), **kw))
         if isinstance(r, str):
             print(f"| {kw} | {t:.2f} | {r} | | | |")
         else:
-            print(f"| {kw or 'none'} | {t:.2f} | {r.solver['labels']} | {r.cost['total']:.4f} | {r.frames} | {r.distance:.2f} |",
-                  flush=True)
+            print(
+                f"| {kw or 'none'} | {t:.2f} | {r.solver['labels']} | {r.cost['total']:.4f} | {r.frames} | {r.distance:.2f} |",
+                flush=True,
+            )
 
 
 def synthesis_speed():
+    import tempfile
+
     from surfanim.data.store import save_database
     from surfanim.graph.build import build_graph
     from surfanim.studio import build_studio
     from surfanim.synthesis.concat import concatenate
     from surfanim.synthesis.plan import Interval, plan_path
     from surfanim.synthesis.run import database_steps
-    import tempfile
 
     db = build_studio(n_vertices=10000, motions=["stand", "walk", "jog", "hit"])
     with tempfile.TemporaryDirectory() as tmp:
@@ -121,8 +135,10 @@ def synthesis_speed():
         dt = time.perf_counter() - t
     blended = sum(2 * d.L_blend - 1 for d in details if d.L_blend > 0)
     print(f"\n## synthesis at {db['walk'].vertices.shape[1]} vertices")
-    print(f"{seq.n_frames} frames with {len(details)} transitions ({blended} blended frames) in {dt:.2f} s: "
-          f"{seq.n_frames / dt:.0f} frames/s overall, {blended / dt:.1f} blended frames/s")
+    print(
+        f"{seq.n_frames} frames with {len(details)} transitions ({blended} blended frames) in {dt:.2f} s: "
+        f"{seq.n_frames / dt:.0f} frames/s overall, {blended / dt:.1f} blended frames/s"
+    )
 
 
 if __name__ == "__main__":

@@ -24,10 +24,21 @@ def studio_db():
     """A small studio database (3,000 vertices, a few motions) shared by the session."""
     from surfanim.studio import build_studio
 
-    return build_studio(n_vertices=3000, motions=["stand", "walk", "jog", "walk_turn_left", "jump_long", "jump_high", "hit"])
+    return build_studio(
+        n_vertices=3000, motions=["stand", "walk", "jog", "walk_turn_left", "jump_long", "jump_high", "hit"]
+    )
 
 
-PARAMETRIC_MOTIONS = ["stand", "walk_slow", "walk", "jog", "walk_turn_left", "walk_turn_right", "jump_short", "jump_long"]
+PARAMETRIC_MOTIONS = [
+    "stand",
+    "walk_slow",
+    "walk",
+    "jog",
+    "walk_turn_left",
+    "walk_turn_right",
+    "jump_short",
+    "jump_long",
+]
 
 
 @pytest.fixture(scope="session")
@@ -44,11 +55,18 @@ def parametric_graph(parametric_studio):
     from surfanim.parametric.build import build_parametric_graph
 
     layout = {
-        "spaces": {"stand": {"sources": ["stand"]},
-                   "locomotion": {"sources": ["walk_slow", "walk", "jog"], "parameter": "speed"},
-                   "turn": {"sources": ["walk_turn_right", "walk", "walk_turn_left"], "parameter": "direction"},
-                   "jump_length": {"sources": ["jump_short", "jump_long"], "parameter": "length", "cyclic": False}},
-        "links": [["stand", "locomotion"], ["locomotion", "turn"], ["locomotion", "jump_length"], ["stand", "jump_length"]],
+        "spaces": {
+            "stand": {"sources": ["stand"]},
+            "locomotion": {"sources": ["walk_slow", "walk", "jog"], "parameter": "speed"},
+            "turn": {"sources": ["walk_turn_right", "walk", "walk_turn_left"], "parameter": "direction"},
+            "jump_length": {"sources": ["jump_short", "jump_long"], "parameter": "length", "cyclic": False},
+        },
+        "links": [
+            ["stand", "locomotion"],
+            ["locomotion", "turn"],
+            ["locomotion", "jump_length"],
+            ["stand", "jump_length"],
+        ],
         "roles": {"idle": "stand", "locomotion": "locomotion", "turn": "turn", "jump_length": "jump_length"},
     }
     return build_parametric_graph(parametric_studio, layout, log=None)
@@ -58,8 +76,22 @@ def box_mesh(size=1.0, centre=(0.0, 0.0, 0.0)):
     """A closed, outward-wound box: ``(8, 3)`` vertices and ``(12, 3)`` faces."""
     c = np.array(centre, float)
     v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) - 0.5
-    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    f = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ]
+    )
     return (v * size + c).astype(np.float32), f.astype(np.int32)
 
 
@@ -73,10 +105,10 @@ def segment_accounting(segments, transitions, steps, *, distance=None, time=None
     accounting independent of ``surfanim.graph.problem.path_cost`` and of the solvers' own sums.
     Also checks that the segments and transitions fit together."""
     assert len(segments) == len(transitions) + 1
-    for seg, nxt, e in zip(segments[:-1], segments[1:], transitions):
+    for seg, nxt, e in zip(segments[:-1], segments[1:], transitions, strict=False):
         assert (seg["sequence"], seg["end"], nxt["sequence"], nxt["start"]) == (e["from"], e["m"], e["to"], e["n"] + 1)
     frames = sum(s["end"] - s["start"] + 1 for s in segments)
-    metres = sum(float(np.sum(steps[s["sequence"]][s["start"]: s["end"]])) for s in segments)
+    metres = sum(float(np.sum(steps[s["sequence"]][s["start"] : s["end"]])) for s in segments)
     metres += sum(float(steps[e["to"]][e["n"]]) for e in transitions)
     cost = sum(e["cost"] for e in transitions)
     if distance is not None:

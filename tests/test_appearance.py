@@ -58,7 +58,7 @@ def test_calibration_round_trip_and_bad_files(tmp_path):
     path = tmp_path / "calib.json"
     write_calibration(path, cams)
     back = read_calibration(path)
-    for a, b in zip(cams, back):
+    for a, b in zip(cams, back, strict=False):
         assert a.name == b.name and (a.width, a.height) == (b.width, b.height)
         np.testing.assert_allclose(a.K, b.K)
         np.testing.assert_allclose(a.R, b.R)
@@ -89,8 +89,9 @@ def test_leave_one_camera_out(renderer, stand):
     for hold in (0, 3, 6):
         others = [i for i in range(8) if i != hold]
         tri, bary = renderer.barycentric(v, stand.faces, cams[hold])
-        out, covered = render_view(tri, bary, stand.faces, v, cams[hold].centre, [cams[i] for i in others],
-                                   images[others], vis[others])
+        out, covered = render_view(
+            tri, bary, stand.faces, v, cams[hold].centre, [cams[i] for i in others], images[others], vis[others]
+        )
         m = (tri >= 0) & covered
         assert m.sum() > 0.95 * (tri >= 0).sum()
         assert psnr(out, images[hold], m) > 26
@@ -126,8 +127,10 @@ def blend_setup(tmp_path_factory):
     store = Store.create(tmp_path_factory.mktemp("vt") / "db")
     store.write_sequences(list(build_studio(n_vertices=3000, motions=names)))
     seqs = {n: store.load_sequence(n) for n in names}
-    layout = {"spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk", "jog"], "parameter": "speed"}},
-              "links": [["stand", "locomotion"]]}
+    layout = {
+        "spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk", "jog"], "parameter": "speed"}},
+        "links": [["stand", "locomotion"]],
+    }
     graph, _ = build_parametric_graph(seqs, layout, hybrid=2, log=None)
     sp = graph.spaces["locomotion"]
     ks = [3, 17]
@@ -171,8 +174,9 @@ def test_flow_alignment_beats_plain_blending_against_ground_truth(blend_setup):
         plain, _, _ = texture_frame(r, proxy, faces, view, srcs, flow=False)
         assert len(renders) == 2
         # The truth: the blend's surface with the sources' appearance drift blended by the weights.
-        truth, tmask = r.image(proxy, faces, view, uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv),
-                               uv_faces=seqs["walk"].uv_faces)
+        truth, tmask = r.image(
+            proxy, faces, view, uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv), uv_faces=seqs["walk"].uv_faces
+        )
         m = mask & tmask
         assert psnr(flowed, truth, m) > 20
         gains.append((psnr(flowed, truth, m) - psnr(plain, truth, m), ssim(flowed, truth, m) - ssim(plain, truth, m)))
@@ -196,7 +200,9 @@ def test_capture_render_and_play_with_4dvt_from_the_command_line(small_store, tm
     from surfanim.data.store import Store
 
     db = str(small_store.path)
-    assert main(["capture", db, "--sequences", "walk", "--cameras", "4", "--size", "128", "--every", "10", "--quiet"]) == 0
+    assert (
+        main(["capture", db, "--sequences", "walk", "--cameras", "4", "--size", "128", "--every", "10", "--quiet"]) == 0
+    )
     cap = load_capture(Store.open(db), "walk")
     assert cap.images.shape[:3] == (4, 11, 128) and list(cap.frames[:3]) == [0, 10, 20]
     out = tmp_path / "fvv.mp4"
@@ -241,13 +247,40 @@ def test_ingest_attaches_user_views(small_store, tmp_path, capsys):
     db = tmp_path / "user_db"
     # A camera with one image too few: one line, nothing written.
     (views / "cam01" / "0005.png").rename(tmp_path / "spare.png")
-    assert main(["ingest", str(frames_dir), "-o", str(db), "--views", str(views), "--calibration",
-                 str(tmp_path / "calib.json")]) == 2
+    assert (
+        main(
+            [
+                "ingest",
+                str(frames_dir),
+                "-o",
+                str(db),
+                "--views",
+                str(views),
+                "--calibration",
+                str(tmp_path / "calib.json"),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert "5 images for the 6 frames" in err and len(err.splitlines()) == 1 and not db.exists()
     (tmp_path / "spare.png").rename(views / "cam01" / "0005.png")
-    assert main(["ingest", str(frames_dir), "-o", str(db), "--views", str(views), "--calibration",
-                 str(tmp_path / "calib.json"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "ingest",
+                str(frames_dir),
+                "-o",
+                str(db),
+                "--views",
+                str(views),
+                "--calibration",
+                str(tmp_path / "calib.json"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     cap = load_capture(Store.open(db), "clip")
     assert cap.images.shape == (3, 6, 80, 96, 3) and [c.name for c in cap.cameras] == [c.name for c in cams]
     np.testing.assert_array_equal(np.asarray(cap.images[2, 4]), iio.imread(views / "cam02" / "0004.png")[..., :3])
@@ -262,8 +295,11 @@ def test_synthesis_sources_follow_segments_and_blend_windows():
     from surfanim.synthesis.sources import frame_sources
 
     segments = [Segment("a", 0, 9), Segment("b", 5, 14)]
-    details = [TransitionBlend(Transition("a", 9, "b", 4, L=2, cost=0.0, angle=0.0), L_blend=2, output_frame=9,
-                               method="nonlinear blend")]
+    details = [
+        TransitionBlend(
+            Transition("a", 9, "b", 4, L=2, cost=0.0, angle=0.0), L_blend=2, output_frame=9, method="nonlinear blend"
+        )
+    ]
     per = frame_sources(segments, details)
     assert len(per) == 20 and per[0] == [S("a", 0.0, 1.0)] and per[19] == [S("b", 14.0, 1.0)]
     assert per[8] == [S("a", 8.0, 0.75), S("b", 3.0, 0.25)] and per[10] == [S("a", 10.0, 0.25), S("b", 5.0, 0.75)]

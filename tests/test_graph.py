@@ -21,8 +21,11 @@ def test_window_costs_match_definition(normalise):
     best, best_l = window_costs(c, p)
     for m in range(40):
         for n in range(33):
-            options = [(distortion(c, m, n, L, normalise=normalise), L) for L in range(2, 7)
-                       if m - L >= 0 and n - L >= 0 and m + L < 40 and n + L < 33]
+            options = [
+                (distortion(c, m, n, L, normalise=normalise), L)
+                for L in range(2, 7)
+                if m - L >= 0 and n - L >= 0 and m + L < 40 and n + L < 33
+            ]
             if not options:
                 assert np.isinf(best[m, n])
                 continue
@@ -56,7 +59,7 @@ def test_transitions_are_distinct_sorted_local_minima():
             assert len(picked) == 6
             costs = [t.cost for t in picked]
             assert costs == sorted(costs)
-            block = dist[(src == "b") * n:(src == "b") * n + n, (dst == "b") * n:(dst == "b") * n + n]
+            block = dist[(src == "b") * n : (src == "b") * n + n, (dst == "b") * n : (dst == "b") * n + n]
             full, lens = window_costs(block, params)
             if src == dst:
                 mm, nn = np.indices(full.shape)
@@ -151,7 +154,9 @@ def test_dask_cluster_gives_identical_results(studio_db, tmp_path):
 def test_graph_cli_json_and_pictures(studio_db, tmp_path, capsys):
     db = Database([studio_db["walk"], studio_db["jog"], studio_db["jump_long"]])
     save_database(db, tmp_path / "db")
-    assert main(["graph", str(tmp_path / "db"), "--json", "--plot", str(tmp_path / "pics"), "--scheduler", "local"]) == 0
+    assert (
+        main(["graph", str(tmp_path / "db"), "--json", "--plot", str(tmp_path / "pics"), "--scheduler", "local"]) == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     assert [s["name"] for s in doc["sequences"]] == ["walk", "jog", "jump_long"]
     assert doc["transitions"]
@@ -160,8 +165,21 @@ def test_graph_cli_json_and_pictures(studio_db, tmp_path, capsys):
         assert isinstance(t["m"], int) and isinstance(t["cost"], float)
     for name in ("similarity.png", "similarity.svg", "graph.png", "graph.svg", "graph.json"):
         assert (tmp_path / "pics" / name).stat().st_size > 1000
-    assert main(["similarity", str(tmp_path / "db"), "-o", str(tmp_path / "C.npy"), "--angles", str(tmp_path / "A.npy"),
-                 "--scheduler", "local"]) == 0
+    assert (
+        main(
+            [
+                "similarity",
+                str(tmp_path / "db"),
+                "-o",
+                str(tmp_path / "C.npy"),
+                "--angles",
+                str(tmp_path / "A.npy"),
+                "--scheduler",
+                "local",
+            ]
+        )
+        == 0
+    )
     c = np.load(tmp_path / "C.npy")
     assert c.shape == (db.n_frames, db.n_frames) and np.array_equal(c, c.T)
 
@@ -192,10 +210,31 @@ def test_graph_and_blend_argument_checks(studio_db, tmp_path, capsys):
     save_database(Database([studio_db["walk"], studio_db["jog"]]), tmp_path / "db")
     assert main(["graph", str(tmp_path / "db"), "--min-gap", "0"]) == 2
     assert "--min-gap" in capsys.readouterr().err
-    assert main(["blend", str(tmp_path / "db"), "--sequences", "walk,jog", "--weights", "nan,1", "-o", str(tmp_path / "o")]) == 2
+    assert (
+        main(
+            ["blend", str(tmp_path / "db"), "--sequences", "walk,jog", "--weights", "nan,1", "-o", str(tmp_path / "o")]
+        )
+        == 2
+    )
     assert "--weights" in capsys.readouterr().err
     # A blend may not silently replace a captured sequence.
-    assert main(["blend", str(tmp_path / "db"), "--sequences", "walk,jog", "--weights", "1,1", "-o", str(tmp_path / "o"),
-                 "--name", "walk", "--no-video"]) == 2
+    assert (
+        main(
+            [
+                "blend",
+                str(tmp_path / "db"),
+                "--sequences",
+                "walk,jog",
+                "--weights",
+                "1,1",
+                "-o",
+                str(tmp_path / "o"),
+                "--name",
+                "walk",
+                "--no-video",
+            ]
+        )
+        == 2
+    )
     assert "already a sequence" in capsys.readouterr().err
     assert Store.open(tmp_path / "db").load_sequence("walk").n_frames == studio_db["walk"].n_frames

@@ -4,8 +4,8 @@ import itertools
 
 import numpy as np
 import pytest
-from conftest import segment_accounting
 
+from conftest import segment_accounting
 from surfanim.errors import NoPathError
 from surfanim.graph.path import optimal_path
 from surfanim.graph.problem import path_cost
@@ -19,8 +19,17 @@ def random_graph(rng, n_seq=3, frames=20, n_edges=8):
     trans = []
     for _ in range(n_edges):
         a, b = rng.choice(names, 2)
-        trans.append(Transition(str(a), int(rng.integers(2, fr[a] - 2)), str(b), int(rng.integers(2, fr[b] - 2)),
-                                L=2, cost=float(rng.uniform(0.0, 0.5)), angle=0.0))
+        trans.append(
+            Transition(
+                str(a),
+                int(rng.integers(2, fr[a] - 2)),
+                str(b),
+                int(rng.integers(2, fr[b] - 2)),
+                L=2,
+                cost=float(rng.uniform(0.0, 0.5)),
+                angle=0.0,
+            )
+        )
     return fr, steps, trans
 
 
@@ -53,8 +62,9 @@ def test_optimal_against_brute_force(seed, solver):
     # Its path is valid, and its reported figures are what summing its segments gives.
     ids = [trans.index(t) for t in got.transitions]
     assert path_cost(ids, fr, steps, trans, start, end, **targets) is not None
-    check = segment_accounting([s.to_dict() for s in got.segments], [t.to_dict() for t in got.transitions], steps,
-                               **targets)
+    check = segment_accounting(
+        [s.to_dict() for s in got.segments], [t.to_dict() for t in got.transitions], steps, **targets
+    )
     assert check is not None and check[0] == pytest.approx(got.cost["total"], abs=1e-9)
     assert got.frames == check[1] and got.distance == pytest.approx(check[2])
     if len(got.transitions) <= 4:
@@ -86,7 +96,9 @@ def test_loops_reach_a_distance_target(solver):
     trans = [Transition("walk", 27, "walk", 1, L=2, cost=0.01, angle=0.0)]
     got = optimal_path(fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0, solver=solver)
     # Each loop adds 1.3 m, so 10 m is reached by repeating it; the best repeat count:
-    by_hand = min((path_cost([0] * k, fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0)[0], k) for k in range(15))
+    by_hand = min(
+        (path_cost([0] * k, fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0)[0], k) for k in range(15)
+    )
     assert len(got.transitions) == by_hand[1] >= 6
     assert got.cost["total"] == pytest.approx(by_hand[0])
     assert abs(got.distance - 10.0) < 0.65

@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 import pytest
-from conftest import segment_accounting
 
+from conftest import segment_accounting
 from surfanim.cli import main
 from surfanim.data.geometry import rotation_y
 from surfanim.data.sequence import MeshSequence
@@ -90,8 +90,10 @@ def test_synthesis_is_rotation_and_translation_covariant(studio_db):
 def test_short_segments_shorten_the_blend():
     plan = type("P", (), {})()
     plan.segments = [Segment("a", 0, 20), Segment("b", 5, 8), Segment("a", 3, 30)]
-    plan.transitions = [Transition("a", 20, "b", 4, L=6, cost=0.0, angle=0.0),
-                        Transition("b", 8, "a", 2, L=6, cost=0.0, angle=0.0)]
+    plan.transitions = [
+        Transition("a", 20, "b", 4, L=6, cost=0.0, angle=0.0),
+        Transition("b", 8, "a", 2, L=6, cost=0.0, angle=0.0),
+    ]
     seqs = {"a": type("S", (), {"n_frames": 40})(), "b": type("S", (), {"n_frames": 40})()}
     # b plays 4 frames: the first window may take (4 - 1) // 2 of them, the second what is left.
     assert blend_windows(plan, seqs) == [1, 2]
@@ -127,11 +129,35 @@ def test_key_frames_share_their_frame(studio_store):
 def test_synthesize_cli_outputs_and_report(studio_store, tmp_path, capsys):
     store, _ = studio_store
     out = tmp_path / "syn"
-    assert main(["synthesize", str(store.path), "--key", "stand:0", "--distance", "4", "--frames", "120",
-                 "--key", "hit:45", "-o", str(out), "--width", "160", "--height", "120", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "synthesize",
+                str(store.path),
+                "--key",
+                "stand:0",
+                "--distance",
+                "4",
+                "--frames",
+                "120",
+                "--key",
+                "hit:45",
+                "-o",
+                str(out),
+                "--width",
+                "160",
+                "--height",
+                "120",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert "frames" in capsys.readouterr().out
     report = json.loads((out / "report.json").read_text())
-    assert {"synthesis.glb", "synthesis.usdc", "animation.mp4", "store", "report.json"} <= {p.name for p in out.iterdir()}
+    assert {"synthesis.glb", "synthesis.usdc", "animation.mp4", "store", "report.json"} <= {
+        p.name for p in out.iterdir()
+    }
     assert (out / "animation.mp4").stat().st_size > 1000
     synth = Store.open(out / "store").load_sequence("synthesis")
     assert synth.n_frames == report["achieved"]["frames"]
@@ -146,16 +172,19 @@ def test_synthesize_cli_outputs_and_report(studio_store, tmp_path, capsys):
     assert len(q["velocity_jump"]["transitions"]) == len(report["transitions"])
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--key", "nope:0", "--key", "hit:45"], "no sequence 'nope'"),
-    (["--key", "stand:0", "--key", "hit:999"], "hit:999 is outside hit"),
-    (["--key", "stand:0"], "at least two key-frames"),
-    (["--distance", "3", "--key", "stand:0", "--key", "hit:45"], "before the first --key"),
-    (["--key", "stand:0", "--key", "hit:45", "--frames", "30"], "after the last --key"),
-    (["--key", "stand:0", "--frames", "30", "--frames", "40", "--key", "hit:45"], "--frames given twice"),
-    (["--key", "stand", "--key", "hit:45"], "expected SEQUENCE:FRAME"),
-    (["--key", "stand:x", "--key", "hit:45"], "not an integer"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--key", "nope:0", "--key", "hit:45"], "no sequence 'nope'"),
+        (["--key", "stand:0", "--key", "hit:999"], "hit:999 is outside hit"),
+        (["--key", "stand:0"], "at least two key-frames"),
+        (["--distance", "3", "--key", "stand:0", "--key", "hit:45"], "before the first --key"),
+        (["--key", "stand:0", "--key", "hit:45", "--frames", "30"], "after the last --key"),
+        (["--key", "stand:0", "--frames", "30", "--frames", "40", "--key", "hit:45"], "--frames given twice"),
+        (["--key", "stand", "--key", "hit:45"], "expected SEQUENCE:FRAME"),
+        (["--key", "stand:x", "--key", "hit:45"], "not an integer"),
+    ],
+)
 def test_synthesize_bad_input(studio_store, tmp_path, capsys, args, message):
     store, _ = studio_store
     out = tmp_path / "bad"
@@ -168,12 +197,27 @@ def test_synthesize_bad_input(studio_store, tmp_path, capsys, args, message):
 def test_synthesize_refuses_negative_targets_and_a_used_folder(studio_store, tmp_path, capsys):
     store, _ = studio_store
     with pytest.raises(SystemExit) as e:
-        main(["synthesize", str(store.path), "--key", "stand:0", "--distance", "-2", "--key", "hit:45", "-o", str(tmp_path / "x")])
+        main(
+            [
+                "synthesize",
+                str(store.path),
+                "--key",
+                "stand:0",
+                "--distance",
+                "-2",
+                "--key",
+                "hit:45",
+                "-o",
+                str(tmp_path / "x"),
+            ]
+        )
     assert e.value.code == 2 and "non-negative" in capsys.readouterr().err
     used = tmp_path / "used"
     used.mkdir()
     (used / "keep.txt").write_text("mine")
-    assert main(["synthesize", str(store.path), "--key", "stand:0", "--key", "hit:45", "-o", str(used), "--no-video"]) == 2
+    assert (
+        main(["synthesize", str(store.path), "--key", "stand:0", "--key", "hit:45", "-o", str(used), "--no-video"]) == 2
+    )
     assert "not an empty folder" in capsys.readouterr().err
     assert [p.name for p in used.iterdir()] == ["keep.txt"]
 

@@ -70,8 +70,10 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     store_path = out / "studio"
     save_database(db, store_path)
     t_studio = time.perf_counter() - t0
-    print(f"[1/6] studio: {len(db)} motions, {db.n_frames} frames, {db.metadata['studio']['vertices']} vertices "
-          f"-> {store_path} ({t_studio:.1f} s)")
+    print(
+        f"[1/6] studio: {len(db)} motions, {db.n_frames} frames, {db.metadata['studio']['vertices']} vertices "
+        f"-> {store_path} ({t_studio:.1f} s)"
+    )
 
     thumbs = OffscreenRenderer(256, 192)
     sheet = contact_sheet(db, thumbs)
@@ -92,8 +94,10 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     (graph_dir / "graph.json").write_text(graph.to_json())
     loops = [t for t in graph.transitions if t.source == t.target == "walk"]
     loop_note = f"; the walk loops every {abs(loops[0].n - loops[0].m)} frames" if loops else ""
-    print(f"[3/6] Surface Motion Graph: {len(graph.transitions)} transitions -> {graph_dir}/ "
-          f"(similarity.png, graph.png, graph.json; {time.perf_counter() - t_graph:.1f} s){loop_note}")
+    print(
+        f"[3/6] Surface Motion Graph: {len(graph.transitions)} transitions -> {graph_dir}/ "
+        f"(similarity.png, graph.png, graph.json; {time.perf_counter() - t_graph:.1f} s){loop_note}"
+    )
 
     from surfanim.blend.timewarp import blend_sequences
     from surfanim.data.sequence import MeshSequence
@@ -102,11 +106,21 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     slow, fast = db["walk_slow"], db["walk_fast"]
     with bar(None, "blend") as step:
         verts = blend_sequences([slow.vertices, fast.vertices], slow.faces, [0.5, 0.5], progress=step)
-    blended = MeshSequence("blend_walk_slow_fast", verts, slow.faces, fps=slow.fps, uv=slow.uv, uv_faces=slow.uv_faces,
-                           texture=slow.texture, metadata={"blend": {"sequences": ["walk_slow", "walk_fast"], "weights": [0.5, 0.5]}})
+    blended = MeshSequence(
+        "blend_walk_slow_fast",
+        verts,
+        slow.faces,
+        fps=slow.fps,
+        uv=slow.uv,
+        uv_faces=slow.uv_faces,
+        texture=slow.texture,
+        metadata={"blend": {"sequences": ["walk_slow", "walk_fast"], "weights": [0.5, 0.5]}},
+    )
     speed = blended.distance_travelled() / blended.duration
-    print(f"[3b] time-warped non-linear blend of walk_slow and walk_fast (0.5, 0.5): {blended.n_frames} frames, "
-          f"{speed:.2f} m/s ({time.perf_counter() - t_blend:.1f} s)")
+    print(
+        f"[3b] time-warped non-linear blend of walk_slow and walk_fast (0.5, 0.5): {blended.n_frames} frames, "
+        f"{speed:.2f} m/s ({time.perf_counter() - t_blend:.1f} s)"
+    )
 
     renderer = OffscreenRenderer(width, height)
     videos = out / "videos"
@@ -114,8 +128,9 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     with bar(db.n_frames + blended.n_frames, "render") as step:
         done = 0
         for seq in list(db) + [blended]:
-            s = render_sequence(seq, videos / f"{seq.name}.mp4", renderer=renderer,
-                                progress=lambda i, n, base=done: step(base + i))
+            s = render_sequence(
+                seq, videos / f"{seq.name}.mp4", renderer=renderer, progress=lambda i, n, base=done: step(base + i)
+            )
             done += seq.n_frames
             stats[seq.name] = s
     total = sum(s["seconds"] for s in stats.values())
@@ -129,40 +144,76 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
 
     t_syn = time.perf_counter()
     syn_dir = out / "stand_to_hit"
-    report = synthesize(store, [("stand", 0), ("hit", 45)], [Interval(distance=10.0, frames=250)], syn_dir,
-                        name="stand_to_hit", width=width, height=height, replace=True, graph=graph, log=lambda m: None)
+    report = synthesize(
+        store,
+        [("stand", 0), ("hit", 45)],
+        [Interval(distance=10.0, frames=250)],
+        syn_dir,
+        name="stand_to_hit",
+        width=width,
+        height=height,
+        replace=True,
+        graph=graph,
+        log=lambda m: None,
+    )
     a = report["achieved"]
     route = " -> ".join(f"{s['sequence']}[{s['start']}..{s['end']}]" for s in report["segments"])
-    print(f"[5/6] synthesis stand:0 -> hit:45, target 10 m in 250 frames: {a['distance']:.2f} m in {a['frames']} frames, "
-          f"{len(report['transitions'])} transitions, cost {report['cost']['total']:.4f} "
-          f"(solved in {report['solver']['seconds']:.2f} s): {route} -> {syn_dir}/ "
-          f"({time.perf_counter() - t_syn:.1f} s)")
+    print(
+        f"[5/6] synthesis stand:0 -> hit:45, target 10 m in 250 frames: {a['distance']:.2f} m in {a['frames']} frames, "
+        f"{len(report['transitions'])} transitions, cost {report['cost']['total']:.4f} "
+        f"(solved in {report['solver']['seconds']:.2f} s): {route} -> {syn_dir}/ "
+        f"({time.perf_counter() - t_syn:.1f} s)"
+    )
     # The interactive character, scripted: stand -> walk -> speed up -> turn left -> jump -> stop.
     from surfanim.parametric.run import play_script
     from surfanim.studio.scripts import DEMO_SCRIPT
 
     t_play = time.perf_counter()
     play_dir = out / "interactive"
-    play = play_script(store, DEMO_SCRIPT, play_dir, name="interactive", width=width, height=height, replace=True,
-                       four_dvt=True, view_size=384, log=lambda m: None)
+    play = play_script(
+        store,
+        DEMO_SCRIPT,
+        play_dir,
+        name="interactive",
+        width=width,
+        height=height,
+        replace=True,
+        four_dvt=True,
+        view_size=384,
+        log=lambda m: None,
+    )
     route = " -> ".join([t["from"] for t in play["transitions"][:1]] + [t["to"] for t in play["transitions"]])
-    print(f"[6/6] 4D Parametric Motion Graph, scripted run: {play['frames']} frames, {len(play['transitions'])} "
-          f"transitions ({route}), query {max(t['query_ms'] for t in play['transitions']):.1f} ms at most, tick "
-          f"{play['tick_ms']['mean']:.2f} ms mean; 4D Video Textures from a moving viewpoint "
-          f"({play['4dvt']['frames_per_s']:.1f} frames/s at 384x384, sources {', '.join(play['4dvt']['sources'])}) "
-          f"-> {play_dir}/ ({time.perf_counter() - t_play:.1f} s)")
+    print(
+        f"[6/6] 4D Parametric Motion Graph, scripted run: {play['frames']} frames, {len(play['transitions'])} "
+        f"transitions ({route}), query {max(t['query_ms'] for t in play['transitions']):.1f} ms at most, tick "
+        f"{play['tick_ms']['mean']:.2f} ms mean; 4D Video Textures from a moving viewpoint "
+        f"({play['4dvt']['frames_per_s']:.1f} frames/s at 384x384, sources {', '.join(play['4dvt']['sources'])}) "
+        f"-> {play_dir}/ ({time.perf_counter() - t_play:.1f} s)"
+    )
     summary = {
-        "store": str(store_path), "contact_sheet": str(out / "contact_sheet.png"),
-        "graph": {"json": str(graph_dir / "graph.json"), "similarity": str(graph_dir / "similarity.png"),
-                  "diagram": str(graph_dir / "graph.png"), "transitions": len(graph.transitions)},
+        "store": str(store_path),
+        "contact_sheet": str(out / "contact_sheet.png"),
+        "graph": {
+            "json": str(graph_dir / "graph.json"),
+            "similarity": str(graph_dir / "similarity.png"),
+            "diagram": str(graph_dir / "graph.png"),
+            "transitions": len(graph.transitions),
+        },
         "videos": {n: str(videos / f"{n}.mp4") for n in stats},
-        "render_fps": frames / total, "studio_seconds": t_studio,
-        "synthesis": {"folder": str(syn_dir), "achieved": report["achieved"], "cost": report["cost"],
-                      "segments": report["segments"]},
+        "render_fps": frames / total,
+        "studio_seconds": t_studio,
+        "synthesis": {
+            "folder": str(syn_dir),
+            "achieved": report["achieved"],
+            "cost": report["cost"],
+            "segments": report["segments"],
+        },
         "ground_truth": {n: truth_summary(t) for n, t in db.metadata["ground_truth"].items()},
         "interactive": {"folder": str(play_dir), "transitions": play["transitions"], "messages": play["messages"]},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    print(f"done in {time.perf_counter() - t0:.0f} s: open {out / 'contact_sheet.png'}, {videos / 'walk.mp4'} and "
-          f"{syn_dir / 'animation.mp4'}, {play_dir / 'animation.mp4'}, {play_dir / 'animation_4dvt.mp4'}")
+    print(
+        f"done in {time.perf_counter() - t0:.0f} s: open {out / 'contact_sheet.png'}, {videos / 'walk.mp4'} and "
+        f"{syn_dir / 'animation.mp4'}, {play_dir / 'animation.mp4'}, {play_dir / 'animation_4dvt.mp4'}"
+    )
     return summary

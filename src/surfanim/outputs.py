@@ -128,12 +128,3 @@ def result_folder(out: str | Path, *, log: Callable[[str], None] = print) -> Ite
     """Assemble a result folder for ``out``: renamed into place on success, gone on failure."""
     with staged_folder(Path(out)) as staging:
         yield ResultFolder(staging, log)
-
-
-# TODO(restructure): removed once synthesis/run.py and parametric/run.py use ResultFolder.
-def write_report(folder: Path, report: dict) -> None:
-    ResultFolder(folder, print).add_report(report)
-
-
-def render_animation(seq, folder: Path, *, width: int, height: int, bar) -> float:
-    return ResultFolder(folder, print).add_video(seq, width=width, height=height, bar=bar)

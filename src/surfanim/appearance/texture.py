@@ -50,8 +50,16 @@ class SourceView:
     weight: float
 
 
-def texture_frame(renderer, proxy: np.ndarray, faces: np.ndarray, view: Camera, sources: list[SourceView], *,
-                  flow: bool = True, k: int = 3) -> tuple[np.ndarray, np.ndarray, list]:
+def texture_frame(
+    renderer,
+    proxy: np.ndarray,
+    faces: np.ndarray,
+    view: Camera,
+    sources: list[SourceView],
+    *,
+    flow: bool = True,
+    k: int = 3,
+) -> tuple[np.ndarray, np.ndarray, list]:
     """Image ``(H, W, 3) uint8`` and mask of the proxy seen by ``view``; ``sources``: see
     ``source_views``. Also returns the per-source renders (for pictures of the alignment)."""
     tri, bary = renderer.barycentric(proxy, faces, view)
@@ -60,8 +68,9 @@ def texture_frame(renderer, proxy: np.ndarray, faces: np.ndarray, view: Camera, 
     def one(source: SourceView):
         angle, trans = align_rigid_y(proxy, source.vertices)
         eye = rotation_y(angle) @ view.centre + trans
-        return render_view(tri, bary, faces, source.vertices, eye, source.capture.cameras, source.images,
-                           source.visibility, k=k)
+        return render_view(
+            tri, bary, faces, source.vertices, eye, source.capture.cameras, source.images, source.visibility, k=k
+        )
 
     # The sources' renders are independent and numpy releases the GIL in their big gathers.
     if len(live) > 1:
@@ -87,8 +96,9 @@ def _pool():
     return _POOL
 
 
-def source_views(captures: dict, sequences: dict, names: list[str], frames: np.ndarray,
-                 weights: np.ndarray) -> list[SourceView]:
+def source_views(
+    captures: dict, sequences: dict, names: list[str], frames: np.ndarray, weights: np.ndarray
+) -> list[SourceView]:
     """The ``sources`` argument of ``texture_frame`` for motions ``names`` shown at (fractional)
     ``frames`` with ``weights``: each at its nearest captured frame.
 
@@ -111,7 +121,7 @@ def source_views(captures: dict, sequences: dict, names: list[str], frames: np.n
         One per motion with weight above 0, in order.
     """
     out = []
-    for name, f, w in zip(names, frames, weights):
+    for name, f, w in zip(names, frames, weights, strict=False):
         if w <= 0:
             continue
         cap = captures[name]
@@ -120,8 +130,15 @@ def source_views(captures: dict, sequences: dict, names: list[str], frames: np.n
     return out
 
 
-def follow_view(proxy: np.ndarray, heading: float, *, size: int = 512, distance: float = 3.6, azimuth_deg: float = 35.0,
-                fovy_deg: float = 40.0) -> Camera:
+def follow_view(
+    proxy: np.ndarray,
+    heading: float,
+    *,
+    size: int = 512,
+    distance: float = 3.6,
+    azimuth_deg: float = 35.0,
+    fovy_deg: float = 40.0,
+) -> Camera:
     """A camera at ``distance`` from the proxy, ``azimuth_deg`` off its heading, looking at it."""
     c = proxy.mean(0)
     a = heading + np.radians(azimuth_deg)
@@ -167,17 +184,33 @@ def _write_video(out, size: int, fps: float, n: int, draw, progress=None) -> dic
     return {"frames": n, "seconds": seconds, "frames_per_s": n / seconds}
 
 
-def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[FrameSource]], captures: dict,
-                  sequences: dict, out, *, size: int = 512, fps: float = 25.0, headings=None, flow: bool = True,
-                  progress=None) -> dict:
+def texture_video(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    per_frame: list[list[FrameSource]],
+    captures: dict,
+    sequences: dict,
+    out,
+    *,
+    size: int = 512,
+    fps: float = 25.0,
+    headings=None,
+    flow: bool = True,
+    progress=None,
+) -> dict:
     """4D Video Textures of a new motion (``vertices (F, V, 3)``, each frame showing the
     sources ``per_frame[f]``) from a viewpoint that follows the character and swings around it,
     written to ``out`` (MP4). Returns timing figures."""
 
     def draw(renderer, f):
         srcs, proxy = per_frame[f], vertices[f]
-        views = source_views(captures, sequences, [s.sequence for s in srcs], np.array([s.frame for s in srcs]),
-                             np.array([s.weight for s in srcs]))
+        views = source_views(
+            captures,
+            sequences,
+            [s.sequence for s in srcs],
+            np.array([s.frame for s in srcs]),
+            np.array([s.weight for s in srcs]),
+        )
         heading = 0.0 if headings is None else float(headings[f])
         view = follow_view(proxy, heading, size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
         image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
@@ -186,17 +219,46 @@ def texture_video(vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[
     return _write_video(out, size, fps, len(per_frame), draw, progress)
 
 
-def write_4dvt(folder, vertices: np.ndarray, faces: np.ndarray, per_frame: list[list[FrameSource]], captures: dict,
-               sequences: dict, *, size: int, fps: float, bar, headings=None) -> dict:
+def write_4dvt(
+    folder,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    per_frame: list[list[FrameSource]],
+    captures: dict,
+    sequences: dict,
+    *,
+    size: int,
+    fps: float,
+    bar,
+    headings=None,
+) -> dict:
     """``animation_4dvt.mp4`` in an output folder, with a progress bar; the report's entry."""
     with bar(len(per_frame), "4D video textures") as step:
-        figures = texture_video(vertices, faces, per_frame, captures, sequences, folder / "animation_4dvt.mp4",
-                                size=size, fps=fps, headings=headings, progress=step)
+        figures = texture_video(
+            vertices,
+            faces,
+            per_frame,
+            captures,
+            sequences,
+            folder / "animation_4dvt.mp4",
+            size=size,
+            fps=fps,
+            headings=headings,
+            progress=step,
+        )
     return {**figures, "size": size, "sources": sorted(captures)}
 
 
-def captures_for(store, need: dict, sequences: dict, *, size: int = 384, bar=None, log=None,
-                 make_missing: Callable[..., dict] | None = None) -> dict:
+def captures_for(
+    store,
+    need: dict,
+    sequences: dict,
+    *,
+    size: int = 384,
+    bar=None,
+    log=None,
+    make_missing: Callable[..., dict] | None = None,
+) -> dict:
     """The multi-view captures ``need`` calls for: the stored ones, and for textured sequences
     without one a new capture of exactly the frames needed, made by ``make_missing``.
 
@@ -243,15 +305,18 @@ def captures_for(store, need: dict, sequences: dict, *, size: int = 384, bar=Non
             captures[name] = cap
     untextured = [n for n in missing if sequences[n].texture is None or sequences[n].uv is None]
     if untextured:
-        raise InputError(f"--4dvt: {untextured[0]} has no multi-view capture (ingest --views --calibration) and no "
-                         "texture to capture one from")
+        raise InputError(
+            f"--4dvt: {untextured[0]} has no multi-view capture (ingest --views --calibration) and no "
+            "texture to capture one from"
+        )
     if missing and make_missing is None:
         raise InputError(f"--4dvt: {missing[0]} has no multi-view capture (ingest --views --calibration)")
     if missing:
         if log:
             log(f"capturing {', '.join(missing)} (the frames shown)")
-        captures.update(make_missing(store, missing, size=size, frames={n: need[n] for n in missing},
-                                     sequences=sequences, bar=bar))
+        captures.update(
+            make_missing(store, missing, size=size, frames={n: need[n] for n in missing}, sequences=sequences, bar=bar)
+        )
     return captures
 
 
@@ -297,8 +362,9 @@ def free_viewpoint_video(store, name: str, out, *, size: int = 512, bar=None) ->
     store.require([name], option="--sequence")
     capture = load_capture(store, name)
     if capture is None:
-        raise InputError(f"{name}: no multi-view capture in {store.path} (surfanim capture, or ingest "
-                         "--views --calibration)")
+        raise InputError(
+            f"{name}: no multi-view capture in {store.path} (surfanim capture, or ingest --views --calibration)"
+        )
     seq = store.load_sequence(name)
     with bar(len(capture.frames), "free-viewpoint") as step:
         return texture_sequence(seq, capture, out, size=size, progress=step)

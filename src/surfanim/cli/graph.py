@@ -75,5 +75,7 @@ def run(args) -> int:
     loops = sum(t.is_loop for t in graph.transitions)
     print(f"{store.path}: {len(graph.sequences)} sequences, {len(graph.transitions)} transitions ({loops} loops)")
     for t in sorted(graph.transitions, key=lambda t: t.cost)[: args.show]:
-        print(f"  {t.source}:{t.m} -> {t.target}:{t.n}  L={t.L}  cost={t.cost:.5f}  angle={np.degrees(t.angle):+.0f} deg")
+        print(
+            f"  {t.source}:{t.m} -> {t.target}:{t.n}  L={t.L}  cost={t.cost:.5f}  angle={np.degrees(t.angle):+.0f} deg"
+        )
     return 0

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from surfanim.solvers import SOLVERS
-
 from surfanim.cli.options import (
     add_output_options,
     add_video_options,

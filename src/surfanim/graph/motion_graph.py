@@ -39,13 +39,19 @@ class SurfaceMotionGraph:
 
     def edges(self, source: str | None = None, target: str | None = None) -> list[Transition]:
         """The transitions leaving ``source`` and entering ``target`` (either or both given)."""
-        return [t for t in self.transitions
-                if (source is None or t.source == source) and (target is None or t.target == target)]
+        return [
+            t
+            for t in self.transitions
+            if (source is None or t.source == source) and (target is None or t.target == target)
+        ]
 
     def to_dict(self) -> dict:
         """The JSON form of the module docstring."""
-        return {"sequences": self.sequences, "transitions": [t.to_dict() for t in self.transitions],
-                "params": self.params}
+        return {
+            "sequences": self.sequences,
+            "transitions": [t.to_dict() for t in self.transitions],
+            "params": self.params,
+        }
 
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent)
@@ -59,8 +65,7 @@ class SurfaceMotionGraph:
         KeyError
             When ``"sequences"`` or ``"transitions"`` is missing, or a transition lacks a key.
         """
-        return cls(list(d["sequences"]), [Transition.from_dict(t) for t in d["transitions"]],
-                   dict(d.get("params", {})))
+        return cls(list(d["sequences"]), [Transition.from_dict(t) for t in d["transitions"]], dict(d.get("params", {})))
 
     def to_networkx(self):
         """A ``networkx.MultiDiGraph``: one node per sequence (attribute ``frames``), one edge

@@ -52,10 +52,20 @@ class PathResult:
     solver: dict[str, Any] = field(default_factory=dict)
 
 
-def optimal_path(frames: dict[str, int], steps: dict[str, np.ndarray], transitions: list[Transition],
-                 start: tuple[str, int], end: tuple[str, int], *, distance: float | None = None,
-                 time: int | None = None, w_dist: float = 1 / 0.3, w_time: float = 1 / 10,
-                 solver: Solver = "label", max_frames: int | None = None) -> PathResult:
+def optimal_path(
+    frames: dict[str, int],
+    steps: dict[str, np.ndarray],
+    transitions: list[Transition],
+    start: tuple[str, int],
+    end: tuple[str, int],
+    *,
+    distance: float | None = None,
+    time: int | None = None,
+    w_dist: float = 1 / 0.3,
+    w_time: float = 1 / 10,
+    solver: Solver = "label",
+    max_frames: int | None = None,
+) -> PathResult:
     """The path of least C(P) from key-frame ``start`` to key-frame ``end``.
 
     Parameters
@@ -99,14 +109,28 @@ def optimal_path(frames: dict[str, int], steps: dict[str, np.ndarray], transitio
     found = get_solver(solver)(p, targets)
     edges = list(found.edges)
     # Recount by direct frame accounting: the reported figures never depend on a solver's sums.
-    total, n_frames, dist = path_cost(edges, frames, steps, transitions, start, end, distance=distance, time=time,
-                                      w_dist=w_dist, w_time=w_time)
-    return _assemble(edges, transitions, start, end, n_frames, dist, total, distance, time, w_dist, w_time,
-                     {"name": solver, **found.stats})
+    total, n_frames, dist = path_cost(
+        edges, frames, steps, transitions, start, end, distance=distance, time=time, w_dist=w_dist, w_time=w_time
+    )
+    return _assemble(
+        edges,
+        transitions,
+        start,
+        end,
+        n_frames,
+        dist,
+        total,
+        distance,
+        time,
+        w_dist,
+        w_time,
+        {"name": solver, **found.stats},
+    )
 
 
-def _assemble(edges, transitions, start, end, frames, dist, total, distance, time, w_dist, w_time,
-              solver) -> PathResult:
+def _assemble(
+    edges, transitions, start, end, frames, dist, total, distance, time, w_dist, w_time, solver
+) -> PathResult:
     segments, seq, s0 = [], start[0], start[1]
     for k in edges:
         e = transitions[k]
@@ -114,8 +138,16 @@ def _assemble(edges, transitions, start, end, frames, dist, total, distance, tim
         seq, s0 = e.target, e.n + 1
     segments.append(Segment(seq, s0, end[1]))
     c_tran = float(sum(transitions[k].cost for k in edges))
-    return PathResult(segments, [transitions[k] for k in edges], frames, float(dist), {
-        "total": float(total), "transition": c_tran,
-        "distance": w_dist * abs(dist - distance) if distance is not None else 0.0,
-        "time": w_time * abs(frames - time) if time is not None else 0.0,
-    }, solver)
+    return PathResult(
+        segments,
+        [transitions[k] for k in edges],
+        frames,
+        float(dist),
+        {
+            "total": float(total),
+            "transition": c_tran,
+            "distance": w_dist * abs(dist - distance) if distance is not None else 0.0,
+            "time": w_time * abs(frames - time) if time is not None else 0.0,
+        },
+        solver,
+    )

@@ -38,8 +38,15 @@ def plot_similarity(dist, graph, out_dir: Path, *, name: str = "similarity") -> 
     offsets = np.concatenate([[0], np.cumsum([s["frames"] for s in graph.sequences])])
     index = {s["name"]: k for k, s in enumerate(graph.sequences)}
     fig, ax = plt.subplots(figsize=(9, 8), dpi=130)
-    im = ax.imshow(img, cmap="viridis_r", origin="upper", extent=(0, offsets[-1], offsets[-1], 0), interpolation="nearest",
-                   vmin=0, vmax=float(np.percentile(img, 98)))
+    im = ax.imshow(
+        img,
+        cmap="viridis_r",
+        origin="upper",
+        extent=(0, offsets[-1], offsets[-1], 0),
+        interpolation="nearest",
+        vmin=0,
+        vmax=float(np.percentile(img, 98)),
+    )
     for o in offsets[1:-1]:
         ax.axhline(o, color="white", lw=0.6)
         ax.axvline(o, color="white", lw=0.6)
@@ -51,10 +58,24 @@ def plot_similarity(dist, graph, out_dir: Path, *, name: str = "similarity") -> 
         rows = [offsets[index[t.source]] + t.m for t in graph.transitions]
         cols = [offsets[index[t.target]] + t.n for t in graph.transitions]
         loops = [t.is_loop for t in graph.transitions]
-        ax.scatter(np.array(cols)[~np.array(loops)], np.array(rows)[~np.array(loops)], s=9, facecolors="none",
-                   edgecolors="red", linewidths=0.7, label="transition")
-        ax.scatter(np.array(cols)[np.array(loops)], np.array(rows)[np.array(loops)], s=12, marker="x", c="orange",
-                   linewidths=0.7, label="loop")
+        ax.scatter(
+            np.array(cols)[~np.array(loops)],
+            np.array(rows)[~np.array(loops)],
+            s=9,
+            facecolors="none",
+            edgecolors="red",
+            linewidths=0.7,
+            label="transition",
+        )
+        ax.scatter(
+            np.array(cols)[np.array(loops)],
+            np.array(rows)[np.array(loops)],
+            s=12,
+            marker="x",
+            c="orange",
+            linewidths=0.7,
+            label="loop",
+        )
         ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
     ax.set_xlabel("frame n of the target sequence")
     ax.set_ylabel("frame m of the source sequence")
@@ -71,7 +92,7 @@ def plot_graph(graph, out_dir: Path, *, name: str = "graph", keep: float = 0.35)
     names = [s["name"] for s in graph.sequences]
     k = len(names)
     ang = np.pi / 2 - 2 * np.pi * np.arange(k) / max(k, 1)
-    pos = {n: (np.cos(a), np.sin(a)) for n, a in zip(names, ang)}
+    pos = {n: (np.cos(a), np.sin(a)) for n, a in zip(names, ang, strict=False)}
     best: dict[tuple[str, str], float] = {}
     for t in graph.transitions:
         key = (t.source, t.target)
@@ -91,9 +112,20 @@ def plot_graph(graph, out_dir: Path, *, name: str = "graph", keep: float = 0.35)
             ax.add_patch(plt.Circle((x * 1.13, y * 1.13), 0.06, fill=False, color="tab:orange", lw=w))
             continue
         (x0, y0), (x1, y1) = pos[a], pos[b]
-        ax.annotate("", xy=(x1, y1), xytext=(x0, y0),
-                    arrowprops=dict(arrowstyle="-|>", color="tab:blue", lw=w, alpha=0.55, shrinkA=16, shrinkB=16,
-                                    connectionstyle="arc3,rad=0.12"))
+        ax.annotate(
+            "",
+            xy=(x1, y1),
+            xytext=(x0, y0),
+            arrowprops=dict(
+                arrowstyle="-|>",
+                color="tab:blue",
+                lw=w,
+                alpha=0.55,
+                shrinkA=16,
+                shrinkB=16,
+                connectionstyle="arc3,rad=0.12",
+            ),
+        )
     frames = {s["name"]: s["frames"] for s in graph.sequences}
     for n, (x, y) in pos.items():
         ax.scatter([x], [y], s=300 + 4 * frames[n], c="white", edgecolors="black", zorder=3)
@@ -102,9 +134,11 @@ def plot_graph(graph, out_dir: Path, *, name: str = "graph", keep: float = 0.35)
     ax.set_ylim(-1.6, 1.6)
     ax.set_aspect("equal")
     ax.axis("off")
-    ax.set_title(f"Surface Motion Graph: {k} sequences, {len(graph.transitions)} transitions, "
-                 f"{sum(a == b for a, b in best)} sequences loop\n{shown} cheapest sequence pairs shown; "
-                 "thicker = cheaper")
+    ax.set_title(
+        f"Surface Motion Graph: {k} sequences, {len(graph.transitions)} transitions, "
+        f"{sum(a == b for a, b in best)} sequences loop\n{shown} cheapest sequence pairs shown; "
+        "thicker = cheaper"
+    )
     fig.tight_layout()
     return _save(fig, out_dir / name)
 

@@ -28,8 +28,17 @@ import numpy as np
 from surfanim.errors import InputError, NoPathError
 from surfanim.graph.records import Transition
 
-__all__ = ["PathProblem", "PositionGraph", "SolverResult", "StateGraph", "Targets", "build_problem", "check_key",
-           "path_cost", "usable_transitions"]
+__all__ = [
+    "PathProblem",
+    "PositionGraph",
+    "SolverResult",
+    "StateGraph",
+    "Targets",
+    "build_problem",
+    "check_key",
+    "path_cost",
+    "usable_transitions",
+]
 
 #: Without a time target, paths are capped at this many frames (with one the cost caps them).
 MAX_FRAMES_UNTIMED = 100_000
@@ -206,13 +215,24 @@ def usable_transitions(frames: dict[str, int], transitions: list[Transition]) ->
     list of int
         Indices into ``transitions``, in order.
     """
-    return [k for k, e in enumerate(transitions)
-            if e.source in frames and e.target in frames and 0 <= e.m < frames[e.source]
-            and 0 <= e.n and e.n + 1 < frames[e.target]]
+    return [
+        k
+        for k, e in enumerate(transitions)
+        if e.source in frames
+        and e.target in frames
+        and 0 <= e.m < frames[e.source]
+        and 0 <= e.n
+        and e.n + 1 < frames[e.target]
+    ]
 
 
-def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transitions: list[Transition],
-                  start: tuple[str, int], end: tuple[str, int]) -> PathProblem:
+def build_problem(
+    frames: dict[str, int],
+    steps: dict[str, np.ndarray],
+    transitions: list[Transition],
+    start: tuple[str, int],
+    end: tuple[str, int],
+) -> PathProblem:
     """The arrays of one interval: its state graph and position graph.
 
     Parameters
@@ -289,7 +309,7 @@ def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transiti
     # Position graph: per sequence its exits grouped by frame, latest first.
     grp_m, grp_prev, grp_ptr, ex_k = [], [], [0], []
     st_grp = np.full(n_states, -1, np.int64)
-    for i, name in enumerate(names):
+    for i in range(len(names)):
         ks = out_k[i]
         ms = np.unique(exit_m[ks])[::-1]
         g0 = len(grp_m)
@@ -311,19 +331,46 @@ def build_problem(frames: dict[str, int], steps: dict[str, np.ndarray], transiti
     first_state[st_pos[::-1]] = np.arange(n_states)[::-1]
     pos_cum = np.array([cum[names[state_seq[s]]][state_s0[s]] if state_seq[s] >= 0 else 0.0 for s in first_state])
     ex_x = np.array([cum[transitions[k].source][exit_m[k]] for k in ex_k]).reshape(-1) + entry_dx[ex_k]
-    pos = PositionGraph(np.asarray(grp_m, np.int64), np.asarray(grp_prev, np.int64), np.asarray(grp_ptr, np.int64),
-                        st_pos[1 + ex_k].astype(np.int64), ex_x, cost[ex_k], st_grp[first_state],
-                        state_s0[first_state].astype(np.int64), pos_cum, fin_dt[first_state], fin_dx[first_state],
-                        st_pos.astype(np.int64), int(max(frames.values())) + 1)
-    states = StateGraph(np.asarray(ptr, np.int64), np.concatenate(to), np.concatenate(dt), np.concatenate(dx),
-                        np.concatenate(dc), fin_dt, fin_dx)
+    pos = PositionGraph(
+        np.asarray(grp_m, np.int64),
+        np.asarray(grp_prev, np.int64),
+        np.asarray(grp_ptr, np.int64),
+        st_pos[1 + ex_k].astype(np.int64),
+        ex_x,
+        cost[ex_k],
+        st_grp[first_state],
+        state_s0[first_state].astype(np.int64),
+        pos_cum,
+        fin_dt[first_state],
+        fin_dx[first_state],
+        st_pos.astype(np.int64),
+        int(max(frames.values())) + 1,
+    )
+    states = StateGraph(
+        np.asarray(ptr, np.int64),
+        np.concatenate(to),
+        np.concatenate(dt),
+        np.concatenate(dx),
+        np.concatenate(dc),
+        fin_dt,
+        fin_dx,
+    )
     return PathProblem(frames, cum, transitions, start, end, states, pos)
 
 
-def path_cost(path_edges: list[int], frames: dict[str, int], steps: dict[str, np.ndarray],
-              transitions: list[Transition], start: tuple[str, int], end: tuple[str, int], *,
-              distance: float | None = None, time: int | None = None, w_dist: float = 1 / 0.3,
-              w_time: float = 1 / 10) -> tuple[float, int, float] | None:
+def path_cost(
+    path_edges: list[int],
+    frames: dict[str, int],
+    steps: dict[str, np.ndarray],
+    transitions: list[Transition],
+    start: tuple[str, int],
+    end: tuple[str, int],
+    *,
+    distance: float | None = None,
+    time: int | None = None,
+    w_dist: float = 1 / 0.3,
+    w_time: float = 1 / 10,
+) -> tuple[float, int, float] | None:
     """C(P) of an explicit transition sequence by direct frame accounting (the module
     docstring), independent of every solver: the figures ``optimal_path`` reports and a
     reference for tests.
@@ -361,5 +408,12 @@ def path_cost(path_edges: list[int], frames: dict[str, int], steps: dict[str, np
     for f in range(s0, end[1]):
         x += steps[seq][f]
     t += end[1] - s0 + 1
-    return (c + (w_dist * abs(x - distance) if distance is not None else 0.0)
-            + (w_time * abs(t - time) if time is not None else 0.0)), t, x
+    return (
+        (
+            c
+            + (w_dist * abs(x - distance) if distance is not None else 0.0)
+            + (w_time * abs(t - time) if time is not None else 0.0)
+        ),
+        t,
+        x,
+    )

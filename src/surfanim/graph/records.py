@@ -57,8 +57,15 @@ class Transition:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form: ``{"from", "m", "to", "n", "L", "cost", "angle"}``, in that order."""
-        return {"from": self.source, "m": self.m, "to": self.target, "n": self.n, "L": self.L, "cost": self.cost,
-                "angle": self.angle}
+        return {
+            "from": self.source,
+            "m": self.m,
+            "to": self.target,
+            "n": self.n,
+            "L": self.L,
+            "cost": self.cost,
+            "angle": self.angle,
+        }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Transition:
@@ -69,8 +76,9 @@ class Transition:
         KeyError
             When one of the keys of ``to_dict`` is missing.
         """
-        return cls(str(d["from"]), int(d["m"]), str(d["to"]), int(d["n"]), int(d["L"]), float(d["cost"]),
-                   float(d["angle"]))
+        return cls(
+            str(d["from"]), int(d["m"]), str(d["to"]), int(d["n"]), int(d["L"]), float(d["cost"]), float(d["angle"])
+        )
 
 
 @dataclass(frozen=True, slots=True)

@@ -25,8 +25,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Literal
 
-import numpy as np
 import numba as nb
+import numpy as np
 
 from surfanim.errors import ParameterError
 from surfanim.graph.records import Transition
@@ -148,8 +148,21 @@ def _band_transitions(band, col_offsets, self_block, l_min, l_max, mean, toleran
     out_c = np.full((n_blocks, top), np.inf)
     for b in nb.prange(n_blocks):
         c = band[:, col_offsets[b] : col_offsets[b + 1]]  # float32 view; prefix sums are float64
-        _block_transitions(c, b == self_block, l_min, l_max, mean, tolerance, min_gap, radius, top,
-                           out_m[b], out_n[b], out_l[b], out_c[b])
+        _block_transitions(
+            c,
+            b == self_block,
+            l_min,
+            l_max,
+            mean,
+            tolerance,
+            min_gap,
+            radius,
+            top,
+            out_m[b],
+            out_n[b],
+            out_l[b],
+            out_c[b],
+        )
     return out_m, out_n, out_l, out_c
 
 
@@ -169,8 +182,11 @@ class TransitionParams:
             if not isinstance(value, (int, np.integer)) or value <= 0:
                 raise ParameterError(f"{name} must be a positive integer, got {value!r}", name)
         if self.min_gap < 1:
-            raise ParameterError(f"min_gap must be at least 1 frame (0 would report every frame as a loop onto "
-                                 f"itself), got {self.min_gap}", "min_gap")
+            raise ParameterError(
+                f"min_gap must be at least 1 frame (0 would report every frame as a loop onto "
+                f"itself), got {self.min_gap}",
+                "min_gap",
+            )
         if self.L_min > self.L_max:
             raise ParameterError(f"L_min ({self.L_min}) is larger than L_max ({self.L_max})", "L_min", "L_max")
         if self.radius is not None and self.radius < 0:
@@ -203,8 +219,9 @@ def distortion(c: np.ndarray, m: int, n: int, L: int, *, normalise: str = "mean"
     return total / w.sum() if normalise == "mean" else total
 
 
-def find_transitions(dist, shift, offsets: np.ndarray, names: list[str], params: TransitionParams,
-                     fine: int, *, progress=None) -> list[Transition]:
+def find_transitions(
+    dist, shift, offsets: np.ndarray, names: list[str], params: TransitionParams, fine: int, *, progress=None
+) -> list[Transition]:
     """Transitions for every ordered pair of sequences, ``i == j`` included.
 
     Parameters
@@ -238,14 +255,33 @@ def find_transitions(dist, shift, offsets: np.ndarray, names: list[str], params:
         a0, a1 = int(offsets[i]), int(offsets[i + 1])
         band = np.ascontiguousarray(np.asarray(dist[a0:a1]), dtype=np.float32)  # sequence i's rows, read once
         band_shift = np.asarray(shift[a0:a1])
-        ms, ns, ls, cs = _band_transitions(band, offsets, i, params.L_min, params.L_max, params.normalise == "mean",
-                                           float(params.tolerance), params.min_gap, params.nms_radius, params.top)
+        ms, ns, ls, cs = _band_transitions(
+            band,
+            offsets,
+            i,
+            params.L_min,
+            params.L_max,
+            params.normalise == "mean",
+            float(params.tolerance),
+            params.min_gap,
+            params.nms_radius,
+            params.top,
+        )
         for j in range(S):
-            for m, n, L, cost in zip(ms[j], ns[j], ls[j], cs[j]):
+            for m, n, L, cost in zip(ms[j], ns[j], ls[j], cs[j], strict=False):
                 if not np.isfinite(cost):
                     continue
-                out.append(Transition(names[i], int(m), names[j], int(n), int(L), float(cost),
-                                      float(shift_to_angle(band_shift[m, offsets[j] + n], fine))))
+                out.append(
+                    Transition(
+                        names[i],
+                        int(m),
+                        names[j],
+                        int(n),
+                        int(L),
+                        float(cost),
+                        float(shift_to_angle(band_shift[m, offsets[j] + n], fine)),
+                    )
+                )
         if progress is not None:
             progress((i + 1) * S, S * S)
     return out

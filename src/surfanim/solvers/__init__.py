@@ -19,7 +19,8 @@ force:
 
 from __future__ import annotations
 
-from typing import Callable, Literal, get_args
+from collections.abc import Callable
+from typing import Literal, get_args
 
 from surfanim.errors import InputError
 from surfanim.graph.problem import PathProblem, SolverResult, Targets

@@ -31,8 +31,14 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["BoundTables", "binned_tables", "cost_per_metre_table", "label_search", "timed_bound_tables",
-           "untimed_bound_tables"]
+__all__ = [
+    "BoundTables",
+    "binned_tables",
+    "cost_per_metre_table",
+    "label_search",
+    "timed_bound_tables",
+    "untimed_bound_tables",
+]
 
 INF = np.inf
 
@@ -99,7 +105,14 @@ def timed_bound_tables(pos, t_cap, lams):
     c + lam xi over the completions leaving by group g or a later one, in the sequence's
     absolute coordinates, kept for ``ring`` steps; a state at s0 reads Q[its group, r + s0]
     - lam cum[s0]. Exact: shifting c + lam x by a constant loses nothing."""
-    grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc = pos.grp_m, pos.grp_prev, pos.grp_ptr, pos.ex_pos, pos.ex_x, pos.ex_dc
+    grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc = (
+        pos.grp_m,
+        pos.grp_prev,
+        pos.grp_ptr,
+        pos.ex_pos,
+        pos.ex_x,
+        pos.ex_dc,
+    )
     pos_grp, pos_s0, pos_cum, ring = pos.pos_grp, pos.pos_s0, pos.pos_cum, pos.ring
     pos_fin_dt, pos_fin_dx = pos.pos_fin_dt, pos.pos_fin_dx
     n = len(pos_fin_dt)
@@ -147,8 +160,14 @@ def untimed_bound_tables(states, w_d):
     """Least c and c + w_d x of any completion from each state of ``states`` (a
     ``StateGraph``): two ``(n_states,)`` float64, inf where the end cannot be reached
     (Bellman-Ford; every arc weight is non-negative, so it settles in at most n_states sweeps)."""
-    arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx = (states.arc_ptr, states.arc_to, states.arc_dx, states.arc_dc,
-                                                       states.fin_dt, states.fin_dx)
+    arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx = (
+        states.arc_ptr,
+        states.arc_to,
+        states.arc_dx,
+        states.arc_dc,
+        states.fin_dt,
+        states.fin_dx,
+    )
     n = len(fin_dt)
     lo0 = np.full(n, INF)
     lop = np.full(n, INF)
@@ -180,8 +199,14 @@ def untimed_bound_tables(states, w_d):
 def _ratio_table(states, lam):
     """min over completions of (c - lam x) per state, or an empty array when a cycle makes it
     unbounded (c - lam x < 0 around some loop)."""
-    arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx = (states.arc_ptr, states.arc_to, states.arc_dx, states.arc_dc,
-                                                       states.fin_dt, states.fin_dx)
+    arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx = (
+        states.arc_ptr,
+        states.arc_to,
+        states.arc_dx,
+        states.arc_dc,
+        states.fin_dt,
+        states.fin_dx,
+    )
     n = len(fin_dt)
     lo = np.full(n, INF)
     for s in range(n):
@@ -280,7 +305,14 @@ def binned_tables(pos, t_cap, delta, nb):
     there whatever the shift (a row's ``tail``). Unlike the lambda tables this sees that
     covering d metres in r frames may need costly transitions even when going shorter and
     going further are both cheap."""
-    grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc = pos.grp_m, pos.grp_prev, pos.grp_ptr, pos.ex_pos, pos.ex_x, pos.ex_dc
+    grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc = (
+        pos.grp_m,
+        pos.grp_prev,
+        pos.grp_ptr,
+        pos.ex_pos,
+        pos.ex_x,
+        pos.ex_dc,
+    )
     pos_grp, pos_s0, pos_cum, ring = pos.pos_grp, pos.pos_s0, pos.pos_cum, pos.ring
     pos_fin_dt, pos_fin_dx = pos.pos_fin_dt, pos.pos_fin_dx
     n = len(pos_fin_dt)
@@ -471,8 +503,9 @@ def _bucket_bounds(kept, li, lf, st_pos, states, t, limit, bounds):
             if t2 > t_cap:
                 continue
             s2 = arc_to[a]
-            child_ok[offs[i] + a - arc_ptr[s]] = _bound(s2, st_pos[s2], t2, x + arc_dx[a], c + arc_dc[a], limit,
-                                                        bounds) < limit
+            child_ok[offs[i] + a - arc_ptr[s]] = (
+                _bound(s2, st_pos[s2], t2, x + arc_dx[a], c + arc_dc[a], limit, bounds) < limit
+            )
     return own_ok, child_ok, offs
 
 

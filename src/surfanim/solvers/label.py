@@ -80,8 +80,9 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
     limit = None  # the pass's cost limit; None until the root bound is known
     reach = 1.0  # before that, how far past T (in cost units of time) the tables reach
     # lam = 0 first; then +-w_dist and fractions of it (see timed_bound_tables).
-    lams = np.array([0.0] + [sgn * w_dist * f for f in (1.0, 0.25, 0.0625, 0.015625) for sgn in (1, -1)]
-                    if has_d else [0.0])
+    lams = np.array(
+        [0.0] + [sgn * w_dist * f for f in (1.0, 0.25, 0.0625, 0.015625) for sgn in (1, -1)] if has_d else [0.0]
+    )
     tables, tables_cap = None, -1
     binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0  # delta 0: no binned bound
     while True:
@@ -108,8 +109,23 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
                 tables_cap = t_cap
             lo = tables  # exact frame counts: a longer table serves a shorter cap
         # One argument for the kernels: the targets, this pass's cap and the tables.
-        bounds = kernels.BoundTables(timed, T, has_d, d, w_dist, w_time, int(t_cap), lo, lams, lo0u, lopu, float(lam),
-                                     lolam, binned, float(delta))
+        bounds = kernels.BoundTables(
+            timed,
+            T,
+            has_d,
+            d,
+            w_dist,
+            w_time,
+            int(t_cap),
+            lo,
+            lams,
+            lo0u,
+            lopu,
+            float(lam),
+            lolam,
+            binned,
+            float(delta),
+        )
         if limit is None:
             root = kernels._bound(0, p.pos.st_pos[0], 0, 0.0, 0.0, 1e300, bounds)
             if np.isfinite(root):
@@ -121,8 +137,10 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
             continue
         cost, n_frames, dist, arcs, n = kernels.label_search(p.states, p.pos.st_pos, bounds, limit)
         if n < 0:
-            raise SurfanimError("the path search outgrew its memory budget (2^25 labels): add a key-frame between the "
-                                "two, loosen a target, or try --solver milp")
+            raise SurfanimError(
+                "the path search outgrew its memory budget (2^25 labels): add a key-frame between the "
+                "two, loosen a target, or try --solver milp"
+            )
         labels += int(n)
         if np.isfinite(cost):
             return [int(p.states.arc_to[a]) - 1 for a in arcs], int(n_frames), float(dist), labels

@@ -59,8 +59,16 @@ def solve(problem: PathProblem, targets: Targets, *, time_limit: float = 600.0, 
         after ``max_rounds`` rounds.
     """
     t0 = _time.perf_counter()
-    found = _program(problem, targets.distance, targets.time, targets.w_dist, targets.w_time, targets.frame_cap,
-                     time_limit=time_limit, max_rounds=max_rounds)
+    found = _program(
+        problem,
+        targets.distance,
+        targets.time,
+        targets.w_dist,
+        targets.w_time,
+        targets.frame_cap,
+        time_limit=time_limit,
+        max_rounds=max_rounds,
+    )
     seconds = _time.perf_counter() - t0
     if found is None:
         raise problem.no_path()
@@ -86,7 +94,7 @@ def _position_graph(p: PathProblem):
     tail, head, dt, dx, dc, tid = [], [], [], [], [], []
     for s in names:
         fs = sorted(pos[s])
-        for a, b in zip(fs[:-1], fs[1:]):
+        for a, b in zip(fs[:-1], fs[1:], strict=False):
             tail.append(node[(s, a)]), head.append(node[(s, b)])
             dt.append(b - a), dx.append(p.cum[s][b] - p.cum[s][a]), dc.append(0.0), tid.append(-1)
     for k in usable:
@@ -94,8 +102,14 @@ def _position_graph(p: PathProblem):
         cum = p.cum[e.target]
         tail.append(node[(e.source, e.m)]), head.append(node[(e.target, e.n + 1)])
         dt.append(1), dx.append(cum[e.n + 1] - cum[e.n]), dc.append(float(e.cost)), tid.append(k)
-    return node, (np.array(tail, np.int64), np.array(head, np.int64), np.array(dt, np.float64),
-                  np.array(dx, np.float64), np.array(dc, np.float64), np.array(tid, np.int64))
+    return node, (
+        np.array(tail, np.int64),
+        np.array(head, np.int64),
+        np.array(dt, np.float64),
+        np.array(dx, np.float64),
+        np.array(dc, np.float64),
+        np.array(tid, np.int64),
+    )
 
 
 def _program(p: PathProblem, distance, time, w_dist, w_time, max_frames, *, time_limit: float, max_rounds: int):
@@ -114,8 +128,13 @@ def _program(p: PathProblem, distance, time, w_dist, w_time, max_frames, *, time
     n_var = n_arcs + 2
     cost = np.concatenate([dc, [w_dist if has_d else 0.0, w_time if timed else 0.0]])
     arcs = np.arange(n_arcs)
-    inc = sp.csr_matrix((np.concatenate([np.ones(n_arcs), -np.ones(n_arcs)]),
-                         (np.concatenate([tail, head]), np.concatenate([arcs, arcs]))), shape=(n_nodes, n_var))
+    inc = sp.csr_matrix(
+        (
+            np.concatenate([np.ones(n_arcs), -np.ones(n_arcs)]),
+            (np.concatenate([tail, head]), np.concatenate([arcs, arcs])),
+        ),
+        shape=(n_nodes, n_var),
+    )
     supply = np.zeros(n_nodes)
     supply[src] += 1.0
     supply[dst] -= 1.0
@@ -137,8 +156,13 @@ def _program(p: PathProblem, distance, time, w_dist, w_time, max_frames, *, time
     bounds = Bounds(np.zeros(n_var), np.concatenate([np.full(n_arcs, float(cap)), [np.inf, np.inf]]))
     cuts = 0
     for _ in range(max_rounds):
-        res = milp(cost, constraints=rows, integrality=integrality, bounds=bounds,
-                   options={"mip_rel_gap": 0.0, "time_limit": time_limit, "disp": False})
+        res = milp(
+            cost,
+            constraints=rows,
+            integrality=integrality,
+            bounds=bounds,
+            options={"mip_rel_gap": 0.0, "time_limit": time_limit, "disp": False},
+        )
         if res.status == 2 or res.x is None:  # infeasible
             return None
         if res.status != 0:

@@ -58,8 +58,17 @@ class TransitionBlend:
         """The JSON form: ``{"from", "m", "to", "n", "L", "L_blend", "cost", "output_frame",
         "method"}`` and ``"pose_gap_mm"`` for a blend."""
         e = self.transition
-        out = {"from": e.source, "m": e.m, "to": e.target, "n": e.n, "L": e.L, "L_blend": self.L_blend,
-               "cost": e.cost, "output_frame": self.output_frame, "method": self.method}
+        out = {
+            "from": e.source,
+            "m": e.m,
+            "to": e.target,
+            "n": e.n,
+            "L": e.L,
+            "L_blend": self.L_blend,
+            "cost": e.cost,
+            "output_frame": self.output_frame,
+            "method": self.method,
+        }
         if self.pose_gap_mm is not None:
             out["pose_gap_mm"] = self.pose_gap_mm
         return out
@@ -68,7 +77,7 @@ class TransitionBlend:
 def _placements(plan, seqs, blendable: bool):
     """Per segment ``(angle, translation)`` about y taking its sequence into the output frame."""
     out = [(0.0, np.zeros(3))]
-    for k, e in enumerate(plan.transitions):
+    for e in plan.transitions:
         a, b = seqs[e.source], seqs[e.target]
         angle, trans = out[-1]
         target = apply_rigid_y(a.frame_vertices(e.m), angle, trans)
@@ -142,7 +151,8 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
     first = seqs[plan.segments[0].sequence]
     on_path = [seqs[s.sequence] for s in plan.segments]
     blendable = all(s.consistent_topology for s in on_path) and all(
-        s.vertices.shape[1] == first.vertices.shape[1] and np.array_equal(s.faces, first.faces) for s in on_path)
+        s.vertices.shape[1] == first.vertices.shape[1] and np.array_equal(s.faces, first.faces) for s in on_path
+    )
     placements = _placements(plan, seqs, blendable)
     offsets = np.concatenate([[0], np.cumsum([s.n_frames for s in plan.segments])])
     if blendable:
@@ -153,7 +163,7 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
         src = seqs[seg.sequence]
         angle, trans = placements[k]
         if blendable:
-            frames[offsets[k]: offsets[k + 1]] = apply_rigid_y(src.vertices[seg.start: seg.end + 1], angle, trans)
+            frames[offsets[k] : offsets[k + 1]] = apply_rigid_y(src.vertices[seg.start : seg.end + 1], angle, trans)
         else:
             for f in range(seg.start, seg.end + 1):
                 frames.append(apply_rigid_y(src.frame_vertices(f), angle, trans))
@@ -169,14 +179,14 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
             from surfanim.blend.nonlinear import NonlinearBlender
 
             blender = NonlinearBlender(first.vertices[plan.segments[0].start], first.faces)
-    for k, (e, L) in enumerate(zip(plan.transitions, windows)):
+    for k, (e, L) in enumerate(zip(plan.transitions, windows, strict=False)):
         centre = int(offsets[k] + e.m - plan.segments[k].start)  # output index of frame m
         gap = None
         if blendable and L > 0:
             a, b = seqs[e.source], seqs[e.target]
             pa, pb = placements[k], placements[k + 1]
-            win_a = apply_rigid_y(a.vertices[e.m - L: e.m + L + 1], *pa)
-            win_b = apply_rigid_y(b.vertices[e.n - L: e.n + L + 1], *pb)
+            win_a = apply_rigid_y(a.vertices[e.m - L : e.m + L + 1], *pa)
+            win_b = apply_rigid_y(b.vertices[e.n - L : e.n + L + 1], *pb)
             gap = float(1000 * np.sqrt(((win_a[L] - win_b[L]) ** 2).sum(-1).mean()))
             for kk in range(-L + 1, L):
                 alpha = (kk + L) / (2 * L)
@@ -186,11 +196,21 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
                     progress(done, n_blend)
         details.append(TransitionBlend(e, int(L), centre, "nonlinear blend" if blendable and L > 0 else "cut", gap))
     fps = first.fps
-    meta = {"synthesis": {"segments": [s.to_dict() for s in plan.segments],
-                          "transitions": [d.to_dict() for d in details]}}
+    meta = {
+        "synthesis": {"segments": [s.to_dict() for s in plan.segments], "transitions": [d.to_dict() for d in details]}
+    }
     if blendable:
-        seq = MeshSequence(name, frames, first.faces, fps=fps, uv=first.uv, uv_faces=first.uv_faces,
-                           texture=first.texture, colors=first.colors, metadata=meta)
+        seq = MeshSequence(
+            name,
+            frames,
+            first.faces,
+            fps=fps,
+            uv=first.uv,
+            uv_faces=first.uv_faces,
+            texture=first.texture,
+            colors=first.colors,
+            metadata=meta,
+        )
     else:
         cols = colors if all(c is not None for c in colors) else None
         seq = MeshSequence.from_frames(name, frames, faces, fps=fps, colors=cols, metadata=meta)

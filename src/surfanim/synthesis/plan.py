@@ -56,8 +56,16 @@ def ground_steps(centroids: np.ndarray) -> np.ndarray:
     return steps
 
 
-def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], intervals: list[Interval], *,
-              w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: Solver = "label") -> Plan:
+def plan_path(
+    graph,
+    steps: dict[str, np.ndarray],
+    keys: list[tuple[str, int]],
+    intervals: list[Interval],
+    *,
+    w_dist: float = 1 / 0.3,
+    w_time: float = 1 / 10,
+    solver: Solver = "label",
+) -> Plan:
     """The optimal path through ``keys`` (at least two), interval k joining keys k and k + 1
     under the soft targets ``intervals[k]`` (Eq. 16.7 for each; they are independent).
 
@@ -100,9 +108,19 @@ def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], 
         check_key(frames, k)
     segments, transitions, info = [], [], []
     total = {"total": 0.0, "transition": 0.0, "distance": 0.0, "time": 0.0}
-    for i, (a, b, iv) in enumerate(zip(keys[:-1], keys[1:], intervals)):
-        r = optimal_path(frames, steps, graph.transitions, a, b, distance=iv.distance, time=iv.frames,
-                         w_dist=w_dist, w_time=w_time, solver=solver)
+    for a, b, iv in zip(keys[:-1], keys[1:], intervals, strict=False):
+        r = optimal_path(
+            frames,
+            steps,
+            graph.transitions,
+            a,
+            b,
+            distance=iv.distance,
+            time=iv.frames,
+            w_dist=w_dist,
+            w_time=w_time,
+            solver=solver,
+        )
         segs = list(r.segments)
         if segments:
             # The shared key-frame ends the previous interval and starts this one.
@@ -114,10 +132,16 @@ def plan_path(graph, steps: dict[str, np.ndarray], keys: list[tuple[str, int]], 
         transitions.extend(r.transitions)
         for k in total:
             total[k] += r.cost[k]
-        info.append({"from_key": f"{a[0]}:{a[1]}", "to_key": f"{b[0]}:{b[1]}",
-                     "target": {"distance": iv.distance, "frames": iv.frames},
-                     "achieved": {"distance": r.distance, "frames": r.frames},
-                     "cost": r.cost, "solver": r.solver})
+        info.append(
+            {
+                "from_key": f"{a[0]}:{a[1]}",
+                "to_key": f"{b[0]}:{b[1]}",
+                "target": {"distance": iv.distance, "frames": iv.frames},
+                "achieved": {"distance": r.distance, "frames": r.frames},
+                "cost": r.cost,
+                "solver": r.solver,
+            }
+        )
     n_frames = sum(s.n_frames for s in segments)
     return Plan(segments, transitions, info, n_frames, float(sum(i["achieved"]["distance"] for i in info)), total)
 
@@ -150,8 +174,10 @@ def intervals_from_options(ordered: list[tuple[str, object]] | None) -> tuple[li
             if keys:
                 intervals.append(pending)
             elif pending.distance is not None or pending.frames is not None:
-                raise InputError("--distance/--frames before the first --key apply to no interval: "
-                                 "put them between the two key-frames they join")
+                raise InputError(
+                    "--distance/--frames before the first --key apply to no interval: "
+                    "put them between the two key-frames they join"
+                )
             keys.append(parse_key(str(value)))
             pending = Interval()
         elif getattr(pending, what) is not None:
@@ -159,7 +185,9 @@ def intervals_from_options(ordered: list[tuple[str, object]] | None) -> tuple[li
         else:
             setattr(pending, what, value)
     if pending.distance is not None or pending.frames is not None:
-        raise InputError("--distance/--frames after the last --key apply to no interval: add the key-frame they lead to")
+        raise InputError(
+            "--distance/--frames after the last --key apply to no interval: add the key-frame they lead to"
+        )
     if len(keys) < 2:
         raise InputError("give at least two key-frames: --key SEQUENCE:FRAME --key SEQUENCE:FRAME")
     return keys, intervals

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 
 
-def plot_synthesis(centroids: np.ndarray, segments: list, quality: dict, velocity_changes: np.ndarray,
-                   out: str | Path) -> Path:
+def plot_synthesis(
+    centroids: np.ndarray, segments: list, quality: dict, velocity_changes: np.ndarray, out: str | Path
+) -> Path:
     """The picture of the module docstring, written to ``out`` (PNG).
 
     Parameters
@@ -38,8 +39,14 @@ def plot_synthesis(centroids: np.ndarray, segments: list, quality: dict, velocit
     for k, s in enumerate(segments):
         a, b = offsets[k], min(offsets[k + 1] + 1, len(centroids))
         name = s.sequence
-        ax.plot(centroids[a:b, 0], centroids[a:b, 2], "-", color=cmap(names.index(name) % 10), lw=2.5,
-                label=None if name in labelled else name)  # one legend entry per sequence
+        ax.plot(
+            centroids[a:b, 0],
+            centroids[a:b, 2],
+            "-",
+            color=cmap(names.index(name) % 10),
+            lw=2.5,
+            label=None if name in labelled else name,
+        )  # one legend entry per sequence
         labelled.add(name)
     for t in quality["velocity_jump"]["transitions"]:
         f = t["output_frame"]

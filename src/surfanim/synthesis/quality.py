@@ -25,9 +25,9 @@ def _velocity_changes(vertices: np.ndarray, fps: float) -> np.ndarray:
     out = np.zeros(len(vertices))
     for start in range(1, len(vertices) - 1, 64):  # blocks bound the temporaries
         stop = min(start + 64, len(vertices) - 1)
-        p = vertices[start - 1: stop + 1].astype(np.float64)
+        p = vertices[start - 1 : stop + 1].astype(np.float64)
         acc = p[2:] - 2 * p[1:-1] + p[:-2]
-        out[start:stop] = np.sqrt((acc ** 2).sum(-1).mean(-1)) * fps
+        out[start:stop] = np.sqrt((acc**2).sum(-1).mean(-1)) * fps
     return out
 
 
@@ -39,7 +39,7 @@ def foot_sliding(vertices: np.ndarray, fps: float, *, contact: float = 0.02, fra
     pairs = np.arange(len(vertices) - 1) if frames is None else np.asarray(frames)
     pairs = pairs[(pairs >= 0) & (pairs < len(vertices) - 1)]
     for start in range(0, len(pairs), 64):
-        f = pairs[start: start + 64]
+        f = pairs[start : start + 64]
         a, b = vertices[f], vertices[f + 1]
         touching = (a[..., 1] < floor + contact) & (b[..., 1] < floor + contact)
         step = np.linalg.norm((b[..., [0, 2]] - a[..., [0, 2]]).astype(np.float64), axis=-1) * fps
@@ -77,7 +77,7 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dic
     in_window = np.zeros(n, bool)
     for d in details:
         L = max(d.L_blend, 1)
-        in_window[max(0, d.output_frame - L - 1): d.output_frame + L + 2] = True
+        in_window[max(0, d.output_frame - L - 1) : d.output_frame + L + 2] = True
     if seq.consistent_topology:
         dv = _velocity_changes(seq.vertices, fps)
         what = "vertices"
@@ -97,16 +97,32 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dic
             entry["pose_gap_mm"] = d.pose_gap_mm
         transitions.append(entry)
     report = {
-        "velocity_jump": {"measured_on": what, "units": "m/s per frame", "baseline_p95": baseline,
-                          "transitions": transitions},
-        "constraints": [{"interval": f"{i['from_key']} -> {i['to_key']}",
-                         "distance_error": None if i["target"]["distance"] is None else i["achieved"]["distance"] - i["target"]["distance"],
-                         "frames_error": None if i["target"]["frames"] is None else i["achieved"]["frames"] - i["target"]["frames"]}
-                        for i in plan.intervals],
+        "velocity_jump": {
+            "measured_on": what,
+            "units": "m/s per frame",
+            "baseline_p95": baseline,
+            "transitions": transitions,
+        },
+        "constraints": [
+            {
+                "interval": f"{i['from_key']} -> {i['to_key']}",
+                "distance_error": None
+                if i["target"]["distance"] is None
+                else i["achieved"]["distance"] - i["target"]["distance"],
+                "frames_error": None
+                if i["target"]["frames"] is None
+                else i["achieved"]["frames"] - i["target"]["frames"],
+            }
+            for i in plan.intervals
+        ],
         "distance_on_surface": ground_path_length(centroids),
         "distance_planned": plan.distance,
     }
     if seq.consistent_topology:
-        report["foot_sliding"] = {"units": "m/s", "contact_height": 0.02, "all": foot_sliding(seq.vertices, fps),
-                                  "transitions": foot_sliding(seq.vertices, fps, frames=np.flatnonzero(in_window))}
+        report["foot_sliding"] = {
+            "units": "m/s",
+            "contact_height": 0.02,
+            "all": foot_sliding(seq.vertices, fps),
+            "transitions": foot_sliding(seq.vertices, fps, frames=np.flatnonzero(in_window)),
+        }
     return report, dv

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from surfanim.errors import InputError, SurfanimError
-from surfanim.outputs import check_output, render_animation, staged_folder, write_report
+from surfanim.errors import InputError, ParameterError
+from surfanim.outputs import check_name, check_output, result_folder
 from surfanim.solvers import Solver
 from surfanim.synthesis.plan import Interval, ground_steps, plan_path
 
@@ -29,12 +29,27 @@ def database_steps(store, bar=None) -> dict[str, np.ndarray]:
     return {name: ground_steps(np.asarray(found[name][...])) for name in store.sequence_names}
 
 
-def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], out: str | Path, *,
-               w_dist: float = 1 / 0.3, w_time: float = 1 / 10, solver: Solver = "label", name: str = "synthesis",
-               video: bool = True, width: int = 640, height: int = 480, replace: bool = False,
-               graph=None, four_dvt: bool = False, view_size: int = 384, bar=None, log=print) -> dict:
+def synthesize(
+    store,
+    keys: list[tuple[str, int]],
+    intervals: list[Interval],
+    out: str | Path,
+    *,
+    w_dist: float = 1 / 0.3,
+    w_time: float = 1 / 10,
+    solver: Solver = "label",
+    name: str = "synthesis",
+    video: bool = True,
+    width: int = 640,
+    height: int = 480,
+    replace: bool = False,
+    graph=None,
+    four_dvt: bool = False,
+    view_size: int = 384,
+    bar=None,
+    log=print,
+) -> dict:
     """Plan, synthesize, measure and write (see ``docs/synthesis.md``); returns the report."""
-    from surfanim.data.store import Store
     from surfanim.synthesis.concat import concatenate
     from surfanim.synthesis.quality import quality_report
 
@@ -42,8 +57,9 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
         from surfanim.progress import bar
     out = Path(out)
     check_output(out, replace)
-    if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
-        raise InputError(f"--name {name!r}: must be a plain file name")
+    check_name(name)
+    if not (w_dist >= 0 and w_time > 0):
+        raise ParameterError(f"w_dist must be >= 0 and w_time > 0, got {w_dist} and {w_time}", "w_dist", "w_time")
     for iv in intervals:
         if iv.distance is not None and not (np.isfinite(iv.distance) and iv.distance >= 0):
             raise InputError(f"--distance must be a non-negative number of metres, got {iv.distance}")
@@ -68,8 +84,10 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
     t = time.perf_counter()
     plan = plan_path(graph, steps, keys, intervals, w_dist=w_dist, w_time=w_time, solver=solver)
     timings["solve"] = time.perf_counter() - t
-    log(f"path: {len(plan.segments)} segments, {len(plan.transitions)} transitions, {plan.frames} frames, "
-        f"{plan.distance:.2f} m, cost {plan.cost['total']:.4f} ({solver}, {timings['solve']:.2f} s)")
+    log(
+        f"path: {len(plan.segments)} segments, {len(plan.transitions)} transitions, {plan.frames} frames, "
+        f"{plan.distance:.2f} m, cost {plan.cost['total']:.4f} ({solver}, {timings['solve']:.2f} s)"
+    )
     t = time.perf_counter()
     seqs = {s: store.load_sequence(s) for s in {seg.sequence for seg in plan.segments}}
     with bar(None, "blend", unit="frame") as step:
@@ -77,15 +95,20 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
     timings["synthesis"] = time.perf_counter() - t
     centroids = seq.centroids()
     quality, velocity_changes = quality_report(seq, details, plan, centroids)
-    target = {"distance": sum(iv.distance for iv in intervals) if all(iv.distance is not None for iv in intervals) else None,
-              # consecutive intervals share their key-frame
-              "frames": (sum(iv.frames for iv in intervals) - (len(intervals) - 1))
-              if all(iv.frames is not None for iv in intervals) else None}
+    target = {
+        "distance": sum(iv.distance for iv in intervals) if all(iv.distance is not None for iv in intervals) else None,
+        # consecutive intervals share their key-frame
+        "frames": (sum(iv.frames for iv in intervals) - (len(intervals) - 1))
+        if all(iv.frames is not None for iv in intervals)
+        else None,
+    }
     report = {
         "keys": [f"{k[0]}:{k[1]}" for k in keys],
         "segments": [s.to_dict() for s in plan.segments],
-        "transitions": [{k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "cost", "method", "output_frame")}
-                        for row in (d.to_dict() for d in details)],
+        "transitions": [
+            {k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "cost", "method", "output_frame")}
+            for row in (d.to_dict() for d in details)
+        ],
         "achieved": {"distance": plan.distance, "frames": plan.frames},
         "target": target,
         "cost": plan.cost,
@@ -107,30 +130,25 @@ def synthesize(store, keys: list[tuple[str, int]], intervals: list[Interval], ou
         if not seq.consistent_topology:
             raise InputError("--4dvt needs 4D video (one connectivity): the path's sequences have none")
         per_frame = frame_sources(plan.segments, details)
-        captures = captures_for(store, frames_needed(per_frame), seqs, size=view_size, bar=bar, log=log,
-                                make_missing=studio_capture)
-    with staged_folder(out) as staging:
-        Store.create(staging / "store").write_sequences([seq])
-        from surfanim.io.export import export_sequence
+        captures = captures_for(
+            store, frames_needed(per_frame), seqs, size=view_size, bar=bar, log=log, make_missing=studio_capture
+        )
 
-        export_sequence(seq, staging / f"{name}.glb")
-        try:
-            export_sequence(seq, staging / f"{name}.usdc")
-        except SurfanimError as exc:  # USD is an optional extra
-            log(f"note: {exc}")
-        try:
-            from surfanim.synthesis.plots import plot_synthesis
+    def draw_path(path):
+        from surfanim.synthesis.plots import plot_synthesis  # matplotlib: the optional 'plot' extra
 
-            plot_synthesis(centroids, plan.segments, quality, velocity_changes, staging / "path.png")
-        except ImportError:  # matplotlib is the optional 'plot' extra
-            log("note: install surfanim[plot] for path.png")
+        plot_synthesis(centroids, plan.segments, quality, velocity_changes, path)
+
+    with result_folder(out, log=log) as folder:
+        folder.add_sequence(seq)
+        folder.add_picture("path.png", draw_path)
         if video:
-            timings["render"] = render_animation(seq, staging, width=width, height=height, bar=bar)
+            timings["render"] = folder.add_video(seq, width=width, height=height, bar=bar)
         if captures is not None:
             from surfanim.appearance.texture import write_4dvt
 
-            report["4dvt"] = write_4dvt(staging, seq.vertices, seq.faces, per_frame, captures, seqs, size=view_size,
-                                        fps=seq.fps, bar=bar)
-        write_report(staging, report)
+            report["4dvt"] = write_4dvt(
+                folder.path, seq.vertices, seq.faces, per_frame, captures, seqs, size=view_size, fps=seq.fps, bar=bar
+            )
+        folder.add_report(report)
     return report
-

@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= out/demo
 
-.PHONY: demo test bench system-deps clean
+.PHONY: demo test test-fast lint bench system-deps clean
 
 $(BIN)/.installed: pyproject.toml
 	bash scripts/system-deps.sh
@@ -21,8 +21,18 @@ system-deps:
 demo: $(BIN)/.installed
 	$(BIN)/surfanim demo -o $(OUT)
 
-test: $(BIN)/.installed
+# The whole suite, after the linters: ruff (rules in pyproject.toml), ruff's formatter, mypy.
+test: lint
 	$(BIN)/python -m pytest
+
+# Everything but the end-to-end tests marked slow (the demo): a quick check while working.
+test-fast: lint
+	$(BIN)/python -m pytest -m "not slow"
+
+lint: $(BIN)/.installed
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/mypy
 
 bench: $(BIN)/.installed
 	$(BIN)/python -m pip install --quiet -e '.[all,bench]'

@@ -2,11 +2,13 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from surfanim.cli import main
 
 
+@pytest.mark.slow
 def test_demo_writes_store_sheet_and_videos(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "-o", str(out), "--vertices", "2000", "--width", "160", "--height", "120", "--quiet"]) == 0

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +27,7 @@ class Capture:
     name: str
     cameras: list[Camera]
     frames: np.ndarray  # (F,) indices into the sequence
-    images: object  # (C, F, H, W, 3) uint8 array-like (zarr or numpy)
+    images: Any  # (C, F, H, W, 3) uint8 array-like (zarr or numpy)
     visibility: np.ndarray  # (F, C, V) bool
 
     def frame_index(self, frame: int) -> int:
@@ -110,7 +111,7 @@ def read_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where
             )
             if len(files) != n_frames:
                 raise InputError(f"{folder}: {len(files)} images for the {n_frames} frames{where}")
-            frames_c = [(p, None) for p in files]
+            frames_c: list[tuple[Path, int | None]] = [(p, None) for p in files]
         elif video is not None:
             frames_c = [(video, i) for i in range(n_frames)]
         else:
@@ -153,4 +154,6 @@ def attach_views(store, name: str, cameras: list[Camera], images: np.ndarray, *,
     finally:
         renderer.release()
     write_capture(store, name, cameras, np.arange(F), images, vis, source=source)
-    return load_capture(store, name)
+    capture = load_capture(store, name)
+    assert capture is not None  # just written
+    return capture

@@ -100,7 +100,7 @@ def render_view(
     tris = tri[mask]
     corners = faces[tris]  # (N, 3)
     points = np.einsum("nk,nkj->nj", bary[mask], np.asarray(vertices, np.float32)[corners])
-    face_seen = visibility[:, faces].all(-1)  # (C, T): a camera sees a triangle when it sees its corners
+    face_seen = np.asarray(visibility[:, faces].all(-1))  # (C, T): a camera sees a triangle when it sees its corners
     to_eye = np.asarray(eye, np.float32)[None] - points
     to_eye /= np.linalg.norm(to_eye, axis=1, keepdims=True) + 1e-12
     C, n = len(cameras), len(points)
@@ -159,7 +159,7 @@ def _dis(preset: str):
             "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
             "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
         }
-        _DIS[preset] = cv2.DISOpticalFlow_create(presets[preset])
+        _DIS[preset] = cv2.DISOpticalFlow_create(presets[preset])  # type: ignore[attr-defined]
     return _DIS[preset]
 
 

@@ -312,6 +312,7 @@ def captures_for(
     if missing and make_missing is None:
         raise InputError(f"--4dvt: {missing[0]} has no multi-view capture (ingest --views --calibration)")
     if missing:
+        assert make_missing is not None
         if log:
             log(f"capturing {', '.join(missing)} (the frames shown)")
         captures.update(

@@ -62,7 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _option_names(parser: argparse.ArgumentParser, command: str) -> dict[str, str]:
     """``dest -> --option`` of one subcommand (to print a library parameter as its option)."""
+    assert parser._subparsers is not None
     for action in parser._subparsers._group_actions:  # the one subparsers action
+        assert isinstance(action, argparse._SubParsersAction)
         sub = action.choices.get(command)
         if sub is not None:
             return {a.dest: max(a.option_strings, key=len) for a in sub._actions if a.option_strings}

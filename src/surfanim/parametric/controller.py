@@ -145,6 +145,7 @@ class Controller:
             return 0.0
         if parameter == "direction" and abs(value) < 1.0:
             return 0.0
+        assert m is not None
         lo, hi = m.range
         if not lo - 1e-9 <= value <= hi + 1e-9:
             clamped = float(np.clip(value, lo, hi))
@@ -163,13 +164,16 @@ class Controller:
         if self.jump is not None:
             sp = self.graph.spaces[self.jump["space"]]
             kind = "length" if "length" in self.jump else "height"
+            assert sp.map is not None
             return self.jump["space"], sp.map.inverse(self.jump[kind])[0]
         if self.stopped or self.speed <= 0:
             return r.idle, 0.0
         if self.direction and r.turn is not None:
             sp = self.graph.spaces[r.turn]
+            assert sp.map is not None
             return r.turn, sp.map.inverse(self.direction, near=self.state.u)[0]
         sp = self.graph.spaces[r.locomotion]
+        assert sp.map is not None
         return r.locomotion, sp.map.inverse(self.speed, near=self.state.u)[0]
 
     def _route(self, src: str, dst: str) -> str:
@@ -281,8 +285,10 @@ class Controller:
         if u_d is None:  # a space on the way: its weight for the current speed, or straight
             u_d = 0.0
             if D.spec.parameter == "speed":
+                assert D.map is not None
                 u_d = D.map.inverse(max(self.speed, D.map.range[0]), near=s.u)[0]
             elif D.spec.parameter == "direction":
+                assert D.map is not None
                 u_d = D.map.inverse(0.0)[0]
         tr = self.graph.transition(s.node, s.k, s.u, dst, u_d, **self.transition_options)
         steps = [(s.node, k, u) for k, u in tr.forward[1:]]

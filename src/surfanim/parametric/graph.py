@@ -40,6 +40,7 @@ def pair_dissimilarity(a: Space, b: Space, motion_weight: float = MOTION_WEIGHT)
         d2 = (xf * xf).sum(1)[:, None] + (yf * yf).sum(1)[None] - 2 * xf @ yf.T
         return np.sqrt(np.maximum(d2, 0) / x.shape[1])
 
+    assert a.velocities is not None and b.velocities is not None
     out = np.empty((a.n, b.n, a.samples, b.samples), np.float32)
     for i in range(a.n):
         for j in range(b.n):

@@ -29,7 +29,7 @@ def headings(vertices: np.ndarray, canonical: np.ndarray) -> np.ndarray:
     return np.unwrap(np.arctan2(num, den))
 
 
-def _rot_y(angle: np.ndarray) -> np.ndarray:
+def _rot_y(angle: np.ndarray | float) -> np.ndarray:
     """``(..., 3, 3)`` rotations about +y."""
     c, s = np.cos(angle), np.sin(angle)
     r = np.zeros(np.shape(angle) + (3, 3))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -192,7 +193,7 @@ def play_script(
             store, frames_needed(per_frame), sequences, size=view_size, bar=bar, log=log, make_missing=studio_capture
         )
     ticks = np.array([s["tick_ms"] for s in run["status"][1:]])
-    report = {
+    report: dict[str, Any] = {
         "script": script,
         "frames": len(run["vertices"]),
         "fps": fps,
@@ -227,6 +228,7 @@ def play_script(
         if captures is not None:
             from surfanim.appearance.texture import write_4dvt
 
+            assert per_frame is not None  # set with captures
             report["4dvt"] = write_4dvt(
                 folder.path,
                 run["vertices"],

@@ -175,6 +175,7 @@ class Space:
     def frames_at(self, k: float) -> np.ndarray:
         """``(N,)`` source frame (fractional) shown at sample k by each motion."""
         k0, k1, b = self._time(k)
+        assert self.source_frames is not None
         return (1 - b) * self.source_frames[:, k0] + b * self.source_frames[:, k1]
 
     def step(self, k: float, u: float) -> np.ndarray:

@@ -12,6 +12,7 @@ default, is the first GPU where there is one, else Mesa's software device).
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 
@@ -128,7 +129,7 @@ class VertexBuffer:
     def __init__(self, ctx, layouts: dict):
         self.ctx, self.layouts = ctx, layouts
         self.capacity = 0
-        self._vbo = None
+        self._vbo: Any = None
         self.arrays: dict = {}
 
     def write(self, data: np.ndarray) -> None:

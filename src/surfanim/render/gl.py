@@ -132,6 +132,7 @@ class OffscreenRenderer:
         data[:, 6:9] = (colors[corners, :3] / 255.0) if colors is not None else (0.72, 0.70, 0.66)
         use_texture = uv is not None and self._texture is not None
         if use_texture:
+            assert uv is not None
             data[:, 9:11] = uv[uv_faces.reshape(-1)] if uv_faces is not None else uv[corners]
         else:
             data[:, 9:11] = 0.0

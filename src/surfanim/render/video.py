@@ -132,6 +132,7 @@ def render_sequence(
     if writer is not None:
         writer.close()
     if frames_tmp is not None:
+        assert frames_dir is not None
         if frames_dir.exists():
             frames_dir.rmdir()  # empty: checked before rendering
         os.replace(frames_tmp, frames_dir)

@@ -94,7 +94,7 @@ def build_studio(
         truth = dict(motion.truth)
         if remesh:
             frames = [remesh_frame(v, character.faces, rng) for v in verts]
-            seq = MeshSequence(
+            seq = MeshSequence.from_frames(
                 motion.name,
                 [v for v, _ in frames],
                 [f for _, f in frames],

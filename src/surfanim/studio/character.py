@@ -21,7 +21,8 @@ RJ = REST_JOINTS[0]
 
 # Parts: (name, bone, joint a, joint b, radius at a, radius at b, depth scale (z), offset a, offset b)
 # Offsets shift the segment ends in rest space (metres).
-_PARTS = [
+_Offset = tuple[float, float, float]
+_PARTS: list[tuple[str, str, str, str, float, float, float, _Offset, _Offset]] = [
     ("hips", "pelvis", "pelvis", "spine", 0.150, 0.130, 0.72, (0, -0.07, 0), (0, 0.02, 0)),
     ("belly", "spine", "spine", "chest", 0.128, 0.150, 0.70, (0, 0, 0), (0, 0.03, 0)),
     ("chest", "chest", "chest", "neck", 0.150, 0.110, 0.68, (0, 0.02, 0.005), (0, -0.07, 0)),

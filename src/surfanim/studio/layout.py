@@ -8,10 +8,11 @@ database has, which is the layout used where none is given.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 __all__ = ["STUDIO_LAYOUT", "default_layout"]
 
-STUDIO_LAYOUT = {
+STUDIO_LAYOUT: dict[str, Any] = {
     "spaces": {
         "stand": {"sources": ["stand"]},
         "locomotion": {"sources": ["walk_slow", "walk", "walk_fast", "jog", "run"], "parameter": "speed"},
@@ -57,7 +58,7 @@ def default_layout(sequence_names: Iterable[str]) -> dict:
         ``STUDIO_LAYOUT``.
     """
     have = set(sequence_names)
-    spaces = {}
+    spaces: dict[str, Any] = {}
     for name, d in STUDIO_LAYOUT["spaces"].items():
         sources = [s for s in d["sources"] if s in have]
         if len(sources) >= (2 if d.get("parameter") else 1):

@@ -11,6 +11,7 @@ height, and per-frame foot contacts.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -203,7 +204,7 @@ def _standing_feet(pose: dict, n: int, *, left=(0.0, 0.0), right=(0.0, 0.0)):
 def idle(name: str, *, duration: float, fps: float) -> Motion:
     n = int(round(duration * fps))
     t = np.arange(n) / fps
-    pose = {}
+    pose: dict = {}
     _standing_feet(pose, n)
     sway = 0.018 * np.sin(2 * np.pi * 0.22 * t)
     breathe = 0.004 * np.sin(2 * np.pi * 0.3 * t)
@@ -422,7 +423,7 @@ def wave(name: str, *, fps: float) -> Motion:
 
 def motion_library(fps: float = 25.0) -> list[Motion]:
     """The default motions of the studio, each with its ground truth."""
-    walk = dict(duty=0.61, lift=0.11, bob=0.018, arm_swing=0.32, elbow=0.22, lean=0.03, width=0.09)
+    walk: dict[str, Any] = dict(duty=0.61, lift=0.11, bob=0.018, arm_swing=0.32, elbow=0.22, lean=0.03, width=0.09)
     return [
         idle("stand", duration=4.0, fps=fps),
         locomotion("walk_slow", speed=0.8, duration=4.8, fps=fps, stride_freq=0.84, **walk),

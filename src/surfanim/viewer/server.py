@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -132,7 +134,8 @@ class Viewer:
         stop.on_click(lambda _: self._command({"stop": True}, sliders=True))
         self.speed.on_update(lambda _: self._command({"speed": self.speed.value}))
         if self.direction is not None:
-            self.direction.on_update(lambda _: self._command({"direction": self.direction.value}))
+            direction = self.direction
+            direction.on_update(lambda _: self._command({"direction": direction.value}))
         if self.sequences:
             names = ["(interactive)"] + sorted(self.sequences)
             self.play_list = s.gui.add_dropdown("play back", options=names, initial_value=names[0])
@@ -158,12 +161,13 @@ class Viewer:
         with self._lock:
             self.controller.command(cmd)
         if sliders:
-            self.speed.value = 0.0
+            self.speed.value = 0.0  # type: ignore[misc]  # viser's setter does not follow its getter
             if self.direction is not None:
-                self.direction.value = 0.0
+                self.direction.value = 0.0  # type: ignore[misc]
 
     def _jump(self) -> None:
         if self.jump_kind is not None:
+            assert self.jump_value is not None
             self._command({"jump": {self.jump_kind.value: float(self.jump_value.value)}})
 
     # -- loop ---------------------------------------------------------------------------------
@@ -173,17 +177,18 @@ class Viewer:
         up = ("KeyW" in h or "ArrowUp" in h) - ("KeyS" in h or "ArrowDown" in h)
         turn = ("KeyA" in h or "ArrowLeft" in h) - ("KeyD" in h or "ArrowRight" in h)
         if up:
-            self.speed.value = float(np.clip(self.speed.value + up * SPEED_PER_S * dt, 0.0, self.speed.max))
+            self.speed.value = float(np.clip(self.speed.value + up * SPEED_PER_S * dt, 0.0, self.speed.max))  # type: ignore[misc]
         if self.direction is not None:
             want = float(np.clip(turn * TURN_DEG_S, self.direction.min, self.direction.max))
             if (turn or self._turning) and self.direction.value != want:
-                self.direction.value = want
+                self.direction.value = want  # type: ignore[misc]
             self._turning = bool(turn)
 
     def _loop(self) -> None:
         period = 1.0 / self.hz
         next_t = last = time.perf_counter()
         count_t, count_n = last, 0
+        status: dict[str, Any]
         while not self._stop.is_set():
             now = time.perf_counter()
             dt = min(now - last, 0.25)
@@ -260,7 +265,7 @@ def serve(
     host: str = "127.0.0.1",
     port: int = 8080,
     hz: float = 40.0,
-    playback: list[str] = (),
+    playback: Sequence[str] = (),
     transition_options: dict | None = None,
     log=print,
 ) -> int:

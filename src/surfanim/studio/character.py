@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from surfanim.errors import ParameterError
+from surfanim.errors import InputError, ParameterError
 from surfanim.studio.skeleton import BONE_NAMES, REST_JOINTS, J
 
 RJ = REST_JOINTS[0]
@@ -129,7 +129,10 @@ class Character:
 
 
 def _polygonise(spacing: float):
-    from skimage.measure import marching_cubes
+    try:
+        from skimage.measure import marching_cubes
+    except ImportError:
+        raise InputError("the built-in studio needs the 'studio' extra: pip install 'surfanim[studio]'") from None
 
     lo = np.array([-0.46, -0.03, -0.30])
     hi = np.array([0.46, 1.80, 0.34])

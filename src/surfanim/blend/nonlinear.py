@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
 
 from surfanim.blend.align import align_rigid_y, apply_rigid_y
 from surfanim.errors import InputError, ParameterError, TopologyMismatchError
 
 
-def linear_blend(meshes: np.ndarray, weights: np.ndarray) -> np.ndarray:
+def linear_blend(meshes: np.ndarray, weights: ArrayLike) -> np.ndarray:
     """Weighted vertex average: ``meshes (N, V, 3)``, ``weights (N,)`` -> ``(V, 3) float32``."""
     w = np.asarray(weights, np.float64)
     return np.einsum("n,nvc->vc", w, np.asarray(meshes, np.float64)).astype(np.float32)

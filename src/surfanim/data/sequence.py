@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -97,12 +97,14 @@ class MeshSequence:
         """3D video from per-frame meshes: ``vertices[f] : (V_f, 3)``, ``faces[f] : (T_f, 3)``
         (indices into frame ``f``'s vertices) and optional ``colors[f] : (V_f, 3|4) uint8``
         (one channel count for all frames)."""
+        # Lists of frames are accepted at construction and packed into arrays by
+        # __post_init__ (validate.sequence_fields); the fields hold arrays afterwards.
         return cls(
             name,
-            list(vertices),
-            list(faces),
+            cast(np.ndarray, list(vertices)),
+            cast(np.ndarray, list(faces)),
             fps=fps,
-            colors=None if colors is None else list(colors),
+            colors=None if colors is None else cast(np.ndarray, list(colors)),
             metadata={} if metadata is None else metadata,
         )
 
@@ -186,6 +188,7 @@ class MeshSequence:
 
         if self.vertex_offsets is None:
             return surface_centroids(self.vertices, self.faces)
+        assert self.face_offsets is not None  # validated together with vertex_offsets
         return packed_surface_centroids(self.vertices, self.faces, self.vertex_offsets, self.face_offsets)
 
     def bounds(self) -> np.ndarray:

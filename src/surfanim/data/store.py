@@ -567,7 +567,7 @@ def _read_sequence_group(path: Path) -> MeshSequence:
     if not path.is_dir():
         raise StoreError("group is missing (store written halfway?)")
     g = zarr.open_group(str(path), mode="r")
-    attrs = dict(g.attrs)
+    attrs: dict[str, Any] = dict(g.attrs)
     keys = set(g.array_keys())
 
     def get(name):

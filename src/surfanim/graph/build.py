@@ -8,6 +8,8 @@ change recomputes exactly what depends on it.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from surfanim.data.store import StageResult
@@ -129,7 +131,7 @@ def build_graph(
     scheduler: str | None = "threads",
     block: int = 1024,
     bar=None,
-) -> tuple[SurfaceMotionGraph, object, list[StageResult]]:
+) -> tuple[SurfaceMotionGraph, Any, list[StageResult]]:  # Any: the zarr similarity group
     """Histograms, similarity matrix and transitions of ``store``, each reused when cached.
 
     Parameters

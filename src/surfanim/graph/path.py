@@ -109,9 +109,11 @@ def optimal_path(
     found = get_solver(solver)(p, targets)
     edges = list(found.edges)
     # Recount by direct frame accounting: the reported figures never depend on a solver's sums.
-    total, n_frames, dist = path_cost(
+    recount = path_cost(
         edges, frames, steps, transitions, start, end, distance=distance, time=time, w_dist=w_dist, w_time=w_time
     )
+    assert recount is not None, "solver returned transitions that do not form a path"
+    total, n_frames, dist = recount
     return _assemble(
         edges,
         transitions,

@@ -257,11 +257,11 @@ def build_problem(
     InputError
         When a sequence's ``steps`` has the wrong length or a transition cost is negative.
     """
-    for key in (start, end):
-        check_key(frames, key)
-    for s in frames:
-        if len(steps[s]) != frames[s]:
-            raise InputError(f"steps of {s!r} has {len(steps[s])} entries for {frames[s]} frames")
+    for key_frame in (start, end):
+        check_key(frames, key_frame)
+    for name in frames:
+        if len(steps[name]) != frames[name]:
+            raise InputError(f"steps of {name!r} has {len(steps[name])} entries for {frames[name]} frames")
     cost = np.array([float(e.cost) for e in transitions])
     if (cost < 0).any():
         raise InputError("transition costs must be non-negative")
@@ -281,14 +281,14 @@ def build_problem(
         state_seq[1 + k], state_s0[1 + k] = seq_of[e.target], e.n + 1
         exit_m[k], entry_dx[k] = e.m, steps[e.target][e.n]
     # Out-transitions per sequence.
-    out = {i: [] for i in range(len(names))}
+    out: dict[int, list[int]] = {i: [] for i in range(len(names))}
     for k in usable:
         out[seq_of[transitions[k].source]].append(k)
     out_k = {i: np.array(ks, np.int64) for i, ks in out.items()}
     ptr = [0]
     to, dt, dx, dc = [], [], [], []
     for s in range(n_states):
-        i, s0 = state_seq[s], state_s0[s]
+        i, s0 = int(state_seq[s]), int(state_s0[s])
         if i < 0:  # an unusable transition's state: no arcs
             ks = np.empty(0, np.int64)
             ms, along = ks, np.zeros(0)
@@ -307,7 +307,10 @@ def build_problem(
     fin_dt[ok] = end[1] - state_s0[ok] + 1
     fin_dx[ok] = cum[end[0]][end[1]] - cum[end[0]][state_s0[ok]]
     # Position graph: per sequence its exits grouped by frame, latest first.
-    grp_m, grp_prev, grp_ptr, ex_k = [], [], [0], []
+    grp_m: list[np.int64] = []
+    grp_prev: list[int] = []
+    grp_ptr: list[int] = [0]
+    ex_list: list[np.int64] = []
     st_grp = np.full(n_states, -1, np.int64)
     for i in range(len(names)):
         ks = out_k[i]
@@ -316,13 +319,13 @@ def build_problem(
         for j, m in enumerate(ms):
             grp_m.append(m)
             grp_prev.append(g0 + j - 1 if j else -1)
-            ex_k.extend(ks[exit_m[ks] == m])
-            grp_ptr.append(len(ex_k))
+            ex_list.extend(ks[exit_m[ks] == m])
+            grp_ptr.append(len(ex_list))
         mine = np.flatnonzero(state_seq == i)
         # The first group at or after s0 is the one with the smallest m >= s0.
         n_at_or_after = np.searchsorted(-ms, -state_s0[mine], side="right")
         st_grp[mine] = np.where(n_at_or_after > 0, g0 + n_at_or_after - 1, -1)
-    ex_k = np.asarray(ex_k, np.int64)
+    ex_k = np.asarray(ex_list, np.int64)
     # States entering the same frame of the same sequence have the same completions: one
     # position (table row) each; unusable transitions' states share a dead row.
     key = np.where(state_seq >= 0, state_seq * (max(frames.values()) + 1) + state_s0, -1)

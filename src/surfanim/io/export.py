@@ -8,6 +8,7 @@ import shutil
 import struct
 import uuid
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -142,7 +143,7 @@ def glb_bytes(seq) -> bytes:
     if seq.consistent_topology:
         faces, vmap, uv = _split_uv_seams(seq)
         base = seq.vertices[0][vmap]
-        prim = {
+        prim: dict[str, Any] = {
             "attributes": {"POSITION": b.accessor(base, kind="VEC3", target=34962, minmax=True)},
             "indices": b.accessor(faces.astype(np.uint32).reshape(-1), kind="SCALAR", target=34963),
         }

@@ -44,7 +44,8 @@ class GltfFile:
                 raise InvalidMeshError(f"{self.path}: GLB version {version} is not supported (need 2)")
             if length > len(data):
                 raise InvalidMeshError(f"{self.path}: truncated GLB ({len(data)} of {length} bytes)")
-            pos, chunks = 12, {}
+            pos = 12
+            chunks: dict[int, bytes] = {}
             while pos + 8 <= length:
                 clen, ctype = struct.unpack_from("<II", data, pos)
                 if pos + 8 + clen > length:
@@ -297,7 +298,7 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
     rest_t = np.zeros((len(nodes), 3))
     rest_r = np.tile([0.0, 0.0, 0.0, 1.0], (len(nodes), 1))
     rest_s = np.ones((len(nodes), 3))
-    rest_m = [None] * len(nodes)
+    rest_m: list[np.ndarray | None] = [None] * len(nodes)
     for i, node in enumerate(nodes):
         if "matrix" in node:
             rest_m[i] = np.array(node["matrix"], dtype=np.float64).reshape(4, 4).T
@@ -363,11 +364,12 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
         s = np.repeat(rest_s[None], k, 0)
         weights = {}
         animated = set()
-        for ch in (anim or {}).get("channels", []):
+        clip: dict = anim or {}
+        for ch in clip.get("channels", []):
             tgt = ch["target"]
             if "node" not in tgt:
                 continue
-            smp = anim["samplers"][ch["sampler"]]
+            smp = clip["samplers"][ch["sampler"]]
             val = sample_channel(
                 gl.accessor(smp["input"]),
                 gl.accessor(smp["output"]),
@@ -387,10 +389,11 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
                 weights[n] = val
         world = np.zeros((len(nodes), k, 4, 4))
         for n in order:
+            m_rest = rest_m[n]
             local = (
                 _trs_matrix(t[:, n], r[:, n], s[:, n])
-                if (rest_m[n] is None or n in animated)
-                else np.repeat(rest_m[n][None], k, 0)
+                if (m_rest is None or n in animated)
+                else np.repeat(m_rest[None], k, 0)
             )
             world[n] = local if parent[n] < 0 else world[parent[n]] @ local
         out = np.zeros((k, offsets[-1], 3), np.float32)
@@ -473,7 +476,9 @@ def _appearance(gl: GltfFile, prims: list[dict]):
         for p in prims:
             uv = gl.accessor(p["prim"]["attributes"]["TEXCOORD_0"]).astype(np.float64)
             uv_all.append(np.stack([uv[:, 0], 1.0 - uv[:, 1]], 1))  # glTF origin is top-left
-        return np.concatenate(uv_all).astype(np.float32), gl.image(images.pop()), None
+        source = images.pop()
+        assert source is not None
+        return np.concatenate(uv_all).astype(np.float32), gl.image(source), None
     plain = images == {None} and all(np.allclose(f, 1.0) for f, _ in info)
     if plain and not any("COLOR_0" in p["prim"]["attributes"] for p in prims):
         return None, None, None  # nothing but white: leave the mesh uncoloured

@@ -178,6 +178,7 @@ def read_gltf(
     char = load_gltf(path, fps=fps, progress=progress)
     base = name or path.stem
     if not char.clips:
+        assert char.rest is not None  # load_gltf always poses the rest frame
         return [
             MeshSequence(
                 base,
@@ -360,12 +361,15 @@ def ingest(
 
         if len(sequences) != 1:
             raise InputError(f"--views attach to one sequence; the sources give {len(sequences)}")
+        assert views is not None  # checked above: --views and --calibration go together
         images = read_views(views, cameras, sequences[0].n_frames, where=f" of {sequences[0].name}")
     store = Store.open_or_create(output)
     store.write_sequences(sequences, replace=replace)
     report: dict = {}
     if images is not None:
         from surfanim.appearance.capture import attach_views
+
+        assert cameras is not None  # images are only read with cameras
 
         with bar(sequences[0].n_frames, "visibility") as step:
             attach_views(store, sequences[0].name, cameras, images, source=str(views), progress=step)

@@ -246,8 +246,8 @@ def read_image(path: Path) -> np.ndarray:
 
     try:
         with Image.open(path) as im:
-            im = im.convert("RGBA" if im.mode in ("RGBA", "LA", "P") else "RGB")
-            return np.asarray(im, dtype=np.uint8).copy()
+            rgb = im.convert("RGBA" if im.mode in ("RGBA", "LA", "P") else "RGB")
+            return np.asarray(rgb, dtype=np.uint8).copy()
     except (UnidentifiedImageError, OSError) as exc:
         raise InvalidMeshError(f"{path}: texture image cannot be read ({exc})") from None
 

@@ -19,8 +19,8 @@ def _block_task(hist_path: str, out_path: str, mean: np.ndarray, sub: int, i0: i
     hist = zarr.open_array(f"{hist_path}/hist", mode="r")
     out = zarr.open_group(out_path, mode="r+")
     fine = hist.shape[3]
-    rows = prepare(hist[i0:i1], sub, mean)
-    cols = rows if i0 == j0 else prepare(hist[j0:j1], sub, mean)
+    rows = prepare(np.asarray(hist[i0:i1]), sub, mean)
+    cols = rows if i0 == j0 else prepare(np.asarray(hist[j0:j1]), sub, mean)
     d, s = similarity_block(rows, cols)
     write_block(out["dist"], out["shift"], d, s, i0, i1, j0, j1, fine)
     return (i1 - i0) * (j1 - j0)

@@ -15,6 +15,7 @@ about 1, and differences of size between frames still count.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -69,7 +70,7 @@ def frame_histogram(
     return h * (vol / len(_SUBSAMPLES)), float(occupied.sum()) * vol
 
 
-_BIN = {}
+_BIN: dict[str, Any] = {}  # the compiled kernel, built on first use
 
 
 def _bin_kernel():
@@ -175,6 +176,7 @@ def database_histograms(db, params: HistogramParams = HistogramParams(), *, prog
     normalised by the mean frame volume, the resolved parameters, and ``volumes : (N,)`` m^3.
     """
     p = resolve_params(db, params)
+    assert p.radius is not None and p.voxel is not None  # resolved
     n = db.n_frames
     fine = p.phi * p.sub
     raw = np.zeros((n, p.shells, p.theta, fine), np.float64)

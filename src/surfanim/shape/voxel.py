@@ -127,8 +127,8 @@ def grid_for(
     hi = vertices.max(axis=0) + pad * voxel
     if anchor is not None:
         lo = anchor - voxel * np.ceil((anchor - lo) / voxel)
-    shape = tuple(int(x) for x in np.ceil((hi - lo) / voxel).astype(int) + 1)
-    return lo.astype(np.float64), shape
+    nx, ny, nz = (int(x) for x in np.ceil((hi - lo) / voxel).astype(int) + 1)
+    return lo.astype(np.float64), (nx, ny, nz)
 
 
 def winding_grids(vertices: np.ndarray, faces: np.ndarray, voxel: float, origin: np.ndarray, shape) -> list[np.ndarray]:

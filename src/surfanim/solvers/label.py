@@ -83,7 +83,8 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
     lams = np.array(
         [0.0] + [sgn * w_dist * f for f in (1.0, 0.25, 0.0625, 0.015625) for sgn in (1, -1)] if has_d else [0.0]
     )
-    tables, tables_cap = None, -1
+    tables: np.ndarray | None = None
+    tables_cap = -1
     binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0  # delta 0: no binned bound
     while True:
         lo = np.zeros((1, 1, 1))
@@ -107,6 +108,7 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
                 else:
                     binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0
                 tables_cap = t_cap
+            assert tables is not None  # built on the first pass (tables_cap starts at -1)
             lo = tables  # exact frame counts: a longer table serves a shorter cap
         # One argument for the kernels: the targets, this pass's cap and the tables.
         bounds = kernels.BoundTables(

@@ -80,14 +80,14 @@ def _position_graph(p: PathProblem):
     """Nodes (sequence, frame), arcs (tail, head, frames, metres, cost, transition id or -1)."""
     names = list(p.frames)
     usable = usable_transitions(p.frames, p.transitions)
-    pos = {s: set() for s in names}
+    pos: dict[str, set[int]] = {s: set() for s in names}
     pos[p.start[0]].add(p.start[1])
     pos[p.end[0]].add(p.end[1])
     for k in usable:
         e = p.transitions[k]
         pos[e.source].add(e.m)
         pos[e.target].add(e.n + 1)
-    node = {}
+    node: dict[tuple[str, int], int] = {}
     for s in names:
         for f in sorted(pos[s]):
             node[(s, f)] = len(node)
@@ -95,13 +95,21 @@ def _position_graph(p: PathProblem):
     for s in names:
         fs = sorted(pos[s])
         for a, b in zip(fs[:-1], fs[1:], strict=False):
-            tail.append(node[(s, a)]), head.append(node[(s, b)])
-            dt.append(b - a), dx.append(p.cum[s][b] - p.cum[s][a]), dc.append(0.0), tid.append(-1)
+            tail.append(node[(s, a)])
+            head.append(node[(s, b)])
+            dt.append(b - a)
+            dx.append(p.cum[s][b] - p.cum[s][a])
+            dc.append(0.0)
+            tid.append(-1)
     for k in usable:
         e = p.transitions[k]
         cum = p.cum[e.target]
-        tail.append(node[(e.source, e.m)]), head.append(node[(e.target, e.n + 1)])
-        dt.append(1), dx.append(cum[e.n + 1] - cum[e.n]), dc.append(float(e.cost)), tid.append(k)
+        tail.append(node[(e.source, e.m)])
+        head.append(node[(e.target, e.n + 1)])
+        dt.append(1)
+        dx.append(cum[e.n + 1] - cum[e.n])
+        dc.append(float(e.cost))
+        tid.append(k)
     return node, (
         np.array(tail, np.int64),
         np.array(head, np.int64),

@@ -155,10 +155,11 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
     )
     placements = _placements(plan, seqs, blendable)
     offsets = np.concatenate([[0], np.cumsum([s.n_frames for s in plan.segments])])
-    if blendable:
-        frames = np.empty((int(offsets[-1]),) + first.vertices.shape[1:], np.float32)
-    else:
-        frames, faces, colors = [], [], []
+    # Blendable: one (F, V, 3) array; otherwise per-frame lists for MeshSequence.from_frames.
+    frames = np.empty((int(offsets[-1]),) + first.vertices.shape[1:] if blendable else (0,), np.float32)
+    frame_list: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    colors: list[np.ndarray | None] = []
     for k, seg in enumerate(plan.segments):
         src = seqs[seg.sequence]
         angle, trans = placements[k]
@@ -166,7 +167,7 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
             frames[offsets[k] : offsets[k + 1]] = apply_rigid_y(src.vertices[seg.start : seg.end + 1], angle, trans)
         else:
             for f in range(seg.start, seg.end + 1):
-                frames.append(apply_rigid_y(src.frame_vertices(f), angle, trans))
+                frame_list.append(apply_rigid_y(src.frame_vertices(f), angle, trans))
                 faces.append(src.frame_faces(f))
                 colors.append(src.frame_colors(f))
     details = []
@@ -212,6 +213,7 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
             metadata=meta,
         )
     else:
-        cols = colors if all(c is not None for c in colors) else None
-        seq = MeshSequence.from_frames(name, frames, faces, fps=fps, colors=cols, metadata=meta)
+        present = [c for c in colors if c is not None]
+        cols = present if len(present) == len(colors) else None
+        seq = MeshSequence.from_frames(name, frame_list, faces, fps=fps, colors=cols, metadata=meta)
     return seq, details

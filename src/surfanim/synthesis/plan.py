@@ -9,6 +9,7 @@ key-frame, which is shown once: K key-frames make sum(T_k) - (K - 2) frames in a
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -104,9 +105,11 @@ def plan_path(
         raise InputError(f"{len(keys)} key-frames make {len(keys) - 1} intervals, got targets for {len(intervals)}")
     if not graph.transitions and len({k[0] for k in keys}) > 1:
         raise InputError("the motion graph has no transitions: only a path within one sequence is possible")
-    for k in keys:
-        check_key(frames, k)
-    segments, transitions, info = [], [], []
+    for key in keys:
+        check_key(frames, key)
+    segments: list[Segment] = []
+    transitions: list[Transition] = []
+    info: list[dict[str, Any]] = []
     total = {"total": 0.0, "transition": 0.0, "distance": 0.0, "time": 0.0}
     for a, b, iv in zip(keys[:-1], keys[1:], intervals, strict=False):
         r = optimal_path(

@@ -95,12 +95,12 @@ def synthesize(
     timings["synthesis"] = time.perf_counter() - t
     centroids = seq.centroids()
     quality, velocity_changes = quality_report(seq, details, plan, centroids)
+    distances = [iv.distance for iv in intervals if iv.distance is not None]
+    frame_counts = [iv.frames for iv in intervals if iv.frames is not None]
     target = {
-        "distance": sum(iv.distance for iv in intervals) if all(iv.distance is not None for iv in intervals) else None,
+        "distance": sum(distances) if len(distances) == len(intervals) else None,
         # consecutive intervals share their key-frame
-        "frames": (sum(iv.frames for iv in intervals) - (len(intervals) - 1))
-        if all(iv.frames is not None for iv in intervals)
-        else None,
+        "frames": (sum(frame_counts) - (len(intervals) - 1)) if len(frame_counts) == len(intervals) else None,
     }
     report = {
         "keys": [f"{k[0]}:{k[1]}" for k in keys],
@@ -147,6 +147,7 @@ def synthesize(
         if captures is not None:
             from surfanim.appearance.texture import write_4dvt
 
+            assert per_frame is not None  # set with captures
             report["4dvt"] = write_4dvt(
                 folder.path, seq.vertices, seq.faces, per_frame, captures, seqs, size=view_size, fps=seq.fps, bar=bar
             )

@@ -7,13 +7,17 @@ runs, use a store (:func:`surfanim.graph.build.build_graph`), which caches every
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
 from surfanim.data.database import Database
+from surfanim.data.sequence import MeshSequence
 from surfanim.graph.transitions import TransitionParams
 from surfanim.shape.histogram import HistogramParams
 
-__all__ = ["similarity", "transitions"]
+__all__ = ["Synthesis", "similarity", "synthesize", "transitions"]
 
 
 def _similarity(db: Database, histogram: HistogramParams, block: int):
@@ -97,3 +101,75 @@ def transitions(
         raise InputError("the database has no sequences")
     dist, shift, fine = _similarity(db, histogram, block)
     return find_transitions(dist, shift, db.frame_offsets, db.names, params, fine)
+
+
+@dataclass(frozen=True)
+class Synthesis:
+    """What :func:`synthesize` returns."""
+
+    sequence: MeshSequence  # the new motion
+    plan: Any  # surfanim.synthesis.plan.Plan: segments, transitions, frames, metres, cost
+    blends: list  # surfanim.synthesis.concat.TransitionBlend per transition: how it was played
+
+
+def synthesize(
+    db: Database,
+    keys: list[tuple[str, int]],
+    *,
+    distance: float | None = None,
+    frames: int | None = None,
+    graph=None,
+    w_dist: float = 1 / 0.3,
+    w_time: float = 1 / 10,
+    solver: str = "label",
+    name: str = "synthesis",
+) -> Synthesis:
+    """New motion through key-frames on the Surface Motion Graph (chapter Eq. 16.1-16.7).
+
+    The optimal path between consecutive key-frames (hard constraints) under a distance and
+    frame-count target (soft, for every interval alike), concatenated with aligned non-linear
+    blends. ``surfanim synthesize`` does the same from a store and writes a result folder.
+
+    Parameters
+    ----------
+    db : Database
+    keys : list of (str, int)
+        Key-frames ``(sequence, frame)``, at least two, in order.
+    distance : float, optional
+        Target ground distance of each interval, metres.
+    frames : int, optional
+        Target frame count of each interval, both key-frames included.
+    graph : SurfaceMotionGraph, optional
+        Default: ``SurfaceMotionGraph.from_database(db)``.
+    w_dist, w_time : float
+        Cost per metre of distance error and per frame of time error (the chapter's).
+    solver : {"label", "milp"}
+    name : str
+        The new sequence's name.
+
+    Returns
+    -------
+    Synthesis
+
+    Raises
+    ------
+    InputError
+        Fewer than two key-frames, or one outside its sequence.
+    NoPathError
+        No path joins two consecutive key-frames.
+    """
+    from surfanim.errors import InputError
+    from surfanim.graph.motion_graph import SurfaceMotionGraph
+    from surfanim.synthesis.concat import concatenate
+    from surfanim.synthesis.plan import Interval, ground_steps, plan_path
+
+    if len(keys) < 2:
+        raise InputError("give at least two key-frames")
+    if graph is None:
+        graph = SurfaceMotionGraph.from_database(db)
+    steps = {s.name: ground_steps(s.centroids()) for s in db}
+    intervals = [Interval(distance=distance, frames=frames) for _ in keys[1:]]
+    plan = plan_path(graph, steps, keys, intervals, w_dist=w_dist, w_time=w_time, solver=solver)  # type: ignore[arg-type]
+    used = {seg.sequence for seg in plan.segments}
+    sequence, blends = concatenate(plan, {n: db[n] for n in used}, name=name)
+    return Synthesis(sequence, plan, blends)

@@ -20,6 +20,8 @@ import json
 from dataclasses import dataclass, field
 
 from surfanim.graph.records import Transition
+from surfanim.graph.transitions import TransitionParams
+from surfanim.shape.histogram import HistogramParams
 
 __all__ = ["SurfaceMotionGraph", "Transition"]
 
@@ -32,6 +34,33 @@ class SurfaceMotionGraph:
     sequences: list[dict]
     transitions: list[Transition]
     params: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_database(
+        cls, db, *, histogram: HistogramParams | None = None, params: TransitionParams | None = None
+    ) -> SurfaceMotionGraph:
+        """The graph of an in-memory :class:`~surfanim.data.database.Database` (nothing cached;
+        :func:`surfanim.graph.build.build_graph` builds it from a store, caching every stage).
+
+        Parameters
+        ----------
+        db : Database
+        histogram : HistogramParams, optional
+            Shape histogram bins and rotation step (default ``HistogramParams()``).
+        params : TransitionParams, optional
+            Blend windows, transitions kept per pair, shortest loop (default ``TransitionParams()``).
+
+        Raises
+        ------
+        InputError
+            The database is empty.
+        """
+        from surfanim.api import transitions
+
+        histogram = histogram or HistogramParams()
+        params = params or TransitionParams()
+        found = transitions(db, histogram=histogram, params=params)
+        return cls([{"name": s.name, "frames": s.n_frames} for s in db], found, {"transitions": params.to_dict()})
 
     @property
     def names(self) -> list[str]:

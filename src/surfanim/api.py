@@ -21,9 +21,12 @@ __all__ = ["Synthesis", "similarity", "synthesize", "transitions"]
 
 
 def _similarity(db: Database, histogram: HistogramParams, block: int):
+    from surfanim.errors import InputError
     from surfanim.shape.histogram import database_histograms
     from surfanim.shape.similarity import similarity_matrix
 
+    if not len(db):
+        raise InputError("the database has no sequences")
     hist, _, _ = database_histograms(db, histogram)
     dist, shift = similarity_matrix(hist, histogram.sub, block=block)
     return dist, shift, hist.shape[3]
@@ -56,11 +59,8 @@ def similarity(
     InputError
         The database is empty.
     """
-    from surfanim.errors import InputError
     from surfanim.shape.similarity import shift_to_angle
 
-    if not len(db):
-        raise InputError("the database has no sequences")
     dist, shift, fine = _similarity(db, histogram, block)
     return dist, shift_to_angle(shift, fine).astype(np.float32)
 
@@ -94,11 +94,8 @@ def transitions(
     InputError
         The database is empty.
     """
-    from surfanim.errors import InputError
     from surfanim.graph.transitions import find_transitions
 
-    if not len(db):
-        raise InputError("the database has no sequences")
     dist, shift, fine = _similarity(db, histogram, block)
     return find_transitions(dist, shift, db.frame_offsets, db.names, params, fine)
 

@@ -105,14 +105,8 @@ def timed_bound_tables(pos, t_cap, lams):
     c + lam xi over the completions leaving by group g or a later one, in the sequence's
     absolute coordinates, kept for ``ring`` steps; a state at s0 reads Q[its group, r + s0]
     - lam cum[s0]. Exact: shifting c + lam x by a constant loses nothing."""
-    grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc = (
-        pos.grp_m,
-        pos.grp_prev,
-        pos.grp_ptr,
-        pos.ex_pos,
-        pos.ex_x,
-        pos.ex_dc,
-    )
+    grp_m, grp_prev, grp_ptr = pos.grp_m, pos.grp_prev, pos.grp_ptr
+    ex_pos, ex_x, ex_dc = pos.ex_pos, pos.ex_x, pos.ex_dc
     pos_grp, pos_s0, pos_cum, ring = pos.pos_grp, pos.pos_s0, pos.pos_cum, pos.ring
     pos_fin_dt, pos_fin_dx = pos.pos_fin_dt, pos.pos_fin_dx
     n = len(pos_fin_dt)
@@ -305,14 +299,8 @@ def binned_tables(pos, t_cap, delta, nb):
     there whatever the shift (a row's ``tail``). Unlike the lambda tables this sees that
     covering d metres in r frames may need costly transitions even when going shorter and
     going further are both cheap."""
-    grp_m, grp_prev, grp_ptr, ex_pos, ex_x, ex_dc = (
-        pos.grp_m,
-        pos.grp_prev,
-        pos.grp_ptr,
-        pos.ex_pos,
-        pos.ex_x,
-        pos.ex_dc,
-    )
+    grp_m, grp_prev, grp_ptr = pos.grp_m, pos.grp_prev, pos.grp_ptr
+    ex_pos, ex_x, ex_dc = pos.ex_pos, pos.ex_x, pos.ex_dc
     pos_grp, pos_s0, pos_cum, ring = pos.pos_grp, pos.pos_s0, pos.pos_cum, pos.ring
     pos_fin_dt, pos_fin_dx = pos.pos_fin_dt, pos.pos_fin_dx
     n = len(pos_fin_dt)

@@ -16,7 +16,7 @@ from _machine import header  # noqa: E402
 from surfanim.io.ingest import read_source  # noqa: E402
 from surfanim.render.camera import camera_path  # noqa: E402
 from surfanim.render.gl import OffscreenRenderer  # noqa: E402
-from surfanim.render.video import render_sequence  # noqa: E402
+from surfanim.render.video import render_frame, render_sequence  # noqa: E402
 from surfanim.studio import build_studio  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
@@ -28,15 +28,7 @@ def bench(label, seq, renderer):
     renderer.render(seq.frame_vertices(0), seq.frame_faces(0), eyes[0], targets[0])
     t = time.perf_counter()
     for i in range(seq.n_frames):
-        renderer.render(
-            seq.frame_vertices(i),
-            seq.frame_faces(i),
-            eyes[i],
-            targets[i],
-            colors=seq.frame_colors(i),
-            uv=seq.uv,
-            uv_faces=seq.uv_faces,
-        )
+        render_frame(renderer, seq, i, eyes[i], targets[i])
     only = seq.n_frames / (time.perf_counter() - t)
     with tempfile.TemporaryDirectory() as tmp:
         stats = render_sequence(seq, Path(tmp) / "v.mp4", renderer=renderer)

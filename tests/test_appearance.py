@@ -247,40 +247,21 @@ def test_ingest_attaches_user_views(small_store, tmp_path, capsys):
     db = tmp_path / "user_db"
     # A camera with one image too few: one line, nothing written.
     (views / "cam01" / "0005.png").rename(tmp_path / "spare.png")
-    assert (
-        main(
-            [
-                "ingest",
-                str(frames_dir),
-                "-o",
-                str(db),
-                "--views",
-                str(views),
-                "--calibration",
-                str(tmp_path / "calib.json"),
-            ]
-        )
-        == 2
-    )
+    argv = [
+        "ingest",
+        str(frames_dir),
+        "-o",
+        str(db),
+        "--views",
+        str(views),
+        "--calibration",
+        str(tmp_path / "calib.json"),
+    ]
+    assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "5 images for the 6 frames" in err and len(err.splitlines()) == 1 and not db.exists()
     (tmp_path / "spare.png").rename(views / "cam01" / "0005.png")
-    assert (
-        main(
-            [
-                "ingest",
-                str(frames_dir),
-                "-o",
-                str(db),
-                "--views",
-                str(views),
-                "--calibration",
-                str(tmp_path / "calib.json"),
-                "--quiet",
-            ]
-        )
-        == 0
-    )
+    assert main([*argv, "--quiet"]) == 0
     cap = load_capture(Store.open(db), "clip")
     assert cap.images.shape == (3, 6, 80, 96, 3) and [c.name for c in cap.cameras] == [c.name for c in cams]
     np.testing.assert_array_equal(np.asarray(cap.images[2, 4]), iio.imread(views / "cam02" / "0004.png")[..., :3])

@@ -269,7 +269,9 @@ def test_play_cli_writes_the_run_and_rejects_bad_scripts(studio, tmp_path, capsy
         assert not target.exists()
 
 
-def test_spaces_are_cached_in_the_store(parametric_studio, tmp_path):
+def test_spaces_are_cached_in_the_store(parametric_studio, tmp_path, monkeypatch):
+    import surfanim.parametric.build as build_module
+    from surfanim import MeshSequence
     from surfanim.data.store import Store
     from surfanim.studio.layout import default_layout
 
@@ -278,21 +280,26 @@ def test_spaces_are_cached_in_the_store(parametric_studio, tmp_path):
     seqs = {n: store.load_sequence(n) for n in store.sequence_names}
     layout = default_layout(seqs)
     fresh, _ = build_parametric_graph(seqs, layout, store=store)
-    assert store.find_derived("parametric-locomotion", *_key_args(store)) is not None
-    again, _ = build_parametric_graph(seqs, layout, store=store)
+    assert "parametric-locomotion" in store.manifest["derived"]
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("a cached space was built again")
+
+    monkeypatch.setattr(build_module, "build_space", no_build)
+    again, _ = build_parametric_graph(seqs, layout, store=Store.open(store.path))
     a, b = fresh.spaces["locomotion"], again.spaces["locomotion"]
     for k in ("poses", "steps", "heights", "frames", "mids", "velocities", "source_frames"):
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
     np.testing.assert_array_equal(a.map.p, b.map.p)
-
-
-def _key_args(store):
-    from surfanim.parametric.build import _space_key
-    from surfanim.parametric.space import SpaceSpec
-
-    spec = SpaceSpec("locomotion", ["walk_slow", "walk"], "speed")
-    _, params, inputs = _space_key(store, spec, SpaceSpec("stand", ["stand"]), 3)
-    return params, inputs
+    # A changed source is a different input: the space is built anew.
+    store.write_sequences([parametric_studio["jog"]])  # not a source: still cached
+    build_parametric_graph(seqs, layout, store=Store.open(store.path))
+    walk = parametric_studio["walk"]
+    reversed_walk = MeshSequence("walk", walk.vertices[::-1].copy(), walk.faces, fps=walk.fps)
+    changed = dict(seqs, walk=reversed_walk)
+    store.write_sequences([changed["walk"]], replace=True)
+    with pytest.raises(AssertionError, match="built again"):
+        build_parametric_graph(changed, layout, store=Store.open(store.path))
 
 
 def test_source_frames_show_the_sampled_poses(parametric_studio, pgraph):

@@ -33,7 +33,7 @@ from surfanim.errors import (
 
 __version__ = "0.1.0"
 
-_lazy_getattr, _lazy_dir, _lazy_all = attach(
+__getattr__, __dir__, _lazy_all = attach(
     __name__,
     {
         "api": ["similarity", "synthesize", "transitions"],
@@ -60,8 +60,6 @@ _lazy_getattr, _lazy_dir, _lazy_all = attach(
         "viewer",
     ),
 )
-__getattr__, __dir__ = _lazy_getattr, _lazy_dir
-
 __all__ = [
     "Database",
     "DuplicateSequenceError",

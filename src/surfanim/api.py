@@ -16,6 +16,7 @@ from surfanim.data.database import Database
 from surfanim.data.sequence import MeshSequence
 from surfanim.graph.transitions import TransitionParams
 from surfanim.shape.histogram import HistogramParams
+from surfanim.solvers import Solver
 
 __all__ = ["Synthesis", "similarity", "synthesize", "transitions"]
 
@@ -118,7 +119,7 @@ def synthesize(
     graph=None,
     w_dist: float = 1 / 0.3,
     w_time: float = 1 / 10,
-    solver: str = "label",
+    solver: Solver = "label",
     name: str = "synthesis",
 ) -> Synthesis:
     """New motion through key-frames on the Surface Motion Graph (chapter Eq. 16.1-16.7).
@@ -155,18 +156,15 @@ def synthesize(
     NoPathError
         No path joins two consecutive key-frames.
     """
-    from surfanim.errors import InputError
     from surfanim.graph.motion_graph import SurfaceMotionGraph
     from surfanim.synthesis.concat import concatenate
     from surfanim.synthesis.plan import Interval, ground_steps, plan_path
 
-    if len(keys) < 2:
-        raise InputError("give at least two key-frames")
     if graph is None:
         graph = SurfaceMotionGraph.from_database(db)
     steps = {s.name: ground_steps(s.centroids()) for s in db}
-    intervals = [Interval(distance=distance, frames=frames) for _ in keys[1:]]
-    plan = plan_path(graph, steps, keys, intervals, w_dist=w_dist, w_time=w_time, solver=solver)  # type: ignore[arg-type]
+    intervals = [Interval(distance=distance, frames=frames) for _ in keys[1:]]  # plan_path checks len(keys) >= 2
+    plan = plan_path(graph, steps, keys, intervals, w_dist=w_dist, w_time=w_time, solver=solver)
     used = {seg.sequence for seg in plan.segments}
     sequence, blends = concatenate(plan, {n: db[n] for n in used}, name=name)
     return Synthesis(sequence, plan, blends)

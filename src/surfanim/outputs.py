@@ -88,18 +88,17 @@ class ResultFolder:
     path: Path
     log: Callable[[str], None]
 
-    def add_sequence(self, seq, *, usd: bool = True) -> None:
+    def add_sequence(self, seq) -> None:
         """``store/`` holding ``seq``, ``NAME.glb`` and (when the USD extra is there) ``NAME.usdc``."""
         from surfanim.data.store import Store
         from surfanim.io.export import export_sequence
 
         Store.create(self.path / "store").write_sequences([seq])
         export_sequence(seq, self.path / f"{seq.name}.glb")
-        if usd:
-            try:
-                export_sequence(seq, self.path / f"{seq.name}.usdc")
-            except SurfanimError as exc:  # USD is an optional extra
-                self.log(f"note: {exc}")
+        try:
+            export_sequence(seq, self.path / f"{seq.name}.usdc")
+        except SurfanimError as exc:  # USD is an optional extra
+            self.log(f"note: {exc}")
 
     def add_video(self, seq, *, width: int, height: int, bar) -> float:
         """``animation.mp4`` of ``seq`` (camera following); returns the seconds it took."""

@@ -7,6 +7,16 @@ import numpy as np
 from surfanim.errors import ParameterError
 
 
+def _doubled_areas_and_centres(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Twice each triangle's area and three times its centre, for corners ``(..., 3)``: the
+    factors cancel in an area-weighted mean."""
+    e1, e2 = p1 - p0, p2 - p0
+    cx = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
+    cy = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
+    cz = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+    return np.sqrt(cx * cx + cy * cy + cz * cz), p0 + p1 + p2
+
+
 def surface_centroids(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted surface centroid of each frame, ``(F, 3) float64``.
 
@@ -19,13 +29,7 @@ def surface_centroids(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
     for start in range(0, vertices.shape[0], step):
         block = np.asarray(vertices[start : start + step], dtype=np.float32)
-        p0, p1, p2 = block[:, i0], block[:, i1], block[:, i2]
-        e1, e2 = p1 - p0, p2 - p0
-        cx = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
-        cy = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
-        cz = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-        areas = np.sqrt(cx * cx + cy * cy + cz * cz)  # twice the area; the factor cancels
-        centres = p0 + p1 + p2  # three times the centre; the factor cancels below
+        areas, centres = _doubled_areas_and_centres(block[:, i0], block[:, i1], block[:, i2])
         total = areas.sum(axis=1, dtype=np.float64)
         weighted = np.matmul(areas[:, None, :], centres)[:, 0].astype(np.float64) / 3.0
         mean = weighted / np.where(total > 0, total, 1.0)[:, None]
@@ -63,13 +67,8 @@ def packed_surface_centroids(
         block = np.asarray(vertices[v0 : vo[stop]], dtype=np.float32)
         shift = np.repeat(vo[start:stop] - v0, np.diff(fo[start : stop + 1]))
         tri = np.asarray(faces[f0 : fo[stop]], dtype=np.int64) + shift[:, None]  # block-global indices
-        p0, p1, p2 = block[tri[:, 0]], block[tri[:, 1]], block[tri[:, 2]]
-        e1, e2 = p1 - p0, p2 - p0
-        cx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
-        cy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
-        cz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-        areas = np.sqrt(cx * cx + cy * cy + cz * cz).astype(np.float64)  # twice the area; cancels
-        centres = p0 + p1 + p2  # three times the centre; cancels below
+        areas, centres = _doubled_areas_and_centres(block[tri[:, 0]], block[tri[:, 1]], block[tri[:, 2]])
+        areas = areas.astype(np.float64)
         face_starts = fo[start:stop] - f0
         total = np.add.reduceat(areas, face_starts)
         weighted = np.add.reduceat(areas[:, None] * centres, face_starts, axis=0) / 3.0

@@ -195,8 +195,7 @@ class Store:
         for e in self._manifest["sequences"]:
             if e["name"] == name:
                 return e
-        self.require([name])
-        raise AssertionError  # unreachable: require raised
+        raise self._unknown(name)
 
     def require(self, names: Iterable[str], *, option: str | None = None) -> None:
         """Check that every name is a stored sequence.
@@ -213,12 +212,15 @@ class Store:
         UnknownSequenceError
             Naming the first unknown sequence, the store and the sequences it holds.
         """
-        present = self.sequence_names
+        present = set(self.sequence_names)
         for name in names:
             if name not in present:
-                known = ", ".join(present) or "none"
-                where = f"{option}: " if option else ""
-                raise UnknownSequenceError(f"{where}no sequence {name!r} in {self.path} (known: {known})")
+                raise self._unknown(name, option)
+
+    def _unknown(self, name: str, option: str | None = None) -> UnknownSequenceError:
+        known = ", ".join(self.sequence_names) or "none"
+        where = f"{option}: " if option else ""
+        return UnknownSequenceError(f"{where}no sequence {name!r} in {self.path} (known: {known})")
 
     def describe(self) -> dict[str, Any]:
         """What ``surfanim info --json`` prints, from the manifest alone (no array is read).

@@ -113,43 +113,22 @@ def optimal_path(
         edges, frames, steps, transitions, start, end, distance=distance, time=time, w_dist=w_dist, w_time=w_time
     )
     assert recount is not None, "solver returned transitions that do not form a path"
-    total, n_frames, dist = recount
-    return _assemble(
-        edges,
-        transitions,
-        start,
-        end,
-        n_frames,
-        dist,
-        total,
-        distance,
-        time,
-        w_dist,
-        w_time,
-        {"name": solver, **found.stats},
-    )
+    return _assemble(edges, transitions, start, end, recount, targets, {"name": solver, **found.stats})
 
 
-def _assemble(
-    edges, transitions, start, end, frames, dist, total, distance, time, w_dist, w_time, solver
-) -> PathResult:
+def _assemble(edges, transitions, start, end, recount, targets: Targets, solver: dict[str, Any]) -> PathResult:
+    total, frames, dist = recount
     segments, seq, s0 = [], start[0], start[1]
     for k in edges:
         e = transitions[k]
         segments.append(Segment(seq, s0, e.m))
         seq, s0 = e.target, e.n + 1
     segments.append(Segment(seq, s0, end[1]))
-    c_tran = float(sum(transitions[k].cost for k in edges))
-    return PathResult(
-        segments,
-        [transitions[k] for k in edges],
-        frames,
-        float(dist),
-        {
-            "total": float(total),
-            "transition": c_tran,
-            "distance": w_dist * abs(dist - distance) if distance is not None else 0.0,
-            "time": w_time * abs(frames - time) if time is not None else 0.0,
-        },
-        solver,
-    )
+    d_cost, t_cost = targets.penalties(dist, frames)
+    cost = {
+        "total": float(total),
+        "transition": float(sum(transitions[k].cost for k in edges)),
+        "distance": d_cost,
+        "time": t_cost,
+    }
+    return PathResult(segments, [transitions[k] for k in edges], frames, float(dist), cost, solver)

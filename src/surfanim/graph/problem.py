@@ -85,6 +85,12 @@ class Targets:
         if not (w_dist >= 0 and w_time > 0 and np.isfinite(w_dist) and np.isfinite(w_time)):
             raise InputError(f"weights must be finite, w_dist >= 0 and w_time > 0 (got {w_dist}, {w_time})")
 
+    def penalties(self, metres: float, frames: int) -> tuple[float, float]:
+        """The distance and time terms of C(P) for a path of ``metres`` and ``frames``."""
+        distance = self.w_dist * abs(metres - self.distance) if self.distance is not None else 0.0
+        time = self.w_time * abs(frames - self.time) if self.time is not None else 0.0
+        return distance, time
+
     @property
     def frame_cap(self) -> int | None:
         """``max_frames``, or ``MAX_FRAMES_UNTIMED`` when neither it nor a time target is given."""
@@ -411,12 +417,5 @@ def path_cost(
     for f in range(s0, end[1]):
         x += steps[seq][f]
     t += end[1] - s0 + 1
-    return (
-        (
-            c
-            + (w_dist * abs(x - distance) if distance is not None else 0.0)
-            + (w_time * abs(t - time) if time is not None else 0.0)
-        ),
-        t,
-        x,
-    )
+    d_cost, t_cost = Targets(distance, time, w_dist, w_time).penalties(x, t)
+    return c + d_cost + t_cost, t, x

@@ -385,8 +385,8 @@ def ingest(
         }
         for s in sequences
     ]
-    heights = [float(s.bounds()[1, 1] - s.bounds()[0, 1]) for s in sequences]
-    odd = [(s.name, h) for s, h in zip(sequences, heights, strict=False) if not 0.3 < h < 3.0]
+    heights = [float(np.ptp(s.bounds()[:, 1])) for s in sequences]
+    odd = [(s.name, h) for s, h in zip(sequences, heights, strict=True) if not 0.3 < h < 3.0]
     report["warnings"] = (
         []
         if not odd

@@ -73,13 +73,12 @@ def build_parametric_graph(
     for spec in specs:
         if log:
             log(f"space {spec.name}: {', '.join(spec.sources)}")
-        cached = _cached_space(store, spec, specs[0], hybrid)
-        if cached is not None:
-            spaces[spec.name] = cached
-            continue
-        with bar(None, f"space {spec.name}", unit="sample") as step:
-            spaces[spec.name] = build_space(spec, sequences, canonical, first.faces, hybrid=hybrid, progress=step)
-        _cache_space(store, spaces[spec.name], specs[0], hybrid)
+
+        def build(spec=spec):
+            with bar(None, f"space {spec.name}", unit="sample") as step:
+                return build_space(spec, sequences, canonical, first.faces, hybrid=hybrid, progress=step)
+
+        spaces[spec.name] = build() if store is None else _stored_space(store, spec, specs[0], hybrid, build)
     links = [tuple(link) for link in layout.get("links", []) if link[0] in spaces and link[1] in spaces]
     return ParametricGraph(spaces, links), roles
 
@@ -87,29 +86,37 @@ def build_parametric_graph(
 _CACHED = ("poses", "steps", "heights", "frames", "mids", "velocities", "source_frames")
 
 
-def _space_key(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int):
+def _stored_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int, build):
+    """The space from the store's ``parametric-NAME`` stage, built by ``build()`` and stored
+    when it is not there (keyed by the spec, the canonical pose's source and the sources'
+    content hashes)."""
+    import numpy as np
+
+    from surfanim.parametric.space import ParameterMap, Space
+
+    built = []
+
+    def compute(g):
+        space = build()
+        built.append(space)
+        g.attrs["fps"] = space.fps
+        for k in _CACHED:
+            g.create_array(k, data=getattr(space, k))
+        if space.map is not None:
+            g.create_array("map_u", data=space.map.u)
+            g.create_array("map_p", data=space.map.p)
+
     params = {
-        "algorithm": SPACE_ALGORITHM,
         "sources": spec.sources,
         "parameter": spec.parameter,
         "cyclic": spec.cyclic,
         "hybrid": hybrid,
         "canonical": first.sources[0],
     }
-    names = [first.sources[0]] + spec.sources
-    return f"parametric-{spec.name}", params, [store.hash_of(n) for n in names]
-
-
-def _cached_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int):
-    if store is None:
-        return None
-    import numpy as np
-
-    from surfanim.parametric.space import ParameterMap, Space
-
-    found = store.find_derived(*_space_key(store, spec, first, hybrid))
-    if found is None:
-        return None
+    inputs = [store.hash_of(n) for n in [first.sources[0], *spec.sources]]
+    found = store.stage(f"parametric-{spec.name}", params, inputs, SPACE_ALGORITHM, compute).group
+    if built:  # computed just now: no need to read it back
+        return built[0]
     arrays = {k: np.asarray(found[k][...]) for k in _CACHED}
     space = Space(
         spec,
@@ -125,15 +132,3 @@ def _cached_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int):
     if "map_u" in found:
         space.map = ParameterMap(np.asarray(found["map_u"][...]), np.asarray(found["map_p"][...]))
     return space
-
-
-def _cache_space(store, space, first: SpaceSpec, hybrid: int) -> None:
-    if store is None:
-        return
-    with store.write_derived(*_space_key(store, space.spec, first, hybrid)) as g:
-        g.attrs["fps"] = space.fps
-        for k in _CACHED:
-            g.create_array(k, data=getattr(space, k))
-        if space.map is not None:
-            g.create_array("map_u", data=space.map.u)
-            g.create_array("map_p", data=space.map.p)

@@ -104,15 +104,7 @@ def render_sequence(
         from PIL import Image
 
         for i in range(seq.n_frames):
-            img = r.render(
-                seq.frame_vertices(i),
-                seq.frame_faces(i),
-                eyes[i],
-                targets[i],
-                colors=seq.frame_colors(i),
-                uv=seq.uv,
-                uv_faces=seq.uv_faces,
-            )
+            img = render_frame(r, seq, i, eyes[i], targets[i])
             if writer is not None:
                 writer.write(img)
             if frames_tmp is not None:
@@ -145,18 +137,21 @@ def _prepare(seq, renderer, camera: CameraMode):
     return camera_path(seq.centroids(), seq.bounds(), mode=camera, aspect=renderer.width / renderer.height, fps=seq.fps)
 
 
+def render_frame(renderer, seq, index: int, eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Frame ``index`` of ``seq`` (either layout, its colours or texture) seen from ``eye``
+    looking at ``target`` (metres): ``(H, W, 3) uint8``."""
+    return renderer.render(
+        seq.frame_vertices(index),
+        seq.frame_faces(index),
+        eye,
+        target,
+        colors=seq.frame_colors(index),
+        uv=seq.uv,
+        uv_faces=seq.uv_faces,
+    )
+
+
 def render_stills(seq, frames, renderer, *, camera: CameraMode = "follow") -> list[np.ndarray]:
     """Frames ``frames`` of ``seq`` as seen by the camera path of the whole sequence."""
     eyes, targets = _prepare(seq, renderer, camera)
-    return [
-        renderer.render(
-            seq.frame_vertices(f),
-            seq.frame_faces(f),
-            eyes[f],
-            targets[f],
-            colors=seq.frame_colors(f),
-            uv=seq.uv,
-            uv_faces=seq.uv_faces,
-        )
-        for f in frames
-    ]
+    return [render_frame(renderer, seq, f, eyes[f], targets[f]) for f in frames]

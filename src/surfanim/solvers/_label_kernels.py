@@ -154,14 +154,8 @@ def untimed_bound_tables(states, w_d):
     """Least c and c + w_d x of any completion from each state of ``states`` (a
     ``StateGraph``): two ``(n_states,)`` float64, inf where the end cannot be reached
     (Bellman-Ford; every arc weight is non-negative, so it settles in at most n_states sweeps)."""
-    arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx = (
-        states.arc_ptr,
-        states.arc_to,
-        states.arc_dx,
-        states.arc_dc,
-        states.fin_dt,
-        states.fin_dx,
-    )
+    arc_ptr, arc_to, arc_dx = states.arc_ptr, states.arc_to, states.arc_dx
+    arc_dc, fin_dt, fin_dx = states.arc_dc, states.fin_dt, states.fin_dx
     n = len(fin_dt)
     lo0 = np.full(n, INF)
     lop = np.full(n, INF)
@@ -193,14 +187,8 @@ def untimed_bound_tables(states, w_d):
 def _ratio_table(states, lam):
     """min over completions of (c - lam x) per state, or an empty array when a cycle makes it
     unbounded (c - lam x < 0 around some loop)."""
-    arc_ptr, arc_to, arc_dx, arc_dc, fin_dt, fin_dx = (
-        states.arc_ptr,
-        states.arc_to,
-        states.arc_dx,
-        states.arc_dc,
-        states.fin_dt,
-        states.fin_dx,
-    )
+    arc_ptr, arc_to, arc_dx = states.arc_ptr, states.arc_to, states.arc_dx
+    arc_dc, fin_dt, fin_dx = states.arc_dc, states.fin_dt, states.fin_dx
     n = len(fin_dt)
     lo = np.full(n, INF)
     for s in range(n):

@@ -65,10 +65,7 @@ def synthesize(
             raise InputError(f"--distance must be a non-negative number of metres, got {iv.distance}")
         if iv.frames is not None and iv.frames < 1:
             raise InputError(f"--frames must be at least 1, got {iv.frames}")
-    names = store.sequence_names
-    for seq, f in keys:
-        if seq not in names:
-            raise InputError(f"--key {seq}:{f}: no sequence {seq!r} in {store.path} (known: {', '.join(names)})")
+    store.require([seq for seq, _ in keys], option="--key")
     timings = {}
     t = time.perf_counter()
     if graph is None:

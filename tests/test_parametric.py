@@ -203,6 +203,7 @@ def test_spaces_without_correspondence_are_refused(studio):
     layout = {
         "spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk", "blob"], "parameter": "speed"}},
         "links": [["stand", "locomotion"]],
+        "roles": {"idle": "stand", "locomotion": "locomotion"},
     }
     with pytest.raises(InputError, match="no correspondence|cannot be blended"):
         build_parametric_graph(seqs, layout)

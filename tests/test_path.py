@@ -8,7 +8,7 @@ import pytest
 from conftest import segment_accounting
 from surfanim.errors import NoPathError
 from surfanim.graph.path import optimal_path
-from surfanim.graph.problem import path_cost
+from surfanim.graph.problem import Targets, path_cost
 from surfanim.graph.records import Transition
 
 
@@ -37,7 +37,7 @@ def brute_force(fr, steps, trans, start, end, max_edges, **targets):
     best = None
     for k in range(max_edges + 1):
         for combo in itertools.product(range(len(trans)), repeat=k):
-            r = path_cost(list(combo), fr, steps, trans, start, end, **targets)
+            r = path_cost(list(combo), fr, steps, trans, start, end, Targets(**targets))
             if r is not None and (best is None or r[0] < best[0] - 1e-12):
                 best = (r[0], combo)
     return best
@@ -61,7 +61,7 @@ def test_optimal_against_brute_force(seed, solver):
     assert got.cost["total"] <= ref[0] + 1e-9
     # Its path is valid, and its reported figures are what summing its segments gives.
     ids = [trans.index(t) for t in got.transitions]
-    assert path_cost(ids, fr, steps, trans, start, end, **targets) is not None
+    assert path_cost(ids, fr, steps, trans, start, end, Targets(**targets)) is not None
     check = segment_accounting(
         [s.to_dict() for s in got.segments], [t.to_dict() for t in got.transitions], steps, **targets
     )
@@ -97,7 +97,7 @@ def test_loops_reach_a_distance_target(solver):
     got = optimal_path(fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0, solver=solver)
     # Each loop adds 1.3 m, so 10 m is reached by repeating it; the best repeat count:
     by_hand = min(
-        (path_cost([0] * k, fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0)[0], k) for k in range(15)
+        (path_cost([0] * k, fr, steps, trans, ("walk", 0), ("walk", 29), Targets(distance=10.0))[0], k) for k in range(15)
     )
     assert len(got.transitions) == by_hand[1] >= 6
     assert got.cost["total"] == pytest.approx(by_hand[0])

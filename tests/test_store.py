@@ -216,25 +216,38 @@ def test_damaged_or_partial_store_is_reported(tmp_path):
 def test_derived_cache_reuses_unchanged_and_never_stale(tmp_path):
     store = save_database(Database([make_seq("walk")]), tmp_path / "db")
     params = {"shells": 5, "phi": 20}
-    assert store.find_derived("histograms", params, [store.content_hash]) is None
-    with store.write_derived("histograms", params, [store.content_hash]) as g:
+    calls = []
+
+    def compute(g):
+        calls.append(1)
         g.create_array("H", data=np.arange(6.0).reshape(2, 3))
-    hit = Store.open(tmp_path / "db").find_derived("histograms", params, [store.content_hash])
-    np.testing.assert_array_equal(hit["H"][...], np.arange(6.0).reshape(2, 3))
-    assert store.find_derived("histograms", {"shells": 6, "phi": 20}, [store.content_hash]) is None
+
+    assert store.cached("histograms", params, [store.content_hash], 1) is None
+    first = store.stage("histograms", params, [store.content_hash], 1, compute)
+    assert not first.cached and len(calls) == 1
+    again = Store.open(tmp_path / "db").stage("histograms", params, [store.content_hash], 1, compute)
+    assert again.cached and again.key == first.key and len(calls) == 1
+    np.testing.assert_array_equal(again.group["H"][...], np.arange(6.0).reshape(2, 3))
+    assert store.cached("histograms", {"shells": 6, "phi": 20}, [store.content_hash], 1) is None
+    assert store.cached("histograms", params, [store.content_hash], 2) is None  # a new algorithm version
+    store.stage("histograms", params, [store.content_hash], 1, compute, replace=True)
+    assert len(calls) == 2
     old_hash = store.content_hash
     store.write_sequences([make_seq("walk", seed=9)], replace=True)
     assert store.content_hash != old_hash
-    assert store.find_derived("histograms", params, [store.content_hash]) is None
+    assert store.cached("histograms", params, [store.content_hash], 1) is None
 
 
 def test_failed_derived_write_commits_nothing(tmp_path):
     store = save_database(Database([make_seq("walk")]), tmp_path / "db")
+
+    def crash(g):
+        g.create_array("C", data=np.ones((3, 3)))
+        raise RuntimeError("crash while computing")
+
     with pytest.raises(RuntimeError):
-        with store.write_derived("similarity", {}, [store.content_hash]) as g:
-            g.create_array("C", data=np.ones((3, 3)))
-            raise RuntimeError("crash while computing")
-    assert store.find_derived("similarity", {}, [store.content_hash]) is None
+        store.stage("similarity", {}, [store.content_hash], 1, crash)
+    assert store.cached("similarity", {}, [store.content_hash], 1) is None
     assert "similarity" not in Store.open(tmp_path / "db").manifest["derived"]
 
 

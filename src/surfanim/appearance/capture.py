@@ -40,18 +40,47 @@ class Capture:
         return np.asarray(self.images[:, j]), self.visibility[j], int(self.frames[j])
 
 
-def _key(store, name: str):
-    return f"capture-{name}", {"format": 1}, [store.hash_of(name)]
+# Bump when the stored layout changes: older captures are then not read.
+CAPTURE_FORMAT = 1
+
+
+def _key(store, name: str) -> tuple[str, dict[str, Any], list[str], int]:
+    # A capture belongs to one state of its sequence: re-ingesting the sequence orphans it.
+    return f"capture-{name}", {}, [store.hash_of(name)], CAPTURE_FORMAT
 
 
 def write_capture(
     store, name: str, cameras: list[Camera], frames, images: np.ndarray, visibility: np.ndarray, *, source: str
 ) -> None:
-    """Store a capture of sequence ``name`` (replacing any earlier one)."""
+    """Store a capture of sequence ``name``, replacing any earlier one.
+
+    Parameters
+    ----------
+    store : Store
+        Holds sequence ``name``.
+    name : str
+        The captured sequence.
+    cameras : list of Camera
+        The C calibrated cameras.
+    frames : (F,) int
+        The sequence frames captured, in order.
+    images : (C, F, H, W, 3) uint8
+        One image per camera per captured frame.
+    visibility : (F, C, V) bool
+        Whether each vertex is seen by each camera in each captured frame.
+    source : str
+        Where the images came from (a path, or "studio"), kept as an attribute.
+
+    Raises
+    ------
+    InputError
+        When the arrays do not agree on C and F.
+    """
     C, F = images.shape[:2]
     if len(cameras) != C or len(frames) != F or visibility.shape[:2] != (F, C):
         raise InputError(f"{name}: capture arrays do not match {C} cameras and {F} frames")
-    with store.write_derived(*_key(store, name)) as g:
+
+    def fill(g) -> None:
         g.attrs["cameras"] = [c.to_json() for c in cameras]
         g.attrs["frames"] = [int(f) for f in frames]
         g.attrs["source"] = source
@@ -60,9 +89,14 @@ def write_capture(
         g.create_array("visibility", data=np.packbits(visibility, axis=-1))
         g.attrs["vertices"] = int(visibility.shape[-1])
 
+    kind, params, inputs, version = _key(store, name)
+    store.stage(kind, params, inputs, version, fill, replace=True)
+
 
 def load_capture(store, name: str) -> Capture | None:
-    found = store.find_derived(*_key(store, name))
+    """The stored capture of sequence ``name``, or None when it has none (or its sequence has
+    changed since). Images stay in the store, read per view as they are asked for."""
+    found = store.cached(*_key(store, name))
     if found is None:
         return None
     from surfanim.appearance.cameras import Camera

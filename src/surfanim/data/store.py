@@ -391,14 +391,22 @@ class Store:
 
     # -- derived data -----------------------------------------------------------------------
     def stage(
-        self, kind: str, params: dict[str, Any], inputs: Iterable[str], version: int, compute: Callable[[Any], None]
+        self,
+        kind: str,
+        params: dict[str, Any],
+        inputs: Iterable[str],
+        version: int,
+        compute: Callable[[Any], None],
+        *,
+        replace: bool = False,
     ) -> StageResult:
         """The cached result of one stage, computed and stored first if there is none.
 
         Every derived result (histograms, similarity, transitions, ground steps, parametric
         spaces, captures) goes through here: the result is keyed by ``kind``, ``params``,
         ``version`` and ``inputs``, so a change to any of them computes anew and an unchanged
-        rerun reads the stored group.
+        rerun reads the stored group. Data the user supplies rather than the store computes
+        (a capture's images) is written with ``replace=True`` and read with :meth:`cached`.
 
         Parameters
         ----------
@@ -415,6 +423,9 @@ class Store:
         compute : callable
             ``compute(group)`` fills a fresh zarr group (arrays, attrs). An exception inside
             it stores nothing.
+        replace : bool
+            Compute and store even when a result with this key is stored (for data that
+            carries new content under the same key).
 
         Returns
         -------
@@ -426,21 +437,28 @@ class Store:
         keyed = {**params, "algorithm": version}
         key = self.derived_key(kind, keyed, inputs)
         start = time.perf_counter()
-        group = self.find_derived(kind, keyed, inputs)
+        group = None if replace else self._find_derived(kind, keyed, inputs)
         cached = group is not None
         if group is None:
-            with self.write_derived(kind, keyed, inputs) as g:
+            with self._write_derived(kind, keyed, inputs) as g:
                 compute(g)
-            group = self.find_derived(kind, keyed, inputs)
+            group = self._find_derived(kind, keyed, inputs)
             if group is None:  # another writer replaced it at once: ours was complete, read it back
                 raise StoreError(f"{self.path}: the {kind} result was replaced while it was written; run again")
         return StageResult(kind, group, key, cached, time.perf_counter() - start)
+
+    def cached(self, kind: str, params: dict[str, Any], inputs: Iterable[str], version: int):
+        """The stored group of a :meth:`stage` with this key (read-only zarr group), or None.
+
+        For readers that must not compute: a stage whose inputs only the user can supply.
+        """
+        return self._find_derived(kind, {**params, "algorithm": version}, inputs)
 
     @staticmethod
     def derived_key(kind: str, params: dict[str, Any], inputs: Iterable[str]) -> str:
         return combine(list(inputs), {"kind": kind, "params": params})
 
-    def find_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str]):
+    def _find_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str]):
         """The zarr group of a result computed from exactly these parameters and inputs,
         or ``None``."""
         import zarr
@@ -455,7 +473,7 @@ class Store:
         return zarr.open_group(str(path), mode="r")
 
     @contextlib.contextmanager
-    def write_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str]):
+    def _write_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str]):
         """Write a derived result into a fresh zarr group, committed atomically on exit.
 
         The previous result of the same ``kind`` is replaced (and its files deleted) only

@@ -70,14 +70,9 @@ def optimal_path(
 
     Parameters
     ----------
-    frames : dict of str to int
-        Frame count F of every sequence.
-    steps : dict of str to (F,) float
-        Per sequence, the ground distance in metres from frame f to f + 1 (the last entry unused).
-    transitions : list of Transition
-        The graph's (costs non-negative).
-    start, end : (str, int)
-        The key-frames (sequence, frame).
+    frames, steps, transitions, start, end
+        As for ``surfanim.graph.problem.build_problem`` (frame counts, per-frame ground steps
+        in metres, the graph's transitions with non-negative costs, the two key-frames).
     distance : float, optional
         The soft distance target d_V, metres.
     time : int, optional
@@ -109,9 +104,7 @@ def optimal_path(
     found = get_solver(solver)(p, targets)
     edges = list(found.edges)
     # Recount by direct frame accounting: the reported figures never depend on a solver's sums.
-    recount = path_cost(
-        edges, frames, steps, transitions, start, end, distance=distance, time=time, w_dist=w_dist, w_time=w_time
-    )
+    recount = path_cost(edges, frames, steps, transitions, start, end, targets)
     assert recount is not None, "solver returned transitions that do not form a path"
     return _assemble(edges, transitions, start, end, recount, targets, {"name": solver, **found.stats})
 

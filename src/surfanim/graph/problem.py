@@ -374,11 +374,7 @@ def path_cost(
     transitions: list[Transition],
     start: tuple[str, int],
     end: tuple[str, int],
-    *,
-    distance: float | None = None,
-    time: int | None = None,
-    w_dist: float = 1 / 0.3,
-    w_time: float = 1 / 10,
+    targets: Targets | None = None,
 ) -> tuple[float, int, float] | None:
     """C(P) of an explicit transition sequence by direct frame accounting (the module
     docstring), independent of every solver: the figures ``optimal_path`` reports and a
@@ -390,8 +386,8 @@ def path_cost(
         Indices into ``transitions``, in the order taken.
     frames, steps, transitions, start, end
         As for ``build_problem``.
-    distance, time, w_dist, w_time
-        As for :class:`Targets` (metres, frames, cost per metre, cost per frame).
+    targets : Targets, optional
+        The soft targets and their weights (default: none, so C(P) is the transition cost).
 
     Returns
     -------
@@ -417,5 +413,5 @@ def path_cost(
     for f in range(s0, end[1]):
         x += steps[seq][f]
     t += end[1] - s0 + 1
-    d_cost, t_cost = Targets(distance, time, w_dist, w_time).penalties(x, t)
+    d_cost, t_cost = (targets or Targets()).penalties(x, t)
     return c + d_cost + t_cost, t, x

@@ -9,7 +9,8 @@ A graph is described by a JSON file (``--spaces``)::
      "roles": {"idle": "stand", "locomotion": "locomotion", "jump_length": "jump_length"}}
 
 Sources of a space are listed in the order of their parameter. Every source must be in the
-database. Without a file the caller picks a layout; the command line takes the studio's
+database. ``roles`` must name the ``idle`` and ``locomotion`` spaces; ``turn``, ``jump_length``
+and ``jump_height`` are optional (their commands are then ignored). Without a file the caller picks a layout; the command line takes the studio's
 (``surfanim.studio.layout.default_layout``: its spaces the database has the motions of).
 """
 
@@ -54,14 +55,16 @@ def build_parametric_graph(
         if missing:
             raise InputError(f"space {name!r}: no sequence {missing[0]!r} in the database")
         specs.append(SpaceSpec(name, sources, d.get("parameter"), bool(d.get("cyclic", True))))
-    roles = Roles(**{k: v for k, v in layout.get("roles", {}).items() if k in Roles.__dataclass_fields__})
+    given = layout.get("roles", {})
     built = {s.name for s in specs}
     for role in ("idle", "locomotion"):
-        if getattr(roles, role) not in built:
+        if given.get(role) not in built:
+            named = f"{given[role]!r} is not one of" if role in given else "the layout's roles name none of"
             raise InputError(
-                f"the graph needs a {role} space ({getattr(roles, role)!r} is not one of: "
-                f"{', '.join(sorted(built)) or 'none'}); give --spaces"
+                f"the graph needs {'an' if role == 'idle' else 'a'} {role} space ({named}: {', '.join(sorted(built)) or 'none'}); "
+                'give --spaces with "roles" (docs/parametric.md)'
             )
+    roles = Roles(**{k: v for k, v in given.items() if k in Roles.__dataclass_fields__})
     for role in ("turn", "jump_length", "jump_height"):
         if getattr(roles, role) not in built:
             setattr(roles, role, None)

@@ -32,13 +32,23 @@ COMMANDS = ("speed", "direction", "jump", "stop")
 
 @dataclass
 class Roles:
-    """Which space plays which part (names in the graph)."""
+    """Which space plays which part (names of spaces in the graph).
 
-    idle: str = "stand"
-    locomotion: str = "locomotion"
-    turn: str | None = "turn"
-    jump_length: str | None = "jump_length"
-    jump_height: str | None = "jump_height"
+    Attributes
+    ----------
+    idle : str
+        The space the character rests in (its parameter, if any, is left alone).
+    locomotion : str
+        The space the speed command steers.
+    turn, jump_length, jump_height : str or None
+        The spaces of the turn, long-jump and high-jump commands; None where the graph has none.
+    """
+
+    idle: str
+    locomotion: str
+    turn: str | None = None
+    jump_length: str | None = None
+    jump_height: str | None = None
 
 
 @dataclass
@@ -62,7 +72,7 @@ class Fade:
 @dataclass
 class Controller:
     graph: ParametricGraph
-    roles: Roles = field(default_factory=Roles)
+    roles: Roles
     fps: float = 25.0
     start_heading: float = 0.0
     #: Options of every transition query (``l_max``, ``du``, ``lam``; see ``ParametricGraph.transition``).

@@ -72,15 +72,15 @@ def test_roundtrip_4d_and_3d(tmp_path):
     np.testing.assert_array_equal(recon.frame_colors(2), seqs[1].frame_colors(2))
 
 
-DATA = Path(__file__).parent / "data"
-# The content hashes tests/data/make_store_v1.py printed when it wrote data/store_v1 at commit
+FIXTURES = Path(__file__).parents[1] / "fixtures"
+# The content hashes tests/fixtures/make_store_v1.py printed when it wrote fixtures/store_v1 at commit
 # 79c799c, while 3D video was still held as per-frame lists. They are recorded in stores, so a
 # change here means stores written before can no longer be verified: never update them.
 V1_HASHES = {"recon": "73d6b0e5c1720a6537b5efd2d47957f0", "walk": "e57b5dc7e412caf36a4e7561d01b0f78"}
 
 
 def _v1_sequences():
-    spec = importlib.util.spec_from_file_location("make_store_v1", DATA / "make_store_v1.py")
+    spec = importlib.util.spec_from_file_location("make_store_v1", FIXTURES / "make_store_v1.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.fixture_sequences()
@@ -90,7 +90,7 @@ def test_store_written_before_packing_still_loads_with_its_hashes(tmp_path):
     import zarr
 
     old = tmp_path / "v1"
-    shutil.copytree(DATA / "store_v1", old)  # a copy: tests/data stays as it was written
+    shutil.copytree(FIXTURES / "store_v1", old)  # a copy: the fixture stays as it was written
     stored = Store.open(old)
     assert {e["name"]: e["hash"] for e in stored.manifest["sequences"]} == V1_HASHES
     db = stored.load()  # verifies every sequence against its recorded hash

@@ -130,6 +130,7 @@ def blend_setup(tmp_path_factory):
     layout = {
         "spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk", "jog"], "parameter": "speed"}},
         "links": [["stand", "locomotion"]],
+        "roles": {"idle": "stand", "locomotion": "locomotion"},
     }
     graph, _ = build_parametric_graph(seqs, layout, hybrid=2, log=None)
     sp = graph.spaces["locomotion"]

@@ -97,7 +97,8 @@ def test_loops_reach_a_distance_target(solver):
     got = optimal_path(fr, steps, trans, ("walk", 0), ("walk", 29), distance=10.0, solver=solver)
     # Each loop adds 1.3 m, so 10 m is reached by repeating it; the best repeat count:
     by_hand = min(
-        (path_cost([0] * k, fr, steps, trans, ("walk", 0), ("walk", 29), Targets(distance=10.0))[0], k) for k in range(15)
+        (path_cost([0] * k, fr, steps, trans, ("walk", 0), ("walk", 29), Targets(distance=10.0))[0], k)
+        for k in range(15)
     )
     assert len(got.transitions) == by_hand[1] >= 6
     assert got.cost["total"] == pytest.approx(by_hand[0])

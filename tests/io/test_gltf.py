@@ -257,3 +257,93 @@ def test_mixed_materials_bake_exact_display_colours(tmp_path):
     assert char.texture is None  # two materials, one textured: colours are baked per vertex
     np.testing.assert_allclose(char.colors[:3].astype(int), [[128, 64, 200]] * 3, atol=1)
     np.testing.assert_array_equal(char.colors[3:], [[255, 0, 0]] * 3)
+
+
+def _triangle_doc(nodes: list[dict]) -> tuple[dict, bytes]:
+    tri = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    doc = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": nodes,
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"}],
+        "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": tri.nbytes}],
+    }
+    return doc, tri.tobytes()
+
+
+@pytest.mark.parametrize(
+    "nodes",
+    [
+        [{"name": "a", "mesh": 0, "children": [1]}, {"name": "b", "children": [0]}],  # 0 -> 1 -> 0
+        [{"name": "a", "mesh": 0, "children": [0]}],  # its own child
+        [{"name": "a", "children": [1, 2]}, {"mesh": 0, "children": [2]}, {"name": "c"}],  # two parents
+    ],
+)
+def test_cyclic_node_tree_is_refused_at_once(tmp_path, nodes):
+    import subprocess
+    import sys
+
+    doc, blob = _triangle_doc(nodes)
+    path = tmp_path / "cycle.glb"
+    path.write_bytes(_glb(doc, blob))
+    with pytest.raises(InvalidMeshError, match="cycle"):
+        load_gltf(path, fps=25)
+    doc.pop("scenes"), doc.pop("scene")  # without a scene every node is a candidate root
+    path.write_bytes(_glb(doc, blob))
+    with pytest.raises(InvalidMeshError, match="cycle"):
+        load_gltf(path, fps=25)
+    # The command line: one line, exit 2, within seconds (it used to hang, memory growing).
+    r = subprocess.run(
+        [sys.executable, "-m", "surfanim", "ingest", str(path), "-o", str(tmp_path / "db")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "cycle" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "db").exists()
+
+
+def test_own_3d_video_glb_reads_back_frame_by_frame(tmp_path):
+    rng = np.random.default_rng(3)
+    verts = [rng.normal(size=(40 + 5 * k, 3)).astype(np.float32) for k in range(6)]
+    faces = [rng.integers(0, 40, size=(60, 3)).astype(np.int32) for _ in range(6)]
+    colors = [rng.integers(0, 256, size=(len(v), 3)).astype(np.uint8) for v in verts]
+    seq = MeshSequence.from_frames("recon", verts, faces, colors=colors, fps=12.5)
+    path = tmp_path / "recon.glb"
+    path.write_bytes(glb_bytes(seq))
+    (back,) = read_source(path, fps=12.5)
+    assert back.name == "recon" and not back.consistent_topology and back.n_frames == 6
+    for k in range(6):
+        np.testing.assert_allclose(back.frame_vertices(k), verts[k], atol=1e-6)
+        np.testing.assert_array_equal(back.frame_faces(k), faces[k])
+        assert np.abs(back.frame_colors(k).astype(int) - colors[k]).max() <= 1  # through linear and back
+
+
+def test_nodes_hidden_by_scale_zero_are_left_out(tmp_path):
+    """Per-frame visibility in general: a second triangle shown only from t = 0.5 s."""
+    doc, blob = _triangle_doc([{"children": [1, 2]}, {"mesh": 0}, {"mesh": 0, "translation": [5, 0, 0]}])
+    keys = np.array([0.0, 0.5, 1.0], np.float32)
+    scales = np.array([[0, 0, 0], [1, 1, 1], [1, 1, 1]], np.float32)
+    doc["accessors"] += [
+        {"bufferView": 1, "componentType": 5126, "count": 3, "type": "SCALAR", "min": [0.0], "max": [1.0]},
+        {"bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC3"},
+    ]
+    doc["bufferViews"] += [
+        {"buffer": 0, "byteOffset": len(blob), "byteLength": keys.nbytes},
+        {"buffer": 0, "byteOffset": len(blob) + keys.nbytes, "byteLength": scales.nbytes},
+    ]
+    doc["animations"] = [
+        {
+            "name": "appear",
+            "samplers": [{"input": 1, "output": 2, "interpolation": "STEP"}],
+            "channels": [{"sampler": 0, "target": {"node": 2, "path": "scale"}}],
+        }
+    ]
+    path = tmp_path / "appear.glb"
+    path.write_bytes(_glb(doc, blob + keys.tobytes() + scales.tobytes()))
+    (seq,) = read_source(path, fps=4)
+    assert not seq.consistent_topology and seq.n_frames == 5
+    assert [len(seq.frame_vertices(k)) for k in range(5)] == [3, 3, 6, 6, 6]
+    assert seq.frame_vertices(4)[3:, 0].min() == pytest.approx(5.0)

@@ -195,7 +195,10 @@ def sample_channel(times: np.ndarray, values: np.ndarray, interpolation: str, pa
     dt = times[i + 1] - times[i]
     u = np.where(dt > 0, (tc - times[i]) / np.where(dt > 0, dt, 1.0), 0.0)
     if interpolation == "STEP":
-        return np.where((u >= 1.0)[:, None], key[i + 1], key[i]).astype(np.float64)
+        # A key stored a float32 rounding after the sample time counts as reached: a
+        # frame-per-node 3D video keys each frame at exactly its frame time.
+        reached = times[i + 1] - tc <= 1e-6 * np.maximum(1.0, np.abs(tc))  # float32 keys: ~6e-8 relative
+        return np.where(reached[:, None], key[i + 1], key[i]).astype(np.float64)
     if interpolation == "CUBICSPLINE":
         u2, u3 = u * u, u * u * u
         p0, m0 = key[i], values[i, 2] * dt[:, None]
@@ -225,9 +228,25 @@ def _trs_matrix(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- baking
 @dataclass
 class BakedClip:
+    """One animation baked at a frame rate.
+
+    Attributes
+    ----------
+    name : str
+        The clip's name (``clipN`` when it has none).
+    vertices : (F, V, 3) float32 or None
+        The merged mesh per frame (4D video); None when the clip shows its nodes in turn.
+    duration : float
+        Seconds from the first key to the last.
+    frames : list of (vertices (V_f, 3) float32, faces (T_f, 3) int32, colours (V_f, 3) uint8 or None)
+        The shown meshes per frame (3D video): set instead of ``vertices`` when the clip hides
+        and shows nodes (by scale 0), as a frame-per-node export does.
+    """
+
     name: str
-    vertices: np.ndarray  # (F, V, 3) float32
+    vertices: np.ndarray | None
     duration: float
+    frames: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] | None = None
 
 
 @dataclass
@@ -281,18 +300,20 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
     parent = np.full(len(nodes), -1)
     for i, node in enumerate(nodes):
         for c in node.get("children", []):
+            if parent[c] >= 0 or c == i:
+                raise InvalidMeshError(
+                    f"{gl.path}: node {c} ({nodes[c].get('name', 'unnamed')}) has more than one parent "
+                    "or is its own child (the node tree has a cycle)"
+                )
             parent[c] = i
     scene = (
         doc.get("scenes", [{}])[doc.get("scene", 0)]
         if doc.get("scenes")
         else {"nodes": [i for i in range(len(nodes)) if parent[i] < 0]}
     )
-    order: list[int] = []  # parents before children, scene nodes only
-    stack = list(reversed(scene.get("nodes", [])))
-    while stack:
-        n = stack.pop()
-        order.append(n)
-        stack.extend(reversed(nodes[n].get("children", [])))
+    if nodes and not doc.get("scenes") and (parent >= 0).all():
+        raise InvalidMeshError(f"{gl.path}: every node has a parent (the node tree has a cycle)")
+    order = _tree_order(nodes, scene.get("nodes", []), gl.path)
 
     # Rest TRS of every node.
     rest_t = np.zeros((len(nodes), 3))
@@ -357,7 +378,8 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
         missing = sorted(set(clips) - set(have))
         raise InvalidMeshError(f"{gl.path}: no clip named {', '.join(missing)} (clips: {', '.join(map(str, have))})")
 
-    def pose(times: np.ndarray, anim: dict | None) -> np.ndarray:
+    def world_of(times: np.ndarray, anim: dict | None) -> tuple[np.ndarray, dict]:
+        """Every node's world matrix (N, K, 4, 4) at ``times`` and the animated morph weights."""
         k = len(times)
         t = np.repeat(rest_t[None], k, 0)
         r = np.repeat(rest_r[None], k, 0)
@@ -396,18 +418,51 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
                 else np.repeat(m_rest[None], k, 0)
             )
             world[n] = local if parent[n] < 0 else world[parent[n]] @ local
-        out = np.zeros((k, offsets[-1], 3), np.float32)
+        return world, weights
+
+    def posed(p: dict, world: np.ndarray, weights: dict) -> np.ndarray:
+        """Primitive ``p``'s vertices (K, Vp, 3) under ``world``."""
+        k = world.shape[1]
+        base = np.repeat(p["pos"][None], k, 0)
+        if p["targets"]:
+            w = weights.get(p["node"], np.repeat(p["weights"][None], k, 0))
+            base = base + np.einsum("kt,tvc->kvc", w[:, : len(p["targets"])], np.stack(p["targets"]))
+        homo = np.concatenate([base, np.ones(base.shape[:2] + (1,))], axis=2)
+        if p["skin"] is not None:
+            return _skin(gl, doc["skins"][p["skin"]], p["prim"], world, homo)
+        return np.einsum("kij,kvj->kvi", world[p["node"]], homo)[..., :3]
+
+    def pose(times: np.ndarray, anim: dict | None) -> np.ndarray:
+        world, weights = world_of(times, anim)
+        out = np.zeros((len(times), offsets[-1], 3), np.float32)
         for p, o in zip(prims, offsets[:-1], strict=False):
-            base = np.repeat(p["pos"][None], k, 0)
-            if p["targets"]:
-                w = weights.get(p["node"], np.repeat(p["weights"][None], k, 0))
-                base = base + np.einsum("kt,tvc->kvc", w[:, : len(p["targets"])], np.stack(p["targets"]))
-            homo = np.concatenate([base, np.ones(base.shape[:2] + (1,))], axis=2)
-            if p["skin"] is not None:
-                posed = _skin(gl, doc["skins"][p["skin"]], p["prim"], world, homo)
-            else:
-                posed = np.einsum("kij,kvj->kvi", world[p["node"]], homo)[..., :3]
-            out[:, o : o + len(p["pos"])] = posed
+            out[:, o : o + len(p["pos"])] = posed(p, world, weights)
+        return out
+
+    def shown(times: np.ndarray, anim: dict | None) -> np.ndarray:
+        """(K, P) bool: primitive p is shown at time k (its node's world scale is not zero)."""
+        world, _ = world_of(times, anim)
+        det = np.abs(np.linalg.det(world[[p["node"] for p in prims]][..., :3, :3]))  # (P, K)
+        # Skinned primitives follow their joints, not their node: always shown.
+        skinned = np.array([p["skin"] is not None for p in prims])
+        return ((det > 1e-12) | skinned[:, None]).T
+
+    def frames_of(times: np.ndarray, anim: dict | None, visible: np.ndarray, name: str) -> list:
+        """3D video: per time, only the primitives shown then, posed one frame at a time."""
+        out = []
+        for j in range(len(times)):
+            show = np.flatnonzero(visible[j])
+            if show.size == 0:
+                raise InvalidMeshError(f"{gl.path}: clip {name!r} shows no mesh at {times[j]:.3f} s")
+            if j % 64 == 0:  # node matrices a chunk of times at a time; meshes one frame at a time
+                world, weights = world_of(times[j : j + 64], anim)
+            at = slice(j % 64, j % 64 + 1)
+            w_j = {n: w[at] for n, w in weights.items()}
+            verts = [posed(prims[q], world[:, at], w_j)[0] for q in show]
+            starts = np.cumsum([0] + [len(v) for v in verts])
+            f = np.concatenate([prims[q]["faces"] + o for q, o in zip(show, starts[:-1], strict=False)])
+            c = None if colors is None else np.concatenate([colors[offsets[q] : offsets[q + 1]] for q in show])
+            out.append((np.concatenate(verts).astype(np.float32), f.astype(np.int32), c))
         return out
 
     baked = []
@@ -417,12 +472,37 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
         t1 = max(float(x.max()) for x in inputs) if inputs else 0.0
         n_frames = max(1, int(round((t1 - t0) * fps)) + 1)
         times = t0 + np.arange(n_frames) / fps
-        chunks = [pose(times[i : i + 64], anim) for i in range(0, n_frames, 64)]
-        baked.append(BakedClip(anim.get("name") or f"clip{a_index}", np.concatenate(chunks), t1 - t0))
+        name = anim.get("name") or f"clip{a_index}"
+        visible = np.concatenate([shown(times[i : i + 256], anim) for i in range(0, n_frames, 256)])
+        if visible.all():
+            chunks = [pose(times[i : i + 64], anim) for i in range(0, n_frames, 64)]
+            baked.append(BakedClip(name, np.concatenate(chunks), t1 - t0))
+        else:  # nodes shown in turn (scale 0 hides): 3D video, e.g. this project's own export
+            baked.append(BakedClip(name, None, t1 - t0, frames=frames_of(times, anim, visible, name)))
         if progress is not None:
-            progress(baked[-1].name)
+            progress(name)
+    at_rest = shown(np.zeros(1), None)[0]
     rest = pose(np.zeros(1), None)[0]
+    if not at_rest.all() and not baked:  # a still scene with hidden nodes: the shown ones only
+        baked.append(BakedClip("rest", None, 0.0, frames=frames_of(np.zeros(1), None, at_rest[None], "rest")))
     return GltfCharacter(faces, baked, uv, texture, colors, rest, {"source": str(gl.path)})
+
+
+def _tree_order(nodes: list[dict], roots: list[int], path) -> list[int]:
+    """The scene's nodes, parents before children (depth first); a cycle is refused."""
+    order: list[int] = []
+    seen = np.zeros(len(nodes), bool)
+    stack = list(reversed(roots))
+    while stack:
+        n = stack.pop()
+        if seen[n]:
+            raise InvalidMeshError(
+                f"{path}: node {n} ({nodes[n].get('name', 'unnamed')}) is reached twice (the node tree has a cycle)"
+            )
+        seen[n] = True
+        order.append(n)
+        stack.extend(reversed(nodes[n].get("children", [])))
+    return order
 
 
 def _skin(gl: GltfFile, skin: dict, prim: dict, world: np.ndarray, homo: np.ndarray) -> np.ndarray:

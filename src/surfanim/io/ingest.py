@@ -194,6 +194,23 @@ def read_gltf(
     out = []
     for clip in char.clips:
         seq_name = f"{name}_{clip.name}" if name else clip.name
+        meta = {"source": str(path), "clip": clip.name, "clip_duration": clip.duration}
+        if clip.frames is not None:  # nodes shown in turn: 3D video
+            shown = clip.frames
+            colors = None if any(c is None for _, _, c in shown) else [c for _, _, c in shown]
+            seq_name = seq_name if clip.name != "rest" or len(char.clips) > 1 else base
+            out.append(
+                MeshSequence.from_frames(
+                    seq_name,
+                    _transform([v for v, _, _ in shown], up, scale),
+                    [f for _, f, _ in shown],
+                    colors=colors,  # type: ignore[arg-type]
+                    fps=fps,
+                    metadata=meta,
+                )
+            )
+            continue
+        assert clip.vertices is not None
         out.append(
             MeshSequence(
                 seq_name,
@@ -203,7 +220,7 @@ def read_gltf(
                 uv=char.uv,
                 texture=char.texture,
                 colors=char.colors,
-                metadata={"source": str(path), "clip": clip.name, "clip_duration": clip.duration},
+                metadata=meta,
             )
         )
     return out

@@ -18,6 +18,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
+import re
+import secrets
 import shutil
 import time
 from collections.abc import Callable, Iterator
@@ -29,7 +32,17 @@ import numpy as np
 
 from surfanim.errors import InputError, SurfanimError
 
-__all__ = ["ResultFolder", "check_name", "check_output", "json_default", "result_folder", "staged_folder"]
+__all__ = [
+    "ResultFolder",
+    "atomic_file",
+    "check_name",
+    "check_output",
+    "clean_partials",
+    "json_default",
+    "partial_path",
+    "result_folder",
+    "staged_folder",
+]
 
 
 def check_output(out: Path, replace: bool) -> None:
@@ -57,12 +70,80 @@ def check_name(name: str, option: str = "--name") -> str:
     return name
 
 
+# Every output is first written under this name beside its target: the writer's pid tells a
+# later run whether the writer is still alive or its leftover can go.
+_PARTIAL = re.compile(r"^\.partial-(?P<pid>\d+)-[0-9a-f]{8}-.")
+
+
+def partial_path(target: str | Path) -> Path:
+    """The temporary name an output is written under before it is renamed to ``target``:
+    hidden, beside it (same file system, so the rename is atomic), with the writer's pid and
+    the target's suffix (ffmpeg and matplotlib pick the format by it)."""
+    target = Path(target)
+    return target.parent / f".partial-{os.getpid()}-{secrets.token_hex(4)}-{target.name}"
+
+
+def clean_partials(folder: str | Path) -> list[Path]:
+    """Remove the leftovers of writers that died in ``folder`` (killed mid-write).
+
+    Returns
+    -------
+    list of Path
+        What was removed: ``partial_path`` names whose writer process is gone.
+    """
+    from surfanim.data.store import _pid_alive
+
+    removed: list[Path] = []
+    folder = Path(folder)
+    if not folder.is_dir():
+        return removed
+    for p in folder.iterdir():
+        m = _PARTIAL.match(p.name)
+        if m is None or _pid_alive(int(m["pid"])):
+            continue
+        shutil.rmtree(p, ignore_errors=True) if p.is_dir() and not p.is_symlink() else p.unlink(missing_ok=True)
+        removed.append(p)
+    return removed
+
+
+@contextlib.contextmanager
+def atomic_file(target: str | Path) -> Iterator[Path]:
+    """Yield a temporary path to write one output file at; on success it replaces ``target``
+    (flushed to disk first), on failure or interruption it goes and ``target`` is untouched.
+
+    Nested, several files are all or nothing up to the renames at the end: write them all
+    inside, and a failure in any leaves none.
+
+    Raises
+    ------
+    InputError
+        ``target`` is a folder, or its folder does not exist.
+    """
+    target = Path(target)
+    if target.is_dir():
+        raise InputError(f"{target}: is a folder; give a file name")
+    if not target.parent.is_dir():
+        raise InputError(f"{target}: no such folder {target.parent}")
+    clean_partials(target.parent)
+    tmp = partial_path(target)
+    try:
+        yield tmp
+        if tmp.exists():
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
+            os.replace(tmp, target)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 @contextlib.contextmanager
 def staged_folder(out: Path) -> Iterator[Path]:
     """Yield an empty folder beside ``out``; on success it replaces ``out``, on failure it goes."""
-    staging = out.parent / f".{out.name}.partial-{int(time.time() * 1e6)}"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    clean_partials(out.parent)
+    staging = partial_path(out)
     try:
-        staging.mkdir(parents=True)
+        staging.mkdir()
         yield staging
         if out.exists():
             shutil.rmtree(out) if out.is_dir() else out.unlink()

@@ -12,6 +12,12 @@ UP_AXIS = "y"
 #: (metres) are treated as corrupt rather than as a very large performer.
 MAX_ABS_COORDINATE = 1.0e6
 
+#: The smallest mesh taken for a performer, metres: smaller is a scale error (a mesh collapsed to a point).
+MIN_EXTENT = 1.0e-4
+
+#: The highest frame rate taken, frames per second (high-speed capture stays below it).
+MAX_FPS = 10000.0
+
 #: Chunk size of frames along the time axis in the store: one chunk holds this many frames.
 STORE_FRAME_CHUNK = 16
 

@@ -306,3 +306,42 @@ def test_library_parameter_errors_name_the_option(tmp_path, capsys):
     _assert_clean_failure(code, out, err, "--shells")
     code, out, err = run("graph", db, "--phi", "200", "--sub", "200", capsys=capsys)
     _assert_clean_failure(code, out, err, "--phi", "--sub")
+
+
+def _tree_state(root):
+    return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns) for p in root.rglob("*")}
+
+
+@pytest.mark.parametrize("hostile", ["../victim", "../../victim", "sub/../../victim", "ABSOLUTE", "..", ""])
+def test_output_names_never_leave_the_output_folder(tmp_path, capsys, hostile):
+    """Every command that takes --name: a name that is not a plain file name is refused in one
+    line, and nothing outside -o is written or replaced (victim files stay as they were)."""
+    from surfanim.data.database import Database
+    from surfanim.data.sequence import MeshSequence
+    from surfanim.data.store import save_database
+
+    work = tmp_path / "work"
+    work.mkdir()
+    v, f = box_mesh()
+    frames = np.stack([v + [0.1 * i, 0, 0] for i in range(12)]).astype(np.float32)
+    save_database(Database([MeshSequence("a", frames, f), MeshSequence("b", frames * 1.1, f)]), work / "db")
+    for victim in ("victim", "victim.glb", "victim.usdc", "victim.mp4"):
+        (tmp_path / victim).write_text("keep me")
+        (work / victim).write_text("keep me")
+    name = str(tmp_path / "victim") if hostile == "ABSOLUTE" else hostile
+    script = work / "run.json"
+    script.write_text(json.dumps({"seconds": 1, "commands": [{"t": 0.5, "speed": 1.0}]}))
+    folder = obj_folder(work / "frames")
+    out = work / "out"
+    before = _tree_state(tmp_path)
+    commands = [
+        ["ingest", folder, "-o", work / "db2"],
+        ["blend", work / "db", "--sequences", "a,b", "--weights", "0.5,0.5", "--no-video", "-o", out],
+        ["synthesize", work / "db", "--key", "a:0", "--key", "b:5", "--no-video", "-o", out],
+        ["play", work / "db", "--script", script, "--no-video", "-o", out],
+    ]
+    for command in commands:
+        code, stdout, err = run(*command, "--name", name, capsys=capsys)
+        assert code == 2, (command[0], stdout, err)
+        assert "--name" in err and "plain file name" in err and len(err.strip().splitlines()) == 1, err
+        assert _tree_state(tmp_path) == before, command[0]

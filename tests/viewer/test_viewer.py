@@ -136,10 +136,30 @@ def test_play_command_serves_on_loopback_and_stops_on_ctrl_c(parametric_studio, 
         assert url is not None and url.startswith("http://127.0.0.1:")
         with urllib.request.urlopen(url, timeout=10) as page:
             assert page.status == 200
+        # A client that connects and vanishes without a closing handshake (a closed tab).
+        from websockets.sync.client import connect
+
+        ws = connect(url.replace("http://", "ws://"), open_timeout=10)
+        ws.socket.close()
+        time.sleep(1.0)
         proc.send_signal(signal.SIGINT)
         assert proc.wait(20) == 0
+        rest = proc.stdout.read()
+        for noise in ("Traceback", "Task was destroyed", "Exception in", "no authentication"):
+            assert noise not in rest, rest
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
         proc.stdout.close()
+
+
+def test_a_viewer_open_to_the_network_warns_it_has_no_authentication(capsys):
+    from surfanim.errors import StoreError
+    from surfanim.viewer.server import is_loopback, serve
+
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.4") and not is_loopback("example.org")
+    with pytest.raises(StoreError):
+        serve("/nonexistent/store", None, host="0.0.0.0", port=8080, log=lambda _: None)
+    assert "no authentication" in capsys.readouterr().err

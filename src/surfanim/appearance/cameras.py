@@ -130,7 +130,11 @@ def camera_ring(
 
 
 def write_calibration(path: str | Path, cameras: list[Camera]) -> None:
-    Path(path).write_text(json.dumps({"cameras": [c.to_json() for c in cameras]}, indent=1))
+    """Write ``cameras`` as a calibration file (the JSON ``read_calibration`` reads), atomically."""
+    from surfanim.outputs import atomic_file
+
+    with atomic_file(path) as tmp:
+        tmp.write_text(json.dumps({"cameras": [c.to_json() for c in cameras]}, indent=1))
 
 
 def read_calibration(path: str | Path) -> list[Camera]:

@@ -86,7 +86,8 @@ def blend_run(
         raise TopologyMismatchError("blending needs sequences of one mesh connectivity (4D video of one character)")
     total = sum(weights)
     share = [w / total for w in weights]
-    name = check_name(name or "blend_" + "_".join(f"{n}{w:.2f}" for n, w in zip(names, share, strict=False)))
+    default = "blend_" + "_".join(f"{n}{w:.2f}" for n, w in zip(names, share, strict=False))
+    name = check_name(default if name is None else name)
     if name in store.sequence_names and not replace:
         raise InputError(f"--name: {name!r} is already a sequence of {store.path} (use --replace to overwrite it)")
     t = time.perf_counter()

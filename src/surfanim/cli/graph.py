@@ -67,7 +67,10 @@ def run(args) -> int:
 
         out = Path(args.plot)
         paths = plot_similarity(sim["dist"], graph, out) + plot_graph(graph, out)
-        (out / "graph.json").write_text(graph.to_json())
+        from surfanim.outputs import atomic_file
+
+        with atomic_file(out / "graph.json") as tmp:
+            tmp.write_text(graph.to_json())
         print(f"pictures -> {', '.join(str(p) for p in paths)}", file=sys.stderr)
     if args.json:
         print(graph.to_json())

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from surfanim.cli.options import positive_float
+from surfanim.cli.options import frame_rate, positive_float
 
 
 def add_parser(sub, parents):
@@ -16,7 +16,7 @@ def add_parser(sub, parents):
     s.add_argument("sources", nargs="+", metavar="SRC")
     s.add_argument("-o", "--output", required=True, metavar="DB")
     s.add_argument("--name", help="sequence name (default: the folder or file name; a prefix for glTF clips)")
-    s.add_argument("--fps", type=positive_float, help="frame rate (default: the file's, else 25)")
+    s.add_argument("--fps", type=frame_rate, help="frame rate (default: the file's, else 25)")
     s.add_argument("--up", choices=["x", "y", "z"], help="the source's up axis (default: the file's, else y)")
     s.add_argument("--scale", type=positive_float, default=1.0, help="multiply coordinates to get metres")
     s.add_argument(

@@ -125,3 +125,19 @@ def add_graph_options(p: argparse.ArgumentParser) -> None:
         help="'threads' (dask, local threads; default), 'local' (no dask) or a dask.distributed address",
     )
     g.add_argument("--block", type=int, default=1024, help="similarity block size = store chunk (default 1024)")
+
+
+def frame_rate(text: str) -> float:
+    """A ``--fps`` value: positive and at most ``tolerances.MAX_FPS``.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        When ``text`` is not such a number.
+    """
+    from surfanim.tolerances import MAX_FPS
+
+    value = positive_float(text)
+    if value > MAX_FPS:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_FPS:g} frames per second, got {text}")
+    return value

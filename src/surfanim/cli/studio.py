@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from surfanim.cli.options import positive_float, positive_int, quiet_log
+from surfanim.cli.options import frame_rate, positive_int, quiet_log
 
 
 def add_parser(sub, parents):
@@ -17,7 +17,7 @@ def add_parser(sub, parents):
     s.add_argument("--vertices", type=positive_int, default=10000, help="approximate vertex count (default 10000)")
     s.add_argument("--seed", type=int, default=0, help="random seed (remeshing, fabric noise)")
     s.add_argument("--remesh", action="store_true", help="give every frame its own triangulation (3D video)")
-    s.add_argument("--fps", type=positive_float, default=25.0, help="frame rate (default 25)")
+    s.add_argument("--fps", type=frame_rate, default=25.0, help="frame rate (default 25)")
     s.add_argument("--replace", action="store_true", help="overwrite sequences of an existing store")
     s.add_argument(
         "--capture",

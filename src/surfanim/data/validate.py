@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from surfanim.errors import InvalidMeshError
-from surfanim.tolerances import MAX_ABS_COORDINATE
+from surfanim.tolerances import MAX_ABS_COORDINATE, MAX_FPS
 
 if TYPE_CHECKING:
     from surfanim.data.sequence import MeshSequence
@@ -63,8 +63,8 @@ def sequence_fields(seq: MeshSequence) -> None:
     if not isinstance(seq.name, str) or not seq.name.strip():
         raise InvalidMeshError(f"sequence name must be a non-empty string, got {seq.name!r}")
     name = seq.name
-    if not (np.isfinite(seq.fps) and seq.fps > 0):
-        raise InvalidMeshError(f"{_where(name, None)}: fps must be positive, got {seq.fps}")
+    if not (0 < seq.fps <= MAX_FPS):
+        raise InvalidMeshError(f"{_where(name, None)}: fps must be in (0, {MAX_FPS:g}], got {seq.fps}")
     seq.fps = float(seq.fps)
 
     if isinstance(seq.vertices, (list, tuple)):

@@ -8,6 +8,7 @@ change recomputes exactly what depends on it.
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
 
 import numpy as np
@@ -178,11 +179,17 @@ def export_similarity(sim, out, *, angles=None) -> int:
     ``angles``, the best rotation about y of every pair (radians, float32); returns N."""
     from pathlib import Path
 
+    from surfanim.outputs import atomic_file
     from surfanim.shape.similarity import shift_to_angle
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    np.save(out, np.asarray(sim["dist"][...]))
-    if angles:
-        np.save(angles, shift_to_angle(sim["shift"][...], int(sim.attrs["fine_bins"])).astype(np.float32))
+    # Both files or neither: each is written under a temporary name, renamed at the end.
+    with atomic_file(out) as tmp_dist, contextlib.ExitStack() as more:
+        with open(tmp_dist, "wb") as fh:
+            np.save(fh, np.asarray(sim["dist"][...]))
+        if angles:
+            tmp_angles = more.enter_context(atomic_file(angles))
+            with open(tmp_angles, "wb") as fh:
+                np.save(fh, shift_to_angle(sim["shift"][...], int(sim.attrs["fine_bins"])).astype(np.float32))
     return int(sim["dist"].shape[0])

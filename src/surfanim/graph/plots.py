@@ -147,7 +147,10 @@ def _save(fig, stem: Path) -> list[Path]:
     plt = _plt()
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
+    from surfanim.outputs import atomic_file
+
     for p in paths:
-        fig.savefig(p)
+        with atomic_file(p) as tmp:
+            fig.savefig(tmp, format=p.suffix[1:])
     plt.close(fig)
     return paths

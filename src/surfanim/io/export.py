@@ -6,7 +6,6 @@ import json
 import os
 import shutil
 import struct
-import uuid
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +13,7 @@ import numpy as np
 
 from surfanim.errors import InputError
 from surfanim.io.meshfile import write_obj, write_ply
+from surfanim.outputs import clean_partials, partial_path
 
 
 def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=None) -> Path:
@@ -32,7 +32,8 @@ def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=No
     if suffix == "" and out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"{out}: exists and is not an empty folder; choose a new output folder")
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".partial-{uuid.uuid4().hex[:10]}-{out.name}"
+    clean_partials(out.parent)
+    tmp = partial_path(out)
     try:
         if suffix in (".usd", ".usdc", ".usda"):
             from surfanim.io.usd import write_usd

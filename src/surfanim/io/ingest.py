@@ -25,7 +25,8 @@ from surfanim.data.sequence import MeshSequence
 from surfanim.errors import InputError, TopologyMismatchError
 from surfanim.io.meshfile import MESH_SUFFIXES, read_mesh
 from surfanim.io.usd import USD_SUFFIXES
-from surfanim.tolerances import DEFAULT_FPS
+from surfanim.outputs import check_name
+from surfanim.tolerances import DEFAULT_FPS, MAX_ABS_COORDINATE, MIN_EXTENT
 
 GLTF_SUFFIXES = (".glb", ".gltf")
 
@@ -36,15 +37,39 @@ def natural_key(name: str):
 
 
 def mesh_files(folder: Path) -> list[Path]:
+    """The mesh files of a frame folder in frame order (natural order: ``frame_2`` before
+    ``frame_10``).
+
+    Raises
+    ------
+    InputError
+        When two files give the same order (``frame_1.obj`` beside ``frame_01.obj``): which
+        comes first would be a guess.
+    """
     files = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES]
-    return sorted(files, key=lambda p: natural_key(p.name))
+    files.sort(key=lambda p: (natural_key(p.name), p.name))
+    for a, b in zip(files, files[1:], strict=False):
+        if natural_key(a.name) == natural_key(b.name):
+            raise InputError(f"{folder}: {a.name} and {b.name} give the same frame number; rename one")
+    return files
 
 
 def _transform(vertices, up: str, scale: float):
     m = up_axis_matrix(up) * scale
+
+    def one(v: np.ndarray) -> np.ndarray:
+        out = v.astype(np.float64) @ m.T
+        reach = float(np.abs(out).max(initial=0.0))
+        if not reach <= MAX_ABS_COORDINATE:  # before the cast to float32 can overflow
+            raise InputError(
+                f"coordinates reach {reach:.3g} m after --scale {scale:g} (beyond {MAX_ABS_COORDINATE:g} m): "
+                "give a --scale that makes them metres"
+            )
+        return out.astype(np.float32)
+
     if isinstance(vertices, list):
-        return [(v.astype(np.float64) @ m.T).astype(np.float32) for v in vertices]
-    return (vertices.astype(np.float64) @ m.T).astype(np.float32)
+        return [one(v) for v in vertices]
+    return one(vertices)
 
 
 TOPOLOGY_MODES = ("consistent", "per-frame", "auto")
@@ -355,6 +380,8 @@ def ingest(
 
     if bar is None:
         from surfanim.progress import bar
+    if name is not None:
+        check_name(name)
     if name and len(sources) > 1:
         raise InputError("--name applies to a single source; ingest several sources without it")
     if (views is None) != (calibration is None):
@@ -372,6 +399,14 @@ def ingest(
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
         raise InputError(f"two sources give the sequence name {dupes[0]!r}; ingest them separately with --name")
+    spans = [np.ptp(s.bounds(), axis=0) for s in sequences]
+    for s, span in zip(sequences, spans, strict=True):
+        if not span.max() >= MIN_EXTENT:
+            raise InputError(
+                f"{s.name}: the mesh spans {span.max():.3g} m (after --scale {scale:g}): collapsed to a point; "
+                "give a --scale that makes it metres"
+            )
+    heights = [float(span[1]) for span in spans]
     images = None
     if cameras is not None:
         from surfanim.appearance.capture import read_views
@@ -402,7 +437,6 @@ def ingest(
         }
         for s in sequences
     ]
-    heights = [float(np.ptp(s.bounds()[:, 1])) for s in sequences]
     odd = [(s.name, h) for s, h in zip(sequences, heights, strict=True) if not 0.3 < h < 3.0]
     report["warnings"] = (
         []

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from surfanim.errors import InputError, RenderError
+from surfanim.outputs import clean_partials, partial_path
 from surfanim.render.camera import CameraMode, camera_path
 
 
@@ -29,9 +29,8 @@ class VideoWriter:
             raise InputError(f"video size must be even, got {width}x{height}")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".mp4", prefix=".partial-", dir=self.path.parent)
-        os.close(fd)
-        self._tmp = Path(tmp)
+        clean_partials(self.path.parent)
+        self._tmp = partial_path(self.path)
         self._gen = imageio_ffmpeg.write_frames(
             str(self._tmp),
             (width, height),
@@ -98,7 +97,9 @@ def render_sequence(
     if frames_dir is not None:
         frames_dir = Path(frames_dir)
         frames_dir.parent.mkdir(parents=True, exist_ok=True)
-        frames_tmp = Path(tempfile.mkdtemp(prefix=".partial-frames-", dir=frames_dir.parent))
+        clean_partials(frames_dir.parent)
+        frames_tmp = partial_path(frames_dir)
+        frames_tmp.mkdir()
     start = time.perf_counter()
     try:
         from PIL import Image

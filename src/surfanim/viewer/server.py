@@ -16,6 +16,7 @@ Bound to 127.0.0.1 unless the user asks for another address.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -258,6 +259,18 @@ class Viewer:
         self.server.stop()
 
 
+def is_loopback(host: str) -> bool:
+    """True when ``host`` names this machine only (``localhost``, 127.0.0.0/8, ``::1``)."""
+    import ipaddress
+
+    if host.lower() in ("localhost", "localhost."):
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:  # a host name: it may resolve to anything
+        return False
+
+
 def serve(
     database: str,
     layout: dict | None,
@@ -275,6 +288,12 @@ def serve(
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
 
+    if not is_loopback(host):  # not silenced by --quiet: the user must see it
+        print(
+            f"warning: the viewer has no authentication; anyone who can reach {host} on port {port} "
+            "can watch and steer it (use --host 127.0.0.1 to keep it to this machine)",
+            file=sys.stderr,
+        )
     store = Store.open(database)
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}
     if layout is None:

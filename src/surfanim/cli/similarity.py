@@ -29,6 +29,8 @@ def run(args) -> int:
     out = Path(args.output)
     if out.suffix != ".npy" or (args.angles and Path(args.angles).suffix != ".npy"):
         raise InputError("-o and --angles must be .npy files")
+    if args.angles and not Path(args.angles).parent.is_dir():  # before the long computation
+        raise InputError(f"--angles {args.angles}: no such folder {Path(args.angles).parent}")
     _, _, sim = build(args)
     n = export_similarity(sim, out, angles=args.angles)
     print(f"{n}x{n} similarity matrix -> {out}" + (f", angles -> {args.angles}" if args.angles else ""))

@@ -2,8 +2,8 @@
 
 Studio -> store -> a contact sheet (PNG) -> the Surface Motion Graph (similarity matrix and
 graph pictures, graph.json) -> a time-warped non-linear blend of the slow and fast walks ->
-one MP4 per motion and for the blend. Later stages add synthesis, parametric control and
-video textures.
+one MP4 per motion and for the blend -> a concatenative synthesis (stand to hit) -> a scripted
+run of the 4D Parametric Motion Graph with 4D Video Textures.
 """
 
 from __future__ import annotations
@@ -26,6 +26,20 @@ def _label(img: np.ndarray, text: str) -> np.ndarray:
 
 
 def truth_summary(truth: dict) -> str:
+    """One line of a studio motion's ground truth, such as ``"walk, 1.2 m/s, turn +20 deg/s"``.
+
+    Parameters
+    ----------
+    truth : dict
+        A sequence's ``metadata["ground_truth"]``: ``motion``, and where they apply ``speed``
+        (m/s), ``turn_rate_deg_s`` (degrees per second), ``jump_length`` and ``jump_height``
+        (metres).
+
+    Returns
+    -------
+    str
+        The parts present, comma-separated (empty for an empty dict).
+    """
     parts = [truth.get("motion", "")]
     if truth.get("speed"):
         parts.append(f"{truth['speed']:.1f} m/s")
@@ -37,7 +51,25 @@ def truth_summary(truth: dict) -> str:
 
 
 def contact_sheet(db, renderer, *, columns: int = 6) -> np.ndarray:
-    """One row per sequence, ``columns`` frames evenly spread over it."""
+    """A contact sheet: one row per sequence, ``columns`` frames evenly spread over it.
+
+    Each row's first tile is labelled with the sequence's name and ground truth
+    (:func:`truth_summary`), the others with their frame.
+
+    Parameters
+    ----------
+    db : Database
+        The sequences, in order.
+    renderer : OffscreenRenderer
+        Draws the tiles (H x W, its size) along each sequence's follow camera path.
+    columns : int
+        Tiles per row.
+
+    Returns
+    -------
+    (S * H, columns * W, 3) uint8
+        The sheet, S the number of sequences.
+    """
     from surfanim.render.video import render_stills
 
     rows = []
@@ -53,6 +85,35 @@ def contact_sheet(db, renderer, *, columns: int = 6) -> np.ndarray:
 
 
 def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int = 480) -> dict:
+    """Run the whole pipeline on the built-in studio, printing one line per stage.
+
+    Writes into ``out``: ``studio/`` (the store), ``contact_sheet.png``, ``graph/``,
+    ``videos/``, ``stand_to_hit/`` and ``interactive/`` (result folders, replaced when there)
+    and ``summary.json``.
+
+    Parameters
+    ----------
+    out : Path
+        The demo's folder, made if needed.
+    vertices : int
+        Approximate vertex count of the studio character (2,000 to 60,000).
+    width, height : int
+        Video size, pixels (even).
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``: paths of what was written, render speed
+        (frames/s), the synthesis's achieved figures and cost, ground truth per motion, the
+        scripted run's transitions and messages.
+
+    Raises
+    ------
+    RenderError
+        No OpenGL context or video writer; an image size out of range.
+    InputError
+        An odd video size.
+    """
     from PIL import Image
 
     from surfanim.data.store import save_database

@@ -35,6 +35,13 @@ __all__ = ["ResultFolder", "check_name", "check_output", "json_default", "result
 def check_output(out: Path, replace: bool) -> None:
     """Refuse an output folder that exists and is not empty, unless ``replace``.
 
+    Parameters
+    ----------
+    out : Path
+        The result folder asked for.
+    replace : bool
+        Allow an existing ``out`` (it is replaced when the new folder is complete).
+
     Raises
     ------
     InputError
@@ -46,6 +53,18 @@ def check_output(out: Path, replace: bool) -> None:
 
 def check_name(name: str, option: str = "--name") -> str:
     """A sequence name that is also a plain file name (the result files are named after it).
+
+    Parameters
+    ----------
+    name : str
+        The name to check.
+    option : str
+        The option it came from, named in the error.
+
+    Returns
+    -------
+    str
+        ``name``, unchanged.
 
     Raises
     ------
@@ -59,7 +78,18 @@ def check_name(name: str, option: str = "--name") -> str:
 
 @contextlib.contextmanager
 def staged_folder(out: Path) -> Iterator[Path]:
-    """Yield an empty folder beside ``out``; on success it replaces ``out``, on failure it goes."""
+    """Yield an empty folder beside ``out``; on success it replaces ``out``, on failure it goes.
+
+    Parameters
+    ----------
+    out : Path
+        The folder to make (or replace: a file or folder there is removed on success).
+
+    Yields
+    ------
+    Path
+        The hidden staging folder, ``.NAME.partial-TIME`` beside ``out``.
+    """
     staging = out.parent / f".{out.name}.partial-{int(time.time() * 1e6)}"
     try:
         staging.mkdir(parents=True)
@@ -73,7 +103,23 @@ def staged_folder(out: Path) -> Iterator[Path]:
 
 
 def json_default(o: Any) -> Any:
-    """``json.dumps(default=...)`` for numpy scalars and the library's records."""
+    """``json.dumps(default=...)`` for numpy scalars and the library's records.
+
+    Parameters
+    ----------
+    o : object
+        What ``json`` cannot serialise itself.
+
+    Returns
+    -------
+    object
+        A Python scalar for a numpy scalar, ``o.to_dict()`` for a record.
+
+    Raises
+    ------
+    TypeError
+        For anything else (as ``json`` expects).
+    """
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
     if hasattr(o, "to_dict"):
@@ -83,13 +129,31 @@ def json_default(o: Any) -> Any:
 
 @dataclass
 class ResultFolder:
-    """A result folder being assembled; its files go to ``path`` (the staging folder)."""
+    """A result folder being assembled; its files go to ``path`` (the staging folder).
+
+    Made by :func:`result_folder`.
+
+    Attributes
+    ----------
+    path : Path
+        The staging folder, renamed to the result folder when complete.
+    log : callable
+        ``log(message)`` for notes (an optional extra missing).
+    """
 
     path: Path
     log: Callable[[str], None]
 
     def add_sequence(self, seq) -> None:
-        """``store/`` holding ``seq``, ``NAME.glb`` and (when the USD extra is there) ``NAME.usdc``."""
+        """``store/`` holding ``seq``, ``NAME.glb`` and (when the USD extra is there) ``NAME.usdc``.
+
+        Any error of the USD export becomes a note in the log.
+
+        Parameters
+        ----------
+        seq : MeshSequence
+            The result; its name names the files.
+        """
         from surfanim.data.store import Store
         from surfanim.io.export import export_sequence
 
@@ -101,7 +165,29 @@ class ResultFolder:
             self.log(f"note: {exc}")
 
     def add_video(self, seq, *, width: int, height: int, bar) -> float:
-        """``animation.mp4`` of ``seq`` (camera following); returns the seconds it took."""
+        """``animation.mp4`` of ``seq`` (camera following).
+
+        Parameters
+        ----------
+        seq : MeshSequence
+            The result.
+        width, height : int
+            Video size, pixels (even).
+        bar : callable
+            Progress-bar factory, ``bar(total, desc)`` (:func:`surfanim.progress.bar`).
+
+        Returns
+        -------
+        float
+            The seconds it took.
+
+        Raises
+        ------
+        InputError
+            An odd video size.
+        RenderError
+            No OpenGL context or video writer; a size out of range.
+        """
         from surfanim.render.video import render_sequence
 
         t = time.perf_counter()
@@ -110,20 +196,50 @@ class ResultFolder:
         return time.perf_counter() - t
 
     def add_picture(self, name: str, draw: Callable[[Path], None]) -> None:
-        """``draw(path)`` writes a picture; without matplotlib (the 'plot' extra) a note instead."""
+        """``draw(path)`` writes a picture; without matplotlib (the 'plot' extra) a note instead.
+
+        Parameters
+        ----------
+        name : str
+            The picture's file name (``path.png``).
+        draw : callable
+            ``draw(path)`` writes it; an ``ImportError`` from it becomes a note.
+        """
         try:
             draw(self.path / name)
         except ImportError:
             self.log(f"note: install surfanim[plot] for {name}")
 
     def add_report(self, report: dict) -> None:
-        """``report.json``, listing the folder's other files under ``outputs``."""
+        """``report.json``, listing the folder's other files under ``outputs``.
+
+        Call it last, so that the list is complete.
+
+        Parameters
+        ----------
+        report : dict
+            JSON-serialisable with :func:`json_default`; ``outputs`` is added to it (in place).
+        """
         report["outputs"] = sorted(p.name for p in self.path.iterdir())
         (self.path / "report.json").write_text(json.dumps(report, indent=1, default=json_default))
 
 
 @contextlib.contextmanager
 def result_folder(out: str | Path, *, log: Callable[[str], None] = print) -> Iterator[ResultFolder]:
-    """Assemble a result folder for ``out``: renamed into place on success, gone on failure."""
+    """Assemble a result folder for ``out``: renamed into place on success, gone on failure.
+
+    Parameters
+    ----------
+    out : str or Path
+        The result folder, replaced on success (check it with :func:`check_output` before
+        any work: it is not checked here).
+    log : callable
+        ``log(message)`` for notes.
+
+    Yields
+    ------
+    ResultFolder
+        Add the files to it.
+    """
     with staged_folder(Path(out)) as staging:
         yield ResultFolder(staging, log)

@@ -9,15 +9,38 @@ _enabled = True
 
 
 def set_enabled(flag: bool) -> None:
+    """Turn every later progress bar on (still only on a terminal) or off.
+
+    Parameters
+    ----------
+    flag : bool
+        False silences the bars (``--quiet``).
+    """
     global _enabled
     _enabled = flag
 
 
 @contextlib.contextmanager
 def bar(total: int | None, desc: str, unit: str = "frame"):
-    """A context manager yielding ``step(done=None, total=None)``.
+    """A progress bar on stderr, as a context manager yielding ``step(done=None, new_total=None)``.
 
-    Call ``step(i, n)`` with absolute progress or ``step()`` to advance by one.
+    Call ``step(i, n)`` with absolute progress, ``step()`` to advance by one, or
+    ``step(name)`` to advance by one showing ``name`` (its first 30 characters). The bar is
+    closed on leaving.
+
+    Parameters
+    ----------
+    total : int or None
+        Steps expected; None: unknown (``step(i, n)`` can set it later).
+    desc : str
+        The bar's label.
+    unit : str
+        What a step is called.
+
+    Yields
+    ------
+    callable
+        ``step(done=None, new_total=None)``.
     """
     from tqdm import tqdm
 

@@ -25,6 +25,25 @@ from surfanim.errors import InputError
 
 @dataclass
 class Camera:
+    """A calibrated pinhole camera, OpenCV conventions (see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+        Unique within a rig; names the camera's images in a views folder.
+    K : (3, 3) float64
+        Intrinsics, in pixels: focal lengths ``fx, fy``, skew ``K[0, 1]``, principal point
+        ``cx, cy``.
+    R : (3, 3) float64
+        World-to-camera rotation.
+    t : (3,) float64
+        World-to-camera translation, metres (the camera sits at ``-R^T t``).
+    width, height : int
+        Image size, pixels.
+    dist : (5,) float64
+        Lens distortion ``k1, k2, p1, p2, k3`` (OpenCV); zero by default.
+    """
+
     name: str
     K: np.ndarray  # (3, 3)
     R: np.ndarray  # (3, 3) world -> camera rotation
@@ -39,11 +58,35 @@ class Camera:
         return -self.R.T @ self.t
 
     def to_camera(self, points: np.ndarray) -> np.ndarray:
+        """Camera coordinates ``R X + t`` of world points.
+
+        Parameters
+        ----------
+        points : (N, 3) float
+            World points, metres.
+
+        Returns
+        -------
+        (N, 3) float64
+            The points in camera coordinates (x right, y down, z forward), metres.
+        """
         return np.asarray(points, np.float64) @ self.R.T + self.t
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pixel coordinates ``(N, 2)`` (x right, y down) and depth ``(N,)`` (camera z) of
-        world points; lens distortion applied when the camera has any."""
+        """Project world points into the image; lens distortion applied when the camera has any.
+
+        Parameters
+        ----------
+        points : (N, 3) float
+            World points, metres.
+
+        Returns
+        -------
+        uv : (N, 2) float64
+            Pixel coordinates (x right, y down; pixel centres at integers).
+        depth : (N,) float64
+            Camera z, metres; not positive behind the camera (where ``uv`` is meaningless).
+        """
         x = self.to_camera(points)
         z = x[:, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -60,8 +103,21 @@ class Camera:
         return uv, z
 
     def gl_projection(self, near: float = 0.05, far: float = 100.0) -> np.ndarray:
-        """``(4, 4)`` OpenGL clip matrix (world -> clip) rendering exactly this camera's
-        pinhole image, row 0 at the top once the framebuffer is read bottom-up and flipped."""
+        """OpenGL clip matrix (world -> clip) rendering exactly this camera's pinhole image.
+
+        Row 0 of the image is at the top once the framebuffer is read bottom-up and flipped.
+        Lens distortion is not modelled.
+
+        Parameters
+        ----------
+        near, far : float
+            Clipping distances along the camera's z, metres.
+
+        Returns
+        -------
+        (4, 4) float64
+            Row-major clip matrix.
+        """
         fx, fy, cx, cy, s = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2], self.K[0, 1]
         w, h = self.width, self.height
         # Camera coordinates (OpenCV) to GL eye coordinates: flip y and z.
@@ -80,6 +136,7 @@ class Camera:
         return proj @ flip @ view
 
     def to_json(self) -> dict:
+        """The camera as one entry of a calibration file's ``"cameras"`` list (plain lists)."""
         return {
             "name": self.name,
             "width": int(self.width),
@@ -92,7 +149,26 @@ class Camera:
 
 
 def look_at_camera(name: str, eye, target, *, width: int, height: int, fovy_deg: float, up=(0.0, 1.0, 0.0)) -> Camera:
-    """A pinhole camera at ``eye`` looking at ``target`` (square pixels, centred principal point)."""
+    """A pinhole camera at ``eye`` looking at ``target`` (square pixels, centred principal point).
+
+    Parameters
+    ----------
+    name : str
+        The camera's name.
+    eye, target : (3,) float
+        Camera position and the point it looks at, world coordinates, metres.
+    width, height : int
+        Image size, pixels.
+    fovy_deg : float
+        Vertical field of view, degrees.
+    up : (3,) float
+        World direction that appears up in the image; must not be parallel to the view.
+
+    Returns
+    -------
+    Camera
+        Without lens distortion.
+    """
     eye, target, up = (np.asarray(v, np.float64) for v in (eye, target, up))
     z = target - eye
     z /= np.linalg.norm(z)
@@ -116,8 +192,35 @@ def camera_ring(
     fovy_deg: float = 40.0,
     centre=(0.0, 0.0),
 ) -> list[Camera]:
-    """``n`` cameras evenly around a vertical axis through ``centre`` (x, z), all looking at
-    ``target``: the studio's capture rig."""
+    """``n`` cameras evenly around a vertical axis, all looking at one point: the studio's rig.
+
+    Parameters
+    ----------
+    n : int
+        Number of cameras, at least 2; camera i sits at angle ``2 pi i / n`` about +y from +z.
+    radius : float
+        Distance of the cameras from the axis, metres.
+    height : float
+        Height of the cameras above the ground, metres.
+    target : (3,) float
+        The point looked at, metres; x and z relative to ``centre``, y absolute.
+    width, image_height : int
+        Image size, pixels.
+    fovy_deg : float
+        Vertical field of view, degrees.
+    centre : (2,) float
+        Ground position (x, z) of the axis, metres.
+
+    Returns
+    -------
+    list of Camera
+        Named ``cam00``, ``cam01``, ...
+
+    Raises
+    ------
+    InputError
+        Where ``n`` is less than 2.
+    """
     if n < 2:
         raise InputError(f"a camera ring needs at least 2 cameras, got {n}")
     cams = []
@@ -130,11 +233,38 @@ def camera_ring(
 
 
 def write_calibration(path: str | Path, cameras: list[Camera]) -> None:
+    """Write ``cameras`` to a calibration JSON (the format of the module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write (replaced if it exists).
+    cameras : list of Camera
+        The cameras, in order.
+    """
     Path(path).write_text(json.dumps({"cameras": [c.to_json() for c in cameras]}, indent=1))
 
 
 def read_calibration(path: str | Path) -> list[Camera]:
-    """Cameras from a calibration JSON (see the module docstring); one clear line on any problem."""
+    """Cameras from a calibration JSON (see the module docstring); one clear line on any problem.
+
+    Parameters
+    ----------
+    path : str or Path
+        The calibration file.
+
+    Returns
+    -------
+    list of Camera
+        In file order; unnamed cameras are called ``camNN`` by position.
+
+    Raises
+    ------
+    InputError
+        Where the file cannot be read or parsed, has no ``"cameras"`` list, or a camera lacks
+        a field, has a non-finite or non-3x3 ``K`` or ``R``, an ``R`` that is not a rotation,
+        non-positive focal lengths or image size; or where two cameras share a name.
+    """
     from surfanim.io.jsonfile import read_json
 
     path = Path(path)

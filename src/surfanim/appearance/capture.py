@@ -24,6 +24,23 @@ from surfanim.errors import InputError
 
 @dataclass
 class Capture:
+    """The multi-view capture of one sequence, as :func:`load_capture` reads it.
+
+    Attributes
+    ----------
+    name : str
+        The captured sequence.
+    cameras : list of Camera
+        The C calibrated cameras.
+    frames : (F,) int
+        The sequence frames captured, increasing.
+    images : (C, F, H, W, 3) uint8 array-like
+        One image per camera per captured frame: a zarr array in the store (read per view as
+        it is asked for) or a numpy array.
+    visibility : (F, C, V) bool
+        Whether each vertex is seen by each camera in each captured frame.
+    """
+
     name: str
     cameras: list[Camera]
     frames: np.ndarray  # (F,) indices into the sequence
@@ -31,11 +48,37 @@ class Capture:
     visibility: np.ndarray  # (F, C, V) bool
 
     def frame_index(self, frame: int) -> int:
-        """Position of sequence frame ``frame`` in the capture (the nearest captured one)."""
+        """Position in :attr:`frames` of the captured frame nearest sequence frame ``frame``.
+
+        Parameters
+        ----------
+        frame : int
+            A frame of the sequence.
+
+        Returns
+        -------
+        int
+            Index into the capture's F axis (the first one on a tie).
+        """
         return int(np.argmin(np.abs(self.frames - frame)))
 
     def views(self, frame: int) -> tuple[np.ndarray, np.ndarray, int]:
-        """(images (C, H, W, 3), visibility (C, V), captured frame) nearest ``frame``."""
+        """The captured views nearest sequence frame ``frame``.
+
+        Parameters
+        ----------
+        frame : int
+            A frame of the sequence.
+
+        Returns
+        -------
+        images : (C, H, W, 3) uint8
+            That captured frame's image in every camera (read from the store now).
+        visibility : (C, V) bool
+            Which vertices each camera sees in it.
+        captured : int
+            The sequence frame actually captured.
+        """
         j = self.frame_index(frame)
         return np.asarray(self.images[:, j]), self.visibility[j], int(self.frames[j])
 
@@ -75,6 +118,8 @@ def write_capture(
     ------
     InputError
         When the arrays do not agree on C and F.
+    UnknownSequenceError
+        ``name`` is not a sequence of ``store``.
     """
     C, F = images.shape[:2]
     if len(cameras) != C or len(frames) != F or visibility.shape[:2] != (F, C):
@@ -94,8 +139,27 @@ def write_capture(
 
 
 def load_capture(store, name: str) -> Capture | None:
-    """The stored capture of sequence ``name``, or None when it has none (or its sequence has
-    changed since). Images stay in the store, read per view as they are asked for."""
+    """The stored capture of sequence ``name``.
+
+    Images stay in the store, read per view as they are asked for.
+
+    Parameters
+    ----------
+    store : Store
+        Holds sequence ``name``.
+    name : str
+        The captured sequence.
+
+    Returns
+    -------
+    Capture or None
+        None when the sequence has no capture, or has changed since it was captured.
+
+    Raises
+    ------
+    UnknownSequenceError
+        ``name`` is not a sequence of ``store``.
+    """
     found = store.cached(*_key(store, name))
     if found is None:
         return None
@@ -118,9 +182,36 @@ def load_capture(store, name: str) -> Capture | None:
 
 
 def read_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where: str = "") -> np.ndarray:
-    """Images ``(C, F, H, W, 3) uint8`` from ``views``: per calibrated camera (by name) a folder
-    of images (frame order = sorted file names) or a video ``CAMERA.mp4`` (.mov, .avi, .mkv);
-    one image per frame. Everything is checked before anything is returned."""
+    """Multi-view images from a folder holding, per calibrated camera, its images or its video.
+
+    Per camera (by name) a folder ``CAMERA/`` of images (.png, .jpg, .jpeg, .tif, .tiff, .bmp;
+    frame order = sorted file names) or a video ``CAMERA.mp4`` (.mov, .avi, .mkv); the folder
+    wins where there are both. One image per frame; grey images become RGB, alpha is dropped.
+    Everything is checked before anything is returned.
+
+    Parameters
+    ----------
+    views : str or Path
+        The folder.
+    cameras : list of Camera
+        The C calibrated cameras, at least one, all of one image size.
+    n_frames : int
+        F, the frames of the sequence the views are of.
+    where : str
+        Appended to the frame-count message (such as ``" of walk"``).
+
+    Returns
+    -------
+    (C, F, H, W, 3) uint8
+        The images, in the order of ``cameras``; H and W the cameras' image size.
+
+    Raises
+    ------
+    InputError
+        ``views`` is not a folder; the cameras differ in image size; a camera has neither a
+        folder nor a video; a folder holds another number of images than ``n_frames``; an
+        image or video frame cannot be read or is not the camera's size.
+    """
     import imageio.v3 as iio
 
     views = Path(views)
@@ -168,8 +259,43 @@ def read_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where
 
 
 def attach_views(store, name: str, cameras: list[Camera], images: np.ndarray, *, source: str, progress=None) -> Capture:
-    """Store user multi-view images of sequence ``name``, with per-vertex visibility from its
-    own geometry (a depth test against each camera's depth map of the stored mesh)."""
+    """Store user multi-view images of sequence ``name``, with per-vertex visibility.
+
+    Visibility comes from the sequence's own geometry: a depth test against each camera's
+    depth map of the stored mesh (:func:`surfanim.appearance.fvv.vertex_visibility`). Any
+    earlier capture of the sequence is replaced.
+
+    Parameters
+    ----------
+    store : Store
+        Holds sequence ``name``.
+    name : str
+        The sequence, 4D video (one connectivity).
+    cameras : list of Camera
+        The C calibrated cameras.
+    images : (C, F, H, W, 3) uint8
+        One image per camera per frame of the sequence (:func:`read_views`).
+    source : str
+        Where the images came from, kept as an attribute.
+    progress : callable, optional
+        ``progress(done, total)`` after each frame's visibility.
+
+    Returns
+    -------
+    Capture
+        The stored capture, read back.
+
+    Raises
+    ------
+    InputError
+        The sequence is not 4D video, or ``images`` does not match the cameras and frames.
+    UnknownSequenceError
+        ``name`` is not a sequence of ``store``.
+    StoreError
+        The sequence cannot be read.
+    RenderError
+        No OpenGL context for the depth maps.
+    """
     from surfanim.appearance.fvv import vertex_visibility
     from surfanim.appearance.views import ViewRenderer
 

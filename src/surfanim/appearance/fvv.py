@@ -27,8 +27,29 @@ from surfanim.appearance.cameras import Camera
 def vertex_visibility(
     vertices: np.ndarray, cameras: list[Camera], depths: np.ndarray, *, tolerance: float = 0.01
 ) -> np.ndarray:
-    """``(C, V) bool``: vertex v is seen by camera c (its depth matches the camera's depth map
-    at its pixel, within ``tolerance`` x depth)."""
+    """Which vertices each camera sees, by a depth test against the camera's depth map.
+
+    Vertex v is seen by camera c where it projects inside the image, in front of the camera,
+    and its depth matches the depth map at its (nearest) pixel within
+    ``tolerance * max(depth, 1 m)``.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        The mesh's vertices, metres.
+    cameras : list of Camera
+        The C cameras.
+    depths : (C, H, W) float32
+        Each camera's depth map of the same mesh, metres, inf on the background
+        (``ViewRenderer.positions``).
+    tolerance : float
+        Allowed depth difference, as a fraction of the depth (of 1 m below 1 m).
+
+    Returns
+    -------
+    (C, V) bool
+        True where camera c sees vertex v.
+    """
     vis = np.zeros((len(cameras), len(vertices)), bool)
     for c, cam in enumerate(cameras):
         uv, z = cam.project(vertices)
@@ -41,7 +62,20 @@ def vertex_visibility(
 
 
 def sample_bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """``image (H, W, C)`` at fractional pixel coordinates ``uv (N, 2)`` (x, y), edges clamped."""
+    """Bilinear samples of an image at fractional pixel coordinates, edges clamped.
+
+    Parameters
+    ----------
+    image : (H, W, K) array
+        Any numeric dtype (uint8 images stay uint8 until gathered); H and W at least 2.
+    uv : (N, 2) float
+        Pixel coordinates (x right, y down; pixel centres at integers).
+
+    Returns
+    -------
+    (N, K) float32
+        The interpolated values.
+    """
     h, w = image.shape[:2]
     x = np.clip(uv[:, 0], 0, w - 1)
     y = np.clip(uv[:, 1], 0, h - 1)
@@ -57,8 +91,22 @@ def sample_bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 
 def lumigraph_weights(angles: np.ndarray, k: int = 3) -> np.ndarray:
-    """Unstructured-lumigraph weights ``(C, N)`` from camera angles ``(C, N)`` (inf: unseen);
-    at most k cameras per point have a non-zero weight."""
+    """Unstructured-lumigraph weights of C cameras at N points (see the module docstring).
+
+    Parameters
+    ----------
+    angles : (C, N) float
+        Angle at each point between each camera's ray and the view's, radians; inf where the
+        camera does not see the point.
+    k : int
+        At most ``k`` cameras per point have a non-zero weight. Where fewer than ``k + 1``
+        see a point, every camera that sees it does.
+
+    Returns
+    -------
+    (C, N) float
+        Non-negative weights; each point's sum to 1, or are all 0 where no camera sees it.
+    """
     C = len(angles)
     finite = np.isfinite(angles)
     safe = np.where(finite, angles, 0.0)
@@ -87,14 +135,42 @@ def render_view(
     k: int = 3,
     background=(0, 0, 0),
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``(H, W, 3) uint8`` view whose pixels are the triangle/barycentric map ``tri, bary``,
-    coloured from the capture (``cameras``, ``images (C, H', W', 3)``, ``visibility (C, V)``) of
-    the frame with ``vertices``, seen from ``eye`` (in that frame's coordinates); and the mask
-    of pixels some camera coloured.
+    """Colour a view's triangle/barycentric map from the multi-view capture of one frame.
 
     Angles (and so weights) need only the cameras' positions, so they come first; a camera is
     then projected and sampled only at the pixels where its weight is not zero (at most k of
-    them per pixel)."""
+    them per pixel).
+
+    Parameters
+    ----------
+    tri : (H, W) int32
+        Triangle seen at each pixel, -1 on the background (``ViewRenderer.barycentric``).
+    bary : (H, W, 3) float32
+        Barycentric weights of that triangle's corners at each pixel.
+    faces : (T, 3) int
+        The connectivity shared by the view's mesh and the captured frame.
+    vertices : (V, 3) float
+        The captured frame's vertices, metres.
+    eye : (3,) float
+        The view's centre in the captured frame's coordinates, metres.
+    cameras : list of Camera
+        The capture's C cameras.
+    images : (C, H', W', 3) uint8
+        The frame's image in each camera.
+    visibility : (C, V) bool
+        Which vertices each camera sees in the frame.
+    k : int
+        Cameras blended per pixel, at most (:func:`lumigraph_weights`).
+    background : (3,) int
+        RGB of the pixels no camera colours.
+
+    Returns
+    -------
+    image : (H, W, 3) uint8
+        The view.
+    covered : (H, W) bool
+        The pixels some camera coloured.
+    """
     mask = tri >= 0
     ys, xs = np.nonzero(mask)
     tris = tri[mask]
@@ -170,11 +246,28 @@ def _upscaled(flow: np.ndarray, scale: int, w: int, h: int) -> np.ndarray:
 
 
 def align_by_flow(images: list[np.ndarray], weights: np.ndarray, preset: str | None = None) -> list[np.ndarray]:
-    """Warp each of the renders so that their details meet at the weighted position: with
-    F_ij the flow from R_i to R_j (DIS: R_j(x + F_ij(x)) ~ R_i(x)), R_i is sampled at
+    """Warp renders of one view so that their details meet at the weighted position.
+
+    With F_ij the flow from R_i to R_j (DIS: R_j(x + F_ij(x)) ~ R_i(x)), R_i is sampled at
     x - sum_j w_j F_ij(x), so each detail moves towards the others by their weights (two
     renders: each moves the other's share of the way). For two renders one flow serves both
-    (F_ji ~ -F_ij, the displacements being small and smooth)."""
+    (F_ji ~ -F_ij, the displacements being small and smooth). Flow is computed on images at
+    most ``FLOW_SIZE`` pixels across and scaled back up.
+
+    Parameters
+    ----------
+    images : list of (H, W, 3) uint8
+        The n RGB renders R_i, of one size.
+    weights : (n,) float
+        Their blend weights, summing to 1; a pair with both weights 0 gets no flow.
+    preset : {"ultrafast", "fast", "medium"}, optional
+        DIS preset; default ``FLOW_PRESET``.
+
+    Returns
+    -------
+    list of (H, W, 3) uint8
+        The warped renders, in order.
+    """
     import cv2
 
     dis = _dis(preset or FLOW_PRESET)
@@ -205,8 +298,28 @@ def align_by_flow(images: list[np.ndarray], weights: np.ndarray, preset: str | N
 
 
 def blend_renders(renders: list[np.ndarray], weights, masks: list[np.ndarray], *, flow: bool = True) -> np.ndarray:
-    """Blend per-source renders by ``weights`` (their colours where each is covered),
-    after optical-flow alignment unless ``flow`` is False."""
+    """Blend per-source renders by weight, after optical-flow alignment unless ``flow`` is False.
+
+    Each pixel averages the colours of the renders that cover it, weighted; renders with
+    weight 0 are left out. Flow runs only over the bounding box of the covered pixels (16-pixel
+    margin).
+
+    Parameters
+    ----------
+    renders : list of (H, W, 3) uint8
+        One render per source.
+    weights : (N,) float
+        Non-negative, at least one positive; normalised here.
+    masks : list of (H, W) bool
+        The pixels each render covers.
+    flow : bool
+        Align the renders by :func:`align_by_flow` first (where two or more have weight).
+
+    Returns
+    -------
+    (H, W, 3) uint8
+        The blend; black where no weighted render covers a pixel.
+    """
     w = np.asarray(weights, np.float64)
     w = w / w.sum()
     live = [i for i in range(len(renders)) if w[i] > 0]
@@ -235,15 +348,42 @@ def blend_renders(renders: list[np.ndarray], weights, masks: list[np.ndarray], *
 
 
 def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
-    """Peak signal-to-noise ratio (dB) over the masked pixels of two uint8 images."""
+    """Peak signal-to-noise ratio over the masked pixels of two uint8 images.
+
+    Parameters
+    ----------
+    a, b : (H, W, 3) uint8
+        The images.
+    mask : (H, W) bool
+        The pixels compared.
+
+    Returns
+    -------
+    float
+        PSNR, dB (peak 255); inf where the masked pixels are equal or the mask is empty.
+    """
     d = a[mask].astype(np.float64) - b[mask].astype(np.float64)
     mse = float((d * d).mean()) if d.size else 0.0
     return float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
 
 
 def ssim(a: np.ndarray, b: np.ndarray, mask: np.ndarray, sigma: float = 1.5) -> float:
-    """Structural similarity (Wang et al. 2004; Gaussian window sigma 1.5, on luminance),
-    averaged over the masked pixels."""
+    """Structural similarity (Wang et al. 2004) on luminance, averaged over the masked pixels.
+
+    Parameters
+    ----------
+    a, b : (H, W, 3) uint8
+        RGB images (luminance by the Rec. 601 weights).
+    mask : (H, W) bool
+        The pixels averaged.
+    sigma : float
+        Standard deviation of the Gaussian window, pixels (truncated at 3.5 sigma).
+
+    Returns
+    -------
+    float
+        Mean SSIM, at most 1; nan where the mask is empty.
+    """
     from scipy.ndimage import gaussian_filter
 
     def lum(x):

@@ -36,17 +36,25 @@ class SourceView:
     """One source frame as 4D Video Textures read it: its captured frame's multi-view images.
 
     Made by ``source_views``; compared by identity (the fields are arrays).
+
+    Attributes
+    ----------
+    capture : Capture
+        The source sequence's capture (its cameras).
+    vertices : (V, 3) float32
+        The source's vertices at the captured frame, metres.
+    images : (C, H, W, 3) uint8
+        That frame's image in each of the capture's cameras.
+    visibility : (C, V) bool
+        Which vertices each camera sees at that frame.
+    weight : float
+        The source's blend weight in the output frame.
     """
 
-    #: The source sequence's capture (its cameras).
     capture: Capture
-    #: ``(V, 3) float32`` the source's vertices at the captured frame.
     vertices: np.ndarray
-    #: ``(C, H, W, 3) uint8`` that frame's image in each of the capture's cameras.
     images: np.ndarray
-    #: ``(C, V) bool`` which vertices each camera sees at that frame.
     visibility: np.ndarray
-    #: The source's blend weight in the output frame.
     weight: float
 
 
@@ -60,8 +68,37 @@ def texture_frame(
     flow: bool = True,
     k: int = 3,
 ) -> tuple[np.ndarray, np.ndarray, list]:
-    """Image ``(H, W, 3) uint8`` and mask of the proxy seen by ``view``; ``sources``: see
-    ``source_views``. Also returns the per-source renders (for pictures of the alignment)."""
+    """One frame of 4D Video Textures: the proxy seen by ``view``, coloured from its sources.
+
+    Where more than one source has a non-zero weight, their renders run in parallel threads.
+
+    Parameters
+    ----------
+    renderer : ViewRenderer
+        Draws the proxy's triangle/barycentric map.
+    proxy : (V, 3) float32
+        The new frame's mesh, metres, with the sources' connectivity.
+    faces : (T, 3) int
+        That connectivity.
+    view : Camera
+        The viewpoint; the image is its size.
+    sources : list of SourceView
+        The source frames and their weights (``source_views``); weights above 0 count.
+    flow : bool
+        Align the per-source renders by optical flow before blending.
+    k : int
+        Capture cameras blended per pixel, at most.
+
+    Returns
+    -------
+    image : (H, W, 3) uint8
+        The frame (black where no source colours it).
+    mask : (H, W) bool
+        The pixels the proxy covers.
+    renders : list of (H, W, 3) uint8
+        The per-source renders before blending, one per source with weight above 0 (for
+        pictures of the alignment).
+    """
     tri, bary = renderer.barycentric(proxy, faces, view)
     live = [s for s in sources if s.weight > 0]
 
@@ -139,7 +176,31 @@ def follow_view(
     azimuth_deg: float = 35.0,
     fovy_deg: float = 40.0,
 ) -> Camera:
-    """A camera at ``distance`` from the proxy, ``azimuth_deg`` off its heading, looking at it."""
+    """A camera at ``distance`` from the proxy, ``azimuth_deg`` off its heading, looking at it.
+
+    The eye is 1.35 m above the ground and looks at a point 0.85 m above the proxy's
+    centroid's ground position.
+
+    Parameters
+    ----------
+    proxy : (V, 3) float
+        The mesh followed, metres.
+    heading : float
+        The proxy's heading, radians about +y (0: facing +z).
+    size : int
+        Square image size, pixels.
+    distance : float
+        Horizontal distance from the centroid, metres.
+    azimuth_deg : float
+        Angle of the camera about +y from the heading, degrees.
+    fovy_deg : float
+        Vertical field of view, degrees.
+
+    Returns
+    -------
+    Camera
+        Named ``"view"``.
+    """
     c = proxy.mean(0)
     a = heading + np.radians(azimuth_deg)
     eye = np.array([c[0] + distance * np.sin(a), 1.35, c[2] + distance * np.cos(a)])
@@ -148,7 +209,18 @@ def follow_view(
 
 
 def frames_needed(per_frame: list[list[FrameSource]]) -> dict:
-    """Per source sequence, the frames some output frame shows (what its capture must hold)."""
+    """Per source sequence, the frames some output frame shows (what its capture must hold).
+
+    Parameters
+    ----------
+    per_frame : list of list of FrameSource
+        Per output frame, the source frames it shows; those with weight 0 are left out.
+
+    Returns
+    -------
+    dict
+        Sequence name -> sorted list of int frames (fractional frames rounded).
+    """
     need: dict = {}
     for srcs in per_frame:
         for s in srcs:
@@ -198,9 +270,48 @@ def texture_video(
     flow: bool = True,
     progress=None,
 ) -> dict:
-    """4D Video Textures of a new motion (``vertices (F, V, 3)``, each frame showing the
-    sources ``per_frame[f]``) from a viewpoint that follows the character and swings around it,
-    written to ``out`` (MP4). Returns timing figures."""
+    """4D Video Textures of a new motion, as an MP4 from a viewpoint that follows it.
+
+    The viewpoint (:func:`follow_view`) follows the character and swings around it, between
+    35 +- 40 degrees off its heading. The character is drawn over a plain studio grey.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float32
+        The new motion, metres, with the sources' connectivity.
+    faces : (T, 3) int
+        That connectivity.
+    per_frame : list of list of FrameSource
+        F entries: the source frames each output frame shows.
+    captures : dict
+        Name -> ``Capture`` of every source sequence shown (``captures_for``).
+    sequences : dict
+        Name -> MeshSequence (4D video) the captures are of.
+    out : str or Path
+        The MP4 to write; nothing is left there on failure.
+    size : int
+        Square image size, pixels (even).
+    fps : float
+        Frames per second of the video.
+    headings : (F,) float, optional
+        The character's heading per frame, radians about +y; default 0.
+    flow : bool
+        Align the per-source renders by optical flow.
+    progress : callable, optional
+        ``progress(done, total)`` after each frame.
+
+    Returns
+    -------
+    dict
+        ``frames``, ``seconds`` (wall time) and ``frames_per_s``.
+
+    Raises
+    ------
+    RenderError
+        No OpenGL context, or no video writer (the 'render' extra).
+    InputError
+        ``size`` is odd.
+    """
 
     def draw(renderer, f):
         srcs, proxy = per_frame[f], vertices[f]
@@ -232,7 +343,34 @@ def write_4dvt(
     bar,
     headings=None,
 ) -> dict:
-    """``animation_4dvt.mp4`` in an output folder, with a progress bar; the report's entry."""
+    """``animation_4dvt.mp4`` in an output folder (:func:`texture_video`), with a progress bar.
+
+    Parameters
+    ----------
+    folder : Path
+        The result folder being assembled.
+    vertices, faces, per_frame, captures, sequences, headings
+        As for :func:`texture_video`.
+    size : int
+        Square image size, pixels (even).
+    fps : float
+        Frames per second of the video.
+    bar : callable
+        Progress-bar factory, ``bar(total, desc)`` (:func:`surfanim.progress.bar`).
+
+    Returns
+    -------
+    dict
+        The report's entry: :func:`texture_video`'s figures, ``size`` and the sorted
+        ``sources`` captured.
+
+    Raises
+    ------
+    RenderError
+        No OpenGL context, or no video writer.
+    InputError
+        ``size`` is odd.
+    """
     with bar(len(per_frame), "4D video textures") as step:
         figures = texture_video(
             vertices,
@@ -330,8 +468,38 @@ def _on_backdrop(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def texture_sequence(seq, capture, out, *, size: int = 512, fps: float | None = None, progress=None) -> dict:
-    """Free-viewpoint video of a captured sequence: every captured frame rendered from a
-    viewpoint that follows the performer and circles it, coloured from its own cameras."""
+    """Free-viewpoint video of a captured sequence, coloured from its own cameras.
+
+    Every captured frame is rendered from a viewpoint that follows the performer and circles
+    it once over the video, over a plain studio grey.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+        The captured sequence (4D video).
+    capture : Capture
+        Its multi-view capture.
+    out : str or Path
+        The MP4 to write; nothing is left there on failure.
+    size : int
+        Square image size, pixels (even).
+    fps : float, optional
+        Frames per second of the video; default the sequence's.
+    progress : callable, optional
+        ``progress(done, total)`` after each frame.
+
+    Returns
+    -------
+    dict
+        ``frames``, ``seconds`` (wall time) and ``frames_per_s``.
+
+    Raises
+    ------
+    RenderError
+        No OpenGL context, or no video writer.
+    InputError
+        ``size`` is odd.
+    """
     frames = [int(f) for f in capture.frames]
 
     def draw(renderer, j):
@@ -348,12 +516,34 @@ def free_viewpoint_video(store, name: str, out, *, size: int = 512, bar=None) ->
     """``surfanim render --4dvt``: the free-viewpoint video of stored sequence ``name`` from its
     multi-view capture (:func:`texture_sequence`), written to ``out`` (MP4).
 
+    Parameters
+    ----------
+    store : Store
+        Holds sequence ``name`` and its capture.
+    name : str
+        The sequence.
+    out : str or Path
+        The MP4 to write.
+    size : int
+        Square image size, pixels (even).
+    bar : callable, optional
+        Progress-bar factory, ``bar(total, desc)``; default :func:`surfanim.progress.bar`.
+
+    Returns
+    -------
+    dict
+        ``frames``, ``seconds`` (wall time) and ``frames_per_s``.
+
     Raises
     ------
     UnknownSequenceError
         ``name`` is not in the store.
     InputError
-        The sequence has no multi-view capture.
+        The sequence has no multi-view capture, or ``size`` is odd.
+    StoreError
+        The sequence cannot be read.
+    RenderError
+        No OpenGL context, or no video writer.
     """
     from surfanim.appearance.capture import load_capture
     from surfanim.errors import InputError

@@ -62,7 +62,16 @@ void main() { f_pos = vec4(v_pos, 1.0); }
 
 class ViewRenderer:
     """Renders meshes from calibrated cameras; one EGL context, reused (see
-    ``surfanim.render.context``)."""
+    ``surfanim.render.context``).
+
+    Images are the camera's size (``camera.height`` x ``camera.width``); render targets are
+    kept per size. Call :meth:`release` when done.
+
+    Raises
+    ------
+    RenderError
+        Where moderngl is missing or no headless OpenGL context can be made.
+    """
 
     def __init__(self):
         self.ctx = create_context()
@@ -82,7 +91,13 @@ class ViewRenderer:
         self._corner_bary = np.zeros((0, 3), np.float32)
 
     def set_texture(self, image: np.ndarray | None) -> None:
-        """Texture ``(H, W, 3|4) uint8`` (rows top-down) for ``uv``-mapped images; None: none."""
+        """Set the texture of ``uv``-mapped images, replacing any earlier one.
+
+        Parameters
+        ----------
+        image : (H, W, 3|4) uint8 or None
+            Rows top-down; None: no texture.
+        """
         self._texture = replace_texture(self.ctx, self._texture, image)
 
     def _target(self, w: int, h: int, kind: str) -> Target:
@@ -111,7 +126,29 @@ class ViewRenderer:
         return corners.size
 
     def image(self, vertices, faces, camera: Camera, *, uv=None, uv_faces=None) -> tuple[np.ndarray, np.ndarray]:
-        """``(H, W, 3) uint8`` picture and ``(H, W) bool`` mask of the surface."""
+        """The surface as the camera sees it, under the studio's fixed lights.
+
+        Parameters
+        ----------
+        vertices : (V, 3) float
+            Metres.
+        faces : (T, 3) int
+            Triangles.
+        camera : Camera
+            The view.
+        uv : (U, 2) float, optional
+            Texture coordinates (origin bottom-left) of the texture set by
+            :meth:`set_texture`; without them (or a texture) the surface is plain grey.
+        uv_faces : (T, 3) int, optional
+            Per-corner indices into ``uv``; without them ``uv`` is per vertex.
+
+        Returns
+        -------
+        image : (H, W, 3) uint8
+            The picture, black on the background.
+        mask : (H, W) bool
+            The pixels the surface covers.
+        """
         n = self._upload(np.asarray(vertices, np.float32), faces, uv, uv_faces)
         target = self._target(camera.width, camera.height, "image")
         target.begin((0.0, 0.0, 0.0, 0.0))
@@ -122,8 +159,24 @@ class ViewRenderer:
         return np.ascontiguousarray(rgba[..., :3]), rgba[..., 3] > 127
 
     def positions(self, vertices, faces, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
-        """World position ``(H, W, 3) float32`` of the visible surface and camera depth
-        ``(H, W) float32`` (inf where no surface)."""
+        """Where the visible surface is at every pixel.
+
+        Parameters
+        ----------
+        vertices : (V, 3) float
+            Metres.
+        faces : (T, 3) int
+            Triangles.
+        camera : Camera
+            The view.
+
+        Returns
+        -------
+        positions : (H, W, 3) float32
+            World position of the visible surface, metres (0 where no surface).
+        depth : (H, W) float32
+            Camera depth (z) of it, metres; inf where no surface.
+        """
         n = self._upload(np.asarray(vertices, np.float32), faces, None, None, normals=False)
         target = self._target(camera.width, camera.height, "pos")
         target.begin((0.0, 0.0, 0.0, 0.0))
@@ -137,9 +190,27 @@ class ViewRenderer:
         return pos, depth
 
     def barycentric(self, vertices, faces, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
-        """Which triangle every pixel sees, ``(H, W) int32`` (-1 on the background), and where
-        in it, ``(H, W, 3) float32`` barycentric weights of its corners: the correspondence a
-        re-textured proxy needs (vertex i of the proxy is vertex i of every source)."""
+        """Which triangle every pixel sees, and where in it.
+
+        The correspondence a re-textured proxy needs (vertex i of the proxy is vertex i of every
+        source).
+
+        Parameters
+        ----------
+        vertices : (V, 3) float
+            Metres.
+        faces : (T, 3) int
+            Triangles, fewer than 2**24 (the index travels as float32).
+        camera : Camera
+            The view.
+
+        Returns
+        -------
+        tri : (H, W) int32
+            Index into ``faces`` of the triangle seen, -1 on the background.
+        bary : (H, W, 3) float32
+            Barycentric weights of that triangle's corners (0 on the background).
+        """
         n = self._upload(np.asarray(vertices, np.float32), faces, None, None, normals=False)
         target = self._target(camera.width, camera.height, "pos")
         target.begin((-1.0, 0.0, 0.0, 0.0))
@@ -154,4 +225,5 @@ class ViewRenderer:
         return tri, b
 
     def release(self) -> None:
+        """Release the OpenGL context (and with it every buffer and texture)."""
         self.ctx.release()

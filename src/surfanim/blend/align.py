@@ -13,11 +13,22 @@ def align_rigid_y(
 ) -> tuple[float, np.ndarray]:
     """Least-squares ``(angle, translation)`` taking ``source`` onto ``target``.
 
-    source, target : (V, 3) corresponding points; weights : optional (V,) non-negative.
     Only a rotation about y and a translation in x and z are allowed (2-D Procrustes on the
     ground plane); the vertical offset is left alone, as the ground stays where it is.
-    Returns the angle (radians, about +y) and the translation ``(3,)`` (y component 0) such
-    that ``apply_rigid_y(source, angle, translation) ~ target``.
+
+    Parameters
+    ----------
+    source, target : (V, 3) float
+        Corresponding points, metres.
+    weights : (V,) float, optional
+        Non-negative, not all zero; default uniform.
+
+    Returns
+    -------
+    angle : float
+        Rotation about +y, radians.
+    translation : (3,) float64
+        Metres, y component 0; ``apply_rigid_y(source, angle, translation) ~ target``.
     """
     s = np.asarray(source, np.float64)
     t = np.asarray(target, np.float64)
@@ -38,14 +49,47 @@ def align_rigid_y(
 
 
 def apply_rigid_y(vertices: np.ndarray, angle: float, translation: np.ndarray) -> np.ndarray:
-    """``vertices @ R_y(angle).T + translation`` (any leading shape ``(..., 3)``)."""
+    """``vertices @ R_y(angle).T + translation``: a rigid motion about the vertical axis.
+
+    Parameters
+    ----------
+    vertices : (..., 3) float
+        Points, any leading shape, metres.
+    angle : float
+        Rotation about +y, radians.
+    translation : (3,) float
+        Metres.
+
+    Returns
+    -------
+    (..., 3) float32
+        The moved points.
+    """
     r = rotation_y(angle)
     return (np.asarray(vertices, np.float64) @ r.T + np.asarray(translation, np.float64)).astype(np.float32)
 
 
 def align_from_angle(source: np.ndarray, angle: float, anchor_source: np.ndarray, anchor_target: np.ndarray):
     """Rotate ``source`` by ``angle`` about y around ``anchor_source`` and move that anchor's
-    ground position onto ``anchor_target``'s (the histogram's best rotation gives the angle)."""
+    ground position onto ``anchor_target``'s (the histogram's best rotation gives the angle).
+
+    Parameters
+    ----------
+    source : (..., 3) float
+        Points to move, metres.
+    angle : float
+        Rotation about +y, radians.
+    anchor_source, anchor_target : (3,) float
+        The point of ``source`` that is carried (in the ground plane) onto the target point,
+        metres; heights are left alone.
+
+    Returns
+    -------
+    moved : (..., 3) float32
+        The moved points.
+    translation : (3,) float64
+        The translation applied after the rotation (y component 0), metres.
+    """
     r = rotation_y(angle)
     t = np.asarray(anchor_target, np.float64) - r @ np.asarray(anchor_source, np.float64)
     t[1] = 0.0

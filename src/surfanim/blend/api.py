@@ -21,14 +21,43 @@ def blend(
     reference=None,
     samples: int = 9,
 ) -> np.ndarray:
-    """Blend ``meshes (N, V, 3)`` sharing ``faces (T, 3)`` with ``weights (N,)``.
+    """Blend meshes of one connectivity with weights, by any of the blending methods.
 
-    method : ``"nonlinear"`` (rotation-aware Poisson blend, the default), ``"linear"``, or
-        ``"hybrid"`` (two meshes: ``samples`` non-linear blends precomputed on first use,
-        then linear interpolation between the nearest two; for real-time use).
-    reference : the mesh gradients are measured against (default: the first mesh). The
-        factorisation (and the hybrid's samples) are cached for the last connectivity and mesh
-        pair, so repeated blends cost a back-substitution (or a lerp) each.
+    The factorisation (and the hybrid's samples) are cached for the last connectivity and mesh
+    pair, so repeated blends cost a back-substitution (or a lerp) each.
+
+    Parameters
+    ----------
+    meshes : (N, V, 3) float
+        The meshes, metres.
+    weights : (N,) float
+        Non-negative, not all zero; normalised to sum to 1.
+    faces : (T, 3) int, optional
+        The shared triangles; needed by every method but ``"linear"``.
+    method : {"nonlinear", "linear", "hybrid"}
+        ``"nonlinear"``: rotation-aware Poisson blend (the default). ``"linear"``: weighted
+        vertex average. ``"hybrid"``: two meshes only, ``samples`` non-linear blends
+        precomputed on first use, then linear interpolation between the nearest two (for
+        real-time use).
+    reference : (V, 3) float, optional
+        The mesh gradients are measured against; default the first mesh.
+    samples : int
+        Precomputed blends of the hybrid method, at least 2.
+
+    Returns
+    -------
+    (V, 3) float32
+        The blended mesh, metres.
+
+    Raises
+    ------
+    ParameterError
+        ``weights`` not one per mesh, negative, non-finite or all zero; an unknown
+        ``method``; ``samples`` below 2.
+    InputError
+        No ``faces`` for the non-linear or hybrid blend; not two meshes for the hybrid one.
+    TopologyMismatchError
+        The meshes do not have the reference's vertex count.
     """
     meshes = np.asarray(meshes, np.float32)
     w = _check_weights(weights, len(meshes))

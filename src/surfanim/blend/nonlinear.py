@@ -22,7 +22,20 @@ from surfanim.errors import InputError, ParameterError, TopologyMismatchError
 
 
 def linear_blend(meshes: np.ndarray, weights: ArrayLike) -> np.ndarray:
-    """Weighted vertex average: ``meshes (N, V, 3)``, ``weights (N,)`` -> ``(V, 3) float32``."""
+    """Weighted vertex average of meshes of one connectivity.
+
+    Parameters
+    ----------
+    meshes : (N, V, 3) float
+        The meshes, metres.
+    weights : (N,) float
+        Used as given (not normalised).
+
+    Returns
+    -------
+    (V, 3) float32
+        ``sum_n weights[n] * meshes[n]``.
+    """
     w = np.asarray(weights, np.float64)
     return np.einsum("n,nvc->vc", w, np.asarray(meshes, np.float64)).astype(np.float32)
 
@@ -52,10 +65,22 @@ def _robust_inverse(frames: np.ndarray) -> np.ndarray:
 
 
 def polar(j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``J = R S`` by SVD for ``(..., 3, 3)`` matrices: R a rotation (det +1), S symmetric.
+    """Polar decomposition ``J = R S`` by SVD: R a rotation (det +1), S symmetric.
 
     (An iterative quaternion extraction, Mueller et al. 2016, was tried: 2.5x faster but it
     stalls on large rotations such as a half-turning tube end; SVD is exact everywhere.)
+
+    Parameters
+    ----------
+    j : (..., 3, 3) float
+        The matrices (deformation gradients).
+
+    Returns
+    -------
+    r : (..., 3, 3) float
+        The rotations (``j``'s dtype).
+    s : (..., 3, 3) float
+        The stretches, ``R^T J``.
     """
     u, s, vt = np.linalg.svd(j)
     d = np.sign(np.linalg.det(u @ vt))
@@ -65,7 +90,18 @@ def polar(j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def matrix_to_quat(r: np.ndarray) -> np.ndarray:
-    """``(..., 3, 3)`` rotations to ``(..., 4)`` unit quaternions (w, x, y, z)."""
+    """Unit quaternions of rotation matrices.
+
+    Parameters
+    ----------
+    r : (..., 3, 3) float
+        Rotation matrices.
+
+    Returns
+    -------
+    (..., 4) float
+        Unit quaternions (w, x, y, z), w >= 0.
+    """
     m = r
     w = np.sqrt(np.maximum(0.0, 1 + m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2])) / 2
     x = np.sqrt(np.maximum(0.0, 1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2])) / 2
@@ -79,6 +115,18 @@ def matrix_to_quat(r: np.ndarray) -> np.ndarray:
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices of unit quaternions (the inverse of :func:`matrix_to_quat`).
+
+    Parameters
+    ----------
+    q : (..., 4) float
+        Unit quaternions (w, x, y, z).
+
+    Returns
+    -------
+    (..., 3, 3) float
+        The rotations.
+    """
     w, x, y, z = np.moveaxis(q, -1, 0)
     return np.stack(
         [
@@ -91,7 +139,21 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
 
 
 def cotangent_weights(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """``(T, 3)`` half-cotangent of the angle at each corner (the weight of the opposite edge)."""
+    """Half-cotangent of the angle at each triangle corner (the weight of the opposite edge).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Metres.
+    faces : (T, 3) int
+        Triangles.
+
+    Returns
+    -------
+    (T, 3) float64
+        Column c for the corner ``faces[:, c]``; clipped to [-1000, 1000] (degenerate
+        triangles).
+    """
     v = np.asarray(vertices, np.float64)
     out = np.empty((len(faces), 3))
     for c in range(3):
@@ -132,9 +194,21 @@ class _Solver:
 class NonlinearBlender:
     """Blends of meshes that share ``faces``, with everything per connectivity precomputed.
 
-    reference : (V, 3) the rest mesh the gradients are measured against (and whose cotangent
-        Laplacian is factorised)
-    faces : (T, 3)
+    Parameters
+    ----------
+    reference : (V, 3) float
+        The rest mesh the gradients are measured against (and whose cotangent Laplacian is
+        factorised), metres.
+    faces : (T, 3) int
+        The shared triangles.
+    regularisation : float
+        Weight of the pull towards the linear blend, relative to the Laplacian's mean
+        diagonal (keeps the system definite).
+
+    Attributes
+    ----------
+    backend : str
+        The sparse solver: ``"cholespy"`` or ``"scipy-superlu"``.
     """
 
     def __init__(self, reference: np.ndarray, faces: np.ndarray, *, regularisation: float = 1e-8):
@@ -163,7 +237,25 @@ class NonlinearBlender:
         self.backend = self._solver.backend
 
     def decompose(self, meshes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-input rotations as quaternions ``(N, T, 4)`` and stretches ``(N, T, 3, 3)``."""
+        """Per-triangle rotations and stretches of each mesh relative to the reference.
+
+        Parameters
+        ----------
+        meshes : (N, V, 3) float
+            Meshes with the reference's connectivity, metres.
+
+        Returns
+        -------
+        quats : (N, T, 4) float64
+            Rotations as unit quaternions (w, x, y, z).
+        stretch : (N, T, 3, 3) float64
+            Symmetric stretches.
+
+        Raises
+        ------
+        TopologyMismatchError
+            ``meshes`` is not ``(N, V, 3)`` with the reference's V.
+        """
         meshes = np.asarray(meshes, np.float64)
         if meshes.ndim != 3 or meshes.shape[1:] != self.reference.shape:
             raise TopologyMismatchError(
@@ -176,8 +268,25 @@ class NonlinearBlender:
     def blend_decomposed(
         self, quats: np.ndarray, stretch: np.ndarray, weights: np.ndarray, linear: np.ndarray
     ) -> np.ndarray:
-        """Blend from :meth:`decompose` output; ``linear`` is the linear blend (for the
-        regularisation target and the final placement)."""
+        """Blend from :meth:`decompose` output.
+
+        Parameters
+        ----------
+        quats : (N, T, 4) float
+            Rotations from :meth:`decompose`.
+        stretch : (N, T, 3, 3) float
+            Stretches from :meth:`decompose`.
+        weights : (N,) float
+            Non-negative, summing to 1 (not checked here).
+        linear : (V, 3) float
+            The linear blend of the same meshes and weights: the regularisation target and
+            where the result is placed (rotation about y and ground translation).
+
+        Returns
+        -------
+        (V, 3) float32
+            The blended mesh, metres.
+        """
         w = np.asarray(weights, np.float64)
         lead = int(np.argmax(w))
         sign = np.sign(np.einsum("ntk,tk->nt", quats, quats[lead]))
@@ -192,7 +301,27 @@ class NonlinearBlender:
         return apply_rigid_y(x, angle, trans)
 
     def blend(self, meshes: np.ndarray, weights) -> np.ndarray:
-        """Non-linear blend ``(V, 3) float32`` of ``meshes (N, V, 3)`` with ``weights (N,)``."""
+        """Non-linear blend of meshes with weights.
+
+        Parameters
+        ----------
+        meshes : (N, V, 3) float
+            Meshes with the reference's connectivity, metres.
+        weights : (N,) float
+            Non-negative, not all zero; normalised to sum to 1.
+
+        Returns
+        -------
+        (V, 3) float32
+            The blended mesh, metres.
+
+        Raises
+        ------
+        ParameterError
+            ``weights`` not one per mesh, negative, non-finite or all zero.
+        TopologyMismatchError
+            The meshes do not have the reference's vertex count.
+        """
         weights = _check_weights(weights, len(meshes))
         quats, stretch = self.decompose(meshes)
         return self.blend_decomposed(quats, stretch, weights, linear_blend(meshes, weights))
@@ -213,6 +342,31 @@ class HybridBlender:
 
     For two meshes the samples are ``samples`` evenly spaced weights in [0, 1]; a request
     w interpolates the two nearest samples, so its cost is one vertex lerp.
+
+    Parameters
+    ----------
+    blender : NonlinearBlender
+        Computes the sampled blends (the meshes' connectivity).
+    meshes : (2, V, 3) float
+        The two meshes, metres.
+    samples : int
+        Number of sampled weights, at least 2.
+
+    Attributes
+    ----------
+    alphas : (S,) float64
+        The sampled weights of the second mesh, evenly spaced in [0, 1].
+    samples : (S, V, 3) float32
+        The non-linear blend at each of ``alphas``.
+
+    Raises
+    ------
+    InputError
+        Not two meshes.
+    ParameterError
+        ``samples`` below 2.
+    TopologyMismatchError
+        The meshes do not have the blender's vertex count.
     """
 
     def __init__(self, blender: NonlinearBlender, meshes: np.ndarray, *, samples: int = 5):
@@ -230,7 +384,18 @@ class HybridBlender:
         )
 
     def blend(self, alpha: float) -> np.ndarray:
-        """The blend at weight ``alpha`` of the second mesh (``(1 - alpha, alpha)``)."""
+        """The blend at weight ``alpha`` of the second mesh (weights ``(1 - alpha, alpha)``).
+
+        Parameters
+        ----------
+        alpha : float
+            Clipped to [0, 1].
+
+        Returns
+        -------
+        (V, 3) float32
+            Linear interpolation of the two nearest sampled blends, metres.
+        """
         a = float(np.clip(alpha, 0.0, 1.0))
         k = min(int(a * (len(self.alphas) - 1)), len(self.alphas) - 2)
         t = (a - self.alphas[k]) / (self.alphas[k + 1] - self.alphas[k])

@@ -43,15 +43,28 @@ def blend_run(
         At least two sequences of one connectivity (4D video of one character).
     weights : list of float
         One non-negative weight per sequence, not all zero; normalised to sum to 1.
+    out : str or Path
+        The result folder; must be new or empty unless ``replace``.
     method : {"nonlinear", "linear"}
         Rotation-aware Poisson blend (default) or vertex interpolation.
     name : str, optional
         The blend's sequence name (default ``blend_<name><weight>_...``); a plain file name.
+    video : bool
+        Render ``animation.mp4`` too.
+    width, height : int
+        Video size, pixels (even).
+    replace : bool
+        Overwrite a non-empty ``out`` and a stored sequence called ``name``.
+    bar : callable, optional
+        Progress-bar factory, ``bar(total, desc)``; default :func:`surfanim.progress.bar`.
+    log : callable
+        ``log(message)`` for notes.
 
     Returns
     -------
     dict
-        The report (sources, normalised weights, method, frames, speed in m/s, timings).
+        The report (sources, normalised weights, method, name, frames, speed in m/s, timings
+        in seconds).
 
     Raises
     ------
@@ -63,7 +76,9 @@ def blend_run(
         The sequences do not share one connectivity.
     InputError
         ``out`` not empty (without ``replace``); ``name`` already a stored sequence (without
-        ``replace``) or not a plain file name.
+        ``replace``) or not a plain file name; an odd video size.
+    RenderError
+        No OpenGL context or video writer for the video.
     """
     from surfanim.blend.timewarp import blend_sequences
     from surfanim.data.sequence import MeshSequence

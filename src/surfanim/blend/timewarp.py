@@ -15,8 +15,28 @@ from surfanim.errors import TopologyMismatchError
 
 
 def pose_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``(Fa, Fb)`` RMS vertex distance between the frames of ``a (Fa, V, 3)`` and
-    ``b (Fb, V, 3)`` after moving each frame's centroid to the origin of the ground plane."""
+    """RMS vertex distance between every frame of ``a`` and every frame of ``b``.
+
+    Each frame's centroid is first moved to the origin of the ground plane (x and z; heights
+    are kept).
+
+    Parameters
+    ----------
+    a : (Fa, V, 3) float
+        One sequence's vertices, metres.
+    b : (Fb, V, 3) float
+        Another's, with the same vertices (4D video of one character).
+
+    Returns
+    -------
+    (Fa, Fb) float64
+        Distances, metres.
+
+    Raises
+    ------
+    TopologyMismatchError
+        The sequences differ in vertex count.
+    """
     if a.shape[1:] != b.shape[1:]:
         raise TopologyMismatchError(
             f"sequences with {a.shape[1]} and {b.shape[1]} vertices cannot be time-warped together"
@@ -33,8 +53,21 @@ def pose_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def dtw_path(cost: np.ndarray) -> np.ndarray:
-    """Monotone alignment ``(K, 2)`` of minimal total cost from (0, 0) to (Fa-1, Fb-1)
-    (steps (1,0), (0,1), (1,1)); accumulated by anti-diagonals, vectorised."""
+    """Dynamic time warping: the monotone alignment of minimal total cost.
+
+    Steps (1, 0), (0, 1) and (1, 1); accumulated by anti-diagonals, vectorised.
+
+    Parameters
+    ----------
+    cost : (Fa, Fb) float
+        Cost of matching frame i of one sequence with frame j of the other
+        (:func:`pose_distances`).
+
+    Returns
+    -------
+    (K, 2) int
+        The path's ``(i, j)`` pairs, from (0, 0) to (Fa - 1, Fb - 1).
+    """
     fa, fb = cost.shape
     acc = np.full((fa + 1, fb + 1), np.inf)
     acc[0, 0] = 0.0
@@ -52,11 +85,29 @@ def dtw_path(cost: np.ndarray) -> np.ndarray:
 
 
 def time_warp(sequences: list[np.ndarray], *, reference: int = 0, samples: int | None = None) -> np.ndarray:
-    """Warps of every sequence onto normalised time: ``(S, K)`` fractional frame indices.
+    """Warps of every sequence onto normalised time.
 
     Each sequence is aligned to ``sequences[reference]`` by DTW; the warp of sample k
     (t_u = k / (K - 1)) is the mean frame of the path at that point, made strictly increasing.
-    K defaults to the reference's frame count.
+
+    Parameters
+    ----------
+    sequences : list of (F_s, V, 3) float
+        The S sequences' vertices, metres, one vertex count.
+    reference : int
+        Index of the sequence the others are aligned to; its warp is evenly spaced.
+    samples : int, optional
+        K, the samples of normalised time; default the reference's frame count.
+
+    Returns
+    -------
+    (S, K) float64
+        Fractional frame indices: row s rises strictly from 0 to ``F_s - 1``.
+
+    Raises
+    ------
+    TopologyMismatchError
+        The sequences differ in vertex count.
     """
     ref = sequences[reference]
     k = samples or len(ref)
@@ -84,7 +135,20 @@ def _strictly_increasing(x: np.ndarray, last: float) -> np.ndarray:
 
 
 def sample_frames(vertices: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Vertices at fractional frame indices ``t (K,)``: linear between neighbouring frames."""
+    """Vertices at fractional frame indices, linear between neighbouring frames.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        A sequence's vertices, metres.
+    t : (K,) float
+        Fractional frames, in [0, F - 1] (later ones give the last frame).
+
+    Returns
+    -------
+    (K, V, 3) float32
+        The interpolated meshes.
+    """
     i0 = np.clip(np.floor(t).astype(int), 0, len(vertices) - 1)
     i1 = np.minimum(i0 + 1, len(vertices) - 1)
     a = (t - i0)[:, None, None]
@@ -100,8 +164,41 @@ def blend_sequences(
     reference_mesh: np.ndarray | None = None,
     progress=None,
 ) -> np.ndarray:
-    """Time-warped blend of related sequences: ``(F, V, 3)`` with F the weighted mean length,
-    so blended timing follows the weights."""
+    """Time-warped blend of related sequences; its length is their weighted mean, so blended
+    timing follows the weights.
+
+    The sequences are warped onto the most weighted one (:func:`time_warp`) and blended frame
+    by frame.
+
+    Parameters
+    ----------
+    sequences : list of (F_i, V, 3) float
+        The N sequences' vertices, metres, one connectivity.
+    faces : (T, 3) int
+        That connectivity.
+    weights : (N,) float
+        Non-negative, not all zero; normalised to sum to 1.
+    method : {"nonlinear", "linear"}
+        Rotation-aware Poisson blend (:class:`NonlinearBlender`) or vertex average; any other
+        value blends linearly.
+    reference_mesh : (V, 3) float, optional
+        The mesh the non-linear blend measures gradients against; default the first frame
+        of the first sequence.
+    progress : callable, optional
+        ``progress(done, total)`` after each output frame.
+
+    Returns
+    -------
+    (F, V, 3) float32
+        The blend; F is ``round(sum_i w_i F_i)``, at least 2.
+
+    Raises
+    ------
+    ParameterError
+        ``weights`` not one per sequence, negative, non-finite or all zero.
+    TopologyMismatchError
+        The sequences (or ``reference_mesh``) differ in vertex count.
+    """
     from surfanim.blend.nonlinear import NonlinearBlender, _check_weights, linear_blend
 
     w = _check_weights(weights, len(sequences))

@@ -10,7 +10,20 @@ CameraMode = Literal["follow", "fixed", "orbit"]
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 1.0, 0.0)) -> np.ndarray:
-    """``(4, 4)`` world-to-camera matrix (OpenGL: camera looks down -z)."""
+    """World-to-camera (view) matrix of a camera at ``eye`` looking at ``target``.
+
+    Parameters
+    ----------
+    eye, target : (3,) float
+        Camera position and the point it looks at, metres.
+    up : (3,) float
+        World direction that appears up; must not be parallel to the view.
+
+    Returns
+    -------
+    (4, 4) float64
+        OpenGL convention: the camera looks down -z, y up.
+    """
     f = target - eye
     f = f / np.linalg.norm(f)
     s = np.cross(f, up)
@@ -23,6 +36,22 @@ def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 1.0, 0.0)) -> np.ndarr
 
 
 def perspective(fovy_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """OpenGL perspective projection (camera -> clip), as ``gluPerspective``.
+
+    Parameters
+    ----------
+    fovy_deg : float
+        Vertical field of view, degrees.
+    aspect : float
+        Width over height of the image.
+    near, far : float
+        Clipping distances, metres.
+
+    Returns
+    -------
+    (4, 4) float64
+        The projection matrix.
+    """
     f = 1.0 / np.tan(np.radians(fovy_deg) / 2)
     m = np.zeros((4, 4))
     m[0, 0], m[1, 1] = f / aspect, f
@@ -33,7 +62,21 @@ def perspective(fovy_deg: float, aspect: float, near: float, far: float) -> np.n
 
 
 def smooth(points: np.ndarray, sigma: float) -> np.ndarray:
-    """Gaussian smoothing of a ``(F, 3)`` trajectory along time (edges held)."""
+    """Gaussian smoothing of a trajectory along time (edges held).
+
+    Parameters
+    ----------
+    points : (F, 3) float
+        The trajectory, one point per frame.
+    sigma : float
+        Standard deviation of the kernel, frames; not above 0 (or fewer than 3 points):
+        no smoothing.
+
+    Returns
+    -------
+    (F, 3) float
+        The smoothed trajectory (a copy).
+    """
     if sigma <= 0 or len(points) < 3:
         return points.copy()
     radius = int(3 * sigma)
@@ -53,13 +96,38 @@ def camera_path(
     fps: float = 25.0,
     azimuth: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Eye and target positions, each ``(F, 3)``, framing a character.
+    """Eye and target positions, per frame, framing a character.
 
-    centroids : (F, 3) per-frame centroid of the character
-    bounds : (2, 3) bounding box of the whole sequence
-    azimuth : radians about y of the camera around the character; by default 60° off the
-        direction of travel (a three-quarter view that shows the gait), or a fixed
-        three-quarter view for motions on the spot.
+    The camera is 12 degrees above the target. ``"follow"`` keeps it at a fixed offset from
+    the smoothed centroid (sigma 0.4 s) at half the character's height; ``"orbit"`` does the
+    same while circling the character once over the sequence; ``"fixed"`` frames the whole
+    bounding box from one place.
+
+    Parameters
+    ----------
+    centroids : (F, 3) float
+        Per-frame centroid of the character, metres.
+    bounds : (2, 3) float
+        Bounding box (min, max) of the whole sequence, metres.
+    mode : {"follow", "fixed", "orbit"}
+        The camera's motion; anything else follows.
+    fovy : float
+        Vertical field of view, degrees.
+    aspect : float
+        Width over height of the image.
+    fps : float
+        Frames per second of the sequence (for the smoothing).
+    azimuth : float, optional
+        Angle of the camera about +y around the character, radians; by default 60 degrees
+        off the direction of travel (a three-quarter view that shows the gait), or a fixed
+        three-quarter view (35 degrees) for motions that travel under 0.5 m.
+
+    Returns
+    -------
+    eyes : (F, 3) float64
+        Camera positions, metres.
+    targets : (F, 3) float64
+        The points looked at, metres.
     """
     n = len(centroids)
     height = float(max(bounds[1, 1] - min(bounds[0, 1], 0.0), 0.5))

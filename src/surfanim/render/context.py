@@ -77,7 +77,9 @@ def replace_texture(ctx, old, image: np.ndarray | None):
     Parameters
     ----------
     ctx : moderngl.Context
+        The context the texture lives in.
     old : moderngl.Texture or None
+        The texture replaced (released here).
     image : (H, W, 3|4) uint8 or None
         Rows top-down, as images are stored; only the colour channels are uploaded (the shaders
         read ``.rgb``). Mipmapped, trilinear filtering.
@@ -100,14 +102,30 @@ def replace_texture(ctx, old, image: np.ndarray | None):
 
 
 def write_matrix(program, name: str, matrix: np.ndarray) -> None:
-    """Set the ``mat4`` uniform ``name`` of ``program`` to ``matrix (4, 4)`` (row-major, as
-    numpy writes it; GLSL matrices are column-major)."""
+    """Set a ``mat4`` uniform of a program.
+
+    Parameters
+    ----------
+    program : moderngl.Program
+        The shader program.
+    name : str
+        The uniform.
+    matrix : (4, 4) float
+        Row-major, as numpy writes it (transposed here: GLSL matrices are column-major).
+    """
     program[name].write(np.asarray(matrix, np.float32).T.copy().tobytes())
 
 
 def bind_texture(program, texture) -> None:
-    """Sample ``texture`` (unit 0) in ``program``'s ``tex`` and set its ``use_texture`` flag;
-    ``texture`` None turns texturing off."""
+    """Sample ``texture`` (unit 0) in ``program``'s ``tex`` and set its ``use_texture`` flag.
+
+    Parameters
+    ----------
+    program : moderngl.Program
+        A program with ``sampler2D tex`` and ``bool use_texture`` uniforms.
+    texture : moderngl.Texture or None
+        None turns texturing off.
+    """
     program["use_texture"].value = texture is not None
     if texture is not None:
         texture.use(0)
@@ -120,6 +138,7 @@ class VertexBuffer:
     Parameters
     ----------
     ctx : moderngl.Context
+        The context the buffer lives in.
     layouts : dict
         Name -> ``(program, format, *attribute names)``, a moderngl buffer format such as
         ``"3f 8x4"`` (skipped bytes allowed). The buffer grows by ``BUFFER_GROWTH`` when a mesh
@@ -133,7 +152,13 @@ class VertexBuffer:
         self.arrays: dict = {}
 
     def write(self, data: np.ndarray) -> None:
-        """Upload ``data (N, K) float32``, one row per vertex in the layouts' format."""
+        """Upload vertex data, growing the buffer (and remaking the vertex arrays) if needed.
+
+        Parameters
+        ----------
+        data : (N, K) float32
+            One row per vertex, in the layouts' format.
+        """
         if self._vbo is None or data.nbytes > self.capacity:
             if self._vbo is not None:
                 self._vbo.release()
@@ -146,7 +171,15 @@ class VertexBuffer:
         self._vbo.write(data.tobytes())
 
     def render(self, name: str, vertices: int) -> None:
-        """Draw the first ``vertices`` vertices (triangles) with the vertex array ``name``."""
+        """Draw the first ``vertices`` vertices (triangles) with the vertex array ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A key of the layouts.
+        vertices : int
+            Vertices drawn, three per triangle.
+        """
         self.arrays[name].render(vertices=vertices)
 
 
@@ -156,6 +189,7 @@ class Target:
     Parameters
     ----------
     ctx : moderngl.Context
+        The context the framebuffer lives in.
     width, height : int
         Pixels.
     samples : int
@@ -175,15 +209,31 @@ class Target:
         self._resolve = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4, dtype=dtype)]) if samples else None
 
     def begin(self, clear: tuple[float, float, float, float]) -> None:
-        """Draw into this target from now on, depth-tested, cleared to ``clear`` (RGBA) and
-        depth 1."""
+        """Draw into this target from now on, depth-tested, cleared first.
+
+        Parameters
+        ----------
+        clear : (4,) float
+            RGBA the colour buffer is cleared to (depth to 1).
+        """
         self.fbo.use()
         self.ctx.enable(self.ctx.DEPTH_TEST)
         self.ctx.clear(*clear, depth=1.0)
 
     def read(self, components: int = 4) -> np.ndarray:
-        """The colour buffer, ``(H, W, components)`` uint8 (``f1``) or float32 (``f4``), rows
-        top-down (a view on the read bytes: copy before writing to it)."""
+        """Read back the colour buffer (resolved first where multisampled).
+
+        Parameters
+        ----------
+        components : int
+            Channels read, 1 to 4 (RGBA order).
+
+        Returns
+        -------
+        (H, W, components) uint8 or float32
+            uint8 for ``f1``, float32 for ``f4``; rows top-down. A read-only view on the read
+            bytes: copy before writing to it.
+        """
         fbo = self.fbo
         if self._resolve is not None:
             self.ctx.copy_framebuffer(self._resolve, fbo)

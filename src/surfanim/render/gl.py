@@ -79,6 +79,27 @@ class OffscreenRenderer:
 
     The EGL context works without a display: on Mesa's software rasteriser (llvmpipe)
     where there is no GPU, on the GPU where there is one (see ``surfanim.render.context``).
+    Call :meth:`release` when done.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size, pixels, 16 to 8192.
+    samples : int
+        Multisampling (0: none; capped at the device's maximum).
+    fovy : float
+        Vertical field of view, degrees.
+
+    Attributes
+    ----------
+    renderer_name : str
+        The OpenGL renderer (``GL_RENDERER``, such as ``llvmpipe``).
+
+    Raises
+    ------
+    RenderError
+        Where moderngl is missing, no headless context can be made, or the size is out of
+        range.
     """
 
     def __init__(self, width: int = 640, height: int = 480, *, samples: int = 4, fovy: float = 35.0):
@@ -101,7 +122,13 @@ class OffscreenRenderer:
         self.renderer_name = ctx.info.get("GL_RENDERER", "unknown")
 
     def set_texture(self, image: np.ndarray | None) -> None:
-        """Texture ``(H, W, 3|4) uint8`` (rows top-down) for ``uv``-mapped renders; None: none."""
+        """Set the texture of ``uv``-mapped renders, replacing any earlier one.
+
+        Parameters
+        ----------
+        image : (H, W, 3|4) uint8 or None
+            Rows top-down; None: no texture.
+        """
         self._texture = replace_texture(self.ctx, self._texture, image)
 
     def render(
@@ -117,11 +144,32 @@ class OffscreenRenderer:
         shadow_radius: float = 0.45,
         ground: bool = True,
     ) -> np.ndarray:
-        """Draw one frame; returns ``(H, W, 3) uint8``.
+        """Draw one frame of a mesh, lit, on the ground grid.
 
-        vertices : (V, 3), faces : (T, 3); colors : (V, 3|4) uint8 per vertex; uv with
-        uv_faces (per corner) or alone (per vertex) samples the texture set by
-        :meth:`set_texture`.
+        Parameters
+        ----------
+        vertices : (V, 3) float32
+            Metres.
+        faces : (T, 3) int
+            Triangles.
+        eye, target : (3,) float
+            Camera position and the point it looks at, metres.
+        colors : (V, 3|4) uint8, optional
+            Per-vertex colours (alpha ignored); default a plain clay colour.
+        uv : (U, 2) float, optional
+            Texture coordinates of the texture set by :meth:`set_texture` (which then
+            replaces the colours).
+        uv_faces : (T, 3) int, optional
+            Per-corner indices into ``uv``; without them ``uv`` is per vertex.
+        shadow_radius : float
+            Radius of the soft contact shadow under the mesh's centroid, metres.
+        ground : bool
+            Draw the ground grid and shadow.
+
+        Returns
+        -------
+        (H, W, 3) uint8
+            The image, rows top-down.
         """
         corners = faces.reshape(-1)
         normals = vertex_normals(vertices, faces)
@@ -157,4 +205,5 @@ class OffscreenRenderer:
         return self._target.read(3).copy()
 
     def release(self) -> None:
+        """Release the OpenGL context (and with it every buffer and texture)."""
         self.ctx.release()

@@ -18,6 +18,29 @@ class VideoWriter:
 
     Written to a temporary file beside the target and renamed on :meth:`close`, so a failed
     render leaves no half-written video.
+
+    Parameters
+    ----------
+    path : str or Path
+        The MP4 to write; its folder is made if needed.
+    width, height : int
+        Frame size, pixels, both even (yuv420p).
+    fps : float
+        Frames per second.
+    quality : int
+        x264 constant rate factor (lower is better; 0 lossless, about 18 to 28 usual).
+
+    Attributes
+    ----------
+    frames : int
+        Frames written so far.
+
+    Raises
+    ------
+    RenderError
+        Where imageio-ffmpeg (the 'render' extra) is not installed.
+    InputError
+        Where the size is odd.
     """
 
     def __init__(self, path: str | Path, width: int, height: int, fps: float, *, quality: int = 20):
@@ -47,15 +70,24 @@ class VideoWriter:
         self.frames = 0
 
     def write(self, image: np.ndarray) -> None:
+        """Append one frame.
+
+        Parameters
+        ----------
+        image : (height, width, 3) uint8
+            RGB, rows top-down.
+        """
         self._gen.send(np.ascontiguousarray(image))
         self.frames += 1
 
     def close(self) -> Path:
+        """Finish the video and move it into place; returns its path."""
         self._gen.close()
         os.replace(self._tmp, self.path)
         return self.path
 
     def abort(self) -> None:
+        """Stop writing and remove the partial file; nothing appears at the path."""
         try:
             self._gen.close()
         except Exception:  # ffmpeg may already be gone; we are cleaning up
@@ -76,7 +108,39 @@ def render_sequence(
 ) -> dict:
     """Render ``seq`` to ``out`` (MP4) and/or PNG frames in ``frames_dir``.
 
-    Returns a dict with the frame count, seconds spent and frames per second.
+    Both appear only when complete: the video and the frames folder are written beside their
+    targets and moved into place at the end.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+        Either layout; its colours or texture are drawn. The video runs at its fps.
+    out : str or Path or None
+        The MP4 to write; None: no video.
+    width, height : int
+        Image size, pixels (even for a video); ignored with ``renderer``, whose size is used.
+    camera : {"follow", "fixed", "orbit"}
+        The camera path (:func:`surfanim.render.camera.camera_path`).
+    frames_dir : str or Path, optional
+        A new or empty folder for ``frame_00000.png``, ... .
+    renderer : OffscreenRenderer, optional
+        Reused (and left open); by default one is made and released.
+    progress : callable, optional
+        ``progress(done, total)`` after each frame.
+
+    Returns
+    -------
+    dict
+        ``frames``, ``seconds`` spent rendering and ``fps``, the rendering speed (frames per
+        second of wall time).
+
+    Raises
+    ------
+    InputError
+        An unknown ``camera``; ``frames_dir`` exists and is not an empty folder; an odd video
+        size.
+    RenderError
+        No OpenGL context or video writer; an image size out of range.
     """
     import time
 
@@ -138,8 +202,24 @@ def _prepare(seq, renderer, camera: CameraMode):
 
 
 def render_frame(renderer, seq, index: int, eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Frame ``index`` of ``seq`` (either layout, its colours or texture) seen from ``eye``
-    looking at ``target`` (metres): ``(H, W, 3) uint8``."""
+    """One frame of a sequence (either layout, its colours or texture) from a viewpoint.
+
+    Parameters
+    ----------
+    renderer : OffscreenRenderer
+        Draws the frame; the sequence's texture must already be set on it.
+    seq : MeshSequence
+        The sequence.
+    index : int
+        The frame.
+    eye, target : (3,) float
+        Camera position and the point it looks at, metres.
+
+    Returns
+    -------
+    (H, W, 3) uint8
+        The image, the renderer's size.
+    """
     return renderer.render(
         seq.frame_vertices(index),
         seq.frame_faces(index),
@@ -152,6 +232,25 @@ def render_frame(renderer, seq, index: int, eye: np.ndarray, target: np.ndarray)
 
 
 def render_stills(seq, frames, renderer, *, camera: CameraMode = "follow") -> list[np.ndarray]:
-    """Frames ``frames`` of ``seq`` as seen by the camera path of the whole sequence."""
+    """Frames ``frames`` of ``seq`` as seen by the camera path of the whole sequence.
+
+    Sets the sequence's texture (or none) on ``renderer``.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+        The sequence.
+    frames : iterable of int
+        The frames drawn.
+    renderer : OffscreenRenderer
+        Draws them.
+    camera : {"follow", "fixed", "orbit"}
+        The camera path (:func:`surfanim.render.camera.camera_path`).
+
+    Returns
+    -------
+    list of (H, W, 3) uint8
+        One image per frame, in order.
+    """
     eyes, targets = _prepare(seq, renderer, camera)
     return [render_frame(renderer, seq, f, eyes[f], targets[f]) for f in frames]

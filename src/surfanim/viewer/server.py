@@ -53,7 +53,43 @@ SPEED_PER_S, TURN_DEG_S = 1.0, 25.0
 
 
 class Viewer:
-    """The viewer server around a controller; ``start()`` runs it, ``stop()`` ends it."""
+    """The viewer server around a controller; ``start()`` runs it, ``stop()`` ends it.
+
+    The server listens from construction on; the controller's loop runs once started.
+
+    Parameters
+    ----------
+    graph : ParametricGraph
+        The 4D Parametric Motion Graph the controller runs.
+    roles : Roles
+        Which of its spaces play idle, locomotion, turn and jump.
+    faces : (T, 3) int
+        The character's connectivity.
+    sequences : dict, optional
+        Name -> MeshSequence offered for playback, of that connectivity.
+    host : str
+        Address to bind.
+    port : int
+        Port to listen on; viser moves on to a free one when it is busy.
+    hz : float
+        Controller ticks (mesh updates) per second.
+    color : (3,) int
+        RGB of the character, 0 to 255.
+    transition_options : dict, optional
+        Options of every transition query (``l_max``, ``du``, ``lam``; see
+        ``ParametricGraph.transition``).
+
+    Attributes
+    ----------
+    port : int
+        The port actually listened on.
+    controller : Controller
+        The running controller.
+    updates : int
+        Mesh updates sent so far.
+    rate : float
+        Mesh updates per second over the last half second.
+    """
 
     def __init__(
         self,
@@ -248,10 +284,12 @@ class Viewer:
                 continue
 
     def start(self) -> Viewer:
+        """Start the controller loop in its thread; returns the viewer."""
         self._thread.start()
         return self
 
     def stop(self) -> None:
+        """Stop the loop, wait for its thread, and stop the server."""
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join()
@@ -269,9 +307,44 @@ def serve(
     transition_options: dict | None = None,
     log=print,
 ) -> int:
-    """Build the graph from the store at ``database`` and serve it until Ctrl-C; the
-    sequences of the ``playback`` stores (synthesized runs, say) join the database's in the
-    page's playback list. ``layout`` None: the studio's (``surfanim.studio.layout.default_layout``)."""
+    """Build the graph from the store at ``database`` and serve it until Ctrl-C.
+
+    The sequences of the ``playback`` stores (synthesized runs, say) join the database's in
+    the page's playback list, where they have the character's connectivity (a note is logged
+    for those left out).
+
+    Parameters
+    ----------
+    database : str
+        Path of the store the graph is built from.
+    layout : dict or None
+        Spaces and roles (``surfanim.parametric.build.read_layout``); None: the studio's
+        (``surfanim.studio.layout.default_layout``).
+    host : str
+        Address to bind.
+    port : int
+        Port to listen on (the next free one when busy).
+    hz : float
+        Controller ticks per second.
+    playback : sequence of str
+        Paths of further stores whose sequences can be played back.
+    transition_options : dict, optional
+        Options of every transition query (``l_max``, ``du``, ``lam``).
+    log : callable
+        ``log(message)`` for progress and notes.
+
+    Returns
+    -------
+    int
+        0, the exit status, once stopped by Ctrl-C.
+
+    Raises
+    ------
+    StoreError
+        A store cannot be opened or a sequence read.
+    InputError
+        The layout names no idle or locomotion space, or sequences the store lacks.
+    """
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
 

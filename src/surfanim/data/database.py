@@ -18,8 +18,28 @@ class Database:
     Frames are addressed as ``(sequence name, frame)`` or, across the database, by a global
     index: sequence ``k``'s frame ``i`` is ``frame_offsets[k] + i``.
 
-    Canonical units are metres with y up and the ground at y = 0 (ingest converts).
-    ``metadata`` is free JSON-serialisable information (the studio stores its ground truth).
+    Parameters
+    ----------
+    sequences : iterable of MeshSequence, optional
+        Added in order with :meth:`add`.
+    units : str
+        Length unit of the coordinates; canonically ``"m"`` (ingest converts).
+    up_axis : str
+        Vertical axis; canonically ``"y"``, with the ground at y = 0.
+    metadata : dict, optional
+        Free JSON-serialisable information (the studio stores its ground truth here).
+
+    Attributes
+    ----------
+    units, up_axis : str
+        As given.
+    metadata : dict
+        A copy of the given metadata.
+
+    Raises
+    ------
+    DuplicateSequenceError
+        Two of ``sequences`` share a name.
     """
 
     def __init__(
@@ -39,6 +59,22 @@ class Database:
 
     # -- container ------------------------------------------------------------------------
     def add(self, seq: MeshSequence, *, replace: bool = False) -> None:
+        """Append a sequence (or replace the one of the same name, keeping its place).
+
+        Parameters
+        ----------
+        seq : MeshSequence
+            The sequence to add.
+        replace : bool
+            Replace a sequence of the same name instead of refusing it.
+
+        Raises
+        ------
+        TypeError
+            ``seq`` is not a :class:`MeshSequence`.
+        DuplicateSequenceError
+            A sequence of that name is present and ``replace`` is False.
+        """
         if not isinstance(seq, MeshSequence):
             raise TypeError(f"expected a MeshSequence, got {type(seq).__name__}")
         if seq.name in self._sequences and not replace:
@@ -63,6 +99,7 @@ class Database:
 
     @property
     def names(self) -> list[str]:
+        """Sequence names, in order."""
         return list(self._sequences)
 
     # -- global frame index -----------------------------------------------------------------
@@ -74,16 +111,56 @@ class Database:
 
     @property
     def n_frames(self) -> int:
+        """Total frame count over all sequences."""
         return int(self.frame_offsets[-1])
 
     def global_index(self, name: str, frame: int) -> int:
+        """Global frame index of frame ``frame`` of sequence ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Sequence name.
+        frame : int
+            Frame of that sequence, ``0 <= frame < n_frames`` (no negative indexing).
+
+        Returns
+        -------
+        int
+            ``frame_offsets[k] + frame``, ``k`` the sequence's position.
+
+        Raises
+        ------
+        UnknownSequenceError
+            No sequence ``name``.
+        IndexError
+            ``frame`` is outside the sequence.
+        """
         seq = self[name]
         if not 0 <= frame < seq.n_frames:
             raise IndexError(f"frame {frame} is outside sequence {name!r} (0..{seq.n_frames - 1})")
         return int(self.frame_offsets[self.names.index(name)] + frame)
 
     def locate(self, index: int) -> tuple[str, int]:
-        """``(sequence name, frame)`` of a global frame index."""
+        """``(sequence name, frame)`` of a global frame index.
+
+        Parameters
+        ----------
+        index : int
+            Global frame index, ``0 <= index < n_frames``.
+
+        Returns
+        -------
+        name : str
+            The sequence holding the frame.
+        frame : int
+            Frame index within that sequence.
+
+        Raises
+        ------
+        IndexError
+            ``index`` is outside the database.
+        """
         offsets = self.frame_offsets
         if not 0 <= index < offsets[-1]:
             raise IndexError(f"global frame {index} is outside the database (0..{offsets[-1] - 1})")

@@ -18,11 +18,23 @@ def _doubled_areas_and_centres(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray) -
 
 
 def surface_centroids(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted surface centroid of each frame, ``(F, 3) float64``.
+    """Area-weighted surface centroid of each frame of 4D video.
 
-    ``vertices : (F, V, 3)``, ``faces : (T, 3)``. A degenerate frame (zero area) falls
-    back to the mean of its vertices. Each face contributes its area times its centre;
-    computed in float32 on blocks of frames (a relative error near 1e-6, a micrometre on a person).
+    Each face contributes its area times its centre; a degenerate frame (zero area) falls
+    back to the mean of its vertices. Computed in float32 on blocks of frames (a relative
+    error near 1e-6, a micrometre on a person).
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        Vertex positions of every frame, metres.
+    faces : (T, 3) int
+        Triangles shared by all frames.
+
+    Returns
+    -------
+    (F, 3) float64
+        Centroid of each frame, metres.
     """
     out = np.empty((vertices.shape[0], 3))
     step = max(1, int(8e6 // max(1, faces.shape[0] * 3)))  # bound the (f, T, 3) temporaries
@@ -45,15 +57,30 @@ def packed_surface_centroids(
     *,
     block_faces: int = 8_000_000 // 3,
 ) -> np.ndarray:
-    """Area-weighted surface centroid of each frame of packed 3D video, ``(F, 3) float64``.
+    """Area-weighted surface centroid of each frame of packed 3D video.
 
-    ``vertices : (sum V_f, 3)`` with frame ``f`` at ``vertex_offsets[f]:vertex_offsets[f + 1]``,
-    ``faces : (sum T_f, 3)`` at ``face_offsets[f]:face_offsets[f + 1]`` indexing that frame's
-    own vertices; every frame has at least one vertex and one face. The per-face areas and
-    centres are those of :func:`surface_centroids` (float32); their per-frame sums are taken
-    in float64 with ``np.add.reduceat``. Frames are taken in blocks of at most ``block_faces``
-    faces (or one frame, if larger), which bounds the ``(T, 3)`` temporaries; the default keeps
-    them to 8e6 values, as in :func:`surface_centroids`.
+    The per-face areas and centres are those of :func:`surface_centroids` (float32); their
+    per-frame sums are taken in float64 with ``np.add.reduceat``. A degenerate frame (zero
+    area) falls back to the mean of its vertices.
+
+    Parameters
+    ----------
+    vertices : (sum V_f, 3) float
+        Packed vertices, metres: frame ``f`` at ``vertex_offsets[f]:vertex_offsets[f + 1]``.
+    faces : (sum T_f, 3) int
+        Packed triangles, frame ``f`` at ``face_offsets[f]:face_offsets[f + 1]``, indexing
+        that frame's own vertices.
+    vertex_offsets, face_offsets : (F + 1,) int
+        Rising from 0; every frame has at least one vertex and one face.
+    block_faces : int
+        Frames are taken in blocks of at most this many faces (or one frame, if larger),
+        which bounds the ``(T, 3)`` temporaries; the default keeps them to 8e6 values, as in
+        :func:`surface_centroids`.
+
+    Returns
+    -------
+    (F, 3) float64
+        Centroid of each frame, metres.
     """
     vo = np.asarray(vertex_offsets, dtype=np.int64)
     fo = np.asarray(face_offsets, dtype=np.int64)
@@ -83,7 +110,18 @@ def packed_surface_centroids(
 
 
 def ground_path_length(points: np.ndarray) -> float:
-    """Length of the ground-plane (x, z) projection of a ``(F, 3)`` y-up trajectory."""
+    """Length of the ground-plane (x, z) projection of a y-up trajectory.
+
+    Parameters
+    ----------
+    points : (F, 3) float
+        Positions, metres, y up.
+
+    Returns
+    -------
+    float
+        Path length in metres; 0 for fewer than two points.
+    """
     if len(points) < 2:
         return 0.0
     step = np.diff(points[:, [0, 2]], axis=0)
@@ -91,7 +129,20 @@ def ground_path_length(points: np.ndarray) -> float:
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals, ``(V, 3) float32`` for ``(V, 3)`` vertices."""
+    """Area-weighted unit vertex normals of one mesh.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Vertex positions.
+    faces : (T, 3) int
+        Triangles; counter-clockwise winding seen from outside gives outward normals.
+
+    Returns
+    -------
+    (V, 3) float32
+        Unit normals; zero where no face touches a vertex or the face normals cancel.
+    """
     v = vertices.astype(np.float64)
     tri = v[faces]
     fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length = 2 * area
@@ -104,13 +155,40 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def rotation_y(angle: float) -> np.ndarray:
-    """``(3, 3)`` rotation by ``angle`` radians about the vertical (y) axis."""
+    """Rotation about the vertical (y) axis.
+
+    Parameters
+    ----------
+    angle : float
+        Radians; positive turns +z towards +x.
+
+    Returns
+    -------
+    (3, 3) float64
+        Rotation matrix acting on column vectors.
+    """
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def up_axis_matrix(up: str) -> np.ndarray:
-    """``(3, 3)`` rotation taking a source with the given up axis to y up (right-handed)."""
+    """Rotation taking a source with the given up axis to y up (right-handed).
+
+    Parameters
+    ----------
+    up : {"x", "y", "z"}
+        The source's up axis.
+
+    Returns
+    -------
+    (3, 3) float64
+        Rotation matrix acting on column vectors.
+
+    Raises
+    ------
+    ParameterError
+        ``up`` is not x, y or z.
+    """
     if up == "y":
         return np.eye(3)
     if up == "z":  # z up, y forward -> y up, z towards the viewer

@@ -11,7 +11,23 @@ import numpy as np
 
 
 def canonical_json(value: Any) -> str:
-    """JSON with sorted keys and no whitespace: equal values give equal strings."""
+    """JSON with sorted keys and no whitespace: equal values give equal strings.
+
+    Parameters
+    ----------
+    value : JSON-serialisable
+        Numpy scalars and arrays are converted to Python numbers and lists.
+
+    Returns
+    -------
+    str
+        The canonical JSON text.
+
+    Raises
+    ------
+    TypeError
+        ``value`` holds something that is not JSON-serialisable.
+    """
     return json.dumps(value, sort_keys=True, separators=(",", ":"), default=_default)
 
 
@@ -24,7 +40,19 @@ def _default(value: Any):
 
 
 def hash_arrays(parts: Iterable[Any]) -> str:
-    """Hex digest over a mix of arrays (dtype, shape and bytes) and JSON-able values."""
+    """Hex digest over a mix of arrays (dtype, shape and bytes) and JSON-able values.
+
+    Parameters
+    ----------
+    parts : iterable
+        ``None``, numpy arrays (hashed with their dtype and shape) or JSON-serialisable
+        values (hashed as :func:`canonical_json`), in order.
+
+    Returns
+    -------
+    str
+        32 hex digits (BLAKE2b, 16 bytes).
+    """
     h = hashlib.blake2b(digest_size=16)
     for part in parts:
         if part is None:
@@ -42,6 +70,16 @@ def sequence_hash(seq) -> str:
 
     Stores record it, so its input never changes: 3D video is hashed frame by frame (every
     frame's vertices, then faces, then colours), as when it was held as per-frame lists.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+        Name, fps, metadata, geometry and appearance all enter the hash.
+
+    Returns
+    -------
+    str
+        32 hex digits, as :func:`hash_arrays`.
     """
     per_frame = not seq.consistent_topology
     parts: list[Any] = [seq.name, seq.fps, per_frame, seq.metadata]
@@ -57,5 +95,18 @@ def sequence_hash(seq) -> str:
 
 
 def combine(hashes: Iterable[str], extra: Any = None) -> str:
-    """One hash from an ordered list of hashes and optional JSON-able parameters."""
+    """One hash from an ordered list of hashes and optional JSON-able parameters.
+
+    Parameters
+    ----------
+    hashes : iterable of str
+        Input hashes; their order matters.
+    extra : JSON-serialisable, optional
+        Parameters hashed with them.
+
+    Returns
+    -------
+    str
+        32 hex digits, as :func:`hash_arrays`.
+    """
     return hash_arrays([list(hashes), extra])

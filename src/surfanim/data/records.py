@@ -18,6 +18,15 @@ class FrameSource:
     or more source frames: ``sequence`` at the (fractional, time-warped) ``frame``, blended with
     ``weight`` (the weights of one output frame sum to 1). 4D Video Textures colour the output
     from exactly these frames' multi-view images.
+
+    Attributes
+    ----------
+    sequence : str
+        Name of the stored sequence.
+    frame : float
+        Frame index in that sequence, fractional where time-warped.
+    weight : float
+        Blend weight; the weights of one output frame sum to 1.
     """
 
     sequence: str
@@ -25,4 +34,5 @@ class FrameSource:
     weight: float
 
     def to_dict(self) -> dict[str, Any]:
+        """``{"sequence": ..., "frame": ..., "weight": ...}`` for JSON."""
         return asdict(self)

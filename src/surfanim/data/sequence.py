@@ -62,6 +62,12 @@ class MeshSequence:
     face_offsets : (F + 1,) int64, optional
         3D video only: rises from 0 to ``sum T_f``.
 
+    Attributes
+    ----------
+    name, vertices, faces, fps, uv, uv_faces, texture, colors, metadata, vertex_offsets, face_offsets
+        The parameters, validated and normalised: contiguous float32 vertices and uv, int32
+        faces and uv_faces, int64 offsets, a float fps; per-frame lists are packed.
+
     Raises
     ------
     surfanim.InvalidMeshError
@@ -94,9 +100,34 @@ class MeshSequence:
         fps: float = DEFAULT_FPS,
         metadata: dict[str, Any] | None = None,
     ) -> MeshSequence:
-        """3D video from per-frame meshes: ``vertices[f] : (V_f, 3)``, ``faces[f] : (T_f, 3)``
-        (indices into frame ``f``'s vertices) and optional ``colors[f] : (V_f, 3|4) uint8``
-        (one channel count for all frames)."""
+        """3D video from per-frame meshes, checked frame by frame and packed.
+
+        Parameters
+        ----------
+        name : str
+            Sequence name, non-empty.
+        vertices : sequence of (V_f, 3) float
+            Each frame's vertices, metres.
+        faces : sequence of (T_f, 3) int
+            Each frame's triangles, indexing that frame's vertices.
+        colors : sequence of (V_f, 3|4) uint8, optional
+            Each frame's vertex colours, one channel count for all frames.
+        fps : float
+            Frames per second, positive.
+        metadata : dict, optional
+            Free JSON-serialisable information.
+
+        Returns
+        -------
+        MeshSequence
+            Packed 3D video (``vertex_offsets`` and ``face_offsets`` set), even when every
+            frame has the same connectivity.
+
+        Raises
+        ------
+        InvalidMeshError
+            A frame is malformed (naming it), or the lists differ in length.
+        """
         # Lists of frames are accepted at construction and packed into arrays by
         # __post_init__ (validate.sequence_fields); the fields hold arrays afterwards.
         return cls(
@@ -116,6 +147,7 @@ class MeshSequence:
 
     @property
     def n_frames(self) -> int:
+        """Number of frames ``F``."""
         return len(self.vertices) if self.vertex_offsets is None else len(self.vertex_offsets) - 1
 
     @property
@@ -151,21 +183,71 @@ class MeshSequence:
         return range(self.n_frames)[index]  # IndexError out of range; negative counts from the end
 
     def frame_vertices(self, index: int) -> np.ndarray:
-        """``(V_f, 3) float32`` vertices of frame ``index`` (a view, not a copy)."""
+        """Vertices of one frame (a view, not a copy).
+
+        Parameters
+        ----------
+        index : int
+            Frame index; negative counts from the end.
+
+        Returns
+        -------
+        (V_f, 3) float32
+            The frame's vertex positions, metres.
+
+        Raises
+        ------
+        IndexError
+            ``index`` is out of range.
+        """
         if self.vertex_offsets is None:
             return self.vertices[index]
         i = self._frame_index(index)
         return self.vertices[self.vertex_offsets[i] : self.vertex_offsets[i + 1]]
 
     def frame_faces(self, index: int) -> np.ndarray:
-        """``(T_f, 3) int32`` faces of frame ``index``, indexing :meth:`frame_vertices`."""
+        """Faces of one frame.
+
+        Parameters
+        ----------
+        index : int
+            Frame index; negative counts from the end.
+
+        Returns
+        -------
+        (T_f, 3) int32
+            Triangles indexing :meth:`frame_vertices` (the shared ``faces`` of 4D video).
+
+        Raises
+        ------
+        IndexError
+            ``index`` is out of range (3D video; 4D video returns its shared faces for any
+            index).
+        """
         if self.face_offsets is None:
             return self.faces
         i = self._frame_index(index)
         return self.faces[self.face_offsets[i] : self.face_offsets[i + 1]]
 
     def frame_colors(self, index: int) -> np.ndarray | None:
-        """``(V_f, 3|4) uint8`` vertex colours of frame ``index``, or None without colours."""
+        """Vertex colours of one frame.
+
+        Parameters
+        ----------
+        index : int
+            Frame index; negative counts from the end.
+
+        Returns
+        -------
+        (V_f, 3|4) uint8 or None
+            The frame's vertex colours (the shared ``colors`` of 4D video), or None when the
+            sequence has none.
+
+        Raises
+        ------
+        IndexError
+            ``index`` is out of range (3D video with colours only).
+        """
         if self.colors is None:
             return None
         if self.vertex_offsets is None:
@@ -174,7 +256,25 @@ class MeshSequence:
         return self.colors[self.vertex_offsets[i] : self.vertex_offsets[i + 1]]
 
     def frame(self, index: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(vertices (V_f, 3) float32, faces (T_f, 3) int32)`` of frame ``index``."""
+        """One frame as a mesh.
+
+        Parameters
+        ----------
+        index : int
+            Frame index; negative counts from the end.
+
+        Returns
+        -------
+        vertices : (V_f, 3) float32
+            As :meth:`frame_vertices`.
+        faces : (T_f, 3) int32
+            As :meth:`frame_faces`.
+
+        Raises
+        ------
+        IndexError
+            ``index`` is out of range.
+        """
         return self.frame_vertices(index), self.frame_faces(index)
 
     # -- derived geometry -----------------------------------------------------------------

@@ -80,7 +80,26 @@ def _safe_id(name: str) -> str:
 
 
 class Store:
-    """A database store on disk. Open with :meth:`open` or :meth:`create`."""
+    """A database store on disk. Open with :meth:`open` or :meth:`create`.
+
+    The constructor takes a manifest already read; it does not check the folder.
+
+    Parameters
+    ----------
+    path : Path
+        The store folder.
+    manifest : dict
+        Its parsed manifest (``surfanim.json``).
+    timeout : float
+        Seconds a writer waits for another process's lock before giving up.
+
+    Attributes
+    ----------
+    path : Path
+        The store folder.
+    timeout : float
+        Lock timeout, seconds.
+    """
 
     def __init__(self, path: Path, manifest: dict[str, Any], *, timeout: float = STORE_LOCK_TIMEOUT):
         self.path = Path(path)
@@ -90,11 +109,40 @@ class Store:
     # -- opening ----------------------------------------------------------------------------
     @staticmethod
     def exists(path: str | os.PathLike) -> bool:
+        """Whether ``path`` is a store folder (holds a manifest).
+
+        Parameters
+        ----------
+        path : str or PathLike
+            A folder.
+
+        Returns
+        -------
+        bool
+        """
         return (Path(path) / MANIFEST).is_file()
 
     @classmethod
     def open(cls, path: str | os.PathLike, *, timeout: float = STORE_LOCK_TIMEOUT) -> Store:
-        """Open an existing store; :class:`StoreError` naming the path if it is not one."""
+        """Open an existing store.
+
+        Parameters
+        ----------
+        path : str or PathLike
+            The store folder.
+        timeout : float
+            Seconds a write waits for another writer's lock.
+
+        Returns
+        -------
+        Store
+
+        Raises
+        ------
+        StoreError
+            Naming the path: it does not exist, is a file, has no manifest, or its manifest
+            is corrupted or of a newer store version.
+        """
         path = Path(path)
         if not path.exists():
             raise StoreError(f"{path}: no such database store")
@@ -112,7 +160,33 @@ class Store:
         metadata: dict[str, Any] | None = None,
         timeout: float = STORE_LOCK_TIMEOUT,
     ) -> Store:
-        """Create an empty store, or open it if another process just created it."""
+        """Create an empty store, or open it if another process just created it.
+
+        Parameters
+        ----------
+        path : str or PathLike
+            The store folder; created with its parents. An existing folder must be empty
+            (or a store).
+        units : str
+            Length unit recorded in the manifest (canonically ``"m"``).
+        up_axis : str
+            Up axis recorded in the manifest (canonically ``"y"``).
+        metadata : dict, optional
+            Initial JSON-serialisable database metadata.
+        timeout : float
+            Seconds a write waits for another writer's lock.
+
+        Returns
+        -------
+        Store
+
+        Raises
+        ------
+        StoreError
+            ``path`` is a file, or a non-empty folder that is not a store.
+        StoreLockedError
+            Another process held the lock for ``timeout`` seconds.
+        """
         path = Path(path)
         if path.exists() and not path.is_dir():
             raise StoreError(f"{path}: exists and is a file, not a database store")
@@ -137,7 +211,27 @@ class Store:
 
     @classmethod
     def open_or_create(cls, path: str | os.PathLike, *, timeout: float = STORE_LOCK_TIMEOUT, **create_kwargs) -> Store:
-        """Open the store at ``path``, creating it (with ``create_kwargs``) if there is none."""
+        """Open the store at ``path``, creating it if there is none.
+
+        Parameters
+        ----------
+        path : str or PathLike
+            The store folder.
+        timeout : float
+            Seconds a write waits for another writer's lock.
+        **create_kwargs
+            ``units``, ``up_axis``, ``metadata`` for :meth:`create`; ignored when the store
+            exists.
+
+        Returns
+        -------
+        Store
+
+        Raises
+        ------
+        StoreError, StoreLockedError
+            As :meth:`open` and :meth:`create`.
+        """
         if cls.exists(path):
             return cls.open(path, timeout=timeout)
         return cls.create(path, timeout=timeout, **create_kwargs)
@@ -158,6 +252,13 @@ class Store:
         return manifest
 
     def refresh(self) -> None:
+        """Re-read the manifest from disk (to see other processes' writes).
+
+        Raises
+        ------
+        StoreError
+            The manifest is missing or corrupted.
+        """
         self._manifest = self._read_manifest(self.path)
 
     # -- locking ----------------------------------------------------------------------------
@@ -181,14 +282,32 @@ class Store:
     # -- manifest views ---------------------------------------------------------------------
     @property
     def manifest(self) -> dict[str, Any]:
+        """A deep copy of the manifest as last read or written."""
         return json.loads(json.dumps(self._manifest))
 
     @property
     def sequence_names(self) -> list[str]:
+        """Stored sequence names, in order."""
         return [e["name"] for e in self._manifest["sequences"]]
 
     def hash_of(self, name: str) -> str:
-        """Content hash of one stored sequence (keys caches that depend on it alone)."""
+        """Content hash of one stored sequence (keys caches that depend on it alone).
+
+        Parameters
+        ----------
+        name : str
+            A stored sequence.
+
+        Returns
+        -------
+        str
+            Its :func:`~surfanim.data.hashing.sequence_hash`, as recorded in the manifest.
+
+        Raises
+        ------
+        UnknownSequenceError
+            No stored sequence ``name``.
+        """
         return self._entry(name)["hash"]
 
     def _entry(self, name: str) -> dict[str, Any]:
@@ -309,8 +428,25 @@ class Store:
 
     # -- sequences --------------------------------------------------------------------------
     def write_sequences(self, sequences: Iterable[MeshSequence], *, replace: bool = False) -> None:
-        """Add sequences in one atomic step. A name already present is an error unless
-        ``replace``; nothing is written when any sequence is refused."""
+        """Add sequences in one atomic step; nothing is written when any is refused.
+
+        New names are appended to the store's order; a replaced sequence keeps its place.
+
+        Parameters
+        ----------
+        sequences : iterable of MeshSequence
+            The sequences, with distinct names.
+        replace : bool
+            Replace stored sequences of the same names instead of refusing them.
+
+        Raises
+        ------
+        InvalidMeshError
+            Two of ``sequences`` share a name, or (without ``replace``) a name is already
+            stored.
+        StoreLockedError
+            Another process held the lock for ``timeout`` seconds.
+        """
         sequences = list(sequences)
         names = [s.name for s in sequences]
         dupes = {n for n in names if names.count(n) > 1}
@@ -347,6 +483,20 @@ class Store:
             self._commit(staged, change)
 
     def remove_sequences(self, names: Iterable[str]) -> None:
+        """Remove sequences in one atomic step (their groups are deleted afterwards).
+
+        Parameters
+        ----------
+        names : iterable of str
+            Stored sequence names.
+
+        Raises
+        ------
+        UnknownSequenceError
+            A name is not stored; nothing is removed.
+        StoreLockedError
+            Another process held the lock for ``timeout`` seconds.
+        """
         names = set(names)
         for n in names:
             self._entry(n)
@@ -357,12 +507,48 @@ class Store:
         self._commit({}, change)
 
     def update_metadata(self, metadata: dict[str, Any]) -> None:
+        """Merge ``metadata`` into the database metadata (top-level keys replaced).
+
+        Parameters
+        ----------
+        metadata : dict
+            JSON-serialisable values (numpy scalars and arrays are converted).
+
+        Raises
+        ------
+        TypeError
+            A value is not JSON-serialisable.
+        StoreLockedError
+            Another process held the lock for ``timeout`` seconds.
+        """
+
         def change(manifest):
             manifest["metadata"].update(json.loads(canonical_json(metadata)))
 
         self._commit({}, change)
 
     def load_sequence(self, name: str, *, verify: bool = True) -> MeshSequence:
+        """Read and validate one stored sequence.
+
+        Parameters
+        ----------
+        name : str
+            A stored sequence.
+        verify : bool
+            Check its content hash against the manifest's.
+
+        Returns
+        -------
+        MeshSequence
+
+        Raises
+        ------
+        UnknownSequenceError
+            No stored sequence ``name``.
+        StoreError
+            Its group is missing, damaged, invalid, or (with ``verify``) does not match its
+            recorded hash.
+        """
         entry = self._entry(name)
         group_path = self.path / entry["path"]
         try:
@@ -379,7 +565,25 @@ class Store:
         return seq
 
     def load(self, *, verify: bool = True, names: Iterable[str] | None = None) -> Database:
-        """The whole database (or the named sequences), validated and hash-checked."""
+        """The whole database (or the named sequences), validated and hash-checked.
+
+        Parameters
+        ----------
+        verify : bool
+            Check every sequence's content hash (see :meth:`load_sequence`).
+        names : iterable of str, optional
+            The sequences to load, in this order; default all, in store order.
+
+        Returns
+        -------
+        Database
+            With the store's units, up axis and metadata.
+
+        Raises
+        ------
+        UnknownSequenceError, StoreError
+            As :meth:`load_sequence`.
+        """
         m = self._manifest
         wanted = list(names) if names is not None else self.sequence_names
         return Database(
@@ -432,6 +636,13 @@ class Store:
         StageResult
             ``group`` (read-only zarr group), ``key`` (to pass on as the next stage's input),
             ``cached`` and ``seconds``.
+
+        Raises
+        ------
+        StoreError
+            Another writer replaced the result while it was written.
+        StoreLockedError
+            Another process held the lock for ``timeout`` seconds.
         """
         inputs = list(inputs)
         keyed = {**params, "algorithm": version}
@@ -448,14 +659,41 @@ class Store:
         return StageResult(kind, group, key, cached, time.perf_counter() - start)
 
     def cached(self, kind: str, params: dict[str, Any], inputs: Iterable[str], version: int):
-        """The stored group of a :meth:`stage` with this key (read-only zarr group), or None.
+        """The stored group of a :meth:`stage` with this key, or None.
 
         For readers that must not compute: a stage whose inputs only the user can supply.
+
+        Parameters
+        ----------
+        kind, params, inputs, version
+            As :meth:`stage`.
+
+        Returns
+        -------
+        zarr.Group or None
+            Read-only; None when no result of ``kind`` has this key.
         """
         return self._find_derived(kind, {**params, "algorithm": version}, inputs)
 
     @staticmethod
     def derived_key(kind: str, params: dict[str, Any], inputs: Iterable[str]) -> str:
+        """The key of a derived result: a hash of its kind, parameters and inputs.
+
+        Parameters
+        ----------
+        kind : str
+            The result's kind.
+        params : dict
+            JSON-serialisable parameters (:meth:`stage` passes them with the algorithm
+            version added as ``"algorithm"``).
+        inputs : iterable of str
+            Input hashes or keys, in order.
+
+        Returns
+        -------
+        str
+            32 hex digits.
+        """
         return combine(list(inputs), {"kind": kind, "params": params})
 
     def _find_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str]):
@@ -506,7 +744,21 @@ class Store:
 
 @dataclass(frozen=True)
 class StageResult:
-    """What :meth:`Store.stage` returns: the stored group of a stage and how it was had."""
+    """What :meth:`Store.stage` returns: the stored group of a stage and how it was had.
+
+    Attributes
+    ----------
+    kind : str
+        The stage's kind.
+    group : zarr.Group
+        The stored result, read-only.
+    key : str
+        The result's key: the input of the stages that read it.
+    cached : bool
+        Read from the store rather than computed.
+    seconds : float
+        Wall time the stage took (reading or computing and storing).
+    """
 
     kind: str
     group: Any  # zarr.Group, read-only
@@ -528,8 +780,17 @@ def _pid_alive(pid: int) -> bool:
 
 
 def topology_hash(seq: MeshSequence) -> str | None:
-    """Hash of a 4D sequence's connectivity (None for 3D video): equal hashes mean the
-    sequences can be blended with one another."""
+    """Hash of a 4D sequence's connectivity: equal hashes mean the sequences can be blended.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+
+    Returns
+    -------
+    str or None
+        32 hex digits over the vertex count and faces; None for 3D video.
+    """
     from surfanim.data.hashing import hash_arrays
 
     return hash_arrays([seq.n_vertices, seq.faces]) if seq.consistent_topology else None
@@ -615,7 +876,32 @@ def _read_sequence_group(path: Path) -> MeshSequence:
 
 
 def save_database(db: Database, path: str | os.PathLike, *, replace: bool = True) -> Store:
-    """Write a whole :class:`Database` to a store (created if needed)."""
+    """Write a whole :class:`Database` to a store (created if needed).
+
+    Parameters
+    ----------
+    db : Database
+        Its units, up axis and metadata go to a new store; into an existing one only its
+        metadata is merged.
+    path : str or PathLike
+        The store folder.
+    replace : bool
+        Replace stored sequences of the same names (else they are an error).
+
+    Returns
+    -------
+    Store
+        The store written.
+
+    Raises
+    ------
+    StoreError
+        ``path`` is neither a store nor an empty folder, or its manifest is corrupted.
+    InvalidMeshError
+        Without ``replace``, a sequence name is already stored.
+    StoreLockedError
+        Another process held the lock too long.
+    """
     store = Store.open_or_create(path, units=db.units, up_axis=db.up_axis, metadata=db.metadata)
     if db.metadata:
         store.update_metadata(db.metadata)
@@ -624,4 +910,22 @@ def save_database(db: Database, path: str | os.PathLike, *, replace: bool = True
 
 
 def load_database(path: str | os.PathLike, *, verify: bool = True) -> Database:
+    """Read the whole database of a store.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The store folder.
+    verify : bool
+        Check every sequence's content hash.
+
+    Returns
+    -------
+    Database
+
+    Raises
+    ------
+    StoreError
+        ``path`` is not a readable store, or a sequence is damaged.
+    """
     return Store.open(path).load(verify=verify)

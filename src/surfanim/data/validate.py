@@ -18,9 +18,27 @@ def _where(name: str, frame: int | None) -> str:
 
 
 def mesh_arrays(vertices, faces, *, where: str) -> tuple[np.ndarray, np.ndarray]:
-    """Check one mesh and return ``(V, 3) float32`` vertices and ``(T, 3) int32`` faces.
+    """Check one mesh and return it as contiguous float32 vertices and int32 faces.
 
-    ``where`` says which file or frame the mesh came from, for the error message.
+    Parameters
+    ----------
+    vertices : (V, 3) array_like of float
+        Vertex positions, finite, at most ``MAX_ABS_COORDINATE`` (metres) in magnitude.
+    faces : (T, 3) array_like of int
+        Triangles, indices in ``[0, V)``.
+    where : str
+        Which file or frame the mesh came from, the start of every error message.
+
+    Returns
+    -------
+    vertices : (V, 3) float32
+    faces : (T, 3) int32
+
+    Raises
+    ------
+    InvalidMeshError
+        Wrong shape or dtype, no vertices or no faces, NaN/Inf or huge coordinates, or a
+        face index out of range.
     """
     v = np.asarray(vertices)
     f = np.asarray(faces)
@@ -59,7 +77,21 @@ def _colors(colors, n_vertices: int, where: str) -> np.ndarray:
 
 
 def sequence_fields(seq: MeshSequence) -> None:
-    """Validate and normalise a :class:`MeshSequence` in place."""
+    """Validate and normalise a :class:`MeshSequence` in place.
+
+    Arrays become contiguous float32/int32 (offsets int64) and per-frame lists are packed
+    into 3D video; see :class:`MeshSequence` for the fields.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+        The sequence whose fields are checked and replaced.
+
+    Raises
+    ------
+    InvalidMeshError
+        Any invalid field, naming the sequence and, where it applies, the frame.
+    """
     if not isinstance(seq.name, str) or not seq.name.strip():
         raise InvalidMeshError(f"sequence name must be a non-empty string, got {seq.name!r}")
     name = seq.name

@@ -17,11 +17,33 @@ from surfanim.io.meshfile import write_obj, write_ply
 
 
 def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=None) -> Path:
-    """Write ``seq`` to ``out``: ``.usd``/``.usdc``/``.usda``, ``.glb``, or a folder
-    (``fmt`` ``obj`` or ``ply``, one file per frame).
+    """Write a sequence to USD, GLB, or a folder of one OBJ/PLY file per frame.
 
     Output is written beside the target under a temporary name and moved into place when
     complete, so a failure leaves nothing half-written at ``out``.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+        The sequence (metres, y up), 4D or 3D video.
+    out : str or Path
+        ``.usd``/``.usdc``/``.usda`` (:func:`~surfanim.io.usd.write_usd`), ``.glb``
+        (:func:`glb_bytes`), or a folder without suffix that is new or empty.
+    fmt : {"obj", "ply"}, optional
+        File format of a folder's frames (default ``"obj"``); ignored for a file.
+    progress : callable, optional
+        ``progress(done, total)`` after each frame file of a folder.
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Raises
+    ------
+    InputError
+        Unknown suffix or ``fmt``, a folder that exists and is not empty, or USD without the
+        ``usd`` extra.
     """
     out = Path(out)
     suffix = out.suffix.lower()
@@ -135,7 +157,17 @@ def glb_bytes(seq) -> bytes:
 
     4D video becomes one mesh whose frames are morph targets (weights keyed per frame,
     linearly interpolated); 3D video becomes one node per frame, shown in turn by a STEP
-    scale animation. Textures are embedded as PNG.
+    scale animation. Textures are embedded as PNG; vertex colours become linear ``COLOR_0``.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+        The sequence (metres, y up, as glTF wants).
+
+    Returns
+    -------
+    bytes
+        The GLB file's content.
     """
     b = _GlbBuilder()
     times = (np.arange(seq.n_frames) / seq.fps).astype(np.float32)

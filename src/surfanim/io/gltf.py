@@ -29,7 +29,31 @@ _NORM_MAX = {"i1": 127.0, "u1": 255.0, "i2": 32767.0, "u2": 65535.0, "u4": 42949
 
 
 class GltfFile:
-    """The JSON document and binary buffers of a .gltf or .glb file."""
+    """The JSON document and binary buffers of a .gltf or .glb file.
+
+    Buffers are read at construction: the GLB binary chunk, ``data:`` URIs, or files beside
+    the document.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.gltf`` or ``.glb`` file.
+
+    Attributes
+    ----------
+    path : Path
+        The file.
+    doc : dict
+        The parsed glTF JSON document.
+    buffers : list of bytes
+        One per entry of ``doc["buffers"]``.
+
+    Raises
+    ------
+    InvalidMeshError
+        Not glTF 2.0, truncated, needs an unsupported extension, or a buffer is missing or
+        short.
+    """
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
@@ -84,12 +108,45 @@ class GltfFile:
                 raise InvalidMeshError(f"{self.path}: buffer {i} is truncated")
 
     def view_bytes(self, index: int) -> tuple[bytes, int, int, int | None]:
+        """Where buffer view ``index`` lies.
+
+        Parameters
+        ----------
+        index : int
+            Index into ``doc["bufferViews"]``.
+
+        Returns
+        -------
+        buffer : bytes
+            The whole buffer the view is in.
+        offset, length : int
+            The view's byte offset and byte length in it.
+        stride : int or None
+            Its byte stride, None when tightly packed.
+        """
         view = self.doc["bufferViews"][index]
         return self.buffers[view["buffer"]], view.get("byteOffset", 0), view["byteLength"], view.get("byteStride")
 
     def accessor(self, index: int) -> np.ndarray:
-        """Accessor ``index`` as an array of shape ``(count, components)`` (float32 when
-        normalised or float, else the integer type)."""
+        """One accessor's data, sparse substitution applied.
+
+        Parameters
+        ----------
+        index : int
+            Index into ``doc["accessors"]``.
+
+        Returns
+        -------
+        (count, components) ndarray
+            Components per element from the type (``VEC3`` 3, ``MAT4`` 16, ...); float32
+            for float or normalised integer data (normalised to [0, 1], or [-1, 1] for signed
+            types), else the stored integer type.
+
+        Raises
+        ------
+        InvalidMeshError
+            The accessor is malformed or reads past the end of its buffer view.
+        """
         try:
             acc = self.doc["accessors"][index]
             dtype = np.dtype("<" + _COMPONENT[acc["componentType"]])
@@ -128,6 +185,23 @@ class GltfFile:
         return arr.astype(np.float32) if dtype.kind == "f" else arr
 
     def image(self, index: int) -> np.ndarray:
+        """Decode image ``index`` (embedded, ``data:`` URI or a file beside the document).
+
+        Parameters
+        ----------
+        index : int
+            Index into ``doc["images"]``.
+
+        Returns
+        -------
+        (H, W, 3|4) uint8
+            RGB, or RGBA where the image has alpha.
+
+        Raises
+        ------
+        InvalidMeshError
+            The image file is missing or cannot be decoded.
+        """
         import io as _io
 
         from PIL import Image
@@ -152,7 +226,18 @@ class GltfFile:
 
 # --------------------------------------------------------------------------- transforms
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """``(..., 4)`` unit quaternions (x, y, z, w) to ``(..., 3, 3)`` rotation matrices."""
+    """Quaternions to rotation matrices.
+
+    Parameters
+    ----------
+    q : (..., 4) float
+        Quaternions (x, y, z, w), glTF order; normalised here.
+
+    Returns
+    -------
+    (..., 3, 3) float
+        Rotation matrices acting on column vectors.
+    """
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     x, y, z, w = np.moveaxis(q, -1, 0)
     return np.stack(
@@ -166,7 +251,20 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Spherical interpolation of ``(K, 4)`` quaternions at fractions ``u : (K,)``."""
+    """Spherical linear interpolation of quaternions, along the shorter arc.
+
+    Parameters
+    ----------
+    q0, q1 : (K, 4) float
+        Unit quaternions (x, y, z, w) at ``u = 0`` and ``u = 1``.
+    u : (K,) float
+        Fractions in [0, 1].
+
+    Returns
+    -------
+    (K, 4) float
+        Unit quaternions.
+    """
     dot = np.sum(q0 * q1, axis=-1)
     q1 = np.where(dot[:, None] < 0, -q1, q1)
     dot = np.abs(dot)
@@ -180,7 +278,29 @@ def slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 
 def sample_channel(times: np.ndarray, values: np.ndarray, interpolation: str, path: str, t: np.ndarray) -> np.ndarray:
-    """Evaluate one animation sampler at times ``t : (K,)`` (clamped to its range)."""
+    """Evaluate one animation sampler at the given times (clamped to its key range).
+
+    Parameters
+    ----------
+    times : (n,) or (n, 1) float
+        Key times, seconds, increasing (the sampler's ``input`` accessor).
+    values : ndarray
+        The sampler's ``output`` accessor: ``n`` key values, or ``3 n`` (in-tangent, value,
+        out-tangent) for ``CUBICSPLINE``.
+    interpolation : {"LINEAR", "STEP", "CUBICSPLINE"}
+        The sampler's interpolation.
+    path : str
+        The channel's target path; ``"rotation"`` is slerped (LINEAR) or renormalised
+        (CUBICSPLINE).
+    t : (K,) float
+        Times to sample, seconds.
+
+    Returns
+    -------
+    (K, C) float64
+        The value at each time, ``C`` components per key (4 for a rotation, the morph-target
+        count for weights).
+    """
     times = times.reshape(-1).astype(np.float64)
     n = len(times)
     if interpolation == "CUBICSPLINE":
@@ -225,6 +345,18 @@ def _trs_matrix(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- baking
 @dataclass
 class BakedClip:
+    """One animation clip baked into vertex positions of the merged mesh.
+
+    Attributes
+    ----------
+    name : str
+        The clip's name (``clipN`` for an unnamed clip ``N``).
+    vertices : (F, V, 3) float32
+        Posed vertices at each frame, in the file's units and axes.
+    duration : float
+        Seconds from the clip's first key to its last.
+    """
+
     name: str
     vertices: np.ndarray  # (F, V, 3) float32
     duration: float
@@ -232,7 +364,27 @@ class BakedClip:
 
 @dataclass
 class GltfCharacter:
-    """The merged mesh of a glTF scene and every clip baked at one frame rate."""
+    """The merged mesh of a glTF scene and every clip baked at one frame rate.
+
+    Attributes
+    ----------
+    faces : (T, 3) int32
+        Triangles of all primitives, merged in scene order.
+    clips : list of BakedClip
+        The baked clips, in the file's order.
+    uv : (V, 2) float32 or None
+        Per-vertex texture coordinates (OpenGL convention, origin bottom-left), when every
+        primitive uses one base-colour image.
+    texture : (H, W, 3|4) uint8 or None
+        That image.
+    colors : (V, 3) uint8 or None
+        sRGB vertex colours from base-colour factors, ``COLOR_0`` and sampled textures,
+        where there is no single texture; None for an all-white mesh.
+    rest : (V, 3) float32 or None
+        The scene in its rest pose (no animation applied).
+    metadata : dict
+        ``{"source": path}``.
+    """
 
     faces: np.ndarray
     clips: list[BakedClip]
@@ -264,8 +416,29 @@ def _primitive_faces(prim: dict, gl: GltfFile, n_vertices: int) -> np.ndarray | 
 def load_gltf(path: str | Path, *, fps: float, clips: list[str] | None = None, progress=None) -> GltfCharacter:
     """Read a glTF/GLB and bake its clips (all, or the named ones) at ``fps``.
 
-    A document that refers to objects it does not have (a missing mesh, node or accessor)
-    raises :class:`InvalidMeshError` naming the file and the reference.
+    Each clip is sampled from its first key to its last; the rest pose is posed too.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.gltf`` or ``.glb`` file.
+    fps : float
+        Baking rate, frames per second.
+    clips : list of str, optional
+        Names of the clips to bake; default all.
+    progress : callable, optional
+        ``progress(clip_name)`` after each clip.
+
+    Returns
+    -------
+    GltfCharacter
+
+    Raises
+    ------
+    InvalidMeshError
+        The file is malformed, has no triangle meshes, or lacks a named clip; a document
+        that refers to objects it does not have (a missing mesh, node or accessor) names the
+        file and the reference.
     """
     try:
         return _load_gltf(path, fps=fps, clips=clips, progress=progress)

@@ -31,11 +31,33 @@ GLTF_SUFFIXES = (".glb", ".gltf")
 
 
 def natural_key(name: str):
-    """Sort key that orders embedded numbers numerically (``mesh_2`` < ``mesh_10``)."""
+    """Sort key that orders embedded numbers numerically (``mesh_2`` < ``mesh_10``).
+
+    Parameters
+    ----------
+    name : str
+        A file name; letters compare case-insensitively.
+
+    Returns
+    -------
+    list of str and int
+        Alternating text and number tokens.
+    """
     return [int(tok) if tok.isdigit() else tok.lower() for tok in re.split(r"(\d+)", name)]
 
 
 def mesh_files(folder: Path) -> list[Path]:
+    """The OBJ and PLY files of a folder, in natural order of their names.
+
+    Parameters
+    ----------
+    folder : Path
+        The folder (not searched recursively).
+
+    Returns
+    -------
+    list of Path
+    """
     files = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES]
     return sorted(files, key=lambda p: natural_key(p.name))
 
@@ -114,6 +136,47 @@ def read_folder(
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> MeshSequence:
+    """One sequence from a folder of per-frame OBJ/PLY files (natural order of names).
+
+    Frames with identical faces give 4D video (vertex colours kept only where they are the
+    same in every frame, the first frame's uv and texture); otherwise 3D video with per-frame
+    colours. Notes on what was dropped go into the metadata.
+
+    Parameters
+    ----------
+    folder : Path
+        The folder of frames.
+    name : str or None
+        Sequence name; default the folder's name.
+    fps : float
+        Frames per second.
+    up : {"x", "y", "z"}
+        The files' up axis, rotated to y.
+    scale : float
+        Factor to metres (0.01 for centimetres), applied with the rotation.
+    topology : {"consistent", "per-frame", "auto"}
+        ``"consistent"`` requires one connectivity, ``"per-frame"`` always gives 3D video,
+        ``"auto"`` whichever the data is.
+    workers : int, optional
+        Parser processes; default the CPU count (one process for fewer than 16 files).
+    progress : callable, optional
+        ``progress(done, total)`` after each file.
+
+    Returns
+    -------
+    MeshSequence
+
+    Raises
+    ------
+    InputError
+        The folder has no OBJ or PLY files.
+    InvalidMeshError
+        A file is malformed (naming it).
+    TopologyMismatchError
+        With ``"consistent"``, a frame's faces differ from the first's (naming both).
+    ParameterError
+        ``up`` is not x, y or z.
+    """
     files = mesh_files(folder)
     if not files:
         raise InputError(f"{folder}: no OBJ or PLY files in this folder")
@@ -173,6 +236,35 @@ def read_folder(
 def read_gltf(
     path: Path, *, name: str | None, fps: float, up: str, scale: float, progress: Callable[[str], None] | None = None
 ) -> list[MeshSequence]:
+    """One 4D-video sequence per animation clip of a glTF/GLB file.
+
+    Parameters
+    ----------
+    path : Path
+        A ``.gltf`` or ``.glb`` file.
+    name : str or None
+        Prefix of the sequence names (``NAME_CLIP``); default the clip names. A file without
+        clips gives one rest-pose frame named ``name`` or the file's stem.
+    fps : float
+        Baking rate, frames per second.
+    up : {"x", "y", "z"}
+        The file's up axis (glTF's is y).
+    scale : float
+        Factor to metres.
+    progress : callable, optional
+        ``progress(clip_name)`` after each clip.
+
+    Returns
+    -------
+    list of MeshSequence
+
+    Raises
+    ------
+    InvalidMeshError
+        The file is malformed (see :func:`~surfanim.io.gltf.load_gltf`).
+    ParameterError
+        ``up`` is not x, y or z.
+    """
     from surfanim.io.gltf import load_gltf
 
     char = load_gltf(path, fps=fps, progress=progress)
@@ -212,6 +304,37 @@ def read_gltf(
 def read_usd_source(
     path: Path, *, name: str | None, fps: float | None, up: str | None, scale: float, topology: str = "consistent"
 ) -> MeshSequence:
+    """One sequence from a USD file's time-sampled meshes (see :func:`~surfanim.io.usd.read_usd`).
+
+    Parameters
+    ----------
+    path : Path
+        A USD file.
+    name : str or None
+        Sequence name; default the file's stem.
+    fps : float or None
+        Sampling rate; default the stage's time codes per second.
+    up : {"x", "y", "z"} or None
+        Up axis; default the stage's.
+    scale : float
+        Factor to metres, times the stage's metres per unit.
+    topology : {"consistent", "per-frame", "auto"}
+        With ``"consistent"`` a topology that changes over time is an error; otherwise such
+        a file gives 3D video (a constant topology always gives 4D video).
+
+    Returns
+    -------
+    MeshSequence
+
+    Raises
+    ------
+    InputError
+        usd-core (the ``usd`` extra) is not installed.
+    InvalidMeshError
+        The file is not readable USD or holds no usable mesh.
+    TopologyMismatchError
+        With ``"consistent"``, the topology changes over time.
+    """
     from surfanim.io.usd import read_usd
 
     vertices, faces, out_fps, stage_up, mpu = read_usd(path, fps=fps)
@@ -241,9 +364,40 @@ def read_source(
 ) -> list[MeshSequence]:
     """Read one capture source into sequences (see the module docstring for the kinds).
 
-    topology : ``"consistent"`` (4D video: every frame must share one connectivity, else a
+    Parameters
+    ----------
+    src : str or Path
+        A folder of OBJ/PLY frames, a glTF/GLB, a USD or a single OBJ/PLY file.
+    name : str, optional
+        Sequence name (for glTF the prefix of the clip names); default from the file or
+        folder.
+    fps : float, optional
+        Frames per second (glTF: the baking rate); default ``DEFAULT_FPS`` (25), or a USD
+        stage's own rate.
+    up : {"x", "y", "z"}, optional
+        The source's up axis, rotated to y; default y, or a USD stage's own.
+    scale : float
+        Factor to metres (0.01 for centimetres).
+    topology : {"consistent", "per-frame", "auto"}
+        ``"consistent"`` (4D video: every frame must share one connectivity, else a
         :class:`TopologyMismatchError` naming the first frame that differs), ``"per-frame"``
         (3D video: keep each frame's own mesh) or ``"auto"`` (whichever the data is).
+    progress : callable, optional
+        ``progress(done, total)`` after each file of a folder.
+
+    Returns
+    -------
+    list of MeshSequence
+        One per glTF clip; one otherwise.
+
+    Raises
+    ------
+    InputError
+        A bad option, a missing path, or a file that is not a capture source.
+    InvalidMeshError
+        The source is malformed (naming the file and frame).
+    TopologyMismatchError
+        With ``"consistent"``, frames that do not share one connectivity.
     """
     path = Path(src)
     if topology not in TOPOLOGY_MODES:
@@ -320,6 +474,8 @@ def ingest(
     views, calibration : path, optional
         Multi-view images of the (single) sequence and their cameras (JSON, OpenCV
         conventions), stored as its capture for free-viewpoint rendering and 4D Video Textures.
+    bar : callable, optional
+        A progress-bar factory like ``surfanim.progress.bar`` (the default).
 
     Returns
     -------

@@ -22,13 +22,23 @@ MESH_SUFFIXES = (".obj", ".ply")
 
 @dataclass
 class MeshData:
-    """One mesh as read from a file.
+    """One mesh as read from a file, vertex order as in the file.
 
+    Attributes
+    ----------
     vertices : (V, 3) float32
-    faces : (T, 3) int32, triangles (polygons are fan-triangulated)
-    uv : (U, 2) float32 or None, with uv_faces : (T, 3) int32 indexing it per corner
+        Vertex positions, in the file's units and axes.
+    faces : (T, 3) int32
+        Triangles (polygons are fan-triangulated).
+    uv : (U, 2) float32 or None
+        Texture coordinates (OpenGL convention, origin bottom-left).
+    uv_faces : (T, 3) int32 or None
+        Per-corner indices into ``uv`` (OBJ); None where ``uv`` is per vertex (PLY).
     colors : (V, 3|4) uint8 or None
-    texture : (H, W, 3|4) uint8 or None (OBJ ``map_Kd`` of its material library)
+        Vertex colours.
+    texture : (H, W, 3|4) uint8 or None
+        The image ``uv`` addresses (OBJ ``map_Kd`` of its material library, PLY
+        ``comment TextureFile``).
     """
 
     vertices: np.ndarray
@@ -54,10 +64,17 @@ def _numbers(text: bytes, path: Path, what: str) -> np.ndarray:
 def fan_triangulate(counts: np.ndarray, corners: np.ndarray) -> np.ndarray:
     """Triangulate polygons given as a flat corner list.
 
-    counts : (P,) int, corners per polygon (each >= 3)
-    corners : (sum(counts), ...) the corner values (indices, or index tuples)
+    Parameters
+    ----------
+    counts : (P,) int
+        Corners per polygon, each >= 3.
+    corners : (sum(counts), ...) ndarray
+        The corner values, polygon after polygon (indices, or index tuples).
 
-    Returns ``(sum(counts - 2), 3, ...)``: polygon ``p`` gives triangles (0, j, j + 1).
+    Returns
+    -------
+    (sum(counts - 2), 3, ...) ndarray
+        Polygon ``p`` gives triangles of its corners ``(0, j, j + 1)``, in order.
     """
     counts = np.asarray(counts, dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
@@ -141,6 +158,30 @@ def _strip_keyword(text: bytes, keyword: bytes) -> bytes:
 
 
 def read_obj(path: str | Path, *, load_texture: bool = True) -> MeshData:
+    """Read a Wavefront OBJ mesh.
+
+    ``v`` (with optional ``r g b`` colours, 0..1 or 0..255), ``vt`` and ``f`` records are
+    read; faces may be polygons with ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn`` corners
+    (1-based, negative counting back). Texture coordinates are kept only when the faces
+    refer to them.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.obj`` file.
+    load_texture : bool
+        Decode the first ``map_Kd`` image of the ``mtllib`` material library, if there is one.
+
+    Returns
+    -------
+    MeshData
+
+    Raises
+    ------
+    InvalidMeshError
+        Naming the file (and line): binary content, no vertices or faces, malformed records,
+        indices out of range, or an unreadable texture.
+    """
     path = Path(path)
     data = path.read_bytes()
     if b"\x00" in data[:4096]:
@@ -242,6 +283,23 @@ def _obj_texture(path: Path, data: bytes) -> np.ndarray | None:
 
 
 def read_image(path: Path) -> np.ndarray:
+    """Read a texture image.
+
+    Parameters
+    ----------
+    path : Path
+        An image file Pillow can read.
+
+    Returns
+    -------
+    (H, W, 3|4) uint8
+        RGBA for images with alpha or a palette, else RGB.
+
+    Raises
+    ------
+    InvalidMeshError
+        The image cannot be read.
+    """
     from PIL import Image, UnidentifiedImageError
 
     try:
@@ -264,9 +322,23 @@ def write_obj(
 ) -> None:
     """Write one frame as OBJ, with ``vt`` when there are uvs.
 
-    ``texture`` writes ``<stem>.mtl`` and ``<stem>.png`` beside the file; ``material`` names
-    the stem of an existing material library to refer to instead (frames of a sequence share
-    one texture).
+    Parameters
+    ----------
+    path : str or Path
+        The ``.obj`` file.
+    vertices : (V, 3) array_like of float
+        Vertex positions (written with 6 significant digits).
+    faces : (T, 3) array_like of int
+        Triangles, 0-based.
+    uv : (U, 2) array_like of float, optional
+        Texture coordinates (OpenGL convention).
+    uv_faces : (T, 3) array_like of int, optional
+        Per-corner indices into ``uv``; default ``faces`` (per-vertex uv).
+    texture : (H, W, 3|4) uint8, optional
+        Writes ``<stem>.mtl`` and ``<stem>.png`` beside the file and refers to them.
+    material : str, optional
+        Stem of an existing material library to refer to instead (frames of a sequence
+        share one texture).
     """
     path = Path(path)
     parts = ["# written by surfanim\n"]
@@ -340,6 +412,30 @@ def _ply_header(data: bytes, path: Path):
 
 
 def read_ply(path: str | Path, *, load_texture: bool = True) -> MeshData:
+    """Read a PLY mesh (ASCII or binary, either byte order).
+
+    Vertex ``x y z``, colours (``red green blue [alpha]`` or ``r g b [a]``; floats scaled
+    from 0..1), per-vertex uv (``s t``, ``u v``, ``texture_u texture_v`` or ``texture_s
+    texture_t``) and a face list of any polygon size are read.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.ply`` file.
+    load_texture : bool
+        Decode the image of a MeshLab ``comment TextureFile NAME`` when there is uv.
+
+    Returns
+    -------
+    MeshData
+
+    Raises
+    ------
+    InvalidMeshError
+        Naming the file: not PLY, a malformed or truncated header or body, no vertex or face
+        element, a face with fewer than 3 corners, indices out of range, or an unreadable
+        texture.
+    """
     path = Path(path)
     data = path.read_bytes()
     try:
@@ -478,7 +574,19 @@ def _ply_binary_faces(data: bytes, pos: int, n: int, count_t: str, index_t: str,
 
 
 def write_ply(path: str | Path, vertices, faces, *, colors=None) -> None:
-    """Write one frame as binary little-endian PLY."""
+    """Write one frame as binary little-endian PLY.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.ply`` file.
+    vertices : (V, 3) array_like of float
+        Vertex positions (written as float32).
+    faces : (T, 3) array_like of int
+        Triangles, 0-based (written as int32).
+    colors : (V, 3|4) uint8, optional
+        Vertex colours (``red green blue [alpha]``).
+    """
     vertices = np.asarray(vertices, np.float32)
     faces = np.asarray(faces, np.int32)
     fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
@@ -512,7 +620,26 @@ def write_ply(path: str | Path, vertices, faces, *, colors=None) -> None:
 
 
 def read_mesh(path: str | Path, *, load_texture: bool = True) -> MeshData:
-    """Read an OBJ or PLY file; errors name the file."""
+    """Read an OBJ or PLY file; errors name the file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.obj`` or ``.ply`` file (suffix case-insensitive).
+    load_texture : bool
+        Decode the texture image the file refers to.
+
+    Returns
+    -------
+    MeshData
+
+    Raises
+    ------
+    InputError
+        No such file, or not a ``.obj``/``.ply`` suffix.
+    InvalidMeshError
+        The file is malformed (see :func:`read_obj`, :func:`read_ply`).
+    """
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file")

@@ -25,10 +25,38 @@ def _pxr():
 def read_usd(path: str | Path, *, fps: float | None = None):
     """All meshes of a USD stage, merged, at each time sample.
 
-    Returns ``(vertices (F, V, 3) or list, faces (T, 3) or list, fps, up_axis, meters_per_unit)``.
-    Points are taken in world space (each prim's transform applied) at every time code
-    from the stage's start to its end; a mesh whose topology changes over time gives
-    per-frame lists (3D video).
+    Points are taken in world space (each prim's transform applied) at every time code from
+    the stage's start to its end, in the stage's own units and up axis; polygons are
+    fan-triangulated. A mesh whose topology changes over time gives per-frame lists (3D
+    video). A stage without time samples gives one frame.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.usd``, ``.usda``, ``.usdc`` or ``.usdz`` file.
+    fps : float, optional
+        Sampling rate, frames per second; default one frame per time code.
+
+    Returns
+    -------
+    vertices : (F, V, 3) float64 or list of (V_f, 3) float64
+        Shared-topology frames stacked, or one array per frame.
+    faces : (T, 3) int64 or list of (T_f, 3) int64
+        One connectivity, or one per frame.
+    fps : float
+        ``fps``, or the stage's time codes per second (24 if it gives none).
+    up_axis : str
+        The stage's up axis, lower case (``"y"`` or ``"z"``).
+    meters_per_unit : float
+        The stage's metres per unit (1 if it gives none).
+
+    Raises
+    ------
+    InputError
+        usd-core (the ``usd`` extra) is not installed.
+    InvalidMeshError
+        The file cannot be opened, has no meshes or no points at a time, or a face has
+        fewer than 3 corners.
     """
     pxr = _pxr()
     Usd, UsdGeom = pxr.Usd, pxr.UsdGeom
@@ -89,7 +117,24 @@ def read_usd(path: str | Path, *, fps: float | None = None):
 
 
 def write_usd(path: str | Path, seq) -> None:
-    """Write a sequence as one ``UsdGeom.Mesh`` with time-sampled points (y up, metres)."""
+    """Write a sequence as one ``UsdGeom.Mesh`` with time-sampled points (y up, metres).
+
+    One time code per frame at the sequence's fps; 4D video writes its connectivity once,
+    3D video per time code. ``uv`` becomes the ``st`` primvar; vertex colours become
+    ``displayColor`` (4D video only).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to create (``.usd``, ``.usda`` or ``.usdc``).
+    seq : MeshSequence
+        The sequence.
+
+    Raises
+    ------
+    InputError
+        usd-core (the ``usd`` extra) is not installed.
+    """
     pxr = _pxr()
     Usd, UsdGeom, Vt, Sdf = pxr.Usd, pxr.UsdGeom, pxr.Vt, pxr.Sdf
     path = Path(path)

@@ -36,7 +36,32 @@ def similarity_dask(
     scheduler: str = "threads",
     progress=None,
 ) -> None:
-    """Fill ``out_path``'s ``dist`` and ``shift`` arrays (chunks of ``block``) with dask."""
+    """Fill ``out_path``'s ``dist`` and ``shift`` arrays (chunks of ``block``) with dask.
+
+    One task per block of the upper triangle; each writes its block and the mirrored one.
+
+    Parameters
+    ----------
+    hist_path : str
+        Folder of the zarr group holding ``hist : (N, shells, theta, phi * sub) float32``.
+    out_path : str
+        Folder of the zarr group holding ``dist : (N, N) float32`` and ``shift : (N, N)
+        int16``, chunked ``(block, block)``.
+    mean : (1, shells, theta, 1) float64
+        :func:`~surfanim.shape.similarity.rotation_invariant_mean` of all the histograms, so
+        every block is centred alike.
+    sub : int
+        Sub-bins per azimuth bin.
+    n : int
+        Frame count ``N``.
+    block : int
+        Block size, frames: the chunk size of ``dist`` and ``shift``.
+    scheduler : str
+        ``"threads"``, ``"sync"`` or ``"processes"`` (dask's local schedulers) or the address
+        of a dask.distributed scheduler (``"tcp://host:port"``).
+    progress : callable, optional
+        ``progress(done, total)`` after each finished block.
+    """
     import dask
 
     tasks = [

@@ -25,7 +25,30 @@ from surfanim.shape.voxel import voxelize
 
 @dataclass(frozen=True)
 class HistogramParams:
-    """Parameters of the shape histograms; ``None`` voxel/radius are chosen from the data."""
+    """Parameters of the shape histograms; ``None`` voxel/radius are chosen from the data.
+
+    Attributes
+    ----------
+    shells : int
+        Radial shells of equal width out to ``radius``.
+    theta : int
+        Polar bins from the up axis (y), equal in angle.
+    phi : int
+        Azimuth bins about y.
+    sub : int
+        Sub-bins per azimuth bin: the rotation search step is ``360 / (phi * sub)`` degrees.
+    voxel : float or None
+        Voxel edge, metres; default ``radius / 40``.
+    radius : float or None
+        Outer radius of the last shell, metres; default the largest extent of any frame
+        about its vertex mean, plus 10 % (:func:`database_radius`).
+
+    Raises
+    ------
+    ParameterError
+        A count is not a positive integer, ``voxel`` or ``radius`` is not positive, or
+        ``phi * sub`` exceeds 32767 (shifts are stored as int16).
+    """
 
     shells: int = 5
     theta: int = 10
@@ -47,10 +70,12 @@ class HistogramParams:
             raise ParameterError(f"phi times sub is too large ({self.phi * self.sub} > 32767)", "phi", "sub")
 
     def to_dict(self) -> dict:
+        """The fields as a JSON-serialisable dict."""
         return asdict(self)
 
     @property
     def bins(self) -> int:
+        """Coarse bins per histogram, ``shells * theta * phi``."""
         return self.shells * self.theta * self.phi
 
 
@@ -60,8 +85,35 @@ _SUBSAMPLES = np.array([[x, y, z] for x in (-0.25, 0.25) for y in (-0.25, 0.25) 
 def frame_histogram(
     vertices: np.ndarray, faces: np.ndarray, *, radius: float, voxel: float, shells: int, theta: int, phi_fine: int
 ) -> tuple[np.ndarray, float]:
-    """Raw histogram of one mesh: ``(shells, theta, phi_fine) float64`` occupied volume in m^3,
-    and the total volume."""
+    """Raw histogram of the volume one mesh encloses.
+
+    The mesh is voxelised on a grid anchored at its vertex mean and every occupied voxel,
+    split in 2 x 2 x 2 samples, is binned about the voxels' centre of mass: shell by radius
+    (beyond ``radius`` counts in the last shell), polar bin by angle from +y, azimuth sub-bin
+    by angle about y.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Vertex positions, metres, y up.
+    faces : (T, 3) int
+        Triangles.
+    radius : float
+        Outer radius of the last shell, metres.
+    voxel : float
+        Voxel edge, metres.
+    shells, theta : int
+        Radial shells and polar bins.
+    phi_fine : int
+        Azimuth sub-bins (``phi * sub``).
+
+    Returns
+    -------
+    hist : (shells, theta, phi_fine) float64
+        Occupied volume per bin, m^3.
+    volume : float
+        Total occupied volume, m^3.
+    """
     anchor = np.asarray(vertices, np.float64).mean(axis=0)  # any point that moves with the body
     occupied, origin = voxelize(vertices, faces, voxel, anchor=anchor)
     cos_edges = np.cos(np.arange(1, theta) * np.pi / theta)  # decreasing
@@ -149,7 +201,17 @@ def _bin_kernel():
 
 def database_radius(db) -> float:
     """Largest distance of any vertex from its frame's vertex mean, over the database, with a
-    margin (the volume's centre of mass is not the vertex mean)."""
+    margin (the volume's centre of mass is not the vertex mean).
+
+    Parameters
+    ----------
+    db : Database or iterable of MeshSequence
+
+    Returns
+    -------
+    float
+        1.1 times the largest distance, metres; 0 for no frames.
+    """
     best = 0.0
     for seq in db:
         for i in range(seq.n_frames):
@@ -159,6 +221,25 @@ def database_radius(db) -> float:
 
 
 def resolve_params(db, params: HistogramParams) -> HistogramParams:
+    """``params`` with ``radius`` and ``voxel`` chosen from ``db`` where they are None.
+
+    Parameters
+    ----------
+    db : Database or iterable of MeshSequence
+        Read only when ``params.radius`` is None.
+    params : HistogramParams
+
+    Returns
+    -------
+    HistogramParams
+        With float ``radius`` (default :func:`database_radius`) and ``voxel`` (default
+        ``radius / 40``), metres.
+
+    Raises
+    ------
+    ParameterError
+        The radius comes out as zero (no frames, or every frame a point).
+    """
     radius = params.radius or database_radius(db)
     voxel = params.voxel or radius / 40.0
     if voxel <= 0 or radius <= 0:
@@ -169,11 +250,30 @@ def resolve_params(db, params: HistogramParams) -> HistogramParams:
 def database_histograms(db, params: HistogramParams = HistogramParams(), *, progress=None):
     """Histograms of every frame of ``db`` in global frame order.
 
-    ``db`` is a :class:`~surfanim.data.database.Database` or any re-iterable of sequences
-    with an ``n_frames`` total (a store view that loads one sequence at a time).
+    Parameters
+    ----------
+    db : Database or re-iterable of MeshSequence
+        A :class:`~surfanim.data.database.Database` or any re-iterable of sequences with an
+        ``n_frames`` total (a store view that loads one sequence at a time).
+    params : HistogramParams
+        Bin counts; ``voxel`` and ``radius`` are resolved with :func:`resolve_params`.
+    progress : callable, optional
+        ``progress(done, total)`` after each frame.
 
-    Returns ``(hist, params, volumes)``: ``hist : (N, shells, theta, phi * sub) float32``
-    normalised by the mean frame volume, the resolved parameters, and ``volumes : (N,)`` m^3.
+    Returns
+    -------
+    hist : (N, shells, theta, phi * sub) float32
+        Occupied volume per bin divided by the mean frame volume (each sums to about the
+        frame's volume relative to the mean).
+    params : HistogramParams
+        The resolved parameters.
+    volumes : (N,) float64
+        Occupied volume of each frame, m^3.
+
+    Raises
+    ------
+    ParameterError
+        As :func:`resolve_params`.
     """
     p = resolve_params(db, params)
     assert p.radius is not None and p.voxel is not None  # resolved
@@ -201,10 +301,24 @@ def database_histograms(db, params: HistogramParams = HistogramParams(), *, prog
 
 
 def coarse(hist_fine: np.ndarray, sub: int, offset: int = 0) -> np.ndarray:
-    """Coarse histogram of a fine one rotated by ``offset`` sub-bins: ``(..., phi)``.
+    """Coarse histogram of a fine one rotated by ``offset`` sub-bins.
 
-    ``hist_fine : (..., phi * sub)``; the rotation is a circular shift of the last axis, then
-    each run of ``sub`` sub-bins is summed into one bin.
+    The rotation is a circular shift of the last axis, then each run of ``sub`` sub-bins is
+    summed into one bin.
+
+    Parameters
+    ----------
+    hist_fine : (..., phi * sub) ndarray
+        Fine histograms.
+    sub : int
+        Sub-bins per bin.
+    offset : int
+        Rotation about y, in sub-bins.
+
+    Returns
+    -------
+    (..., phi) ndarray
+        Coarse histograms.
     """
     rolled = np.roll(hist_fine, offset, axis=-1) if offset else hist_fine
     return rolled.reshape(rolled.shape[:-1] + (-1, sub)).sum(axis=-1)

@@ -24,19 +24,41 @@ NOISE = 1e-6
 
 
 def rotation_invariant_mean(hist_fine: np.ndarray) -> np.ndarray:
-    """``(1, shells, theta, 1) float64``: the mean sub-bin over frames and over phi."""
+    """The mean sub-bin over frames and over phi: unchanged by any rotation about y.
+
+    Parameters
+    ----------
+    hist_fine : (N, shells, theta, phi * sub) array_like
+        Fine histograms.
+
+    Returns
+    -------
+    (1, shells, theta, 1) float64
+    """
     return np.asarray(hist_fine, np.float64).mean(axis=(0, 3), keepdims=True)
 
 
 def prepare(hist_fine: np.ndarray, sub: int, mean: np.ndarray | None = None) -> np.ndarray:
-    """Centred coarse histograms at every sub-offset: ``(sub, N, phi, shells * theta) float32``.
+    """Centred coarse histograms at every sub-offset.
 
     phi is the major axis of each flattened vector, so a rotation (a roll along phi) moves
     contiguous runs of ``shells * theta`` values.
 
-    ``hist_fine : (N, shells, theta, phi * sub)``. The mean subtracted (by default
-    :func:`rotation_invariant_mean` of these histograms; pass the database's when preparing
-    a block) is the same for every rotation, so distances are unchanged.
+    Parameters
+    ----------
+    hist_fine : (N, shells, theta, phi * sub) array_like
+        Fine histograms.
+    sub : int
+        Sub-bins per azimuth bin.
+    mean : (1, shells, theta, 1) ndarray, optional
+        Subtracted first; by default :func:`rotation_invariant_mean` of these histograms
+        (pass the database's when preparing a block). It is the same for every rotation, so
+        distances are unchanged.
+
+    Returns
+    -------
+    (sub, N, phi, shells * theta) float32
+        Entry ``o`` holds the coarse histograms at sub-offset ``o``.
     """
     n, s, t, _ = hist_fine.shape
     if mean is None:
@@ -61,12 +83,23 @@ def _stack_shifts(cols: np.ndarray) -> np.ndarray:
 def similarity_block(rows: np.ndarray, cols: np.ndarray, stacked: np.ndarray | None = None):
     """Distances and best shifts between two blocks of prepared histograms.
 
-    rows : (sub, nI, phi, st); only offset 0 of the rows is used (the rows are the reference)
-    cols : (sub, nJ, phi, st)
-    stacked : optional precomputed :func:`_stack_shifts` of ``cols`` (reused across row blocks)
+    Parameters
+    ----------
+    rows : (sub, nI, phi, st) float32
+        Prepared histograms (:func:`prepare`); only offset 0 is used (the rows are the
+        reference).
+    cols : (sub, nJ, phi, st) float32
+        Prepared histograms, searched over every rotation.
+    stacked : (sub * phi * nJ, phi * st) float32, optional
+        Precomputed ``_stack_shifts(cols)``, reused across row blocks.
 
-    Returns ``dist : (nI, nJ) float32`` and ``shift : (nI, nJ) int16`` in sub-bins, the
-    rotation of the column frame that best matches the row frame.
+    Returns
+    -------
+    dist : (nI, nJ) float32
+        Smallest Euclidean distance over rotations (histogram units); float32 noise is 0.
+    shift : (nI, nJ) int16
+        The rotation of the column frame, in sub-bins (``0 <= shift < phi * sub``), that
+        best matches the row frame.
     """
     sub, n_i, phi, st = rows.shape
     n_j = cols.shape[1]
@@ -118,6 +151,19 @@ def _reduce_kernel():
 
 
 def block_ranges(n: int, block: int) -> list[tuple[int, int]]:
+    """Half-open ``(start, stop)`` ranges of at most ``block`` frames covering ``range(n)``.
+
+    Parameters
+    ----------
+    n : int
+        Frame count.
+    block : int
+        Block size, frames, positive.
+
+    Returns
+    -------
+    list of (int, int)
+    """
     return [(s, min(s + block, n)) for s in range(0, n, block)]
 
 
@@ -126,12 +172,28 @@ def similarity_matrix(
 ):
     """The full symmetric matrix, computed in blocks (upper triangle, mirrored).
 
+    Parameters
+    ----------
     hist_fine : (N, shells, theta, phi * sub) float32
-    out_dist, out_shift : optional ``(N, N)`` array-likes to write into (e.g. zarr arrays of
-        the store, for databases that do not fit in memory); numpy arrays by default.
+        Fine histograms of every frame (:func:`~surfanim.shape.histogram.database_histograms`).
+    sub : int
+        Sub-bins per azimuth bin.
+    block : int
+        Block size, frames (best a multiple of the chunks of ``out_dist``/``out_shift``).
+    out_dist, out_shift : (N, N) array_like, optional
+        Float32 and int16 arrays to write into (e.g. zarr arrays of the store, for databases
+        that do not fit in memory); numpy arrays by default.
+    progress : callable, optional
+        ``progress(done, total)`` after each block.
 
-    Returns ``(dist, shift)``: ``dist[r, s]`` is c(r, s); ``shift[r, s]`` the rotation of
-    frame s, in sub-bins, that best matches frame r (``shift[s, r] = -shift[r, s]`` mod phi*sub).
+    Returns
+    -------
+    dist : (N, N) float32
+        ``dist[r, s]`` is c(r, s), in histogram units (fractions of the mean frame volume);
+        zero on the diagonal.
+    shift : (N, N) int16
+        ``shift[r, s]`` is the rotation of frame s, in sub-bins of ``360 / (phi * sub)``
+        degrees, that best matches frame r (``shift[s, r] = -shift[r, s]`` mod phi*sub).
     """
     prepared = prepare(hist_fine, sub)
     n = prepared.shape[1]
@@ -153,7 +215,22 @@ def similarity_matrix(
 
 
 def write_block(dist, shift, d, s, i0, i1, j0, j1, fine: int) -> None:
-    """Write block (I, J) and its mirror (J, I); the diagonal is exactly zero."""
+    """Write block (I, J) and its mirror (J, I); the diagonal is exactly zero.
+
+    A diagonal block (``i0 == j0``) is first made symmetric in place, its upper triangle the
+    reference.
+
+    Parameters
+    ----------
+    dist, shift : (N, N) array_like
+        The float32 and int16 matrices written into (numpy or zarr).
+    d, s : (nI, nJ) ndarray
+        The block's distances and shifts (:func:`similarity_block`).
+    i0, i1, j0, j1 : int
+        Row and column ranges of the block, half-open.
+    fine : int
+        Sub-bins per full turn, ``phi * sub``: a mirrored shift is ``-s mod fine``.
+    """
     if i0 == j0:
         np.fill_diagonal(d, 0.0)
         np.fill_diagonal(s, 0)
@@ -171,6 +248,19 @@ def write_block(dist, shift, d, s, i0, i1, j0, j1, fine: int) -> None:
 
 
 def shift_to_angle(shift: np.ndarray, fine: int) -> np.ndarray:
-    """Sub-bin shifts to radians in (-pi, pi]."""
+    """Sub-bin shifts to rotation angles about y.
+
+    Parameters
+    ----------
+    shift : array_like of int
+        Shifts in sub-bins, ``0 <= shift < fine``.
+    fine : int
+        Sub-bins per full turn, ``phi * sub``.
+
+    Returns
+    -------
+    ndarray of float64
+        Radians in (-pi, pi], same shape as ``shift``.
+    """
     a = np.asarray(shift, np.float64) * (2 * np.pi / fine)
     return np.where(a > np.pi, a - 2 * np.pi, a)

@@ -122,6 +122,24 @@ def grid_for(
     With ``anchor`` (e.g. the mesh's centroid) a voxel *corner* sits exactly on it, so the grid
     moves with the body (a translated copy is sampled identically, not with a new sub-voxel
     offset) and no layer of voxel centres lies on the planes through the anchor.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Points to cover, metres.
+    voxel : float
+        Voxel edge, metres.
+    pad : int
+        Spare voxels on every side.
+    anchor : (3,) float, optional
+        A point that falls on a voxel corner.
+
+    Returns
+    -------
+    origin : (3,) float64
+        Corner of voxel (0, 0, 0).
+    shape : (int, int, int)
+        Voxel counts ``(nx, ny, nz)``.
     """
     lo = vertices.min(axis=0) - pad * voxel
     hi = vertices.max(axis=0) + pad * voxel
@@ -132,7 +150,26 @@ def grid_for(
 
 
 def winding_grids(vertices: np.ndarray, faces: np.ndarray, voxel: float, origin: np.ndarray, shape) -> list[np.ndarray]:
-    """Winding numbers about every voxel centre, estimated along x, y and z: three ``shape`` int16 grids."""
+    """Winding numbers about every voxel centre, estimated along x, y and z.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Vertex positions, metres.
+    faces : (T, 3) int
+        Triangles.
+    voxel : float
+        Voxel edge, metres.
+    origin : (3,) float
+        Corner of voxel (0, 0, 0).
+    shape : (int, int, int)
+        Voxel counts ``(nx, ny, nz)``.
+
+    Returns
+    -------
+    list of three (nx, ny, nz) int16
+        The estimates from rays along x, y and z.
+    """
     k = _kernels()["winding"]
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
@@ -153,15 +190,25 @@ def voxelize(
     Parameters
     ----------
     vertices : (V, 3) float
+        Vertex positions, metres.
     faces : (T, 3) int
-    voxel : edge length of a voxel (metres)
-    origin, shape : the grid (corner of voxel (0, 0, 0) and voxel counts); by default a grid
-        just covering the mesh
+        Triangles; open and interpenetrating surfaces are allowed.
+    voxel : float
+        Edge length of a voxel, metres.
+    origin : (3,) float, optional
+        Corner of voxel (0, 0, 0); with ``shape``, the grid. By default (either missing) a
+        grid just covering the mesh, see :func:`grid_for`.
+    shape : (int, int, int), optional
+        Voxel counts ``(nx, ny, nz)``.
+    anchor : (3,) float, optional
+        For the default grid: a point on a voxel corner (:func:`grid_for`).
 
     Returns
     -------
-    occupied : (nx, ny, nz) bool, voxel centres at ``origin + (index + 0.5) * voxel``
+    occupied : (nx, ny, nz) bool
+        Voxel centres at ``origin + (index + 0.5) * voxel``.
     origin : (3,) float64
+        The grid's corner.
     """
     if origin is None or shape is None:
         origin, shape = grid_for(np.asarray(vertices, np.float64), voxel, anchor=anchor)

@@ -19,7 +19,22 @@ from surfanim.errors import InputError
 
 
 def perform(character, motion, fps: float) -> np.ndarray:
-    """Vertices ``(F, V, 3) float32`` of ``character`` performing ``motion``."""
+    """Vertices of ``character`` performing ``motion``: skinned, plus the skirt's swing.
+
+    Parameters
+    ----------
+    character : Character
+        From :func:`~surfanim.studio.character.build_character`.
+    motion : Motion
+        From :mod:`surfanim.studio.motions`; its pose has ``F`` frames.
+    fps : float
+        Frames per second of the motion (drives the skirt's dynamics).
+
+    Returns
+    -------
+    (F, V, 3) float32
+        Vertex positions, metres, y up.
+    """
     from surfanim.studio.skeleton import bone_frames, joint_positions
     from surfanim.studio.skinning import linear_blend_skinning, skirt_offsets
 
@@ -38,6 +53,23 @@ def remesh_frame(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generat
     A random subset of faces is split at a random interior point (the surface is unchanged,
     the connectivity and vertex count are not), then vertex order is shuffled, as if the
     frame had been reconstructed on its own.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float32
+        The frame's vertices, metres.
+    faces : (T, 3) int
+        Its triangles.
+    rng : numpy.random.Generator
+        Chooses the faces, the split points and the vertex order.
+    fraction : float
+        Probability that a face is split in three.
+
+    Returns
+    -------
+    vertices : (V + k, 3) float32
+        ``k`` the number of split faces.
+    faces : (T + 2 k, 3) int32
     """
     T = len(faces)
     pick = rng.random(T) < fraction
@@ -71,10 +103,35 @@ def build_studio(
 ) -> Database:
     """Generate the studio database.
 
-    n_vertices : approximate vertex count of the character (2,000 to 60,000)
-    remesh : give every frame its own triangulation (3D video) instead of one mesh (4D video)
-    motions : names of the motions to perform (default: the whole library)
-    progress : optional callable ``progress(name)`` after each motion
+    Parameters
+    ----------
+    n_vertices : int
+        Approximate vertex count of the character, 2,000 to 60,000.
+    seed : int
+        Seed of the remeshing (the character and its motions are deterministic).
+    remesh : bool
+        Give every frame its own triangulation (3D video, untextured) instead of one
+        textured mesh (4D video).
+    fps : float
+        Frames per second.
+    motions : list of str, optional
+        Names of the motions to perform, kept in library order; default the whole library.
+    progress : callable, optional
+        ``progress(name)`` after each motion.
+
+    Returns
+    -------
+    Database
+        One sequence per motion (metres, y up), each with its ground truth in
+        ``metadata["ground_truth"]``; the database metadata holds ``studio`` (the settings)
+        and ``ground_truth`` (per motion).
+
+    Raises
+    ------
+    InputError
+        An unknown motion name, or scikit-image (the ``studio`` extra) is missing.
+    ParameterError
+        ``n_vertices`` out of range.
     """
     from surfanim.studio.character import build_character
     from surfanim.studio.motions import motion_library

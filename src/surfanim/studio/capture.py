@@ -186,6 +186,8 @@ def studio_capture(
     ------
     InputError
         Where a sequence is not textured 4D video.
+    UnknownSequenceError, StoreError
+        A name is not stored, or its sequence cannot be read.
     RenderError
         Where no headless OpenGL context can be made.
     """

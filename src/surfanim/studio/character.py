@@ -75,7 +75,18 @@ def _segments():
 
 
 def part_distances(points: np.ndarray) -> np.ndarray:
-    """Signed distance-like value of each point to each part, ``(N, P)`` (negative inside)."""
+    """Signed distance-like value of each point to each body part (negative inside).
+
+    Parameters
+    ----------
+    points : (N, 3) float
+        Rest-space points, metres.
+
+    Returns
+    -------
+    (N, len(PART_NAMES)) float64
+        Metres (depth-scaled for flattened parts); the last column is the skirt.
+    """
     a, b, r, depth = _segments()
     out = np.empty((len(points), len(_PARTS) + 1))
     for k in range(len(_PARTS)):
@@ -97,12 +108,36 @@ def part_distances(points: np.ndarray) -> np.ndarray:
 
 
 def smooth_min(d: np.ndarray, k: float) -> np.ndarray:
-    """Smooth minimum over the last axis (log-sum-exp with width ``k`` metres)."""
+    """Smooth minimum over the last axis (log-sum-exp with width ``k`` metres).
+
+    Parameters
+    ----------
+    d : (N, P) float
+        Distances, metres.
+    k : float
+        Blend width, metres; at most ``k * log(P)`` below the true minimum.
+
+    Returns
+    -------
+    (N,) float64
+    """
     m = d.min(axis=1, keepdims=True)
     return (m - k * np.log(np.exp(-(d - m) / k).sum(axis=1, keepdims=True)))[:, 0]
 
 
 def body_sdf(points: np.ndarray) -> np.ndarray:
+    """Signed distance-like field of the whole body: parts joined by a 12 mm smooth minimum.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+        Rest-space points, metres.
+
+    Returns
+    -------
+    (N,) float64
+        Negative inside, metres (approximately).
+    """
     return smooth_min(part_distances(points), 0.012)
 
 
@@ -110,11 +145,26 @@ def body_sdf(points: np.ndarray) -> np.ndarray:
 class Character:
     """Rest mesh, skinning and appearance of the studio character.
 
-    vertices : (V, 3) float32 rest pose; faces : (T, 3) int32, outward winding
-    bone_index : (V, 4) int32 and bone_weight : (V, 4) float32 (rows sum to 1)
-    skirt : (V,) float32, 0 off the skirt, rising to 1 at its hem (secondary motion)
-    uv : (3T, 2) float32 with uv_faces : (T, 3) int32; texture : (H, W, 3) uint8
-    part : (V,) int32 index into PART_NAMES of each vertex's dominant part
+    Attributes
+    ----------
+    vertices : (V, 3) float32
+        Rest pose, metres, y up, facing +z.
+    faces : (T, 3) int32
+        Triangles, outward winding.
+    bone_index : (V, 4) int32
+        Indices into ``BONE_NAMES`` of each vertex's four strongest bones.
+    bone_weight : (V, 4) float32
+        Their weights; rows sum to 1.
+    skirt : (V,) float32
+        0 off the skirt, rising to 1 at its hem (secondary motion).
+    uv : (3T, 2) float32
+        Per face corner texture coordinates (OpenGL convention).
+    uv_faces : (T, 3) int32
+        Indices into ``uv``.
+    texture : (H, W, 3) uint8
+        The painted atlas.
+    part : (V,) int32
+        Index into ``PART_NAMES`` of each vertex's dominant part.
     """
 
     vertices: np.ndarray
@@ -344,7 +394,25 @@ def _face_majority(labels: np.ndarray) -> np.ndarray:
 
 
 def build_character(n_vertices: int = 10000) -> Character:
-    """Polygonise the body at a spacing that gives about ``n_vertices`` vertices."""
+    """Polygonise the body at a spacing that gives about ``n_vertices`` vertices.
+
+    Parameters
+    ----------
+    n_vertices : int
+        Approximate vertex count, 2,000 to 60,000.
+
+    Returns
+    -------
+    Character
+        Watertight, skinned and textured.
+
+    Raises
+    ------
+    ParameterError
+        ``n_vertices`` out of range.
+    InputError
+        scikit-image (the ``studio`` extra) is not installed.
+    """
     if not 2000 <= n_vertices <= 60000:
         raise ParameterError(f"vertices must be between 2,000 and 60,000, got {n_vertices}", "vertices")
     probe = 0.03

@@ -35,18 +35,56 @@ HIP_HALF_WIDTH = abs(RJ[J["hip_l"]][0])
 
 @dataclass
 class Motion:
+    """One procedural motion of the studio.
+
+    Attributes
+    ----------
+    name : str
+        The motion's (and its sequence's) name.
+    pose : dict
+        Per-frame arrays of the skeleton's pose (see :mod:`surfanim.studio.skeleton`).
+    truth : dict
+        JSON-serialisable ground truth: ``motion`` (its kind), parameters such as ``speed``
+        (m/s) or ``jump_length`` (m), and per-frame foot ``contacts``.
+    """
+
     name: str
     pose: dict
     truth: dict = field(default_factory=dict)
 
 
 def ease(x):
-    """Smootherstep on [0, 1] (zero first and second derivatives at the ends)."""
+    """Smootherstep on [0, 1] (zero first and second derivatives at the ends).
+
+    Parameters
+    ----------
+    x : array_like of float
+        Clipped to [0, 1].
+
+    Returns
+    -------
+    ndarray or float
+        In [0, 1], same shape as ``x``.
+    """
     x = np.clip(x, 0.0, 1.0)
     return x * x * x * (x * (6 * x - 15) + 10)
 
 
 def ramp(t, t0, t1):
+    """Eased step from 0 at ``t0`` to 1 at ``t1`` (:func:`ease`).
+
+    Parameters
+    ----------
+    t : array_like of float
+        Times, seconds.
+    t0, t1 : float
+        Start and end of the step, seconds.
+
+    Returns
+    -------
+    ndarray or float
+        0 before ``t0``, 1 after ``t1``.
+    """
     return ease((t - t0) / max(t1 - t0, 1e-9))
 
 
@@ -95,7 +133,45 @@ def locomotion(
     width: float = 0.09,
     run: bool = False,
 ) -> Motion:
-    """A cyclic walk/jog/run at constant ``speed`` (m/s) and turn rate along a planned path."""
+    """A cyclic walk/jog/run at constant ``speed`` and turn rate along a planned path.
+
+    Parameters
+    ----------
+    name : str
+        The motion's name.
+    speed : float
+        Ground speed along the path, m/s.
+    duration : float
+        Seconds.
+    fps : float
+        Frames per second.
+    stride_freq : float
+        Gait cycles (two steps) per second, Hz.
+    duty : float
+        Fraction of a cycle each foot is planted, in (0, 1).
+    turn_deg_s : float
+        Turn rate, degrees per second; positive turns left (towards +x from +z).
+    lift : float
+        Height of the swinging ankle's arc, metres.
+    bob : float
+        Amplitude of the pelvis's vertical bob, metres.
+    arm_swing : float
+        Amplitude of the arm swing, radians.
+    elbow : float
+        Elbow flexion, radians (it varies over the cycle around this).
+    lean : float
+        Forward pitch of the torso, radians.
+    width : float
+        Sideways distance of each foot's plants from the path, metres.
+    run : bool
+        Run timing of the pelvis bob and a lower pelvis (``truth["motion"]`` is ``"run"``).
+
+    Returns
+    -------
+    Motion
+        Ground truth: ``speed``, ``turn_rate_deg_s``, ``stride_frequency``, ``duty_factor``,
+        ``cycle_frames``, ``foot_strikes_s`` (seconds per foot) and per-frame ``contacts``.
+    """
     n = int(round(duration * fps))
     t = np.arange(n) / fps
     turn = np.radians(turn_deg_s)
@@ -202,6 +278,22 @@ def _standing_feet(pose: dict, n: int, *, left=(0.0, 0.0), right=(0.0, 0.0)):
 
 
 def idle(name: str, *, duration: float, fps: float) -> Motion:
+    """Standing in place, swaying and breathing.
+
+    Parameters
+    ----------
+    name : str
+        The motion's name.
+    duration : float
+        Seconds.
+    fps : float
+        Frames per second.
+
+    Returns
+    -------
+    Motion
+        Ground truth ``motion = "stand"``, speed 0, both feet always in contact.
+    """
     n = int(round(duration * fps))
     t = np.arange(n) / fps
     pose: dict = {}
@@ -236,8 +328,25 @@ def idle(name: str, *, duration: float, fps: float) -> Motion:
 
 
 def jump(name: str, *, length: float, height: float, fps: float) -> Motion:
-    """A standing jump: crouch, take off, ballistic flight of ``height`` (m, rise of the
-    pelvis) over ``length`` (m, from take-off to landing plant), land, recover."""
+    """A standing jump: crouch, take off, ballistic flight, land, recover.
+
+    Parameters
+    ----------
+    name : str
+        The motion's name.
+    length : float
+        Distance from the take-off plant to the landing plant, metres (0 jumps in place).
+    height : float
+        Rise of the pelvis in flight, metres.
+    fps : float
+        Frames per second.
+
+    Returns
+    -------
+    Motion
+        Ground truth: ``jump_length``, ``jump_height``, ``takeoff_frame``,
+        ``landing_frame``, ``flight_time_s`` and per-frame ``contacts``.
+    """
     t_flight = 2 * np.sqrt(2 * height / G)
     phases = [
         ("stand", 0.4),
@@ -337,7 +446,20 @@ def _chest_point(pose: dict, offset: np.ndarray) -> np.ndarray:
 
 
 def hit(name: str, *, fps: float) -> Motion:
-    """A right straight punch from a standing guard."""
+    """A right straight punch from a standing guard (2.6 s).
+
+    Parameters
+    ----------
+    name : str
+        The motion's name.
+    fps : float
+        Frames per second.
+
+    Returns
+    -------
+    Motion
+        Ground truth includes ``punch_frame``, the frame of full extension.
+    """
     duration = 2.6
     n = int(round(duration * fps))
     t = np.arange(n) / fps
@@ -391,7 +513,20 @@ def hit(name: str, *, fps: float) -> Motion:
 
 
 def wave(name: str, *, fps: float) -> Motion:
-    """Standing, waving the right hand above the shoulder."""
+    """Standing, waving the right hand above the shoulder (4 s).
+
+    Parameters
+    ----------
+    name : str
+        The motion's name.
+    fps : float
+        Frames per second.
+
+    Returns
+    -------
+    Motion
+        Ground truth includes ``wave_frequency`` (1.4 Hz).
+    """
     duration = 4.0
     n = int(round(duration * fps))
     t = np.arange(n) / fps
@@ -422,7 +557,19 @@ def wave(name: str, *, fps: float) -> Motion:
 
 
 def motion_library(fps: float = 25.0) -> list[Motion]:
-    """The default motions of the studio, each with its ground truth."""
+    """The default motions of the studio, each with its ground truth.
+
+    Parameters
+    ----------
+    fps : float
+        Frames per second of every motion.
+
+    Returns
+    -------
+    list of Motion
+        Stand, five speeds of walk to run, left and right turns, four jumps, a punch and a
+        wave.
+    """
     walk: dict[str, Any] = dict(duty=0.61, lift=0.11, bob=0.018, arm_swing=0.32, elbow=0.22, lean=0.03, width=0.09)
     return [
         idle("stand", duration=4.0, fps=fps),

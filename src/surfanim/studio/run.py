@@ -34,9 +34,17 @@ def make_studio(
         Approximate vertex count, 2,000 to 60,000.
     seed, remesh, fps
         As :func:`surfanim.studio.build_studio`.
+    replace : bool
+        Write into an existing store, replacing its sequences of the same names.
     capture : bool
         Also render every motion's multi-view capture (``cameras`` cameras, ``capture_size``
         pixels square) into the store.
+    capture_size, cameras : int
+        The capture's square image size in pixels and its camera count.
+    bar : callable, optional
+        A progress-bar factory like ``surfanim.progress.bar`` (the default).
+    log : callable
+        ``log(message)`` after each captured sequence.
 
     Returns
     -------
@@ -49,6 +57,8 @@ def make_studio(
     InputError
         ``out`` is already a store and ``replace`` is False; ``vertices`` out of range;
         ``capture`` with ``remesh`` (3D video has no single texture to capture).
+    RenderError
+        With ``capture``, no headless OpenGL context can be made.
     """
     from surfanim.data.store import Store, save_database
     from surfanim.studio import build_studio

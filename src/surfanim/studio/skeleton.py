@@ -72,34 +72,96 @@ STAND_PELVIS_Y = REST["pelvis"][1]
 
 
 def rot_y(a: np.ndarray) -> np.ndarray:
-    """``(F, 3, 3)`` rotations about y."""
+    """Rotations about y (positive turns +z towards +x).
+
+    Parameters
+    ----------
+    a : (F,) float
+        Angles, radians.
+
+    Returns
+    -------
+    (F, 3, 3) float64
+    """
     c, s = np.cos(a), np.sin(a)
     z, o = np.zeros_like(a), np.ones_like(a)
     return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
 
 
 def rot_x(a: np.ndarray) -> np.ndarray:
-    """``(F, 3, 3)`` rotations about x (positive tips +y towards +z)."""
+    """Rotations about x (positive tips +y towards +z).
+
+    Parameters
+    ----------
+    a : (F,) float
+        Angles, radians.
+
+    Returns
+    -------
+    (F, 3, 3) float64
+    """
     c, s = np.cos(a), np.sin(a)
     z, o = np.zeros_like(a), np.ones_like(a)
     return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
 
 
 def rot_z(a: np.ndarray) -> np.ndarray:
+    """Rotations about z (positive turns +x towards +y).
+
+    Parameters
+    ----------
+    a : (F,) float
+        Angles, radians.
+
+    Returns
+    -------
+    (F, 3, 3) float64
+    """
     c, s = np.cos(a), np.sin(a)
     z, o = np.zeros_like(a), np.ones_like(a)
     return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
 
 
 def apply(m: np.ndarray, v) -> np.ndarray:
+    """Per-frame matrix times vector.
+
+    Parameters
+    ----------
+    m : (F, 3, 3) float
+        Matrices.
+    v : (3,) or (F, 3) array_like of float
+        One vector for all frames, or one per frame.
+
+    Returns
+    -------
+    (F, 3) float64
+    """
     return np.einsum("fij,fj->fi", m, np.broadcast_to(np.asarray(v, float), m.shape[:1] + (3,)))
 
 
 def two_bone_ik(root: np.ndarray, target: np.ndarray, l1: float, l2: float, pole: np.ndarray):
     """Middle-joint and end positions of a two-bone chain reaching for ``target``.
 
-    All ``(F, 3)``. The middle joint bends towards ``pole``. An unreachable target is
-    approached along the line (the end stops short); returns ``(middle, end)``.
+    The middle joint bends towards ``pole``. An unreachable target is approached along the
+    line (the end stops short).
+
+    Parameters
+    ----------
+    root : (F, 3) float
+        The chain's root (hip, shoulder), metres.
+    target : (F, 3) float
+        Where the end should be, metres.
+    l1, l2 : float
+        Lengths of the upper and lower bone, metres.
+    pole : (F, 3) float
+        Direction the middle joint bends towards.
+
+    Returns
+    -------
+    middle : (F, 3) float64
+        The middle joint (knee, elbow).
+    end : (F, 3) float64
+        The end (ankle, wrist): ``target`` where it is reachable.
     """
     d = target - root
     dist = np.linalg.norm(d, axis=1)
@@ -115,14 +177,44 @@ def two_bone_ik(root: np.ndarray, target: np.ndarray, l1: float, l2: float, pole
 
 def leg_reach_height(hip_offset_y: float, ankle: np.ndarray, hip_xz: np.ndarray) -> np.ndarray:
     """Highest pelvis y at which a hip (at ``hip_xz``) still reaches ``ankle`` with a
-    slightly bent knee."""
+    slightly bent knee.
+
+    Parameters
+    ----------
+    hip_offset_y : float
+        Height of the pelvis joint above the hip joint, metres.
+    ankle : (F, 3) float
+        Ankle positions, metres.
+    hip_xz : (F, 2) float
+        Ground-plane (x, z) position of the hip, metres.
+
+    Returns
+    -------
+    (F,) float64
+        Pelvis heights, metres.
+    """
     horiz = np.linalg.norm(ankle[:, [0, 2]] - hip_xz, axis=1)
     length = (LEG_UPPER + LEG_LOWER) * 0.985
     return ankle[:, 1] + np.sqrt(np.maximum(length**2 - horiz**2, 0.0)) + hip_offset_y
 
 
 def joint_positions(pose: dict) -> tuple[np.ndarray, dict]:
-    """World positions ``(F, n_joints, 3)`` and the pole axes of every body part."""
+    """World positions of every joint and the pole axes of the body parts.
+
+    Parameters
+    ----------
+    pose : dict
+        Per-frame arrays, as described in the module docstring (``pelvis``, ``yaw``, the
+        ankles and foot angles are required; the rest default to zero or rest).
+
+    Returns
+    -------
+    joints : (F, len(JOINTS), 3) float64
+        Metres, in ``JOINTS`` order.
+    axes : dict of str to (F, 3) float64
+        ``pelvis_fwd``, ``pelvis_lat``, ``chest_fwd``, ``chest_lat``, ``foot_lat_l/_r`` (unit
+        vectors) and ``shin_lat_l/_r`` (not normalised): the poles of :data:`BONES`.
+    """
     P = pose["pelvis"]
     F = len(P)
     R = REST_POSITIONS
@@ -196,9 +288,24 @@ def _frame(direction: np.ndarray, pole: np.ndarray) -> np.ndarray:
 
 
 def bone_frames(joints: np.ndarray, axes: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Rigid transforms of every bone: ``rotations (F, B, 3, 3)`` and ``origins (F, B, 3)``.
+    """Rigid transforms of every bone.
 
-    A rest-space point ``x`` of bone ``b`` goes to ``R[f, b] @ (x - rest_origin[b]) + origins[f, b]``.
+    A rest-space point ``x`` of bone ``b`` goes to ``R[f, b] @ (x - rest_origin[b]) + origins[f, b]``
+    (``rest_origin`` is ``BONE_REST_ORIGINS``).
+
+    Parameters
+    ----------
+    joints : (F, len(JOINTS), 3) float
+        Joint positions, metres (:func:`joint_positions`).
+    axes : dict of str to (F, 3) float
+        Pole axes (:func:`joint_positions`).
+
+    Returns
+    -------
+    rotations : (F, B, 3, 3) float64
+        ``B = len(BONE_NAMES)``.
+    origins : (F, B, 3) float64
+        Each bone's first joint, metres.
     """
     rest_joints, rest_axes = REST_JOINTS, REST_AXES
     F = joints.shape[0]
@@ -213,6 +320,18 @@ def bone_frames(joints: np.ndarray, axes: dict) -> tuple[np.ndarray, np.ndarray]
 
 
 def rest_pose(frames: int = 1) -> dict:
+    """The rest pose repeated over ``frames`` frames: pelvis, yaw, ankles and foot yaws.
+
+    Parameters
+    ----------
+    frames : int
+        Frame count ``F``.
+
+    Returns
+    -------
+    dict
+        A pose (see the module docstring) with ``(F, 3)`` positions and ``(F,)`` angles.
+    """
     z = np.zeros(frames)
     pose = {"pelvis": np.tile(REST["pelvis"], (frames, 1)), "yaw": z.copy()}
     for s in "lr":

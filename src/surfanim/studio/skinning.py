@@ -16,12 +16,30 @@ def linear_blend_skinning(
     *,
     chunk: int = 16,
 ) -> np.ndarray:
-    """Pose ``rest : (V, 3)`` by bones ``rotations : (F, B, 3, 3)``, ``origins : (F, B, 3)``.
+    """Pose a rest mesh by per-frame bone transforms.
 
-    ``bone_index, bone_weight : (V, K)``. Each bone maps ``x`` to
-    ``R (x - rest_origin) + origin``; a vertex takes the weighted sum. Returns
-    ``(F, V, 3) float32``. Frames are processed in chunks to bound the ``(F, V, 3, 3)``
-    temporaries.
+    Each bone maps ``x`` to ``R (x - rest_origin) + origin`` (``rest_origin`` from
+    ``BONE_REST_ORIGINS``); a vertex takes the weighted sum.
+
+    Parameters
+    ----------
+    rest : (V, 3) float
+        Rest-pose vertices, metres.
+    bone_index : (V, K) int
+        Bones of each vertex.
+    bone_weight : (V, K) float
+        Their weights, rows summing to 1.
+    rotations : (F, B, 3, 3) float
+        Bone rotations (:func:`~surfanim.studio.skeleton.bone_frames`).
+    origins : (F, B, 3) float
+        Bone origins, metres.
+    chunk : int
+        Frames per chunk, bounding the ``(chunk, V, K, 3, 3)`` temporaries.
+
+    Returns
+    -------
+    (F, V, 3) float32
+        Posed vertices, metres.
     """
     F = rotations.shape[0]
     out = np.empty((F, rest.shape[0], 3), np.float32)
@@ -41,7 +59,28 @@ def skirt_offsets(
     pelvis: np.ndarray, fps: float, *, freq: float = 1.7, damping: float = 0.22, limit: float = 0.10, substeps: int = 8
 ) -> np.ndarray:
     """Lag of the skirt hem behind the pelvis: a damped spring driven by the pelvis's
-    acceleration, ``(F, 3)`` metres (world space). Starts at rest."""
+    acceleration. Starts at rest.
+
+    Parameters
+    ----------
+    pelvis : (F, 3) float
+        Pelvis positions, metres.
+    fps : float
+        Frames per second.
+    freq : float
+        The spring's natural frequency, Hz.
+    damping : float
+        Damping ratio (1 is critical).
+    limit : float
+        Largest lag, metres; longer ones are scaled down to it.
+    substeps : int
+        Integration steps per frame.
+
+    Returns
+    -------
+    (F, 3) float64
+        Offset of the hem, metres (world space).
+    """
     acc = np.gradient(np.gradient(pelvis, axis=0), axis=0) * fps * fps
     w0 = 2 * np.pi * freq
     x = np.zeros(3)

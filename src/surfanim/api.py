@@ -59,6 +59,8 @@ def similarity(
     ------
     InputError
         The database is empty.
+    ParameterError
+        The resolved voxel size or radius is not positive.
     """
     from surfanim.shape.similarity import shift_to_angle
 
@@ -78,7 +80,9 @@ def transitions(
     Parameters
     ----------
     db : Database
+        The sequences, in memory.
     histogram : HistogramParams
+        Shape histogram bins and the rotation search step.
     params : TransitionParams
         Blend window lengths, transitions kept per pair, shortest loop.
     block : int
@@ -94,6 +98,8 @@ def transitions(
     ------
     InputError
         The database is empty.
+    ParameterError
+        The resolved voxel size or radius is not positive.
     """
     from surfanim.graph.transitions import find_transitions
 
@@ -103,7 +109,18 @@ def transitions(
 
 @dataclass(frozen=True)
 class Synthesis:
-    """What :func:`synthesize` returns."""
+    """What :func:`synthesize` returns.
+
+    Attributes
+    ----------
+    sequence : MeshSequence
+        The new motion, ``plan.frames`` frames.
+    plan : Plan
+        The path: segments, transitions, frames, metres and cost, per interval and in all.
+    blends : list of TransitionBlend
+        Per transition of the plan, how it was played (blend half-length, output frame,
+        method).
+    """
 
     sequence: MeshSequence  # the new motion
     plan: Any  # surfanim.synthesis.plan.Plan: segments, transitions, frames, metres, cost
@@ -131,6 +148,7 @@ def synthesize(
     Parameters
     ----------
     db : Database
+        The sequences, in memory.
     keys : list of (str, int)
         Key-frames ``(sequence, frame)``, at least two, in order.
     distance : float, optional
@@ -142,19 +160,24 @@ def synthesize(
     w_dist, w_time : float
         Cost per metre of distance error and per frame of time error (the chapter's).
     solver : {"label", "milp"}
+        A key of ``surfanim.solvers.SOLVERS``.
     name : str
         The new sequence's name.
 
     Returns
     -------
     Synthesis
+        The new sequence, its plan and how each transition was blended.
 
     Raises
     ------
     InputError
-        Fewer than two key-frames, or one outside its sequence.
+        Fewer than two key-frames, an empty database, a graph without transitions for
+        key-frames in different sequences, a negative ``distance``, ``frames`` below 1, a
+        weight out of range, or an unknown ``solver``.
     NoPathError
-        No path joins two consecutive key-frames.
+        A key-frame names an unknown sequence or a frame outside it, or no path joins two
+        consecutive key-frames.
     """
     from surfanim.graph.motion_graph import SurfaceMotionGraph
     from surfanim.synthesis.concat import concatenate

@@ -36,8 +36,18 @@ class StoreLockedError(StoreError):
 class ParameterError(InputError):
     """A parameter's value is out of range.
 
-    ``names`` are the parameters the message mentions, spelled as in Python
-    (``L_min``); the command line prints them as its options (``--L-min``).
+    Parameters
+    ----------
+    message : str
+        What is wrong, naming the parameters as in Python.
+    *names : str
+        The parameters the message mentions.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The parameters the message mentions, spelled as in Python (``L_min``); the command
+        line prints them as its options (``--L-min``).
     """
 
     def __init__(self, message: str, *names: str):

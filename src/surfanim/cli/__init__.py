@@ -45,6 +45,13 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``surfanim`` parser, with one subcommand per module of ``COMMANDS``.
+
+    Returns
+    -------
+    ArgumentParser
+        Each subcommand's ``func`` default is its module's ``run``.
+    """
     from surfanim import __version__
 
     p = _Parser(
@@ -82,6 +89,21 @@ def _message(exc: Exception, parser: argparse.ArgumentParser, command: str) -> s
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``surfanim`` command line.
+
+    A :class:`~surfanim.errors.SurfanimError` or an ``OSError`` becomes one line on stderr
+    (with its traceback under ``--verbose``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status: the command's, ``EXIT_ERROR`` (2) on an error, 130 when interrupted.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     from surfanim.progress import set_enabled

@@ -6,6 +6,18 @@ from surfanim.cli.options import add_output_options, add_video_options, quiet_lo
 
 
 def add_parser(sub, parents):
+    """Declare ``surfanim blend``: a time-warped blend of related sequences.
+
+    Parameters
+    ----------
+    sub, parents : argparse subparsers action, list of ArgumentParser
+        Where the subcommand goes, and the parsers of the options every command shares.
+
+    Returns
+    -------
+    ArgumentParser
+        The subcommand's parser.
+    """
     s = sub.add_parser(
         "blend",
         parents=parents,
@@ -25,6 +37,23 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
+    """Blend ``--sequences`` with ``--weights`` into the store and a result folder.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    InputError
+        ``--weights`` are not numbers separated by commas.
+    """
     from surfanim.blend.run import blend_run
     from surfanim.data.store import Store
     from surfanim.errors import InputError

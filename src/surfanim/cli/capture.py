@@ -6,6 +6,18 @@ from surfanim.cli.options import positive_int, quiet_log
 
 
 def add_parser(sub, parents):
+    """Declare ``surfanim capture``: multi-view capture data of stored sequences.
+
+    Parameters
+    ----------
+    sub, parents : argparse subparsers action, list of ArgumentParser
+        Where the subcommand goes, and the parsers of the options every command shares.
+
+    Returns
+    -------
+    ArgumentParser
+        The subcommand's parser.
+    """
     s = sub.add_parser(
         "capture",
         parents=parents,
@@ -23,6 +35,23 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
+    """Render the studio rig's views of the chosen sequences into the store.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    InputError
+        ``--cameras`` is outside 2..64 or ``--size`` outside 64..4096 pixels.
+    """
     from surfanim.data.store import Store
     from surfanim.errors import InputError
     from surfanim.studio.capture import studio_capture

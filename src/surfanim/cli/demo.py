@@ -6,6 +6,18 @@ from surfanim.cli.options import add_video_options, positive_int
 
 
 def add_parser(sub, parents):
+    """Declare ``surfanim demo``: the whole pipeline on the built-in studio.
+
+    Parameters
+    ----------
+    sub, parents : argparse subparsers action, list of ArgumentParser
+        Where the subcommand goes, and the parsers of the options every command shares.
+
+    Returns
+    -------
+    ArgumentParser
+        The subcommand's parser.
+    """
     s = sub.add_parser(
         "demo",
         parents=parents,
@@ -20,6 +32,18 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
+    """Run the demo into ``--output``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from pathlib import Path
 
     from surfanim.demo import run_demo

@@ -6,6 +6,18 @@ from surfanim.cli.options import add_graph_options
 
 
 def add_parser(sub, parents):
+    """Declare ``surfanim graph``: build the Surface Motion Graph.
+
+    Parameters
+    ----------
+    sub, parents : argparse subparsers action, list of ArgumentParser
+        Where the subcommand goes, and the parsers of the options every command shares.
+
+    Returns
+    -------
+    ArgumentParser
+        The subcommand's parser.
+    """
     s = sub.add_parser(
         "graph",
         parents=parents,
@@ -24,8 +36,29 @@ def add_parser(sub, parents):
 
 
 def build(args):
-    """The graph of ``args.database`` with the options of :func:`add_graph_options`;
-    ``(store, graph, similarity group)``. Says on stderr which stages were reused."""
+    """The graph of ``args.database`` with the options of :func:`add_graph_options`.
+
+    Says on stderr which stages were reused (unless ``-q``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``graph`` or ``similarity``.
+
+    Returns
+    -------
+    store : Store
+    graph : SurfaceMotionGraph
+    similarity : zarr.Group
+        ``dist (N, N) float32`` and ``shift (N, N) int16``.
+
+    Raises
+    ------
+    StoreError
+        ``args.database`` is not a store.
+    InputError, ParameterError
+        As :func:`~surfanim.graph.build.build_graph`, or an option value out of range.
+    """
     import sys
 
     from surfanim.data.store import Store
@@ -51,6 +84,23 @@ def build(args):
 
 
 def run(args) -> int:
+    """Build (or reuse) the graph, then list its cheapest transitions, print it as JSON or plot it.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    InputError
+        ``--show`` is negative.
+    """
     import sys
 
     import numpy as np

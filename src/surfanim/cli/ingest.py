@@ -6,6 +6,18 @@ from surfanim.cli.options import positive_float
 
 
 def add_parser(sub, parents):
+    """Declare ``surfanim ingest``: add capture files to a database.
+
+    Parameters
+    ----------
+    sub, parents : argparse subparsers action, list of ArgumentParser
+        Where the subcommand goes, and the parsers of the options every command shares.
+
+    Returns
+    -------
+    ArgumentParser
+        The subcommand's parser.
+    """
     s = sub.add_parser(
         "ingest",
         parents=parents,
@@ -38,6 +50,18 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
+    """Ingest the sources into ``--output``, creating the store if needed.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     import sys
 
     from surfanim.io.ingest import ingest

@@ -31,6 +31,18 @@ def _number(kind: Callable, text: str, what: str):
 
 
 def positive_float(text: str) -> float:
+    """A float > 0 and finite (an argparse ``type=``).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as given.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        ``text`` is not a number, or not positive and finite.
+    """
     value = _number(float, text, "a number")
     if not value > 0 or value == math.inf:
         raise argparse.ArgumentTypeError(f"must be positive, got {text}")
@@ -38,6 +50,18 @@ def positive_float(text: str) -> float:
 
 
 def non_negative_float(text: str) -> float:
+    """A float >= 0 and finite (an argparse ``type=``).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as given.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        ``text`` is not a number, or negative or not finite.
+    """
     value = _number(float, text, "a number")
     if not (value >= 0 and math.isfinite(value)):
         raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text}")
@@ -45,6 +69,18 @@ def non_negative_float(text: str) -> float:
 
 
 def positive_int(text: str) -> int:
+    """An integer > 0 (an argparse ``type=``).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as given.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        ``text`` is not an integer, or not positive.
+    """
     value = _number(int, text, "an integer")
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be positive, got {text}")
@@ -52,6 +88,18 @@ def positive_int(text: str) -> int:
 
 
 def even_size(text: str) -> int:
+    """A video side: an even number of pixels >= 16, as H.264 needs (an argparse ``type=``).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as given.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        ``text`` is not a positive integer, or odd or below 16.
+    """
     value = positive_int(text)
     if value % 2 or value < 16:
         raise argparse.ArgumentTypeError(f"must be an even number of pixels >= 16 (H.264), got {text}")
@@ -63,6 +111,16 @@ def common_parent(*, top_level: bool) -> argparse.ArgumentParser:
 
     The subcommands' copies default to ``SUPPRESS`` so that a flag given before the
     subcommand is not reset to False by the subparser's own default.
+
+    Parameters
+    ----------
+    top_level : bool
+        The copy for the ``surfanim`` parser itself (defaults False) or for a subcommand.
+
+    Returns
+    -------
+    ArgumentParser
+        A parent parser (no ``-h``).
     """
     parent = argparse.ArgumentParser(add_help=False)
     default = False if top_level else argparse.SUPPRESS
@@ -72,7 +130,18 @@ def common_parent(*, top_level: bool) -> argparse.ArgumentParser:
 
 
 def quiet_log(args) -> Callable[[str], None]:
-    """Where notes go: stderr, or nowhere with ``-q``."""
+    """Where notes go: stderr, or nowhere with ``-q``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options (``quiet``).
+
+    Returns
+    -------
+    callable
+        ``log(message)``.
+    """
     import sys
 
     if args.quiet:
@@ -81,12 +150,29 @@ def quiet_log(args) -> Callable[[str], None]:
 
 
 def add_video_options(p: argparse.ArgumentParser, *, width: int = 640, height: int = 480) -> None:
+    """``--width`` and ``--height`` of the commands that render video (even pixels >= 16).
+
+    Parameters
+    ----------
+    p : ArgumentParser
+        The command's parser.
+    width, height : int
+        The defaults, pixels.
+    """
     p.add_argument("--width", type=even_size, default=width, help=f"video width in pixels (default {width})")
     p.add_argument("--height", type=even_size, default=height, help=f"video height in pixels (default {height})")
 
 
 def add_output_options(p: argparse.ArgumentParser, *, what: str) -> None:
-    """``-o DIR``, ``--no-video`` and ``--replace`` of the commands that write a result folder."""
+    """``-o DIR``, ``--no-video`` and ``--replace`` of the commands that write a result folder.
+
+    Parameters
+    ----------
+    p : ArgumentParser
+        The command's parser.
+    what : str
+        What the folder holds, for ``-o``'s help.
+    """
     p.add_argument("-o", "--output", required=True, metavar="DIR", help=f"result folder ({what})")
     p.add_argument("--no-video", action="store_true", help="skip animation.mp4")
     p.add_argument("--replace", action="store_true", help="overwrite -o if it is not empty")
@@ -98,6 +184,11 @@ def add_graph_options(p: argparse.ArgumentParser) -> None:
     Their values are checked by :class:`~surfanim.shape.histogram.HistogramParams` and
     :class:`~surfanim.graph.transitions.TransitionParams`, where the library's users meet
     the same checks.
+
+    Parameters
+    ----------
+    p : ArgumentParser
+        The command's parser.
     """
     g = p.add_argument_group("shape histograms")
     g.add_argument("--shells", type=int, default=5, help="radial shells (default 5)")

@@ -6,6 +6,18 @@ from surfanim.cli.options import add_video_options, non_negative_float, positive
 
 
 def add_parser(sub, parents):
+    """Declare ``surfanim play``: the interactive character on a 4D Parametric Motion Graph.
+
+    Parameters
+    ----------
+    sub, parents : argparse subparsers action, list of ArgumentParser
+        Where the subcommand goes, and the parsers of the options every command shares.
+
+    Returns
+    -------
+    ArgumentParser
+        The subcommand's parser.
+    """
     s = sub.add_parser(
         "play",
         parents=parents,
@@ -62,6 +74,24 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
+    """Run ``--script`` into the result folder ``-o``, or without a script serve the viewer.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status, 0 (the viewer's once it stops).
+
+    Raises
+    ------
+    InputError
+        ``--l-max`` is below 1, ``--port`` is outside 0..65535, or ``--script`` is given
+        without ``-o``.
+    """
     from surfanim.data.store import Store
     from surfanim.errors import InputError
     from surfanim.parametric.build import read_layout

@@ -25,6 +25,18 @@ class _Ordered(argparse.Action):
 
 
 def add_parser(sub, parents):
+    """Declare ``surfanim synthesize``: new motion through key-frames.
+
+    Parameters
+    ----------
+    sub, parents : argparse subparsers action, list of ArgumentParser
+        Where the subcommand goes, and the parsers of the options every command shares.
+
+    Returns
+    -------
+    ArgumentParser
+        The subcommand's parser.
+    """
     s = sub.add_parser(
         "synthesize",
         parents=parents,
@@ -88,6 +100,18 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
+    """Synthesize the motion through the ``--key`` frames into the result folder ``-o``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from surfanim.data.store import Store
     from surfanim.synthesis.plan import intervals_from_options
     from surfanim.synthesis.run import synthesize

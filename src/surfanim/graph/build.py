@@ -38,8 +38,32 @@ class _Sequences:
 
 
 def histograms_stage(store, params: HistogramParams, bar) -> StageResult:
-    """Shape histograms of every frame: ``hist (N, shells, theta, phi * sub) float32``,
-    ``volumes (N,)`` and the resolved parameters (voxel, radius) in the attrs."""
+    """Shape histograms of every frame of ``store``, cached as its ``histograms`` stage.
+
+    Parameters
+    ----------
+    store : Store
+        The database; its sequences are loaded one at a time.
+    params : HistogramParams
+        Bins and rotation step; ``voxel`` and ``radius`` (metres) are chosen from the data
+        when None.
+    bar : callable
+        A progress-bar factory like :func:`surfanim.progress.bar`.
+
+    Returns
+    -------
+    StageResult
+        Its group holds ``hist (N, shells, theta, phi * sub) float32`` (N frames in global
+        order), ``volumes (N,)`` in m^3 and, in the attrs, the ``resolved`` parameters.
+
+    Raises
+    ------
+    ParameterError
+        The resolved voxel size or radius is not positive.
+    StoreError
+        A sequence cannot be read, the store is locked by another writer, or the result was
+        replaced while written.
+    """
 
     def compute(g):
         seqs = _Sequences(store)
@@ -68,8 +92,38 @@ def _usable_scheduler(scheduler: str | None) -> str | None:
 def similarity_stage(
     store, histograms: StageResult, *, sub: int, scheduler: str | None, block: int, bar
 ) -> StageResult:
-    """The rotation-invariant similarity matrix: ``dist (N, N) float32`` and the best shift
-    ``shift (N, N) int16``, in ``block``-square chunks, on dask unless ``scheduler="local"``."""
+    """The rotation-invariant similarity matrix of the histograms, cached as a stage.
+
+    Parameters
+    ----------
+    store : Store
+        The database the histograms belong to.
+    histograms : StageResult
+        From :func:`histograms_stage`.
+    sub : int
+        Rotation search steps per azimuth bin (``HistogramParams.sub``).
+    scheduler : str or None
+        ``"threads"``, ``"local"`` or None (in-process, no dask), or a dask.distributed
+        address; ``"threads"`` falls back to ``"local"`` when dask is missing.
+    block : int
+        Block (and zarr chunk) size in frames.
+    bar : callable
+        A progress-bar factory like :func:`surfanim.progress.bar`.
+
+    Returns
+    -------
+    StageResult
+        Its group holds ``dist (N, N) float32`` and the best shift ``shift (N, N) int16``
+        (fine histogram bins), in ``block``-square chunks, and ``fine_bins`` in the attrs.
+
+    Raises
+    ------
+    InputError
+        A scheduler other than ``"threads"`` or ``"local"`` is asked for and dask is not
+        installed.
+    StoreError
+        The store is locked by another writer, or the result was replaced while written.
+    """
     from surfanim.shape.similarity import rotation_invariant_mean, similarity_matrix
 
     scheduler = _usable_scheduler(scheduler)
@@ -105,7 +159,29 @@ def similarity_stage(
 
 
 def transitions_stage(store, similarity: StageResult, params: TransitionParams, bar) -> StageResult:
-    """Transitions found on the similarity matrix; the graph is stored as JSON in the attrs."""
+    """Transitions found on the similarity matrix, cached as the ``graph`` stage.
+
+    Parameters
+    ----------
+    store : Store
+        The database (its sequence names and frame counts).
+    similarity : StageResult
+        From :func:`similarity_stage`.
+    params : TransitionParams
+        Blend windows, transitions kept per pair, shortest loop.
+    bar : callable
+        A progress-bar factory like :func:`surfanim.progress.bar`.
+
+    Returns
+    -------
+    StageResult
+        Its attrs hold ``graph``, the :class:`SurfaceMotionGraph` as a JSON dict.
+
+    Raises
+    ------
+    StoreError
+        The store is locked by another writer, or the result was replaced while written.
+    """
     entries = store.describe()["sequences"]
 
     def compute(g):
@@ -143,6 +219,8 @@ def build_graph(
         loop), or a dask.distributed scheduler address such as ``"tcp://10.0.0.5:8786"``.
     block : int
         Similarity block size in frames (= the store's chunk).
+    bar : callable, optional
+        A progress-bar factory like :func:`surfanim.progress.bar` (the default).
 
     Returns
     -------
@@ -157,7 +235,9 @@ def build_graph(
     InputError
         The store has no sequences, or dask is asked for and not installed.
     ParameterError
-        ``block`` is not positive.
+        ``block`` is not positive, or the resolved voxel size or radius is not.
+    StoreError
+        The store is locked by another writer, or a result was replaced while written.
     """
     if bar is None:
         from surfanim.progress import bar
@@ -174,8 +254,23 @@ def build_graph(
 
 
 def export_similarity(sim, out, *, angles=None) -> int:
-    """Write a similarity stage's ``(N, N) float32`` matrix to ``out`` (.npy) and, with
-    ``angles``, the best rotation about y of every pair (radians, float32); returns N."""
+    """Write a similarity stage's matrix, and optionally its best angles, as .npy files.
+
+    Parameters
+    ----------
+    sim : zarr.Group
+        A similarity stage's group (``dist``, ``shift``, ``fine_bins``), as
+        :func:`build_graph` returns it.
+    out : path
+        Where the ``(N, N) float32`` matrix goes (.npy); missing folders are made.
+    angles : path, optional
+        Where the best rotation about y of every pair goes, ``(N, N) float32`` radians.
+
+    Returns
+    -------
+    int
+        N, the number of frames.
+    """
     from pathlib import Path
 
     from surfanim.shape.similarity import shift_to_angle

@@ -28,8 +28,17 @@ __all__ = ["SurfaceMotionGraph", "Transition"]
 
 @dataclass
 class SurfaceMotionGraph:
-    """Sequences (``{"name": str, "frames": int}``, in database order), the transitions
-    between them and the parameters that built them."""
+    """Sequences, the transitions between them and the parameters that built them.
+
+    Attributes
+    ----------
+    sequences : list of dict
+        ``{"name": str, "frames": int}`` per sequence, in database order.
+    transitions : list of Transition
+        The edges; ``source == target`` is a loop.
+    params : dict
+        The parameters that built the graph (``"transitions"``, ``"histogram"``), as JSON.
+    """
 
     sequences: list[dict]
     transitions: list[Transition]
@@ -50,6 +59,10 @@ class SurfaceMotionGraph:
         params : TransitionParams, optional
             Blend windows, transitions kept per pair, shortest loop (default ``TransitionParams()``).
 
+        Returns
+        -------
+        SurfaceMotionGraph
+
         Raises
         ------
         InputError
@@ -64,10 +77,22 @@ class SurfaceMotionGraph:
 
     @property
     def names(self) -> list[str]:
+        """The sequence names, in database order."""
         return [s["name"] for s in self.sequences]
 
     def edges(self, source: str | None = None, target: str | None = None) -> list[Transition]:
-        """The transitions leaving ``source`` and entering ``target`` (either or both given)."""
+        """The transitions leaving ``source`` and entering ``target``.
+
+        Parameters
+        ----------
+        source, target : str, optional
+            Sequence names; None matches any sequence.
+
+        Returns
+        -------
+        list of Transition
+            In the graph's order.
+        """
         return [
             t
             for t in self.transitions
@@ -83,11 +108,32 @@ class SurfaceMotionGraph:
         }
 
     def to_json(self, indent: int | None = 2) -> str:
+        """The JSON text of :meth:`to_dict`.
+
+        Parameters
+        ----------
+        indent : int or None
+            Spaces per level; None writes one line.
+
+        Returns
+        -------
+        str
+        """
         return json.dumps(self.to_dict(), indent=indent)
 
     @classmethod
     def from_dict(cls, d: dict) -> SurfaceMotionGraph:
         """The graph of a JSON dict (``to_dict``'s form).
+
+        Parameters
+        ----------
+        d : dict
+            ``{"sequences": [...], "transitions": [...], "params": {...}}``; ``params`` may be
+            missing.
+
+        Returns
+        -------
+        SurfaceMotionGraph
 
         Raises
         ------

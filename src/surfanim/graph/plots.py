@@ -18,7 +18,23 @@ def _plt():
 
 
 def downsample(matrix, max_size: int = 1500) -> tuple[np.ndarray, int]:
-    """Block-mean of an ``(N, N)`` array-like to at most ``max_size`` pixels a side (read by row bands)."""
+    """Block-mean of an ``(N, N)`` array-like to at most ``max_size`` pixels a side.
+
+    Parameters
+    ----------
+    matrix : (N, N) array-like
+        numpy or zarr; read one band of rows at a time.
+    max_size : int
+        The largest side of the result, in pixels.
+
+    Returns
+    -------
+    image : (M, M) float32
+        Means of ``f x f`` blocks, M = ceil(N / f) (the last block padded by repeating the
+        edge).
+    f : int
+        The block size, in frames.
+    """
     n = matrix.shape[0]
     f = max(1, int(np.ceil(n / max_size)))
     m = -(-n // f)
@@ -33,6 +49,24 @@ def downsample(matrix, max_size: int = 1500) -> tuple[np.ndarray, int]:
 
 
 def plot_similarity(dist, graph, out_dir: Path, *, name: str = "similarity") -> list[Path]:
+    """The similarity matrix with the graph's transitions marked (like the chapter's Fig. 16.4).
+
+    Parameters
+    ----------
+    dist : (N, N) float32 array-like
+        The similarity matrix (numpy or zarr), frames in the order of ``graph.sequences``.
+    graph : SurfaceMotionGraph
+        Its sequences split the matrix; transitions are circles, loops crosses.
+    out_dir : Path
+        Folder of the pictures (made if missing).
+    name : str
+        File name stem.
+
+    Returns
+    -------
+    list of Path
+        ``NAME.png`` and ``NAME.svg``.
+    """
     plt = _plt()
     img, f = downsample(dist)
     offsets = np.concatenate([[0], np.cumsum([s["frames"] for s in graph.sequences])])
@@ -86,8 +120,27 @@ def plot_similarity(dist, graph, out_dir: Path, *, name: str = "similarity") -> 
 
 
 def plot_graph(graph, out_dir: Path, *, name: str = "graph", keep: float = 0.35) -> list[Path]:
-    """Sequences on a circle, one arrow per ordered pair whose best transition is among the
-    cheapest ``keep`` fraction of pairs (width by how cheap), loops drawn as small circles."""
+    """The graph of sequences (like the chapter's Fig. 16.2).
+
+    Sequences on a circle, one arrow per ordered pair whose best transition is among the
+    cheapest ``keep`` fraction of pairs (width by how cheap), loops drawn as small circles.
+
+    Parameters
+    ----------
+    graph : SurfaceMotionGraph
+    out_dir : Path
+        Folder of the pictures (made if missing).
+    name : str
+        File name stem.
+    keep : float
+        Fraction (0..1) of the ordered pairs of distinct sequences drawn, cheapest first; 1
+        or more draws them all.
+
+    Returns
+    -------
+    list of Path
+        ``NAME.png`` and ``NAME.svg``.
+    """
     plt = _plt()
     names = [s["name"] for s in graph.sequences]
     k = len(names)

@@ -86,7 +86,20 @@ class Targets:
             raise InputError(f"weights must be finite, w_dist >= 0 and w_time > 0 (got {w_dist}, {w_time})")
 
     def penalties(self, metres: float, frames: int) -> tuple[float, float]:
-        """The distance and time terms of C(P) for a path of ``metres`` and ``frames``."""
+        """The distance and time terms of C(P) for a path of ``metres`` and ``frames``.
+
+        Parameters
+        ----------
+        metres : float
+            The path's ground distance.
+        frames : int
+            The path's frames played, both key-frames included.
+
+        Returns
+        -------
+        distance, time : float
+            ``w_dist |metres - d_V|`` and ``w_time |frames - t_V|``; 0.0 without that target.
+        """
         distance = self.w_dist * abs(metres - self.distance) if self.distance is not None else 0.0
         time = self.w_time * abs(frames - self.time) if self.time is not None else 0.0
         return distance, time
@@ -173,8 +186,20 @@ class PositionGraph(NamedTuple):
 class PathProblem:
     """One interval: its key-frames, the graph's transitions and the arrays the solvers search.
 
-    ``states`` is the state graph (``StateGraph``), ``pos`` the same arcs grouped by where they
-    leave (``PositionGraph``, for the label search's bound tables).
+    Attributes
+    ----------
+    frames : dict of str to int
+        Frame count F of every sequence.
+    cum : dict of str to (F,) float64
+        Per sequence, metres from frame 0 to frame f along the sequence.
+    transitions : list of Transition
+        The graph's, all of them (state 1 + k is transition k).
+    start, end : (str, int)
+        The key-frames (sequence, frame).
+    states : StateGraph
+        The state graph the label search walks.
+    pos : PositionGraph
+        The same arcs grouped by where they leave (for the label search's bound tables).
     """
 
     frames: dict[str, int]
@@ -192,6 +217,13 @@ class PathProblem:
 
 def check_key(frames: dict[str, int], key: tuple[str, int]) -> None:
     """Check that key-frame ``key = (sequence, frame)`` is a frame of a sequence in ``frames``.
+
+    Parameters
+    ----------
+    frames : dict of str to int
+        Frame count of every sequence.
+    key : (str, int)
+        The key-frame (sequence, frame).
 
     Raises
     ------

@@ -71,6 +71,15 @@ class Transition:
     def from_dict(cls, d: dict[str, Any]) -> Transition:
         """The record of a JSON transition (the keys of ``to_dict``; any others are ignored).
 
+        Parameters
+        ----------
+        d : dict
+            ``{"from", "m", "to", "n", "L", "cost", "angle"}``.
+
+        Returns
+        -------
+        Transition
+
         Raises
         ------
         KeyError
@@ -87,6 +96,13 @@ class Segment:
 
     A path is a list of segments joined by transitions: segment k ends at frame m of the k-th
     transition and segment k + 1 starts at its frame n + 1.
+
+    Attributes
+    ----------
+    sequence : str
+        The sequence played.
+    start, end : int
+        Its first and last frame played, both included.
     """
 
     sequence: str
@@ -105,6 +121,15 @@ class Segment:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Segment:
         """The record of a JSON segment.
+
+        Parameters
+        ----------
+        d : dict
+            ``{"sequence", "start", "end"}``.
+
+        Returns
+        -------
+        Segment
 
         Raises
         ------

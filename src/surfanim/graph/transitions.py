@@ -168,6 +168,33 @@ def _band_transitions(band, col_offsets, self_block, l_min, l_max, mean, toleran
 
 @dataclass(frozen=True)
 class TransitionParams:
+    """Parameters of the transition search (Eq. 16.8-16.10 and the adaptive filter above).
+
+    Attributes
+    ----------
+    L_min, L_max : int
+        Shortest and longest blend half-length L tried, in frames (the window is 2L + 1).
+    top : int
+        Transitions kept per ordered pair of sequences, cheapest first.
+    min_gap : int
+        Within a sequence, ``|m - n|`` must be at least this many frames (no trivial loops).
+    radius : int or None
+        Non-maximum suppression radius in (m, n), frames (Chebyshev); None: ``max(L_max, 5)``.
+    normalise : {"mean", "sum"}
+        D as a weighted mean over the window (with the adaptive choice of L) or the
+        chapter's raw sum.
+    tolerance : float
+        With ``"mean"``: the longest L whose mean is within this fraction of the best is
+        taken, in [0, 1).
+
+    Raises
+    ------
+    ParameterError
+        ``L_min``, ``L_max`` or ``top`` is not a positive integer, ``min_gap`` is below 1,
+        ``L_min > L_max``, ``radius`` is negative, ``normalise`` is unknown or ``tolerance``
+        is outside [0, 1).
+    """
+
     L_min: int = 2
     L_max: int = 10
     top: int = 4  # transitions kept per ordered pair of sequences
@@ -197,21 +224,57 @@ class TransitionParams:
             raise ParameterError(f"tolerance must be in [0, 1), got {self.tolerance}", "tolerance")
 
     def to_dict(self) -> dict:
+        """The fields as a JSON dict."""
         return asdict(self)
 
     @property
     def nms_radius(self) -> int:
+        """The non-maximum suppression radius in frames: ``radius``, or ``max(L_max, 5)``."""
         return self.radius if self.radius is not None else max(self.L_max, 5)
 
 
 def window_costs(c: np.ndarray, params: TransitionParams) -> tuple[np.ndarray, np.ndarray]:
-    """``(Ni, Nj)`` best distortion over L and the L achieving it, for one block of C."""
+    """Best distortion over L of every cell of one block of C, and the L achieving it.
+
+    Parameters
+    ----------
+    c : (Ni, Nj) array
+        A block of the similarity matrix (converted to float64).
+    params : TransitionParams
+        ``L_min``, ``L_max``, ``normalise`` and ``tolerance`` are used (no ``min_gap``, no
+        suppression).
+
+    Returns
+    -------
+    cost : (Ni, Nj) float32
+        D of the chosen window; inf where no window of ``L_min`` fits along the diagonal.
+    L : (Ni, Nj) int16
+        The chosen half-length in frames; 0 where none fits.
+    """
     c = np.ascontiguousarray(c, dtype=np.float64)
     return _windows_parallel(c, params.L_min, params.L_max, params.normalise == "mean", float(params.tolerance))
 
 
 def distortion(c: np.ndarray, m: int, n: int, L: int, *, normalise: str = "mean") -> float:
-    """D(m, n, L) by its definition (a reference for tests and reports)."""
+    """D(m, n, L) by its definition (a reference for tests and reports).
+
+    Parameters
+    ----------
+    c : (N, M) array
+        The similarity matrix (or a block of it).
+    m, n : int
+        Row and column of the window's centre; the window ``m - L .. m + L``,
+        ``n - L .. n + L`` must lie inside ``c`` (negative indices would wrap).
+    L : int
+        Blend half-length, frames (at least 1).
+    normalise : {"mean", "sum"}
+        Divide by the sum of the weights alpha' (``"mean"``), or not.
+
+    Returns
+    -------
+    float
+        The distortion, in the units of ``c``.
+    """
     k = np.arange(-L, L + 1)
     alpha = (k + L) / (2 * L)
     w = np.minimum(alpha, 1 - alpha)

@@ -25,6 +25,23 @@ from surfanim.parametric.space import SpaceSpec, build_space
 
 
 def read_layout(path: str | Path) -> dict:
+    """The layout of a ``--spaces`` JSON file (the module docstring's form).
+
+    Parameters
+    ----------
+    path : path
+        The JSON file.
+
+    Returns
+    -------
+    dict
+        The parsed layout; only its ``"spaces"`` object is checked here.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read or parsed, or has no ``"spaces"`` object.
+    """
     from surfanim.io.jsonfile import read_json
 
     path = Path(path)
@@ -41,11 +58,43 @@ SPACE_ALGORITHM = 2
 def build_parametric_graph(
     sequences: dict, layout: dict, *, hybrid: int = 3, bar=None, log=None, store=None
 ) -> tuple[ParametricGraph, Roles]:
-    """Spaces, links and roles from ``layout`` (every source a sequence of ``sequences``;
-    ``surfanim.studio.layout.default_layout`` makes the studio's for a database).
-    ``sequences``: name -> MeshSequence. With ``store`` (the store they come from) each space
-    is cached in it as derived data, keyed by its definition and its sources' content hashes,
-    so the next run starts in seconds."""
+    """Spaces, links and roles from ``layout``.
+
+    With ``store`` (the store the sequences come from) each space is cached in it as derived
+    data, keyed by its definition and its sources' content hashes, so the next run starts in
+    seconds.
+
+    Parameters
+    ----------
+    sequences : dict of str to MeshSequence
+        Holds every source of the layout (4D video, one connectivity).
+    layout : dict
+        ``{"spaces": ..., "links": ..., "roles": ...}`` as in the module docstring
+        (``surfanim.studio.layout.default_layout`` makes the studio's for a database).
+    hybrid : int
+        Weights sampled per neighbouring pair (see :func:`build_space`).
+    bar : callable, optional
+        A progress-bar factory like :func:`surfanim.progress.bar` (the default).
+    log : callable, optional
+        ``log(message)`` for one line per space built.
+    store : Store, optional
+        Where spaces are cached.
+
+    Returns
+    -------
+    graph : ParametricGraph
+        The spaces and the links between spaces that were built.
+    roles : Roles
+        The layout's roles; optional roles naming no space become None.
+
+    Raises
+    ------
+    InputError
+        A malformed space, a source missing from ``sequences``, no ``idle`` or
+        ``locomotion`` role naming a space, or anything :func:`build_space` refuses.
+    StoreError
+        With ``store``: it is locked by another writer, or a space was replaced while written.
+    """
     specs = []
     for name, d in layout["spaces"].items():
         if not isinstance(d, dict) or not isinstance(d.get("sources"), list):

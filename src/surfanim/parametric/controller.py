@@ -53,6 +53,20 @@ class Roles:
 
 @dataclass
 class State:
+    """Where the character is: its space, pose in it and root.
+
+    Attributes
+    ----------
+    node : str
+        The current space.
+    k, u : float
+        Fractional sample and weight in it.
+    x, z : float
+        The root's ground position, metres.
+    heading : float
+        The root's heading, radians about +y.
+    """
+
     node: str
     k: float
     u: float
@@ -63,6 +77,18 @@ class State:
 
 @dataclass
 class Fade:
+    """The pose being cross-faded out after a switch between spaces.
+
+    Attributes
+    ----------
+    node : str
+        The space left.
+    k, u : float
+        Fractional sample and weight in it, played on during the fade.
+    left : int
+        Frames of the fade still to play.
+    """
+
     node: str
     k: float
     u: float
@@ -71,6 +97,34 @@ class Fade:
 
 @dataclass
 class Controller:
+    """A character driven by commands on a 4D Parametric Motion Graph (see the module docstring).
+
+    Attributes
+    ----------
+    graph : ParametricGraph
+        The spaces and links.
+    roles : Roles
+        Which space plays which part; ``idle`` and ``locomotion`` must be spaces of ``graph``.
+    fps : float
+        Frames per second the controller steps (the data's frame rate).
+    start_heading : float
+        The root's initial heading, radians about +y.
+    transition_options : dict
+        Options of every transition query (``l_max``, ``du``, ``lam``; see
+        ``ParametricGraph.transition``).
+    state : State
+        Where the character is now (set on construction, in the idle space).
+    messages : list of dict
+        ``{"frame", "time_s", "message"}`` per ignored or clamped command.
+    transitions : list of dict
+        Per switch between spaces: frame, time, spaces, latency, costs, query time.
+
+    Raises
+    ------
+    ValueError
+        ``roles.idle`` or ``roles.locomotion`` is not a space of ``graph``.
+    """
+
     graph: ParametricGraph
     roles: Roles
     fps: float = 25.0
@@ -101,7 +155,15 @@ class Controller:
     # -- commands -----------------------------------------------------------------------------
 
     def command(self, cmd: dict) -> None:
-        """Apply one command dict (see the module docstring); problems become messages."""
+        """Apply one command; problems become ``messages`` rather than errors.
+
+        Parameters
+        ----------
+        cmd : dict
+            Any of ``{"speed": m/s}``, ``{"direction": deg/s}``, ``{"jump": {"length": m}}``
+            or ``{"jump": {"height": m}}``, ``{"stop": true}``; a ``"t"`` key is ignored.
+            Values outside a space's range are clamped to it.
+        """
         if not isinstance(cmd, dict) or not cmd:
             self._say(f'ignored command {cmd!r}: expected an object such as {{"speed": 1.2}}')
             return
@@ -198,7 +260,20 @@ class Controller:
     # -- time -----------------------------------------------------------------------------------
 
     def tick(self, dt: float) -> tuple[np.ndarray, dict]:
-        """Advance ``dt`` seconds; returns the world mesh ``(V, 3)`` and a status dict."""
+        """Advance ``dt`` seconds, running the frames that fall due.
+
+        Parameters
+        ----------
+        dt : float
+            Seconds since the last tick.
+
+        Returns
+        -------
+        mesh : (V, 3) float32
+            The world-space mesh, interpolated between the last two frames, metres.
+        status : dict
+            As :meth:`status`, with this tick's wall time.
+        """
         t0 = time.perf_counter()
         self._clock += dt * self.fps
         while self._clock >= 1.0:
@@ -209,6 +284,19 @@ class Controller:
         return mesh, self.status(time.perf_counter() - t0)
 
     def status(self, seconds: float = 0.0) -> dict:
+        """The character's state as a JSON dict.
+
+        Parameters
+        ----------
+        seconds : float
+            Wall time of the tick, reported as ``tick_ms``.
+
+        Returns
+        -------
+        dict
+            ``frame``, ``node``, ``k``, ``u``, ``weights`` (per source), ``sources``, ``x``,
+            ``z`` (metres), ``heading_deg``, ``in_transition`` and ``tick_ms``.
+        """
         s = self.state
         sp = self.graph.spaces[s.node]
         return {
@@ -330,9 +418,26 @@ class Controller:
 
 
 def run_script(controller: Controller, commands: list[dict], seconds: float, progress=None) -> dict:
-    """Drive ``controller`` offline at its frame rate: ``commands`` sorted by their ``t``
-    (seconds). Returns vertices ``(F, V, 3)`` and per-frame status, requested and achieved
-    parameters."""
+    """Drive ``controller`` offline at its frame rate.
+
+    Parameters
+    ----------
+    controller : Controller
+        Fresh or running; it is advanced in place.
+    commands : list of dict
+        Commands (:meth:`Controller.command`), each applied at its ``t`` (seconds, default 0).
+    seconds : float
+        Length of the run; F = ``round(seconds * controller.fps)`` frames.
+    progress : callable, optional
+        ``progress(done, total)`` per frame.
+
+    Returns
+    -------
+    dict
+        ``vertices`` ``(F, V, 3) float32`` (world space, metres), ``status`` (per frame, as
+        :meth:`Controller.status`) and ``requested`` (per frame: ``speed``, ``direction``,
+        ``jump``).
+    """
     n = int(round(seconds * controller.fps))
     dt = 1.0 / controller.fps
     cmds = sorted(commands, key=lambda c: float(c.get("t", 0.0)))

@@ -33,7 +33,23 @@ L_MAX, DU_PER_FRAME, LATENCY_WEIGHT, MOTION_WEIGHT = 10, 0.1, 0.002, 5.0
 
 
 def pair_dissimilarity(a: Space, b: Space, motion_weight: float = MOTION_WEIGHT) -> np.ndarray:
-    """``(N_a, N_b, K_a, K_b) float32`` dissimilarity of every pair of source samples."""
+    """Shape and motion dissimilarity of every pair of source samples of two spaces.
+
+    D[i, j, k, k'] = RMS vertex distance of the local poses + ``motion_weight`` x RMS
+    distance of their vertex velocities.
+
+    Parameters
+    ----------
+    a, b : Space
+        Spaces with the same vertex count and their ``velocities`` set.
+    motion_weight : float
+        Weight of the velocity term, frames (it turns metres per frame into metres).
+
+    Returns
+    -------
+    (N_a, N_b, K_a, K_b) float32
+        Metres.
+    """
 
     def rms_matrix(x, y):  # (K, V, 3), (K', V, 3) -> (K, K')
         xf, yf = x.reshape(len(x), -1).astype(np.float64), y.reshape(len(y), -1).astype(np.float64)
@@ -52,6 +68,27 @@ def pair_dissimilarity(a: Space, b: Space, motion_weight: float = MOTION_WEIGHT)
 
 @dataclass
 class Transition:
+    """A switch between two parametric spaces, as found by :meth:`ParametricGraph.transition`.
+
+    Attributes
+    ----------
+    source, destination : str
+        The spaces left and entered.
+    forward : list of (float, float)
+        ``(k, u)`` per frame in the source, from the current pose; the switch follows the
+        last.
+    backward : list of (float, float)
+        ``(k, u)`` per frame in the destination, from the landing pose to the target.
+    cost : float
+        E_S + lam E_L of the switch.
+    shape : float
+        E_S at the switch (metres, as :func:`pair_dissimilarity`).
+    latency : int
+        E_L, frames: ``len(forward) - 1 + len(backward) - 1``.
+    seconds : float
+        Wall time of the query.
+    """
+
     source: str
     destination: str
     forward: list  # [(k, u)] per frame in the source, the switch after the last
@@ -64,7 +101,29 @@ class Transition:
 
 class ParametricGraph:
     """Spaces by name and the allowed links (both directions), with their precomputed
-    dissimilarities."""
+    dissimilarities.
+
+    Parameters
+    ----------
+    spaces : dict of str to Space
+        The nodes.
+    links : list of (str, str)
+        The allowed switches, each usable both ways.
+    motion_weight : float
+        As for :func:`pair_dissimilarity`.
+
+    Attributes
+    ----------
+    spaces : dict of str to Space
+    links : dict of (str, str) to ndarray
+        Per ordered pair (a, b), the ``(N_a, N_b, K_a, K_b) float32`` table of
+        :func:`pair_dissimilarity`.
+
+    Raises
+    ------
+    InputError
+        A link names an unknown space, or joins spaces of different vertex counts.
+    """
 
     def __init__(self, spaces: dict[str, Space], links: list[tuple[str, str]], *, motion_weight: float = MOTION_WEIGHT):
         self.spaces = spaces
@@ -82,6 +141,17 @@ class ParametricGraph:
             self.links[(b, a)] = np.ascontiguousarray(self.links[(a, b)].transpose(1, 0, 3, 2))
 
     def linked(self, a: str, b: str) -> bool:
+        """Whether a switch from space ``a`` to space ``b`` is allowed.
+
+        Parameters
+        ----------
+        a, b : str
+            Space names (unknown ones are not linked).
+
+        Returns
+        -------
+        bool
+        """
         return (a, b) in self.links
 
     def transition(
@@ -98,9 +168,39 @@ class ParametricGraph:
         lam: float = LATENCY_WEIGHT,
         entry: int | None = None,
     ) -> Transition:
-        """The least E_S + lam E_L switch from (k_s, u_s) in ``source`` to the target u_d (and
-        phase k_d, default: any for a cyclic destination, ``entry`` for a clip) in
-        ``destination``."""
+        """The least E_S + lam E_L switch from the current pose to a target in ``destination``.
+
+        Parameters
+        ----------
+        source : str
+            The current space.
+        k_s, u_s : float
+            The current fractional sample and weight in ``source``.
+        destination : str
+            The space to switch to.
+        u_d : float
+            The target weight in ``destination``.
+        k_d : float, optional
+            The target sample; default any phase for a cyclic destination, ``entry`` for a
+            clip.
+        l_max : int
+            Depth of each trellis, frames.
+        du : float
+            The most the weight moves per frame along a trellis.
+        lam : float
+            Cost per frame of latency E_L, in the units of E_S (metres).
+        entry : int, optional
+            A clip destination's target sample (default ``min(l_max, K - 1)``).
+
+        Returns
+        -------
+        Transition
+
+        Raises
+        ------
+        InputError
+            No link from ``source`` to ``destination``.
+        """
         t0 = time.perf_counter()
         if not self.linked(source, destination):
             raise InputError(f"no link from space {source!r} to {destination!r}")

@@ -16,9 +16,23 @@ from surfanim.blend.timewarp import pose_distances
 
 
 def headings(vertices: np.ndarray, canonical: np.ndarray) -> np.ndarray:
-    """``(F,)`` heading (radians about +y) of each frame of ``vertices (F, V, 3)`` relative to
-    ``canonical (V, 3)``: the least-squares rotation taking the centred canonical pose onto
-    the centred frame, unwrapped along the sequence."""
+    """Heading of each frame relative to a canonical pose.
+
+    The least-squares rotation about +y taking the centred canonical pose onto the centred
+    frame (x, z only), unwrapped along the sequence.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The frames, y up.
+    canonical : (V, 3) float
+        The reference pose, in vertex correspondence with the frames.
+
+    Returns
+    -------
+    (F,) float64
+        Radians about +y.
+    """
     v = np.asarray(vertices, np.float64)
     a = np.asarray(canonical, np.float64)[:, [0, 2]]
     a = a - a.mean(0)
@@ -38,13 +52,42 @@ def _rot_y(angle: np.ndarray | float) -> np.ndarray:
 
 
 def root_motion(vertices: np.ndarray, canonical: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Ground position ``(F, 2)`` (x, z of the vertex centroid) and heading ``(F,)``."""
+    """The root of every frame: ground position and heading.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The frames, metres, y up.
+    canonical : (V, 3) float
+        The reference pose of :func:`headings`.
+
+    Returns
+    -------
+    ground : (F, 2) float64
+        x, z of the vertex centroid, metres.
+    heading : (F,) float64
+        Radians about +y.
+    """
     v = np.asarray(vertices, np.float64)
     return v[..., [0, 2]].mean(1), headings(v, canonical)
 
 
 def local_poses(vertices: np.ndarray, ground: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    """Frames with their root removed: ``R_y(-heading) (v - (x, 0, z))``, ``(F, V, 3) float32``."""
+    """Frames with their root removed: ``R_y(-heading) (v - (x, 0, z))``.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The frames, metres.
+    ground : (F, 2) float
+        x, z of each frame's root, metres.
+    heading : (F,) float
+        Each frame's heading, radians about +y.
+
+    Returns
+    -------
+    (F, V, 3) float32
+    """
     v = np.asarray(vertices, np.float64).copy()
     v[..., 0] -= ground[:, None, 0]
     v[..., 2] -= ground[:, None, 1]
@@ -53,7 +96,22 @@ def local_poses(vertices: np.ndarray, ground: np.ndarray, heading: np.ndarray) -
 
 
 def place(local: np.ndarray, x: float, z: float, heading: float) -> np.ndarray:
-    """Put a local pose ``(V, 3)`` back on a root: ``R_y(heading) v + (x, 0, z)``."""
+    """Put a local pose back on a root: ``R_y(heading) v + (x, 0, z)``.
+
+    Parameters
+    ----------
+    local : (V, 3) float32
+        The pose, root removed, metres.
+    x, z : float
+        The root's ground position, metres.
+    heading : float
+        The root's heading, radians about +y.
+
+    Returns
+    -------
+    (V, 3) float32
+        The placed pose (a new array).
+    """
     out = local @ _rot_y(np.float64(heading)).T.astype(np.float32)
     out[:, 0] += np.float32(x)
     out[:, 2] += np.float32(z)
@@ -61,10 +119,30 @@ def place(local: np.ndarray, x: float, z: float, heading: float) -> np.ndarray:
 
 
 def find_cycle(local: np.ndarray, fps: float, *, shortest_s: float = 0.4, longest_s: float = 2.0) -> float:
-    """Period in frames (fractional) of a cyclic motion given as local poses: the shortest lag
-    whose frames match about as well as the best lag (multiples of the period match too),
-    refined by a parabola through its neighbours. Raises ValueError when the sequence is too
-    short to hold two periods."""
+    """Period of a cyclic motion given as local poses.
+
+    The shortest lag whose frames match about as well as the best lag (multiples of the
+    period match too), refined by a parabola through its neighbours.
+
+    Parameters
+    ----------
+    local : (F, V, 3) float
+        Local poses (:func:`local_poses`).
+    fps : float
+        Frame rate, frames per second.
+    shortest_s, longest_s : float
+        The range of periods searched, seconds (lags beyond F / 2 frames are not tried).
+
+    Returns
+    -------
+    float
+        The period in frames (fractional).
+
+    Raises
+    ------
+    ValueError
+        The sequence is too short to hold two periods of ``shortest_s``.
+    """
     n = len(local)
     lo = max(2, int(shortest_s * fps))
     hi = min(int(longest_s * fps), n // 2)
@@ -87,7 +165,19 @@ def find_cycle(local: np.ndarray, fps: float, *, shortest_s: float = 0.4, longes
 
 
 def interp_frames(x: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Linear interpolation of per-frame arrays ``x (F, ...)`` at fractional frames ``t``."""
+    """Linear interpolation of a per-frame array at fractional frames.
+
+    Parameters
+    ----------
+    x : (F, ...) array
+        One entry per frame.
+    t : (T,) float
+        Fractional frames; beyond F - 1 the last frame is held.
+
+    Returns
+    -------
+    (T, ...) array
+    """
     i0 = np.clip(np.floor(t).astype(int), 0, len(x) - 1)
     i1 = np.minimum(i0 + 1, len(x) - 1)
     a = (t - i0).reshape((-1,) + (1,) * (x.ndim - 1))
@@ -97,12 +187,39 @@ def interp_frames(x: np.ndarray, t: np.ndarray) -> np.ndarray:
 def resample(
     vertices: np.ndarray, canonical: np.ndarray, samples: int, *, start: float = 0.0, period: float | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Local poses ``(K, V, 3)``, root steps ``(K, 3)`` and centroid heights ``(K,)`` at K
-    samples: one period from ``start`` (a cycle: sample K is sample 0 one period later) or, with
-    ``period=None``, the whole clip (the last step is zero).
+    """Local poses, root steps and centroid heights of a sequence at K samples.
 
-    A root step k is (dx, dz, dheading) from sample k to k + 1, (dx, dz) in sample k's local
-    frame, so a controller can integrate it from any root.
+    One period from ``start`` (a cycle: sample K is sample 0 one period later) or, with
+    ``period=None``, the whole clip (the last step is zero). A root step k is
+    (dx, dz, dheading) from sample k to k + 1, (dx, dz) in sample k's local frame, so a
+    controller can integrate it from any root.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The frames, metres, y up.
+    canonical : (V, 3) float
+        The reference pose of :func:`headings`.
+    samples : int
+        K.
+    start : float
+        The cycle's first frame (fractional); ignored for a clip.
+    period : float, optional
+        Frames of one cycle; None samples the whole clip evenly.
+
+    Returns
+    -------
+    local : (K, V, 3) float32
+        Local poses, metres.
+    steps : (K, 3) float64
+        dx, dz (metres) and dheading (radians) per sample.
+    heights : (K,) float32
+        Centroid height of each local pose, metres.
+
+    Raises
+    ------
+    ValueError
+        The period from ``start`` runs past the last frame.
     """
     v = np.asarray(vertices, np.float64)
     ground, heading = root_motion(v, canonical)

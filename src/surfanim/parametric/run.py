@@ -22,12 +22,50 @@ from surfanim.outputs import check_name, check_output, result_folder
 
 
 def read_script(path: str | Path) -> dict:
+    """The checked script of a JSON file (:func:`check_script`).
+
+    Parameters
+    ----------
+    path : path
+        The JSON file: a script object or a list of commands.
+
+    Returns
+    -------
+    dict
+        ``{"seconds": float, "commands": list}``.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read or parsed, or the script is malformed.
+    """
     from surfanim.io.jsonfile import read_json
 
     return check_script(read_json(path, "script"), str(path))
 
 
 def check_script(script, where: str = "script") -> dict:
+    """A script in its full form, checked: commands are objects with times, seconds in range.
+
+    Parameters
+    ----------
+    script : dict or list
+        ``{"seconds": s, "commands": [...]}``, or just the list of commands (``seconds`` is
+        then 3 s past the last command's ``t``).
+    where : str
+        What to name in error messages (the file's path).
+
+    Returns
+    -------
+    dict
+        ``{"seconds": float, "commands": list}``; the commands themselves are not copied.
+
+    Raises
+    ------
+    InputError
+        No list of commands, a command that is not an object or whose ``t`` is not a
+        number of seconds >= 0, or ``seconds`` outside (0, 3600].
+    """
     if isinstance(script, list):
         script = {"commands": script}
     if not isinstance(script, dict) or not isinstance(script.get("commands"), list):
@@ -53,8 +91,24 @@ def check_script(script, where: str = "script") -> dict:
 
 
 def achieved_parameters(vertices: np.ndarray, fps: float, window_s: float = 1.0) -> dict:
-    """Per frame: speed (m/s) and direction (deg/s) of the root over a centred window, and
-    the centroid height (m) - measured on the output meshes themselves."""
+    """Speed, direction and height per frame, measured on the output meshes themselves.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The run's meshes, metres, y up (one connectivity).
+    fps : float
+        Frames per second.
+    window_s : float
+        Length of the centred window speed and direction are measured over, seconds
+        (shortened at the ends).
+
+    Returns
+    -------
+    dict
+        ``speed`` (F,) m/s of the vertex centroid on the ground, ``direction`` (F,) deg/s of
+        the heading, ``height`` (F,) m of the centroid above its first frame's.
+    """
     from surfanim.parametric.motion import headings
 
     cen = vertices.mean(1)
@@ -131,8 +185,23 @@ def play_script(
         Spaces, links and roles; default the studio's layout for what the store holds.
     name : str
         The run's sequence name (a plain file name).
+    video : bool
+        Whether to render ``animation.mp4``.
+    width, height : int
+        Video size, pixels.
+    replace : bool
+        Overwrite ``out`` if it is not empty.
     transition_options : dict, optional
         ``l_max`` (frames), ``du`` (weight per frame), ``lam`` (latency weight).
+    four_dvt : bool
+        Also ``animation_4dvt.mp4``, the run in its sources' multi-view video (4D Video
+        Textures; sequences without a capture get one).
+    view_size : int
+        Capture image size of the 4D Video Textures, pixels.
+    bar : callable, optional
+        A progress-bar factory like :func:`surfanim.progress.bar` (the default).
+    log : callable
+        ``log(message)`` for notes.
 
     Returns
     -------
@@ -247,7 +316,21 @@ def play_script(
 
 
 def plot_parameters(requested: list, status: list, achieved: dict, fps: float, out: Path) -> None:
-    """Requested against achieved speed, direction and centroid height, with the active space."""
+    """Requested against achieved speed, direction and centroid height, with the active space.
+
+    Parameters
+    ----------
+    requested : list of dict
+        Per frame, ``run_script``'s ``requested`` (``speed``, ``direction``, ``jump``).
+    status : list of dict
+        Per frame, ``run_script``'s ``status`` (its ``node`` shades the active space).
+    achieved : dict
+        As :func:`achieved_parameters` returns it.
+    fps : float
+        Frames per second.
+    out : Path
+        The PNG to write.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -31,7 +31,24 @@ PARAMETERS = ("speed", "direction", "length", "height")
 
 @dataclass
 class SpaceSpec:
-    """What a space is made of: its motions in parameter order, the parameter, cyclic or not."""
+    """What a space is made of: its motions in parameter order, the parameter, cyclic or not.
+
+    Attributes
+    ----------
+    name : str
+        The space's name (a node of the parametric graph).
+    sources : list of str
+        Sequence names, in increasing order of the parameter.
+    parameter : {"speed", "direction", "length", "height"} or None
+        The high-level parameter; None for a single motion (stand).
+    cyclic : bool
+        Locomotion (one cycle is sampled) or a clip (a jump: the whole sequence).
+
+    Raises
+    ------
+    InputError
+        No sources, an unknown parameter, or several sources without a parameter.
+    """
 
     name: str
     sources: list[str]
@@ -51,19 +68,42 @@ class SpaceSpec:
 
 @dataclass
 class ParameterMap:
-    """Samples of u -> p and their piecewise-linear inverse."""
+    """Samples of u -> p and their piecewise-linear inverse.
+
+    Attributes
+    ----------
+    u : (M,) float
+        Weights, increasing over [0, N - 1].
+    p : (M,) float
+        The parameter measured at each, in its units (m/s, deg/s or m).
+    """
 
     u: np.ndarray
     p: np.ndarray
 
     @property
     def range(self) -> tuple[float, float]:
+        """The smallest and largest sampled parameter value."""
         return float(self.p.min()), float(self.p.max())
 
     def inverse(self, value: float, near: float | None = None) -> tuple[float, bool]:
-        """(u, clamped): the weight whose blend has parameter ``value``; where several do
-        (a non-monotone map), the one nearest ``near``. Outside the sampled range the nearest
-        end, with clamped True."""
+        """The weight whose blend has parameter ``value``.
+
+        Parameters
+        ----------
+        value : float
+            The parameter, in its units (m/s, deg/s or m).
+        near : float, optional
+            Where several weights give ``value`` (a non-monotone map), the one nearest this
+            weight is taken; default the first.
+
+        Returns
+        -------
+        u : float
+            The weight, in [0, N - 1].
+        clamped : bool
+            Whether ``value`` was outside the sampled range (``u`` is then the nearest end's).
+        """
         lo, hi = self.range
         clamped = not lo - 1e-9 <= value <= hi + 1e-9
         value = float(np.clip(value, lo, hi))
@@ -80,6 +120,34 @@ class ParameterMap:
 
 @dataclass
 class Space:
+    """A parametric motion space: N time-warped motions and their hybrid blends.
+
+    Attributes
+    ----------
+    spec : SpaceSpec
+        Its name, sources, parameter and whether it is cyclic.
+    fps : float
+        Frame rate of the sources, frames per second.
+    poses : (N, K, V, 3) float32
+        Local poses (root removed) at K samples, time-warped onto the first motion.
+    steps : (N, K, 3) float
+        Root step from sample k to k + 1: dx, dz (metres, in sample k's local frame) and
+        dheading (radians).
+    heights : (N, K) float
+        Centroid height of each local pose, metres.
+    frames : (N,) float
+        Frames of one cycle (or of the clip) in each source.
+    mids : (N - 1, S - 2, K, V, 3) float32
+        Non-linear blends of each neighbouring pair at the S - 2 interior weights
+        a = j / (S - 1) (S = ``hybrid`` of :func:`build_space`).
+    map : ParameterMap or None
+        u -> parameter; None without a parameter.
+    velocities : (N, K, V, 3) float32 or None
+        Per-frame local vertex velocity, metres per frame (:func:`local_velocities`).
+    source_frames : (N, K) float or None
+        The fractional source frame each sample shows.
+    """
+
     spec: SpaceSpec
     fps: float
     poses: np.ndarray  # (N, K, V, 3) float32 local poses, time-warped onto the first motion
@@ -93,26 +161,44 @@ class Space:
 
     @property
     def name(self) -> str:
+        """The space's name (``spec.name``)."""
         return self.spec.name
 
     @property
     def n(self) -> int:
+        """N, the number of motions."""
         return len(self.poses)
 
     @property
     def samples(self) -> int:
+        """K, the samples per motion."""
         return self.poses.shape[1]
 
     @property
     def cyclic(self) -> bool:
+        """Whether the motions are cycles (``spec.cyclic``)."""
         return self.spec.cyclic
 
     @property
     def u_max(self) -> float:
+        """The largest weight, N - 1."""
         return float(self.n - 1)
 
     def pair(self, u: float) -> tuple[int, float]:
-        """(i, a): u blends motions i and i + 1 with weights (1 - a, a)."""
+        """The two motions weight ``u`` blends.
+
+        Parameters
+        ----------
+        u : float
+            Weight, clipped to [0, N - 1].
+
+        Returns
+        -------
+        i : int
+            The first of the two motions, i and i + 1 (0 for a single motion).
+        a : float
+            The weight of motion i + 1, in [0, 1]; motion i has 1 - a.
+        """
         if self.n == 1:
             return 0, 0.0
         u = float(np.clip(u, 0.0, self.u_max))
@@ -120,6 +206,18 @@ class Space:
         return i, u - i
 
     def weights(self, u: float) -> np.ndarray:
+        """The weight of each motion at ``u``.
+
+        Parameters
+        ----------
+        u : float
+            Weight in [0, N - 1] (clipped).
+
+        Returns
+        -------
+        (N,) float64
+            At most two non-zero, summing to 1.
+        """
         w = np.zeros(self.n)
         i, a = self.pair(u)
         w[i] += 1 - a
@@ -128,7 +226,18 @@ class Space:
         return w
 
     def duration(self, u: float) -> float:
-        """Frames of one cycle (or of the clip) of the blend: timing follows the weights."""
+        """Frames of one cycle (or of the clip) of the blend at weight ``u``.
+
+        Parameters
+        ----------
+        u : float
+            Weight in [0, N - 1].
+
+        Returns
+        -------
+        float
+            The weighted mean of the motions' ``frames``: timing follows the weights.
+        """
         return float(self.weights(u) @ self.frames)
 
     def _hybrid(self, ends: np.ndarray, mids: np.ndarray, i: int, a: float) -> np.ndarray:
@@ -160,11 +269,35 @@ class Space:
         return k0, min(k0 + 1, K - 1), k - k0
 
     def advance(self, k: float, dk: float) -> float:
-        """Sample k moved on by dk: around the cycle, or along the clip up to its end."""
+        """Sample ``k`` moved on by ``dk``: around the cycle, or along the clip up to its end.
+
+        Parameters
+        ----------
+        k, dk : float
+            Fractional sample and samples to advance.
+
+        Returns
+        -------
+        float
+            The new sample, in [0, K) for a cycle, at most K - 1 for a clip.
+        """
         return (k + dk) % self.samples if self.cyclic else min(k + dk, self.samples - 1)
 
     def pose(self, k: float, u: float) -> np.ndarray:
-        """Local pose ``(V, 3)`` at fractional sample k and weight u."""
+        """The hybrid blend's local pose at fractional sample ``k`` and weight ``u``.
+
+        Parameters
+        ----------
+        k : float
+            Fractional sample (wrapped for a cycle, clipped to [0, K - 1] for a clip).
+        u : float
+            Weight in [0, N - 1].
+
+        Returns
+        -------
+        (V, 3) float32
+            Metres, root removed (:func:`surfanim.parametric.motion.place` puts it on a root).
+        """
         i, a = self.pair(u)
         k0, k1, b = self._time(k)
         p = self._sample(k0, i, a)
@@ -173,13 +306,37 @@ class Space:
         return p.astype(np.float32, copy=False)
 
     def frames_at(self, k: float) -> np.ndarray:
-        """``(N,)`` source frame (fractional) shown at sample k by each motion."""
+        """The fractional source frame each motion shows at sample ``k``.
+
+        Parameters
+        ----------
+        k : float
+            Fractional sample.
+
+        Returns
+        -------
+        (N,) float
+            Frames of ``spec.sources``, in order.
+        """
         k0, k1, b = self._time(k)
         assert self.source_frames is not None
         return (1 - b) * self.source_frames[:, k0] + b * self.source_frames[:, k1]
 
     def step(self, k: float, u: float) -> np.ndarray:
-        """Root step (dx, dz, dheading) per sample at fractional sample k and weight u."""
+        """The blend's root step per sample at fractional sample ``k`` and weight ``u``.
+
+        Parameters
+        ----------
+        k : float
+            Fractional sample.
+        u : float
+            Weight in [0, N - 1].
+
+        Returns
+        -------
+        (3,) float
+            dx, dz (metres, in the sample's local frame) and dheading (radians).
+        """
         w = self.weights(u)
         k0, k1, b = self._time(k)
         return w @ ((1 - b) * self.steps[:, k0] + b * self.steps[:, k1])
@@ -187,7 +344,20 @@ class Space:
     # -- parameters -------------------------------------------------------------------------
 
     def measure(self, u: float) -> dict:
-        """High-level parameters of the blend at u, measured on its root and centroid."""
+        """High-level parameters of the blend at ``u``, measured on its root and centroid.
+
+        Parameters
+        ----------
+        u : float
+            Weight in [0, N - 1].
+
+        Returns
+        -------
+        dict
+            ``speed`` (m/s over a cycle), ``direction`` (heading change, deg/s), ``length``
+            (net ground displacement over a cycle or the clip, m) and ``height`` (peak centroid rise
+            above the first sample, m); speed and direction are NaN for a clip.
+        """
         w = self.weights(u)
         steps = w @ self.steps.transpose(1, 0, 2)  # (K, 3)
         heading = np.concatenate([[0.0], np.cumsum(steps[:, 2])])
@@ -214,6 +384,18 @@ class Space:
         return self._hybrid(self.heights, self._mid_heights, i, a)
 
     def parameter_map(self, per_pair: int = 16) -> ParameterMap | None:
+        """The map u -> parameter, sampled densely.
+
+        Parameters
+        ----------
+        per_pair : int
+            Samples per neighbouring pair of motions (``per_pair (N - 1) + 1`` in all).
+
+        Returns
+        -------
+        ParameterMap or None
+            None when the space has no parameter.
+        """
         if self.spec.parameter is None:
             return None
         u = np.linspace(0.0, self.u_max, per_pair * (self.n - 1) + 1)
@@ -231,10 +413,37 @@ def build_space(
     hybrid: int = 3,
     progress=None,
 ) -> Space:
-    """Build a space from ``sequences`` (name -> MeshSequence, 4D video, one connectivity).
+    """Build a space from its source sequences: root removed, resampled, time-warped, blended.
 
-    samples : K (default: the first motion's frames per cycle, or clip frames); hybrid : the
-    number of weights sampled per neighbouring pair, ends included (>= 2; 2 is a linear blend).
+    Parameters
+    ----------
+    spec : SpaceSpec
+        The space's sources, in parameter order.
+    sequences : dict of str to MeshSequence
+        Holds every source (4D video, one connectivity, V vertices).
+    canonical : (V, 3) float
+        The reference pose headings are measured against (metres).
+    faces : (T, 3) int
+        The shared connectivity (for the non-linear blender).
+    samples : int, optional
+        K, samples per motion (default: the first motion's frames per cycle, or its clip's
+        frames; at least 8).
+    hybrid : int
+        S, weights sampled per neighbouring pair, ends included (>= 2; 2 is a linear blend).
+    progress : callable, optional
+        ``progress(done, total)`` per sample of the non-linear blends.
+
+    Returns
+    -------
+    Space
+        With its ``velocities`` and parameter ``map``.
+
+    Raises
+    ------
+    InputError
+        ``hybrid`` is below 2, a source is missing, has no vertex correspondence (3D video)
+        or another vertex count than ``canonical``, or a cyclic source is too short to hold
+        two cycles.
     """
     from surfanim.blend.nonlinear import NonlinearBlender
     from surfanim.blend.timewarp import time_warp
@@ -335,7 +544,17 @@ def build_space(
 
 
 def canonical_local(canonical: np.ndarray) -> np.ndarray:
-    """The canonical pose with its root removed (the blender's reference)."""
+    """The canonical pose with its root removed (the blender's reference).
+
+    Parameters
+    ----------
+    canonical : (V, 3) float
+        Metres.
+
+    Returns
+    -------
+    (V, 3) float32
+    """
     from surfanim.parametric.motion import local_poses, root_motion
 
     g, h = root_motion(canonical[None], canonical)
@@ -343,12 +562,36 @@ def canonical_local(canonical: np.ndarray) -> np.ndarray:
 
 
 def pose_rms(a: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """RMS vertex distance of pose ``a (V, 3)`` to each of ``frames (F, V, 3)``."""
+    """RMS vertex distance of one pose to each of several.
+
+    Parameters
+    ----------
+    a : (V, 3) float
+        The pose, metres.
+    frames : (F, V, 3) float
+        The poses compared with it.
+
+    Returns
+    -------
+    (F,) float
+        Metres.
+    """
     return np.sqrt(((frames - a[None]) ** 2).sum(-1).mean(-1))
 
 
 def local_velocities(space: Space) -> np.ndarray:
-    """Per-frame vertex velocity of each motion's samples (metres per frame, local frame)."""
+    """Per-frame vertex velocity of each motion's samples, in the local frame.
+
+    Parameters
+    ----------
+    space : Space
+        Its ``poses``, ``frames`` and ``cyclic`` are read (a clip's last sample is at rest).
+
+    Returns
+    -------
+    (N, K, V, 3) float32
+        Metres per frame.
+    """
     p = space.poses
     if space.cyclic:
         nxt = np.roll(p, -1, axis=1)

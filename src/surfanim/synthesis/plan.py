@@ -22,12 +22,41 @@ from surfanim.solvers import Solver
 
 @dataclass
 class Interval:
+    """The soft targets of one interval between consecutive key-frames.
+
+    Attributes
+    ----------
+    distance : float or None
+        d_V, metres; None: no distance target.
+    frames : int or None
+        t_V, frames played, both key-frames included; None: no time target.
+    """
+
     distance: float | None = None  # metres, d_V
     frames: int | None = None  # frames, t_V, both key-frames included
 
 
 @dataclass
 class Plan:
+    """The path through every key-frame, joined from one optimal path per interval.
+
+    Attributes
+    ----------
+    segments : list of Segment
+        In play order; a key-frame shared by two intervals is played once.
+    transitions : list of Transition
+        The graph's transitions between consecutive segments, in order.
+    intervals : list of dict
+        Per interval: ``from_key``, ``to_key``, ``target`` and ``achieved`` (``distance``
+        metres, ``frames``), ``cost`` and ``solver`` (as in ``PathResult``).
+    frames : int
+        Frames played in all.
+    distance : float
+        Metres covered in all.
+    cost : dict
+        ``total``, ``transition``, ``distance`` and ``time``, summed over the intervals.
+    """
+
     segments: list[Segment]  # in play order
     transitions: list[Transition]  # graph transitions between consecutive segments
     intervals: list[dict]  # per interval: keys, target, achieved, cost, solver
@@ -37,7 +66,23 @@ class Plan:
 
 
 def parse_key(text: str) -> tuple[str, int]:
-    """``"SEQ:FRAME"`` -> ``(SEQ, FRAME)``; the sequence name may itself contain colons."""
+    """A key-frame ``"SEQ:FRAME"`` as ``(SEQ, FRAME)``; the name may itself contain colons.
+
+    Parameters
+    ----------
+    text : str
+        As given to ``--key``.
+
+    Returns
+    -------
+    (str, int)
+        The sequence name and frame (not checked against any database).
+
+    Raises
+    ------
+    InputError
+        No ``:`` or no name before it, or the frame is not an integer.
+    """
     name, sep, frame = text.rpartition(":")
     if not sep or not name:
         raise InputError(f"--key {text!r}: expected SEQUENCE:FRAME, e.g. walk:10")
@@ -49,8 +94,18 @@ def parse_key(text: str) -> tuple[str, int]:
 
 
 def ground_steps(centroids: np.ndarray) -> np.ndarray:
-    """``(F,)`` ground-plane distance from frame f to f + 1 of a y-up ``(F, 3)`` trajectory
-    (the last entry 0): the d of Eq. 16.3 frame by frame."""
+    """Ground-plane distance from each frame to the next: the d of Eq. 16.3 frame by frame.
+
+    Parameters
+    ----------
+    centroids : (F, 3) float
+        A y-up trajectory, metres.
+
+    Returns
+    -------
+    (F,) float64
+        Metres from frame f to f + 1 (x, z only); the last entry is 0.
+    """
     steps = np.zeros(len(centroids))
     if len(centroids) > 1:
         steps[:-1] = np.linalg.norm(np.diff(centroids[:, [0, 2]], axis=0), axis=1)
@@ -73,6 +128,7 @@ def plan_path(
     Parameters
     ----------
     graph : SurfaceMotionGraph
+        Its sequences (frame counts) and transitions.
     steps : dict of str to (F,) float
         Per sequence, the ground distance in metres from frame f to f + 1 (``database_steps``).
     keys : list of (str, int)

@@ -32,8 +32,29 @@ def _velocity_changes(vertices: np.ndarray, fps: float) -> np.ndarray:
 
 
 def foot_sliding(vertices: np.ndarray, fps: float, *, contact: float = 0.02, frames: np.ndarray | None = None) -> dict:
-    """Horizontal speed (m/s) of ground-contact vertices; ``frames`` restricts the frame
-    pairs (f, f + 1) considered to those with f in it."""
+    """Horizontal speed of the vertices touching the ground.
+
+    A vertex touches the ground in frames f and f + 1 when it is within ``contact`` of the
+    lowest point of the whole motion in both.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The motion, metres, y up (one connectivity).
+    fps : float
+        Frames per second.
+    contact : float
+        Contact height above the lowest point, metres.
+    frames : (M,) int, optional
+        Restricts the frame pairs (f, f + 1) considered to those with f in it (others are
+        ignored when out of range); default all.
+
+    Returns
+    -------
+    dict
+        ``mean`` and ``p95`` (95th percentile) in m/s, None when no vertex touches, and
+        ``samples``, the number of (vertex, frame pair) speeds.
+    """
     floor = float(vertices[..., 1].min())
     speeds = []
     pairs = np.arange(len(vertices) - 1) if frames is None else np.asarray(frames)

@@ -18,8 +18,28 @@ CENTROIDS_ALGORITHM = 1
 
 
 def database_steps(store, bar=None) -> dict[str, np.ndarray]:
-    """Per sequence ``(F,)`` ground distance frame to frame of the surface centroid, cached in
-    the store (keyed by its content hash)."""
+    """Per sequence, the ground distance frame to frame of its surface centroid.
+
+    The centroids are cached in the store as its ``centroids`` stage (keyed by its content
+    hash).
+
+    Parameters
+    ----------
+    store : Store
+        The database.
+    bar : callable, optional
+        Unused.
+
+    Returns
+    -------
+    dict of str to (F,) float64
+        Metres from frame f to f + 1 (:func:`~surfanim.synthesis.plan.ground_steps`).
+
+    Raises
+    ------
+    StoreError
+        The store is locked by another writer, or a sequence cannot be read.
+    """
 
     def compute(g):
         for name in store.sequence_names:
@@ -49,7 +69,64 @@ def synthesize(
     bar=None,
     log=print,
 ) -> dict:
-    """Plan, synthesize, measure and write (see ``docs/synthesis.md``); returns the report."""
+    """Plan, synthesize, measure and write a new motion as a result folder.
+
+    See ``docs/synthesis.md``. The output, name, weights, targets and key-frames' sequences
+    are checked before any work starts; the folder appears only when complete.
+
+    Parameters
+    ----------
+    store : Store
+        The database.
+    keys : list of (str, int)
+        Key-frames ``(sequence, frame)``, at least two, in play order.
+    intervals : list of Interval
+        One per consecutive pair of ``keys``: its distance (metres) and frame targets.
+    out : path
+        The result folder: ``store/``, ``NAME.glb``, ``NAME.usdc``, ``animation.mp4``,
+        ``path.png``, ``report.json`` (and ``animation_4dvt.mp4`` with ``four_dvt``).
+    w_dist, w_time : float
+        Cost per metre of distance error and per frame of time error.
+    solver : {"label", "milp"}
+        A key of ``surfanim.solvers.SOLVERS``.
+    name : str
+        The new sequence's name (a plain file name).
+    video : bool
+        Whether to render ``animation.mp4``.
+    width, height : int
+        Video size, pixels.
+    replace : bool
+        Overwrite ``out`` if it is not empty.
+    graph : SurfaceMotionGraph, optional
+        Default: :func:`~surfanim.graph.build.build_graph` of ``store`` (cached stages).
+    four_dvt : bool
+        Also the 4D Video Textures video (needs one connectivity along the path).
+    view_size : int
+        Capture image size of the 4D Video Textures, pixels.
+    bar : callable, optional
+        A progress-bar factory like :func:`surfanim.progress.bar` (the default).
+    log : callable
+        ``log(message)`` for notes.
+
+    Returns
+    -------
+    dict
+        The report (also written as ``report.json``): keys, segments, transitions, achieved
+        and target figures, cost, per-interval details, solver, quality and timings.
+
+    Raises
+    ------
+    InputError
+        ``out`` not empty without ``replace``, ``name`` not a plain file name, a bad target,
+        an empty graph, anything :func:`~surfanim.synthesis.plan.plan_path` refuses, or
+        ``four_dvt`` on a path without one connectivity.
+    ParameterError
+        ``w_dist`` is negative or ``w_time`` not positive.
+    UnknownSequenceError
+        A key-frame names a sequence the store does not hold.
+    NoPathError
+        A key-frame lies outside its sequence, or no path joins two consecutive ones.
+    """
     from surfanim.synthesis.concat import concatenate
     from surfanim.synthesis.quality import quality_report
 

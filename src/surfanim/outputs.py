@@ -95,9 +95,22 @@ _PARTIAL = re.compile(r"^\.partial-(?P<pid>\d+)-[0-9a-f]{8}-.")
 
 
 def partial_path(target: str | Path) -> Path:
-    """The temporary name an output is written under before it is renamed to ``target``:
-    hidden, beside it (same file system, so the rename is atomic), with the writer's pid and
-    the target's suffix (ffmpeg and matplotlib pick the format by it)."""
+    """The temporary name an output is written under before it is renamed to ``target``.
+
+    Hidden, beside it (same file system, so the rename is atomic), with the writer's pid (so
+    :func:`clean_partials` can tell a dead writer's leftover) and the target's suffix (ffmpeg
+    and matplotlib pick the format by it).
+
+    Parameters
+    ----------
+    target : str or Path
+        The output's final path.
+
+    Returns
+    -------
+    Path
+        ``.partial-PID-RANDOM-NAME`` in ``target``'s folder.
+    """
     target = Path(target)
     return target.parent / f".partial-{os.getpid()}-{secrets.token_hex(4)}-{target.name}"
 

@@ -298,7 +298,19 @@ class Viewer:
 
 
 def is_loopback(host: str) -> bool:
-    """True when ``host`` names this machine only (``localhost``, 127.0.0.0/8, ``::1``)."""
+    """Whether ``host`` names this machine only.
+
+    Parameters
+    ----------
+    host : str
+        An address or host name, as ``--host`` takes it.
+
+    Returns
+    -------
+    bool
+        True for ``localhost``, 127.0.0.0/8 and ``::1``; False for any other address and for
+        host names (they may resolve to anything).
+    """
     import ipaddress
 
     if host.lower() in ("localhost", "localhost."):

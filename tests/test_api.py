@@ -36,3 +36,18 @@ def test_blend_package_is_callable(studio_db):
     np.testing.assert_allclose(surfanim.blend(pair, [0.5, 0.5], method="linear"), pair.mean(0), atol=1e-6)
     with pytest.raises(surfanim.ParameterError, match="weights"):
         surfanim.blend(pair, [1.0], faces=walk.faces)
+
+
+def test_every_subpackage_lists_its_public_names_and_they_resolve():
+    import importlib
+    import pkgutil
+
+    import surfanim
+
+    packages = [m.name for m in pkgutil.iter_modules(surfanim.__path__) if m.ispkg]
+    assert len(packages) >= 12
+    for name in packages:
+        pkg = importlib.import_module(f"surfanim.{name}")
+        assert pkg.__all__, name
+        for public in pkg.__all__:
+            assert getattr(pkg, public) is not None, f"surfanim.{name}.{public}"

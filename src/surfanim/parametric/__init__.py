@@ -1,0 +1,14 @@
+"""4D Parametric Motion Graphs: parametric spaces, the graph of them and its controller."""
+
+from surfanim._lazy import attach
+
+__getattr__, __dir__, __all__ = attach(
+    __name__,
+    {
+        "build": ["build_parametric_graph", "read_layout"],
+        "controller": ["Controller", "Roles", "run_script"],
+        "graph": ["ParametricGraph"],
+        "run": ["play_script", "read_script"],
+        "space": ["Space", "SpaceSpec", "build_space"],
+    },
+)

@@ -17,6 +17,8 @@ from surfanim.data.database import Database
 from surfanim.data.sequence import MeshSequence
 from surfanim.errors import InputError
 
+__all__ = ["build_studio", "perform", "remesh_frame"]
+
 
 def perform(character, motion, fps: float) -> np.ndarray:
     """Vertices of ``character`` performing ``motion``: skinned, plus the skirt's swing.

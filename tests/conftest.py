@@ -116,3 +116,18 @@ def segment_accounting(segments, transitions, steps, *, distance=None, time=None
     if time is not None:
         cost += w_time * abs(frames - time)
     return cost, frames, metres
+
+
+def decode_mp4(path, width, height):
+    """Frames of an MP4 decoded by the ffmpeg binary itself, and what ffmpeg says of the stream."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    proc = subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(path), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
+        capture_output=True,
+        check=True,
+    )
+    frames = np.frombuffer(proc.stdout, np.uint8).reshape(-1, height, width, 3)
+    return frames, proc.stderr.decode(errors="replace")

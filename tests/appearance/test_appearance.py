@@ -208,7 +208,7 @@ def test_capture_render_and_play_with_4dvt_from_the_command_line(small_store, tm
     assert cap.images.shape[:3] == (4, 11, 128) and list(cap.frames[:3]) == [0, 10, 20]
     out = tmp_path / "fvv.mp4"
     assert main(["render", db, "--sequence", "walk", "--4dvt", "--width", "128", "-o", str(out), "--quiet"]) == 0
-    from test_render import decode_mp4
+    from conftest import decode_mp4
 
     frames, _ = decode_mp4(out, 128, 128)
     assert len(frames) == 11 and frames.std() > 5  # a picture, not a blank

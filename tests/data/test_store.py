@@ -308,3 +308,50 @@ def test_create_refuses_a_foreign_folder(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(StoreError, match="file"):
         Store.create(tmp_path / "file")
+
+
+def _group_files(store, kind):
+    group = store.path / store.manifest["derived"][kind]["path"]
+    return [p for p in sorted(group.rglob("*")) if p.is_file() and "/c/" in p.as_posix()]  # chunk files
+
+
+@pytest.mark.parametrize("damage", ["delete", "edit", "truncate", "checksums"])
+def test_a_damaged_derived_result_is_computed_again_never_served(tmp_path, capsys, damage):
+    store = save_database(Database([make_seq("walk")]), tmp_path / "db")
+    data = np.arange(64.0, dtype=np.float32).reshape(8, 8)
+    calls = []
+
+    def compute(g):
+        calls.append(1)
+        g.create_array("C", data=data, chunks=(4, 4))
+
+    store.stage("similarity", {}, [store.content_hash], 1, compute)
+    chunks = _group_files(store, "similarity")
+    assert len(chunks) == 4
+    if damage == "delete":
+        chunks[1].unlink()
+    elif damage == "edit":
+        raw = bytearray(chunks[2].read_bytes())
+        raw[len(raw) // 2] ^= 0xFF
+        chunks[2].write_bytes(bytes(raw))
+    elif damage == "truncate":
+        chunks[0].write_bytes(chunks[0].read_bytes()[:5])
+    else:
+        (store.path / store.manifest["derived"]["similarity"]["path"] / "checksums.json").write_text("{}")
+    again = Store.open(tmp_path / "db").stage("similarity", {}, [store.content_hash], 1, compute)
+    assert not again.cached and len(calls) == 2
+    np.testing.assert_array_equal(again.group["C"][...], data)
+    err = capsys.readouterr().err
+    assert "damaged" in err and "computing it again" in err and len(err.strip().splitlines()) == 1
+    third = Store.open(tmp_path / "db").stage("similarity", {}, [store.content_hash], 1, compute)
+    assert third.cached and len(calls) == 2  # the recomputed result is whole again
+    # Only the new group is left on disk.
+    assert len(list((tmp_path / "db" / "derived").iterdir())) == 1
+
+
+def test_a_damaged_user_supplied_result_is_an_error_not_dropped(tmp_path):
+    store = save_database(Database([make_seq("walk")]), tmp_path / "db")
+    store.stage("capture-walk", {}, [store.content_hash], 1, lambda g: g.create_array("x", data=np.ones(10)))
+    _group_files(store, "capture-walk")[0].unlink()
+    with pytest.raises(StoreError, match="damaged.*missing"):
+        Store.open(tmp_path / "db").cached("capture-walk", {}, [store.content_hash], 1)

@@ -238,3 +238,23 @@ def test_graph_and_blend_argument_checks(studio_db, tmp_path, capsys):
     )
     assert "already a sequence" in capsys.readouterr().err
     assert Store.open(tmp_path / "db").load_sequence("walk").n_frames == studio_db["walk"].n_frames
+
+
+def test_similarity_with_a_lost_chunk_is_recomputed_not_served_as_zeros(tmp_path, capsys):
+    from conftest import box_mesh
+    from surfanim.cli import main
+    from surfanim.data.database import Database
+    from surfanim.data.sequence import MeshSequence
+    from surfanim.data.store import save_database
+
+    v, f = box_mesh()
+    frames = np.stack([v * (1 + 0.05 * i) for i in range(40)]).astype(np.float32)
+    store = save_database(Database([MeshSequence("a", frames, f)]), tmp_path / "db")
+    assert main(["similarity", str(store.path), "-o", str(tmp_path / "clean.npy"), "-q"]) == 0
+    group = store.path / Store.open(store.path).manifest["derived"]["similarity"]["path"]
+    chunk = next(p for p in sorted((group / "dist").rglob("*")) if p.is_file() and p.name != "zarr.json")
+    chunk.unlink()
+    capsys.readouterr()
+    assert main(["similarity", str(store.path), "-o", str(tmp_path / "again.npy"), "-q"]) == 0
+    assert "damaged" in capsys.readouterr().err
+    np.testing.assert_array_equal(np.load(tmp_path / "again.npy"), np.load(tmp_path / "clean.npy"))

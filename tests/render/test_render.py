@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import box_mesh
+from conftest import box_mesh, decode_mp4
 from surfanim import MeshSequence
 from surfanim.render.camera import camera_path, look_at, perspective
 from surfanim.render.gl import OffscreenRenderer
@@ -88,21 +88,6 @@ def box_sequence(frames=10):
     v, f = box_mesh(0.4, centre=(0, 0.2, 0))
     verts = np.stack([v + [0.05 * i, 0, 0] for i in range(frames)]).astype(np.float32)
     return MeshSequence("slide", verts, f, fps=10, colors=np.full((8, 3), (220, 20, 20), np.uint8))
-
-
-def decode_mp4(path, width, height):
-    """Frames of an MP4 decoded by the ffmpeg binary itself, and what ffmpeg says of the stream."""
-    import subprocess
-
-    import imageio_ffmpeg
-
-    proc = subprocess.run(
-        [imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(path), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
-        capture_output=True,
-        check=True,
-    )
-    frames = np.frombuffer(proc.stdout, np.uint8).reshape(-1, height, width, 3)
-    return frames, proc.stderr.decode(errors="replace")
 
 
 def test_mp4_and_png_frames(tmp_path, renderer):

@@ -30,6 +30,7 @@ import contextlib
 import json
 import os
 import shutil
+import sys
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator
@@ -672,8 +673,14 @@ class Store:
         -------
         zarr.Group or None
             Read-only; None when no result of ``kind`` has this key.
+
+        Raises
+        ------
+        StoreError
+            The stored result is damaged (a file missing or changed since it was written):
+            what the user supplied cannot be computed again, so it is not silently dropped.
         """
-        return self._find_derived(kind, {**params, "algorithm": version}, inputs)
+        return self._find_derived(kind, {**params, "algorithm": version}, inputs, damaged="raise")
 
     @staticmethod
     def derived_key(kind: str, params: dict[str, Any], inputs: Iterable[str]) -> str:
@@ -696,9 +703,15 @@ class Store:
         """
         return combine(list(inputs), {"kind": kind, "params": params})
 
-    def _find_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str]):
+    def _find_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str], *, damaged: str = "recompute"):
         """The zarr group of a result computed from exactly these parameters and inputs,
-        or ``None``."""
+        or ``None``.
+
+        Every file of the group is checked against the checksums written with it, so a lost
+        chunk or an edited value is never served: with ``damaged="recompute"`` a damaged
+        result is reported in one line on stderr and treated as missing; with ``"raise"`` it
+        raises :class:`StoreError`.
+        """
         import zarr
 
         key = self.derived_key(kind, params, inputs)
@@ -706,7 +719,11 @@ class Store:
         if entry is None or entry["key"] != key:
             return None
         path = self.path / entry["path"]
-        if not path.is_dir():
+        problem = _damage(path, entry.get("checksums"))
+        if problem is not None:
+            if damaged == "raise":
+                raise StoreError(f"{path}: the stored {kind} is damaged ({problem}); write it again")
+            print(f"note: the stored {kind} result is damaged ({problem}); computing it again", file=sys.stderr)
             return None
         return zarr.open_group(str(path), mode="r")
 
@@ -726,13 +743,15 @@ class Store:
             group = zarr.open_group(str(group_path), mode="w")
             group.attrs.update({"kind": kind, "params": json.loads(canonical_json(params)), "inputs": inputs})
             yield group
-            rel = f"derived/{_safe_id(kind)}-{key[:16]}"
+            # A fresh path each time: a damaged group of the same key is replaced, not kept.
+            rel = f"derived/{_safe_id(kind)}-{key[:16]}-{uuid.uuid4().hex[:8]}"
             entry = {
                 "kind": kind,
                 "key": key,
                 "params": json.loads(canonical_json(params)),
                 "inputs": inputs,
                 "path": rel,
+                "checksums": _write_checksums(group_path),
                 "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
             }
 
@@ -740,6 +759,45 @@ class Store:
                 manifest["derived"][kind] = entry
 
             self._commit({rel: group_path}, change)
+
+
+# The per-file checksums of a derived group, written beside its chunks; the manifest holds
+# this file's own hash, so neither can change unnoticed.
+CHECKSUMS = "checksums.json"
+
+
+def _file_digest(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=16)
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _write_checksums(group: Path) -> str:
+    """Write ``CHECKSUMS`` for every file (chunk, metadata) of ``group``; returns its digest."""
+    table = {p.relative_to(group).as_posix(): _file_digest(p) for p in sorted(group.rglob("*")) if p.is_file()}
+    (group / CHECKSUMS).write_text(canonical_json(table))
+    return _file_digest(group / CHECKSUMS)
+
+
+def _damage(group: Path, digest: str | None) -> str | None:
+    """What is wrong with a stored derived group (a missing or changed file), or None."""
+    table_path = group / CHECKSUMS
+    if digest is None:
+        return "written without checksums by an older version"
+    if not table_path.is_file() or _file_digest(table_path) != digest:
+        return f"{CHECKSUMS} missing or changed"
+    table = json.loads(table_path.read_text())
+    for rel, want in table.items():
+        p = group / rel
+        if not p.is_file():
+            return f"{rel} missing"
+        if _file_digest(p) != want:
+            return f"{rel} changed"
+    return None
 
 
 @dataclass(frozen=True)

@@ -140,7 +140,14 @@ def _read_frames(files: list[Path], workers: int | None, progress) -> list:
     from concurrent.futures import ProcessPoolExecutor
 
     frames = []
-    with ProcessPoolExecutor(max_workers=min(workers, len(files)), mp_context=mp.get_context("fork")) as pool:
+    from surfanim.processes import die_with_parent
+
+    with ProcessPoolExecutor(
+        max_workers=min(workers, len(files)),
+        mp_context=mp.get_context("fork"),
+        initializer=die_with_parent,  # a kill -9 of this process takes its workers along
+        initargs=(os.getpid(),),
+    ) as pool:
         for i, m in enumerate(pool.map(_call, readers, files, chunksize=4)):
             frames.append(m)
             if progress is not None:

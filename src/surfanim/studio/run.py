@@ -67,7 +67,8 @@ def make_studio(
     if bar is None:
         from surfanim.progress import bar
     out = Path(out)
-    if Store.exists(out) and not replace:
+    # A store with no sequences is what an interrupted run leaves: it does not block the rerun.
+    if Store.exists(out) and not replace and Store.open(out).sequence_names:
         raise InputError(f"{out}: a database store already exists (use --replace to overwrite its sequences)")
     if not 2000 <= vertices <= 60000:
         raise InputError(f"--vertices must be between 2000 and 60000, got {vertices}")

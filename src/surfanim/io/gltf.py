@@ -182,7 +182,13 @@ class GltfFile:
             )
         if acc.get("normalized") and dtype.kind in "iu":
             return np.maximum(arr.astype(np.float32) / _NORM_MAX[dtype.str[1:]], -1.0)
-        return arr.astype(np.float32) if dtype.kind == "f" else arr
+        if dtype.kind == "f":
+            with np.errstate(invalid="ignore"):  # signalling NaNs warn on any arithmetic
+                finite = bool(np.isfinite(arr).all())
+            if not finite:
+                raise InvalidMeshError(f"{self.path}: accessor {index} holds NaN or infinite values")
+            return arr.astype(np.float32)
+        return arr
 
     def image(self, index: int) -> np.ndarray:
         """Decode image ``index`` (embedded, ``data:`` URI or a file beside the document).
@@ -220,7 +226,12 @@ class GltfFile:
         try:
             with Image.open(_io.BytesIO(raw)) as im:
                 return np.asarray(im.convert("RGBA" if "A" in im.mode else "RGB"), dtype=np.uint8).copy()
-        except OSError as exc:
+        except (
+            OSError,
+            SyntaxError,
+            ValueError,
+            Image.DecompressionBombError,
+        ) as exc:  # PIL: SyntaxError on a broken chunk
             raise InvalidMeshError(f"{self.path}: image {index} cannot be decoded ({exc})") from None
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from surfanim.data.geometry import up_axis_matrix
 from surfanim.data.sequence import MeshSequence
-from surfanim.errors import InputError, TopologyMismatchError
+from surfanim.errors import InputError, InvalidMeshError, TopologyMismatchError
 from surfanim.io.meshfile import MESH_SUFFIXES, read_mesh
 from surfanim.io.usd import USD_SUFFIXES
 from surfanim.outputs import check_name
@@ -74,7 +74,7 @@ def mesh_files(folder: Path) -> list[Path]:
     return files
 
 
-def _transform(vertices, up: str, scale: float):
+def _transform(vertices, up: str, scale: float, where):
     m = up_axis_matrix(up) * scale
 
     def one(v: np.ndarray) -> np.ndarray:
@@ -82,7 +82,7 @@ def _transform(vertices, up: str, scale: float):
         reach = float(np.abs(out).max(initial=0.0))
         if not reach <= MAX_ABS_COORDINATE:  # before the cast to float32 can overflow
             raise InputError(
-                f"coordinates reach {reach:.3g} m after --scale {scale:g} (beyond {MAX_ABS_COORDINATE:g} m): "
+                f"{where}: coordinates reach {reach:.3g} m after --scale {scale:g} (beyond {MAX_ABS_COORDINATE:g} m): "
                 "give a --scale that makes them metres"
             )
         return out.astype(np.float32)
@@ -236,7 +236,7 @@ def read_folder(
             meta["note"] = "per-frame vertex colours differ; the 4D sequence keeps none"
         return MeshSequence(
             name or folder.name,
-            _transform(vertices, up, scale),
+            _transform(vertices, up, scale, folder),
             first.faces,
             fps=fps,
             uv=uv,
@@ -255,7 +255,7 @@ def read_folder(
     colors = [m.colors for m in frames] if all(m.colors is not None for m in frames) else None
     return MeshSequence.from_frames(
         name or folder.name,
-        _transform([m.vertices for m in frames], up, scale),
+        _transform([m.vertices for m in frames], up, scale, folder),
         [m.faces for m in frames],
         fps=fps,
         colors=colors,
@@ -304,7 +304,7 @@ def read_gltf(
         return [
             MeshSequence(
                 base,
-                _transform(char.rest[None], up, scale),
+                _transform(char.rest[None], up, scale, path),
                 char.faces,
                 fps=fps,
                 uv=char.uv,
@@ -324,7 +324,7 @@ def read_gltf(
             out.append(
                 MeshSequence.from_frames(
                     seq_name,
-                    _transform([v for v, _, _ in shown], up, scale),
+                    _transform([v for v, _, _ in shown], up, scale, path),
                     [f for _, f, _ in shown],
                     colors=colors,  # type: ignore[arg-type]
                     fps=fps,
@@ -336,7 +336,7 @@ def read_gltf(
         out.append(
             MeshSequence(
                 seq_name,
-                _transform(clip.vertices, up, scale),
+                _transform(clip.vertices, up, scale, path),
                 char.faces,
                 fps=fps,
                 uv=char.uv,
@@ -392,7 +392,7 @@ def read_usd_source(
         )
     return MeshSequence(
         name or path.stem,
-        _transform(vertices, up or stage_up, scale * mpu),
+        _transform(vertices, up or stage_up, scale * mpu, path),
         faces,
         fps=out_fps,
         metadata={"source": str(path)},
@@ -457,6 +457,16 @@ def read_source(
         raise InputError(f"--fps must be positive, got {fps}")
     if up is not None and up not in ("x", "y", "z"):
         raise InputError(f"--up must be x, y or z, got {up!r}")
+    try:
+        return _read_kind(path, name=name, fps=fps, up=up, scale=scale, topology=topology, progress=progress)
+    except InvalidMeshError as exc:
+        if type(exc) is not InvalidMeshError or str(path) in str(exc):
+            raise
+        # A sequence's own checks name the sequence and frame; say which source it came from.
+        raise InvalidMeshError(f"{path}: {exc}") from None
+
+
+def _read_kind(path: Path, *, name, fps, up, scale, topology, progress) -> list[MeshSequence]:
     if path.is_dir():
         return [
             read_folder(
@@ -473,7 +483,7 @@ def read_source(
         return [
             MeshSequence(
                 name or path.stem,
-                _transform(m.vertices[None], up or "y", scale),
+                _transform(m.vertices[None], up or "y", scale, path),
                 m.faces,
                 fps=fps or DEFAULT_FPS,
                 uv=m.uv,

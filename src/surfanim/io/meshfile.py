@@ -77,6 +77,8 @@ def fan_triangulate(counts: np.ndarray, corners: np.ndarray) -> np.ndarray:
         Polygon ``p`` gives triangles of its corners ``(0, j, j + 1)``, in order.
     """
     counts = np.asarray(counts, dtype=np.int64)
+    if counts.size == 0:
+        return corners[:0][:, None].repeat(3, axis=1)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     n_tri = counts - 2
     first = np.repeat(starts, n_tri)
@@ -91,8 +93,10 @@ _OBJ_MTLLIB = re.compile(rb"^mtllib[ \t]+([^\r\n]+)", re.M)
 
 def _obj_index(raw: np.ndarray, count: int, path: Path, what: str) -> np.ndarray:
     """OBJ indices are 1-based, negative ones count back from the last element."""
-    if np.any(raw != np.round(raw)):
-        raise InvalidMeshError(f"{path}: {what} indices must be integers")
+    with np.errstate(invalid="ignore"):  # NaN and Inf are refused below, not warned about
+        whole = np.isfinite(raw) & (raw == np.round(raw)) & (np.abs(raw) < 2.0**62)
+    if not whole.all():
+        raise InvalidMeshError(f"{path}: {what} indices must be integers (found {raw[~whole][0]:g})")
     idx = raw.astype(np.int64)
     if np.any(idx == 0):
         raise InvalidMeshError(f"{path}: {what} index 0 (OBJ indices start at 1)")
@@ -306,7 +310,8 @@ def read_image(path: Path) -> np.ndarray:
         with Image.open(path) as im:
             rgb = im.convert("RGBA" if im.mode in ("RGBA", "LA", "P") else "RGB")
             return np.asarray(rgb, dtype=np.uint8).copy()
-    except (UnidentifiedImageError, OSError) as exc:
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError, Image.DecompressionBombError) as exc:
+        # PIL: SyntaxError for a broken PNG chunk, DecompressionBombError for absurd sizes
         raise InvalidMeshError(f"{path}: texture image cannot be read ({exc})") from None
 
 
@@ -394,18 +399,21 @@ def _ply_header(data: bytes, path: Path):
         tok = raw.split()
         if not tok or tok[0] in ("comment", "obj_info"):
             continue
-        if tok[0] == "format":
-            fmt = tok[1]
-        elif tok[0] == "element":
-            elements.append({"name": tok[1], "count": int(tok[2]), "props": []})
-        elif tok[0] == "property" and elements:
-            try:
+        try:
+            if tok[0] == "format":
+                fmt = tok[1]
+            elif tok[0] == "element":
+                count = int(tok[2])
+                if count < 0:
+                    raise ValueError("negative count")
+                elements.append({"name": tok[1], "count": count, "props": []})
+            elif tok[0] == "property" and elements:
                 if tok[1] == "list":
                     elements[-1]["props"].append((tok[4], _PLY_TYPES[tok[2]], _PLY_TYPES[tok[3]]))
                 else:
                     elements[-1]["props"].append((tok[2], _PLY_TYPES[tok[1]], None))
-            except (KeyError, IndexError):
-                raise InvalidMeshError(f"{path}: malformed PLY header line {raw!r}") from None
+        except (KeyError, IndexError, ValueError):
+            raise InvalidMeshError(f"{path}: malformed PLY header line {raw!r}") from None
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise InvalidMeshError(f"{path}: unknown PLY format {fmt!r}")
     return fmt, elements, body_start
@@ -457,6 +465,10 @@ def read_ply(path: str | Path, *, load_texture: bool = True) -> MeshData:
         )
     if face_counts.size and face_counts.min() < 3:
         raise InvalidMeshError(f"{path}: a face has fewer than 3 corners")
+    if int(face_counts.sum()) != len(face_idx):
+        raise InvalidMeshError(
+            f"{path}: the faces list {len(face_idx)} corners, their counts say {int(face_counts.sum())}"
+        )
     faces = fan_triangulate(face_counts, face_idx)
     props = vert.dtype.names
     if not {"x", "y", "z"} <= set(props):

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,9 +15,47 @@ from surfanim.io.meshfile import fan_triangulate
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
+def _first_line(exc: BaseException) -> str:
+    """The first non-empty line of an exception's message; pxr's may not even decode."""
+    try:
+        text = str(exc)
+    except Exception:  # a Tf error holding bytes that are not UTF-8
+        text = ""
+    line = next((line.strip() for line in text.splitlines() if line.strip()), "")
+    # "Error in 'pxr...::CrateFile::_Read' at line N in file crateFile.cpp : 'what went wrong'"
+    return line.split(" : ", 1)[-1].strip("'") if line.startswith("Error in ") else line
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """Collect what is written to file descriptor 2 (C++ diagnostics) instead of showing it;
+    yields a list that holds its error lines once the block has run."""
+    import tempfile
+
+    lines: list[str] = []
+    sys.stderr.flush()
+    saved, python_stderr = os.dup(2), sys.stderr
+    with tempfile.TemporaryFile() as tmp, open(os.dup(tmp.fileno()), "w", encoding="utf-8") as text_out:
+        os.dup2(tmp.fileno(), 2)
+        sys.stderr = text_out  # what pxr's Python layer prints, too
+        try:
+            yield lines
+        finally:
+            sys.stderr = python_stderr
+            text_out.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read().decode("utf-8", "replace")
+    # "Runtime Error: in _ReadX at line N of crateFile.cpp -- Encountered: what went wrong"
+    for line in text.splitlines():
+        if "Error" in line:
+            lines.append(line.split(" -- ", 1)[-1].removeprefix("Encountered: ").strip())
+
+
 def _pxr():
     try:
-        from pxr import Gf, Sdf, Usd, UsdGeom, Vt  # noqa: F401
+        from pxr import Gf, Sdf, Tf, Usd, UsdGeom, Vt  # noqa: F401
     except ImportError:
         raise InputError("USD support needs the 'usd' extra: pip install 'surfanim[usd]'") from None
     import pxr
@@ -59,14 +100,26 @@ def read_usd(path: str | Path, *, fps: float | None = None):
         fewer than 3 corners.
     """
     pxr = _pxr()
-    Usd, UsdGeom = pxr.Usd, pxr.UsdGeom
     path = Path(path)
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Exception as exc:  # pxr raises Tf errors of its own type
-        raise InvalidMeshError(f"{path}: not a readable USD file ({str(exc).splitlines()[0][:200]})") from None
+    raised = ""
+    with _captured_stderr() as said:  # the C++ library writes its diagnostics to fd 2
+        try:
+            stage = pxr.Usd.Stage.Open(str(path))
+        except Exception as exc:  # pxr raises Tf errors of its own type
+            stage, raised = None, _first_line(exc)
     if stage is None:
-        raise InvalidMeshError(f"{path}: not a readable USD file")
+        reason = next((line for line in [*said, raised] if line), "")
+        raise InvalidMeshError(f"{path}: not a readable USD file" + (f" ({reason[:200]})" if reason else ""))
+    try:
+        with _captured_stderr():  # pxr also prints conversion errors of corrupt values
+            return _read_stage(stage, path, fps)
+    except pxr.Tf.ErrorException as exc:  # corrupt values surface only when they are read
+        raise InvalidMeshError(f"{path}: corrupt USD data ({_first_line(exc)[:200]})") from None
+
+
+def _read_stage(stage, path: Path, fps: float | None):
+    pxr = _pxr()
+    Usd, UsdGeom = pxr.Usd, pxr.UsdGeom
     meshes = [UsdGeom.Mesh(p) for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
     if not meshes:
         raise InvalidMeshError(f"{path}: no meshes in the USD stage")
@@ -98,6 +151,10 @@ def read_usd(path: str | Path, *, fps: float | None = None):
             counts = np.asarray(counts, dtype=np.int64)
             if counts.size == 0 or counts.min() < 3:
                 raise InvalidMeshError(f"{path}: mesh {m.GetPath()} has faces with fewer than 3 corners")
+            if int(counts.sum()) != len(idx):
+                raise InvalidMeshError(
+                    f"{path}: mesh {m.GetPath()} lists {len(idx)} corner indices, its face counts say {int(counts.sum())}"
+                )
             tri = fan_triangulate(counts, np.asarray(idx, dtype=np.int64))
             if m.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
                 tri = tri[:, [0, 2, 1]]

@@ -25,6 +25,11 @@ class InputError(SurfanimError, ValueError):
     """A path, option or argument the user gave cannot be used."""
 
 
+class MemoryLimitError(InputError):
+    """A computation would need more memory than the machine has: refused before it starts,
+    with the figure and the option that lowers it."""
+
+
 class StoreError(SurfanimError):
     """A database store is missing, incomplete or corrupted."""
 

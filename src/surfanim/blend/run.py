@@ -99,6 +99,11 @@ def blend_run(
     seqs = [store.load_sequence(n) for n in names]
     if not all(s.consistent_topology for s in seqs) or not all(np.array_equal(s.faces, seqs[0].faces) for s in seqs):
         raise TopologyMismatchError("blending needs sequences of one mesh connectivity (4D video of one character)")
+    from surfanim.memory import check_output_memory
+
+    # Time-warped to a common length: at most the longest input's frames, each input aligned.
+    longest = max(s.n_frames for s in seqs)
+    check_output_memory(longest * (1 + len(seqs)), seqs[0].n_vertices, "blend shorter sequences")
     total = sum(weights)
     share = [w / total for w in weights]
     default = "blend_" + "_".join(f"{n}{w:.2f}" for n, w in zip(names, share, strict=False))

@@ -17,6 +17,7 @@ from surfanim.data.store import StageResult
 from surfanim.errors import InputError, ParameterError
 from surfanim.graph.motion_graph import SurfaceMotionGraph
 from surfanim.graph.transitions import TransitionParams, find_transitions
+from surfanim.memory import check_memory
 from surfanim.shape.histogram import HistogramParams, database_histograms
 
 #: Bumped whenever a stage's algorithm changes, so results of older code are never reused.
@@ -133,6 +134,12 @@ def similarity_stage(
     def compute(g):
         hist = hist_group["hist"]
         n = hist.shape[0]
+        if scheduler in (None, "local"):  # the histograms, and two blocks' worth of work, in memory
+            check_memory(
+                2.0 * hist.nbytes + 24.0 * block * block * hist.shape[-1],
+                f"the similarity of {n} frames in this process",
+                "give --scheduler for dask, or a smaller --block",
+            )
         chunks = (min(block, n), min(block, n))
         dist = g.create_array("dist", shape=(n, n), dtype="float32", chunks=chunks)
         shift = g.create_array("shift", shape=(n, n), dtype="int16", chunks=chunks)
@@ -190,6 +197,9 @@ def transitions_stage(store, similarity: StageResult, params: TransitionParams, 
         offsets = np.concatenate([[0], np.cumsum([e["frames"] for e in entries])])
         sim = similarity.group
         fine = int(sim.attrs["fine_bins"])
+        n = int(offsets[-1])
+        # The whole matrix, its shifts and the filtering's temporaries are held at once.
+        check_memory(4.0 * 6 * n * n, f"finding transitions among {n} frames", "ingest fewer or shorter sequences")
         with bar(len(names) ** 2, "transitions", unit="pair") as step:
             trans = find_transitions(sim["dist"], sim["shift"], offsets, names, params, fine, progress=step)
         graph = SurfaceMotionGraph(

@@ -53,6 +53,7 @@ def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=No
         raise InputError(f"--format must be obj or ply, not {fmt!r}")
     if suffix == "" and out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"{out}: exists and is not an empty folder; choose a new output folder")
+    _check_export_memory(seq, suffix)
     out.parent.mkdir(parents=True, exist_ok=True)
     clean_partials(out.parent)
     tmp = partial_path(out)
@@ -72,6 +73,26 @@ def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=No
         if tmp.exists():
             shutil.rmtree(tmp) if tmp.is_dir() else tmp.unlink()
     return out
+
+
+def glb_weight_bytes(frames: int) -> float:
+    """Bytes of a 4D video GLB's morph weights (and their copy in the file being built): a
+    weight per target per key, so they grow with the square of the frame count."""
+    return 8.0 * frames * max(frames - 1, 0)
+
+
+def _check_export_memory(seq, suffix: str) -> None:
+    from surfanim.memory import check_memory
+
+    if suffix == "":  # one file per frame, written as it goes
+        return
+    size = float(seq.vertices.nbytes + (seq.faces.nbytes if not seq.consistent_topology else 0))
+    need = 2.5 * size + (glb_weight_bytes(seq.n_frames) if suffix == ".glb" and seq.consistent_topology else 0.0)
+    check_memory(
+        need,
+        f"exporting {seq.name} ({seq.n_frames} frames) as {suffix}",
+        "export a shorter sequence, or a folder of OBJ/PLY frames (-o FOLDER)",
+    )
 
 
 def _write_frames(seq, folder: Path, fmt: str, progress) -> None:

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from surfanim.errors import InvalidMeshError
+from surfanim.memory import check_memory
 
 _COMPONENT = {5120: "i1", 5121: "u1", 5122: "i2", 5123: "u2", 5125: "u4", 5126: "f4"}
 _NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -645,6 +646,11 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
         n_frames = max(1, int(round((t1 - t0) * fps)) + 1)
         times = t0 + np.arange(n_frames) / fps
         name = anim.get("name") or f"clip{a_index}"
+        check_memory(  # the baked frames, their copy into a sequence and one chunk of posing
+            2.0 * 12 * n_frames * int(offsets[-1]) + 64 * 48.0 * int(offsets[-1]),
+            f"baking clip {name!r} of {gl.path} ({n_frames} frames of {int(offsets[-1])} vertices)",
+            "give a lower --fps",
+        )
         visible = np.concatenate([shown(times[i : i + 256], anim) for i in range(0, n_frames, 256)])
         if visible.all():
             chunks = [pose(times[i : i + 64], anim) for i in range(0, n_frames, 64)]

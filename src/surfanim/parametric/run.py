@@ -224,6 +224,14 @@ def play_script(
     check_output(out, replace)
     check_name(name)
     script = check_script(script)
+    from surfanim.memory import check_output_memory
+
+    entries = store.manifest["sequences"]
+    check_output_memory(  # before the graph is built: the run's length is known from the script
+        int(np.ceil(script["seconds"] * max((float(e["fps"]) for e in entries), default=25.0))) + 1,
+        max((int(e["vertices"]) for e in entries), default=0),
+        'shorten the script ("seconds")',
+    )
     timings = {}
     t = time.perf_counter()
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}

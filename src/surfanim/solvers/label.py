@@ -13,8 +13,9 @@ import time as _time
 
 import numpy as np
 
-from surfanim.errors import SurfanimError
+from surfanim.errors import MemoryLimitError
 from surfanim.graph.problem import PathProblem, SolverResult, Targets
+from surfanim.memory import BUDGET_SHARE, available_memory, check_memory, format_bytes
 
 __all__ = ["BIN_METRES", "LIMIT_GROWTH", "MAX_BINS", "MAX_BIN_ENTRIES", "solve"]
 
@@ -48,8 +49,8 @@ def solve(problem: PathProblem, targets: Targets) -> SolverResult:
     ------
     NoPathError
         When no path joins the key-frames (within ``targets.frame_cap`` frames).
-    SurfanimError
-        When a pass would need more than 2^25 labels (its memory budget).
+    MemoryLimitError
+        When the bound tables do not fit in memory, or a pass would need more labels than memory allows (at most 2^25).
     """
     t0 = _time.perf_counter()
     found = _search(problem, targets.distance, targets.time, targets.w_dist, targets.w_time, targets.frame_cap)
@@ -58,6 +59,13 @@ def solve(problem: PathProblem, targets: Targets) -> SolverResult:
         raise problem.no_path()
     edges, frames, metres, labels = found
     return SolverResult(tuple(edges), frames, metres, {"seconds": seconds, "labels": labels})
+
+
+#: The label store's most labels, and the least it is given before a search is refused.
+MAX_LABELS = 1 << 25
+MIN_LABELS = 1 << 20
+#: Bytes per label at the store's peak: 5 int64 + 2 float64, times 1.5 while it doubles.
+LABEL_BYTES = 84
 
 
 def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
@@ -85,6 +93,7 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
     )
     tables: np.ndarray | None = None
     tables_cap = -1
+    tables_bytes = 0.0
     binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0  # delta 0: no binned bound
     while True:
         lo = np.zeros((1, 1, 1))
@@ -100,6 +109,12 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
                 if cap is not None:
                     build_cap = min(build_cap, cap)
                 t_cap = max(t_cap, build_cap)
+                tables_bytes = 8.0 * len(p.pos.pos_fin_dt) * (t_cap + 1) * len(lams)
+                check_memory(
+                    tables_bytes + LABEL_BYTES * MIN_LABELS,
+                    f"the path search over {t_cap} frames",
+                    "lower --frames, add a key-frame between the two, or try --solver milp",
+                )
                 tables = kernels.timed_bound_tables(p.pos, t_cap, lams)
                 delta = max(BIN_METRES, (d + 1.0) / (MAX_BINS - 2)) if has_d else 0.0
                 nb = int((d + 1.0) / delta) + 2 if has_d else 0  # beyond d + 1 m one open-ended bin
@@ -137,11 +152,15 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
             else:
                 reach *= 4.0  # every path is longer than the tables reach: look further
             continue
-        cost, n_frames, dist, arcs, n = kernels.label_search(p.states, p.pos.st_pos, bounds, limit)
+        # The label store may grow into the memory the tables leave (up to MAX_LABELS).
+        room = BUDGET_SHARE * available_memory() - (tables_bytes if timed else 0.0)
+        max_labels = int(min(MAX_LABELS, max(MIN_LABELS, room / LABEL_BYTES)))
+        cost, n_frames, dist, arcs, n = kernels.label_search(p.states, p.pos.st_pos, bounds, limit, max_labels)
         if n < 0:
-            raise SurfanimError(
-                "the path search outgrew its memory budget (2^25 labels): add a key-frame between the "
-                "two, loosen a target, or try --solver milp"
+            raise MemoryLimitError(
+                f"the path search outgrew its memory budget ({max_labels} labels, "
+                f"{format_bytes(max_labels * LABEL_BYTES)}): add a key-frame between the two, loosen a target, "
+                "or try --solver milp"
             )
         labels += int(n)
         if np.isfinite(cost):

@@ -49,6 +49,21 @@ def database_steps(store, bar=None) -> dict[str, np.ndarray]:
     return {name: ground_steps(np.asarray(found[name][...])) for name in store.sequence_names}
 
 
+def check_synthesis_memory(store, frames: int, lower: str) -> None:
+    """Refuse a synthesis of ``frames`` frames that would not fit in memory (its largest
+    per-frame mesh sizes the estimate; see :func:`surfanim.memory.check_output_memory`)."""
+    from surfanim.memory import check_output_memory
+
+    entries = store.manifest["sequences"]
+    check_output_memory(
+        frames,
+        max((int(e["vertices"]) for e in entries), default=0),
+        lower,
+        faces=max((int(e["faces"]) for e in entries), default=0),
+        consistent=all(e["consistent_topology"] for e in entries),
+    )
+
+
 def synthesize(
     store,
     keys: list[tuple[str, int]],
@@ -143,6 +158,9 @@ def synthesize(
         if iv.frames is not None and iv.frames < 1:
             raise InputError(f"--frames must be at least 1, got {iv.frames}")
     store.require([seq for seq, _ in keys], option="--key")
+    wanted = [iv.frames for iv in intervals]
+    if all(f is not None for f in wanted):  # the length is known before the search: refuse at once
+        check_synthesis_memory(store, sum(wanted) - (len(wanted) - 1), "lower --frames")  # type: ignore[arg-type]
     timings = {}
     t = time.perf_counter()
     if graph is None:
@@ -162,6 +180,7 @@ def synthesize(
         f"path: {len(plan.segments)} segments, {len(plan.transitions)} transitions, {plan.frames} frames, "
         f"{plan.distance:.2f} m, cost {plan.cost['total']:.4f} ({solver}, {timings['solve']:.2f} s)"
     )
+    check_synthesis_memory(store, plan.frames, "lower --frames or --distance, or synthesize it in shorter pieces")
     t = time.perf_counter()
     seqs = {s: store.load_sequence(s) for s in {seg.sequence for seg in plan.segments}}
     with bar(None, "blend", unit="frame") as step:

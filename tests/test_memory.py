@@ -1,0 +1,98 @@
+"""Memory budgets: a command that would outgrow the machine is refused at once, in one line
+with the figure and the option that lowers it, and writes nothing."""
+
+import time
+
+import numpy as np
+import pytest
+
+from conftest import box_mesh
+from surfanim.cli import main
+from surfanim.errors import MemoryLimitError
+from surfanim.memory import available_memory, check_memory, format_bytes
+
+
+def test_the_budget_follows_the_machine_and_the_environment(monkeypatch):
+    monkeypatch.delenv("SURFANIM_MEMORY_LIMIT", raising=False)
+    machine = available_memory()
+    assert machine > 1 << 20
+    for text, expect in [("300M", 300 << 20), ("2G", 2 << 30), ("1.5GiB", int(1.5 * (1 << 30))), ("4096", 4096)]:
+        monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", text)
+        assert available_memory() == min(machine, expect)
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", "lots")
+    with pytest.raises(MemoryLimitError, match="not a size"):
+        available_memory()
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", "100M")
+    check_memory(50 << 20, "a small thing", "nothing")
+    with pytest.raises(MemoryLimitError, match=r"a big thing needs about 1\.0 GB .* 100\.0 MB .*: lower --x"):
+        check_memory(1 << 30, "a big thing", "lower --x")
+    assert format_bytes(1536) == "1.5 KB" and format_bytes(12) == "12 B"
+
+
+@pytest.fixture
+def small_db(tmp_path):
+    from surfanim.data.database import Database
+    from surfanim.data.sequence import MeshSequence
+    from surfanim.data.store import save_database
+
+    v, f = box_mesh()
+    walk = np.stack([v + [0.05 * i, 0, 0] for i in range(40)]).astype(np.float32)
+    return save_database(
+        Database([MeshSequence("walk", walk, f), MeshSequence("jog", walk * 1.01, f)]), tmp_path / "db"
+    )
+
+
+@pytest.mark.parametrize("solver", ["label", "milp"])
+def test_a_synthesis_too_long_for_memory_is_refused_before_the_search(small_db, tmp_path, capsys, solver):
+    out = tmp_path / "out"
+    t = time.perf_counter()
+    code = main(
+        ["synthesize", str(small_db.path), "--key", "walk:0", "--frames", "3000000", "--key", "jog:10"]
+        + ["--solver", solver, "--no-video", "-o", str(out)]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and time.perf_counter() - t < 20
+    assert err[-1].startswith("surfanim synthesize: error: making 3000000 frames of 8 vertices needs about")
+    assert err[-1].endswith("lower --frames") and " TB of memory" in err[-1]  # the GLB weights: frames squared
+    assert not out.exists()
+
+
+def test_the_label_search_refuses_tables_it_cannot_hold(monkeypatch):
+    from surfanim.graph.path import optimal_path
+    from surfanim.graph.records import Transition
+
+    frames = {"a": 40, "b": 40}
+    steps = {s: np.full(40, 0.05) for s in frames}
+    trans = [
+        Transition("a", 20, "b", 5, L=2, cost=0.1, angle=0.0),
+        Transition("b", 30, "a", 3, L=2, cost=0.1, angle=0.0),
+    ]
+    found = optimal_path(frames, steps, trans, ("a", 0), ("b", 39), time=200)  # fits
+    assert found.frames >= 40
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", "20M")  # below the label store's minimum
+    with pytest.raises(MemoryLimitError, match="the path search over .* frames needs about .*lower --frames"):
+        optimal_path(frames, steps, trans, ("a", 0), ("b", 39), time=200)
+
+
+def test_play_export_and_blend_check_memory_first(small_db, tmp_path, capsys, monkeypatch):
+    import json
+
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", "1K")
+    script = tmp_path / "run.json"
+    script.write_text(json.dumps({"seconds": 60, "commands": [{"t": 1, "speed": 1.0}]}))
+    runs = [
+        (
+            ["play", small_db.path, "--script", script, "--no-video", "-o", tmp_path / "p"],
+            'shorten the script ("seconds")',
+        ),
+        (["export", small_db.path, "--sequence", "walk", "-o", tmp_path / "w.glb"], "a folder of OBJ/PLY frames (-o FOLDER)"),
+        (
+            ["blend", small_db.path, "--sequences", "walk,jog", "--weights", "1,1", "--no-video", "-o", tmp_path / "b"],
+            "blend shorter sequences",
+        ),
+    ]
+    for args, hint in runs:
+        code = main([str(a) for a in args])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and "of memory" in err[-1] and err[-1].endswith(hint), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["db", "run.json"]

@@ -345,3 +345,27 @@ def test_output_names_never_leave_the_output_folder(tmp_path, capsys, hostile):
         assert code == 2, (command[0], stdout, err)
         assert "--name" in err and "plain file name" in err and len(err.strip().splitlines()) == 1, err
         assert _tree_state(tmp_path) == before, command[0]
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--fps", "1e308"], "--fps: must be at most 10000 frames per second"),
+        (["--scale", "1e-300"], "collapsed to a point"),
+        (["--scale", "1e300"], "beyond 1e+06 m"),
+    ],
+)
+def test_absurd_rates_and_scales_are_refused(tmp_path, capsys, extra, message):
+    folder = obj_folder(tmp_path / "f")
+    code, _, err = run("ingest", folder, "-o", tmp_path / "db", *extra, capsys=capsys)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert "Warning" not in err and not (tmp_path / "db").exists()
+
+
+def test_two_files_with_one_frame_number_are_ambiguous(tmp_path, capsys):
+    folder = obj_folder(tmp_path / "f")
+    v, f = box_mesh()
+    write_obj(folder / "frame_01.obj", v, f)  # beside frame_1.obj
+    code, _, err = run("ingest", folder, "-o", tmp_path / "db", capsys=capsys)
+    assert code == 2 and "frame_01.obj and frame_1.obj give the same frame number" in err
+    assert not (tmp_path / "db").exists()

@@ -357,7 +357,10 @@ def test_output_names_never_leave_the_output_folder(tmp_path, capsys, hostile):
 )
 def test_absurd_rates_and_scales_are_refused(tmp_path, capsys, extra, message):
     folder = obj_folder(tmp_path / "f")
-    code, _, err = run("ingest", folder, "-o", tmp_path / "db", *extra, capsys=capsys)
+    try:
+        code, _, err = run("ingest", folder, "-o", tmp_path / "db", *extra, capsys=capsys)
+    except SystemExit as exc:  # argparse's own refusals exit from inside the parser
+        code, err = exc.code, capsys.readouterr().err
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
     assert "Warning" not in err and not (tmp_path / "db").exists()
 

@@ -85,7 +85,10 @@ def test_play_export_and_blend_check_memory_first(small_db, tmp_path, capsys, mo
             ["play", small_db.path, "--script", script, "--no-video", "-o", tmp_path / "p"],
             'shorten the script ("seconds")',
         ),
-        (["export", small_db.path, "--sequence", "walk", "-o", tmp_path / "w.glb"], "a folder of OBJ/PLY frames (-o FOLDER)"),
+        (
+            ["export", small_db.path, "--sequence", "walk", "-o", tmp_path / "w.glb"],
+            "a folder of OBJ/PLY frames (-o FOLDER)",
+        ),
         (
             ["blend", small_db.path, "--sequences", "walk,jog", "--weights", "1,1", "--no-video", "-o", tmp_path / "b"],
             "blend shorter sequences",

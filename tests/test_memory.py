@@ -8,6 +8,7 @@ import pytest
 
 from conftest import box_mesh
 from surfanim.cli import main
+from surfanim.data.store import Store
 from surfanim.errors import MemoryLimitError
 from surfanim.memory import available_memory, check_memory, format_bytes
 
@@ -52,8 +53,10 @@ def test_a_synthesis_too_long_for_memory_is_refused_before_the_search(small_db, 
     )
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and time.perf_counter() - t < 20
-    assert err[-1].startswith("surfanim synthesize: error: making 3000000 frames of 8 vertices needs about")
-    assert err[-1].endswith("lower --frames") and " TB of memory" in err[-1]  # the GLB weights: frames squared
+    # One connectivity: the frames stream to disk, so the disk is what it lacks (the GLB's
+    # morph weights grow with frames squared).
+    assert err[-1].startswith("surfanim synthesize: error: synthesizing 3000000 frames of 8 vertices needs about")
+    assert err[-1].endswith("lower --frames") and " TB of disk in " in err[-1]
     assert not out.exists()
 
 
@@ -86,8 +89,8 @@ def test_play_export_and_blend_check_memory_first(small_db, tmp_path, capsys, mo
             'shorten the script ("seconds")',
         ),
         (
-            ["export", small_db.path, "--sequence", "walk", "-o", tmp_path / "w.glb"],
-            "a folder of OBJ/PLY frames (-o FOLDER)",
+            ["export", small_db.path, "--sequence", "walk", "-o", tmp_path / "w.usdc"],
+            "a GLB or a folder of OBJ/PLY frames (-o FOLDER)",
         ),
         (
             ["blend", small_db.path, "--sequences", "walk,jog", "--weights", "1,1", "--no-video", "-o", tmp_path / "b"],
@@ -99,3 +102,35 @@ def test_play_export_and_blend_check_memory_first(small_db, tmp_path, capsys, mo
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and "of memory" in err[-1] and err[-1].endswith(hint), err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["db", "run.json"]
+
+
+@pytest.mark.slow
+def test_synthesis_memory_does_not_grow_with_the_output_length(studio_db, tmp_path, monkeypatch):
+    """One connectivity: the frames stream to disk (store, GLB), so six times the frames take
+    about the same memory. Measured with tracemalloc (numpy's allocations included)."""
+    import tracemalloc
+
+    import surfanim.outputs
+    from surfanim.data.store import save_database
+    from surfanim.synthesis.plan import Interval
+    from surfanim.synthesis.run import synthesize
+
+    monkeypatch.setattr(surfanim.outputs, "USD_MAX_STREAMED", 0)  # USD holds its samples in memory
+    store = save_database(studio_db, tmp_path / "db")
+    keys = [("stand", 0), ("walk", 20)]
+    synthesize(store, keys, [Interval(frames=100)], tmp_path / "warm", video=False, log=lambda _: None)  # graph
+    peaks = {}
+    for frames in (400, 2400):
+        tracemalloc.start()
+        report = synthesize(
+            store, keys, [Interval(frames=frames)], tmp_path / f"f{frames}", video=False, log=lambda _: None
+        )
+        peaks[frames] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert report["achieved"]["frames"] == frames
+        assert not (tmp_path / f"f{frames}" / "synthesis.usdc").exists()
+        assert not (tmp_path / f"f{frames}" / ".frames.zarr").exists()  # the scratch frames are gone
+    output_growth = 2000 * studio_db["walk"].n_vertices * 12  # bytes of the extra frames
+    assert peaks[2400] - peaks[400] < 0.15 * output_growth, (peaks, output_growth)
+    back = Store.open(tmp_path / "f2400" / "store").load_sequence("synthesis")
+    assert back.n_frames == 2400 and isinstance(back.vertices, np.ndarray)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from surfanim.errors import MemoryLimitError
 
-__all__ = ["available_memory", "check_memory", "check_output_memory", "format_bytes"]
+__all__ = ["available_memory", "check_disk", "check_memory", "check_output_memory", "format_bytes"]
 
 #: The share of the available memory one computation may plan to use: the rest is headroom
 #: for the estimate's slack, the interpreter and the rest of the machine.
@@ -138,3 +138,32 @@ def check_output_memory(frames: int, vertices: int, lower: str, *, faces: int = 
     per_frame = 12 * vertices + (0 if consistent else 12 * faces + 4 * vertices)
     need = OUTPUT_COPIES * per_frame * frames + (glb_weight_bytes(frames) if consistent else 0.0)
     check_memory(need, f"making {frames} frames of {vertices} vertices", lower)
+
+
+def check_disk(need: float, folder: str | os.PathLike, what: str, lower: str) -> None:
+    """Refuse writing an output that does not fit on the disk holding ``folder``.
+
+    Parameters
+    ----------
+    need : float
+        Bytes the output will take.
+    folder : path
+        Where it goes (the nearest existing parent is measured).
+    what, lower : str
+        As :func:`check_memory`.
+
+    Raises
+    ------
+    MemoryLimitError
+        When ``need`` exceeds the free space there.
+    """
+    import shutil
+
+    here = Path(folder).resolve()
+    while not here.exists() and here != here.parent:
+        here = here.parent
+    free = shutil.disk_usage(here).free
+    if need > free:
+        raise MemoryLimitError(
+            f"{what} needs about {format_bytes(need)} of disk in {here} and {format_bytes(free)} is free: {lower}"
+        )

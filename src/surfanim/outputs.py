@@ -221,6 +221,11 @@ def json_default(o: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(o)}")
 
 
+#: Frames streamed to disk above this many bytes are not written as USD (it holds all of them
+#: in memory to save them).
+USD_MAX_STREAMED = 256 << 20
+
+
 @dataclass
 class ResultFolder:
     """A result folder being assembled; its files go to ``path`` (the staging folder).
@@ -233,10 +238,13 @@ class ResultFolder:
         The staging folder, renamed to the result folder when complete.
     log : callable
         ``log(message)`` for notes (an optional extra missing).
+    final : Path
+        Where the folder will be once complete (for messages).
     """
 
     path: Path
     log: Callable[[str], None]
+    final: Path = Path()
 
     def add_sequence(self, seq) -> None:
         """``store/`` holding ``seq``, ``NAME.glb`` and (when the USD extra is there) ``NAME.usdc``.
@@ -253,6 +261,13 @@ class ResultFolder:
 
         Store.create(self.path / "store").write_sequences([seq])
         export_sequence(seq, self.path / f"{seq.name}.glb")
+        if not isinstance(seq.vertices, np.ndarray) and seq.vertices.nbytes > USD_MAX_STREAMED:
+            # The frames were streamed to disk; USD would hold them all in memory to save them.
+            self.log(
+                f"note: {seq.name}.usdc left out: USD holds all {seq.n_frames} frames in memory; "
+                f"`surfanim export {self.final / 'store'} --sequence {seq.name} -o {seq.name}.usdc` writes it"
+            )
+            return
         try:
             export_sequence(seq, self.path / f"{seq.name}.usdc")
         except SurfanimError as exc:  # USD is an optional extra
@@ -336,4 +351,4 @@ def result_folder(out: str | Path, *, log: Callable[[str], None] = print) -> Ite
         Add the files to it.
     """
     with staged_folder(Path(out)) as staging:
-        yield ResultFolder(staging, log)
+        yield ResultFolder(staging, log, Path(out))

@@ -18,6 +18,10 @@ MIN_EXTENT = 1.0e-4
 #: The highest frame rate taken, frames per second (high-speed capture stays below it).
 MAX_FPS = 10000.0
 
+#: The most bytes of frames read at once where frames are walked through (hashing, checks,
+#: copies, bounds): frames held on disk never come into memory whole.
+SLAB_BYTES = 16 << 20
+
 #: Chunk size of frames along the time axis in the store: one chunk holds this many frames.
 STORE_FRAME_CHUNK = 16
 

@@ -37,7 +37,7 @@ def surface_centroids(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
         Centroid of each frame, metres.
     """
     out = np.empty((vertices.shape[0], 3))
-    step = max(1, int(8e6 // max(1, faces.shape[0] * 3)))  # bound the (f, T, 3) temporaries
+    step = max(1, int(2e6 // max(1, faces.shape[0] * 3)))  # bound the (f, T, 3) temporaries (8 MB each)
     i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
     for start in range(0, vertices.shape[0], step):
         block = np.asarray(vertices[start : start + step], dtype=np.float32)

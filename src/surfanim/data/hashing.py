@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from surfanim.tolerances import SLAB_BYTES
+
 
 def canonical_json(value: Any) -> str:
     """JSON with sorted keys and no whitespace: equal values give equal strings.
@@ -57,12 +59,33 @@ def hash_arrays(parts: Iterable[Any]) -> str:
     for part in parts:
         if part is None:
             h.update(b"\x00none")
-        elif isinstance(part, np.ndarray):
-            h.update(f"{part.dtype.str}{part.shape}".encode())
-            h.update(np.ascontiguousarray(part).data)
+        elif is_array(part):
+            h.update(f"{np.dtype(part.dtype).str}{tuple(part.shape)}".encode())
+            # A slab of rows at a time: the same bytes in the same order as the whole array, so
+            # an array held on disk (zarr) hashes as it would in memory, without being loaded.
+            rows = max(1, SLAB_BYTES // max(1, int(np.prod(part.shape[1:])) * np.dtype(part.dtype).itemsize))
+            for start in range(0, max(part.shape[0], 1) if part.ndim else 1, rows):
+                h.update(np.ascontiguousarray(part[start : start + rows] if part.ndim else part).data)
         else:
             h.update(canonical_json(part).encode())
     return h.hexdigest()
+
+
+def is_array(value: Any) -> bool:
+    """Whether ``value`` is a numpy array or an array held elsewhere (a zarr array: ``shape``,
+    ``dtype`` and slicing), as opposed to a JSON-able value.
+
+    Parameters
+    ----------
+    value : object
+
+    Returns
+    -------
+    bool
+    """
+    return isinstance(value, np.ndarray) or (
+        hasattr(value, "shape") and hasattr(value, "dtype") and hasattr(value, "__getitem__") and hasattr(value, "ndim")
+    )
 
 
 def sequence_hash(seq) -> str:

@@ -9,7 +9,7 @@ from typing import Any, cast
 import numpy as np
 
 from surfanim.data import validate
-from surfanim.tolerances import DEFAULT_FPS
+from surfanim.tolerances import DEFAULT_FPS, SLAB_BYTES
 
 
 @dataclass(eq=False)
@@ -148,7 +148,7 @@ class MeshSequence:
     @property
     def n_frames(self) -> int:
         """Number of frames ``F``."""
-        return len(self.vertices) if self.vertex_offsets is None else len(self.vertex_offsets) - 1
+        return int(self.vertices.shape[0]) if self.vertex_offsets is None else len(self.vertex_offsets) - 1
 
     @property
     def n_vertices(self) -> int:
@@ -293,13 +293,17 @@ class MeshSequence:
 
     def bounds(self) -> np.ndarray:
         """``(2, 3) float64``: min and max corner over all frames."""
-        flat = self.vertices.reshape(-1, 3)
-        return np.stack([flat.min(0), flat.max(0)]).astype(np.float64)
+        per_frame = self.frame_bounds()
+        return np.stack([per_frame[:, 0].min(0), per_frame[:, 1].max(0)])
 
     def frame_bounds(self) -> np.ndarray:
         """``(F, 2, 3) float64``: min and max corner of every frame."""
         if self.vertex_offsets is None:
-            lo, hi = self.vertices.min(axis=1), self.vertices.max(axis=1)
+            v, step = self.vertices, max(1, SLAB_BYTES // (12 * max(1, self.vertices.shape[1])))
+            lo, hi = np.empty((v.shape[0], 3), np.float32), np.empty((v.shape[0], 3), np.float32)
+            for i in range(0, v.shape[0], step):  # a slab at a time: the frames may be held on disk
+                slab = np.asarray(v[i : i + step])
+                lo[i : i + step], hi[i : i + step] = slab.min(axis=1), slab.max(axis=1)
         else:
             starts = self.vertex_offsets[:-1]
             lo, hi = np.minimum.reduceat(self.vertices, starts), np.maximum.reduceat(self.vertices, starts)

@@ -44,7 +44,7 @@ from surfanim.data.database import Database
 from surfanim.data.hashing import canonical_json, combine, sequence_hash
 from surfanim.data.sequence import MeshSequence
 from surfanim.errors import InvalidMeshError, StoreError, StoreLockedError, UnknownSequenceError
-from surfanim.tolerances import STORE_FRAME_CHUNK, STORE_LOCK_TIMEOUT, UNITS, UP_AXIS
+from surfanim.tolerances import SLAB_BYTES, STORE_FRAME_CHUNK, STORE_LOCK_TIMEOUT, UNITS, UP_AXIS
 
 MANIFEST = "surfanim.json"
 # Staging folders carry the writer's host and pid: only this host's dead writers are cleaned,
@@ -890,7 +890,14 @@ def _write_sequence_group(path: Path, seq: MeshSequence) -> None:
     )
 
     def put(name: str, data: np.ndarray, chunks=None) -> None:
-        g.create_array(name, data=data, chunks=chunks if chunks is not None else "auto")
+        if isinstance(data, np.ndarray):
+            g.create_array(name, data=data, chunks=chunks if chunks is not None else "auto")
+            return
+        # Held on disk (a synthesis streams its frames): copied a chunk row at a time.
+        arr = g.create_array(name, shape=data.shape, dtype=data.dtype, chunks=chunks or data.chunks)
+        rows = arr.chunks[0] * max(1, SLAB_BYTES // max(1, arr.chunks[0] * int(np.prod(data.shape[1:])) * 4))
+        for start in range(0, data.shape[0], rows):
+            arr[start : start + rows] = data[start : start + rows]
 
     # 4D video is chunked by frames; packed 3D video (with its offsets) is written as it is held.
     put("vertices", seq.vertices, (min(seq.n_frames, STORE_FRAME_CHUNK),) + seq.vertices.shape[1:] if shared else None)

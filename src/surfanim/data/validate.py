@@ -6,8 +6,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from surfanim.data.hashing import is_array
 from surfanim.errors import InvalidMeshError
-from surfanim.tolerances import MAX_ABS_COORDINATE, MAX_FPS
+from surfanim.tolerances import MAX_ABS_COORDINATE, MAX_FPS, SLAB_BYTES
 
 if TYPE_CHECKING:
     from surfanim.data.sequence import MeshSequence
@@ -111,25 +112,51 @@ def sequence_fields(seq: MeshSequence) -> None:
 
 def _shared(seq: MeshSequence) -> None:
     name = seq.name
-    v = np.asarray(seq.vertices)
+    lazy = not isinstance(seq.vertices, np.ndarray) and is_array(seq.vertices)
+    v = seq.vertices if lazy else np.asarray(seq.vertices)
+    if lazy:  # 4D video held on disk (a zarr array): checked a slab of frames at a time, kept there
+        if len(v.shape) != 3 or v.shape[-1] != 3 or v.shape[0] == 0 or np.dtype(v.dtype) != np.float32:
+            raise InvalidMeshError(
+                f"{_where(name, None)}: stored vertices must be (F, V, 3) float32 with F > 0, got {v.shape} {v.dtype}"
+            )
+        step = max(1, SLAB_BYTES // (12 * v.shape[1]))
+        for start in range(0, v.shape[0], step):
+            _check_frames(np.asarray(v[start : start + step]), name, start)
+        _, faces = mesh_arrays(np.asarray(v[0]), seq.faces, where=_where(name, 0))
+    else:
+        faces = _shared_in_memory(seq, v)
+    seq.faces = faces
+    n_vertices = v.shape[1]
+    _shared_appearance(seq, n_vertices)
+
+
+def _check_frames(v: np.ndarray, name: str, first: int) -> None:
+    """Finite, plausible coordinates in frames ``first ..`` of ``v`` (F, V, 3)."""
+    finite = np.isfinite(v).reshape(v.shape[0], -1).all(axis=1)
+    if not finite.all():
+        raise InvalidMeshError(f"{_where(name, first + int(np.argmin(finite)))}: NaN or Inf coordinates")
+    if v.size and np.abs(v).max() > MAX_ABS_COORDINATE:
+        frame = int(np.argmax(np.abs(v).reshape(v.shape[0], -1).max(axis=1) > MAX_ABS_COORDINATE))
+        raise InvalidMeshError(f"{_where(name, first + frame)}: coordinates beyond {MAX_ABS_COORDINATE:g} look corrupt")
+
+
+def _shared_in_memory(seq: MeshSequence, v: np.ndarray) -> np.ndarray:
+    name = seq.name
     if v.ndim != 3 or v.shape[-1] != 3:
         raise InvalidMeshError(f"{_where(name, None)}: vertices must have shape (F, V, 3), got {v.shape}")
     if v.shape[0] == 0:
         raise InvalidMeshError(f"{_where(name, None)}: sequence has no frames")
     if not np.issubdtype(v.dtype, np.floating):
         raise InvalidMeshError(f"{_where(name, None)}: vertices must be floating point, got {v.dtype}")
-    finite = np.isfinite(v).reshape(v.shape[0], -1).all(axis=1)
-    if not finite.all():
-        raise InvalidMeshError(f"{_where(name, int(np.argmin(finite)))}: NaN or Inf coordinates")
+    _check_frames(v, name, 0)
     # Faces and the remaining checks once, on the first frame: they are shared.
     _, faces = mesh_arrays(v[0], seq.faces, where=_where(name, 0))
-    if np.abs(v).max() > MAX_ABS_COORDINATE:
-        frame = int(np.argmax(np.abs(v).reshape(v.shape[0], -1).max(axis=1) > MAX_ABS_COORDINATE))
-        raise InvalidMeshError(f"{_where(name, frame)}: coordinates beyond {MAX_ABS_COORDINATE:g} look corrupt")
     seq.vertices = np.ascontiguousarray(v, dtype=np.float32)
-    seq.faces = faces
-    n_vertices = v.shape[1]
+    return faces
 
+
+def _shared_appearance(seq: MeshSequence, n_vertices: int) -> None:
+    name, faces = seq.name, seq.faces
     if seq.uv is not None:
         uv = np.asarray(seq.uv)
         if uv.ndim != 2 or uv.shape[1] != 2 or not np.isfinite(uv).all():

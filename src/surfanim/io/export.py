@@ -6,8 +6,9 @@ import json
 import os
 import shutil
 import struct
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -53,7 +54,7 @@ def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=No
         raise InputError(f"--format must be obj or ply, not {fmt!r}")
     if suffix == "" and out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"{out}: exists and is not an empty folder; choose a new output folder")
-    _check_export_memory(seq, suffix)
+    _check_export_memory(seq, suffix, out)
     out.parent.mkdir(parents=True, exist_ok=True)
     clean_partials(out.parent)
     tmp = partial_path(out)
@@ -63,7 +64,8 @@ def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=No
 
             write_usd(tmp, seq)
         elif suffix == ".glb":
-            tmp.write_bytes(glb_bytes(seq))
+            with open(tmp, "wb") as fh:
+                write_glb(seq, fh)
         else:
             _write_frames(seq, tmp, fmt or "obj", progress)
         if suffix == "" and out.exists():
@@ -81,18 +83,23 @@ def glb_weight_bytes(frames: int) -> float:
     return 8.0 * frames * max(frames - 1, 0)
 
 
-def _check_export_memory(seq, suffix: str) -> None:
-    from surfanim.memory import check_memory
+def _check_export_memory(seq, suffix: str, out: Path) -> None:
+    from surfanim.memory import check_disk, check_memory
 
-    if suffix == "":  # one file per frame, written as it goes
-        return
     size = float(seq.vertices.nbytes + (seq.faces.nbytes if not seq.consistent_topology else 0))
-    need = 2.5 * size + (glb_weight_bytes(seq.n_frames) if suffix == ".glb" and seq.consistent_topology else 0.0)
-    check_memory(
-        need,
-        f"exporting {seq.name} ({seq.n_frames} frames) as {suffix}",
-        "export a shorter sequence, or a folder of OBJ/PLY frames (-o FOLDER)",
-    )
+    if suffix == ".glb":  # streamed to the file: the disk is what it needs
+        check_disk(
+            1.1 * size + (glb_weight_bytes(seq.n_frames) if seq.consistent_topology else 0.0),
+            out.parent,
+            f"exporting {seq.name} ({seq.n_frames} frames) as GLB",
+            "export a shorter sequence",
+        )
+    elif suffix != "":  # USD holds every time sample in memory until it saves
+        check_memory(
+            2.5 * size,
+            f"exporting {seq.name} ({seq.n_frames} frames) as {suffix}",
+            "export a shorter sequence, or a GLB or a folder of OBJ/PLY frames (-o FOLDER)",
+        )
 
 
 def _write_frames(seq, folder: Path, fmt: str, progress) -> None:
@@ -117,8 +124,14 @@ def _write_frames(seq, folder: Path, fmt: str, progress) -> None:
 
 
 class _GlbBuilder:
+    """A GLB document whose binary chunk is spooled to a temporary file as it is built, so a
+    long sequence is written without its buffer ever being held in memory."""
+
     def __init__(self):
-        self.blob = bytearray()
+        import tempfile
+
+        self.bin = tempfile.TemporaryFile()
+        self.length = 0
         self.doc = {
             "asset": {"version": "2.0", "generator": "surfanim"},
             "buffers": [],
@@ -126,13 +139,21 @@ class _GlbBuilder:
             "accessors": [],
         }
 
-    def view(self, data: bytes, target: int | None = None) -> int:
-        while len(self.blob) % 4:
-            self.blob.append(0)
-        view = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(data)}
+    def _pad(self) -> None:
+        if self.length % 4:
+            self.bin.write(b"\0" * (-self.length % 4))
+            self.length += -self.length % 4
+
+    def view(self, data: bytes | Iterable[bytes], target: int | None = None) -> int:
+        """A buffer view of ``data`` (bytes, or pieces written one after another)."""
+        self._pad()
+        start = self.length
+        for piece in [data] if isinstance(data, (bytes, bytearray)) else data:
+            self.bin.write(piece)
+            self.length += len(piece)
+        view = {"buffer": 0, "byteOffset": start, "byteLength": self.length - start}
         if target:
             view["target"] = target
-        self.blob += data
         self.doc["bufferViews"].append(view)
         return len(self.doc["bufferViews"]) - 1
 
@@ -154,19 +175,18 @@ class _GlbBuilder:
         self.doc["accessors"].append(acc)
         return len(self.doc["accessors"]) - 1
 
-    def finish(self) -> bytes:
-        while len(self.blob) % 4:
-            self.blob.append(0)
-        self.doc["buffers"] = [{"byteLength": len(self.blob)}]
+    def finish(self, fh: BinaryIO) -> None:
+        """Write the GLB container to ``fh``: header, JSON chunk, then the spooled binary chunk."""
+        self._pad()
+        self.doc["buffers"] = [{"byteLength": self.length}]
         text = json.dumps(self.doc, separators=(",", ":")).encode()
         text += b" " * (-len(text) % 4)
-        return (
-            struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(text) + 8 + len(self.blob))
-            + struct.pack("<II", len(text), 0x4E4F534A)
-            + text
-            + struct.pack("<II", len(self.blob), 0x004E4942)
-            + bytes(self.blob)
-        )
+        fh.write(struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(text) + 8 + self.length))
+        fh.write(struct.pack("<II", len(text), 0x4E4F534A) + text)
+        fh.write(struct.pack("<II", self.length, 0x004E4942))
+        self.bin.seek(0)
+        shutil.copyfileobj(self.bin, fh, 16 << 20)
+        self.bin.close()
 
 
 def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -175,21 +195,37 @@ def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
 
 
 def glb_bytes(seq) -> bytes:
+    """The GLB :func:`write_glb` writes, as bytes (for small sequences and tests)."""
+    import io
+
+    fh = io.BytesIO()
+    write_glb(seq, fh)
+    return fh.getvalue()
+
+
+def _slabs(vertices, first: int = 0, rows: int = 64):
+    """Frames ``first ..`` of ``vertices`` one at a time, read a slab of ``rows`` at a time
+    (frames held on disk are read once, not once per frame)."""
+    for start in range(first, vertices.shape[0], rows):
+        yield from np.asarray(vertices[start : start + rows])
+
+
+def write_glb(seq, fh: BinaryIO) -> None:
     """A binary glTF that plays the sequence at its fps in any glTF viewer.
 
     4D video becomes one mesh whose frames are morph targets (weights keyed per frame,
     linearly interpolated); 3D video becomes one node per frame, shown in turn by a STEP
     scale animation. Textures are embedded as PNG; vertex colours become linear ``COLOR_0``.
+    Frames are read a slab at a time and the binary chunk is spooled to disk, so memory does
+    not grow with the length (the file does: a 4D video's morph weights are frames x
+    (frames - 1) floats).
 
     Parameters
     ----------
     seq : MeshSequence
-        The sequence (metres, y up, as glTF wants).
-
-    Returns
-    -------
-    bytes
-        The GLB file's content.
+        The sequence (metres, y up, as glTF wants); its vertices may be held on disk (zarr).
+    fh : binary file
+        Written from its current position.
     """
     b = _GlbBuilder()
     times = (np.arange(seq.n_frames) / seq.fps).astype(np.float32)
@@ -215,23 +251,17 @@ def glb_bytes(seq) -> bytes:
         b.doc["nodes"] = [{"name": seq.name, "mesh": 0}]
         if seq.n_frames > 1:
             prim["targets"] = [
-                {
-                    "POSITION": b.accessor(
-                        (seq.vertices[k][vmap] - base).astype(np.float32), kind="VEC3", target=34962, minmax=True
-                    )
-                }
-                for k in range(1, seq.n_frames)
+                {"POSITION": b.accessor((v[vmap] - base).astype(np.float32), kind="VEC3", target=34962, minmax=True)}
+                for v in _slabs(seq.vertices, 1)
             ]
             mesh["weights"] = [0.0] * (seq.n_frames - 1)
-            weights = np.zeros((seq.n_frames, seq.n_frames - 1), np.float32)
-            weights[np.arange(1, seq.n_frames), np.arange(seq.n_frames - 1)] = 1.0
             b.doc["animations"] = [
                 {
                     "name": seq.name,
                     "samplers": [
                         {
                             "input": b.accessor(times, kind="SCALAR", minmax=True),
-                            "output": b.accessor(weights.reshape(-1), kind="SCALAR"),
+                            "output": _weights_accessor(b, seq.n_frames),
                             "interpolation": "LINEAR",
                         }
                     ],
@@ -279,7 +309,25 @@ def glb_bytes(seq) -> bytes:
             b.doc["animations"] = [{"name": seq.name, "samplers": samplers, "channels": channels}]
         b.doc["scenes"] = [{"nodes": [0]}]
     b.doc["scene"] = 0
-    return b.finish()
+    b.finish(fh)
+
+
+def _weights_accessor(b: _GlbBuilder, frames: int) -> int:
+    """The morph weights of a frame-per-target animation: key k shows target k - 1 alone.
+    (frames, frames - 1) float32, written a block of keys at a time."""
+
+    def rows():
+        for start in range(0, frames, 256):
+            block = np.zeros((min(256, frames - start), frames - 1), np.float32)
+            keys = np.arange(start, start + len(block))
+            shown = keys >= 1
+            block[np.flatnonzero(shown), keys[shown] - 1] = 1.0
+            yield block.tobytes()
+
+    b.doc["accessors"].append(
+        {"bufferView": b.view(rows()), "componentType": 5126, "count": frames * (frames - 1), "type": "SCALAR"}
+    )
+    return len(b.doc["accessors"]) - 1
 
 
 def _split_uv_seams(seq):

@@ -26,7 +26,7 @@ from surfanim.blend.align import align_rigid_y, apply_rigid_y
 from surfanim.data.geometry import rotation_y, surface_centroids
 from surfanim.graph.records import Transition
 
-__all__ = ["TransitionBlend", "blend_windows", "concatenate"]
+__all__ = ["TransitionBlend", "blend_windows", "concatenate", "is_blendable"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,7 +122,33 @@ def blend_windows(plan, seqs) -> list[int]:
     return out
 
 
-def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, progress=None):
+def is_blendable(plan, seqs: dict) -> bool:
+    """Whether every sequence on ``plan``'s path is 4D video of one connectivity, so its
+    transitions are blended (and its frames make one ``(F, V, 3)`` array).
+
+    Parameters
+    ----------
+    plan : Plan
+        Its ``segments`` are read.
+    seqs : dict
+        Name -> MeshSequence for every sequence on the path.
+
+    Returns
+    -------
+    bool
+    """
+    first = seqs[plan.segments[0].sequence]
+    on_path = [seqs[s.sequence] for s in plan.segments]
+    return all(s.consistent_topology for s in on_path) and all(
+        s.vertices.shape[1] == first.vertices.shape[1] and np.array_equal(s.faces, first.faces) for s in on_path
+    )
+
+
+#: Frames placed per step when a segment is copied into the output.
+SLAB = 64
+
+
+def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, progress=None, out=None):
     """The synthesized :class:`MeshSequence` of ``plan`` and how each transition was played.
 
     Parameters
@@ -137,6 +163,11 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
         For the shared connectivity (built from the first segment's first frame when omitted).
     progress : callable, optional
         ``progress(done, total)`` per blended frame.
+    out : array-like, optional
+        Where the frames of a blendable (one-connectivity) path go: a writable
+        ``(sum(segment.n_frames), V, 3) float32`` array, e.g. a zarr array on disk. They are
+        written a slab at a time, so memory does not grow with the length of the path; the
+        returned sequence holds ``out`` as its vertices. Default: a new array in memory.
 
     Returns
     -------
@@ -149,14 +180,17 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
     from surfanim.data.sequence import MeshSequence
 
     first = seqs[plan.segments[0].sequence]
-    on_path = [seqs[s.sequence] for s in plan.segments]
-    blendable = all(s.consistent_topology for s in on_path) and all(
-        s.vertices.shape[1] == first.vertices.shape[1] and np.array_equal(s.faces, first.faces) for s in on_path
-    )
+    blendable = is_blendable(plan, seqs)
     placements = _placements(plan, seqs, blendable)
     offsets = np.concatenate([[0], np.cumsum([s.n_frames for s in plan.segments])])
     # Blendable: one (F, V, 3) array; otherwise per-frame lists for MeshSequence.from_frames.
-    frames = np.empty((int(offsets[-1]),) + first.vertices.shape[1:] if blendable else (0,), np.float32)
+    shape = (int(offsets[-1]),) + first.vertices.shape[1:]
+    if blendable and out is not None:
+        if tuple(out.shape) != shape:
+            raise ValueError(f"out has shape {tuple(out.shape)}, the path needs {shape}")
+        frames = out
+    else:
+        frames = np.empty(shape if blendable else (0,), np.float32)
     frame_list: list[np.ndarray] = []
     faces: list[np.ndarray] = []
     colors: list[np.ndarray | None] = []
@@ -164,7 +198,10 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
         src = seqs[seg.sequence]
         angle, trans = placements[k]
         if blendable:
-            frames[offsets[k] : offsets[k + 1]] = apply_rigid_y(src.vertices[seg.start : seg.end + 1], angle, trans)
+            for a in range(seg.start, seg.end + 1, SLAB):  # a slab at a time: bounded temporaries
+                b = min(a + SLAB, seg.end + 1)
+                at = int(offsets[k] + a - seg.start)
+                frames[at : at + b - a] = apply_rigid_y(src.vertices[a:b], angle, trans)
         else:
             for f in range(seg.start, seg.end + 1):
                 frame_list.append(apply_rigid_y(src.frame_vertices(f), angle, trans))

@@ -22,9 +22,10 @@ from surfanim.data.geometry import ground_path_length
 
 def _velocity_changes(vertices: np.ndarray, fps: float) -> np.ndarray:
     """(F,) RMS over vertices of |v(f) - v(f - 1)| in m/s, 0 at the ends."""
-    out = np.zeros(len(vertices))
-    for start in range(1, len(vertices) - 1, 64):  # blocks bound the temporaries
-        stop = min(start + 64, len(vertices) - 1)
+    n = vertices.shape[0]
+    out = np.zeros(n)
+    for start in range(1, n - 1, 64):  # blocks bound the temporaries (and read frames held on disk)
+        stop = min(start + 64, n - 1)
         p = vertices[start - 1 : stop + 1].astype(np.float64)
         acc = p[2:] - 2 * p[1:-1] + p[:-2]
         out[start:stop] = np.sqrt((acc**2).sum(-1).mean(-1)) * fps
@@ -55,13 +56,21 @@ def foot_sliding(vertices: np.ndarray, fps: float, *, contact: float = 0.02, fra
         ``mean`` and ``p95`` (95th percentile) in m/s, None when no vertex touches, and
         ``samples``, the number of (vertex, frame pair) speeds.
     """
-    floor = float(vertices[..., 1].min())
+    n = vertices.shape[0]
+    # Slabs of frames throughout: the frames may be held on disk (a zarr array).
+    floor = min(float(np.asarray(vertices[i : i + 64])[..., 1].min()) for i in range(0, n, 64))
     speeds = []
-    pairs = np.arange(len(vertices) - 1) if frames is None else np.asarray(frames)
-    pairs = pairs[(pairs >= 0) & (pairs < len(vertices) - 1)]
+    pairs = np.arange(n - 1) if frames is None else np.asarray(frames)
+    pairs = pairs[(pairs >= 0) & (pairs < n - 1)]
     for start in range(0, len(pairs), 64):
         f = pairs[start : start + 64]
-        a, b = vertices[f], vertices[f + 1]
+        lo, hi = int(f.min()), int(f.max()) + 2
+        if hi - lo <= 2 * len(f) + 2:  # nearly consecutive: one slab
+            slab = np.asarray(vertices[lo:hi])
+            a, b = slab[f - lo], slab[f + 1 - lo]
+        else:
+            a = np.stack([np.asarray(vertices[int(i)]) for i in f])
+            b = np.stack([np.asarray(vertices[int(i) + 1]) for i in f])
         touching = (a[..., 1] < floor + contact) & (b[..., 1] < floor + contact)
         step = np.linalg.norm((b[..., [0, 2]] - a[..., [0, 2]]).astype(np.float64), axis=-1) * fps
         speeds.append(step[touching])

@@ -12,9 +12,14 @@ import numpy as np
 from surfanim.errors import InputError, ParameterError
 from surfanim.outputs import check_name, check_output, result_folder
 from surfanim.solvers import Solver
+from surfanim.synthesis.concat import is_blendable
 from surfanim.synthesis.plan import Interval, ground_steps, plan_path
+from surfanim.tolerances import STORE_FRAME_CHUNK
 
 CENTROIDS_ALGORITHM = 1
+
+#: The synthesized frames while they are written (inside the staged result folder).
+SCRATCH = ".frames.zarr"
 
 
 def database_steps(store, bar=None) -> dict[str, np.ndarray]:
@@ -49,18 +54,45 @@ def database_steps(store, bar=None) -> dict[str, np.ndarray]:
     return {name: ground_steps(np.asarray(found[name][...])) for name in store.sequence_names}
 
 
-def check_synthesis_memory(store, frames: int, lower: str) -> None:
-    """Refuse a synthesis of ``frames`` frames that would not fit in memory (its largest
-    per-frame mesh sizes the estimate; see :func:`surfanim.memory.check_output_memory`)."""
-    from surfanim.memory import check_output_memory
+def check_synthesis_budget(store, frames: int, out: Path, lower: str) -> None:
+    """Refuse a synthesis of ``frames`` frames that would not fit.
+
+    A database of one connectivity streams its frames to disk (memory stays flat; the disk
+    takes the frames twice while they are written, the GLB's morph targets and its weights,
+    frames x (frames - 1) floats); 3D video is made in memory
+    (:func:`surfanim.memory.check_output_memory`). The largest per-frame mesh sizes both.
+
+    Parameters
+    ----------
+    store : Store
+        The database.
+    frames : int
+        Output frames.
+    out : Path
+        The result folder (its disk is measured).
+    lower : str
+        The options that lower the figures, for the message.
+
+    Raises
+    ------
+    MemoryLimitError
+        When the memory or the disk would not hold it.
+    """
+    from surfanim.io.export import glb_weight_bytes
+    from surfanim.memory import check_disk, check_output_memory
 
     entries = store.manifest["sequences"]
+    vertices = max((int(e["vertices"]) for e in entries), default=0)
+    if all(e["consistent_topology"] for e in entries) and len({e["topology"] for e in entries}) <= 1:
+        check_disk(
+            3.2 * 12.0 * vertices * frames + glb_weight_bytes(frames),
+            out.parent,
+            f"synthesizing {frames} frames of {vertices} vertices",
+            lower,
+        )
+        return
     check_output_memory(
-        frames,
-        max((int(e["vertices"]) for e in entries), default=0),
-        lower,
-        faces=max((int(e["faces"]) for e in entries), default=0),
-        consistent=all(e["consistent_topology"] for e in entries),
+        frames, vertices, lower, faces=max((int(e["faces"]) for e in entries), default=0), consistent=False
     )
 
 
@@ -160,7 +192,7 @@ def synthesize(
     store.require([seq for seq, _ in keys], option="--key")
     wanted = [iv.frames for iv in intervals]
     if all(f is not None for f in wanted):  # the length is known before the search: refuse at once
-        check_synthesis_memory(store, sum(wanted) - (len(wanted) - 1), "lower --frames")  # type: ignore[arg-type]
+        check_synthesis_budget(store, sum(wanted) - (len(wanted) - 1), out, "lower --frames")  # type: ignore[arg-type]
     timings = {}
     t = time.perf_counter()
     if graph is None:
@@ -180,59 +212,72 @@ def synthesize(
         f"path: {len(plan.segments)} segments, {len(plan.transitions)} transitions, {plan.frames} frames, "
         f"{plan.distance:.2f} m, cost {plan.cost['total']:.4f} ({solver}, {timings['solve']:.2f} s)"
     )
-    check_synthesis_memory(store, plan.frames, "lower --frames or --distance, or synthesize it in shorter pieces")
-    t = time.perf_counter()
-    seqs = {s: store.load_sequence(s) for s in {seg.sequence for seg in plan.segments}}
-    with bar(None, "blend", unit="frame") as step:
-        seq, details = concatenate(plan, seqs, name=name, progress=step)
-    timings["synthesis"] = time.perf_counter() - t
-    centroids = seq.centroids()
-    quality, velocity_changes = quality_report(seq, details, plan, centroids)
-    distances = [iv.distance for iv in intervals if iv.distance is not None]
-    frame_counts = [iv.frames for iv in intervals if iv.frames is not None]
-    target = {
-        "distance": sum(distances) if len(distances) == len(intervals) else None,
-        # consecutive intervals share their key-frame
-        "frames": (sum(frame_counts) - (len(intervals) - 1)) if len(frame_counts) == len(intervals) else None,
-    }
-    report = {
-        "keys": [f"{k[0]}:{k[1]}" for k in keys],
-        "segments": [s.to_dict() for s in plan.segments],
-        "transitions": [
-            {k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "cost", "method", "output_frame")}
-            for row in (d.to_dict() for d in details)
-        ],
-        "achieved": {"distance": plan.distance, "frames": plan.frames},
-        "target": target,
-        "cost": plan.cost,
-        "weights": {"w_dist": w_dist, "w_time": w_time},
-        "intervals": plan.intervals,
-        "solver": {"name": solver, "seconds": timings["solve"]},
-        "quality": quality,
-        "timings": timings,
-        "blending": "non-linear" if seq.consistent_topology else "cut (no shared connectivity: 3D video)",
-    }
-    if not seq.consistent_topology:
-        log("note: the path's sequences do not share one connectivity (3D video): transitions are cuts, not blends")
-    captures = per_frame = None
-    if four_dvt:
-        from surfanim.appearance.texture import captures_for, frames_needed
-        from surfanim.studio.capture import studio_capture
-        from surfanim.synthesis.sources import frame_sources
-
-        if not seq.consistent_topology:
-            raise InputError("--4dvt needs 4D video (one connectivity): the path's sequences have none")
-        per_frame = frame_sources(plan.segments, details)
-        captures = captures_for(
-            store, frames_needed(per_frame), seqs, size=view_size, bar=bar, log=log, make_missing=studio_capture
-        )
-
-    def draw_path(path):
-        from surfanim.synthesis.plots import plot_synthesis  # matplotlib: the optional 'plot' extra
-
-        plot_synthesis(centroids, plan.segments, quality, velocity_changes, path)
-
+    check_synthesis_budget(store, plan.frames, out, "lower --frames or --distance, or synthesize it in shorter pieces")
     with result_folder(out, log=log) as folder:
+        t = time.perf_counter()
+        seqs = {s: store.load_sequence(s) for s in {seg.sequence for seg in plan.segments}}
+        frames_out = None
+        if is_blendable(plan, seqs):  # one connectivity: the frames stream to disk, not to memory
+            import zarr
+
+            n_vertices = seqs[plan.segments[0].sequence].n_vertices
+            n_frames = sum(s.n_frames for s in plan.segments)
+            frames_out = zarr.create_array(
+                store=str(folder.path / SCRATCH),
+                shape=(n_frames, n_vertices, 3),
+                dtype="float32",
+                chunks=(STORE_FRAME_CHUNK, n_vertices, 3),
+                compressors=None,  # read back once or twice, then deleted: not worth compressing
+            )
+        with bar(None, "blend", unit="frame") as step:
+            seq, details = concatenate(plan, seqs, name=name, progress=step, out=frames_out)
+        timings["synthesis"] = time.perf_counter() - t
+        centroids = seq.centroids()
+        quality, velocity_changes = quality_report(seq, details, plan, centroids)
+        distances = [iv.distance for iv in intervals if iv.distance is not None]
+        frame_counts = [iv.frames for iv in intervals if iv.frames is not None]
+        target = {
+            "distance": sum(distances) if len(distances) == len(intervals) else None,
+            # consecutive intervals share their key-frame
+            "frames": (sum(frame_counts) - (len(intervals) - 1)) if len(frame_counts) == len(intervals) else None,
+        }
+        report = {
+            "keys": [f"{k[0]}:{k[1]}" for k in keys],
+            "segments": [s.to_dict() for s in plan.segments],
+            "transitions": [
+                {k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "cost", "method", "output_frame")}
+                for row in (d.to_dict() for d in details)
+            ],
+            "achieved": {"distance": plan.distance, "frames": plan.frames},
+            "target": target,
+            "cost": plan.cost,
+            "weights": {"w_dist": w_dist, "w_time": w_time},
+            "intervals": plan.intervals,
+            "solver": {"name": solver, "seconds": timings["solve"]},
+            "quality": quality,
+            "timings": timings,
+            "blending": "non-linear" if seq.consistent_topology else "cut (no shared connectivity: 3D video)",
+        }
+        if not seq.consistent_topology:
+            log("note: the path's sequences do not share one connectivity (3D video): transitions are cuts, not blends")
+        captures = per_frame = None
+        if four_dvt:
+            from surfanim.appearance.texture import captures_for, frames_needed
+            from surfanim.studio.capture import studio_capture
+            from surfanim.synthesis.sources import frame_sources
+
+            if not seq.consistent_topology:
+                raise InputError("--4dvt needs 4D video (one connectivity): the path's sequences have none")
+            per_frame = frame_sources(plan.segments, details)
+            captures = captures_for(
+                store, frames_needed(per_frame), seqs, size=view_size, bar=bar, log=log, make_missing=studio_capture
+            )
+
+        def draw_path(path):
+            from surfanim.synthesis.plots import plot_synthesis  # matplotlib: the optional 'plot' extra
+
+            plot_synthesis(centroids, plan.segments, quality, velocity_changes, path)
+
         folder.add_sequence(seq)
         folder.add_picture("path.png", draw_path)
         if video:
@@ -245,4 +290,8 @@ def synthesize(
                 folder.path, seq.vertices, seq.faces, per_frame, captures, seqs, size=view_size, fps=seq.fps, bar=bar
             )
         folder.add_report(report)
+        if frames_out is not None:  # in store/ now; the scratch copy goes before the rename
+            import shutil
+
+            shutil.rmtree(folder.path / SCRATCH)
     return report

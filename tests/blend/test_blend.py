@@ -173,7 +173,8 @@ def test_blend_command(studio_db, tmp_path, capsys):
     from surfanim.cli import main
     from surfanim.data.store import load_database, save_database
 
-    save_database(Database([studio_db["walk"], studio_db["jog"]]), tmp_path / "db")
+    source = save_database(Database([studio_db["walk"], studio_db["jog"]]), tmp_path / "db")
+    before = source.content_hash
     code = main(
         [
             "blend",
@@ -191,12 +192,27 @@ def test_blend_command(studio_db, tmp_path, capsys):
         ]
     )
     assert code == 0, capsys.readouterr().err
-    db = load_database(tmp_path / "db")
+    # The source database is not changed unless --into asks (a later synthesize finds what was ingested).
+    from surfanim.data.store import Store
+
+    assert Store.open(tmp_path / "db").content_hash == before and Store.open(tmp_path / "db").sequence_names == [
+        "walk",
+        "jog",
+    ]
+    db = load_database(tmp_path / "out" / "store")
     seq = db["walk_jog"]
     assert seq.metadata["blend"]["weights"] == [0.5, 0.5]
     speed = seq.distance_travelled() / (seq.n_frames / seq.fps)
     assert 1.3 < speed < 2.5  # between the walk's 1.3 and the jog's 2.5 m/s
     assert (tmp_path / "out" / "walk_jog.glb").exists()
+    args = ["blend", str(tmp_path / "db"), "--sequences", "walk,jog", "--weights", "0.5,0.5", "--name", "walk_jog"]
+    assert main([*args, "-o", str(tmp_path / "out2"), "--no-video", "-q", "--into", str(tmp_path / "db")]) == 0
+    assert "walk_jog" in Store.open(tmp_path / "db").sequence_names
+    np.testing.assert_array_equal(load_database(tmp_path / "db")["walk_jog"].vertices, seq.vertices)
+    assert main([*args, "-o", str(tmp_path / "out3"), "--no-video", "-q", "--into", str(tmp_path / "db")]) == 2
+    assert "already a sequence" in capsys.readouterr().err and not (tmp_path / "out3").exists()
+    assert main([*args, "-o", str(tmp_path / "new"), "--no-video", "-q", "--into", str(tmp_path / "new_db")]) == 0
+    assert Store.open(tmp_path / "new_db").sequence_names == ["walk_jog"]
     assert (
         main(["blend", str(tmp_path / "db"), "--sequences", "walk", "--weights", "1", "-o", str(tmp_path / "o2")]) == 2
     )

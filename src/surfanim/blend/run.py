@@ -26,19 +26,21 @@ def blend_run(
     width: int = 640,
     height: int = 480,
     replace: bool = False,
+    into=None,
     bar=None,
     log=print,
 ) -> dict:
     """Time-warp stored sequences ``names`` onto one another and blend them with ``weights``.
 
-    The blend is added to ``store`` (as today's quick start expects) and written to the result
-    folder ``out`` (``store/``, ``NAME.glb``, ``NAME.usdc``, ``animation.mp4``, ``report.json``:
-    see :mod:`surfanim.outputs`).
+    The blend is written to the result folder ``out`` (``store/``, ``NAME.glb``,
+    ``NAME.usdc``, ``animation.mp4``, ``report.json``: see :mod:`surfanim.outputs`) and, only
+    when ``into`` names one, added to a database (the source database is never changed
+    otherwise, so what a later ``synthesize`` finds stays what was ingested).
 
     Parameters
     ----------
     store : Store
-        The database holding the sources; the blend is written into it too.
+        The database holding the sources (read only).
     names : list of str
         At least two sequences of one connectivity (4D video of one character).
     weights : list of float
@@ -54,7 +56,9 @@ def blend_run(
     width, height : int
         Video size, pixels (even).
     replace : bool
-        Overwrite a non-empty ``out`` and a stored sequence called ``name``.
+        Overwrite a non-empty ``out``, and in ``into`` a stored sequence called ``name``.
+    into : Store, optional
+        A database to add the blend to (it may be ``store``).
     bar : callable, optional
         Progress-bar factory, ``bar(total, desc)``; default :func:`surfanim.progress.bar`.
     log : callable
@@ -108,8 +112,8 @@ def blend_run(
     share = [w / total for w in weights]
     default = "blend_" + "_".join(f"{n}{w:.2f}" for n, w in zip(names, share, strict=False))
     name = check_name(default if name is None else name)
-    if name in store.sequence_names and not replace:
-        raise InputError(f"--name: {name!r} is already a sequence of {store.path} (use --replace to overwrite it)")
+    if into is not None and name in into.sequence_names and not replace:
+        raise InputError(f"--name: {name!r} is already a sequence of {into.path} (use --replace to overwrite it)")
     t = time.perf_counter()
     with bar(None, "blend") as step:
         verts = blend_sequences([s.vertices for s in seqs], seqs[0].faces, weights, method=method, progress=step)
@@ -140,5 +144,7 @@ def blend_run(
         if video:
             timings["render"] = folder.add_video(seq, width=width, height=height, bar=bar)
         folder.add_report(report)
-    store.write_sequences([seq], replace=replace)
+    if into is not None:
+        into.write_sequences([seq], replace=replace)
+        report["into"] = str(into.path)
     return report

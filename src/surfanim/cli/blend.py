@@ -31,7 +31,13 @@ def add_parser(sub, parents):
     s.add_argument("--weights", required=True, metavar="0.3,0.7")
     add_output_options(s, what="store/, NAME.glb, NAME.usdc, animation.mp4, report.json")
     s.add_argument("--method", choices=["nonlinear", "linear"], default="nonlinear")
-    s.add_argument("--name", help="name of the blended sequence in the store")
+    s.add_argument("--name", help="name of the blended sequence")
+    s.add_argument(
+        "--into",
+        metavar="DB",
+        help="also add the blend to this database (created if missing; may be DB itself); by default no "
+        "database is changed",
+    )
     add_video_options(s)
     return s
 
@@ -74,7 +80,9 @@ def run(args) -> int:
         width=args.width,
         height=args.height,
         replace=args.replace,
+        into=None if args.into is None else Store.open_or_create(args.into),
         log=quiet_log(args),
     )
-    print(f"{r['name']}: {r['frames']} frames ({args.method}) -> store {args.database}, {args.output}/")
+    where = f"{args.output}/" + (f", store {args.into}" if args.into else "")
+    print(f"{r['name']}: {r['frames']} frames ({args.method}) -> {where}")
     return 0

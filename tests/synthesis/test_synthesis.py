@@ -247,3 +247,53 @@ def test_degenerate_triangles_blend(studio_db):
     out = NonlinearBlender(ref, walk.faces).blend(walk.vertices[[0, 1]], [0.5, 0.5])
     assert np.isfinite(out).all()
     np.testing.assert_allclose(out, 0.5 * (walk.vertices[0] + walk.vertices[1]), atol=0.01)
+
+
+def test_synthesize_takes_the_graph_options_and_a_subset(studio_db, tmp_path, capsys):
+    """The transition options of `graph` apply to `synthesize`; --sequences restricts both."""
+    import json
+
+    from surfanim.cli import main
+    from surfanim.data.store import save_database
+
+    db = str(save_database(studio_db, tmp_path / "db").path)
+    keys = ["--key", "stand:0", "--frames", "150", "--key", "walk:20", "--no-video", "-q"]
+    assert main(["synthesize", db, *keys, "--top", "1", "--L-max", "6", "-o", str(tmp_path / "a")]) == 0
+    report = json.loads((tmp_path / "a" / "report.json").read_text())
+    assert report["graph"]["params"]["transitions"]["top"] == 1
+    assert report["graph"]["params"]["transitions"]["L_max"] == 6
+    assert all(t["L"] <= 6 for t in report["transitions"])
+    capsys.readouterr()
+    assert main(["graph", db, "--top", "1", "--L-max", "6", "--json", "-q"]) == 0
+    full = json.loads(capsys.readouterr().out)
+    assert report["graph"]["transitions"] == len(full["transitions"])
+    subset = ["stand", "walk", "jog"]
+    assert main(["synthesize", db, *keys, "--sequences", ",".join(subset), "-o", str(tmp_path / "b")]) == 0
+    report = json.loads((tmp_path / "b" / "report.json").read_text())
+    assert report["graph"]["sequences"] == subset and {s["sequence"] for s in report["segments"]} <= set(subset)
+    capsys.readouterr()
+    assert main(["graph", db, "--sequences", ",".join(subset), "--json", "-q"]) == 0
+    part = json.loads(capsys.readouterr().out)
+    assert [s["name"] for s in part["sequences"]] == subset
+    assert part["transitions"] and all(t["from"] in subset and t["to"] in subset for t in part["transitions"])
+    assert main(["graph", db, "--json", "-q"]) == 0
+    whole = json.loads(capsys.readouterr().out)
+    among = [t for t in whole["transitions"] if t["from"] in subset and t["to"] in subset]
+    assert part["transitions"] == among  # the subset's transitions are the whole graph's among them
+    # A key outside the subset, or an unknown name: one line, nothing written.
+    args = [
+        "synthesize",
+        db,
+        "--key",
+        "stand:0",
+        "--key",
+        "hit:20",
+        "--sequences",
+        "stand,walk",
+        "-o",
+        str(tmp_path / "c"),
+    ]
+    assert main(args) == 2
+    assert "--key hit:20" in capsys.readouterr().err and not (tmp_path / "c").exists()
+    assert main(["graph", db, "--sequences", "stand,nope", "-q"]) == 2
+    assert "--sequences: no sequence 'nope'" in capsys.readouterr().err

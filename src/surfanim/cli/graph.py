@@ -74,6 +74,8 @@ def build(args):
     graph, sim, stages = build_graph(
         store, histogram=hist, transitions=trans, scheduler=args.scheduler, block=args.block
     )
+    if getattr(args, "sequences", None):
+        graph = graph.subset([n for n in args.sequences.split(",") if n])
     if not args.quiet:
         for s in stages:  # the "graph" stage finds the transitions
             print(

@@ -209,6 +209,11 @@ def add_graph_options(p: argparse.ArgumentParser) -> None:
         default="mean",
         help="distortion as a weighted mean over the blend (default) or the chapter's raw sum",
     )
+    g.add_argument(
+        "--sequences",
+        metavar="A,B,C",
+        help="only these sequences and the transitions among them (the stages stay those of the whole database)",
+    )
     g = p.add_argument_group("computation")
     g.add_argument(
         "--scheduler",

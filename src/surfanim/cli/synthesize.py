@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from surfanim.cli.options import (
+    add_graph_options,
     add_output_options,
     add_video_options,
     non_negative_float,
@@ -88,6 +89,7 @@ def add_parser(sub, parents):
     add_output_options(s, what="store/, NAME.glb, NAME.usdc, animation.mp4, path.png, report.json")
     s.add_argument("--name", default="synthesis", help="name of the synthesized sequence (default synthesis)")
     add_video_options(s)
+    add_graph_options(s)
     s.add_argument(
         "--4dvt",
         dest="four_dvt",
@@ -112,13 +114,21 @@ def run(args) -> int:
     int
         The exit status, 0.
     """
+    from pathlib import Path
+
+    from surfanim.cli.graph import build
     from surfanim.data.store import Store
+    from surfanim.outputs import check_name, check_output
     from surfanim.synthesis.plan import intervals_from_options
     from surfanim.synthesis.run import synthesize
 
     keys, intervals = intervals_from_options(args.ordered)
+    check_output(Path(args.output), args.replace)  # before the graph: a mistake costs nothing
+    check_name(args.name)
+    Store.open(args.database).require([seq for seq, _ in keys], option="--key")
+    store, graph, _ = build(args)  # the graph options of `surfanim graph` apply here too
     report = synthesize(
-        Store.open(args.database),
+        store,
         keys,
         intervals,
         args.output,
@@ -131,6 +141,7 @@ def run(args) -> int:
         height=args.height,
         replace=args.replace,
         four_dvt=args.four_dvt,
+        graph=graph,
         log=quiet_log(args),
     )
     a, c = report["achieved"], report["cost"]

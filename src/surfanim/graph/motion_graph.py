@@ -99,6 +99,45 @@ class SurfaceMotionGraph:
             if (source is None or t.source == source) and (target is None or t.target == target)
         ]
 
+    def subset(self, names: list[str], *, option: str = "--sequences") -> SurfaceMotionGraph:
+        """The graph of sequences ``names`` only: their transitions among themselves.
+
+        Parameters
+        ----------
+        names : list of str
+            Sequences of this graph, at least one.
+        option : str
+            The command-line option they came from, for the message.
+
+        Returns
+        -------
+        SurfaceMotionGraph
+            Its ``params`` record the subset under ``"sequences"``.
+
+        Raises
+        ------
+        UnknownSequenceError
+            A name that is not a sequence of the graph.
+        InputError
+            ``names`` is empty.
+        """
+        from surfanim.errors import InputError, UnknownSequenceError
+
+        if not names:
+            raise InputError(f"{option}: name at least one sequence")
+        known = self.names
+        missing = [n for n in names if n not in known]
+        if missing:
+            raise UnknownSequenceError(
+                f"{option}: no sequence {missing[0]!r} in the database (known: {', '.join(known)})"
+            )
+        keep = set(names)
+        return SurfaceMotionGraph(
+            [s for s in self.sequences if s["name"] in keep],
+            [t for t in self.transitions if t.source in keep and t.target in keep],
+            {**self.params, "sequences": [n for n in known if n in keep]},
+        )
+
     def to_dict(self) -> dict:
         """The JSON form of the module docstring."""
         return {

@@ -202,6 +202,9 @@ def synthesize(
     timings["graph"] = time.perf_counter() - t
     if not graph.sequences:
         raise InputError(f"{store.path}: the motion graph is empty")
+    outside = [f"{s}:{f}" for s, f in keys if s not in graph.names]
+    if outside:
+        raise InputError(f"--key {outside[0]}: its sequence is not among --sequences {','.join(graph.names)}")
     t = time.perf_counter()
     steps = database_steps(store)
     timings["steps"] = time.perf_counter() - t
@@ -254,6 +257,7 @@ def synthesize(
             "weights": {"w_dist": w_dist, "w_time": w_time},
             "intervals": plan.intervals,
             "solver": {"name": solver, "seconds": timings["solve"]},
+            "graph": {"sequences": graph.names, "transitions": len(graph.transitions), "params": graph.params},
             "quality": quality,
             "timings": timings,
             "blending": "non-linear" if seq.consistent_topology else "cut (no shared connectivity: 3D video)",

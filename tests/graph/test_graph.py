@@ -217,7 +217,7 @@ def test_graph_and_blend_argument_checks(studio_db, tmp_path, capsys):
         == 2
     )
     assert "--weights" in capsys.readouterr().err
-    # A blend may not silently replace a captured sequence.
+    # A blend added to a database may not silently replace a captured sequence.
     assert (
         main(
             [
@@ -231,6 +231,8 @@ def test_graph_and_blend_argument_checks(studio_db, tmp_path, capsys):
                 str(tmp_path / "o"),
                 "--name",
                 "walk",
+                "--into",
+                str(tmp_path / "db"),
                 "--no-video",
             ]
         )

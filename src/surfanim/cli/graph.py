@@ -35,7 +35,7 @@ def add_parser(sub, parents):
     return s
 
 
-def build(args):
+def build(args, *, say_stages: bool = True):
     """The graph of ``args.database`` with the options of :func:`add_graph_options`.
 
     Says on stderr which stages were reused (unless ``-q``).
@@ -43,7 +43,9 @@ def build(args):
     Parameters
     ----------
     args : argparse.Namespace
-        The parsed options of ``graph`` or ``similarity``.
+        The parsed options of ``graph``, ``similarity`` or ``synthesize``.
+    say_stages : bool
+        Say on stderr which stages were reused or computed.
 
     Returns
     -------
@@ -68,7 +70,15 @@ def build(args):
 
     hist = HistogramParams(shells=args.shells, theta=args.theta, phi=args.phi, sub=args.sub, voxel=args.voxel)
     trans = TransitionParams(
-        L_min=args.L_min, L_max=args.L_max, top=args.top, min_gap=args.min_gap, normalise=args.normalise
+        L_min=args.L_min,
+        L_max=args.L_max,
+        top=args.top,
+        min_gap=args.min_gap,
+        normalise=args.normalise,
+        floor=args.floor,
+        max_cost=args.max_cost,
+        max_relative=args.max_relative,
+        across_characters=args.across_characters,
     )
     store = Store.open(args.database)
     graph, sim, stages = build_graph(
@@ -76,7 +86,7 @@ def build(args):
     )
     if getattr(args, "sequences", None):
         graph = graph.subset([n for n in args.sequences.split(",") if n])
-    if not args.quiet:
+    if say_stages and not args.quiet:
         for s in stages:  # the "graph" stage finds the transitions
             print(
                 f"{'transitions' if s.kind == 'graph' else s.kind}: {'reused from the store' if s.cached else f'computed in {s.seconds:.1f} s'}",

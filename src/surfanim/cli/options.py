@@ -203,6 +203,19 @@ def add_graph_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--L-max", dest="L_max", type=int, default=10, help="longest blend half-length (default 10)")
     g.add_argument("--top", type=int, default=4, help="transitions kept per ordered pair of sequences (default 4)")
     g.add_argument("--min-gap", type=int, default=10, help="shortest loop within a sequence, frames (default 10)")
+    g.add_argument("--floor", type=int, default=10, help="transitions kept out of each sequence at least (default 10)")
+    g.add_argument("--max-cost", type=positive_float, help="no transition costs more than this")
+    g.add_argument(
+        "--max-relative",
+        type=positive_float,
+        metavar="K",
+        help="no transition costs more than K x the median loop cost",
+    )
+    g.add_argument(
+        "--across-characters",
+        action="store_true",
+        help="allow transitions between different characters (connectivity, or height for 3D video)",
+    )
     g.add_argument(
         "--normalise",
         choices=["mean", "sum"],

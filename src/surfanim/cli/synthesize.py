@@ -126,7 +126,7 @@ def run(args) -> int:
     check_output(Path(args.output), args.replace)  # before the graph: a mistake costs nothing
     check_name(args.name)
     Store.open(args.database).require([seq for seq, _ in keys], option="--key")
-    store, graph, _ = build(args)  # the graph options of `surfanim graph` apply here too
+    store, graph, _ = build(args, say_stages=False)  # the graph options of `surfanim graph` apply here too
     report = synthesize(
         store,
         keys,

@@ -350,11 +350,17 @@ class Store:
         dict
             ``path``, ``units``, ``up_axis``, ``shared_topology``, ``frames`` (total),
             ``sequences`` (per sequence: name, frames, vertices, faces, fps,
-            consistent_topology, duration in s, bounds in m, distance in m, textured) and
+            consistent_topology, duration in s, bounds in m, distance in m, textured,
+            character: see :func:`characters`) and
             ``derived`` (the kinds of cached results). See docs/formats.md.
         """
         keys = ("name", "frames", "vertices", "faces", "fps", "consistent_topology", "duration", "bounds", "distance")
-        seqs = [{**{k: e[k] for k in keys}, "textured": e.get("textured", False)} for e in self._manifest["sequences"]]
+        entries = self._manifest["sequences"]
+        who = characters(entries)
+        seqs = [
+            {**{k: e[k] for k in keys}, "textured": e.get("textured", False), "character": who[e["name"]]}
+            for e in entries
+        ]
         m = self._manifest
         return {
             "path": str(self.path),
@@ -852,6 +858,47 @@ def topology_hash(seq: MeshSequence) -> str | None:
     from surfanim.data.hashing import hash_arrays
 
     return hash_arrays([seq.n_vertices, seq.faces]) if seq.consistent_topology else None
+
+
+#: 3D-video sequences are one performer while their heights differ by less than this factor.
+CHARACTER_HEIGHT_RATIO = 1.15
+
+
+def characters(entries: list[dict[str, Any]]) -> dict[str, str]:
+    """Which character (performer) each sequence shows, from the manifest alone.
+
+    4D video: one character per connectivity (the ``topology`` hash): a tracked mesh is one
+    body. 3D video (a mesh per frame, no shared connectivity): sequences sorted by height
+    (their bounds' vertical extent) form one character while each is within
+    ``CHARACTER_HEIGHT_RATIO`` of the previous one; a different person is usually a
+    different height, and a shape test on the meshes themselves would need their arrays.
+
+    Parameters
+    ----------
+    entries : list of dict
+        Manifest sequence entries (``name``, ``topology``, ``bounds``).
+
+    Returns
+    -------
+    dict of str to str
+        Sequence name -> ``"c1"``, ``"c2"``, ... numbered in order of first appearance.
+    """
+    key: dict[str, Any] = {}
+    tracked = [e for e in entries if e.get("topology")]
+    for e in tracked:
+        key[e["name"]] = ("mesh", e["topology"])
+    loose = sorted((e for e in entries if not e.get("topology")), key=lambda e: e["bounds"][1][1] - e["bounds"][0][1])
+    group, last = 0, None
+    for e in loose:
+        height = max(e["bounds"][1][1] - e["bounds"][0][1], 1e-9)
+        if last is None or height > last * CHARACTER_HEIGHT_RATIO:
+            group += 1
+        last = height
+        key[e["name"]] = ("height", group)
+    labels: dict[Any, str] = {}
+    for e in entries:
+        labels.setdefault(key[e["name"]], f"c{len(labels) + 1}")
+    return {e["name"]: labels[key[e["name"]]] for e in entries}
 
 
 def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:

@@ -21,7 +21,7 @@ from surfanim.memory import check_memory
 from surfanim.shape.histogram import HistogramParams, database_histograms
 
 #: Bumped whenever a stage's algorithm changes, so results of older code are never reused.
-ALGORITHM = {"histograms": 2, "similarity": 1, "graph": 2}
+ALGORITHM = {"histograms": 2, "similarity": 1, "graph": 3}
 
 
 class _Sequences:
@@ -201,7 +201,12 @@ def transitions_stage(store, similarity: StageResult, params: TransitionParams, 
         # The whole matrix, its shifts and the filtering's temporaries are held at once.
         check_memory(4.0 * 6 * n * n, f"finding transitions among {n} frames", "ingest fewer or shorter sequences")
         with bar(len(names) ** 2, "transitions", unit="pair") as step:
-            trans = find_transitions(sim["dist"], sim["shift"], offsets, names, params, fine, progress=step)
+            who = [e["character"] for e in entries]
+            # One performer never turns into another unless asked (different bodies, same cost scale).
+            allowed = None if params.across_characters else np.equal.outer(who, who)
+            trans = find_transitions(
+                sim["dist"], sim["shift"], offsets, names, params, fine, allowed=allowed, progress=step
+            )
         graph = SurfaceMotionGraph(
             [{"name": e["name"], "frames": e["frames"]} for e in entries], trans, {"transitions": params.to_dict()}
         )

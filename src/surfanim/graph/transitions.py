@@ -186,6 +186,19 @@ class TransitionParams:
     tolerance : float
         With ``"mean"``: the longest L whose mean is within this fraction of the best is
         taken, in [0, 1).
+    floor : int
+        Transitions kept out of each sequence at least (its pairs' next-cheapest join the
+        ``top`` of each pair until there are this many): a database of one long capture gets
+        more than ``top`` loops.
+    max_cost : float or None
+        No transition costs more than this (in the units of the similarity matrix).
+    max_relative : float or None
+        No transition costs more than this many times the median cost of the loops (the
+        transitions within one sequence), a cut that follows the data's own scale.
+    across_characters : bool
+        Allow transitions between sequences of different characters (see
+        :func:`surfanim.graph.build.characters`); off by default: one performer never
+        turns into another.
 
     Raises
     ------
@@ -202,6 +215,10 @@ class TransitionParams:
     radius: int | None = None  # non-maximum suppression radius in (m, n); default max(L_max, 5)
     normalise: Literal["mean", "sum"] = "mean"
     tolerance: float = 0.15  # with "mean": the longest L within this fraction of the best mean
+    floor: int = 10  # transitions out of each sequence at least
+    max_cost: float | None = None
+    max_relative: float | None = None  # x the median loop cost
+    across_characters: bool = False
 
     def __post_init__(self) -> None:
         for name in ("L_min", "L_max", "top"):
@@ -222,6 +239,12 @@ class TransitionParams:
             raise ParameterError(f"normalise must be 'mean' or 'sum', got {self.normalise!r}", "normalise")
         if not 0 <= self.tolerance < 1:
             raise ParameterError(f"tolerance must be in [0, 1), got {self.tolerance}", "tolerance")
+        if not isinstance(self.floor, (int, np.integer)) or self.floor < 0:
+            raise ParameterError(f"floor must be a non-negative integer, got {self.floor!r}", "floor")
+        for name in ("max_cost", "max_relative"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} must be a positive number, got {value}", name)
 
     def to_dict(self) -> dict:
         """The fields as a JSON dict."""
@@ -283,7 +306,15 @@ def distortion(c: np.ndarray, m: int, n: int, L: int, *, normalise: str = "mean"
 
 
 def find_transitions(
-    dist, shift, offsets: np.ndarray, names: list[str], params: TransitionParams, fine: int, *, progress=None
+    dist,
+    shift,
+    offsets: np.ndarray,
+    names: list[str],
+    params: TransitionParams,
+    fine: int,
+    *,
+    allowed: np.ndarray | None = None,
+    progress=None,
 ) -> list[Transition]:
     """Transitions for every ordered pair of sequences, ``i == j`` included.
 
@@ -300,20 +331,27 @@ def find_transitions(
     params : TransitionParams
     fine : int
         Fine bins per turn of ``shift``.
+    allowed : (S, S) bool, optional
+        Which ordered pairs of sequences may be joined (default all): the per-sequence floor
+        counts only those.
     progress : callable, optional
         ``progress(done, total)`` after each row band, in ordered pairs.
 
     Returns
     -------
     list of Transition
-        Per ordered pair (source-major) up to ``params.top`` transitions, cheapest first; angle in
+        Per ordered pair (source-major) up to ``params.top`` transitions, cheapest first, and
+        out of each sequence at least ``params.floor`` where there are candidates; angle in
         radians (the rotation about y that aligns the incoming sequence's frame n to frame m).
+        The cost cuts (``max_cost``, ``max_relative``) are applied.
     """
     from surfanim.shape.similarity import shift_to_angle
 
     out = []
     S = len(names)
     offsets = np.asarray(offsets, np.int64)
+    # Enough candidates per pair for the floor; which of them are kept is decided per source.
+    slots = max(params.top, params.floor)
     for i in range(S):
         a0, a1 = int(offsets[i]), int(offsets[i + 1])
         band = np.ascontiguousarray(np.asarray(dist[a0:a1]), dtype=np.float32)  # sequence i's rows, read once
@@ -328,11 +366,22 @@ def find_transitions(
             float(params.tolerance),
             params.min_gap,
             params.nms_radius,
-            params.top,
+            slots,
         )
+        rank = [
+            (j, r)
+            for j in range(S)
+            for r in range(slots)
+            if np.isfinite(cs[j][r]) and (allowed is None or allowed[i, j])
+        ]
+        chosen = {(j, r) for j, r in rank if r < params.top}  # the per-pair rule: cheapest first
+        for j, r in sorted(rank, key=lambda jr: cs[jr[0]][jr[1]]):  # then the floor, cheapest first
+            if len(chosen) >= params.floor:
+                break
+            chosen.add((j, r))
         for j in range(S):
-            for m, n, L, cost in zip(ms[j], ns[j], ls[j], cs[j], strict=False):
-                if not np.isfinite(cost):
+            for r, (m, n, L, cost) in enumerate(zip(ms[j], ns[j], ls[j], cs[j], strict=False)):
+                if (j, r) not in chosen:
                     continue
                 out.append(
                     Transition(
@@ -347,4 +396,14 @@ def find_transitions(
                 )
         if progress is not None:
             progress((i + 1) * S, S * S)
-    return out
+    return _cost_cuts(out, params)
+
+
+def _cost_cuts(found: list[Transition], params: TransitionParams) -> list[Transition]:
+    """``found`` without the transitions above ``max_cost`` or ``max_relative`` x the median
+    loop cost (no loops: the median of all)."""
+    limit = np.inf if params.max_cost is None else params.max_cost
+    if params.max_relative is not None and found:
+        loops = [t.cost for t in found if t.source == t.target] or [t.cost for t in found]
+        limit = min(limit, params.max_relative * float(np.median(loops)))
+    return [t for t in found if t.cost <= limit]

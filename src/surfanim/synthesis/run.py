@@ -202,6 +202,16 @@ def synthesize(
     timings["graph"] = time.perf_counter() - t
     if not graph.sequences:
         raise InputError(f"{store.path}: the motion graph is empty")
+    if not graph.params.get("transitions", {}).get("across_characters", False):
+        from surfanim.data.store import characters
+
+        who = characters(store.manifest["sequences"])
+        for (a, fa), (b, fb) in zip(keys, keys[1:], strict=False):
+            if who[a] != who[b]:
+                raise InputError(
+                    f"--key {a}:{fa} and --key {b}:{fb} show different characters ({who[a]} and {who[b]}): no "
+                    "transition joins them (graph --across-characters allows it)"
+                )
     outside = [f"{s}:{f}" for s, f in keys if s not in graph.names]
     if outside:
         raise InputError(f"--key {outside[0]}: its sequence is not among --sequences {','.join(graph.names)}")

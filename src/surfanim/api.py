@@ -101,10 +101,17 @@ def transitions(
     ParameterError
         The resolved voxel size or radius is not positive.
     """
+    from surfanim.data.store import characters, topology_hash
     from surfanim.graph.transitions import find_transitions
 
     dist, shift, fine = _similarity(db, histogram, block)
-    return find_transitions(dist, shift, db.frame_offsets, db.names, params, fine)
+    allowed = None
+    if not params.across_characters:  # as the store pipeline: one performer never turns into another
+        entries = [{"name": s.name, "topology": topology_hash(s), "bounds": s.bounds().tolist()} for s in db]
+        of = characters(entries)
+        who = [of[s.name] for s in db]
+        allowed = np.equal.outer(who, who)
+    return find_transitions(dist, shift, db.frame_offsets, db.names, params, fine, allowed=allowed)
 
 
 @dataclass(frozen=True)

@@ -6,25 +6,14 @@ from surfanim.cli.options import add_output_options, add_video_options, quiet_lo
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim blend``: a time-warped blend of related sequences.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim blend``: a time-warped blend of related sequences."""
     s = sub.add_parser(
         "blend",
         parents=parents,
         help="time-warped blend of related sequences",
         description="Time-warp related sequences onto one another (DTW on pose distance) and blend "
-        "them with the given weights; writes the result to the store and to a result "
-        "folder (store/, GLB, USD, animation.mp4, report.json).",
+        "them with the given weights; writes a result folder (store/, GLB, USD, animation.mp4, "
+        "report.json) and, with --into, adds the blend to a database.",
     )
     s.add_argument("database", metavar="DB")
     s.add_argument("--sequences", required=True, metavar="A,B[,C]")
@@ -43,17 +32,8 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    """Blend ``--sequences`` with ``--weights`` into the store and a result folder.
+    """Blend ``--sequences`` with ``--weights`` into a result folder (and ``--into`` a database).
 
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
 
     Raises
     ------

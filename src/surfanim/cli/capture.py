@@ -6,18 +6,7 @@ from surfanim.cli.options import positive_int, quiet_log
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim capture``: multi-view capture data of stored sequences.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim capture``: multi-view capture data of stored sequences."""
     s = sub.add_parser(
         "capture",
         parents=parents,
@@ -37,15 +26,6 @@ def add_parser(sub, parents):
 def run(args) -> int:
     """Render the studio rig's views of the chosen sequences into the store.
 
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
 
     Raises
     ------

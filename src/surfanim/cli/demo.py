@@ -6,18 +6,7 @@ from surfanim.cli.options import add_video_options, positive_int
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim demo``: the whole pipeline on the built-in studio.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim demo``: the whole pipeline on the built-in studio."""
     s = sub.add_parser(
         "demo",
         parents=parents,
@@ -32,18 +21,7 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    """Run the demo into ``--output``.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
-    """
+    """Run the demo into ``--output``."""
     from pathlib import Path
 
     from surfanim.demo import run_demo

@@ -4,18 +4,7 @@ from __future__ import annotations
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim export``: a stored sequence as USD, GLB or OBJ/PLY frames.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim export``: a stored sequence as USD, GLB or OBJ/PLY frames."""
     s = sub.add_parser("export", parents=parents, help="write a sequence as USD, GLB or OBJ/PLY files")
     s.add_argument("database", metavar="DB")
     s.add_argument("--sequence", required=True, metavar="NAME")
@@ -25,18 +14,7 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    """Write ``--sequence`` to ``--output`` (format by suffix, or a folder of frames).
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
-    """
+    """Write ``--sequence`` to ``--output`` (format by suffix, or a folder of frames)."""
     from surfanim.data.store import Store
     from surfanim.io.export import export_sequence
     from surfanim.progress import bar

@@ -6,18 +6,7 @@ from surfanim.cli.options import add_graph_options
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim graph``: build the Surface Motion Graph.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim graph``: build the Surface Motion Graph."""
     s = sub.add_parser(
         "graph",
         parents=parents,
@@ -98,15 +87,6 @@ def build(args, *, say_stages: bool = True):
 def run(args) -> int:
     """Build (or reuse) the graph, then list its cheapest transitions, print it as JSON or plot it.
 
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
 
     Raises
     ------

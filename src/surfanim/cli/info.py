@@ -4,18 +4,7 @@ from __future__ import annotations
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim info``: describe a database.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim info``: describe a database."""
     s = sub.add_parser("info", parents=parents, help="describe a database")
     s.add_argument("database", metavar="DB")
     s.add_argument("--json", action="store_true", help="machine-readable output")
@@ -23,18 +12,7 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    """Print a database's sequences and cached results (as JSON with ``--json``).
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
-    """
+    """Print a database's sequences and cached results (as JSON with ``--json``)."""
     import json
 
     from surfanim.data.store import Store

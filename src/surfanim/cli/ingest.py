@@ -6,18 +6,7 @@ from surfanim.cli.options import frame_rate, positive_float
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim ingest``: add capture files to a database.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim ingest``: add capture files to a database."""
     s = sub.add_parser(
         "ingest",
         parents=parents,
@@ -50,18 +39,7 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    """Ingest the sources into ``--output``, creating the store if needed.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
-    """
+    """Ingest the sources into ``--output``, creating the store if needed."""
     import sys
 
     from surfanim.io.ingest import ingest

@@ -33,11 +33,6 @@ def _number(kind: Callable, text: str, what: str):
 def positive_float(text: str) -> float:
     """A float > 0 and finite (an argparse ``type=``).
 
-    Parameters
-    ----------
-    text : str
-        The option's value as given.
-
     Raises
     ------
     argparse.ArgumentTypeError
@@ -51,11 +46,6 @@ def positive_float(text: str) -> float:
 
 def non_negative_float(text: str) -> float:
     """A float >= 0 and finite (an argparse ``type=``).
-
-    Parameters
-    ----------
-    text : str
-        The option's value as given.
 
     Raises
     ------
@@ -71,11 +61,6 @@ def non_negative_float(text: str) -> float:
 def positive_int(text: str) -> int:
     """An integer > 0 (an argparse ``type=``).
 
-    Parameters
-    ----------
-    text : str
-        The option's value as given.
-
     Raises
     ------
     argparse.ArgumentTypeError
@@ -89,11 +74,6 @@ def positive_int(text: str) -> int:
 
 def even_size(text: str) -> int:
     """A video side: an even number of pixels >= 16, as H.264 needs (an argparse ``type=``).
-
-    Parameters
-    ----------
-    text : str
-        The option's value as given.
 
     Raises
     ------

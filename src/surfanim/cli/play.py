@@ -6,18 +6,7 @@ from surfanim.cli.options import add_video_options, non_negative_float, positive
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim play``: the interactive character on a 4D Parametric Motion Graph.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim play``: the interactive character on a 4D Parametric Motion Graph."""
     s = sub.add_parser(
         "play",
         parents=parents,
@@ -76,15 +65,6 @@ def add_parser(sub, parents):
 def run(args) -> int:
     """Run ``--script`` into the result folder ``-o``, or without a script serve the viewer.
 
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0 (the viewer's once it stops).
 
     Raises
     ------

@@ -6,18 +6,7 @@ from surfanim.cli.options import add_video_options
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim render``: a stored sequence to an MP4 video.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim render``: a stored sequence to an MP4 video."""
     s = sub.add_parser(
         "render",
         parents=parents,
@@ -42,15 +31,6 @@ def add_parser(sub, parents):
 def run(args) -> int:
     """Render ``--sequence`` to ``--output`` (or its free-viewpoint video with ``--4dvt``).
 
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
 
     Raises
     ------

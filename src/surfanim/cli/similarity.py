@@ -6,18 +6,7 @@ from surfanim.cli.options import add_graph_options
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim similarity``: export the similarity matrix as .npy.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim similarity``: export the similarity matrix as .npy."""
     s = sub.add_parser(
         "similarity",
         parents=parents,
@@ -34,15 +23,6 @@ def add_parser(sub, parents):
 def run(args) -> int:
     """Build (or reuse) the similarity stage and write it (and ``--angles``) as .npy.
 
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
 
     Raises
     ------

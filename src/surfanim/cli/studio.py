@@ -6,18 +6,7 @@ from surfanim.cli.options import frame_rate, positive_int, quiet_log
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim studio``: generate the built-in capture studio database.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim studio``: generate the built-in capture studio database."""
     s = sub.add_parser(
         "studio",
         parents=parents,
@@ -43,18 +32,7 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    """Generate the studio database (and its capture with ``--capture``) into ``--output``.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
-    """
+    """Generate the studio database (and its capture with ``--capture``) into ``--output``."""
     from surfanim.studio.run import make_studio
 
     r = make_studio(

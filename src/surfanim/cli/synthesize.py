@@ -26,18 +26,7 @@ class _Ordered(argparse.Action):
 
 
 def add_parser(sub, parents):
-    """Declare ``surfanim synthesize``: new motion through key-frames.
-
-    Parameters
-    ----------
-    sub, parents : argparse subparsers action, list of ArgumentParser
-        Where the subcommand goes, and the parsers of the options every command shares.
-
-    Returns
-    -------
-    ArgumentParser
-        The subcommand's parser.
-    """
+    """Declare ``surfanim synthesize``: new motion through key-frames."""
     s = sub.add_parser(
         "synthesize",
         parents=parents,
@@ -102,18 +91,7 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    """Synthesize the motion through the ``--key`` frames into the result folder ``-o``.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options.
-
-    Returns
-    -------
-    int
-        The exit status, 0.
-    """
+    """Synthesize the motion through the ``--key`` frames into the result folder ``-o``."""
     from pathlib import Path
 
     from surfanim.cli.graph import build

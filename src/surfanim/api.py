@@ -81,11 +81,9 @@ def transitions(
     ----------
     db : Database
         The sequences, in memory.
-    histogram : HistogramParams
-        Shape histogram bins and the rotation search step.
     params : TransitionParams
         Blend window lengths, transitions kept per pair, shortest loop.
-    block : int
+    histogram, block : HistogramParams, int
         As :func:`similarity`.
 
     Returns
@@ -96,10 +94,9 @@ def transitions(
 
     Raises
     ------
-    InputError
-        The database is empty.
-    ParameterError
-        The resolved voxel size or radius is not positive.
+    InputError, ParameterError
+        As :func:`similarity`: the database is empty; the resolved voxel size or radius is
+        not positive.
     """
     from surfanim.data.store import characters, topology_hash
     from surfanim.graph.transitions import find_transitions

@@ -78,7 +78,7 @@ class Camera:
         Parameters
         ----------
         points : (N, 3) float
-            World points, metres.
+            As :meth:`to_camera`.
 
         Returns
         -------

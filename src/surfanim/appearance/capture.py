@@ -68,7 +68,7 @@ class Capture:
         Parameters
         ----------
         frame : int
-            A frame of the sequence.
+            As :meth:`frame_index`.
 
         Returns
         -------
@@ -145,10 +145,8 @@ def load_capture(store, name: str) -> Capture | None:
 
     Parameters
     ----------
-    store : Store
-        Holds sequence ``name``.
-    name : str
-        The captured sequence.
+    store, name : Store, str
+        As :func:`write_capture`.
 
     Returns
     -------

@@ -349,12 +349,8 @@ def write_4dvt(
     ----------
     folder : Path
         The result folder being assembled.
-    vertices, faces, per_frame, captures, sequences, headings
-        As for :func:`texture_video`.
-    size : int
-        Square image size, pixels (even).
-    fps : float
-        Frames per second of the video.
+    vertices, faces, per_frame, captures, sequences, size, fps, headings
+        As for :func:`texture_video` (``size`` and ``fps`` without defaults here).
     bar : callable
         Progress-bar factory, ``bar(total, desc)`` (:func:`surfanim.progress.bar`).
 
@@ -366,10 +362,8 @@ def write_4dvt(
 
     Raises
     ------
-    RenderError
-        No OpenGL context, or no video writer.
-    InputError
-        ``size`` is odd.
+    RenderError, InputError
+        As :func:`texture_video`.
     """
     with bar(len(per_frame), "4D video textures") as step:
         figures = texture_video(
@@ -486,19 +480,17 @@ def texture_sequence(seq, capture, out, *, size: int = 512, fps: float | None = 
     fps : float, optional
         Frames per second of the video; default the sequence's.
     progress : callable, optional
-        ``progress(done, total)`` after each frame.
+        As :func:`texture_video`.
 
     Returns
     -------
     dict
-        ``frames``, ``seconds`` (wall time) and ``frames_per_s``.
+        :func:`texture_video`'s figures.
 
     Raises
     ------
-    RenderError
-        No OpenGL context, or no video writer.
-    InputError
-        ``size`` is odd.
+    RenderError, InputError
+        As :func:`texture_video`: no OpenGL context or video writer; ``size`` is odd.
     """
     frames = [int(f) for f in capture.frames]
 
@@ -522,17 +514,15 @@ def free_viewpoint_video(store, name: str, out, *, size: int = 512, bar=None) ->
         Holds sequence ``name`` and its capture.
     name : str
         The sequence.
-    out : str or Path
-        The MP4 to write.
-    size : int
-        Square image size, pixels (even).
+    out, size : str or Path, int
+        As :func:`texture_sequence`.
     bar : callable, optional
         Progress-bar factory, ``bar(total, desc)``; default :func:`surfanim.progress.bar`.
 
     Returns
     -------
     dict
-        ``frames``, ``seconds`` (wall time) and ``frames_per_s``.
+        :func:`texture_sequence`'s figures.
 
     Raises
     ------

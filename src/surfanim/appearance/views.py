@@ -91,13 +91,8 @@ class ViewRenderer:
         self._corner_bary = np.zeros((0, 3), np.float32)
 
     def set_texture(self, image: np.ndarray | None) -> None:
-        """Set the texture of ``uv``-mapped images, replacing any earlier one.
-
-        Parameters
-        ----------
-        image : (H, W, 3|4) uint8 or None
-            Rows top-down; None: no texture.
-        """
+        """Set the texture of ``uv``-mapped images, replacing any earlier one; ``image`` as
+        :meth:`surfanim.render.gl.OffscreenRenderer.set_texture`."""
         self._texture = replace_texture(self.ctx, self._texture, image)
 
     def _target(self, w: int, h: int, kind: str) -> Target:
@@ -163,12 +158,8 @@ class ViewRenderer:
 
         Parameters
         ----------
-        vertices : (V, 3) float
-            Metres.
-        faces : (T, 3) int
-            Triangles.
-        camera : Camera
-            The view.
+        vertices, faces, camera
+            As :meth:`image`.
 
         Returns
         -------
@@ -197,12 +188,10 @@ class ViewRenderer:
 
         Parameters
         ----------
-        vertices : (V, 3) float
-            Metres.
+        vertices, camera
+            As :meth:`image`.
         faces : (T, 3) int
             Triangles, fewer than 2**24 (the index travels as float32).
-        camera : Camera
-            The view.
 
         Returns
         -------

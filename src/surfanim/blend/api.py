@@ -47,17 +47,17 @@ def blend(
     Returns
     -------
     (V, 3) float32
-        The blended mesh, metres.
+        The blended mesh, metres, by ``method``.
 
     Raises
     ------
     ParameterError
-        ``weights`` not one per mesh, negative, non-finite or all zero; an unknown
-        ``method``; ``samples`` below 2.
+        ``weights`` as :meth:`NonlinearBlender.blend`; an unknown ``method``; ``samples``
+        below 2.
     InputError
         No ``faces`` for the non-linear or hybrid blend; not two meshes for the hybrid one.
     TopologyMismatchError
-        The meshes do not have the reference's vertex count.
+        As :meth:`NonlinearBlender.blend`.
     """
     meshes = np.asarray(meshes, np.float32)
     w = _check_weights(weights, len(meshes))

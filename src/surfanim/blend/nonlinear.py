@@ -143,10 +143,8 @@ def cotangent_weights(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    vertices : (V, 3) float
-        Metres.
-    faces : (T, 3) int
-        Triangles.
+    vertices, faces : (V, 3) float, (T, 3) int
+        The mesh: positions in metres, and its triangles.
 
     Returns
     -------

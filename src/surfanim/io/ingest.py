@@ -372,6 +372,8 @@ def read_usd_source(
     Returns
     -------
     MeshSequence
+        4D video (or 3D video, see ``topology``), metres with y up; ``metadata["source"]`` is
+        ``str(path)``.
 
     Raises
     ------

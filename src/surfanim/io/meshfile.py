@@ -436,6 +436,7 @@ def read_ply(path: str | Path, *, load_texture: bool = True) -> MeshData:
     Returns
     -------
     MeshData
+        With ``uv`` per vertex (``uv_faces`` None), as PLY has it.
 
     Raises
     ------

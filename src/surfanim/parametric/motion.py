@@ -196,10 +196,8 @@ def resample(
 
     Parameters
     ----------
-    vertices : (F, V, 3) float
-        The frames, metres, y up.
-    canonical : (V, 3) float
-        The reference pose of :func:`headings`.
+    vertices, canonical : (F, V, 3) float, (V, 3) float
+        As :func:`root_motion`.
     samples : int
         K.
     start : float

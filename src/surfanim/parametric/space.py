@@ -226,18 +226,8 @@ class Space:
         return w
 
     def duration(self, u: float) -> float:
-        """Frames of one cycle (or of the clip) of the blend at weight ``u``.
-
-        Parameters
-        ----------
-        u : float
-            Weight in [0, N - 1].
-
-        Returns
-        -------
-        float
-            The weighted mean of the motions' ``frames``: timing follows the weights.
-        """
+        """Frames of one cycle (or of the clip) of the blend at weight ``u`` (as :meth:`weights`): the
+        weighted mean of the motions' ``frames``, so timing follows the weights."""
         return float(self.weights(u) @ self.frames)
 
     def _hybrid(self, ends: np.ndarray, mids: np.ndarray, i: int, a: float) -> np.ndarray:
@@ -330,7 +320,7 @@ class Space:
         k : float
             Fractional sample.
         u : float
-            Weight in [0, N - 1].
+            As :meth:`weights`.
 
         Returns
         -------
@@ -349,7 +339,7 @@ class Space:
         Parameters
         ----------
         u : float
-            Weight in [0, N - 1].
+            As :meth:`weights`.
 
         Returns
         -------

@@ -131,7 +131,7 @@ def body_sdf(points: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     points : (N, 3) float
-        Rest-space points, metres.
+        As :func:`part_distances`.
 
     Returns
     -------

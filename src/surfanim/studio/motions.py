@@ -282,12 +282,8 @@ def idle(name: str, *, duration: float, fps: float) -> Motion:
 
     Parameters
     ----------
-    name : str
-        The motion's name.
-    duration : float
-        Seconds.
-    fps : float
-        Frames per second.
+    name, duration, fps : str, float, float
+        As :func:`locomotion`.
 
     Returns
     -------
@@ -332,14 +328,12 @@ def jump(name: str, *, length: float, height: float, fps: float) -> Motion:
 
     Parameters
     ----------
-    name : str
-        The motion's name.
     length : float
         Distance from the take-off plant to the landing plant, metres (0 jumps in place).
     height : float
         Rise of the pelvis in flight, metres.
-    fps : float
-        Frames per second.
+    name, fps : str, float
+        As :func:`locomotion`.
 
     Returns
     -------
@@ -446,14 +440,12 @@ def _chest_point(pose: dict, offset: np.ndarray) -> np.ndarray:
 
 
 def hit(name: str, *, fps: float) -> Motion:
-    """A right straight punch from a standing guard (2.6 s).
+    """A right straight punch from a standing guard.
 
     Parameters
     ----------
-    name : str
-        The motion's name.
-    fps : float
-        Frames per second.
+    name, fps : str, float
+        As :func:`locomotion`; the punch lasts 2.6 s, ``round(2.6 * fps)`` frames.
 
     Returns
     -------
@@ -513,14 +505,12 @@ def hit(name: str, *, fps: float) -> Motion:
 
 
 def wave(name: str, *, fps: float) -> Motion:
-    """Standing, waving the right hand above the shoulder (4 s).
+    """Standing, waving the right hand above the shoulder.
 
     Parameters
     ----------
-    name : str
-        The motion's name.
-    fps : float
-        Frames per second.
+    name, fps : str, float
+        As :func:`locomotion`; the wave lasts 4 s, ``round(4 * fps)`` frames.
 
     Returns
     -------

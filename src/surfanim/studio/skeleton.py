@@ -89,34 +89,14 @@ def rot_y(a: np.ndarray) -> np.ndarray:
 
 
 def rot_x(a: np.ndarray) -> np.ndarray:
-    """Rotations about x (positive tips +y towards +z).
-
-    Parameters
-    ----------
-    a : (F,) float
-        Angles, radians.
-
-    Returns
-    -------
-    (F, 3, 3) float64
-    """
+    """Rotations about x (positive tips +y towards +z): ``(F,)`` radians to ``(F, 3, 3)`` as :func:`rot_y`."""
     c, s = np.cos(a), np.sin(a)
     z, o = np.zeros_like(a), np.ones_like(a)
     return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
 
 
 def rot_z(a: np.ndarray) -> np.ndarray:
-    """Rotations about z (positive turns +x towards +y).
-
-    Parameters
-    ----------
-    a : (F,) float
-        Angles, radians.
-
-    Returns
-    -------
-    (F, 3, 3) float64
-    """
+    """Rotations about z (positive turns +x towards +y): ``(F,)`` radians to ``(F, 3, 3)`` as :func:`rot_y`."""
     c, s = np.cos(a), np.sin(a)
     z, o = np.zeros_like(a), np.ones_like(a)
     return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)

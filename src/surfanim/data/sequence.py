@@ -211,7 +211,7 @@ class MeshSequence:
         Parameters
         ----------
         index : int
-            Frame index; negative counts from the end.
+            As :meth:`frame_vertices`.
 
         Returns
         -------
@@ -235,7 +235,7 @@ class MeshSequence:
         Parameters
         ----------
         index : int
-            Frame index; negative counts from the end.
+            As :meth:`frame_vertices`.
 
         Returns
         -------
@@ -261,7 +261,7 @@ class MeshSequence:
         Parameters
         ----------
         index : int
-            Frame index; negative counts from the end.
+            As :meth:`frame_vertices`.
 
         Returns
         -------

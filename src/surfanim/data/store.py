@@ -175,11 +175,12 @@ class Store:
         metadata : dict, optional
             Initial JSON-serialisable database metadata.
         timeout : float
-            Seconds a write waits for another writer's lock.
+            As :meth:`open`.
 
         Returns
         -------
         Store
+            Empty, or as the other process left it.
 
         Raises
         ------

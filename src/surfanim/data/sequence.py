@@ -206,12 +206,7 @@ class MeshSequence:
         return self.vertices[self.vertex_offsets[i] : self.vertex_offsets[i + 1]]
 
     def frame_faces(self, index: int) -> np.ndarray:
-        """Faces of one frame.
-
-        Parameters
-        ----------
-        index : int
-            As :meth:`frame_vertices`.
+        """Faces of frame ``index`` (as :meth:`frame_vertices` counts frames).
 
         Returns
         -------
@@ -230,12 +225,7 @@ class MeshSequence:
         return self.faces[self.face_offsets[i] : self.face_offsets[i + 1]]
 
     def frame_colors(self, index: int) -> np.ndarray | None:
-        """Vertex colours of one frame.
-
-        Parameters
-        ----------
-        index : int
-            As :meth:`frame_vertices`.
+        """Vertex colours of frame ``index`` (as :meth:`frame_vertices` counts frames).
 
         Returns
         -------

@@ -217,10 +217,8 @@ class Store:
 
         Parameters
         ----------
-        path : str or PathLike
-            The store folder.
-        timeout : float
-            Seconds a write waits for another writer's lock.
+        path, timeout
+            As :meth:`open`.
         **create_kwargs
             ``units``, ``up_axis``, ``metadata`` for :meth:`create`; ignored when the store
             exists.

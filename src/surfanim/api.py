@@ -28,9 +28,9 @@ def _similarity(db: Database, histogram: HistogramParams, block: int):
 
     if not len(db):
         raise InputError("the database has no sequences")
-    hist, _, _ = database_histograms(db, histogram)
+    hist, _, _, headings = database_histograms(db, histogram)
     dist, shift = similarity_matrix(hist, histogram.sub, block=block)
-    return dist, shift, hist.shape[3]
+    return dist, shift, hist.shape[3], headings
 
 
 def similarity(
@@ -62,10 +62,10 @@ def similarity(
     ParameterError
         The resolved voxel size or radius is not positive.
     """
-    from surfanim.shape.similarity import shift_to_angle
+    from surfanim.shape.similarity import pair_angle
 
-    dist, shift, fine = _similarity(db, histogram, block)
-    return dist, shift_to_angle(shift, fine).astype(np.float32)
+    dist, shift, fine, headings = _similarity(db, histogram, block)
+    return dist, pair_angle(shift, fine, headings[:, None], headings[None, :]).astype(np.float32)
 
 
 def transitions(
@@ -103,8 +103,8 @@ def transitions(
     """
     from surfanim.graph.transitions import find_transitions
 
-    dist, shift, fine = _similarity(db, histogram, block)
-    return find_transitions(dist, shift, db.frame_offsets, db.names, params, fine)
+    dist, shift, fine, headings = _similarity(db, histogram, block)
+    return find_transitions(dist, shift, db.frame_offsets, db.names, params, fine, headings=headings)
 
 
 @dataclass(frozen=True)

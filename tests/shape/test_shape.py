@@ -5,8 +5,8 @@ import pytest
 
 from conftest import box_mesh, shared
 from surfanim.data.geometry import rotation_y
-from surfanim.shape.histogram import HistogramParams, coarse, database_histograms, frame_histogram
-from surfanim.shape.similarity import prepare, shift_to_angle, similarity_matrix
+from surfanim.shape.histogram import HistogramParams, coarse, database_histograms, frame_heading, frame_histogram
+from surfanim.shape.similarity import pair_angle, prepare, similarity_matrix
 from surfanim.shape.voxel import voxelize
 
 
@@ -77,10 +77,14 @@ def test_histogram_brute_force_reference():
     v, f = box_mesh(0.6, centre=(0.0, 0.5, 0.0))
     v = (v.astype(np.float64) @ rotation_y(0.3).T) + [0.05, 0, 0]
     voxel, radius, S, T, P = 0.05, 0.6, 3, 4, 8
-    h, total = frame_histogram(v, f, radius=radius, voxel=voxel, shells=S, theta=T, phi_fine=P)
-    occ, origin = voxelize(v, f, voxel, anchor=np.asarray(v).mean(0))
+    h, total, heading = frame_histogram(v, f, radius=radius, voxel=voxel, shells=S, theta=T, phi_fine=P)
+    assert heading == pytest.approx(frame_heading(v, f))
+    local = (v - v.mean(0)) @ rotation_y(-heading).T  # the canonical pose
+    occ, origin = voxelize(local, f, voxel, anchor=np.zeros(3))
     centres = [origin + (np.array(ijk) + 0.5) * voxel for ijk in np.argwhere(occ)]
-    com = np.mean(centres, axis=0)
+    tri = local[f]
+    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    com = (area[:, None] * tri.mean(1)).sum(0) / area.sum()  # the surface's area centroid
     ref = np.zeros((S, T, P))
     for c in centres:  # plain loops: the definition
         for dx in (-0.25, 0.25):
@@ -131,7 +135,9 @@ def test_rotated_and_translated_copies(studio_db):
         frames.append((v - centre) @ rotation_y(k * step).T + centre)
     other = seq.vertices[0].astype(np.float64)  # a different pose
     frames.append(other)
-    hist = np.stack([frame_histogram(x, f, radius=1.1, voxel=0.02, shells=5, theta=10, phi_fine=40)[0] for x in frames])
+    out = [frame_histogram(x, f, radius=1.1, voxel=0.02, shells=5, theta=10, phi_fine=40) for x in frames]
+    hist = np.stack([o[0] for o in out])
+    heads = np.array([o[2] for o in out])
     hist = (hist / hist[0].sum()).astype(np.float32)
     dist, shift = similarity_matrix(hist, sub=2)
     pose_change = dist[0, -1]
@@ -139,13 +145,13 @@ def test_rotated_and_translated_copies(studio_db):
     for col, k in zip((2, 3, 4), (3, 10, 17), strict=False):
         assert dist[0, col] < 0.25 * pose_change  # sampling noise only
         # The best rotation undoes the one applied (shift is the rotation of the column frame).
-        assert shift_to_angle(shift[0, col], 40) == pytest.approx(-k * step, abs=step + 1e-9)
+        assert pair_angle(shift[0, col], 40, heads[0], heads[col]) == pytest.approx(-k * step, abs=step + 1e-9)
 
 
 def test_voxel_size_independence(studio_db):
     sub_db = type(studio_db)([studio_db["walk"]])
-    h1, p1, _ = database_histograms(sub_db, HistogramParams(voxel=0.02, radius=1.0))
-    h2, p2, _ = database_histograms(sub_db, HistogramParams(voxel=0.014, radius=1.0))
+    h1, p1, _, _ = database_histograms(sub_db, HistogramParams(voxel=0.02, radius=1.0))
+    h2, p2, _, _ = database_histograms(sub_db, HistogramParams(voxel=0.014, radius=1.0))
     sums = h1.reshape(len(h1), -1).sum(1)
     assert sums.mean() == pytest.approx(1.0, abs=1e-4)  # normalised by the mean frame volume
     diff = np.linalg.norm((h1 - h2).reshape(len(h1), -1), axis=1)
@@ -161,3 +167,85 @@ def test_prepare_centring_does_not_change_distances():
     d_prep = np.linalg.norm(p[0, 1] - np.roll(p[1, 2], 3, axis=0))
     d_raw = np.linalg.norm(raw[0, 1] - np.roll(raw[1, 2], 3, axis=0))
     assert d_prep == pytest.approx(d_raw, rel=1e-5)
+
+
+def _turned_copies_figures(frames, faces, test_frames, angles, radius):
+    """(ratio, error) per test frame and angle: the distance of a frame to a copy turned by the
+    angle about y and moved 2.9 m, over the mean of its adjacent-frame distances, and the
+    recovered angle's error in degrees. Distances go through the whole similarity matrix with
+    the database's centring, as in the pipeline."""
+    P = dict(radius=radius, voxel=radius / 40, shells=5, theta=10, phi_fine=40)
+    base = [frame_histogram(v, faces, **P) for v in frames]
+    copies, meta = [], []
+    for i in test_frames:
+        v = frames[i]
+        c = v.mean(0)
+        for deg in angles:
+            w = (v - c) @ rotation_y(np.radians(deg)).T + c + [2.9, 0.3, -1.1]
+            copies.append(frame_histogram(w, faces, **P))
+            meta.append((i, deg))
+    allh = base + copies
+    mean_volume = np.mean([b[1] for b in base])
+    hist = (np.stack([h[0] for h in allh]) / mean_volume).astype(np.float32)
+    heads = np.array([h[2] for h in allh])
+    dist, shift = similarity_matrix(hist, 2)
+    n = len(frames)
+    out = []
+    for k, (i, deg) in enumerate(meta):
+        adjacent = np.mean([dist[i, j] for j in (i - 1, i + 1) if 0 <= j < n])
+        a = pair_angle(shift[i, n + k], 40, heads[i], heads[n + k])
+        err = np.degrees(np.angle(np.exp(1j * (a + np.radians(deg)))))  # the copy is undone by -deg
+        out.append((dist[i, n + k] / adjacent, abs(err)))
+    return np.array(out)
+
+
+ANGLES = (13, 45, 77, 161)
+
+
+def test_turned_copies_any_angle_studio(studio_db):
+    seq = studio_db["walk"]
+    frames = [seq.vertices[i].astype(np.float64) for i in range(8, 16)]
+    figures = _turned_copies_figures(frames, seq.faces, range(2, 6), ANGLES, radius=1.1)
+    assert figures[:, 0].max() <= 0.05  # was up to ~0.7x with the world-fixed grid
+    assert figures[:, 1].max() <= 3.0
+
+
+def _samba(indices):
+    import trimesh
+
+    out = []
+    for i in indices:
+        m = trimesh.load(shared("vlasic_samba", f"mesh_{i:04d}.obj"), process=False)
+        out.append((np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)))
+    return out
+
+
+def test_turned_copies_any_angle_samba_moving():
+    meshes = _samba(range(59, 71))  # a moving part of the dance
+    frames = [v for v, _ in meshes]
+    radius = 1.1 * max(np.linalg.norm(v - v.mean(0), axis=1).max() for v in frames)
+    figures = _turned_copies_figures(frames, meshes[0][1], range(1, 11), ANGLES, radius)
+    assert figures[:, 0].max() <= 0.05  # was 0.4-1.0x before canonical headings
+    assert figures[:, 1].max() <= 3.0
+
+
+def test_turned_copies_any_angle_samba_nearly_still():
+    meshes = _samba(range(156, 168))  # the dancer nearly still: adjacent frames very alike
+    frames = [v for v, _ in meshes]
+    radius = 1.1 * max(np.linalg.norm(v - v.mean(0), axis=1).max() for v in frames)
+    figures = _turned_copies_figures(frames, meshes[0][1], range(1, 11), ANGLES, radius)
+    # A frame and its copy now voxelise alike up to the pi ambiguity of the heading, where a
+    # single voxel can still differ (one voxel is ~0.15x of these frames' adjacent distance).
+    assert np.median(figures[:, 0]) <= 0.05  # was 4-12x
+    assert figures[:, 0].max() <= 0.2
+    assert figures[:, 1].max() <= 3.0
+
+
+def test_heading_turns_with_the_mesh(studio_db):
+    seq = studio_db["hit"]
+    v, f = seq.vertices[30].astype(np.float64), seq.faces
+    h = frame_heading(v, f)
+    for deg in (13, 77, 161):
+        w = v @ rotation_y(np.radians(deg)).T + [3.0, 0.0, 1.0]
+        d = (frame_heading(w, f) - h - np.radians(deg)) % np.pi
+        assert min(d, np.pi - d) < 1e-9

@@ -21,7 +21,7 @@ from surfanim.memory import check_memory
 from surfanim.shape.histogram import HistogramParams, database_histograms
 
 #: Bumped whenever a stage's algorithm changes, so results of older code are never reused.
-ALGORITHM = {"histograms": 2, "similarity": 1, "graph": 2}
+ALGORITHM = {"histograms": 3, "similarity": 2, "graph": 3}
 
 
 class _Sequences:
@@ -56,7 +56,9 @@ def histograms_stage(store, params: HistogramParams, bar) -> StageResult:
     -------
     StageResult
         Its group holds ``hist (N, shells, theta, phi * sub) float32`` (N frames in global
-        order), ``volumes (N,)`` in m^3 and, in the attrs, the ``resolved`` parameters.
+        order), ``volumes (N,)`` in m^3, the canonical ``headings (N,)`` in radians (the
+        histograms are of the frames turned by minus these) and, in the attrs, the
+        ``resolved`` parameters.
 
     Raises
     ------
@@ -70,9 +72,10 @@ def histograms_stage(store, params: HistogramParams, bar) -> StageResult:
     def compute(g):
         seqs = _Sequences(store)
         with bar(seqs.n_frames, "histograms") as step:
-            hist, resolved, volumes = database_histograms(seqs, params, progress=step)
+            hist, resolved, volumes, headings = database_histograms(seqs, params, progress=step)
         g.create_array("hist", data=hist, chunks=(min(len(hist), 4096),) + hist.shape[1:])
         g.create_array("volumes", data=volumes)
+        g.create_array("headings", data=headings)
         g.attrs["resolved"] = resolved.to_dict()
 
     return store.stage("histograms", params.to_dict(), [store.content_hash], ALGORITHM["histograms"], compute)
@@ -116,7 +119,9 @@ def similarity_stage(
     -------
     StageResult
         Its group holds ``dist (N, N) float32`` and the best shift ``shift (N, N) int16``
-        (fine histogram bins), in ``block``-square chunks, and ``fine_bins`` in the attrs.
+        (fine histogram bins, between canonical headings), in ``block``-square chunks, the
+        frames' canonical ``headings (N,)`` radians (a pair's angle is
+        :func:`~surfanim.shape.similarity.pair_angle`), and ``fine_bins`` in the attrs.
 
     Raises
     ------
@@ -144,6 +149,7 @@ def similarity_stage(
         dist = g.create_array("dist", shape=(n, n), dtype="float32", chunks=chunks)
         shift = g.create_array("shift", shape=(n, n), dtype="int16", chunks=chunks)
         g.attrs["fine_bins"] = int(hist.shape[3])
+        g.create_array("headings", data=np.asarray(hist_group["headings"][...], np.float64))
         n_blocks = -(-n // block)
         with bar(n_blocks * (n_blocks + 1) // 2, "similarity", unit="block") as step:
             if scheduler in (None, "local"):
@@ -201,7 +207,9 @@ def transitions_stage(store, similarity: StageResult, params: TransitionParams, 
         # The whole matrix, its shifts and the filtering's temporaries are held at once.
         check_memory(4.0 * 6 * n * n, f"finding transitions among {n} frames", "ingest fewer or shorter sequences")
         with bar(len(names) ** 2, "transitions", unit="pair") as step:
-            trans = find_transitions(sim["dist"], sim["shift"], offsets, names, params, fine, progress=step)
+            trans = find_transitions(
+                sim["dist"], sim["shift"], offsets, names, params, fine, headings=sim["headings"][...], progress=step
+            )
         graph = SurfaceMotionGraph(
             [{"name": e["name"], "frames": e["frames"]} for e in entries], trans, {"transitions": params.to_dict()}
         )
@@ -285,7 +293,7 @@ def export_similarity(sim, out, *, angles=None) -> int:
     from pathlib import Path
 
     from surfanim.outputs import atomic_file
-    from surfanim.shape.similarity import shift_to_angle
+    from surfanim.shape.similarity import pair_angle
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -296,5 +304,7 @@ def export_similarity(sim, out, *, angles=None) -> int:
         if angles:
             tmp_angles = more.enter_context(atomic_file(angles))
             with open(tmp_angles, "wb") as fh:
-                np.save(fh, shift_to_angle(sim["shift"][...], int(sim.attrs["fine_bins"])).astype(np.float32))
+                h = np.asarray(sim["headings"][...], np.float64)
+                angle = pair_angle(sim["shift"][...], int(sim.attrs["fine_bins"]), h[:, None], h[None, :])
+                np.save(fh, angle.astype(np.float32))
     return int(sim["dist"].shape[0])

@@ -283,7 +283,15 @@ def distortion(c: np.ndarray, m: int, n: int, L: int, *, normalise: str = "mean"
 
 
 def find_transitions(
-    dist, shift, offsets: np.ndarray, names: list[str], params: TransitionParams, fine: int, *, progress=None
+    dist,
+    shift,
+    offsets: np.ndarray,
+    names: list[str],
+    params: TransitionParams,
+    fine: int,
+    *,
+    headings=None,
+    progress=None,
 ) -> list[Transition]:
     """Transitions for every ordered pair of sequences, ``i == j`` included.
 
@@ -300,6 +308,10 @@ def find_transitions(
     params : TransitionParams
     fine : int
         Fine bins per turn of ``shift``.
+    headings : (N,) float, optional
+        Canonical headings of the frames, radians (the histograms stage's): a pair's angle is
+        its shift plus the difference of headings (:func:`~surfanim.shape.similarity.pair_angle`);
+        zeros by default.
     progress : callable, optional
         ``progress(done, total)`` after each row band, in ordered pairs.
 
@@ -309,11 +321,12 @@ def find_transitions(
         Per ordered pair (source-major) up to ``params.top`` transitions, cheapest first; angle in
         radians (the rotation about y that aligns the incoming sequence's frame n to frame m).
     """
-    from surfanim.shape.similarity import shift_to_angle
+    from surfanim.shape.similarity import pair_angle
 
     out = []
     S = len(names)
     offsets = np.asarray(offsets, np.int64)
+    head = np.zeros(int(offsets[-1])) if headings is None else np.asarray(headings, np.float64)
     for i in range(S):
         a0, a1 = int(offsets[i]), int(offsets[i + 1])
         band = np.ascontiguousarray(np.asarray(dist[a0:a1]), dtype=np.float32)  # sequence i's rows, read once
@@ -342,7 +355,7 @@ def find_transitions(
                         int(n),
                         int(L),
                         float(cost),
-                        float(shift_to_angle(band_shift[m, offsets[j] + n], fine)),
+                        float(pair_angle(band_shift[m, offsets[j] + n], fine, head[a0 + m], head[offsets[j] + n])),
                     )
                 )
         if progress is not None:

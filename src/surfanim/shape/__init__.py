@@ -6,8 +6,8 @@ from surfanim._lazy import attach
 __getattr__, __dir__, __all__ = attach(
     __name__,
     {
-        "histogram": ["HistogramParams", "database_histograms", "frame_histogram"],
-        "similarity": ["shift_to_angle", "similarity_matrix"],
+        "histogram": ["HistogramParams", "database_histograms", "frame_heading", "frame_histogram"],
+        "similarity": ["pair_angle", "shift_to_angle", "similarity_matrix"],
         "voxel": ["voxelize"],
     },
 )

@@ -2,7 +2,8 @@
 
 The volume a mesh encloses is voxelised (filled, robust to holes and interpenetration, see
 :mod:`surfanim.shape.voxel`) and its occupied voxels are binned in spherical coordinates
-(r, theta, phi) about their centre of mass: ``shells`` radial shells of equal width out to a
+(r, theta, phi) about the surface's area centroid, after turning the frame to a canonical
+heading (:func:`frame_heading`): ``shells`` radial shells of equal width out to a
 radius fixed for the whole database, ``theta`` polar bins from the up axis (y), and ``phi``
 azimuth bins about it, each split into ``sub`` sub-bins so that rotations can be searched in
 steps finer than a bin. A rotation about y by one sub-bin is a circular shift of the last axis.
@@ -19,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from surfanim.data.geometry import rotation_y
 from surfanim.errors import ParameterError
 from surfanim.shape.voxel import voxelize
 
@@ -82,15 +84,58 @@ class HistogramParams:
 _SUBSAMPLES = np.array([[x, y, z] for x in (-0.25, 0.25) for y in (-0.25, 0.25) for z in (-0.25, 0.25)])
 
 
+def frame_heading(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Canonical heading of a mesh: the principal axis of its area-weighted horizontal second
+    moments about its area centroid.
+
+    It turns exactly with the mesh (a copy turned by ``a`` about y has heading ``+ a``, mod
+    pi), so turning every frame by minus its heading before voxelising makes a turned copy
+    voxelise like the original, instead of being resampled by the lattice. The axis has no
+    sign (heading mod pi), and on a near-round footprint it is unstable: the rotation search
+    over every shift still runs and covers both.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Vertex positions, metres, y up.
+    faces : (T, 3) int
+        Triangles.
+
+    Returns
+    -------
+    float
+        Radians in [0, pi), in the sense of :func:`~surfanim.data.geometry.rotation_y` (0 is
+        +z, pi/2 is +x); 0 for a degenerate mesh.
+    """
+    v = np.asarray(vertices, np.float64)
+    tri = v[np.asarray(faces, np.int64)]  # (T, 3 corners, xyz)
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    t = tri[..., [0, 2]]  # horizontal coordinates (x, z)
+    total = area.sum()
+    if not total > 0:
+        return 0.0
+    centre = (area[:, None] * t.mean(axis=1)).sum(axis=0) / total
+    d = t - centre
+    # Exact second moments of each triangle: A/12 * (sum_i p_i p_i^T + (sum_i p_i)(sum_i p_i)^T).
+    s = d.sum(axis=1)
+    m = np.einsum("t,tci,tcj->ij", area, d, d) + np.einsum("t,ti,tj->ij", area, s, s)
+    cxx, cxz, czz = m[0, 0], m[0, 1], m[1, 1]
+    # Variance along (sin h, cos h) is const + (czz - cxx)/2 cos 2h + cxz sin 2h.
+    return float(0.5 * np.arctan2(2.0 * cxz, czz - cxx) % np.pi)
+
+
 def frame_histogram(
     vertices: np.ndarray, faces: np.ndarray, *, radius: float, voxel: float, shells: int, theta: int, phi_fine: int
-) -> tuple[np.ndarray, float]:
-    """Raw histogram of the volume one mesh encloses.
+) -> tuple[np.ndarray, float, float]:
+    """Raw histogram of the volume one mesh encloses, in its canonical heading.
 
-    The mesh is voxelised on a grid anchored at its vertex mean and every occupied voxel,
-    split in 2 x 2 x 2 samples, is binned about the voxels' centre of mass: shell by radius
-    (beyond ``radius`` counts in the last shell), polar bin by angle from +y, azimuth sub-bin
-    by angle about y.
+    The mesh is turned about y by minus its :func:`frame_heading` about its vertex mean,
+    voxelised on a grid with a voxel corner on that mean, and every occupied voxel, split in
+    2 x 2 x 2 samples, is binned about the surface's area centroid: shell by radius (beyond
+    ``radius`` counts in the last shell), polar bin by angle from +y, azimuth sub-bin by angle
+    about y. A copy turned by any angle about y and moved anywhere gives the same voxels (up
+    to the pi ambiguity of the heading, a symmetry of the lattice), so rotation invariance no
+    longer depends on the search step.
 
     Parameters
     ----------
@@ -110,16 +155,30 @@ def frame_histogram(
     Returns
     -------
     hist : (shells, theta, phi_fine) float64
-        Occupied volume per bin, m^3.
+        Occupied volume per bin, m^3, of the frame turned to its canonical heading.
     volume : float
         Total occupied volume, m^3.
+    heading : float
+        The canonical heading, radians (:func:`frame_heading`): the histogram is of the frame
+        turned by ``-heading``.
     """
-    anchor = np.asarray(vertices, np.float64).mean(axis=0)  # any point that moves with the body
-    occupied, origin = voxelize(vertices, faces, voxel, anchor=anchor)
+    v = np.asarray(vertices, np.float64)
+    heading = frame_heading(v, faces)
+    anchor = v.mean(axis=0)  # any point that moves with the body
+    local = (v - anchor) @ rotation_y(-heading).T  # canonical pose, anchor at the origin
+    occupied, origin = voxelize(local, faces, voxel, anchor=np.zeros(3))
     cos_edges = np.cos(np.arange(1, theta) * np.pi / theta)  # decreasing
-    h = _bin_kernel()(occupied, origin, float(voxel), float(radius), shells, theta, phi_fine, _SUBSAMPLES, cos_edges)
+    # Bin about the surface's area centroid: it turns and moves exactly with the mesh, and a
+    # few voxels flipped by the lattice cannot move it (the occupied-voxel mean would shift
+    # every sample, and many cross bin edges).
+    tri = local[np.asarray(faces, np.int64)]
+    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    centre = (area[:, None] * tri.mean(axis=1)).sum(axis=0) / area.sum() if area.sum() > 0 else np.full(3, np.nan)
+    h = _bin_kernel()(
+        occupied, origin, centre, float(voxel), float(radius), shells, theta, phi_fine, _SUBSAMPLES, cos_edges
+    )
     vol = voxel**3
-    return h * (vol / len(_SUBSAMPLES)), float(occupied.sum()) * vol
+    return h * (vol / len(_SUBSAMPLES)), float(occupied.sum()) * vol, heading
 
 
 _BIN: dict[str, Any] = {}  # the compiled kernel, built on first use
@@ -154,7 +213,7 @@ def _bin_kernel():
         return -a if y < 0.0 else a
 
     @nb.njit(cache=True, nogil=True)
-    def bin_voxels(occ, origin, voxel, radius, shells, theta, phi_fine, subs, cos_edges):
+    def bin_voxels(occ, origin, centre, voxel, radius, shells, theta, phi_fine, subs, cos_edges):
         nx, ny, nz = occ.shape
         n = 0
         cx = cy = cz = 0.0
@@ -169,9 +228,12 @@ def _bin_kernel():
         h = np.zeros((shells, theta, phi_fine))
         if n == 0:
             return h
-        cx = origin[0] + (cx / n + 0.5) * voxel
-        cy = origin[1] + (cy / n + 0.5) * voxel
-        cz = origin[2] + (cz / n + 0.5) * voxel
+        if np.isnan(centre[0]):
+            cx = origin[0] + (cx / n + 0.5) * voxel
+            cy = origin[1] + (cy / n + 0.5) * voxel
+            cz = origin[2] + (cz / n + 0.5) * voxel
+        else:
+            cx, cy, cz = centre[0], centre[1], centre[2]
         two_pi = 2.0 * np.pi
         for i in range(nx):
             for j in range(ny):
@@ -269,6 +331,10 @@ def database_histograms(db, params: HistogramParams = HistogramParams(), *, prog
         The resolved parameters.
     volumes : (N,) float64
         Occupied volume of each frame, m^3.
+    headings : (N,) float64
+        Canonical heading of each frame, radians (:func:`frame_heading`); the histograms are
+        of the frames turned by minus these, so a pair's rotation is the searched shift plus
+        the difference of their headings (:func:`~surfanim.shape.similarity.pair_angle`).
 
     Raises
     ------
@@ -281,10 +347,11 @@ def database_histograms(db, params: HistogramParams = HistogramParams(), *, prog
     fine = p.phi * p.sub
     raw = np.zeros((n, p.shells, p.theta, fine), np.float64)
     volumes = np.zeros(n)
+    headings = np.zeros(n)
     g = 0
     for seq in db:
         for i in range(seq.n_frames):
-            raw[g], volumes[g] = frame_histogram(
+            raw[g], volumes[g], headings[g] = frame_histogram(
                 seq.frame_vertices(i),
                 seq.frame_faces(i),
                 radius=p.radius,
@@ -297,7 +364,7 @@ def database_histograms(db, params: HistogramParams = HistogramParams(), *, prog
             if progress is not None:
                 progress(g, n)
     mean_volume = volumes.mean() if n and volumes.mean() > 0 else 1.0
-    return (raw / mean_volume).astype(np.float32), p, volumes
+    return (raw / mean_volume).astype(np.float32), p, volumes, headings
 
 
 def coarse(hist_fine: np.ndarray, sub: int, offset: int = 0) -> np.ndarray:

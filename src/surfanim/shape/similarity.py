@@ -264,3 +264,29 @@ def shift_to_angle(shift: np.ndarray, fine: int) -> np.ndarray:
     """
     a = np.asarray(shift, np.float64) * (2 * np.pi / fine)
     return np.where(a > np.pi, a - 2 * np.pi, a)
+
+
+def pair_angle(shift, fine: int, heading_row, heading_col) -> np.ndarray:
+    """Rotations about y that best align column frames with row frames.
+
+    The histograms are of frames turned to their canonical headings
+    (:func:`~surfanim.shape.histogram.frame_heading`), so the rotation that takes column
+    frame s onto row frame r is the searched shift plus ``heading[r] - heading[s]``.
+
+    Parameters
+    ----------
+    shift : array_like of int
+        Best shifts in sub-bins (:func:`similarity_matrix`), ``0 <= shift < fine``.
+    fine : int
+        Sub-bins per full turn, ``phi * sub``.
+    heading_row, heading_col : array_like of float
+        Canonical headings of the row and column frames, radians, broadcast against
+        ``shift`` (e.g. ``h[:, None]`` and ``h[None, :]`` for a whole matrix).
+
+    Returns
+    -------
+    ndarray of float64
+        Radians in (-pi, pi], the broadcast shape.
+    """
+    a = shift_to_angle(shift, fine) + np.asarray(heading_row, np.float64) - np.asarray(heading_col, np.float64)
+    return np.pi - np.mod(np.pi - a, 2 * np.pi)  # wrapped to (-pi, pi]

@@ -109,7 +109,55 @@ def _kernels():
                     occ[i, j, k] = n >= 2
         return occ
 
+    @nb.njit(cache=True, nogil=True)
+    def disputed(gx, gy, gz, sign):
+        """Voxels the vote may get wrong: the axis estimates disagree, or the rays of two or
+        more axes through the voxel do not return to zero (each missed a crossing at a hole,
+        so two wrong estimates could outvote the right one)."""
+        nx, ny, nz = gx.shape
+        out = np.zeros(gx.shape, np.bool_)
+        for i in range(nx):
+            for j in range(ny):
+                for k in range(nz):
+                    a = sign * gx[i, j, k] >= 1
+                    b = sign * gy[i, j, k] >= 1
+                    c = sign * gz[i, j, k] >= 1
+                    # The last voxel of a ray lies past the surface: its count is the ray's total.
+                    broken = (gx[nx - 1, j, k] != 0) + (gy[i, ny - 1, k] != 0) + (gz[i, j, nz - 1] != 0)
+                    out[i, j, k] = (a != b) or (b != c) or broken >= 2
+        return out
+
+    @nb.njit(cache=True, nogil=True)
+    def solid_angle_winding(points, v, f):
+        """Generalized winding numbers ``(P,)`` about ``points``: the signed solid angles of
+        every triangle over 4 pi (van Oosterom and Strackee), exact for open meshes."""
+        out = np.zeros(points.shape[0])
+        for p in range(points.shape[0]):
+            px, py, pz = points[p, 0], points[p, 1], points[p, 2]
+            total = 0.0
+            for t in range(f.shape[0]):
+                ax = v[f[t, 0], 0] - px
+                ay = v[f[t, 0], 1] - py
+                az = v[f[t, 0], 2] - pz
+                bx = v[f[t, 1], 0] - px
+                by = v[f[t, 1], 1] - py
+                bz = v[f[t, 1], 2] - pz
+                cx = v[f[t, 2], 0] - px
+                cy = v[f[t, 2], 1] - py
+                cz = v[f[t, 2], 2] - pz
+                la = np.sqrt(ax * ax + ay * ay + az * az)
+                lb = np.sqrt(bx * bx + by * by + bz * bz)
+                lc = np.sqrt(cx * cx + cy * cy + cz * cz)
+                det = ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+                den = la * lb * lc + (ax * bx + ay * by + az * bz) * lc
+                den += (bx * cx + by * cy + bz * cz) * la + (cx * ax + cy * ay + cz * az) * lb
+                total += 2.0 * np.arctan2(det, den)
+            out[p] = total / (4.0 * np.pi)
+        return out
+
     _KERNELS["vote"] = vote
+    _KERNELS["disputed"] = disputed
+    _KERNELS["gwn"] = solid_angle_winding
     _KERNELS["winding"] = winding_along_axis
     return _KERNELS
 
@@ -212,5 +260,18 @@ def voxelize(
     """
     if origin is None or shape is None:
         origin, shape = grid_for(np.asarray(vertices, np.float64), voxel, anchor=anchor)
+    k = _kernels()
     gx, gy, gz = winding_grids(vertices, faces, voxel, origin, shape)
-    return _kernels()["vote"](gx, gy, gz), np.asarray(origin, np.float64)
+    occupied = k["vote"](gx, gy, gz)
+    # Settle the few voxels the vote may get wrong (at holes, thin parts, surfaces through a
+    # voxel centre) by the exact generalized winding number: it needs no closed surface and
+    # does not depend on the grid's axes, so a turned copy settles them the same way.
+    sign = -1 if int(gx.sum(dtype=np.int64) + gy.sum(dtype=np.int64) + gz.sum(dtype=np.int64)) < 0 else 1
+    idx = np.argwhere(k["disputed"](gx, gy, gz, sign))
+    if len(idx):
+        origin = np.asarray(origin, np.float64)
+        centres = origin + (idx + 0.5) * voxel
+        v = np.ascontiguousarray(vertices, dtype=np.float64)
+        w = k["gwn"](centres, v, np.ascontiguousarray(faces, dtype=np.int64))
+        occupied[tuple(idx.T)] = sign * w > 0.5
+    return occupied, np.asarray(origin, np.float64)

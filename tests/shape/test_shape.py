@@ -82,9 +82,7 @@ def test_histogram_brute_force_reference():
     local = (v - v.mean(0)) @ rotation_y(-heading).T  # the canonical pose
     occ, origin = voxelize(local, f, voxel, anchor=np.zeros(3))
     centres = [origin + (np.array(ijk) + 0.5) * voxel for ijk in np.argwhere(occ)]
-    tri = local[f]
-    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    com = (area[:, None] * tri.mean(1)).sum(0) / area.sum()  # the surface's area centroid
+    com = np.mean(centres, axis=0)
     ref = np.zeros((S, T, P))
     for c in centres:  # plain loops: the definition
         for dx in (-0.25, 0.25):
@@ -234,10 +232,9 @@ def test_turned_copies_any_angle_samba_nearly_still():
     frames = [v for v, _ in meshes]
     radius = 1.1 * max(np.linalg.norm(v - v.mean(0), axis=1).max() for v in frames)
     figures = _turned_copies_figures(frames, meshes[0][1], range(1, 11), ANGLES, radius)
-    # A frame and its copy now voxelise alike up to the pi ambiguity of the heading, where a
-    # single voxel can still differ (one voxel is ~0.15x of these frames' adjacent distance).
-    assert np.median(figures[:, 0]) <= 0.05  # was 4-12x
-    assert figures[:, 0].max() <= 0.2
+    # One flipped voxel is ~0.15x of these frames' adjacent distance: a turned copy must give
+    # exactly the same voxels (crossings on a voxel centre are settled by winding numbers).
+    assert figures[:, 0].max() <= 0.05  # was 4-12x
     assert figures[:, 1].max() <= 3.0
 
 
@@ -249,3 +246,68 @@ def test_heading_turns_with_the_mesh(studio_db):
         w = v @ rotation_y(np.radians(deg)).T + [3.0, 0.0, 1.0]
         d = (frame_heading(w, f) - h - np.radians(deg)) % np.pi
         assert min(d, np.pi - d) < 1e-9
+
+
+def _cut_holes(v, f, rng, n_holes=6, per=33):
+    """Faces with ``n_holes`` holes of ``per`` faces each (the faces nearest a random one)."""
+    cen = v[f].mean(1)
+    keep = np.ones(len(f), bool)
+    for s in rng.choice(len(f), n_holes, replace=False):
+        keep[np.argsort(np.linalg.norm(cen - cen[s], axis=1))[:per]] = False
+    return f[keep]
+
+
+def _holes_figures(frames, faces, test_frames, radius, rng):
+    """Distance of each test frame to itself with holes cut, over its mean adjacent distance."""
+    P = dict(radius=radius, voxel=radius / 40, shells=5, theta=10, phi_fine=40)
+    base = [frame_histogram(v, faces, **P) for v in frames]
+    holed = [frame_histogram(frames[i], _cut_holes(frames[i], faces, rng), **P) for i in test_frames]
+    mean_volume = np.mean([b[1] for b in base])
+    hist = (np.stack([h[0] for h in base + holed]) / mean_volume).astype(np.float32)
+    dist, _ = similarity_matrix(hist, 2)
+    n = len(frames)
+    return np.array([dist[i, n + k] / np.mean([dist[i, j] for j in (i - 1, i + 1)]) for k, i in enumerate(test_frames)])
+
+
+def test_open_meshes_samba():
+    meshes = _samba(range(59, 71))
+    frames = [v for v, _ in meshes]
+    radius = 1.1 * max(np.linalg.norm(v - v.mean(0), axis=1).max() for v in frames)
+    ratios = _holes_figures(frames, meshes[0][1], range(1, 11), radius, np.random.default_rng(0))
+    # The holes move the canonical heading a little (0.02-0.6 degrees), which resamples the
+    # lattice; the winding numbers leave only 1-4 wrong voxels.
+    assert np.mean(ratios) <= 0.2
+    assert ratios.max() <= 0.35
+
+
+@pytest.mark.xfail(
+    reason="the studio walker's footprint is near-round: holes of 3 % of its faces move its "
+    "canonical heading by up to 11 degrees, which resamples the lattice (0.66x mean; 0.41x "
+    "before canonical headings). Needs a heading that holes do not move.",
+    strict=False,
+)
+def test_open_meshes_studio(studio_db):
+    seq = studio_db["walk"]
+    frames = [seq.vertices[i].astype(np.float64) for i in range(8, 16)]
+    ratios = _holes_figures(frames, seq.faces, range(1, 7), 1.1, np.random.default_rng(1))
+    assert np.mean(ratios) <= 0.2
+    assert ratios.max() <= 0.35
+
+
+def test_api_angles_undo_a_turn(studio_db):
+    """The angles surfanim.similarity reports (shift plus the difference of canonical headings)
+    undo a turn of a whole sequence by an angle off the search lattice."""
+    from surfanim import Database, MeshSequence
+    from surfanim.api import similarity
+
+    walk = studio_db["walk"]
+    part = walk.vertices[:6].astype(np.float64)
+    turn = np.radians(33.0)
+    c = part.reshape(-1, 3).mean(0)
+    turned = (part - c) @ rotation_y(turn).T + c + [1.5, 0.0, 2.0]
+    db = Database([MeshSequence("a", part, walk.faces), MeshSequence("b", turned, walk.faces)])
+    dist, angle = similarity(db)
+    own = np.diag(dist[:6, 6:])
+    assert own.max() <= 0.05 * np.mean(np.diag(dist[:6, :6], 1))
+    err = np.angle(np.exp(1j * (np.diag(angle[:6, 6:]) + turn)))  # turned frame j back onto i
+    assert np.degrees(np.abs(err)).max() <= 3.0

@@ -2,8 +2,8 @@
 
 The volume a mesh encloses is voxelised (filled, robust to holes and interpenetration, see
 :mod:`surfanim.shape.voxel`) and its occupied voxels are binned in spherical coordinates
-(r, theta, phi) about the surface's area centroid, after turning the frame to a canonical
-heading (:func:`frame_heading`): ``shells`` radial shells of equal width out to a
+(r, theta, phi) about their centre of mass, after turning the frame to a canonical heading
+(:func:`frame_heading`): ``shells`` radial shells of equal width out to a
 radius fixed for the whole database, ``theta`` polar bins from the up axis (y), and ``phi``
 azimuth bins about it, each split into ``sub`` sub-bins so that rotations can be searched in
 steps finer than a bin. A rotation about y by one sub-bin is a circular shift of the last axis.
@@ -108,20 +108,52 @@ def frame_heading(vertices: np.ndarray, faces: np.ndarray) -> float:
         +z, pi/2 is +x); 0 for a degenerate mesh.
     """
     v = np.asarray(vertices, np.float64)
-    tri = v[np.asarray(faces, np.int64)]  # (T, 3 corners, xyz)
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    t = tri[..., [0, 2]]  # horizontal coordinates (x, z)
-    total = area.sum()
+    v = np.ascontiguousarray(v - v.mean(axis=0))  # small coordinates: the moments cancel less
+    total, cx, cz, cxx, cxz, czz = _moments_kernel()(v, np.ascontiguousarray(faces, dtype=np.int64))
     if not total > 0:
         return 0.0
-    centre = (area[:, None] * t.mean(axis=1)).sum(axis=0) / total
-    d = t - centre
-    # Exact second moments of each triangle: A/12 * (sum_i p_i p_i^T + (sum_i p_i)(sum_i p_i)^T).
-    s = d.sum(axis=1)
-    m = np.einsum("t,tci,tcj->ij", area, d, d) + np.einsum("t,ti,tj->ij", area, s, s)
-    cxx, cxz, czz = m[0, 0], m[0, 1], m[1, 1]
+    # Central moments by the parallel axis theorem.
+    cx, cz = cx / total, cz / total
+    cxx, cxz, czz = cxx - total * cx * cx, cxz - total * cx * cz, czz - total * cz * cz
     # Variance along (sin h, cos h) is const + (czz - cxx)/2 cos 2h + cxz sin 2h.
     return float(0.5 * np.arctan2(2.0 * cxz, czz - cxx) % np.pi)
+
+
+_MOMENTS: dict[str, Any] = {}
+
+
+def _moments_kernel():
+    """Area and horizontal first and second moments of a surface (numba, one pass over the
+    triangles): per triangle, the integral of p p^T is A/12 (sum_i p_i p_i^T + s s^T), s the
+    sum of its corners."""
+    if _MOMENTS:
+        return _MOMENTS["k"]
+    import numba as nb
+
+    @nb.njit(cache=True, nogil=True)
+    def moments(v, f):
+        total = cx = cz = cxx = cxz = czz = 0.0
+        for t in range(f.shape[0]):
+            a, b, c = f[t, 0], f[t, 1], f[t, 2]
+            ux, uy, uz = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
+            wx, wy, wz = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
+            nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+            area = 0.5 * np.sqrt(nx * nx + ny * ny + nz * nz)
+            sx = v[a, 0] + v[b, 0] + v[c, 0]
+            sz = v[a, 2] + v[b, 2] + v[c, 2]
+            qxx = v[a, 0] * v[a, 0] + v[b, 0] * v[b, 0] + v[c, 0] * v[c, 0] + sx * sx
+            qzz = v[a, 2] * v[a, 2] + v[b, 2] * v[b, 2] + v[c, 2] * v[c, 2] + sz * sz
+            qxz = v[a, 0] * v[a, 2] + v[b, 0] * v[b, 2] + v[c, 0] * v[c, 2] + sx * sz
+            total += area
+            cx += area * sx / 3.0
+            cz += area * sz / 3.0
+            cxx += area * qxx / 12.0
+            cxz += area * qxz / 12.0
+            czz += area * qzz / 12.0
+        return total, cx, cz, cxx, cxz, czz
+
+    _MOMENTS["k"] = moments
+    return moments
 
 
 def frame_histogram(
@@ -131,11 +163,14 @@ def frame_histogram(
 
     The mesh is turned about y by minus its :func:`frame_heading` about its vertex mean,
     voxelised on a grid with a voxel corner on that mean, and every occupied voxel, split in
-    2 x 2 x 2 samples, is binned about the surface's area centroid: shell by radius (beyond
+    2 x 2 x 2 samples, is binned about the voxels' centre of mass: shell by radius (beyond
     ``radius`` counts in the last shell), polar bin by angle from +y, azimuth sub-bin by angle
     about y. A copy turned by any angle about y and moved anywhere gives the same voxels (up
     to the pi ambiguity of the heading, a symmetry of the lattice), so rotation invariance no
-    longer depends on the search step.
+    longer depends on the search step. The centre of mass is safe to bin about because the
+    voxels a turned copy could decide differently (crossings on a voxel centre, axes that
+    disagree) are settled by the exact winding number (:func:`~surfanim.shape.voxel.voxelize`):
+    one flipped voxel would move the centre and send many samples across bin edges.
 
     Parameters
     ----------
@@ -168,15 +203,7 @@ def frame_histogram(
     local = (v - anchor) @ rotation_y(-heading).T  # canonical pose, anchor at the origin
     occupied, origin = voxelize(local, faces, voxel, anchor=np.zeros(3))
     cos_edges = np.cos(np.arange(1, theta) * np.pi / theta)  # decreasing
-    # Bin about the surface's area centroid: it turns and moves exactly with the mesh, and a
-    # few voxels flipped by the lattice cannot move it (the occupied-voxel mean would shift
-    # every sample, and many cross bin edges).
-    tri = local[np.asarray(faces, np.int64)]
-    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    centre = (area[:, None] * tri.mean(axis=1)).sum(axis=0) / area.sum() if area.sum() > 0 else np.full(3, np.nan)
-    h = _bin_kernel()(
-        occupied, origin, centre, float(voxel), float(radius), shells, theta, phi_fine, _SUBSAMPLES, cos_edges
-    )
+    h = _bin_kernel()(occupied, origin, float(voxel), float(radius), shells, theta, phi_fine, _SUBSAMPLES, cos_edges)
     vol = voxel**3
     return h * (vol / len(_SUBSAMPLES)), float(occupied.sum()) * vol, heading
 
@@ -213,7 +240,7 @@ def _bin_kernel():
         return -a if y < 0.0 else a
 
     @nb.njit(cache=True, nogil=True)
-    def bin_voxels(occ, origin, centre, voxel, radius, shells, theta, phi_fine, subs, cos_edges):
+    def bin_voxels(occ, origin, voxel, radius, shells, theta, phi_fine, subs, cos_edges):
         nx, ny, nz = occ.shape
         n = 0
         cx = cy = cz = 0.0
@@ -228,12 +255,9 @@ def _bin_kernel():
         h = np.zeros((shells, theta, phi_fine))
         if n == 0:
             return h
-        if np.isnan(centre[0]):
-            cx = origin[0] + (cx / n + 0.5) * voxel
-            cy = origin[1] + (cy / n + 0.5) * voxel
-            cz = origin[2] + (cz / n + 0.5) * voxel
-        else:
-            cx, cy, cz = centre[0], centre[1], centre[2]
+        cx = origin[0] + (cx / n + 0.5) * voxel
+        cy = origin[1] + (cy / n + 0.5) * voxel
+        cz = origin[2] + (cz / n + 0.5) * voxel
         two_pi = 2.0 * np.pi
         for i in range(nx):
             for j in range(ny):

@@ -17,6 +17,9 @@ from __future__ import annotations
 import numpy as np
 
 _RAY_JITTER = 1.37e-4  # fraction of a voxel: keeps rays off exact vertices and edges of grid-aligned meshes
+# Fraction of a voxel: a crossing this close to a voxel centre leaves the voxel to the exact
+# winding number (well above the jitter's effect on a crossing's depth, and rare).
+_TIE = 2e-3
 
 
 def _numba():
@@ -34,13 +37,18 @@ def _kernels():
     nb = _numba()
 
     @nb.njit(cache=True, nogil=True)
-    def winding_along_axis(v, f, axis, origin, voxel, shape, jitter):
-        """Winding numbers ``(shape) int16`` about the voxel centres, from rays along ``axis``."""
+    def winding_along_axis(v, f, axis, origin, voxel, shape, jitter, tie):
+        """Winding numbers ``(shape) int16`` about the voxel centres, from rays along ``axis``,
+        and ``(shape) bool``: a crossing lies within ``tie`` voxels of the centre (the
+        estimate there is decided by rounding and by the rays' jitter, which a turned copy
+        does not share)."""
         a = axis
         u = (axis + 1) % 3
         w = (axis + 2) % 3
         nu, nw, na = shape[u], shape[w], shape[a]
         acc = np.zeros((nu, nw, na + 1), np.int16)
+        near = np.zeros((shape[0], shape[1], shape[2]), np.bool_)
+        idx = np.zeros(3, np.int64)
         for t in range(f.shape[0]):
             i0, i1, i2 = f[t, 0], f[t, 1], f[t, 2]
             # Triangle in ray-grid units (u, w) and along the axis (a).
@@ -71,6 +79,12 @@ def _kernels():
                     if b0 < 0.0 or b1 < 0.0 or b2 < 0.0:
                         continue
                     depth = b0 * a0 + b1 * a1 + b2 * a2  # in voxel-centre units
+                    kr = int(np.floor(depth + 0.5))
+                    if abs(depth - kr) < tie and 0 <= kr < na:
+                        idx[u] = iu
+                        idx[w] = iw
+                        idx[a] = kr
+                        near[idx[0], idx[1], idx[2]] = True
                     k = int(np.ceil(depth))  # first voxel centre past the crossing
                     if k < 0:
                         k = 0
@@ -79,7 +93,6 @@ def _kernels():
                     acc[iu, iw, k] += sign
         # Running sums along each ray, written in (x, y, z) layout.
         out = np.zeros((shape[0], shape[1], shape[2]), np.int16)
-        idx = np.zeros(3, np.int64)
         for iu in range(nu):
             for iw in range(nw):
                 s = 0
@@ -89,7 +102,7 @@ def _kernels():
                     idx[w] = iw
                     idx[a] = k
                     out[idx[0], idx[1], idx[2]] = s
-        return out
+        return out, near
 
     @nb.njit(cache=True, nogil=True)
     def vote(gx, gy, gz):
@@ -110,10 +123,11 @@ def _kernels():
         return occ
 
     @nb.njit(cache=True, nogil=True)
-    def disputed(gx, gy, gz, sign):
-        """Voxels the vote may get wrong: the axis estimates disagree, or the rays of two or
-        more axes through the voxel do not return to zero (each missed a crossing at a hole,
-        so two wrong estimates could outvote the right one)."""
+    def disputed(gx, gy, gz, near, sign):
+        """Voxels the vote may get wrong: the axis estimates disagree, a crossing lies on the
+        centre (``near``), or the rays of two or more axes through the voxel do not return to
+        zero (each missed a crossing at a hole, so two wrong estimates could outvote the
+        right one)."""
         nx, ny, nz = gx.shape
         out = np.zeros(gx.shape, np.bool_)
         for i in range(nx):
@@ -124,7 +138,7 @@ def _kernels():
                     c = sign * gz[i, j, k] >= 1
                     # The last voxel of a ray lies past the surface: its count is the ray's total.
                     broken = (gx[nx - 1, j, k] != 0) + (gy[i, ny - 1, k] != 0) + (gz[i, j, nz - 1] != 0)
-                    out[i, j, k] = (a != b) or (b != c) or broken >= 2
+                    out[i, j, k] = (a != b) or (b != c) or broken >= 2 or near[i, j, k]
         return out
 
     @nb.njit(cache=True, nogil=True)
@@ -218,11 +232,17 @@ def winding_grids(vertices: np.ndarray, faces: np.ndarray, voxel: float, origin:
     list of three (nx, ny, nz) int16
         The estimates from rays along x, y and z.
     """
+    return [g for g, _ in _winding_and_ties(vertices, faces, voxel, origin, shape)]
+
+
+def _winding_and_ties(vertices, faces, voxel, origin, shape) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per axis, the winding grid and the voxels with a crossing on their centre."""
     k = _kernels()["winding"]
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
     shp = np.array(shape, np.int64)
-    return [k(v, f, axis, np.asarray(origin, np.float64), float(voxel), shp, _RAY_JITTER) for axis in range(3)]
+    o = np.asarray(origin, np.float64)
+    return [k(v, f, axis, o, float(voxel), shp, _RAY_JITTER, _TIE) for axis in range(3)]
 
 
 def voxelize(
@@ -261,13 +281,13 @@ def voxelize(
     if origin is None or shape is None:
         origin, shape = grid_for(np.asarray(vertices, np.float64), voxel, anchor=anchor)
     k = _kernels()
-    gx, gy, gz = winding_grids(vertices, faces, voxel, origin, shape)
+    (gx, tx), (gy, ty), (gz, tz) = _winding_and_ties(vertices, faces, voxel, origin, shape)
     occupied = k["vote"](gx, gy, gz)
     # Settle the few voxels the vote may get wrong (at holes, thin parts, surfaces through a
     # voxel centre) by the exact generalized winding number: it needs no closed surface and
     # does not depend on the grid's axes, so a turned copy settles them the same way.
     sign = -1 if int(gx.sum(dtype=np.int64) + gy.sum(dtype=np.int64) + gz.sum(dtype=np.int64)) < 0 else 1
-    idx = np.argwhere(k["disputed"](gx, gy, gz, sign))
+    idx = np.argwhere(k["disputed"](gx, gy, gz, tx | ty | tz, sign))
     if len(idx):
         origin = np.asarray(origin, np.float64)
         centres = origin + (idx + 0.5) * voxel

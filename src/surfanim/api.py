@@ -28,9 +28,9 @@ def _similarity(db: Database, histogram: HistogramParams, block: int):
 
     if not len(db):
         raise InputError("the database has no sequences")
-    hist, _, _ = database_histograms(db, histogram)
+    hist, _, _, headings = database_histograms(db, histogram)
     dist, shift = similarity_matrix(hist, histogram.sub, block=block)
-    return dist, shift, hist.shape[3]
+    return dist, shift, hist.shape[3], headings
 
 
 def similarity(
@@ -62,10 +62,10 @@ def similarity(
     ParameterError
         The resolved voxel size or radius is not positive.
     """
-    from surfanim.shape.similarity import shift_to_angle
+    from surfanim.shape.similarity import pair_angle
 
-    dist, shift, fine = _similarity(db, histogram, block)
-    return dist, shift_to_angle(shift, fine).astype(np.float32)
+    dist, shift, fine, headings = _similarity(db, histogram, block)
+    return dist, pair_angle(shift, fine, headings[:, None], headings[None, :]).astype(np.float32)
 
 
 def transitions(
@@ -101,14 +101,14 @@ def transitions(
     from surfanim.data.store import characters, topology_hash
     from surfanim.graph.transitions import find_transitions
 
-    dist, shift, fine = _similarity(db, histogram, block)
+    dist, shift, fine, headings = _similarity(db, histogram, block)
     allowed = None
     if not params.across_characters:  # as the store pipeline: one performer never turns into another
         entries = [{"name": s.name, "topology": topology_hash(s), "bounds": s.bounds().tolist()} for s in db]
         of = characters(entries)
         who = [of[s.name] for s in db]
         allowed = np.equal.outer(who, who)
-    return find_transitions(dist, shift, db.frame_offsets, db.names, params, fine, allowed=allowed)
+    return find_transitions(dist, shift, db.frame_offsets, db.names, params, fine, allowed=allowed, headings=headings)
 
 
 @dataclass(frozen=True)

@@ -314,6 +314,7 @@ def find_transitions(
     fine: int,
     *,
     allowed: np.ndarray | None = None,
+    headings=None,
     progress=None,
 ) -> list[Transition]:
     """Transitions for every ordered pair of sequences, ``i == j`` included.
@@ -334,6 +335,10 @@ def find_transitions(
     allowed : (S, S) bool, optional
         Which ordered pairs of sequences may be joined (default all): the per-sequence floor
         counts only those.
+    headings : (N,) float, optional
+        Canonical headings of the frames, radians (the histograms stage's): a pair's angle is
+        its shift plus the difference of headings (:func:`~surfanim.shape.similarity.pair_angle`);
+        zeros by default.
     progress : callable, optional
         ``progress(done, total)`` after each row band, in ordered pairs.
 
@@ -345,13 +350,14 @@ def find_transitions(
         radians (the rotation about y that aligns the incoming sequence's frame n to frame m).
         The cost cuts (``max_cost``, ``max_relative``) are applied.
     """
-    from surfanim.shape.similarity import shift_to_angle
+    from surfanim.shape.similarity import pair_angle
 
     out = []
     S = len(names)
     offsets = np.asarray(offsets, np.int64)
     # Enough candidates per pair for the floor; which of them are kept is decided per source.
     slots = max(params.top, params.floor)
+    head = np.zeros(int(offsets[-1])) if headings is None else np.asarray(headings, np.float64)
     for i in range(S):
         a0, a1 = int(offsets[i]), int(offsets[i + 1])
         band = np.ascontiguousarray(np.asarray(dist[a0:a1]), dtype=np.float32)  # sequence i's rows, read once
@@ -391,7 +397,7 @@ def find_transitions(
                         int(n),
                         int(L),
                         float(cost),
-                        float(shift_to_angle(band_shift[m, offsets[j] + n], fine)),
+                        float(pair_angle(band_shift[m, offsets[j] + n], fine, head[a0 + m], head[offsets[j] + n])),
                     )
                 )
         if progress is not None:

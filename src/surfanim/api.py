@@ -185,7 +185,7 @@ def synthesize(
 
     if graph is None:
         graph = SurfaceMotionGraph.from_database(db)
-    steps = {s.name: ground_steps(s.centroids()) for s in db}
+    steps = {s.name: ground_steps(s.centroids(), s.fps) for s in db}
     intervals = [Interval(distance=distance, frames=frames) for _ in keys[1:]]  # plan_path checks len(keys) >= 2
     plan = plan_path(graph, steps, keys, intervals, w_dist=w_dist, w_time=w_time, solver=solver)
     used = {seg.sequence for seg in plan.segments}

@@ -27,3 +27,11 @@ STORE_FRAME_CHUNK = 16
 
 #: Seconds a writer waits for another process's lock on a store before giving up.
 STORE_LOCK_TIMEOUT = 30.0
+
+#: Seconds of the window over which the root trajectory averages the surface centroid
+#: (``surfanim.data.geometry.root_steps``): about one gait cycle (walks 1.0-1.2 s, runs
+#: 0.6-0.8 s), so the sway of a cycle cancels and an in-place clip travels ~0 m.
+ROOT_WINDOW_S = 1.2
+
+#: Root speed (m/s, distance over duration) below which a sequence is "in place".
+IN_PLACE_SPEED = 0.05

@@ -1,9 +1,16 @@
 import numpy as np
 import pytest
 
-from conftest import box_mesh
+from conftest import box_mesh, shared
 from surfanim import Database, InvalidMeshError, MeshSequence
-from surfanim.data.geometry import ground_path_length, packed_surface_centroids, surface_centroids, vertex_normals
+from surfanim.data.geometry import (
+    ground_path_length,
+    packed_surface_centroids,
+    root_path_length,
+    root_steps,
+    surface_centroids,
+    vertex_normals,
+)
 from surfanim.errors import DuplicateSequenceError
 
 
@@ -86,7 +93,7 @@ def test_3d_video_centroids_and_bounds_match_each_frame_alone():
     hi = np.array([v.max(0) for v in verts], np.float64)
     np.testing.assert_array_equal(s.frame_bounds(), np.stack([lo, hi], axis=1))
     np.testing.assert_array_equal(s.bounds(), [lo.min(0), hi.max(0)])
-    assert s.distance_travelled() == pytest.approx(ground_path_length(brute), abs=1e-5)
+    assert s.distance_travelled() == pytest.approx(root_path_length(brute, s.fps), abs=1e-5)
 
 
 @pytest.mark.parametrize("block_faces", [1, 50, 100, 10_000])
@@ -244,3 +251,64 @@ def test_shared_topology(box):
     assert not Database([a, other]).shared_topology
     recon = MeshSequence("r", [v], [f])
     assert not Database([a, recon]).shared_topology
+
+
+def test_root_keeps_a_straight_walk_and_cancels_sway():
+    """The root averages a cycle of sway away: a straight walk keeps its length to the ends, an
+    in-place loop travels ~0 m though its centroid sways metres in all."""
+    fps, t = 25.0, np.arange(100) / 25.0
+    sway = np.stack(
+        [0.05 * np.sin(2 * np.pi * t / 1.2), 0.02 * np.sin(4 * np.pi * t / 1.2), 0.03 * np.cos(4 * np.pi * t / 1.2)], 1
+    )
+    walk = sway + np.stack([np.zeros_like(t), np.zeros_like(t), 1.3 * t], 1)
+    assert root_path_length(walk, fps) == pytest.approx(1.3 * 99 / fps, rel=0.005)
+    assert ground_path_length(sway) > 1.0  # what the raw centroid path counted
+    assert root_path_length(sway, fps) < 0.05
+    steps = root_steps(walk, fps)
+    assert steps.shape == (100,) and steps[-1] == 0.0
+    np.testing.assert_allclose(steps[:-1], 1.3 / fps, rtol=0.02)  # even at the ends: no padding shrinks them
+    loop = sway[:31]  # one cycle whose last frame is its first: the window is the whole clip
+    assert root_path_length(loop, fps) == pytest.approx(0.0, abs=1e-9)
+    assert root_path_length(walk[:1], fps) == 0.0
+
+
+@pytest.mark.parametrize("name", ["walk", "jog", "walk_turn_left"])
+def test_studio_distance_is_ground_truth_speed_times_duration(studio_db, name):
+    seq = studio_db[name]
+    truth = seq.metadata["ground_truth"]["speed"] * (seq.n_frames - 1) / seq.fps
+    assert seq.distance_travelled() == pytest.approx(truth, rel=0.02)
+    assert not seq.in_place
+    assert studio_db["stand"].in_place
+
+
+@pytest.fixture(scope="module")
+def robot_store(tmp_path_factory):
+    from surfanim.cli import main
+    from surfanim.data.store import Store
+
+    glb = shared("robot_expressive", "RobotExpressive.glb")
+    db = tmp_path_factory.mktemp("robot") / "robot"
+    assert main(["-q", "ingest", str(glb), "--scale", "0.38", "-o", str(db)]) == 0
+    return Store.open(db)
+
+
+def test_in_place_game_clips_travel_nothing(robot_store, capsys):
+    """RobotExpressive's clips are in place: their centroid sways 0.15-0.34 m a loop (the raw
+    path), their root ~0 m; the info table and JSON mark them."""
+    import json
+
+    from surfanim.cli import main
+
+    entries = {e["name"]: e for e in robot_store.describe()["sequences"]}
+    for name in ("Walking", "Running", "Idle"):
+        e = entries[name]
+        assert e["distance"] / e["duration"] < 0.05, (name, e["distance"])
+        assert e["in_place"] is True
+        seq = robot_store.load_sequence(name)
+        assert seq.in_place and seq.distance_travelled() == pytest.approx(e["distance"], abs=1e-5)
+    assert entries["Death"]["in_place"] is False  # it falls over: the root moves
+    assert main(["info", str(robot_store.path)]) == 0
+    rows = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()[2:]}
+    assert rows["Walking"].endswith("in place") and not rows["Death"].endswith("in place")
+    assert main(["info", "--json", str(robot_store.path)]) == 0
+    assert {s["name"]: s["in_place"] for s in json.loads(capsys.readouterr().out)["sequences"]}["Running"] is True

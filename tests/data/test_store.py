@@ -94,6 +94,7 @@ def test_store_written_before_packing_still_loads_with_its_hashes(tmp_path):
     stored = Store.open(old)
     assert {e["name"]: e["hash"] for e in stored.manifest["sequences"]} == V1_HASHES
     db = stored.load()  # verifies every sequence against its recorded hash
+    assert all(s["in_place"] is None for s in stored.describe()["sequences"])  # not recorded then
     expected = _v1_sequences()
     for seq in expected:
         assert_same(seq, db[seq.name])
@@ -102,9 +103,11 @@ def test_store_written_before_packing_still_loads_with_its_hashes(tmp_path):
     # Written today: the same manifest entries and the same arrays, chunks and attributes on disk.
     now = save_database(Database(expected), tmp_path / "now")
     for a, b in zip(stored.manifest["sequences"], now.manifest["sequences"], strict=False):
-        # 3D video's centroids are now summed in float64 (surface_centroids sums in float32): the
-        # distance may move in its last recorded digit (a micrometre), nothing else may move at all.
-        assert b.pop("distance") == pytest.approx(a.pop("distance"), abs=2e-6)
+        # The distance is now the root trajectory's (the v1 store holds the raw centroid path)
+        # and in_place is new; nothing else may move at all.
+        a.pop("distance")
+        assert b.pop("distance") == pytest.approx(db[b["name"]].distance_travelled(), abs=2e-6)
+        assert isinstance(b.pop("in_place"), bool)
         assert a == b
         ga, gb = (
             zarr.open_group(str(old / a["path"]), mode="r"),

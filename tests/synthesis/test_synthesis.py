@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import segment_accounting
+from conftest import segment_accounting, shared
 from surfanim.cli import main
 from surfanim.data.geometry import rotation_y
 from surfanim.data.sequence import MeshSequence
@@ -15,7 +15,7 @@ from surfanim.graph.build import build_graph
 from surfanim.graph.motion_graph import SurfaceMotionGraph
 from surfanim.graph.records import Segment, Transition
 from surfanim.synthesis.concat import blend_windows, concatenate
-from surfanim.synthesis.plan import Interval, ground_steps, plan_path
+from surfanim.synthesis.plan import Interval, Plan, ground_steps, miss_warnings, plan_path, reach_warnings
 from surfanim.synthesis.run import database_steps
 
 
@@ -165,9 +165,14 @@ def test_synthesize_cli_outputs_and_report(studio_store, tmp_path, capsys):
     steps = database_steps(store)
     cost, n, dist = segment_accounting(report["segments"], report["transitions"], steps, distance=4.0, time=120)
     assert report["cost"]["total"] == pytest.approx(cost)
-    assert report["achieved"] == {"distance": pytest.approx(dist), "frames": n}
-    assert abs(report["achieved"]["distance"] - 4.0) < 0.3 and abs(report["achieved"]["frames"] - 120) <= 10
+    a = report["achieved"]
+    assert {k: a[k] for k in ("distance", "frames")} == {"distance": pytest.approx(dist), "frames": n}
+    assert a["distance_planned"] == a["distance"]
     q = report["quality"]
+    # Measured on the output: its root (what the plan sums, after placement and blends) and its net displacement.
+    assert a["distance_measured"] == q["distance_root"] and a["net_displacement"] == q["net_displacement"]
+    assert 0.8 * a["distance"] < a["distance_measured"] < 1.2 * a["distance"]
+    assert abs(report["achieved"]["distance"] - 4.0) < 0.3 and abs(report["achieved"]["frames"] - 120) <= 10
     assert q["foot_sliding"]["all"]["mean"] < 0.2
     assert len(q["velocity_jump"]["transitions"]) == len(report["transitions"])
 
@@ -222,9 +227,61 @@ def test_synthesize_refuses_negative_targets_and_a_used_folder(studio_store, tmp
     assert [p.name for p in used.iterdir()] == ["keep.txt"]
 
 
-def test_ground_steps_are_the_centroid_path():
+def test_ground_steps_are_the_root_path():
     c = np.array([[0, 1, 0], [3, 1, 4], [3, 5, 4]], float)
-    np.testing.assert_allclose(ground_steps(c), [5.0, 0.0, 0.0])
+    # Shorter than the root's window: the net displacement spread over the steps.
+    np.testing.assert_allclose(ground_steps(c, 25.0), [2.5, 2.5, 0.0])
+    np.testing.assert_allclose(ground_steps(c, 1.0), [5.0, 0.0, 0.0])  # a window of one frame: the raw path
+
+
+def test_unreachable_and_missed_targets_warn():
+    steps = {"idle": np.full(50, 0.0005), "walk": np.full(50, 0.05)}  # 0.0125 and 1.25 m/s at 25 fps
+    fps = {"idle": 25.0, "walk": 25.0}
+    keys = [("idle", 0), ("idle", 10)]
+    [line] = reach_warnings({"idle": steps["idle"]}, fps, keys, [Interval(6.0, 250)])
+    assert line.startswith("warning: --distance 6 m") and "in place" in line
+    [line] = reach_warnings(steps, fps, keys, [Interval(6.0, 100)])
+    assert "fastest sequence, walk" in line and "1 of 2 sequences are in place" in line
+    assert reach_warnings(steps, fps, keys, [Interval(6.0, 250)]) == []
+    assert reach_warnings(steps, fps, keys, [Interval(None, 250)]) == []
+    plan = Plan(
+        [],
+        [],
+        [
+            {
+                "from_key": "a:0",
+                "to_key": "b:1",
+                "target": {"distance": 6.0, "frames": 250},
+                "achieved": {"distance": 1.6, "frames": 250},
+            }
+        ],
+        250,
+        1.6,
+    )
+    [line] = miss_warnings(plan)
+    assert "a:0 -> b:1" in line and "1.60 m for 6 m" in line and "frames" not in line
+    plan.intervals[0]["achieved"] = {"distance": 5.7, "frames": 200}
+    [line] = miss_warnings(plan)
+    assert "200 frames for 250" in line and " m for " not in line
+
+
+def test_in_place_database_warns_of_a_distance_target(tmp_path):
+    """On RobotExpressive (in-place clips) a 6 m target in 100 frames is out of reach: said
+    before the search, in one line naming why."""
+    from surfanim.data.store import Store
+
+    glb = shared("robot_expressive", "RobotExpressive.glb")
+    assert main(["-q", "ingest", str(glb), "--scale", "0.38", "-o", str(tmp_path / "robot")]) == 0
+    store = Store.open(tmp_path / "robot")
+    steps = database_steps(store)
+    fps = {n: 25.0 for n in steps}
+    keys = [("Walking", 0), ("Walking", 24)]
+    [line] = reach_warnings(steps, fps, keys, [Interval(6.0, 100)])
+    assert "sequences are in place" in line and "fastest sequence, Death" in line
+    moving = {n: steps[n] for n in ("Walking", "Running", "Idle")}
+    [line] = reach_warnings(moving, fps, keys, [Interval(6.0, 250)])
+    assert "all 3 sequences are in place" in line
+    assert sum(steps["Walking"]) < 0.05 and sum(steps["Running"]) < 0.05  # was 0.15 and 0.34 m a loop
 
 
 def test_empty_graph_is_refused(studio_store):

@@ -25,6 +25,8 @@ def add_parser(sub, parents):
 def run(args) -> int:
     """Print a database's sequences and cached results (as JSON with ``--json``).
 
+    A sequence whose root moves slower than 0.05 m/s is marked ``in place``.
+
     Parameters
     ----------
     args : argparse.Namespace
@@ -48,16 +50,20 @@ def run(args) -> int:
         f"units {info['units']}, {info['up_axis']} up, shared topology: {'yes' if info['shared_topology'] else 'no'}"
     )
     print(
-        f"{'sequence':24s} {'frames':>6s} {'verts':>7s} {'faces':>7s} {'fps':>5s} {'secs':>6s} {'dist m':>7s}  "
+        f"{'sequence':24s} {'frames':>6s} {'verts':>7s} {'faces':>7s} {'fps':>5s} {'secs':>6s} {'dist m':>7s} {'m/s':>5s}  "
         "topology  bounds (m)"
     )
     for s in info["sequences"]:
         lo, hi = s["bounds"]
         print(
             f"{s['name'][:24]:24s} {s['frames']:6d} {s['vertices']:7d} {s['faces']:7d} {s['fps']:5g} "
-            f"{s['duration']:6.2f} {s['distance']:7.2f}  {'4D' if s['consistent_topology'] else '3D':8s}  "
+            f"{s['duration']:6.2f} {s['distance']:7.2f} {s['distance'] / s['duration']:5.2f}  "
+            f"{'4D' if s['consistent_topology'] else '3D':8s}  "
             f"[{lo[0]:.2f} {lo[1]:.2f} {lo[2]:.2f}]..[{hi[0]:.2f} {hi[1]:.2f} {hi[2]:.2f}]"
+            + ("  in place" if s["in_place"] else "")
         )
+    if any(s["in_place"] is None for s in info["sequences"]):
+        print("note: this store predates the root distance: re-ingest to measure it and mark in-place clips")
     if info["derived"]:
         print(f"cached results: {', '.join(info['derived'])}")
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from surfanim.cli.options import (
     add_graph_options,
@@ -125,7 +126,12 @@ def run(args) -> int:
     keys, intervals = intervals_from_options(args.ordered)
     check_output(Path(args.output), args.replace)  # before the graph: a mistake costs nothing
     check_name(args.name)
-    Store.open(args.database).require([seq for seq, _ in keys], option="--key")
+    from surfanim.graph.problem import check_key
+
+    db = Store.open(args.database)
+    db.require([seq for seq, _ in keys], option="--key")
+    for key in keys:  # a frame outside its sequence costs nothing either
+        check_key({e["name"]: int(e["frames"]) for e in db.manifest["sequences"]}, key)
     store, graph, _ = build(args)  # the graph options of `surfanim graph` apply here too
     report = synthesize(
         store,
@@ -143,10 +149,11 @@ def run(args) -> int:
         four_dvt=args.four_dvt,
         graph=graph,
         log=quiet_log(args),
+        warn=lambda line: print(line, file=sys.stderr),  # a target out of reach is said even with -q
     )
     a, c = report["achieved"], report["cost"]
     print(
-        f"{args.name}: {a['frames']} frames, {a['distance']:.2f} m, {len(report['transitions'])} transitions, "
+        f"{args.name}: {a['frames']} frames, {a['distance']:.2f} m planned ({a['distance_measured']:.2f} m measured), {len(report['transitions'])} transitions, "
         f"cost {c['total']:.4f} (transitions {c['transition']:.4f}, distance {c['distance']:.4f}, "
         f"time {c['time']:.4f}) -> {args.output}/"
     )

@@ -128,6 +128,71 @@ def ground_path_length(points: np.ndarray) -> float:
     return float(np.linalg.norm(step, axis=1).sum())
 
 
+def root_steps(points: np.ndarray, fps: float, window_s: float | None = None) -> np.ndarray:
+    """Ground distance frame to frame of the root trajectory: the surface-centroid path
+    averaged over about one motion cycle.
+
+    The root is the moving average of the centroid over ``window_s``; its step f -> f + 1 is
+    then the ground displacement across that window divided by its length in frames (the
+    net displacement per cycle, per frame), so the sway, bob and lean of a cycle cancel and
+    an in-place clip travels ~0 m. Near the ends of a clip the window is shifted to lie inside
+    it rather than padded (equivalent to continuing the root with its velocity there), so a
+    straight walk keeps its full length; a clip shorter than the window gets its net
+    displacement spread evenly (a loop whose last frame is its first travels 0 m).
+
+    Parameters
+    ----------
+    points : (F, 3) float
+        Surface centroids, metres, y up.
+    fps : float
+        Frames per second (the window is in seconds).
+    window_s : float, optional
+        The averaging window, seconds; default ``surfanim.tolerances.ROOT_WINDOW_S``.
+
+    Returns
+    -------
+    (F,) float64
+        Metres from frame f to f + 1 (x, z only); the last entry is 0.
+
+    Notes
+    -----
+    Limits: a sway slower than the window (a dance) partly remains; a turn is measured on the
+    chord of each window, about 1 % short on the studio's turning walks; a start or stop is
+    spread over the window.
+    """
+    from surfanim.tolerances import ROOT_WINDOW_S
+
+    n = len(points)
+    steps = np.zeros(n)
+    if n < 2:
+        return steps
+    window = max(1, min(n - 1, int(round((ROOT_WINDOW_S if window_s is None else window_s) * fps))))
+    ground = np.asarray(points, np.float64)[:, [0, 2]]
+    f = np.arange(n - 1)
+    # The window of `window` steps centred on step f, shifted inside the clip at its ends.
+    a = np.clip(f - (window - 1) // 2, 0, n - 1 - window)
+    steps[:-1] = np.linalg.norm(ground[a + window] - ground[a], axis=1) / window
+    return steps
+
+
+def root_path_length(points: np.ndarray, fps: float) -> float:
+    """Metres travelled by the root trajectory (:func:`root_steps` summed).
+
+    Parameters
+    ----------
+    points : (F, 3) float
+        Surface centroids, metres, y up.
+    fps : float
+        Frames per second.
+
+    Returns
+    -------
+    float
+        Path length in metres; 0 for fewer than two points.
+    """
+    return float(root_steps(points, fps).sum())
+
+
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals of one mesh.
 

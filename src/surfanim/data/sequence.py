@@ -310,10 +310,22 @@ class MeshSequence:
         return np.stack([lo, hi], axis=1).astype(np.float64)
 
     def distance_travelled(self) -> float:
-        """Path length in metres of the centroid's ground projection (chapter Eq. 16.3)."""
-        from surfanim.data.geometry import ground_path_length
+        """Metres travelled on the ground by the root trajectory (chapter Eq. 16.3).
 
-        return ground_path_length(self.centroids())
+        The root is the surface centroid averaged over about one motion cycle
+        (:func:`~surfanim.data.geometry.root_steps`), so an in-place clip travels ~0 m
+        rather than the length of its sway.
+        """
+        from surfanim.data.geometry import root_path_length
+
+        return root_path_length(self.centroids(), self.fps)
+
+    @property
+    def in_place(self) -> bool:
+        """The root moves slower than ``surfanim.tolerances.IN_PLACE_SPEED`` (m/s)."""
+        from surfanim.tolerances import IN_PLACE_SPEED
+
+        return self.distance_travelled() / self.duration < IN_PLACE_SPEED
 
     def __repr__(self) -> str:  # keep the arrays out of the repr
         kind = "4D" if self.consistent_topology else "3D"

@@ -350,11 +350,18 @@ class Store:
         dict
             ``path``, ``units``, ``up_axis``, ``shared_topology``, ``frames`` (total),
             ``sequences`` (per sequence: name, frames, vertices, faces, fps,
-            consistent_topology, duration in s, bounds in m, distance in m, textured) and
+            consistent_topology, duration in s, bounds in m, distance in m (of the root
+            trajectory), in_place (root speed below 0.05 m/s; None in a store that predates
+            it), textured) and
             ``derived`` (the kinds of cached results). See docs/formats.md.
         """
         keys = ("name", "frames", "vertices", "faces", "fps", "consistent_topology", "duration", "bounds", "distance")
-        seqs = [{**{k: e[k] for k in keys}, "textured": e.get("textured", False)} for e in self._manifest["sequences"]]
+        seqs = [
+            # in_place: None for a store written before it was recorded (its distance is the
+            # raw centroid path then; re-ingest to measure the root).
+            {**{k: e[k] for k in keys}, "in_place": e.get("in_place"), "textured": e.get("textured", False)}
+            for e in self._manifest["sequences"]
+        ]
         m = self._manifest
         return {
             "path": str(self.path),
@@ -856,7 +863,10 @@ def topology_hash(seq: MeshSequence) -> str | None:
 
 def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:
     """The manifest entry: enough to answer ``info`` without reading any array."""
+    from surfanim.tolerances import IN_PLACE_SPEED
+
     bounds = seq.bounds()
+    distance = seq.distance_travelled()
     return {
         "name": seq.name,
         "path": rel,
@@ -869,7 +879,9 @@ def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:
         "consistent_topology": seq.consistent_topology,
         "topology": topology_hash(seq),
         "bounds": bounds.round(6).tolist(),
-        "distance": round(seq.distance_travelled(), 6),
+        # Root distance (the centroid averaged over about a cycle): in-place clips travel ~0 m.
+        "distance": round(distance, 6),
+        "in_place": distance / seq.duration < IN_PLACE_SPEED,
         "textured": seq.texture is not None,
         "colors": seq.colors is not None,
     }

@@ -93,23 +93,26 @@ def parse_key(text: str) -> tuple[str, int]:
     return name, f
 
 
-def ground_steps(centroids: np.ndarray) -> np.ndarray:
-    """Ground-plane distance from each frame to the next: the d of Eq. 16.3 frame by frame.
+def ground_steps(centroids: np.ndarray, fps: float) -> np.ndarray:
+    """Ground-plane distance from each frame to the next: the d of Eq. 16.3 frame by frame,
+    measured on the root trajectory (:func:`~surfanim.data.geometry.root_steps`), so the
+    sway of an in-place clip does not count as travel.
 
     Parameters
     ----------
     centroids : (F, 3) float
-        A y-up trajectory, metres.
+        The surface centroids, y up, metres.
+    fps : float
+        Frames per second.
 
     Returns
     -------
     (F,) float64
         Metres from frame f to f + 1 (x, z only); the last entry is 0.
     """
-    steps = np.zeros(len(centroids))
-    if len(centroids) > 1:
-        steps[:-1] = np.linalg.norm(np.diff(centroids[:, [0, 2]], axis=0), axis=1)
-    return steps
+    from surfanim.data.geometry import root_steps
+
+    return root_steps(centroids, fps)
 
 
 def plan_path(
@@ -203,6 +206,97 @@ def plan_path(
         )
     n_frames = sum(s.n_frames for s in segments)
     return Plan(segments, transitions, info, n_frames, float(sum(i["achieved"]["distance"] for i in info)), total)
+
+
+def reach_warnings(
+    steps: dict[str, np.ndarray],
+    fps: dict[str, float],
+    keys: list[tuple[str, int]],
+    intervals: list[Interval],
+) -> list[str]:
+    """One line per distance target that no path of the database can meet, saying why.
+
+    A sequence whose root moves slower than ``IN_PLACE_SPEED`` is in place: a path of only
+    those covers ~0 m whatever its length. With a time target the moving sequences bound the
+    reach: the fastest one's speed times the interval's frames.
+
+    Parameters
+    ----------
+    steps : dict of str to (F,) float
+        The sequences the path may use, their root steps in metres (:func:`ground_steps`).
+    fps : dict of str to float
+        Their frame rates.
+    keys : list of (str, int)
+        The key-frames, in play order.
+    intervals : list of Interval
+        One per consecutive pair of ``keys``.
+
+    Returns
+    -------
+    list of str
+        ``"warning: ..."`` lines, empty when every target is within reach.
+    """
+    from surfanim.tolerances import IN_PLACE_SPEED
+
+    speed = {n: float(st.sum()) * fps[n] / max(len(st), 1) for n, st in steps.items()}
+    moving = {n: v for n, v in speed.items() if v >= IN_PLACE_SPEED}
+    out = []
+    for a, b, iv in zip(keys[:-1], keys[1:], intervals, strict=False):
+        if iv.distance is None or iv.distance <= 0:
+            continue
+        where = f"--distance {iv.distance:g} m ({a[0]}:{a[1]} -> {b[0]}:{b[1]})"
+        if not moving:
+            out.append(
+                f"warning: {where} cannot be met: all {len(speed)} sequences are in place "
+                f"(root under {IN_PLACE_SPEED:g} m/s), so any path covers ~0 m"
+            )
+            continue
+        if iv.frames is None:
+            continue
+        best = max(moving, key=moving.__getitem__)
+        reach = moving[best] * (iv.frames - 1) / fps[best]
+        if reach < iv.distance:
+            in_place = len(speed) - len(moving)
+            out.append(
+                f"warning: {where} cannot be met in {iv.frames} frames: the fastest sequence, {best}, "
+                f"covers {moving[best]:.2f} m/s (about {reach:.2f} m)"
+                + (f"; {in_place} of {len(speed)} sequences are in place" if in_place else "")
+            )
+    return out
+
+
+def miss_warnings(plan: Plan, tolerance: float = 0.1) -> list[str]:
+    """One line per interval whose achieved distance or frames miss its targets by more than
+    ``tolerance`` (a fraction of the target; distances within 5 cm always pass).
+
+    Parameters
+    ----------
+    plan : Plan
+        The solved path, its per-interval targets and achieved figures.
+    tolerance : float
+        Allowed relative miss.
+
+    Returns
+    -------
+    list of str
+        ``"warning: ..."`` lines, empty when every target is met.
+    """
+    out = []
+    for iv in plan.intervals:
+        target, got = iv["target"], iv["achieved"]
+        misses = []
+        if target["distance"] is not None and abs(got["distance"] - target["distance"]) > max(
+            tolerance * target["distance"], 0.05
+        ):
+            misses.append(f"{got['distance']:.2f} m for {target['distance']:g} m")
+        if target["frames"] is not None and abs(got["frames"] - target["frames"]) > tolerance * target["frames"]:
+            misses.append(f"{got['frames']} frames for {target['frames']}")
+        if misses:
+            out.append(
+                f"warning: {iv['from_key']} -> {iv['to_key']} misses its targets by more than "
+                f"{tolerance:.0%}: {' and '.join(misses)}"
+            )
+    return out
 
 
 def intervals_from_options(ordered: list[tuple[str, object]] | None) -> tuple[list[tuple[str, int]], list[Interval]]:

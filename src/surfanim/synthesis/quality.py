@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from surfanim.data.geometry import ground_path_length
+from surfanim.data.geometry import ground_path_length, root_path_length
 
 
 def _velocity_changes(vertices: np.ndarray, fps: float) -> np.ndarray:
@@ -145,7 +145,11 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dic
             }
             for i in plan.intervals
         ],
+        # The raw centroid path counts every sway; the root (averaged over about a cycle)
+        # is what the plan sums, and the net displacement what an in-place path gives away.
         "distance_on_surface": ground_path_length(centroids),
+        "distance_root": root_path_length(centroids, fps),
+        "net_displacement": float(np.linalg.norm(centroids[-1, [0, 2]] - centroids[0, [0, 2]])) if n else 0.0,
         "distance_planned": plan.distance,
     }
     if seq.consistent_topology:

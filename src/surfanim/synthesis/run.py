@@ -13,7 +13,7 @@ from surfanim.errors import InputError, ParameterError
 from surfanim.outputs import check_name, check_output, result_folder
 from surfanim.solvers import Solver
 from surfanim.synthesis.concat import is_blendable
-from surfanim.synthesis.plan import Interval, ground_steps, plan_path
+from surfanim.synthesis.plan import Interval, ground_steps, miss_warnings, plan_path, reach_warnings
 from surfanim.tolerances import STORE_FRAME_CHUNK
 
 CENTROIDS_ALGORITHM = 1
@@ -23,10 +23,12 @@ SCRATCH = ".frames.zarr"
 
 
 def database_steps(store, bar=None) -> dict[str, np.ndarray]:
-    """Per sequence, the ground distance frame to frame of its surface centroid.
+    """Per sequence, the ground distance frame to frame of its root trajectory (the surface
+    centroid averaged over about one cycle: an in-place clip steps ~0 m).
 
     The centroids are cached in the store as its ``centroids`` stage (keyed by its content
-    hash).
+    hash); the root steps are derived from them on each call (a moving window: cheap), so
+    a change to how the root is measured needs no new cache version.
 
     Parameters
     ----------
@@ -51,7 +53,8 @@ def database_steps(store, bar=None) -> dict[str, np.ndarray]:
             g.create_array(name, data=store.load_sequence(name).centroids())
 
     found = store.stage("centroids", {}, [store.content_hash], CENTROIDS_ALGORITHM, compute).group
-    return {name: ground_steps(np.asarray(found[name][...])) for name in store.sequence_names}
+    fps = {e["name"]: float(e["fps"]) for e in store.manifest["sequences"]}
+    return {name: ground_steps(np.asarray(found[name][...]), fps[name]) for name in store.sequence_names}
 
 
 def check_synthesis_budget(store, frames: int, out: Path, lower: str) -> None:
@@ -115,6 +118,7 @@ def synthesize(
     view_size: int = 384,
     bar=None,
     log=print,
+    warn=None,
 ) -> dict:
     """Plan, synthesize, measure and write a new motion as a result folder.
 
@@ -154,6 +158,9 @@ def synthesize(
         A progress-bar factory like :func:`surfanim.progress.bar` (the default).
     log : callable
         ``log(message)`` for notes.
+    warn : callable, optional
+        ``warn(line)`` for the one-line warnings of targets out of reach or missed by more
+        than 10 % (also in the report's ``warnings``); default ``log``.
 
     Returns
     -------
@@ -179,6 +186,7 @@ def synthesize(
 
     if bar is None:
         from surfanim.progress import bar
+    warn = log if warn is None else warn
     out = Path(out)
     check_output(out, replace)
     check_name(name)
@@ -190,6 +198,11 @@ def synthesize(
         if iv.frames is not None and iv.frames < 1:
             raise InputError(f"--frames must be at least 1, got {iv.frames}")
     store.require([seq for seq, _ in keys], option="--key")
+    from surfanim.graph.problem import check_key
+
+    frame_counts_of = {e["name"]: int(e["frames"]) for e in store.manifest["sequences"]}
+    for key in keys:  # a frame outside its sequence is refused before the graph is built
+        check_key(frame_counts_of, key)
     wanted = [iv.frames for iv in intervals]
     if all(f is not None for f in wanted):  # the length is known before the search: refuse at once
         check_synthesis_budget(store, sum(wanted) - (len(wanted) - 1), out, "lower --frames")  # type: ignore[arg-type]
@@ -208,6 +221,10 @@ def synthesize(
     t = time.perf_counter()
     steps = database_steps(store)
     timings["steps"] = time.perf_counter() - t
+    fps = {e["name"]: float(e["fps"]) for e in store.manifest["sequences"]}
+    warnings = reach_warnings({n: steps[n] for n in graph.names}, fps, keys, intervals)
+    for line in warnings:
+        warn(line)
     t = time.perf_counter()
     plan = plan_path(graph, steps, keys, intervals, w_dist=w_dist, w_time=w_time, solver=solver)
     timings["solve"] = time.perf_counter() - t
@@ -215,6 +232,10 @@ def synthesize(
         f"path: {len(plan.segments)} segments, {len(plan.transitions)} transitions, {plan.frames} frames, "
         f"{plan.distance:.2f} m, cost {plan.cost['total']:.4f} ({solver}, {timings['solve']:.2f} s)"
     )
+    missed = miss_warnings(plan)
+    for line in missed:
+        warn(line)
+    warnings += missed
     check_synthesis_budget(store, plan.frames, out, "lower --frames or --distance, or synthesize it in shorter pieces")
     with result_folder(out, log=log) as folder:
         t = time.perf_counter()
@@ -244,6 +265,12 @@ def synthesize(
             # consecutive intervals share their key-frame
             "frames": (sum(frame_counts) - (len(intervals) - 1)) if len(frame_counts) == len(intervals) else None,
         }
+        measured = quality["distance_root"]
+        if target["distance"] is not None and abs(measured - target["distance"]) > max(0.1 * target["distance"], 0.05):
+            # The plan sums the source frames' root steps; the placed, blended output can differ.
+            line = f"warning: the synthesized motion's root covers {measured:.2f} m for {target['distance']:g} m asked"
+            warn(line)
+            warnings.append(line)
         report = {
             "keys": [f"{k[0]}:{k[1]}" for k in keys],
             "segments": [s.to_dict() for s in plan.segments],
@@ -251,7 +278,15 @@ def synthesize(
                 {k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "cost", "method", "output_frame")}
                 for row in (d.to_dict() for d in details)
             ],
-            "achieved": {"distance": plan.distance, "frames": plan.frames},
+            # distance: the plan's (the sum of the source frames' root steps); measured on the
+            # synthesized surface: its root trajectory and its net start-to-end displacement.
+            "achieved": {
+                "distance": plan.distance,
+                "frames": plan.frames,
+                "distance_planned": plan.distance,
+                "distance_measured": quality["distance_root"],
+                "net_displacement": quality["net_displacement"],
+            },
             "target": target,
             "cost": plan.cost,
             "weights": {"w_dist": w_dist, "w_time": w_time},
@@ -261,6 +296,7 @@ def synthesize(
             "quality": quality,
             "timings": timings,
             "blending": "non-linear" if seq.consistent_topology else "cut (no shared connectivity: 3D video)",
+            "warnings": [w.removeprefix("warning: ") for w in warnings],
         }
         if not seq.consistent_topology:
             log("note: the path's sequences do not share one connectivity (3D video): transitions are cuts, not blends")

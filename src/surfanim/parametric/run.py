@@ -185,12 +185,9 @@ def play_script(
         Spaces, links and roles; default the studio's layout for what the store holds.
     name : str
         The run's sequence name (a plain file name).
-    video : bool
-        Whether to render ``animation.mp4``.
-    width, height : int
-        Video size, pixels.
-    replace : bool
-        Overwrite ``out`` if it is not empty.
+    video, width, height, replace
+        As :func:`surfanim.synthesis.run.synthesize` (``animation.mp4`` and its size in
+        pixels; overwrite a non-empty ``out``).
     transition_options : dict, optional
         ``l_max`` (frames), ``du`` (weight per frame), ``lam`` (latency weight).
     four_dvt : bool

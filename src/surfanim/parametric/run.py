@@ -193,12 +193,9 @@ def play_script(
     four_dvt : bool
         Also ``animation_4dvt.mp4``, the run in its sources' multi-view video (4D Video
         Textures; sequences without a capture get one).
-    view_size : int
-        Capture image size of the 4D Video Textures, pixels.
-    bar : callable, optional
-        A progress-bar factory like :func:`surfanim.progress.bar` (the default).
-    log : callable
-        ``log(message)`` for notes.
+    view_size, bar, log
+        As :func:`surfanim.synthesis.run.synthesize` (capture image size in pixels, a
+        progress-bar factory, ``log(message)`` for notes).
 
     Returns
     -------

@@ -146,22 +146,22 @@ def _kernels():
         """Generalized winding numbers ``(P,)`` about ``points``: the signed solid angles of
         every triangle over 4 pi (van Oosterom and Strackee), exact for open meshes."""
         out = np.zeros(points.shape[0])
+        rel = np.empty((v.shape[0], 3))
+        dist = np.empty(v.shape[0])
         for p in range(points.shape[0]):
-            px, py, pz = points[p, 0], points[p, 1], points[p, 2]
+            # Corners relative to the point, and their lengths, once per vertex (a vertex is
+            # shared by ~6 triangles): the loop over triangles only gathers.
+            for q in range(v.shape[0]):
+                dx, dy, dz = v[q, 0] - points[p, 0], v[q, 1] - points[p, 1], v[q, 2] - points[p, 2]
+                rel[q, 0], rel[q, 1], rel[q, 2] = dx, dy, dz
+                dist[q] = np.sqrt(dx * dx + dy * dy + dz * dz)
             total = 0.0
             for t in range(f.shape[0]):
-                ax = v[f[t, 0], 0] - px
-                ay = v[f[t, 0], 1] - py
-                az = v[f[t, 0], 2] - pz
-                bx = v[f[t, 1], 0] - px
-                by = v[f[t, 1], 1] - py
-                bz = v[f[t, 1], 2] - pz
-                cx = v[f[t, 2], 0] - px
-                cy = v[f[t, 2], 1] - py
-                cz = v[f[t, 2], 2] - pz
-                la = np.sqrt(ax * ax + ay * ay + az * az)
-                lb = np.sqrt(bx * bx + by * by + bz * bz)
-                lc = np.sqrt(cx * cx + cy * cy + cz * cz)
+                i0, i1, i2 = f[t, 0], f[t, 1], f[t, 2]
+                ax, ay, az = rel[i0, 0], rel[i0, 1], rel[i0, 2]
+                bx, by, bz = rel[i1, 0], rel[i1, 1], rel[i1, 2]
+                cx, cy, cz = rel[i2, 0], rel[i2, 1], rel[i2, 2]
+                la, lb, lc = dist[i0], dist[i1], dist[i2]
                 det = ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
                 den = la * lb * lc + (ax * bx + ay * by + az * bz) * lc
                 den += (bx * cx + by * cy + bz * cz) * la + (cx * ax + cy * ay + cz * az) * lb

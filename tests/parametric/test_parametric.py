@@ -319,3 +319,26 @@ def test_source_frames_show_the_sampled_poses(parametric_studio, pgraph):
             err = np.linalg.norm(local_poses(v, g, h)[0] - sp.poses[i, k], axis=1)
             # Equal up to interpolating twice between frames (the pose moves ~cm per frame).
             assert err.mean() < 4e-3 and err.max() < 0.015
+
+
+def test_clips_of_exactly_one_cycle_are_found(studio):
+    """One-cycle clips (game and mocap loops) hold no lag that repeats inside them: the period
+    is the clip, recognised by its last frame leading back to the first (issue 14.3)."""
+    walk = studio["walk"]
+    canon = studio["stand"].vertices[0]
+    one = walk.vertices[26:53]  # one gait cycle (26.04 frames) past the start: its last frame repeats its first
+    ground, heading = root_motion(one, canon)
+    assert find_cycle(local_poses(one, ground, heading), walk.fps) == 26.0
+    # A multi-cycle clip keeps its measured period (the test above), not the clip's length.
+
+
+def test_robot_expressive_loops_are_one_cycle():
+    from conftest import shared
+    from surfanim.io.ingest import read_source
+
+    clips = {s.name: s for s in read_source(shared("robot_expressive", "RobotExpressive.glb"), scale=0.38, fps=25)}
+    canon = clips["Idle"].vertices[0]
+    for name, period in (("Walking", 24.0), ("Running", 24.0)):  # 25 frames baked with both ends
+        seq = clips[name]
+        ground, heading = root_motion(seq.vertices, canon)
+        assert find_cycle(local_poses(seq.vertices, ground, heading), seq.fps) == period, name  # was 12 and 12.5

@@ -122,7 +122,12 @@ def find_cycle(local: np.ndarray, fps: float, *, shortest_s: float = 0.4, longes
     """Period of a cyclic motion given as local poses.
 
     The shortest lag whose frames match about as well as the best lag (multiples of the
-    period match too), refined by a parabola through its neighbours.
+    period match too), refined by a parabola through its neighbours. A clip that holds
+    exactly one cycle (most game and mocap loops) has no such lag inside it; it is recognised
+    by its wrap: when no lag repeats the poses (their distance stays above
+    ``REPEAT_FACTOR`` x the adjacent-frame distance) but the last frame leads back to the first
+    (within ``WRAP_FACTOR`` steps), the period is the clip: F - 1 frames when the last frame
+    repeats the first (a loop baked with both ends), else F.
 
     Parameters
     ----------
@@ -141,14 +146,22 @@ def find_cycle(local: np.ndarray, fps: float, *, shortest_s: float = 0.4, longes
     Raises
     ------
     ValueError
-        The sequence is too short to hold two periods of ``shortest_s``.
+        The sequence is too short to hold two periods of ``shortest_s`` and does not lead
+        back to its first frame either.
     """
     n = len(local)
     lo = max(2, int(shortest_s * fps))
     hi = min(int(longest_s * fps), n // 2)
-    if hi <= lo:
-        raise ValueError(f"{n} frames are too few to find a cycle of {shortest_s}-{longest_s} s at {fps:g} fps")
     d = pose_distances(local, local)
+    step = float(np.median(np.diag(d, 1))) if n > 1 else 0.0
+    wrap = float(d[n - 1, 0])
+    one_cycle = None
+    if n >= 3 and wrap <= WRAP_FACTOR * step:  # the last frame leads back to the first
+        one_cycle = float(n - 1) if wrap <= 0.5 * step else float(n)
+    if hi <= lo:
+        if one_cycle is not None:
+            return one_cycle
+        raise ValueError(f"{n} frames are too few to find a cycle of {shortest_s}-{longest_s} s at {fps:g} fps")
     lags = np.arange(lo - 1, hi + 2)
     idx = np.arange(n)
     score = np.array([d[idx[: n - L], idx[L:]].mean() for L in lags])  # one diagonal per lag
@@ -158,10 +171,19 @@ def find_cycle(local: np.ndarray, fps: float, *, shortest_s: float = 0.4, longes
     minima = [i + 1 for i in range(len(inner)) if score[i] >= score[i + 1] <= score[i + 2]]
     good = [i for i in minima if score[i] <= best + 0.25 * (np.median(inner) - best)]
     j = good[0] if good else int(np.argmin(inner)) + 1
+    if one_cycle is not None and score[j] > REPEAT_FACTOR * step:  # nothing inside repeats: one cycle
+        return one_cycle
     y0, y1, y2 = score[j - 1], score[j], score[j + 1]
     den = y0 - 2 * y1 + y2
     off = 0.5 * (y0 - y2) / den if den > 0 else 0.0
     return float(lags[j] + np.clip(off, -0.5, 0.5))
+
+
+#: A lag repeats a motion when its poses differ by less than this many adjacent-frame steps
+#: (measured: true periods 0.1-0.4, half cycles and gestures of one-cycle clips 4-18).
+REPEAT_FACTOR = 2.0
+#: A clip leads back to its first frame when its last is within this many steps of it.
+WRAP_FACTOR = 1.5
 
 
 def interp_frames(x: np.ndarray, t: np.ndarray) -> np.ndarray:

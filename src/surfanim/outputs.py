@@ -123,7 +123,7 @@ def clean_partials(folder: str | Path) -> list[Path]:
     list of Path
         What was removed: ``partial_path`` names whose writer process is gone.
     """
-    from surfanim.data.store import _pid_alive
+    from surfanim.data.store import pid_alive
 
     removed: list[Path] = []
     folder = Path(folder)
@@ -131,7 +131,7 @@ def clean_partials(folder: str | Path) -> list[Path]:
         return removed
     for p in folder.iterdir():
         m = _PARTIAL.match(p.name)
-        if m is None or _pid_alive(int(m["pid"])):
+        if m is None or pid_alive(int(m["pid"])):
             continue
         shutil.rmtree(p, ignore_errors=True) if p.is_dir() and not p.is_symlink() else p.unlink(missing_ok=True)
         removed.append(p)

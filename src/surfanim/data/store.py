@@ -437,7 +437,7 @@ class Store:
         if staging.is_dir():  # leftovers of processes of this host that died mid-write
             for child in staging.iterdir():
                 host, _, pid = child.name.rpartition("-")[0].rpartition("-")  # HOST-PID-UNIQUE
-                if host == _HOST and pid.isdigit() and not _pid_alive(int(pid)):
+                if host == _HOST and pid.isdigit() and not pid_alive(int(pid)):
                     shutil.rmtree(child, ignore_errors=True)
 
     # -- sequences --------------------------------------------------------------------------
@@ -667,7 +667,8 @@ class Store:
         if group is None:
             with self._write_derived(kind, keyed, inputs) as g:
                 compute(g)
-            group = self._find_derived(kind, keyed, inputs)
+            # Its checksums were taken from these very files a moment ago: no second hashing pass.
+            group = self._find_derived(kind, keyed, inputs, verify=False)
             if group is None:  # another writer replaced it at once: ours was complete, read it back
                 raise StoreError(f"{self.path}: the {kind} result was replaced while it was written; run again")
         return StageResult(kind, group, key, cached, time.perf_counter() - start)
@@ -716,7 +717,15 @@ class Store:
         """
         return combine(list(inputs), {"kind": kind, "params": params})
 
-    def _find_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str], *, damaged: str = "recompute"):
+    def _find_derived(
+        self,
+        kind: str,
+        params: dict[str, Any],
+        inputs: Iterable[str],
+        *,
+        damaged: str = "recompute",
+        verify: bool = True,
+    ):
         """The zarr group of a result computed from exactly these parameters and inputs,
         or ``None``.
 
@@ -732,7 +741,7 @@ class Store:
         if entry is None or entry["key"] != key:
             return None
         path = self.path / entry["path"]
-        problem = _damage(path, entry.get("checksums"))
+        problem = _damage(path, entry.get("checksums")) if verify else (None if path.is_dir() else "missing")
         if problem is not None:
             if damaged == "raise":
                 raise StoreError(f"{path}: the stored {kind} is damaged ({problem}); write it again")
@@ -838,7 +847,8 @@ class StageResult:
     seconds: float
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` is running on this machine (this process counts)."""
     if pid == os.getpid():
         return True
     try:

@@ -109,7 +109,9 @@ def segment_accounting(segments, transitions, steps, *, distance=None, time=None
         assert (seg["sequence"], seg["end"], nxt["sequence"], nxt["start"]) == (e["from"], e["m"], e["to"], e["n"] + 1)
     frames = sum(s["end"] - s["start"] + 1 for s in segments)
     metres = sum(float(np.sum(steps[s["sequence"]][s["start"] : s["end"]])) for s in segments)
-    metres += sum(float(steps[e["to"]][e["n"]]) for e in transitions)
+    # A transition enters on its target's step n -> n + 1; an end-to-start loop at n = -1 on the
+    # step last -> first a cycle later, which the clip's last step (index F - 2) stands for.
+    metres += sum(float(steps[e["to"]][e["n"] if e["n"] >= 0 else -2]) for e in transitions)
     cost = sum(e["cost"] for e in transitions)
     if distance is not None:
         cost += w_dist * abs(metres - distance)

@@ -75,7 +75,10 @@ def test_cost_cuts_hold(two_performers):
 def test_one_long_capture_keeps_a_floor_of_loops(studio_db, tmp_path):
     (tmp_path / "a").mkdir()
     walk = studio_db["walk"]
-    db = save_database(Database([MeshSequence("capture", walk.vertices, walk.faces)]), tmp_path / "a" / "db")
+    # Declared not cyclic: the walk's last frame leads back to its first (4.03 cycles), and its
+    # end-to-start loop would come on top of the counts below.
+    capture = MeshSequence("capture", walk.vertices, walk.faces, metadata={"cyclic": False})
+    db = save_database(Database([capture]), tmp_path / "a" / "db")
     top_only, _, _ = build_graph(db, scheduler="local", transitions=TransitionParams(floor=0))
     floored, _, _ = build_graph(db, scheduler="local")
     assert len(top_only.transitions) <= 4 < len(floored.transitions) <= 10

@@ -52,7 +52,11 @@ def test_transitions_are_distinct_sorted_local_minima():
     dist = rng.random((2 * n, 2 * n)).astype(np.float32)
     dist = (dist + dist.T) / 2
     params = TransitionParams(L_min=2, L_max=5, top=6, min_gap=10)
-    trans = find_transitions(dist, np.zeros_like(dist, np.int16), np.array([0, n, 2 * n]), ["a", "b"], params, 40)
+    # Not cyclic: the end-to-start loops (wrap_loop) are another rule, tested on their own.
+    acyclic = {"a": False, "b": False}
+    trans = find_transitions(
+        dist, np.zeros_like(dist, np.int16), np.array([0, n, 2 * n]), ["a", "b"], params, 40, cyclic=acyclic
+    )
     for src in "ab":
         for dst in "ab":
             picked = [t for t in trans if t.source == src and t.target == dst]
@@ -93,17 +97,23 @@ def test_a_sequence_followed_by_its_copy_finds_the_splice(studio_db, tmp_path):
 def test_walk_loops_over_one_cycle(studio_db, tmp_path):
     db = Database([studio_db["walk"], studio_db["jog"], studio_db["stand"]])
     (graph, _, _), _ = graph_of(db, tmp_path)
+    frames = {s["name"]: s["frames"] for s in graph.sequences}
     for name in ("walk", "jog"):
         cycle = studio_db[name].metadata["ground_truth"]["cycle_frames"]
-        best = min(graph.edges(name, name), key=lambda t: t.cost)
+        inner = [t for t in graph.edges(name, name) if t.m < frames[name] - 1]
+        best = min(inner, key=lambda t: t.cost)
         span = abs(best.n - best.m)
         assert min(abs(span - k * cycle) for k in (1, 2, 3)) <= 1.0, (name, span, cycle)
-    # walk and jog connect both ways; every transition's window fits its sequences
+        # Where the clip ends about where a cycle does, its end-to-start loop spans whole cycles.
+        for t in graph.edges(name, name):
+            if t.m == frames[name] - 1:
+                assert t.n <= 0 and abs((t.m - t.n) / cycle - round((t.m - t.n) / cycle)) * cycle <= 1.0
+    # walk and jog connect both ways; every window that does not wrap around fits its sequences
     assert graph.edges("walk", "jog") and graph.edges("jog", "walk")
-    frames = {s["name"]: s["frames"] for s in graph.sequences}
     for t in graph.transitions:
-        assert t.L <= t.m < frames[t.source] - t.L
-        assert t.L <= t.n < frames[t.target] - t.L
+        if t.m < frames[t.source] - 1:
+            assert t.L <= t.m < frames[t.source] - t.L
+            assert t.L <= t.n < frames[t.target] - t.L
 
 
 def test_turning_walk_transitions_carry_the_heading(studio_db, tmp_path):

@@ -119,6 +119,9 @@ def run(args) -> int:
         return 0
     loops = sum(t.is_loop for t in graph.transitions)
     print(f"{store.path}: {len(graph.sequences)} sequences, {len(graph.transitions)} transitions ({loops} loops)")
+    cyclic = [f"{s['name']} ({s['cycle']})" for s in graph.sequences if s.get("cycle")]
+    if cyclic:
+        print(f"  loop end to start (period in frames): {', '.join(cyclic)}")
     for t in sorted(graph.transitions, key=lambda t: t.cost)[: args.show]:
         print(
             f"  {t.source}:{t.m} -> {t.target}:{t.n}  L={t.L}  cost={t.cost:.5f}  angle={np.degrees(t.angle):+.0f} deg"

@@ -35,7 +35,24 @@ def add_parser(sub, parents):
         "images or CAMERA.mp4, named as in --calibration",
     )
     s.add_argument("--calibration", metavar="JSON", help="cameras of --views: K, R, t per camera (OpenCV conventions)")
+    for flag, what in (
+        ("--cyclic", "loop from their last frame back to their first, whatever the seam"),
+        ("--acyclic", "never loop end to start, even when the last frame leads back to the first"),
+    ):
+        s.add_argument(
+            flag,
+            type=_names,
+            metavar="NAMES",
+            help=f"these sequences (comma-separated, or 'all' for every one read) {what} "
+            "(default: detected when the graph is built)",
+        )
     return s
+
+
+def _names(text: str) -> list[str] | bool:
+    """``'all'`` -> True, else the comma-separated names."""
+    names = [n for n in (p.strip() for p in text.split(",")) if n]
+    return True if names == ["all"] else names
 
 
 def run(args) -> int:
@@ -55,6 +72,8 @@ def run(args) -> int:
         replace=args.replace,
         views=args.views,
         calibration=args.calibration,
+        cyclic=args.cyclic,
+        acyclic=args.acyclic,
     )
     if "views" in r:
         v = r["views"]

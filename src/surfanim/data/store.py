@@ -351,7 +351,8 @@ class Store:
             ``sequences`` (per sequence: name, frames, vertices, faces, fps,
             consistent_topology, duration in s, bounds in m, distance in m (of the root
             trajectory), in_place (root speed below 0.05 m/s; None in a store that predates
-            it), textured, character: see :func:`characters`) and
+            it), textured, character: see :func:`characters`, cyclic: declared at ingest
+            (True or False; None: detected when the graph is built)) and
             ``derived`` (the kinds of cached results). See docs/formats.md.
         """
         keys = ("name", "frames", "vertices", "faces", "fps", "consistent_topology", "duration", "bounds", "distance")
@@ -363,6 +364,7 @@ class Store:
             {
                 **{k: e[k] for k in keys},
                 "in_place": e.get("in_place"),
+                "cyclic": e.get("cyclic"),
                 "textured": e.get("textured", False),
                 "character": who[e["name"]],
             }
@@ -939,6 +941,8 @@ def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:
         # Root distance (the centroid averaged over about a cycle): in-place clips travel ~0 m.
         "distance": round(distance, 6),
         "in_place": distance / seq.duration < IN_PLACE_SPEED,
+        # Declared by the user (ingest --cyclic / --acyclic); absent: detected by the graph.
+        **({"cyclic": bool(seq.metadata["cyclic"])} if seq.metadata.get("cyclic") is not None else {}),
         "textured": seq.texture is not None,
         "colors": seq.colors is not None,
     }

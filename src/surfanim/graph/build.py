@@ -21,7 +21,7 @@ from surfanim.memory import check_memory
 from surfanim.shape.histogram import HistogramParams, database_histograms
 
 #: Bumped whenever a stage's algorithm changes, so results of older code are never reused.
-ALGORITHM = {"histograms": 3, "similarity": 2, "graph": 4}
+ALGORITHM = {"histograms": 3, "similarity": 2, "graph": 5}
 
 
 class _Sequences:
@@ -189,7 +189,10 @@ def transitions_stage(store, similarity: StageResult, params: TransitionParams, 
     Returns
     -------
     StageResult
-        Its attrs hold ``graph``, the :class:`SurfaceMotionGraph` as a JSON dict.
+        Its attrs hold ``graph``, the :class:`SurfaceMotionGraph` as a JSON dict; a cyclic
+        sequence's entry there has its ``cycle`` (period in frames, see
+        :func:`~surfanim.graph.transitions.wrap_loop`). The sequences' declared ``cyclic``
+        flags (``ingest --cyclic``) are part of the stage's key.
 
     Raises
     ------
@@ -197,6 +200,8 @@ def transitions_stage(store, similarity: StageResult, params: TransitionParams, 
         The store is locked by another writer, or the result was replaced while written.
     """
     entries = store.describe()["sequences"]
+    declared = {e["name"]: e["cyclic"] for e in entries if e["cyclic"] is not None}
+    frames = {e["name"]: e["frames"] for e in entries}
 
     def compute(g):
         names = [e["name"] for e in entries]
@@ -219,14 +224,19 @@ def transitions_stage(store, similarity: StageResult, params: TransitionParams, 
                 fine,
                 allowed=allowed,
                 headings=sim["headings"][...],
+                cyclic=declared,
                 progress=step,
             )
-        graph = SurfaceMotionGraph(
-            [{"name": e["name"], "frames": e["frames"]} for e in entries], trans, {"transitions": params.to_dict()}
-        )
+        cycles = {t.source: t.m - t.n for t in trans if t.is_loop and t.m == frames[t.source] - 1 and t.n <= 0}
+        sequences = [
+            {"name": e["name"], "frames": e["frames"], **({"cycle": cycles[e["name"]]} if e["name"] in cycles else {})}
+            for e in entries
+        ]
+        graph = SurfaceMotionGraph(sequences, trans, {"transitions": params.to_dict()})
         g.attrs["graph"] = graph.to_dict()
 
-    return store.stage("graph", params.to_dict(), [similarity.key], ALGORITHM["graph"], compute)
+    key = {**params.to_dict(), "cyclic": declared}
+    return store.stage("graph", key, [similarity.key], ALGORITHM["graph"], compute)
 
 
 def build_graph(

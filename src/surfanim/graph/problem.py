@@ -36,6 +36,7 @@ __all__ = [
     "Targets",
     "build_problem",
     "check_key",
+    "entry_step",
     "path_cost",
     "usable_transitions",
 ]
@@ -196,6 +197,8 @@ class PathProblem:
         The graph's, all of them (state 1 + k is transition k).
     start, end : (str, int)
         The key-frames (sequence, frame).
+    entry_dx : (K,) float64
+        Per transition, the metres of the step it enters its target on (:func:`entry_step`).
     states : StateGraph
         The state graph the label search walks.
     pos : PositionGraph
@@ -207,6 +210,7 @@ class PathProblem:
     transitions: list[Transition]
     start: tuple[str, int]
     end: tuple[str, int]
+    entry_dx: np.ndarray
     states: StateGraph
     pos: PositionGraph
 
@@ -237,10 +241,31 @@ def check_key(frames: dict[str, int], key: tuple[str, int]) -> None:
         raise NoPathError(f"key-frame {name}:{f} is outside {name} (frames 0..{frames[name] - 1})")
 
 
+def entry_step(steps: np.ndarray, n: int) -> float:
+    """Metres of the step a transition enters its target on: n -> n + 1.
+
+    An end-to-start loop of a clip whose last frame is one step before its first
+    (:func:`~surfanim.graph.transitions.wrap_loop`, n = -1) enters on the step from the last
+    frame to the first a cycle later; the clip's last step stands for it.
+
+    Parameters
+    ----------
+    steps : (F,) float
+        The target's ground steps, metres (the last entry unused).
+    n : int
+        The transition's frame n, -1 .. F - 2.
+
+    Returns
+    -------
+    float
+    """
+    return float(steps[n] if n >= 0 else steps[len(steps) - 2])
+
+
 def usable_transitions(frames: dict[str, int], transitions: list[Transition]) -> list[int]:
     """Indices of the transitions a path can take: both ends in known sequences, m a frame of
     the source and n + 1 a frame of the target (one that lands on a target's last frame leads
-    nowhere).
+    nowhere; n = -1, an end-to-start loop, goes on at frame 0).
 
     Parameters
     ----------
@@ -259,7 +284,7 @@ def usable_transitions(frames: dict[str, int], transitions: list[Transition]) ->
         if e.source in frames
         and e.target in frames
         and 0 <= e.m < frames[e.source]
-        and 0 <= e.n
+        and -1 <= e.n
         and e.n + 1 < frames[e.target]
     ]
 
@@ -317,7 +342,7 @@ def build_problem(
     for k in usable:
         e = transitions[k]
         state_seq[1 + k], state_s0[1 + k] = seq_of[e.target], e.n + 1
-        exit_m[k], entry_dx[k] = e.m, steps[e.target][e.n]
+        exit_m[k], entry_dx[k] = e.m, entry_step(steps[e.target], e.n)
     # Out-transitions per sequence.
     out: dict[int, list[int]] = {i: [] for i in range(len(names))}
     for k in usable:
@@ -396,7 +421,7 @@ def build_problem(
         fin_dt,
         fin_dx,
     )
-    return PathProblem(frames, cum, transitions, start, end, states, pos)
+    return PathProblem(frames, cum, transitions, start, end, entry_dx, states, pos)
 
 
 def path_cost(
@@ -437,7 +462,7 @@ def path_cost(
         for f in range(s0, e.m):
             x += steps[seq][f]
         t += e.m - s0 + 1
-        x += steps[e.target][e.n]
+        x += entry_step(steps[e.target], e.n)
         c += e.cost
         seq, s0 = e.target, e.n + 1
     if seq != end[0] or end[1] < s0 or s0 >= frames[seq]:

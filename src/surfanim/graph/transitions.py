@@ -305,6 +305,53 @@ def distortion(c: np.ndarray, m: int, n: int, L: int, *, normalise: str = "mean"
     return total / w.sum() if normalise == "mean" else total
 
 
+#: A sequence is cyclic (its last frame leads back to its first) when the distance from its
+#: last frame to its first is at most this many adjacent-frame distances (their median); the
+#: figure of ``surfanim.parametric.motion.find_cycle``'s wrap test, on histograms.
+WRAP_FACTOR = 1.5
+
+
+def wrap_loop(block: np.ndarray, params: TransitionParams, declared: bool | None = None) -> tuple[int, float] | None:
+    """The end-to-start loop of one sequence: its period and its cost, or None.
+
+    A clip that holds exactly one cycle (most game and mocap loops) has no loop inside it: its
+    loop runs from the last frame back to the first. The clip is cyclic when its last frame
+    leads back to its first (the distance between them at most ``WRAP_FACTOR`` adjacent-frame
+    distances) or when ``declared``. Its period P is F - 1 frames when the last frame repeats
+    the first (the distance at most half a step: a loop baked with both ends) and F when the
+    last frame is one step before the first. The loop is the transition (F - 1) -> (F - 1 - P):
+    play on at frame 1 (P = F - 1) or frame 0 (P = F, written n = -1). Its cost is what the
+    seam adds to the clip's own motion: the distance last -> first, less one adjacent-frame
+    distance when the seam is itself a step (P = F), clipped at 0; a loop baked with equal
+    ends costs 0.
+
+    Parameters
+    ----------
+    block : (F, F) float array
+        The sequence's own block of the similarity matrix.
+    params : TransitionParams
+        ``min_gap`` is the shortest period accepted (as for any loop).
+    declared : bool or None
+        True: cyclic whatever the seam (declared by the user); False: never; None: detect.
+
+    Returns
+    -------
+    (period, cost) or None
+        The period in frames and the loop's cost in the units of ``block``.
+    """
+    F = len(block)
+    if F < 3 or declared is False:
+        return None
+    step = float(np.median(np.diagonal(block, 1)))
+    seam = float(block[F - 1, 0])
+    if declared is None and not seam <= WRAP_FACTOR * step:
+        return None
+    period = F - 1 if seam <= 0.5 * step else F
+    if period < params.min_gap:
+        return None
+    return period, max(0.0, seam - (period - (F - 1)) * step)
+
+
 def find_transitions(
     dist,
     shift,
@@ -315,6 +362,7 @@ def find_transitions(
     *,
     allowed: np.ndarray | None = None,
     headings=None,
+    cyclic: dict[str, bool | None] | None = None,
     progress=None,
 ) -> list[Transition]:
     """Transitions for every ordered pair of sequences, ``i == j`` included.
@@ -339,6 +387,9 @@ def find_transitions(
         Canonical headings of the frames, radians (the histograms stage's): a pair's angle is
         its shift plus the difference of headings (:func:`~surfanim.shape.similarity.pair_angle`);
         zeros by default.
+    cyclic : dict of str to bool or None, optional
+        Per sequence, whether it is declared cyclic (True), declared not cyclic (False) or to
+        be detected (None, the default for every sequence): see :func:`wrap_loop`.
     progress : callable, optional
         ``progress(done, total)`` after each row band, in ordered pairs.
 
@@ -346,9 +397,10 @@ def find_transitions(
     -------
     list of Transition
         Per ordered pair (source-major) up to ``params.top`` transitions, cheapest first, and
-        out of each sequence at least ``params.floor`` where there are candidates; angle in
-        radians (the rotation about y that aligns the incoming sequence's frame n to frame m).
-        The cost cuts (``max_cost``, ``max_relative``) are applied.
+        out of each sequence at least ``params.floor`` where there are candidates; then the
+        sequence's end-to-start loop when it is cyclic (:func:`wrap_loop`). Angle in radians
+        (the rotation about y that aligns the incoming sequence's frame n to frame m). The
+        cost cuts (``max_cost``, ``max_relative``) are applied.
     """
     from surfanim.shape.similarity import pair_angle
 
@@ -400,6 +452,14 @@ def find_transitions(
                         float(pair_angle(band_shift[m, offsets[j] + n], fine, head[a0 + m], head[offsets[j] + n])),
                     )
                 )
+        wrap = wrap_loop(band[:, a0:a1], params, (cyclic or {}).get(names[i]))
+        if wrap is not None:
+            period, cost = wrap
+            last = a1 - a0 - 1
+            # The window's own L: the seam's residual is spread over about half a cycle.
+            L = max(params.L_min, min(params.L_max, period // 4))
+            angle = pair_angle(band_shift[last, a0], fine, head[a1 - 1], head[a0])  # frame 0 onto the last
+            out.append(Transition(names[i], last, names[i], last - period, L, cost, float(angle)))
         if progress is not None:
             progress((i + 1) * S, S * S)
     return _cost_cuts(out, params)

@@ -501,6 +501,29 @@ def _read_kind(path: Path, *, name, fps, up, scale, topology, progress) -> list[
     )
 
 
+def _declare_cycles(sequences: list[MeshSequence], cyclic, acyclic) -> list[MeshSequence]:
+    """``sequences`` with ``metadata["cyclic"]`` set as ``--cyclic`` / ``--acyclic`` declare."""
+    import dataclasses
+
+    names = [s.name for s in sequences]
+    chosen = {}
+    for flag, value in (("--cyclic", cyclic), ("--acyclic", acyclic)):
+        if value is None or value is False:
+            continue
+        picked = names if value is True else list(value)
+        unknown = [n for n in picked if n not in names]
+        if unknown:
+            raise InputError(f"{flag}: no sequence {unknown[0]!r} among those read ({', '.join(names)})")
+        for n in picked:
+            if n in chosen:
+                raise InputError(f"{n}: declared both --cyclic and --acyclic")
+            chosen[n] = flag == "--cyclic"
+    return [
+        dataclasses.replace(s, metadata={**s.metadata, "cyclic": chosen[s.name]}) if s.name in chosen else s
+        for s in sequences
+    ]
+
+
 def ingest(
     sources: list[str | Path],
     output: str | Path,
@@ -513,6 +536,8 @@ def ingest(
     replace: bool = False,
     views: str | Path | None = None,
     calibration: str | Path | None = None,
+    cyclic: bool | list[str] | None = None,
+    acyclic: bool | list[str] | None = None,
     bar=None,
 ) -> dict:
     """Read, validate and store capture sources: ``surfanim ingest``.
@@ -533,6 +558,12 @@ def ingest(
     views, calibration : path, optional
         Multi-view images of the (single) sequence and their cameras (JSON, OpenCV
         conventions), stored as its capture for free-viewpoint rendering and 4D Video Textures.
+    cyclic, acyclic : bool or list of str, optional
+        Declare sequences cyclic (each loops from its last frame back to its first, whatever
+        the seam) or not cyclic (no such loop even when the last frame leads back to the
+        first): True for every sequence read, or a list of names. Undeclared sequences are
+        detected when the graph is built (:func:`surfanim.graph.transitions.wrap_loop`). The
+        declaration is stored in the sequence's metadata (``"cyclic"``).
     bar : callable, optional
         A progress-bar factory like ``surfanim.progress.bar`` (the default).
 
@@ -547,7 +578,8 @@ def ingest(
     ------
     InputError, InvalidMeshError
         A source cannot be read or is malformed (naming the file and frame), two sources
-        give one name, ``--views`` without ``--calibration`` or for several sequences.
+        give one name, ``--views`` without ``--calibration`` or for several sequences, a
+        sequence both ``cyclic`` and ``acyclic``, or one of their names is not read.
     """
     from surfanim.data.store import Store
 
@@ -572,6 +604,7 @@ def ingest(
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
         raise InputError(f"two sources give the sequence name {dupes[0]!r}; ingest them separately with --name")
+    sequences = _declare_cycles(sequences, cyclic, acyclic)
     spans = [np.ptp(s.bounds(), axis=0) for s in sequences]
     for s, span in zip(sequences, spans, strict=True):
         if not span.max() >= MIN_EXTENT:

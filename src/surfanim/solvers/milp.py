@@ -103,11 +103,10 @@ def _position_graph(p: PathProblem):
             tid.append(-1)
     for k in usable:
         e = p.transitions[k]
-        cum = p.cum[e.target]
         tail.append(node[(e.source, e.m)])
         head.append(node[(e.target, e.n + 1)])
         dt.append(1)
-        dx.append(cum[e.n + 1] - cum[e.n])
+        dx.append(p.entry_dx[k])
         dc.append(float(e.cost))
         tid.append(k)
     return node, (

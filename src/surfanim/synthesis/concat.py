@@ -11,8 +11,18 @@ surface centroid. Transforms chain, so the global trajectory accumulates across 
 Blending. Output frame m + k (k = -L .. L) shows b(M_i(m + k), M_j(n + k); alpha(k)) with
 alpha(k) = (k + L) / (2L), both inputs placed as above, using the non-linear blend of the
 blending engine. L is the transition's, shortened where a segment is too short to hold its
-share of two windows or the sources lack frames beyond the cut (the report says when). Without
-one connectivity (3D video) there is no correspondence to blend: the sequence cuts at m.
+share of two windows (the report says when). Without one connectivity (3D video) there is no
+correspondence to blend: the sequence cuts at m.
+
+Windows that run off a clip. A window near the end of S_i (m + k beyond its last frame) or the
+start of S_j (n + k before frame 0) lacks frames on one side; the other side's frame stands in,
+carried by the residual r = M_i(m) - M_j(n) at the centre (both placed): M_i(m + k) :=
+M_j(n + k) + r and M_j(n + k) := M_i(m + k) - r. The blend then fades r out linearly across the
+window instead of shortening it. This is how an end-to-start loop of a one-cycle clip
+(:func:`~surfanim.graph.transitions.wrap_loop`) wraps around: its window spans the seam, and a
+seam that does not quite close is spread over the window. For the loop that enters at n = -1
+(the last frame is one step before the first) the target is placed by its frame 0 on the
+source's frame m extrapolated one step, and r is extrapolated the same way.
 """
 
 from __future__ import annotations
@@ -75,23 +85,66 @@ class TransitionBlend:
 
 
 def _placements(plan, seqs, blendable: bool):
-    """Per segment ``(angle, translation)`` about y taking its sequence into the output frame."""
+    """Per segment ``(angle, translation)`` about y taking its sequence into the output frame.
+
+    Frame n of the target lands on frame m of the source as placed; for n = -1 (an
+    end-to-start loop entering at frame 0) frame 0 lands on frame m extrapolated one step.
+    """
     out = [(0.0, np.zeros(3))]
     for e in plan.transitions:
         a, b = seqs[e.source], seqs[e.target]
         angle, trans = out[-1]
-        target = apply_rigid_y(a.frame_vertices(e.m), angle, trans)
+        ahead = 1 if e.n < 0 else 0  # frames past m the landing frame stands for
+        lands = e.n + ahead
         if blendable:
-            out.append(align_rigid_y(b.frame_vertices(e.n), target))
+            target = apply_rigid_y(_ahead(a.vertices, e.m, ahead), angle, trans)
+            out.append(align_rigid_y(b.frame_vertices(lands), target))
         else:
-            src, src_faces = b.frame(e.n)
+            src, src_faces = b.frame(lands)
             c_src = surface_centroids(src[None], src_faces)[0]
-            c_dst = surface_centroids(np.asarray(target)[None], a.frame_faces(e.m))[0]
+            mid = [surface_centroids(a.frame_vertices(f)[None], a.frame_faces(f))[0] for f in (e.m, e.m - ahead)]
+            c_dst = apply_rigid_y(((1 + ahead) * mid[0] - ahead * mid[1])[None], angle, trans)[0]
             new_angle = angle + float(e.angle)
             t = c_dst - rotation_y(new_angle) @ c_src
             t[1] = 0.0
             out.append((new_angle, t))
     return out
+
+
+def _ahead(vertices, m: int, k: int) -> np.ndarray:
+    """Frame ``m`` of ``vertices`` extrapolated ``k`` steps along its last step (k = 0: the frame)."""
+    here = np.asarray(vertices[m], np.float64)
+    if k == 0 or m == 0:
+        return here
+    return here + k * (here - np.asarray(vertices[m - 1], np.float64))
+
+
+def _windows(e, L: int, a, b, pa, pb) -> tuple[np.ndarray, np.ndarray]:
+    """Frames m - L .. m + L of ``a`` and n - L .. n + L of ``b``, placed by ``pa`` and ``pb``;
+    frames beyond either clip are the other side's carried by the centre residual (module
+    docstring)."""
+    k = np.arange(-L, L + 1)
+    fa, fb = e.m + k, e.n + k
+    have_a = (fa >= 0) & (fa < a.n_frames)
+    have_b = (fb >= 0) & (fb < b.n_frames)
+    win_a = np.empty((len(k),) + a.vertices.shape[1:], np.float64)
+    win_b = np.empty_like(win_a)
+    for win, have, f, seq, p in ((win_a, have_a, fa, a, pa), (win_b, have_b, fb, b, pb)):
+        lo, hi = f[have][[0, -1]]  # a contiguous run: read as one slice (the frames may live on disk)
+        win[have] = apply_rigid_y(seq.vertices[lo : hi + 1], *p)
+    if have_a.all() and have_b.all():
+        return win_a, win_b
+    if e.n >= 0:
+        r = win_a[L] - win_b[L]
+    else:  # b's centre is one step before its frame 0: extrapolate it from b, and a's next frame from a
+        a_m = win_a[L]
+        a_prev = apply_rigid_y(a.vertices[max(e.m - 1, 0)], *pa)
+        b0, b1 = (apply_rigid_y(b.vertices[f], *pb) for f in (0, min(1, b.n_frames - 1)))
+        r = 0.5 * ((a_m - (2 * b0 - b1)) + ((2 * a_m - a_prev) - b0))
+    # Where a lacks a frame b has it and vice versa: m < F_a and n >= -1 leave no gap.
+    win_a[~have_a] = win_b[~have_a] + r
+    win_b[~have_b] = win_a[~have_b] - r
+    return win_a, win_b
 
 
 def blend_windows(plan, seqs) -> list[int]:
@@ -115,7 +168,8 @@ def blend_windows(plan, seqs) -> list[int]:
     for k, e in enumerate(plan.transitions):
         last = k + 1 == len(plan.transitions)
         after = lengths[k + 1] if last else (lengths[k + 1] - 1) // 2
-        L = min(int(e.L), lengths[k] - 1 - used_in, after, seqs[e.source].n_frames - 1 - e.m, e.n)
+        # Frames beyond either clip are stood in for (module docstring): only the segments limit L.
+        L = min(int(e.L), lengths[k] - 1 - used_in, after)
         L = max(L, 0)
         out.append(L)
         used_in = L
@@ -221,10 +275,7 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
         centre = int(offsets[k] + e.m - plan.segments[k].start)  # output index of frame m
         gap = None
         if blendable and L > 0:
-            a, b = seqs[e.source], seqs[e.target]
-            pa, pb = placements[k], placements[k + 1]
-            win_a = apply_rigid_y(a.vertices[e.m - L : e.m + L + 1], *pa)
-            win_b = apply_rigid_y(b.vertices[e.n - L : e.n + L + 1], *pb)
+            win_a, win_b = _windows(e, L, seqs[e.source], seqs[e.target], placements[k], placements[k + 1])
             gap = float(1000 * np.sqrt(((win_a[L] - win_b[L]) ** 2).sum(-1).mean()))
             for kk in range(-L + 1, L):
                 alpha = (kk + L) / (2 * L)

@@ -318,7 +318,7 @@ def synthesize(
 
             if not seq.consistent_topology:
                 raise InputError("--4dvt needs 4D video (one connectivity): the path's sequences have none")
-            per_frame = frame_sources(plan.segments, details)
+            per_frame = frame_sources(plan.segments, details, {name: s.n_frames for name, s in seqs.items()})
             captures = captures_for(
                 store, frames_needed(per_frame), seqs, size=view_size, bar=bar, log=log, make_missing=studio_capture
             )

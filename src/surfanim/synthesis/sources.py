@@ -18,7 +18,9 @@ if TYPE_CHECKING:
 __all__ = ["frame_sources"]
 
 
-def frame_sources(segments: list[Segment], details: list[TransitionBlend]) -> list[list[FrameSource]]:
+def frame_sources(
+    segments: list[Segment], details: list[TransitionBlend], frames: dict[str, int] | None = None
+) -> list[list[FrameSource]]:
     """Per output frame of a concatenative synthesis, the source frames it shows.
 
     Parameters
@@ -29,6 +31,10 @@ def frame_sources(segments: list[Segment], details: list[TransitionBlend]) -> li
         ``concatenate``'s per-transition details: the transition ``(source, m) -> (target,
         n)``, the blend half-length ``L_blend`` (frames), the ``output_frame`` of its centre and
         ``method`` (``"cut"`` has no window).
+    frames : dict of str to int, optional
+        Frame count of every sequence: a window frame beyond either clip shows the other
+        side's frame (as ``concatenate`` stands it in), with both weights. Default: every
+        window lies inside its clips.
 
     Returns
     -------
@@ -47,5 +53,10 @@ def frame_sources(segments: list[Segment], details: list[TransitionBlend]) -> li
             continue
         for kk in range(-L + 1, L):
             a = (kk + L) / (2 * L)
-            out[c + kk] = [FrameSource(e.source, float(e.m + kk), 1 - a), FrameSource(e.target, float(e.n + kk), a)]
+            src, tgt = (e.source, e.m + kk), (e.target, e.n + kk)
+            if frames is not None and src[1] >= frames[e.source]:
+                src = tgt
+            if tgt[1] < 0:
+                tgt = src
+            out[c + kk] = [FrameSource(src[0], float(src[1]), 1 - a), FrameSource(tgt[0], float(tgt[1]), a)]
     return out

@@ -90,7 +90,8 @@ def plot_similarity(dist, graph, out_dir: Path, *, name: str = "similarity") -> 
     ax.set_yticks(centres, names, fontsize=7)
     if graph.transitions:
         rows = [offsets[index[t.source]] + t.m for t in graph.transitions]
-        cols = [offsets[index[t.target]] + t.n for t in graph.transitions]
+        # n = -1 (an end-to-start loop entering at frame 0) is drawn at frame 0 of its sequence.
+        cols = [offsets[index[t.target]] + max(t.n, 0) for t in graph.transitions]
         loops = [t.is_loop for t in graph.transitions]
         ax.scatter(
             np.array(cols)[~np.array(loops)],

@@ -61,26 +61,29 @@ def test_wrap_loop_from_the_seam():
     assert wrap_loop(baked[:8, :8], params) is None  # shorter than min_gap: no trivial loop
 
 
-@pytest.fixture(scope="module")
-def robot(tmp_path_factory):
-    glb = shared("robot_expressive", "RobotExpressive.glb")
-    path = tmp_path_factory.mktemp("robot") / "db"
-    assert main(["-q", "ingest", str(glb), "--scale", "0.38", "-o", str(path)]) == 0
-    return path
-
-
-def test_robot_one_cycle_clips_repeat_without_a_pop(robot, tmp_path):
-    store = Store.open(robot)
+@pytest.mark.parametrize(
+    ("parts", "scale", "cycles"),
+    [
+        # 25 frames, the last repeats the first; lying on the floor does not lead back to standing.
+        (("robot_expressive", "RobotExpressive.glb"), "0.38", {"Walking": 24, "Running": 24, "Death": None}),
+        (("fox", "Fox.glb"), "0.01", {"Walk": 18, "Run": 29}),
+    ],
+)
+def test_game_one_cycle_clips_repeat_without_a_pop(tmp_path, parts, scale, cycles):
+    db = tmp_path / "db"
+    assert main(["-q", "ingest", str(shared(*parts)), "--scale", scale, "-o", str(db)]) == 0
+    store = Store.open(db)
     graph, _, _ = build_graph(store, scheduler="local", bar=None)
-    cycles = {s["name"]: s.get("cycle") for s in graph.sequences}
-    assert cycles["Walking"] == cycles["Running"] == 24  # 25 frames, the last repeats the first
-    assert cycles["Death"] is None  # lying on the floor does not lead back to standing
-    for name in ("Walking", "Running"):
+    found = {s["name"]: s.get("cycle") for s in graph.sequences}
+    assert {n: found[n] for n in cycles} == cycles
+    for name, period in cycles.items():
+        if period is None:
+            continue
         clip = store.load_sequence(name)
-        report, out = _repeat(robot, name, clip.n_frames, 24, tmp_path / name)
-        assert out.n_frames == 10 * 24 + 1
-        assert [(t["m"], t["n"]) for t in report["transitions"]] == [(24, 0)] * 9
-        assert _largest_jump(out.vertices) <= 1.1 * _largest_jump(clip.vertices)  # was 1.4x
+        report, out = _repeat(db, name, clip.n_frames, period, tmp_path / name)
+        assert out.n_frames == 10 * period + 1
+        assert [(t["m"], t["n"]) for t in report["transitions"]] == [(period, 0)] * 9
+        assert _largest_jump(out.vertices) <= 1.1 * _largest_jump(clip.vertices)
 
 
 @pytest.mark.parametrize(("frames", "period"), [(19, 19), (27, 26)])

@@ -1,22 +1,34 @@
 """Building a 4D Parametric Motion Graph from a database: which spaces, which links.
 
-A graph is described by a JSON file (``--spaces``)::
+A graph is described by a JSON file (``--spaces``; ``surfanim spaces DB`` writes a starting
+one from the database; the JSON Schema ``spaces.schema.json`` ships beside this module)::
 
     {"spaces": {"stand": {"sources": ["stand"]},
                 "locomotion": {"sources": ["walk_slow", "walk", "run"], "parameter": "speed"},
+                "game_walk": {"sources": ["Walking", "Running"], "parameters": {"speed": [1.4, 3.2]}},
+                "punch": {"sources": ["Punch"], "cyclic": false},
                 "jump_length": {"sources": ["jump_short", "jump_long"], "parameter": "length", "cyclic": false}},
      "links": [["stand", "locomotion"], ["locomotion", "jump_length"], ["jump_length", "stand"]],
-     "roles": {"idle": "stand", "locomotion": "locomotion", "jump_length": "jump_length"}}
+     "start": "stand",
+     "roles": {"idle": "stand", "locomotion": "locomotion"}}
 
 Sources of a space are listed in the order of their parameter. Every source must be in the
-database. ``roles`` must name the ``idle`` and ``locomotion`` spaces; ``turn``, ``jump_length``
-and ``jump_height`` are optional (their commands are then ignored). Without a file the caller picks a layout; the command line takes the studio's
-(``surfanim.studio.layout.default_layout``: its spaces the database has the motions of).
+database. A parameter is measured on the blends' root (``speed``, ``direction``, ``length``,
+``height``) or annotated per source in ``"parameters"`` (any name; see
+``surfanim.parametric.space``). ``roles`` are optional: ``idle`` defaults to ``"start"``, else
+the first space without a parameter, else the first space; ``locomotion``, ``turn``,
+``jump_length`` and ``jump_height`` to the first space whose parameter is ``speed``,
+``direction`` (both cyclic), ``length`` and ``height`` (clips). Without a file the command line
+takes the studio's layout (``surfanim.studio.layout.default_layout``: its spaces the database
+has the motions of).
 """
 
 from __future__ import annotations
 
+import json
+from functools import cache
 from pathlib import Path
+from typing import Any
 
 from surfanim.errors import InputError
 from surfanim.parametric.controller import Roles
@@ -24,8 +36,69 @@ from surfanim.parametric.graph import ParametricGraph
 from surfanim.parametric.space import SpaceSpec, build_space
 
 
+@cache
+def layout_schema() -> dict:
+    """The JSON Schema of a ``--spaces`` file (``spaces.schema.json``, shipped with the package)."""
+    from importlib.resources import files
+
+    return json.loads(files("surfanim.parametric").joinpath("spaces.schema.json").read_text())
+
+
+def validate_layout(layout: Any, where: str = "spaces file") -> dict:
+    """Check a layout against the JSON Schema and against itself (links and roles name spaces).
+
+    Parameters
+    ----------
+    layout : any
+        The parsed JSON.
+    where : str
+        What to name in the message (the file's path).
+
+    Returns
+    -------
+    dict
+        ``layout``, unchanged.
+
+    Raises
+    ------
+    InputError
+        One line naming the first offending key, e.g. ``spaces.walk.sources: [] should be
+        non-empty``.
+    """
+    import jsonschema
+    from jsonschema.exceptions import best_match
+
+    error = best_match(jsonschema.Draft202012Validator(layout_schema()).iter_errors(layout))
+    if error is not None:
+        key = ".".join(str(p) for p in error.absolute_path) or "(top level)"
+        raise InputError(f"{where}: {key}: {error.message} (see docs/parametric.md)")
+    spaces = layout["spaces"]
+    for i, link in enumerate(layout.get("links", [])):
+        for end in link:
+            if end not in spaces:
+                raise InputError(f"{where}: links.{i}: no space {end!r} (spaces: {', '.join(spaces)})")
+    named = {"start": layout.get("start")} | {f"roles.{k}": v for k, v in layout.get("roles", {}).items()}
+    for key, value in named.items():
+        if value is not None and value not in spaces:
+            raise InputError(f"{where}: {key}: no space {value!r} (spaces: {', '.join(spaces)})")
+    for name, d in spaces.items():
+        given = d.get("parameters", {})
+        if given and d.get("parameter") not in (None, *given):
+            raise InputError(
+                f"{where}: spaces.{name}.parameters: names {next(iter(given))!r}, the space's parameter is "
+                f"{d['parameter']!r}"
+            )
+        for pname, values in given.items():
+            if len(values) != len(d["sources"]):
+                raise InputError(
+                    f"{where}: spaces.{name}.parameters.{pname}: {len(values)} values for "
+                    f"{len(d['sources'])} sources (one per source, in their order)"
+                )
+    return layout
+
+
 def read_layout(path: str | Path) -> dict:
-    """The layout of a ``--spaces`` JSON file (the module docstring's form).
+    """The layout of a ``--spaces`` JSON file (the module docstring's form), validated.
 
     Parameters
     ----------
@@ -35,24 +108,94 @@ def read_layout(path: str | Path) -> dict:
     Returns
     -------
     dict
-        The parsed layout; only its ``"spaces"`` object is checked here.
+        The parsed layout (:func:`validate_layout`).
 
     Raises
     ------
     InputError
-        The file cannot be read or parsed, or has no ``"spaces"`` object.
+        The file cannot be read or parsed, or does not follow the schema (one line naming the
+        key).
     """
     from surfanim.io.jsonfile import read_json
 
     path = Path(path)
-    layout = read_json(path, "spaces file")
-    if not isinstance(layout, dict) or not isinstance(layout.get("spaces"), dict):
-        raise InputError(f'{path}: expected an object with "spaces" (see docs/parametric.md)')
-    return layout
+    return validate_layout(read_json(path, "spaces file"), str(path))
+
+
+def space_specs(layout: dict) -> list[SpaceSpec]:
+    """The :class:`SpaceSpec` of every space of a layout, in its order.
+
+    Parameters
+    ----------
+    layout : dict
+        As the module docstring (checked by :func:`validate_layout` when read from a file).
+
+    Returns
+    -------
+    list of SpaceSpec
+
+    Raises
+    ------
+    InputError
+        A malformed space (naming it).
+    """
+    specs = []
+    for name, d in layout["spaces"].items():
+        if not isinstance(d, dict) or not isinstance(d.get("sources"), list):
+            raise InputError(f'space {name!r}: expected {{"sources": [...], "parameter": ...}}')
+        given = d.get("parameters") or {}
+        parameter, values = d.get("parameter"), None
+        if given:
+            parameter, values = next(iter(given.items()))
+        specs.append(
+            SpaceSpec(
+                name,
+                list(d["sources"]),
+                parameter,
+                bool(d.get("cyclic", True)),
+                values=values,
+                forward=d.get("forward", "+z"),
+            )
+        )
+    return specs
+
+
+def layout_roles(layout: dict, specs: list[SpaceSpec]) -> Roles:
+    """The roles of a layout: those it names, the others found by parameter (module docstring).
+
+    Parameters
+    ----------
+    layout : dict
+        Its ``"roles"`` and ``"start"`` are read.
+    specs : list of SpaceSpec
+        The layout's spaces.
+
+    Returns
+    -------
+    Roles
+        ``idle`` always names a space; the others None where no space fits.
+    """
+    given = dict(layout.get("roles", {}))
+
+    def first(parameter: str, cyclic: bool) -> str | None:
+        return next((s.name for s in specs if s.parameter == parameter and s.cyclic == cyclic), None)
+
+    idle = given.get("idle") or layout.get("start")
+    if idle is None:
+        idle = next((s.name for s in specs if s.parameter is None), specs[0].name)
+    names = {s.name for s in specs}
+    found = {
+        "locomotion": first("speed", True),
+        "turn": first("direction", True),
+        "jump_length": first("length", False),
+        "jump_height": first("height", False),
+    }
+    roles = {k: given[k] if given.get(k) in names else found[k] for k in found}
+    return Roles(idle=idle, **roles)
 
 
 #: Bump when a space's arrays would come out differently (invalidates cached spaces).
-SPACE_ALGORITHM = 2
+SPACE_ALGORITHM = 3
 
 
 def build_parametric_graph(
@@ -85,38 +228,26 @@ def build_parametric_graph(
     graph : ParametricGraph
         The spaces and the links between spaces that were built.
     roles : Roles
-        The layout's roles; optional roles naming no space become None.
+        The layout's roles (:func:`layout_roles`).
 
     Raises
     ------
     InputError
-        A malformed space, a source missing from ``sequences``, no ``idle`` or
-        ``locomotion`` role naming a space, or anything :func:`build_space` refuses.
+        A malformed space, a source missing from ``sequences``, a start space that is not
+        one, or anything :func:`build_space` refuses.
     StoreError
         With ``store``: it is locked by another writer, or a space was replaced while written.
     """
-    specs = []
-    for name, d in layout["spaces"].items():
-        if not isinstance(d, dict) or not isinstance(d.get("sources"), list):
-            raise InputError(f'space {name!r}: expected {{"sources": [...], "parameter": ...}}')
-        sources = list(d["sources"])
-        missing = [s for s in sources if s not in sequences]
+    specs = space_specs(layout)
+    for spec in specs:
+        missing = [s for s in spec.sources if s not in sequences]
         if missing:
-            raise InputError(f"space {name!r}: no sequence {missing[0]!r} in the database")
-        specs.append(SpaceSpec(name, sources, d.get("parameter"), bool(d.get("cyclic", True))))
-    given = layout.get("roles", {})
-    built = {s.name for s in specs}
-    for role in ("idle", "locomotion"):
-        if given.get(role) not in built:
-            named = f"{given[role]!r} is not one of" if role in given else "the layout's roles name none of"
-            raise InputError(
-                f"the graph needs {'an' if role == 'idle' else 'a'} {role} space ({named}: {', '.join(sorted(built)) or 'none'}); "
-                'give --spaces with "roles" (docs/parametric.md)'
-            )
-    roles = Roles(**{k: v for k, v in given.items() if k in Roles.__dataclass_fields__})
-    for role in ("turn", "jump_length", "jump_height"):
-        if getattr(roles, role) not in built:
-            setattr(roles, role, None)
+            raise InputError(f"space {spec.name!r}: no sequence {missing[0]!r} in the database")
+    if not specs:
+        raise InputError('the layout has no spaces (see docs/parametric.md, or write one with "surfanim spaces DB")')
+    roles = layout_roles(layout, specs)
+    if roles.idle not in {s.name for s in specs}:
+        raise InputError(f"the layout's start space {roles.idle!r} is not one of its spaces")
     first = sequences[specs[0].sources[0]]
     canonical = first.vertices[0]
     if bar is None:
@@ -162,6 +293,8 @@ def _stored_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int, build):
         "sources": spec.sources,
         "parameter": spec.parameter,
         "cyclic": spec.cyclic,
+        "values": spec.values,
+        "forward": spec.forward,
         "hybrid": hybrid,
         "canonical": first.sources[0],
     }

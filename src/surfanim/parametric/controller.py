@@ -8,6 +8,12 @@ mesh on its integrated root. Internally it steps whole frames of the data's fram
 of any length runs the frames that are due and interpolates the shown mesh between the last
 two, so a 60 Hz display stays smooth over 25 fps data.
 
+Commands are the graph's own: besides ``speed``, ``direction``, ``jump`` and ``stop``, the name
+of any space's parameter (``{"strength": 0.7}`` goes to the space with that parameter, the
+current one first) and ``{"space": NAME}`` with or without its parameter (``{"space": "punch",
+"strength": 0.7}``). A cyclic space is then played until another command; a clip (a jump, a
+punch) once, after which the character goes back to what the other commands say.
+
 Bad commands (unknown names, parameters outside a space's range, a jump with neither height nor
 length) leave a message in ``messages`` and the character carries on with the last valid state:
 out-of-range values are clamped to the range, unknown commands ignored.
@@ -27,7 +33,8 @@ from surfanim.parametric.motion import place
 #: Frames over which a switch between spaces is cross-faded, and the most the weight moves
 #: per frame during free play (so speed and direction change smoothly).
 CROSSFADE, DU_FREE = 5, 0.04
-COMMANDS = ("speed", "direction", "jump", "stop")
+#: The commands every graph has; each space's parameter name is one more (module docstring).
+COMMANDS = ("speed", "direction", "jump", "stop", "space")
 
 
 @dataclass
@@ -37,15 +44,15 @@ class Roles:
     Attributes
     ----------
     idle : str
-        The space the character rests in (its parameter, if any, is left alone).
-    locomotion : str
-        The space the speed command steers.
+        The space the character starts and rests in (its parameter, if any, is left alone).
+    locomotion : str or None
+        The space the speed command steers; None where the graph has none.
     turn, jump_length, jump_height : str or None
         The spaces of the turn, long-jump and high-jump commands; None where the graph has none.
     """
 
     idle: str
-    locomotion: str
+    locomotion: str | None = None
     turn: str | None = None
     jump_length: str | None = None
     jump_height: str | None = None
@@ -121,8 +128,8 @@ class Controller:
 
     Raises
     ------
-    ValueError
-        ``roles.idle`` or ``roles.locomotion`` is not a space of ``graph``.
+    InputError
+        A role names a space ``graph`` does not have.
     """
 
     graph: ParametricGraph
@@ -133,11 +140,14 @@ class Controller:
     transition_options: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        from surfanim.errors import InputError
+
         g = self.graph
-        for role in ("idle", "locomotion"):
-            if getattr(self.roles, role) not in g.spaces:
-                raise ValueError(f"the graph has no {role} space {getattr(self.roles, role)!r}")
+        for role, name in vars(self.roles).items():
+            if (name is not None or role == "idle") and name not in g.spaces:
+                raise InputError(f"the graph has no {role} space {name!r} (spaces: {', '.join(g.spaces)})")
         self.state = State(self.roles.idle, 0.0, 0.0, heading=self.start_heading)
+        self.goal: tuple[str, float] | None = None  # a cyclic space a generic command asked for
         self.u_target = 0.0
         self.speed = 0.0
         self.direction = 0.0
@@ -167,18 +177,27 @@ class Controller:
         if not isinstance(cmd, dict) or not cmd:
             self._say(f'ignored command {cmd!r}: expected an object such as {{"speed": 1.2}}')
             return
+        if "space" in cmd:
+            self._enter(cmd)
+            return
         for key, value in cmd.items():
             if key == "t":
                 continue
-            if key not in COMMANDS:
-                self._say(f"unknown command {key!r} (known: {', '.join(COMMANDS)}); ignored")
+            if key not in self.commands:
+                self._say(f"unknown command {key!r} (known: {', '.join(self.commands)}); ignored")
             elif key == "stop":
-                self.stopped, self.speed, self.direction = True, 0.0, 0.0
+                self.stopped, self.speed, self.direction, self.goal = True, 0.0, 0.0, None
             elif key == "speed":
+                loc = self.roles.locomotion
                 v = self._number(key, value)
-                if v is not None:
-                    self.speed = self._clamped(self.roles.locomotion, "speed", v)
+                if loc is None:
+                    self._say(
+                        "speed: this graph has no locomotion space (a cyclic space with a speed parameter); ignored"
+                    )
+                elif v is not None:
+                    self.speed = self._clamped(loc, "speed", v)
                     self.stopped = self.speed <= 0
+                    self.goal = None
             elif key == "direction":
                 v = self._number(key, value)
                 if v is not None:
@@ -187,6 +206,46 @@ class Controller:
                         self._say("direction given while stopped: it applies once a speed is set")
             elif key == "jump":
                 self._jump(value)
+            elif key != "direction":  # a space's own parameter
+                self._enter({"space": self._space_with(key), key: value})
+
+    @property
+    def commands(self) -> tuple[str, ...]:
+        """The command names this graph takes: ``COMMANDS`` and every space's parameter."""
+        own = [sp.spec.parameter for sp in self.graph.spaces.values() if sp.spec.parameter]
+        return tuple(dict.fromkeys([*COMMANDS, *own]))
+
+    def _space_with(self, parameter: str) -> str:
+        """The space whose parameter is ``parameter``: the current one if it is, else the first."""
+        if self.graph.spaces[self.state.node].spec.parameter == parameter:
+            return self.state.node
+        return next(n for n, sp in self.graph.spaces.items() if sp.spec.parameter == parameter)
+
+    def _enter(self, cmd: dict) -> None:
+        """``{"space": NAME}`` with or without its parameter's value: go there (a cyclic space
+        until another command, a clip once)."""
+        name = cmd["space"]
+        if name not in self.graph.spaces:
+            self._say(f"unknown space {name!r} (spaces: {', '.join(self.graph.spaces)}); ignored")
+            return
+        sp = self.graph.spaces[name]
+        others = [k for k in cmd if k not in ("t", "space")]
+        wrong = [k for k in others if k != sp.spec.parameter]
+        if wrong:
+            has = f"its parameter is {sp.spec.parameter!r}" if sp.spec.parameter else "it has no parameter"
+            self._say(f"space {name!r}: {wrong[0]!r} is not its parameter ({has}); ignored")
+            return
+        u = self.state.u if name == self.state.node else 0.0
+        if others:
+            v = self._number(others[0], cmd[others[0]])
+            if v is None:
+                return
+            assert sp.map is not None  # a space with a parameter has a map
+            u = sp.map.inverse(self._clamped(name, others[0], v), near=u)[0]
+        if sp.cyclic:
+            self.goal, self.stopped = (name, u), False
+        else:
+            self.jump = {"space": name, "u": u, **{k: cmd[k] for k in others}}
 
     def _jump(self, value) -> None:
         if not isinstance(value, dict) or len({"length", "height"} & set(value)) != 1:
@@ -199,7 +258,10 @@ class Controller:
             return
         v = self._number(f"jump {kind}", value[kind])
         if v is not None:
-            self.jump = {"space": role, kind: self._clamped(role, kind, v)}
+            value = self._clamped(role, kind, v)
+            m = self.graph.spaces[role].map
+            assert m is not None  # a jump space has a parameter
+            self.jump = {"space": role, "u": m.inverse(value)[0], kind: value}
 
     def _number(self, name, value):
         try:
@@ -217,7 +279,8 @@ class Controller:
             return 0.0
         if parameter == "direction" and abs(value) < 1.0:
             return 0.0
-        assert m is not None
+        if m is None:
+            return value
         lo, hi = m.range
         if not lo - 1e-9 <= value <= hi + 1e-9:
             clamped = float(np.clip(value, lo, hi))
@@ -234,11 +297,10 @@ class Controller:
         """(space, weight) the current commands ask for."""
         r = self.roles
         if self.jump is not None:
-            sp = self.graph.spaces[self.jump["space"]]
-            kind = "length" if "length" in self.jump else "height"
-            assert sp.map is not None
-            return self.jump["space"], sp.map.inverse(self.jump[kind])[0]
-        if self.stopped or self.speed <= 0:
+            return self.jump["space"], self.jump["u"]
+        if self.goal is not None:
+            return self.goal
+        if self.stopped or self.speed <= 0 or r.locomotion is None:
             return r.idle, 0.0
         if self.direction and r.turn is not None:
             sp = self.graph.spaces[r.turn]
@@ -249,13 +311,24 @@ class Controller:
         return r.locomotion, sp.map.inverse(self.speed, near=self.state.u)[0]
 
     def _route(self, src: str, dst: str) -> str:
-        """The next space towards ``dst``: itself when linked, else a space linked to both."""
-        if self.graph.linked(src, dst):
-            return dst
-        for mid in self.graph.spaces:
-            if self.graph.linked(src, mid) and self.graph.linked(mid, dst):
-                return mid
-        return src  # unreachable: stay (and say so once)
+        """The next space on the fewest links from ``src`` to ``dst`` (breadth first); ``src``
+        itself when ``dst`` cannot be reached."""
+        came = {src: src}
+        frontier = [src]
+        while frontier and dst not in came:
+            nxt = []
+            for a in frontier:
+                for b in self.graph.spaces:
+                    if b not in came and self.graph.linked(a, b):
+                        came[b] = a
+                        nxt.append(b)
+            frontier = nxt
+        if dst not in came:
+            return src  # unreachable: stay
+        hop = dst
+        while came[hop] != src:
+            hop = came[hop]
+        return hop
 
     # -- time -----------------------------------------------------------------------------------
 

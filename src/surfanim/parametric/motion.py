@@ -186,6 +186,35 @@ REPEAT_FACTOR = 2.0
 WRAP_FACTOR = 1.5
 
 
+def unroll_cycle(vertices: np.ndarray, period: float) -> np.ndarray:
+    """A clip of exactly one cycle played twice, so any cycle start lies inside it.
+
+    The second cycle is the first moved by the cycle's rigid displacement about y: the motion
+    taking frame 0 onto frame P (P = F - 1: the last frame repeats the first) or onto the last
+    frame extrapolated one step (P = F), so a one-cycle walk goes on walking.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The clip, metres, y up.
+    period : float
+        Its period from :func:`find_cycle`: F - 1 or F frames.
+
+    Returns
+    -------
+    (2P + 1, V, 3) float64
+        Frames 0 .. 2P.
+    """
+    from surfanim.blend.align import align_rigid_y, apply_rigid_y
+
+    v = np.asarray(vertices, np.float64)
+    P = int(round(period))
+    landing = v[P] if P < len(v) else 2 * v[-1] - v[-2]
+    angle, trans = align_rigid_y(v[0], landing)
+    one = np.concatenate([v[:P], landing[None]])  # frames 0 .. P
+    return np.concatenate([v[:P], apply_rigid_y(one, angle, trans)]).astype(np.float64)  # P .. 2P moved on
+
+
 def interp_frames(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Linear interpolation of a per-frame array at fractional frames.
 

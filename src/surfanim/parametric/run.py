@@ -352,7 +352,10 @@ def plot_parameters(requested: list, status: list, achieved: dict, fps: float, o
         if j is not None and (i == 0 or jump[i - 1] != j):
             ax[2].axvline(t[i], color="k", ls=":")
             ax[2].text(
-                t[i], 0.02, " jump " + ", ".join(f"{k} {v:.2f}" for k, v in j.items() if k != "space"), fontsize=8
+                t[i],
+                0.02,
+                f" {j['space']} " + ", ".join(f"{k} {v:.2f}" for k, v in j.items() if k not in ("space", "u")),
+                fontsize=8,
             )
     ax[2].set_ylabel("height (m)")
     ax[2].set_xlabel("time (s)")

@@ -15,6 +15,13 @@ controller plays): ``speed`` (m/s over a cycle), ``direction`` (heading change, 
 ``length`` (m) and ``height`` (m, peak centroid rise). The map u -> p is sampled densely; its
 inverse is the piecewise-linear interpolation of the samples (Ahmed et al. 2001), clamped to
 the sampled range with a flag saying so.
+
+Annotated parameters. A space may instead give the value of its parameter per source
+(``SpaceSpec.values``): any user-named parameter (``"reach_height"``, ``"style"``), mapped
+linearly between neighbouring sources, or one of the measured four, which then says what the
+character does: an annotated ``speed``, ``direction`` or ``length`` sets each source's root
+motion to it (a moving clip's root is scaled to the value; an in-place clip, the usual game
+clip, is driven along its ``forward`` axis), and the map is measured on that root as above.
 """
 
 from __future__ import annotations
@@ -29,6 +36,12 @@ from surfanim.errors import InputError
 PARAMETERS = ("speed", "direction", "length", "height")
 
 
+#: Annotated parameters that set the root motion (the others are labels).
+ROOT_PARAMETERS = ("speed", "direction", "length")
+#: The axis a character faces in its local frame, by name (glTF and most game rigs: +z).
+FORWARD = {"+z": (0.0, 1.0), "-z": (0.0, -1.0), "+x": (1.0, 0.0), "-x": (-1.0, 0.0)}
+
+
 @dataclass
 class SpaceSpec:
     """What a space is made of: its motions in parameter order, the parameter, cyclic or not.
@@ -39,31 +52,66 @@ class SpaceSpec:
         The space's name (a node of the parametric graph).
     sources : list of str
         Sequence names, in increasing order of the parameter.
-    parameter : {"speed", "direction", "length", "height"} or None
-        The high-level parameter; None for a single motion (stand).
+    parameter : str or None
+        The high-level parameter: one of ``PARAMETERS`` (measured unless ``values`` are
+        given) or any name with ``values``; None for a single motion (stand).
     cyclic : bool
         Locomotion (one cycle is sampled) or a clip (a jump: the whole sequence).
+    values : list of float or None
+        The parameter's value per source, annotated by the user (see the module docstring);
+        None: measured.
+    forward : {"+z", "-z", "+x", "-x"}
+        The axis the character faces in its local frame: where an annotated ``speed`` or
+        ``length`` drives an in-place clip.
 
     Raises
     ------
     InputError
-        No sources, an unknown parameter, or several sources without a parameter.
+        No sources, a parameter that is neither measured nor annotated, several sources
+        without a parameter, values that are not one finite number per source in increasing
+        order, or an unknown ``forward``.
     """
 
     name: str
     sources: list[str]
-    parameter: str | None = None  # one of PARAMETERS; None for a single motion (stand)
+    parameter: str | None = None  # one of PARAMETERS or annotated; None for a single motion (stand)
     cyclic: bool = True
+    values: list[float] | None = None
+    forward: str = "+z"
 
     def __post_init__(self):
+        where = f"space {self.name!r}"
         if not self.sources:
-            raise InputError(f"space {self.name!r}: no source sequences")
-        if self.parameter is not None and self.parameter not in PARAMETERS:
+            raise InputError(f"{where}: no source sequences")
+        if self.values is not None:
+            if self.parameter is None:
+                raise InputError(f"{where}: values without a parameter to name them")
+            v = np.asarray(self.values, np.float64)
+            if v.shape != (len(self.sources),) or not np.isfinite(v).all():
+                raise InputError(
+                    f"{where}: parameters.{self.parameter} needs one number per source "
+                    f"({len(self.sources)}), got {self.values!r}"
+                )
+            if len(v) > 1 and not (np.diff(v) > 0).all():
+                raise InputError(
+                    f"{where}: parameters.{self.parameter} must increase along the sources (order the sources "
+                    f"by it), got {self.values!r}"
+                )
+            self.values = [float(x) for x in v]
+        elif self.parameter is not None and self.parameter not in PARAMETERS:
             raise InputError(
-                f"space {self.name!r}: unknown parameter {self.parameter!r} (known: {', '.join(PARAMETERS)})"
+                f"{where}: parameter {self.parameter!r} is not measured (measured: {', '.join(PARAMETERS)}): "
+                f'give its value per source, e.g. "parameters": {{"{self.parameter}": [...]}}'
             )
         if len(self.sources) > 1 and self.parameter is None:
-            raise InputError(f"space {self.name!r}: {len(self.sources)} motions need a parameter to order them by")
+            raise InputError(f"{where}: {len(self.sources)} motions need a parameter to order them by")
+        if self.forward not in FORWARD:
+            raise InputError(f"{where}: forward must be one of {', '.join(FORWARD)}, got {self.forward!r}")
+
+    @property
+    def measured(self) -> bool:
+        """Whether the parameter map is measured on the blends' root (not a label's lerp)."""
+        return self.parameter in PARAMETERS and (self.values is None or self.parameter in ROOT_PARAMETERS)
 
 
 @dataclass
@@ -388,6 +436,9 @@ class Space:
         """
         if self.spec.parameter is None:
             return None
+        if not self.spec.measured:  # a label: linear between the sources' values
+            assert self.spec.values is not None
+            return ParameterMap(np.arange(self.n, dtype=np.float64), np.asarray(self.spec.values, np.float64))
         u = np.linspace(0.0, self.u_max, per_pair * (self.n - 1) + 1)
         p = np.array([self.measure(x)[self.spec.parameter] for x in u])
         return ParameterMap(u, p)
@@ -437,7 +488,7 @@ def build_space(
     """
     from surfanim.blend.nonlinear import NonlinearBlender
     from surfanim.blend.timewarp import time_warp
-    from surfanim.parametric.motion import find_cycle, interp_frames, local_poses, resample, root_motion
+    from surfanim.parametric.motion import find_cycle, interp_frames, local_poses, resample, root_motion, unroll_cycle
 
     if hybrid < 2:
         raise InputError("hybrid must be at least 2 weights per pair (the two motions themselves)")
@@ -458,18 +509,25 @@ def build_space(
             )
         seqs.append(seq)
     fps = float(seqs[0].fps)
-    periods, starts, locals_ = [], [], []
+    periods, starts, locals_, frames_of = [], [], [], []
     for seq in seqs:
-        ground, heading = root_motion(seq.vertices, canonical)
-        local = local_poses(seq.vertices, ground, heading)
-        locals_.append(local)
+        verts = seq.vertices
+        ground, heading = root_motion(verts, canonical)
+        local = local_poses(verts, ground, heading)
         if spec.cyclic:
             try:
-                periods.append(find_cycle(local, fps))
+                period = find_cycle(local, fps)
             except ValueError as exc:
                 raise InputError(f"space {spec.name!r}: {seq.name}: {exc}") from None
+            if period >= seq.n_frames - 1 - 1e-9:  # one cycle (a game or mocap loop): play it twice
+                verts = unroll_cycle(verts, period)
+                ground, heading = root_motion(verts, canonical)
+                local = local_poses(verts, ground, heading)
+            periods.append(period)
         else:
             periods.append(float(seq.n_frames - 1))
+        locals_.append(local)
+        frames_of.append(verts)
     if samples is None:
         samples = max(8, int(round(periods[0])))
     # Cycles start at the pose that best matches the first motion's first frame, so that
@@ -482,10 +540,11 @@ def build_space(
         d = pose_rms(locals_[0][0], local[: max(span, 1)])
         starts.append(float(np.argmin(d)))
     raw = []
-    for i, seq in enumerate(seqs):
-        raw.append(
-            resample(seq.vertices, canonical, samples, start=starts[i], period=periods[i] if spec.cyclic else None)
-        )
+    for i, verts in enumerate(frames_of):
+        local, st, h = resample(verts, canonical, samples, start=starts[i], period=periods[i] if spec.cyclic else None)
+        if spec.values is not None and spec.parameter in ROOT_PARAMETERS:
+            st = annotated_root(st, spec, spec.values[i], periods[i] / samples / fps)
+        raw.append((local, st, h))
     # Time-warp every motion onto the first (over the K samples), then re-sample at the warp.
     warps = (
         time_warp([r[0] for r in raw], reference=0, samples=samples)
@@ -531,6 +590,57 @@ def build_space(
     space.velocities = local_velocities(space)
     space.map = space.parameter_map()
     return space
+
+
+def annotated_root(steps: np.ndarray, spec: SpaceSpec, value: float, sample_s: float) -> np.ndarray:
+    """A source's root steps made to do what its annotated parameter says.
+
+    ``speed`` (m/s) and ``length`` (m, over the clip) scale the ground steps of a moving source
+    to the value, and drive an in-place one (slower than ``IN_PLACE_SPEED``) along its
+    ``forward`` axis; ``direction`` (deg/s) scales the heading steps of a turning source (over
+    1 deg/s) and sets a steady turn otherwise.
+
+    Parameters
+    ----------
+    steps : (K, 3) float
+        dx, dz (metres, local) and dheading (radians) per sample, as :func:`resample` gives.
+    spec : SpaceSpec
+        Its ``parameter`` (one of ``ROOT_PARAMETERS``), ``cyclic`` and ``forward``.
+    value : float
+        The annotated value of this source.
+    sample_s : float
+        Seconds per sample.
+
+    Returns
+    -------
+    (K, 3) float64
+        New steps (a clip's last step stays zero).
+    """
+    from surfanim.tolerances import IN_PLACE_SPEED
+
+    out = np.array(steps, np.float64)
+    K = len(out)
+    moving = slice(None) if spec.cyclic else slice(0, K - 1)  # a clip's last sample has no step
+    n_steps = K if spec.cyclic else K - 1
+    seconds = n_steps * sample_s
+    if spec.parameter == "direction":
+        turned = float(np.degrees(out[moving, 2].sum())) / seconds
+        if abs(turned) > 1.0:
+            out[moving, 2] *= value / turned
+        else:
+            out[moving, 2] = np.radians(value) * sample_s
+        return out
+    # speed or length: metres over the cycle or the clip (the ground steps summed in the world)
+    heading = np.concatenate([[0.0], np.cumsum(out[:-1, 2])])
+    c, s = np.cos(heading), np.sin(heading)
+    world = np.stack([c * out[:, 0] + s * out[:, 1], -s * out[:, 0] + c * out[:, 1]], 1)
+    metres = float(np.linalg.norm(world[moving].sum(0)))
+    want = value * seconds if spec.parameter == "speed" else value
+    if metres / seconds >= IN_PLACE_SPEED:
+        out[moving, :2] *= want / metres
+    else:
+        out[moving, :2] = np.asarray(FORWARD[spec.forward]) * (want / n_steps)
+    return out
 
 
 def canonical_local(canonical: np.ndarray) -> np.ndarray:

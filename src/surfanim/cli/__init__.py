@@ -23,6 +23,7 @@ from surfanim.cli import (
     play,
     render,
     similarity,
+    spaces,
     studio,
     synthesize,
 )
@@ -34,7 +35,7 @@ __all__ = ["EXIT_ERROR", "build_parser", "main"]
 EXIT_ERROR = 2
 
 #: The subcommands, in the order ``surfanim --help`` lists them.
-COMMANDS = (studio, ingest, info, export, render, graph, similarity, blend, synthesize, play, capture, demo)
+COMMANDS = (studio, ingest, info, export, render, graph, similarity, blend, synthesize, spaces, play, capture, demo)
 
 
 class _Parser(argparse.ArgumentParser):

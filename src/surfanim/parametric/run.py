@@ -122,6 +122,74 @@ def achieved_parameters(vertices: np.ndarray, fps: float, window_s: float = 1.0)
     return {"speed": speed, "direction": direction, "height": cen[:, 1] - cen[0, 1]}
 
 
+def commands_reached(
+    commands: list[dict], status: list[dict], achieved: dict, graph, fps: float, settle_s: float = 1.0
+) -> list[dict]:
+    """How close the run came to each parameter command, over the second before the next one.
+
+    Speed and direction are measured on the output meshes (:func:`achieved_parameters`); any
+    other parameter is read off the space played (its map at the weight played: what the
+    controller did, as a label has no measurement).
+
+    Parameters
+    ----------
+    commands : list of dict
+        The script's commands, with their ``t`` (seconds).
+    status : list of dict
+        ``run_script``'s per-frame status (``node``, ``u``).
+    achieved : dict
+        :func:`achieved_parameters` of the run.
+    graph : ParametricGraph
+        The graph the run was made on.
+    fps : float
+        Frames per second.
+    settle_s : float
+        The window before the next command (or the end) the figure is averaged over, seconds.
+
+    Returns
+    -------
+    list of dict
+        Per command with a value: ``t``, ``parameter``, ``value``, ``achieved``, ``error_pct``
+        (relative to the value; absolute difference for a value of 0), ``window_s``.
+    """
+    times = sorted(float(c.get("t", 0.0)) for c in commands)
+    n = len(status)
+    out = []
+    for c in sorted(commands, key=lambda c: float(c.get("t", 0.0))):
+        t = float(c.get("t", 0.0))
+        later = [x for x in times if x > t + 1e-9]
+        end = min(later[0] if later else n / fps, n / fps)
+        lo, hi = int(round(max(t, end - settle_s) * fps)), int(round(end * fps))
+        if hi <= lo:
+            continue
+        for key, value in c.items():
+            if key in ("t", "space", "stop", "jump") or not isinstance(value, (int, float)):
+                continue
+            if key in ("speed", "direction"):
+                got = float(np.mean(achieved[key][lo:hi]))
+            else:
+                vals = []
+                for st in status[lo:hi]:
+                    sp = graph.spaces[st["node"]]
+                    if sp.spec.parameter == key and sp.map is not None:
+                        vals.append(float(np.interp(st["u"], sp.map.u, sp.map.p)))
+                if not vals:
+                    continue
+                got = float(np.mean(vals))
+            err = 100 * abs(got - value) / abs(value) if value else abs(got - value)
+            out.append(
+                {
+                    "t": t,
+                    "parameter": key,
+                    "value": float(value),
+                    "achieved": got,
+                    "error_pct": err,
+                    "window_s": (hi - lo) / fps,
+                }
+            )
+    return out
+
+
 def frame_sources(graph, status: list[dict]) -> list[list[FrameSource]]:
     """Per frame of a controller run, the source frames it shows (what 4D Video Textures
     colour it from).
@@ -280,6 +348,7 @@ def play_script(
         "links": sorted({tuple(sorted(k)) for k in graph.links}),
         "transition_options": controller.transition_options,
         "transitions": controller.transitions,
+        "commands_reached": commands_reached(script["commands"], run["status"], achieved, graph, fps),
         "messages": controller.messages,
         "tick_ms": {
             "mean": float(ticks.mean()) if len(ticks) else 0.0,

@@ -5,7 +5,14 @@ import pytest
 
 from conftest import box_mesh, shared
 from surfanim.data.geometry import rotation_y
-from surfanim.shape.histogram import HistogramParams, coarse, database_histograms, frame_heading, frame_histogram
+from surfanim.shape.histogram import (
+    HistogramParams,
+    coarse,
+    database_histograms,
+    frame_anchor,
+    frame_heading,
+    frame_histogram,
+)
 from surfanim.shape.similarity import pair_angle, prepare, similarity_matrix
 from surfanim.shape.voxel import voxelize
 
@@ -79,7 +86,7 @@ def test_histogram_brute_force_reference():
     voxel, radius, S, T, P = 0.05, 0.6, 3, 4, 8
     h, total, heading = frame_histogram(v, f, radius=radius, voxel=voxel, shells=S, theta=T, phi_fine=P)
     assert heading == pytest.approx(frame_heading(v, f))
-    local = (v - v.mean(0)) @ rotation_y(-heading).T  # the canonical pose
+    local = (v - frame_anchor(v, f)) @ rotation_y(-heading).T  # the canonical pose (a closed box: no caps)
     occ, origin = voxelize(local, f, voxel, anchor=np.zeros(3))
     centres = [origin + (np.array(ijk) + 0.5) * voxel for ijk in np.argwhere(occ)]
     com = np.mean(centres, axis=0)
@@ -274,16 +281,17 @@ def test_open_meshes_samba():
     frames = [v for v, _ in meshes]
     radius = 1.1 * max(np.linalg.norm(v - v.mean(0), axis=1).max() for v in frames)
     ratios = _holes_figures(frames, meshes[0][1], range(1, 11), radius, np.random.default_rng(0))
-    # The holes move the canonical heading a little (0.02-0.6 degrees), which resamples the
-    # lattice; the winding numbers leave only 1-4 wrong voxels.
+    # Closed by domed caps, the holes move the volume's heading by at most 0.04 degrees
+    # (0.7 with the surface heading and no caps); 0.055x mean, 0.11x max.
     assert np.mean(ratios) <= 0.2
     assert ratios.max() <= 0.35
 
 
 @pytest.mark.xfail(
-    reason="the studio walker's footprint is near-round: holes of 3 % of its faces move its "
-    "canonical heading by up to 11 degrees, which resamples the lattice (0.66x mean; 0.41x "
-    "before canonical headings). Needs a heading that holes do not move.",
+    reason="the studio walker's footprint is near-round and its 33-face holes are large against "
+    "its limbs (one wraps half a knee): with domed caps and the volume's heading they still move "
+    "the heading by up to 1 degree and lose 5-22 voxels, 0.26x mean, 0.43x max (0.66x / 1.09x "
+    "with the surface heading; 0.24x mean even at the unholed heading without caps).",
     strict=False,
 )
 def test_open_meshes_studio(studio_db):

@@ -6,7 +6,14 @@ from surfanim._lazy import attach
 __getattr__, __dir__, __all__ = attach(
     __name__,
     {
-        "histogram": ["HistogramParams", "database_histograms", "frame_heading", "frame_histogram"],
+        "histogram": [
+            "HistogramParams",
+            "database_histograms",
+            "close_holes",
+            "frame_anchor",
+            "frame_heading",
+            "frame_histogram",
+        ],
         "similarity": ["pair_angle", "shift_to_angle", "similarity_matrix"],
         "voxel": ["voxelize"],
     },

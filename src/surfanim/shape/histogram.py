@@ -1,9 +1,9 @@
 """Volumetric shape histograms (chapter Eq. 16.11).
 
-The volume a mesh encloses is voxelised (filled, robust to holes and interpenetration, see
-:mod:`surfanim.shape.voxel`) and its occupied voxels are binned in spherical coordinates
-(r, theta, phi) about their centre of mass, after turning the frame to a canonical heading
-(:func:`frame_heading`): ``shells`` radial shells of equal width out to a
+The volume a mesh encloses, its holes closed by domed caps (:func:`close_holes`), is
+voxelised (filled, robust to interpenetration, see :mod:`surfanim.shape.voxel`) and its
+occupied voxels are binned in spherical coordinates (r, theta, phi) about their centre of
+mass, after turning the frame to a canonical heading (:func:`frame_heading`): ``shells`` radial shells of equal width out to a
 radius fixed for the whole database, ``theta`` polar bins from the up axis (y), and ``phi``
 azimuth bins about it, each split into ``sub`` sub-bins so that rotations can be searched in
 steps finer than a bin. A rotation about y by one sub-bin is a circular shift of the last axis.
@@ -84,15 +84,63 @@ class HistogramParams:
 _SUBSAMPLES = np.array([[x, y, z] for x in (-0.25, 0.25) for y in (-0.25, 0.25) for z in (-0.25, 0.25)])
 
 
+# Dome height of a hole's cap over the height a spherical patch meeting the rim's surface
+# tangentially would have: 1.5 would match a small spherical cap's volume with a cone; 2
+# measured best on the studio walker, whose holes are large against its limbs' curvature
+# (voxels lost and gained by capping balance there).
+_DOME = 2.0
+# Largest fraction of edges on the boundary for which holes are closed (above: unwelded).
+_MAX_BOUNDARY = 0.05
+
+
+def close_holes(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh with every hole closed by a domed fan of triangles.
+
+    Each connected set of boundary edges (edges of one face only) is closed by a fan from an
+    apex above its rim's centroid, along the rim's vector area, raised by :data:`_DOME`
+    times the height of a spherical patch that would meet the surface round the rim
+    tangentially (from the tilt of the rim's vertex normals). A flat cap loses the volume of
+    the missing patch's bulge, which on a near-round footprint turns the canonical heading by
+    degrees; the dome recovers most of it. A mesh with more than 5 % of its edges on the
+    boundary is taken as unwelded (split at UV seams, or a triangle soup: closed in space
+    though not in its indices) and returned unchanged. Only referenced vertices are read, so a hole whose
+    vertices are missing too is closed the same way.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Vertex positions, metres.
+    faces : (T, 3) int
+        Triangles, consistently wound.
+
+    Returns
+    -------
+    vertices : (V + L, 3) float64
+        ``vertices`` followed by one apex per hole (L holes).
+    faces : (T + B, 3) int64
+        ``faces`` followed by one cap triangle per boundary edge, wound like its face.
+    """
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    apex, cap = _holes_kernel()(v, f, _DOME)
+    # Many boundary edges mean an unwelded mesh (split at UV seams, or a triangle soup), not
+    # holes: its seams are closed in space, and capping them would add bogus volume.
+    if not len(cap) or len(cap) > _MAX_BOUNDARY * 3 * len(f):
+        return v, f
+    return np.vstack([v, apex]), np.vstack([f, cap])
+
+
 def frame_heading(vertices: np.ndarray, faces: np.ndarray) -> float:
-    """Canonical heading of a mesh: the principal axis of its area-weighted horizontal second
-    moments about its area centroid.
+    """Canonical heading of a mesh: the principal axis of the horizontal second moments of
+    the volume it encloses, about its centroid, with its holes closed (:func:`close_holes`).
 
     It turns exactly with the mesh (a copy turned by ``a`` about y has heading ``+ a``, mod
     pi), so turning every frame by minus its heading before voxelising makes a turned copy
-    voxelise like the original, instead of being resampled by the lattice. The axis has no
-    sign (heading mod pi), and on a near-round footprint it is unstable: the rotation search
-    over every shift still runs and covers both.
+    voxelise like the original, instead of being resampled by the lattice. The volume's
+    moments move far less with holes than the surface's (a hole removes only its cap's
+    sagitta, and the dome restores most of that) and their axis is better conditioned on a
+    near-round footprint. The axis has no sign (heading mod pi): the rotation search over
+    every shift still runs and covers both.
 
     Parameters
     ----------
@@ -107,53 +155,207 @@ def frame_heading(vertices: np.ndarray, faces: np.ndarray) -> float:
         Radians in [0, pi), in the sense of :func:`~surfanim.data.geometry.rotation_y` (0 is
         +z, pi/2 is +x); 0 for a degenerate mesh.
     """
-    v = np.asarray(vertices, np.float64)
-    v = np.ascontiguousarray(v - v.mean(axis=0))  # small coordinates: the moments cancel less
-    total, cx, cz, cxx, cxz, czz = _moments_kernel()(v, np.ascontiguousarray(faces, dtype=np.int64))
-    if not total > 0:
-        return 0.0
+    return _volume_frame(*close_holes(vertices, faces))[0]
+
+
+def frame_anchor(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Centroid of the volume a mesh encloses, with its holes closed (:func:`close_holes`):
+    the point :func:`frame_histogram` turns the frame about and puts on a voxel corner.
+
+    Unlike the vertex mean, neither holes nor the vertices they lack move it much.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Vertex positions, metres.
+    faces : (T, 3) int
+        Triangles.
+
+    Returns
+    -------
+    (3,) float64
+        Metres; the mean of the faces' corners for a degenerate (zero-volume) mesh.
+    """
+    return _volume_frame(*close_holes(vertices, faces))[1]
+
+
+def _volume_frame(v: np.ndarray, f: np.ndarray) -> tuple[float, np.ndarray]:
+    """(heading, centroid) of the volume a closed mesh encloses (the moments kernel)."""
+    vol, m1, m2, ref = _moments_kernel()(np.ascontiguousarray(v, dtype=np.float64), f)
+    if vol < 0:  # inside-out: every moment has the wrong sign
+        vol, m1, m2 = -vol, -m1, -m2
+    if not vol > 0:
+        return 0.0, ref
+    c = m1 / vol
     # Central moments by the parallel axis theorem.
-    cx, cz = cx / total, cz / total
-    cxx, cxz, czz = cxx - total * cx * cx, cxz - total * cx * cz, czz - total * cz * cz
+    cxx, cxz, czz = m2[0] - vol * c[0] * c[0], m2[1] - vol * c[0] * c[2], m2[2] - vol * c[2] * c[2]
     # Variance along (sin h, cos h) is const + (czz - cxx)/2 cos 2h + cxz sin 2h.
-    return float(0.5 * np.arctan2(2.0 * cxz, czz - cxx) % np.pi)
+    return float(0.5 * np.arctan2(2.0 * cxz, czz - cxx) % np.pi), ref + c
 
 
 _MOMENTS: dict[str, Any] = {}
 
 
 def _moments_kernel():
-    """Area and horizontal first and second moments of a surface (numba, one pass over the
-    triangles): per triangle, the integral of p p^T is A/12 (sum_i p_i p_i^T + s s^T), s the
-    sum of its corners."""
+    """Volume and first and horizontal second moments of the solid a closed surface bounds
+    (numba, one pass over the triangles): each triangle and the origin span a signed
+    tetrahedron of volume det/6, whose integral of p p^T is vol/20 (sum_i p_i p_i^T + s s^T),
+    s the sum of its corners (the origin adds nothing). The origin is the mean of the faces'
+    corners (a first pass), so the coordinates are small and the moments cancel less; it is
+    returned with them."""
     if _MOMENTS:
         return _MOMENTS["k"]
     import numba as nb
 
     @nb.njit(cache=True, nogil=True)
     def moments(v, f):
-        total = cx = cz = cxx = cxz = czz = 0.0
+        ref = np.zeros(3)
+        for t in range(f.shape[0]):
+            for j in range(3):
+                for d in range(3):
+                    ref[d] += v[f[t, j], d]
+        if f.shape[0]:
+            ref /= 3.0 * f.shape[0]
+        ox, oy, oz = ref[0], ref[1], ref[2]
+        total = 0.0
+        m1 = np.zeros(3)
+        m2 = np.zeros(3)  # xx, xz, zz
         for t in range(f.shape[0]):
             a, b, c = f[t, 0], f[t, 1], f[t, 2]
-            ux, uy, uz = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
-            wx, wy, wz = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
-            nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
-            area = 0.5 * np.sqrt(nx * nx + ny * ny + nz * nz)
-            sx = v[a, 0] + v[b, 0] + v[c, 0]
-            sz = v[a, 2] + v[b, 2] + v[c, 2]
-            qxx = v[a, 0] * v[a, 0] + v[b, 0] * v[b, 0] + v[c, 0] * v[c, 0] + sx * sx
-            qzz = v[a, 2] * v[a, 2] + v[b, 2] * v[b, 2] + v[c, 2] * v[c, 2] + sz * sz
-            qxz = v[a, 0] * v[a, 2] + v[b, 0] * v[b, 2] + v[c, 0] * v[c, 2] + sx * sz
-            total += area
-            cx += area * sx / 3.0
-            cz += area * sz / 3.0
-            cxx += area * qxx / 12.0
-            cxz += area * qxz / 12.0
-            czz += area * qzz / 12.0
-        return total, cx, cz, cxx, cxz, czz
+            ax, ay, az = v[a, 0] - ox, v[a, 1] - oy, v[a, 2] - oz
+            bx, by, bz = v[b, 0] - ox, v[b, 1] - oy, v[b, 2] - oz
+            cx, cy, cz = v[c, 0] - ox, v[c, 1] - oy, v[c, 2] - oz
+            vol = (ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)) / 6.0
+            sx, sy, sz = ax + bx + cx, ay + by + cy, az + bz + cz
+            total += vol
+            m1[0] += vol * sx / 4.0
+            m1[1] += vol * sy / 4.0
+            m1[2] += vol * sz / 4.0
+            m2[0] += vol * (ax * ax + bx * bx + cx * cx + sx * sx) / 20.0
+            m2[1] += vol * (ax * az + bx * bz + cx * cz + sx * sz) / 20.0
+            m2[2] += vol * (az * az + bz * bz + cz * cz + sz * sz) / 20.0
+        return total, m1, m2, ref
 
     _MOMENTS["k"] = moments
     return moments
+
+
+_HOLES: dict[str, Any] = {}
+
+
+def _holes_kernel():
+    """Domed fan caps of a mesh's holes (numba, O(T)): returns the apexes ``(L, 3)`` and the
+    cap triangles ``(B, 3)`` (apex indices from ``V``). Boundary edges are found on a table
+    of each vertex's outgoing edges, grouped into holes by union-find and numbered in order
+    of their first edge (deterministic)."""
+    if _HOLES:
+        return _HOLES["k"]
+    import numba as nb
+
+    @nb.njit(cache=True, nogil=True)
+    def find(parent, i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    @nb.njit(cache=True, nogil=True)
+    def holes(v, f, dome):
+        nv, nt = v.shape[0], f.shape[0]
+        # Outgoing edges a -> b per vertex, each with the face it belongs to.
+        start = np.zeros(nv + 1, np.int64)
+        for t in range(nt):
+            for j in range(3):
+                start[f[t, j] + 1] += 1
+        for i in range(nv):
+            start[i + 1] += start[i]
+        fill = start[:-1].copy()
+        dest = np.empty(3 * nt, np.int64)
+        face = np.empty(3 * nt, np.int64)
+        for t in range(nt):
+            for j in range(3):
+                a = f[t, j]
+                dest[fill[a]] = f[t, (j + 1) % 3]
+                face[fill[a]] = t
+                fill[a] += 1
+        # Boundary edges: the undirected edge belongs to this face only.
+        ba = np.empty(3 * nt, np.int64)
+        bb = np.empty(3 * nt, np.int64)
+        nb_ = 0
+        for t in range(nt):
+            for j in range(3):
+                a, b = f[t, j], f[t, (j + 1) % 3]
+                if a == b:
+                    continue
+                uses = 0
+                for e in range(start[a], start[a + 1]):
+                    uses += dest[e] == b
+                for e in range(start[b], start[b + 1]):
+                    uses += dest[e] == a
+                if uses == 1:
+                    ba[nb_] = a
+                    bb[nb_] = b
+                    nb_ += 1
+        if nb_ == 0:
+            return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+        parent = np.arange(nv)
+        for e in range(nb_):
+            ra, rb = find(parent, ba[e]), find(parent, bb[e])
+            if ra != rb:
+                parent[max(ra, rb)] = min(ra, rb)
+        label = -np.ones(nv, np.int64)
+        comp = np.empty(nb_, np.int64)
+        nl = 0
+        for e in range(nb_):
+            r = find(parent, ba[e])
+            if label[r] < 0:
+                label[r] = nl
+                nl += 1
+            comp[e] = label[r]
+        # Rim centroids (over each boundary edge's start vertex), then vector areas of the fans.
+        cen = np.zeros((nl, 3))
+        cnt = np.zeros(nl)
+        for e in range(nb_):
+            cen[comp[e]] += v[ba[e]]
+            cnt[comp[e]] += 1.0
+        for k in range(nl):
+            cen[k] /= cnt[k]
+        axis = np.zeros((nl, 3))
+        for e in range(nb_):
+            p, q, c = v[ba[e]], v[bb[e]], cen[comp[e]]
+            axis[comp[e]] += np.cross(p - q, c - q)  # the cap triangle (b, a, apex)
+        for k in range(nl):
+            n = np.sqrt(np.sum(axis[k] ** 2))
+            if n > 0:
+                axis[k] /= n
+        # Height of a spherical patch meeting the rim tangentially: rho tan(alpha / 2), alpha
+        # the tilt of the rim's vertex normal away from the cap's axis (outward from its centre).
+        height = np.zeros(nl)
+        for e in range(nb_):
+            a, k = ba[e], comp[e]
+            normal = np.zeros(3)
+            for g in range(start[a], start[a + 1]):
+                t = face[g]
+                p0, p1, p2 = v[f[t, 0]], v[f[t, 1]], v[f[t, 2]]
+                normal += np.cross(p1 - p0, p2 - p0)
+            nn = np.sqrt(np.sum(normal**2))
+            d = v[a] - cen[k]
+            r = d - np.sum(d * axis[k]) * axis[k]
+            rho = np.sqrt(np.sum(r**2))
+            if nn == 0.0 or rho == 0.0:
+                continue
+            s = min(max(np.sum(normal * r) / (nn * rho), -0.99), 0.99)
+            height[k] += rho * np.tan(0.5 * np.arcsin(s))
+        apex = np.empty((nl, 3))
+        for k in range(nl):
+            apex[k] = cen[k] + dome * (height[k] / cnt[k]) * axis[k]
+        cap = np.empty((nb_, 3), np.int64)
+        for e in range(nb_):
+            cap[e, 0], cap[e, 1], cap[e, 2] = bb[e], ba[e], nv + comp[e]
+        return apex, cap
+
+    _HOLES["k"] = holes
+    return holes
 
 
 def frame_histogram(
@@ -161,8 +363,9 @@ def frame_histogram(
 ) -> tuple[np.ndarray, float, float]:
     """Raw histogram of the volume one mesh encloses, in its canonical heading.
 
-    The mesh is turned about y by minus its :func:`frame_heading` about its vertex mean,
-    voxelised on a grid with a voxel corner on that mean, and every occupied voxel, split in
+    The mesh's holes are closed (:func:`close_holes`), it is turned about y by minus its
+    :func:`frame_heading` about its volume's centroid (:func:`frame_anchor`), voxelised on a
+    grid with a voxel corner on that centroid, and every occupied voxel, split in
     2 x 2 x 2 samples, is binned about the voxels' centre of mass: shell by radius (beyond
     ``radius`` counts in the last shell), polar bin by angle from +y, azimuth sub-bin by angle
     about y. A copy turned by any angle about y and moved anywhere gives the same voxels (up
@@ -197,11 +400,11 @@ def frame_histogram(
         The canonical heading, radians (:func:`frame_heading`): the histogram is of the frame
         turned by ``-heading``.
     """
-    v = np.asarray(vertices, np.float64)
-    heading = frame_heading(v, faces)
-    anchor = v.mean(axis=0)  # any point that moves with the body
+    v, f = close_holes(vertices, faces)
+    heading, anchor = _volume_frame(v, f)
     local = (v - anchor) @ rotation_y(-heading).T  # canonical pose, anchor at the origin
-    occupied, origin = voxelize(local, faces, voxel, anchor=np.zeros(3))
+    # The closed mesh: its rays all return to zero, so only ties go to the winding numbers.
+    occupied, origin = voxelize(local, f, voxel, anchor=np.zeros(3))
     cos_edges = np.cos(np.arange(1, theta) * np.pi / theta)  # decreasing
     h = _bin_kernel()(occupied, origin, float(voxel), float(radius), shells, theta, phi_fine, _SUBSAMPLES, cos_edges)
     vol = voxel**3

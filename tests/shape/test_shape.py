@@ -7,11 +7,13 @@ from conftest import box_mesh, shared
 from surfanim.data.geometry import rotation_y
 from surfanim.shape.histogram import (
     HistogramParams,
+    close_holes,
     coarse,
     database_histograms,
     frame_anchor,
     frame_heading,
     frame_histogram,
+    weld,
 )
 from surfanim.shape.similarity import pair_angle, prepare, similarity_matrix
 from surfanim.shape.voxel import voxelize
@@ -288,10 +290,11 @@ def test_open_meshes_samba():
 
 
 @pytest.mark.xfail(
-    reason="the studio walker's footprint is near-round and its 33-face holes are large against "
-    "its limbs (one wraps half a knee): with domed caps and the volume's heading they still move "
-    "the heading by up to 1 degree and lose 5-22 voxels, 0.26x mean, 0.43x max (0.66x / 1.09x "
-    "with the surface heading; 0.24x mean even at the unholed heading without caps).",
+    reason="at 3,000 vertices the studio walker's 33-face holes are large against its limbs (one "
+    "wraps half a knee) and its footprint is near-round: with domed caps and the volume's heading "
+    "they still move the heading by up to 1 degree and lose 5-22 voxels, 0.255x mean, 0.43x max "
+    "(0.66x / 1.09x with the surface heading). At its default 10,000 vertices the same holes "
+    "give 0.11x / 0.15x (test_open_meshes_studio_fine).",
     strict=False,
 )
 def test_open_meshes_studio(studio_db):
@@ -300,6 +303,94 @@ def test_open_meshes_studio(studio_db):
     ratios = _holes_figures(frames, seq.faces, range(1, 7), 1.1, np.random.default_rng(1))
     assert np.mean(ratios) <= 0.2
     assert ratios.max() <= 0.35
+
+
+@pytest.fixture(scope="module")
+def studio_walk_fine():
+    """The studio walk at the studio's default resolution (10,000 vertices), frames 8-15."""
+    from surfanim.studio import build_studio
+
+    seq = build_studio(motions=["walk"])["walk"]
+    return [seq.vertices[i].astype(np.float64) for i in range(8, 16)], seq.faces
+
+
+def test_open_meshes_studio_fine(studio_walk_fine):
+    """A frame vs the same frame with ~200 faces removed in 6 holes (of ~20,000), against the
+    distance between adjacent frames: 0.11x mean, 0.15x max (0.39x / 1.0x with the surface
+    heading and no caps)."""
+    frames, faces = studio_walk_fine
+    ratios = _holes_figures(frames, faces, range(1, 7), 1.1, np.random.default_rng(1))
+    assert np.mean(ratios) <= 0.2
+    assert ratios.max() <= 0.35
+
+
+def _soup(v, f):
+    """Every face with its own three vertices (a triangle soup), moved by float noise."""
+    w = v[f].reshape(-1, 3).astype(np.float64)
+    w += np.random.default_rng(0).uniform(-1e-9, 1e-9, w.shape)
+    return w, np.arange(len(w)).reshape(-1, 3)
+
+
+def test_weld_joins_coincident_vertices_only():
+    v, f = box_mesh(0.8)
+    w, g = _soup(v, f)
+    rep = weld(w, g)
+    assert len(np.unique(rep)) == 8  # the box's corners, each from its 4-6 copies
+    assert np.all(rep <= np.arange(len(w))) and np.array_equal(rep[rep], rep)
+    assert np.abs(w - w[rep]).max() < 1e-8
+    # Vertices a thousandth of the size apart stay apart; unreferenced ones are never merged.
+    near = np.vstack([w, w[:1] + [1e-3, 0, 0], w[:1]])
+    faces = np.vstack([g, [[0, 1, len(w)]]])
+    rep = weld(near, faces)
+    assert rep[len(w)] == len(w) and rep[len(w) + 1] == len(w) + 1
+
+
+def test_unwelded_meshes_are_capped_like_welded_ones():
+    import trimesh
+
+    v, f = box_mesh(0.8, centre=(0.1, 0.4, -0.2))
+    # A closed box split into a triangle soup needs no caps.
+    w, g = _soup(v, f)
+    cv, cf = close_holes(w, g)
+    assert len(cv) == len(w) and len(cf) == len(g)
+    # An ellipsoid with a hole of 5 faces, and the same as a soup: the same cap, one apex.
+    m = trimesh.creation.icosphere(subdivisions=2)
+    v = np.asarray(m.vertices) * [0.5, 0.35, 0.2] + [0.1, 0.9, -0.3]
+    f = np.asarray(m.faces)
+    f = f[np.argsort(np.linalg.norm(v[f].mean(1) - v[f[0]].mean(0), axis=1))[5:]]
+    ref_v, ref_f = close_holes(v, f)
+    sv, sf = close_holes(*_soup(v, f))
+    assert len(ref_v) - len(v) == 1 and len(sv) - 3 * len(f) == 1
+    assert len(sf) - len(f) == len(ref_f) - len(f) > 0
+    np.testing.assert_allclose(sv[-1], ref_v[-1], atol=1e-7)
+    assert frame_heading(sv, sf) == pytest.approx(frame_heading(ref_v, ref_f), abs=1e-6)
+    np.testing.assert_allclose(frame_anchor(sv, sf), frame_anchor(ref_v, ref_f), atol=1e-7)
+    assert exact_volume(sv, sf) == pytest.approx(exact_volume(ref_v, ref_f), rel=1e-6)
+
+
+def test_hopelessly_open_meshes_are_not_capped():
+    # Triangles that do not meet (every side on the boundary even after welding): no caps.
+    rng = np.random.default_rng(0)
+    v = rng.uniform(-1, 1, (30, 3))
+    f = np.arange(30).reshape(-1, 3)
+    cv, cf = close_holes(v, f)
+    assert len(cv) == 30 and np.array_equal(cf, f)
+
+
+def test_unwelded_characters_keep_their_volume():
+    """RobotExpressive (split at UV seams) and the Fox (a triangle soup) close up once welded:
+    the Fox needs no caps, the robot 39 small ones (open rivets and sockets), and the volumes
+    are those of the uncapped meshes."""
+    from surfanim.io.ingest import read_source
+
+    for name, scale, loops in (("robot_expressive/RobotExpressive.glb", 0.38, 39), ("fox/Fox.glb", 0.01, 0)):
+        seq = read_source(shared(*name.split("/")), scale=scale)[0]
+        v, f = seq.vertices[0].astype(np.float64), seq.faces
+        cv, cf = close_holes(v, f)
+        assert len(cv) - len(v) == loops
+        assert exact_volume(cv, cf) == pytest.approx(exact_volume(v, f), rel=0.01)
+        P = dict(radius=1.5, voxel=1.5 / 40, shells=5, theta=10, phi_fine=40)
+        assert frame_histogram(v, f, **P)[1] == pytest.approx(exact_volume(v, f), rel=0.05)
 
 
 def test_api_angles_undo_a_turn(studio_db):

@@ -21,7 +21,7 @@ from surfanim.memory import check_memory
 from surfanim.shape.histogram import HistogramParams, database_histograms
 
 #: Bumped whenever a stage's algorithm changes, so results of older code are never reused.
-ALGORITHM = {"histograms": 4, "similarity": 2, "graph": 4}
+ALGORITHM = {"histograms": 5, "similarity": 2, "graph": 4}
 
 
 class _Sequences:

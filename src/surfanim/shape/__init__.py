@@ -13,6 +13,7 @@ __getattr__, __dir__, __all__ = attach(
             "frame_anchor",
             "frame_heading",
             "frame_histogram",
+            "weld",
         ],
         "similarity": ["pair_angle", "shift_to_angle", "similarity_matrix"],
         "voxel": ["voxelize"],

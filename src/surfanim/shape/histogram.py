@@ -89,22 +89,136 @@ _SUBSAMPLES = np.array([[x, y, z] for x in (-0.25, 0.25) for y in (-0.25, 0.25) 
 # measured best on the studio walker, whose holes are large against its limbs' curvature
 # (voxels lost and gained by capping balance there).
 _DOME = 2.0
-# Largest fraction of edges on the boundary for which holes are closed (above: unwelded).
+# Vertices closer than this times the diagonal of the mesh's bounding box are one vertex
+# (welded) when holes are looked for: copies split at UV seams or normal creases, and the
+# corners of a triangle soup, coincide to the bit or to float rounding (~1e-7 of the size),
+# while distinct vertices of real meshes are thousands of times further apart
+# (RobotExpressive's nearest distinct pair: 2.8e-4 of its diagonal).
+_WELD = 1e-6
+# Largest fraction of the faces' sides on the boundary, after welding, for which holes are
+# closed. A closed surface with a few holes has a few percent at most (six holes of 33 faces
+# on the 3,000-vertex studio walker: 1.6 %; RobotExpressive's 39 open rims: 2.4 %); more is
+# not a surface with holes but separate sheets, a soup whose triangles do not meet, or a
+# shredded capture, whose rims a fan would not close sensibly (a lone triangle's cap cancels
+# it; a sheet's cap encloses an arbitrary volume). Those are voxelised as they are, which
+# the winding numbers tolerate (:func:`~surfanim.shape.voxel.voxelize`).
 _MAX_BOUNDARY = 0.05
+
+
+def weld(vertices: np.ndarray, faces: np.ndarray, tol: float = _WELD) -> np.ndarray:
+    """Representative of every vertex: the smallest index among the referenced vertices
+    within ``tol`` times the mesh's bounding-box diagonal of it (transitively).
+
+    Copies of one point (a mesh split at UV seams or normal creases, a triangle soup) get one
+    index, so the faces ``rep[faces]`` share the edges they share in space. Unreferenced
+    vertices are their own representatives and are never merged. The search sorts the
+    referenced vertices along a direction oblique to the axes and compares each with the
+    next ones while their projections are within the tolerance: exact (nothing within
+    ``tol`` is missed, unlike rounding to a grid, whose cell borders split close pairs) and
+    O(V log V), since axis-aligned or symmetric vertex layouts do not tie on that direction.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Vertex positions.
+    faces : (T, 3) int
+        Triangles.
+    tol : float
+        Euclidean distance, relative to the diagonal of the referenced vertices' bounding box.
+
+    Returns
+    -------
+    (V,) int64
+        ``rep[i] <= i``, and ``rep[rep] == rep``.
+    """
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    return _weld_kernel()(v, f, float(tol))
+
+
+_WELDK: dict[str, Any] = {}
+
+
+def _weld_kernel():
+    """:func:`weld` (numba): a sweep along a sorted oblique projection, then union-find."""
+    if _WELDK:
+        return _WELDK["k"]
+    import numba as nb
+
+    # An oblique unit direction (components in the ratios 1 : phi : phi^2 - 1.9), so that
+    # lattice-aligned or mirror-symmetric vertices do not share projections.
+    u = np.array([1.0, 1.6180339887, 0.7180339887])
+    u /= np.linalg.norm(u)
+
+    @nb.njit(cache=True, nogil=True)
+    def find(parent, i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    @nb.njit(cache=True, nogil=True)
+    def weld_(v, f, rel, u):
+        nv = v.shape[0]
+        used = np.zeros(nv, np.bool_)
+        for t in range(f.shape[0]):
+            for j in range(3):
+                used[f[t, j]] = True
+        idx = np.nonzero(used)[0]
+        parent = np.arange(nv)
+        if idx.size < 2:
+            return parent
+        lo = np.full(3, np.inf)
+        hi = np.full(3, -np.inf)
+        for i in idx:
+            for d in range(3):
+                lo[d] = min(lo[d], v[i, d])
+                hi[d] = max(hi[d], v[i, d])
+        tol = rel * np.sqrt(np.sum((hi - lo) ** 2))
+        tol2 = tol * tol
+        proj = np.empty(idx.size)
+        for a in range(idx.size):
+            i = idx[a]
+            proj[a] = v[i, 0] * u[0] + v[i, 1] * u[1] + v[i, 2] * u[2]
+        order = np.argsort(proj)
+        for a in range(order.size):
+            i = idx[order[a]]
+            pa = proj[order[a]]
+            for b in range(a + 1, order.size):
+                if proj[order[b]] - pa > tol:
+                    break
+                j = idx[order[b]]
+                dx, dy, dz = v[j, 0] - v[i, 0], v[j, 1] - v[i, 1], v[j, 2] - v[i, 2]
+                if dx * dx + dy * dy + dz * dz <= tol2:
+                    ri, rj = find(parent, i), find(parent, j)
+                    if ri != rj:
+                        parent[max(ri, rj)] = min(ri, rj)
+        for i in range(nv):
+            parent[i] = find(parent, i)
+        return parent
+
+    def kernel(v, f, rel):
+        return weld_(v, f, rel, u)
+
+    _WELDK["k"] = kernel
+    return kernel
 
 
 def close_holes(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The mesh with every hole closed by a domed fan of triangles.
 
-    Each connected set of boundary edges (edges of one face only) is closed by a fan from an
-    apex above its rim's centroid, along the rim's vector area, raised by :data:`_DOME`
-    times the height of a spherical patch that would meet the surface round the rim
-    tangentially (from the tilt of the rim's vertex normals). A flat cap loses the volume of
-    the missing patch's bulge, which on a near-round footprint turns the canonical heading by
-    degrees; the dome recovers most of it. A mesh with more than 5 % of its edges on the
-    boundary is taken as unwelded (split at UV seams, or a triangle soup: closed in space
-    though not in its indices) and returned unchanged. Only referenced vertices are read, so a hole whose
-    vertices are missing too is closed the same way.
+    Coincident vertices are welded first (:func:`weld`), so a mesh split at UV seams or
+    normal creases, or a triangle soup, is taken for the surface it is in space: only real
+    holes are capped. Each connected set of boundary edges (edges of one face only, after
+    welding) is closed by a fan from an apex above its rim's centroid, along the rim's
+    vector area, raised by :data:`_DOME` times the height of a spherical patch that would
+    meet the surface round the rim tangentially (from the tilt of the rim's vertex normals).
+    A flat cap loses the volume of the missing patch's bulge, which on a near-round
+    footprint turns the canonical heading by degrees; the dome recovers most of it. A mesh
+    with more than :data:`_MAX_BOUNDARY` (5 %) of its faces' sides still on the boundary
+    after welding is not a surface with a few holes (separate sheets, a soup whose triangles
+    do not meet) and is returned unchanged. Only referenced vertices are read, so a hole
+    whose vertices are missing too is closed the same way.
 
     Parameters
     ----------
@@ -118,13 +232,16 @@ def close_holes(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np
     vertices : (V + L, 3) float64
         ``vertices`` followed by one apex per hole (L holes).
     faces : (T + B, 3) int64
-        ``faces`` followed by one cap triangle per boundary edge, wound like its face.
+        ``faces`` (unchanged: welding only decides the topology) followed by one cap
+        triangle per boundary edge, wound like its face, on the welded vertices.
     """
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
-    apex, cap = _holes_kernel()(v, f, _DOME)
-    # Many boundary edges mean an unwelded mesh (split at UV seams, or a triangle soup), not
-    # holes: its seams are closed in space, and capping them would add bogus volume.
+    if not len(f):
+        return v, f
+    if not len(_holes_kernel()(v, f, _DOME, True)[1]):
+        return v, f  # closed in its indices already: nothing to weld or cap
+    apex, cap = _holes_kernel()(v, weld(v, f)[f], _DOME, False)
     if not len(cap) or len(cap) > _MAX_BOUNDARY * 3 * len(f):
         return v, f
     return np.vstack([v, apex]), np.vstack([f, cap])
@@ -245,7 +362,8 @@ _HOLES: dict[str, Any] = {}
 
 def _holes_kernel():
     """Domed fan caps of a mesh's holes (numba, O(T)): returns the apexes ``(L, 3)`` and the
-    cap triangles ``(B, 3)`` (apex indices from ``V``). Boundary edges are found on a table
+    cap triangles ``(B, 3)`` (apex indices from ``V``); with ``probe``, no apexes and at most
+    one row, as soon as the boundary edges are known (whether the mesh is closed). Boundary edges are found on a table
     of each vertex's outgoing edges, grouped into holes by union-find and numbered in order
     of their first edge (deterministic)."""
     if _HOLES:
@@ -260,7 +378,7 @@ def _holes_kernel():
         return i
 
     @nb.njit(cache=True, nogil=True)
-    def holes(v, f, dome):
+    def holes(v, f, dome, probe):
         nv, nt = v.shape[0], f.shape[0]
         # Outgoing edges a -> b per vertex, each with the face it belongs to.
         start = np.zeros(nv + 1, np.int64)
@@ -296,8 +414,8 @@ def _holes_kernel():
                     ba[nb_] = a
                     bb[nb_] = b
                     nb_ += 1
-        if nb_ == 0:
-            return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+        if nb_ == 0 or probe:  # probe: only whether there is any boundary
+            return np.zeros((0, 3)), np.zeros((min(nb_, 1), 3), np.int64)
         parent = np.arange(nv)
         for e in range(nb_):
             ra, rb = find(parent, ba[e]), find(parent, bb[e])

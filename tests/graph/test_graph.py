@@ -155,7 +155,7 @@ def test_dask_cluster_gives_identical_results(studio_db, tmp_path):
     np.testing.assert_allclose(threads["dist"][...], local_dist, rtol=1e-4, atol=1e-6)
     assert (threads["shift"][...] == local_shift).mean() > 0.999
     cluster_store = save_database(db, tmp_path / "db3")
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
         _, dist_group, _ = build_graph(cluster_store, scheduler=cluster.scheduler_address, block=96)
         np.testing.assert_allclose(dist_group["dist"][...], local_dist, rtol=1e-4, atol=1e-6)
         assert (dist_group["shift"][...] == local_shift).mean() > 0.999

@@ -8,7 +8,7 @@ import pytest
 
 from surfanim.parametric.build import build_parametric_graph
 from surfanim.parametric.controller import Controller, run_script
-from surfanim.parametric.graph import _chain_weights, _trellis
+from surfanim.parametric.graph import _trellis
 from surfanim.parametric.motion import find_cycle, headings, local_poses, root_motion
 
 
@@ -96,12 +96,12 @@ def brute_force_transition(graph, src, k_s, u_s, dst, u_d, l_max, du, lam):
         for jf in range(-a, a + 1):
             uf = float(np.clip(u_s + jf * du, 0, S.u_max))
             kf = int(np.rint(k_s + a * rate_s)) % S.samples
-            wf, idf = _chain_weights(S, np.array([uf]))
+            wf, idf = S.corners(np.array([uf]))
             for kd in range(D.samples):
                 for b in range(l_max + 1):
                     for jb in range(-b, b + 1):
                         ub = float(np.clip(u_d + jb * du, 0, D.u_max))
-                        wb, idb = _chain_weights(D, np.array([ub]))
+                        wb, idb = D.corners(np.array([ub]))
                         es = sum(
                             wf[0, x] * wb[0, y] * table[idf[0, x], idb[0, y], kf, kd]
                             for x in range(2)

@@ -147,10 +147,29 @@ def space_specs(layout: dict) -> list[SpaceSpec]:
         parameter, values = d.get("parameter"), None
         if given:
             parameter, values = next(iter(given.items()))
+        sources = d["sources"]
+        if sources and all(isinstance(row, list) for row in sources):  # a grid: rows x columns
+            if len({len(row) for row in sources}) != 1:
+                raise InputError(f"space {name!r}: the rows of a grid of sources must have one length")
+            axes = tuple(parameter) if isinstance(parameter, list) else None
+            specs.append(
+                SpaceSpec(
+                    name,
+                    [x for row in sources for x in row],
+                    None,
+                    bool(d.get("cyclic", True)),
+                    forward=d.get("forward", "+z"),
+                    axes=axes,  # SpaceSpec checks there are two
+                    grid=(len(sources), len(sources[0])),
+                )
+            )
+            continue
+        if isinstance(parameter, list):
+            raise InputError(f"space {name!r}: two parameters need a grid of sources (a list of rows)")
         specs.append(
             SpaceSpec(
                 name,
-                list(d["sources"]),
+                list(sources),
                 parameter,
                 bool(d.get("cyclic", True)),
                 values=values,
@@ -178,7 +197,7 @@ def layout_roles(layout: dict, specs: list[SpaceSpec]) -> Roles:
     given = dict(layout.get("roles", {}))
 
     def first(parameter: str, cyclic: bool) -> str | None:
-        return next((s.name for s in specs if s.parameter == parameter and s.cyclic == cyclic), None)
+        return next((s.name for s in specs if parameter in s.names and s.cyclic == cyclic), None)
 
     idle = given.get("idle") or layout.get("start")
     if idle is None:
@@ -275,7 +294,7 @@ def _stored_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int, build):
     content hashes)."""
     import numpy as np
 
-    from surfanim.parametric.space import ParameterMap, Space
+    from surfanim.parametric.space import GridMap, ParameterMap, Space
 
     built = []
 
@@ -285,7 +304,11 @@ def _stored_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int, build):
         g.attrs["fps"] = space.fps
         for k in _CACHED:
             g.create_array(k, data=getattr(space, k))
-        if space.map is not None:
+        if isinstance(space.map, GridMap):
+            g.create_array("map_u1", data=space.map.u1)
+            g.create_array("map_u2", data=space.map.u2)
+            g.create_array("map_p", data=space.map.p)
+        elif space.map is not None:
             g.create_array("map_u", data=space.map.u)
             g.create_array("map_p", data=space.map.p)
 
@@ -295,6 +318,7 @@ def _stored_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int, build):
         "cyclic": spec.cyclic,
         "values": spec.values,
         "forward": spec.forward,
+        **({"grid": list(spec.grid), "axes": list(spec.axes or ())} if spec.grid else {}),
         "hybrid": hybrid,
         "canonical": first.sources[0],
     }
@@ -316,4 +340,8 @@ def _stored_space(store, spec: SpaceSpec, first: SpaceSpec, hybrid: int, build):
     )
     if "map_u" in found:
         space.map = ParameterMap(np.asarray(found["map_u"][...]), np.asarray(found["map_p"][...]))
+    elif "map_u1" in found:
+        assert spec.axes is not None  # a grid's map
+        u1, u2, p = (np.asarray(found[k][...]) for k in ("map_u1", "map_u2", "map_p"))
+        space.map = GridMap(u1, u2, p, (spec.axes[0], spec.axes[1]))
     return space

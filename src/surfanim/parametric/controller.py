@@ -24,6 +24,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -67,7 +68,7 @@ class State:
     node : str
         The current space.
     k, u : float
-        Fractional sample and weight in it.
+        Fractional sample and weight in it (``u`` a ``(2,)`` array in a grid of sources).
     x, z : float
         The root's ground position, metres.
     heading : float
@@ -76,7 +77,7 @@ class State:
 
     node: str
     k: float
-    u: float
+    u: Any  # float, or a (2,) array in a grid of sources
     x: float = 0.0
     z: float = 0.0
     heading: float = 0.0
@@ -98,7 +99,7 @@ class Fade:
 
     node: str
     k: float
-    u: float
+    u: Any  # as State.u
     left: int
 
 
@@ -146,9 +147,9 @@ class Controller:
         for role, name in vars(self.roles).items():
             if (name is not None or role == "idle") and name not in g.spaces:
                 raise InputError(f"the graph has no {role} space {name!r} (spaces: {', '.join(g.spaces)})")
-        self.state = State(self.roles.idle, 0.0, 0.0, heading=self.start_heading)
+        self.state = State(self.roles.idle, 0.0, g.spaces[self.roles.idle].origin, heading=self.start_heading)
         self.goal: tuple[str, float] | None = None  # a cyclic space a generic command asked for
-        self.u_target = 0.0
+        self.u_target = g.spaces[self.roles.idle].origin
         self.speed = 0.0
         self.direction = 0.0
         self.stopped = True
@@ -212,14 +213,14 @@ class Controller:
     @property
     def commands(self) -> tuple[str, ...]:
         """The command names this graph takes: ``COMMANDS`` and every space's parameter."""
-        own = [sp.spec.parameter for sp in self.graph.spaces.values() if sp.spec.parameter]
+        own = [name for sp in self.graph.spaces.values() for name in sp.spec.names]
         return tuple(dict.fromkeys([*COMMANDS, *own]))
 
     def _space_with(self, parameter: str) -> str:
         """The space whose parameter is ``parameter``: the current one if it is, else the first."""
-        if self.graph.spaces[self.state.node].spec.parameter == parameter:
+        if parameter in self.graph.spaces[self.state.node].spec.names:
             return self.state.node
-        return next(n for n, sp in self.graph.spaces.items() if sp.spec.parameter == parameter)
+        return next(n for n, sp in self.graph.spaces.items() if parameter in sp.spec.names)
 
     def _enter(self, cmd: dict) -> None:
         """``{"space": NAME}`` with or without its parameter's value: go there (a cyclic space
@@ -230,18 +231,20 @@ class Controller:
             return
         sp = self.graph.spaces[name]
         others = [k for k in cmd if k not in ("t", "space")]
-        wrong = [k for k in others if k != sp.spec.parameter]
+        wrong = [k for k in others if k not in sp.spec.names]
         if wrong:
-            has = f"its parameter is {sp.spec.parameter!r}" if sp.spec.parameter else "it has no parameter"
+            has = f"its parameters are {list(sp.spec.names)}" if sp.spec.names else "it has no parameter"
             self._say(f"space {name!r}: {wrong[0]!r} is not its parameter ({has}); ignored")
             return
-        u = self.state.u if name == self.state.node else 0.0
+        u = self.state.u if name == self.state.node else sp.origin
         if others:
-            v = self._number(others[0], cmd[others[0]])
-            if v is None:
-                return
-            assert sp.map is not None  # a space with a parameter has a map
-            u = sp.map.inverse(self._clamped(name, others[0], v), near=u)[0]
+            values = {}
+            for k in others:
+                v = self._number(k, cmd[k])
+                if v is None:
+                    return
+                values[k] = self._clamped(name, k, v)
+            u = self._target(name, values, near=u)
         if sp.cyclic:
             self.goal, self.stopped = (name, u), False
         else:
@@ -281,7 +284,7 @@ class Controller:
             return 0.0
         if m is None:
             return value
-        lo, hi = m.range
+        lo, hi = m.range_of(parameter)
         if not lo - 1e-9 <= value <= hi + 1e-9:
             clamped = float(np.clip(value, lo, hi))
             self._say(f"{parameter} {value:g} is outside {space}'s range {lo:.2f}..{hi:.2f}: using {clamped:.2f}")
@@ -293,7 +296,7 @@ class Controller:
 
     # -- what the commands ask for ------------------------------------------------------------
 
-    def _wanted(self) -> tuple[str, float]:
+    def _wanted(self) -> tuple[str, Any]:
         """(space, weight) the current commands ask for."""
         r = self.roles
         if self.jump is not None:
@@ -301,7 +304,10 @@ class Controller:
         if self.goal is not None:
             return self.goal
         if self.stopped or self.speed <= 0 or r.locomotion is None:
-            return r.idle, 0.0
+            return r.idle, self.graph.spaces[r.idle].origin
+        loc = self.graph.spaces[r.locomotion]
+        if "direction" in loc.spec.names:  # a grid of speed x direction: both at once
+            return r.locomotion, self._target(r.locomotion, {"speed": self.speed, "direction": self.direction})
         if self.direction and r.turn is not None:
             sp = self.graph.spaces[r.turn]
             assert sp.map is not None
@@ -309,6 +315,18 @@ class Controller:
         sp = self.graph.spaces[r.locomotion]
         assert sp.map is not None
         return r.locomotion, sp.map.inverse(self.speed, near=self.state.u)[0]
+
+    def _target(self, name: str, values: dict, near=None):
+        """The weights of space ``name`` for parameter ``values`` (a dict by name); a grid's
+        parameter not given keeps its value at ``near`` (0 for a direction)."""
+        sp = self.graph.spaces[name]
+        m: Any = sp.map  # a ParameterMap, or a GridMap for a grid
+        assert m is not None  # only spaces with parameters are steered
+        if sp.spec.grid is None:
+            return m.inverse(values[sp.spec.names[0]], near=near)[0]
+        here = m.forward(near if near is not None else sp.origin)
+        want = [values.get(a, 0.0 if a == "direction" else float(here[i])) for i, a in enumerate(sp.spec.names)]
+        return m.inverse(np.array(want))[0]
 
     def _route(self, src: str, dst: str) -> str:
         """The next space on the fewest links from ``src`` to ``dst`` (breadth first); ``src``
@@ -376,7 +394,7 @@ class Controller:
             "frame": self.frame,
             "node": s.node,
             "k": s.k,
-            "u": s.u,
+            "u": s.u.tolist() if isinstance(s.u, np.ndarray) else s.u,
             "weights": sp.weights(s.u).round(3).tolist(),
             "sources": sp.spec.sources,
             "x": s.x,
@@ -446,7 +464,8 @@ class Controller:
         rate = self._rate(s.node, s.u)
         self._advance_root(s.node, s.k, s.u, rate)
         s.k = sp.advance(s.k, rate)
-        s.u = float(s.u + np.clip(self.u_target - s.u, -DU_FREE, DU_FREE))
+        step = np.clip(np.asarray(self.u_target) - s.u, -DU_FREE, DU_FREE)
+        s.u = s.u + step if isinstance(s.u, np.ndarray) else float(s.u + step)
 
     def _start_transition(self, dst: str, u_d: float | None) -> None:
         s = self.state
@@ -454,13 +473,12 @@ class Controller:
         if dst == s.node:
             return
         if u_d is None:  # a space on the way: its weight for the current speed, or straight
-            u_d = 0.0
-            if D.spec.parameter == "speed":
+            u_d = D.origin
+            if "speed" in D.spec.names:
                 assert D.map is not None
-                u_d = D.map.inverse(max(self.speed, D.map.range[0]), near=s.u)[0]
-            elif D.spec.parameter == "direction":
-                assert D.map is not None
-                u_d = D.map.inverse(0.0)[0]
+                u_d = self._target(dst, {"speed": max(self.speed, D.map.range_of("speed")[0]), "direction": 0.0})
+            elif "direction" in D.spec.names:
+                u_d = self._target(dst, {"direction": 0.0})
         tr = self.graph.transition(s.node, s.k, s.u, dst, u_d, **self.transition_options)
         steps = [(s.node, k, u) for k, u in tr.forward[1:]]
         steps += [(dst, k, u) for k, u in tr.backward]

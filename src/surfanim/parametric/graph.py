@@ -208,7 +208,11 @@ class ParametricGraph:
         table = self.links[(source, destination)]
         # Forward trellis: depth a, weight offset j (|j| <= a), frames advance at the blend's rate.
         fa, fj = _trellis(l_max)
-        fu = np.clip(u_s + fj * du, 0.0, S.u_max)
+        # The weight moves along a line: a chain's own axis, or in a grid of sources the
+        # straight line from the current weights towards the target's (a trellis over every
+        # direction would grow with the dimension; this one stays the chain's).
+        e_s, e_d = _direction(S, u_s, u_d if destination == source else None), _direction(D, u_d, None)
+        fu = _along(S, u_s, fj * du, e_s)
         rate_s = S.samples / S.duration(u_s)
         fk = k_s + fa * rate_s
         if not S.cyclic:
@@ -221,24 +225,24 @@ class ParametricGraph:
         if D.cyclic and k_d is None:
             j = np.arange(-l_max, l_max + 1, dtype=float)
             ba_flat = np.tile(np.abs(j), D.samples)
-            bu_flat = np.clip(u_d + np.tile(j, D.samples) * du, 0.0, D.u_max)
+            bu_flat = _along(D, u_d, np.tile(j, D.samples) * du, e_d)
             bk_flat = np.repeat(np.arange(D.samples, dtype=float), len(j))
         else:
             target = float(k_d) if k_d is not None else float(min(l_max, D.samples - 1) if entry is None else entry)
             ba_flat, bj = _trellis(l_max)
-            bu_flat = np.clip(u_d + bj * du, 0.0, D.u_max)
+            bu_flat = _along(D, u_d, bj * du, e_d)
             bk_flat = target - ba_flat * rate_d
             if not D.cyclic:
                 ok = bk_flat >= 0
                 ba_flat, bu_flat, bk_flat = ba_flat[ok], bu_flat[ok], bk_flat[ok]
         # E_S of every pair: sum over the two weights' non-zero motions (bilinear).
-        wi, ii = _chain_weights(S, fu)  # (F, 2) weights and motion indices
-        wj, jj = _chain_weights(D, bu_flat)  # (B, 2)
+        wi, ii = S.corners(fu)  # (F, C) weights and motion indices
+        wj, jj = D.corners(bu_flat)  # (B, C')
         ks = np.rint(fk).astype(int) % S.samples
         kd = np.rint(bk_flat).astype(int) % D.samples
         es = np.zeros((len(fu), len(bu_flat)))
-        for x in range(2):
-            for y in range(2):
+        for x in range(wi.shape[1]):
+            for y in range(wj.shape[1]):
                 es += (wi[:, x, None] * wj[None, :, y]) * table[
                     ii[:, x, None], jj[None, :, y], ks[:, None], kd[None, :]
                 ]
@@ -271,10 +275,19 @@ def _trellis(l_max: int) -> tuple[np.ndarray, np.ndarray]:
     return a.astype(float), j.astype(float)
 
 
-def _chain_weights(space: Space, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per weight u the two motions it blends and their weights: ``(M, 2)`` each."""
-    if space.n == 1:
-        return np.stack([np.ones(len(u)), np.zeros(len(u))], 1), np.zeros((len(u), 2), int)
-    i = np.minimum(np.floor(u).astype(int), space.n - 2)
-    a = u - i
-    return np.stack([1 - a, a], 1), np.stack([i, i + 1], 1)
+def _direction(space: Space, u, toward):
+    """The unit direction a trellis moves the weight in: 1 on a chain; in a grid towards
+    ``toward`` (when given and different), else along the first axis."""
+    if space.spec.grid is None:
+        return 1.0
+    d = np.zeros(2) if toward is None else np.asarray(toward, np.float64) - np.asarray(u, np.float64)
+    n = float(np.linalg.norm(d))
+    return d / n if n > 1e-9 else np.array([1.0, 0.0])
+
+
+def _along(space: Space, u, offsets: np.ndarray, e) -> np.ndarray:
+    """Weights ``u + offset * e`` for each offset, clipped to the space: ``(M,)`` on a chain,
+    ``(M, 2)`` on a grid."""
+    if space.spec.grid is None:
+        return np.clip(u + offsets, 0.0, space.u_max)
+    return np.clip(np.asarray(u, np.float64)[None] + offsets[:, None] * np.asarray(e)[None], 0.0, space.u_max)

@@ -78,11 +78,16 @@ class SpaceSpec:
     cyclic: bool = True
     values: list[float] | None = None
     forward: str = "+z"
+    axes: tuple[str, str] | None = None
+    grid: tuple[int, int] | None = None
 
     def __post_init__(self):
         where = f"space {self.name!r}"
         if not self.sources:
             raise InputError(f"{where}: no source sequences")
+        if self.grid is not None or self.axes is not None:
+            self._check_grid(where)
+            return
         if self.values is not None:
             if self.parameter is None:
                 raise InputError(f"{where}: values without a parameter to name them")
@@ -107,6 +112,28 @@ class SpaceSpec:
             raise InputError(f"{where}: {len(self.sources)} motions need a parameter to order them by")
         if self.forward not in FORWARD:
             raise InputError(f"{where}: forward must be one of {', '.join(FORWARD)}, got {self.forward!r}")
+
+    def _check_grid(self, where: str) -> None:
+        if self.grid is None or self.axes is None or len(self.axes) != 2:
+            raise InputError(f'{where}: a grid of sources needs two parameters, e.g. ["speed", "direction"]')
+        rows, cols = self.grid
+        if rows < 2 or cols < 2 or rows * cols != len(self.sources):
+            raise InputError(f"{where}: a grid needs at least 2 x 2 sources in equal rows, got {rows} x {cols}")
+        unknown = [a for a in self.axes if a not in PARAMETERS]
+        if unknown or self.axes[0] == self.axes[1]:
+            raise InputError(
+                f"{where}: a grid's two parameters are measured ones, distinct ({', '.join(PARAMETERS)}), "
+                f"got {list(self.axes)}"
+            )
+        if self.values is not None or self.parameter is not None:
+            raise InputError(f"{where}: a grid takes its two parameters as a list in parameter, not values")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The space's parameter names: one for a chain, two for a grid, none for one motion."""
+        if self.axes is not None:
+            return tuple(self.axes)
+        return (self.parameter,) if self.parameter else ()
 
     @property
     def measured(self) -> bool:
@@ -133,6 +160,14 @@ class ParameterMap:
     def range(self) -> tuple[float, float]:
         """The smallest and largest sampled parameter value."""
         return float(self.p.min()), float(self.p.max())
+
+    def range_of(self, name: str) -> tuple[float, float]:
+        """:attr:`range` (the map has one parameter, whatever ``name``)."""
+        return self.range
+
+    def forward(self, u) -> float:
+        """The parameter of the blend at weight ``u`` (linear between the samples)."""
+        return float(np.interp(float(u), self.u, self.p))
 
     def inverse(self, value: float, near: float | None = None) -> tuple[float, bool]:
         """The weight whose blend has parameter ``value``.
@@ -167,6 +202,130 @@ class ParameterMap:
 
 
 @dataclass
+class GridMap:
+    """Samples of u -> (p1, p2) over a 2-D weight space and their scattered-data inverse.
+
+    The forward map is sampled on a regular lattice of weights (bilinear between samples).
+    The inverse is a triangulation of the *measured* parameter points (Delaunay, each
+    parameter scaled by its range): a target falls in one triangle, and its weights are the
+    barycentric blend of that triangle's three sampled weights. A triangulation rather than
+    radial basis functions because it is exact at every sample, never overshoots (the weights
+    stay inside the sampled ones), needs no shape parameter, and its piecewise-linear inverse
+    is the 1-D map's in two dimensions. A target outside the sampled region is moved to the
+    nearest point of its boundary (and flagged clamped).
+
+    Attributes
+    ----------
+    u1, u2 : (A,), (B,) float
+        The lattice of weights along each axis, increasing over [0, N1 - 1] and [0, N2 - 1].
+    p : (A, B, 2) float
+        The two parameters measured at each lattice point, in their units.
+    names : (str, str)
+        The parameters.
+    """
+
+    u1: np.ndarray
+    u2: np.ndarray
+    p: np.ndarray
+    names: tuple[str, str]
+
+    @property
+    def range(self) -> tuple[float, float]:
+        """The first parameter's sampled range."""
+        return self.range_of(self.names[0])
+
+    def range_of(self, name: str) -> tuple[float, float]:
+        """The smallest and largest sampled value of parameter ``name``.
+
+        Parameters
+        ----------
+        name : str
+            One of :attr:`names`.
+
+        Returns
+        -------
+        (float, float)
+        """
+        q = self.p[..., self.names.index(name)]
+        return float(q.min()), float(q.max())
+
+    def forward(self, u) -> np.ndarray:
+        """The two parameters of the blend at weights ``u`` (bilinear on the lattice).
+
+        Parameters
+        ----------
+        u : (2,) float
+            Weights, clipped to the lattice.
+
+        Returns
+        -------
+        (2,) float
+        """
+        u = np.asarray(u, np.float64)
+        out = np.empty(2)
+        i = int(np.clip(np.searchsorted(self.u1, u[0]) - 1, 0, len(self.u1) - 2))
+        j = int(np.clip(np.searchsorted(self.u2, u[1]) - 1, 0, len(self.u2) - 2))
+        a = float(np.clip((u[0] - self.u1[i]) / (self.u1[i + 1] - self.u1[i]), 0, 1))
+        b = float(np.clip((u[1] - self.u2[j]) / (self.u2[j + 1] - self.u2[j]), 0, 1))
+        q = self.p
+        out[:] = (1 - a) * ((1 - b) * q[i, j] + b * q[i, j + 1]) + a * ((1 - b) * q[i + 1, j] + b * q[i + 1, j + 1])
+        return out
+
+    @cached_property
+    def _triangulation(self):
+        from scipy.spatial import Delaunay
+
+        pts = self.p.reshape(-1, 2)
+        scale = np.maximum(np.ptp(pts, axis=0), 1e-12)
+        uu = np.stack(np.meshgrid(self.u1, self.u2, indexing="ij"), -1).reshape(-1, 2)
+        return Delaunay(pts / scale), scale, uu
+
+    def inverse(self, value, near=None) -> tuple[np.ndarray, bool]:
+        """The weights whose blend has parameters ``value``.
+
+        Parameters
+        ----------
+        value : (2,) float
+            The two parameters, in :attr:`names` order and their units.
+        near : ignored
+            For the 1-D map's signature (a triangulation has one answer).
+
+        Returns
+        -------
+        u : (2,) float
+            The weights.
+        clamped : bool
+            Whether ``value`` lay outside the sampled region (moved to its boundary).
+        """
+        tri, scale, uu = self._triangulation
+        q = np.asarray(value, np.float64) / scale
+        s = int(tri.find_simplex(q))
+        clamped = s < 0
+        if clamped:
+            q = _nearest_on_hull(tri, q)
+            s = int(tri.find_simplex(q))
+            if s < 0:  # on the boundary to rounding: the nearest sample
+                k = int(np.argmin(((tri.points - q) ** 2).sum(1)))
+                return uu[k].copy(), True
+        T = tri.transform[s]
+        b = T[:2] @ (q - T[2])
+        bary = np.append(b, 1 - b.sum())
+        return bary @ uu[tri.simplices[s]], clamped
+
+
+def _nearest_on_hull(tri, q: np.ndarray) -> np.ndarray:
+    """The point of the triangulation's convex hull nearest ``q``, nudged inside it."""
+    edges = tri.convex_hull  # (E, 2) point indices of the hull's segments
+    a, b = tri.points[edges[:, 0]], tri.points[edges[:, 1]]
+    d = b - a
+    t = np.clip(((q - a) * d).sum(1) / np.maximum((d * d).sum(1), 1e-300), 0, 1)
+    near = a + t[:, None] * d
+    best = near[int(np.argmin(((near - q) ** 2).sum(1)))]
+    centre = tri.points.mean(0)
+    return best + 1e-9 * (centre - best)
+
+
+@dataclass
 class Space:
     """A parametric motion space: N time-warped motions and their hybrid blends.
 
@@ -185,11 +344,13 @@ class Space:
         Centroid height of each local pose, metres.
     frames : (N,) float
         Frames of one cycle (or of the clip) in each source.
-    mids : (N - 1, S - 2, K, V, 3) float32
+    mids : (N - 1, S - 2, K, V, 3) float32, or (C, S, S, K, V, 3) for a grid
         Non-linear blends of each neighbouring pair at the S - 2 interior weights
-        a = j / (S - 1) (S = ``hybrid`` of :func:`build_space`).
-    map : ParameterMap or None
-        u -> parameter; None without a parameter.
+        a = j / (S - 1) (S = ``hybrid`` of :func:`build_space`); for a grid of sources, of
+        each of its C cells on the S x S lattice of bilinear weights (corners included: the
+        sources themselves).
+    map : ParameterMap, GridMap or None
+        u -> parameter(s); None without a parameter.
     velocities : (N, K, V, 3) float32 or None
         Per-frame local vertex velocity, metres per frame (:func:`local_velocities`).
     source_frames : (N, K) float or None
@@ -202,8 +363,8 @@ class Space:
     steps: np.ndarray  # (N, K, 3) root steps (dx, dz local; dheading) from sample k to k + 1
     heights: np.ndarray  # (N, K) centroid height
     frames: np.ndarray  # (N,) frames of one cycle / of the clip in each source
-    mids: np.ndarray  # (N - 1, S - 2, K, V, 3) float32 non-linear blends at interior weights
-    map: ParameterMap | None = None
+    mids: np.ndarray  # (N - 1, S - 2, K, V, 3) float32 non-linear blends at interior weights (grid: lattices)
+    map: ParameterMap | GridMap | None = None
     velocities: np.ndarray | None = field(default=None, repr=False)  # (N, K, V, 3) per-frame local vertex velocity
     source_frames: np.ndarray | None = None  # (N, K) the (fractional) source frame each sample shows
 
@@ -228,9 +389,54 @@ class Space:
         return self.spec.cyclic
 
     @property
-    def u_max(self) -> float:
-        """The largest weight, N - 1."""
+    def u_max(self):
+        """The largest weight: N - 1, or per axis ``(N1 - 1, N2 - 1)`` for a grid."""
+        if self.spec.grid is not None:
+            return np.array(self.spec.grid, np.float64) - 1
         return float(self.n - 1)
+
+    @property
+    def origin(self):
+        """The weight of the first source: 0.0, or ``(0, 0)`` for a grid."""
+        return np.zeros(2) if self.spec.grid is not None else 0.0
+
+    def corners(self, u) -> tuple[np.ndarray, np.ndarray]:
+        """The sources weights ``u`` blend and their weights, for many weights at once.
+
+        Parameters
+        ----------
+        u : (M,) float, or (M, 2) for a grid
+            Weights (clipped to the space).
+
+        Returns
+        -------
+        weights, index : (M, C) float, (M, C) int
+            C = 2 for a chain (one motion: the second weight is 0), 4 for a grid's cell.
+        """
+        if self.spec.grid is None:
+            u = np.asarray(u, np.float64).reshape(-1)
+            if self.n == 1:
+                return np.stack([np.ones(len(u)), np.zeros(len(u))], 1), np.zeros((len(u), 2), int)
+            u = np.clip(u, 0.0, self.u_max)
+            i = np.minimum(np.floor(u).astype(int), self.n - 2)
+            a = u - i
+            return np.stack([1 - a, a], 1), np.stack([i, i + 1], 1)
+        rows, cols = self.spec.grid
+        u = np.clip(np.asarray(u, np.float64).reshape(-1, 2), 0.0, self.u_max)
+        r = np.minimum(np.floor(u[:, 0]).astype(int), rows - 2)
+        c = np.minimum(np.floor(u[:, 1]).astype(int), cols - 2)
+        a, b = u[:, 0] - r, u[:, 1] - c
+        w = np.stack([(1 - a) * (1 - b), (1 - a) * b, a * (1 - b), a * b], 1)
+        idx = np.stack([r * cols + c, r * cols + c + 1, (r + 1) * cols + c, (r + 1) * cols + c + 1], 1)
+        return w, idx
+
+    def _cell(self, u) -> tuple[int, float, float]:
+        """A grid's cell of ``u`` (row-major index) and the fractions within it."""
+        assert self.spec.grid is not None  # only grids have cells
+        rows, cols = self.spec.grid
+        u = np.clip(np.asarray(u, np.float64), 0.0, self.u_max)
+        r, c = min(int(u[0]), rows - 2), min(int(u[1]), cols - 2)
+        return r * (cols - 1) + c, float(u[0] - r), float(u[1] - c)
 
     def pair(self, u: float) -> tuple[int, float]:
         """The two motions weight ``u`` blends.
@@ -267,6 +473,10 @@ class Space:
             At most two non-zero, summing to 1.
         """
         w = np.zeros(self.n)
+        if self.spec.grid is not None:
+            cw, ci = self.corners(u)
+            np.add.at(w, ci[0], cw[0])
+            return w
         i, a = self.pair(u)
         w[i] += 1 - a
         if self.n > 1:
@@ -295,6 +505,16 @@ class Space:
     def _sample(self, k: int, i: int, a: float) -> np.ndarray:
         """Hybrid blend of motions i, i + 1 at sample k (integer)."""
         return self._hybrid(self.poses[:, k], self.mids[:, :, k], i, a)
+
+    def _lattice(self, values: np.ndarray, cell: int, a: float, b: float) -> np.ndarray:
+        """The bilinear lerp of a grid cell's S x S lattice ``values (C, S, S, ...)`` at (a, b)."""
+        S = values.shape[1]
+        ja, jb = min(int(a * (S - 1)), S - 2), min(int(b * (S - 1)), S - 2)
+        ta, tb = a * (S - 1) - ja, b * (S - 1) - jb
+        v = values[cell]
+        return (1 - ta) * ((1 - tb) * v[ja, jb] + tb * v[ja, jb + 1]) + ta * (
+            (1 - tb) * v[ja + 1, jb] + tb * v[ja + 1, jb + 1]
+        )
 
     def _time(self, k: float) -> tuple[int, int, float]:
         K = self.samples
@@ -336,8 +556,14 @@ class Space:
         (V, 3) float32
             Metres, root removed (:func:`surfanim.parametric.motion.place` puts it on a root).
         """
-        i, a = self.pair(u)
         k0, k1, b = self._time(k)
+        if self.spec.grid is not None:
+            cell, ga, gb = self._cell(u)
+            p = self._lattice(self.mids[:, :, :, k0], cell, ga, gb)
+            if b > 1e-6:
+                p = (1 - b) * p + b * self._lattice(self.mids[:, :, :, k1], cell, ga, gb)
+            return p.astype(np.float32, copy=False)
+        i, a = self.pair(u)
         p = self._sample(k0, i, a)
         if b > 1e-6:
             p = (1 - b) * p + b * self._sample(k1, i, a)
@@ -381,7 +607,7 @@ class Space:
 
     # -- parameters -------------------------------------------------------------------------
 
-    def measure(self, u: float) -> dict:
+    def measure(self, u) -> dict:
         """High-level parameters of the blend at ``u``, measured on its root and centroid.
 
         Parameters
@@ -413,15 +639,18 @@ class Space:
 
     @cached_property
     def _mid_heights(self) -> np.ndarray:
-        """``(N - 1, S - 2, K)`` centroid heights of the non-linear hybrid samples."""
+        """``(N - 1, S - 2, K)`` (grid: ``(C, S, S, K)``) centroid heights of the non-linear
+        hybrid samples."""
         return self.mids[..., 1].mean(-1)
 
-    def _heights(self, u: float) -> np.ndarray:
+    def _heights(self, u) -> np.ndarray:
         """Centroid height per sample of the hybrid blend (the lerp of its samples' heights)."""
+        if self.spec.grid is not None:
+            return self._lattice(self._mid_heights, *self._cell(u))
         i, a = self.pair(u)
         return self._hybrid(self.heights, self._mid_heights, i, a)
 
-    def parameter_map(self, per_pair: int = 16) -> ParameterMap | None:
+    def parameter_map(self, per_pair: int = 16) -> ParameterMap | GridMap | None:
         """The map u -> parameter, sampled densely.
 
         Parameters
@@ -434,6 +663,13 @@ class Space:
         ParameterMap or None
             None when the space has no parameter.
         """
+        if self.spec.grid is not None:
+            assert self.spec.axes is not None  # checked with the grid
+            rows, cols = self.spec.grid
+            u1 = np.linspace(0.0, rows - 1, per_pair // 2 * (rows - 1) + 1)
+            u2 = np.linspace(0.0, cols - 1, per_pair // 2 * (cols - 1) + 1)
+            p = np.array([[[self.measure(np.array([x, y]))[a] for a in self.spec.axes] for y in u2] for x in u1])
+            return GridMap(u1, u2, p, (self.spec.axes[0], self.spec.axes[1]))
         if self.spec.parameter is None:
             return None
         if not self.spec.measured:  # a label: linear between the sources' values
@@ -571,8 +807,11 @@ def build_space(
         steps[i] = interp_frames(cum, t_next) - interp_frames(cum, t)
         heights[i] = interp_frames(h, t)
     n_pairs = len(raw) - 1
-    mids = np.zeros((max(n_pairs, 0), hybrid - 2, samples) + poses.shape[2:], np.float32)
-    if n_pairs and hybrid > 2:
+    if spec.grid is not None:
+        mids = _grid_lattices(spec.grid, poses, canonical, faces, hybrid, progress)
+    else:
+        mids = np.zeros((max(n_pairs, 0), hybrid - 2, samples) + poses.shape[2:], np.float32)
+    if spec.grid is None and n_pairs and hybrid > 2:
         blender = NonlinearBlender(canonical_local(canonical), faces)
         alphas = np.linspace(0.0, 1.0, hybrid)[1:-1]
         total, done = n_pairs * samples, 0
@@ -590,6 +829,35 @@ def build_space(
     space.velocities = local_velocities(space)
     space.map = space.parameter_map()
     return space
+
+
+def _grid_lattices(grid, poses: np.ndarray, canonical, faces, hybrid: int, progress=None) -> np.ndarray:
+    """Non-linear blends on each cell's S x S lattice of bilinear weights (the hybrid scheme of
+    a grid of sources): ``(C, S, S, K, V, 3) float32``, corners the sources' own poses."""
+    from surfanim.blend.nonlinear import NonlinearBlender
+
+    rows, cols = grid
+    n, samples = poses.shape[:2]
+    S = hybrid
+    cells = [(r, c) for r in range(rows - 1) for c in range(cols - 1)]
+    out = np.empty((len(cells), S, S) + poses.shape[1:], np.float32)
+    blender = NonlinearBlender(canonical_local(canonical), faces)
+    t = np.linspace(0.0, 1.0, S)
+    for k in range(samples):
+        q, st = blender.decompose(poses[:, k])
+        for ci, (r, c) in enumerate(cells):
+            corner = [r * cols + c, r * cols + c + 1, (r + 1) * cols + c, (r + 1) * cols + c + 1]
+            for ja, a in enumerate(t):
+                for jb, b in enumerate(t):
+                    w = np.zeros(n)
+                    w[corner] = [(1 - a) * (1 - b), (1 - a) * b, a * (1 - b), a * b]
+                    if np.isclose(w.max(), 1.0):  # a corner: the source itself
+                        out[ci, ja, jb, k] = poses[int(np.argmax(w)), k]
+                    else:
+                        out[ci, ja, jb, k] = blender.blend_decomposed(q, st, w, (w[:, None, None] * poses[:, k]).sum(0))
+        if progress is not None:
+            progress(k + 1, samples)
+    return out
 
 
 def annotated_root(steps: np.ndarray, spec: SpaceSpec, value: float, sample_s: float) -> np.ndarray:

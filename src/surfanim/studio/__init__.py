@@ -117,7 +117,8 @@ def build_studio(
     fps : float
         Frames per second.
     motions : list of str, optional
-        Names of the motions to perform, kept in library order; default the whole library.
+        Names of the motions to perform, kept in library order; default the whole library
+        (``motion_library``); the ``extra_motions`` (turning jogs) only when named.
     progress : callable, optional
         ``progress(name)`` after each motion.
 
@@ -136,11 +137,12 @@ def build_studio(
         ``n_vertices`` out of range.
     """
     from surfanim.studio.character import build_character
-    from surfanim.studio.motions import motion_library
+    from surfanim.studio.motions import extra_motions, motion_library
 
     character = build_character(n_vertices)
     library = motion_library(fps)
     if motions is not None:
+        library += extra_motions(fps)  # performed only when named
         known = {m.name for m in library}
         unknown = [m for m in motions if m not in known]
         if unknown:

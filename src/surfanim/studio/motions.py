@@ -546,6 +546,30 @@ def wave(name: str, *, fps: float) -> Motion:
     return Motion(name, pose, truth)
 
 
+def extra_motions(fps: float = 25.0) -> list[Motion]:
+    """Motions the studio performs only when named (``build_studio(motions=[...])``): the
+    turning jogs that, with the walks and turning walks, span a 2-D speed x direction space.
+
+    Parameters
+    ----------
+    fps : float
+        Frames per second of every motion.
+
+    Returns
+    -------
+    list of Motion
+        ``jog_turn_left`` and ``jog_turn_right``: the jog turning at +-30 deg/s.
+    """
+    # The jog's gait (motion_library), turning.
+    gait: dict[str, Any] = dict(
+        duty=0.40, lift=0.17, bob=0.035, arm_swing=0.5, elbow=1.2, lean=0.09, width=0.07, run=True
+    )
+    return [
+        locomotion("jog_turn_left", speed=2.5, duration=6.0, fps=fps, stride_freq=1.34, turn_deg_s=30.0, **gait),
+        locomotion("jog_turn_right", speed=2.5, duration=6.0, fps=fps, stride_freq=1.34, turn_deg_s=-30.0, **gait),
+    ]
+
+
 def motion_library(fps: float = 25.0) -> list[Motion]:
     """The default motions of the studio, each with its ground truth.
 

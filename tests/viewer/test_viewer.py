@@ -1,5 +1,6 @@
 """The browser viewer for real: the server, a headless Chromium page, a screenshot of the
-character, the page's own count of mesh updates, keyboard control and the GUI buttons.
+textured character, the page's own count of mesh updates, keyboard control and the GUI buttons,
+messages, the database's frame rate and the startup progress.
 
 Needs Chromium (Debian's ``chromium``; ``.ci/run`` installs it and sets SURFANIM_REQUIRE_BROWSER
 so that CI fails instead of skipping)."""
@@ -22,22 +23,39 @@ def viewer(parametric_graph, parametric_studio):
             pytest.fail("chromium is required (SURFANIM_REQUIRE_BROWSER) but not installed")
         pytest.skip("chromium is not installed (apt-get install chromium)")
     from surfanim.viewer.server import Viewer
+    from surfanim.viewer.surface import appearance_of
 
     graph, roles = parametric_graph
     seqs = {"walk": parametric_studio["walk"]}
-    v = Viewer(graph, roles, parametric_studio["stand"].faces, sequences=seqs, port=0).start()
+    stand = parametric_studio["stand"]
+    v = Viewer(graph, roles, stand.faces, sequences=seqs, port=0, appearance=appearance_of(stand)).start()
     yield v
     v.stop()
 
 
-def character_pixels(path) -> int:
+def character_pixels(path) -> tuple[int, int]:
+    """(coloured, blue) pixels in the middle of a screenshot, where the character stands (the
+    GUI panel is on the right, outside the middle third)."""
     from PIL import Image
 
     a = np.asarray(Image.open(path).convert("RGB")).astype(int)
     h, w = a.shape[:2]
-    c = a[h // 5 : 4 * h // 5, w // 5 : 4 * w // 5]
-    # The character's skin-like colour (214, 160, 120), shaded: red clearly above blue.
-    return int(((c[..., 0] - c[..., 2] > 40) & (c[..., 0] > 90)).sum())
+    c = a[h // 5 : 4 * h // 5, w // 3 : 2 * w // 3]
+    # The grid and sky are grey (channels within a few levels); the character is not.
+    coloured = int((c.max(-1) - c.min(-1) > 40).sum())
+    # The studio texture's blue shirt stripes: blue clearly above red, which a plain skin-coloured
+    # (214, 160, 120) surface never is, however it is shaded.
+    blue = int((c[..., 2] - c[..., 0] > 40).sum())
+    return coloured, blue
+
+
+async def wait_for(page, expression, seconds=20.0):
+    """Seconds until ``expression`` is true on the page (fails after ``seconds``)."""
+    t = time.perf_counter()
+    while not await page.js(expression):
+        assert time.perf_counter() - t < seconds, f"not true after {seconds} s: {expression}"
+        await asyncio.sleep(0.1)
+    return time.perf_counter() - t
 
 
 def test_viewer_binds_to_loopback_by_default(viewer):
@@ -60,11 +78,13 @@ def test_viewer_binds_to_loopback_by_default(viewer):
             socket.create_connection((own, viewer.port), timeout=2).close()
 
 
-def test_page_shows_the_character_and_streams_at_25_hz(viewer, tmp_path):
+def test_page_shows_the_textured_character_and_streams_at_25_hz(viewer, tmp_path):
     shot = tmp_path / "viewer.png"
 
     async def scenario(page):
-        await asyncio.sleep(3.0)  # the scene arrives, shaders compile
+        textured_after = await wait_for(page, "(window.__surfanimShown||{})['/character']==='texture'")
+        print(f"texture on the page {textured_after:.2f} s after its canvas")
+        await asyncio.sleep(2.0)  # shaders compile
         await page.js("window.__batches=0; window.__vertexUpdates=0")
         n0, t0 = viewer.updates, time.perf_counter()
         await asyncio.sleep(4.0)
@@ -75,13 +95,58 @@ def test_page_shows_the_character_and_streams_at_25_hz(viewer, tmp_path):
 
     page_rate, server_rate = asyncio.run(browser.drive(f"http://127.0.0.1:{viewer.port}", scenario))
     assert server_rate >= 25
-    assert page_rate >= 25  # mesh updates that reached the page, counted there
-    assert character_pixels(shot) > 2000
+    print(f"mesh updates: {page_rate:.1f}/s counted on the page, {server_rate:.1f}/s sent")
+    assert page_rate >= 25  # mesh updates that reached the page, counted there, textured
+    coloured, blue = character_pixels(shot)
+    assert coloured > 2000 and blue > 100  # the character, in its texture's colours
+
+
+def test_viewer_runs_at_the_databases_frame_rate(viewer, parametric_graph, parametric_studio):
+    import copy
+    import dataclasses
+
+    from surfanim.viewer.server import Viewer
+
+    graph, roles = parametric_graph
+    assert viewer.controller.fps == parametric_studio["stand"].fps == 25.0  # the studio's own rate
+    # A database captured at 30 fps: the controller steps 30 frames a second, not the default 25.
+    g30 = copy.copy(graph)
+    g30.spaces = {n: dataclasses.replace(s, fps=30.0) for n, s in graph.spaces.items()}
+    v = Viewer(g30, roles, parametric_studio["stand"].faces, port=0)
+    try:
+        assert v.controller.fps == 30.0
+    finally:
+        v.stop()
+
+
+def test_page_messages_are_rounded_and_expire(viewer):
+    from surfanim.viewer.server import MESSAGE_S, page_message
+
+    assert page_message("speed 0.30000000000000004 clamped to 2.499999") == "speed 0.30 clamped to 2.50"
+    assert page_message("jump 1.25 at frame 12") == "jump 1.25 at frame 12"
+
+    async def scenario(page):
+        await asyncio.sleep(1.0)
+        viewer._command([0.30000000000000004])  # not an object: the controller says so
+        shown = await wait_for(page, "document.body.innerText.includes('ignored command [0.30]')", 5)
+        text = await page.js("document.body.innerText")
+        gone = await wait_for(page, "!document.body.innerText.includes('ignored command')", MESSAGE_S + 3)
+        return shown, text, gone
+
+    shown, text, gone = asyncio.run(browser.drive(f"http://127.0.0.1:{viewer.port}", scenario))
+    assert "0.30000000000000004" not in text
+    # Gone about MESSAGE_S after it showed: the status refreshes every 0.5 s, and on a loaded
+    # two-core machine the page took up to 2.5 s more to show it (7.5 s measured).
+    assert MESSAGE_S - 1.5 < shown + gone < MESSAGE_S + 4
 
 
 def test_keyboard_and_buttons_steer_the_character(viewer):
     async def scenario(page):
         await asyncio.sleep(2.0)
+        hidden = await page.js(
+            "(()=>{const f=[...document.querySelectorAll('input')].find(e=>e.value.startsWith('keys:'));"
+            "return !!f && f.offsetParent===null && !document.body.innerText.includes('keyboard');})()"
+        )
         await page.key("keyDown", "KeyW", "w", 87)
         t = time.perf_counter()
         while viewer.speed.value < 1.0 and time.perf_counter() - t < 8:
@@ -99,9 +164,12 @@ def test_keyboard_and_buttons_steer_the_character(viewer):
         await page.key("keyUp", "KeyA", "a", 65)
         await page.js("[...document.querySelectorAll('button')].find(b => b.textContent.trim() === 'stop').click()")
         await asyncio.sleep(0.5)
-        return held_speed, node_walking, moved, turning, viewer.controller.stopped
+        return hidden, held_speed, node_walking, moved, turning, viewer.controller.stopped
 
-    held_speed, node, moved, turning, stopped = asyncio.run(browser.drive(f"http://127.0.0.1:{viewer.port}", scenario))
+    hidden, held_speed, node, moved, turning, stopped = asyncio.run(
+        browser.drive(f"http://127.0.0.1:{viewer.port}", scenario)
+    )
+    assert hidden  # the key bridge's text field is in the page but not shown
     assert held_speed >= 1.0  # holding W raised the speed slider
     assert node in ("locomotion", "turn") and moved > 0.3
     assert turning > 0  # A turns left
@@ -125,15 +193,20 @@ def test_play_command_serves_on_loopback_and_stops_on_ctrl_c(parametric_studio, 
         text=True,
     )
     try:
-        url = None
+        url, lines = None, []
         t = time.perf_counter()
         while url is None and time.perf_counter() - t < 120:
             line = proc.stdout.readline()
             if not line and proc.poll() is not None:
                 break
+            lines.append(line)
             if "viewer on http://" in line:
                 url = line.split("viewer on ")[1].split()[0]
         assert url is not None and url.startswith("http://127.0.0.1:")
+        # One line per startup stage: reading, each space, serving.
+        startup = "".join(lines)
+        assert "reading 3 sequences from" in startup and "space stand: stand" in startup, startup
+        assert "starting the viewer (texture surface, 25 fps)" in startup, startup
         with urllib.request.urlopen(url, timeout=10) as page:
             assert page.status == 200
         # A client that connects and vanishes without a closing handshake (a closed tab).

@@ -25,6 +25,7 @@ from surfanim.cli import (
     similarity,
     studio,
     synthesize,
+    view,
 )
 from surfanim.cli.options import common_parent
 from surfanim.errors import ParameterError, SurfanimError
@@ -34,7 +35,7 @@ __all__ = ["EXIT_ERROR", "build_parser", "main"]
 EXIT_ERROR = 2
 
 #: The subcommands, in the order ``surfanim --help`` lists them.
-COMMANDS = (studio, ingest, info, export, render, graph, similarity, blend, synthesize, play, capture, demo)
+COMMANDS = (studio, ingest, info, export, render, graph, similarity, blend, synthesize, play, view, capture, demo)
 
 
 class _Parser(argparse.ArgumentParser):

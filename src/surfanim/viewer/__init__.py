@@ -5,6 +5,8 @@ from surfanim._lazy import attach
 __getattr__, __dir__, __all__ = attach(
     __name__,
     {
-        "server": ["Viewer", "is_loopback", "serve"],
+        "server": ["Viewer", "is_loopback", "serve", "warn_if_open"],
+        "playback": ["SequenceViewer", "view"],
+        "surface": ["Appearance", "Surface", "appearance_of", "split_seams"],
     },
 )

@@ -9,13 +9,20 @@ tick time and update rate, and a list of the stored sequences to play back.
 Keyboard: viser sends no key events to Python, so a small script in a GUI HTML element (an
 ``onerror`` handler: viser inserts the HTML without running ``<script>`` tags) listens on the
 page, before viser's own camera keys, and writes the held keys into a text field whose updates
-reach Python. W/up and S/down change speed, A/left and D/right turn, space jumps.
+reach Python. W/up and S/down change speed, A/left and D/right turn, space jumps. The field
+is hidden from the user by the same script (``display: none``: viser's own ``visible=False``
+takes it out of the page, and the script could no longer find it).
+
+The surface carries its texture or vertex colours (:mod:`surfanim.viewer.surface`); messages
+of the controller (a clamped or ignored command) show for ``MESSAGE_S`` seconds, their numbers
+rounded.
 
 Bound to 127.0.0.1 unless the user asks for another address.
 """
 
 from __future__ import annotations
 
+import re
 import sys
 import threading
 import time
@@ -23,6 +30,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
+from surfanim.viewer.surface import PLAIN_COLOR, Appearance, Surface
 
 KEY_PREFIX = "keys:"
 _KEYS = ("KeyW", "KeyA", "KeyS", "KeyD", "ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "Space")
@@ -41,7 +50,11 @@ if(!window.__surfanimKeys){window.__surfanimKeys=1;
    if(!KEYS.has(e.code))return; e.stopPropagation(); e.preventDefault();
    if(e.type==='keydown')held.add(e.code); else held.delete(e.code); push();};
  window.addEventListener('keydown',h,true); window.addEventListener('keyup',h,true);
- window.addEventListener('blur',()=>{held.clear();push();});}
+ window.addEventListener('blur',()=>{held.clear();push();});
+ const hide=()=>{const f=[...document.querySelectorAll('input')].find(e=>e.value.startsWith('__PREFIX__'));
+   if(!f)return; let r=f; while(r.parentElement&&r.parentElement.querySelectorAll('input,button,select').length===1)r=r.parentElement;
+   if(r.style.display!=='none')r.style.display='none';};
+ hide(); setInterval(hide,250);}
 """.replace("__KEYS__", str(list(_KEYS))).replace("__PREFIX__", KEY_PREFIX)
 KEY_BRIDGE_HTML = (
     '<img src="data:," style="display:none" onerror="'
@@ -51,6 +64,25 @@ KEY_BRIDGE_HTML = (
 
 #: Keyboard rates: speed change per second held, direction while a turn key is held.
 SPEED_PER_S, TURN_DEG_S = 1.0, 25.0
+#: Seconds a controller message stays on the page.
+MESSAGE_S = 5.0
+_LONG_FLOAT = re.compile(r"-?\d+\.\d{3,}")
+
+
+def page_message(text: str) -> str:
+    """A controller message as the page shows it: numbers with more than two decimals rounded
+    to two (a slider's 0.30000000000000004 reads 0.30).
+
+    Parameters
+    ----------
+    text : str
+        The message.
+
+    Returns
+    -------
+    str
+    """
+    return _LONG_FLOAT.sub(lambda m: f"{float(m.group()):.2f}", text)
 
 
 class Viewer:
@@ -75,7 +107,10 @@ class Viewer:
     hz : float
         Controller ticks (mesh updates) per second.
     color : (3,) int
-        RGB of the character, 0 to 255.
+        RGB of the character, 0 to 255, where ``appearance`` is plain.
+    appearance : Appearance, optional
+        Texture or vertex colours of the character (``surface.appearance_of`` its idle
+        source); default plain ``color``.
     transition_options : dict, optional
         Options of every transition query (``l_max``, ``du``, ``lam``; see
         ``ParametricGraph.transition``).
@@ -102,7 +137,8 @@ class Viewer:
         host: str = "127.0.0.1",
         port: int = 8080,
         hz: float = 40.0,
-        color=(214, 160, 120),
+        color=PLAIN_COLOR,
+        appearance: Appearance | None = None,
         transition_options: dict | None = None,
     ):
         import viser
@@ -110,7 +146,9 @@ class Viewer:
         from surfanim.parametric.controller import Controller
 
         self.graph, self.roles = graph, roles
-        self.controller = Controller(graph, roles, transition_options=dict(transition_options or {}))
+        # Every space of a graph is built at its sources' frame rate (one rate per database).
+        fps = float(graph.spaces[roles.idle].fps)
+        self.controller = Controller(graph, roles, fps=fps, transition_options=dict(transition_options or {}))
         self.sequences = sequences or {}
         self.hz = float(hz)
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
@@ -121,6 +159,8 @@ class Viewer:
         self.playback: tuple | None = None  # (sequence, frame) while playing a stored one
         self._root = None  # the character's ground position last time the cameras followed
         self._turning = False  # a turn key was held last tick (releasing it straightens the slider)
+        self._messages = 0  # controller messages seen so far
+        self._message_t = -np.inf  # when the last one was first seen (perf_counter)
         self._stop = threading.Event()
         self._lock = threading.Lock()
         s = self.server
@@ -129,9 +169,9 @@ class Viewer:
         s.initial_camera.look_at = (0.0, 0.9, 0.0)
         s.scene.add_grid("/ground", width=40, height=40, plane="xz", cell_size=0.5, section_size=2.0)
         mesh, _ = self.controller.tick(0.0)
-        self.mesh = s.scene.add_mesh_simple(
-            "/character", vertices=mesh, faces=np.asarray(faces, np.uint32), color=color
-        )
+        appearance = appearance or Appearance(None, np.asarray(faces, np.uint32))
+        self.surface = Surface(s, "/character", mesh, appearance, color=color)
+        self.mesh = self.surface.mesh
         self._gui()
         self._thread = threading.Thread(target=self._loop, daemon=True, name="surfanim-viewer")
 
@@ -243,7 +283,7 @@ class Viewer:
                     )
                 else:
                     mesh, status = self.controller.tick(dt)
-            self.mesh.vertices = mesh
+            self.surface.update(mesh)
             self.updates += 1
             self._follow(mesh)
             if now - count_t >= 0.5:
@@ -252,11 +292,9 @@ class Viewer:
                 weights = ", ".join(
                     f"{n} {w:.2f}" for n, w in zip(status["sources"], status["weights"], strict=False) if w > 0
                 )
-                msgs = self.controller.messages[-1:]
                 self.status_md.content = (
                     f"**space** {status['node']}  \n**weights** {weights or '-'}  \n"
-                    f"**updates** {self.rate:.1f}/s, tick {status['tick_ms']:.2f} ms  \n"
-                    + (f"*{msgs[0]['message']}*" if msgs else "")
+                    f"**updates** {self.rate:.1f}/s, tick {status['tick_ms']:.2f} ms  \n" + self.message(now)
                 )
             next_t += period
             pause = next_t - time.perf_counter()
@@ -264,6 +302,22 @@ class Viewer:
                 time.sleep(pause)
             else:
                 next_t = time.perf_counter()
+
+    def message(self, now: float) -> str:
+        """The controller's last message as the page shows it (rounded, in italics), or "" once
+        it is ``MESSAGE_S`` seconds old.
+
+        Parameters
+        ----------
+        now : float
+            ``time.perf_counter()`` now.
+        """
+        msgs = self.controller.messages
+        if len(msgs) != self._messages:
+            self._messages, self._message_t = len(msgs), now
+        if not msgs or now - self._message_t > MESSAGE_S:
+            return ""
+        return f"*{page_message(msgs[-1]['message'])}*"
 
     def _follow(self, mesh: np.ndarray) -> None:
         """Keep every page's camera on the character, each from its user's own angle and
@@ -321,6 +375,25 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def warn_if_open(host: str, port: int) -> None:
+    """Warn on stderr (not silenced by ``--quiet``: the user must see it) when ``host`` is not
+    loopback: the viewer has no authentication.
+
+    Parameters
+    ----------
+    host : str
+        The address to bind.
+    port : int
+        The port, named in the warning.
+    """
+    if not is_loopback(host):
+        print(
+            f"warning: the viewer has no authentication; anyone who can reach {host} on port {port} "
+            "can watch and steer it (use --host 127.0.0.1 to keep it to this machine)",
+            file=sys.stderr,
+        )
+
+
 def serve(
     database: str,
     layout: dict | None,
@@ -373,23 +446,25 @@ def serve(
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
 
-    if not is_loopback(host):  # not silenced by --quiet: the user must see it
-        print(
-            f"warning: the viewer has no authentication; anyone who can reach {host} on port {port} "
-            "can watch and steer it (use --host 127.0.0.1 to keep it to this machine)",
-            file=sys.stderr,
-        )
+    warn_if_open(host, port)
+    from surfanim.viewer.surface import appearance_of
+
     store = Store.open(database)
+    log(f"reading {len(store.sequence_names)} sequences from {database}")
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}
     if layout is None:
         from surfanim.studio.layout import default_layout
 
         layout = default_layout(sequences)
+    log(f"building {len(layout.get('spaces', {}))} parametric spaces (stored ones are read back)")
     graph, roles = build_parametric_graph(sequences, layout, log=log, store=store)
-    faces = sequences[graph.spaces[roles.idle].spec.sources[0]].faces
+    idle = sequences[graph.spaces[roles.idle].spec.sources[0]]
+    faces = idle.faces
+    appearance = appearance_of(idle)
     extra = {}
     for path in playback:
         other = Store.open(path)
+        log(f"reading {len(other.sequence_names)} sequences from {path} for playback")
         extra.update({f"{n} ({path})": other.load_sequence(n) for n in other.sequence_names})
     playable = {
         n: s
@@ -398,8 +473,17 @@ def serve(
     }
     for n in sorted(set(extra) - set(playable)):
         log(f"note: {n} has another connectivity than the character: not in the playback list")
+    log(f"starting the viewer ({appearance.kind} surface, {graph.spaces[roles.idle].fps:g} fps)")
     viewer = Viewer(
-        graph, roles, faces, sequences=playable, host=host, port=port, hz=hz, transition_options=transition_options
+        graph,
+        roles,
+        faces,
+        sequences=playable,
+        host=host,
+        port=port,
+        hz=hz,
+        appearance=appearance,
+        transition_options=transition_options,
     ).start()
     log(f"surfanim viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
     try:

@@ -26,6 +26,7 @@ from surfanim.cli import (
     spaces,
     studio,
     synthesize,
+    view,
 )
 from surfanim.cli.options import common_parent
 from surfanim.errors import ParameterError, SurfanimError
@@ -35,7 +36,7 @@ __all__ = ["EXIT_ERROR", "build_parser", "main"]
 EXIT_ERROR = 2
 
 #: The subcommands, in the order ``surfanim --help`` lists them.
-COMMANDS = (studio, ingest, info, export, render, graph, similarity, blend, synthesize, spaces, play, capture, demo)
+COMMANDS = (studio, ingest, info, export, render, graph, similarity, blend, synthesize, spaces, play, view, capture, demo)
 
 
 class _Parser(argparse.ArgumentParser):

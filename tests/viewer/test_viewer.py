@@ -236,3 +236,63 @@ def test_a_viewer_open_to_the_network_warns_it_has_no_authentication(capsys):
     with pytest.raises(StoreError):
         serve("/nonexistent/store", None, host="0.0.0.0", port=8080, log=lambda _: None)
     assert "no authentication" in capsys.readouterr().err
+
+
+def test_the_page_offers_the_graphs_own_commands_and_keys(parametric_studio):
+    """A graph without locomotion: a user-named parameter and a clip, each with a key from the
+    spaces file. The page lists this graph's commands only, has no speed slider, and the bound
+    keys steer the space's parameter and play the clip."""
+    if browser.chromium() is None:
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    from surfanim.parametric.build import build_parametric_graph
+    from surfanim.viewer.server import Viewer, key_bindings
+
+    layout = {
+        "spaces": {
+            "stand": {"sources": ["stand"]},
+            "gait": {"sources": ["walk", "jog"], "parameters": {"style": [0.0, 1.0]}, "keys": {"KeyE": 0.5}},
+            "hop": {"sources": ["jump_short"], "cyclic": False, "keys": {"KeyH": 1}},
+        },
+        "links": [["stand", "gait"], ["stand", "hop"]],
+    }
+    graph, roles = build_parametric_graph(parametric_studio, layout, log=None)
+    v = Viewer(graph, roles, parametric_studio["stand"].faces, port=0, keys=key_bindings(layout)).start()
+    try:
+
+        async def scenario(page):
+            await asyncio.sleep(2.0)
+            text = await page.js("document.body.innerText")
+            await page.key("keyDown", "KeyE", "e", 69)
+            await asyncio.sleep(1.2)
+            await page.key("keyUp", "KeyE", "e", 69)
+            style = v.space_sliders["gait"].value
+            await asyncio.sleep(2.0)
+            node_after_e = v.controller.state.node
+            await page.key("keyDown", "KeyH", "h", 72)
+            await page.key("keyUp", "KeyH", "h", 72)
+            seen = set()
+            t = time.perf_counter()
+            while time.perf_counter() - t < 6 and "hop" not in seen:
+                seen.add(v.controller.state.node)
+                await asyncio.sleep(0.05)
+            return text, style, node_after_e, seen
+
+        text, style, node, seen = asyncio.run(browser.drive(f"http://127.0.0.1:{v.port}", scenario))
+    finally:
+        v.stop()
+    assert v.speed is None and v.direction is None and "speed (m/s)" not in text
+    assert "commands" in text and "style" in text and "hop" in text
+    assert "E gait" in text and "H hop" in text  # the legend lists the file's keys
+    assert style >= 0.4  # holding E raised the style 0.5 per second
+    assert node == "gait"  # ... which entered the space
+    assert "hop" in seen  # H played the clip
+
+
+def test_bad_key_bindings_are_refused():
+    from surfanim.errors import InputError
+    from surfanim.viewer.server import key_bindings
+
+    with pytest.raises(InputError, match="spaces.a.keys: 'KeyW' is already bound"):
+        key_bindings({"spaces": {"a": {"sources": ["x"], "keys": {"KeyW": 1}}}})
+    with pytest.raises(InputError, match="is not a key code"):
+        key_bindings({"spaces": {"a": {"sources": ["x"], "keys": {"q w": 1}}}})

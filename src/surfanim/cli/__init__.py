@@ -36,7 +36,22 @@ __all__ = ["EXIT_ERROR", "build_parser", "main"]
 EXIT_ERROR = 2
 
 #: The subcommands, in the order ``surfanim --help`` lists them.
-COMMANDS = (studio, ingest, info, export, render, graph, similarity, blend, synthesize, spaces, play, view, capture, demo)
+COMMANDS = (
+    studio,
+    ingest,
+    info,
+    export,
+    render,
+    graph,
+    similarity,
+    blend,
+    synthesize,
+    spaces,
+    play,
+    view,
+    capture,
+    demo,
+)
 
 
 class _Parser(argparse.ArgumentParser):

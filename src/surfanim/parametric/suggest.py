@@ -18,7 +18,7 @@ planted foot slides backwards at the body's speed (on the studio's walks and run
   body) one clip space each, ``"cyclic": false``.
 
 Links join idle and locomotion, locomotion and turn, and every action to both idle and
-locomotion. The file also holds what was measured (``"measured"``, ignored when read), so a
+locomotion; the first nine actions get the viewer's keys 1-9. The file also holds what was measured (``"measured"``, ignored when read), so a
 user sees why each sequence went where it did and edits the few values that are wrong.
 """
 
@@ -232,6 +232,9 @@ def suggest_layout(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
             continue
         name = _space_name(n, set(spaces))
         spaces[name] = {"sources": [n], "cyclic": False}
+        clips = sum(1 for d in spaces.values() if d.get("cyclic") is False)
+        if clips <= 9:  # the viewer plays the first nine clips on keys 1-9
+            spaces[name]["keys"] = {f"Digit{clips}": 1}
         kind = "jump" if info[n]["rise"] >= JUMP_RISE else "action"
         info[n].update(role=kind if n not in rest else "rest (body moves: an action)", space=name)
         links += [[a, name] for a in ("idle", "locomotion") if a in spaces]

@@ -35,6 +35,8 @@ from surfanim.viewer.surface import PLAIN_COLOR, Appearance, Surface
 
 KEY_PREFIX = "keys:"
 _KEYS = ("KeyW", "KeyA", "KeyS", "KeyD", "ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "Space")
+#: A key code as the page reports it (``KeyQ``, ``Digit1``, ``ArrowUp``, ``Space``, ...).
+_KEY_CODE = re.compile(r"^[A-Z][A-Za-z0-9]*$")
 # Runs once per page: capture-phase key listeners (ahead of viser's camera keys, which they
 # stop for these keys only, and never while typing in a field) that write the set of held keys
 # into the text field starting with KEY_PREFIX, through React's own value setter and an input
@@ -55,12 +57,55 @@ if(!window.__surfanimKeys){window.__surfanimKeys=1;
    if(!f)return; let r=f; while(r.parentElement&&r.parentElement.querySelectorAll('input,button,select').length===1)r=r.parentElement;
    if(r.style.display!=='none')r.style.display='none';};
  hide(); setInterval(hide,250);}
-""".replace("__KEYS__", str(list(_KEYS))).replace("__PREFIX__", KEY_PREFIX)
-KEY_BRIDGE_HTML = (
-    '<img src="data:," style="display:none" onerror="'
-    + _BRIDGE_JS.replace("\n", " ").replace('"', "&quot;")
-    + '"><small>keys: W/S or up/down speed, A/D or left/right turn, space jump</small>'
-)
+"""
+
+
+def key_bridge_html(keys, legend: str) -> str:
+    """The page's key bridge (the script above) listening to ``keys``, with a ``legend``."""
+    js = _BRIDGE_JS.replace("__KEYS__", str(sorted(keys))).replace("__PREFIX__", KEY_PREFIX)
+    return (
+        '<img src="data:," style="display:none" onerror="'
+        + js.replace("\n", " ").replace('"', "&quot;")
+        + f'"><small>{legend}</small>'
+    )
+
+
+KEY_BRIDGE_HTML = key_bridge_html(_KEYS, "keys: W/S or up/down speed, A/D or left/right turn, space jump")
+
+
+def key_bindings(layout: dict | None) -> dict[str, tuple[str, float]]:
+    """The keys a spaces file binds: key code -> (space, rate).
+
+    A space's ``"keys": {"KeyQ": 0.5, "KeyE": -0.5}`` changes its parameter by that much per
+    second while the key is held; for a space without a parameter (a clip) a key plays it.
+
+    Parameters
+    ----------
+    layout : dict or None
+        A layout (``surfanim.parametric.build.read_layout``).
+
+    Returns
+    -------
+    dict of str to (str, float)
+
+    Raises
+    ------
+    InputError
+        A key code that is not one (``KeyQ``, ``Digit1``, ``ArrowUp``...), or one the
+        defaults (W, A, S, D, the arrows, space) already use.
+    """
+    from surfanim.errors import InputError
+
+    out: dict[str, tuple[str, float]] = {}
+    for name, d in ((layout or {}).get("spaces") or {}).items():
+        for code, rate in (d.get("keys") or {}).items():
+            if not _KEY_CODE.match(code):
+                raise InputError(f"spaces.{name}.keys: {code!r} is not a key code (e.g. KeyQ, Digit1, ArrowUp)")
+            if code in _KEYS or code in out:
+                raise InputError(f"spaces.{name}.keys: {code!r} is already bound")
+            out[code] = (name, float(rate))
+    return out
+
 
 #: Keyboard rates: speed change per second held, direction while a turn key is held.
 SPEED_PER_S, TURN_DEG_S = 1.0, 25.0
@@ -114,6 +159,9 @@ class Viewer:
     transition_options : dict, optional
         Options of every transition query (``l_max``, ``du``, ``lam``; see
         ``ParametricGraph.transition``).
+    keys : dict, optional
+        Key code -> (space, rate), the spaces file's bindings (:func:`key_bindings`), on top
+        of the defaults for speed, direction and jump.
 
     Attributes
     ----------
@@ -140,12 +188,14 @@ class Viewer:
         color=PLAIN_COLOR,
         appearance: Appearance | None = None,
         transition_options: dict | None = None,
+        keys: dict[str, tuple[str, float]] | None = None,
     ):
         import viser
 
         from surfanim.parametric.controller import Controller
 
         self.graph, self.roles = graph, roles
+        self.bindings = dict(keys or {})  # key code -> (space, rate): the spaces file's keys
         # Every space of a graph is built at its sources' frame rate (one rate per database).
         fps = float(graph.spaces[roles.idle].fps)
         self.controller = Controller(graph, roles, fps=fps, transition_options=dict(transition_options or {}))
@@ -178,13 +228,16 @@ class Viewer:
     # -- page ---------------------------------------------------------------------------------
 
     def _gui(self) -> None:
+        """The page's controls: only the commands this graph has (speed, direction and jump
+        where their spaces exist; a control per other space), and the keys bound to them."""
         s, g, r = self.server, self.graph, self.roles
         self.status_md = s.gui.add_markdown("starting")
-        loc = g.spaces[r.locomotion].map
-        self.speed = s.gui.add_slider("speed (m/s)", min=0.0, max=round(loc.range[1], 2), step=0.05, initial_value=0.0)
-        self.direction = None
+        self.speed = self.direction = None
+        if r.locomotion:
+            lo, hi = g.spaces[r.locomotion].map.range_of("speed")
+            self.speed = s.gui.add_slider("speed (m/s)", min=0.0, max=round(hi, 2), step=0.05, initial_value=0.0)
         if r.turn:
-            lo, hi = g.spaces[r.turn].map.range
+            lo, hi = g.spaces[r.turn].map.range_of("direction")
             self.direction = s.gui.add_slider(
                 "direction (deg/s)", min=round(lo, 1), max=round(hi, 1), step=1.0, initial_value=0.0
             )
@@ -209,10 +262,19 @@ class Viewer:
 
         stop = s.gui.add_button("stop")
         stop.on_click(lambda _: self._command({"stop": True}, sliders=True))
-        self.speed.on_update(lambda _: self._command({"speed": self.speed.value}))
+        if self.speed is not None:
+            speed = self.speed
+            speed.on_update(lambda _: self._command({"speed": speed.value}))
         if self.direction is not None:
             direction = self.direction
             direction.on_update(lambda _: self._command({"direction": direction.value}))
+        self.space_sliders: dict[str, Any] = {}
+        steered = {r.idle, r.locomotion, r.turn, r.jump_length, r.jump_height}
+        others = [n for n in g.spaces if n not in steered]
+        if others:
+            with s.gui.add_folder("spaces"):
+                for name in others:
+                    self._space_control(name)
         if self.sequences:
             names = ["(interactive)"] + sorted(self.sequences)
             self.play_list = s.gui.add_dropdown("play back", options=names, initial_value=names[0])
@@ -225,20 +287,54 @@ class Viewer:
 
         self.follow = s.gui.add_checkbox("camera follows", initial_value=True)
         self.keys_field = s.gui.add_text("keyboard", initial_value=KEY_PREFIX)
-        s.gui.add_html(KEY_BRIDGE_HTML)
+        legend = []
+        if self.speed is not None:
+            legend.append("W/S or up/down speed")
+        if self.direction is not None:
+            legend.append("A/D or left/right turn")
+        if kinds:
+            legend.append("space jump")
+        legend += [
+            f"{code.removeprefix('Key').removeprefix('Digit')} {name}" for code, (name, _) in self.bindings.items()
+        ]
+        s.gui.add_html(key_bridge_html(set(_KEYS) | set(self.bindings), "keys: " + (", ".join(legend) or "none")))
+        s.gui.add_markdown("**commands** " + ", ".join(self.controller.commands))
 
         @self.keys_field.on_update
         def _(_):
             v = self.keys_field.value
-            self.held = set(filter(None, v[len(KEY_PREFIX) :].split(","))) if v.startswith(KEY_PREFIX) else set()
-            if "Space" in self.held:
+            held = set(filter(None, v[len(KEY_PREFIX) :].split(","))) if v.startswith(KEY_PREFIX) else set()
+            pressed, self.held = held - self.held, held
+            if "Space" in pressed:
                 self._jump()
+            for code in pressed:  # a clip's key plays it
+                name = self.bindings.get(code, (None, 0.0))[0]
+                if name is not None and not self.graph.spaces[name].spec.names:
+                    self._command({"space": name})
+
+    def _space_control(self, name: str) -> None:
+        """A button entering space ``name``, with a slider for its parameter if it has one."""
+        s, sp = self.server, self.graph.spaces[name]
+        button = s.gui.add_button(name)
+        if sp.spec.grid is None and sp.spec.names:
+            parameter = sp.spec.names[0]
+            lo, hi = sp.map.range_of(parameter)
+            step = max((hi - lo) / 100, 1e-3)
+            slider = s.gui.add_slider(
+                f"{name}: {parameter}", min=round(lo, 3), max=round(hi, 3), step=step, initial_value=round(lo, 3)
+            )
+            self.space_sliders[name] = slider
+            slider.on_update(lambda _: self._command({"space": name, parameter: float(slider.value)}))
+            button.on_click(lambda _: self._command({"space": name, parameter: float(slider.value)}))
+        else:
+            button.on_click(lambda _: self._command({"space": name}))
 
     def _command(self, cmd: dict, sliders: bool = False) -> None:
         with self._lock:
             self.controller.command(cmd)
         if sliders:
-            self.speed.value = 0.0  # type: ignore[misc]  # viser's setter does not follow its getter
+            if self.speed is not None:
+                self.speed.value = 0.0  # type: ignore[misc]  # viser's setter does not follow its getter
             if self.direction is not None:
                 self.direction.value = 0.0  # type: ignore[misc]
 
@@ -253,8 +349,12 @@ class Viewer:
         h = self.held
         up = ("KeyW" in h or "ArrowUp" in h) - ("KeyS" in h or "ArrowDown" in h)
         turn = ("KeyA" in h or "ArrowLeft" in h) - ("KeyD" in h or "ArrowRight" in h)
-        if up:
+        if up and self.speed is not None:
             self.speed.value = float(np.clip(self.speed.value + up * SPEED_PER_S * dt, 0.0, self.speed.max))  # type: ignore[misc]
+        for code, (name, rate) in self.bindings.items():  # the spaces file's keys: a parameter per second
+            slider = self.space_sliders.get(name)
+            if code in h and slider is not None and rate:
+                slider.value = float(np.clip(slider.value + rate * dt, slider.min, slider.max))
         if self.direction is not None:
             want = float(np.clip(turn * TURN_DEG_S, self.direction.min, self.direction.max))
             if (turn or self._turning) and self.direction.value != want:
@@ -449,6 +549,7 @@ def serve(
     warn_if_open(host, port)
     from surfanim.viewer.surface import appearance_of
 
+    keys = key_bindings(layout)  # a bad binding is refused before the long build
     store = Store.open(database)
     log(f"reading {len(store.sequence_names)} sequences from {database}")
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}
@@ -484,6 +585,7 @@ def serve(
         hz=hz,
         appearance=appearance,
         transition_options=transition_options,
+        keys=keys,
     ).start()
     log(f"surfanim viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
     try:

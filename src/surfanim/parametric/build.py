@@ -18,7 +18,9 @@ database. A parameter is measured on the blends' root (``speed``, ``direction``,
 ``surfanim.parametric.space``). ``roles`` are optional: ``idle`` defaults to ``"start"``, else
 the first space without a parameter, else the first space; ``locomotion``, ``turn``,
 ``jump_length`` and ``jump_height`` to the first space whose parameter is ``speed``,
-``direction`` (both cyclic), ``length`` and ``height`` (clips). Without a file the command line
+``direction`` (both cyclic), ``length`` and ``height`` (clips). A space whose sources are a
+grid (a list of rows) spans two measured parameters, ``"parameter": ["speed", "direction"]``
+(``surfanim.parametric.space.GridMap``). Without a file the command line
 takes the studio's layout (``surfanim.studio.layout.default_layout``: its spaces the database
 has the motions of).
 """

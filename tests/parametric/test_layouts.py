@@ -209,3 +209,54 @@ def test_robot_expressive_spaces_to_a_scripted_run(tmp_path, capsys):
         ("punch", "idle"),
     ]
     assert not report["messages"]
+
+
+def test_robot_expressive_is_served_in_the_browser_from_its_spaces_file(tmp_path):
+    """`surfanim play robot --spaces s.json` (the file `surfanim spaces` wrote, unedited): the
+    viewer starts, coloured with the robot's vertex colours, and its page lists the robot's own
+    commands."""
+    import signal
+    import subprocess
+    import sys
+
+    browser = pytest.importorskip("browser")
+    pytest.importorskip("viser")
+    if browser.chromium() is None:
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    import asyncio
+
+    glb = shared("robot_expressive", "RobotExpressive.glb")
+    db, spaces = tmp_path / "robot", tmp_path / "s.json"
+    assert main(["-q", "ingest", str(glb), "--scale", "0.38", "-o", str(db)]) == 0
+    assert main(["-q", "spaces", str(db), "-o", str(spaces)]) == 0
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "surfanim", "play", str(db), "--spaces", str(spaces), "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        url, lines = None, []
+        while url is None:
+            line = proc.stdout.readline()
+            if not line and proc.poll() is not None:
+                break
+            lines.append(line)
+            if "viewer on http://" in line:
+                url = line.split("viewer on ")[1].split()[0]
+        assert url is not None, "".join(lines)
+        assert "(colors surface" in "".join(lines), "".join(lines)  # the robot's vertex colours
+
+        async def scenario(page):
+            await asyncio.sleep(3.0)
+            return await page.js("document.body.innerText")
+
+        text = asyncio.run(browser.drive(url, scenario))
+        assert "commands" in text and "punch" in text and "speed (m/s)" in text
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from surfanim.cli.options import quiet_log
+
 
 def add_parser(sub, parents):
     """Declare ``surfanim spaces``: write a starting spaces file measured from the database."""
@@ -48,13 +50,14 @@ def run(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(out) as tmp:
         tmp.write_text(text + "\n")
-    for note in notes:
+    log = quiet_log(args)
+    for note in notes:  # what the user should check: shown even with -q
         print(f"note: {note}", file=sys.stderr)
     for name, d in layout["spaces"].items():
         what = d.get("parameter") or ", ".join(f"{k} {v}" for k, v in d.get("parameters", {}).items()) or "-"
         kind = "cycle" if d.get("cyclic", True) else "clip"
-        print(f"{name}: {', '.join(d['sources'])} ({kind}; {what})", file=sys.stderr)
-    print(f"-> {out} ({len(layout['spaces'])} spaces, {len(layout['links'])} links)", file=sys.stderr)
+        log(f"{name}: {', '.join(d['sources'])} ({kind}; {what})")
+    log(f"-> {out} ({len(layout['spaces'])} spaces, {len(layout['links'])} links)")
     if args.json:
         print(text)
     return 0

@@ -260,3 +260,22 @@ def test_robot_expressive_is_served_in_the_browser_from_its_spaces_file(tmp_path
             proc.kill()
             proc.wait()
         proc.stdout.close()
+
+
+def test_one_take_spaces_file_plays_and_says_what_it_cannot(tmp_path, capsys):
+    """A plausible spaces file for one capture (the samba take): plays; a speed command becomes
+    a message, not a crash (before: AttributeError on the missing locomotion space)."""
+    db = tmp_path / "samba"
+    assert main(["-q", "ingest", str(shared("vlasic_samba")), "--fps", "25", "-o", str(db)]) == 0
+    from surfanim.data.store import Store
+
+    name = Store.open(db).sequence_names[0]
+    (tmp_path / "s.json").write_text(json.dumps({"spaces": {"take": {"sources": [name]}}}))
+    (tmp_path / "run.json").write_text(json.dumps([{"t": 1, "speed": 1.0}, {"t": 2, "space": "take"}]))
+    out = tmp_path / "out"
+    args = ["-q", "play", str(db), "--spaces", str(tmp_path / "s.json"), "--script", str(tmp_path / "run.json")]
+    assert main([*args, "-o", str(out), "--no-video"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert [m["message"] for m in report["messages"]] == [
+        "speed: this graph has no locomotion space (a cyclic space with a speed parameter); ignored"
+    ]

@@ -269,6 +269,7 @@ def test_the_page_offers_the_graphs_own_commands_and_keys(parametric_studio):
             await asyncio.sleep(2.0)
             node_after_e = v.controller.state.node
             await page.key("keyDown", "KeyH", "h", 72)
+            await asyncio.sleep(0.3)  # a tap a person makes; a zero-length one may merge into one field update
             await page.key("keyUp", "KeyH", "h", 72)
             seen = set()
             t = time.perf_counter()

@@ -6,7 +6,15 @@ __getattr__, __dir__, __all__ = attach(
     __name__,
     {
         "cameras": ["Camera", "camera_ring", "look_at_camera", "read_calibration", "write_calibration"],
-        "capture": ["Capture", "attach_views", "load_capture", "read_views", "write_capture"],
+        "capture": [
+            "Capture",
+            "ViewFiles",
+            "attach_views",
+            "find_views",
+            "load_capture",
+            "read_views",
+            "write_capture",
+        ],
         "fvv": [
             "align_by_flow",
             "blend_renders",

@@ -232,6 +232,38 @@ def camera_ring(
     return cams
 
 
+def convert_cameras(cameras: list[Camera], up: str = "y", scale: float = 1.0) -> list[Camera]:
+    """Cameras calibrated in a source's world, moved into surfanim's (y up, metres) the way
+    ``ingest --up/--scale`` moves the meshes.
+
+    The meshes become X' = scale M X (M = ``up_axis_matrix(up)``). A camera's coordinates of a
+    point, R X + t = R M^T X' / scale + t, project like their multiple by ``scale`` (a pinhole
+    and its distortion see only x/z, y/z), so the same camera is R' = R M^T, t' = scale t, with
+    K and the distortion unchanged.
+
+    Parameters
+    ----------
+    cameras : list of Camera
+        As calibrated, in the source's units and axes.
+    up : {"x", "y", "z"}
+        The source's up axis.
+    scale : float
+        What multiplies the source's coordinates to give metres.
+
+    Returns
+    -------
+    list of Camera
+        New cameras; the same images project the converted meshes where they projected the
+        source's.
+    """
+    from surfanim.data.geometry import up_axis_matrix
+
+    m = up_axis_matrix(up)
+    return [
+        Camera(c.name, c.K.copy(), c.R @ m.T, float(scale) * c.t, c.width, c.height, c.dist.copy()) for c in cameras
+    ]
+
+
 def write_calibration(path: str | Path, cameras: list[Camera]) -> None:
     """Write ``cameras`` to a calibration JSON (the format of the module docstring), atomically.
 

@@ -93,7 +93,7 @@ def _key(store, name: str) -> tuple[str, dict[str, Any], list[str], int]:
 
 
 def write_capture(
-    store, name: str, cameras: list[Camera], frames, images: np.ndarray, visibility: np.ndarray, *, source: str
+    store, name: str, cameras: list[Camera], frames, images, visibility: np.ndarray, *, source: str
 ) -> None:
     """Store a capture of sequence ``name``, replacing any earlier one.
 
@@ -107,8 +107,9 @@ def write_capture(
         The C calibrated cameras.
     frames : (F,) int
         The sequence frames captured, in order.
-    images : (C, F, H, W, 3) uint8
-        One image per camera per captured frame.
+    images : (C, F, H, W, 3) uint8 or ViewFiles
+        One image per camera per captured frame, or the files they are read from one at a
+        time (a decoding error then leaves no capture).
     visibility : (F, C, V) bool
         Whether each vertex is seen by each camera in each captured frame.
     source : str
@@ -121,7 +122,11 @@ def write_capture(
     UnknownSequenceError
         ``name`` is not a sequence of ``store``.
     """
-    C, F = images.shape[:2]
+    if isinstance(images, ViewFiles):
+        shape = (len(images.cameras), images.n_frames, images.cameras[0].height, images.cameras[0].width, 3)
+    else:
+        shape = images.shape
+    C, F = shape[:2]
     if len(cameras) != C or len(frames) != F or visibility.shape[:2] != (F, C):
         raise InputError(f"{name}: capture arrays do not match {C} cameras and {F} frames")
 
@@ -129,8 +134,12 @@ def write_capture(
         g.attrs["cameras"] = [c.to_json() for c in cameras]
         g.attrs["frames"] = [int(f) for f in frames]
         g.attrs["source"] = source
-        arr = g.create_array("images", shape=images.shape, dtype="uint8", chunks=(1, 1) + images.shape[2:])
-        arr[...] = images
+        arr = g.create_array("images", shape=shape, dtype="uint8", chunks=(1, 1) + tuple(shape[2:]))
+        if isinstance(images, ViewFiles):  # one image at a time: memory does not grow with F
+            for c, f, im in images.images():
+                arr[c, f] = im
+        else:
+            arr[...] = images
         g.create_array("visibility", data=np.packbits(visibility, axis=-1))
         g.attrs["vertices"] = int(visibility.shape[-1])
 
@@ -179,13 +188,122 @@ def load_capture(store, name: str) -> Capture | None:
     return Capture(name, cams, np.asarray(found.attrs["frames"]), found["images"], vis)
 
 
-def read_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where: str = "") -> np.ndarray:
-    """Multi-view images from a folder holding, per calibrated camera, its images or its video.
+#: Image files a camera folder may hold, and the videos a camera may be given as.
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv")
+
+
+@dataclass
+class ViewFiles:
+    """Where each camera's images of one sequence are, checked but not yet decoded.
+
+    Attributes
+    ----------
+    folder : Path
+        The sequence's views folder.
+    cameras : list of Camera
+        The C calibrated cameras, one image size.
+    n_frames : int
+        F, one image per camera per frame.
+    files : list of list of Path or Path
+        Per camera its sorted image files, or its video.
+    """
+
+    folder: Path
+    cameras: list[Camera]
+    n_frames: int
+    files: list
+
+    def images(self):
+        """``(camera, frame, image (H, W, 3) uint8)`` one image at a time (a video is decoded
+        once, in order), each checked against its camera's size.
+
+        Raises
+        ------
+        InputError
+            An image or video frame cannot be read or is not the camera's size, or a video
+            ends early.
+        """
+        import imageio.v3 as iio
+
+        for c, (cam, where) in enumerate(zip(self.cameras, self.files, strict=True)):
+            stream = None if isinstance(where, list) else _video_frames(where)  # decoded once, in order
+            try:
+                for f in range(self.n_frames):
+                    path = where[f] if stream is None else where
+                    try:
+                        im = np.asarray(iio.imread(path) if stream is None else next(stream))
+                    except StopIteration:
+                        raise InputError(
+                            f"{path}: the video ends at frame {f}, {self.n_frames} frames expected"
+                        ) from None
+                    except (OSError, ValueError, IndexError) as exc:
+                        raise InputError(f"{path}: frame {f} cannot be read ({type(exc).__name__}: {exc})") from None
+                    if im.ndim == 2:
+                        im = np.repeat(im[..., None], 3, axis=2)
+                    if im.shape[:2] != (cam.height, cam.width):
+                        raise InputError(
+                            f"{path}: frame {f} is {im.shape[1]}x{im.shape[0]}, camera {cam.name} is calibrated for "
+                            f"{cam.width}x{cam.height}"
+                        )
+                    yield c, f, im[..., :3]
+            finally:
+                if stream is not None:
+                    stream.close()  # the decoder, even when the video has frames to spare
+
+
+def _ffmpeg(path: Path) -> str:
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise InputError(f"{path}: reading videos needs the 'render' extra: pip install 'surfanim[render]'") from None
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def _video_size(path: Path) -> tuple[int, int]:
+    """(width, height) of a video's first video stream, as ffmpeg reports it."""
+    import re
+    import subprocess
+
+    info = subprocess.run([_ffmpeg(path), "-hide_banner", "-i", str(path)], capture_output=True, text=True).stderr
+    found = re.search(r"Stream #.*Video:.*?(\d{2,5})x(\d{2,5})", info)
+    if found is None:
+        raise InputError(f"{path}: not a readable video (ffmpeg finds no video stream)")
+    return int(found.group(1)), int(found.group(2))
+
+
+def _video_frames(path: Path):
+    """The frames of a video as (H, W, 3) uint8, decoded by ffmpeg in one pass.
+
+    A generator over ffmpeg's raw output; closing it (as :meth:`ViewFiles.images` does, also
+    when frames are left) stops ffmpeg and closes its pipe.
+    """
+    import subprocess
+
+    w, h = _video_size(path)
+    cmd = [_ffmpeg(path), "-loglevel", "error", "-i", str(path), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    assert proc.stdout is not None  # piped above
+    size = w * h * 3
+    try:
+        while True:
+            raw = proc.stdout.read(size)
+            if len(raw) < size:
+                return
+            yield np.frombuffer(raw, np.uint8).reshape(h, w, 3)
+    finally:
+        proc.stdout.close()
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+
+
+def find_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where: str = "") -> ViewFiles:
+    """The per-camera images or videos of one sequence, checked without decoding them.
 
     Per camera (by name) a folder ``CAMERA/`` of images (.png, .jpg, .jpeg, .tif, .tiff, .bmp;
     frame order = sorted file names) or a video ``CAMERA.mp4`` (.mov, .avi, .mkv); the folder
     wins where there are both. One image per frame; grey images become RGB, alpha is dropped.
-    Everything is checked before anything is returned.
 
     Parameters
     ----------
@@ -200,63 +318,86 @@ def read_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where
 
     Returns
     -------
-    (C, F, H, W, 3) uint8
-        The images, in the order of ``cameras``; H and W the cameras' image size.
+    ViewFiles
 
     Raises
     ------
     InputError
         ``views`` is not a folder; the cameras differ in image size; a camera has neither a
-        folder nor a video; a folder holds another number of images than ``n_frames``; an
-        image or video frame cannot be read or is not the camera's size.
+        folder nor a video; a folder holds another number of images than ``n_frames``, or a
+        video fewer frames (where its container says).
     """
-    import imageio.v3 as iio
-
     views = Path(views)
     if not views.is_dir():
         raise InputError(f"{views}: not a folder of per-camera images or videos")
     h, w = cameras[0].height, cameras[0].width
-    images = np.zeros((len(cameras), n_frames, h, w, 3), np.uint8)
-    for c, cam in enumerate(cameras):
+    files: list = []
+    for cam in cameras:
         if (cam.width, cam.height) != (w, h):
             raise InputError(
                 f"camera {cam.name} is {cam.width}x{cam.height}, camera {cameras[0].name} {w}x{h}: "
                 "one image size for all cameras expected"
             )
         folder = views / cam.name
-        video = next(
-            (views / f"{cam.name}{e}" for e in (".mp4", ".mov", ".avi", ".mkv") if (views / f"{cam.name}{e}").exists()),
-            None,
-        )
+        video = next((views / f"{cam.name}{e}" for e in VIDEO_SUFFIXES if (views / f"{cam.name}{e}").exists()), None)
         if folder.is_dir():
-            files = sorted(
-                p for p in folder.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
-            )
-            if len(files) != n_frames:
-                raise InputError(f"{folder}: {len(files)} images for the {n_frames} frames{where}")
-            frames_c: list[tuple[Path, int | None]] = [(p, None) for p in files]
+            found = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+            if len(found) != n_frames:
+                raise InputError(f"{folder}: {len(found)} images for the {n_frames} frames{where}")
+            files.append(found)
         elif video is not None:
-            frames_c = [(video, i) for i in range(n_frames)]
+            _check_video_length(video, n_frames, where)
+            files.append(video)
         else:
             raise InputError(
                 f"{views}: no folder or video for camera {cam.name!r} (expected {cam.name}/ or {cam.name}.mp4)"
             )
-        for f, (path, index) in enumerate(frames_c):
-            try:
-                im = np.asarray(iio.imread(path, index=index) if index is not None else iio.imread(path))
-            except (OSError, ValueError, IndexError, StopIteration) as exc:
-                raise InputError(f"{path}: frame {f} cannot be read ({type(exc).__name__}: {exc})") from None
-            if im.ndim == 2:
-                im = np.repeat(im[..., None], 3, axis=2)
-            if im.shape[:2] != (h, w):
-                raise InputError(
-                    f"{path}: frame {f} is {im.shape[1]}x{im.shape[0]}, camera {cam.name} is calibrated for {w}x{h}"
-                )
-            images[c, f] = im[..., :3]
+    return ViewFiles(views, list(cameras), n_frames, files)
+
+
+def _check_video_length(video: Path, n_frames: int, where: str) -> None:
+    """Refuse a video its container says is shorter than the sequence (before anything is
+    decoded); where the container does not say, decoding checks it."""
+    import imageio_ffmpeg
+
+    _ffmpeg(video)  # the 'render' extra, or a clear line
+    try:
+        count, _ = imageio_ffmpeg.count_frames_and_secs(str(video))
+    except (OSError, RuntimeError) as exc:
+        raise InputError(f"{video}: not a readable video ({type(exc).__name__}: {exc})") from None
+    if 0 < count < n_frames:
+        raise InputError(f"{video}: {count} frames for the {n_frames} frames{where}")
+
+
+def read_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where: str = "") -> np.ndarray:
+    """Multi-view images of one sequence, all in memory (:func:`find_views`, then decoded).
+
+    For large captures use :func:`find_views` and :func:`attach_views`, which stream the
+    images into the store one at a time.
+
+    Parameters
+    ----------
+    views, cameras, n_frames, where
+        As :func:`find_views`.
+
+    Returns
+    -------
+    (C, F, H, W, 3) uint8
+        The images, in the order of ``cameras``.
+
+    Raises
+    ------
+    InputError
+        As :func:`find_views` and :meth:`ViewFiles.images`.
+    """
+    found = find_views(views, cameras, n_frames, where=where)
+    images = np.zeros((len(cameras), n_frames, cameras[0].height, cameras[0].width, 3), np.uint8)
+    for c, f, im in found.images():
+        images[c, f] = im
     return images
 
 
-def attach_views(store, name: str, cameras: list[Camera], images: np.ndarray, *, source: str, progress=None) -> Capture:
+def attach_views(store, name: str, cameras: list[Camera], images, *, source: str, progress=None) -> Capture:
     """Store user multi-view images of sequence ``name``, with per-vertex visibility.
 
     Visibility comes from the sequence's own geometry: a depth test against each camera's
@@ -271,8 +412,9 @@ def attach_views(store, name: str, cameras: list[Camera], images: np.ndarray, *,
         The sequence, 4D video (one connectivity).
     cameras : list of Camera
         The C calibrated cameras.
-    images : (C, F, H, W, 3) uint8
-        One image per camera per frame of the sequence (:func:`read_views`).
+    images : (C, F, H, W, 3) uint8 or ViewFiles
+        One image per camera per frame of the sequence (:func:`read_views`), or its files
+        (:func:`find_views`), streamed into the store one image at a time.
     source : str
         Where the images came from, kept as an attribute.
     progress : callable, optional

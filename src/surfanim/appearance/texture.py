@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -390,6 +391,7 @@ def captures_for(
     bar=None,
     log=None,
     make_missing: Callable[..., dict] | None = None,
+    makes: Callable[[Any], bool] | None = None,
 ) -> dict:
     """The multi-view captures ``need`` calls for: the stored ones, and for textured sequences
     without one a new capture of exactly the frames needed, made by ``make_missing``.
@@ -413,6 +415,10 @@ def captures_for(
         captures (and stores) textured sequences that have none, such as
         ``surfanim.studio.capture.studio_capture``. Without it every sequence needs a stored
         capture.
+    makes : callable, optional
+        ``makes(sequence) -> bool``: which sequences ``make_missing`` may capture (default:
+        every textured one), e.g. ``surfanim.studio.capture.is_studio``; the others need a
+        stored capture.
 
     Returns
     -------
@@ -435,14 +441,19 @@ def captures_for(
             missing.append(name)
         else:
             captures[name] = cap
+    how = (
+        "attach its camera images with `surfanim ingest SRC -o DB --replace --views DIR --calibration cameras.json`"
+        "{or_render}"
+    )
+    unmade = [n for n in missing if make_missing is None or (makes is not None and not makes(sequences[n]))]
     untextured = [n for n in missing if sequences[n].texture is None or sequences[n].uv is None]
-    if untextured:
+    if untextured or unmade:
+        n = (untextured or unmade)[0]
+        textured = n not in untextured
+        or_render = f", or render a synthetic one from its texture with `surfanim capture DB --sequences {n}`"
         raise InputError(
-            f"--4dvt: {untextured[0]} has no multi-view capture (ingest --views --calibration) and no "
-            "texture to capture one from"
+            f"--4dvt: {n} has no multi-view capture: " + how.format(or_render=or_render if textured else "")
         )
-    if missing and make_missing is None:
-        raise InputError(f"--4dvt: {missing[0]} has no multi-view capture (ingest --views --calibration)")
     if missing:
         assert make_missing is not None
         if log:

@@ -15,7 +15,15 @@ import numpy as np
 
 from surfanim.appearance.cameras import Camera
 from surfanim.data.geometry import vertex_normals
-from surfanim.render.context import Target, VertexBuffer, bind_texture, create_context, replace_texture, write_matrix
+from surfanim.render.context import (
+    Target,
+    VertexBuffer,
+    bind_texture,
+    create_context,
+    current,
+    replace_texture,
+    write_matrix,
+)
 
 _VS = """
 #version 330
@@ -90,6 +98,7 @@ class ViewRenderer:
         )
         self._corner_bary = np.zeros((0, 3), np.float32)
 
+    @current
     def set_texture(self, image: np.ndarray | None) -> None:
         """Set the texture of ``uv``-mapped images, replacing any earlier one; ``image`` as
         :meth:`surfanim.render.gl.OffscreenRenderer.set_texture`."""
@@ -120,6 +129,7 @@ class ViewRenderer:
         self._buffer.write(data)
         return corners.size
 
+    @current
     def image(self, vertices, faces, camera: Camera, *, uv=None, uv_faces=None) -> tuple[np.ndarray, np.ndarray]:
         """The surface as the camera sees it, under the studio's fixed lights.
 
@@ -153,6 +163,7 @@ class ViewRenderer:
         rgba = target.read(4)
         return np.ascontiguousarray(rgba[..., :3]), rgba[..., 3] > 127
 
+    @current
     def positions(self, vertices, faces, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
         """Where the visible surface is at every pixel.
 
@@ -180,6 +191,7 @@ class ViewRenderer:
         depth[mask] = camera.to_camera(pos[mask].reshape(-1, 3))[:, 2]
         return pos, depth
 
+    @current
     def barycentric(self, vertices, faces, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
         """Which triangle every pixel sees, and where in it.
 

@@ -31,10 +31,15 @@ def add_parser(sub, parents):
     s.add_argument(
         "--views",
         metavar="DIR",
-        help="multi-view images of the (single) sequence: per camera a folder of "
-        "images or CAMERA.mp4, named as in --calibration",
+        help="multi-view images: per camera a folder of images or CAMERA.mp4, named as in --calibration; "
+        "with several sequences, one such folder per sequence, named as the sequence",
     )
-    s.add_argument("--calibration", metavar="JSON", help="cameras of --views: K, R, t per camera (OpenCV conventions)")
+    s.add_argument(
+        "--calibration",
+        metavar="JSON",
+        help="cameras of --views: K, R, t per camera (OpenCV conventions, in the source's units and axes: "
+        "converted with --up and --scale like the meshes)",
+    )
     for flag, what in (
         ("--cyclic", "loop from their last frame back to their first, whatever the seam"),
         ("--acyclic", "never loop end to start, even when the last frame leads back to the first"),
@@ -75,8 +80,7 @@ def run(args) -> int:
         cyclic=args.cyclic,
         acyclic=args.acyclic,
     )
-    if "views" in r:
-        v = r["views"]
+    for v in r.get("views", []):
         print(f"{v['sequence']}: {v['cameras']} cameras x {v['frames']} frames of multi-view images attached")
     for s in r["sequences"]:
         kind = "4D video" if s["consistent_topology"] else "3D video (per-frame topology)"

@@ -524,6 +524,30 @@ def _declare_cycles(sequences: list[MeshSequence], cyclic, acyclic) -> list[Mesh
     ]
 
 
+def _views_of(views: Path, sequences: list[MeshSequence], cameras) -> list:
+    """Per sequence its view files (``surfanim.appearance.capture.find_views``): ``views``
+    itself for a single sequence (or its subfolder of that name), else one subfolder per
+    sequence, named as the sequence."""
+    from surfanim.appearance.capture import find_views
+
+    if not views.is_dir():
+        raise InputError(f"--views {views}: not a folder")
+    if len(sequences) == 1:
+        own = views / sequences[0].name
+        folders = [own if own.is_dir() and not (views / cameras[0].name).exists() else views]
+    else:
+        missing = [s.name for s in sequences if not (views / s.name).is_dir()]
+        if missing:
+            raise InputError(
+                f"--views {views}: no folder {missing[0]!r}; with several sequences, give one folder of camera "
+                "images or videos per sequence, named as the sequence"
+            )
+        folders = [views / s.name for s in sequences]
+    return [
+        (s, find_views(f, cameras, s.n_frames, where=f" of {s.name}")) for s, f in zip(sequences, folders, strict=True)
+    ]
+
+
 def ingest(
     sources: list[str | Path],
     output: str | Path,
@@ -556,8 +580,11 @@ def ingest(
     replace : bool
         Replace stored sequences of the same names.
     views, calibration : path, optional
-        Multi-view images of the (single) sequence and their cameras (JSON, OpenCV
-        conventions), stored as its capture for free-viewpoint rendering and 4D Video Textures.
+        Multi-view images and their cameras (JSON, OpenCV conventions, in the source's units
+        and axes: converted with ``up`` and ``scale`` like the meshes), stored as each
+        sequence's capture for free-viewpoint rendering and 4D Video Textures. ``views`` holds
+        per camera a folder of images or a video; with several sequences, one such folder per
+        sequence, named as the sequence. Images are streamed into the store one at a time.
     cyclic, acyclic : bool or list of str, optional
         Declare sequences cyclic (each loops from its last frame back to its first, whatever
         the seam) or not cyclic (no such loop even when the last frame leads back to the
@@ -578,7 +605,8 @@ def ingest(
     ------
     InputError, InvalidMeshError
         A source cannot be read or is malformed (naming the file and frame), two sources
-        give one name, ``--views`` without ``--calibration`` or for several sequences, a
+        give one name, ``--views`` without ``--calibration``, a views folder missing for a
+        sequence, a
         sequence both ``cyclic`` and ``acyclic``, or one of their names is not read.
     """
     from surfanim.data.store import Store
@@ -593,9 +621,10 @@ def ingest(
         raise InputError("--views and --calibration go together (multi-view images and their cameras)")
     cameras = None
     if calibration is not None:
-        from surfanim.appearance.cameras import read_calibration
+        from surfanim.appearance.cameras import convert_cameras, read_calibration
 
-        cameras = read_calibration(calibration)
+        # Calibrated in the source's world: converted like the meshes (--up, --scale).
+        cameras = convert_cameras(read_calibration(calibration), up or "y", scale)
     sequences: list[MeshSequence] = []
     for src in sources:
         with bar(None, f"reading {Path(src).name}") as step:
@@ -613,25 +642,22 @@ def ingest(
                 "give a --scale that makes it metres"
             )
     heights = [float(span[1]) for span in spans]
-    images = None
+    found_views = []
     if cameras is not None:
-        from surfanim.appearance.capture import read_views
-
-        if len(sequences) != 1:
-            raise InputError(f"--views attach to one sequence; the sources give {len(sequences)}")
         assert views is not None  # checked above: --views and --calibration go together
-        images = read_views(views, cameras, sequences[0].n_frames, where=f" of {sequences[0].name}")
+        found_views = _views_of(Path(views), sequences, cameras)  # checked before anything is written
     store = Store.open_or_create(output)
     store.write_sequences(sequences, replace=replace)
     report: dict = {}
-    if images is not None:
+    if found_views:
         from surfanim.appearance.capture import attach_views
 
-        assert cameras is not None  # images are only read with cameras
-
-        with bar(sequences[0].n_frames, "visibility") as step:
-            attach_views(store, sequences[0].name, cameras, images, source=str(views), progress=step)
-        report["views"] = {"sequence": sequences[0].name, "cameras": len(cameras), "frames": int(images.shape[1])}
+        assert cameras is not None  # views are only found with cameras
+        report["views"] = []
+        for seq, files in found_views:
+            with bar(seq.n_frames, f"views of {seq.name}") as step:
+                attach_views(store, seq.name, cameras, files, source=str(files.folder), progress=step)
+            report["views"].append({"sequence": seq.name, "cameras": len(cameras), "frames": seq.n_frames})
     report["sequences"] = [
         {
             "name": s.name,

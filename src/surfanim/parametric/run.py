@@ -325,11 +325,18 @@ def play_script(
     captures = per_frame = None
     if four_dvt:
         from surfanim.appearance.texture import captures_for, frames_needed
-        from surfanim.studio.capture import studio_capture
+        from surfanim.studio.capture import is_studio, studio_capture
 
         per_frame = frame_sources(graph, run["status"])
         captures = captures_for(
-            store, frames_needed(per_frame), sequences, size=view_size, bar=bar, log=log, make_missing=studio_capture
+            store,
+            frames_needed(per_frame),
+            sequences,
+            size=view_size,
+            bar=bar,
+            log=log,
+            make_missing=studio_capture,
+            makes=is_studio,
         )
     ticks = np.array([s["tick_ms"] for s in run["status"][1:]])
     report: dict[str, Any] = {

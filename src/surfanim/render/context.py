@@ -48,6 +48,23 @@ def require_moderngl():
     return moderngl
 
 
+def current(method):
+    """Run a renderer's method with its own context current (``self.ctx``).
+
+    One process may hold several renderers (a capture's visibility pass, then a 4D Video
+    Texture): EGL draws into whichever context was made current last, so without this a
+    renderer created earlier would draw into, or with the state of, a later one.
+    """
+    import functools
+
+    @functools.wraps(method)
+    def run(self, *args, **kwargs):
+        with self.ctx:
+            return method(self, *args, **kwargs)
+
+    return run
+
+
 def create_context():
     """A standalone moderngl context on the EGL device ``SURFANIM_EGL_DEVICE`` (default 0).
 

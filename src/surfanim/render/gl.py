@@ -12,6 +12,7 @@ from surfanim.render.context import (
     VertexBuffer,
     bind_texture,
     create_context,
+    current,
     replace_texture,
     require_moderngl,
     write_matrix,
@@ -121,6 +122,7 @@ class OffscreenRenderer:
         self._ground.write(quad)
         self.renderer_name = ctx.info.get("GL_RENDERER", "unknown")
 
+    @current
     def set_texture(self, image: np.ndarray | None) -> None:
         """Set the texture of ``uv``-mapped renders, replacing any earlier one.
 
@@ -131,6 +133,7 @@ class OffscreenRenderer:
         """
         self._texture = replace_texture(self.ctx, self._texture, image)
 
+    @current
     def render(
         self,
         vertices: np.ndarray,

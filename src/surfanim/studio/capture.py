@@ -144,6 +144,20 @@ def render_capture(
     return images, vis
 
 
+def is_studio(seq) -> bool:
+    """Whether ``seq`` is one of the built-in studio's own sequences (``surfanim studio``).
+
+    Parameters
+    ----------
+    seq : MeshSequence
+
+    Returns
+    -------
+    bool
+    """
+    return seq.metadata.get("source") == "surfanim studio"
+
+
 def studio_capture(
     store,
     names: list[str],
@@ -169,7 +183,8 @@ def studio_capture(
     frames : dict, optional
         Per name the frame indices to capture (default all).
     drift_amplitude : float
-        The appearance drift (``drift``), a fraction of the texture.
+        The appearance drift (``drift``), a fraction of the texture: for the studio's own
+        sequences only (:func:`is_studio`); others are captured without drift.
     sequences : dict, optional
         Name -> MeshSequence already loaded from ``store``.
     bar : callable, optional
@@ -204,7 +219,10 @@ def studio_capture(
             rig = capture_rig(
                 seq.vertices if chosen is None else seq.vertices[np.asarray(chosen, int)], cameras=cameras, size=size
             )
-            offset = drift(name, seq.uv, drift_amplitude)
+            # The drift stands for the changes a real capture has; it belongs to the studio's
+            # own sequences only: a user's textured sequence is captured as it is.
+            amplitude = drift_amplitude if is_studio(seq) else 0.0
+            offset = drift(name, seq.uv, amplitude)
             with bar(None, f"capture {name}", unit="frame") as step:
                 images, vis = render_capture(seq, rig, renderer, frames=chosen, uv_offset=offset, progress=step)
             idx = np.arange(seq.n_frames) if chosen is None else np.asarray(chosen, int)
@@ -215,7 +233,7 @@ def studio_capture(
                 idx,
                 images,
                 vis,
-                source=f"surfanim studio (appearance drift {drift_amplitude} of the texture)",
+                source=f"surfanim studio rig (appearance drift {amplitude} of the texture)",
             )
             out[name] = load_capture(store, name)
             if log:

@@ -313,14 +313,21 @@ def synthesize(
         captures = per_frame = None
         if four_dvt:
             from surfanim.appearance.texture import captures_for, frames_needed
-            from surfanim.studio.capture import studio_capture
+            from surfanim.studio.capture import is_studio, studio_capture
             from surfanim.synthesis.sources import frame_sources
 
             if not seq.consistent_topology:
                 raise InputError("--4dvt needs 4D video (one connectivity): the path's sequences have none")
             per_frame = frame_sources(plan.segments, details, {name: s.n_frames for name, s in seqs.items()})
             captures = captures_for(
-                store, frames_needed(per_frame), seqs, size=view_size, bar=bar, log=log, make_missing=studio_capture
+                store,
+                frames_needed(per_frame),
+                seqs,
+                size=view_size,
+                bar=bar,
+                log=log,
+                make_missing=studio_capture,
+                makes=is_studio,
             )
 
         def draw_path(path):

@@ -191,3 +191,99 @@ def test_4dvt_without_a_capture_is_refused_and_the_drift_is_the_studios(clip, tm
     store = Store.open(store.path)  # the capture was written by the command: read the manifest again
     group = store.cached("capture-stand", {}, [store.hash_of("stand")], 1)
     assert "drift 0.0 " in group.attrs["source"]
+
+
+def test_camera_paths(tmp_path):
+    from surfanim.errors import InputError
+    from surfanim.render.camera import read_camera_path
+
+    path = tmp_path / "cam.json"
+    path.write_text(
+        json.dumps(
+            {
+                "fovy_deg": 50,
+                "keys": [
+                    {"t": 0.0, "eye": [0, 1, 4], "target": [0, 1, 0]},
+                    {"frame": 10, "eye": [4, 1, 0], "target": [0, 1, 0]},
+                ],
+            }
+        )
+    )
+    eyes, targets, fovy = read_camera_path(path, 16, 25.0)
+    assert fovy == 50 and eyes.shape == (16, 3)
+    np.testing.assert_allclose(eyes[5], [2, 1, 2])  # halfway between the keys
+    np.testing.assert_allclose(eyes[12], [4, 1, 0])  # held after the last
+    for bad, key in [
+        ({"keys": [{"t": 0, "eye": [0, 1], "target": [0, 0, 0]}]}, "keys.0.eye"),
+        ({"keys": [{"eye": [0, 1, 2], "target": [0, 0, 0]}]}, "keys.0 needs a time"),
+        (
+            {
+                "keys": [
+                    {"t": 1, "eye": [0, 1, 2], "target": [0, 0, 0]},
+                    {"t": 1, "eye": [1, 1, 2], "target": [0, 0, 0]},
+                ]
+            },
+            "keys.1: times",
+        ),
+        ({"keys": [{"t": 0, "eye": [0, 1, 2], "target": [0, 1, 2]}]}, "eye is on its target"),
+        ({"fovy_deg": 0, "keys": [{"t": 0, "eye": [0, 1, 2], "target": [0, 0, 0]}]}, "fovy_deg"),
+    ]:
+        path.write_text(json.dumps(bad))
+        with pytest.raises(InputError, match=key):
+            read_camera_path(path, 4, 25.0)
+
+
+def test_4dvt_from_a_chosen_viewpoint_reproduces_that_camera(tmp_path, capsys):
+    """`render --4dvt --camera cam.json` with the pose of one of the capture's own cameras:
+    the free-viewpoint video shows the character where that camera saw it (and `--camera
+    fixed` another view than the default circling one)."""
+    from conftest import decode_mp4
+    from surfanim.appearance.capture import load_capture
+    from surfanim.data.store import Store
+    from surfanim.studio import build_studio
+
+    store = Store.create(tmp_path / "db")
+    store.write_sequences(list(build_studio(n_vertices=2000, motions=["stand"])))  # in place: a large figure
+    db = str(store.path)
+    assert main(["-q", "capture", db, "--sequences", "stand", "--cameras", "4", "--size", "128", "--every", "20"]) == 0
+    cap = load_capture(Store.open(db), "stand")
+    cam = cap.cameras[1]
+    forward = cam.R[2]  # the camera's +z in the world
+    fovy = float(np.degrees(2 * np.arctan(0.5 * cam.height / cam.K[1, 1])))
+    path = tmp_path / "cam.json"
+    key = {"t": 0, "eye": cam.centre.tolist(), "target": (cam.centre + forward).tolist()}
+    path.write_text(json.dumps({"fovy_deg": fovy, "keys": [key]}))
+    out = {}
+    for name, extra in {"chosen": ["--camera", str(path)], "fixed": ["--camera", "fixed"], "default": []}.items():
+        argv = [
+            "-q",
+            "render",
+            db,
+            "--sequence",
+            "stand",
+            "--4dvt",
+            "--width",
+            "128",
+            "-o",
+            str(tmp_path / f"{name}.mp4"),
+        ]
+        assert main([*argv, *extra]) == 0
+        out[name], _ = decode_mp4(tmp_path / f"{name}.mp4", 128, 128)
+    # The character's silhouette: what the capture camera saw (on black) against the video's
+    # (on the studio grey backdrop).
+    seen = np.asarray(cap.images[1, 0]).astype(int).sum(-1) > 30
+
+    def silhouette(frame):
+        return np.abs(frame.astype(int) - [205, 207, 212]).sum(-1) > 45
+
+    def iou(a, b):
+        return (a & b).sum() / (a | b).sum()
+
+    chosen, default = iou(silhouette(out["chosen"][0]), seen), iou(silhouette(out["default"][0]), seen)
+    # Not 1: at 128 pixels the edges, H.264 and the white shirt stripes near the grey backdrop.
+    assert chosen > 0.7 and default < chosen - 0.2, (chosen, default)  # measured 0.80 and 0.44
+    assert np.abs(out["fixed"].astype(float) - out["default"].astype(float)).mean() > 5
+    # A bad --camera is one line.
+    with pytest.raises(SystemExit) as exc:  # argparse's own usage line and exit status
+        main(["render", db, "--sequence", "stand", "--camera", "nowhere.json", "-o", str(tmp_path / "x.mp4")])
+    assert exc.value.code == 2 and "no camera path file" in capsys.readouterr().err

@@ -209,6 +209,37 @@ def follow_view(
     return look_at_camera("view", eye, target, width=size, height=size, fovy_deg=fovy_deg)
 
 
+def camera_views(vertices: np.ndarray, camera, *, size: int, fps: float) -> list[Camera]:
+    """One camera per frame of a motion for a ``--camera`` option (the modes of
+    :func:`surfanim.render.camera.camera_path`, or a JSON camera path), square images.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The motion, metres.
+    camera : {"follow", "fixed", "orbit"} or path
+        As ``--camera``.
+    size : int
+        Square image size, pixels.
+    fps : float
+        Frames per second.
+
+    Returns
+    -------
+    list of Camera
+        F cameras named ``"view"``.
+    """
+    from surfanim.render.camera import resolve_camera
+
+    v = np.asarray(vertices)
+    centroids = np.stack([np.asarray(f, np.float64).mean(0) for f in v])
+    bounds = np.stack([v.min(axis=(0, 1)), v.max(axis=(0, 1))]).astype(np.float64)
+    eyes, targets, fovy = resolve_camera(camera, centroids, bounds, aspect=1.0, fps=fps)
+    return [
+        look_at_camera("view", e, t, width=size, height=size, fovy_deg=fovy) for e, t in zip(eyes, targets, strict=True)
+    ]
+
+
 def frames_needed(per_frame: list[list[FrameSource]]) -> dict:
     """Per source sequence, the frames some output frame shows (what its capture must hold).
 
@@ -269,12 +300,14 @@ def texture_video(
     fps: float = 25.0,
     headings=None,
     flow: bool = True,
+    camera=None,
     progress=None,
 ) -> dict:
     """4D Video Textures of a new motion, as an MP4 from a viewpoint that follows it.
 
     The viewpoint (:func:`follow_view`) follows the character and swings around it, between
-    35 +- 40 degrees off its heading. The character is drawn over a plain studio grey.
+    35 +- 40 degrees off its heading, unless ``camera`` says otherwise. The character is drawn
+    over a plain studio grey.
 
     Parameters
     ----------
@@ -298,6 +331,9 @@ def texture_video(
         The character's heading per frame, radians about +y; default 0.
     flow : bool
         Align the per-source renders by optical flow.
+    camera : {"follow", "fixed", "orbit"} or path, optional
+        The viewpoint as ``render --camera`` takes it (:func:`camera_views`); default the
+        swinging follow view above.
     progress : callable, optional
         ``progress(done, total)`` after each frame.
 
@@ -324,10 +360,14 @@ def texture_video(
             np.array([s.weight for s in srcs]),
         )
         heading = 0.0 if headings is None else float(headings[f])
-        view = follow_view(proxy, heading, size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
+        if chosen is not None:
+            view = chosen[f]
+        else:
+            view = follow_view(proxy, heading, size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
         image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
         return image, mask
 
+    chosen = None if camera is None else camera_views(vertices, camera, size=size, fps=fps)
     return _write_video(out, size, fps, len(per_frame), draw, progress)
 
 
@@ -343,6 +383,7 @@ def write_4dvt(
     fps: float,
     bar,
     headings=None,
+    camera=None,
 ) -> dict:
     """``animation_4dvt.mp4`` in an output folder (:func:`texture_video`), with a progress bar.
 
@@ -350,7 +391,7 @@ def write_4dvt(
     ----------
     folder : Path
         The result folder being assembled.
-    vertices, faces, per_frame, captures, sequences, size, fps, headings
+    vertices, faces, per_frame, captures, sequences, size, fps, headings, camera
         As for :func:`texture_video` (``size`` and ``fps`` without defaults here).
     bar : callable
         Progress-bar factory, ``bar(total, desc)`` (:func:`surfanim.progress.bar`).
@@ -377,9 +418,10 @@ def write_4dvt(
             size=size,
             fps=fps,
             headings=headings,
+            camera=camera,
             progress=step,
         )
-    return {**figures, "size": size, "sources": sorted(captures)}
+    return {**figures, "size": size, "sources": sorted(captures), "camera": camera or "swinging follow"}
 
 
 def captures_for(
@@ -472,7 +514,9 @@ def _on_backdrop(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return out
 
 
-def texture_sequence(seq, capture, out, *, size: int = 512, fps: float | None = None, progress=None) -> dict:
+def texture_sequence(
+    seq, capture, out, *, size: int = 512, fps: float | None = None, camera=None, progress=None
+) -> dict:
     """Free-viewpoint video of a captured sequence, coloured from its own cameras.
 
     Every captured frame is rendered from a viewpoint that follows the performer and circles
@@ -490,6 +534,9 @@ def texture_sequence(seq, capture, out, *, size: int = 512, fps: float | None = 
         Square image size, pixels (even).
     fps : float, optional
         Frames per second of the video; default the sequence's.
+    camera : {"follow", "fixed", "orbit"} or path, optional
+        The viewpoint as ``render --camera`` takes it (:func:`camera_views`); default a
+        camera circling the character once.
     progress : callable, optional
         As :func:`texture_video`.
 
@@ -505,17 +552,22 @@ def texture_sequence(seq, capture, out, *, size: int = 512, fps: float | None = 
     """
     frames = [int(f) for f in capture.frames]
 
+    chosen = None if camera is None else camera_views(seq.vertices[frames], camera, size=size, fps=fps or seq.fps)
+
     def draw(renderer, j):
         v = seq.vertices[frames[j]]
         images, vis, _ = capture.views(frames[j])
-        view = follow_view(v, 0.0, size=size, azimuth_deg=360.0 * j / max(len(frames), 1))
+        if chosen is not None:
+            view = chosen[j]
+        else:
+            view = follow_view(v, 0.0, size=size, azimuth_deg=360.0 * j / max(len(frames), 1))
         tri, bary = renderer.barycentric(v, seq.faces, view)
         return render_view(tri, bary, seq.faces, v, view.centre, capture.cameras, images, vis)
 
     return _write_video(out, size, fps or seq.fps, len(frames), draw, progress)
 
 
-def free_viewpoint_video(store, name: str, out, *, size: int = 512, bar=None) -> dict:
+def free_viewpoint_video(store, name: str, out, *, size: int = 512, camera=None, bar=None) -> dict:
     """``surfanim render --4dvt``: the free-viewpoint video of stored sequence ``name`` from its
     multi-view capture (:func:`texture_sequence`), written to ``out`` (MP4).
 
@@ -526,6 +578,8 @@ def free_viewpoint_video(store, name: str, out, *, size: int = 512, bar=None) ->
     name : str
         The sequence.
     out, size : str or Path, int
+        As :func:`texture_sequence`.
+    camera : {"follow", "fixed", "orbit"} or path, optional
         As :func:`texture_sequence`.
     bar : callable, optional
         Progress-bar factory, ``bar(total, desc)``; default :func:`surfanim.progress.bar`.
@@ -559,4 +613,4 @@ def free_viewpoint_video(store, name: str, out, *, size: int = 512, bar=None) ->
         )
     seq = store.load_sequence(name)
     with bar(len(capture.frames), "free-viewpoint") as step:
-        return texture_sequence(seq, capture, out, size=size, progress=step)
+        return texture_sequence(seq, capture, out, size=size, camera=camera, progress=step)

@@ -129,6 +129,41 @@ def quiet_log(args) -> Callable[[str], None]:
     return lambda msg: print(msg, file=sys.stderr)
 
 
+def camera_option(text: str) -> str:
+    """``--camera``: ``follow``, ``fixed``, ``orbit``, or a JSON camera path file."""
+    from pathlib import Path
+
+    if text in ("follow", "fixed", "orbit"):
+        return text
+    if text.lower().endswith(".json"):
+        if not Path(text).is_file():
+            raise argparse.ArgumentTypeError(f"no camera path file {text!r}")
+        return text
+    raise argparse.ArgumentTypeError(f"expected follow, fixed, orbit or a .json camera path, got {text!r}")
+
+
+def add_camera_option(p: argparse.ArgumentParser, *, default: str | None, what: str) -> None:
+    """``--camera`` of the commands that render (render, and the 4D Video Textures outputs).
+
+    Parameters
+    ----------
+    p : ArgumentParser
+        The command's parser.
+    default : str or None
+        The default mode; None: the command's own viewpoint (said in ``what``).
+    what : str
+        The default, in words, for the help.
+    """
+    p.add_argument(
+        "--camera",
+        type=camera_option,
+        default=default,
+        metavar="MODE|PATH.json",
+        help="follow, fixed, orbit, or a JSON camera path "
+        '({"keys": [{"t": s, "eye": [x, y, z], "target": [x, y, z]}], "fovy_deg": 35}); ' + f"default {what}",
+    )
+
+
 def add_video_options(p: argparse.ArgumentParser, *, width: int = 640, height: int = 480) -> None:
     """``--width`` and ``--height`` of the commands that render video (even pixels >= 16).
 

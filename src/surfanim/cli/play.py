@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from surfanim.cli.options import add_video_options, non_negative_float, positive_float, quiet_log
+from surfanim.cli.options import add_camera_option, add_video_options, non_negative_float, positive_float, quiet_log
 
 
 def add_parser(sub, parents):
@@ -52,6 +52,7 @@ def add_parser(sub, parents):
         help="with --script: also animation_4dvt.mp4, the run in its sources' own multi-view video "
         "(4D Video Textures; textured sequences without a capture get one)",
     )
+    add_camera_option(s, default=None, what="with --4dvt: a view that follows and swings around the character")
     s.add_argument(
         "--playback",
         action="append",
@@ -114,6 +115,7 @@ def run(args) -> int:
         replace=args.replace,
         transition_options=options,
         four_dvt=args.four_dvt,
+        camera=args.camera,
         log=log,
     )
     print(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from surfanim.cli.options import add_video_options
+from surfanim.cli.options import add_camera_option, add_video_options
 
 
 def add_parser(sub, parents):
@@ -17,7 +17,7 @@ def add_parser(sub, parents):
     s.add_argument("--sequence", required=True, metavar="NAME")
     s.add_argument("-o", "--output", required=True, metavar="OUT.mp4")
     add_video_options(s)
-    s.add_argument("--camera", choices=["follow", "fixed", "orbit"], default="follow")
+    add_camera_option(s, default=None, what="follow (with --4dvt: circling the character once)")
     s.add_argument("--frames-dir", metavar="DIR", help="also write PNG frames here")
     s.add_argument(
         "--4dvt",
@@ -51,7 +51,7 @@ def run(args) -> int:
     if args.four_dvt:
         from surfanim.appearance.texture import free_viewpoint_video
 
-        stats = free_viewpoint_video(store, args.sequence, out, size=args.width)
+        stats = free_viewpoint_video(store, args.sequence, out, size=args.width, camera=args.camera)
         print(
             f"{args.sequence}: {stats['frames']} captured frames from a moving viewpoint at {args.width}x{args.width} "
             f"-> {out} ({stats['frames_per_s']:.1f} frames/s)"
@@ -66,7 +66,7 @@ def run(args) -> int:
             out,
             width=args.width,
             height=args.height,
-            camera=args.camera,
+            camera=args.camera or "follow",
             frames_dir=args.frames_dir,
             progress=step,
         )

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from surfanim.cli.options import (
+    add_camera_option,
     add_graph_options,
     add_output_options,
     add_video_options,
@@ -85,8 +86,9 @@ def add_parser(sub, parents):
         dest="four_dvt",
         action="store_true",
         help="also animation_4dvt.mp4: the new motion in its sources' own multi-view video (4D Video "
-        "Textures; textured sequences without a capture get one of the frames shown)",
+        "Textures; the studio's sequences without a capture get one of the frames shown)",
     )
+    add_camera_option(s, default=None, what="a view that follows and swings around the character")
     s.set_defaults(ordered=None)
     return s
 
@@ -125,6 +127,7 @@ def run(args) -> int:
         height=args.height,
         replace=args.replace,
         four_dvt=args.four_dvt,
+        camera=args.camera,
         graph=graph,
         log=quiet_log(args),
         warn=lambda line: print(line, file=sys.stderr),  # a target out of reach is said even with -q

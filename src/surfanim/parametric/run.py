@@ -235,6 +235,7 @@ def play_script(
     transition_options: dict | None = None,
     four_dvt: bool = False,
     view_size: int = 384,
+    camera=None,
     bar=None,
     log=print,
 ) -> dict:
@@ -261,9 +262,9 @@ def play_script(
     four_dvt : bool
         Also ``animation_4dvt.mp4``, the run in its sources' multi-view video (4D Video
         Textures; sequences without a capture get one).
-    view_size, bar, log
-        As :func:`surfanim.synthesis.run.synthesize` (capture image size in pixels, a
-        progress-bar factory, ``log(message)`` for notes).
+    view_size, camera, bar, log
+        As :func:`surfanim.synthesis.run.synthesize` (capture image size in pixels, the 4D
+        Video Textures' viewpoint, a progress-bar factory, ``log(message)`` for notes).
 
     Returns
     -------
@@ -387,6 +388,7 @@ def play_script(
                 fps=fps,
                 headings=np.radians([s["heading_deg"] for s in run["status"]]),
                 bar=bar,
+                camera=camera,
             )
             timings["4dvt"] = report["4dvt"]["seconds"]
         folder.add_report(report)

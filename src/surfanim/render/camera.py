@@ -153,3 +153,105 @@ def camera_path(
         angles = azimuth + (np.linspace(0, 2 * np.pi, n, endpoint=False) if mode == "orbit" else np.zeros(n))
     offset = np.stack([np.sin(angles) * np.cos(elev), np.full(n, np.sin(elev)), np.cos(angles) * np.cos(elev)], 1)
     return target + dist * offset, target
+
+
+def read_camera_path(path, n_frames: int, fps: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """A camera path from a JSON file, one eye and target per frame.
+
+    ``{"fovy_deg": 35, "keys": [{"t": 0.0, "eye": [x, y, z], "target": [x, y, z]}, ...]}``:
+    keys at ``t`` (seconds) or ``frame``, in increasing order; between keys eye and target move
+    linearly, before the first and after the last they hold. One key is a fixed camera.
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
+    n_frames : int
+        Frames of the video.
+    fps : float
+        Its frame rate (for keys given in seconds).
+
+    Returns
+    -------
+    eyes, targets : (F, 3) float64
+        Metres.
+    fovy : float
+        Vertical field of view, degrees (default 35).
+
+    Raises
+    ------
+    InputError
+        The file cannot be read, or a key is malformed (naming it): no eye or target of three
+        numbers, no time, times not increasing, an eye on its target, a field of view outside
+        (1, 170) degrees.
+    """
+    from surfanim.errors import InputError
+    from surfanim.io.jsonfile import read_json
+
+    d = read_json(path, "camera path")
+    where = f"{path}"
+    if not isinstance(d, dict) or not isinstance(d.get("keys"), list) or not d["keys"]:
+        raise InputError(f'{where}: expected {{"keys": [{{"t": s, "eye": [x, y, z], "target": [x, y, z]}}, ...]}}')
+    fovy = d.get("fovy_deg", 35.0)
+    if not isinstance(fovy, (int, float)) or not 1 < fovy < 170:
+        raise InputError(f"{where}: fovy_deg must be a number of degrees in (1, 170), got {fovy!r}")
+    times: list[float] = []
+    eyes: list = []
+    targets: list = []
+    for i, k in enumerate(d["keys"]):
+        if not isinstance(k, dict):
+            raise InputError(f"{where}: keys.{i} is not an object")
+        for name in ("eye", "target"):
+            v = k.get(name)
+            if not (isinstance(v, list) and len(v) == 3 and all(isinstance(x, (int, float)) for x in v)):
+                raise InputError(f"{where}: keys.{i}.{name} must be three numbers (metres), got {v!r}")
+        if "frame" in k:
+            t = k["frame"]
+        elif "t" in k:
+            t = k["t"] * fps if isinstance(k["t"], (int, float)) else None
+        else:
+            t = None
+        if not isinstance(t, (int, float)) or not np.isfinite(t):
+            raise InputError(f'{where}: keys.{i} needs a time: "t" (seconds) or "frame"')
+        if times and t <= times[-1]:
+            raise InputError(f"{where}: keys.{i}: times must increase")
+        if np.allclose(k["eye"], k["target"]):
+            raise InputError(f"{where}: keys.{i}: the eye is on its target")
+        times.append(float(t))
+        eyes.append(k["eye"])
+        targets.append(k["target"])
+    f = np.arange(n_frames, dtype=np.float64)
+    e, g = np.asarray(eyes, np.float64), np.asarray(targets, np.float64)
+    # One coordinate at a time: np.interp holds the end keys beyond the ends.
+    eye = np.stack([np.interp(f, times, e[:, j]) for j in range(3)], 1)
+    target = np.stack([np.interp(f, times, g[:, j]) for j in range(3)], 1)
+    return eye, target, float(fovy)
+
+
+def resolve_camera(camera, centroids: np.ndarray, bounds: np.ndarray, *, aspect: float, fps: float, fovy: float = 35.0):
+    """Eyes, targets and field of view for a camera option: a mode of :func:`camera_path` or
+    the path of a JSON camera path (:func:`read_camera_path`).
+
+    Parameters
+    ----------
+    camera : {"follow", "fixed", "orbit"} or path
+        As ``--camera`` takes it.
+    centroids, bounds
+        As :func:`camera_path`.
+    aspect : float
+        Width over height of the image.
+    fps : float
+        Frames per second.
+    fovy : float
+        The field of view of the modes, degrees.
+
+    Returns
+    -------
+    eyes, targets : (F, 3) float64
+    fovy : float
+        Degrees.
+    """
+    if camera in ("follow", "fixed", "orbit"):
+        eyes, targets = camera_path(centroids, bounds, mode=camera, fovy=fovy, aspect=aspect, fps=fps)
+        return eyes, targets, fovy
+    return read_camera_path(camera, len(centroids), fps)

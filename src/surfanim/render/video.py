@@ -10,7 +10,7 @@ import numpy as np
 
 from surfanim.errors import InputError, RenderError
 from surfanim.outputs import clean_partials, partial_path
-from surfanim.render.camera import CameraMode, camera_path
+from surfanim.render.camera import CameraMode
 
 
 class VideoWriter:
@@ -100,7 +100,7 @@ def render_sequence(
     *,
     width: int = 640,
     height: int = 480,
-    camera: CameraMode = "follow",
+    camera: CameraMode | str = "follow",
     frames_dir: str | Path | None = None,
     renderer=None,
     progress=None,
@@ -118,8 +118,9 @@ def render_sequence(
         The MP4 to write; None: no video.
     width, height : int
         Image size, pixels (even for a video); ignored with ``renderer``, whose size is used.
-    camera : {"follow", "fixed", "orbit"}
-        The camera path (:func:`surfanim.render.camera.camera_path`).
+    camera : {"follow", "fixed", "orbit"} or path
+        The camera path (:func:`surfanim.render.camera.camera_path`), or a JSON camera path
+        file (:func:`surfanim.render.camera.read_camera_path`).
     frames_dir : str or Path, optional
         A new or empty folder for ``frame_00000.png``, ... .
     renderer : OffscreenRenderer, optional
@@ -145,8 +146,8 @@ def render_sequence(
 
     from surfanim.render.gl import OffscreenRenderer
 
-    if camera not in ("follow", "fixed", "orbit"):
-        raise InputError(f"--camera must be follow, fixed or orbit, not {camera!r}")
+    if camera not in ("follow", "fixed", "orbit") and not str(camera).lower().endswith(".json"):
+        raise InputError(f"--camera must be follow, fixed, orbit or a .json camera path, not {camera!r}")
     if (
         frames_dir is not None
         and Path(frames_dir).exists()
@@ -196,10 +197,17 @@ def render_sequence(
     return {"frames": seq.n_frames, "seconds": elapsed, "fps": seq.n_frames / elapsed if elapsed > 0 else float("inf")}
 
 
-def _prepare(seq, renderer, camera: CameraMode):
-    """Bind the sequence's texture and compute its camera path: eyes and targets ``(F, 3)``."""
+def _prepare(seq, renderer, camera):
+    """Bind the sequence's texture and compute its camera path: eyes and targets ``(F, 3)``
+    (a JSON camera path also sets the renderer's field of view)."""
+    from surfanim.render.camera import resolve_camera
+
     renderer.set_texture(seq.texture)
-    return camera_path(seq.centroids(), seq.bounds(), mode=camera, aspect=renderer.width / renderer.height, fps=seq.fps)
+    eyes, targets, fovy = resolve_camera(
+        camera, seq.centroids(), seq.bounds(), aspect=renderer.width / renderer.height, fps=seq.fps, fovy=renderer.fovy
+    )
+    renderer.fovy = fovy
+    return eyes, targets
 
 
 def render_frame(renderer, seq, index: int, eye: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -232,7 +240,7 @@ def render_frame(renderer, seq, index: int, eye: np.ndarray, target: np.ndarray)
     )
 
 
-def render_stills(seq, frames, renderer, *, camera: CameraMode = "follow") -> list[np.ndarray]:
+def render_stills(seq, frames, renderer, *, camera: CameraMode | str = "follow") -> list[np.ndarray]:
     """Frames ``frames`` of ``seq`` as seen by the camera path of the whole sequence.
 
     Sets the sequence's texture (or none) on ``renderer``.
@@ -245,8 +253,9 @@ def render_stills(seq, frames, renderer, *, camera: CameraMode = "follow") -> li
         The frames drawn.
     renderer : OffscreenRenderer
         Draws them.
-    camera : {"follow", "fixed", "orbit"}
-        The camera path (:func:`surfanim.render.camera.camera_path`).
+    camera : {"follow", "fixed", "orbit"} or path
+        The camera path (:func:`surfanim.render.camera.camera_path`), or a JSON camera path
+        file (:func:`surfanim.render.camera.read_camera_path`).
 
     Returns
     -------

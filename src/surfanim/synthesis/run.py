@@ -116,6 +116,7 @@ def synthesize(
     graph=None,
     four_dvt: bool = False,
     view_size: int = 384,
+    camera=None,
     bar=None,
     log=print,
     warn=None,
@@ -154,6 +155,8 @@ def synthesize(
         Also the 4D Video Textures video (needs one connectivity along the path).
     view_size : int
         Capture image size of the 4D Video Textures, pixels.
+    camera : {"follow", "fixed", "orbit"} or path, optional
+        The 4D Video Textures' viewpoint, as ``render --camera`` (default a swinging follow).
     bar : callable, optional
         A progress-bar factory like :func:`surfanim.progress.bar` (the default).
     log : callable
@@ -344,7 +347,16 @@ def synthesize(
 
             assert per_frame is not None  # set with captures
             report["4dvt"] = write_4dvt(
-                folder.path, seq.vertices, seq.faces, per_frame, captures, seqs, size=view_size, fps=seq.fps, bar=bar
+                folder.path,
+                seq.vertices,
+                seq.faces,
+                per_frame,
+                captures,
+                seqs,
+                size=view_size,
+                fps=seq.fps,
+                bar=bar,
+                camera=camera,
             )
         folder.add_report(report)
         if frames_out is not None:  # in store/ now; the scratch copy goes before the rename

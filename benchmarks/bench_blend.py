@@ -1,6 +1,8 @@
 """Blending speed and quality: non-linear blend time at ~10k and ~40k vertices (inputs
-decomposed once, as in a time-warped sequence; and from scratch), factorisation time, hybrid
-blends per second, and the hybrid's error against the full blend by sample count.
+decomposed once, as in a time-warped sequence; from scratch, with the quaternion polar
+decomposition and with the old per-triangle SVD in the same run; repeated on the same meshes,
+decomposition cached; and through ``surfanim.blend``), factorisation time, hybrid blends per
+second, and the hybrid's error against the full blend by sample count. Medians of repeats.
 
 Run: python benchmarks/bench_blend.py
 """
@@ -12,6 +14,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+import surfanim
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import header  # noqa: E402
@@ -31,15 +35,38 @@ def bench(n_vertices: int):
     lin = linear_blend(meshes, [0.5, 0.5])
     blender.blend_decomposed(quats, stretch, [0.5, 0.5], lin)
     reps = 20
-    t = time.perf_counter()
+    times = []
     for k in range(reps):
         w = k / (reps - 1)
+        t = time.perf_counter()
         blender.blend_decomposed(quats, stretch, np.array([1 - w, w]), linear_blend(meshes, [1 - w, w]))
-    t_blend = (time.perf_counter() - t) / reps
-    t = time.perf_counter()
-    for _ in range(5):
-        blender.blend(meshes, [0.3, 0.7])
-    t_full = (time.perf_counter() - t) / 5
+        times.append(time.perf_counter() - t)
+    t_blend = float(np.median(times))
+
+    def scratch(method, n):
+        # Decomposition included every time, as for meshes never blended before.
+        times = []
+        for _ in range(n):
+            t = time.perf_counter()
+            q, s = blender.decompose(meshes, method=method)
+            blender.blend_decomposed(q, s, np.array([0.3, 0.7]), linear_blend(meshes, [0.3, 0.7]))
+            times.append(time.perf_counter() - t)
+        return float(np.median(times))
+
+    t_full = scratch("quaternion", 11)
+    t_svd = scratch("svd", 5)
+    blender.blend(meshes, [0.3, 0.7])
+    times = []
+    for k in range(11):
+        t = time.perf_counter()
+        blender.blend(meshes, [0.3 + 0.04 * k, 0.7 - 0.04 * k])  # same meshes, decomposition cached
+        times.append(time.perf_counter() - t)
+    t_cached = float(np.median(times))
+    api = []
+    for _ in range(6):
+        t = time.perf_counter()
+        surfanim.blend(meshes, [0.3, 0.7], faces=faces, reference=db["walk"].vertices[0])
+        api.append(time.perf_counter() - t)
     hybrid = HybridBlender(blender, meshes, samples=9)
     t = time.perf_counter()
     n = 2000
@@ -48,8 +75,10 @@ def bench(n_vertices: int):
     rate = n / (time.perf_counter() - t)
     print(
         f"{len(a)} vertices, {len(faces)} faces ({blender.backend}): factorise {t_factor * 1000:.0f} ms | "
-        f"non-linear blend {t_blend * 1000:.1f} ms (inputs decomposed), {t_full * 1000:.1f} ms from scratch | "
-        f"hybrid {rate:.0f} blends/s"
+        f"non-linear blend {t_blend * 1000:.1f} ms (inputs decomposed), {t_full * 1000:.1f} ms from scratch "
+        f"(old SVD path {t_svd * 1000:.0f} ms), {t_cached * 1000:.1f} ms repeated (decomposition cached) | "
+        f"surfanim.blend first call {api[0] * 1000:.0f} ms (factorisation included), "
+        f"repeated {np.median(api[1:]) * 1000:.1f} ms | hybrid {rate:.0f} blends/s"
     )
     probes = np.linspace(0.05, 0.95, 10)
     exact = [
@@ -66,7 +95,8 @@ def bench(n_vertices: int):
 
 
 def tube(bend, n_ring=32, n_len=64, r=0.08, length=1.0):
-    sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
+    tests = Path(__file__).parents[1] / "tests"
+    sys.path[:0] = [str(tests), str(tests / "blend")]  # test_blend imports the tests' conftest
     from test_blend import bent_cylinder
 
     return bent_cylinder(bend, n_ring=n_ring, n_len=n_len, r=r, length=length)

@@ -35,3 +35,8 @@ ROOT_WINDOW_S = 1.2
 
 #: Root speed (m/s, distance over duration) below which a sequence is "in place".
 IN_PLACE_SPEED = 0.05
+
+#: Bytes of per-triangle decompositions (rotations and stretches of the input meshes) a
+#: non-linear blender keeps for repeated blends of the same meshes, least recently used
+#: dropped first: ~4 MB per pair of 10k-vertex meshes, so about 16 pairs.
+BLEND_CACHE_BYTES = 64 << 20

@@ -235,3 +235,51 @@ def test_align_from_angle_turns_about_the_anchor():
     d_src = src[1] - src[0]
     d_out = out[1] - out[0]
     np.testing.assert_allclose(d_out, [d_src[2], d_src[1], -d_src[0]], atol=1e-5)
+
+
+def test_repeated_blend_reuses_the_decomposition(studio_db, monkeypatch):
+    import time
+
+    walk, jog = studio_db["walk"], studio_db["jog"]
+    meshes = np.stack([walk.vertices[10], jog.vertices[7]])
+    calls = []
+    decompose = NonlinearBlender.decompose
+    monkeypatch.setattr(
+        NonlinearBlender, "decompose", lambda self, m, **kw: calls.append(1) or decompose(self, m, **kw)
+    )
+    first = blend(meshes, [0.3, 0.7], faces=walk.faces, reference=walk.vertices[0])
+    again = blend(meshes.copy(), [0.3, 0.7], faces=walk.faces, reference=walk.vertices[0])  # same content
+    np.testing.assert_array_equal(again, first)
+    assert len(calls) == 1
+    other = blend(meshes, [0.6, 0.4], faces=walk.faces, reference=walk.vertices[0])  # other weights: cached too
+    assert len(calls) == 1 and not np.array_equal(other, first)
+    moved = meshes.copy()
+    moved[1, 0, 0] += 1e-3
+    blend(moved, [0.3, 0.7], faces=walk.faces, reference=walk.vertices[0])  # other content: decomposed
+    assert len(calls) == 2
+
+    # Timing: the best of five, to ride out a loaded machine. A fresh mesh pair each time for
+    # the from-scratch figure (the decomposition is ~2/3 of it at 3,000 vertices).
+    blender = NonlinearBlender(walk.vertices[0], walk.faces)
+    scratch, cached = [], []
+    for k in range(5):
+        fresh = meshes + np.float32(1e-4 * (k + 1))
+        t = time.perf_counter()
+        blender.blend(fresh, [0.3, 0.7])
+        scratch.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        blender.blend(fresh, [0.3, 0.7])
+        cached.append(time.perf_counter() - t)
+    assert min(cached) < 0.7 * min(scratch)
+
+
+def test_decomposition_cache_is_bounded(monkeypatch):
+    import surfanim.blend.nonlinear as nonlinear
+
+    v0, f = bent_cylinder(0.0)
+    b = NonlinearBlender(v0, f)
+    per_pair = 2 * len(f) * (4 + 9) * 8
+    monkeypatch.setattr(nonlinear, "BLEND_CACHE_BYTES", int(2.5 * per_pair))
+    for k in range(5):
+        b.blend(np.stack([v0, bent_cylinder(0.2 * k)[0]]), [0.5, 0.5])
+    assert len(b._cache) == 2 and b._cache_bytes == 2 * per_pair

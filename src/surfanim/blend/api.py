@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from typing import Literal
 
 import numpy as np
@@ -10,6 +11,16 @@ from surfanim.blend.nonlinear import HybridBlender, NonlinearBlender, _check_wei
 from surfanim.errors import InputError, ParameterError
 
 _CACHE: dict = {}
+
+
+def _digest(*arrays: np.ndarray) -> bytes:
+    """blake2b of the arrays' shapes, dtypes and bytes: a cache key that cannot go stale."""
+    h = hashlib.blake2b(digest_size=16)
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.shape}{a.dtype.str}".encode())
+        h.update(a.reshape(-1).view(np.uint8).data)
+    return h.digest()
 
 
 def blend(
@@ -24,7 +35,9 @@ def blend(
     """Blend meshes of one connectivity with weights, by any of the blending methods.
 
     The factorisation (and the hybrid's samples) are cached for the last connectivity and mesh
-    pair, so repeated blends cost a back-substitution (or a lerp) each.
+    pair, and the non-linear blend's per-triangle decompositions for the last few mesh sets
+    (:meth:`NonlinearBlender.blend`), all keyed by content hashes: repeated blends of the same
+    meshes, at any weights, cost a back-substitution (or a lerp) each.
 
     Parameters
     ----------
@@ -68,7 +81,7 @@ def blend(
     if faces is None:
         raise InputError("the non-linear blend needs the shared faces")
     ref = meshes[0] if reference is None else np.asarray(reference, np.float32)
-    key = (hash(ref.tobytes()), hash(np.asarray(faces).tobytes()))
+    key = _digest(ref, np.asarray(faces))
     blender = _CACHE.get(key)
     if blender is None:
         _CACHE.clear()  # keep one connectivity: factorisations are large
@@ -77,10 +90,10 @@ def blend(
         return blender.blend(meshes, w)
     if len(meshes) != 2:
         raise InputError("the hybrid blend interpolates between two meshes")
-    hkey = ("hybrid", key, hash(meshes.tobytes()), samples)
+    hkey = ("hybrid", key, _digest(meshes), samples)
     hybrid = _CACHE.get(hkey)
     if hybrid is None:
-        for k in [k for k in _CACHE if k[0] == "hybrid"]:
+        for k in [k for k in _CACHE if isinstance(k, tuple)]:
             del _CACHE[k]
         hybrid = _CACHE[hkey] = HybridBlender(blender, meshes, samples=samples)
     return hybrid.blend(w[1])

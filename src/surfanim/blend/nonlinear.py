@@ -9,9 +9,18 @@ by the Poisson (gradient-domain) system of the cotangent Laplacian, factorised o
 connectivity (cholespy's sparse Cholesky; SciPy's SuperLU where cholespy is missing), so each
 blend is a sparse product and back-substitution. The result is placed where the linear blend
 is: rotation about y and ground translation fitted by least squares.
+
+The polar decompositions (most of a blend from scratch) are the quaternion eigenvector method
+of :mod:`surfanim.blend._polar`, 15 times faster than one LAPACK SVD per triangle and equal
+to it (the nearest rotation, det +1 also for reflections); :meth:`NonlinearBlender.blend`
+caches them by the meshes' content.
 """
 
 from __future__ import annotations
+
+import hashlib
+from collections import OrderedDict
+from typing import Literal
 
 import numpy as np
 import scipy.sparse as sp
@@ -19,6 +28,7 @@ from numpy.typing import ArrayLike
 
 from surfanim.blend.align import align_rigid_y, apply_rigid_y
 from surfanim.errors import InputError, ParameterError, TopologyMismatchError
+from surfanim.tolerances import BLEND_CACHE_BYTES
 
 
 def linear_blend(meshes: np.ndarray, weights: ArrayLike) -> np.ndarray:
@@ -64,25 +74,87 @@ def _robust_inverse(frames: np.ndarray) -> np.ndarray:
     return out
 
 
-def polar(j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Polar decomposition ``J = R S`` by SVD: R a rotation (det +1), S symmetric.
+def polar(j: np.ndarray, *, method: Literal["quaternion", "svd"] = "quaternion") -> tuple[np.ndarray, np.ndarray]:
+    """Polar decomposition ``J = R S``: R the rotation nearest to J (det +1), S symmetric.
 
-    (An iterative quaternion extraction, Mueller et al. 2016, was tried: 2.5x faster but it
-    stalls on large rotations such as a half-turning tube end; SVD is exact everywhere.)
+    For ``det J < 0`` (a reflection) R is still a proper rotation and S has its smallest
+    singular value negated, as in the SVD ``U diag(1, 1, det(U V^T)) V^T``; where R is not
+    unique (rank 1 or 0, or a reflection with two equal small singular values) it is the
+    SVD's choice.
 
     Parameters
     ----------
     j : (..., 3, 3) float
         The matrices (deformation gradients).
+    method : {"quaternion", "svd"}
+        ``"quaternion"``: the eigenvector method of :mod:`surfanim.blend._polar` (numba, about
+        15x faster), with the SVD for the few matrices whose rotation is (nearly) not unique.
+        ``"svd"``: LAPACK's SVD for every matrix (the reference).
 
     Returns
     -------
     r : (..., 3, 3) float
-        The rotations (``j``'s dtype).
+        The rotations (``j``'s float dtype).
     s : (..., 3, 3) float
         The stretches, ``R^T J``.
     """
-    u, s, vt = np.linalg.svd(j)
+    j = np.asarray(j)
+    dtype = j.dtype if j.dtype.kind == "f" else np.dtype(np.float64)
+    if method == "svd":
+        return _polar_svd(j.astype(dtype, copy=False))
+    q, s, unsure = _polar_quat(j)
+    r = quat_to_matrix(q)
+    if unsure.any():
+        r[unsure], s[unsure] = _polar_svd(j.reshape(-1, 3, 3)[unsure.reshape(-1)].astype(np.float64))
+    return r.astype(dtype, copy=False), s.astype(dtype, copy=False)
+
+
+def polar_quat(j: np.ndarray, *, method: Literal["quaternion", "svd"] = "quaternion") -> tuple[np.ndarray, np.ndarray]:
+    """:func:`polar` with the rotations as unit quaternions.
+
+    Parameters
+    ----------
+    j : (..., 3, 3) float
+        The matrices.
+    method : {"quaternion", "svd"}
+        As :func:`polar`.
+
+    Returns
+    -------
+    quats : (..., 4) float64
+        The rotations, (w, x, y, z) with w >= 0.
+    stretch : (..., 3, 3) float64
+        ``R^T J``.
+    """
+    if method == "svd":
+        r, s = _polar_svd(np.asarray(j, np.float64))
+        return matrix_to_quat(r), s
+    q, s, unsure = _polar_quat(j)
+    if unsure.any():
+        r, s[unsure] = _polar_svd(np.asarray(j, np.float64).reshape(-1, 3, 3)[unsure.reshape(-1)])
+        q[unsure] = matrix_to_quat(r)
+    return q, s
+
+
+def _polar_quat(j) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The numba kernel over any batch shape: quats, stretches and the unsure mask, each
+    shaped like ``j``'s batch (the unsure entries hold the identity and J)."""
+    from surfanim.blend._polar import polar_quat_kernel
+
+    j = np.asarray(j, np.float64)
+    if j.shape[-2:] != (3, 3):
+        raise InputError(f"polar decomposition needs (..., 3, 3) matrices, got shape {j.shape}")
+    batch = j.shape[:-2]
+    flat = np.ascontiguousarray(j.reshape(-1, 3, 3))
+    n = len(flat)
+    q, s, unsure = np.empty((n, 4)), np.empty((n, 3, 3)), np.empty(n, np.bool_)
+    polar_quat_kernel(flat, q, s, unsure)
+    return q.reshape(*batch, 4), s.reshape(*batch, 3, 3), unsure.reshape(batch)
+
+
+def _polar_svd(j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``J = R S`` by LAPACK's SVD, ``R = U diag(1, 1, det(U V^T)) V^T`` (in j's dtype)."""
+    u, _, vt = np.linalg.svd(j)
     d = np.sign(np.linalg.det(u @ vt))
     u[..., :, 2] *= d[..., None]
     r = u @ vt
@@ -207,6 +279,12 @@ class NonlinearBlender:
     ----------
     backend : str
         The sparse solver: ``"cholespy"`` or ``"scipy-superlu"``.
+
+    Notes
+    -----
+    :meth:`blend` keeps the decompositions of the meshes it was given, keyed by their
+    content, so a blender reused on the same meshes (new weights, or the same call again)
+    skips the decomposition; :meth:`decompose` itself never caches.
     """
 
     def __init__(self, reference: np.ndarray, faces: np.ndarray, *, regularisation: float = 1e-8):
@@ -233,14 +311,20 @@ class NonlinearBlender:
         ).tocsr()
         self._ref_edges = (self.reference[ea] - self.reference[eb]).reshape(nt, 3, 3)  # (T, edge, xyz)
         self.backend = self._solver.backend
+        self._cache: OrderedDict[bytes, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self._cache_bytes = 0
 
-    def decompose(self, meshes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def decompose(
+        self, meshes: np.ndarray, *, method: Literal["quaternion", "svd"] = "quaternion"
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Per-triangle rotations and stretches of each mesh relative to the reference.
 
         Parameters
         ----------
         meshes : (N, V, 3) float
             Meshes with the reference's connectivity, metres.
+        method : {"quaternion", "svd"}
+            The polar decomposition, as :func:`polar`.
 
         Returns
         -------
@@ -259,9 +343,34 @@ class NonlinearBlender:
             raise TopologyMismatchError(
                 f"meshes of shape {meshes.shape[1:]} cannot be blended on a connectivity of {self.reference.shape[0]} vertices"
             )
-        j = _frames(meshes, self.faces) @ self._ref_inv
-        r, s = polar(j)
-        return matrix_to_quat(r), s
+        from surfanim.blend._polar import gradients_kernel
+
+        j = np.empty((len(meshes), len(self.faces), 3, 3))
+        gradients_kernel(np.ascontiguousarray(meshes), self.faces, self._ref_inv, j)
+        return polar_quat(j, method=method)
+
+    def _decomposition(self, meshes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`decompose`, remembered by the meshes' content (blake2b of their float64
+        bytes and shape), so a key can never name other meshes; least recently used entries
+        go first once :data:`surfanim.tolerances.BLEND_CACHE_BYTES` is exceeded. The arrays
+        are read-only: they are shared by every later blend of the same meshes."""
+        meshes = np.ascontiguousarray(meshes, np.float64)
+        h = hashlib.blake2b(repr(meshes.shape).encode(), digest_size=16)
+        h.update(meshes.reshape(-1).view(np.uint8).data)
+        key = h.digest()
+        hit = self._cache.get(key)
+        if hit is not None:
+            self._cache.move_to_end(key)
+            return hit
+        quats, stretch = self.decompose(meshes)
+        quats.setflags(write=False)
+        stretch.setflags(write=False)
+        self._cache[key] = (quats, stretch)
+        self._cache_bytes += quats.nbytes + stretch.nbytes
+        while self._cache_bytes > BLEND_CACHE_BYTES and len(self._cache) > 1:
+            _, (q_old, s_old) = self._cache.popitem(last=False)
+            self._cache_bytes -= q_old.nbytes + s_old.nbytes
+        return quats, stretch
 
     def blend_decomposed(
         self, quats: np.ndarray, stretch: np.ndarray, weights: np.ndarray, linear: np.ndarray
@@ -292,7 +401,9 @@ class NonlinearBlender:
         q = np.einsum("n,nt,ntk->tk", w, sign, quats)
         q /= np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
         g = quat_to_matrix(q) @ np.einsum("n,ntij->tij", w, stretch)
-        edges = np.einsum("tij,tej->tei", g, self._ref_edges).reshape(-1, 3)
+        # edges[t, e] = g[t] @ ref_edges[t, e], as a batched product (einsum took 7 ms at 20k
+        # triangles, matmul 1).
+        edges = (self._ref_edges @ np.swapaxes(g, -1, -2)).reshape(-1, 3)
         rhs = self._scatter @ edges + self._eps * linear
         x = self._solver.solve(rhs)
         angle, trans = align_rigid_y(x, linear)
@@ -300,6 +411,10 @@ class NonlinearBlender:
 
     def blend(self, meshes: np.ndarray, weights) -> np.ndarray:
         """Non-linear blend of meshes with weights.
+
+        The meshes' decomposition is cached by their content (a small LRU, at most
+        :data:`surfanim.tolerances.BLEND_CACHE_BYTES`), so blending the same meshes again,
+        at any weights, costs :meth:`blend_decomposed` and a hash.
 
         Parameters
         ----------
@@ -321,7 +436,7 @@ class NonlinearBlender:
             The meshes do not have the reference's vertex count.
         """
         weights = _check_weights(weights, len(meshes))
-        quats, stretch = self.decompose(meshes)
+        quats, stretch = self._decomposition(meshes)
         return self.blend_decomposed(quats, stretch, weights, linear_blend(meshes, weights))
 
 

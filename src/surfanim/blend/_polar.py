@@ -28,8 +28,10 @@ import numpy as np
 
 #: ``max_i |adj(K - l I)_ii|`` (J scaled to unit norm) below which a matrix goes to the SVD.
 #: It is ``|c| q_i^2 >= |c| / 4`` with ``c`` the product of the three eigenvalue gaps (12.3 for
-#: a rotation); the quaternion's error is about ``1e-16 / |c|``, so 1e-6 keeps it below 1e-9
-#: on every matrix kept. On the studio's walk and jog (20,180 triangles) no triangle is marked.
+#: a rotation). Measured on sigma = (1, s2, 0): the rotation's error against the exact one is
+#: ~1e-16 / s2 down to s2 = 1e-5 (as the SVD's), but 1e-8 at s2 = 1e-6 where the diagonal is
+#: ~2e-6; at 1e-4 every matrix kept is within 1e-11 there. None of the studio's walk and jog
+#: gradients (3.6 million) falls below it.
 UNSURE = 1e-4
 
 

@@ -13,6 +13,8 @@ $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[all,test]'
+	# Compile the path search's numba kernels now (~20 s), not in the demo's first solve.
+	$(BIN)/surfanim warm
 	touch $@
 
 system-deps:

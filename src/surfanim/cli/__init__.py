@@ -27,6 +27,7 @@ from surfanim.cli import (
     studio,
     synthesize,
     view,
+    warm,
 )
 from surfanim.cli.options import common_parent
 from surfanim.errors import ParameterError, SurfanimError
@@ -51,6 +52,7 @@ COMMANDS = (
     view,
     capture,
     demo,
+    warm,
 )
 
 

@@ -309,6 +309,11 @@ def distortion(c: np.ndarray, m: int, n: int, L: int, *, normalise: str = "mean"
 #: last frame to its first is at most this many adjacent-frame distances (their median); the
 #: figure of ``surfanim.parametric.motion.find_cycle``'s wrap test, on histograms.
 WRAP_FACTOR = 1.5
+#: ... and when neither its first nor its last step is at rest: each moves at least this fraction
+#: of its median step (the studio's jumps and punch start still, 0.0x; RobotExpressive's Running
+#: eases in at about 0.1x). A clip from rest to rest is an action, not a cycle; declare it with
+#: ``ingest --cyclic`` to loop it anyway.
+SEAM_MOTION = 0.05
 
 
 def wrap_loop(block: np.ndarray, params: TransitionParams, declared: bool | None = None) -> tuple[int, float] | None:
@@ -317,7 +322,8 @@ def wrap_loop(block: np.ndarray, params: TransitionParams, declared: bool | None
     A clip that holds exactly one cycle (most game and mocap loops) has no loop inside it: its
     loop runs from the last frame back to the first. The clip is cyclic when its last frame
     leads back to its first (the distance between them at most ``WRAP_FACTOR`` adjacent-frame
-    distances) or when ``declared``. Its period P is F - 1 frames when the last frame repeats
+    distances) and it moves at its seam (its first and last steps at least ``SEAM_MOTION`` of
+    its median step: a jump from rest to rest is not a cycle), or when ``declared``. Its period P is F - 1 frames when the last frame repeats
     the first (the distance at most half a step: a loop baked with both ends) and F when the
     last frame is one step before the first. The loop is the transition (F - 1) -> (F - 1 - P):
     play on at frame 1 (P = F - 1) or frame 0 (P = F, written n = -1). Its cost is what the
@@ -342,9 +348,16 @@ def wrap_loop(block: np.ndarray, params: TransitionParams, declared: bool | None
     F = len(block)
     if F < 3 or declared is False:
         return None
-    step = float(np.median(np.diagonal(block, 1)))
+    steps = np.diagonal(block, 1)
+    step = float(np.median(steps))
     seam = float(block[F - 1, 0])
     if declared is None and not seam <= WRAP_FACTOR * step:
+        return None
+    # A clip that starts and ends at rest (a jump, a punch from a standing pose) also leads
+    # back to its first frame, but it is an action, not a cycle: its "loop" would be a free
+    # repeat from rest to rest (and many such loops swamp the path search). A cycle moves at
+    # its seam as it moves elsewhere.
+    if declared is None and float(min(steps[0], steps[-1])) < SEAM_MOTION * step:
         return None
     period = F - 1 if seam <= 0.5 * step else F
     if period < params.min_gap:

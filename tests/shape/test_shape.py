@@ -15,7 +15,15 @@ from surfanim.shape.histogram import (
     frame_histogram,
     weld,
 )
-from surfanim.shape.similarity import pair_angle, prepare, similarity_matrix
+from surfanim.shape.similarity import (
+    Spectra,
+    pair_angle,
+    prepare,
+    similarity_block,
+    similarity_matrix,
+    similarity_matrix_direct,
+    spectra,
+)
 from surfanim.shape.voxel import voxelize
 
 
@@ -118,18 +126,102 @@ def brute_distance(ha, hb, sub):
     return best, arg
 
 
-def test_similarity_matrix_matches_brute_force():
+def brute_all_shifts(hist, sub):
+    """(fine, N, N) float64: || coarse(a_r) - coarse(b_s rolled by k) || for every shift k, from
+    the definition (one roll and one pairwise distance per shift, no expansion)."""
+    a = coarse(hist.astype(np.float64), sub).reshape(len(hist), -1)
+    out = []
+    for k in range(hist.shape[-1]):
+        b = coarse(np.roll(hist.astype(np.float64), k, axis=-1), sub).reshape(len(hist), -1)
+        out.append(np.sqrt(np.maximum(((a[:, None, :] - b[None, :, :]) ** 2).sum(-1), 0.0)))
+    return np.stack(out)
+
+
+def assert_is_rotation_minimum(dist, shift, hist, sub, tol):
+    """Distances equal the minimum over shifts, and each returned shift achieves it (ties in the
+    argmin may resolve either way): independent of either kernel. The upper triangle only: with
+    sub-bins, pooling is not rotation-equivariant, so c(s, r) is defined as the mirror."""
+    every = brute_all_shifts(hist, sub)
+    best = every.min(axis=0)
+    at_shift = np.take_along_axis(every, shift[None].astype(np.int64), axis=0)[0]
+    off = np.triu(np.ones((len(hist), len(hist)), bool), 1)
+    np.testing.assert_allclose(dist[off], best[off], rtol=0, atol=tol)
+    np.testing.assert_allclose(at_shift[off], best[off], rtol=0, atol=tol)
+
+
+@pytest.mark.parametrize("kernel", [similarity_matrix, similarity_matrix_direct])
+def test_similarity_matrix_matches_brute_force(kernel):
     rng = np.random.default_rng(3)
     h = rng.random((37, 3, 4, 12)).astype(np.float32)
-    dist, shift = similarity_matrix(h, sub=2, block=16)  # several blocks, off-diagonal and diagonal
+    dist, shift = kernel(h, sub=2, block=16)  # several blocks, off-diagonal and diagonal
     for r in range(37):
         for s in range(r + 1, 37):
             d, arg = brute_distance(h[r], h[s], 2)
             assert dist[r, s] == pytest.approx(d, abs=1e-5)
-            assert shift[r, s] == arg
+            assert shift[r, s] == arg  # random histograms: no near-ties here
     np.testing.assert_array_equal(dist, dist.T)
     assert np.all(np.diag(dist) == 0)
     np.testing.assert_array_equal((shift + shift.T) % 12, 0)
+
+
+@pytest.mark.parametrize(
+    "shape, sub, block",
+    [
+        ((41, 3, 4, 12), 2, 16),  # phi 6, even
+        ((33, 2, 3, 15), 3, 10),  # phi 5, odd: no Nyquist frequency
+        ((29, 2, 5, 7), 1, 29),  # phi 7, no sub-bins, one block
+        ((23, 2, 2, 4), 2, 8),  # phi 2: cosine features only
+        ((19, 5, 10, 40), 2, 1024),  # the defaults
+    ],
+)
+def test_correlation_kernel_equals_direct_minimum(shape, sub, block):
+    """The cross-correlation kernel against the one-product-per-rotation one and against the
+    definition, on random histograms of several bin layouts (odd and even phi, sub 1-3)."""
+    rng = np.random.default_rng(sum(shape))
+    h = rng.random(shape).astype(np.float32)
+    dist, shift = similarity_matrix(h, sub, block=block)
+    ref, ref_shift = similarity_matrix_direct(h, sub, block=block)
+    scale = float(np.median(ref))
+    np.testing.assert_allclose(dist, ref, rtol=0, atol=1e-6 * scale + 1e-6)
+    assert_is_rotation_minimum(dist, shift, h, sub, tol=1e-5 * scale)
+    assert_is_rotation_minimum(ref, ref_shift, h, sub, tol=1e-5 * scale)
+    np.testing.assert_array_equal((shift.astype(int) + shift.T) % shape[-1], 0)
+
+
+def test_correlation_kernel_exact_copies_are_zero():
+    """Copies rolled by whole sub-bins are at distance exactly 0 (below the float32 noise floor)
+    and the shift found undoes the roll."""
+    rng = np.random.default_rng(5)
+    h = rng.random((6, 5, 10, 40)).astype(np.float32)
+    rolls = np.array([1, 7, 13, 20, 33, 39])
+    copies = np.stack([np.roll(x, k, axis=-1) for x, k in zip(h, rolls, strict=True)])
+    dist, shift = similarity_matrix(np.concatenate([h, copies]), 2)
+    i = np.arange(6)
+    np.testing.assert_array_equal(dist[i, 6 + i], 0.0)
+    np.testing.assert_array_equal(shift[i, 6 + i], (-rolls) % 40)
+
+
+def test_correlation_kernel_on_studio_frames(studio_db):
+    """Real histograms (walk, jog and hit of the studio, every third frame): the correlation
+    kernel equals the direct one and the definition to float32 rounding."""
+    from surfanim.data.database import Database
+
+    db = Database([studio_db[name] for name in ("walk", "jog", "hit")])
+    hist, _, _, _ = database_histograms(db, HistogramParams(radius=1.1))
+    hist = hist[::3]
+    dist, shift = similarity_matrix(hist, 2, block=32)
+    ref, _ = similarity_matrix_direct(hist, 2, block=32)
+    scale = float(np.median(ref))
+    np.testing.assert_allclose(dist, ref, rtol=0, atol=1e-5 * scale)
+    assert_is_rotation_minimum(dist, shift, hist, 2, tol=1e-5 * scale)
+
+
+def test_similarity_block_needs_column_features():
+    h = np.random.default_rng(0).random((4, 2, 3, 8)).astype(np.float32)
+    sp = spectra(h, 2)
+    assert isinstance(sp, Spectra)
+    with pytest.raises(ValueError, match="column features"):
+        similarity_block(sp, sp.rows_only())
 
 
 def test_rotated_and_translated_copies(studio_db):

@@ -21,7 +21,7 @@ from surfanim.memory import check_memory
 from surfanim.shape.histogram import HistogramParams, database_histograms
 
 #: Bumped whenever a stage's algorithm changes, so results of older code are never reused.
-ALGORITHM = {"histograms": 5, "similarity": 2, "graph": 5}
+ALGORITHM = {"histograms": 5, "similarity": 3, "graph": 5}
 
 
 class _Sequences:

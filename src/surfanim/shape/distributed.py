@@ -2,15 +2,16 @@
 reading its rows and columns of histograms from the store and writing its block (and the
 mirrored one) straight into the store's chunks. Blocks are whole chunks, so concurrent
 writers never share one. Runs on dask's local threaded scheduler or on a dask.distributed
-cluster (``scheduler="tcp://host:port"``); the block kernel is the in-process one, so the
-numbers are the same.
+cluster (``scheduler="tcp://host:port"``); the block kernel (cross-correlation over phi,
+:func:`~surfanim.shape.similarity.similarity_block`) is the in-process one, so the numbers
+are the same.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from surfanim.shape.similarity import block_ranges, prepare, similarity_block, write_block
+from surfanim.shape.similarity import block_ranges, similarity_block, spectra, write_block
 
 
 def _block_task(hist_path: str, out_path: str, mean: np.ndarray, sub: int, i0: int, i1: int, j0: int, j1: int) -> int:
@@ -19,8 +20,8 @@ def _block_task(hist_path: str, out_path: str, mean: np.ndarray, sub: int, i0: i
     hist = zarr.open_array(f"{hist_path}/hist", mode="r")
     out = zarr.open_group(out_path, mode="r+")
     fine = hist.shape[3]
-    rows = prepare(np.asarray(hist[i0:i1]), sub, mean)
-    cols = rows if i0 == j0 else prepare(np.asarray(hist[j0:j1]), sub, mean)
+    rows = spectra(np.asarray(hist[i0:i1]), sub, mean)
+    cols = rows if i0 == j0 else spectra(np.asarray(hist[j0:j1]), sub, mean)
     d, s = similarity_block(rows, cols)
     write_block(out["dist"], out["shift"], d, s, i0, i1, j0, j1, fine)
     return (i1 - i0) * (j1 - j0)

@@ -15,7 +15,7 @@ __getattr__, __dir__, __all__ = attach(
             "frame_histogram",
             "weld",
         ],
-        "similarity": ["pair_angle", "shift_to_angle", "similarity_matrix"],
+        "similarity": ["pair_angle", "shift_to_angle", "similarity_matrix", "similarity_matrix_direct"],
         "voxel": ["voxelize"],
     },
 )

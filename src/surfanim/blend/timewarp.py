@@ -212,7 +212,11 @@ def blend_sequences(
     out = np.empty((n_out,) + sequences[0].shape[1:], np.float32)
     for k in range(n_out):
         meshes = np.stack([p[k] for p in posed])
-        out[k] = blender.blend(meshes, w) if blender is not None else linear_blend(meshes, w)
+        if blender is None:
+            out[k] = linear_blend(meshes, w)
+        else:  # each frame's meshes are new: decomposed here, past blend()'s content cache
+            quats, stretch = blender.decompose(meshes)
+            out[k] = blender.blend_decomposed(quats, stretch, w, linear_blend(meshes, w))
         if progress is not None:
             progress(k + 1, n_out)
     return out

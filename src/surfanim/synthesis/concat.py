@@ -279,7 +279,12 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
             gap = float(1000 * np.sqrt(((win_a[L] - win_b[L]) ** 2).sum(-1).mean()))
             for kk in range(-L + 1, L):
                 alpha = (kk + L) / (2 * L)
-                frames[centre + kk] = blender.blend(np.stack([win_a[kk + L], win_b[kk + L]]), [1 - alpha, alpha])
+                pair = np.stack([win_a[kk + L], win_b[kk + L]])
+                # Every pair is new: decomposed here, not through blend()'s cache, which
+                # would only fill with meshes never blended again.
+                quats, stretch = blender.decompose(pair)
+                w = np.array([1 - alpha, alpha])
+                frames[centre + kk] = blender.blend_decomposed(quats, stretch, w, (w[:, None, None] * pair).sum(0))
                 done += 1
                 if progress is not None:
                     progress(done, n_blend)

@@ -100,7 +100,8 @@ class SequenceViewer:
         def _(event):
             value = int(self.slider.value)
             with self._lock:
-                if event.client is not None and value not in self._sent:
+                # Paused, nothing is echoed (the loop sends no frames): every change is a seek.
+                if event.client is not None and (not self.playing or value not in self._sent):
                     self.frame = float(value)
 
         @self.play_button.on_click

@@ -241,8 +241,10 @@ class ParametricGraph:
         ks = np.rint(fk).astype(int) % S.samples
         kd = np.rint(bk_flat).astype(int) % D.samples
         es = np.zeros((len(fu), len(bu_flat)))
-        for x in range(wi.shape[1]):
-            for y in range(wj.shape[1]):
+        live_x = [x for x in range(wi.shape[1]) if wi[:, x].any()]  # a single motion's second corner is 0
+        live_y = [y for y in range(wj.shape[1]) if wj[:, y].any()]
+        for x in live_x:
+            for y in live_y:
                 es += (wi[:, x, None] * wj[None, :, y]) * table[
                     ii[:, x, None], jj[None, :, y], ks[:, None], kd[None, :]
                 ]

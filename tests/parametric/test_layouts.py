@@ -216,8 +216,6 @@ def test_robot_expressive_is_served_in_the_browser_from_its_spaces_file(tmp_path
     viewer starts, coloured with the robot's vertex colours, and its page lists the robot's own
     commands."""
     import signal
-    import subprocess
-    import sys
 
     browser = pytest.importorskip("browser")
     pytest.importorskip("viser")
@@ -229,23 +227,10 @@ def test_robot_expressive_is_served_in_the_browser_from_its_spaces_file(tmp_path
     db, spaces = tmp_path / "robot", tmp_path / "s.json"
     assert main(["-q", "ingest", str(glb), "--scale", "0.38", "-o", str(db)]) == 0
     assert main(["-q", "spaces", str(db), "-o", str(spaces)]) == 0
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "surfanim", "play", str(db), "--spaces", str(spaces), "--port", "0"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        url, lines = None, []
-        while url is None:
-            line = proc.stdout.readline()
-            if not line and proc.poll() is not None:
-                break
-            lines.append(line)
-            if "viewer on http://" in line:
-                url = line.split("viewer on ")[1].split()[0]
-        assert url is not None, "".join(lines)
-        assert "(colors surface" in "".join(lines), "".join(lines)  # the robot's vertex colours
+    args = ["play", str(db), "--spaces", str(spaces), "--port", "0"]
+    with browser.served(args, "viewer on") as (proc, url, startup):
+        assert url is not None, startup
+        assert "(colors surface" in startup, startup  # the robot's vertex colours
 
         async def scenario(page):
             await asyncio.sleep(3.0)
@@ -255,11 +240,6 @@ def test_robot_expressive_is_served_in_the_browser_from_its_spaces_file(tmp_path
         assert "commands" in text and "punch" in text and "speed (m/s)" in text
         proc.send_signal(signal.SIGINT)
         assert proc.wait(30) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()
 
 
 def test_one_take_spaces_file_plays_and_says_what_it_cannot(tmp_path, capsys):

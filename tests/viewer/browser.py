@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import contextlib
 import json
 import os
 import shutil
@@ -133,3 +134,34 @@ async def screenshot(page, path) -> None:
     data = (await page.call("Page.captureScreenshot", format="png"))["data"]
     with open(path, "wb") as fh:
         fh.write(base64.b64decode(data))
+
+
+@contextlib.contextmanager
+def served(args: list[str], marker: str, *, timeout: float = 120.0):
+    """``python -m surfanim ARGS`` (a server command), until it prints ``MARKER http://...``.
+
+    Yields ``(proc, url, startup)``: the process (stdout and stderr merged, text), the address
+    printed (None when the process ended or ``timeout`` seconds passed first) and the lines
+    printed until then. Afterwards a process still running is killed and its pipe closed.
+    """
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "surfanim", *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    try:
+        url, lines = None, []
+        t = time.perf_counter()
+        while url is None and time.perf_counter() - t < timeout:
+            line = proc.stdout.readline()
+            if not line and proc.poll() is not None:
+                break
+            lines.append(line)
+            if f"{marker} http://" in line:
+                url = line.split(f"{marker} ")[1].split()[0]
+        yield proc, url, "".join(lines)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()

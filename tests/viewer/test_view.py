@@ -123,32 +123,15 @@ def test_view_command_refuses_bad_input_in_one_line(parametric_studio, tmp_path,
 
 def test_view_command_serves_on_loopback_and_stops_on_ctrl_c(parametric_studio, tmp_path):
     import signal
-    import subprocess
-    import sys
     import urllib.request
 
     from surfanim.data.store import Store
 
     store = Store.create(tmp_path / "db")
     store.write_sequences([parametric_studio["walk"]])
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "surfanim", "view", str(store.path), "--port", "0"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        url, lines = None, []
-        t = time.perf_counter()
-        while url is None and time.perf_counter() - t < 60:
-            line = proc.stdout.readline()
-            if not line and proc.poll() is not None:
-                break
-            lines.append(line)
-            if "view on http://" in line:
-                url = line.split("view on ")[1].split()[0]
-        assert url is not None and url.startswith("http://127.0.0.1:"), "".join(lines)
-        assert "walk: 50 frames at 25 fps, texture surface" in "".join(lines) or "texture surface" in "".join(lines)
+    with browser.served(["view", str(store.path), "--port", "0"], "view on", timeout=60) as (proc, url, startup):
+        assert url is not None and url.startswith("http://127.0.0.1:"), startup
+        assert "texture surface" in startup
         with urllib.request.urlopen(url, timeout=10) as page:
             assert page.status == 200
         proc.send_signal(signal.SIGINT)
@@ -156,8 +139,3 @@ def test_view_command_serves_on_loopback_and_stops_on_ctrl_c(parametric_studio, 
         rest = proc.stdout.read()
         for noise in ("Traceback", "Exception in", "no authentication"):
             assert noise not in rest, rest
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()

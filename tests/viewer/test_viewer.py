@@ -178,33 +178,15 @@ def test_keyboard_and_buttons_steer_the_character(viewer):
 
 def test_play_command_serves_on_loopback_and_stops_on_ctrl_c(parametric_studio, tmp_path):
     import signal
-    import subprocess
-    import sys
     import urllib.request
 
     from surfanim.data.store import Store
 
     store = Store.create(tmp_path / "db")
     store.write_sequences([parametric_studio[n] for n in ["stand", "walk_slow", "walk"]])
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "surfanim", "play", str(store.path), "--port", "0"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        url, lines = None, []
-        t = time.perf_counter()
-        while url is None and time.perf_counter() - t < 120:
-            line = proc.stdout.readline()
-            if not line and proc.poll() is not None:
-                break
-            lines.append(line)
-            if "viewer on http://" in line:
-                url = line.split("viewer on ")[1].split()[0]
-        assert url is not None and url.startswith("http://127.0.0.1:")
+    with browser.served(["play", str(store.path), "--port", "0"], "viewer on") as (proc, url, startup):
+        assert url is not None and url.startswith("http://127.0.0.1:"), startup
         # One line per startup stage: reading, each space, serving.
-        startup = "".join(lines)
         assert "reading 3 sequences from" in startup and "space stand: stand" in startup, startup
         assert "starting the viewer (texture surface, 25 fps)" in startup, startup
         with urllib.request.urlopen(url, timeout=10) as page:
@@ -220,11 +202,6 @@ def test_play_command_serves_on_loopback_and_stops_on_ctrl_c(parametric_studio, 
         rest = proc.stdout.read()
         for noise in ("Traceback", "Task was destroyed", "Exception in", "no authentication"):
             assert noise not in rest, rest
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()
 
 
 def test_a_viewer_open_to_the_network_warns_it_has_no_authentication(capsys):

@@ -232,7 +232,7 @@ def camera_views(vertices: np.ndarray, camera, *, size: int, fps: float) -> list
     from surfanim.render.camera import resolve_camera
 
     v = np.asarray(vertices)
-    centroids = np.stack([np.asarray(f, np.float64).mean(0) for f in v])
+    centroids = v.mean(axis=1, dtype=np.float64)
     bounds = np.stack([v.min(axis=(0, 1)), v.max(axis=(0, 1))]).astype(np.float64)
     eyes, targets, fovy = resolve_camera(camera, centroids, bounds, aspect=1.0, fps=fps)
     return [

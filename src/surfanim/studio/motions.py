@@ -560,14 +560,25 @@ def extra_motions(fps: float = 25.0) -> list[Motion]:
     list of Motion
         ``jog_turn_left`` and ``jog_turn_right``: the jog turning at +-30 deg/s.
     """
-    # The jog's gait (motion_library), turning.
-    gait: dict[str, Any] = dict(
-        duty=0.40, lift=0.17, bob=0.035, arm_swing=0.5, elbow=1.2, lean=0.09, width=0.07, run=True
-    )
     return [
-        locomotion("jog_turn_left", speed=2.5, duration=6.0, fps=fps, stride_freq=1.34, turn_deg_s=30.0, **gait),
-        locomotion("jog_turn_right", speed=2.5, duration=6.0, fps=fps, stride_freq=1.34, turn_deg_s=-30.0, **gait),
+        locomotion("jog_turn_left", duration=6.0, fps=fps, turn_deg_s=30.0, **JOG),
+        locomotion("jog_turn_right", duration=6.0, fps=fps, turn_deg_s=-30.0, **JOG),
     ]
+
+
+#: The jog's gait, shared by the jog and the turning jogs.
+JOG: dict[str, Any] = dict(
+    speed=2.5,
+    stride_freq=1.34,
+    duty=0.40,
+    lift=0.17,
+    bob=0.035,
+    arm_swing=0.5,
+    elbow=1.2,
+    lean=0.09,
+    width=0.07,
+    run=True,
+)
 
 
 def motion_library(fps: float = 25.0) -> list[Motion]:
@@ -592,21 +603,7 @@ def motion_library(fps: float = 25.0) -> list[Motion]:
         locomotion(
             "walk_fast", speed=1.8, duration=3.7, fps=fps, stride_freq=1.08, **{**walk, "duty": 0.58, "arm_swing": 0.42}
         ),
-        locomotion(
-            "jog",
-            speed=2.5,
-            duration=3.0,
-            fps=fps,
-            stride_freq=1.34,
-            duty=0.40,
-            lift=0.17,
-            bob=0.035,
-            arm_swing=0.5,
-            elbow=1.2,
-            lean=0.09,
-            width=0.07,
-            run=True,
-        ),
+        locomotion("jog", duration=3.0, fps=fps, **JOG),
         locomotion(
             "run",
             speed=3.5,

@@ -102,13 +102,20 @@ def _placements(plan, seqs, blendable: bool):
         else:
             src, src_faces = b.frame(lands)
             c_src = surface_centroids(src[None], src_faces)[0]
-            mid = [surface_centroids(a.frame_vertices(f)[None], a.frame_faces(f))[0] for f in (e.m, e.m - ahead)]
-            c_dst = apply_rigid_y(((1 + ahead) * mid[0] - ahead * mid[1])[None], angle, trans)[0]
+
+            here = _centroid(a, e.m)
+            landing = 2 * here - _centroid(a, e.m - 1) if ahead else here  # one step on for n = -1
+            c_dst = apply_rigid_y(landing[None], angle, trans)[0]
             new_angle = angle + float(e.angle)
             t = c_dst - rotation_y(new_angle) @ c_src
             t[1] = 0.0
             out.append((new_angle, t))
     return out
+
+
+def _centroid(seq, f: int) -> np.ndarray:
+    """The surface centroid of frame ``f`` of ``seq``."""
+    return surface_centroids(seq.frame_vertices(f)[None], seq.frame_faces(f))[0]
 
 
 def _ahead(vertices, m: int, k: int) -> np.ndarray:

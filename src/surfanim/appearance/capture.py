@@ -447,7 +447,7 @@ def attach_views(store, name: str, cameras: list[Camera], images, *, source: str
     try:
         vis = np.zeros((F, len(cameras), seq.n_vertices), bool)
         for f in range(F):
-            depths = np.stack([renderer.positions(seq.vertices[f], seq.faces, cam)[1] for cam in cameras])
+            depths = renderer.views(seq.vertices[f], seq.faces, cameras, images=False)[1]
             vis[f] = vertex_visibility(seq.vertices[f], cameras, depths)
             if progress is not None:
                 progress(f + 1, F)

@@ -155,13 +155,7 @@ class ViewRenderer:
             The pixels the surface covers.
         """
         n = self._upload(np.asarray(vertices, np.float32), faces, uv, uv_faces)
-        target = self._target(camera.width, camera.height, "image")
-        target.begin((0.0, 0.0, 0.0, 0.0))
-        write_matrix(self._image_prog, "mvp", camera.gl_projection())
-        bind_texture(self._image_prog, self._texture if uv is not None else None)
-        self._buffer.render("image", n)
-        rgba = target.read(4)
-        return np.ascontiguousarray(rgba[..., :3]), rgba[..., 3] > 127
+        return self._draw_image(n, camera, textured=uv is not None)
 
     @current
     def positions(self, vertices, faces, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
@@ -180,6 +174,51 @@ class ViewRenderer:
             Camera depth (z) of it, metres; inf where no surface.
         """
         n = self._upload(np.asarray(vertices, np.float32), faces, None, None, normals=False)
+        return self._draw_positions(n, camera)
+
+    @current
+    def views(
+        self, vertices, faces, cameras: list[Camera], *, uv=None, uv_faces=None, images: bool = True
+    ) -> tuple[np.ndarray | None, np.ndarray]:
+        """One mesh as every camera of a rig sees it: :meth:`image` and :meth:`positions`'s
+        depth per camera, the mesh uploaded once (a capture renders each frame C times).
+
+        Parameters
+        ----------
+        vertices, faces, uv, uv_faces
+            As :meth:`image`.
+        cameras : list of Camera
+            The C cameras, of one image size.
+        images : bool
+            Also the lit pictures (False: depth maps only, what visibility needs).
+
+        Returns
+        -------
+        images : (C, H, W, 3) uint8 or None
+            Each camera's :meth:`image` (None without ``images``).
+        depths : (C, H, W) float32
+            Each camera's :meth:`positions` depth.
+        """
+        n = self._upload(np.asarray(vertices, np.float32), faces, uv, uv_faces, normals=images)
+        h, w = cameras[0].height, cameras[0].width
+        pictures = np.empty((len(cameras), h, w, 3), np.uint8) if images else None
+        depths = np.empty((len(cameras), h, w), np.float32)
+        for c, cam in enumerate(cameras):
+            if pictures is not None:
+                pictures[c] = self._draw_image(n, cam, textured=uv is not None)[0]
+            depths[c] = self._draw_positions(n, cam)[1]
+        return pictures, depths
+
+    def _draw_image(self, n: int, camera: Camera, *, textured: bool) -> tuple[np.ndarray, np.ndarray]:
+        target = self._target(camera.width, camera.height, "image")
+        target.begin((0.0, 0.0, 0.0, 0.0))
+        write_matrix(self._image_prog, "mvp", camera.gl_projection())
+        bind_texture(self._image_prog, self._texture if textured else None)
+        self._buffer.render("image", n)
+        rgba = target.read(4)
+        return np.ascontiguousarray(rgba[..., :3]), rgba[..., 3] > 127
+
+    def _draw_positions(self, n: int, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
         target = self._target(camera.width, camera.height, "pos")
         target.begin((0.0, 0.0, 0.0, 0.0))
         write_matrix(self._pos_prog, "mvp", camera.gl_projection())

@@ -134,11 +134,9 @@ def render_capture(
     vis = np.zeros((F, C, seq.n_vertices), bool)
     for j, f in enumerate(frames):
         v = seq.vertices[f]
-        depths = []
-        for c, cam in enumerate(cameras):
-            images[c, j] = renderer.image(v, seq.faces, cam, uv=uv, uv_faces=seq.uv_faces)[0]
-            depths.append(renderer.positions(v, seq.faces, cam)[1])
-        vis[j] = vertex_visibility(v, cameras, np.stack(depths))
+        pictures, depths = renderer.views(v, seq.faces, cameras, uv=uv, uv_faces=seq.uv_faces)
+        images[:, j] = pictures
+        vis[j] = vertex_visibility(v, cameras, depths)
         if progress is not None:
             progress(j + 1, F)
     return images, vis

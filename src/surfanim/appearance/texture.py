@@ -18,9 +18,10 @@ written to MP4 from a moving viewpoint.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -30,22 +31,25 @@ from surfanim.appearance.fvv import blend_renders, render_view
 from surfanim.blend.align import align_rigid_y
 from surfanim.data.geometry import rotation_y
 from surfanim.data.records import FrameSource
+from surfanim.errors import InputError
 
 
 @dataclass(frozen=True, eq=False)
 class SourceView:
     """One source frame as 4D Video Textures read it: its captured frame's multi-view images.
 
-    Made by ``source_views``; compared by identity (the fields are arrays).
+    Made by ``source_views``; compared by identity (the fields are arrays). The images are
+    read from the capture when first asked for (a renderer that keeps them uploaded does not
+    ask again).
 
     Attributes
     ----------
     capture : Capture
         The source sequence's capture (its cameras).
+    index : int
+        The captured frame: index into the capture's F axis.
     vertices : (V, 3) float32
         The source's vertices at the captured frame, metres.
-    images : (C, H, W, 3) uint8
-        That frame's image in each of the capture's cameras.
     visibility : (C, V) bool
         Which vertices each camera sees at that frame.
     weight : float
@@ -53,10 +57,15 @@ class SourceView:
     """
 
     capture: Capture
+    index: int
     vertices: np.ndarray
-    images: np.ndarray
     visibility: np.ndarray
     weight: float
+
+    @functools.cached_property
+    def images(self) -> np.ndarray:
+        """(C, H, W, 3) uint8: that frame's image in each of the capture's cameras."""
+        return np.asarray(self.capture.images[:, self.index])
 
 
 def texture_frame(
@@ -163,8 +172,9 @@ def source_views(
         if w <= 0:
             continue
         cap = captures[name]
-        images, vis, captured = cap.views(int(round(f)))
-        out.append(SourceView(cap, sequences[name].vertices[captured], images, vis, float(w)))
+        j = cap.frame_index(int(round(f)))
+        captured = int(cap.frames[j])
+        out.append(SourceView(cap, j, sequences[name].vertices[captured], cap.visibility[j], float(w)))
     return out
 
 
@@ -261,16 +271,36 @@ def frames_needed(per_frame: list[list[FrameSource]]) -> dict:
     return {n: sorted(f) for n, f in need.items()}
 
 
-def _write_video(out, size: int, fps: float, n: int, draw, progress=None) -> dict:
+#: How 4D Video Textures are drawn: "gl", one shader pass per source
+#: (``surfanim.appearance.projective``), or "reference", the numpy gathers of ``fvv.render_view``
+#: the GL pass is tested against.
+Method = Literal["gl", "reference"]
+
+
+def _make_renderer(method: Method, faces: np.ndarray, captures) -> Any:
+    """The renderer ``draw`` functions get: a ``ProjectiveTexturer`` for "gl" (unless a capture
+    has more cameras than its shader takes), else a ``ViewRenderer``."""
+    from surfanim.appearance.projective import MAX_CAMERAS, ProjectiveTexturer
+    from surfanim.appearance.views import ViewRenderer
+
+    if method not in ("gl", "reference"):
+        raise InputError(f"4D Video Textures method {method!r}: choose 'gl' or 'reference'")
+    if method == "gl" and all(len(c.cameras) <= MAX_CAMERAS for c in captures):
+        return ProjectiveTexturer(faces)
+    return ViewRenderer()
+
+
+def _write_video(out, size: int, fps: float, n: int, draw, progress=None, *, make=None) -> dict:
     """An MP4 of ``n`` frames, frame i drawn by ``draw(renderer, i) -> (image, mask)`` on the
-    studio backdrop; returns timing figures. The renderer and the file are released and the
-    partial video removed on any failure."""
+    studio backdrop, the renderer made by ``make()`` (default a ``ViewRenderer``); returns
+    timing figures. The renderer and the file are released and the partial video removed on
+    any failure."""
     import time
 
     from surfanim.appearance.views import ViewRenderer
     from surfanim.render.video import VideoWriter
 
-    renderer = ViewRenderer()
+    renderer = make() if make is not None else ViewRenderer()
     writer = VideoWriter(out, size, size, fps)
     t0 = time.perf_counter()
     try:
@@ -301,6 +331,7 @@ def texture_video(
     headings=None,
     flow: bool = True,
     camera=None,
+    method: Method = "gl",
     progress=None,
 ) -> dict:
     """4D Video Textures of a new motion, as an MP4 from a viewpoint that follows it.
@@ -334,13 +365,16 @@ def texture_video(
     camera : {"follow", "fixed", "orbit"} or path, optional
         The viewpoint as ``render --camera`` takes it (:func:`camera_views`); default the
         swinging follow view above.
+    method : {"gl", "reference"}
+        One shader pass per source (default; the reference where a capture has more than
+        ``projective.MAX_CAMERAS`` cameras) or the numpy reference (:func:`texture_frame`).
     progress : callable, optional
         ``progress(done, total)`` after each frame.
 
     Returns
     -------
     dict
-        ``frames``, ``seconds`` (wall time) and ``frames_per_s``.
+        ``frames``, ``seconds`` (wall time), ``frames_per_s`` and ``method`` (the one used).
 
     Raises
     ------
@@ -364,11 +398,23 @@ def texture_video(
             view = chosen[f]
         else:
             view = follow_view(proxy, heading, size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
-        image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
+        if isinstance(renderer, ProjectiveTexturer):
+            image, mask, _ = renderer.frame(proxy, view, views, flow=flow)
+        else:
+            image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
         return image, mask
 
+    from surfanim.appearance.projective import ProjectiveTexturer
+
     chosen = None if camera is None else camera_views(vertices, camera, size=size, fps=fps)
-    return _write_video(out, size, fps, len(per_frame), draw, progress)
+    used: list = []
+
+    def make():
+        used.append(_make_renderer(method, faces, captures.values()))
+        return used[0]
+
+    figures = _write_video(out, size, fps, len(per_frame), draw, progress, make=make)
+    return {**figures, "method": "gl" if isinstance(used[0], ProjectiveTexturer) else "reference"}
 
 
 def write_4dvt(
@@ -474,7 +520,6 @@ def captures_for(
         ``make_missing``).
     """
     from surfanim.appearance.capture import load_capture
-    from surfanim.errors import InputError
 
     captures, missing = {}, []
     for name in need:
@@ -515,7 +560,15 @@ def _on_backdrop(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def texture_sequence(
-    seq, capture, out, *, size: int = 512, fps: float | None = None, camera=None, progress=None
+    seq,
+    capture,
+    out,
+    *,
+    size: int = 512,
+    fps: float | None = None,
+    camera=None,
+    method: Method = "gl",
+    progress=None,
 ) -> dict:
     """Free-viewpoint video of a captured sequence, coloured from its own cameras.
 
@@ -537,6 +590,8 @@ def texture_sequence(
     camera : {"follow", "fixed", "orbit"} or path, optional
         The viewpoint as ``render --camera`` takes it (:func:`camera_views`); default a
         camera circling the character once.
+    method : {"gl", "reference"}
+        As :func:`texture_video`.
     progress : callable, optional
         As :func:`texture_video`.
 
@@ -556,15 +611,29 @@ def texture_sequence(
 
     def draw(renderer, j):
         v = seq.vertices[frames[j]]
-        images, vis, _ = capture.views(frames[j])
         if chosen is not None:
             view = chosen[j]
         else:
             view = follow_view(v, 0.0, size=size, azimuth_deg=360.0 * j / max(len(frames), 1))
+        if isinstance(renderer, ProjectiveTexturer):
+            # The frame is its own source: the view's eye needs no carrying over.
+            own = SourceView(capture, j, v, capture.visibility[j], 1.0)
+            image, coloured, _ = renderer.render_source(v, view, own)
+            return image, coloured
+        images, vis, _ = capture.views(frames[j])
         tri, bary = renderer.barycentric(v, seq.faces, view)
         return render_view(tri, bary, seq.faces, v, view.centre, capture.cameras, images, vis)
 
-    return _write_video(out, size, fps or seq.fps, len(frames), draw, progress)
+    from surfanim.appearance.projective import ProjectiveTexturer
+
+    used: list = []
+
+    def make():
+        used.append(_make_renderer(method, seq.faces, [capture]))
+        return used[0]
+
+    figures = _write_video(out, size, fps or seq.fps, len(frames), draw, progress, make=make)
+    return {**figures, "method": "gl" if isinstance(used[0], ProjectiveTexturer) else "reference"}
 
 
 def free_viewpoint_video(store, name: str, out, *, size: int = 512, camera=None, bar=None) -> dict:
@@ -601,7 +670,6 @@ def free_viewpoint_video(store, name: str, out, *, size: int = 512, camera=None,
         No OpenGL context, or no video writer.
     """
     from surfanim.appearance.capture import load_capture
-    from surfanim.errors import InputError
 
     if bar is None:
         from surfanim.progress import bar

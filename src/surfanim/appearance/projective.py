@@ -149,7 +149,7 @@ def face_bits(visibility: np.ndarray, faces: np.ndarray) -> np.ndarray:
         Bit c of word c // 32 set where camera c sees the triangle (the reference's rule:
         ``fvv.render_view``'s ``face_seen``).
     """
-    seen: np.ndarray = np.asarray(visibility, bool)[:, faces].all(axis=-1)  # (C, T)
+    seen = np.asarray(np.asarray(visibility, bool)[:, faces].all(axis=-1))  # (C, T)
     T = seen.shape[1]
     words = np.zeros((T, 2), np.uint32)
     for w in range(2):  # at most two words: no loop over cameras or triangles

@@ -2,7 +2,7 @@
 
 viser's websocket lives in a Web Worker, out of sight of the protocol's network events, so a
 script injected before the page loads wraps ``Worker`` and counts, on the page, the message
-batches the worker hands over and the vertex updates inside them.
+batches the worker hands over and the vertex updates and background images inside them.
 """
 
 from __future__ import annotations
@@ -20,12 +20,13 @@ import time
 import urllib.request
 
 WORKER_COUNTER_JS = r"""
-window.__batches=0; window.__vertexUpdates=0;
+window.__batches=0; window.__vertexUpdates=0; window.__backgroundImages=0;
 const _W=window.Worker;
 window.Worker=function(...a){const w=new _W(...a);
   w.addEventListener('message',e=>{const d=e.data;
     if(d&&d.type==='message_batch'){window.__batches++;
-      for(const m of d.messages){if(m.type==='SceneNodeUpdateMessage'&&m.updates&&m.updates.vertices)window.__vertexUpdates++;}}});
+      for(const m of d.messages){if(m.type==='SceneNodeUpdateMessage'&&m.updates&&m.updates.vertices)window.__vertexUpdates++;
+        if(m.type==='BackgroundImageMessage'&&m.rgb_data)window.__backgroundImages++;}}});
   return w;};
 window.Worker.prototype=_W.prototype;
 """

@@ -333,6 +333,27 @@ class ProjectiveTexturer:
         return _split(fbo.read(components=4, alignment=1), view)
 
     @current
+    def depth(self, view: Camera) -> np.ndarray:
+        """Camera depth of the last frame drawn at ``view``'s size.
+
+        Parameters
+        ----------
+        view : Camera
+            The camera of that frame (its default clipping planes, ``Camera.gl_projection``).
+
+        Returns
+        -------
+        (H, W) float32
+            Camera z of the proxy, metres; the far plane (100 m) where it does not cover.
+        """
+        near, far = 0.05, 100.0  # Camera.gl_projection's defaults, used by every pass here
+        fbo = self._target(view.width, view.height)
+        raw = fbo.read(attachment=-1, components=1, dtype="f4", alignment=1)
+        d = np.frombuffer(raw, np.float32).reshape(view.height, view.width)[::-1]
+        ndc = 2.0 * d.astype(np.float64) - 1.0
+        return (2.0 * far * near / ((far + near) - ndc * (far - near))).astype(np.float32)
+
+    @current
     def coverage(self, proxy: np.ndarray, view: Camera) -> np.ndarray:
         """The pixels the proxy covers in ``view`` (for a frame with no source).
 

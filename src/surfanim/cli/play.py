@@ -49,8 +49,9 @@ def add_parser(sub, parents):
         "--4dvt",
         dest="four_dvt",
         action="store_true",
-        help="with --script: also animation_4dvt.mp4, the run in its sources' own multi-view video "
-        "(4D Video Textures; textured sequences without a capture get one)",
+        help="4D Video Textures (the sources' own multi-view video): with --script also animation_4dvt.mp4; "
+        "in the viewer the character as each page's camera sees it, with a toggle to the textured mesh "
+        "(the studio's sequences without a capture get one)",
     )
     add_camera_option(s, default=None, what="with --4dvt: a view that follows and swings around the character")
     s.add_argument(
@@ -97,6 +98,7 @@ def run(args) -> int:
             hz=args.hz,
             playback=args.playback,
             transition_options=options,
+            four_dvt=args.four_dvt,
             log=log,
         )
     from surfanim.parametric.run import play_script, read_script

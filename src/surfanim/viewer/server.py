@@ -162,6 +162,9 @@ class Viewer:
     keys : dict, optional
         Key code -> (space, rate), the spaces file's bindings (:func:`key_bindings`), on top
         of the defaults for speed, direction and jump.
+    textures : PageTextures, optional
+        The character's 4D Video Textures (``viewer.video_texture``): a toggle on the page
+        switches between them, rendered at each page's viewpoint, and the textured mesh.
 
     Attributes
     ----------
@@ -173,6 +176,8 @@ class Viewer:
         Mesh updates sent so far.
     rate : float
         Mesh updates per second over the last half second.
+    images : int
+        4D Video Texture images sent so far (one per page per update while shown).
     """
 
     def __init__(
@@ -189,6 +194,7 @@ class Viewer:
         appearance: Appearance | None = None,
         transition_options: dict | None = None,
         keys: dict[str, tuple[str, float]] | None = None,
+        textures=None,
     ):
         import viser
 
@@ -204,6 +210,9 @@ class Viewer:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.host, self.port = host, self.server.get_port()  # viser moves on when the port is busy
         self.updates = 0  # mesh updates sent
+        self.textures = textures
+        self.images = 0  # 4D Video Texture images sent
+        self._textured = False  # the pages show the 4D Video Textures (the mesh hidden)
         self.rate = 0.0  # of the last half second
         self.held: set[str] = set()
         self.playback: tuple | None = None  # (sequence, frame) while playing a stored one
@@ -286,6 +295,9 @@ class Viewer:
                     self.playback = None if name == "(interactive)" else (name, 0.0)
 
         self.follow = s.gui.add_checkbox("camera follows", initial_value=True)
+        self.video_texture = None
+        if self.textures is not None:
+            self.video_texture = s.gui.add_checkbox("4D Video Textures", initial_value=True)
         self.keys_field = s.gui.add_text("keyboard", initial_value=KEY_PREFIX)
         legend = []
         if self.speed is not None:
@@ -383,9 +395,11 @@ class Viewer:
                     )
                 else:
                     mesh, status = self.controller.tick(dt)
-            self.surface.update(mesh)
-            self.updates += 1
+            if not self._textured:  # a hidden mesh's vertices would cost the pages for nothing
+                self.surface.update(mesh)
+                self.updates += 1
             self._follow(mesh)
+            self._show_textures(mesh, status)
             if now - count_t >= 0.5:
                 self.rate = (self.updates - count_n) / (now - count_t)
                 count_t, count_n = now, self.updates
@@ -402,6 +416,40 @@ class Viewer:
                 time.sleep(pause)
             else:
                 next_t = time.perf_counter()
+
+    def _show_textures(self, mesh: np.ndarray, status: dict) -> None:
+        """Send each page the 4D Video Texture at its own viewpoint while the toggle is on
+        (the interactive character only: a stored sequence plays as its mesh); hide the mesh
+        meanwhile, and bring it back, the background cleared, when the toggle goes off."""
+        from surfanim.viewer.video_texture import JPEG_QUALITY, page_camera
+
+        want = (
+            self.video_texture is not None
+            and bool(self.video_texture.value)
+            and self.playback is None
+            and "k" in status
+        )
+        if want != self._textured:
+            self._textured = want
+            if not want:
+                self.surface.update(mesh)  # not updated while hidden
+                self.server.scene.set_background_image(None)
+            self.mesh.visible = not want
+        if not want:
+            return
+        assert self.textures is not None
+        for client in list(self.server.get_clients().values()):
+            try:
+                cam = client.camera
+                view = page_camera(cam.position, cam.wxyz, cam.fov, cam.aspect, self.textures.size)
+            except AssertionError:  # the page has not reported its camera yet
+                continue
+            image, depth = self.textures.render(mesh, status, view)
+            try:
+                client.scene.set_background_image(image, format="jpeg", jpeg_quality=JPEG_QUALITY, depth=depth)
+            except Exception:  # noqa: BLE001 - a page closing mid-update: skip that page
+                continue
+            self.images += 1
 
     def message(self, now: float) -> str:
         """The controller's last message as the page shows it (rounded, in italics), or "" once
@@ -448,6 +496,8 @@ class Viewer:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join()
+        if self.textures is not None:
+            self.textures.release()
         self.server.stop()
 
 
@@ -503,6 +553,8 @@ def serve(
     hz: float = 40.0,
     playback: Sequence[str] = (),
     transition_options: dict | None = None,
+    four_dvt: bool = False,
+    view_size: int = 384,
     log=print,
 ) -> int:
     """Build the graph from the store at ``database`` and serve it until Ctrl-C.
@@ -528,6 +580,13 @@ def serve(
         Paths of further stores whose sequences can be played back.
     transition_options : dict, optional
         Options of every transition query (``l_max``, ``du``, ``lam``).
+    four_dvt : bool
+        Offer the character's 4D Video Textures, rendered at each page's viewpoint (a toggle
+        on the page; on at the start). Every source needs a multi-view capture; the studio's
+        own sequences without one are captured first, every frame, and stored.
+    view_size : int
+        Pixels of each 4D Video Texture image, about ``view_size ** 2``, and the size of new
+        studio captures.
     log : callable
         ``log(message)`` for progress and notes.
 
@@ -541,7 +600,8 @@ def serve(
     StoreError
         A store cannot be opened or a sequence read.
     InputError
-        The layout names no idle or locomotion space, or sequences the store lacks.
+        The layout names no idle or locomotion space, or sequences the store lacks; with
+        ``four_dvt``, a source without a capture that cannot be made.
     """
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
@@ -574,6 +634,24 @@ def serve(
     }
     for n in sorted(set(extra) - set(playable)):
         log(f"note: {n} has another connectivity than the character: not in the playback list")
+    textures = None
+    if four_dvt:
+        from surfanim.appearance.texture import captures_for
+        from surfanim.studio.capture import is_studio, studio_capture
+        from surfanim.viewer.video_texture import PageTextures
+
+        names = sorted({n for sp in graph.spaces.values() for n in sp.spec.sources})
+        captures = captures_for(
+            store,
+            {n: list(range(sequences[n].n_frames)) for n in names},
+            sequences,
+            size=view_size,
+            log=log,
+            make_missing=studio_capture,
+            makes=is_studio,
+        )
+        textures = PageTextures(graph, captures, sequences, faces, size=view_size)
+        log(f"4D Video Textures of {len(names)} sources at about {view_size}x{view_size} pixels a page")
     log(f"starting the viewer ({appearance.kind} surface, {graph.spaces[roles.idle].fps:g} fps)")
     viewer = Viewer(
         graph,
@@ -586,6 +664,7 @@ def serve(
         appearance=appearance,
         transition_options=transition_options,
         keys=keys,
+        textures=textures,
     ).start()
     log(f"surfanim viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
     try:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from surfanim.cli.options import add_output_options, add_video_options, quiet_log
+from surfanim.cli.options import add_json_option, add_output_options, add_video_options, emit_json, human, quiet_log
 
 
 def add_parser(sub, parents):
@@ -28,6 +28,7 @@ def add_parser(sub, parents):
         "database is changed",
     )
     add_video_options(s)
+    add_json_option(s)
     return s
 
 
@@ -63,6 +64,9 @@ def run(args) -> int:
         into=None if args.into is None else Store.open_or_create(args.into),
         log=quiet_log(args),
     )
-    where = f"{args.output}/" + (f", store {args.into}" if args.into else "")
-    print(f"{r['name']}: {r['frames']} frames ({args.method}) -> {where}")
+    from surfanim.wording import folder, plural
+
+    where = folder(args.output) + (f", store {args.into}" if args.into else "")
+    human(args)(f"{r['name']}: {plural(r['frames'], 'frame')} ({args.method}) -> {where}")
+    emit_json(args, r)
     return 0

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from surfanim.cli.options import positive_int, quiet_log
+from surfanim.cli.options import add_json_option, emit_json, human, positive_int, quiet_log
 
 
 def add_parser(sub, parents):
@@ -20,6 +20,7 @@ def add_parser(sub, parents):
     s.add_argument("--cameras", type=int, default=8, help="cameras in the ring (default 8)")
     s.add_argument("--size", type=int, default=512, help="image width and height (default 512)")
     s.add_argument("--every", type=positive_int, default=1, help="capture every N-th frame (default 1: all)")
+    add_json_option(s, what="what was captured (per sequence its cameras and frames)")
     return s
 
 
@@ -47,6 +48,24 @@ def run(args) -> int:
     if args.every > 1:
         counts = {s["name"]: s["frames"] for s in store.describe()["sequences"]}
         frames = {n: list(range(0, counts[n], args.every)) for n in names}
-    studio_capture(store, names, cameras=args.cameras, size=args.size, frames=frames, log=quiet_log(args))
-    print(f"captured {len(names)} sequences with {args.cameras} cameras at {args.size}x{args.size} -> {args.database}")
+    captured = studio_capture(store, names, cameras=args.cameras, size=args.size, frames=frames, log=quiet_log(args))
+    from surfanim.wording import plural
+
+    human(args)(
+        f"captured {plural(len(names), 'sequence')} with {plural(args.cameras, 'camera')} at {args.size}x{args.size} "
+        f"-> {args.database}"
+    )
+    emit_json(
+        args,
+        {
+            "store": str(args.database),
+            "cameras": args.cameras,
+            "size": args.size,
+            "every": args.every,
+            "sequences": [
+                {"name": n, "cameras": len(c.cameras), "frames": [int(f) for f in c.frames]}
+                for n, c in captured.items()
+            ],
+        },
+    )
     return 0

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from surfanim.cli.options import add_graph_options
+from surfanim.cli.options import add_graph_options, human
+from surfanim.wording import plural
 
 
 def add_parser(sub, parents):
@@ -19,7 +20,11 @@ def add_parser(sub, parents):
     s.add_argument(
         "--plot", metavar="DIR", help="write the similarity matrix and graph pictures (PNG, SVG) and graph.json"
     )
-    s.add_argument("--json", action="store_true", help="print the graph as JSON")
+    s.add_argument(
+        "--json",
+        action="store_true",
+        help="print the graph as JSON on stdout (what --plot's graph.json holds); the usual lines go to stderr",
+    )
     s.add_argument("--show", type=int, default=15, help="cheapest transitions to list (default 15)")
     return s
 
@@ -114,16 +119,17 @@ def run(args) -> int:
         with atomic_file(out / "graph.json") as tmp:
             tmp.write_text(graph.to_json())
         print(f"pictures -> {', '.join(str(p) for p in paths)}", file=sys.stderr)
-    if args.json:
-        print(graph.to_json())
-        return 0
+    say = human(args)
     loops = sum(t.is_loop for t in graph.transitions)
-    print(f"{store.path}: {len(graph.sequences)} sequences, {len(graph.transitions)} transitions ({loops} loops)")
+    say(
+        f"{store.path}: {plural(len(graph.sequences), 'sequence')}, {plural(len(graph.transitions), 'transition')} "
+        f"({plural(loops, 'loop')})"
+    )
     cyclic = [f"{s['name']} ({s['cycle']})" for s in graph.sequences if s.get("cycle")]
     if cyclic:
-        print(f"  loop end to start (period in frames): {', '.join(cyclic)}")
+        say(f"  loop end to start (period in frames): {', '.join(cyclic)}")
     for t in sorted(graph.transitions, key=lambda t: t.cost)[: args.show]:
-        print(
-            f"  {t.source}:{t.m} -> {t.target}:{t.n}  L={t.L}  cost={t.cost:.5f}  angle={np.degrees(t.angle):+.0f} deg"
-        )
+        say(f"  {t.source}:{t.m} -> {t.target}:{t.n}  L={t.L}  cost={t.cost:.5f}  angle={np.degrees(t.angle):+.0f} deg")
+    if args.json:
+        print(graph.to_json())
     return 0

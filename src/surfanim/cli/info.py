@@ -17,29 +17,34 @@ def run(args) -> int:
     import json
 
     from surfanim.data.store import Store
+    from surfanim.wording import plural
 
     info = Store.open(args.database).describe()
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
+    seqs = info["sequences"]
     print(
-        f"{info['path']}: {len(info['sequences'])} sequences, {info['frames']} frames, "
+        f"{info['path']}: {plural(len(seqs), 'sequence')}, {plural(info['frames'], 'frame')}, "
         f"units {info['units']}, {info['up_axis']} up, shared topology: {'yes' if info['shared_topology'] else 'no'}"
     )
+    # The name column fits the longest name: a name is printed whole, so it can be pasted back
+    # into --sequence or --key.
+    w = max([len("sequence"), *(len(s["name"]) for s in seqs)])
     print(
-        f"{'sequence':24s} {'frames':>6s} {'verts':>7s} {'faces':>7s} {'fps':>5s} {'secs':>6s} {'dist m':>7s} {'m/s':>5s}  "
-        "topology  bounds (m)"
+        f"{'sequence':{w}s} {'frames':>6s} {'verts':>7s} {'faces':>7s} {'fps':>5s} {'secs':>6s} {'dist m':>7s} "
+        f"{'m/s':>5s}  topology  bounds (m)"
     )
-    for s in info["sequences"]:
+    for s in seqs:
         lo, hi = s["bounds"]
         print(
-            f"{s['name'][:24]:24s} {s['frames']:6d} {s['vertices']:7d} {s['faces']:7d} {s['fps']:5g} "
+            f"{s['name']:{w}s} {s['frames']:6d} {s['vertices']:7d} {s['faces']:7d} {s['fps']:5g} "
             f"{s['duration']:6.2f} {s['distance']:7.2f} {s['distance'] / s['duration']:5.2f}  "
             f"{'4D' if s['consistent_topology'] else '3D':8s}  "
             f"[{lo[0]:.2f} {lo[1]:.2f} {lo[2]:.2f}]..[{hi[0]:.2f} {hi[1]:.2f} {hi[2]:.2f}]"
             + ("  in place" if s["in_place"] else "")
         )
-    if any(s["in_place"] is None for s in info["sequences"]):
+    if any(s["in_place"] is None for s in seqs):
         print("note: this store predates the root distance: re-ingest to measure it and mark in-place clips")
     if info["derived"]:
         print(f"cached results: {', '.join(info['derived'])}")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from surfanim.cli.options import frame_rate, positive_float
+from surfanim.cli.options import add_json_option, emit_json, frame_rate, human, positive_float
 
 
 def add_parser(sub, parents):
@@ -51,6 +51,7 @@ def add_parser(sub, parents):
             help=f"these sequences (comma-separated, or 'all' for every one read) {what} "
             "(default: detected when the graph is built)",
         )
+    add_json_option(s, what="what was stored (sequences, views, warnings, the store's sequence count)")
     return s
 
 
@@ -65,6 +66,7 @@ def run(args) -> int:
     import sys
 
     from surfanim.io.ingest import ingest
+    from surfanim.wording import plural
 
     r = ingest(
         args.sources,
@@ -80,15 +82,20 @@ def run(args) -> int:
         cyclic=args.cyclic,
         acyclic=args.acyclic,
     )
+    say = human(args)
     for v in r.get("views", []):
-        print(f"{v['sequence']}: {v['cameras']} cameras x {v['frames']} frames of multi-view images attached")
+        say(
+            f"{v['sequence']}: {plural(v['cameras'], 'camera')} x {plural(v['frames'], 'frame')} "
+            "of multi-view images attached"
+        )
     for s in r["sequences"]:
         kind = "4D video" if s["consistent_topology"] else "3D video (per-frame topology)"
-        print(
-            f"{s['name']}: {s['frames']} frames, {s['vertices']} vertices, {s['faces']} faces, {kind}"
-            + "".join(f" [{n}]" for n in s["notes"])
+        say(
+            f"{s['name']}: {plural(s['frames'], 'frame')}, {plural(s['vertices'], 'vertex', 'vertices')}, "
+            f"{plural(s['faces'], 'face')}, {kind}" + "".join(f" [{n}]" for n in s["notes"])
         )
     for warning in r["warnings"]:
         print(f"note: {warning}", file=sys.stderr)
-    print(f"-> {args.output} ({r['stored']} sequences)")
+    say(f"-> {args.output} ({plural(r['stored'], 'sequence')} in the store)")
+    emit_json(args, {"store": str(args.output), **r})
     return 0

@@ -12,10 +12,13 @@ from collections.abc import Callable
 
 __all__ = [
     "add_graph_options",
+    "add_json_option",
     "add_output_options",
     "add_video_options",
     "common_parent",
+    "emit_json",
     "even_size",
+    "human",
     "non_negative_float",
     "positive_float",
     "positive_int",
@@ -127,6 +130,59 @@ def quiet_log(args) -> Callable[[str], None]:
     if args.quiet:
         return lambda msg: None
     return lambda msg: print(msg, file=sys.stderr)
+
+
+def add_json_option(p: argparse.ArgumentParser, *, what: str = "the report (what report.json holds)") -> None:
+    """``--json`` of the commands that report: the report on stdout, the human lines on stderr.
+
+    Parameters
+    ----------
+    p : ArgumentParser
+        The command's parser.
+    what : str
+        What is printed, for the help.
+    """
+    p.add_argument("--json", action="store_true", help=f"print {what} as JSON on stdout; the usual lines go to stderr")
+
+
+def human(args) -> Callable[[str], None]:
+    """Where a command's summary lines go: stdout, or stderr with ``--json`` (stdout is the JSON's).
+
+    Unlike :func:`quiet_log` they are not silenced by ``-q``: they are the command's answer.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options (``json``, absent for a command without ``--json``).
+
+    Returns
+    -------
+    callable
+        ``say(line)``.
+    """
+    import sys
+
+    stream = sys.stderr if getattr(args, "json", False) else sys.stdout
+    return lambda line: print(line, file=stream)
+
+
+def emit_json(args, report) -> None:
+    """Print ``report`` on stdout as JSON when ``--json`` was given (numpy scalars and records
+    converted as in ``report.json``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options (``json``).
+    report : dict
+        The command's report.
+    """
+    if getattr(args, "json", False):
+        import json
+
+        from surfanim.outputs import json_default
+
+        print(json.dumps(report, indent=1, default=json_default))
 
 
 def camera_option(text: str) -> str:

@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
-from surfanim.cli.options import add_camera_option, add_video_options, non_negative_float, positive_float, quiet_log
+from surfanim.cli.options import (
+    add_camera_option,
+    add_json_option,
+    add_video_options,
+    emit_json,
+    human,
+    non_negative_float,
+    positive_float,
+    quiet_log,
+)
 
 
 def add_parser(sub, parents):
@@ -60,6 +69,7 @@ def add_parser(sub, parents):
         metavar="STORE",
         help="also list this store's sequences for playback (e.g. a synthesize run's OUT/store)",
     )
+    add_json_option(s, what="with --script: the report (what report.json holds)")
     return s
 
 
@@ -85,6 +95,8 @@ def run(args) -> int:
     if args.script is None:
         from surfanim.viewer.server import serve
 
+        if args.json:
+            raise InputError("--json reports a --script run; the viewer has no report")
         if not 0 <= args.port <= 65535:
             raise InputError(f"--port must be 0..65535, got {args.port}")
         for path in [args.database, *args.playback]:
@@ -118,8 +130,12 @@ def run(args) -> int:
         camera=args.camera,
         log=log,
     )
-    print(
-        f"{args.name}: {report['frames']} frames, {len(report['transitions'])} transitions, "
-        f"{len(report['messages'])} messages, tick {report['tick_ms']['mean']:.2f} ms mean -> {args.output}/"
+    from surfanim.wording import folder, plural
+
+    human(args)(
+        f"{args.name}: {plural(report['frames'], 'frame')}, {plural(len(report['transitions']), 'transition')}, "
+        f"{plural(len(report['messages']), 'message')}, tick {report['tick_ms']['mean']:.2f} ms mean "
+        f"-> {folder(args.output)}"
     )
+    emit_json(args, report)
     return 0

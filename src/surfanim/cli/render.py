@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from surfanim.cli.options import add_camera_option, add_video_options
+from surfanim.cli.options import add_camera_option, add_json_option, add_video_options, emit_json, human
 
 
 def add_parser(sub, parents):
@@ -25,6 +25,7 @@ def add_parser(sub, parents):
         action="store_true",
         help="free-viewpoint video from the sequence's multi-view capture (square, --width pixels)",
     )
+    add_json_option(s, what="what was rendered (frames, size, seconds, frames per second)")
     return s
 
 
@@ -42,6 +43,7 @@ def run(args) -> int:
     from surfanim.data.store import Store
     from surfanim.errors import InputError
     from surfanim.progress import bar
+    from surfanim.wording import plural
 
     out = Path(args.output)
     if out.suffix.lower() != ".mp4":
@@ -52,9 +54,14 @@ def run(args) -> int:
         from surfanim.appearance.texture import free_viewpoint_video
 
         stats = free_viewpoint_video(store, args.sequence, out, size=args.width, camera=args.camera)
-        print(
-            f"{args.sequence}: {stats['frames']} captured frames from a moving viewpoint at {args.width}x{args.width} "
-            f"-> {out} ({stats['frames_per_s']:.1f} frames/s)"
+        human(args)(
+            f"{args.sequence}: {plural(stats['frames'], 'captured frame')} from a moving viewpoint at "
+            f"{args.width}x{args.width} -> {out} ({stats['frames_per_s']:.1f} frames/s)"
+        )
+        emit_json(
+            args,
+            {"sequence": args.sequence, "output": str(out), "kind": "4dvt", "width": args.width, "height": args.width}
+            | stats,
         )
         return 0
     from surfanim.render.video import render_sequence
@@ -70,5 +77,13 @@ def run(args) -> int:
             frames_dir=args.frames_dir,
             progress=step,
         )
-    print(f"{seq.name}: {stats['frames']} frames at {args.width}x{args.height} -> {out} ({stats['fps']:.1f} frames/s)")
+    human(args)(
+        f"{seq.name}: {plural(stats['frames'], 'frame')} at {args.width}x{args.height} -> {out} "
+        f"({stats['fps']:.1f} frames/s)"
+    )
+    emit_json(
+        args,
+        {"sequence": seq.name, "output": str(out), "kind": "surface", "width": args.width, "height": args.height}
+        | {"frames": stats["frames"], "seconds": stats["seconds"], "frames_per_s": stats["fps"]},
+    )
     return 0

@@ -8,8 +8,11 @@ import sys
 from surfanim.cli.options import (
     add_camera_option,
     add_graph_options,
+    add_json_option,
     add_output_options,
     add_video_options,
+    emit_json,
+    human,
     non_negative_float,
     positive_float,
     positive_int,
@@ -89,6 +92,7 @@ def add_parser(sub, parents):
         "Textures; the studio's sequences without a capture get one of the frames shown)",
     )
     add_camera_option(s, default=None, what="a view that follows and swings around the character")
+    add_json_option(s)
     s.set_defaults(ordered=None)
     return s
 
@@ -132,10 +136,14 @@ def run(args) -> int:
         log=quiet_log(args),
         warn=lambda line: print(line, file=sys.stderr),  # a target out of reach is said even with -q
     )
+    from surfanim.wording import folder, plural
+
     a, c = report["achieved"], report["cost"]
-    print(
-        f"{args.name}: {a['frames']} frames, {a['distance']:.2f} m planned ({a['distance_measured']:.2f} m measured), {len(report['transitions'])} transitions, "
+    human(args)(
+        f"{args.name}: {plural(a['frames'], 'frame')}, {a['distance']:.2f} m planned "
+        f"({a['distance_measured']:.2f} m measured), {plural(len(report['transitions']), 'transition')}, "
         f"cost {c['total']:.4f} (transitions {c['transition']:.4f}, distance {c['distance']:.4f}, "
-        f"time {c['time']:.4f}) -> {args.output}/"
+        f"time {c['time']:.4f}) -> {folder(args.output)}"
     )
+    emit_json(args, report)
     return 0

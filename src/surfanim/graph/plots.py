@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from surfanim.wording import plural
+
 
 def _plt():
     import matplotlib
@@ -48,6 +50,45 @@ def downsample(matrix, max_size: int = 1500) -> tuple[np.ndarray, int]:
     return out, f
 
 
+def _nice_step(raw: float) -> int:
+    """The smallest of 1, 2, 5, 10, 20, 25, 50, 100, ... that is at least ``raw``."""
+    step = 1
+    while True:
+        for m in (1, 2, 2.5, 5):
+            if m * step >= raw and (m * step) == int(m * step):
+                return int(m * step)
+        step *= 10
+
+
+def frame_ticks(offsets: np.ndarray, max_ticks: int = 40) -> tuple[list[float], list[str]]:
+    """Tick positions and labels of each sequence's own frame numbers along a stacked axis.
+
+    Parameters
+    ----------
+    offsets : (S + 1,) int
+        Where each sequence starts on the axis, and the total at the end.
+    max_ticks : int
+        About the most ticks wanted along the whole axis.
+
+    Returns
+    -------
+    ticks : list of float
+        Positions: the centre of frame f of sequence k is ``offsets[k] + f + 0.5``.
+    labels : list of str
+        The frame numbers, from 0 in every sequence; none closer than half a step to the
+        next sequence's 0.
+    """
+    step = _nice_step(max(1.0, float(offsets[-1]) / max_ticks))
+    ticks, labels = [], []
+    for a, b in zip(offsets[:-1], offsets[1:], strict=True):
+        for f in range(0, int(b - a), step):
+            if f and b - a - f < step / 2:
+                break
+            ticks.append(a + f + 0.5)
+            labels.append(str(f))
+    return ticks, labels
+
+
 def plot_similarity(dist, graph, out_dir: Path, *, name: str = "similarity") -> list[Path]:
     """The similarity matrix with the graph's transitions marked (like the chapter's Fig. 16.4).
 
@@ -84,10 +125,17 @@ def plot_similarity(dist, graph, out_dir: Path, *, name: str = "similarity") -> 
     for o in offsets[1:-1]:
         ax.axhline(o, color="white", lw=0.6)
         ax.axvline(o, color="white", lw=0.6)
+    # Frame ticks (each sequence's own frame numbers) on the left and bottom, the sequences'
+    # names on the top and right: a transition's circle can be read back as its m and n.
+    ticks, labels = frame_ticks(offsets)
+    ax.set_xticks(ticks, labels, fontsize=6, rotation=90 if len(ticks) > 12 else 0)
+    ax.set_yticks(ticks, labels, fontsize=6)
     centres = (offsets[:-1] + offsets[1:]) / 2
     names = [s["name"] for s in graph.sequences]
-    ax.set_xticks(centres, names, rotation=90, fontsize=7)
-    ax.set_yticks(centres, names, fontsize=7)
+    top = ax.secondary_xaxis("top")
+    top.set_xticks(centres, names, rotation=90, fontsize=7)
+    right = ax.secondary_yaxis("right")
+    right.set_yticks(centres, names, fontsize=7)
     if graph.transitions:
         rows = [offsets[index[t.source]] + t.m for t in graph.transitions]
         # n = -1 (an end-to-start loop entering at frame 0) is drawn at frame 0 of its sequence.
@@ -115,16 +163,40 @@ def plot_similarity(dist, graph, out_dir: Path, *, name: str = "similarity") -> 
     ax.set_xlabel("frame n of the target sequence")
     ax.set_ylabel("frame m of the source sequence")
     ax.set_title(f"Shape dissimilarity c(m, n) and the {len(graph.transitions)} transitions")
-    fig.colorbar(im, ax=ax, shrink=0.8, label="c (rotation-invariant histogram distance)")
+    fig.colorbar(im, ax=ax, shrink=0.8, pad=0.12, label="c (rotation-invariant histogram distance)")
     fig.tight_layout()
     return _save(fig, out_dir / name)
 
 
-def plot_graph(graph, out_dir: Path, *, name: str = "graph", keep: float = 0.35) -> list[Path]:
-    """The graph of sequences (like the chapter's Fig. 16.2).
+def pair_summary(transitions) -> dict[tuple[str, str], tuple[int, float]]:
+    """Per ordered pair of sequences ``(source, target)`` its transition count and cheapest cost.
 
-    Sequences on a circle, one arrow per ordered pair whose best transition is among the
-    cheapest ``keep`` fraction of pairs (width by how cheap), loops drawn as small circles.
+    Parameters
+    ----------
+    transitions : iterable of Transition
+        ``source``, ``target`` and ``cost`` are read.
+
+    Returns
+    -------
+    dict
+        ``(source, target) -> (count, best cost)``, for every pair joined at least once
+        (a sequence's loops under ``(name, name)``).
+    """
+    out: dict[tuple[str, str], tuple[int, float]] = {}
+    for t in transitions:
+        n, best = out.get((t.source, t.target), (0, np.inf))
+        out[(t.source, t.target)] = (n + 1, min(best, float(t.cost)))
+    return out
+
+
+def plot_graph(graph, out_dir: Path, *, name: str = "graph") -> list[Path]:
+    """The graph of sequences (like the chapter's Fig. 16.2): every connected pair drawn.
+
+    Sequences on a circle, one arrow per ordered pair joined by at least one transition,
+    its width by how many transitions join the pair and its colour by the cheapest one;
+    a sequence's loops are a ring beside it, drawn the same way. A one-sequence graph has no
+    pairs: it is drawn as its loops instead, arcs over the sequence's frames from each
+    loop's frame m back to its n (:func:`plot_loops`).
 
     Parameters
     ----------
@@ -133,37 +205,41 @@ def plot_graph(graph, out_dir: Path, *, name: str = "graph", keep: float = 0.35)
         Folder of the pictures (made if missing).
     name : str
         File name stem.
-    keep : float
-        Fraction (0..1) of the ordered pairs of distinct sequences drawn, cheapest first; 1
-        or more draws them all.
 
     Returns
     -------
     list of Path
         ``NAME.png`` and ``NAME.svg``.
     """
+    if len(graph.sequences) == 1:
+        return plot_loops(graph, out_dir, name=name)
     plt = _plt()
+    import matplotlib.colors as mcolors
+
     names = [s["name"] for s in graph.sequences]
     k = len(names)
     ang = np.pi / 2 - 2 * np.pi * np.arange(k) / max(k, 1)
     pos = {n: (np.cos(a), np.sin(a)) for n, a in zip(names, ang, strict=False)}
-    best: dict[tuple[str, str], float] = {}
-    for t in graph.transitions:
-        key = (t.source, t.target)
-        best[key] = min(best.get(key, np.inf), t.cost)
-    shown = len(best)
-    if best and keep < 1:
-        cut = float(np.quantile([c for (a, b), c in best.items() if a != b] or [0.0], keep))
-        best = {k: c for k, c in best.items() if c <= cut or k[0] == k[1]}
-        shown = sum(a != b for a, b in best)
-    costs = np.array(list(best.values())) if best else np.array([1.0])
-    lo, hi = float(costs.min()), float(costs.max()) if costs.max() > costs.min() else float(costs.min()) + 1
-    fig, ax = plt.subplots(figsize=(9, 9), dpi=130)
-    for (a, b), c in best.items():
-        w = 0.4 + 2.6 * (hi - c) / (hi - lo)
+    pairs = pair_summary(graph.transitions)
+    cmap = plt.get_cmap("viridis")
+    costs = [c for _, c in pairs.values()] or [0.0, 1.0]
+    norm = mcolors.Normalize(vmin=min(costs), vmax=max(max(costs), min(costs) + 1e-9))
+    most = max([n for n, _ in pairs.values()] or [1])
+
+    def width(count: int) -> float:
+        # By the logarithm: a pair of 1 transition stays visible beside one of 40.
+        return 0.6 + 3.4 * np.log1p(count) / np.log1p(most) if most > 1 else 2.0
+
+    def colour(cost: float):
+        return cmap(0.85 * norm(cost))  # viridis' last yellows are lost on white
+
+    fig, ax = plt.subplots(figsize=(9.5, 9), dpi=110)
+    # The dearest first, so the cheap pairs (the ones a path takes) are drawn on top.
+    for (a, b), (count, cost) in sorted(pairs.items(), key=lambda kv: -kv[1][1]):
         if a == b:
             x, y = pos[a]
-            ax.add_patch(plt.Circle((x * 1.13, y * 1.13), 0.06, fill=False, color="tab:orange", lw=w))
+            ring = plt.Circle((x * 1.13, y * 1.13), 0.06, fill=False, color=colour(cost), lw=width(count), zorder=2)
+            ax.add_patch(ring)
             continue
         (x0, y0), (x1, y1) = pos[a], pos[b]
         ax.annotate(
@@ -172,26 +248,101 @@ def plot_graph(graph, out_dir: Path, *, name: str = "graph", keep: float = 0.35)
             xytext=(x0, y0),
             arrowprops=dict(
                 arrowstyle="-|>",
-                color="tab:blue",
-                lw=w,
-                alpha=0.55,
-                shrinkA=16,
-                shrinkB=16,
+                color=colour(cost),
+                lw=width(count),
+                alpha=0.75,
+                shrinkA=14,
+                shrinkB=14,
                 connectionstyle="arc3,rad=0.12",
             ),
+            zorder=1,
         )
     frames = {s["name"]: s["frames"] for s in graph.sequences}
     for n, (x, y) in pos.items():
-        ax.scatter([x], [y], s=300 + 4 * frames[n], c="white", edgecolors="black", zorder=3)
-        ax.text(x * 1.28, y * 1.28, f"{n}\n{frames[n]} frames", ha="center", va="center", fontsize=8)
+        ax.scatter([x], [y], s=200 + 3 * min(frames[n], 400), c="white", edgecolors="black", zorder=3)
+        ax.text(x * 1.3, y * 1.3, f"{n}\n{frames[n]} frames", ha="center", va="center", fontsize=8)
+    sm = plt.cm.ScalarMappable(cmap=mcolors.ListedColormap(cmap(np.linspace(0, 0.85, 256))), norm=norm)
+    fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.02, label="cheapest transition of the pair (cost)")
+    from matplotlib.lines import Line2D
+
+    counts = sorted({1, max(1, most // 4), most})
+    ax.legend(
+        [Line2D([], [], color="0.3", lw=width(c)) for c in counts],
+        [plural(c, "transition") for c in counts],
+        title="width",
+        loc="lower left",
+        fontsize=8,
+        frameon=False,
+    )
     ax.set_xlim(-1.6, 1.6)
     ax.set_ylim(-1.6, 1.6)
     ax.set_aspect("equal")
     ax.axis("off")
+    loops = sum(t.is_loop for t in graph.transitions)
+    joined = sum(a != b for a, b in pairs)
     ax.set_title(
-        f"Surface Motion Graph: {k} sequences, {len(graph.transitions)} transitions, "
-        f"{sum(a == b for a, b in best)} sequences loop\n{shown} cheapest sequence pairs shown; "
-        "thicker = cheaper"
+        f"Surface Motion Graph: {plural(k, 'sequence')}, {plural(len(graph.transitions), 'transition')} "
+        f"({plural(loops, 'loop')})\nall {plural(joined, 'connected pair')} drawn; rings: a sequence's loops"
+    )
+    fig.tight_layout()
+    return _save(fig, out_dir / name)
+
+
+def plot_loops(graph, out_dir: Path, *, name: str = "graph") -> list[Path]:
+    """The graph of one sequence: its frames as a line, each loop an arc from frame m back to n.
+
+    Coloured by cost (cheapest on top); an end-to-start loop (``n = -1``) arcs back to
+    frame 0.
+
+    Parameters
+    ----------
+    graph : SurfaceMotionGraph
+        Of one sequence (others are ignored).
+    out_dir : Path
+        Folder of the pictures (made if missing).
+    name : str
+        File name stem.
+
+    Returns
+    -------
+    list of Path
+        ``NAME.png`` and ``NAME.svg``.
+    """
+    plt = _plt()
+    import matplotlib.colors as mcolors
+    from matplotlib.patches import Arc
+
+    seq = graph.sequences[0]
+    frames = int(seq["frames"])
+    loops = [t for t in graph.transitions if t.source == seq["name"] and t.target == seq["name"]]
+    fig, ax = plt.subplots(figsize=(10, 4.8), dpi=110)
+    cmap = plt.get_cmap("viridis")
+    costs = [float(t.cost) for t in loops] or [0.0]
+    norm = mcolors.Normalize(vmin=min(costs), vmax=max(max(costs), min(costs) + 1e-9))
+    top = 0.0
+    for t in sorted(loops, key=lambda t: -t.cost):
+        a, b = float(max(t.n, 0)), float(t.m)
+        centre, span = (a + b) / 2, abs(b - a)
+        top = max(top, span / 2)
+        ax.add_patch(
+            Arc((centre, 0), span, span, theta1=0, theta2=180, color=cmap(0.85 * norm(t.cost)), lw=1.6, alpha=0.9)
+        )
+        ax.plot([b], [0], marker="o", ms=3, color="tab:red", zorder=3)
+        ax.plot([a], [0], marker="v", ms=4, color="tab:blue", zorder=3)
+    ax.plot([0, frames - 1], [0, 0], color="black", lw=3, solid_capstyle="butt", zorder=2)
+    ax.set_xlim(-0.03 * frames, 1.03 * frames)
+    ax.set_ylim(-0.06 * max(top, 1), 1.1 * max(top, 1))
+    ax.set_aspect("equal")
+    ax.get_yaxis().set_visible(False)
+    for side in ("left", "right", "top"):
+        ax.spines[side].set_visible(False)
+    ax.set_xlabel(f"frame of {seq['name']} (dots: leave at m; triangles: enter at n)")
+    sm = plt.cm.ScalarMappable(cmap=mcolors.ListedColormap(cmap(np.linspace(0, 0.85, 256))), norm=norm)
+    fig.colorbar(sm, ax=ax, shrink=0.7, label="loop cost")
+    cyc = f", loops end to start every {seq['cycle']} frames" if seq.get("cycle") else ""
+    ax.set_title(
+        f"Surface Motion Graph of one sequence: {seq['name']}, {frames} frames, "
+        f"{plural(len(loops), 'loop')}{cyc}\neach arc jumps back (or ahead) from frame m to frame n"
     )
     fig.tight_layout()
     return _save(fig, out_dir / name)

@@ -30,6 +30,32 @@ from surfanim.tolerances import DEFAULT_FPS, MAX_ABS_COORDINATE, MIN_EXTENT
 
 GLTF_SUFFIXES = (".glb", ".gltf")
 
+#: Skeletal motion capture: joint angles without a surface. surfanim animates surfaces, so
+#: these are refused with the route to a mesh (:func:`skeletal_hint`); docs/formats.md.
+SKELETAL_SUFFIXES = (".bvh", ".asf", ".amc")
+
+
+def skeletal_hint(path: Path) -> str:
+    """The one-line refusal of skeletal motion capture, naming the route to a surface.
+
+    Parameters
+    ----------
+    path : Path
+        The BVH (or ASF/AMC) file or a folder of them.
+
+    Returns
+    -------
+    str
+        The message: skeletal motion needs a mesh bound to it, and how to bind one.
+    """
+    return (
+        f"{path}: skeletal motion capture (joint angles, no surface): surfanim animates meshes, so the motion needs "
+        "a mesh bound to it first. In Blender: File > Import > Motion Capture (.bvh), parent a character mesh to "
+        "the armature (Ctrl+P > With Automatic Weights, or retarget the motion onto a rigged character), then "
+        "File > Export > glTF 2.0 (.glb) with its animation, and ingest that GLB (each action becomes a sequence; "
+        "see docs/formats.md, 'Skeletal motion capture')"
+    )
+
 
 def natural_key(name: str):
     """Sort key that orders embedded numbers numerically (``mesh_2`` < ``mesh_10``).
@@ -209,6 +235,8 @@ def read_folder(
     """
     files = mesh_files(folder)
     if not files:
+        if any(p.suffix.lower() in SKELETAL_SUFFIXES for p in folder.iterdir()):
+            raise InputError(skeletal_hint(folder))
         raise InputError(f"{folder}: no OBJ or PLY files in this folder")
     frames = _read_frames(files, workers, progress)
     first = frames[0]
@@ -495,6 +523,8 @@ def _read_kind(path: Path, *, name, fps, up, scale, topology, progress) -> list[
                 metadata={"source": str(path)},
             )
         ]
+    if suffix in SKELETAL_SUFFIXES:
+        raise InputError(skeletal_hint(path))
     raise InputError(
         f"{path}: not a capture source (expected a folder of OBJ/PLY frames, "
         f"{'/'.join(GLTF_SUFFIXES + USD_SUFFIXES)}, or one {'/'.join(MESH_SUFFIXES)} file)"

@@ -60,7 +60,7 @@ def _nice_step(raw: float) -> int:
         step *= 10
 
 
-def frame_ticks(offsets: np.ndarray, max_ticks: int = 40) -> tuple[list[float], list[str]]:
+def frame_ticks(offsets: np.ndarray, max_ticks: int = 30) -> tuple[list[float], list[str]]:
     """Tick positions and labels of each sequence's own frame numbers along a stacked axis.
 
     Parameters
@@ -228,7 +228,7 @@ def plot_graph(graph, out_dir: Path, *, name: str = "graph") -> list[Path]:
 
     def width(count: int) -> float:
         # By the logarithm: a pair of 1 transition stays visible beside one of 40.
-        return 0.6 + 3.4 * np.log1p(count) / np.log1p(most) if most > 1 else 2.0
+        return 0.5 + 2.3 * np.log1p(count) / np.log1p(most) if most > 1 else 1.5
 
     def colour(cost: float):
         return cmap(0.85 * norm(cost))  # viridis' last yellows are lost on white
@@ -250,7 +250,7 @@ def plot_graph(graph, out_dir: Path, *, name: str = "graph") -> list[Path]:
                 arrowstyle="-|>",
                 color=colour(cost),
                 lw=width(count),
-                alpha=0.75,
+                alpha=0.3 + 0.6 * (1 - float(norm(cost))),  # the dear pairs fade behind the cheap
                 shrinkA=14,
                 shrinkB=14,
                 connectionstyle="arc3,rad=0.12",
@@ -315,7 +315,7 @@ def plot_loops(graph, out_dir: Path, *, name: str = "graph") -> list[Path]:
     seq = graph.sequences[0]
     frames = int(seq["frames"])
     loops = [t for t in graph.transitions if t.source == seq["name"] and t.target == seq["name"]]
-    fig, ax = plt.subplots(figsize=(10, 4.8), dpi=110)
+    fig, ax = plt.subplots(figsize=(10, 4), dpi=110)
     cmap = plt.get_cmap("viridis")
     costs = [float(t.cost) for t in loops] or [0.0]
     norm = mcolors.Normalize(vmin=min(costs), vmax=max(max(costs), min(costs) + 1e-9))
@@ -338,7 +338,7 @@ def plot_loops(graph, out_dir: Path, *, name: str = "graph") -> list[Path]:
         ax.spines[side].set_visible(False)
     ax.set_xlabel(f"frame of {seq['name']} (dots: leave at m; triangles: enter at n)")
     sm = plt.cm.ScalarMappable(cmap=mcolors.ListedColormap(cmap(np.linspace(0, 0.85, 256))), norm=norm)
-    fig.colorbar(sm, ax=ax, shrink=0.7, label="loop cost")
+    fig.colorbar(sm, ax=ax, shrink=0.5, label="loop cost")
     cyc = f", loops end to start every {seq['cycle']} frames" if seq.get("cycle") else ""
     ax.set_title(
         f"Surface Motion Graph of one sequence: {seq['name']}, {frames} frames, "
@@ -356,6 +356,6 @@ def _save(fig, stem: Path) -> list[Path]:
 
     for p in paths:
         with atomic_file(p) as tmp:
-            fig.savefig(tmp, format=p.suffix[1:])
+            fig.savefig(tmp, format=p.suffix[1:], bbox_inches="tight")
     plt.close(fig)
     return paths

@@ -20,6 +20,7 @@ import numpy as np
 from surfanim.appearance.cameras import Camera, camera_ring
 from surfanim.appearance.capture import load_capture, write_capture
 from surfanim.errors import InputError
+from surfanim.wording import plural
 
 __all__ = ["DRIFT_AMPLITUDE", "drift", "capture_rig", "render_capture", "studio_capture"]
 
@@ -237,7 +238,7 @@ def studio_capture(
             )
             out[name] = load_capture(store, name)
             if log:
-                log(f"captured {name}: {len(rig)} cameras x {len(idx)} frames at {size}x{size}")
+                log(f"captured {name}: {plural(len(rig), 'camera')} x {plural(len(idx), 'frame')} at {size}x{size}")
     finally:
         renderer.release()
     return out

@@ -15,6 +15,7 @@ from surfanim.solvers import Solver
 from surfanim.synthesis.concat import is_blendable
 from surfanim.synthesis.plan import Interval, ground_steps, miss_warnings, plan_path, reach_warnings
 from surfanim.tolerances import STORE_FRAME_CHUNK
+from surfanim.wording import plural
 
 CENTROIDS_ALGORITHM = 1
 
@@ -242,7 +243,8 @@ def synthesize(
     plan = plan_path(graph, steps, keys, intervals, w_dist=w_dist, w_time=w_time, solver=solver)
     timings["solve"] = time.perf_counter() - t
     log(
-        f"path: {len(plan.segments)} segments, {len(plan.transitions)} transitions, {plan.frames} frames, "
+        f"path: {plural(len(plan.segments), 'segment')}, {plural(len(plan.transitions), 'transition')}, "
+        f"{plural(plan.frames, 'frame')}, "
         f"{plan.distance:.2f} m, cost {plan.cost['total']:.4f} ({solver}, {timings['solve']:.2f} s)"
     )
     missed = miss_warnings(plan)

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from surfanim.viewer.surface import PLAIN_COLOR, Appearance, Surface
+from surfanim.wording import plural
 
 KEY_PREFIX = "keys:"
 _KEYS = ("KeyW", "KeyA", "KeyS", "KeyD", "ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "Space")
@@ -551,13 +552,13 @@ def serve(
 
     keys = key_bindings(layout)  # a bad binding is refused before the long build
     store = Store.open(database)
-    log(f"reading {len(store.sequence_names)} sequences from {database}")
+    log(f"reading {plural(len(store.sequence_names), 'sequence')} from {database}")
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}
     if layout is None:
         from surfanim.studio.layout import default_layout
 
         layout = default_layout(sequences)
-    log(f"building {len(layout.get('spaces', {}))} parametric spaces (stored ones are read back)")
+    log(f"building {plural(len(layout.get('spaces', {})), 'parametric space')} (stored ones are read back)")
     graph, roles = build_parametric_graph(sequences, layout, log=log, store=store)
     idle = sequences[graph.spaces[roles.idle].spec.sources[0]]
     faces = idle.faces
@@ -565,7 +566,7 @@ def serve(
     extra = {}
     for path in playback:
         other = Store.open(path)
-        log(f"reading {len(other.sequence_names)} sequences from {path} for playback")
+        log(f"reading {plural(len(other.sequence_names), 'sequence')} from {path} for playback")
         extra.update({f"{n} ({path})": other.load_sequence(n) for n in other.sequence_names})
     playable = {
         n: s

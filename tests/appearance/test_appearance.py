@@ -201,13 +201,18 @@ def test_capture_render_and_play_with_4dvt_from_the_command_line(small_store, tm
     from surfanim.data.store import Store
 
     db = str(small_store.path)
-    assert (
-        main(["capture", db, "--sequences", "walk", "--cameras", "4", "--size", "128", "--every", "10", "--quiet"]) == 0
-    )
+    argv = ["capture", db, "--sequences", "walk", "--cameras", "4", "--size", "128", "--every", "10", "--quiet"]
+    assert main([*argv, "--json"]) == 0
+    captured = json.loads(capsys.readouterr().out)  # --json: what was captured, on stdout
+    assert captured["sequences"] == [{"name": "walk", "cameras": 4, "frames": list(range(0, 101, 10))}]
     cap = load_capture(Store.open(db), "walk")
     assert cap.images.shape[:3] == (4, 11, 128) and list(cap.frames[:3]) == [0, 10, 20]
     out = tmp_path / "fvv.mp4"
-    assert main(["render", db, "--sequence", "walk", "--4dvt", "--width", "128", "-o", str(out), "--quiet"]) == 0
+    assert (
+        main(["render", db, "--sequence", "walk", "--4dvt", "--width", "128", "-o", str(out), "--quiet", "--json"]) == 0
+    )
+    rendered = json.loads(capsys.readouterr().out)
+    assert (rendered["kind"], rendered["frames"], rendered["output"]) == ("4dvt", 11, str(out))
     from conftest import decode_mp4
 
     frames, _ = decode_mp4(out, 128, 128)
@@ -217,8 +222,9 @@ def test_capture_render_and_play_with_4dvt_from_the_command_line(small_store, tm
     script = tmp_path / "run.json"
     script.write_text(json.dumps([{"t": 0.2, "speed": 1.0}, {"t": 1.5, "stop": True}]))
     run = tmp_path / "run"
-    assert main(["play", db, "--script", str(script), "-o", str(run), "--4dvt", "--no-video", "--quiet"]) == 0
+    assert main(["play", db, "--script", str(script), "-o", str(run), "--4dvt", "--no-video", "--quiet", "--json"]) == 0
     report = json.loads((run / "report.json").read_text())
+    assert json.loads(capsys.readouterr().out) == report  # --json: report.json's object
     assert (run / "animation_4dvt.mp4").exists() and report["4dvt"]["frames"] == report["frames"]
     assert set(report["4dvt"]["sources"]) <= {"stand", "walk_slow", "walk"}
 

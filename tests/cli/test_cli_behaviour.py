@@ -346,3 +346,13 @@ def test_cmu_mocap_folder_is_refused_with_the_route(tmp_path, capsys):
     assert code == 2
     _assert_route(err, folder)
     assert not (tmp_path / "db").exists()
+
+
+def test_render_json(box_store, tmp_path, capsys):
+    out = tmp_path / "a.mp4"
+    argv = ["render", box_store.path, "--sequence", "a", "-o", out, "--width", "64", "--height", "48", "--json", "-q"]
+    code, stdout, err = run(*argv, capsys=capsys)
+    assert code == 0, err
+    report = json.loads(stdout)
+    assert (report["sequence"], report["frames"], report["width"], report["output"]) == ("a", 30, 64, str(out))
+    assert "a: 30 frames at 64x48" in err and out.stat().st_size > 0

@@ -54,6 +54,7 @@ def test_two_performers_are_never_joined_unless_asked(two_performers, capsys):
     assert graph.transitions and all(who[t.source] == who[t.target] for t in graph.transitions)
     mixed, _, _ = build_graph(two_performers, scheduler="local", transitions=TransitionParams(across_characters=True))
     assert any(who[t.source] != who[t.target] for t in mixed.transitions)
+    capsys.readouterr()  # the library calls' progress lines above are not the command's
     code = main(["synthesize", db, "--key", "Walking:0", "--key", "Run:5", "--no-video", "-o", db + "_out", "-q"])
     err = capsys.readouterr().err
     assert code == 2 and "--key Walking:0 and --key Run:5 show different characters" in err

@@ -13,6 +13,8 @@ gets 512 x 288 at 384), so the picture lies on the canvas without distortion.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from surfanim.appearance.cameras import Camera
@@ -87,7 +89,7 @@ class PageTextures:
         self.graph, self.captures, self.sequences = graph, captures, sequences
         self.faces = np.asarray(faces)
         self.size = int(size)
-        self._texturer = None
+        self._texturer: Any = None  # a ProjectiveTexturer, made in the rendering thread
         self.frames = 0  # images rendered
         self.seconds = 0.0  # spent rendering them
 

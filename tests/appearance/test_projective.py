@@ -167,3 +167,19 @@ def test_gl_4dvt_on_the_khronos_fox(tmp_path):
         fast.release()
     assert mask.sum() > 1000 and (mask == want_mask).mean() > 0.999
     assert psnr(got, want, mask) > 35
+
+
+def test_the_fused_blend_is_the_numpy_blend():
+    from surfanim.appearance.fvv import _weighted_mean, _weighted_mean_numpy
+
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3):
+        ims = rng.integers(0, 256, (n, 40, 30, 3)).astype(np.uint8)
+        ms = rng.random((n, 40, 30)) > 0.3
+        w = rng.random(n).astype(np.float32)
+        w /= w.sum()
+        np.testing.assert_array_equal(_weighted_mean(ims, ms, w), _weighted_mean_numpy(ims, ms, w))
+    # Halves round to even, as np.rint does.
+    ims = np.array([[[[10, 11, 12]]], [[[11, 12, 13]]]], np.uint8)
+    half = np.array([0.5, 0.5], np.float32)
+    np.testing.assert_array_equal(_weighted_mean(ims, np.ones((2, 1, 1), bool), half), [[[10, 12, 12]]])

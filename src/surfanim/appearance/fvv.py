@@ -245,7 +245,9 @@ def _upscaled(flow: np.ndarray, scale: int, w: int, h: int) -> np.ndarray:
     return flow if scale == 1 else cv2.resize(flow, (w, h), interpolation=cv2.INTER_LINEAR) * np.float32(scale)
 
 
-def align_by_flow(images: list[np.ndarray], weights: np.ndarray, preset: str | None = None) -> list[np.ndarray]:
+def align_by_flow(
+    images: list[np.ndarray], weights: np.ndarray, preset: str | None = None, *, size: int | None = None
+) -> list[np.ndarray]:
     """Warp renders of one view so that their details meet at the weighted position.
 
     With F_ij the flow from R_i to R_j (DIS: R_j(x + F_ij(x)) ~ R_i(x)), R_i is sampled at
@@ -262,6 +264,8 @@ def align_by_flow(images: list[np.ndarray], weights: np.ndarray, preset: str | N
         Their blend weights, summing to 1; a pair with both weights 0 gets no flow.
     preset : {"ultrafast", "fast", "medium"}, optional
         DIS preset; default ``FLOW_PRESET``.
+    size : int, optional
+        Flow on images at most this many pixels across; default ``FLOW_SIZE``.
 
     Returns
     -------
@@ -272,8 +276,8 @@ def align_by_flow(images: list[np.ndarray], weights: np.ndarray, preset: str | N
 
     dis = _dis(preset or FLOW_PRESET)
     h, w_ = images[0].shape[:2]
-    # Flow at most FLOW_SIZE pixels across (the drift is smooth), scaled back up.
-    scale = max(1, int(np.ceil(max(h, w_) / FLOW_SIZE)))
+    # Flow at most `size` pixels across (the drift is smooth), scaled back up.
+    scale = max(1, int(np.ceil(max(h, w_) / (size or FLOW_SIZE))))
     grey = [cv2.cvtColor(im, cv2.COLOR_RGB2GRAY) for im in images]
     if scale > 1:
         grey = [cv2.resize(g, (w_ // scale, h // scale), interpolation=cv2.INTER_AREA) for g in grey]
@@ -297,7 +301,15 @@ def align_by_flow(images: list[np.ndarray], weights: np.ndarray, preset: str | N
     return out
 
 
-def blend_renders(renders: list[np.ndarray], weights, masks: list[np.ndarray], *, flow: bool = True) -> np.ndarray:
+def blend_renders(
+    renders: list[np.ndarray],
+    weights,
+    masks: list[np.ndarray],
+    *,
+    flow: bool = True,
+    preset: str | None = None,
+    flow_size: int | None = None,
+) -> np.ndarray:
     """Blend per-source renders by weight, after optical-flow alignment unless ``flow`` is False.
 
     Each pixel averages the colours of the renders that cover it, weighted; renders with
@@ -314,6 +326,8 @@ def blend_renders(renders: list[np.ndarray], weights, masks: list[np.ndarray], *
         The pixels each render covers.
     flow : bool
         Align the renders by :func:`align_by_flow` first (where two or more have weight).
+    preset, flow_size : optional
+        :func:`align_by_flow`'s ``preset`` and ``size``.
 
     Returns
     -------
@@ -333,18 +347,73 @@ def blend_renders(renders: list[np.ndarray], weights, masks: list[np.ndarray], *
             ys, xs = np.nonzero(union)
             y0, y1 = max(ys.min() - 16, 0), min(ys.max() + 17, union.shape[0])
             x0, x1 = max(xs.min() - 16, 0), min(xs.max() + 17, union.shape[1])
-            crops = align_by_flow([np.ascontiguousarray(im[y0:y1, x0:x1]) for im in ims], ww)
+            crops = align_by_flow([np.ascontiguousarray(im[y0:y1, x0:x1]) for im in ims], ww, preset, size=flow_size)
             ims = [im.copy() for im in ims]
             for im, crop in zip(ims, crops, strict=False):
                 im[y0:y1, x0:x1] = crop
-    acc = np.zeros(ims[0].shape, np.float32)
-    tot = np.zeros(ims[0].shape[:2], np.float32)
-    for im, m, wi in zip(ims, ms, ww, strict=False):
+    return _weighted_mean(np.stack(ims), np.stack(ms), ww.astype(np.float32))
+
+
+def _weighted_mean_numpy(images: np.ndarray, masks: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The per-pixel weighted mean of ``images (n, H, W, 3) uint8`` over the ``masks (n, H, W)``
+    that cover each pixel, ``weights (n,) float32``, rounded; 0 where none covers. The reference
+    of the fused kernel below (float32 throughout, the same order of operations)."""
+    acc = np.zeros(images.shape[1:], np.float32)
+    tot = np.zeros(images.shape[1:3], np.float32)
+    for im, m, wi in zip(images, masks, weights, strict=True):
         wm = np.float32(wi) * m
         acc += wm[..., None] * im
         tot += wm
     out = np.divide(acc, tot[..., None], out=np.zeros_like(acc), where=tot[..., None] > 0)
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def _weighted_mean(images: np.ndarray, masks: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """:func:`_weighted_mean_numpy` in one pass over the pixels (numba), where numba is there:
+    the numpy version walks the frame eight times (4-5 ms at 384², a tenth of a real-time
+    4D Video Texture frame's budget)."""
+    kernel = _blend_kernel()
+    if kernel is None:
+        return _weighted_mean_numpy(images, masks, weights)
+    out = np.empty(images.shape[1:], np.uint8)
+    kernel(images, masks, weights, out)
+    return out
+
+
+_BLEND_KERNEL: list = []
+
+
+def _blend_kernel():
+    if not _BLEND_KERNEL:
+        try:
+            import numba as nb
+        except ImportError:  # numba is a core dependency; this keeps the module importable without it
+            _BLEND_KERNEL.append(None)
+            return None
+
+        @nb.njit(cache=True, nogil=True)
+        def kernel(images, masks, weights, out):
+            n, h, w = masks.shape
+            for y in range(h):
+                for x in range(w):
+                    tot = np.float32(0.0)
+                    a0 = a1 = a2 = np.float32(0.0)
+                    for i in range(n):
+                        if masks[i, y, x]:
+                            wi = weights[i]
+                            a0 += wi * np.float32(images[i, y, x, 0])
+                            a1 += wi * np.float32(images[i, y, x, 1])
+                            a2 += wi * np.float32(images[i, y, x, 2])
+                            tot += wi
+                    if tot > 0:
+                        out[y, x, 0] = min(max(np.rint(a0 / tot), 0.0), 255.0)
+                        out[y, x, 1] = min(max(np.rint(a1 / tot), 0.0), 255.0)
+                        out[y, x, 2] = min(max(np.rint(a2 / tot), 0.0), 255.0)
+                    else:
+                        out[y, x, 0] = out[y, x, 1] = out[y, x, 2] = 0
+
+        _BLEND_KERNEL.append(kernel)
+    return _BLEND_KERNEL[0]
 
 
 def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:

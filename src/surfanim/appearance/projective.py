@@ -171,6 +171,9 @@ class ProjectiveTexturer:
         Capture cameras blended per pixel, at most (as the reference).
     cache_bytes : int
         Upper bound of the uploaded source frames kept (images, visibility, vertices).
+    preset, flow_size : optional
+        The optical flow's DIS preset and resolution (``fvv.align_by_flow``); default the
+        reference's.
 
     Raises
     ------
@@ -182,7 +185,16 @@ class ProjectiveTexturer:
     Call :meth:`release` when done; one context per texturer (``render.context``).
     """
 
-    def __init__(self, faces: np.ndarray, *, k: int = 3, cache_bytes: int = 512 * 2**20):
+    def __init__(
+        self,
+        faces: np.ndarray,
+        *,
+        k: int = 3,
+        cache_bytes: int = 512 * 2**20,
+        preset: str | None = None,
+        flow_size: int | None = None,
+    ):
+        self.preset, self.flow_size = preset, flow_size
         self.ctx = create_context()
         self.faces = np.ascontiguousarray(faces, np.int32)
         self.k, self.cache_bytes = int(k), int(cache_bytes)
@@ -419,7 +431,14 @@ class ProjectiveTexturer:
         self._proxy.write(proxy.tobytes())
         done = [self._draw(proxy, view, s, depth_done=i > 0) for i, s in enumerate(live)]
         renders = [d[0] for d in done]
-        image = blend_renders(renders, [s.weight for s in live], [d[1] for d in done], flow=flow)
+        image = blend_renders(
+            renders,
+            [s.weight for s in live],
+            [d[1] for d in done],
+            flow=flow,
+            preset=self.preset,
+            flow_size=self.flow_size,
+        )
         return image, done[0][2], renders
 
     def release(self) -> None:

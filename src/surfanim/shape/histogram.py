@@ -693,21 +693,31 @@ def database_histograms(db, params: HistogramParams = HistogramParams(), *, prog
     raw = np.zeros((n, p.shells, p.theta, fine), np.float64)
     volumes = np.zeros(n)
     headings = np.zeros(n)
+    from concurrent.futures import ThreadPoolExecutor
+
+    from surfanim.cpu import free_cores
+
+    def one(seq, i):
+        return frame_histogram(
+            seq.frame_vertices(i),
+            seq.frame_faces(i),
+            radius=p.radius,
+            voxel=p.voxel,
+            shells=p.shells,
+            theta=p.theta,
+            phi_fine=fine,
+        )
+
     g = 0
-    for seq in db:
-        for i in range(seq.n_frames):
-            raw[g], volumes[g], headings[g] = frame_histogram(
-                seq.frame_vertices(i),
-                seq.frame_faces(i),
-                radius=p.radius,
-                voxel=p.voxel,
-                shells=p.shells,
-                theta=p.theta,
-                phi_fine=fine,
-            )
-            g += 1
-            if progress is not None:
-                progress(g, n)
+    # Frames are independent and the kernels release the GIL (numba nogil, numpy): one thread
+    # per free core (1.5-1.8x on two cores); results come back in frame order.
+    with ThreadPoolExecutor(max_workers=free_cores(), thread_name_prefix="surfanim-histograms") as pool:
+        for seq in db:
+            for result in pool.map(lambda i, seq=seq: one(seq, i), range(seq.n_frames)):
+                raw[g], volumes[g], headings[g] = result
+                g += 1
+                if progress is not None:
+                    progress(g, n)
     mean_volume = volumes.mean() if n and volumes.mean() > 0 else 1.0
     return (raw / mean_volume).astype(np.float32), p, volumes, headings
 

@@ -27,6 +27,12 @@ from surfanim.memory import check_memory
 _COMPONENT = {5120: "i1", 5121: "u1", 5122: "i2", 5123: "u2", 5125: "u4", 5126: "f4"}
 _NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _NORM_MAX = {"i1": 127.0, "u1": 255.0, "i2": 32767.0, "u2": 65535.0, "u4": 4294967295.0}
+#: Extensions a file may require and still be read: quantized attributes are read as any
+#: accessor is; meshopt-compressed views are decoded with the meshoptimizer package.
+SUPPORTED_EXTENSIONS = {"KHR_mesh_quantization", "EXT_meshopt_compression"}
+#: The attribute this project's GLB writer gives each vertex: the index of the sequence's
+#: position it was split from at a texture seam (surfanim.io.glb.VERTEX_ATTRIBUTE).
+_VERTEX_ATTRIBUTE = "_SURFANIM_VERTEX"
 
 
 class GltfFile:
@@ -89,11 +95,14 @@ class GltfFile:
             raise InvalidMeshError(f"{self.path}: not a glTF file ({exc.__class__.__name__}: {exc})") from None
         if not isinstance(self.doc, dict) or "asset" not in self.doc:
             raise InvalidMeshError(f"{self.path}: not a glTF file (no 'asset')")
-        required = set(self.doc.get("extensionsRequired", []))
+        required = set(self.doc.get("extensionsRequired", [])) - SUPPORTED_EXTENSIONS
         if required:
             raise InvalidMeshError(f"{self.path}: needs unsupported glTF extensions: {', '.join(sorted(required))}")
         for i, buf in enumerate(self.doc.get("buffers", [])):
             uri = buf.get("uri")
+            if buf.get("extensions", {}).get("EXT_meshopt_compression", {}).get("fallback"):
+                self.buffers.append(b"")  # no data: every view into it is compressed elsewhere
+                continue
             if uri is None:
                 if glb_bin is None:
                     raise InvalidMeshError(f"{self.path}: buffer {i} has no data")
@@ -107,6 +116,43 @@ class GltfFile:
                 self.buffers.append(file.read_bytes())
             if len(self.buffers[-1]) < buf.get("byteLength", 0):
                 raise InvalidMeshError(f"{self.path}: buffer {i} is truncated")
+        self._decoded = self._decode_meshopt()
+
+    def _decode_meshopt(self) -> dict[int, bytes]:
+        """The buffer views compressed with EXT_meshopt_compression, decoded (view -> bytes)."""
+        out: dict[int, bytes] = {}
+        for i, view in enumerate(self.doc.get("bufferViews", [])):
+            ext = view.get("extensions", {}).get("EXT_meshopt_compression")
+            if ext is None:
+                continue
+            try:
+                import meshoptimizer
+            except ImportError:
+                raise InvalidMeshError(
+                    f"{self.path}: is compressed with EXT_meshopt_compression; reading it needs the "
+                    "meshoptimizer package (pip install 'surfanim[gltf]')"
+                ) from None
+            try:
+                data = self.buffers[ext["buffer"]]
+                off, length, count, stride = (
+                    ext.get("byteOffset", 0),
+                    ext["byteLength"],
+                    ext["count"],
+                    ext["byteStride"],
+                )
+                if ext.get("filter", "NONE") != "NONE":
+                    raise InvalidMeshError(f"{self.path}: meshopt filter {ext['filter']} is not supported")
+                raw = np.frombuffer(data, np.uint8, length, off)
+                if ext["mode"] == "ATTRIBUTES":
+                    decoded = meshoptimizer.decode_vertex_buffer(count, stride, raw).tobytes()
+                elif ext["mode"] == "TRIANGLES":
+                    decoded = meshoptimizer.decode_index_buffer(count, stride, raw).tobytes()[: count * stride]
+                else:
+                    decoded = meshoptimizer.decode_index_sequence(count, stride, raw).tobytes()[: count * stride]
+            except (KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:
+                raise InvalidMeshError(f"{self.path}: buffer view {i} cannot be decoded (meshopt: {exc})") from None
+            out[i] = decoded
+        return out
 
     def view_bytes(self, index: int) -> tuple[bytes, int, int, int | None]:
         """Where buffer view ``index`` lies.
@@ -126,6 +172,8 @@ class GltfFile:
             Its byte stride, None when tightly packed.
         """
         view = self.doc["bufferViews"][index]
+        if index in self._decoded:
+            return self._decoded[index], 0, view["byteLength"], view.get("byteStride")
         return self.buffers[view["buffer"]], view.get("byteOffset", 0), view["byteLength"], view.get("byteStride")
 
     def accessor(self, index: int) -> np.ndarray:
@@ -403,6 +451,11 @@ class GltfCharacter:
         The scene in its rest pose (no animation applied).
     metadata : dict
         ``{"source": path}``.
+    uv_faces : (T, 3) int32 or None
+        Corner indices into ``uv`` where the file says which vertices were split from one
+        position at a texture seam (this project's own GLB, ``_SURFANIM_VERTEX``): the seams
+        are welded again, ``faces`` index the welded positions and ``uv`` keeps one entry
+        per glTF vertex.
     """
 
     faces: np.ndarray
@@ -412,6 +465,7 @@ class GltfCharacter:
     colors: np.ndarray | None = None
     rest: np.ndarray | None = None
     metadata: dict = field(default_factory=dict)
+    uv_faces: np.ndarray | None = None
 
 
 def _primitive_faces(prim: dict, gl: GltfFile, n_vertices: int) -> np.ndarray | None:
@@ -618,7 +672,9 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
         det = np.abs(np.linalg.det(world[[p["node"] for p in prims]][..., :3, :3]))  # (P, K)
         # Skinned primitives follow their joints, not their node: always shown.
         skinned = np.array([p["skin"] is not None for p in prims])
-        return ((det > 1e-12) | skinned[:, None]).T
+        # Hidden means a scale of exactly zero (what a frame-per-node export keys, STEP); a
+        # small scale is not hiding: a quantized mesh's node scales by its grid step (1e-5).
+        return ((det > 1e-30) | skinned[:, None]).T
 
     def frames_of(times: np.ndarray, anim: dict | None, visible: np.ndarray, name: str) -> list:
         """3D video: per time, only the primitives shown then, posed one frame at a time."""
@@ -663,7 +719,30 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
     rest = pose(np.zeros(1), None)[0]
     if not at_rest.all() and not baked:  # a still scene with hidden nodes: the shown ones only
         baked.append(BakedClip("rest", None, 0.0, frames=frames_of(np.zeros(1), None, at_rest[None], "rest")))
-    return GltfCharacter(faces, baked, uv, texture, colors, rest, {"source": str(gl.path)})
+    char = GltfCharacter(faces, baked, uv, texture, colors, rest, {"source": str(gl.path)})
+    if len(prims) == 1 and _VERTEX_ATTRIBUTE in prims[0]["prim"]["attributes"]:
+        _weld(char, gl.accessor(prims[0]["prim"]["attributes"][_VERTEX_ATTRIBUTE])[:, 0], gl.path)
+    return char
+
+
+def _weld(char: GltfCharacter, source: np.ndarray, path) -> None:
+    """Join the vertices a writer split at texture seams: ``source[i]`` is glTF vertex i's
+    position index. Faces move to the positions, uv stays per glTF vertex behind ``uv_faces``."""
+    ids = source.astype(np.int64)
+    n = int(ids.max()) + 1 if ids.size else 0
+    if not np.array_equal(ids, source) or ids.min(initial=0) < 0 or np.unique(ids).size != n:
+        raise InvalidMeshError(f"{path}: attribute {_VERTEX_ATTRIBUTE} does not number the positions 0..n-1")
+    first = np.unique(ids, return_index=True)[1]  # the first glTF vertex of each position
+    if char.uv is not None:
+        char.uv_faces = char.faces.astype(np.int32)
+    char.faces = ids[char.faces].astype(np.int32)
+    if char.colors is not None:
+        char.colors = char.colors[first]
+    if char.rest is not None:
+        char.rest = char.rest[first]
+    for clip in char.clips:
+        if clip.vertices is not None:
+            clip.vertices = clip.vertices[:, first]
 
 
 def _tree_order(nodes: list[dict], roots: list[int], path) -> list[int]:

@@ -11,7 +11,7 @@ geometry when the vertex count changes).
 
 A texture addresses face corners (``uv_faces`` may index ``uv`` apart from ``faces``), and a GPU
 vertex has one uv, so vertices are split where one position meets different uv (a seam):
-:func:`split_seams` builds the split once; every frame is then one gather,
+:func:`~surfanim.data.geometry.split_seams` builds the split once; every frame is then one gather,
 ``vertices[appearance.vertex_index]``.
 """
 
@@ -23,47 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from surfanim.data.geometry import split_seams
+
+__all__ = ["PLAIN_COLOR", "Appearance", "Surface", "appearance_of", "split_seams", "srgb_to_linear"]
+
 #: The plain colour of a surface with neither texture nor vertex colours (RGB, 0-255).
 PLAIN_COLOR = (214, 160, 120)
-
-
-def split_seams(faces: np.ndarray, uv_faces: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Split vertices where one position carries different texture coordinates.
-
-    Parameters
-    ----------
-    faces : (T, 3) int
-        Triangles over the positions.
-    uv_faces : (T, 3) int
-        The same triangles' corners in ``uv``.
-    uv : (U, 2) float32
-        Texture coordinates.
-
-    Returns
-    -------
-    vertex_index : (V',) int64
-        Position of each GPU vertex (gather a frame with ``vertices[vertex_index]``).
-    uv_split : (V', 2) float32
-        Texture coordinate of each GPU vertex.
-    faces_split : (T, 3) uint32
-        The triangles over the GPU vertices.
-
-    Notes
-    -----
-    Corners are told apart by position index and uv *value* (not uv index), so a mesh
-    whose every corner has its own uv entry, as the studio's has, is split only at its seams.
-    """
-    uv = np.asarray(uv, np.float32)
-    pos = np.asarray(faces, np.int64).reshape(-1)
-    corner_uv = uv[np.asarray(uv_faces, np.int64).reshape(-1)]
-    # One int64 row per corner (position, u bits, v bits): exact equality, no tolerance.
-    keys = np.column_stack([pos, np.ascontiguousarray(corner_uv).view(np.int32).astype(np.int64)])
-    unique, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    return (
-        unique[:, 0].copy(),
-        corner_uv[first],
-        inverse.reshape(-1).reshape(np.shape(faces)).astype(np.uint32),
-    )
 
 
 def srgb_to_linear(colors: np.ndarray) -> np.ndarray:

@@ -331,10 +331,10 @@ def _gpu_vertices(seq) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """(vertex_index (V',) int64, faces (T, 3) uint32 over the glTF vertices, uv (V', 2) or
     None): positions split only where their texture coordinate values differ."""
     if seq.uv is not None and seq.uv_faces is not None:
-        index, uv, faces = split_seams(seq.faces, seq.uv_faces, seq.uv)
-        return index, faces, uv
-    uv = None if seq.uv is None else np.asarray(seq.uv, np.float32)
-    return np.arange(seq.n_vertices), seq.faces.astype(np.uint32), uv
+        index, split_uv, faces = split_seams(seq.faces, seq.uv_faces, seq.uv)
+        return index, faces, split_uv
+    own = None if seq.uv is None else np.asarray(seq.uv, np.float32)
+    return np.arange(seq.n_vertices), seq.faces.astype(np.uint32), own
 
 
 def _fetch_order(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
@@ -573,13 +573,14 @@ def _write_3d(b: _GlbBuilder, seq, material: int | None, *, quantize: bool) -> N
         b.doc["nodes"].append(node)
         t = np.array([0.0, k * dt, (k + 1) * dt], np.float32) if k > 0 else np.array([0.0, dt], np.float32)
         on = np.array(scale, np.float32)
-        s = np.stack([np.zeros(3, np.float32), on, np.zeros(3, np.float32)]) if k > 0 else np.stack([on, np.zeros(3)])
+        off = np.zeros(3, np.float32)
+        keyed = np.stack([off, on, off]) if k > 0 else np.stack([on, off])
         if k == seq.n_frames - 1:  # the last frame stays until the clip ends
-            t, s = t[:-1], s[:-1]
+            t, keyed = t[:-1], keyed[:-1]
         samplers.append(
             {
                 "input": b.accessor(t, kind="SCALAR", minmax=True),
-                "output": b.accessor(s.astype(np.float32), kind="VEC3"),
+                "output": b.accessor(keyed, kind="VEC3"),
                 "interpolation": "STEP",
             }
         )

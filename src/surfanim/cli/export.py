@@ -1,15 +1,35 @@
-"""``surfanim export``: write a stored sequence as USD, GLB or a folder of OBJ/PLY frames."""
+"""``surfanim export``: a stored sequence as USD, GLB, a PC2/MDD point cache or OBJ/PLY frames."""
 
 from __future__ import annotations
 
 
 def add_parser(sub, parents):
     """Declare ``surfanim export``: a stored sequence as USD, GLB or OBJ/PLY frames."""
-    s = sub.add_parser("export", parents=parents, help="write a sequence as USD, GLB or OBJ/PLY files")
+    from surfanim.io.glb import COMPRESS_CHOICES
+
+    s = sub.add_parser(
+        "export", parents=parents, help="write a sequence as USD, GLB, a PC2/MDD point cache or OBJ/PLY files"
+    )
     s.add_argument("database", metavar="DB")
     s.add_argument("--sequence", required=True, metavar="NAME")
-    s.add_argument("-o", "--output", required=True, metavar="OUT", help="file.usd|.usdc|.usda|.glb, or a folder")
-    s.add_argument("--format", choices=["obj", "ply"], help="per-frame format when OUT is a folder (default obj)")
+    s.add_argument(
+        "-o", "--output", required=True, metavar="OUT", help="file.usd|.usdc|.usda|.usdz|.glb|.pc2|.mdd, or a folder"
+    )
+    s.add_argument(
+        "--format",
+        choices=["obj", "ply", "pc2", "mdd"],
+        help="per-frame format when OUT is a folder (default obj); pc2|mdd: a point cache OUT.pc2|.mdd "
+        "with the rest mesh OUT.obj beside it (y up, metres)",
+    )
+    s.add_argument(
+        "--compress",
+        nargs="?",
+        const="meshopt",
+        default="none",
+        choices=COMPRESS_CHOICES,
+        help="GLB: quantize (KHR_mesh_quantization, int16 positions) or meshopt (that and "
+        "EXT_meshopt_compression, the default when given alone); none: float32 positions",
+    )
     return s
 
 
@@ -23,6 +43,6 @@ def run(args) -> int:
     store.require([args.sequence], option="--sequence")
     seq = store.load_sequence(args.sequence)
     with bar(seq.n_frames, "export") as step:
-        out = export_sequence(seq, args.output, fmt=args.format, progress=step)
+        out = export_sequence(seq, args.output, fmt=args.format, compress=args.compress, progress=step)
     print(f"{seq.name}: {seq.n_frames} frames -> {out}")
     return 0

@@ -139,6 +139,40 @@ class MeshSequence:
             metadata={} if metadata is None else metadata,
         )
 
+    @classmethod
+    def from_trimesh(cls, meshes: Sequence[Any], *, name: str = "trimesh", fps: float = DEFAULT_FPS) -> MeshSequence:
+        """A sequence from one ``trimesh.Trimesh`` per frame (needs the ``trimesh`` extra).
+
+        Parameters
+        ----------
+        meshes : sequence of trimesh.Trimesh
+            The frames: one set of faces in all gives 4D video (with the first frame's
+            per-vertex uv and texture, or vertex colours), otherwise 3D video.
+        name : str
+            Sequence name.
+        fps : float
+            Frames per second.
+
+        Returns
+        -------
+        MeshSequence
+
+        Raises
+        ------
+        InvalidMeshError
+            No meshes, or one that is not a ``trimesh.Trimesh``.
+        """
+        from surfanim.io.interop import sequence_from_trimesh
+
+        return sequence_from_trimesh(meshes, name=name, fps=fps)
+
+    def to_trimesh(self, frame: int = 0) -> Any:
+        """Frame ``frame`` as a ``trimesh.Trimesh`` (``process=False``; a textured frame has
+        its seams split, see :func:`surfanim.io.interop.frame_to_trimesh`)."""
+        from surfanim.io.interop import frame_to_trimesh
+
+        return frame_to_trimesh(self, frame)
+
     # -- layout ---------------------------------------------------------------------------
     @property
     def consistent_topology(self) -> bool:

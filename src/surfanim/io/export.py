@@ -1,4 +1,5 @@
-"""Export a sequence: USD (time-sampled points), GLB (playable animation), OBJ/PLY folders."""
+"""Export a sequence: USD (time-sampled points and normals, textured), GLB (playable animation),
+PC2/MDD point caches beside a rest mesh, OBJ/PLY folders."""
 
 from __future__ import annotations
 
@@ -7,15 +8,17 @@ import shutil
 from pathlib import Path
 
 from surfanim.errors import InputError
-from surfanim.io.glb import glb_bytes, glb_weight_bytes, write_glb
+from surfanim.io.glb import COMPRESS_CHOICES, Compress, glb_bytes, glb_weight_bytes, write_glb
 from surfanim.io.meshfile import write_obj, write_ply
 from surfanim.outputs import clean_partials, partial_path
 
 __all__ = ["export_sequence", "glb_bytes", "glb_weight_bytes", "write_glb"]
 
 
-def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=None) -> Path:
-    """Write a sequence to USD, GLB, or a folder of one OBJ/PLY file per frame.
+def export_sequence(
+    seq, out: str | Path, *, fmt: str | None = None, compress: Compress = "none", progress=None
+) -> Path:
+    """Write a sequence to USD, GLB, a PC2/MDD point cache, or a folder of OBJ/PLY frames.
 
     Output is written beside the target under a temporary name and moved into place when
     complete, so a failure leaves nothing half-written at ``out``.
@@ -25,10 +28,15 @@ def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=No
     seq : MeshSequence
         The sequence (metres, y up), 4D or 3D video.
     out : str or Path
-        ``.usd``/``.usdc``/``.usda`` (:func:`~surfanim.io.usd.write_usd`), ``.glb``
-        (:func:`glb_bytes`), or a folder without suffix that is new or empty.
-    fmt : {"obj", "ply"}, optional
-        File format of a folder's frames (default ``"obj"``); ignored for a file.
+        ``.usd``/``.usdc``/``.usda``/``.usdz`` (:func:`~surfanim.io.usd.write_usd`), ``.glb``
+        (:func:`~surfanim.io.glb.write_glb`), ``.pc2``/``.mdd``
+        (:mod:`~surfanim.io.pointcache`: the cache and ``OUT.obj``, the rest mesh, beside
+        it), or a folder without suffix that is new or empty.
+    fmt : {"obj", "ply", "pc2", "mdd"}, optional
+        File format of a folder's frames (default ``"obj"``); ``"pc2"``/``"mdd"`` write a
+        point cache (``OUT.pc2`` when ``out`` has no suffix).
+    compress : {"none", "quantize", "meshopt"}
+        GLB only: see :func:`~surfanim.io.glb.write_glb`.
     progress : callable, optional
         ``progress(done, total)`` after each frame file of a folder.
 
@@ -43,26 +51,51 @@ def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=No
         Unknown suffix or ``fmt``, a folder that exists and is not empty, or USD without the
         ``usd`` extra.
     """
+    from surfanim.io.pointcache import POINT_CACHE_FORMATS
+
     out = Path(out)
     suffix = out.suffix.lower()
-    if suffix not in ("", ".usd", ".usdc", ".usda", ".glb"):
-        raise InputError(f"{out}: output must end in .usd, .usdc, .usda or .glb, or be a folder")
-    if suffix == "" and (fmt or "obj") not in ("obj", "ply"):
-        raise InputError(f"--format must be obj or ply, not {fmt!r}")
+    if fmt in POINT_CACHE_FORMATS and suffix == "":
+        out, suffix = out.with_suffix(f".{fmt}"), f".{fmt}"
+    if suffix not in ("", ".usd", ".usdc", ".usda", ".usdz", ".glb", ".pc2", ".mdd"):
+        raise InputError(f"{out}: output must end in .usd, .usdc, .usda, .usdz, .glb, .pc2 or .mdd, or be a folder")
+    if fmt is not None and fmt not in ("obj", "ply", *POINT_CACHE_FORMATS):
+        raise InputError(f"--format must be obj, ply, pc2 or mdd, not {fmt!r}")
+    if fmt in POINT_CACHE_FORMATS and suffix != f".{fmt}":
+        raise InputError(f"{out}: --format {fmt} writes a .{fmt} file")
+    if compress not in COMPRESS_CHOICES:
+        raise InputError(f"--compress must be one of {', '.join(COMPRESS_CHOICES)}, not {compress!r}")
+    if compress != "none" and suffix != ".glb":
+        raise InputError(f"{out}: --compress applies to GLB output only")
     if suffix == "" and out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"{out}: exists and is not an empty folder; choose a new output folder")
+    if suffix in (".pc2", ".mdd"):
+        from surfanim.io.pointcache import check_point_cache
+
+        check_point_cache(seq, suffix[1:])
     _check_export_memory(seq, suffix, out)
     out.parent.mkdir(parents=True, exist_ok=True)
     clean_partials(out.parent)
     tmp = partial_path(out)
     try:
-        if suffix in (".usd", ".usdc", ".usda"):
+        if suffix in (".usd", ".usdc", ".usda", ".usdz"):
             from surfanim.io.usd import write_usd
 
-            write_usd(tmp, seq)
+            # The stage and its texture (STEM.png) together in the hidden folder, then moved.
+            tmp.mkdir()
+            write_usd(tmp / out.name, seq)
+            _move_beside(tmp, out)
+            return out
         elif suffix == ".glb":
             with open(tmp, "wb") as fh:
-                write_glb(seq, fh)
+                write_glb(seq, fh, compress=compress)
+        elif suffix in (".pc2", ".mdd"):
+            from surfanim.io.pointcache import write_point_cache
+
+            tmp.mkdir()
+            write_point_cache(tmp, seq, suffix[1:], out.stem)
+            _move_beside(tmp, out)
+            return out
         else:
             _write_frames(seq, tmp, fmt or "obj", progress)
         if suffix == "" and out.exists():
@@ -74,20 +107,28 @@ def export_sequence(seq, out: str | Path, *, fmt: str | None = None, progress=No
     return out
 
 
+def _move_beside(tmp: Path, out: Path) -> None:
+    """Rename every file of the hidden folder ``tmp`` into ``out``'s folder, ``out`` itself
+    last: a point cache is never without its rest mesh, a stage never without its texture."""
+    for f in sorted(tmp.iterdir(), key=lambda f: f.name == out.name):
+        os.replace(f, out.parent / f.name)
+
+
 def _check_export_memory(seq, suffix: str, out: Path) -> None:
     from surfanim.memory import check_disk, check_memory
 
     size = float(seq.vertices.nbytes + (seq.faces.nbytes if not seq.consistent_topology else 0))
-    if suffix == ".glb":  # streamed to the file: the disk is what it needs
+    if suffix in (".glb", ".pc2", ".mdd"):  # streamed to the file: the disk is what it needs
+        glb = suffix == ".glb" and seq.consistent_topology
         check_disk(
-            1.1 * size + (glb_weight_bytes(seq.n_frames) if seq.consistent_topology else 0.0),
+            1.5 * size + (glb_weight_bytes(seq.n_frames) if glb else 0.0),
             out.parent,
-            f"exporting {seq.name} ({seq.n_frames} frames) as GLB",
+            f"exporting {seq.name} ({seq.n_frames} frames) as {suffix[1:].upper()}",
             "export a shorter sequence",
         )
-    elif suffix != "":  # USD holds every time sample in memory until it saves
+    elif suffix != "":  # USD holds every time sample (points and normals) in memory until it saves
         check_memory(
-            2.5 * size,
+            4.5 * size,
             f"exporting {seq.name} ({seq.n_frames} frames) as {suffix}",
             "export a shorter sequence, or a GLB or a folder of OBJ/PLY frames (-o FOLDER)",
         )

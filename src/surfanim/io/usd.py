@@ -174,16 +174,20 @@ def _read_stage(stage, path: Path, fps: float | None):
 
 
 def write_usd(path: str | Path, seq) -> None:
-    """Write a sequence as one ``UsdGeom.Mesh`` with time-sampled points (y up, metres).
+    """Write a sequence as one ``UsdGeom.Mesh`` with time-sampled points and normals (y up,
+    metres).
 
     One time code per frame at the sequence's fps; 4D video writes its connectivity once,
-    3D video per time code. ``uv`` becomes the ``st`` primvar; vertex colours become
-    ``displayColor`` (4D video only).
+    3D video per time code. Normals are area-weighted vertex normals of each frame. ``uv``
+    becomes the ``st`` primvar and the texture a ``UsdPreviewSurface`` material bound to the
+    mesh (its ``UsdUVTexture`` reads ``STEM.png``, written beside the stage, or packaged
+    inside a ``.usdz``); without a texture, vertex colours (4D video) or the plain surface
+    colour become ``displayColor``.
 
     Parameters
     ----------
     path : str or Path
-        The file to create (``.usd``, ``.usda`` or ``.usdc``).
+        The file to create (``.usd``, ``.usda``, ``.usdc`` or ``.usdz``).
     seq : MeshSequence
         The sequence.
 
@@ -192,9 +196,29 @@ def write_usd(path: str | Path, seq) -> None:
     InputError
         usd-core (the ``usd`` extra) is not installed.
     """
+    path = Path(path)
+    if path.suffix.lower() != ".usdz":
+        _write_stage(path, seq)
+        return
+    import tempfile
+
+    pxr = _pxr()
+    from pxr import UsdUtils
+
+    with tempfile.TemporaryDirectory() as tmp:
+        stage = Path(tmp) / f"{path.stem}.usdc"
+        _write_stage(stage, seq)
+        with _captured_stderr():
+            ok = UsdUtils.CreateNewUsdzPackage(pxr.Sdf.AssetPath(str(stage)), str(path))
+    if not ok:
+        raise InputError(f"{path}: USD could not package the stage as .usdz")
+
+
+def _write_stage(path: Path, seq) -> None:
+    from surfanim.data.geometry import vertex_normals
+
     pxr = _pxr()
     Usd, UsdGeom, Vt, Sdf = pxr.Usd, pxr.UsdGeom, pxr.Vt, pxr.Sdf
-    path = Path(path)
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
@@ -208,6 +232,8 @@ def write_usd(path: str | Path, seq) -> None:
     mesh = UsdGeom.Mesh.Define(stage, f"/Character/{prim_name}")
     mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     points = mesh.CreatePointsAttr()
+    normals = mesh.CreateNormalsAttr()
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
     counts = mesh.CreateFaceVertexCountsAttr()
     indices = mesh.CreateFaceVertexIndicesAttr()
     extent = mesh.CreateExtentAttr()
@@ -220,12 +246,13 @@ def write_usd(path: str | Path, seq) -> None:
         v, f = seq.frame(i)
         code = Usd.TimeCode(i)
         points.Set(Vt.Vec3fArray.FromNumpy(v), code)
+        normals.Set(Vt.Vec3fArray.FromNumpy(vertex_normals(v, f)), code)
         extent.Set(Vt.Vec3fArray.FromNumpy(extents[i]), code)
         if not static:
             counts.Set(Vt.IntArray.FromNumpy(np.full(len(f), 3, np.int32)), code)
             indices.Set(Vt.IntArray.FromNumpy(f.reshape(-1)), code)
+    api = UsdGeom.PrimvarsAPI(mesh)
     if seq.uv is not None:
-        api = UsdGeom.PrimvarsAPI(mesh)
         if seq.uv_faces is not None:
             st = api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
             st.Set(Vt.Vec2fArray.FromNumpy(seq.uv))
@@ -233,9 +260,49 @@ def write_usd(path: str | Path, seq) -> None:
         else:
             st = api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
             st.Set(Vt.Vec2fArray.FromNumpy(seq.uv))
-    if seq.colors is not None and static:  # per-vertex colours of a changing mesh are not written
-        col = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
-            "displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex
-        )
-        col.Set(Vt.Vec3fArray.FromNumpy((seq.colors[:, :3] / 255.0).astype(np.float32)))
+    if seq.texture is not None and seq.uv is not None:
+        from PIL import Image
+
+        texture = f"{path.stem}.png"
+        Image.fromarray(seq.texture).save(path.parent / texture)
+        _bind_texture(stage, mesh, f"./{texture}")
+    elif seq.colors is not None and static:  # per-vertex colours of a changing mesh are not written
+        col = api.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex)
+        col.Set(Vt.Vec3fArray.FromNumpy(_linear(seq.colors[:, :3])))
+    else:
+        from surfanim.viewer.surface import PLAIN_COLOR
+
+        col = api.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.constant)
+        col.Set(Vt.Vec3fArray.FromNumpy(_linear(np.array([PLAIN_COLOR]))))
     stage.GetRootLayer().Save()
+
+
+def _linear(colors: np.ndarray) -> np.ndarray:
+    """sRGB 0-255 to linear 0-1 float32 (USD colour primvars are linear)."""
+    c = np.asarray(colors, np.float64) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def _bind_texture(stage, mesh, texture: str) -> None:
+    """A ``UsdPreviewSurface`` whose diffuse colour is ``texture`` read at the ``st`` primvar,
+    bound to ``mesh``: the network every USD renderer (Hydra Storm, usdview, Omniverse,
+    Blender, Maya) reads."""
+    pxr = _pxr()
+    Sdf, UsdShade = pxr.Sdf, pxr.UsdShade
+    material = UsdShade.Material.Define(stage, "/Character/Looks/capture")
+    surface = UsdShade.Shader.Define(stage, "/Character/Looks/capture/surface")
+    surface.CreateIdAttr("UsdPreviewSurface")
+    surface.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.9)
+    surface.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(0.0)
+    reader = UsdShade.Shader.Define(stage, "/Character/Looks/capture/st")
+    reader.CreateIdAttr("UsdPrimvarReader_float2")
+    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
+    image = UsdShade.Shader.Define(stage, "/Character/Looks/capture/texture")
+    image.CreateIdAttr("UsdUVTexture")
+    image.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(texture)
+    image.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("sRGB")
+    image.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
+    rgb = image.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+    surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(rgb)
+    material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)

@@ -49,3 +49,71 @@ def test_not_usd(tmp_path):
     p.write_text("this is not usd")
     with pytest.raises(InvalidMeshError, match="bad.usda"):
         read_usd(p)
+
+
+def _validation_errors(path):
+    """Every error usd-core's own validators (UsdValidation, all registered) report on a stage."""
+    from pxr import Usd, UsdValidation
+
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    assert len(validators) >= 20  # the registry really loaded its plugins
+    found = UsdValidation.ValidationContext(validators).Validate(Usd.Stage.Open(str(path)))
+    return [f"{e.GetName()}: {e.GetMessage()}" for e in found if e.GetType() == UsdValidation.ValidationErrorType.Error]
+
+
+def test_validators_see_errors_in_a_bare_stage(tmp_path):
+    from pxr import Usd
+
+    stage = Usd.Stage.CreateNew(str(tmp_path / "bare.usda"))
+    stage.GetRootLayer().Save()
+    assert _validation_errors(tmp_path / "bare.usda")  # no upAxis, metersPerUnit, defaultPrim
+
+
+@pytest.mark.parametrize("suffix", [".usdc", ".usdz"])
+def test_textured_export_has_normals_and_a_bound_preview_material(studio_db, tmp_path, suffix):
+    from pxr import Usd, UsdGeom, UsdShade
+
+    from surfanim.io.export import export_sequence
+
+    seq = studio_db["jump_high"]
+    out = export_sequence(seq, tmp_path / f"jump{suffix}")
+    assert _validation_errors(out) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == (
+        ["jump.png", "jump.usdc"] if suffix == ".usdc" else ["jump.usdz"]
+    )
+    stage = Usd.Stage.Open(str(out))
+    (mesh,) = [UsdGeom.Mesh(p) for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+    assert len(mesh.GetNormalsAttr().GetTimeSamples()) == seq.n_frames
+    n = np.asarray(mesh.GetNormalsAttr().Get(7))
+    v = seq.vertices[7].astype(np.float64)
+    fn = np.cross(v[seq.faces[:, 1]] - v[seq.faces[:, 0]], v[seq.faces[:, 2]] - v[seq.faces[:, 0]])
+    want = np.zeros_like(v)
+    for c in range(3):
+        np.add.at(want, seq.faces[:, c], fn)
+    want /= np.linalg.norm(want, axis=1, keepdims=True)
+    assert np.min(np.sum(n * want, axis=1)) > 0.9999  # frame 7's own area-weighted normals
+    material, _ = UsdShade.MaterialBindingAPI(mesh.GetPrim()).ComputeBoundMaterial()
+    assert material
+    shaders = {
+        UsdShade.Shader(p).GetIdAttr().Get(): UsdShade.Shader(p) for p in stage.Traverse() if p.IsA(UsdShade.Shader)
+    }
+    assert set(shaders) == {"UsdPreviewSurface", "UsdUVTexture", "UsdPrimvarReader_float2"}
+    assert shaders["UsdUVTexture"].GetInput("file").Get().path == "./jump.png"
+    assert shaders["UsdPrimvarReader_float2"].GetInput("varname").Get() == "st"
+
+
+def test_untextured_export_has_display_colour(tmp_path, box):
+    from pxr import Usd, UsdGeom
+
+    v, f = box
+    colors = np.tile(np.array([[255, 0, 128]], np.uint8), (len(v), 1))
+    for name, seq in [
+        ("plain", MeshSequence("plain", np.stack([v, v + 0.1]), f)),
+        ("coloured", MeshSequence("coloured", np.stack([v, v + 0.1]), f, colors=colors)),
+    ]:
+        write_usd(tmp_path / f"{name}.usda", seq)
+        assert _validation_errors(tmp_path / f"{name}.usda") == []
+        stage = Usd.Stage.Open(str(tmp_path / f"{name}.usda"))
+        (mesh,) = [UsdGeom.Mesh(p) for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+        shown = np.asarray(mesh.GetDisplayColorAttr().Get())
+        assert len(shown) == (1 if name == "plain" else len(v)) and shown.max() > 0

@@ -700,13 +700,13 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
         t0 = min(float(x.min()) for x in inputs) if inputs else 0.0
         t1 = max(float(x.max()) for x in inputs) if inputs else 0.0
         n_frames = max(1, int(round((t1 - t0) * fps)) + 1)
-        times = t0 + np.arange(n_frames) / fps
         name = anim.get("name") or f"clip{a_index}"
         check_memory(  # the baked frames, their copy into a sequence and one chunk of posing
             2.0 * 12 * n_frames * int(offsets[-1]) + 64 * 48.0 * int(offsets[-1]),
             f"baking clip {name!r} of {gl.path} ({n_frames} frames of {int(offsets[-1])} vertices)",
             "give a lower --fps",
         )
+        times = t0 + np.arange(n_frames) / fps  # after the check: a damaged key time asks for billions
         visible = np.concatenate([shown(times[i : i + 256], anim) for i in range(0, n_frames, 256)])
         if visible.all():
             chunks = [pose(times[i : i + 64], anim) for i in range(0, n_frames, 64)]

@@ -168,7 +168,7 @@ def _validator() -> Path:
     if not module.is_dir():
         try:
             r = subprocess.run(
-                [npm, "install", "--prefix", str(cache), "--no-audit", "--no-fund", "gltf-validator@2"],
+                [npm, "install", "--prefix", str(cache), "--no-audit", "--no-fund", "gltf-validator@2.0.0-dev.3.10"],
                 capture_output=True,
                 text=True,
                 timeout=180,

@@ -55,7 +55,7 @@ def _captured_stderr():
 
 def _pxr():
     try:
-        from pxr import Gf, Sdf, Tf, Usd, UsdGeom, Vt  # noqa: F401
+        from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt  # noqa: F401
     except ImportError:
         raise InputError("USD support needs the 'usd' extra: pip install 'surfanim[usd]'") from None
     import pxr

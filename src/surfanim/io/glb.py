@@ -12,13 +12,14 @@ Layouts (what :func:`write_glb` writes):
 * 3D video: one node per frame, shown in turn by a STEP scale animation; identical
   connectivity (or whole identical frames) is written once and shared.
 
-Normals, per frame. glTF normalises a morphed normal before shading, and a morph target's
-normal is added to the base normal; a base normal must be a unit vector, and a normal
-*difference* between two frames spans [-2, 2], beyond what a normalised int8 holds. So every
-frame's target holds that frame's unit normal itself (int8, 4 bytes a vertex with padding),
-and one more target, always fully on, holds minus the base normal: base + (-base) + n_k =
-n_k. The frame-0 and that cancelling target have no position data (accessors without a buffer
-view read as zeros). int8 normals need ``KHR_mesh_quantization`` (required).
+Normals, per frame, int8 (``KHR_mesh_quantization``, required in every layout). glTF adds a
+morph target's normal to the base normal and normalises the sum; the base must be a unit
+vector, and a difference of unit normals spans [-2, 2], beyond a normalised int8. So with
+``compress="none"`` every frame's target holds that frame's unit normal itself, and one more
+target, always fully on, holds minus the base normal: base + (-base) + n_k = n_k (frame 0's
+and that cancelling target have no position data: accessors without a buffer view read as
+zeros). The quantized layouts chain their targets instead (frame k minus frame k - 1,
+cumulative weights, :func:`_chained_targets`), where normal steps are small.
 
 Compression (``compress``):
 

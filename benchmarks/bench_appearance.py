@@ -172,8 +172,14 @@ def texture_rates(store, seqs, sp, caps, faces, size) -> None:
     frames = {n: sorted({int(round(sp.source_frames[i, k])) for k in ks}) for i, n in enumerate(sp.spec.sources)}
     print("| renderer | size | frames/s | ms/frame |")
     print("|---|---|---|---|")
+    from surfanim.data.store import Store
+
     for px in (384, 512):
-        caps = studio_capture(store, ["walk", "jog"], cameras=8, size=px, frames=frames)
+        # A store per size: a new capture replaces a sequence's stored one (and the arrays of
+        # the Capture objects read from it).
+        own = Store.create(Path(tempfile.mkdtemp()) / "db")
+        own.write_sequences([seqs["walk"], seqs["jog"]])
+        caps = studio_capture(own, ["walk", "jog"], cameras=8, size=px, frames=frames)
         jobs = []
         for k in ks:
             proxy = place(sp.pose(k, 0.5), 0.3, -0.2, 0.4)
@@ -282,9 +288,10 @@ def ingest_memory(frames: int = 200, cameras: int = 8, px: int = 256) -> None:
             iio.imwrite(tmp / "views" / f"{cam.name}.mp4", shots, fps=25, codec="libx264", macro_block_size=1)
         argv = ["-q", "ingest", str(tmp / "meshes"), "-o", str(tmp / "db")]
         argv += ["--views", str(tmp / "views"), "--calibration", str(tmp / "cameras.json")]
+        # VmHWM of the process itself: ru_maxrss would carry this (large) parent's over fork/exec.
         code = (
-            "import resource, sys; from surfanim.cli import main; "
-            f"code = main({argv!r}); print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(code)"
+            "import sys; from surfanim.cli import main; code = main(" + repr(argv) + "); "
+            "print([l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')][0]); sys.exit(code)"
         )
         t = time.perf_counter()
         done = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)

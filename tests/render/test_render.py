@@ -133,3 +133,23 @@ def test_textured_studio_character_renders(studio_db, renderer):
     assert 0.02 < mask.mean() < 0.5
     colours = np.unique((img[mask] // 64).reshape(-1, 3), axis=0)
     assert len(colours) >= 6
+
+
+def test_streamed_frames_are_the_rendered_ones(studio_db, renderer):
+    """stream() draws frame i while frame i+1's vertex data is made: the same images as
+    render() one at a time, textured and plain, in order."""
+    from surfanim.render.video import frame_job, render_frame
+
+    seq = studio_db["walk"]
+    eyes, targets = camera_path(seq.centroids(), seq.bounds(), aspect=320 / 240, fps=seq.fps)
+    renderer.set_texture(seq.texture)
+    frames = [0, 7, 8, 30]
+    one_by_one = [render_frame(renderer, seq, i, eyes[i], targets[i]) for i in frames]
+    streamed = list(renderer.stream(frame_job(seq, i, eyes[i], targets[i]) for i in frames))
+    renderer.set_texture(None)
+    plain = list(renderer.stream(frame_job(seq, i, eyes[i], targets[i]) for i in frames[:2]))
+    assert len(streamed) == len(frames)
+    for a, b in zip(streamed, one_by_one, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(plain[0], streamed[0])  # untextured: the plain clay colour
+    assert list(renderer.stream(iter([]))) == []

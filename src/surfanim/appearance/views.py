@@ -21,6 +21,7 @@ from surfanim.render.context import (
     bind_texture,
     create_context,
     current,
+    flush,
     replace_texture,
     write_matrix,
 )
@@ -104,8 +105,8 @@ class ViewRenderer:
         :meth:`surfanim.render.gl.OffscreenRenderer.set_texture`."""
         self._texture = replace_texture(self.ctx, self._texture, image)
 
-    def _target(self, w: int, h: int, kind: str) -> Target:
-        key = (w, h, kind)
+    def _target(self, w: int, h: int, kind: str, slot: int = 0) -> Target:
+        key = (w, h, kind, slot)
         if key not in self._targets:
             # The picture is multisampled; positions and barycentrics are exact float32 samples.
             self._targets[key] = (
@@ -203,27 +204,47 @@ class ViewRenderer:
         h, w = cameras[0].height, cameras[0].width
         pictures = np.empty((len(cameras), h, w, 3), np.uint8) if images else None
         depths = np.empty((len(cameras), h, w), np.float32)
+        # Every camera's passes are queued before the first is read, each into a target of its
+        # own: a software rasteriser works through the queue while the reads convert (one
+        # target, read after each pass, waits out every pass in turn).
         for c, cam in enumerate(cameras):
             if pictures is not None:
-                pictures[c] = self._draw_image(n, cam, textured=uv is not None)[0]
-            depths[c] = self._draw_positions(n, cam)[1]
+                self._pass_image(n, cam, textured=uv is not None, slot=c)
+            self._pass_positions(n, cam, slot=c)
+            flush()  # rasterising starts while the next camera's passes are queued
+        for c, cam in enumerate(cameras):
+            if pictures is not None:
+                pictures[c] = self._read_image(cam, slot=c)[0]
+            depths[c] = self._read_positions(cam, slot=c)[1]
         return pictures, depths
 
     def _draw_image(self, n: int, camera: Camera, *, textured: bool) -> tuple[np.ndarray, np.ndarray]:
-        target = self._target(camera.width, camera.height, "image")
+        self._pass_image(n, camera, textured=textured)
+        return self._read_image(camera)
+
+    def _pass_image(self, n: int, camera: Camera, *, textured: bool, slot: int = 0) -> None:
+        target = self._target(camera.width, camera.height, "image", slot)
         target.begin((0.0, 0.0, 0.0, 0.0))
         write_matrix(self._image_prog, "mvp", camera.gl_projection())
         bind_texture(self._image_prog, self._texture if textured else None)
         self._buffer.render("image", n)
-        rgba = target.read(4)
+
+    def _read_image(self, camera: Camera, *, slot: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        rgba = self._target(camera.width, camera.height, "image", slot).read(4)
         return np.ascontiguousarray(rgba[..., :3]), rgba[..., 3] > 127
 
     def _draw_positions(self, n: int, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
-        target = self._target(camera.width, camera.height, "pos")
+        self._pass_positions(n, camera)
+        return self._read_positions(camera)
+
+    def _pass_positions(self, n: int, camera: Camera, *, slot: int = 0) -> None:
+        target = self._target(camera.width, camera.height, "pos", slot)
         target.begin((0.0, 0.0, 0.0, 0.0))
         write_matrix(self._pos_prog, "mvp", camera.gl_projection())
         self._buffer.render("pos", n)
-        p = target.read(4)
+
+    def _read_positions(self, camera: Camera, *, slot: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        p = self._target(camera.width, camera.height, "pos", slot).read(4)
         mask = p[..., 3] > 0.5
         pos = np.ascontiguousarray(p[..., :3])
         depth = np.full(mask.shape, np.inf, np.float32)

@@ -26,6 +26,7 @@ __all__ = [
     "replace_texture",
     "write_matrix",
     "bind_texture",
+    "flush",
 ]
 
 #: How much larger than the mesh a vertex buffer is made when it must grow (so a sequence whose
@@ -86,6 +87,35 @@ def create_context():
         raise RenderError(
             f"cannot create a headless OpenGL context (EGL): {exc}. On Debian/Ubuntu install libegl1 libgl1-mesa-dri"
         ) from None
+
+
+_GL_FLUSH: list = []
+
+
+def flush() -> None:
+    """``glFlush`` on the current context: start the queued passes now.
+
+    moderngl has no ``flush``; its reads wait for the queue to drain, so on a software
+    rasteriser the passes would start only when read. Flushed after drawing, they run in the
+    rasteriser's threads while Python prepares the next frame (llvmpipe: a 640 x 480 video
+    frame 28 -> 20 ms). Looked up once through EGL; a no-op where that is not possible.
+    """
+    if not _GL_FLUSH:
+        fn = None
+        try:
+            import ctypes
+
+            egl = ctypes.CDLL("libEGL.so.1")
+            egl.eglGetProcAddress.restype = ctypes.c_void_p
+            egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+            address = egl.eglGetProcAddress(b"glFlush")
+            if address:
+                fn = ctypes.CFUNCTYPE(None)(address)
+        except (OSError, AttributeError):  # no EGL library: reads drain the queue anyway
+            fn = None
+        _GL_FLUSH.append(fn)
+    if _GL_FLUSH[0] is not None:
+        _GL_FLUSH[0]()
 
 
 def replace_texture(ctx, old, image: np.ndarray | None):

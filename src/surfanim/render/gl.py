@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 
 from surfanim.data.geometry import vertex_normals
@@ -13,6 +15,7 @@ from surfanim.render.context import (
     bind_texture,
     create_context,
     current,
+    flush,
     replace_texture,
     require_moderngl,
     write_matrix,
@@ -174,6 +177,52 @@ class OffscreenRenderer:
         (H, W, 3) uint8
             The image, rows top-down.
         """
+        data, textured = self._vertex_data(vertices, faces, colors, uv, uv_faces)
+        self._draw(data, textured, vertices, eye, target, shadow_radius, ground)
+        return self._target.read(3).copy()
+
+    def stream(self, frames) -> Iterator[np.ndarray]:
+        """:meth:`render` of many frames, each drawn while the next one's vertex data is made.
+
+        Parameters
+        ----------
+        frames : iterable of dict
+            :meth:`render`'s arguments per frame (``vertices``, ``faces``, ``eye``, ``target``
+            and the optional ones).
+
+        Yields
+        ------
+        (H, W, 3) uint8
+            The images, in order.
+        """
+        jobs = iter(frames)
+        job = next(jobs, None)
+        data = self._job_data(job) if job is not None else None
+        while job is not None:
+            assert data is not None  # made with its job
+            with self.ctx:
+                self._draw(
+                    *data,
+                    job["vertices"],
+                    job["eye"],
+                    job["target"],
+                    job.get("shadow_radius", 0.45),
+                    job.get("ground", True),
+                )
+                flush()  # the rasteriser works on this frame while the next one's data is made
+            following = next(jobs, None)
+            data = self._job_data(following) if following is not None else None
+            with self.ctx:
+                image = self._target.read(3).copy()
+            yield image
+            job = following
+
+    def _job_data(self, job: dict) -> tuple[np.ndarray, bool]:
+        return self._vertex_data(job["vertices"], job["faces"], job.get("colors"), job.get("uv"), job.get("uv_faces"))
+
+    def _vertex_data(self, vertices, faces, colors, uv, uv_faces) -> tuple[np.ndarray, bool]:
+        """One row per triangle corner (position, normal, colour 0-1, uv), and whether the
+        texture is drawn."""
         corners = faces.reshape(-1)
         normals = vertex_normals(vertices, faces)
         n = corners.size
@@ -181,13 +230,18 @@ class OffscreenRenderer:
         data[:, 0:3] = vertices[corners]
         data[:, 3:6] = normals[corners]
         data[:, 6:9] = (colors[corners, :3] / 255.0) if colors is not None else (0.72, 0.70, 0.66)
-        use_texture = uv is not None and self._texture is not None
-        if use_texture:
+        textured = uv is not None and self._texture is not None
+        if textured:
             assert uv is not None
             data[:, 9:11] = uv[uv_faces.reshape(-1)] if uv_faces is not None else uv[corners]
         else:
             data[:, 9:11] = 0.0
+        return data, textured
+
+    def _draw(self, data, use_texture: bool, vertices, eye, target, shadow_radius, ground) -> None:
+        """Upload ``data`` and draw the ground and the mesh into the target (not read yet)."""
         self._mesh.write(data)
+        n = len(data)
 
         view = look_at(np.asarray(eye, float), np.asarray(target, float))
         proj = perspective(self.fovy, self.width / self.height, 0.05, 200.0)
@@ -205,7 +259,6 @@ class OffscreenRenderer:
         prog["eye"].value = tuple(float(x) for x in eye)
         bind_texture(prog, self._texture if use_texture else None)
         self._mesh.render("mesh", n)
-        return self._target.read(3).copy()
 
     def release(self) -> None:
         """Release the OpenGL context (and with it every buffer and texture)."""

@@ -169,8 +169,7 @@ def render_sequence(
     try:
         from PIL import Image
 
-        for i in range(seq.n_frames):
-            img = render_frame(r, seq, i, eyes[i], targets[i])
+        for i, img in enumerate(r.stream(frame_job(seq, i, eyes[i], targets[i]) for i in range(seq.n_frames))):
             if writer is not None:
                 writer.write(img)
             if frames_tmp is not None:
@@ -210,6 +209,20 @@ def _prepare(seq, renderer, camera):
     return eyes, targets
 
 
+def frame_job(seq, index: int, eye: np.ndarray, target: np.ndarray) -> dict:
+    """:meth:`OffscreenRenderer.render`'s arguments for one frame of a sequence (for
+    :meth:`OffscreenRenderer.stream`)."""
+    return {
+        "vertices": seq.frame_vertices(index),
+        "faces": seq.frame_faces(index),
+        "eye": eye,
+        "target": target,
+        "colors": seq.frame_colors(index),
+        "uv": seq.uv,
+        "uv_faces": seq.uv_faces,
+    }
+
+
 def render_frame(renderer, seq, index: int, eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     """One frame of a sequence (either layout, its colours or texture) from a viewpoint.
 
@@ -229,15 +242,8 @@ def render_frame(renderer, seq, index: int, eye: np.ndarray, target: np.ndarray)
     (H, W, 3) uint8
         The image, the renderer's size.
     """
-    return renderer.render(
-        seq.frame_vertices(index),
-        seq.frame_faces(index),
-        eye,
-        target,
-        colors=seq.frame_colors(index),
-        uv=seq.uv,
-        uv_faces=seq.uv_faces,
-    )
+    job = frame_job(seq, index, eye, target)
+    return renderer.render(job.pop("vertices"), job.pop("faces"), job.pop("eye"), job.pop("target"), **job)
 
 
 def render_stills(seq, frames, renderer, *, camera: CameraMode | str = "follow") -> list[np.ndarray]:

@@ -130,7 +130,7 @@ def test_3d_video_shares_repeated_connectivity_and_frames(box, tmp_path):
     v, f = box
     frames = [v, v * 1.1, v * 1.1, v * 1.2]
     seq = MeshSequence.from_frames("recon", frames, [f, f, f, f], fps=10)
-    doc, acc = _parse(glb_bytes(seq))
+    doc, acc = _parse(glb_bytes(seq, compress="none"))  # float32 positions: exact
     assert len(doc["meshes"]) == 3  # frames 1 and 2 are one mesh
     assert len({m["primitives"][0]["indices"] for m in doc["meshes"]}) == 1
     for m, want in zip(doc["meshes"], [v, v * 1.1, v * 1.2], strict=True):

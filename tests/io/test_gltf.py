@@ -184,7 +184,7 @@ def test_glb_export_morph_targets_reproduce_every_frame(box):
     rng = np.random.default_rng(0)
     frames = np.stack([v + rng.normal(0, 0.1, v.shape).astype(np.float32) for _ in range(5)])
     seq = MeshSequence("wiggle", frames, f, fps=10)
-    doc, acc = _read_glb(glb_bytes(seq))
+    doc, acc = _read_glb(glb_bytes(seq, compress="none"))  # the float32 layout
     prim = doc["meshes"][0]["primitives"][0]
     base = acc(prim["attributes"]["POSITION"])
     for k in range(1, 5):
@@ -205,7 +205,7 @@ def test_glb_export_roundtrip_through_loader(tmp_path):
 def test_glb_export_3d_video_one_node_per_frame(box):
     v, f = box
     seq = MeshSequence("recon", [v, v[:6] * 2], [f, f[f.max(1) < 6]], fps=5)
-    doc, acc = _read_glb(glb_bytes(seq))
+    doc, acc = _read_glb(glb_bytes(seq, compress="none"))  # the float32 layout
     assert len(doc["meshes"]) == 2 and len(doc["nodes"]) == 3
     np.testing.assert_allclose(acc(doc["meshes"][1]["primitives"][0]["attributes"]["POSITION"]), v[:6] * 2)
 
@@ -311,14 +311,17 @@ def test_own_3d_video_glb_reads_back_frame_by_frame(tmp_path):
     faces = [rng.integers(0, 40, size=(60, 3)).astype(np.int32) for _ in range(6)]
     colors = [rng.integers(0, 256, size=(len(v), 3)).astype(np.uint8) for v in verts]
     seq = MeshSequence.from_frames("recon", verts, faces, colors=colors, fps=12.5)
-    path = tmp_path / "recon.glb"
-    path.write_bytes(glb_bytes(seq))
-    (back,) = read_source(path, fps=12.5)
-    assert back.name == "recon" and not back.consistent_topology and back.n_frames == 6
-    for k in range(6):
-        np.testing.assert_allclose(back.frame_vertices(k), verts[k], atol=1e-6)
-        np.testing.assert_array_equal(back.frame_faces(k), faces[k])
-        assert np.abs(back.frame_colors(k).astype(int) - colors[k]).max() <= 1  # through linear and back
+    extent = float(np.ptp(np.concatenate(verts), axis=0).max())
+    # float32 positions come back exactly; the default's int16 grid within half a step.
+    for mode, atol in (("none", 1e-6), ("quantize", extent / 65535)):
+        path = tmp_path / f"recon_{mode}.glb"
+        path.write_bytes(glb_bytes(seq, compress=mode))
+        (back,) = read_source(path, fps=12.5)
+        assert back.name == "recon" and not back.consistent_topology and back.n_frames == 6
+        for k in range(6):
+            np.testing.assert_allclose(back.frame_vertices(k), verts[k], atol=atol)
+            np.testing.assert_array_equal(back.frame_faces(k), faces[k])
+            assert np.abs(back.frame_colors(k).astype(int) - colors[k]).max() <= 1  # through linear and back
 
 
 def test_nodes_hidden_by_scale_zero_are_left_out(tmp_path):

@@ -25,10 +25,10 @@ def add_parser(sub, parents):
         "--compress",
         nargs="?",
         const="meshopt",
-        default="none",
+        default=None,
         choices=COMPRESS_CHOICES,
-        help="GLB: quantize (KHR_mesh_quantization, int16 positions) or meshopt (that and "
-        "EXT_meshopt_compression, the default when given alone); none: float32 positions",
+        help="GLB: quantize (the default: KHR_mesh_quantization, int16 positions, 1.28x the raw vertex data), "
+        "meshopt (that and EXT_meshopt_compression, 0.49x; given alone) or none (float32 positions, exact, 1.66x)",
     )
     return s
 

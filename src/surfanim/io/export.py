@@ -16,7 +16,7 @@ __all__ = ["export_sequence", "glb_bytes", "glb_weight_bytes", "write_glb"]
 
 
 def export_sequence(
-    seq, out: str | Path, *, fmt: str | None = None, compress: Compress = "none", progress=None
+    seq, out: str | Path, *, fmt: str | None = None, compress: Compress | None = None, progress=None
 ) -> Path:
     """Write a sequence to USD, GLB, a PC2/MDD point cache, or a folder of OBJ/PLY frames.
 
@@ -35,8 +35,8 @@ def export_sequence(
     fmt : {"obj", "ply", "pc2", "mdd"}, optional
         File format of a folder's frames (default ``"obj"``); ``"pc2"``/``"mdd"`` write a
         point cache (``OUT.pc2`` when ``out`` has no suffix).
-    compress : {"none", "quantize", "meshopt"}
-        GLB only: see :func:`~surfanim.io.glb.write_glb`.
+    compress : {"quantize", "none", "meshopt"}, optional
+        GLB only: see :func:`~surfanim.io.glb.write_glb` (default ``"quantize"``).
     progress : callable, optional
         ``progress(done, total)`` after each frame file of a folder.
 
@@ -63,9 +63,9 @@ def export_sequence(
         raise InputError(f"--format must be obj, ply, pc2 or mdd, not {fmt!r}")
     if fmt in POINT_CACHE_FORMATS and suffix != f".{fmt}":
         raise InputError(f"{out}: --format {fmt} writes a .{fmt} file")
-    if compress not in COMPRESS_CHOICES:
+    if compress is not None and compress not in COMPRESS_CHOICES:
         raise InputError(f"--compress must be one of {', '.join(COMPRESS_CHOICES)}, not {compress!r}")
-    if compress != "none" and suffix != ".glb":
+    if compress is not None and suffix != ".glb":
         raise InputError(f"{out}: --compress applies to GLB output only")
     if suffix == "" and out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"{out}: exists and is not an empty folder; choose a new output folder")
@@ -88,7 +88,7 @@ def export_sequence(
             return out
         elif suffix == ".glb":
             with open(tmp, "wb") as fh:
-                write_glb(seq, fh, compress=compress)
+                write_glb(seq, fh, compress=compress or "quantize")
         elif suffix in (".pc2", ".mdd"):
             from surfanim.io.pointcache import write_point_cache
 

@@ -275,7 +275,7 @@ def _unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return n
 
 
-def glb_bytes(seq, *, compress: Compress = "none") -> bytes:
+def glb_bytes(seq, *, compress: Compress = "quantize") -> bytes:
     """The GLB :func:`write_glb` writes, as bytes (for small sequences and tests)."""
     import io
 
@@ -291,7 +291,7 @@ def _slabs(vertices, first: int = 0, rows: int = 64) -> Iterator[np.ndarray]:
         yield from np.asarray(vertices[start : start + rows])
 
 
-def write_glb(seq, fh: BinaryIO, *, compress: Compress = "none") -> None:
+def write_glb(seq, fh: BinaryIO, *, compress: Compress = "quantize") -> None:
     """A binary glTF that plays the sequence at its fps in any glTF viewer.
 
     4D video becomes one mesh whose frames are morph targets (positions and normals, weights
@@ -305,9 +305,12 @@ def write_glb(seq, fh: BinaryIO, *, compress: Compress = "none") -> None:
         The sequence (metres, y up, as glTF wants); its vertices may be held on disk (zarr).
     fh : binary file
         Written from its current position.
-    compress : {"none", "quantize", "meshopt"}
-        ``"none"``: float32 positions; ``"quantize"``: ``KHR_mesh_quantization`` (int16
-        positions); ``"meshopt"``: that and ``EXT_meshopt_compression``.
+    compress : {"quantize", "none", "meshopt"}
+        ``"quantize"`` (default): ``KHR_mesh_quantization``, int16 positions on a grid of
+        about 1/45,000 of the motion's extent (the studio walk: 21 um, errors below 11 um;
+        every GLB needs the extension anyway for its int8 normals), 1.28x the raw float32
+        vertex data; ``"none"``: float32 positions, exact, 1.66x; ``"meshopt"``: quantized
+        and ``EXT_meshopt_compression``, 0.49x.
 
     Raises
     ------

@@ -183,3 +183,30 @@ def test_the_fused_blend_is_the_numpy_blend():
     ims = np.array([[[[10, 11, 12]]], [[[11, 12, 13]]]], np.uint8)
     half = np.array([0.5, 0.5], np.float32)
     np.testing.assert_array_equal(_weighted_mean(ims, np.ones((2, 1, 1), bool), half), [[[10, 12, 12]]])
+
+
+def test_streamed_frames_are_the_single_frames(walk_jog):
+    """stream() overlaps a frame's GL passes with the previous one's blend: the same images
+    as frame() one at a time, in order (a frame without sources included)."""
+    from surfanim.appearance.projective import ProjectiveTexturer
+    from surfanim.appearance.texture import follow_view, source_views
+    from surfanim.parametric.motion import place
+
+    seqs, sp, ks, caps = walk_jog
+    fast = ProjectiveTexturer(seqs["walk"].faces)
+    try:
+        jobs = []
+        for k, w in ((ks[0], 0.5), (ks[1], 0.3), (ks[0], None), (ks[1], 0.8)):
+            proxy = place(sp.pose(k, 0.5), 0.3, -0.2, 0.4)
+            view = follow_view(proxy, 0.4, size=128)
+            srcs = [] if w is None else source_views(caps, seqs, sp.spec.sources, sp.source_frames[:, k], sp.weights(w))
+            jobs.append((proxy, view, srcs))
+        one = [fast.frame(*j) for j in jobs]
+        streamed = list(fast.stream(iter(jobs)))
+    finally:
+        fast.release()
+    assert len(streamed) == len(one)
+    for (a, am, _), (b, bm, _) in zip(streamed, one, strict=True):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(am, bm)
+    assert streamed[2][0].max() == 0 and streamed[2][1].sum() > 100  # no source: the proxy, uncoloured

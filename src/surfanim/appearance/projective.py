@@ -24,6 +24,7 @@ OpenGL context can be made, use the reference (``texture.texture_frame``).
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -32,7 +33,7 @@ from surfanim.appearance.cameras import Camera
 from surfanim.blend.align import align_rigid_y
 from surfanim.data.geometry import rotation_y
 from surfanim.errors import InputError
-from surfanim.render.context import create_context, current, require_moderngl, write_matrix
+from surfanim.render.context import create_context, current, flush, require_moderngl, write_matrix
 
 __all__ = ["MAX_CAMERAS", "ProjectiveTexturer", "face_bits"]
 
@@ -203,6 +204,7 @@ class ProjectiveTexturer:
         self._ibo = self.ctx.buffer(self.faces.tobytes())
         self._proxy = self.ctx.buffer(reserve=max(1, int(self.faces.max(initial=0)) + 1) * 12)
         self._targets: dict = {}
+        self._depths: dict = {}
         self._cache: OrderedDict = OrderedDict()
         self._cached_bytes = 0
         self.uploads = 0  # source frames uploaded (cache misses), for figures
@@ -219,13 +221,16 @@ class ProjectiveTexturer:
             self._programs[key] = self.ctx.program(vertex_shader=_VS, fragment_shader=fs)
         return self._programs[key]
 
-    def _target(self, w: int, h: int):
-        if (w, h) not in self._targets:
-            self._targets[(w, h)] = self.ctx.framebuffer(
-                color_attachments=[self.ctx.renderbuffer((w, h), 4)],
-                depth_attachment=self.ctx.depth_renderbuffer((w, h)),
+    def _target(self, w: int, h: int, slot: int = 0):
+        """Framebuffer ``slot`` of size (w, h): one per source of a frame, all on one depth
+        buffer (the proxy's depth from the view is the same for every source)."""
+        if (w, h, slot) not in self._targets:
+            if (w, h) not in self._depths:
+                self._depths[(w, h)] = self.ctx.depth_renderbuffer((w, h))
+            self._targets[(w, h, slot)] = self.ctx.framebuffer(
+                color_attachments=[self.ctx.renderbuffer((w, h), 4)], depth_attachment=self._depths[(w, h)]
             )
-        return self._targets[(w, h)]
+        return self._targets[(w, h, slot)]
 
     def _source(self, source) -> dict:
         """The GL objects of one source frame: uploaded on first use, then kept (LRU)."""
@@ -307,14 +312,19 @@ class ProjectiveTexturer:
         self._proxy.write(proxy.tobytes())
         return self._draw(proxy, view, source)
 
-    def _draw(self, proxy: np.ndarray, view: Camera, source, *, depth_done: bool = False):
-        # depth_done: the proxy's depth from this view is in the target already (an earlier
-        # source of the same frame); only the colour is cleared.
+    def _draw(self, proxy: np.ndarray, view: Camera, source):
+        self._pass(proxy, view, source, slot=0, depth_done=False)
+        return self._read(view, 0)
+
+    def _pass(self, proxy: np.ndarray, view: Camera, source, *, slot: int, depth_done: bool) -> None:
+        """Queue one source's render into target ``slot`` (read by :meth:`_read`). With
+        ``depth_done`` the proxy's depth from this view is in the shared depth buffer already
+        (an earlier source of the same frame): only the colour is cleared."""
         entry = self._source(source)
         angle, trans = align_rigid_y(proxy, source.vertices)
         eye = rotation_y(angle) @ view.centre + trans
         prog = entry["program"]
-        fbo = self._target(view.width, view.height)
+        fbo = self._target(view.width, view.height, slot)
         fbo.use()
         self.ctx.enable(self.ctx.DEPTH_TEST)
         if depth_done:
@@ -342,7 +352,9 @@ class ProjectiveTexturer:
         self.ctx.depth_func = "<="
         entry["vao"].render()
         self.ctx.depth_func = "<"
-        return _split(fbo.read(components=4, alignment=1), view)
+
+    def _read(self, view: Camera, slot: int):
+        return _split(self._target(view.width, view.height, slot).read(components=4, alignment=1), view)
 
     @current
     def depth(self, view: Camera) -> np.ndarray:
@@ -359,7 +371,7 @@ class ProjectiveTexturer:
             Camera z of the proxy, metres; the far plane (100 m) where it does not cover.
         """
         near, far = 0.05, 100.0  # Camera.gl_projection's defaults, used by every pass here
-        fbo = self._target(view.width, view.height)
+        fbo = self._target(view.width, view.height, 0)
         raw = fbo.read(attachment=-1, components=1, dtype="f4", alignment=1)
         d = np.frombuffer(raw, np.float32).reshape(view.height, view.width)[::-1]
         ndc = 2.0 * d.astype(np.float64) - 1.0
@@ -421,15 +433,64 @@ class ProjectiveTexturer:
         renders : list of (H, W, 3) uint8
             The per-source renders before blending.
         """
-        from surfanim.appearance.fvv import blend_renders
-
-        live = [s for s in sources if s.weight > 0]
+        live = self._submit(proxy, view, sources)
         if not live:
             covered = self.coverage(proxy, view)
             return np.zeros(covered.shape + (3,), np.uint8), covered, []
-        proxy = np.ascontiguousarray(proxy, np.float32)
-        self._proxy.write(proxy.tobytes())
-        done = [self._draw(proxy, view, s, depth_done=i > 0) for i, s in enumerate(live)]
+        return self._finish(self._collect(view, live), flow)
+
+    def stream(self, jobs, *, flow: bool = True) -> Iterator[tuple[np.ndarray, np.ndarray, list]]:
+        """:meth:`frame` of many frames, each one's GL passes running while the previous one
+        is aligned and blended on the CPU (and while the caller uses it).
+
+        A software rasteriser's reads wait for everything queued, so the passes of frame i
+        are queued (and flushed) before frame i - 1's CPU work and read after it.
+
+        Parameters
+        ----------
+        jobs : iterable of (proxy, view, sources)
+            :meth:`frame`'s arguments per frame.
+        flow : bool
+            As :meth:`frame`.
+
+        Yields
+        ------
+        (image, mask, renders)
+            :meth:`frame`'s result per frame, in order.
+        """
+        previous = None
+        for proxy, view, sources in jobs:
+            with self.ctx:
+                live = self._submit(proxy, view, sources)
+                flush()
+            if previous is not None:
+                yield self._finish(previous, flow)
+            if live:
+                with self.ctx:
+                    previous = self._collect(view, live)
+            else:
+                previous = None
+                yield self.frame(proxy, view, sources, flow=flow)
+        if previous is not None:
+            yield self._finish(previous, flow)
+
+    def _submit(self, proxy: np.ndarray, view: Camera, sources: list) -> list:
+        """Queue the passes of a frame's sources with weight (slot i for source i); returns them."""
+        live = [s for s in sources if s.weight > 0]
+        if live:
+            proxy = np.ascontiguousarray(proxy, np.float32)
+            self._proxy.write(proxy.tobytes())
+            for i, s in enumerate(live):
+                self._pass(proxy, view, s, slot=i, depth_done=i > 0)
+        return live
+
+    def _collect(self, view: Camera, live: list) -> tuple[list, list]:
+        return live, [self._read(view, i) for i in range(len(live))]
+
+    def _finish(self, collected: tuple[list, list], flow: bool) -> tuple[np.ndarray, np.ndarray, list]:
+        from surfanim.appearance.fvv import blend_renders
+
+        live, done = collected
         renders = [d[0] for d in done]
         image = blend_renders(
             renders,

@@ -290,11 +290,12 @@ def _make_renderer(method: Method, faces: np.ndarray, captures) -> Any:
     return ViewRenderer()
 
 
-def _write_video(out, size: int, fps: float, n: int, draw, progress=None, *, make=None) -> dict:
+def _write_video(out, size: int, fps: float, n: int, draw, progress=None, *, make=None, stream=None) -> dict:
     """An MP4 of ``n`` frames, frame i drawn by ``draw(renderer, i) -> (image, mask)`` on the
-    studio backdrop, the renderer made by ``make()`` (default a ``ViewRenderer``); returns
-    timing figures. The renderer and the file are released and the partial video removed on
-    any failure."""
+    studio backdrop, the renderer made by ``make()`` (default a ``ViewRenderer``); where
+    ``stream(renderer)`` gives an iterator of the frames instead (a renderer that overlaps
+    them), it is used. Returns timing figures. The renderer and the file are released and the
+    partial video removed on any failure."""
     import time
 
     from surfanim.appearance.views import ViewRenderer
@@ -304,8 +305,11 @@ def _write_video(out, size: int, fps: float, n: int, draw, progress=None, *, mak
     writer = VideoWriter(out, size, size, fps)
     t0 = time.perf_counter()
     try:
-        for i in range(n):
-            writer.write(_on_backdrop(*draw(renderer, i)))
+        frames = stream(renderer) if stream is not None else None
+        if frames is None:
+            frames = (draw(renderer, i) for i in range(n))
+        for i, (image, mask) in enumerate(frames):
+            writer.write(_on_backdrop(image, mask))
             if progress is not None:
                 progress(i + 1, n)
         writer.close()
@@ -384,7 +388,7 @@ def texture_video(
         ``size`` is odd.
     """
 
-    def draw(renderer, f):
+    def job(f):
         srcs, proxy = per_frame[f], vertices[f]
         views = source_views(
             captures,
@@ -398,11 +402,18 @@ def texture_video(
             view = chosen[f]
         else:
             view = follow_view(proxy, heading, size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
-        if isinstance(renderer, ProjectiveTexturer):
-            image, mask, _ = renderer.frame(proxy, view, views, flow=flow)
-        else:
-            image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
+        return proxy, view, views
+
+    def draw(renderer, f):
+        proxy, view, views = job(f)
+        image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
         return image, mask
+
+    def stream(renderer):
+        if not isinstance(renderer, ProjectiveTexturer):
+            return None
+        jobs = (job(f) for f in range(len(per_frame)))
+        return ((image, mask) for image, mask, _ in renderer.stream(jobs, flow=flow))
 
     from surfanim.appearance.projective import ProjectiveTexturer
 
@@ -413,7 +424,7 @@ def texture_video(
         used.append(_make_renderer(method, faces, captures.values()))
         return used[0]
 
-    figures = _write_video(out, size, fps, len(per_frame), draw, progress, make=make)
+    figures = _write_video(out, size, fps, len(per_frame), draw, progress, make=make, stream=stream)
     return {**figures, "method": "gl" if isinstance(used[0], ProjectiveTexturer) else "reference"}
 
 

@@ -356,3 +356,36 @@ def test_render_json(box_store, tmp_path, capsys):
     report = json.loads(stdout)
     assert (report["sequence"], report["frames"], report["width"], report["output"]) == ("a", 30, 64, str(out))
     assert "a: 30 frames at 64x48" in err and out.stat().st_size > 0
+
+
+@pytest.mark.parametrize("n", [7, 40, 3001])
+def test_similarity_picture_downsample_is_the_block_mean(n, tmp_path):
+    """The picture's block means, read in bands (numpy or zarr), against a brute-force mean of
+    each f x f block, the last block padded by its edge."""
+    import zarr
+
+    from surfanim.graph.plots import downsample
+
+    rng = np.random.default_rng(n)
+    c = rng.random((n, n)).astype(np.float32)
+    f = max(1, int(np.ceil(n / 1500)))
+    m = -(-n // f)
+    padded = np.pad(c, ((0, m * f - n), (0, m * f - n)), mode="edge")
+    padded[n:] = padded[n - 1]  # rows are not padded: a short last band averages what it has
+    want = np.array(
+        [
+            [
+                c[r * f : (r + 1) * f, q * f : (q + 1) * f].mean()
+                if q * f + f <= n
+                else padded[r * f : min(n, (r + 1) * f), q * f : (q + 1) * f].mean()
+                for q in range(m)
+            ]
+            for r in range(m)
+        ]
+    )
+    z = zarr.open_array(str(tmp_path / "c.zarr"), mode="w", shape=c.shape, chunks=(256, 256), dtype="f4")
+    z[:] = c
+    for matrix in (c, z):
+        img, got_f = downsample(matrix)
+        assert got_f == f and img.shape == (m, m)
+        np.testing.assert_allclose(img, want, rtol=1e-5)

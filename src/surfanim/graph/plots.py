@@ -41,12 +41,18 @@ def downsample(matrix, max_size: int = 1500) -> tuple[np.ndarray, int]:
     f = max(1, int(np.ceil(n / max_size)))
     m = -(-n // f)
     out = np.zeros((m, m), np.float32)
-    for r in range(m):
-        band = np.asarray(matrix[r * f : min(n, (r + 1) * f)], dtype=np.float32)
-        pad = (-band.shape[1]) % f
-        if pad:
-            band = np.pad(band, ((0, 0), (0, pad)), mode="edge")
-        out[r] = band.reshape(band.shape[0], -1, f).mean(axis=(0, 2))[:m]
+    # Bands of k output rows (about 8 million values, 32 MB) per read: a zarr read costs ~8 ms
+    # however small, so a row at a time took 10 s for the demo's 1,283 frames.
+    k = max(1, 8_000_000 // (n * f))
+    for r0 in range(0, m, k):
+        r1 = min(m, r0 + k)
+        band = np.asarray(matrix[r0 * f : min(n, r1 * f)], dtype=np.float32)
+        for r in range(r0, r1):
+            rows = band[(r - r0) * f : (r - r0 + 1) * f]
+            pad = (-rows.shape[1]) % f
+            if pad:
+                rows = np.pad(rows, ((0, 0), (0, pad)), mode="edge")
+            out[r] = rows.reshape(rows.shape[0], -1, f).mean(axis=(0, 2))[:m]
     return out, f
 
 

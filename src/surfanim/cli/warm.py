@@ -1,4 +1,4 @@
-"""``surfanim warm``: compile the path search's numba kernels into their cache, once after installing."""
+"""``surfanim warm``: compile the pipeline's numba kernels into their cache, once after installing."""
 
 from __future__ import annotations
 
@@ -8,17 +8,19 @@ def add_parser(sub, parents):
     return sub.add_parser(
         "warm",
         parents=parents,
-        help="compile the path search's kernels now (once after installing)",
-        description="Compile the label search's numba kernels into their cache, so the first synthesis "
-        "does not spend ~20 s compiling them. `make` runs it after installing.",
+        help="compile the numba kernels now (once after installing)",
+        description="Compile the numba kernels (path search, histograms, similarity, transitions, blends) into "
+        "their cache, so the first runs do not spend ~35 s compiling them. `make` runs it after installing.",
     )
 
 
 def run(args) -> int:
-    """Compile the kernels (``surfanim.solvers.label.compile_kernels``) and say how long it took
+    """Compile the kernels (``surfanim.warm.compile_all``) and say how long each group took
     (on stderr, unless ``-q``)."""
     from surfanim.cli.options import quiet_log
-    from surfanim.solvers.label import compile_kernels
+    from surfanim.warm import compile_all
 
-    quiet_log(args)(f"path search kernels compiled and cached ({compile_kernels():.1f} s)")
+    log = quiet_log(args)
+    seconds = compile_all(log=log)
+    log(f"kernels compiled and cached ({sum(seconds.values()):.1f} s)")
     return 0

@@ -329,7 +329,8 @@ class ResultFolder:
         report : dict
             JSON-serialisable with :func:`json_default`; ``outputs`` is added to it (in place).
         """
-        report["outputs"] = sorted(p.name for p in self.path.iterdir())
+        # Dot names are scratch (a synthesis's .frames.zarr), removed before the folder lands.
+        report["outputs"] = sorted(p.name for p in self.path.iterdir() if not p.name.startswith("."))
         (self.path / "report.json").write_text(json.dumps(report, indent=1, default=json_default))
 
 

@@ -130,6 +130,8 @@ def test_synthesize_and_blend_json_is_the_report(box_store, tmp_path, capsys):
     assert code == 0, err
     assert json.loads(out) == json.loads((out_dir / "report.json").read_text())
     assert f"-> {out_dir}/" in err and f"{out_dir}//" not in err  # no double slash
+    listed = json.loads(out)["outputs"]  # every file the report lists is there (no scratch)
+    assert listed and all((out_dir / name).exists() for name in listed), listed
     out_dir = tmp_path / "blend"
     argv = ["blend", box_store.path, "--sequences", "a,b", "--weights", "0.5,0.5", "--no-video", "-o", f"{out_dir}//"]
     code, out, err = run(*argv, "--json", "-q", capsys=capsys)

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # System libraries surfanim needs that pip cannot install: Mesa's EGL and its software
-# rasteriser for headless OpenGL (the GPU driver takes over where there is one).
+# rasteriser for headless OpenGL (the GPU driver takes over where there is one), and a C++
+# compiler for the one extension pip builds from source (meshoptimizer).
 # Installs them with apt when they are missing; does nothing when they are there.
 set -euo pipefail
 
@@ -11,6 +12,8 @@ have_lib "libEGL.so.1" || missing+=(libegl1)
 have_lib "libEGL_mesa.so.0" || missing+=(libegl-mesa0)
 { ls /usr/lib/*/dri/swrast_dri.so /usr/lib/*/dri/*_dri.so >/dev/null 2>&1; } || missing+=(libgl1-mesa-dri)
 have_lib "libgbm.so.1" || missing+=(libgbm1)
+# meshoptimizer (GLB --compress meshopt) is built from source by pip: it needs a C++ compiler.
+{ command -v c++ >/dev/null 2>&1 || command -v g++ >/dev/null 2>&1; } || missing+=(g++)
 
 if [ ${#missing[@]} -eq 0 ]; then
   exit 0

@@ -36,7 +36,7 @@ def main(quick: bool, picture: str | None) -> None:
     from surfanim.parametric.build import build_parametric_graph
     from surfanim.parametric.motion import place
     from surfanim.studio import build_studio
-    from surfanim.studio.capture import drift, studio_capture
+    from surfanim.studio.capture import exact_appearance, studio_capture
 
     header("Free-viewpoint rendering and 4D Video Textures")
     n_vertices, size = (3000, 384) if quick else (10000, 512)
@@ -61,7 +61,7 @@ def main(quick: bool, picture: str | None) -> None:
         "with depth and visibility)"
     )
     r = ViewRenderer()
-    faces, uv = seqs["walk"].faces, seqs["walk"].uv
+    faces = seqs["walk"].faces
 
     print("\n## leave one camera out (captured walk frames; the held-out camera rendered from the other 7)")
     cap = caps["walk"]
@@ -94,49 +94,37 @@ def main(quick: bool, picture: str | None) -> None:
     )
 
     print("\n## 4D Video Textures of a walk/jog blend (w = 0.5) against the exact appearance")
-    rows = {"flow": ([], [], []), "no flow": ([], [], [])}
+    rows: dict[str, tuple[list, list, list]] = {
+        name: ([], [], []) for name in ("flow", "no flow", "flow (GL)", "no flow (GL)")
+    }
     shown = None
     r.set_texture(seqs["walk"].texture)
-    for k in ks:
-        proxy = place(sp.pose(k, 0.5), 0.3, -0.2, 0.4)
-        view = follow_view(proxy, 0.4, size=size)
-        srcs = source_views(caps, seqs, sp.spec.sources, sp.source_frames[:, k], sp.weights(0.5))
-        truth, tmask = r.image(
-            proxy, faces, view, uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv), uv_faces=seqs["walk"].uv_faces
-        )
-        for name, flow in (("flow", True), ("no flow", False)):
-            for _ in range(3):  # the shared CPU is noisy: the median of three runs of each frame
-                t = time.perf_counter()
-                img, mask, _ = texture_frame(r, proxy, faces, view, srcs, flow=flow)
-                rows[name][2].append(time.perf_counter() - t)
-            m = mask & tmask
-            rows[name][0].append(psnr(img, truth, m))
-            rows[name][1].append(ssim(img, truth, m))
-            if k == ks[len(ks) // 2]:
-                shown = (shown or {}) | {name: img, "truth": truth, "mask": m}
     fast = ProjectiveTexturer(faces)
-    gl_rows = {"flow (GL)": ([], [], []), "no flow (GL)": ([], [], [])}
     versus = []
     for k in ks:
         proxy = place(sp.pose(k, 0.5), 0.3, -0.2, 0.4)
         view = follow_view(proxy, 0.4, size=size)
         srcs = source_views(caps, seqs, sp.spec.sources, sp.source_frames[:, k], sp.weights(0.5))
-        truth, tmask = r.image(
-            proxy, faces, view, uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv), uv_faces=seqs["walk"].uv_faces
-        )
-        want, _, _ = texture_frame(r, proxy, faces, view, srcs, flow=True)
-        for name, flow in (("flow (GL)", True), ("no flow (GL)", False)):
-            fast.frame(proxy, view, srcs, flow=flow)  # its source frames uploaded once
-            for _ in range(3):
-                t = time.perf_counter()
-                img, mask, _ = fast.frame(proxy, view, srcs, flow=flow)
-                gl_rows[name][2].append(time.perf_counter() - t)
-            m = mask & tmask
-            gl_rows[name][0].append(psnr(img, truth, m))
-            gl_rows[name][1].append(ssim(img, truth, m))
-            if flow:
-                versus.append(psnr(img, want, mask))
-    rows.update(gl_rows)
+        truth, tmask = exact_appearance(r, proxy, seqs["walk"], view, {"walk": 0.5, "jog": 0.5})
+        fast.frame(proxy, view, srcs)  # the GL renderer's source frames uploaded once
+        for label in ("flow", "flow (GL)"):
+            for name, flow in ((label, True), (label.replace("flow", "no flow"), False)):
+                for _ in range(3):  # the shared CPU is noisy: the median of three runs of each frame
+                    t = time.perf_counter()
+                    if label == "flow":
+                        img, mask, _ = texture_frame(r, proxy, faces, view, srcs, flow=flow)
+                    else:
+                        img, mask, _ = fast.frame(proxy, view, srcs, flow=flow)
+                    rows[name][2].append(time.perf_counter() - t)
+                m = mask & tmask
+                rows[name][0].append(psnr(img, truth, m))
+                rows[name][1].append(ssim(img, truth, m))
+                if name == "flow":
+                    reference = img
+                if name == "flow (GL)":
+                    versus.append(psnr(img, reference, mask))
+                if k == ks[len(ks) // 2] and label == "flow":
+                    shown = (shown or {}) | {name: img, "truth": truth, "mask": m}
     print("| method | PSNR dB | SSIM | frames/s |")
     print("|---|---|---|---|")
     for name, (p, s, tt) in rows.items():
@@ -227,10 +215,9 @@ def flow_choices(seqs, sp, caps, faces, size) -> None:
     from surfanim.appearance.texture import follow_view, source_views
     from surfanim.appearance.views import ViewRenderer
     from surfanim.parametric.motion import place
-    from surfanim.studio.capture import drift
+    from surfanim.studio.capture import exact_appearance
 
     print(f"\n## the flow's preset and resolution ({size} px renders; SSIM against the exact appearance)")
-    uv = seqs["walk"].uv
     r, fast = ViewRenderer(), ProjectiveTexturer(faces)
     r.set_texture(seqs["walk"].texture)
     ks = list(range(0, sp.samples, max(1, sp.samples // 6)))
@@ -241,9 +228,7 @@ def flow_choices(seqs, sp, caps, faces, size) -> None:
         srcs = source_views(caps, seqs, sp.spec.sources, sp.source_frames[:, k], sp.weights(0.5))
         _, _, renders = fast.frame(proxy, view, srcs, flow=False)
         masks = [im.max(-1) > 0 for im in renders]
-        truth, tmask = r.image(
-            proxy, faces, view, uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv), uv_faces=seqs["walk"].uv_faces
-        )
+        truth, tmask = exact_appearance(r, proxy, seqs["walk"], view, {"walk": 0.5, "jog": 0.5})
         cases.append((renders, masks, truth, tmask & np.logical_or.reduce(masks)))
     r.release()
     fast.release()

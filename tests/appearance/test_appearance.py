@@ -159,10 +159,10 @@ def test_flow_alignment_beats_plain_blending_against_ground_truth(blend_setup):
     from surfanim.appearance.texture import follow_view, source_views, texture_frame
     from surfanim.appearance.views import ViewRenderer
     from surfanim.parametric.motion import place
-    from surfanim.studio.capture import drift
+    from surfanim.studio.capture import exact_appearance
 
     store, seqs, sp, ks, caps = blend_setup
-    faces, uv = seqs["walk"].faces, seqs["walk"].uv
+    faces = seqs["walk"].faces
     r = ViewRenderer()
     r.set_texture(seqs["walk"].texture)
     gains = []
@@ -175,9 +175,7 @@ def test_flow_alignment_beats_plain_blending_against_ground_truth(blend_setup):
         plain, _, _ = texture_frame(r, proxy, faces, view, srcs, flow=False)
         assert len(renders) == 2
         # The truth: the blend's surface with the sources' appearance drift blended by the weights.
-        truth, tmask = r.image(
-            proxy, faces, view, uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv), uv_faces=seqs["walk"].uv_faces
-        )
+        truth, tmask = exact_appearance(r, proxy, seqs["walk"], view, {"walk": 0.5, "jog": 0.5})
         m = mask & tmask
         assert psnr(flowed, truth, m) > 20
         gains.append((psnr(flowed, truth, m) - psnr(plain, truth, m), ssim(flowed, truth, m) - ssim(plain, truth, m)))

@@ -54,10 +54,10 @@ def test_gl_4dvt_matches_the_reference_and_still_beats_plain_blending(walk_jog):
     from surfanim.appearance.texture import follow_view, source_views, texture_frame
     from surfanim.appearance.views import ViewRenderer
     from surfanim.parametric.motion import place
-    from surfanim.studio.capture import drift
+    from surfanim.studio.capture import exact_appearance
 
     seqs, sp, ks, caps = walk_jog
-    faces, uv = seqs["walk"].faces, seqs["walk"].uv
+    faces = seqs["walk"].faces
     ref, fast = ViewRenderer(), ProjectiveTexturer(faces)
     ref.set_texture(seqs["walk"].texture)
     try:
@@ -75,13 +75,7 @@ def test_gl_4dvt_matches_the_reference_and_still_beats_plain_blending(walk_jog):
                 assert psnr(a, b, coloured_a & coloured_b) > 40  # measured 54-55 dB
             assert psnr(got, want, mask) > 35  # measured 51-54 dB
             plain, _, _ = fast.frame(proxy, view, srcs, flow=False)
-            truth, tmask = ref.image(
-                proxy,
-                faces,
-                view,
-                uv=uv + 0.5 * drift("walk", uv) + 0.5 * drift("jog", uv),
-                uv_faces=seqs["walk"].uv_faces,
-            )
+            truth, tmask = exact_appearance(ref, proxy, seqs["walk"], view, {"walk": 0.5, "jog": 0.5})
             m = mask & tmask
             assert psnr(got, truth, m) > psnr(plain, truth, m)
             assert ssim(got, truth, m) > ssim(plain, truth, m)
@@ -210,3 +204,31 @@ def test_streamed_frames_are_the_single_frames(walk_jog):
         np.testing.assert_array_equal(a, b)
         np.testing.assert_array_equal(am, bm)
     assert streamed[2][0].max() == 0 and streamed[2][1].sum() > 100  # no source: the proxy, uncoloured
+
+
+def test_unreferenced_vertices_are_drawn_by_no_triangle(walk_jog):
+    """A proxy (and sources) with a vertex no triangle uses, as user meshes have: the same
+    frame as without it."""
+    from surfanim.appearance.capture import Capture
+    from surfanim.appearance.projective import ProjectiveTexturer
+    from surfanim.appearance.texture import SourceView, follow_view
+
+    seqs, sp, ks, caps = walk_jog
+    cap = caps["walk"]
+    f = int(cap.frames[0])
+    v, faces = seqs["walk"].vertices[f], seqs["walk"].faces
+    extra = np.vstack([v, [[5.0, 5.0, 5.0]]]).astype(np.float32)
+    padded = Capture(
+        cap.name, cap.cameras, cap.frames, np.asarray(cap.images), np.pad(cap.visibility, ((0, 0), (0, 0), (0, 1)))
+    )
+    view = follow_view(v, 0.3, size=128)
+    fast = ProjectiveTexturer(faces)
+    try:
+        want = fast.render_source(v, view, SourceView(cap, 0, v, cap.visibility[0], 1.0))
+        got = fast.render_source(extra, view, SourceView(padded, 0, extra, padded.visibility[0], 1.0))
+        covered = fast.coverage(extra, view)
+    finally:
+        fast.release()
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(covered, want[2])

@@ -56,6 +56,17 @@ def chromium() -> str | None:
     return None
 
 
+def need_chromium() -> None:
+    """Skip the calling test without Chromium; fail instead where SURFANIM_REQUIRE_BROWSER is
+    set (``.ci/run``), so that CI cannot pass by skipping the browser tests."""
+    import pytest
+
+    if chromium() is None:
+        if os.environ.get("SURFANIM_REQUIRE_BROWSER"):
+            pytest.fail("chromium is required (SURFANIM_REQUIRE_BROWSER) but not installed")
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

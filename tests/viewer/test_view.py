@@ -2,7 +2,6 @@
 play/pause, at the sequence's fps and in its texture; bad input is one line and exit 2."""
 
 import asyncio
-import os
 import time
 
 import numpy as np
@@ -12,15 +11,8 @@ browser = pytest.importorskip("browser")
 pytest.importorskip("viser")
 
 
-def need_chromium():
-    if browser.chromium() is None:
-        if os.environ.get("SURFANIM_REQUIRE_BROWSER"):
-            pytest.fail("chromium is required (SURFANIM_REQUIRE_BROWSER) but not installed")
-        pytest.skip("chromium is not installed (apt-get install chromium)")
-
-
 def test_view_plays_a_textured_sequence_with_a_timeline_and_pause(parametric_studio):
-    need_chromium()
+    browser.need_chromium()
     from surfanim.viewer.playback import SequenceViewer
 
     seq = parametric_studio["walk"]

@@ -6,7 +6,6 @@ Needs Chromium (Debian's ``chromium``; ``.ci/run`` installs it and sets SURFANIM
 so that CI fails instead of skipping)."""
 
 import asyncio
-import os
 import time
 
 import numpy as np
@@ -18,10 +17,7 @@ pytest.importorskip("viser")
 
 @pytest.fixture(scope="module")
 def viewer(parametric_graph, parametric_studio):
-    if browser.chromium() is None:
-        if os.environ.get("SURFANIM_REQUIRE_BROWSER"):
-            pytest.fail("chromium is required (SURFANIM_REQUIRE_BROWSER) but not installed")
-        pytest.skip("chromium is not installed (apt-get install chromium)")
+    browser.need_chromium()
     from surfanim.viewer.server import Viewer
     from surfanim.viewer.surface import appearance_of
 

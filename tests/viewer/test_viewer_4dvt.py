@@ -3,7 +3,6 @@ camera, counted on the page, toggled against the textured mesh; and `play --4dvt
 
 import asyncio
 import json
-import os
 import time
 
 import numpy as np
@@ -11,13 +10,6 @@ import pytest
 
 browser = pytest.importorskip("browser")
 pytest.importorskip("viser")
-
-
-def need_chromium():
-    if browser.chromium() is None:
-        if os.environ.get("SURFANIM_REQUIRE_BROWSER"):
-            pytest.fail("chromium is required (SURFANIM_REQUIRE_BROWSER) but not installed")
-        pytest.skip("chromium is not installed (apt-get install chromium)")
 
 
 def test_page_camera_is_the_viser_camera():
@@ -40,7 +32,7 @@ def test_page_camera_is_the_viser_camera():
 
 @pytest.fixture(scope="module")
 def textured_viewer(parametric_graph, parametric_studio, tmp_path_factory):
-    need_chromium()
+    browser.need_chromium()
     from surfanim.data.store import Store
     from surfanim.studio.capture import studio_capture
     from surfanim.viewer.server import Viewer
@@ -81,6 +73,7 @@ def test_4dvt_at_the_pages_viewpoint_and_the_toggle(textured_viewer, tmp_path):
         counted = await page.js("window.__backgroundImages")
         dt = time.perf_counter() - t0
         sent = (v.images - n0) / dt
+        shown_rate = v.rate  # the page's status line: the images count while the mesh is hidden
         await browser.screenshot(page, shots["4dvt"])
         hidden = not v.mesh.visible
         v.video_texture.value = False  # the toggle: back to the textured mesh
@@ -91,13 +84,16 @@ def test_4dvt_at_the_pages_viewpoint_and_the_toggle(textured_viewer, tmp_path):
         await browser.screenshot(page, shots["mesh"])
         visible = bool(v.mesh.visible)
         v.video_texture.value = True
-        return counted / dt, sent, hidden, after, visible
+        return counted / dt, sent, hidden, after, visible, shown_rate
 
-    page_rate, sent, hidden, after, visible = asyncio.run(browser.drive(f"http://127.0.0.1:{v.port}", scenario))
+    page_rate, sent, hidden, after, visible, shown_rate = asyncio.run(
+        browser.drive(f"http://127.0.0.1:{v.port}", scenario)
+    )
     ms = 1000 * v.textures.seconds / max(v.textures.frames, 1)
     print(f"4DVT images: {page_rate:.1f}/s counted on the page, {sent:.1f}/s sent, {ms:.1f} ms each to render")
     assert page_rate >= 20, (page_rate, sent, ms)  # the issue's bar, counted on the page
     assert hidden and after == 0 and visible
+    assert shown_rate > 0.5 * sent, (shown_rate, sent)
     coloured, blue = character_pixels(shots["4dvt"])
     assert coloured > 2000 and blue > 100  # the character in its capture's colours, the mesh hidden
     coloured, blue = character_pixels(shots["mesh"])
@@ -107,7 +103,7 @@ def test_4dvt_at_the_pages_viewpoint_and_the_toggle(textured_viewer, tmp_path):
 def test_play_4dvt_serves_from_the_command_line(parametric_studio, tmp_path):
     """`surfanim capture` then `surfanim play DB --spaces F --4dvt`: the startup says what it
     textures, and the page receives images."""
-    need_chromium()
+    browser.need_chromium()
     from surfanim.cli import main
     from surfanim.data.store import Store
 

@@ -202,7 +202,14 @@ class ProjectiveTexturer:
         self._programs: dict = {}
         self._cover = self.ctx.program(vertex_shader=_VS, fragment_shader=_COVER_FS)
         self._ibo = self.ctx.buffer(self.faces.tobytes())
-        self._proxy = self.ctx.buffer(reserve=max(1, int(self.faces.max(initial=0)) + 1) * 12)
+        # Vertices past the largest index are drawn by no triangle: the proxy buffer holds the
+        # ones that are (a mesh with unreferenced vertices still fits).
+        self._n = max(1, int(self.faces.max(initial=0)) + 1)
+        self._proxy = self.ctx.buffer(reserve=self._n * 12)
+        # The depth pre-pass and coverage read only the proxy: one vertex array for them all.
+        self._cover_vao = self.ctx.vertex_array(
+            self._cover, [(self._proxy, "3f", "in_proxy")], index_buffer=self._ibo, index_element_size=4
+        )
         self._targets: dict = {}
         self._depths: dict = {}
         self._cache: OrderedDict = OrderedDict()
@@ -261,11 +268,7 @@ class ProjectiveTexturer:
             index_buffer=self._ibo,
             index_element_size=4,
         )
-        cover = self.ctx.vertex_array(
-            self._cover, [(self._proxy, "3f", "in_proxy")], index_buffer=self._ibo, index_element_size=4
-        )
         entry = {
-            "cover": cover,
             "capture": source.capture,  # held so that its id stays unique while cached
             "images": layers,
             "seen": seen,
@@ -282,7 +285,7 @@ class ProjectiveTexturer:
         while self._cached_bytes > self.cache_bytes and len(self._cache) > 1:
             _, old = self._cache.popitem(last=False)
             self._cached_bytes -= old["bytes"]
-            for name in ("vao", "cover", "vbo", "images", "seen"):
+            for name in ("vao", "vbo", "images", "seen"):
                 old[name].release()
         return entry
 
@@ -308,9 +311,7 @@ class ProjectiveTexturer:
         covered : (H, W) bool
             The pixels the proxy covers.
         """
-        proxy = np.ascontiguousarray(proxy, np.float32)
-        self._proxy.write(proxy.tobytes())
-        return self._draw(proxy, view, source)
+        return self._draw(self._write_proxy(proxy), view, source)
 
     def _draw(self, proxy: np.ndarray, view: Camera, source):
         self._pass(proxy, view, source, slot=0, depth_done=False)
@@ -347,7 +348,7 @@ class ProjectiveTexturer:
             self.ctx.depth_func = "<"
             fbo.color_mask = (False, False, False, False)
             write_matrix(self._cover, "mvp", view.gl_projection())
-            entry["cover"].render()
+            self._cover_vao.render()
             fbo.color_mask = (True, True, True, True)
         self.ctx.depth_func = "<="
         entry["vao"].render()
@@ -392,20 +393,20 @@ class ProjectiveTexturer:
         -------
         (H, W) bool
         """
-        proxy = np.ascontiguousarray(proxy, np.float32)
-        self._proxy.write(proxy.tobytes())
-        vao = self.ctx.vertex_array(
-            self._cover, [(self._proxy, "3f", "in_proxy")], index_buffer=self._ibo, index_element_size=4
-        )
+        self._write_proxy(proxy)
         fbo = self._target(view.width, view.height)
         fbo.use()
         self.ctx.enable(self.ctx.DEPTH_TEST)
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         write_matrix(self._cover, "mvp", view.gl_projection())
-        vao.render()
-        covered = _split(fbo.read(components=4, alignment=1), view)[2]
-        vao.release()
-        return covered
+        self._cover_vao.render()
+        return _split(fbo.read(components=4, alignment=1), view)[2]
+
+    def _write_proxy(self, proxy: np.ndarray) -> np.ndarray:
+        """Upload the proxy's drawn vertices; returns it as float32 (for the alignments)."""
+        proxy = np.ascontiguousarray(proxy, np.float32)
+        self._proxy.write(np.ascontiguousarray(proxy[: self._n]).tobytes())
+        return proxy
 
     @current
     def frame(
@@ -478,8 +479,7 @@ class ProjectiveTexturer:
         """Queue the passes of a frame's sources with weight (slot i for source i); returns them."""
         live = [s for s in sources if s.weight > 0]
         if live:
-            proxy = np.ascontiguousarray(proxy, np.float32)
-            self._proxy.write(proxy.tobytes())
+            proxy = self._write_proxy(proxy)
             for i, s in enumerate(live):
                 self._pass(proxy, view, s, slot=i, depth_done=i > 0)
         return live

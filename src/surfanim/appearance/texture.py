@@ -309,7 +309,7 @@ def _write_video(out, size: int, fps: float, n: int, draw, progress=None, *, mak
         if frames is None:
             frames = (draw(renderer, i) for i in range(n))
         for i, (image, mask) in enumerate(frames):
-            writer.write(_on_backdrop(image, mask))
+            writer.write(on_backdrop(image, mask))
             if progress is not None:
                 progress(i + 1, n)
         writer.close()
@@ -562,10 +562,24 @@ def captures_for(
     return captures
 
 
-def _on_backdrop(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """The character over a plain studio grey instead of black."""
+#: The plain studio grey behind the textured character in 4D Video Texture images.
+BACKDROP = (205, 207, 212)
+
+
+def on_backdrop(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The character (``image`` where ``mask``) over :data:`BACKDROP` instead of black.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8
+    mask : (H, W) bool
+
+    Returns
+    -------
+    (H, W, 3) uint8
+    """
     out = np.empty_like(image)
-    out[:] = (205, 207, 212)
+    out[:] = BACKDROP
     out[mask] = image[mask]
     return out
 

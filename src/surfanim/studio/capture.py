@@ -22,7 +22,7 @@ from surfanim.appearance.capture import load_capture, write_capture
 from surfanim.errors import InputError
 from surfanim.wording import plural
 
-__all__ = ["DRIFT_AMPLITUDE", "drift", "capture_rig", "render_capture", "studio_capture"]
+__all__ = ["DRIFT_AMPLITUDE", "drift", "exact_appearance", "capture_rig", "render_capture", "studio_capture"]
 
 #: Texture-space amplitude of the studio's appearance drift (fraction of the texture).
 DRIFT_AMPLITUDE = 0.004
@@ -52,6 +52,33 @@ def drift(name: str, uv: np.ndarray, amplitude: float = DRIFT_AMPLITUDE) -> np.n
     return amplitude * np.stack([np.sin(2 * np.pi * 3 * v + p), np.cos(2 * np.pi * 2 * u + q)], axis=1).astype(
         np.float32
     )
+
+
+def exact_appearance(renderer, vertices: np.ndarray, seq, view, weights: dict[str, float]):
+    """The ground truth of a blend's 4D Video Texture: the studio surface at ``vertices`` with
+    its sources' appearance drifts blended by the weights, as ``view`` sees it.
+
+    Parameters
+    ----------
+    renderer : surfanim.appearance.views.ViewRenderer
+        Its texture is set to the studio's (``seq.texture``) by the caller.
+    vertices : (V, 3) float
+        The blend's mesh, metres, with ``seq``'s connectivity.
+    seq : MeshSequence
+        A studio sequence of that connectivity (its faces, uv and uv faces).
+    view : Camera
+        The viewpoint.
+    weights : dict
+        Source name -> weight (the drift of each source, :func:`drift`, blended by them).
+
+    Returns
+    -------
+    image : (H, W, 3) uint8
+    mask : (H, W) bool
+        As ``ViewRenderer.image``.
+    """
+    offset = sum(w * drift(name, seq.uv) for name, w in weights.items())
+    return renderer.image(vertices, seq.faces, view, uv=seq.uv + offset, uv_faces=seq.uv_faces)
 
 
 def capture_rig(vertices: np.ndarray, *, cameras: int = 8, size: int = 512) -> list[Camera]:

@@ -176,7 +176,7 @@ class Viewer:
     updates : int
         Mesh updates sent so far.
     rate : float
-        Mesh updates per second over the last half second.
+        Mesh updates and 4D Video Texture images sent per second over the last half second.
     images : int
         4D Video Texture images sent so far (one per page per update while shown).
     """
@@ -402,8 +402,10 @@ class Viewer:
             self._follow(mesh)
             self._show_textures(mesh, status)
             if now - count_t >= 0.5:
-                self.rate = (self.updates - count_n) / (now - count_t)
-                count_t, count_n = now, self.updates
+                # What the pages got: mesh updates, or 4D Video Texture images while those show.
+                sent = self.updates + self.images
+                self.rate = (sent - count_n) / (now - count_t)
+                count_t, count_n = now, sent
                 weights = ", ".join(
                     f"{n} {w:.2f}" for n, w in zip(status["sources"], status["weights"], strict=False) if w > 0
                 )

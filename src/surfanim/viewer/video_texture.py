@@ -19,8 +19,6 @@ import numpy as np
 
 from surfanim.appearance.cameras import Camera
 
-#: The backdrop behind the textured character, as in the 4D Video Texture videos.
-BACKDROP = (205, 207, 212)
 #: JPEG quality of the streamed images.
 JPEG_QUALITY = 85
 
@@ -121,22 +119,21 @@ class PageTextures:
         Returns
         -------
         image : (H, W, 3) uint8
-            The character on :data:`BACKDROP`.
+            The character on the videos' backdrop (``texture.BACKDROP``).
         depth : (H, W) float32
             Camera depth of the character, metres; 1000 m (past every scene object) elsewhere.
         """
         import time
 
         from surfanim.appearance.projective import ProjectiveTexturer
+        from surfanim.appearance.texture import on_backdrop
 
         t0 = time.perf_counter()
         if self._texturer is None:
             self._texturer = ProjectiveTexturer(self.faces)
         image, mask, _ = self._texturer.frame(mesh, view, self.sources(status))
         depth = self._texturer.depth(view)
-        out = np.empty_like(image)
-        out[:] = BACKDROP
-        out[mask] = image[mask]
+        out = on_backdrop(image, mask)
         self.frames += 1
         self.seconds += time.perf_counter() - t0
         return out, np.where(mask, depth, np.float32(1000.0)).astype(np.float32)

@@ -232,3 +232,22 @@ def test_unreferenced_vertices_are_drawn_by_no_triangle(walk_jog):
     for a, b in zip(got, want, strict=True):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(covered, want[2])
+
+
+def test_free_viewpoint_video_gl_and_reference(walk_jog, tmp_path):
+    """texture_sequence (render --4dvt) through the GL pass and through the reference: the
+    same video up to H.264, each saying which it used."""
+    from conftest import decode_mp4
+    from surfanim.appearance.fvv import psnr
+    from surfanim.appearance.texture import texture_sequence
+
+    seqs, sp, ks, caps = walk_jog
+    videos, methods = {}, {}
+    for method in ("gl", "reference"):
+        fig = texture_sequence(seqs["walk"], caps["walk"], tmp_path / f"{method}.mp4", size=128, method=method)
+        methods[method] = fig["method"]
+        videos[method], _ = decode_mp4(tmp_path / f"{method}.mp4", 128, 128)
+    assert methods == {"gl": "gl", "reference": "reference"}
+    assert len(videos["gl"]) == len(videos["reference"]) == len(caps["walk"].frames)
+    everywhere = np.ones((128, 128), bool)
+    assert min(psnr(a, b, everywhere) for a, b in zip(videos["gl"], videos["reference"], strict=True)) > 35

@@ -434,11 +434,7 @@ class ProjectiveTexturer:
         renders : list of (H, W, 3) uint8
             The per-source renders before blending.
         """
-        live = self._submit(proxy, view, sources)
-        if not live:
-            covered = self.coverage(proxy, view)
-            return np.zeros(covered.shape + (3,), np.uint8), covered, []
-        return self._finish(self._collect(view, live), flow)
+        return self.collect(self.queue(proxy, view, sources), flow=flow)
 
     def stream(self, jobs, *, flow: bool = True) -> Iterator[tuple[np.ndarray, np.ndarray, list]]:
         """:meth:`frame` of many frames, each one's GL passes running while the previous one
@@ -474,6 +470,43 @@ class ProjectiveTexturer:
                 yield self.frame(proxy, view, sources, flow=flow)
         if previous is not None:
             yield self._finish(previous, flow)
+
+    @current
+    def queue(self, proxy: np.ndarray, view: Camera, sources: list) -> tuple:
+        """Start a :meth:`frame`'s GL passes and return at once (collect it with
+        :meth:`collect`): CPU work done in between runs while they rasterise.
+
+        Parameters
+        ----------
+        proxy, view, sources
+            As :meth:`frame`.
+
+        Returns
+        -------
+        tuple
+            The pending frame, for :meth:`collect` (before the next ``queue``: the targets are
+            reused).
+        """
+        live = self._submit(proxy, view, sources)
+        flush()
+        return proxy, view, sources, live
+
+    @current
+    def collect(self, pending: tuple, *, flow: bool = True) -> tuple[np.ndarray, np.ndarray, list]:
+        """The frame :meth:`queue` started, as :meth:`frame` returns it.
+
+        Parameters
+        ----------
+        pending : tuple
+            What :meth:`queue` returned.
+        flow : bool
+            As :meth:`frame`.
+        """
+        proxy, view, sources, live = pending
+        if not live:
+            covered = self.coverage(proxy, view)
+            return np.zeros(covered.shape + (3,), np.uint8), covered, []
+        return self._finish(self._collect(view, live), flow)
 
     def _submit(self, proxy: np.ndarray, view: Camera, sources: list) -> list:
         """Queue the passes of a frame's sources with weight (slot i for source i); returns them."""

@@ -290,18 +290,19 @@ def _make_renderer(method: Method, faces: np.ndarray, captures) -> Any:
     return ViewRenderer()
 
 
-def _write_video(out, size: int, fps: float, n: int, draw, progress=None, *, make=None, stream=None) -> dict:
+def _write_video(out, size: int, fps: float, n: int, draw, progress=None, *, make, stream=None) -> dict:
     """An MP4 of ``n`` frames, frame i drawn by ``draw(renderer, i) -> (image, mask)`` on the
-    studio backdrop, the renderer made by ``make()`` (default a ``ViewRenderer``); where
+    studio backdrop, the renderer made by ``make()`` (:func:`_make_renderer`); where
     ``stream(renderer)`` gives an iterator of the frames instead (a renderer that overlaps
-    them), it is used. Returns timing figures. The renderer and the file are released and the
-    partial video removed on any failure."""
+    them), it is used. Returns timing figures and the ``method`` used. The renderer and the
+    file are released and the partial video removed on any failure."""
     import time
 
-    from surfanim.appearance.views import ViewRenderer
+    from surfanim.appearance.projective import ProjectiveTexturer
     from surfanim.render.video import VideoWriter
 
-    renderer = make() if make is not None else ViewRenderer()
+    renderer = make()
+    method = "gl" if isinstance(renderer, ProjectiveTexturer) else "reference"
     writer = VideoWriter(out, size, size, fps)
     t0 = time.perf_counter()
     try:
@@ -319,7 +320,7 @@ def _write_video(out, size: int, fps: float, n: int, draw, progress=None, *, mak
     finally:
         renderer.release()
     seconds = time.perf_counter() - t0
-    return {"frames": n, "seconds": seconds, "frames_per_s": n / seconds}
+    return {"frames": n, "seconds": seconds, "frames_per_s": n / seconds, "method": method}
 
 
 def texture_video(
@@ -418,14 +419,8 @@ def texture_video(
     from surfanim.appearance.projective import ProjectiveTexturer
 
     chosen = None if camera is None else camera_views(vertices, camera, size=size, fps=fps)
-    used: list = []
-
-    def make():
-        used.append(_make_renderer(method, faces, captures.values()))
-        return used[0]
-
-    figures = _write_video(out, size, fps, len(per_frame), draw, progress, make=make, stream=stream)
-    return {**figures, "method": "gl" if isinstance(used[0], ProjectiveTexturer) else "reference"}
+    make = functools.partial(_make_renderer, method, faces, list(captures.values()))
+    return _write_video(out, size, fps, len(per_frame), draw, progress, make=make, stream=stream)
 
 
 def write_4dvt(
@@ -651,14 +646,8 @@ def texture_sequence(
 
     from surfanim.appearance.projective import ProjectiveTexturer
 
-    used: list = []
-
-    def make():
-        used.append(_make_renderer(method, seq.faces, [capture]))
-        return used[0]
-
-    figures = _write_video(out, size, fps or seq.fps, len(frames), draw, progress, make=make)
-    return {**figures, "method": "gl" if isinstance(used[0], ProjectiveTexturer) else "reference"}
+    make = functools.partial(_make_renderer, method, seq.faces, [capture])
+    return _write_video(out, size, fps or seq.fps, len(frames), draw, progress, make=make)
 
 
 def free_viewpoint_video(store, name: str, out, *, size: int = 512, camera=None, bar=None) -> dict:

@@ -214,6 +214,7 @@ class Viewer:
         self.textures = textures
         self.images = 0  # 4D Video Texture images sent
         self._textured = False  # the pages show the 4D Video Textures (the mesh hidden)
+        self._unsent: dict = {}  # page -> (image, depth) drawn last tick, sent this one
         self.rate = 0.0  # of the last half second
         self.held: set[str] = set()
         self.playback: tuple | None = None  # (sequence, frame) while playing a stored one
@@ -434,6 +435,7 @@ class Viewer:
         )
         if want != self._textured:
             self._textured = want
+            self._unsent.clear()
             if not want:
                 self.surface.update(mesh)  # not updated while hidden
                 self.server.scene.set_background_image(None)
@@ -447,12 +449,19 @@ class Viewer:
                 view = page_camera(cam.position, cam.wxyz, cam.fov, cam.aspect, self.textures.size)
             except AssertionError:  # the page has not reported its camera yet
                 continue
-            image, depth = self.textures.render(mesh, status, view)
-            try:
-                client.scene.set_background_image(image, format="jpeg", jpeg_quality=JPEG_QUALITY, depth=depth)
-            except Exception:  # noqa: BLE001 - a page closing mid-update: skip that page
-                continue
-            self.images += 1
+            # This tick's passes rasterise while the page's previous image is encoded and sent
+            # (each page's image goes out one tick after it is drawn).
+            queued = self.textures.queue(mesh, status, view)
+            previous = self._unsent.pop(client.client_id, None)
+            if previous is not None:
+                try:
+                    client.scene.set_background_image(
+                        previous[0], format="jpeg", jpeg_quality=JPEG_QUALITY, depth=previous[1]
+                    )
+                    self.images += 1
+                except Exception:  # noqa: BLE001 - a page closing mid-update: its image is dropped
+                    pass
+            self._unsent[client.client_id] = self.textures.collect(queued)
 
     def message(self, now: float) -> str:
         """The controller's last message as the page shows it (rounded, in italics), or "" once

@@ -13,6 +13,7 @@ gets 512 x 288 at 384), so the picture lies on the canvas without distortion.
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -123,20 +124,31 @@ class PageTextures:
         depth : (H, W) float32
             Camera depth of the character, metres; 1000 m (past every scene object) elsewhere.
         """
-        import time
+        return self.collect(self.queue(mesh, status, view))
 
+    def queue(self, mesh: np.ndarray, status: dict, view: Camera) -> tuple:
+        """Start :meth:`render`'s GL passes; :meth:`collect` finishes it (CPU work in between,
+        such as sending the previous image, runs while they rasterise)."""
         from surfanim.appearance.projective import ProjectiveTexturer
-        from surfanim.appearance.texture import on_backdrop
 
         t0 = time.perf_counter()
         if self._texturer is None:
             self._texturer = ProjectiveTexturer(self.faces)
-        image, mask, _ = self._texturer.frame(mesh, view, self.sources(status))
+        pending = self._texturer.queue(mesh, view, self.sources(status))
+        self.seconds += time.perf_counter() - t0
+        return pending, view
+
+    def collect(self, queued: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`render`'s result for what :meth:`queue` started."""
+        from surfanim.appearance.texture import on_backdrop
+
+        t0 = time.perf_counter()
+        pending, view = queued
+        image, mask, _ = self._texturer.collect(pending)
         depth = self._texturer.depth(view)
-        out = on_backdrop(image, mask)
         self.frames += 1
         self.seconds += time.perf_counter() - t0
-        return out, np.where(mask, depth, np.float32(1000.0)).astype(np.float32)
+        return on_backdrop(image, mask), np.where(mask, depth, np.float32(1000.0)).astype(np.float32)
 
     def release(self) -> None:
         """Release the GL context (from the thread that rendered)."""

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from surfanim.blend.align import align_rigid_y, apply_rigid_y
 from surfanim.blend.timewarp import pose_distances
+from surfanim.data.geometry import rotation_y
 
 
-def headings(vertices: np.ndarray, canonical: np.ndarray) -> np.ndarray:
+def headings(vertices: np.ndarray, canonical: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
     """Heading of each frame relative to a canonical pose.
 
     The least-squares rotation about +y taking the centred canonical pose onto the centred
@@ -27,6 +29,8 @@ def headings(vertices: np.ndarray, canonical: np.ndarray) -> np.ndarray:
         The frames, y up.
     canonical : (V, 3) float
         The reference pose, in vertex correspondence with the frames.
+    weights : (V,) float, optional
+        Non-negative per-vertex weights of the fit (e.g. :func:`trunk_weights`); default uniform.
 
     Returns
     -------
@@ -34,12 +38,14 @@ def headings(vertices: np.ndarray, canonical: np.ndarray) -> np.ndarray:
         Radians about +y.
     """
     v = np.asarray(vertices, np.float64)
+    w = np.ones(v.shape[1]) if weights is None else np.asarray(weights, np.float64)
+    w = w / w.sum()
     a = np.asarray(canonical, np.float64)[:, [0, 2]]
-    a = a - a.mean(0)
-    b = v[..., [0, 2]] - v[..., [0, 2]].mean(1, keepdims=True)
+    a = a - (w[:, None] * a).sum(0)
+    b = v[..., [0, 2]] - (w[None, :, None] * v[..., [0, 2]]).sum(1, keepdims=True)
     # rotation about +y maps (x, z) -> (x cos + z sin, -x sin + z cos)
-    num = (a[None, :, 1] * b[..., 0] - a[None, :, 0] * b[..., 1]).sum(1)
-    den = (a[None, :, 0] * b[..., 0] + a[None, :, 1] * b[..., 1]).sum(1)
+    num = (w * (a[None, :, 1] * b[..., 0] - a[None, :, 0] * b[..., 1])).sum(1)
+    den = (w * (a[None, :, 0] * b[..., 0] + a[None, :, 1] * b[..., 1])).sum(1)
     return np.unwrap(np.arctan2(num, den))
 
 
@@ -189,9 +195,8 @@ WRAP_FACTOR = 1.5
 def unroll_cycle(vertices: np.ndarray, period: float) -> np.ndarray:
     """A clip of exactly one cycle played twice, so any cycle start lies inside it.
 
-    The second cycle is the first moved by the cycle's rigid displacement about y: the motion
-    taking frame 0 onto frame P (P = F - 1: the last frame repeats the first) or onto the last
-    frame extrapolated one step (P = F), so a one-cycle walk goes on walking.
+    The second cycle is the first moved by the cycle's rigid displacement about y
+    (:func:`cycle_motion`), so a one-cycle walk goes on walking.
 
     Parameters
     ----------
@@ -205,12 +210,10 @@ def unroll_cycle(vertices: np.ndarray, period: float) -> np.ndarray:
     (2P + 1, V, 3) float64
         Frames 0 .. 2P.
     """
-    from surfanim.blend.align import align_rigid_y, apply_rigid_y
-
     v = np.asarray(vertices, np.float64)
     P = int(round(period))
-    landing = v[P] if P < len(v) else 2 * v[-1] - v[-2]
-    angle, trans = align_rigid_y(v[0], landing)
+    angle, trans = cycle_motion(v, P)
+    landing = v[P] if P < len(v) else apply_rigid_y(v[0], angle, trans).astype(np.float64)
     one = np.concatenate([v[:P], landing[None]])  # frames 0 .. P
     return np.concatenate([v[:P], apply_rigid_y(one, angle, trans)]).astype(np.float64)  # P .. 2P moved on
 
@@ -290,3 +293,172 @@ def resample(
     steps = np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1], h1 - h0], axis=1)
     local = local_poses(interp_frames(v, t), g0, h0)
     return local, steps, local[..., 1].mean(1)
+
+
+#: Harmonics of the cycle in the periodic part of a heading (:func:`root_headings`): a run's
+#: torso twists at the stride and at twice it; four leave the root's own turn to the trend.
+TWIST_HARMONICS = 4
+
+
+def root_headings(heading: np.ndarray, period: float | None) -> tuple[np.ndarray, float]:
+    """A cyclic motion's root heading: its frames' heading less the cycle's own twist.
+
+    A body's heading (:func:`headings`, fitted on every vertex) swings with the gait: a run's
+    torso and arms twist by several degrees each stride. Where the clip repeats with period
+    P the swing is periodic, so the heading is fitted by least squares as a straight line
+    (the root's turn) plus ``TWIST_HARMONICS`` harmonics of period P (the twist), and the
+    twist is removed; what is neither (a turn that changes) stays in the root. A clip of one
+    cycle (P = F - 1 or F) works the same way. Without a period the heading is the root.
+
+    Parameters
+    ----------
+    heading : (F,) float
+        Each frame's heading, radians, unwrapped.
+    period : float or None
+        The cycle in frames (:func:`find_cycle`); None or shorter than 2 frames: no cycle.
+
+    Returns
+    -------
+    root : (F,) float64
+        The root's heading per frame, radians.
+    rate : float
+        The root's mean turn, radians per frame (the line's slope).
+    """
+    h = np.asarray(heading, np.float64)
+    f = np.arange(len(h), dtype=np.float64)
+    if period is None or period < 2 or len(h) < 3:
+        rate = float((h[-1] - h[0]) / max(len(h) - 1, 1)) if len(h) > 1 else 0.0
+        return h.copy(), rate
+    phase = 2 * np.pi * f / float(period)
+    k = np.arange(1, TWIST_HARMONICS + 1)
+    # Harmonics a clip this short cannot tell apart (above the frames' Nyquist) are left out.
+    k = k[k < float(period) / 2]
+    wave = np.concatenate([np.cos(np.outer(phase, k)), np.sin(np.outer(phase, k))], axis=1)
+    design = np.concatenate([np.ones((len(h), 1)), f[:, None], wave], axis=1)
+    coef = np.linalg.lstsq(design, h, rcond=None)[0]
+    return h - wave @ coef[2:], float(coef[1])
+
+
+#: The trunk: this fraction of the vertices, those that move least about the body's centroid
+#: over a clip (:func:`trunk_weights`). Limbs swing, the trunk carries the heading.
+TRUNK_FRACTION = 0.2
+#: The end-to-start seam of a one-cycle clip whose last frame is one step before its first is
+#: closed by the turn with the smallest differences of this order across it (:func:`seam_turn`):
+#: 4 measured best on RobotExpressive's and the Fox's cycles (0.2 degree or less against 0.9
+#: for a step extrapolated on the whole body).
+SEAM_ORDER = 4
+
+
+def trunk_weights(vertices: np.ndarray) -> np.ndarray:
+    """Per-vertex weights that keep the trunk: 1 on the ``TRUNK_FRACTION`` of vertices that
+    move least about the centroid over the frames, 0 elsewhere.
+
+    A heading fitted on every vertex turns with the swinging arms and legs (a run's by 55
+    degrees over a stride on RobotExpressive); one fitted on the trunk, by 11.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The frames, in vertex correspondence.
+
+    Returns
+    -------
+    (V,) float64
+    """
+    v = np.asarray(vertices, np.float64)
+    c = v - v.mean(1, keepdims=True)
+    spread = ((c - c.mean(0)) ** 2).sum(-1).mean(0)
+    return (spread <= np.quantile(spread, TRUNK_FRACTION)).astype(np.float64)
+
+
+def seam_turn(heading: np.ndarray, order: int = SEAM_ORDER) -> float:
+    """The turn over one cycle of a clip whose last frame is one step before its first.
+
+    Frame F does not exist, so the heading it would have is the one that makes the cycle
+    played twice smoothest at its seam: the least-squares turn d over the order-th
+    differences of ``h_0 .. h_{F-1}, h_0 + d, h_1 + d, ...`` that span the seam (closed form:
+    the differences are linear in d).
+
+    Parameters
+    ----------
+    heading : (F,) float
+        The clip's headings, radians, unwrapped.
+    order : int
+        Order of the differences.
+
+    Returns
+    -------
+    float
+        Radians per cycle.
+    """
+    from math import comb
+
+    h = np.asarray(heading, np.float64)
+    k = min(order, len(h) - 1)
+    ext = np.concatenate([h, h[: k + 1]])  # played on with no turn ...
+    on = np.concatenate([np.zeros(len(h)), np.ones(k + 1)])  # ... and where the turn adds
+    c = np.array([(-1) ** (k - i) * comb(k, i) for i in range(k + 1)], np.float64)
+    d, dm = np.convolve(ext, c[::-1], "valid"), np.convolve(on, c[::-1], "valid")
+    span = dm != 0
+    return -float((d[span] * dm[span]).sum() / (dm[span] ** 2).sum())
+
+
+def cycle_turn(heading: np.ndarray, period: float) -> float:
+    """The root's turn over one cycle, radians.
+
+    A clip of one cycle whose last frame repeats the first (P = F - 1): the heading from the
+    first frame to the last, exactly. One whose last frame is one step before the first
+    (P = F): :func:`seam_turn`. Several cycles: the trend of :func:`root_headings` over P.
+
+    Parameters
+    ----------
+    heading : (F,) float
+        The clip's headings (:func:`headings`, best on :func:`trunk_weights`), radians.
+    period : float
+        The cycle in frames (:func:`find_cycle`).
+
+    Returns
+    -------
+    float
+    """
+    h = np.asarray(heading, np.float64)
+    F = len(h)
+    if abs(period - (F - 1)) < 1e-9:
+        return float(h[-1] - h[0])
+    if abs(period - F) < 1e-9:
+        return seam_turn(h)
+    return root_headings(h, period)[1] * float(period)
+
+
+def cycle_motion(vertices: np.ndarray, period: int) -> tuple[float, np.ndarray]:
+    """The rigid motion about y that one cycle of a one-cycle clip moves its body by.
+
+    P = F - 1 (the last frame repeats the first): the fit of frame 0 onto frame P, exact as
+    the poses are one. P = F: the turn is :func:`cycle_turn` on the trunk's headings, and the
+    trunk's centroid lands on the last frame's extrapolated one step (a step's extrapolation
+    of the whole body, fitted, would turn with the swinging limbs).
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The clip, y up.
+    period : int
+        F - 1 or F frames.
+
+    Returns
+    -------
+    angle : float
+        Radians about +y.
+    translation : (3,) float64
+        Metres, y 0; ``apply_rigid_y(frame 0, angle, translation)`` is frame P.
+    """
+    v = np.asarray(vertices, np.float64)
+    if period < len(v):
+        return align_rigid_y(v[0], v[period])
+    w = trunk_weights(v)
+    w = w / w.sum()
+    angle = cycle_turn(headings(v, v[0], w), float(period))
+    c0, c1, c2 = ((w[:, None] * v[f]).sum(0) for f in (0, -1, -2))
+    trans = (2 * c1 - c2) - rotation_y(angle) @ c0
+    trans[1] = 0.0
+    return angle, trans

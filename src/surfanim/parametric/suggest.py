@@ -106,7 +106,7 @@ def measure_sequence(seq) -> dict[str, Any]:
         ground displacement, m) and ``body_motion`` (mean local vertex speed, m/s).
     """
     from surfanim.data.geometry import root_steps
-    from surfanim.parametric.motion import find_cycle, local_poses, root_motion
+    from surfanim.parametric.motion import cycle_turn, find_cycle, headings, local_poses, root_motion, trunk_weights
     from surfanim.parametric.space import FORWARD
     from surfanim.tolerances import IN_PLACE_SPEED
 
@@ -119,6 +119,10 @@ def measure_sequence(seq) -> dict[str, Any]:
     except ValueError:
         cycle = None
     seconds = max(seq.n_frames - 1, 1) / fps
+    # The turn over whole cycles of the trunk's heading: from the first frame to the last the
+    # heading also swings with the gait (a run's torso twist), which is no turn.
+    trunk = headings(v, v[0], trunk_weights(v))
+    turn = float(cycle_turn(trunk, cycle) / (cycle / fps) if cycle else (trunk[-1] - trunk[0]) / seconds)
     centroids = v.mean(1)
     speed = float(root_steps(centroids, fps).sum()) / seconds
     lv = np.asarray(local, np.float64)
@@ -135,7 +139,7 @@ def measure_sequence(seq) -> dict[str, Any]:
         "cycle_frames": None if cycle is None else round(cycle, 2),
         "one_cycle": cycle is not None and cycle >= seq.n_frames - 1 - 1e-9,
         "speed": round(speed, 3),
-        "turn_deg_s": round(float(np.degrees(heading[-1] - heading[0])) / seconds, 2),
+        "turn_deg_s": round(float(np.degrees(turn)), 2),
         "in_place": in_place,
         "foot_speed": round(slide[0], 3),
         "foot_consistency": round(slide[1], 3),

@@ -6,7 +6,10 @@ Placement. Segment 0 stays where it was captured. At a transition (i, m) -> (j, 
 sequence is turned about the vertical axis and moved on the ground so that its frame n lies
 on frame m as already placed: by a least-squares fit over all vertices when the two share one
 connectivity (4D video: exact correspondence), else by the histogram's rotation angle about the
-surface centroid. Transforms chain, so the global trajectory accumulates across segments.
+surface centroid. Transforms chain, so the global trajectory accumulates across segments. The
+end-to-start loop of a one-cycle clip whose last frame is one step before its first (n = -1)
+moves on by the cycle's own motion (:func:`~surfanim.parametric.motion.cycle_motion`: the
+trunk's turn, smoothest across the seam), so looping an in-place clip stays on its heading.
 
 Blending. Output frame m + k (k = -L .. L) shows b(M_i(m + k), M_j(n + k); alpha(k)) with
 alpha(k) = (k + L) / (2L), both inputs placed as above, using the non-linear blend of the
@@ -96,7 +99,15 @@ def _placements(plan, seqs, blendable: bool):
         angle, trans = out[-1]
         ahead = 1 if e.n < 0 else 0  # frames past m the landing frame stands for
         lands = e.n + ahead
-        if blendable:
+        if blendable and e.n < 0 and e.source == e.target and e.m == a.n_frames - 1:
+            # The end-to-start loop of a one-cycle clip whose last frame is one step before its
+            # first: moved on by the cycle's own motion (its trunk's turn), not by a fit onto a
+            # step extrapolated on the whole body, which turns with the swinging limbs.
+            from surfanim.parametric.motion import cycle_motion
+
+            c_angle, c_trans = cycle_motion(np.asarray(a.vertices), a.n_frames)
+            out.append((angle + c_angle, rotation_y(angle) @ c_trans + trans))
+        elif blendable:
             target = apply_rigid_y(_ahead(a.vertices, e.m, ahead), angle, trans)
             out.append(align_rigid_y(b.frame_vertices(lands), target))
         else:

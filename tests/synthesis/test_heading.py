@@ -1,0 +1,65 @@
+"""Loops stay on their heading (issue 24.3): an in-place one-cycle clip looped end to start
+keeps facing where it faced, at most 0.5 degree of drift per cycle.
+
+The heading of the output at each cycle is measured exactly: the middle frame of every cycle
+(outside the blend windows) is the clip's middle frame moved rigidly, so the fit of one onto
+the other is exact whatever the weights. Clips whose last frame repeats the first (as
+RobotExpressive's and the Fox's are baked) loop onto a pose they already hold; the same clips
+without that last frame (one step before the first, as many loops are baked) are moved on by
+the cycle's own turn. Measured before the fix (a fit of frame 0 onto the last frame
+extrapolated one step, on the whole body): 1.6 and 1.2 degrees per cycle on RobotExpressive's
+Running and Walking.
+"""
+
+import numpy as np
+import pytest
+
+from conftest import shared
+from surfanim.blend.align import align_rigid_y
+from surfanim.data.sequence import MeshSequence
+from surfanim.graph.records import Segment, Transition
+from surfanim.io.ingest import read_gltf
+from surfanim.synthesis.concat import concatenate
+
+CYCLES = 10
+#: The goal of issue 24.3, degrees per cycle.
+DRIFT_DEG = 0.5
+
+
+def _loop_headings(clip: MeshSequence, cut: bool) -> np.ndarray:
+    """The heading of every cycle of ``CYCLES`` end-to-start loops of ``clip``, degrees
+    (``cut``: its last frame is one step before its first, else it repeats the first)."""
+    F = clip.n_frames
+    P = F if cut else F - 1
+    start = 0 if cut else 1
+    plan = type("Plan", (), {})()
+    plan.segments = [Segment(clip.name, 0, F - 1)] + [Segment(clip.name, start, F - 1)] * (CYCLES - 1)
+    plan.transitions = [Transition(clip.name, F - 1, clip.name, F - 1 - P, L=6, cost=0.0, angle=0.0)] * (CYCLES - 1)
+    out, details = concatenate(plan, {clip.name: clip})
+    assert out.n_frames == CYCLES * P + (0 if cut else 1)
+    mid = P // 2
+    v = np.asarray(out.vertices, np.float64)
+    src = np.asarray(clip.vertices[mid], np.float64)
+    return np.degrees([align_rigid_y(src, v[k * P + mid])[0] for k in range(CYCLES)])
+
+
+def _clips(parts, names, scale):
+    seqs = {s.name: s for s in read_gltf(shared(*parts), name=None, fps=25.0, up="y", scale=scale)}
+    for n in names:
+        seq = seqs[n]
+        yield seq, False
+        yield MeshSequence(n + "Cut", np.asarray(seq.vertices)[:-1], seq.faces, fps=seq.fps), True
+
+
+@pytest.mark.parametrize(
+    ("parts", "names", "scale"),
+    [
+        (("robot_expressive", "RobotExpressive.glb"), ("Running", "Walking"), 0.38),
+        (("fox", "Fox.glb"), ("Run", "Walk"), 0.01),
+    ],
+)
+def test_in_place_loops_keep_their_heading(parts, names, scale):
+    for clip, cut in _clips(parts, names, scale):
+        h = _loop_headings(clip, cut)
+        per_cycle = np.abs(np.diff(h))
+        assert per_cycle.max() <= DRIFT_DEG, (clip.name, np.round(h, 2))

@@ -63,3 +63,26 @@ def test_in_place_loops_keep_their_heading(parts, names, scale):
         h = _loop_headings(clip, cut)
         per_cycle = np.abs(np.diff(h))
         assert per_cycle.max() <= DRIFT_DEG, (clip.name, np.round(h, 2))
+
+
+def test_measured_turn_rates_are_the_roots(parametric_studio):
+    """``spaces`` measures a clip's turn over whole cycles of its trunk's heading: within
+    1 deg/s of the studio's exact rates (before: the heading from first to last frame, which
+    swings with the gait: -4.1 deg/s on the studio's run), and of 0 on the in-place cycles of
+    RobotExpressive and the Fox with and without their closing frame (their last frame repeats
+    the first exactly: they do not turn)."""
+    from surfanim.parametric.suggest import measure_sequence
+    from surfanim.studio import build_studio
+
+    studio = {**parametric_studio, **{s.name: s for s in build_studio(n_vertices=2000, motions=["run"])}}
+    for name, seq in studio.items():
+        truth = seq.metadata["ground_truth"].get("turn_rate_deg_s")
+        if truth is None:  # not locomotion
+            continue
+        assert measure_sequence(seq)["turn_deg_s"] == pytest.approx(truth, abs=1.0), name
+    for parts, names, scale in [
+        (("robot_expressive", "RobotExpressive.glb"), ("Running", "Walking"), 0.38),
+        (("fox", "Fox.glb"), ("Run", "Walk"), 0.01),
+    ]:
+        for clip, _ in _clips(parts, names, scale):
+            assert abs(measure_sequence(clip)["turn_deg_s"]) <= 1.0, clip.name

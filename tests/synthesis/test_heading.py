@@ -86,3 +86,49 @@ def test_measured_turn_rates_are_the_roots(parametric_studio):
     ]:
         for clip, _ in _clips(parts, names, scale):
             assert abs(measure_sequence(clip)["turn_deg_s"]) <= 1.0, clip.name
+
+
+def _skip_headings(clip: MeshSequence, skip: int) -> np.ndarray:
+    """Headings (degrees) of the segments of ``CYCLES`` cycles of ``clip`` (its last frame
+    repeats the first), each cycle jumping ``skip`` frames ahead or back at a third of the way
+    by a transition inside the clip, as the path search takes them (Walking frame 2 -> 22)."""
+    F = clip.n_frames
+    m = F // 3
+    n = m + skip
+    segs, trans = [Segment(clip.name, 0, m)], []
+    for k in range(CYCLES):
+        trans.append(Transition(clip.name, m, clip.name, n, L=2, cost=0.0, angle=0.0))
+        segs.append(Segment(clip.name, n + 1, F - 1))
+        if k + 1 < CYCLES:
+            trans.append(Transition(clip.name, F - 1, clip.name, 0, L=2, cost=0.0, angle=0.0))
+            segs.append(Segment(clip.name, 1, m))
+    plan = type("Plan", (), {})()
+    plan.segments, plan.transitions = segs, trans
+    out, _ = concatenate(plan, {clip.name: clip})
+    v = np.asarray(out.vertices, np.float64)
+    src = np.asarray(clip.vertices, np.float64)
+    at, heads = 0, []
+    for s in segs:
+        f = (s.start + s.end) // 2
+        heads.append(np.degrees(align_rigid_y(src[f], v[at + f - s.start])[0]))
+        at += s.end - s.start + 1
+    return np.array(heads)
+
+
+@pytest.mark.parametrize(
+    ("parts", "names", "scale"),
+    [
+        (("robot_expressive", "RobotExpressive.glb"), ("Running", "Walking"), 0.38),
+        (("fox", "Fox.glb"), ("Run", "Walk"), 0.01),
+    ],
+)
+def test_transitions_inside_a_cycle_keep_the_heading(parts, names, scale):
+    """A transition between two frames of an in-place cycle places the roots on each other,
+    not the torsos, which the gait twists differently (before: Walking 2 -> 22 turned 2.8
+    degrees each time, 8.4 over one synthesis of 240 frames)."""
+    for clip, cut in _clips(parts, names, scale):
+        if cut:
+            continue
+        for skip in (-4, -3, 3, 4):
+            h = _skip_headings(clip, skip)
+            assert abs(h[-1] - h[0]) / CYCLES <= DRIFT_DEG, (clip.name, skip, np.round(h, 2))

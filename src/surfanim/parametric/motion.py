@@ -462,3 +462,51 @@ def cycle_motion(vertices: np.ndarray, period: int) -> tuple[float, np.ndarray]:
     trans = (2 * c1 - c2) - rotation_y(angle) @ c0
     trans[1] = 0.0
     return angle, trans
+
+
+#: Vertices the cycle of :func:`gait_twist` is found on (evenly spaced in the vertex order): the
+#: period needs the body's shape, not every vertex.
+CYCLE_VERTICES = 500
+
+
+def gait_twist(vertices: np.ndarray, fps: float, weights: np.ndarray) -> np.ndarray:
+    """Per frame, how far the gait has twisted the trunk's heading away from the root's.
+
+    The periodic part of :func:`root_headings` on the trunk's heading when the clip repeats
+    (:func:`find_cycle`, and its frames a period apart differ by less than ``REPEAT_FACTOR``
+    adjacent-frame steps); zeros for a clip that does not (a dance, a jump): its heading is
+    its root's.
+
+    Parameters
+    ----------
+    vertices : (F, V, 3) float
+        The clip, y up.
+    fps : float
+        Frames per second.
+    weights : (V,) float
+        The trunk (:func:`trunk_weights`), the weights its heading is fitted with.
+
+    Returns
+    -------
+    (F,) float64
+        Radians; heading = root + twist.
+    """
+    v = np.asarray(vertices, np.float64)
+    h = headings(v, v[0], weights)
+    few = v[:, :: max(1, v.shape[1] // CYCLE_VERTICES)]
+    g, hh = root_motion(few, few[0])
+    local = local_poses(few, g, hh)
+    try:
+        period = find_cycle(local, fps)
+    except ValueError:
+        return np.zeros(len(v))
+    P = int(round(period))
+    if P >= len(v) - 1:  # one cycle: it repeats when its last frame leads back to its first
+        repeats = True
+    else:
+        d = np.sqrt(((local[P:] - local[:-P]) ** 2).sum(-1).mean(-1)).mean()
+        step = np.median(np.sqrt(((local[1:] - local[:-1]) ** 2).sum(-1).mean(-1)))
+        repeats = bool(d <= REPEAT_FACTOR * step)
+    if not repeats:
+        return np.zeros(len(v))
+    return h - root_headings(h, period)[0]

@@ -92,8 +92,18 @@ def _placements(plan, seqs, blendable: bool):
 
     Frame n of the target lands on frame m of the source as placed; for n = -1 (an
     end-to-start loop entering at frame 0) frame 0 lands on frame m extrapolated one step.
+    With one connectivity the landing is the roots': the trunks are fitted and the gait's
+    twist of each frame is taken out (module docstring).
     """
     out = [(0.0, np.zeros(3))]
+    if blendable:
+        from surfanim.parametric.motion import gait_twist, trunk_weights
+
+        names = list(dict.fromkeys(s.sequence for s in plan.segments))
+        w = trunk_weights(np.concatenate([_few_frames(seqs[n]) for n in names]))
+        # The trunk's and a subsample's vertices only, a slab at a time: the frames may live on disk.
+        keep = np.union1d(np.flatnonzero(w), np.arange(0, len(w), max(1, len(w) // 500)))
+        twist = {n: gait_twist(_columns(seqs[n], keep), float(seqs[n].fps), w[keep]) for n in names}
     for e in plan.transitions:
         a, b = seqs[e.source], seqs[e.target]
         angle, trans = out[-1]
@@ -109,7 +119,12 @@ def _placements(plan, seqs, blendable: bool):
             out.append((angle + c_angle, rotation_y(angle) @ c_trans + trans))
         elif blendable:
             target = apply_rigid_y(_ahead(a.vertices, e.m, ahead), angle, trans)
-            out.append(align_rigid_y(b.frame_vertices(lands), target))
+            # Fitted on the trunk, the angle is the trunks' difference; the roots' differs by
+            # the twist each frame's gait has at that moment (a run's torso, several degrees),
+            # which a loop inside a cycle would otherwise add up.
+            turn = align_rigid_y(b.frame_vertices(lands), target, w)[0]
+            turn -= twist[e.source][min(e.m + ahead, a.n_frames - 1)] - twist[e.target][lands]
+            out.append(_land(b.frame_vertices(lands), target, turn, w))
         else:
             src, src_faces = b.frame(lands)
             c_src = surface_centroids(src[None], src_faces)[0]
@@ -122,6 +137,30 @@ def _placements(plan, seqs, blendable: bool):
             t[1] = 0.0
             out.append((new_angle, t))
     return out
+
+
+def _few_frames(seq, most: int = 64) -> np.ndarray:
+    """At most ``most`` of ``seq``'s frames, evenly spaced (enough to tell its trunk)."""
+    idx = np.unique(np.linspace(0, seq.n_frames - 1, min(most, seq.n_frames)).round().astype(int))
+    return np.asarray(seq.vertices[idx], np.float64)
+
+
+def _columns(seq, keep: np.ndarray) -> np.ndarray:
+    """Every frame of ``seq`` at the vertices ``keep``, ``(F, len(keep), 3) float64``."""
+    return np.concatenate(
+        [np.asarray(seq.vertices[a : a + SLAB], np.float64)[:, keep] for a in range(0, seq.n_frames, SLAB)]
+    )
+
+
+def _land(source, target, angle: float, weights) -> tuple[float, np.ndarray]:
+    """``(angle, translation)`` turning ``source`` by ``angle`` and moving its weighted centroid
+    onto ``target``'s on the ground."""
+    w = np.asarray(weights, np.float64) / np.sum(weights)
+    t = (w[:, None] * np.asarray(target, np.float64)).sum(0) - rotation_y(angle) @ (
+        w[:, None] * np.asarray(source, np.float64)
+    ).sum(0)
+    t[1] = 0.0
+    return angle, t
 
 
 def _centroid(seq, f: int) -> np.ndarray:

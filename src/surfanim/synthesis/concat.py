@@ -10,6 +10,11 @@ surface centroid. Transforms chain, so the global trajectory accumulates across 
 end-to-start loop of a one-cycle clip whose last frame is one step before its first (n = -1)
 moves on by the cycle's own motion (:func:`~surfanim.parametric.motion.cycle_motion`: the
 trunk's turn, smoothest across the seam), so looping an in-place clip stays on its heading.
+With one connectivity a landing is the roots': the fit is on the trunk
+(:func:`~surfanim.parametric.motion.trunk_weights` of the path's sequences), its weighted
+centroid carried onto the other's, and each frame's gait twist
+(:func:`~surfanim.parametric.motion.gait_twist`) is taken out of the angle, so a transition
+between two phases of a cycle does not turn by the torso's twist between them.
 
 Blending. Output frame m + k (k = -L .. L) shows b(M_i(m + k), M_j(n + k); alpha(k)) with
 alpha(k) = (k + L) / (2L), both inputs placed as above, using the non-linear blend of the

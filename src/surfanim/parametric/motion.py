@@ -467,6 +467,9 @@ def cycle_motion(vertices: np.ndarray, period: int) -> tuple[float, np.ndarray]:
 #: Vertices the cycle of :func:`gait_twist` is found on (evenly spaced in the vertex order): the
 #: period needs the body's shape, not every vertex.
 CYCLE_VERTICES = 500
+#: ... and frames: a cycle is at most 2 s (:func:`find_cycle`), which a clip's first frames
+#: hold as well as all of them (the cost of the search grows with the square of the frames).
+CYCLE_FRAMES = 400
 
 
 def gait_twist(vertices: np.ndarray, fps: float, weights: np.ndarray) -> np.ndarray:
@@ -497,7 +500,7 @@ def gait_twist(vertices: np.ndarray, fps: float, weights: np.ndarray) -> np.ndar
     g, hh = root_motion(few, few[0])
     local = local_poses(few, g, hh)
     try:
-        period = find_cycle(local, fps)
+        period = find_cycle(local[:CYCLE_FRAMES], fps)
     except ValueError:
         return np.zeros(len(v))
     P = int(round(period))

@@ -349,25 +349,31 @@ TRUNK_FRACTION = 0.2
 SEAM_ORDER = 4
 
 
-def trunk_weights(vertices: np.ndarray) -> np.ndarray:
+def trunk_weights(vertices) -> np.ndarray:
     """Per-vertex weights that keep the trunk: 1 on the ``TRUNK_FRACTION`` of vertices that
-    move least about the centroid over the frames, 0 elsewhere.
+    move least in the body's own frame, 0 elsewhere.
 
-    A heading fitted on every vertex turns with the swinging arms and legs (a run's by 55
-    degrees over a stride on RobotExpressive); one fitted on the trunk, by 11.
+    A vertex's motion is its spread about its mean position relative to the centroid, over
+    each clip's frames, summed over the clips: a clip turned or moved as a whole picks the same
+    trunk (a clip that turns spreads its outer vertices more, which keeps the trunk there too). A heading fitted on every vertex turns with the swinging arms
+    and legs (a run's by 55 degrees over a stride on RobotExpressive); one fitted on the trunk,
+    by 11.
 
     Parameters
     ----------
-    vertices : (F, V, 3) float
-        The frames, in vertex correspondence.
+    vertices : (F, V, 3) float, or a list of them
+        The frames of one clip, or of several clips of one connectivity.
 
     Returns
     -------
     (V,) float64
     """
-    v = np.asarray(vertices, np.float64)
-    c = v - v.mean(1, keepdims=True)
-    spread = ((c - c.mean(0)) ** 2).sum(-1).mean(0)
+    clips = [vertices] if isinstance(vertices, np.ndarray) and vertices.ndim == 3 else list(vertices)
+    spread = 0.0
+    for clip in clips:
+        c = np.asarray(clip, np.float64)
+        c = c - c.mean(1, keepdims=True)
+        spread = spread + ((c - c.mean(0)) ** 2).sum(-1).mean(0)  # each clip about its own mean
     return (spread <= np.quantile(spread, TRUNK_FRACTION)).astype(np.float64)
 
 

@@ -105,7 +105,7 @@ def _placements(plan, seqs, blendable: bool):
         from surfanim.parametric.motion import gait_twist, trunk_weights
 
         names = list(dict.fromkeys(s.sequence for s in plan.segments))
-        w = trunk_weights(np.concatenate([_few_frames(seqs[n]) for n in names]))
+        w = trunk_weights([_few_frames(seqs[n]) for n in names])
         # The trunk's and a subsample's vertices only, a slab at a time: the frames may live on disk.
         keep = np.union1d(np.flatnonzero(w), np.arange(0, len(w), max(1, len(w) // 500)))
         twist = {n: gait_twist(_columns(seqs[n], keep), float(seqs[n].fps), w[keep]) for n in names}

@@ -132,3 +132,58 @@ def test_transitions_inside_a_cycle_keep_the_heading(parts, names, scale):
         for skip in (-4, -3, 3, 4):
             h = _skip_headings(clip, skip)
             assert abs(h[-1] - h[0]) / CYCLES <= DRIFT_DEG, (clip.name, skip, np.round(h, 2))
+
+
+def _heading_rate(vertices, fps: float, a: float, b: float) -> float:
+    """The least-squares slope of the trunk's heading from ``a`` to ``b`` seconds, deg/s."""
+    from surfanim.parametric.motion import headings, trunk_weights
+
+    v = np.asarray(vertices, np.float64)[int(a * fps) : int(b * fps)]
+    h = np.degrees(headings(v, v[0], trunk_weights(v)))
+    return float(np.polyfit(np.arange(len(v)) / fps, h, 1)[0])
+
+
+def test_a_straight_command_walks_straight_in_the_studio(parametric_graph):
+    """Turning left, then told to go straight, the studio's walk goes straight (within 1 deg/s
+    over 4 s: several gait cycles, so their twist averages out)."""
+    from surfanim.parametric.controller import Controller, run_script
+
+    graph, roles = parametric_graph
+    script = [{"t": 0.5, "speed": 1.3}, {"t": 3.0, "direction": 25}, {"t": 6.0, "direction": 0}]
+    run = run_script(Controller(graph, roles), script, 12.0)
+    assert _heading_rate(run["vertices"], 25.0, 4.5, 6.0) > 15  # it did turn
+    assert abs(_heading_rate(run["vertices"], 25.0, 8.0, 12.0)) <= 1.0
+
+
+@pytest.mark.parametrize(
+    ("parts", "scale", "walk"),
+    [(("robot_expressive", "RobotExpressive.glb"), "0.38", "Walking"), (("fox", "Fox.glb"), "0.01", "Walk")],
+)
+def test_a_straight_command_walks_straight_on_game_clips(tmp_path, parts, scale, walk):
+    """``spaces`` then ``play`` with a speed and a straight direction: the in-place walk cycle,
+    put on the controller's root, walks straight (within 1 deg/s over 8 s)."""
+    import json
+
+    from surfanim.cli import main
+    from surfanim.data.store import Store
+
+    db, spaces = tmp_path / "db", tmp_path / "s.json"
+    assert main(["-q", "ingest", str(shared(*parts)), "--scale", scale, "-o", str(db)]) == 0
+    assert main(["-q", "spaces", str(db), "-o", str(spaces)]) == 0
+    layout = json.loads(spaces.read_text())
+    loco = layout["spaces"]["locomotion"]
+    assert walk in loco["sources"]
+    if len(loco["sources"]) == 1:  # one in-place source: the run beside it, as the user edits it
+        speed = loco["parameters"]["speed"][0]
+        layout["spaces"]["locomotion"] = {"sources": [walk, "Running"], "parameters": {"speed": [speed, 3.5]}}
+        layout["spaces"].pop("running", None)
+        layout["links"] = [k for k in layout["links"] if "running" not in k]
+        spaces.write_text(json.dumps(layout))
+    script = tmp_path / "walk.json"
+    script.write_text(json.dumps({"seconds": 11, "commands": [{"t": 0.5, "speed": 1.6}, {"t": 2, "direction": 0}]}))
+    out = tmp_path / "out"
+    args = ["-q", "play", str(db), "--spaces", str(spaces), "--script", str(script), "-o", str(out), "--no-video"]
+    assert main(args) == 0
+    store = Store.open(out / "store")
+    seq = store.load_sequence(store.sequence_names[0])
+    assert abs(_heading_rate(seq.vertices, seq.fps, 3.0, 11.0)) <= 1.0

@@ -46,7 +46,7 @@ def run(args) -> int:
         layout, notes = suggest_for_store(store, progress=step)
     layout = {"$schema": "https://surfanim.org/schemas/spaces.schema.json", **layout}
     validate_layout(layout, str(out))  # what is written is what play accepts
-    text = json.dumps(layout, indent=2)
+    text = json.dumps(layout, indent=2, allow_nan=False)  # strict JSON: what was not measured is null
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(out) as tmp:
         tmp.write_text(text + "\n")

@@ -216,7 +216,7 @@ def layout_roles(layout: dict, specs: list[SpaceSpec]) -> Roles:
 
 
 #: Bump when a space's arrays would come out differently (invalidates cached spaces).
-SPACE_ALGORITHM = 3
+SPACE_ALGORITHM = 4  # 4: annotated root parameters matched exactly after the time warp
 
 
 def build_parametric_graph(

@@ -201,8 +201,16 @@ class Controller:
                     self.goal = None
             elif key == "direction":
                 v = self._number(key, value)
-                if v is not None:
-                    self.direction = self._clamped(self.roles.turn, "direction", v) if self.roles.turn else 0.0
+                if v is None:
+                    pass
+                elif self.roles.turn is None:
+                    if v:
+                        self._say(
+                            f"direction {v:g}: this graph has no turn space (a cyclic space with a direction "
+                            "parameter): the character goes straight"
+                        )
+                else:
+                    self.direction = self._clamped(self.roles.turn, "direction", v)
                     if self.stopped and self.direction:
                         self._say("direction given while stopped: it applies once a speed is set")
             elif key == "jump":
@@ -287,7 +295,14 @@ class Controller:
         lo, hi = m.range_of(parameter)
         if not lo - 1e-9 <= value <= hi + 1e-9:
             clamped = float(np.clip(value, lo, hi))
-            self._say(f"{parameter} {value:g} is outside {space}'s range {lo:.2f}..{hi:.2f}: using {clamped:.2f}")
+            sp = self.graph.spaces[space]
+            if sp.n == 1:  # one source: the space has its one value (docs/parametric.md)
+                self._say(
+                    f"{parameter} {value:g}: {space} has one source ({sp.spec.sources[0]}), whose {parameter} is "
+                    f"{lo:.2f} only: using {clamped:.2f}"
+                )
+            else:
+                self._say(f"{parameter} {value:g} is outside {space}'s range {lo:.2f}..{hi:.2f}: using {clamped:.2f}")
             return clamped
         return value
 

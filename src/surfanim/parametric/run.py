@@ -107,7 +107,8 @@ def achieved_parameters(vertices: np.ndarray, fps: float, window_s: float = 1.0)
     -------
     dict
         ``speed`` (F,) m/s of the vertex centroid on the ground, ``direction`` (F,) deg/s of
-        the heading, ``height`` (F,) m of the centroid above its first frame's.
+        the heading, ``height`` (F,) m of the centroid above its first frame's; ``ground``
+        (F, 2) the centroid's x, z (m) and ``heading`` (F,) degrees, which they are measured on.
     """
     from surfanim.parametric.motion import headings
 
@@ -119,7 +120,13 @@ def achieved_parameters(vertices: np.ndarray, fps: float, window_s: float = 1.0)
     span = np.maximum(hi - lo, 1) / fps
     speed = np.linalg.norm(cen[hi][:, [0, 2]] - cen[lo][:, [0, 2]], axis=1) / span
     direction = (heading[hi] - heading[lo]) / span
-    return {"speed": speed, "direction": direction, "height": cen[:, 1] - cen[0, 1]}
+    return {
+        "speed": speed,
+        "direction": direction,
+        "height": cen[:, 1] - cen[0, 1],
+        "ground": cen[:, [0, 2]],
+        "heading": heading,
+    }
 
 
 def commands_reached(
@@ -127,7 +134,8 @@ def commands_reached(
 ) -> list[dict]:
     """How close the run came to each parameter command, over the second before the next one.
 
-    Speed and direction are measured on the output meshes (:func:`achieved_parameters`); any
+    Speed and direction are measured on the output meshes (:func:`achieved_parameters`'s
+    ``ground`` and ``heading``, from the window's first frame to its last); any
     other parameter is read off the space played (its map at the weight played: what the
     controller did, as a label has no measurement).
 
@@ -166,7 +174,15 @@ def commands_reached(
             if key in ("t", "space", "stop", "jump") or not isinstance(value, (int, float)):
                 continue
             if key in ("speed", "direction"):
-                got = float(np.mean(achieved[key][lo:hi]))
+                # From the window's first frame to its last, both played under this command (a
+                # centred window's mean would take in half a window of the next one).
+                if hi - 1 <= lo:
+                    continue
+                span = (hi - 1 - lo) / fps
+                if key == "speed":
+                    got = float(np.linalg.norm(achieved["ground"][hi - 1] - achieved["ground"][lo])) / span
+                else:
+                    got = float(achieved["heading"][hi - 1] - achieved["heading"][lo]) / span
             else:
                 vals = []
                 for st in status[lo:hi]:
@@ -320,6 +336,7 @@ def play_script(
         uv=first.uv,
         uv_faces=first.uv_faces,
         texture=first.texture,
+        colors=first.colors,  # the character's vertex colours (a rigged GLB's), shared by every space
         metadata={"source": "surfanim play", "script": script},
     )
     achieved = achieved_parameters(run["vertices"], fps)

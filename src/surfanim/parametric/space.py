@@ -183,12 +183,14 @@ class ParameterMap:
         Returns
         -------
         u : float
-            The weight, in [0, N - 1].
+            The weight, in [0, N - 1] (0 for a map of one sample: a space of one source).
         clamped : bool
             Whether ``value`` was outside the sampled range (``u`` is then the nearest end's).
         """
         lo, hi = self.range
         clamped = not lo - 1e-9 <= value <= hi + 1e-9
+        if len(self.p) == 1:  # one source: its one value (a speed space of one clip walks at its speed)
+            return float(self.u[0]), clamped
         value = float(np.clip(value, lo, hi))
         p0, p1 = self.p[:-1], self.p[1:]
         inside = (np.minimum(p0, p1) <= value + 1e-12) & (value - 1e-12 <= np.maximum(p0, p1))
@@ -624,15 +626,12 @@ class Space:
         """
         w = self.weights(u)
         steps = w @ self.steps.transpose(1, 0, 2)  # (K, 3)
-        heading = np.concatenate([[0.0], np.cumsum(steps[:, 2])])
-        c, s = np.cos(heading[:-1]), np.sin(heading[:-1])
-        world = np.stack([c * steps[:, 0] + s * steps[:, 1], -s * steps[:, 0] + c * steps[:, 1]], 1)
-        metres = float(np.linalg.norm(world.sum(0)))
+        metres, turned = root_travel(steps)
         seconds = self.duration(u) / self.fps
         heights = self._heights(u)
         return {
             "speed": metres / seconds if self.cyclic else float("nan"),
-            "direction": float(np.degrees(heading[-1]) / seconds) if self.cyclic else float("nan"),
+            "direction": float(np.degrees(turned) / seconds) if self.cyclic else float("nan"),
             "length": metres,
             "height": float(heights.max() - heights[0]),
         }
@@ -718,8 +717,8 @@ def build_space(
     Raises
     ------
     InputError
-        ``hybrid`` is below 2, a source is missing, has no vertex correspondence (3D video)
-        or another vertex count than ``canonical``, or a cyclic source is too short to hold
+        ``hybrid`` is below 2, a source is missing, has one frame, has no vertex correspondence
+        (3D video) or another vertex count than ``canonical``, or a cyclic source is too short to hold
         two cycles.
     """
     from surfanim.blend.nonlinear import NonlinearBlender
@@ -737,6 +736,11 @@ def build_space(
             raise InputError(
                 f"space {spec.name!r}: {name!r} has no vertex correspondence (3D video); parametric "
                 "blending needs 4D video"
+            )
+        if seq.n_frames < 2:
+            raise InputError(
+                f"space {spec.name!r}: {name!r} is one frame (a pose, no motion); a space's motions need two "
+                "frames or more"
             )
         if seq.n_vertices != len(canonical):
             raise InputError(
@@ -805,6 +809,8 @@ def build_space(
         cum = np.concatenate([np.zeros((1, 3)), np.cumsum(st, 0)])
         t_next = np.append(t[1:], samples if spec.cyclic else t[-1])
         steps[i] = interp_frames(cum, t_next) - interp_frames(cum, t)
+        if spec.values is not None and spec.parameter in ROOT_PARAMETERS:  # the warp moved steps: re-match
+            steps[i] = match_annotation(steps[i], spec, spec.values[i], periods[i] / samples / fps)
         heights[i] = interp_frames(h, t)
     n_pairs = len(raw) - 1
     if spec.grid is not None:
@@ -899,16 +905,74 @@ def annotated_root(steps: np.ndarray, spec: SpaceSpec, value: float, sample_s: f
             out[moving, 2] = np.radians(value) * sample_s
         return out
     # speed or length: metres over the cycle or the clip (the ground steps summed in the world)
-    heading = np.concatenate([[0.0], np.cumsum(out[:-1, 2])])
-    c, s = np.cos(heading), np.sin(heading)
-    world = np.stack([c * out[:, 0] + s * out[:, 1], -s * out[:, 0] + c * out[:, 1]], 1)
-    metres = float(np.linalg.norm(world[moving].sum(0)))
+    metres = root_travel(out[moving])[0]
     want = value * seconds if spec.parameter == "speed" else value
-    if metres / seconds >= IN_PLACE_SPEED:
-        out[moving, :2] *= want / metres
-    else:
+    if metres / seconds < IN_PLACE_SPEED:
         out[moving, :2] = np.asarray(FORWARD[spec.forward]) * (want / n_steps)
+    return match_annotation(out, spec, value, sample_s)
+
+
+def match_annotation(steps: np.ndarray, spec: SpaceSpec, value: float, sample_s: float) -> np.ndarray:
+    """Root steps scaled so that what :meth:`Space.measure` reads on them is ``value`` exactly.
+
+    The net displacement of a path whose heading sways (an in-place clip driven forward keeps
+    its torso's sway) is shorter than its steps' lengths; the time warp redistributes steps.
+    One scale of the ground steps (``speed``, ``length``) or of the heading steps
+    (``direction``) puts the measurement on the annotation, so the playable range is the
+    annotated one.
+
+    Parameters
+    ----------
+    steps : (K, 3) float
+        dx, dz (metres, local) and dheading (radians) per sample.
+    spec : SpaceSpec
+        Its ``parameter`` (one of ``ROOT_PARAMETERS``) and ``cyclic``.
+    value : float
+        The annotated value.
+    sample_s : float
+        Seconds per sample.
+
+    Returns
+    -------
+    (K, 3) float64
+        Scaled steps (unchanged where they do not move, or do not turn, at all).
+    """
+    out = np.array(steps, np.float64)
+    K = len(out)
+    moving = slice(None) if spec.cyclic else slice(0, K - 1)
+    seconds = (K if spec.cyclic else K - 1) * sample_s
+    metres, turned = root_travel(out[moving])
+    if spec.parameter == "direction":
+        have = float(np.degrees(turned)) / seconds
+        if abs(have) > 1e-9:
+            out[moving, 2] *= value / have
+        return out
+    want = value * seconds if spec.parameter == "speed" else value
+    if metres > 1e-12:
+        out[moving, :2] *= want / metres
     return out
+
+
+def root_travel(steps: np.ndarray) -> tuple[float, float]:
+    """Net ground displacement and heading change of a root path.
+
+    Parameters
+    ----------
+    steps : (K, 3) float
+        dx, dz (metres, in each step's local frame) and dheading (radians) per step; step k is
+        taken at the heading the steps before it reached.
+
+    Returns
+    -------
+    metres : float
+        Length of the net displacement, metres.
+    turned : float
+        Total heading change, radians.
+    """
+    heading = np.concatenate([[0.0], np.cumsum(steps[:, 2])])
+    c, s = np.cos(heading[:-1]), np.sin(heading[:-1])
+    world = np.stack([c * steps[:, 0] + s * steps[:, 1], -s * steps[:, 0] + c * steps[:, 1]], 1)
+    return float(np.linalg.norm(world.sum(0))), float(heading[-1])
 
 
 def canonical_local(canonical: np.ndarray) -> np.ndarray:

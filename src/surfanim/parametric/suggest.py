@@ -102,8 +102,9 @@ def measure_sequence(seq) -> dict[str, Any]:
     dict
         ``frames``, ``fps``, ``cycle_frames`` (None when the clip holds no cycle),
         ``one_cycle``, ``speed`` (root, m/s), ``turn_deg_s``, ``in_place``, ``foot_speed``
-        (m/s), ``foot_consistency`` and ``forward`` (:func:`foot_slide`), ``rise`` (peak centroid height above the first frame, m), ``length`` (net
-        ground displacement, m) and ``body_motion`` (mean local vertex speed, m/s).
+        (m/s), ``foot_consistency`` and ``forward`` (:func:`foot_slide`), ``rise`` (peak centroid
+        height above the first frame, m), ``length`` (net ground displacement, m) and
+        ``body_motion`` (mean local vertex speed, m/s; None for a clip of one frame).
     """
     from surfanim.data.geometry import root_steps
     from surfanim.parametric.motion import find_cycle, local_poses, root_motion
@@ -142,7 +143,10 @@ def measure_sequence(seq) -> dict[str, Any]:
         "forward": forward,
         "rise": round(float(centroids[:, 1].max() - centroids[0, 1]), 3),
         "length": round(float(np.linalg.norm(ground[-1] - ground[0])), 3),
-        "body_motion": round(float(np.linalg.norm(np.diff(lv, axis=0), axis=-1).mean()) * fps, 3),
+        # One frame (a T-pose) has no motion to measure: null in the file (strict JSON, no NaN).
+        "body_motion": (
+            round(float(np.linalg.norm(np.diff(lv, axis=0), axis=-1).mean()) * fps, 3) if len(lv) > 1 else None
+        ),
     }
 
 
@@ -167,7 +171,8 @@ def suggest_layout(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
     -------
     dict
         ``{"spaces", "links", "start", "measured"}``; each entry of ``measured`` gains
-        ``"role"`` (rest, idle, locomotion, turn, action) and ``"space"``.
+        ``"role"`` (rest, idle, locomotion, turn, action, or ``"left out: one frame"`` for a
+        single pose, which no space can play) and ``"space"`` (None when left out).
 
     Raises
     ------
@@ -178,7 +183,12 @@ def suggest_layout(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
 
     if not measured:
         raise InputError("no 4D sequence to build parametric spaces from (3D video has no vertex correspondence)")
-    info = {n: dict(m) for n, m in measured.items()}
+    poses = {n: dict(m, role="left out: one frame", space=None) for n, m in measured.items() if m["frames"] < 2}
+    if len(poses) == len(measured):
+        raise InputError(
+            f"no sequence of two frames or more to build parametric spaces from ({', '.join(poses)}: one frame each)"
+        )
+    info = {n: dict(m) for n, m in measured.items() if n not in poses}
     cyclic = {n for n, m in info.items() if m["cycle_frames"] is not None}
 
     def travels(m) -> float:  # the speed it goes at, or would go at by its feet
@@ -239,6 +249,7 @@ def suggest_layout(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
         info[n].update(role=kind if n not in rest else "rest (body moves: an action)", space=name)
         links += [[a, name] for a in ("idle", "locomotion") if a in spaces]
     start = "idle" if "idle" in spaces else next(iter(spaces))
+    info = {n: info.get(n) or poses[n] for n in measured}  # database order, the poses left out included
     return {"spaces": spaces, "links": links, "start": start, "measured": info}
 
 
@@ -261,6 +272,8 @@ def layout_notes(layout: dict[str, Any]) -> list[str]:
     """
     notes = []
     for name, m in layout["measured"].items():
+        if m.get("role") == "left out: one frame":
+            notes.append(f"{name} is one frame (a pose, no motion): no space can play it, left out")
         if m.get("role") in ("action", "rest (body moves: an action)") and m["cycle_frames"] and GAIT_NAME.search(name):
             notes.append(
                 f"{name} is named like a gait, but its feet do not slide one way (consistency "

@@ -373,7 +373,9 @@ class Viewer:
             want = float(np.clip(turn * TURN_DEG_S, self.direction.min, self.direction.max))
             if (turn or self._turning) and self.direction.value != want:
                 self.direction.value = want  # type: ignore[misc]
-            self._turning = bool(turn)
+        elif turn and not self._turning:  # no turn space: the controller says so, once per press
+            self._command({"direction": turn * TURN_DEG_S})
+        self._turning = bool(turn)
 
     def _loop(self) -> None:
         period = 1.0 / self.hz

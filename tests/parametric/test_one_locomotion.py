@@ -241,3 +241,24 @@ def test_ingest_spaces_play_end_to_end(glb, scale, cmds, speeds, tmp_path):
     assert (lo, hi) == pytest.approx((annotated[0], annotated[-1]), abs=1e-9)  # the playable range is the file's
     if any("space" in c for c in cmds):
         assert ("idle", "punch") in [(t["from"], t["to"]) for t in report["transitions"]]
+
+
+def test_a_turn_at_another_speed_than_the_turn_spaces_says_so(parametric_graph):
+    """The studio's turn space is made of walks: A/D at a jog's 2.5 m/s turn at the walk's
+    speed, measured on the output meshes, and the controller says so (before: silently); at the
+    walk's own speed it says nothing."""
+    from surfanim.parametric.controller import Controller, run_script
+    from surfanim.parametric.run import achieved_parameters
+
+    graph, roles = parametric_graph
+    turn = graph.spaces["turn"]
+    walk_speed = turn.measure(turn.map.inverse(25.0)[0])["speed"]
+    c = Controller(graph, roles, fps=25.0)
+    run = run_script(c, [{"t": 0.5, "speed": 2.5}, {"t": 4, "direction": 25}], 8.0)
+    said = [m["message"] for m in c.messages]
+    assert said == [f"direction 25 at speed 2.5: turn turns at {walk_speed:.2f} m/s (its sources' speed)"]
+    got = achieved_parameters(run["vertices"], 25.0)["speed"]
+    assert np.mean(got[150:190]) == pytest.approx(walk_speed, rel=0.05)
+    quiet = Controller(graph, roles, fps=25.0)
+    run_script(quiet, [{"t": 0.5, "speed": round(walk_speed, 2)}, {"t": 4, "direction": 25}], 5.0)
+    assert not quiet.messages

@@ -199,6 +199,7 @@ class Controller:
                     self.speed = self._clamped(loc, "speed", v)
                     self.stopped = self.speed <= 0
                     self.goal = None
+                    self._note_turn_speed()
             elif key == "direction":
                 v = self._number(key, value)
                 if v is None:
@@ -213,10 +214,27 @@ class Controller:
                     self.direction = self._clamped(self.roles.turn, "direction", v)
                     if self.stopped and self.direction:
                         self._say("direction given while stopped: it applies once a speed is set")
+                    self._note_turn_speed()
             elif key == "jump":
                 self._jump(value)
             elif key != "direction":  # a space's own parameter
                 self._enter({"space": self._space_with(key), key: value})
+
+    def _note_turn_speed(self) -> None:
+        """Say so when a turn is asked at a speed its space does not go at: a turn space plays
+        its sources' own speed (a walk's turns slow a jog to a walk)."""
+        turn = self.roles.turn
+        if turn is None or self.stopped or not self.direction or turn == self.roles.locomotion:
+            return
+        sp = self.graph.spaces[turn]
+        if sp.map is None or not sp.cyclic or "speed" in sp.spec.names:
+            return
+        speed = sp.measure(sp.map.inverse(self.direction)[0])["speed"]
+        if abs(speed - self.speed) > 0.05 * self.speed:
+            self._say(
+                f"direction {self.direction:g} at speed {self.speed:g}: {turn} turns at {speed:.2f} m/s "
+                "(its sources' speed)"
+            )
 
     @property
     def commands(self) -> tuple[str, ...]:

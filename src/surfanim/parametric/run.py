@@ -408,8 +408,32 @@ def play_script(
                 camera=camera,
             )
             timings["4dvt"] = report["4dvt"]["seconds"]
+        report = finite_report(report)  # strict JSON: a value that cannot be measured is null, not NaN
         folder.add_report(report)
     return report
+
+
+def finite_report(value):
+    """A report with every non-finite number (NaN, infinity) replaced by None, so that it is
+    strict JSON (``json.dumps(..., allow_nan=False)`` writes it; other languages read it).
+
+    Parameters
+    ----------
+    value : any
+        Dicts, lists, tuples, numbers (numpy scalars included) and anything else, nested.
+
+    Returns
+    -------
+    any
+        The same structure (new dicts and lists; tuples become lists, as JSON has them).
+    """
+    if isinstance(value, dict):
+        return {k: finite_report(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_report(v) for v in value]
+    if isinstance(value, (float, np.floating)) and not np.isfinite(value):
+        return None
+    return value
 
 
 def plot_parameters(requested: list, status: list, achieved: dict, fps: float, out: Path) -> None:

@@ -199,16 +199,42 @@ class Controller:
                     self.speed = self._clamped(loc, "speed", v)
                     self.stopped = self.speed <= 0
                     self.goal = None
+                    self._note_turn_speed()
             elif key == "direction":
                 v = self._number(key, value)
-                if v is not None:
-                    self.direction = self._clamped(self.roles.turn, "direction", v) if self.roles.turn else 0.0
+                if v is None:
+                    pass
+                elif self.roles.turn is None:
+                    if v:
+                        self._say(
+                            f"direction {v:g}: this graph has no turn space (a cyclic space with a direction "
+                            "parameter): the character goes straight"
+                        )
+                else:
+                    self.direction = self._clamped(self.roles.turn, "direction", v)
                     if self.stopped and self.direction:
                         self._say("direction given while stopped: it applies once a speed is set")
+                    self._note_turn_speed()
             elif key == "jump":
                 self._jump(value)
             elif key != "direction":  # a space's own parameter
                 self._enter({"space": self._space_with(key), key: value})
+
+    def _note_turn_speed(self) -> None:
+        """Say so when a turn is asked at a speed its space does not go at: a turn space plays
+        its sources' own speed (a walk's turns slow a jog to a walk)."""
+        turn = self.roles.turn
+        if turn is None or self.stopped or not self.direction or turn == self.roles.locomotion:
+            return
+        sp = self.graph.spaces[turn]
+        if sp.map is None or not sp.cyclic or "speed" in sp.spec.names:
+            return
+        speed = sp.measure(sp.map.inverse(self.direction)[0])["speed"]
+        if abs(speed - self.speed) > 0.05 * self.speed:
+            self._say(
+                f"direction {self.direction:g} at speed {self.speed:g}: {turn} turns at {speed:.2f} m/s "
+                "(its sources' speed)"
+            )
 
     @property
     def commands(self) -> tuple[str, ...]:
@@ -287,7 +313,14 @@ class Controller:
         lo, hi = m.range_of(parameter)
         if not lo - 1e-9 <= value <= hi + 1e-9:
             clamped = float(np.clip(value, lo, hi))
-            self._say(f"{parameter} {value:g} is outside {space}'s range {lo:.2f}..{hi:.2f}: using {clamped:.2f}")
+            sp = self.graph.spaces[space]
+            if sp.n == 1:  # one source: the space has its one value (docs/parametric.md)
+                self._say(
+                    f"{parameter} {value:g}: {space} has one source ({sp.spec.sources[0]}), whose {parameter} is "
+                    f"{lo:.2f} only: using {clamped:.2f}"
+                )
+            else:
+                self._say(f"{parameter} {value:g} is outside {space}'s range {lo:.2f}..{hi:.2f}: using {clamped:.2f}")
             return clamped
         return value
 

@@ -28,6 +28,9 @@ def _similarity(db: Database, histogram: HistogramParams, block: int):
 
     if not len(db):
         raise InputError("the database has no sequences")
+    from surfanim.data.timing import common_rate
+
+    common_rate({s.name: s.fps for s in db})
     hist, _, _, headings = database_histograms(db, histogram)
     dist, shift = similarity_matrix(hist, histogram.sub, block=block)
     return dist, shift, hist.shape[3], headings
@@ -187,6 +190,9 @@ def synthesize(
     from surfanim.synthesis.concat import concatenate
     from surfanim.synthesis.plan import Interval, ground_steps, plan_path
 
+    from surfanim.data.timing import common_rate
+
+    common_rate({s.name: s.fps for s in db})
     if graph is None:
         graph = SurfaceMotionGraph.from_database(db)
     steps = {s.name: ground_steps(s.centroids(), s.fps) for s in db}

@@ -76,3 +76,8 @@ class RenderError(SurfanimError):
 
 class NoPathError(SurfanimError):
     """No path through the graph joins two key-frames."""
+
+
+class FrameRateMismatchError(InputError):
+    """Sequences of different frame rates where one rate is needed (a database's motion
+    graph, parametric spaces, a blend)."""

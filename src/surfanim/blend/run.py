@@ -101,6 +101,9 @@ def blend_run(
     check_output(out, replace)
     store.require(names, option="--sequences")
     seqs = [store.load_sequence(n) for n in names]
+    from surfanim.data.timing import common_rate
+
+    common_rate({s.name: s.fps for s in seqs}, "--sequences")
     if not all(s.consistent_topology for s in seqs) or not all(np.array_equal(s.faces, seqs[0].faces) for s in seqs):
         raise TopologyMismatchError("blending needs sequences of one mesh connectivity (4D video of one character)")
     from surfanim.memory import check_output_memory

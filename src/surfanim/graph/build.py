@@ -285,6 +285,10 @@ def build_graph(
         raise InputError(f"{store.path}: the database has no sequences")
     if block <= 0:
         raise ParameterError(f"block must be positive, got {block}", "block")
+    from surfanim.data.timing import common_rate
+
+    # Transitions join frames of one clock (a 5 fps clip among 25 fps ones would jump 5x).
+    common_rate({e["name"]: float(e["fps"]) for e in store.manifest["sequences"]}, str(store.path))
     hist = histograms_stage(store, histogram, bar)
     sim = similarity_stage(store, hist, sub=histogram.sub, scheduler=scheduler, block=block, bar=bar)
     trans = transitions_stage(store, sim, transitions, bar)

@@ -22,7 +22,7 @@ import numpy as np
 
 from surfanim.data.geometry import up_axis_matrix
 from surfanim.data.sequence import MeshSequence
-from surfanim.errors import InputError, InvalidMeshError, TopologyMismatchError
+from surfanim.errors import FrameRateMismatchError, InputError, InvalidMeshError, TopologyMismatchError
 from surfanim.io.meshfile import MESH_SUFFIXES, read_mesh
 from surfanim.io.usd import USD_SUFFIXES
 from surfanim.outputs import check_name
@@ -657,10 +657,18 @@ def ingest(
 
         # Calibrated in the source's world: converted like the meshes (--up, --scale).
         cameras = convert_cameras(read_calibration(calibration), up or "y", scale)
+    # The database's rate, which every sequence joins (docs/formats.md, "Frame rates"): that of
+    # the stored sequences this ingest keeps, else of the first one read.
+    kept = {}
+    if Store.exists(output):
+        kept = {e["name"]: float(e["fps"]) for e in Store.open(output).manifest["sequences"]}
     sequences: list[MeshSequence] = []
     for src in sources:
+        # glTF is baked at any rate: at the database's own when --fps does not say, not resampled.
+        gltf = Path(src).suffix.lower() in GLTF_SUFFIXES
+        bake = fps if fps is not None or not gltf else next(iter(kept.values()), None)
         with bar(None, f"reading {Path(src).name}") as step:
-            sequences += read_source(src, name=name, fps=fps, up=up, scale=scale, topology=topology, progress=step)
+            sequences += read_source(src, name=name, fps=bake, up=up, scale=scale, topology=topology, progress=step)
     names = [s.name for s in sequences]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
@@ -674,6 +682,9 @@ def ingest(
                 "give a --scale that makes it metres"
             )
     heights = [float(span[1]) for span in spans]
+    if replace:
+        kept = {n: r for n, r in kept.items() if n not in {s.name for s in sequences}}
+    sequences = _one_rate(sequences, kept)
     found_views = []
     if cameras is not None:
         assert views is not None  # checked above: --views and --calibration go together
@@ -697,7 +708,8 @@ def ingest(
             "vertices": s.n_vertices,
             "faces": s.n_faces,
             "consistent_topology": s.consistent_topology,
-            "notes": [s.metadata[k] for k in ("topology_note", "texture_note", "note") if k in s.metadata],
+            "fps": s.fps,
+            "notes": [s.metadata[k] for k in ("topology_note", "texture_note", "note", "rate_note") if k in s.metadata],
         }
         for s in sequences
     ]
@@ -710,5 +722,54 @@ def ingest(
             "re-ingest with --scale (e.g. 0.01 for centimetres) if this is not a giant"
         ]
     )
+    report["warnings"] += continuity_warnings(sequences)
     report["stored"] = len(store.sequence_names)
     return report
+
+
+def _one_rate(sequences: list[MeshSequence], kept: dict[str, float]) -> list[MeshSequence]:
+    """``sequences`` at the database's frame rate: the rate of the stored sequences ``kept``
+    (which must agree), else the first sequence's. 4D video of another rate is resampled
+    (:func:`surfanim.data.timing.resample`, noted in ``metadata["rate_note"]``); a single frame
+    simply takes the rate; 3D video of another rate is refused."""
+    import dataclasses
+
+    from surfanim.data.timing import common_rate, resample, same_rate
+
+    rate = common_rate(kept, "the store") if kept else sequences[0].fps
+    assert rate is not None  # kept is not empty
+    out = []
+    for s in sequences:
+        if same_rate(s.fps, rate):
+            out.append(s)
+        elif s.n_frames == 1:  # a pose has no timing to change
+            out.append(dataclasses.replace(s, fps=rate))
+        elif not s.consistent_topology:
+            raise FrameRateMismatchError(
+                f"{s.name}: 3D video at {s.fps:g} fps cannot join the database's {rate:g} fps (its frames share no "
+                f"vertices to interpolate in time): ingest it into a store of its own, or give --fps {rate:g} if it "
+                "was captured at that rate"
+            )
+        else:
+            r = resample(s, rate)
+            note = f"resampled from {s.fps:g} fps ({s.n_frames} frames) to the database's {rate:g} fps ({r.n_frames})"
+            out.append(dataclasses.replace(r, metadata={**r.metadata, "rate_note": note}))
+    return out
+
+
+def continuity_warnings(sequences: list[MeshSequence]) -> list[str]:
+    """A warning per sequence whose frames jump like unrelated poses
+    (:mod:`surfanim.data.continuity`)."""
+    from surfanim.data.continuity import frame_continuity
+
+    out = []
+    for s in sequences:
+        c = frame_continuity(s)
+        if c is not None and c.unrelated:
+            out.append(
+                f"{s.name}: its frames jump like unrelated poses, not a motion: median {c.jump:.3g} m a frame "
+                f"({c.jump / c.size:.0%} of the body's size), as far apart as frames in a random order "
+                f"(p = {c.p:.2f} of {c.frames} frames; a motion gives p < 0.01): check the frame order and --fps "
+                "(docs/formats.md, 'Frames that are not a motion')"
+            )
+    return out

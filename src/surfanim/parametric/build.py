@@ -264,6 +264,10 @@ def build_parametric_graph(
         missing = [s for s in spec.sources if s not in sequences]
         if missing:
             raise InputError(f"space {spec.name!r}: no sequence {missing[0]!r} in the database")
+    from surfanim.data.timing import common_rate
+
+    # The controller steps one clock: a 5 fps source among 25 fps ones would play 5x too fast.
+    common_rate({n: sequences[n].fps for spec in specs for n in spec.sources}, "the layout's sources")
     if not specs:
         raise InputError('the layout has no spaces (see docs/parametric.md, or write one with "surfanim spaces DB")')
     roles = layout_roles(layout, specs)

@@ -210,6 +210,9 @@ def synthesize(
     wanted = [iv.frames for iv in intervals]
     if all(f is not None for f in wanted):  # the length is known before the search: refuse at once
         check_synthesis_budget(store, sum(wanted) - (len(wanted) - 1), out, "lower --frames")  # type: ignore[arg-type]
+    from surfanim.data.timing import common_rate
+
+    common_rate({e["name"]: float(e["fps"]) for e in store.manifest["sequences"]}, str(store.path))
     timings = {}
     t = time.perf_counter()
     if graph is None:

@@ -44,7 +44,8 @@ def blend_run(
     names : list of str
         At least two sequences of one connectivity (4D video of one character).
     weights : list of float
-        One non-negative weight per sequence, not all zero; normalised to sum to 1.
+        One non-negative weight per sequence, not all zero; normalised to sum to 1 (with a
+        note through ``log`` when they did not).
     out : str or Path
         The result folder; must be new or empty unless ``replace``.
     method : {"nonlinear", "linear"}
@@ -67,8 +68,8 @@ def blend_run(
     Returns
     -------
     dict
-        The report (sources, normalised weights, method, name, frames, speed in m/s, timings
-        in seconds).
+        The report (sources, normalised weights and the weights as given, method, name,
+        frames, speed in m/s, timings in seconds).
 
     Raises
     ------
@@ -78,6 +79,8 @@ def blend_run(
         A name not in the store.
     TopologyMismatchError
         The sequences do not share one connectivity.
+    FrameRateMismatchError
+        The sequences have different frame rates.
     InputError
         ``out`` not empty (without ``replace``); ``name`` already a stored sequence (without
         ``replace``) or not a plain file name; an odd video size.
@@ -113,6 +116,11 @@ def blend_run(
     check_output_memory(longest * (1 + len(seqs)), seqs[0].n_vertices, "blend shorter sequences")
     total = sum(weights)
     share = [w / total for w in weights]
+    if abs(total - 1.0) > 1e-9:  # said, not silently changed: the blend uses the shares
+        log(
+            f"note: weights {', '.join(f'{w:g}' for w in weights)} sum to {total:g}; normalised to "
+            f"{', '.join(f'{w:.3g}' for w in share)}"
+        )
     default = "blend_" + "_".join(f"{n}{w:.2f}" for n, w in zip(names, share, strict=False))
     name = check_name(default if name is None else name)
     if into is not None and name in into.sequence_names and not replace:
@@ -136,6 +144,7 @@ def blend_run(
     report = {
         "sequences": names,
         "weights": share,
+        "weights_given": list(weights),
         "method": method,
         "name": name,
         "frames": seq.n_frames,

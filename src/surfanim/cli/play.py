@@ -131,6 +131,7 @@ def run(args) -> int:
         four_dvt=args.four_dvt,
         camera=args.camera,
         log=log,
+        where=args.script,
     )
     from surfanim.wording import folder, plural
 

@@ -274,6 +274,8 @@ def build_graph(
     ------
     InputError
         The store has no sequences, or dask is asked for and not installed.
+    FrameRateMismatchError
+        The store's sequences have different frame rates (an InputError).
     ParameterError
         ``block`` is not positive, or the resolved voxel size or radius is not.
     StoreError

@@ -65,7 +65,8 @@ def validate_layout(layout: Any, where: str = "spaces file") -> dict:
     ------
     InputError
         One line naming the first offending key, e.g. ``spaces.walk.sources: [] should be
-        non-empty``.
+        non-empty``, or an unknown key and the known ones (``spaces.walk: unknown key
+        'cyclc' (known: sources, parameter, ...)``).
     """
     import jsonschema
     from jsonschema.exceptions import best_match
@@ -73,6 +74,13 @@ def validate_layout(layout: Any, where: str = "spaces file") -> dict:
     error = best_match(jsonschema.Draft202012Validator(layout_schema()).iter_errors(layout))
     if error is not None:
         key = ".".join(str(p) for p in error.absolute_path) or "(top level)"
+        if error.validator == "additionalProperties" and error.validator_value is False:
+            # A misspelt key ("cyclc") would otherwise read as the schema's wording of it.
+            known = list(error.schema.get("properties", {}))
+            extra = next(k for k in error.instance if k not in known)
+            raise InputError(
+                f"{where}: {key}: unknown key {extra!r} (known: {', '.join(known)}; see docs/parametric.md)"
+            )
         raise InputError(f"{where}: {key}: {error.message} (see docs/parametric.md)")
     spaces = layout["spaces"]
     for i, link in enumerate(layout.get("links", [])):
@@ -255,7 +263,8 @@ def build_parametric_graph(
     ------
     InputError
         A malformed space, a source missing from ``sequences``, a start space that is not
-        one, or anything :func:`build_space` refuses.
+        one, sources of different frame rates (``FrameRateMismatchError``), or anything
+        :func:`build_space` refuses.
     StoreError
         With ``store``: it is locked by another writer, or a space was replaced while written.
     """

@@ -21,6 +21,46 @@ from surfanim.errors import InputError
 from surfanim.outputs import check_name, check_output, result_folder
 
 
+#: The keys of a script object.
+SCRIPT_KEYS = ("seconds", "commands")
+#: The keys of a jump command's value.
+JUMP_KEYS = ("length", "height")
+
+
+def check_commands(commands: list[dict], names, where: str = "script") -> None:
+    """Refuse a command key the graph does not take, before anything is built or written.
+
+    The controller itself ignores such a key with a message (a live viewer carries on); a
+    script is checked whole first, so a misspelt command is a one-line error, not a run that
+    silently does something else.
+
+    Parameters
+    ----------
+    commands : list of dict
+        The script's commands (:func:`check_script`).
+    names : iterable of str
+        The command names the graph takes (``Controller.commands``: the fixed ones and every
+        space's parameter).
+    where : str
+        What to name in the message (the script's path).
+
+    Raises
+    ------
+    InputError
+        A command with a key that is neither ``t`` nor one of ``names``, or a ``jump`` value
+        with a key other than ``JUMP_KEYS``; naming the command and the key.
+    """
+    known = tuple(dict.fromkeys(("t", *names)))
+    for i, c in enumerate(commands):
+        unknown = [k for k in c if k not in known]
+        if unknown:
+            raise InputError(f"{where}: command {i}: unknown key {unknown[0]!r} (known: {', '.join(known)})")
+        jump = c.get("jump")
+        odd = [k for k in jump if k not in JUMP_KEYS] if isinstance(jump, dict) else []
+        if odd:
+            raise InputError(f"{where}: command {i}: jump: unknown key {odd[0]!r} (known: {', '.join(JUMP_KEYS)})")
+
+
 def read_script(path: str | Path) -> dict:
     """The checked script of a JSON file (:func:`check_script`).
 
@@ -63,13 +103,17 @@ def check_script(script, where: str = "script") -> dict:
     Raises
     ------
     InputError
-        No list of commands, a command that is not an object or whose ``t`` is not a
-        number of seconds >= 0, or ``seconds`` outside (0, 3600].
+        No list of commands, a key other than ``SCRIPT_KEYS``, a command that is not an
+        object or whose ``t`` is not a number of seconds >= 0, or ``seconds`` outside
+        (0, 3600].
     """
     if isinstance(script, list):
         script = {"commands": script}
     if not isinstance(script, dict) or not isinstance(script.get("commands"), list):
         raise InputError(f'{where}: expected {{"commands": [{{"t": seconds, ...}}, ...]}} or a list of commands')
+    unknown = [k for k in script if k not in SCRIPT_KEYS]
+    if unknown:  # a misspelt "seconds" would otherwise leave the default length, silently
+        raise InputError(f"{where}: unknown key {unknown[0]!r} (a script has {' and '.join(SCRIPT_KEYS)})")
     for i, c in enumerate(script["commands"]):
         if not isinstance(c, dict):
             raise InputError(f"{where}: command {i} is not an object: {c!r}")
@@ -238,6 +282,7 @@ def play_script(
     camera=None,
     bar=None,
     log=print,
+    where: str = "script",
 ) -> dict:
     """Drive the character with a script and write the run as a result folder.
 
@@ -265,6 +310,8 @@ def play_script(
     view_size, camera, bar, log
         As :func:`surfanim.synthesis.run.synthesize` (capture image size in pixels, the 4D
         Video Textures' viewpoint, a progress-bar factory, ``log(message)`` for notes).
+    where : str
+        What to name in messages about the script (its path).
 
     Returns
     -------
@@ -274,8 +321,9 @@ def play_script(
     Raises
     ------
     InputError
-        A bad script, ``out`` not empty without ``replace``, ``name`` not a plain file name,
-        a layout the database cannot fill.
+        A bad script (an unknown key included: :func:`check_commands`), ``out`` not empty
+        without ``replace``, ``name`` not a plain file name, a layout the database cannot
+        fill.
     """
     from surfanim.data.sequence import MeshSequence
     from surfanim.parametric.build import build_parametric_graph
@@ -286,7 +334,7 @@ def play_script(
     out = Path(out)
     check_output(out, replace)
     check_name(name)
-    script = check_script(script)
+    script = check_script(script, where)
     from surfanim.memory import check_output_memory
 
     entries = store.manifest["sequences"]
@@ -302,6 +350,12 @@ def play_script(
         from surfanim.studio.layout import default_layout
 
         layout = default_layout(sequences)
+    from surfanim.parametric.build import space_specs
+    from surfanim.parametric.controller import COMMANDS
+
+    # Before the spaces are built (and cached in the store): the graph's commands are the
+    # fixed ones and its spaces' parameters, as Controller.commands.
+    check_commands(script["commands"], [*COMMANDS, *(n for spec in space_specs(layout) for n in spec.names)], where)
     graph, roles = build_parametric_graph(sequences, layout, bar=bar, log=log, store=store)
     timings["build"] = time.perf_counter() - t
     fps = float(next(iter(graph.spaces.values())).fps)

@@ -176,8 +176,9 @@ def synthesize(
     ------
     InputError
         ``out`` not empty without ``replace``, ``name`` not a plain file name, a bad target,
-        an empty graph, anything :func:`~surfanim.synthesis.plan.plan_path` refuses, or
-        ``four_dvt`` on a path without one connectivity.
+        an empty graph, anything :func:`~surfanim.synthesis.plan.plan_path` refuses,
+        ``four_dvt`` on a path without one connectivity, or sequences of different frame rates
+        (``FrameRateMismatchError``).
     ParameterError
         ``w_dist`` is negative or ``w_time`` not positive.
     UnknownSequenceError

@@ -14,8 +14,8 @@ motion") is a permutation test of that, against the sequence's own frames:
 * ``p`` is the share of random orders whose mean is as small as the file's order.
 
 The frames look unrelated when ``p >= P_UNRELATED`` and the median jump between consecutive
-frames is at least ``MIN_JUMP`` of the body's size (the median bounding-box diagonal of a
-frame), so a performer standing still, whose frames differ by noise alone, is not flagged.
+frames is at least ``MIN_JUMP`` of the body's size (its radius of gyration: the RMS distance
+of a frame's vertices from their centroid, the median over frames), so a performer standing still, whose frames differ by noise alone, is not flagged.
 Sequences of fewer than ``MIN_FRAMES`` frames are not tested: with 5 frames there are only
 60 orders and even a real motion's is not rare among them.
 """
@@ -28,14 +28,15 @@ import numpy as np
 
 #: Frames a sequence needs before its order is tested.
 MIN_FRAMES = 10
-#: Share of random orders at least as continuous as the file's order above which the frames
-#: look unrelated. Measured (2-core Xeon VM, docs/formats.md): real motion gives p <= 0.004
-#: (RobotExpressive and Fox clips baked at 10 fps, the studio at 5 fps), unrelated poses
-#: p >= 0.01 in 98-100% of random draws of 10 frames.
-P_UNRELATED = 0.01
-#: Median consecutive-frame jump, as a fraction of the body's size, below which frames are
-#: never flagged (their differences are noise, not poses).
-MIN_JUMP = 0.02
+#: Share of random orders at least as continuous as the file's order from which the frames
+#: look unrelated. Unrelated poses give a p uniform in (0, 1], so 95% of them are flagged;
+#: measured real motion stays below (docs/formats.md): p = 0.0005, the floor, for the samba,
+#: every studio motion at 10 fps and 10 of its 14 at 5 fps (the hops' 0.018 and 0.030 at most),
+#: at most 0.004 for the RobotExpressive and Fox clips of 10 frames or more baked at 10 fps.
+P_UNRELATED = 0.05
+#: Median consecutive-frame jump, as a fraction of the body's size (radius of gyration, about
+#: 0.5 m for a person), below which frames are never flagged (they differ by noise, not poses).
+MIN_JUMP = 0.05
 #: Frames (a contiguous window in the middle of a longer sequence) and random orders tested.
 WINDOW, N_ORDERS = 256, 2000
 #: Vertices (4D video) or sampled points (3D video, and a smaller window) compared per frame.
@@ -57,7 +58,8 @@ class Continuity:
         Median distance between consecutive frames, metres (the RMS vertex distance for 4D
         video, a Chamfer distance for 3D video).
     size : float
-        The body's size: the median bounding-box diagonal of a frame, metres.
+        The body's size: the median radius of gyration of a frame (RMS distance of its
+        vertices from their centroid), metres.
     ratio : float
         Median consecutive distance over the median distance between any two frames of the
         window: near 1 for unrelated poses, well below for motion.
@@ -144,6 +146,12 @@ def chamfer_distances(points: list[np.ndarray]) -> np.ndarray:
     return d
 
 
+def _gyration(v: np.ndarray) -> np.ndarray:
+    """``(F,)`` radius of gyration of each frame of ``v (F, V, 3)``: rotation invariant."""
+    v = v.astype(np.float64)
+    return np.sqrt(((v - v.mean(axis=1, keepdims=True)) ** 2).sum(-1).mean(-1))
+
+
 def frame_continuity(seq) -> Continuity | None:
     """Test whether ``seq``'s frames follow one another like a motion (module docstring).
 
@@ -168,13 +176,13 @@ def frame_continuity(seq) -> Continuity | None:
         v = np.asarray(seq.vertices[frames.start : frames.stop])
         pick = rng.choice(v.shape[1], min(v.shape[1], N_POINTS), replace=False)
         d = rms_distances(v[:, np.sort(pick)])
-        size = float(np.median(np.linalg.norm(np.ptp(v, axis=1), axis=-1)))
+        size = float(np.median(_gyration(v)))
     else:
         frame_vertices = [seq.frame_vertices(i) for i in frames]
         d = chamfer_distances(
             [f[rng.choice(len(f), min(len(f), N_POINTS_3D), replace=False)].astype(np.float64) for f in frame_vertices]
         )
-        size = float(np.median([np.linalg.norm(np.ptp(f, axis=0)) for f in frame_vertices]))
+        size = float(np.median([_gyration(f[None])[0] for f in frame_vertices]))
     jump = float(np.median(np.diagonal(d, 1)))
     pairs = d[np.triu_indices(len(d), 1)]
     return Continuity(len(d), order_p_value(d), jump, size, jump / max(float(np.median(pairs)), 1e-12))

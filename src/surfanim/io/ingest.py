@@ -768,8 +768,8 @@ def continuity_warnings(sequences: list[MeshSequence]) -> list[str]:
         if c is not None and c.unrelated:
             out.append(
                 f"{s.name}: its frames jump like unrelated poses, not a motion: median {c.jump:.3g} m a frame "
-                f"({c.jump / c.size:.0%} of the body's size), as far apart as frames in a random order "
-                f"(p = {c.p:.2f} of {c.frames} frames; a motion gives p < 0.01): check the frame order and --fps "
+                f"({c.jump / c.size:.0%} of the body's radius of gyration), as far apart as frames in a random order "
+                f"(p = {c.p:.2f} of {c.frames} frames; a motion gives p < 0.05): check the frame order and --fps "
                 "(docs/formats.md, 'Frames that are not a motion')"
             )
     return out

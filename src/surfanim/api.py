@@ -186,11 +186,10 @@ def synthesize(
         A key-frame names an unknown sequence or a frame outside it, or no path joins two
         consecutive key-frames.
     """
+    from surfanim.data.timing import common_rate
     from surfanim.graph.motion_graph import SurfaceMotionGraph
     from surfanim.synthesis.concat import concatenate
     from surfanim.synthesis.plan import Interval, ground_steps, plan_path
-
-    from surfanim.data.timing import common_rate
 
     common_rate({s.name: s.fps for s in db})
     if graph is None:

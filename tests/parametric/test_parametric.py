@@ -224,7 +224,6 @@ def test_play_cli_writes_the_run_and_rejects_bad_scripts(studio, tmp_path, capsy
                     {"t": 0.5, "speed": 1.0},
                     {"t": 3, "jump": {"length": 0.7}},
                     {"t": 4.5, "stop": True},
-                    {"t": 5, "moonwalk": True},
                 ],
             }
         )
@@ -252,7 +251,6 @@ def test_play_cli_writes_the_run_and_rejects_bad_scripts(studio, tmp_path, capsy
     report = json.loads((out / "report.json").read_text())
     assert {"play.glb", "animation.mp4", "parameters.png", "store", "report.json"} <= {p.name for p in out.iterdir()}
     assert report["frames"] == 150 and len(report["transitions"]) >= 3
-    assert any("moonwalk" in m["message"] for m in report["messages"])
     assert Store.open(out / "store").load_sequence("play").n_frames == 150
     assert main(["play", str(store.path), "--script", str(script), "-o", str(tmp_path / "never"), "--l-max", "0"]) == 2
     assert "--l-max must be at least 1" in capsys.readouterr().err
@@ -261,6 +259,9 @@ def test_play_cli_writes_the_run_and_rejects_bad_scripts(studio, tmp_path, capsy
         ("{", "cannot read the script"),
         ('{"commands": [{"t": -1}]}', "times are seconds"),
         ('{"commands": 3}', "expected"),
+        # A command the graph does not take is refused whole, before the run (issue 24): the
+        # controller's message-and-carry-on is for the live viewer.
+        ('{"commands": [{"t": 5, "moonwalk": true}]}', "command 0: unknown key 'moonwalk'"),
     ]:
         bad.write_text(text)
         target = tmp_path / "never"

@@ -20,7 +20,6 @@ from surfanim.data.records import FrameSource
 from surfanim.errors import InputError
 from surfanim.outputs import check_name, check_output, result_folder
 
-
 #: The keys of a script object.
 SCRIPT_KEYS = ("seconds", "commands")
 #: The keys of a jump command's value.

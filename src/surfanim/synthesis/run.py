@@ -176,8 +176,9 @@ def synthesize(
     ------
     InputError
         ``out`` not empty without ``replace``, ``name`` not a plain file name, a bad target,
-        an empty graph, anything :func:`~surfanim.synthesis.plan.plan_path` refuses, or
-        ``four_dvt`` on a path without one connectivity.
+        an empty graph, anything :func:`~surfanim.synthesis.plan.plan_path` refuses,
+        ``four_dvt`` on a path without one connectivity, or sequences of different frame rates
+        (``FrameRateMismatchError``).
     ParameterError
         ``w_dist`` is negative or ``w_time`` not positive.
     UnknownSequenceError
@@ -210,6 +211,9 @@ def synthesize(
     wanted = [iv.frames for iv in intervals]
     if all(f is not None for f in wanted):  # the length is known before the search: refuse at once
         check_synthesis_budget(store, sum(wanted) - (len(wanted) - 1), out, "lower --frames")  # type: ignore[arg-type]
+    from surfanim.data.timing import common_rate
+
+    common_rate({e["name"]: float(e["fps"]) for e in store.manifest["sequences"]}, str(store.path))
     timings = {}
     t = time.perf_counter()
     if graph is None:

@@ -170,17 +170,11 @@ def test_a_straight_command_walks_straight_on_game_clips(tmp_path, parts, scale,
     db, spaces = tmp_path / "db", tmp_path / "s.json"
     assert main(["-q", "ingest", str(shared(*parts)), "--scale", scale, "-o", str(db)]) == 0
     assert main(["-q", "spaces", str(db), "-o", str(spaces)]) == 0
-    layout = json.loads(spaces.read_text())
-    loco = layout["spaces"]["locomotion"]
+    loco = json.loads(spaces.read_text())["spaces"]["locomotion"]  # the file as spaces wrote it
     assert walk in loco["sources"]
-    if len(loco["sources"]) == 1:  # one in-place source: the run beside it, as the user edits it
-        speed = loco["parameters"]["speed"][0]
-        layout["spaces"]["locomotion"] = {"sources": [walk, "Running"], "parameters": {"speed": [speed, 3.5]}}
-        layout["spaces"].pop("running", None)
-        layout["links"] = [k for k in layout["links"] if "running" not in k]
-        spaces.write_text(json.dumps(layout))
+    speed = min(loco["parameters"]["speed"])  # the walk's own (a one-clip space has one speed)
     script = tmp_path / "walk.json"
-    script.write_text(json.dumps({"seconds": 11, "commands": [{"t": 0.5, "speed": 1.6}, {"t": 2, "direction": 0}]}))
+    script.write_text(json.dumps({"seconds": 11, "commands": [{"t": 0.5, "speed": speed}, {"t": 2, "direction": 0}]}))
     out = tmp_path / "out"
     args = ["-q", "play", str(db), "--spaces", str(spaces), "--script", str(script), "-o", str(out), "--no-video"]
     assert main(args) == 0

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # System libraries surfanim needs that pip cannot install: Mesa's EGL and its software
 # rasteriser for headless OpenGL (the GPU driver takes over where there is one), and a C++
-# compiler for the one extension pip builds from source (meshoptimizer).
+# compiler for the one extension pip builds from source (meshoptimizer), and jq for the
+# README's `--json | jq` example.
 # Installs them with apt when they are missing; does nothing when they are there.
 set -euo pipefail
 
@@ -14,6 +15,8 @@ have_lib "libEGL_mesa.so.0" || missing+=(libegl-mesa0)
 have_lib "libgbm.so.1" || missing+=(libgbm1)
 # meshoptimizer (GLB --compress meshopt) is built from source by pip: it needs a C++ compiler.
 { command -v c++ >/dev/null 2>&1 || command -v g++ >/dev/null 2>&1; } || missing+=(g++)
+# The README pipes `--json` output through jq; its quick start runs in the suite as written.
+command -v jq >/dev/null 2>&1 || missing+=(jq)
 
 if [ ${#missing[@]} -eq 0 ]; then
   exit 0

@@ -173,7 +173,7 @@ def test_the_readme_quick_start_runs_as_written(tmp_path):
     assert (tmp_path / "walk.mp4").stat().st_size > 10_000
     assert sorted(p.name for p in (tmp_path / "graph").glob("*.png")) >= ["graph.png", "similarity.png"]
     report = json.loads((tmp_path / "stand_to_hit" / "report.json").read_text())
-    assert report["distance"]["planned"] == pytest.approx(10, abs=0.5)
+    assert report["achieved"]["distance_planned"] == pytest.approx(10, abs=0.5)
     cost = next(out for c, out in ran if "| jq .cost" in c)
     assert float(cost) > 0  # jq printed the report's cost, a number
     run = json.loads((tmp_path / "run" / "report.json").read_text())

@@ -70,6 +70,11 @@ class UnknownSequenceError(InputError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
+class OutputError(SurfanimError):
+    """An output could not be written whole (a full disk, a write error): the previous file
+    at that path, if any, is kept."""
+
+
 class RenderError(SurfanimError):
     """No OpenGL context could be created, or the video could not be written."""
 

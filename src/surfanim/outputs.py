@@ -17,6 +17,7 @@ leaves nothing half-written at ``OUT``.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import re
@@ -30,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from surfanim.errors import InputError, SurfanimError
+from surfanim.errors import InputError, OutputError, SurfanimError
 
 __all__ = [
     "ResultFolder",
@@ -38,10 +39,12 @@ __all__ = [
     "check_name",
     "check_output",
     "clean_partials",
+    "finish_file",
     "json_default",
     "partial_path",
     "result_folder",
     "staged_folder",
+    "write_failed",
 ]
 
 
@@ -159,13 +162,40 @@ def atomic_file(target: str | Path) -> Iterator[Path]:
     clean_partials(target.parent)
     tmp = partial_path(target)
     try:
-        yield tmp
-        if tmp.exists():
-            with open(tmp, "rb") as fh:
-                os.fsync(fh.fileno())
-            os.replace(tmp, target)
+        try:
+            yield tmp
+            if tmp.exists():
+                finish_file(tmp, target)
+        except OSError as exc:
+            if exc.errno not in WRITE_ERRORS:
+                raise
+            raise write_failed(target, exc) from exc
     finally:
         tmp.unlink(missing_ok=True)
+
+
+# What a write to a full or failing disk raises (a file-size limit, EFBIG, reads the same).
+WRITE_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO})
+
+
+def write_failed(target: Path, exc: OSError) -> OutputError:
+    """The one-line error for an output that could not be written (its old file is kept)."""
+    kept = "the previous file is kept" if target.exists() else "nothing was written"
+    return OutputError(f"{target}: could not be written ({exc.strerror or exc}); {kept}")
+
+
+def finish_file(tmp: Path, target: Path) -> None:
+    """Flush ``tmp``, check it from its own bytes (:func:`~surfanim.io.verify.check_written`)
+    and rename it to ``target``; a damaged file raises and ``target`` is left as it was."""
+    from surfanim.io.verify import check_written, sync_file
+
+    sync_file(tmp)
+    try:
+        check_written(tmp, str(target))
+    except OutputError as exc:
+        kept = "the previous file is kept" if target.exists() else "nothing was written"
+        raise OutputError(f"{exc}; {kept}") from None
+    os.replace(tmp, target)
 
 
 @contextlib.contextmanager

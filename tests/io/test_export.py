@@ -8,7 +8,7 @@ from surfanim.io.ingest import read_source
 
 def test_obj_folder_roundtrip_keeps_order_uv_and_texture(studio_db, tmp_path):
     seq = studio_db["hit"]
-    out = export_sequence(seq, tmp_path / "frames", fmt="obj")
+    out, *_ = export_sequence(seq, tmp_path / "frames", fmt="obj")
     back = read_source(out, fps=seq.fps)[0]
     assert back.consistent_topology and back.n_frames == seq.n_frames
     np.testing.assert_allclose(back.vertices, seq.vertices, atol=5e-5)
@@ -21,7 +21,7 @@ def test_ply_folder_of_3d_video(tmp_path):
     from surfanim.studio import build_studio
 
     seq = build_studio(n_vertices=2000, motions=["hit"], remesh=True)["hit"]
-    out = export_sequence(seq, tmp_path / "recon", fmt="ply")
+    out, *_ = export_sequence(seq, tmp_path / "recon", fmt="ply")
     back = read_source(out, fps=seq.fps, topology="per-frame")[0]
     assert not back.consistent_topology
     for i in (0, seq.n_frames - 1):
@@ -32,7 +32,7 @@ def test_ply_folder_of_3d_video(tmp_path):
 def test_usd_export_roundtrip(studio_db, tmp_path):
     pytest.importorskip("pxr")
     seq = studio_db["jump_high"]
-    out = export_sequence(seq, tmp_path / "jump.usdc")
+    out, *_ = export_sequence(seq, tmp_path / "jump.usdc")
     back = read_source(out)[0]
     np.testing.assert_allclose(back.vertices, seq.vertices, atol=1e-6)
     assert back.fps == seq.fps

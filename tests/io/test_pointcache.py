@@ -36,7 +36,7 @@ def read_mdd(path):
 @pytest.mark.parametrize("fmt", ["pc2", "mdd"])
 def test_point_cache_reads_back_with_its_rest_mesh(studio_db, tmp_path, fmt):
     seq = studio_db["jump_high"]
-    out = export_sequence(seq, tmp_path / "jump", fmt=fmt)
+    out, *_ = export_sequence(seq, tmp_path / "jump", fmt=fmt)
     assert out == tmp_path / f"jump.{fmt}"
     if fmt == "pc2":
         frames, start, rate = read_pc2(out)

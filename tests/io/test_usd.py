@@ -76,7 +76,7 @@ def test_textured_export_has_normals_and_a_bound_preview_material(studio_db, tmp
     from surfanim.io.export import export_sequence
 
     seq = studio_db["jump_high"]
-    out = export_sequence(seq, tmp_path / f"jump{suffix}")
+    out, *_ = export_sequence(seq, tmp_path / f"jump{suffix}")
     assert _validation_errors(out) == []
     assert sorted(p.name for p in tmp_path.iterdir()) == (
         ["jump.png", "jump.usdc"] if suffix == ".usdc" else ["jump.usdz"]

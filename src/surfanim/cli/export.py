@@ -30,6 +30,7 @@ def add_parser(sub, parents):
         help="GLB: quantize (the default: KHR_mesh_quantization, int16 positions, 1.28x the raw vertex data), "
         "meshopt (that and EXT_meshopt_compression, 0.49x; given alone) or none (float32 positions, exact, 1.66x)",
     )
+    s.add_argument("--replace", action="store_true", help="overwrite OUT (and the files written beside it)")
     return s
 
 
@@ -43,6 +44,9 @@ def run(args) -> int:
     store.require([args.sequence], option="--sequence")
     seq = store.load_sequence(args.sequence)
     with bar(seq.n_frames, "export") as step:
-        out = export_sequence(seq, args.output, fmt=args.format, compress=args.compress, progress=step)
-    print(f"{seq.name}: {seq.n_frames} frames -> {out}")
+        written = export_sequence(
+            seq, args.output, fmt=args.format, compress=args.compress, replace=args.replace, progress=step
+        )
+    beside = f" (and beside it {', '.join(p.name for p in written[1:])})" if len(written) > 1 else ""
+    print(f"{seq.name}: {seq.n_frames} frames -> {written[0]}{beside}")
     return 0

@@ -27,7 +27,7 @@ def run(args) -> int:
     Raises
     ------
     InputError
-        ``-o`` or ``--angles`` is not a .npy file.
+        ``-o`` or ``--angles`` is not a .npy file, or both name one file.
     """
     from pathlib import Path
 
@@ -38,6 +38,8 @@ def run(args) -> int:
     out = Path(args.output)
     if out.suffix != ".npy" or (args.angles and Path(args.angles).suffix != ".npy"):
         raise InputError("-o and --angles must be .npy files")
+    if args.angles and Path(args.angles).resolve() == out.resolve():
+        raise InputError(f"-o and --angles are both {out}: give the angles a file of their own")
     if args.angles and not Path(args.angles).parent.is_dir():  # before the long computation
         raise InputError(f"--angles {args.angles}: no such folder {Path(args.angles).parent}")
     _, _, sim = build(args)

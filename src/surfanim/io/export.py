@@ -7,21 +7,32 @@ import os
 import shutil
 from pathlib import Path
 
-from surfanim.errors import InputError
+from surfanim.errors import InputError, OutputError
 from surfanim.io.glb import COMPRESS_CHOICES, Compress, glb_bytes, glb_weight_bytes, write_glb
 from surfanim.io.meshfile import write_obj, write_ply
-from surfanim.outputs import clean_partials, partial_path
+from surfanim.io.verify import check_written, sync_file
+from surfanim.outputs import WRITE_ERRORS, clean_partials, partial_path, write_failed
 
 __all__ = ["export_sequence", "glb_bytes", "glb_weight_bytes", "write_glb"]
 
 
 def export_sequence(
-    seq, out: str | Path, *, fmt: str | None = None, compress: Compress | None = None, progress=None
-) -> Path:
+    seq,
+    out: str | Path,
+    *,
+    fmt: str | None = None,
+    compress: Compress | None = None,
+    replace: bool = False,
+    progress=None,
+) -> list[Path]:
     """Write a sequence to USD, GLB, a PC2/MDD point cache, or a folder of OBJ/PLY frames.
 
-    Output is written beside the target under a temporary name and moved into place when
-    complete, so a failure leaves nothing half-written at ``out``.
+    Output is written beside the target under a temporary name, flushed, checked from its own
+    bytes (:func:`~surfanim.io.verify.check_written`: a full disk that the writer did not
+    report leaves a short file) and moved into place when complete, so a failure leaves
+    nothing half-written and the previous file at ``out`` intact. Files already there are
+    refused unless ``replace``, the files written beside ``out`` (a point cache's rest mesh,
+    a stage's texture) included.
 
     Parameters
     ----------
@@ -37,19 +48,23 @@ def export_sequence(
         point cache (``OUT.pc2`` when ``out`` has no suffix).
     compress : {"quantize", "none", "meshopt"}, optional
         GLB only: see :func:`~surfanim.io.glb.write_glb` (default ``"quantize"``).
+    replace : bool
+        Overwrite files (or a folder) already at the paths written.
     progress : callable, optional
         ``progress(done, total)`` after each frame file of a folder.
 
     Returns
     -------
-    Path
-        ``out``.
+    list of Path
+        The paths written: ``out`` first, then the files beside it.
 
     Raises
     ------
     InputError
-        Unknown suffix or ``fmt``, a folder that exists and is not empty, or USD without the
+        Unknown suffix or ``fmt``, an existing output without ``replace``, or USD without the
         ``usd`` extra.
+    OutputError
+        A write failed or a file did not read back whole (the previous files are kept).
     """
     from surfanim.io.pointcache import POINT_CACHE_FORMATS
 
@@ -67,8 +82,15 @@ def export_sequence(
         raise InputError(f"--compress must be one of {', '.join(COMPRESS_CHOICES)}, not {compress!r}")
     if compress is not None and suffix != ".glb":
         raise InputError(f"{out}: --compress applies to GLB output only")
-    if suffix == "" and out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise InputError(f"{out}: exists and is not an empty folder; choose a new output folder")
+    if suffix and out.is_dir():
+        raise InputError(f"{out}: is a folder; give a file name")
+    written = _files_written(seq, out, suffix)
+    taken = [p for p in written if p.exists() and (p != out or suffix != "" or not p.is_dir() or any(p.iterdir()))]
+    if taken and not replace:
+        if suffix == "":
+            raise InputError(f"{out}: exists and is not an empty folder; use --replace to replace it")
+        also = f" (written beside {out.name})" if taken[0] != out else ""
+        raise InputError(f"{taken[0]}: exists{also}; use --replace to overwrite it")
     if suffix in (".pc2", ".mdd"):
         from surfanim.io.pointcache import check_point_cache
 
@@ -78,33 +100,57 @@ def export_sequence(
     clean_partials(out.parent)
     tmp = partial_path(out)
     try:
+        if suffix == "":
+            _write_frames(seq, tmp, fmt or "obj", progress)
+            for f in tmp.iterdir():
+                sync_file(f)
+            if out.exists():
+                shutil.rmtree(out) if out.is_dir() else out.unlink()
+            os.replace(tmp, out)
+            return written
+        # Every format writes into a hidden folder, checked whole before any file is renamed.
+        tmp.mkdir()
         if suffix in (".usd", ".usdc", ".usda", ".usdz"):
             from surfanim.io.usd import write_usd
 
-            # The stage and its texture (STEM.png) together in the hidden folder, then moved.
-            tmp.mkdir()
-            write_usd(tmp / out.name, seq)
-            _move_beside(tmp, out)
-            return out
+            write_usd(tmp / out.name, seq)  # the stage and its texture (STEM.png)
         elif suffix == ".glb":
-            with open(tmp, "wb") as fh:
+            with open(tmp / out.name, "wb") as fh:
                 write_glb(seq, fh, compress=compress or "quantize")
-        elif suffix in (".pc2", ".mdd"):
+        else:
             from surfanim.io.pointcache import write_point_cache
 
-            tmp.mkdir()
             write_point_cache(tmp, seq, suffix[1:], out.stem)
-            _move_beside(tmp, out)
-            return out
-        else:
-            _write_frames(seq, tmp, fmt or "obj", progress)
-        if suffix == "" and out.exists():
-            out.rmdir()  # empty, checked above
-        os.replace(tmp, out)
+        made = sorted(p.name for p in tmp.iterdir())
+        assert made == sorted(p.name for p in written), f"export wrote {made}, not {[p.name for p in written]}"
+        for f in tmp.iterdir():
+            sync_file(f)
+            check_written(f, str(out.parent / f.name))
+        _move_beside(tmp, out)
+    except OutputError as exc:
+        kept = "the previous files are kept" if any(p.exists() for p in written) else "nothing was written"
+        said = str(exc).replace(str(tmp / out.name), str(out))  # the name the user gave, not the hidden one
+        raise OutputError(f"{said}; {kept}") from None
+    except OSError as exc:
+        if exc.errno not in WRITE_ERRORS:
+            raise
+        raise write_failed(out, exc) from exc
     finally:
         if tmp.exists():
             shutil.rmtree(tmp) if tmp.is_dir() else tmp.unlink()
-    return out
+    return written
+
+
+def _files_written(seq, out: Path, suffix: str) -> list[Path]:
+    """The paths an export writes: ``out``, then what goes beside it (a stage's or a rest
+    mesh's texture and material, a point cache's rest mesh)."""
+    textured = seq.texture is not None
+    if suffix in (".usd", ".usdc", ".usda"):
+        return [out, *([out.with_suffix(".png")] if textured else [])]
+    if suffix in (".pc2", ".mdd"):
+        beside = [".obj", *([".mtl", ".png"] if textured else [])]
+        return [out, *(out.with_suffix(x) for x in beside)]
+    return [out]
 
 
 def _move_beside(tmp: Path, out: Path) -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from surfanim.errors import InputError, InvalidMeshError
+from surfanim.errors import InputError, InvalidMeshError, OutputError
 from surfanim.io.meshfile import fan_triangulate
 
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
@@ -211,7 +211,7 @@ def write_usd(path: str | Path, seq) -> None:
         with _captured_stderr():
             ok = UsdUtils.CreateNewUsdzPackage(pxr.Sdf.AssetPath(str(stage)), str(path))
     if not ok:
-        raise InputError(f"{path}: USD could not package the stage as .usdz")
+        raise OutputError(f"{path}: USD could not package the stage as .usdz")
 
 
 def _write_stage(path: Path, seq) -> None:
@@ -274,7 +274,15 @@ def _write_stage(path: Path, seq) -> None:
 
         col = api.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.constant)
         col.Set(Vt.Vec3fArray.FromNumpy(_linear(np.array([PLAIN_COLOR]))))
-    stage.GetRootLayer().Save()
+    raised = ""
+    with _captured_stderr() as said:  # a failed save prints a page of C++ errors to fd 2
+        try:
+            saved = stage.GetRootLayer().Save()
+        except pxr.Tf.ErrorException as exc:
+            saved, raised = False, _first_line(exc)
+    if not saved:
+        reason = next((line for line in [raised, *said] if line), "")
+        raise OutputError(f"{path}: USD could not save the stage" + (f" ({reason[:200]})" if reason else ""))
 
 
 def _linear(colors: np.ndarray) -> np.ndarray:

@@ -24,6 +24,7 @@ import re
 import secrets
 import shutil
 import time
+import unicodedata
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -85,11 +86,20 @@ def check_name(name: str, option: str = "--name") -> str:
     Raises
     ------
     InputError
-        ``name`` is empty, ``.``/``..`` or holds a path separator or NUL.
+        ``name`` is empty, ``.``/``..``, or holds a path separator, NUL or a control
+        character (tab, newline, an invisible format character).
     """
     if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
         raise InputError(f"{option} {name!r}: must be a plain file name")
+    odd = next((c for c in name if unicodedata.category(c) in _CONTROL), None)
+    if odd is not None:  # a tab or newline breaks USD prim names, terminals and every log line
+        raise InputError(f"{option} {name!r}: holds the control character {odd!r}; use letters, digits, - or _")
     return name
+
+
+# Unicode categories of characters a name may not hold: controls (tab, newline, ESC), format
+# characters (invisible: zero-width joiners, bidi overrides), line and paragraph separators.
+_CONTROL = frozenset({"Cc", "Cf", "Zl", "Zp"})
 
 
 # Every output is first written under this name beside its target: the writer's pid tells a

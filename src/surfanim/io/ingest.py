@@ -89,14 +89,15 @@ def mesh_files(folder: Path) -> list[Path]:
     Raises
     ------
     InputError
-        When two files give the same order (``frame_1.obj`` beside ``frame_01.obj``): which
-        comes first would be a guess.
+        When two files give the same frame (``frame_1.obj`` beside ``frame_01.obj`` or
+        ``frame_1.ply``): which one is meant would be a guess.
     """
     files = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES]
-    files.sort(key=lambda p: (natural_key(p.name), p.name))
+    # Ordered by the stem: frame_1.obj beside frame_1.ply is one frame twice, not two frames.
+    files.sort(key=lambda p: (natural_key(p.stem), p.name))
     for a, b in zip(files, files[1:], strict=False):
-        if natural_key(a.name) == natural_key(b.name):
-            raise InputError(f"{folder}: {a.name} and {b.name} give the same frame number; rename one")
+        if natural_key(a.stem) == natural_key(b.stem):
+            raise InputError(f"{folder}: {a.name} and {b.name} give the same frame number; rename or remove one")
     return files
 
 
@@ -104,6 +105,11 @@ def _transform(vertices, up: str, scale: float, where):
     m = up_axis_matrix(up) * scale
 
     def one(v: np.ndarray) -> np.ndarray:
+        if not np.isfinite(v).all():  # a damaged file, not a unit problem: no --scale helps
+            bad = int(np.count_nonzero(~np.isfinite(v).all(axis=-1)))
+            raise InvalidMeshError(
+                f"{where}: the file's coordinates are not finite (NaN or infinity at {bad} vertices)"
+            )
         out = v.astype(np.float64) @ m.T
         reach = float(np.abs(out).max(initial=0.0))
         if not reach <= MAX_ABS_COORDINATE:  # before the cast to float32 can overflow

@@ -458,6 +458,8 @@ def read_ply(path: str | Path, *, load_texture: bool = True) -> MeshData:
         raise InvalidMeshError(f"{path}: PLY has no vertex element")
     if "face" not in names:
         raise InvalidMeshError(f"{path}: PLY has no face element (a point cloud is not a mesh)")
+    if next(e["count"] for e in elements if e["name"] == "face") == 0:
+        raise InvalidMeshError(f"{path}: PLY has no faces (a point cloud is not a mesh)")
     if fmt == "ascii":
         vert, face_counts, face_idx = _ply_ascii(data[start:], elements, path)
     else:
@@ -561,8 +563,12 @@ def _ply_binary(data: bytes, start: int, elements, order: str, path: Path):
 
 def _ply_binary_faces(data: bytes, pos: int, n: int, count_t: str, index_t: str, path: Path):
     ct, it = np.dtype(count_t), np.dtype(index_t)
-    if pos + ct.itemsize > len(data) and n:
-        raise InvalidMeshError(f"{path}: PLY is truncated in element 'face'")
+    # Every face takes at least a count and 3 indices: a header claiming more faces than the
+    # file can hold is refused before anything is allocated for them.
+    if pos + n * (ct.itemsize + 3 * it.itemsize) > len(data):
+        raise InvalidMeshError(
+            f"{path}: PLY header claims {n} faces, more than its {len(data) - pos} bytes of face data can hold"
+        )
     first = int(np.frombuffer(data, ct, 1, pos)[0]) if n else 3
     # Fast path: every face has the same corner count (all triangles, or all quads).
     rec = np.dtype([("n", ct), ("i", it, (first,))])

@@ -283,3 +283,116 @@ def test_decomposition_cache_is_bounded(monkeypatch):
     for k in range(5):
         b.blend(np.stack([v0, bent_cylinder(0.2 * k)[0]]), [0.5, 0.5])
     assert len(b._cache) == 2 and b._cache_bytes == 2 * per_pair
+
+
+def turned(x, rotation):
+    """``x`` turned by the (3, 3) ``rotation`` about its vertex centroid (float64)."""
+    x = np.asarray(x, np.float64)
+    c = x.mean(0)
+    return (x - c) @ rotation.T + c
+
+
+def rigid_residual(x, target):
+    """RMS distance, metres, of ``x`` from ``target`` after the best rigid motion (Kabsch)."""
+    x, target = np.asarray(x, np.float64), np.asarray(target, np.float64)
+    p, q = x - x.mean(0), target - target.mean(0)
+    u, _, vt = np.linalg.svd(q.T @ p)
+    r = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
+    return float(np.sqrt(np.mean(np.sum((p @ r.T - q) ** 2, 1))))
+
+
+def test_blend_with_itself_turned_is_the_turn_interpolated(studio_db):
+    # A mesh blended with itself turned by R, at weights (1 - a, a), is the mesh turned by R^a
+    # about its centroid: the blend's rigid pose is the slerp of the inputs' (any axis).
+    from scipy.spatial.transform import Rotation
+
+    walk = studio_db["walk"]
+    x = walk.vertices[12].astype(np.float64)
+    axes = {"vertical, 90 degrees": np.array([0.0, np.pi / 2, 0.0]), "random axis, 150 degrees": None}
+    rng = np.random.default_rng(11)
+    for label, rotvec in axes.items():
+        if rotvec is None:
+            axis = rng.normal(size=3)
+            rotvec = np.radians(150) * axis / np.linalg.norm(axis)
+        r = Rotation.from_rotvec(rotvec)
+        other = turned(x, r.as_matrix())
+        for a in (0.5, 0.25, 0.8):
+            out = blend(np.stack([x, other]), [1 - a, a], faces=walk.faces)
+            expect = turned(x, Rotation.from_rotvec(a * rotvec).as_matrix())
+            err = np.abs(out - expect).max()
+            assert err < 1e-4, (label, a, err)  # measured ~1e-6 m (float32 inputs)
+    # With itself, at any weights and any number of copies, the blend is the mesh.
+    for w in ([0.3, 0.7], [0.2, 0.5, 0.3]):
+        out = blend(np.stack([x] * len(w)), w, faces=walk.faces, reference=walk.vertices[0])
+        assert np.abs(out - x).max() < 1e-4
+
+
+def blend_figures(a, b, faces, w=0.5):
+    """Per frame pair of ``a, b (F, V, 3)``: the non-linear blend, its volume error against the
+    sources' weighted mean volume, and its mean edge-length error against their interpolated
+    edge lengths."""
+    e = edges(faces)
+    out = np.stack([blend(np.stack([p, q]), [1 - w, w], faces=faces) for p, q in zip(a, b, strict=True)])
+    vol = np.array(
+        [
+            volume(x, faces) / ((1 - w) * volume(p, faces) + w * volume(q, faces)) - 1
+            for x, p, q in zip(out, a, b, strict=True)
+        ]
+    )
+
+    def lengths(x):
+        return np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1)
+
+    edge = np.array(
+        [
+            edge_error(x, (1 - w) * lengths(p) + w * lengths(q), e)
+            for x, p, q in zip(out, np.asarray(a, np.float64), np.asarray(b, np.float64), strict=True)
+        ]
+    )
+    return out, vol, edge
+
+
+def test_studio_blend_keeps_the_body_at_any_relative_heading(studio_db):
+    # The walk against itself half a cycle later, turned 0, 90, 166 and 180 degrees about the
+    # vertical and about two random axes. Before the rigid alignment a half turn lost up to
+    # 48 % of the volume (edges 10.6 % off); now every heading gives the same body.
+    from scipy.spatial.transform import Rotation
+
+    walk = studio_db["walk"]
+    f = walk.faces
+    a = walk.vertices[0:40:8].astype(np.float64)
+    b = walk.vertices[15:55:8].astype(np.float64)
+    assert len(edges(f)) == 2 * len(np.unique(np.sort(edges(f), 1), axis=0))  # closed: volume is meaningful
+    turns = [Rotation.from_rotvec([0.0, np.radians(d), 0.0]).as_matrix() for d in (0, 90, 166, 180)]
+    turns += list(Rotation.random(2, random_state=4).as_matrix())
+    base = None
+    for r in turns:
+        out, vol, edge = blend_figures(a, np.stack([turned(x, r) for x in b]), f)
+        # measured: volume +0.1..+1.2 %, edges 0.52 % mean, 0.77 % worst, at every heading
+        assert np.abs(vol).max() < 0.03 and edge.max() < 0.05, (np.abs(vol).max(), edge.max())
+        if base is None:
+            base = out
+        else:
+            assert max(rigid_residual(x, y) for x, y in zip(out, base, strict=True)) < 1e-4
+
+
+def test_samba_halves_blend_at_any_relative_heading():
+    # The samba capture's first half against its second (frame i with 87 + i), the second
+    # also turned a half turn about the vertical: before the alignment the half turn lost up
+    # to 74 % of the volume; now both headings give one body, whose volume stays near the
+    # sources' (the capture's own frames vary from -4.4 % to +7.2 % about their mean).
+    from surfanim.data.geometry import rotation_y
+    from surfanim.io.ingest import read_source
+
+    seq = read_source(shared("vlasic_samba"))[0]
+    f = seq.faces
+    assert len(np.unique(np.sort(edges(f), 1), axis=0)) * 2 == len(edges(f))  # closed
+    idx = np.arange(0, 87, 12)
+    a, b = seq.vertices[idx].astype(np.float64), seq.vertices[87 + idx].astype(np.float64)
+    out0, vol0, edge0 = blend_figures(a, b, f)
+    out1, vol1, edge1 = blend_figures(a, np.stack([turned(x, rotation_y(np.pi)) for x in b]), f)
+    assert max(rigid_residual(x, y) for x, y in zip(out0, out1, strict=True)) < 1e-4
+    # measured over all 87 pairs, at every heading: volume +0.7..+6.1 % (mean 2.4 %; the
+    # skirt of frames 48-52 gains), edges 0.84 % mean, 1.7 % worst
+    for vol, edge in ((vol0, edge0), (vol1, edge1)):
+        assert np.abs(vol).mean() < 0.03 and np.abs(vol).max() < 0.07 and edge.max() < 0.05, (vol, edge)

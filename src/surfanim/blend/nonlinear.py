@@ -2,13 +2,23 @@
 
 For every triangle, the deformation gradient of each input mesh relative to a reference mesh
 (Sumner and Popovic's frame of two edges and the scaled normal) is split by polar
-decomposition into a rotation and a stretch. A blend averages the rotations as rotations
-(unit quaternions, each flipped into the hemisphere of the most weighted input's, so that no
-triangle turns the long way round) and the stretches linearly, then recovers vertex positions
-by the Poisson (gradient-domain) system of the cotangent Laplacian, factorised once per
-connectivity (cholespy's sparse Cholesky; SciPy's SuperLU where cholespy is missing), so each
-blend is a sparse product and back-substitution. The result is placed where the linear blend
-is: rotation about y and ground translation fitted by least squares.
+decomposition into a rotation and a stretch. The inputs are first aligned rigidly: each mesh's
+rotation relative to the reference is the rotation nearest to its area-weighted mean gradient
+(orthogonal Procrustes of its triangle frames onto the reference's, :func:`rigid_rotations`),
+and every triangle rotation is taken relative to it. A blend averages those relative rotations
+as unit quaternions (each flipped into the hemisphere of the most weighted input's: after the
+alignment they are the pose's own rotations, so the hemisphere is the same for neighbouring
+triangles at any relative heading) and the stretches linearly, turns the result by the
+weighted interpolation of the inputs' rigid rotations (:func:`average_rotation`, a slerp for
+two meshes), then recovers vertex positions by the Poisson (gradient-domain) system of the
+cotangent Laplacian, factorised once per connectivity (cholespy's sparse Cholesky; SciPy's
+SuperLU where cholespy is missing), so each blend is a sparse product and back-substitution.
+Its centroid is the inputs' weighted centroid (the linear blend's).
+
+Without the alignment, two meshes facing nearly opposite ways (166-180 degrees) put each
+triangle's pair of rotations near a half turn apart, where the hemisphere test flips
+neighbouring triangles to opposite ways round: the blend of the two halves of the samba
+capture, one turned 180 degrees, lost up to 74 % of its volume.
 
 The polar decompositions (most of a blend from scratch) are the quaternion eigenvector method
 of :mod:`surfanim.blend._polar`, 15 times faster than one LAPACK SVD per triangle and equal
@@ -26,7 +36,6 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
-from surfanim.blend.align import align_rigid_y, apply_rigid_y
 from surfanim.errors import InputError, ParameterError, TopologyMismatchError
 from surfanim.tolerances import BLEND_CACHE_BYTES
 
@@ -210,6 +219,114 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     )
 
 
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products ``a b`` of quaternions (the rotation ``b`` then ``a``).
+
+    Parameters
+    ----------
+    a, b : (..., 4) float
+        Quaternions (w, x, y, z), broadcast against each other.
+
+    Returns
+    -------
+    (..., 4) float64
+        The products.
+    """
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, np.float64), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, np.float64), -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        -1,
+    )
+
+
+def _left_product_matrix(a: np.ndarray) -> np.ndarray:
+    """``(..., 4, 4)`` matrices ``L`` with ``L @ b = a b`` (so many triangles' quaternions are
+    turned by one rotation in a single batched matrix product)."""
+    w, x, y, z = np.moveaxis(np.asarray(a, np.float64), -1, 0)
+    return np.stack(
+        [
+            np.stack([w, -x, -y, -z], -1),
+            np.stack([x, w, -z, y], -1),
+            np.stack([y, z, w, -x], -1),
+            np.stack([z, -y, x, w], -1),
+        ],
+        -2,
+    )
+
+
+def rigid_rotations(quats: np.ndarray, stretch: np.ndarray, area: np.ndarray) -> np.ndarray:
+    """Each mesh's rigid rotation relative to the reference, from its decomposition.
+
+    The rotation nearest to the area-weighted sum of the mesh's deformation gradients
+    ``sum_t area_t R_t S_t``: the orthogonal Procrustes (Kabsch) fit of the reference's
+    triangle frames onto the mesh's, so a mesh that is the reference turned by R gets exactly
+    R, and a mesh turned by R gets R times its own rotation (polar decomposition commutes with
+    rotations).
+
+    Parameters
+    ----------
+    quats : (N, T, 4) float
+        Triangle rotations from :meth:`NonlinearBlender.decompose`.
+    stretch : (N, T, 3, 3) float
+        Their stretches.
+    area : (T,) float
+        Non-negative triangle weights (the reference's areas).
+
+    Returns
+    -------
+    (N, 4) float64
+        Unit quaternions (w, x, y, z), w >= 0.
+    """
+    from surfanim.blend._polar import mean_gradient_kernel
+
+    quats = np.ascontiguousarray(quats, np.float64)
+    stretch = np.ascontiguousarray(stretch, np.float64)
+    mean = np.empty((len(quats), 3, 3))
+    mean_gradient_kernel(quats, stretch, np.ascontiguousarray(area, np.float64), mean)
+    return polar_quat(mean)[0]
+
+
+def average_rotation(quats: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted interpolation of rotations: the most weighted one turned by the weighted mean
+    of the others' rotations relative to it (axis times angle, each the short way round).
+
+    For two rotations this is exactly their slerp, ``q0 (q0^-1 q1)^w1``, so the blend of a mesh
+    and itself turned by R at weights (1 - a, a) is the mesh turned by R^a; for more it is the
+    first-order (tangent-space) mean about the most weighted rotation.
+
+    Parameters
+    ----------
+    quats : (N, 4) float
+        Unit quaternions (w, x, y, z).
+    weights : (N,) float
+        Non-negative, summing to 1.
+
+    Returns
+    -------
+    (4,) float64
+        The unit quaternion of the interpolated rotation.
+    """
+    q = np.asarray(quats, np.float64)
+    w = np.asarray(weights, np.float64)
+    lead = q[int(np.argmax(w))]
+    rel = quat_multiply(lead * np.array([1.0, -1.0, -1.0, -1.0]), q)  # lead^-1 q_n
+    rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)  # the short way round (a half turn: either way)
+    sin_half = np.linalg.norm(rel[:, 1:], axis=1)
+    half = np.arctan2(sin_half, rel[:, 0])
+    axis = rel[:, 1:] / np.maximum(sin_half, 1e-300)[:, None]
+    v = (w * half) @ axis  # weighted mean of half-angle times axis
+    h = float(np.linalg.norm(v))
+    step = np.concatenate([[np.cos(h)], (np.sinc(h / np.pi)) * v])  # sin(h) / h * v
+    out = quat_multiply(lead, step)
+    return out / np.linalg.norm(out)
+
+
 def cotangent_weights(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Half-cotangent of the angle at each triangle corner (the weight of the opposite edge).
 
@@ -272,8 +389,9 @@ class NonlinearBlender:
     faces : (T, 3) int
         The shared triangles.
     regularisation : float
-        Weight of the pull towards the linear blend, relative to the Laplacian's mean
-        diagonal (keeps the system definite).
+        Weight of the pull of every vertex towards the inputs' weighted centroid, relative to
+        the Laplacian's mean diagonal: it fixes the Poisson system's free translation (keeps
+        the system definite) and leaves the shape alone.
 
     Attributes
     ----------
@@ -291,7 +409,11 @@ class NonlinearBlender:
         self.faces = np.asarray(faces, np.int64)
         self.reference = np.asarray(reference, np.float64)
         nv, nt = len(self.reference), len(self.faces)
-        self._ref_inv = _robust_inverse(_frames(self.reference, self.faces))
+        frames = _frames(self.reference, self.faces)
+        self._ref_inv = _robust_inverse(frames)
+        # Weights of the rigid fit: the reference's triangle areas (|e1 x e2| is the normal
+        # column's squared length), so a sliver counts for what it covers.
+        self._area = np.einsum("tc,tc->t", frames[:, :, 2], frames[:, :, 2]) / 2
         cot = cotangent_weights(self.reference, self.faces)
         # Edge c of a triangle joins corners (c+1, c+2), opposite corner c, weight cot[:, c].
         ea = self.faces[:, [1, 2, 0]]
@@ -377,6 +499,12 @@ class NonlinearBlender:
     ) -> np.ndarray:
         """Blend from :meth:`decompose` output.
 
+        Each mesh's rigid rotation (:func:`rigid_rotations`) is taken out of its triangle
+        rotations before they are averaged, and the weighted interpolation of those rigid
+        rotations (:func:`average_rotation`) is put back into the average, so the blend's
+        shape does not depend on the inputs' headings and its orientation is their weighted
+        interpolation; its centroid is ``linear``'s (the inputs' weighted centroid).
+
         Parameters
         ----------
         quats : (N, T, 4) float
@@ -386,8 +514,8 @@ class NonlinearBlender:
         weights : (N,) float
             Non-negative, summing to 1 (not checked here).
         linear : (V, 3) float
-            The linear blend of the same meshes and weights: the regularisation target and
-            where the result is placed (rotation about y and ground translation).
+            The linear blend of the same meshes and weights: its centroid (the inputs'
+            weighted centroid) is the result's.
 
         Returns
         -------
@@ -396,18 +524,29 @@ class NonlinearBlender:
         """
         w = np.asarray(weights, np.float64)
         lead = int(np.argmax(w))
-        sign = np.sign(np.einsum("ntk,tk->nt", quats, quats[lead]))
+        poses = rigid_rotations(quats, stretch, self._area)
+        # q'_nt = pose_n^-1 q_nt: every triangle's rotation relative to its mesh's rigid pose,
+        # as one batched (N, T, 4) @ (N, 4, 4) product.
+        inverse = poses * np.array([1.0, -1.0, -1.0, -1.0])
+        local = np.asarray(quats, np.float64) @ np.swapaxes(_left_product_matrix(inverse), -1, -2)
+        sign = np.sign(np.einsum("ntk,tk->nt", local, local[lead]))
         sign[sign == 0] = 1.0
-        q = np.einsum("n,nt,ntk->tk", w, sign, quats)
+        q = np.einsum("n,nt,ntk->tk", w, sign, local)
         q /= np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
+        q = q @ _left_product_matrix(average_rotation(poses, w)).T
         g = quat_to_matrix(q) @ np.einsum("n,ntij->tij", w, stretch)
         # edges[t, e] = g[t] @ ref_edges[t, e], as a batched product (einsum took 7 ms at 20k
         # triangles, matmul 1).
         edges = (self._ref_edges @ np.swapaxes(g, -1, -2)).reshape(-1, 3)
-        rhs = self._scatter @ edges + self._eps * linear
-        x = self._solver.solve(rhs)
-        angle, trans = align_rigid_y(x, linear)
-        return apply_rigid_y(x, angle, trans)
+        # The regularisation pulls every vertex towards the weighted centroid: since the
+        # Laplacian's rows sum to zero it only fixes the free translation, so the shape is the
+        # Poisson solution's alone (a pull towards the linear blend, as before, bent it towards
+        # that blend's collapse, ~1e-5 m). The centroid is then set exactly, as the solve keeps
+        # it only to its round-off at eps ~1e-8.
+        centroid = np.asarray(linear, np.float64).mean(0)
+        x = self._solver.solve(self._scatter @ edges + self._eps * centroid)
+        x += centroid - x.mean(0)
+        return x.astype(np.float32)
 
     def blend(self, meshes: np.ndarray, weights) -> np.ndarray:
         """Non-linear blend of meshes with weights.

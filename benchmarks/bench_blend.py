@@ -2,7 +2,9 @@
 decomposed once, as in a time-warped sequence; from scratch, with the quaternion polar
 decomposition and with the old per-triangle SVD in the same run; repeated on the same meshes,
 decomposition cached; and through ``surfanim.blend``), factorisation time, hybrid blends per
-second, and the hybrid's error against the full blend by sample count. Medians of repeats.
+second, and the hybrid's error against the full blend by sample count (medians of repeats);
+then edge and volume errors against linear blending and libigl's ARAP, samba included at a
+half turn between the inputs.
 
 Run: python benchmarks/bench_blend.py
 """
@@ -209,5 +211,8 @@ if __name__ == "__main__":
         s = read_source(samba)[0]
         angle, t = align_rigid_y(s.vertices[75], s.vertices[20])
         quality("samba frames 20 and 75", s.vertices[20], apply_rigid_y(s.vertices[75], angle, t), s.faces)
+        # The blend aligns its inputs itself: the same pair, the second turned a half turn.
+        turned = apply_rigid_y(s.vertices[75] - s.vertices[75].mean(0), np.pi, s.vertices[75].mean(0))
+        quality("samba frames 20 and 75, the second turned 180 degrees", s.vertices[20], turned, s.faces)
     if "--pictures" in sys.argv:
         pictures(Path(sys.argv[sys.argv.index("--pictures") + 1]))

@@ -320,11 +320,11 @@ def test_blend_with_itself_turned_is_the_turn_interpolated(studio_db):
             out = blend(np.stack([x, other]), [1 - a, a], faces=walk.faces)
             expect = turned(x, Rotation.from_rotvec(a * rotvec).as_matrix())
             err = np.abs(out - expect).max()
-            assert err < 1e-4, (label, a, err)  # measured ~1e-6 m (float32 inputs)
+            assert err < 1e-5, (label, a, err)  # measured 4e-7 to 5e-7 m (the regularisation's shrink)
     # With itself, at any weights and any number of copies, the blend is the mesh.
     for w in ([0.3, 0.7], [0.2, 0.5, 0.3]):
         out = blend(np.stack([x] * len(w)), w, faces=walk.faces, reference=walk.vertices[0])
-        assert np.abs(out - x).max() < 1e-4
+        assert np.abs(out - x).max() < 1e-5
 
 
 def blend_figures(a, b, faces, w=0.5):

@@ -405,7 +405,14 @@ class NonlinearBlender:
     skips the decomposition; :meth:`decompose` itself never caches.
     """
 
-    def __init__(self, reference: np.ndarray, faces: np.ndarray, *, regularisation: float = 1e-8):
+    #: Default ``regularisation``. It shrinks the shape's smoothest modes by about
+    #: ``regularisation / lambda_2`` (the Laplacian's first non-zero eigenvalue over its mean
+    #: diagonal): a blend of a studio walk frame with itself was 5.0e-5 m off at 1e-8, 5.0e-7 m
+    #: at 1e-10 (samba: 8.3e-5 and 8.3e-7 m); the factorisation stays definite there, and the
+    #: translation, the one mode it leaves to round-off, is set exactly after the solve.
+    REGULARISATION = 1e-10
+
+    def __init__(self, reference: np.ndarray, faces: np.ndarray, *, regularisation: float = REGULARISATION):
         self.faces = np.asarray(faces, np.int64)
         self.reference = np.asarray(reference, np.float64)
         nv, nt = len(self.reference), len(self.faces)

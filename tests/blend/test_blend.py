@@ -352,24 +352,43 @@ def blend_figures(a, b, faces, w=0.5):
     return out, vol, edge
 
 
+def unique_edges(f):
+    return np.unique(np.sort(edges(f), 1), axis=0)
+
+
+def nearest_frame_error(x, frame_lengths, e):
+    """Mean relative edge-length error of ``x`` against the real frame (of ``frame_lengths``,
+    (F, E)) whose edge lengths are closest, and that frame's index."""
+    length = np.linalg.norm(np.asarray(x, np.float64)[e[:, 0]] - np.asarray(x, np.float64)[e[:, 1]], axis=1)
+    err = np.mean(np.abs(length - frame_lengths) / frame_lengths, axis=1)
+    return float(err.min()), int(err.argmin())
+
+
 def test_studio_blend_keeps_the_body_at_any_relative_heading(studio_db):
     # The walk against itself half a cycle later, turned 0, 90, 166 and 180 degrees about the
     # vertical and about two random axes. Before the rigid alignment a half turn lost up to
-    # 48 % of the volume (edges 10.6 % off); now every heading gives the same body.
+    # 48 % of the volume (edges 10.6 % off); now every heading gives the same body, with the
+    # sources' mean volume.
     from scipy.spatial.transform import Rotation
 
     walk = studio_db["walk"]
     f = walk.faces
     a = walk.vertices[0:40:8].astype(np.float64)
     b = walk.vertices[15:55:8].astype(np.float64)
-    assert len(edges(f)) == 2 * len(np.unique(np.sort(edges(f), 1), axis=0))  # closed: volume is meaningful
+    e = unique_edges(f)
+    assert len(edges(f)) == 2 * len(e)  # closed: volume is meaningful
+    frames = walk.vertices.astype(np.float64)
+    lengths = np.linalg.norm(frames[:, e[:, 0]] - frames[:, e[:, 1]], axis=2)
     turns = [Rotation.from_rotvec([0.0, np.radians(d), 0.0]).as_matrix() for d in (0, 90, 166, 180)]
     turns += list(Rotation.random(2, random_state=4).as_matrix())
     base = None
     for r in turns:
         out, vol, edge = blend_figures(a, np.stack([turned(x, r) for x in b]), f)
-        # measured: volume +0.1..+1.2 %, edges 0.52 % mean, 0.77 % worst, at every heading
-        assert np.abs(vol).max() < 0.03 and edge.max() < 0.05, (np.abs(vol).max(), edge.max())
+        near = np.array([nearest_frame_error(x, lengths, e)[0] for x in out])
+        # measured at every heading: volume within 1e-7 of the sources' mean (+0.1..+1.2 %
+        # without the volume step); edges 0.54 % mean, 0.64 % worst against the sources' mean
+        # lengths, 2.2 % mean, 2.6 % worst against the walk's nearest real frame
+        assert np.abs(vol).max() < 1e-4 and edge.max() < 0.02 and near.max() < 0.05, (vol, edge, near)
         if base is None:
             base = out
         else:
@@ -377,22 +396,164 @@ def test_studio_blend_keeps_the_body_at_any_relative_heading(studio_db):
 
 
 def test_samba_halves_blend_at_any_relative_heading():
-    # The samba capture's first half against its second (frame i with 87 + i), the second
-    # also turned a half turn about the vertical: before the alignment the half turn lost up
-    # to 74 % of the volume; now both headings give one body, whose volume stays near the
-    # sources' (the capture's own frames vary from -4.4 % to +7.2 % about their mean).
+    # The samba capture's first half against its second (frame i with 87 + i; every 4th pair
+    # and all of 44-56, where the skirt of the Poisson solution alone gained 3.4-6.1 %), the
+    # second turned 0, 90 and 180 degrees about the vertical and by two random rotations.
+    # Before the rigid alignment the half turn lost up to 80 % of the volume; before the
+    # volume step the skirt pairs gained up to 6.1 %. Now every heading gives one body with
+    # the sources' mean volume.
+    from scipy.spatial.transform import Rotation
+
     from surfanim.data.geometry import rotation_y
     from surfanim.io.ingest import read_source
 
     seq = read_source(shared("vlasic_samba"))[0]
     f = seq.faces
-    assert len(np.unique(np.sort(edges(f), 1), axis=0)) * 2 == len(edges(f))  # closed
-    idx = np.arange(0, 87, 12)
-    a, b = seq.vertices[idx].astype(np.float64), seq.vertices[87 + idx].astype(np.float64)
-    out0, vol0, edge0 = blend_figures(a, b, f)
-    out1, vol1, edge1 = blend_figures(a, np.stack([turned(x, rotation_y(np.pi)) for x in b]), f)
-    assert max(rigid_residual(x, y) for x, y in zip(out0, out1, strict=True)) < 1e-4
-    # measured over all 87 pairs, at every heading: volume +0.7..+6.1 % (mean 2.4 %; the
-    # skirt of frames 48-52 gains), edges 0.84 % mean, 1.7 % worst
-    for vol, edge in ((vol0, edge0), (vol1, edge1)):
-        assert np.abs(vol).mean() < 0.03 and np.abs(vol).max() < 0.07 and edge.max() < 0.05, (vol, edge)
+    frames = seq.vertices.astype(np.float64)
+    e = unique_edges(f)
+    assert len(e) * 2 == len(edges(f))  # closed
+    blender = NonlinearBlender(frames[0], f)
+    assert blender.closed
+    idx = np.union1d(np.arange(0, 87, 4), np.arange(44, 57))
+    a, b = frames[idx], frames[87 + idx]
+    lengths = np.linalg.norm(frames[:, e[:, 0]] - frames[:, e[:, 1]], axis=2)  # (175, E)
+    # The floor of the nearest-real-frame measure for any blend that interpolates edge
+    # lengths: the sources' mean lengths themselves are 5.3 % (mean), 7.0 % (worst) from the
+    # capture's nearest frame, as the halves' frames differ by 11.4 %.
+    floor = np.array(
+        [np.mean(np.abs(0.5 * (lengths[i] + lengths[87 + i]) - lengths) / lengths, axis=1).min() for i in idx]
+    )
+    turns = [rotation_y(np.radians(d)) for d in (0, 90, 180)] + list(Rotation.random(2, random_state=3).as_matrix())
+    base = None
+    for r in turns:
+        out = np.stack([blender.blend(np.stack([p, turned(q, r)]), [0.5, 0.5]) for p, q in zip(a, b, strict=True)])
+        vol = np.array(
+            [volume(x, f) / (0.5 * volume(p, f) + 0.5 * volume(q, f)) - 1 for x, p, q in zip(out, a, b, strict=True)]
+        )
+        near = np.array([nearest_frame_error(x, lengths, e)[0] for x in out])
+        mean_lengths = np.array(
+            [
+                edge_error(x, 0.5 * (lengths[i] + lengths[87 + i]), e)
+                for x, i in zip(out.astype(np.float64), idx, strict=True)
+            ]
+        )
+        # measured, every heading: volume within 1e-8 of the target (the Poisson solution
+        # alone: +0.7 .. +6.1 %); edges against the nearest real frame 5.7 % mean (these pairs),
+        # 7.05 % worst, at most 0.3 % above the floor; against the sources' mean lengths 1.3 %
+        # mean, 2.4 % worst (1.0 % and 1.9 % without the volume step)
+        assert np.abs(vol).max() < 0.03, vol
+        assert np.all(near < floor + 0.005) and near.max() < 0.075, (near, floor)
+        assert mean_lengths.max() < 0.03, mean_lengths
+        if base is None:
+            base = out
+        else:  # the same body at every heading
+            assert max(rigid_residual(x, y) for x, y in zip(out, base, strict=True)) < 1e-4
+
+
+def test_volume_kernels_against_references():
+    # The signed volume, its gradient and its cubic along a path, against numpy's triple
+    # products, central differences and direct evaluation; closedness on a closed, an open and
+    # a mis-oriented tube.
+    from surfanim.blend._volume import (
+        closed_surface,
+        signed_volumes_kernel,
+        volume_cubic_kernel,
+        volume_gradient_kernel,
+    )
+
+    v, f = bent_cylinder(1.0, n_ring=8, n_len=6)
+    f = f.astype(np.int64)
+    rng = np.random.default_rng(5)
+    x = v.astype(np.float64) + rng.normal(scale=0.005, size=v.shape) + [3.0, -2.0, 1.0]
+    out = np.empty(2)
+    signed_volumes_kernel(np.stack([x, x[:, [0, 2, 1]]]), f, out)  # a mirror image: negative
+    assert out[0] == pytest.approx(volume(x, f), rel=1e-12) and out[1] == pytest.approx(-volume(x, f), rel=1e-12)
+    grad = np.empty_like(x)
+    volume_gradient_kernel(x, f, grad)
+    h = 1e-6
+    fd = np.zeros_like(x)
+    for i in range(len(x)):
+        for c in range(3):
+            xp, xm = x.copy(), x.copy()
+            xp[i, c] += h
+            xm[i, c] -= h
+            fd[i, c] = (volume(xp, f) - volume(xm, f)) / (2 * h)
+    np.testing.assert_allclose(grad, fd, atol=1e-9)
+    u = rng.normal(size=x.shape)
+    c = np.empty(4)
+    volume_cubic_kernel(x, u, f, x.mean(0), c)
+    for lam in (-0.3, 0.1, 0.7):
+        assert np.polyval(c[::-1], lam) == pytest.approx(volume(x + lam * u, f), rel=1e-10)
+    assert closed_surface(f, len(x))
+    assert not closed_surface(f[1:], len(x))  # a hole
+    flipped = f.copy()
+    flipped[0] = flipped[0, [0, 2, 1]]
+    assert not closed_surface(flipped, len(x))  # every edge in two triangles, one turned wrong
+
+
+def test_volume_step_is_the_constrained_poisson_minimum():
+    # keep_volume against an independent constrained minimisation (SciPy's SLSQP) of the same
+    # Poisson energy about a blend, on a small tube asked for 5 % more volume: the same volume
+    # and, to second order in the correction, the same energy and positions.
+    from scipy.optimize import minimize
+
+    v0, f = bent_cylinder(0.0, n_ring=8, n_len=6)
+    v1, _ = bent_cylinder(np.pi / 2, n_ring=8, n_len=6)
+    f = f.astype(np.int64)
+    b = NonlinearBlender(v0, f)
+    free = b.blend(np.stack([v0, v1]), [0.5, 0.5]).astype(np.float64)
+    target = 1.05 * volume(free, f)
+    kept = b.keep_volume(free, target)
+    assert volume(kept, f) == pytest.approx(target, rel=1e-9)
+    np.testing.assert_allclose(kept.mean(0), free.mean(0), atol=1e-12)
+    # The Poisson energy about its minimum ``free``: (x - free)^T A (x - free), A the
+    # factorised matrix (cotangent Laplacian plus the tiny regulariser), rebuilt densely.
+    n = len(v0)
+    a = np.linalg.inv(b._solver.solve(np.eye(n)))
+    a = 0.5 * (a + a.T)
+
+    def energy(flat):
+        d = flat.reshape(-1, 3) - free
+        return float(np.einsum("vc,vw,wc->", d, a, d))
+
+    def volume_gradient(flat):  # numpy: d/dp0 of p0 . (p1 x p2) / 6 is (p1 x p2) / 6, per corner
+        t = flat.reshape(-1, 3)[f]
+        g = np.zeros((n, 3))
+        for c in range(3):
+            np.add.at(g, f[:, c], np.cross(t[:, (c + 1) % 3], t[:, (c + 2) % 3]) / 6)
+        return g.reshape(-1) / target
+
+    res = minimize(
+        energy,
+        free.reshape(-1),
+        jac=lambda flat: 2 * (a @ (flat.reshape(-1, 3) - free)).reshape(-1),
+        constraints=[
+            {"type": "eq", "fun": lambda flat: volume(flat.reshape(-1, 3), f) / target - 1, "jac": volume_gradient}
+        ],
+        method="SLSQP",
+        options={"maxiter": 500, "ftol": 1e-15},
+    )
+    assert res.success, res.message
+    ref = res.x.reshape(-1, 3)
+    ref += free.mean(0) - ref.mean(0)
+    moved = np.abs(kept - free).max()
+    # measured: energy 1.000015 times SLSQP's, positions within 0.6 % of the 5.5 mm moved
+    assert energy(kept.reshape(-1)) <= 1.001 * energy(ref.reshape(-1))
+    assert np.abs(kept - ref).max() < 0.02 * moved
+
+
+def test_open_meshes_keep_the_poisson_solution():
+    # An open tube (no caps) encloses no volume: the blend is the Poisson solution as before.
+    v0, f = bent_cylinder(0.0)
+    v1, _ = bent_cylinder(np.pi)
+    ring = 24
+    open_f = f[: -2 * ring]  # the caps are the last faces
+    b = NonlinearBlender(v0, open_f)
+    assert not b.closed and b.volumes(np.stack([v0, v1])) is None
+    assert NonlinearBlender(v0, f).closed
+    meshes = np.stack([v0, v1])
+    q, s = b.decompose(meshes)
+    lin = linear_blend(meshes, [0.5, 0.5])
+    free = b.blend_decomposed(q, s, np.array([0.5, 0.5]), lin)
+    np.testing.assert_array_equal(b.blend(meshes, [0.5, 0.5]), free)
+    np.testing.assert_array_equal(b.keep_volume(free.astype(np.float64), 1.0), free.astype(np.float64))

@@ -13,7 +13,10 @@ weighted interpolation of the inputs' rigid rotations (:func:`average_rotation`,
 two meshes), then recovers vertex positions by the Poisson (gradient-domain) system of the
 cotangent Laplacian, factorised once per connectivity (cholespy's sparse Cholesky; SciPy's
 SuperLU where cholespy is missing), so each blend is a sparse product and back-substitution.
-Its centroid is the inputs' weighted centroid (the linear blend's).
+Its centroid is the inputs' weighted centroid (the linear blend's). On a closed surface, given
+the inputs' volumes, the solve is constrained to their weighted mean volume: the least change
+of the Poisson energy that makes it so, one more back-substitution along the Laplacian-smoothed
+volume gradient and a cubic solved by Newton (:meth:`NonlinearBlender.keep_volume`).
 
 Without the alignment, two meshes facing nearly opposite ways (166-180 degrees) put each
 triangle's pair of rotations near a half turn apart, where the hemisphere test flips
@@ -36,6 +39,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
+from surfanim.blend._volume import closed_surface
 from surfanim.errors import InputError, ParameterError, TopologyMismatchError
 from surfanim.tolerances import BLEND_CACHE_BYTES
 
@@ -397,6 +401,10 @@ class NonlinearBlender:
     ----------
     backend : str
         The sparse solver: ``"cholespy"`` or ``"scipy-superlu"``.
+    closed : bool
+        Whether ``faces`` form a closed, consistently oriented surface (every edge in two
+        triangles, turning opposite ways): only then is the signed volume the enclosed one, and
+        only then does a blend keep the inputs' weighted mean volume (:meth:`keep_volume`).
 
     Notes
     -----
@@ -440,6 +448,7 @@ class NonlinearBlender:
         ).tocsr()
         self._ref_edges = (self.reference[ea] - self.reference[eb]).reshape(nt, 3, 3)  # (T, edge, xyz)
         self.backend = self._solver.backend
+        self.closed = closed_surface(self.faces, nv)
         self._cache: OrderedDict[bytes, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._cache_bytes = 0
 
@@ -501,8 +510,82 @@ class NonlinearBlender:
             self._cache_bytes -= q_old.nbytes + s_old.nbytes
         return quats, stretch
 
+    def volumes(self, meshes: np.ndarray) -> np.ndarray | None:
+        """Signed enclosed volumes of meshes with this connectivity, for :meth:`blend_decomposed`.
+
+        Parameters
+        ----------
+        meshes : (N, V, 3) float
+            Meshes with the reference's connectivity, metres.
+
+        Returns
+        -------
+        (N,) float64 or None
+            Cubic metres (positive for outward-facing triangles); None where the connectivity
+            is not closed (:attr:`closed`), as an open surface encloses no volume.
+        """
+        if not self.closed:
+            return None
+        from surfanim.blend._volume import signed_volumes_kernel
+
+        meshes = np.ascontiguousarray(meshes, np.float64)
+        if meshes.ndim != 3 or meshes.shape[1:] != self.reference.shape:
+            raise TopologyMismatchError(
+                f"meshes of shape {meshes.shape[1:]} cannot be blended on a connectivity of {self.reference.shape[0]} vertices"
+            )
+        out = np.empty(len(meshes))
+        signed_volumes_kernel(meshes, self.faces, out)
+        return out
+
+    def keep_volume(self, x: np.ndarray, target: float) -> np.ndarray:
+        """``x`` moved to the signed volume ``target`` by the least change of the Poisson energy.
+
+        The blend minimises ``E(x) = sum_t area_t |grad x - G_t|^2`` (``x^T L x`` less the
+        gradient terms, L the factorised cotangent Laplacian); with the constraint
+        ``volume(x) = target`` added, the first-order Lagrange condition moves ``x`` along
+        ``u = L^-1 grad volume(x)``: the volume gradient (a third of the area-weighted vertex
+        normals) smoothed by the Laplacian, so it goes where it bends the blended gradients
+        least — broad surfaces more than thin limbs, whose opposite normals cancel — and costs
+        one back-substitution with the factorisation the blend already has. The volume of
+        ``x + l u`` is a cubic in ``l``, solved exactly by Newton from 0 (a few steps; its slope
+        there, ``grad^T L^-1 grad``, is positive).
+
+        Parameters
+        ----------
+        x : (V, 3) float64
+            Positions on this connectivity, metres (a blend before its centroid is set).
+        target : float
+            The signed volume to reach, cubic metres.
+
+        Returns
+        -------
+        (V, 3) float64
+            ``x + l u`` with ``u``'s translation removed (the volume ignores it, so the
+            centroid stays ``x``'s). ``x`` itself where the connectivity is open, ``target``
+            not finite, or Newton finds no root within 30 steps.
+        """
+        from surfanim.blend._volume import volume_cubic_kernel, volume_gradient_kernel
+
+        if not self.closed or not np.isfinite(target):
+            return x
+        x = np.ascontiguousarray(x, np.float64)
+        grad = np.empty_like(x)
+        volume_gradient_kernel(x, self.faces, grad)
+        grad -= grad.mean(0)  # zero on a closed mesh up to round-off; the solve's 1/eps would amplify it
+        u = self._solver.solve(grad)
+        u -= u.mean(0)
+        c = np.empty(4)
+        volume_cubic_kernel(x, np.ascontiguousarray(u), self.faces, x.mean(0), c)
+        lam = _cubic_root_from_zero(c[0] - target, c[1], c[2], c[3], tol=1e-12 * max(abs(target), abs(c[0])))
+        return x if lam is None else x + lam * u
+
     def blend_decomposed(
-        self, quats: np.ndarray, stretch: np.ndarray, weights: np.ndarray, linear: np.ndarray
+        self,
+        quats: np.ndarray,
+        stretch: np.ndarray,
+        weights: np.ndarray,
+        linear: np.ndarray,
+        volumes: np.ndarray | None = None,
     ) -> np.ndarray:
         """Blend from :meth:`decompose` output.
 
@@ -523,6 +606,11 @@ class NonlinearBlender:
         linear : (V, 3) float
             The linear blend of the same meshes and weights: its centroid (the inputs'
             weighted centroid) is the result's.
+        volumes : (N,) float, optional
+            The inputs' signed volumes (:meth:`volumes`). Given, on a closed connectivity, the
+            blend's volume is their weighted mean (:meth:`keep_volume`); None leaves the
+            Poisson solution's (which can differ by several per cent between different poses:
+            samba's skirt, +6.1 %).
 
         Returns
         -------
@@ -552,6 +640,8 @@ class NonlinearBlender:
         # it only to its round-off at eps ~1e-8.
         centroid = np.asarray(linear, np.float64).mean(0)
         x = self._solver.solve(self._scatter @ edges + self._eps * centroid)
+        if volumes is not None:
+            x = self.keep_volume(x, float(np.dot(w, np.asarray(volumes, np.float64))))
         x += centroid - x.mean(0)
         return x.astype(np.float32)
 
@@ -560,7 +650,8 @@ class NonlinearBlender:
 
         The meshes' decomposition is cached by their content (a small LRU, at most
         :data:`surfanim.tolerances.BLEND_CACHE_BYTES`), so blending the same meshes again,
-        at any weights, costs :meth:`blend_decomposed` and a hash.
+        at any weights, costs :meth:`blend_decomposed` and a hash. On a closed connectivity
+        the blend keeps the inputs' weighted mean volume (:meth:`keep_volume`).
 
         Parameters
         ----------
@@ -583,7 +674,24 @@ class NonlinearBlender:
         """
         weights = _check_weights(weights, len(meshes))
         quats, stretch = self._decomposition(meshes)
-        return self.blend_decomposed(quats, stretch, weights, linear_blend(meshes, weights))
+        return self.blend_decomposed(
+            quats, stretch, weights, linear_blend(meshes, weights), volumes=self.volumes(meshes)
+        )
+
+
+def _cubic_root_from_zero(c0: float, c1: float, c2: float, c3: float, *, tol: float) -> float | None:
+    """The root of ``c0 + c1 l + c2 l^2 + c3 l^3`` that Newton reaches from ``l = 0`` (within
+    ``tol`` of zero in value), or None if it does not within 30 steps."""
+    lam = 0.0
+    for _ in range(30):
+        f = c0 + lam * (c1 + lam * (c2 + lam * c3))
+        if abs(f) <= tol:
+            return lam
+        slope = c1 + lam * (2.0 * c2 + 3.0 * lam * c3)
+        if not slope or not np.isfinite(slope):
+            return None
+        lam -= f / slope
+    return None
 
 
 def _check_weights(weights, n: int) -> np.ndarray:
@@ -635,9 +743,12 @@ class HybridBlender:
             raise ParameterError("samples must be at least 2", "samples")
         self.alphas = np.linspace(0.0, 1.0, samples)
         quats, stretch = blender.decompose(meshes)
+        volumes = blender.volumes(meshes)
         self.samples = np.stack(
             [
-                blender.blend_decomposed(quats, stretch, np.array([1 - a, a]), linear_blend(meshes, [1 - a, a]))
+                blender.blend_decomposed(
+                    quats, stretch, np.array([1 - a, a]), linear_blend(meshes, [1 - a, a]), volumes=volumes
+                )
                 for a in self.alphas
             ]
         )

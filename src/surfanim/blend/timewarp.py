@@ -216,7 +216,9 @@ def blend_sequences(
             out[k] = linear_blend(meshes, w)
         else:  # each frame's meshes are new: decomposed here, past blend()'s content cache
             quats, stretch = blender.decompose(meshes)
-            out[k] = blender.blend_decomposed(quats, stretch, w, linear_blend(meshes, w))
+            out[k] = blender.blend_decomposed(
+                quats, stretch, w, linear_blend(meshes, w), volumes=blender.volumes(meshes)
+            )
         if progress is not None:
             progress(k + 1, n_out)
     return out

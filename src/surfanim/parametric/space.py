@@ -817,11 +817,14 @@ def build_space(
         total, done = n_pairs * samples, 0
         for k in range(samples):
             q, s = blender.decompose(poses[:, k])
+            vol = blender.volumes(poses[:, k])
             for i in range(n_pairs):
                 for j, a in enumerate(alphas):
                     w = np.zeros(len(raw))
                     w[i], w[i + 1] = 1 - a, a
-                    mids[i, j, k] = blender.blend_decomposed(q, s, w, (w[:, None, None] * poses[:, k]).sum(0))
+                    mids[i, j, k] = blender.blend_decomposed(
+                        q, s, w, (w[:, None, None] * poses[:, k]).sum(0), volumes=vol
+                    )
                 done += 1
                 if progress is not None:
                     progress(done, total)
@@ -845,6 +848,7 @@ def _grid_lattices(grid, poses: np.ndarray, canonical, faces, hybrid: int, progr
     t = np.linspace(0.0, 1.0, S)
     for k in range(samples):
         q, st = blender.decompose(poses[:, k])
+        vol = blender.volumes(poses[:, k])
         for ci, (r, c) in enumerate(cells):
             corner = [r * cols + c, r * cols + c + 1, (r + 1) * cols + c, (r + 1) * cols + c + 1]
             for ja, a in enumerate(t):
@@ -854,7 +858,9 @@ def _grid_lattices(grid, poses: np.ndarray, canonical, faces, hybrid: int, progr
                     if np.isclose(w.max(), 1.0):  # a corner: the source itself
                         out[ci, ja, jb, k] = poses[int(np.argmax(w)), k]
                     else:
-                        out[ci, ja, jb, k] = blender.blend_decomposed(q, st, w, (w[:, None, None] * poses[:, k]).sum(0))
+                        out[ci, ja, jb, k] = blender.blend_decomposed(
+                            q, st, w, (w[:, None, None] * poses[:, k]).sum(0), volumes=vol
+                        )
         if progress is not None:
             progress(k + 1, samples)
     return out

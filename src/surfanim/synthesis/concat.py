@@ -291,7 +291,9 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
                 # would only fill with meshes never blended again.
                 quats, stretch = blender.decompose(pair)
                 w = np.array([1 - alpha, alpha])
-                frames[centre + kk] = blender.blend_decomposed(quats, stretch, w, (w[:, None, None] * pair).sum(0))
+                frames[centre + kk] = blender.blend_decomposed(
+                    quats, stretch, w, (w[:, None, None] * pair).sum(0), volumes=blender.volumes(pair)
+                )
                 done += 1
                 if progress is not None:
                     progress(done, n_blend)

@@ -34,16 +34,21 @@ def bench(n_vertices: int):
     t_factor = time.perf_counter() - t
     meshes = np.stack([a, b])
     quats, stretch = blender.decompose(meshes)
+    vols = blender.volumes(meshes)  # the studio body is closed: every blend keeps its volume
     lin = linear_blend(meshes, [0.5, 0.5])
-    blender.blend_decomposed(quats, stretch, [0.5, 0.5], lin)
-    reps = 20
-    times = []
-    for k in range(reps):
+    blender.blend_decomposed(quats, stretch, [0.5, 0.5], lin, volumes=vols)
+    reps = 40
+    times, free = [], []
+    for k in range(reps):  # with and without the volume step in turn: a shared machine's load hits both alike
         w = k / (reps - 1)
         t = time.perf_counter()
-        blender.blend_decomposed(quats, stretch, np.array([1 - w, w]), linear_blend(meshes, [1 - w, w]))
+        blender.blend_decomposed(quats, stretch, np.array([1 - w, w]), linear_blend(meshes, [1 - w, w]), vols)
         times.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        blender.blend_decomposed(quats, stretch, np.array([1 - w, w]), linear_blend(meshes, [1 - w, w]))
+        free.append(time.perf_counter() - t)
     t_blend = float(np.median(times))
+    t_free = float(np.median(free))  # the Poisson solution alone, without the volume step
 
     def scratch(method, n):
         # Decomposition included every time, as for meshes never blended before.
@@ -51,7 +56,8 @@ def bench(n_vertices: int):
         for _ in range(n):
             t = time.perf_counter()
             q, s = blender.decompose(meshes, method=method)
-            blender.blend_decomposed(q, s, np.array([0.3, 0.7]), linear_blend(meshes, [0.3, 0.7]))
+            v = blender.volumes(meshes)
+            blender.blend_decomposed(q, s, np.array([0.3, 0.7]), linear_blend(meshes, [0.3, 0.7]), v)
             times.append(time.perf_counter() - t)
         return float(np.median(times))
 
@@ -77,14 +83,16 @@ def bench(n_vertices: int):
     rate = n / (time.perf_counter() - t)
     print(
         f"{len(a)} vertices, {len(faces)} faces ({blender.backend}): factorise {t_factor * 1000:.0f} ms | "
-        f"non-linear blend {t_blend * 1000:.1f} ms (inputs decomposed), {t_full * 1000:.1f} ms from scratch "
+        f"non-linear blend {t_blend * 1000:.1f} ms (inputs decomposed; {t_free * 1000:.1f} ms without the volume "
+        f"step), {t_full * 1000:.1f} ms from scratch "
         f"(old SVD path {t_svd * 1000:.0f} ms), {t_cached * 1000:.1f} ms repeated (decomposition cached) | "
         f"surfanim.blend first call {api[0] * 1000:.0f} ms (factorisation included), "
         f"repeated {np.median(api[1:]) * 1000:.1f} ms | hybrid {rate:.0f} blends/s"
     )
     probes = np.linspace(0.05, 0.95, 10)
     exact = [
-        blender.blend_decomposed(quats, stretch, np.array([1 - w, w]), linear_blend(meshes, [1 - w, w])) for w in probes
+        blender.blend_decomposed(quats, stretch, np.array([1 - w, w]), linear_blend(meshes, [1 - w, w]), vols)
+        for w in probes
     ]
     errs = []
     for k in (2, 3, 5, 9, 17):

@@ -455,6 +455,7 @@ def test_volume_kernels_against_references():
     # products, central differences and direct evaluation; closedness on a closed, an open and
     # a mis-oriented tube.
     from surfanim.blend._volume import (
+        centre_columns_kernel,
         closed_surface,
         signed_volumes_kernel,
         volume_cubic_kernel,
@@ -481,9 +482,12 @@ def test_volume_kernels_against_references():
     np.testing.assert_allclose(grad, fd, atol=1e-9)
     u = rng.normal(size=x.shape)
     c = np.empty(4)
-    volume_cubic_kernel(x, u, f, x.mean(0), c)
+    volume_cubic_kernel(x, u, f, c)
     for lam in (-0.3, 0.1, 0.7):
         assert np.polyval(c[::-1], lam) == pytest.approx(volume(x + lam * u, f), rel=1e-10)
+    centred = x.copy()
+    centre_columns_kernel(centred)
+    np.testing.assert_allclose(centred, x - x.mean(0), atol=1e-14)
     assert closed_surface(f, len(x))
     assert not closed_surface(f[1:], len(x))  # a hole
     flipped = f.copy()

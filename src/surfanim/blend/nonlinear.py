@@ -564,18 +564,18 @@ class NonlinearBlender:
             centroid stays ``x``'s). ``x`` itself where the connectivity is open, ``target``
             not finite, or Newton finds no root within 30 steps.
         """
-        from surfanim.blend._volume import volume_cubic_kernel, volume_gradient_kernel
+        from surfanim.blend._volume import centre_columns_kernel, volume_cubic_kernel, volume_gradient_kernel
 
         if not self.closed or not np.isfinite(target):
             return x
         x = np.ascontiguousarray(x, np.float64)
         grad = np.empty_like(x)
         volume_gradient_kernel(x, self.faces, grad)
-        grad -= grad.mean(0)  # zero on a closed mesh up to round-off; the solve's 1/eps would amplify it
-        u = self._solver.solve(grad)
-        u -= u.mean(0)
+        centre_columns_kernel(grad)  # zero on a closed mesh up to round-off, which 1/eps would amplify
+        u = np.ascontiguousarray(self._solver.solve(grad), np.float64)
+        centre_columns_kernel(u)
         c = np.empty(4)
-        volume_cubic_kernel(x, np.ascontiguousarray(u), self.faces, x.mean(0), c)
+        volume_cubic_kernel(x, u, self.faces, c)
         lam = _cubic_root_from_zero(c[0] - target, c[1], c[2], c[3], tol=1e-12 * max(abs(target), abs(c[0])))
         return x if lam is None else x + lam * u
 

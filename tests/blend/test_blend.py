@@ -561,3 +561,27 @@ def test_open_meshes_keep_the_poisson_solution():
     free = b.blend_decomposed(q, s, np.array([0.5, 0.5]), lin)
     np.testing.assert_array_equal(b.blend(meshes, [0.5, 0.5]), free)
     np.testing.assert_array_equal(b.keep_volume(free.astype(np.float64), 1.0), free.astype(np.float64))
+
+
+def test_volume_step_is_rotation_and_translation_covariant():
+    # Both inputs moved by one rigid motion: the blend (volume step included: here the Poisson
+    # solution is 2.2 % short of the target volume and the step moves it up to 2.7 mm) moves
+    # with them; with itself and at weights (0, 1) it is the input.
+    from scipy.spatial.transform import Rotation
+
+    v0, f = bent_cylinder(0.0)
+    v1, _ = bent_cylinder(np.pi / 2)
+    v1 = (v1 * np.float32(1.2)).astype(np.float32)
+    b = NonlinearBlender(v0, f)
+    meshes = np.stack([v0, v1]).astype(np.float64)
+    q, s = b.decompose(meshes)
+    w = np.array([0.4, 0.6])
+    free = b.blend_decomposed(q, s, w, linear_blend(meshes, w))
+    out = b.blend(meshes, w)
+    assert np.abs(out - free).max() > 1e-4  # the step does something here
+    r = Rotation.from_rotvec([0.3, -1.2, 2.0]).as_matrix()
+    t = np.array([0.5, -2.0, 3.0])
+    moved = b.blend(meshes @ r.T + t, w)
+    np.testing.assert_allclose(moved, out @ r.T + t, atol=2e-5)
+    np.testing.assert_allclose(b.blend(np.stack([v1, v1]), [0.3, 0.7]), v1, atol=1e-5)
+    np.testing.assert_allclose(b.blend(meshes, [0.0, 1.0]), v1, atol=1e-5)

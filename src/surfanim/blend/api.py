@@ -48,7 +48,8 @@ def blend(
     faces : (T, 3) int, optional
         The shared triangles; needed by every method but ``"linear"``.
     method : {"nonlinear", "linear", "hybrid"}
-        ``"nonlinear"``: rotation-aware Poisson blend (the default). ``"linear"``: weighted
+        ``"nonlinear"``: rotation-aware Poisson blend (the default; on a closed surface it
+        keeps the inputs' weighted mean volume, :meth:`NonlinearBlender.keep_volume`). ``"linear"``: weighted
         vertex average. ``"hybrid"``: two meshes only, ``samples`` non-linear blends
         precomputed on first use, then linear interpolation between the nearest two (for
         real-time use).

@@ -71,7 +71,15 @@ def validate_layout(layout: Any, where: str = "spaces file") -> dict:
     import jsonschema
     from jsonschema.exceptions import best_match
 
-    error = best_match(jsonschema.Draft202012Validator(layout_schema()).iter_errors(layout))
+    schema = layout_schema()
+    if isinstance(layout, dict):  # the counts first: validating 20,000 spaces alone takes seconds
+        for key in ("spaces", "links"):
+            most = schema["properties"][key].get("maxProperties", schema["properties"][key].get("maxItems"))
+            if isinstance(layout.get(key), (dict, list)) and len(layout[key]) > most:
+                raise InputError(
+                    f"{where}: {key}: {len(layout[key])} {key}, more than the {most} a spaces file may hold"
+                )
+    error = best_match(jsonschema.Draft202012Validator(schema).iter_errors(layout))
     if error is not None:
         key = ".".join(str(p) for p in error.absolute_path) or "(top level)"
         if error.validator == "additionalProperties" and error.validator_value is False:
@@ -296,7 +304,10 @@ def build_parametric_graph(
                 return build_space(spec, sequences, canonical, first.faces, hybrid=hybrid, progress=step)
 
         spaces[spec.name] = build() if store is None else _stored_space(store, spec, specs[0], hybrid, build)
-    links = [tuple(link) for link in layout.get("links", []) if link[0] in spaces and link[1] in spaces]
+    # Repeated links count once (dict keeps their first order): the work stays linear in the file.
+    links = list(
+        dict.fromkeys(tuple(link) for link in layout.get("links", []) if link[0] in spaces and link[1] in spaces)
+    )
     return ParametricGraph(spaces, links), roles
 
 

@@ -1,0 +1,63 @@
+"""Files that ask for unbounded work (issue 25.3): spaces files and scripts nested 100,000
+deep, integers of thousands of digits, NaN, 20,000 spaces, 40,000 repeated links. Each is one
+line naming the file, exit 2, before any work; repeated links count once, in linear time."""
+
+import json
+import time
+
+import pytest
+
+from surfanim.cli import main
+from surfanim.errors import InputError
+from surfanim.io.jsonfile import read_json
+from surfanim.parametric.build import build_parametric_graph, read_layout
+
+
+@pytest.mark.parametrize(
+    ("text", "says"),
+    [
+        ("[" * 100_000 + "]" * 100_000, "nested too deep"),
+        ('{"seconds": ' + "9" * 5000 + "}", "digits"),
+        ('{"seconds": NaN}', "NaN is not a JSON number"),
+        ('{"seconds": -Infinity}', "Infinity is not a JSON number"),
+    ],
+)
+def test_hostile_json_is_one_line(tmp_path, text, says):
+    path = tmp_path / "x.json"
+    path.write_text(text)
+    with pytest.raises(InputError, match=says) as info:
+        read_json(path, "script")
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("what", ["--spaces", "--script"])
+def test_play_refuses_hostile_json_in_one_line(tmp_path, capsys, what):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    args = ["play", str(tmp_path / "no-db"), what, str(deep)]
+    if what == "--script":
+        args += ["-o", str(tmp_path / "out")]
+    code = main(args)
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+
+
+def test_twenty_thousand_spaces_are_refused_before_any_work(tmp_path):
+    layout = {"spaces": {f"s{i}": {"sources": ["walk"]} for i in range(20_000)}}
+    path = tmp_path / "spaces.json"
+    path.write_text(json.dumps(layout))
+    t = time.perf_counter()
+    with pytest.raises(InputError, match="spaces"):
+        read_layout(path)
+    assert time.perf_counter() - t < 10
+
+
+def test_repeated_links_count_once_in_linear_time(parametric_studio):
+    """40,000 copies of one link (1.3 MB) build the graph of one link: before, 10,000 took 39 s
+    and 40,000 ran past 120 s."""
+    layout = {
+        "spaces": {"stand": {"sources": ["stand"]}, "locomotion": {"sources": ["walk"], "parameter": "speed"}},
+        "links": [["stand", "locomotion"]] * 40_000 + [["locomotion", "stand"]],
+    }
+    graph, _ = build_parametric_graph(parametric_studio, layout, log=None)
+    assert list(graph.links) == [("stand", "locomotion"), ("locomotion", "stand")]

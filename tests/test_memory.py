@@ -134,3 +134,31 @@ def test_synthesis_memory_does_not_grow_with_the_output_length(studio_db, tmp_pa
     assert peaks[2400] - peaks[400] < 0.15 * output_growth, (peaks, output_growth)
     back = Store.open(tmp_path / "f2400" / "store").load_sequence("synthesis")
     assert back.n_frames == 2400 and isinstance(back.vertices, np.ndarray)
+
+
+@pytest.mark.parametrize("theta", ["3000", "100000"])
+def test_histogram_parameters_too_big_for_memory_are_refused_before_any_histogram(small_db, capsys, monkeypatch, theta):
+    """Before: ``--theta 3000`` under a 4G limit grew to 6.3 GB and ended in a MemoryError
+    traceback, ``--theta 100000`` a traceback at once."""
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", "4M")  # 80 frames: 4M plays the part of 4G
+    t = time.perf_counter()
+    code = main(["graph", str(small_db.path), "--theta", theta])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and time.perf_counter() - t < 20
+    assert len(err) == 1 and f"shape histograms of 80 frames at 5x{theta}x40 bins needs about" in err[0], err
+    assert err[0].endswith("lower --theta, --phi, --shells or --sub")
+    assert Store.open(small_db.path).describe()["derived"] == []  # nothing computed or stored
+
+
+def test_the_histogram_estimate_covers_what_the_histograms_take(small_db, monkeypatch):
+    """The estimate is not a guess: at the default bins it is at least the stored array."""
+    from surfanim.graph.build import check_histogram_memory
+    from surfanim.shape.histogram import HistogramParams
+
+    params = HistogramParams()
+    stored = 80 * params.bins * params.sub * 4  # float32
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", str(int(stored / 0.8) - 1))
+    with pytest.raises(MemoryLimitError):
+        check_histogram_memory(80, params, 1024, None)
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", "1G")
+    check_histogram_memory(80, params, 1024, None)

@@ -81,6 +81,26 @@ def histograms_stage(store, params: HistogramParams, bar) -> StageResult:
     return store.stage("histograms", params.to_dict(), [store.content_hash], ALGORITHM["histograms"], compute)
 
 
+def check_histogram_memory(n: int, params: HistogramParams, block: int, scheduler: str | None) -> None:
+    """Refuse histogram parameters whose arrays cannot fit, before any histogram is computed.
+
+    The histograms of ``n`` frames take ``n * shells * theta * phi * sub`` float32 (twice:
+    computed, then stored), and the similarity in this process holds them beside two blocks'
+    worth of products (the figure ``similarity_stage`` checks again with the real arrays).
+
+    Raises
+    ------
+    MemoryLimitError
+        With the figure and the options that lower it.
+    """
+    fine = float(params.bins * params.sub)
+    need = 2.0 * 4.0 * n * fine
+    if scheduler in (None, "local"):
+        need += 24.0 * min(block, n) ** 2 * params.phi * params.sub
+    shape = f"{params.shells}x{params.theta}x{params.phi * params.sub}"
+    check_memory(need, f"shape histograms of {n} frames at {shape} bins", "lower --theta, --phi, --shells or --sub")
+
+
 def _usable_scheduler(scheduler: str | None) -> str | None:
     """``scheduler``, or ``"local"`` when dask is missing and its threads were only the default."""
     if scheduler in (None, "local"):
@@ -291,6 +311,7 @@ def build_graph(
 
     # Transitions join frames of one clock (a 5 fps clip among 25 fps ones would jump 5x).
     common_rate({e["name"]: float(e["fps"]) for e in store.manifest["sequences"]}, str(store.path))
+    check_histogram_memory(_Sequences(store).n_frames, histogram, block, scheduler)
     hist = histograms_stage(store, histogram, bar)
     sim = similarity_stage(store, hist, sub=histogram.sub, scheduler=scheduler, block=block, bar=bar)
     trans = transitions_stage(store, sim, transitions, bar)

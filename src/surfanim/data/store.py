@@ -667,7 +667,8 @@ class Store:
         group = None if replace else self._find_derived(kind, keyed, inputs)
         cached = group is not None
         if group is None:
-            with self._write_derived(kind, keyed, inputs) as g:
+            seen = self._manifest["derived"].get(kind)  # absent, of other parameters, or damaged
+            with self._write_derived(kind, keyed, inputs, keep_other=False if replace else seen) as g:
                 compute(g)
             # Its checksums were taken from these very files a moment ago: no second hashing pass.
             group = self._find_derived(kind, keyed, inputs, verify=False)
@@ -752,11 +753,19 @@ class Store:
         return zarr.open_group(str(path), mode="r")
 
     @contextlib.contextmanager
-    def _write_derived(self, kind: str, params: dict[str, Any], inputs: Iterable[str]):
+    def _write_derived(
+        self, kind: str, params: dict[str, Any], inputs: Iterable[str], *, keep_other: dict | None | bool = False
+    ):
         """Write a derived result into a fresh zarr group, committed atomically on exit.
 
         The previous result of the same ``kind`` is replaced (and its files deleted) only
         once the new one is complete; an exception inside the block commits nothing.
+
+        ``keep_other`` (anything but False: the manifest entry seen before computing, or None)
+        makes the first commit win: when another process committed a result of this very key
+        meanwhile (an entry other than the one seen), it stands and this one is dropped, so
+        two runs of one analysis on one store both succeed and neither deletes the group the
+        other is reading.
         """
         import zarr
 
@@ -780,6 +789,9 @@ class Store:
             }
 
             def change(manifest):
+                current = manifest["derived"].get(kind)
+                if keep_other is not False and current is not None and current["key"] == key and current != keep_other:
+                    return  # another writer's result of this key came first: it stands, ours is collected
                 manifest["derived"][kind] = entry
 
             self._commit({rel: group_path}, change)

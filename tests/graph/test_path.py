@@ -12,7 +12,7 @@ from surfanim.graph.problem import Targets, path_cost
 from surfanim.graph.records import Transition
 
 
-def random_graph(rng, n_seq=3, frames=20, n_edges=8):
+def random_graph(rng, n_seq=3, frames=20, n_edges=8, L=(2, 2)):
     names = [f"s{i}" for i in range(n_seq)]
     fr = {s: frames + int(rng.integers(0, 6)) for s in names}
     steps = {s: rng.uniform(0.0, 0.1, fr[s]) for s in names}
@@ -25,7 +25,7 @@ def random_graph(rng, n_seq=3, frames=20, n_edges=8):
                 int(rng.integers(2, fr[a] - 2)),
                 str(b),
                 int(rng.integers(2, fr[b] - 2)),
-                L=2,
+                L=int(rng.integers(L[0], L[1] + 1)),
                 cost=float(rng.uniform(0.0, 0.5)),
                 angle=0.0,
             )
@@ -33,26 +33,28 @@ def random_graph(rng, n_seq=3, frames=20, n_edges=8):
     return fr, steps, trans
 
 
-def brute_force(fr, steps, trans, start, end, max_edges, **targets):
+def brute_force(fr, steps, trans, start, end, max_edges, windows=True, **targets):
     best = None
     for k in range(max_edges + 1):
         for combo in itertools.product(range(len(trans)), repeat=k):
-            r = path_cost(list(combo), fr, steps, trans, start, end, Targets(**targets))
+            r = path_cost(list(combo), fr, steps, trans, start, end, Targets(**targets), windows=windows)
             if r is not None and (best is None or r[0] < best[0] - 1e-12):
                 best = (r[0], combo)
     return best
 
 
+@pytest.mark.parametrize("windows", [True, False])
 @pytest.mark.parametrize("solver", ["label", "milp"])
 @pytest.mark.parametrize("seed", range(12))
-def test_optimal_against_brute_force(seed, solver):
+def test_optimal_against_brute_force(seed, solver, windows):
     rng = np.random.default_rng(seed)
-    fr, steps, trans = random_graph(rng, n_edges=6)
+    # Windows of 1 to 6 frames on segments of a few to 20 frames: the window rule often bites.
+    fr, steps, trans = random_graph(rng, n_edges=6, L=(1, 6))
     start, end = ("s0", 1), ("s1", int(fr["s1"] - 2))
     targets = [dict(), dict(distance=2.5), dict(time=60), dict(distance=3.0, time=70)][seed % 4]
-    ref = brute_force(fr, steps, trans, start, end, max_edges=4, **targets)
+    ref = brute_force(fr, steps, trans, start, end, max_edges=4, windows=windows, **targets)
     try:
-        got = optimal_path(fr, steps, trans, start, end, solver=solver, **targets)
+        got = optimal_path(fr, steps, trans, start, end, solver=solver, windows=windows, **targets)
     except NoPathError:
         assert ref is None
         return
@@ -61,7 +63,7 @@ def test_optimal_against_brute_force(seed, solver):
     assert got.cost["total"] <= ref[0] + 1e-9
     # Its path is valid, and its reported figures are what summing its segments gives.
     ids = [trans.index(t) for t in got.transitions]
-    assert path_cost(ids, fr, steps, trans, start, end, Targets(**targets)) is not None
+    assert path_cost(ids, fr, steps, trans, start, end, Targets(**targets), windows=windows) is not None
     check = segment_accounting(
         [s.to_dict() for s in got.segments], [t.to_dict() for t in got.transitions], steps, **targets
     )
@@ -73,11 +75,13 @@ def test_optimal_against_brute_force(seed, solver):
 
 @pytest.mark.parametrize("seed", range(16))
 def test_label_search_and_integer_program_agree(seed):
-    # Larger graphs than brute force can enumerate: the two exact methods must agree.
+    # Larger graphs than brute force can enumerate: the two exact methods must agree, with the
+    # window rule (windows of 1 to 8 frames) and, for every fourth graph, without it.
     rng = np.random.default_rng(100 + seed)
-    fr, steps, trans = random_graph(rng, n_seq=4, frames=30, n_edges=14)
+    fr, steps, trans = random_graph(rng, n_seq=4, frames=30, n_edges=14, L=(1, 8))
     start, end = ("s0", 0), ("s2", int(fr["s2"] - 1))
     targets = [dict(distance=4.0), dict(time=90), dict(distance=5.0, time=100), dict(distance=1.0, time=40)][seed % 4]
+    targets["windows"] = seed % 4 != 3
     try:
         a = optimal_path(fr, steps, trans, start, end, **targets)
     except NoPathError:
@@ -86,6 +90,47 @@ def test_label_search_and_integer_program_agree(seed):
         return
     b = optimal_path(fr, steps, trans, start, end, solver="milp", **targets)
     assert a.cost["total"] == pytest.approx(b.cost["total"], abs=1e-7)
+
+
+def test_window_rule_holds_every_window_and_bites():
+    # With the rule, concatenation gets every transition's L in full (no shortened window, no
+    # cut); without it the optimum of some of these graphs takes a segment too short.
+    from surfanim.synthesis.concat import blend_windows
+
+    bitten = 0
+    for seed in range(24):
+        rng = np.random.default_rng(400 + seed)
+        fr, steps, trans = random_graph(rng, n_seq=3, frames=24, n_edges=12, L=(2, 8))
+        start, end = ("s0", 0), ("s1", int(fr["s1"] - 1))
+        for windows in (True, False):
+            try:
+                got = optimal_path(fr, steps, trans, start, end, time=120, windows=windows)
+            except NoPathError:
+                continue
+            full = [t.L for t in got.transitions]
+            fitted = blend_windows(got, {})
+            if windows:
+                assert fitted == full, (seed, got.segments, got.transitions)
+            else:
+                bitten += fitted != full
+    assert bitten >= 3
+
+
+def test_keys_too_close_for_a_window():
+    # The only transition leaves a at 12 with L = 5 (window from frame 7) and enters b at 3
+    # (window to frame 2 + 5 = 7): from a:9 no segment holds it, from a:7 one does; to b:6
+    # neither does, to b:7 the end key-frame is the window's unblended last frame.
+    fr = {"a": 20, "b": 20}
+    steps = {"a": np.full(20, 0.02), "b": np.full(20, 0.02)}
+    trans = [Transition("a", 12, "b", 2, L=5, cost=0.1, angle=0.0)]
+    for solver in ("label", "milp"):
+        with pytest.raises(NoPathError):
+            optimal_path(fr, steps, trans, ("a", 9), ("b", 10), solver=solver)
+        with pytest.raises(NoPathError):
+            optimal_path(fr, steps, trans, ("a", 7), ("b", 6), solver=solver)
+        got = optimal_path(fr, steps, trans, ("a", 7), ("b", 7), solver=solver)
+        assert got.frames == (12 - 7 + 1) + (7 - 3 + 1)
+        assert optimal_path(fr, steps, trans, ("a", 9), ("b", 6), solver=solver, windows=False).frames == 4 + 4
 
 
 @pytest.mark.parametrize("solver", ["label", "milp"])
@@ -170,11 +215,20 @@ def test_lambda_tables_match_the_arc_dp(seed):
     from surfanim.solvers._label_kernels import timed_bound_tables
 
     rng = np.random.default_rng(300 + seed)
-    fr, steps, trans = random_graph(rng, n_seq=3 + seed % 2, n_edges=10 + 2 * seed)
-    p = build_problem(fr, steps, trans, ("s0", 1), ("s1", int(fr["s1"] - 2)))
+    fr, steps, trans = random_graph(rng, n_seq=3 + seed % 2, n_edges=10 + 2 * seed, L=(1, 5))
     lams = np.array([0.0, 3.0, -3.0, 0.75, -0.75])
+    # Without the window rule the position-graph tables are the state graph's exactly.
+    p = build_problem(fr, steps, trans, ("s0", 1), ("s1", int(fr["s1"] - 2)), windows=False)
     got = np.moveaxis(timed_bound_tables(p.pos, 120, lams)[p.pos.st_pos], 2, 0)
     want = arc_lambda_tables(p, 120, lams)
     assert np.isfinite(want).sum() > 100  # the comparison covers many reachable entries
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))
     np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], atol=1e-9)
+    # With it they are a relaxation: never above the windowed state graph's (lower bounds).
+    pw = build_problem(fr, steps, trans, ("s0", 1), ("s1", int(fr["s1"] - 2)))
+    got_w = np.moveaxis(timed_bound_tables(pw.pos, 120, lams)[pw.pos.st_pos], 2, 0)
+    want_w = arc_lambda_tables(pw, 120, lams)
+    reach = np.isfinite(want_w)
+    assert reach.sum() > 20 and np.isfinite(got_w[reach]).all()
+    # c + lam x of one completion is at least the least c + lam x for the same frames.
+    assert (got_w[reach] <= want_w[reach] + 1e-9).all()

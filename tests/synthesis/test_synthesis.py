@@ -95,8 +95,9 @@ def test_short_segments_shorten_the_blend():
         Transition("b", 8, "a", 2, L=6, cost=0.0, angle=0.0),
     ]
     seqs = {"a": type("S", (), {"n_frames": 40})(), "b": type("S", (), {"n_frames": 40})()}
-    # b plays 4 frames: the first window may take (4 - 1) // 2 of them, the second what is left.
-    assert blend_windows(plan, seqs) == [1, 2]
+    # b plays 4 frames (5..8): the first window takes 5 and 6 (unblended), the second 6..8 (6
+    # unblended, shared): half each, L = 2, where the path search would have refused L = 6.
+    assert blend_windows(plan, seqs) == [2, 2]
 
 
 def test_three_d_video_cuts_instead_of_blending(studio_db):

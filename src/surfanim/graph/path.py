@@ -41,7 +41,8 @@ class PathResult:
     cost : dict
         ``total``, ``transition``, ``distance`` and ``time``: C(P) and its three terms.
     solver : dict
-        ``name``, ``seconds`` and the solver's own counts (``labels`` or ``cuts``).
+        ``name``, ``windows`` (whether the blend windows were required to fit), ``seconds``
+        and the solver's own counts (``labels`` or ``cuts``).
     """
 
     segments: list[Segment]
@@ -65,6 +66,7 @@ def optimal_path(
     w_time: float = 1 / 10,
     solver: Solver = "label",
     max_frames: int | None = None,
+    windows: bool = True,
 ) -> PathResult:
     """The path of least C(P) from key-frame ``start`` to key-frame ``end``.
 
@@ -84,6 +86,10 @@ def optimal_path(
     max_frames : int, optional
         Caps the path length (default: none with a time target, where the limit follows from
         the cost; 100,000 without).
+    windows : bool
+        Take a transition only where its blend window fits in the segments around it (the
+        default; ``surfanim.graph.problem``), so concatenation never cuts; False: the plain
+        accounting, any segment of at least one frame.
 
     Returns
     -------
@@ -100,13 +106,15 @@ def optimal_path(
         When the solver gives up (the label search's memory budget, HiGHS unproven).
     """
     targets = Targets(distance, time, w_dist, w_time, max_frames)
-    p = build_problem(frames, steps, transitions, start, end)
+    p = build_problem(frames, steps, transitions, start, end, windows=windows)
     found = get_solver(solver)(p, targets)
     edges = list(found.edges)
     # Recount by direct frame accounting: the reported figures never depend on a solver's sums.
-    recount = path_cost(edges, frames, steps, transitions, start, end, targets)
+    recount = path_cost(edges, frames, steps, transitions, start, end, targets, windows=windows)
     assert recount is not None, "solver returned transitions that do not form a path"
-    return _assemble(edges, transitions, start, end, recount, targets, {"name": solver, **found.stats})
+    return _assemble(
+        edges, transitions, start, end, recount, targets, {"name": solver, "windows": windows, **found.stats}
+    )
 
 
 def _assemble(edges, transitions, start, end, recount, targets: Targets, solver: dict[str, Any]) -> PathResult:

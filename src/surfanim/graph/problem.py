@@ -10,6 +10,17 @@ n -> n + 1 of S_j). C(P) = C_tran + w_dist |dist - d_V| + w_time |time - t_V|, C
 of the transitions' D. Loops and repeated edges are allowed: a walk cycle repeated k times is
 how a path covers 10 m.
 
+Blend windows (``windows=True``, the default). A transition's window plays frames m - L .. m of
+its source (frame m - L unblended) and n + 1 .. n + L of its target (frame n + L unblended), so a
+path may take it only where its segments hold those frames: segment k, entered at its *ready*
+frame r_k (the start key-frame for the first segment; n + max(L, 1) after a transition, the
+incoming window's unblended last frame), may leave by a transition only if m - L >= r_k and may
+end at the end key-frame e only if e >= r_k. Two windows may share their unblended end frame;
+no blended frame is ever lost, so concatenation never has to shorten a window into a cut. Both
+solvers enforce this exactly (the label search on the state graph's arcs, the integer program
+on a position graph whose nodes are the ready and leave frames); ``windows=False`` is the plain
+accounting (r_k = the entry frame, leave at m), for 3D video or keys that force a cut.
+
 ``build_problem`` turns one interval (a start and an end key-frame) into arrays: the state
 graph the label search walks and the position graph its bound tables are built on (the integer
 program builds its own graph of frame positions from the same problem). ``path_cost`` recounts
@@ -37,7 +48,9 @@ __all__ = [
     "build_problem",
     "check_key",
     "entry_step",
+    "leave_frame",
     "path_cost",
+    "ready_frame",
     "usable_transitions",
 ]
 
@@ -165,6 +178,11 @@ class PositionGraph(NamedTuple):
     state of a sequence sees the same completions, restricted to the exits at or after s0: a
     suffix minimum over the sequence's exit frames. Groups are the distinct exit frames of a
     sequence in decreasing order; ``grp_prev`` is the group before (later frame) or -1.
+
+    Built without the window rule (``PathProblem.windows``): with it, which exits a state may
+    take depends on its incoming window as well as on s0, which no suffix over exit frames
+    expresses. The rule only removes completions, so the tables' least costs stay lower bounds
+    of the state graph's and the label search stays exact (its arcs obey the rule).
     """
 
     grp_m: np.ndarray  # (G,) int64 exit frame
@@ -202,7 +220,10 @@ class PathProblem:
     states : StateGraph
         The state graph the label search walks.
     pos : PositionGraph
-        The same arcs grouped by where they leave (for the label search's bound tables).
+        The arcs without the window rule, grouped by where they leave (for the label search's
+        bound tables: a relaxation when ``windows``, so its bounds stay lower bounds).
+    windows : bool
+        Whether every transition's blend window must fit in its segments (module docstring).
     """
 
     frames: dict[str, int]
@@ -213,6 +234,7 @@ class PathProblem:
     entry_dx: np.ndarray
     states: StateGraph
     pos: PositionGraph
+    windows: bool = True
 
     def no_path(self) -> NoPathError:
         """The error for "no path joins the two key-frames" (for a solver to raise)."""
@@ -262,6 +284,41 @@ def entry_step(steps: np.ndarray, n: int) -> float:
     return float(steps[n] if n >= 0 else steps[len(steps) - 2])
 
 
+def ready_frame(e: Transition, windows: bool = True) -> int:
+    """The first frame of ``e``'s target at which the segment after it may leave or end: the
+    frame its window's unblended last frame n + L lands on (n + 1, the entry frame, for L = 0 or
+    without ``windows``). See the module docstring.
+
+    Parameters
+    ----------
+    e : Transition
+    windows : bool
+        Whether the blend window must fit.
+
+    Returns
+    -------
+    int
+    """
+    return e.n + (max(int(e.L), 1) if windows else 1)
+
+
+def leave_frame(e: Transition, windows: bool = True) -> int:
+    """The frame of ``e``'s source its window starts at, m - L (m without ``windows``): a
+    segment may leave by ``e`` only if this is at or after the segment's ready frame.
+
+    Parameters
+    ----------
+    e : Transition
+    windows : bool
+        Whether the blend window must fit.
+
+    Returns
+    -------
+    int
+    """
+    return e.m - (int(e.L) if windows else 0)
+
+
 def usable_transitions(frames: dict[str, int], transitions: list[Transition]) -> list[int]:
     """Indices of the transitions a path can take: both ends in known sequences, m a frame of
     the source and n + 1 a frame of the target (one that lands on a target's last frame leads
@@ -295,6 +352,8 @@ def build_problem(
     transitions: list[Transition],
     start: tuple[str, int],
     end: tuple[str, int],
+    *,
+    windows: bool = True,
 ) -> PathProblem:
     """The arrays of one interval: its state graph and position graph.
 
@@ -308,6 +367,9 @@ def build_problem(
         The graph's; those ``usable_transitions`` leaves out get states without arcs.
     start, end : (str, int)
         The key-frames (sequence, frame).
+    windows : bool
+        Whether a path may take a transition only where its blend window fits in the segments
+        around it (module docstring); the state graph's arcs and finishes obey it.
 
     Returns
     -------
@@ -336,13 +398,18 @@ def build_problem(
     state_seq = np.full(n_states, -1)
     state_s0 = np.zeros(n_states, np.int64)
     state_seq[0], state_s0[0] = seq_of[start[0]], start[1]
-    # Per transition: where it leaves (m) and the metres of the step n -> n + 1 it enters on.
+    # Per state the frame its segment may leave or end from (``ready_frame``; the start key-frame
+    # for state 0); per transition where it leaves (m), where its window starts
+    # (``leave_frame``) and the metres of the step n -> n + 1 it enters on.
+    state_ready = state_s0.copy()
     exit_m = np.zeros(len(transitions), np.int64)
+    exit_w = np.zeros(len(transitions), np.int64)
     entry_dx = np.zeros(len(transitions))
     for k in usable:
         e = transitions[k]
         state_seq[1 + k], state_s0[1 + k] = seq_of[e.target], e.n + 1
-        exit_m[k], entry_dx[k] = e.m, entry_step(steps[e.target], e.n)
+        state_ready[1 + k] = ready_frame(e, windows)
+        exit_m[k], exit_w[k], entry_dx[k] = e.m, leave_frame(e, windows), entry_step(steps[e.target], e.n)
     # Out-transitions per sequence.
     out: dict[int, list[int]] = {i: [] for i in range(len(names))}
     for k in usable:
@@ -356,7 +423,8 @@ def build_problem(
             ks = np.empty(0, np.int64)
             ms, along = ks, np.zeros(0)
         else:
-            ks = out_k[i][exit_m[out_k[i]] >= s0]
+            ks = out_k[i]
+            ks = ks[(exit_m[ks] >= s0) & (exit_w[ks] >= state_ready[s])]
             ms = exit_m[ks]
             along = cum[names[i]][ms] - cum[names[i]][s0]
         to.append(1 + ks)
@@ -364,11 +432,13 @@ def build_problem(
         dx.append(along + entry_dx[ks])
         dc.append(cost[ks])
         ptr.append(ptr[-1] + len(ks))
-    fin_dt = np.full(n_states, -1, np.int64)
-    fin_dx = np.zeros(n_states)
-    ok = (state_seq == seq_of[end[0]]) & (state_s0 <= end[1])
-    fin_dt[ok] = end[1] - state_s0[ok] + 1
-    fin_dx[ok] = cum[end[0]][end[1]] - cum[end[0]][state_s0[ok]]
+    # Finishing: fin_* obey the window rule; free_* (for the position graph's relaxation) do not.
+    free = (state_seq == seq_of[end[0]]) & (state_s0 <= end[1])
+    free_dt = np.where(free, end[1] - state_s0 + 1, -1).astype(np.int64)
+    free_dx = np.where(free, cum[end[0]][end[1]] - cum[end[0]][np.where(free, state_s0, 0)], 0.0)
+    ok = free & (state_ready <= end[1])
+    fin_dt = np.where(ok, free_dt, -1).astype(np.int64)
+    fin_dx = np.where(ok, free_dx, 0.0)
     # Position graph: per sequence its exits grouped by frame, latest first.
     grp_m: list[np.int64] = []
     grp_prev: list[int] = []
@@ -407,8 +477,8 @@ def build_problem(
         st_grp[first_state],
         state_s0[first_state].astype(np.int64),
         pos_cum,
-        fin_dt[first_state],
-        fin_dx[first_state],
+        free_dt[first_state],
+        free_dx[first_state],
         st_pos.astype(np.int64),
         int(max(frames.values())) + 1,
     )
@@ -421,7 +491,7 @@ def build_problem(
         fin_dt,
         fin_dx,
     )
-    return PathProblem(frames, cum, transitions, start, end, entry_dx, states, pos)
+    return PathProblem(frames, cum, transitions, start, end, entry_dx, states, pos, windows)
 
 
 def path_cost(
@@ -432,6 +502,8 @@ def path_cost(
     start: tuple[str, int],
     end: tuple[str, int],
     targets: Targets | None = None,
+    *,
+    windows: bool = True,
 ) -> tuple[float, int, float] | None:
     """C(P) of an explicit transition sequence by direct frame accounting (the module
     docstring), independent of every solver: the figures ``optimal_path`` reports and a
@@ -445,19 +517,29 @@ def path_cost(
         As for ``build_problem``.
     targets : Targets, optional
         The soft targets and their weights (default: none, so C(P) is the transition cost).
+    windows : bool
+        Whether every blend window must fit in its segments (module docstring).
 
     Returns
     -------
     (cost, frames, metres) : (float, int, float) or None
-        None when the transitions do not make a path from ``start`` to ``end``.
+        None when the transitions do not make a path from ``start`` to ``end`` (or, with
+        ``windows``, a window does not fit).
     """
     seq, s0 = start
     t = 0
     x = 0.0
     c = 0.0
+    # Counted from the segments, not with ready_frame/leave_frame: the last frame of the
+    # current segment the incoming window claims (its unblended end; none for the first).
+    claimed = s0 - 1
     for k in path_edges:
         e = transitions[k]
         if e.source != seq or e.m < s0 or s0 >= frames[seq]:
+            return None
+        # The window's unblended first frame m - L lies in this segment, at or after the
+        # incoming window's unblended last frame (two windows may share that one frame).
+        if windows and (e.m - e.L < s0 or e.m - e.L < claimed):
             return None
         for f in range(s0, e.m):
             x += steps[seq][f]
@@ -465,7 +547,10 @@ def path_cost(
         x += entry_step(steps[e.target], e.n)
         c += e.cost
         seq, s0 = e.target, e.n + 1
+        claimed = s0 + e.L - 1  # frames n + 1 .. n + L are the window's
     if seq != end[0] or end[1] < s0 or s0 >= frames[seq]:
+        return None
+    if windows and end[1] < claimed:  # the end key-frame may be the window's unblended last frame
         return None
     for f in range(s0, end[1]):
         x += steps[seq][f]

@@ -1,16 +1,19 @@
 """The optimal path as the chapter's integer program (Huang et al. 2009), solved by HiGHS.
 
 Formulation. Every sequence contributes the frame positions where something can happen (the
-start and end key-frames, the exit frame m of each transition out of it, the entry frame
-n + 1 of each transition into it), joined in frame order by *chain* arcs; each transition is
-an arc from (from, m) to (to, n + 1). A path is a walk from the start position to the end
+start and end key-frames, the leave frame m - L of each transition out of it, the ready frame
+n + L of each transition into it: ``surfanim.graph.problem``'s window rule), joined in frame
+order by *chain* arcs; each transition is an arc from (from, m - L) to (to, n + L) playing the
+frames of its window between them (without the window rule, (from, m) to (to, n + 1), one
+frame). A path is a walk from the start position to the end
 position, and with z_a the number of times it uses arc a:
 
-    time = 1 + sum_transitions z_a + sum_chains z_a (p' - p)            (frames, Eq. 16.5)
-    dist = sum_transitions z_a step_to(n) + sum_chains z_a (cum(p') - cum(p))   (Eq. 16.3)
+    time = 1 + sum_transitions z_a t_a + sum_chains z_a (p' - p)        (frames, Eq. 16.5)
+    dist = sum_transitions z_a x_a + sum_chains z_a (cum(p') - cum(p))   (Eq. 16.3)
     C_tran = sum_transitions z_a D_a                                     (Eq. 16.6)
 
-all linear in z, so C = C_tran + w_dist e_d + w_time e_t with e_d >= |dist - d_V| and
+(t_a, x_a the frames and metres a transition arc plays: 1 and step_to(n) without the window
+rule), all linear in z, so C = C_tran + w_dist e_d + w_time e_t with e_d >= |dist - d_V| and
 e_t >= |time - t_V| written as two inequalities each. Flow conservation (one unit out of the
 start, into the end) makes z a walk plus closed loops; a loop that shares no position with the
 walk could not be played, so after each solve every such component S of the used arcs gets the
@@ -25,7 +28,7 @@ import time as _time
 import numpy as np
 
 from surfanim.errors import SurfanimError
-from surfanim.graph.problem import PathProblem, SolverResult, Targets, usable_transitions
+from surfanim.graph.problem import PathProblem, SolverResult, Targets, leave_frame, ready_frame, usable_transitions
 
 __all__ = ["solve"]
 
@@ -77,16 +80,28 @@ def solve(problem: PathProblem, targets: Targets, *, time_limit: float = 600.0, 
 
 
 def _position_graph(p: PathProblem):
-    """Nodes (sequence, frame), arcs (tail, head, frames, metres, cost, transition id or -1)."""
+    """Nodes (sequence, frame), arcs (tail, head, frames, metres, cost, transition id or -1).
+
+    A transition's arc leaves from its window's first frame m - L (``leave_frame``) and lands
+    on its target's ready frame (``ready_frame``), playing the frames between: w .. m, then
+    n + 1 .. r - 1. A chain arc only runs forward, so a walk takes a transition only where the
+    segment's ready frame is at or before its leave frame: the window rule, exactly (without
+    ``p.windows`` w = m and r = n + 1, the plain graph).
+    """
     names = list(p.frames)
     usable = usable_transitions(p.frames, p.transitions)
+    leave = {k: leave_frame(p.transitions[k], p.windows) for k in usable}
+    ready = {k: ready_frame(p.transitions[k], p.windows) for k in usable}
+    # A window that starts before its source's frame 0 or readies past its target's last frame
+    # fits in no segment.
+    usable = [k for k in usable if leave[k] >= 0 and ready[k] < p.frames[p.transitions[k].target]]
     pos: dict[str, set[int]] = {s: set() for s in names}
     pos[p.start[0]].add(p.start[1])
     pos[p.end[0]].add(p.end[1])
     for k in usable:
         e = p.transitions[k]
-        pos[e.source].add(e.m)
-        pos[e.target].add(e.n + 1)
+        pos[e.source].add(leave[k])
+        pos[e.target].add(ready[k])
     node: dict[tuple[str, int], int] = {}
     for s in names:
         for f in sorted(pos[s]):
@@ -103,10 +118,11 @@ def _position_graph(p: PathProblem):
             tid.append(-1)
     for k in usable:
         e = p.transitions[k]
-        tail.append(node[(e.source, e.m)])
-        head.append(node[(e.target, e.n + 1)])
-        dt.append(1)
-        dx.append(p.entry_dx[k])
+        src, dst, w, r = p.cum[e.source], p.cum[e.target], leave[k], ready[k]
+        tail.append(node[(e.source, w)])
+        head.append(node[(e.target, r)])
+        dt.append(e.m - w + 1 + r - (e.n + 1))  # frames w .. m and n + 1 .. r - 1
+        dx.append(src[e.m] - src[w] + p.entry_dx[k] + dst[r] - dst[e.n + 1])
         dc.append(float(e.cost))
         tid.append(k)
     return node, (
@@ -147,7 +163,7 @@ def _program(p: PathProblem, distance, time, w_dist, w_time, max_frames, *, time
     supply[dst] -= 1.0
     rows = [LinearConstraint(inc, supply, supply)]
     time_row = np.concatenate([1.0 + 0 * dt, [0.0, 0.0]])
-    time_row[:n_arcs] = dt  # chain arcs: p' - p frames; transition arcs: 1 (the exit frame)
+    time_row[:n_arcs] = dt  # chain arcs: p' - p frames; transition arcs: the frames they play
     rows.append(LinearConstraint(time_row[None], -np.inf, cap - 1))
     if has_d:
         r = np.concatenate([dx, [0.0, 0.0]])

@@ -10,9 +10,11 @@ surface centroid. Transforms chain, so the global trajectory accumulates across 
 
 Blending. Output frame m + k (k = -L .. L) shows b(M_i(m + k), M_j(n + k); alpha(k)) with
 alpha(k) = (k + L) / (2L), both inputs placed as above, using the non-linear blend of the
-blending engine. L is the transition's, shortened where a segment is too short to hold its
-share of two windows (the report says when). Without one connectivity (3D video) there is no
-correspondence to blend: the sequence cuts at m.
+blending engine. L is the transition's: the path search takes a transition only where its
+segments hold its window (``surfanim.graph.problem``, the window rule), so it is shortened, or
+cut to L = 0, only on a path found without that rule (keys that force it); the report and the
+synthesis's warnings say where. Without one connectivity (3D video) there is no correspondence
+to blend: the sequence cuts at m.
 
 Windows that run off a clip. A window near the end of S_i (m + k beyond its last frame) or the
 start of S_j (n + k before frame 0) lacks frames on one side; the other side's frame stands in,
@@ -170,16 +172,21 @@ def blend_windows(plan, seqs) -> list[int]:
         Per transition, the blended half-length in frames (0: none).
     """
     lengths = [s.n_frames for s in plan.segments]
-    used_in = 0  # frames at the start of the current segment taken by the incoming window
+    # Frames at the start of the current segment the incoming window takes, its unblended last
+    # one included; the start key-frame counts as one (it stays unblended).
+    used_in = 1
     out = []
     for k, e in enumerate(plan.transitions):
-        last = k + 1 == len(plan.transitions)
-        after = lengths[k + 1] if last else (lengths[k + 1] - 1) // 2
-        # Frames beyond either clip are stood in for (module docstring): only the segments limit L.
-        L = min(int(e.L), lengths[k] - 1 - used_in, after)
-        L = max(L, 0)
+        nxt = plan.transitions[k + 1] if k + 1 < len(plan.transitions) else None
+        # The next segment: all of it for the last window; else what the next window leaves
+        # (at most half, so two long windows share a short segment).
+        after = lengths[k + 1] - (0 if nxt is None else min(int(nxt.L), lengths[k + 1] // 2))
+        # Frames beyond either clip are stood in for (module docstring): only the segments limit
+        # L. Windows share at most their unblended end frame (``surfanim.graph.problem``: a
+        # path found with the window rule gets every L in full).
+        L = max(min(int(e.L), lengths[k] - used_in, after), 0)
         out.append(L)
-        used_in = L
+        used_in = max(L, 1)
     return out
 
 

@@ -179,10 +179,12 @@ class PositionGraph(NamedTuple):
     suffix minimum over the sequence's exit frames. Groups are the distinct exit frames of a
     sequence in decreasing order; ``grp_prev`` is the group before (later frame) or -1.
 
-    Built without the window rule (``PathProblem.windows``): with it, which exits a state may
-    take depends on its incoming window as well as on s0, which no suffix over exit frames
-    expresses. The rule only removes completions, so the tables' least costs stay lower bounds
-    of the state graph's and the label search stays exact (its arcs obey the rule).
+    With the window rule (``PathProblem.windows``) a position is a (sequence, s0, ready frame):
+    its first group is the first exit frame at or after the ready frame, and it finishes only
+    from there, as the state graph does. What no suffix over exit frames expresses is the
+    exit's own window, m - L >= ready: the tables allow those exits too. The rule only removes
+    completions, so the tables' least costs stay lower bounds of the state graph's (exact
+    without the rule) and the label search stays exact (its arcs obey the rule).
     """
 
     grp_m: np.ndarray  # (G,) int64 exit frame
@@ -220,8 +222,8 @@ class PathProblem:
     states : StateGraph
         The state graph the label search walks.
     pos : PositionGraph
-        The arcs without the window rule, grouped by where they leave (for the label search's
-        bound tables: a relaxation when ``windows``, so its bounds stay lower bounds).
+        The arcs grouped by where they leave (for the label search's bound tables: with
+        ``windows`` a relaxation of the rule, so its bounds stay lower bounds).
     windows : bool
         Whether every transition's blend window must fit in its segments (module docstring).
     """
@@ -432,13 +434,10 @@ def build_problem(
         dx.append(along + entry_dx[ks])
         dc.append(cost[ks])
         ptr.append(ptr[-1] + len(ks))
-    # Finishing: fin_* obey the window rule; free_* (for the position graph's relaxation) do not.
-    free = (state_seq == seq_of[end[0]]) & (state_s0 <= end[1])
-    free_dt = np.where(free, end[1] - state_s0 + 1, -1).astype(np.int64)
-    free_dx = np.where(free, cum[end[0]][end[1]] - cum[end[0]][np.where(free, state_s0, 0)], 0.0)
-    ok = free & (state_ready <= end[1])
-    fin_dt = np.where(ok, free_dt, -1).astype(np.int64)
-    fin_dx = np.where(ok, free_dx, 0.0)
+    # Finishing, by the window rule: the end key-frame at or after the ready frame.
+    ok = (state_seq == seq_of[end[0]]) & (state_s0 <= end[1]) & (state_ready <= end[1])
+    fin_dt = np.where(ok, end[1] - state_s0 + 1, -1).astype(np.int64)
+    fin_dx = np.where(ok, cum[end[0]][end[1]] - cum[end[0]][np.where(ok, state_s0, 0)], 0.0)
     # Position graph: per sequence its exits grouped by frame, latest first.
     grp_m: list[np.int64] = []
     grp_prev: list[int] = []
@@ -455,13 +454,18 @@ def build_problem(
             ex_list.extend(ks[exit_m[ks] == m])
             grp_ptr.append(len(ex_list))
         mine = np.flatnonzero(state_seq == i)
-        # The first group at or after s0 is the one with the smallest m >= s0.
-        n_at_or_after = np.searchsorted(-ms, -state_s0[mine], side="right")
+        # The first group a state may leave by is the one with the smallest m >= its ready
+        # frame (>= s0; the window rule also needs m - L >= ready, which no suffix over m
+        # expresses: the tables relax only that).
+        n_at_or_after = np.searchsorted(-ms, -state_ready[mine], side="right")
         st_grp[mine] = np.where(n_at_or_after > 0, g0 + n_at_or_after - 1, -1)
     ex_k = np.asarray(ex_list, np.int64)
-    # States entering the same frame of the same sequence have the same completions: one
-    # position (table row) each; unusable transitions' states share a dead row.
-    key = np.where(state_seq >= 0, state_seq * (max(frames.values()) + 1) + state_s0, -1)
+    # States entering the same frame of the same sequence, ready at the same frame, have the
+    # same completions: one position (table row) each; unusable transitions' states share a
+    # dead row.
+    base = max(frames.values()) + 1
+    ready_off = np.clip(state_ready - state_s0, 0, base)  # 0 .. L - 1 (0 without windows)
+    key = np.where(state_seq >= 0, (state_seq * base + state_s0) * (base + 1) + ready_off, -1)
     keys, st_pos = np.unique(key, return_inverse=True)
     first_state = np.zeros(len(keys), np.int64)
     first_state[st_pos[::-1]] = np.arange(n_states)[::-1]
@@ -477,8 +481,8 @@ def build_problem(
         st_grp[first_state],
         state_s0[first_state].astype(np.int64),
         pos_cum,
-        free_dt[first_state],
-        free_dx[first_state],
+        fin_dt[first_state],
+        fin_dx[first_state],
         st_pos.astype(np.int64),
         int(max(frames.values())) + 1,
     )

@@ -40,3 +40,9 @@ IN_PLACE_SPEED = 0.05
 #: non-linear blender keeps for repeated blends of the same meshes, least recently used
 #: dropped first: ~4 MB per pair of 10k-vertex meshes, so about 16 pairs.
 BLEND_CACHE_BYTES = 64 << 20
+
+#: A transition is a hard change (flagged in the synthesis report, and warned) when its
+#: velocity jump exceeds this many times the motion's own 95th percentile outside every
+#: window. A blend of two well-matched frames stays near 1x (the loop of a one-cycle run: 1.1x);
+#: a cut between a run's poses was 5.4x, the Idle -> Walk cut 35x.
+JUMP_FLAG_FACTOR = 3.0

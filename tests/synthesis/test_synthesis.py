@@ -15,7 +15,15 @@ from surfanim.graph.build import build_graph
 from surfanim.graph.motion_graph import SurfaceMotionGraph
 from surfanim.graph.records import Segment, Transition
 from surfanim.synthesis.concat import blend_windows, concatenate
-from surfanim.synthesis.plan import Interval, Plan, ground_steps, miss_warnings, plan_path, reach_warnings
+from surfanim.synthesis.plan import (
+    Interval,
+    Plan,
+    ground_steps,
+    miss_warnings,
+    misses_distance,
+    plan_path,
+    reach_warnings,
+)
 from surfanim.synthesis.run import database_steps
 
 
@@ -173,7 +181,14 @@ def test_synthesize_cli_outputs_and_report(studio_store, tmp_path, capsys):
     # Measured on the output: its root (what the plan sums, after placement and blends) and its net displacement.
     assert a["distance_measured"] == q["distance_root"] and a["net_displacement"] == q["net_displacement"]
     assert 0.8 * a["distance"] < a["distance_measured"] < 1.2 * a["distance"]
-    assert abs(report["achieved"]["distance"] - 4.0) < 0.3 and abs(report["achieved"]["frames"] - 120) <= 10
+    # Every window whole (no cut): the optimum reaches 4 m in 133 frames, but a distance out of
+    # reach in the time target does not lengthen the path, so 3.01 m in 119 frames and a
+    # warning with that figure (before the window rule: 4.0 m in 120 frames through a 1-frame
+    # segment, a cut).
+    assert a["frames"] <= 120 and abs(a["frames"] - 120) <= 12 and a["distance"] > 0.7 * 4.0
+    assert all(t["L_blend"] == t["L"] and t["method"] == "nonlinear blend" for t in report["transitions"])
+    said = f"cannot be met in 120 frames: the best path within them covers {a['distance']:.2f} m"
+    assert misses_distance(a["distance"], 4.0) == any(said in w for w in report["warnings"])
     assert q["foot_sliding"]["all"]["mean"] < 0.2
     assert len(q["velocity_jump"]["transitions"]) == len(report["transitions"])
 
@@ -236,15 +251,25 @@ def test_ground_steps_are_the_root_path():
 
 
 def test_unreachable_and_missed_targets_warn():
-    steps = {"idle": np.full(50, 0.0005), "walk": np.full(50, 0.05)}  # 0.0125 and 1.25 m/s at 25 fps
-    fps = {"idle": 25.0, "walk": 25.0}
-    keys = [("idle", 0), ("idle", 10)]
-    [line] = reach_warnings({"idle": steps["idle"]}, fps, keys, [Interval(6.0, 250)])
-    assert line.startswith("warning: --distance 6 m") and "in place" in line
-    [line] = reach_warnings(steps, fps, keys, [Interval(6.0, 100)])
-    assert "fastest sequence, walk" in line and "1 of 2 sequences are in place" in line
-    assert reach_warnings(steps, fps, keys, [Interval(6.0, 250)]) == []
-    assert reach_warnings(steps, fps, keys, [Interval(None, 250)]) == []
+    # The plan's own figures: an unreachable distance is said once, with what the path covers.
+    steps = {"idle": np.zeros(50), "walk": np.full(50, 0.05)}
+    unreachable = {
+        "from_key": "a:0",
+        "to_key": "b:1",
+        "target": {"distance": 6.0, "frames": 100},
+        "achieved": {"distance": 4.95, "frames": 100},
+        "unreachable": {"frames": 100, "capped_by": "time target"},
+    }
+    plan = Plan([], [], [unreachable], 100, 4.95)
+    [line] = reach_warnings(plan, steps)
+    assert line.startswith("warning: --distance 6 m (a:0 -> b:1) cannot be met in 100 frames")
+    assert "covers 4.95 m" in line and "1 of 2 sequences are in place" in line
+    assert miss_warnings(plan) == []
+    unreachable["target"]["frames"] = None
+    unreachable["unreachable"] = {"frames": 40, "capped_by": "key-to-key path"}
+    unreachable["achieved"] = {"distance": 0.0, "frames": 40}
+    [line] = reach_warnings(plan, {"idle": steps["idle"]})
+    assert "covers 0.00 m in 40 frames" in line and "all 1 sequences are in place" in line
     plan = Plan(
         [],
         [],
@@ -266,23 +291,19 @@ def test_unreachable_and_missed_targets_warn():
     assert "200 frames for 250" in line and " m for " not in line
 
 
-def test_in_place_database_warns_of_a_distance_target(tmp_path):
-    """On RobotExpressive (in-place clips) a 6 m target in 100 frames is out of reach: said
-    before the search, in one line naming why."""
+def test_in_place_database_travels_nothing(tmp_path):
+    """RobotExpressive's in-place clips step 0 m in the plan (``ground_steps``); its moving
+    ones keep their root (the synthesis's warnings: tests/synthesis/test_reach.py)."""
     from surfanim.data.store import Store
 
     glb = shared("robot_expressive", "RobotExpressive.glb")
     assert main(["-q", "ingest", str(glb), "--scale", "0.38", "-o", str(tmp_path / "robot")]) == 0
     store = Store.open(tmp_path / "robot")
     steps = database_steps(store)
-    fps = {n: 25.0 for n in steps}
-    keys = [("Walking", 0), ("Walking", 24)]
-    [line] = reach_warnings(steps, fps, keys, [Interval(6.0, 100)])
-    assert "sequences are in place" in line and "fastest sequence, Death" in line
-    moving = {n: steps[n] for n in ("Walking", "Running", "Idle")}
-    [line] = reach_warnings(moving, fps, keys, [Interval(6.0, 250)])
-    assert "all 3 sequences are in place" in line
-    assert sum(steps["Walking"]) < 0.05 and sum(steps["Running"]) < 0.05  # was 0.15 and 0.34 m a loop
+    still = {n for n, st in steps.items() if not st.any()}
+    assert still == {e["name"] for e in store.manifest["sequences"] if e["in_place"]} and len(still) == 11
+    assert {"Walking", "Running", "Idle", "Dance"} <= still  # Walking was 0.15 m a loop raw, Dance 0.15 m root
+    assert 1.1 < steps["Death"].sum() < 1.3
 
 
 def test_empty_graph_is_refused(studio_store):

@@ -9,15 +9,20 @@ key-frame, which is shown once: K key-frames make sum(T_k) - (K - 2) frames in a
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
 
-from surfanim.errors import InputError
+from surfanim.errors import InputError, NoPathError
 from surfanim.graph.path import optimal_path
 from surfanim.graph.problem import check_key
 from surfanim.graph.records import Segment, Transition
 from surfanim.solvers import Solver
+
+#: A target is missed when the plan is off it by more than this fraction (5 cm at least for
+#: distances): then it is warned, and a distance out of reach stops lengthening the path.
+MISS_TOLERANCE = 0.1
 
 
 @dataclass
@@ -48,7 +53,10 @@ class Plan:
         The graph's transitions between consecutive segments, in order.
     intervals : list of dict
         Per interval: ``from_key``, ``to_key``, ``target`` and ``achieved`` (``distance``
-        metres, ``frames``), ``cost`` and ``solver`` (as in ``PathResult``).
+        metres, ``frames``), ``cost`` and ``solver`` (as in ``PathResult``; its ``windows`` is
+        False where no path holding every blend window joins the two key-frames); and
+        ``unreachable`` (``frames``, ``capped_by``) where the distance target cannot be met
+        and the path was kept within that many frames (``reach_warnings``).
     frames : int
         Frames played in all.
     distance : float
@@ -96,7 +104,10 @@ def parse_key(text: str) -> tuple[str, int]:
 def ground_steps(centroids: np.ndarray, fps: float) -> np.ndarray:
     """Ground-plane distance from each frame to the next: the d of Eq. 16.3 frame by frame,
     measured on the root trajectory (:func:`~surfanim.data.geometry.root_steps`), so the
-    sway of an in-place clip does not count as travel.
+    sway of an in-place clip does not count as travel; a clip whose root moves slower than
+    ``IN_PLACE_SPEED`` on the whole is in place and travels 0 m (what remains of its root is
+    sway slower than the window: Fox's ``Survey`` 0.03 m/s, which a 10 m target looped 8,159
+    frames to "cover" with a net displacement of 6 mm).
 
     Parameters
     ----------
@@ -108,11 +119,17 @@ def ground_steps(centroids: np.ndarray, fps: float) -> np.ndarray:
     Returns
     -------
     (F,) float64
-        Metres from frame f to f + 1 (x, z only); the last entry is 0.
+        Metres from frame f to f + 1 (x, z only); the last entry is 0, and every entry of an
+        in-place clip.
     """
     from surfanim.data.geometry import root_steps
+    from surfanim.tolerances import IN_PLACE_SPEED
 
-    return root_steps(centroids, fps)
+    steps = root_steps(centroids, fps)
+    # The manifest's in_place (``surfanim.data.store``): root distance over duration.
+    if len(steps) and steps.sum() * fps / len(steps) < IN_PLACE_SPEED:
+        steps[:] = 0.0
+    return steps
 
 
 def plan_path(
@@ -155,7 +172,9 @@ def plan_path(
         Fewer than two key-frames, a target count that does not match them, a graph without
         transitions for a path between sequences, or anything ``optimal_path`` refuses.
     NoPathError
-        When a key-frame is not a frame of a known sequence, or no path joins two of them.
+        When a key-frame is not a frame of a known sequence, or no path joins two of them
+        (even with a window shortened: an interval with no path that holds every window takes
+        the best without that rule, ``window_warnings``).
     """
     frames = {s["name"]: int(s["frames"]) for s in graph.sequences}
     if len(keys) < 2:
@@ -170,8 +189,11 @@ def plan_path(
     transitions: list[Transition] = []
     info: list[dict[str, Any]] = []
     total = {"total": 0.0, "transition": 0.0, "distance": 0.0, "time": 0.0}
+    # No path covers more than this many metres a frame (for _solve_interval).
+    fastest = max((float(np.max(steps[n], initial=0.0)) for n in frames), default=0.0)
     for a, b, iv in zip(keys[:-1], keys[1:], intervals, strict=False):
-        r = optimal_path(
+        solve = partial(
+            optimal_path,
             frames,
             steps,
             graph.transitions,
@@ -183,6 +205,12 @@ def plan_path(
             w_time=w_time,
             solver=solver,
         )
+        try:
+            r, reach = _solve_interval(solve, iv, fastest)  # every blend window fits in its segments
+        except NoPathError:
+            # Only a path with a segment too short for a window joins these keys: take it, and
+            # say so (``window_warnings``; the synthesis names each cut it makes).
+            r, reach = _solve_interval(partial(solve, windows=False), iv, fastest)
         segs = list(r.segments)
         if segments:
             # The shared key-frame ends the previous interval and starts this one.
@@ -202,72 +230,167 @@ def plan_path(
                 "achieved": {"distance": r.distance, "frames": r.frames},
                 "cost": r.cost,
                 "solver": r.solver,
+                **({"unreachable": reach} if reach is not None else {}),
             }
         )
     n_frames = sum(s.n_frames for s in segments)
     return Plan(segments, transitions, info, n_frames, float(sum(i["achieved"]["distance"] for i in info)), total)
 
 
-def reach_warnings(
-    steps: dict[str, np.ndarray],
-    fps: dict[str, float],
-    keys: list[tuple[str, int]],
-    intervals: list[Interval],
-) -> list[str]:
-    """One line per distance target that no path of the database can meet, saying why.
-
-    A sequence whose root moves slower than ``IN_PLACE_SPEED`` is in place: a path of only
-    those covers ~0 m whatever its length. With a time target the moving sequences bound the
-    reach: the fastest one's speed times the interval's frames.
+def misses_distance(metres: float, target: float, tolerance: float = MISS_TOLERANCE) -> bool:
+    """Whether ``metres`` misses the distance ``target`` by more than ``tolerance`` of it
+    (distances within 5 cm always pass).
 
     Parameters
     ----------
+    metres, target : float
+    tolerance : float
+        Allowed relative miss.
+
+    Returns
+    -------
+    bool
+    """
+    return abs(metres - target) > max(tolerance * target, 0.05)
+
+
+def _solve_interval(solve, iv: Interval, fastest: float) -> tuple[Any, dict | None]:
+    """One interval's optimal path, kept short when its distance target cannot be met: no
+    longer than its time target, or without one than the key-to-key path (no distance target).
+
+    A distance the data cannot cover in ``iv.frames`` would otherwise lengthen the path by as
+    many frames as w_dist / w_time trades for it (a metre for 33 frames at the chapter's
+    weights), and without a time target loop in-place sway for thousands of frames; chasing it
+    is also what makes a search slow (the studio's 25 m in 120 frames ran out of memory). So a
+    time target the fastest root step cannot fill with the distance is solved under a hard cap
+    of that many frames at once, and any other path longer than its time target (or, without
+    one, missing the distance) is checked against the best path within the cap. When that path
+    misses the distance by more than ``MISS_TOLERANCE``, it is the interval's, and its distance
+    is what ``reach_warnings`` says, the figure the plan then meets.
+
+    Parameters
+    ----------
+    solve : callable
+        ``solve(**overrides)``: ``optimal_path`` of the interval with its targets bound.
+    iv : Interval
+        Its targets.
+    fastest : float
+        The largest root step of any sequence, metres per frame: no path covers more per frame.
+
+    Returns
+    -------
+    (PathResult, dict or None)
+        The path, and None when the distance is within reach (or there is none), else
+        ``{"frames": cap, "capped_by": "time target" | "key-to-key path"}``.
+
+    Raises
+    ------
+    NoPathError
+        From ``solve`` without a cap: no path joins the interval's key-frames.
+    """
+
+    def capped(cap: int, by: str):
+        assert iv.distance is not None
+        try:
+            path = solve(max_frames=cap)
+        except NoPathError:
+            return None  # no path within the cap at all: the key-frames need more frames
+        if not misses_distance(path.distance, iv.distance):
+            return None  # within reach in the cap: a longer optimum is the cost's trade-off
+        return path, {"frames": cap, "capped_by": by}
+
+    if iv.distance is None:
+        return solve(), None
+    if iv.frames is not None:
+        most = fastest * max(iv.frames - 1, 0)  # T frames make T - 1 steps
+        if most < iv.distance and misses_distance(most, iv.distance):
+            found = capped(iv.frames, "time target")  # out of reach for certain: do not chase it
+            if found is not None:
+                return found
+        r = solve()
+        if r.frames <= iv.frames:
+            return r, None  # no longer than asked: a miss is the cost's trade-off (miss_warnings)
+        return capped(iv.frames, "time target") or (r, None)
+    r = solve()
+    if not misses_distance(r.distance, iv.distance):
+        return r, None
+    key = solve(distance=None)
+    return capped(key.frames, "key-to-key path") or (r, None)
+
+
+def reach_warnings(plan: Plan, steps: dict[str, np.ndarray]) -> list[str]:
+    """One line per distance target the data cannot meet (``unreachable`` in its interval),
+    giving the distance the plan does cover: the best path no longer than the interval's time
+    target, or without one than the key-to-key path.
+
+    Parameters
+    ----------
+    plan : Plan
+        The solved path.
     steps : dict of str to (F,) float
-        The sequences the path may use, their root steps in metres (:func:`ground_steps`).
-    fps : dict of str to float
-        Their frame rates.
-    keys : list of (str, int)
-        The key-frames, in play order.
-    intervals : list of Interval
-        One per consecutive pair of ``keys``.
+        The sequences the path may use, their root steps in metres (:func:`ground_steps`:
+        all 0 for an in-place clip).
 
     Returns
     -------
     list of str
         ``"warning: ..."`` lines, empty when every target is within reach.
     """
-    from surfanim.tolerances import IN_PLACE_SPEED
-
-    speed = {n: float(st.sum()) * fps[n] / max(len(st), 1) for n, st in steps.items()}
-    moving = {n: v for n, v in speed.items() if v >= IN_PLACE_SPEED}
+    still = sum(1 for st in steps.values() if not np.any(st))
+    why = (
+        f"all {len(steps)} sequences are in place"
+        if still == len(steps)
+        else f"{still} of {len(steps)} sequences are in place"
+        if still
+        else ""
+    )
     out = []
-    for a, b, iv in zip(keys[:-1], keys[1:], intervals, strict=False):
-        if iv.distance is None or iv.distance <= 0:
+    for iv in plan.intervals:
+        reach = iv.get("unreachable")
+        if reach is None:
             continue
-        where = f"--distance {iv.distance:g} m ({a[0]}:{a[1]} -> {b[0]}:{b[1]})"
-        if not moving:
-            out.append(
-                f"warning: {where} cannot be met: all {len(speed)} sequences are in place "
-                f"(root under {IN_PLACE_SPEED:g} m/s), so any path covers ~0 m"
+        d, got = iv["target"]["distance"], iv["achieved"]
+        if reach["capped_by"] == "time target":
+            said = f" in {reach['frames']} frames: the best path within them covers {got['distance']:.2f} m"
+        else:
+            said = (
+                f": the path covers {got['distance']:.2f} m in {got['frames']} frames, no longer than "
+                "the path without the target"
             )
-            continue
-        if iv.frames is None:
-            continue
-        best = max(moving, key=moving.__getitem__)
-        reach = moving[best] * (iv.frames - 1) / fps[best]
-        if reach < iv.distance:
-            in_place = len(speed) - len(moving)
-            out.append(
-                f"warning: {where} cannot be met in {iv.frames} frames: the fastest sequence, {best}, "
-                f"covers {moving[best]:.2f} m/s (about {reach:.2f} m)"
-                + (f"; {in_place} of {len(speed)} sequences are in place" if in_place else "")
-            )
+        out.append(
+            f"warning: --distance {d:g} m ({iv['from_key']} -> {iv['to_key']}) cannot be met{said}"
+            + (f"; {why}" if why else "")
+        )
     return out
 
 
-def miss_warnings(plan: Plan, tolerance: float = 0.1) -> list[str]:
+def window_warnings(plan: Plan) -> list[str]:
+    """One line per interval whose path could not hold every blend window (the search then
+    drops the window rule, ``surfanim.graph.problem``): its key-frames are too close to every
+    transition, so a window is shortened or cut.
+
+    Parameters
+    ----------
+    plan : Plan
+        The solved path.
+
+    Returns
+    -------
+    list of str
+        ``"warning: ..."`` lines, empty when every window fits.
+    """
+    return [
+        f"warning: {iv['from_key']} -> {iv['to_key']}: no path holds every blend window (a key-frame "
+        "lies too close to the transitions it needs), so a window is shortened or cut"
+        for iv in plan.intervals
+        if not iv["solver"].get("windows", True)
+    ]
+
+
+def miss_warnings(plan: Plan, tolerance: float = MISS_TOLERANCE) -> list[str]:
     """One line per interval whose achieved distance or frames miss its targets by more than
-    ``tolerance`` (a fraction of the target; distances within 5 cm always pass).
+    ``tolerance`` (a fraction of the target; distances within 5 cm always pass). A distance
+    out of reach (``unreachable``) is ``reach_warnings``' line, not repeated here.
 
     Parameters
     ----------
@@ -285,8 +408,10 @@ def miss_warnings(plan: Plan, tolerance: float = 0.1) -> list[str]:
     for iv in plan.intervals:
         target, got = iv["target"], iv["achieved"]
         misses = []
-        if target["distance"] is not None and abs(got["distance"] - target["distance"]) > max(
-            tolerance * target["distance"], 0.05
+        if (
+            target["distance"] is not None
+            and "unreachable" not in iv
+            and misses_distance(got["distance"], target["distance"], tolerance)
         ):
             misses.append(f"{got['distance']:.2f} m for {target['distance']:g} m")
         if target["frames"] is not None and abs(got["frames"] - target["frames"]) > tolerance * target["frames"]:

@@ -3,7 +3,9 @@
 - Transition smoothness: the velocity jump, the RMS over vertices of the change of vertex
   velocity between consecutive frames (m/s per frame), at its largest inside each blend window
   and, for comparison, its 95th percentile over the frames outside every window (the motion's
-  own). A pop at a transition shows as a window figure far above the baseline.
+  own). A pop at a transition shows as a window figure far above the baseline: each transition
+  whose jump exceeds ``JUMP_FLAG_FACTOR`` times the baseline is ``flagged``, and
+  :func:`hard_change_warnings` gives one line for it and for every cut.
 - The shape distance across the blend: the transition's distortion D (histogram units) and the
   RMS distance between the two placed poses at the window centre (millimetres, from synthesis).
 - Foot sliding: the horizontal speed of vertices touching the ground (within ``contact`` of
@@ -17,7 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from surfanim.data.geometry import ground_path_length, root_path_length
+from surfanim.data.geometry import ground_path_length, root_steps
+from surfanim.tolerances import JUMP_FLAG_FACTOR
 
 
 def _velocity_changes(vertices: np.ndarray, fps: float) -> np.ndarray:
@@ -80,7 +83,45 @@ def foot_sliding(vertices: np.ndarray, fps: float, *, contact: float = 0.02, fra
     return {"mean": float(s.mean()), "p95": float(np.percentile(s, 95)), "samples": int(s.size)}
 
 
-def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dict, np.ndarray]:
+def output_root_steps(centroids: np.ndarray, fps: float, segments, still=frozenset()) -> np.ndarray:
+    """The output's root steps, by the plan's rule: per played segment, the root trajectory
+    (:func:`~surfanim.data.geometry.root_steps`) of the synthesized surface over that segment
+    and the step into it (the window kept inside the segment, as the plan keeps it inside each
+    source clip), and 0 over a segment of an in-place clip (``surfanim.synthesis.plan.
+    ground_steps``: 0 in the plan too). A root taken over the whole output instead averages
+    across segments: RobotExpressive's Death (falling, 1.19 m) cut between in-place Running
+    measured 2.06 m of the plan's 3.68 m that way.
+
+    Parameters
+    ----------
+    centroids : (F, 3) float
+        The output's surface centroids, metres, F = the segments' frames in all.
+    fps : float
+    segments : list of Segment
+        The plan's, in play order.
+    still : set of str
+        The sequences whose root is held (in place).
+
+    Returns
+    -------
+    (F,) float64
+        Metres from output frame f to f + 1; the step into a segment counts as that segment's
+        (as the plan counts a transition's step n -> n + 1 of its target).
+    """
+    n = len(centroids)
+    steps = np.zeros(n)
+    ends = np.cumsum([s.n_frames for s in segments])
+    assert not len(ends) or ends[-1] == n, (ends, n)
+    a = 0
+    for seg, b in zip(segments, ends, strict=True):  # one vectorised root per segment
+        lo = max(a - 1, 0)  # the step into the segment is its own
+        if seg.sequence not in still and b - lo > 1:
+            steps[lo : b - 1] = root_steps(centroids[lo:b], fps)[:-1]
+        a = b
+    return steps
+
+
+def quality_report(seq, details: list, plan, centroids: np.ndarray, *, still=frozenset()) -> tuple[dict, np.ndarray]:
     """Figures for a synthesized ``seq`` (see the module docstring) and the per-frame velocity
     change they summarise (for the picture).
 
@@ -94,11 +135,14 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dic
         Its ``intervals`` and ``distance`` (metres) are read.
     centroids : (F, 3) float
         The output's surface centroids, metres.
+    still : set of str
+        The in-place sequences, whose root the plan holds still (``output_root_steps``).
 
     Returns
     -------
     report : dict
-        The JSON figures (each transition as ``TransitionBlend.to_dict`` plus ``velocity_jump``).
+        The JSON figures (each transition as ``TransitionBlend.to_dict`` plus ``velocity_jump``,
+        the output frame ``jump_frame`` where it peaks and ``flagged``).
     velocity_changes : (F,) float
         m/s per frame.
     """
@@ -116,6 +160,8 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dic
         what = "centroid"
     outside = dv[1:-1][~in_window[1:-1]]
     baseline = float(np.percentile(outside, 95)) if outside.size else None
+    # Where no frame lies outside a window, the whole motion's 95th percentile stands in.
+    reference = baseline if baseline is not None else (float(np.percentile(dv[1:-1], 95)) if n > 2 else None)
     transitions = []
     for d in details:
         L = max(d.L_blend, 1)
@@ -123,6 +169,9 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dic
         row = d.to_dict()
         entry = {k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "method", "output_frame", "cost")}
         entry["velocity_jump"] = float(dv[lo:hi].max()) if hi > lo else 0.0
+        # The frame of the largest jump, and whether it is a hard change (``JUMP_FLAG_FACTOR``).
+        entry["jump_frame"] = int(lo + np.argmax(dv[lo:hi])) if hi > lo else d.output_frame
+        entry["flagged"] = bool(reference is not None and entry["velocity_jump"] > JUMP_FLAG_FACTOR * reference)
         if d.pose_gap_mm is not None:
             entry["pose_gap_mm"] = d.pose_gap_mm
         transitions.append(entry)
@@ -131,6 +180,7 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dic
             "measured_on": what,
             "units": "m/s per frame",
             "baseline_p95": baseline,
+            "flag_factor": JUMP_FLAG_FACTOR,
             "transitions": transitions,
         },
         "constraints": [
@@ -145,10 +195,11 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dic
             }
             for i in plan.intervals
         ],
-        # The raw centroid path counts every sway; the root (averaged over about a cycle)
-        # is what the plan sums, and the net displacement what an in-place path gives away.
+        # The raw centroid path counts every sway; the root (averaged over about a cycle, held
+        # on in-place clips) is what the plan sums, and the net displacement what an in-place
+        # path gives away.
         "distance_on_surface": ground_path_length(centroids),
-        "distance_root": root_path_length(centroids, fps),
+        "distance_root": float(output_root_steps(centroids, fps, plan.segments, still).sum()),
         "net_displacement": float(np.linalg.norm(centroids[-1, [0, 2]] - centroids[0, [0, 2]])) if n else 0.0,
         "distance_planned": plan.distance,
     }
@@ -160,3 +211,49 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray) -> tuple[dic
             "transitions": foot_sliding(seq.vertices, fps, frames=np.flatnonzero(in_window)),
         }
     return report, dv
+
+
+#: Hard changes named one line each; beyond this many, one line counts the rest.
+MAX_NAMED = 8
+
+
+def hard_change_warnings(report: dict, *, blendable: bool = True) -> list[str]:
+    """One line per hard change of a synthesized motion: every cut and every ``flagged``
+    transition (velocity jump over ``JUMP_FLAG_FACTOR`` times the baseline), naming its output
+    frame and its jump against the baseline; past ``MAX_NAMED`` of them, one line for the rest.
+
+    Parameters
+    ----------
+    report : dict
+        As :func:`quality_report` returns it.
+    blendable : bool
+        Whether the motion is 4D video (one connectivity), where a cut means a window that did
+        not fit; in 3D video every transition is a cut.
+
+    Returns
+    -------
+    list of str
+        ``"warning: ..."`` lines, empty when every transition is a blend within the flag.
+    """
+    vj = report["velocity_jump"]
+    base = vj["baseline_p95"]
+    hard = [t for t in vj["transitions"] if t["method"] == "cut" or t["flagged"]]
+    out = []
+    for t in hard[:MAX_NAMED]:
+        what = "cut" if t["method"] == "cut" else f"blend over {2 * t['L_blend'] + 1} frames"
+        why = ""
+        if t["method"] == "cut":
+            why = f" (its {2 * t['L'] + 1}-frame window did not fit)" if blendable else " (3D video: nothing to blend)"
+        against = f", {t['velocity_jump'] / base:.1f}x the motion's own 95th percentile {base:.3g}" if base else ""
+        out.append(
+            f"warning: output frame {t['jump_frame']}: {t['from']}:{t['m']} -> {t['to']}:{t['n']} is a {what}{why} "
+            f"with a velocity jump of {t['velocity_jump']:.3g} {vj['units']} ({vj['measured_on']}){against}"
+        )
+    if len(hard) > MAX_NAMED:
+        worst = max(hard[MAX_NAMED:], key=lambda t: t["velocity_jump"])
+        out.append(
+            f"warning: and {len(hard) - MAX_NAMED} more hard changes (cuts or jumps over "
+            f"{vj['flag_factor']:g}x the baseline), the largest {worst['velocity_jump']:.3g} at output frame "
+            f"{worst['jump_frame']}"
+        )
+    return out

@@ -13,7 +13,15 @@ from surfanim.errors import InputError, ParameterError
 from surfanim.outputs import check_name, check_output, result_folder
 from surfanim.solvers import Solver
 from surfanim.synthesis.concat import is_blendable
-from surfanim.synthesis.plan import Interval, ground_steps, miss_warnings, plan_path, reach_warnings
+from surfanim.synthesis.plan import (
+    Interval,
+    ground_steps,
+    miss_warnings,
+    misses_distance,
+    plan_path,
+    reach_warnings,
+    window_warnings,
+)
 from surfanim.tolerances import STORE_FRAME_CHUNK
 from surfanim.wording import plural
 
@@ -163,8 +171,10 @@ def synthesize(
     log : callable
         ``log(message)`` for notes.
     warn : callable, optional
-        ``warn(line)`` for the one-line warnings of targets out of reach or missed by more
-        than 10 % (also in the report's ``warnings``); default ``log``.
+        ``warn(line)`` for the one-line warnings (also in the report's ``warnings``): targets
+        out of reach or missed by more than 10 %, an interval no path of whole blend windows
+        joins, and each hard change (a cut, or a velocity jump over ``JUMP_FLAG_FACTOR`` times
+        the baseline) by its output frame; default ``log``.
 
     Returns
     -------
@@ -186,7 +196,7 @@ def synthesize(
         A key-frame lies outside its sequence, or no path joins two consecutive ones.
     """
     from surfanim.synthesis.concat import concatenate
-    from surfanim.synthesis.quality import quality_report
+    from surfanim.synthesis.quality import hard_change_warnings, quality_report
 
     if bar is None:
         from surfanim.progress import bar
@@ -235,10 +245,6 @@ def synthesize(
     t = time.perf_counter()
     steps = database_steps(store)
     timings["steps"] = time.perf_counter() - t
-    fps = {e["name"]: float(e["fps"]) for e in store.manifest["sequences"]}
-    warnings = reach_warnings({n: steps[n] for n in graph.names}, fps, keys, intervals)
-    for line in warnings:
-        warn(line)
     t = time.perf_counter()
     plan = plan_path(graph, steps, keys, intervals, w_dist=w_dist, w_time=w_time, solver=solver)
     timings["solve"] = time.perf_counter() - t
@@ -247,10 +253,9 @@ def synthesize(
         f"{plural(plan.frames, 'frame')}, "
         f"{plan.distance:.2f} m, cost {plan.cost['total']:.4f} ({solver}, {timings['solve']:.2f} s)"
     )
-    missed = miss_warnings(plan)
-    for line in missed:
+    warnings = reach_warnings(plan, {n: steps[n] for n in graph.names}) + window_warnings(plan) + miss_warnings(plan)
+    for line in warnings:
         warn(line)
-    warnings += missed
     check_synthesis_budget(store, plan.frames, out, "lower --frames or --distance, or synthesize it in shorter pieces")
     with result_folder(out, log=log) as folder:
         t = time.perf_counter()
@@ -272,7 +277,14 @@ def synthesize(
             seq, details = concatenate(plan, seqs, name=name, progress=step, out=frames_out)
         timings["synthesis"] = time.perf_counter() - t
         centroids = seq.centroids()
-        quality, velocity_changes = quality_report(seq, details, plan, centroids)
+        # The output's root is held where it plays an in-place clip, as the plan's is.
+        still = {n for n, st in steps.items() if not st.any()}
+        quality, velocity_changes = quality_report(seq, details, plan, centroids, still=still)
+        # Every cut and every jump over JUMP_FLAG_FACTOR x the baseline, by output frame.
+        hard = hard_change_warnings(quality, blendable=seq.consistent_topology)
+        for line in hard:
+            warn(line)
+        warnings += hard
         distances = [iv.distance for iv in intervals if iv.distance is not None]
         frame_counts = [iv.frames for iv in intervals if iv.frames is not None]
         target = {
@@ -281,9 +293,17 @@ def synthesize(
             "frames": (sum(frame_counts) - (len(intervals) - 1)) if len(frame_counts) == len(intervals) else None,
         }
         measured = quality["distance_root"]
-        if target["distance"] is not None and abs(measured - target["distance"]) > max(0.1 * target["distance"], 0.05):
-            # The plan sums the source frames' root steps; the placed, blended output can differ.
-            line = f"warning: the synthesized motion's root covers {measured:.2f} m for {target['distance']:g} m asked"
+        if (
+            target["distance"] is not None
+            and misses_distance(measured, target["distance"])
+            and misses_distance(measured, plan.distance)
+        ):
+            # The plan sums the source frames' root steps; the placed, blended output can differ
+            # (where the plan itself misses, reach_warnings or miss_warnings said so).
+            line = (
+                f"warning: the synthesized motion's root covers {measured:.2f} m for {target['distance']:g} m "
+                f"asked ({plan.distance:.2f} m planned)"
+            )
             warn(line)
             warnings.append(line)
         report = {

@@ -70,8 +70,11 @@ def timed(fn):
 
 def solve_table(quick: bool):
     print("\n## optimal path solve time (s, label search: median of 3); cost of the optimum; labels created")
-    print("| sequences | transitions | target frames | target m | label s | labels | MILP s | cost |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(
+        "| sequences | transitions | target frames | target m | label s | labels | MILP s | cost "
+        "| without the window rule: label s | labels | cost |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     cases = [(5, 4, 250), (10, 4, 250), (14, 4, 250), (20, 4, 250), (20, 4, 500)]
     if quick:
         cases = cases[:2]
@@ -92,7 +95,19 @@ def solve_table(quick: bool):
                 assert abs(rm.cost["total"] - r.cost["total"]) < 1e-6, (rm.cost, r.cost)
         labels = r.solver.get("labels", "-") if not isinstance(r, str) else r
         cost = f"{r.cost['total']:.4f}" if not isinstance(r, str) else "-"
-        print(f"| {n_seq} | {len(trans)} | {T} | {d:.0f} | {t_label:.2f} | {labels} | {milp_s} | {cost} |", flush=True)
+        # The same search with any segment of one frame allowed (a window may not fit: a cut).
+        plain = partial(optimal_path, frames, steps, trans, start, end, distance=d, time=T, windows=False)
+        runs = [timed(plain) for _ in range(3)]
+        t_plain, rp = float(np.median([t for t, _ in runs])), runs[0][1]
+        plain_s = (
+            f"{t_plain:.2f} | {rp.solver['labels']} | {rp.cost['total']:.4f}"
+            if not isinstance(rp, str)
+            else f"- | {rp} | -"
+        )
+        print(
+            f"| {n_seq} | {len(trans)} | {T} | {d:.0f} | {t_label:.2f} | {labels} | {milp_s} | {cost} | {plain_s} |",
+            flush=True,
+        )
 
 
 def studio_problem(path: Path):

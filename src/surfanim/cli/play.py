@@ -111,6 +111,7 @@ def run(args) -> int:
             playback=args.playback,
             transition_options=options,
             four_dvt=args.four_dvt,
+            verbose=args.verbose,
             log=log,
         )
     from surfanim.parametric.run import play_script, read_script

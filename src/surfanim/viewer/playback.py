@@ -9,17 +9,31 @@ sequence's own fps in a thread; a mesh is sent only when the shown frame changes
 (each frame reconstructed on its own) sends each frame's vertices and faces together, in the
 plain colour: its per-frame vertex colours are not shown.
 
+The first view frames the first frame's body (its height, not the ground the whole sequence
+covers); the camera follows the character ("camera follows", on) and the ground grid moves
+under it (:mod:`surfanim.viewer.camera`). An exception in the playback loop is one line on
+stderr and a red line on the page, and playback goes on.
+
 Bound to 127.0.0.1 unless the user asks for another address.
 """
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections import deque
 
 import numpy as np
 
+from surfanim.viewer.camera import (
+    GROUND_CELL,
+    GROUND_SECTION,
+    GROUND_SIZE,
+    Follower,
+    ground_of,
+    up_index,
+)
 from surfanim.viewer.surface import PLAIN_COLOR, Surface, appearance_of
 
 #: Seconds between updates of the frame slider and the status text while playing.
@@ -68,13 +82,23 @@ class SequenceViewer:
         self._stop = threading.Event()
         self._lock = threading.Lock()
         s = self.server
-        z_up = up_axis.strip("+-").lower() == "z"
-        s.scene.set_up_direction("+z" if z_up else "+y")
-        lo, hi = seq.bounds()
-        centre, size = (lo + hi) / 2, float(np.max(hi - lo))
-        back = np.array([0.0, -2.2 * size, 0.0]) if z_up else np.array([0.0, 0.0, 2.2 * size])  # in front, facing it
-        s.initial_camera.position, s.initial_camera.look_at = tuple(centre + back), tuple(centre)
-        s.scene.add_grid("/ground", width=40, height=40, plane="xy" if z_up else "xz", cell_size=0.5, section_size=2.0)
+        up = up_index(up_axis)
+        s.scene.set_up_direction("+z" if up == 2 else "+y")
+        s.gui.main_panel.dock_right()  # beside the canvas, not over the character
+        first = np.asarray(seq.frame(0)[0], np.float64)
+        lo, hi = first.min(0), first.max(0)
+        grid = s.scene.add_grid(
+            "/ground",
+            width=GROUND_SIZE,
+            height=GROUND_SIZE,
+            plane="xy" if up == 2 else "xz",
+            cell_size=GROUND_CELL,
+            section_size=GROUND_SECTION,
+        )
+        self.up = up
+        self.follower = Follower(s, grid, lo, hi, up=up)
+        self._ground = ground_of(first, up)  # under the frame shown
+        self.errors: deque[str] = deque(maxlen=100)
         if seq.consistent_topology:
             self.surface: Surface | None = Surface(s, "/sequence", seq.vertices[0], appearance_of(seq))
             self.mesh = self.surface.mesh
@@ -89,6 +113,7 @@ class SequenceViewer:
         s.gui.add_markdown(f"**{seq.name}**  \n{seq.n_frames} frames at {seq.fps:g} fps, {kind}, {look_of}")
         self.slider = s.gui.add_slider("frame", min=0, max=max(seq.n_frames - 1, 1), step=1, initial_value=0)
         self.play_button = s.gui.add_button("pause")
+        self.follow = s.gui.add_checkbox("camera follows", initial_value=True)
         self.status_md = s.gui.add_markdown("")
 
         # Frames the loop wrote into the slider lately: a page echoes them back (its slider's
@@ -116,7 +141,8 @@ class SequenceViewer:
         if f == self.shown:
             return
         if self.surface is not None:
-            self.surface.update(self.seq.vertices[f])
+            v = self.seq.vertices[f]
+            self.surface.update(v)
         else:
             v, faces = self.seq.frame(f)
             with self.server.atomic():  # vertices and faces of one frame arrive together
@@ -124,6 +150,7 @@ class SequenceViewer:
                 self.mesh.faces = np.asarray(faces, np.uint32)
         self.shown = f
         self.updates += 1
+        self._ground = ground_of(v, self.up)
 
     def _loop(self) -> None:
         period = 1.0 / self.hz
@@ -137,15 +164,26 @@ class SequenceViewer:
                 if self.playing:
                     self.frame = (self.frame + dt * self.seq.fps) % self.seq.n_frames
                 f = int(self.frame)
-            self._show(f)
-            # The slider and text a few times a second only: every GUI update re-renders the
-            # page's panel, work a 25 Hz timeline does not need.
-            if now - status_t >= GUI_PERIOD_S:
-                status_t = now
-                if int(self.slider.value) != f:
-                    self._sent.append(f)
-                    self.slider.value = f  # type: ignore[misc]  # viser's setter does not follow its getter
-                self.status_md.content = f"frame {f} / {self.seq.n_frames - 1}, {f / self.seq.fps:.2f} s"
+            try:
+                self._show(f)
+                self.follower.update(self._ground, cameras=bool(self.follow.value))
+                # The slider and text a few times a second only: every GUI update re-renders the
+                # page's panel, work a 25 Hz timeline does not need.
+                if now - status_t >= GUI_PERIOD_S:
+                    status_t = now
+                    if int(self.slider.value) != f:
+                        self._sent.append(f)
+                        self.slider.value = f  # type: ignore[misc]  # viser's setter does not follow its getter
+                    error = f"  \n**error** {self.errors[-1]}" if self.errors else ""
+                    self.status_md.content = f"frame {f} / {self.seq.n_frames - 1}, {f / self.seq.fps:.2f} s{error}"
+            except Exception as exc:  # noqa: BLE001 - one line on the terminal and the page; playback goes on
+                from surfanim.viewer.server import error_line
+
+                line = error_line(exc)
+                if line not in self.errors:
+                    print(f"view: error in the playback loop: {line}; playback goes on", file=sys.stderr, flush=True)
+                self.errors.append(line)
+                self.shown = f  # not retried every tick
             time.sleep(max(0.0, period - (time.perf_counter() - now)))
 
     def start(self) -> SequenceViewer:

@@ -14,8 +14,18 @@ is hidden from the user by the same script (``display: none``: viser's own ``vis
 takes it out of the page, and the script could no longer find it).
 
 The surface carries its texture or vertex colours (:mod:`surfanim.viewer.surface`); messages
-of the controller (a clamped or ignored command) show for ``MESSAGE_S`` seconds, their numbers
-rounded.
+of the controller (a clamped or ignored command) and of the viewer (a turn the graph cannot
+make) show for ``MESSAGE_S`` seconds, their numbers rounded.
+
+An exception in the control loop (or in a command from the page) does not end it: it is one
+line on stderr (the traceback with ``verbose``), a red line at the top of the page and a
+notification, for ``ERROR_S`` seconds after its last occurrence; a controller that raised is
+told to stop (the sliders go to 0, the keys then held count again once pressed anew) and the
+loop goes on with the next tick.
+
+The camera frames the character's height and follows it; the ground grid moves under it
+(:mod:`surfanim.viewer.camera`); the panel is docked to the right edge, so the canvas the
+character is framed in is the part of the page the panel leaves free.
 
 Bound to 127.0.0.1 unless the user asks for another address.
 """
@@ -26,11 +36,14 @@ import re
 import sys
 import threading
 import time
+import traceback
+from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
+from surfanim.viewer.camera import GROUND_CELL, GROUND_SECTION, GROUND_SIZE, Follower, ground_of
 from surfanim.viewer.surface import PLAIN_COLOR, Appearance, Surface
 from surfanim.wording import plural
 
@@ -112,6 +125,10 @@ def key_bindings(layout: dict | None) -> dict[str, tuple[str, float]]:
 SPEED_PER_S, TURN_DEG_S = 1.0, 25.0
 #: Seconds a controller message stays on the page.
 MESSAGE_S = 5.0
+#: Seconds an error stays on the page after its last occurrence; seconds between terminal lines
+#: of one error repeating (every tick, say).
+ERROR_S, ERROR_REPEAT_S = 15.0, 10.0
+_TURN_KEYS = frozenset({"KeyA", "KeyD", "ArrowLeft", "ArrowRight"})
 _LONG_FLOAT = re.compile(r"-?\d+\.\d{3,}")
 
 
@@ -129,6 +146,54 @@ def page_message(text: str) -> str:
     str
     """
     return _LONG_FLOAT.sub(lambda m: f"{float(m.group()):.2f}", text)
+
+
+def page_commands(graph, roles) -> tuple[str, ...]:
+    """The commands a graph can obey, as the page lists them: ``speed`` with a locomotion
+    space, ``direction`` with a turn space or a speed x direction grid, ``jump`` with a jump
+    space, ``stop``, ``space`` when there is more than one, and every space's own parameter.
+
+    Parameters
+    ----------
+    graph : ParametricGraph
+    roles : Roles
+
+    Returns
+    -------
+    tuple of str
+    """
+    own = [name for sp in graph.spaces.values() for name in sp.spec.names]
+    loc = graph.spaces[roles.locomotion] if roles.locomotion else None
+    obeyed = {
+        "speed": loc is not None,
+        "direction": roles.turn is not None or (loc is not None and "direction" in loc.spec.names),
+        "jump": bool(roles.jump_length or roles.jump_height),
+        "stop": True,
+        "space": len(graph.spaces) > 1,
+    }
+    return tuple(dict.fromkeys([*(c for c, ok in obeyed.items() if ok), *own]))
+
+
+def error_line(exc: BaseException) -> str:
+    """An exception in one line: its type, message and the innermost surfanim frame.
+
+    Parameters
+    ----------
+    exc : BaseException
+
+    Returns
+    -------
+    str
+        E.g. ``ValueError: attempt to get argmin of an empty sequence (space.py:201 in inverse)``.
+    """
+    frames = traceback.extract_tb(exc.__traceback__)
+    ours = [f for f in frames if "surfanim" in f.filename] or frames
+    where = ""
+    if ours:
+        f = ours[-1]
+        where = f" ({f.filename.rsplit('/', 1)[-1]}:{f.lineno} in {f.name})"
+    text = " ".join(str(exc).split()) or "(no message)"
+    return f"{type(exc).__name__}: {text}{where}"
 
 
 class Viewer:
@@ -166,6 +231,8 @@ class Viewer:
     textures : PageTextures, optional
         The character's 4D Video Textures (``viewer.video_texture``): a toggle on the page
         switches between them, rendered at each page's viewpoint, and the textured mesh.
+    verbose : bool
+        Print an error's traceback on stderr, not only its line.
 
     Attributes
     ----------
@@ -179,6 +246,8 @@ class Viewer:
         Mesh updates and 4D Video Texture images sent per second over the last half second.
     images : int
         4D Video Texture images sent so far (one per page per update while shown).
+    errors : deque of str
+        The last 100 errors caught in the loop or a command, one line each (:func:`error_line`).
     """
 
     def __init__(
@@ -196,6 +265,7 @@ class Viewer:
         transition_options: dict | None = None,
         keys: dict[str, tuple[str, float]] | None = None,
         textures=None,
+        verbose: bool = False,
     ):
         import viser
 
@@ -217,19 +287,32 @@ class Viewer:
         self._unsent: dict = {}  # page -> (image, depth) drawn last tick, sent this one
         self.rate = 0.0  # of the last half second
         self.held: set[str] = set()
+        self._suspended: set[str] = set()  # keys held when an error stopped the character: ignored until released
         self.playback: tuple | None = None  # (sequence, frame) while playing a stored one
-        self._root = None  # the character's ground position last time the cameras followed
+        self.verbose = verbose
+        self.errors: deque[str] = deque(maxlen=100)
+        self._error_t = -np.inf  # when the last error happened (perf_counter)
+        self._printed: tuple[str, float, int] = ("", -np.inf, 0)  # last error printed, when, repeats since
         self._turning = False  # a turn key was held last tick (releasing it straightens the slider)
         self._messages = 0  # controller messages seen so far
-        self._message_t = -np.inf  # when the last one was first seen (perf_counter)
+        self._message = ""  # the last message, the controller's or the viewer's
+        self._message_t = -np.inf  # when it was first seen (perf_counter)
         self._stop = threading.Event()
         self._lock = threading.Lock()
         s = self.server
         s.scene.set_up_direction("+y")
-        s.initial_camera.position = (0.0, 1.6, 4.5)
-        s.initial_camera.look_at = (0.0, 0.9, 0.0)
-        s.scene.add_grid("/ground", width=40, height=40, plane="xz", cell_size=0.5, section_size=2.0)
+        # Docked, the panel takes its width from the canvas instead of covering the character.
+        s.gui.main_panel.dock_right()
         mesh, _ = self.controller.tick(0.0)
+        grid = s.scene.add_grid(
+            "/ground",
+            width=GROUND_SIZE,
+            height=GROUND_SIZE,
+            plane="xz",
+            cell_size=GROUND_CELL,
+            section_size=GROUND_SECTION,
+        )
+        self.follower = Follower(s, grid, mesh.min(0), mesh.max(0))
         appearance = appearance or Appearance(None, np.asarray(faces, np.uint32))
         self.surface = Surface(s, "/character", mesh, appearance, color=color)
         self.mesh = self.surface.mesh
@@ -242,6 +325,7 @@ class Viewer:
         """The page's controls: only the commands this graph has (speed, direction and jump
         where their spaces exist; a control per other space), and the keys bound to them."""
         s, g, r = self.server, self.graph, self.roles
+        self.error_md = s.gui.add_markdown("", visible=False)
         self.status_md = s.gui.add_markdown("starting")
         self.speed = self.direction = None
         if r.locomotion:
@@ -312,15 +396,20 @@ class Viewer:
             f"{code.removeprefix('Key').removeprefix('Digit')} {name}" for code, (name, _) in self.bindings.items()
         ]
         s.gui.add_html(key_bridge_html(set(_KEYS) | set(self.bindings), "keys: " + (", ".join(legend) or "none")))
-        s.gui.add_markdown("**commands** " + ", ".join(self.controller.commands))
+        s.gui.add_markdown("**commands** " + ", ".join(page_commands(g, r)))
 
         @self.keys_field.on_update
         def _(_):
             v = self.keys_field.value
             held = set(filter(None, v[len(KEY_PREFIX) :].split(","))) if v.startswith(KEY_PREFIX) else set()
             pressed, self.held = held - self.held, held
+            self._suspended &= held
             if "Space" in pressed:
                 self._jump()
+            if pressed & _TURN_KEYS:
+                note = self.turn_note()
+                if note:
+                    self.say(note)
             for code in pressed:  # a clip's key plays it
                 name = self.bindings.get(code, (None, 0.0))[0]
                 if name is not None and not self.graph.spaces[name].spec.names:
@@ -344,13 +433,95 @@ class Viewer:
             button.on_click(lambda _: self._command({"space": name}))
 
     def _command(self, cmd: dict, sliders: bool = False) -> None:
-        with self._lock:
-            self.controller.command(cmd)
+        try:
+            with self._lock:
+                self.controller.command(cmd)
+        except Exception as exc:  # noqa: BLE001 - shown on the page and the terminal, the viewer goes on
+            self.report(exc, "a command from the page")
         if sliders:
             if self.speed is not None:
                 self.speed.value = 0.0  # type: ignore[misc]  # viser's setter does not follow its getter
             if self.direction is not None:
                 self.direction.value = 0.0  # type: ignore[misc]
+
+    def turn_note(self) -> str:
+        """What the page says when a turn key is pressed and the graph cannot turn at the
+        commanded speed ("" when it can, or when stopped: the controller says that itself).
+
+        Returns
+        -------
+        str
+        """
+        g, r = self.graph, self.roles
+        loc = g.spaces[r.locomotion] if r.locomotion else None
+        grid = loc is not None and "direction" in loc.spec.names
+        if r.turn is None and not grid:
+            return "A/D: this graph cannot turn (no space with a direction parameter); ignored"
+        speed = float(self.controller.speed)
+        if self.controller.stopped or speed <= 0:
+            return ""
+        if grid:
+            assert loc is not None and loc.map is not None
+            names = loc.spec.names
+            d = names.index("direction")
+            reach = []
+            for sign in (-1.0, 1.0):
+                want = np.zeros(2)
+                want[names.index("speed")], want[d] = speed, sign * 1e3
+                reach.append(float(loc.map.forward(loc.map.inverse(want)[0])[d]))
+            if max(abs(x) for x in reach) < 1.0:
+                return f"A/D: at {speed:.2f} m/s this graph cannot turn ({r.locomotion} has no turn at that speed)"
+            return ""
+        lo, hi = self._turn_speeds
+        if not 0.9 * lo <= speed <= 1.1 * hi:
+            return (
+                f"A/D: this graph turns only at {lo:.2f}-{hi:.2f} m/s ({r.turn}): at {speed:.2f} m/s it cannot; "
+                "the character turns at that speed instead"
+            )
+        return ""
+
+    @property
+    def _turn_speeds(self) -> tuple[float, float]:
+        """The slowest and fastest speed of the turn space's sources (measured on their root)."""
+        sp = self.graph.spaces[self.roles.turn]
+        v = [sp.measure(float(u))["speed"] for u in range(sp.n)]
+        return float(min(v)), float(max(v))
+
+    def say(self, text: str) -> None:
+        """Show a message of the viewer's own on the page, as the controller's are."""
+        self._message, self._message_t = text, time.perf_counter()
+
+    def report(self, exc: BaseException, where: str) -> None:
+        """An exception caught ``where``: one line on stderr (repeats of the same one at most
+        every ``ERROR_REPEAT_S`` seconds, counted), on the page for ``ERROR_S`` seconds.
+
+        Parameters
+        ----------
+        exc : BaseException
+        where : str
+            What raised: "the control loop", "a command from the page".
+        """
+        line = error_line(exc)
+        now = time.perf_counter()
+        self.errors.append(line)
+        self._error_t = now
+        last, t, repeats = self._printed
+        if line != last or now - t >= ERROR_REPEAT_S:
+            again = f" (and {repeats} times since the last line)" if line == last and repeats else ""
+            print(f"viewer: error in {where}: {line}{again}; the viewer goes on", file=sys.stderr, flush=True)
+            if self.verbose:
+                traceback.print_exception(exc, file=sys.stderr)
+            self._printed = (line, now, 0)
+            text = f"**error** in {where}: {page_message(line)} (the viewer goes on)"
+            self.error_md.content = f'<span style="color:#c62828">{text}</span>'
+            self.error_md.visible = True
+            for client in list(self.server.get_clients().values()):
+                try:
+                    client.add_notification("error", f"{page_message(line)}", color="red", auto_close_seconds=ERROR_S)
+                except Exception:  # noqa: BLE001 - a page closing: it has no error to show
+                    pass
+        else:
+            self._printed = (last, t, repeats + 1)
 
     def _jump(self) -> None:
         if self.jump_kind is not None:
@@ -360,7 +531,7 @@ class Viewer:
     # -- loop ---------------------------------------------------------------------------------
 
     def _keys(self, dt: float) -> None:
-        h = self.held
+        h = self.held - self._suspended
         up = ("KeyW" in h or "ArrowUp" in h) - ("KeyS" in h or "ArrowDown" in h)
         turn = ("KeyA" in h or "ArrowLeft" in h) - ("KeyD" in h or "ArrowRight" in h)
         if up and self.speed is not None:
@@ -379,47 +550,64 @@ class Viewer:
         period = 1.0 / self.hz
         next_t = last = time.perf_counter()
         count_t, count_n = last, 0
-        status: dict[str, Any]
+        status: dict[str, Any] = {"node": "-", "weights": [], "tick_ms": 0.0, "sources": []}
         while not self._stop.is_set():
             now = time.perf_counter()
             dt = min(now - last, 0.25)
             last = now
-            self._keys(dt)
-            with self._lock:
-                if self.playback is not None:
-                    name, f = self.playback
-                    seq = self.sequences[name]
-                    f = (f + dt * seq.fps) % seq.n_frames
-                    self.playback = (name, f)
-                    mesh, status = (
-                        seq.vertices[int(f)],
-                        {"node": f"playback {name}", "frame": int(f), "weights": [], "tick_ms": 0.0, "sources": []},
-                    )
-                else:
-                    mesh, status = self.controller.tick(dt)
-            if not self._textured:  # a hidden mesh's vertices would cost the pages for nothing
-                self.surface.update(mesh)
-                self.updates += 1
-            self._follow(mesh)
-            self._show_textures(mesh, status)
-            if now - count_t >= 0.5:
-                # What the pages got: mesh updates, or 4D Video Texture images while those show.
-                sent = self.updates + self.images
-                self.rate = (sent - count_n) / (now - count_t)
-                count_t, count_n = now, sent
-                weights = ", ".join(
-                    f"{n} {w:.2f}" for n, w in zip(status["sources"], status["weights"], strict=False) if w > 0
-                )
-                self.status_md.content = (
-                    f"**space** {status['node']}  \n**weights** {weights or '-'}  \n"
-                    f"**updates** {self.rate:.1f}/s, tick {status['tick_ms']:.2f} ms  \n" + self.message(now)
-                )
+            try:
+                status = self._tick(dt)
+                if now - count_t >= 0.5:
+                    # What the pages got: mesh updates, or 4D Video Texture images while those show.
+                    sent = self.updates + self.images
+                    self.rate = (sent - count_n) / (now - count_t)
+                    count_t, count_n = now, sent
+                    self._show_status(status, now)
+            except Exception as exc:  # noqa: BLE001 - shown on the page and the terminal; the loop goes on
+                self.report(exc, "the control loop")
+                if self.playback is None:
+                    # The commands that led here are dropped: the character goes back to idle,
+                    # and the keys held (W, say) count again once released and pressed anew.
+                    self._suspended = set(self.held)
+                    self._command({"stop": True}, sliders=True)
+            if now - self._error_t > ERROR_S and self.error_md.visible:
+                self.error_md.visible = False
             next_t += period
             pause = next_t - time.perf_counter()
             if pause > 0:
                 time.sleep(pause)
             else:
                 next_t = time.perf_counter()
+
+    def _show_status(self, status: dict, now: float) -> None:
+        weights = ", ".join(f"{n} {w:.2f}" for n, w in zip(status["sources"], status["weights"], strict=False) if w > 0)
+        self.status_md.content = (
+            f"**space** {status['node']}  \n**weights** {weights or '-'}  \n"
+            f"**updates** {self.rate:.1f}/s, tick {status['tick_ms']:.2f} ms  \n" + self.message(now)
+        )
+
+    def _tick(self, dt: float) -> dict:
+        """One tick: keys, the controller (or the stored sequence played), the pages; returns
+        the status."""
+        self._keys(dt)
+        with self._lock:
+            if self.playback is not None:
+                name, f = self.playback
+                seq = self.sequences[name]
+                f = (f + dt * seq.fps) % seq.n_frames
+                self.playback = (name, f)
+                mesh, status = (
+                    seq.vertices[int(f)],
+                    {"node": f"playback {name}", "frame": int(f), "weights": [], "tick_ms": 0.0, "sources": []},
+                )
+            else:
+                mesh, status = self.controller.tick(dt)
+        if not self._textured:  # a hidden mesh's vertices would cost the pages for nothing
+            self.surface.update(mesh)
+            self.updates += 1
+        self.follower.update(ground_of(mesh), cameras=bool(self.follow.value))
+        self._show_textures(mesh, status)
+        return status
 
     def _show_textures(self, mesh: np.ndarray, status: dict) -> None:
         """Send each page the 4D Video Texture at its own viewpoint while the toggle is on
@@ -474,29 +662,10 @@ class Viewer:
         """
         msgs = self.controller.messages
         if len(msgs) != self._messages:
-            self._messages, self._message_t = len(msgs), now
-        if not msgs or now - self._message_t > MESSAGE_S:
+            self._messages, self._message, self._message_t = len(msgs), msgs[-1]["message"], now
+        if not self._message or now - self._message_t > MESSAGE_S:
             return ""
-        return f"*{page_message(msgs[-1]['message'])}*"
-
-    def _follow(self, mesh: np.ndarray) -> None:
-        """Keep every page's camera on the character, each from its user's own angle and
-        distance (the offset from the point it looks at)."""
-        root = mesh[:, [0, 2]].mean(0)
-        if self._root is not None and float(np.hypot(*(root - self._root))) < 0.05:
-            return
-        self._root = root
-        if not self.follow.value:
-            return
-        target = np.array([root[0], 0.9, root[1]])
-        for client in list(self.server.get_clients().values()):
-            try:
-                offset = np.asarray(client.camera.position) - np.asarray(client.camera.look_at)
-                with client.atomic():
-                    client.camera.look_at = tuple(target)
-                    client.camera.position = tuple(target + offset)
-            except Exception:  # noqa: BLE001 - a page closing mid-update (viser warns or raises): skip that page
-                continue
+        return f"*{page_message(self._message)}*"
 
     def start(self) -> Viewer:
         """Start the controller loop in its thread; returns the viewer."""
@@ -567,6 +736,7 @@ def serve(
     transition_options: dict | None = None,
     four_dvt: bool = False,
     view_size: int = 384,
+    verbose: bool = False,
     log=print,
 ) -> int:
     """Build the graph from the store at ``database`` and serve it until Ctrl-C.
@@ -599,6 +769,8 @@ def serve(
     view_size : int
         Pixels of each 4D Video Texture image, about ``view_size ** 2``, and the size of new
         studio captures.
+    verbose : bool
+        Print the traceback of an error the viewer goes on after, not only its line.
     log : callable
         ``log(message)`` for progress and notes.
 
@@ -677,6 +849,7 @@ def serve(
         transition_options=transition_options,
         keys=keys,
         textures=textures,
+        verbose=verbose,
     ).start()
     log(f"surfanim viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
     try:

@@ -474,10 +474,7 @@ class Viewer:
             return ""
         lo, hi = self._turn_speeds
         if not 0.9 * lo <= speed <= 1.1 * hi:
-            return (
-                f"A/D: this graph turns only at {lo:.2f}-{hi:.2f} m/s ({r.turn}): at {speed:.2f} m/s it cannot; "
-                "the character turns at that speed instead"
-            )
+            return f"A/D: this graph turns only at {lo:.2f}-{hi:.2f} m/s ({r.turn}), not at {speed:.2f} m/s"
         return ""
 
     @property

@@ -409,7 +409,6 @@ def test_turn_keys_say_when_the_graph_cannot_turn_at_the_speed(parametric_graph,
     studio); now the page says at which speeds this graph turns. The range is checked against
     the turn sources' own pace, measured here on their vertices' mean over the cycle."""
     import copy
-    import re
 
     from surfanim.viewer.server import Viewer
 

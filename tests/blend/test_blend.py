@@ -585,3 +585,39 @@ def test_volume_step_is_rotation_and_translation_covariant():
     np.testing.assert_allclose(moved, out @ r.T + t, atol=2e-5)
     np.testing.assert_allclose(b.blend(np.stack([v1, v1]), [0.3, 0.7]), v1, atol=1e-5)
     np.testing.assert_allclose(b.blend(meshes, [0.0, 1.0]), v1, atol=1e-5)
+
+
+def _pieces_blend_error(vertices, faces, other) -> float:
+    """Largest distance of the 0.5/0.5 non-linear blend from the 0.5/0.5 linear one, metres."""
+    blender = NonlinearBlender(vertices, faces)
+    meshes = np.stack([vertices, other]).astype(np.float64)
+    out = blender.blend(meshes, [0.5, 0.5])
+    return float(np.linalg.norm(out - meshes.mean(0), axis=1).max())
+
+
+def test_separate_pieces_stay_where_the_inputs_put_them():
+    """Two boxes apart, the second moved: each box of the blend sits halfway (the Laplacian
+    leaves every piece's translation free; before, the pieces were all pulled onto the one
+    centroid, 0.5 m off)."""
+    from conftest import box_mesh
+
+    v1, f1 = box_mesh(0.2, (-0.5, 0.3, 0.0))
+    v2, f2 = box_mesh(0.2, (0.5, 0.3, 0.0))
+    v = np.vstack([v1, v2]).astype(np.float64)
+    f = np.vstack([f1, f2 + len(v1)])
+    moved = v.copy()
+    moved[len(v1) :] += [0.0, 0.0, 0.4]
+    assert _pieces_blend_error(v, f, moved) < 1e-6
+
+
+def test_a_triangle_soup_blends_in_place():
+    """The Khronos Fox is a triangle soup (every triangle its own three vertices): a blend of
+    two of its Run frames stays on the frames (before: 720 of 1,728 vertices pulled up to
+    0.93 m onto the centroid, and a looped Run jumped 5x its own largest step)."""
+    from surfanim.io.ingest import read_source
+
+    run = next(s for s in read_source(shared("fox", "Fox.glb"), scale=0.01, fps=25) if s.name == "Run")
+    a, b = run.vertices[27].astype(np.float64), run.vertices[2].astype(np.float64)
+    step = float(np.linalg.norm(np.diff(run.vertices, axis=0), axis=-1).max())
+    assert _pieces_blend_error(a, run.faces, a) < 1e-5  # a frame blended with itself is itself (as other tests, 1e-5 m)
+    assert _pieces_blend_error(a, run.faces, b) < step  # between the two frames, not collapsed

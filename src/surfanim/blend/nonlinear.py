@@ -449,6 +449,12 @@ class NonlinearBlender:
         self._ref_edges = (self.reference[ea] - self.reference[eb]).reshape(nt, 3, 3)  # (T, edge, xyz)
         self.backend = self._solver.backend
         self.closed = closed_surface(self.faces, nv)
+        # Connected pieces of the mesh (a triangle soup: one per triangle): the Laplacian leaves
+        # each piece's translation free, so the regulariser must pin each piece, not the whole.
+        from scipy.sparse.csgraph import connected_components
+
+        self._n_pieces, self._piece = connected_components(lap, directed=False)
+        self._piece_size = np.bincount(self._piece, minlength=self._n_pieces).astype(np.float64)
         self._cache: OrderedDict[bytes, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._cache_bytes = 0
 
@@ -633,13 +639,21 @@ class NonlinearBlender:
         # edges[t, e] = g[t] @ ref_edges[t, e], as a batched product (einsum took 7 ms at 20k
         # triangles, matmul 1).
         edges = (self._ref_edges @ np.swapaxes(g, -1, -2)).reshape(-1, 3)
-        # The regularisation pulls every vertex towards the weighted centroid: since the
-        # Laplacian's rows sum to zero it only fixes the free translation, so the shape is the
-        # Poisson solution's alone (a pull towards the linear blend, as before, bent it towards
-        # that blend's collapse, ~1e-5 m). The centroid is then set exactly, as the solve keeps
-        # it only to its round-off at eps ~1e-8.
-        centroid = np.asarray(linear, np.float64).mean(0)
-        x = self._solver.solve(self._scatter @ edges + self._eps * centroid)
+        # The regularisation pulls every vertex towards its piece's centroid in the linear
+        # blend: since the Laplacian's rows sum to zero over each connected piece it only fixes
+        # each piece's free translation, so the shape is the Poisson solution's alone (a pull
+        # towards the linear blend itself, as before, bent it towards that blend's collapse,
+        # ~1e-5 m). One piece: the weighted centroid, set exactly below (the solve keeps it
+        # only to its round-off at eps ~1e-8); a triangle soup's pieces stay where the inputs
+        # put them (pulled to the one centroid they collapsed onto it).
+        lin = np.asarray(linear, np.float64)
+        centroid = lin.mean(0)
+        if self._n_pieces == 1:
+            target = centroid
+        else:
+            sums = np.stack([np.bincount(self._piece, lin[:, k], self._n_pieces) for k in range(3)], axis=1)
+            target = (sums / self._piece_size[:, None])[self._piece]
+        x = self._solver.solve(self._scatter @ edges + self._eps * target)
         if volumes is not None:
             x = self.keep_volume(x, float(np.dot(w, np.asarray(volumes, np.float64))))
         x += centroid - x.mean(0)

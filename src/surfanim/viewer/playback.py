@@ -34,6 +34,7 @@ from surfanim.viewer.camera import (
     ground_of,
     up_index,
 )
+from surfanim.viewer.escape import markdown_text
 from surfanim.viewer.surface import PLAIN_COLOR, Surface, appearance_of
 
 #: Seconds between updates of the frame slider and the status text while playing.
@@ -110,7 +111,9 @@ class SequenceViewer:
             )
         kind = "4D video" if seq.consistent_topology else "3D video"
         look_of = self.surface.appearance.kind if self.surface else "plain"
-        s.gui.add_markdown(f"**{seq.name}**  \n{seq.n_frames} frames at {seq.fps:g} fps, {kind}, {look_of}")
+        s.gui.add_markdown(
+            f"**{markdown_text(seq.name)}**  \n{seq.n_frames} frames at {seq.fps:g} fps, {kind}, {markdown_text(look_of)}"
+        )
         self.slider = s.gui.add_slider("frame", min=0, max=max(seq.n_frames - 1, 1), step=1, initial_value=0)
         self.play_button = s.gui.add_button("pause")
         self.follow = s.gui.add_checkbox("camera follows", initial_value=True)
@@ -174,7 +177,7 @@ class SequenceViewer:
                     if int(self.slider.value) != f:
                         self._sent.append(f)
                         self.slider.value = f  # type: ignore[misc]  # viser's setter does not follow its getter
-                    error = f"  \n**error** {self.errors[-1]}" if self.errors else ""
+                    error = f"  \n**error** {markdown_text(self.errors[-1])}" if self.errors else ""
                     self.status_md.content = f"frame {f} / {self.seq.n_frames - 1}, {f / self.seq.fps:.2f} s{error}"
             except Exception as exc:  # noqa: BLE001 - one line on the terminal and the page; playback goes on
                 from surfanim.viewer.server import error_line

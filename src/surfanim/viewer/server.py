@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from surfanim.viewer.camera import GROUND_CELL, GROUND_SECTION, GROUND_SIZE, Follower, ground_of
+from surfanim.viewer.escape import html_text, markdown_text
 from surfanim.viewer.surface import PLAIN_COLOR, Appearance, Surface
 from surfanim.wording import plural
 
@@ -80,7 +81,7 @@ def key_bridge_html(keys, legend: str) -> str:
     return (
         '<img src="data:," style="display:none" onerror="'
         + js.replace("\n", " ").replace('"', "&quot;")
-        + f'"><small>{legend}</small>'
+        + f'"><small>{html_text(legend)}</small>'
     )
 
 
@@ -396,7 +397,7 @@ class Viewer:
             f"{code.removeprefix('Key').removeprefix('Digit')} {name}" for code, (name, _) in self.bindings.items()
         ]
         s.gui.add_html(key_bridge_html(set(_KEYS) | set(self.bindings), "keys: " + (", ".join(legend) or "none")))
-        s.gui.add_markdown("**commands** " + ", ".join(page_commands(g, r)))
+        s.gui.add_markdown("**commands** " + ", ".join(markdown_text(c) for c in page_commands(g, r)))
 
         @self.keys_field.on_update
         def _(_):
@@ -509,12 +510,14 @@ class Viewer:
             if self.verbose:
                 traceback.print_exception(exc, file=sys.stderr)
             self._printed = (line, now, 0)
-            text = f"**error** in {where}: {page_message(line)} (the viewer goes on)"
+            text = f"**error** in {markdown_text(where)}: {markdown_text(page_message(line))} (the viewer goes on)"
             self.error_md.content = f'<span style="color:#c62828">{text}</span>'
             self.error_md.visible = True
             for client in list(self.server.get_clients().values()):
                 try:
-                    client.add_notification("error", f"{page_message(line)}", color="red", auto_close_seconds=ERROR_S)
+                    client.add_notification(
+                        "error", markdown_text(page_message(line)), color="red", auto_close_seconds=ERROR_S
+                    )
                 except Exception:  # noqa: BLE001 - a page closing: it has no error to show
                     pass
         else:
@@ -579,9 +582,11 @@ class Viewer:
                 next_t = time.perf_counter()
 
     def _show_status(self, status: dict, now: float) -> None:
-        weights = ", ".join(f"{n} {w:.2f}" for n, w in zip(status["sources"], status["weights"], strict=False) if w > 0)
+        weights = ", ".join(
+            f"{markdown_text(n)} {w:.2f}" for n, w in zip(status["sources"], status["weights"], strict=False) if w > 0
+        )
         self.status_md.content = (
-            f"**space** {status['node']}  \n**weights** {weights or '-'}  \n"
+            f"**space** {markdown_text(status['node'])}  \n**weights** {weights or '-'}  \n"
             f"**updates** {self.rate:.1f}/s, tick {status['tick_ms']:.2f} ms  \n" + self.message(now)
         )
 
@@ -664,7 +669,7 @@ class Viewer:
             self._messages, self._message, self._message_t = len(msgs), msgs[-1]["message"], now
         if not self._message or now - self._message_t > MESSAGE_S:
             return ""
-        return f"*{page_message(self._message)}*"
+        return f"*{markdown_text(page_message(self._message))}*"
 
     def start(self) -> Viewer:
         """Start the controller loop in its thread; returns the viewer."""

@@ -162,3 +162,28 @@ def test_the_histogram_estimate_covers_what_the_histograms_take(small_db, monkey
         check_histogram_memory(80, params, 1024, None)
     monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", "1G")
     check_histogram_memory(80, params, 1024, None)
+
+
+def test_a_synthesis_whose_glb_would_pass_4_gib_is_refused_before_the_search(small_db, tmp_path, capsys):
+    """Before: a 30,000-frame synthesis's GLB failed with ``struct.error`` after 94 s. Its
+    morph weights alone are 30,000 x 30,001 float32 (3.4 GiB) beside the positions."""
+    from surfanim.io.glb import GLB_LIMIT, check_glb_size
+
+    out = tmp_path / "out"
+    t = time.perf_counter()
+    code = main(
+        ["synthesize", str(small_db.path), "--key", "walk:0", "--frames", "33000", "--key", "jog:10"]
+        + ["--no-video", "-o", str(out)]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and time.perf_counter() - t < 20
+    assert "its GLB would take at least" in err[-1] and "4 GiB" in err[-1] and err[-1].endswith("lower --frames")
+    assert not out.exists()
+    # The bound is a lower bound of the real file: a small GLB is larger than its figure.
+    from surfanim.data.sequence import MeshSequence
+    from surfanim.io.glb import glb_bytes
+
+    v, f = box_mesh()
+    seq = MeshSequence("box", np.stack([v * (1 + 0.01 * i) for i in range(50)]).astype(np.float32), f)
+    assert len(glb_bytes(seq)) >= 9.0 * 50 * 8 + 4.0 * 50 * 51
+    check_glb_size(int(GLB_LIMIT**0.5) // 2, 8, "x", "y")  # well under the limit: no refusal

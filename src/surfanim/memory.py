@@ -133,11 +133,13 @@ def check_output_memory(frames: int, vertices: int, lower: str, *, faces: int = 
         When the estimate exceeds the budget.
     """
     from surfanim.io.export import glb_weight_bytes
+    from surfanim.io.glb import check_glb_size
 
     frames = max(int(frames), 0)
     per_frame = 12 * vertices + (0 if consistent else 12 * faces + 4 * vertices)
     need = OUTPUT_COPIES * per_frame * frames + (glb_weight_bytes(frames) if consistent else 0.0)
     check_memory(need, f"making {frames} frames of {vertices} vertices", lower)
+    check_glb_size(frames, vertices, f"making {frames} frames of {vertices} vertices", lower, consistent=consistent)
 
 
 def check_disk(need: float, folder: str | os.PathLike, what: str, lower: str) -> None:

@@ -96,6 +96,16 @@ def export_sequence(
 
         check_point_cache(seq, suffix[1:])
     _check_export_memory(seq, suffix, out)
+    if suffix == ".glb":
+        from surfanim.io.glb import check_glb_size
+
+        check_glb_size(
+            seq.n_frames,
+            seq.n_vertices,
+            f"exporting {seq.name} ({seq.n_frames} frames)",
+            "export a shorter sequence, or USD (.usdc) or a point cache (.pc2), which have no such limit",
+            consistent=seq.consistent_topology,
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     clean_partials(out.parent)
     tmp = partial_path(out)

@@ -78,6 +78,41 @@ def glb_weight_bytes(frames: int) -> float:
     return 8.0 * frames * (frames + 1)
 
 
+# A GLB's header and chunk lengths are uint32: one file holds at most 4 GiB.
+GLB_LIMIT = 2**32 - 1
+
+
+def check_glb_size(frames: int, vertices: int, what: str, lower: str, *, consistent: bool = True) -> None:
+    """Refuse, before any work, a sequence whose GLB cannot be written (over 4 GiB).
+
+    The figure is a lower bound of what :func:`write_glb` writes at its most compact: int16
+    positions (6 bytes) and int8 normals (3) per vertex and frame, and for 4D video a float32
+    weight per target and key, ``frames * (frames + 1)`` of them.
+
+    Parameters
+    ----------
+    frames, vertices : int
+        The sequence's size.
+    what : str
+        What makes it, for the message (``"synthesizing 30000 frames of 2000 vertices"``).
+    lower : str
+        The options that lower it.
+    consistent : bool
+        4D video (morph targets) rather than 3D video (a node per frame).
+
+    Raises
+    ------
+    InputError
+        The GLB would exceed 4 GiB.
+    """
+    need = 9.0 * frames * vertices + (4.0 * frames * (frames + 1) if consistent else 0.0)
+    if need > GLB_LIMIT:
+        raise InputError(
+            f"{what}: its GLB would take at least {need / 2**30:.1f} GiB, more than the 4 GiB one glTF binary "
+            f"file can hold: {lower}"
+        )
+
+
 def _meshopt():
     try:
         import meshoptimizer

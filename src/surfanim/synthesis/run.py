@@ -91,20 +91,26 @@ def check_synthesis_budget(store, frames: int, out: Path, lower: str) -> None:
         When the memory or the disk would not hold it.
     """
     from surfanim.io.export import glb_weight_bytes
+    from surfanim.io.glb import check_glb_size
     from surfanim.memory import check_disk, check_output_memory
 
     entries = store.manifest["sequences"]
     vertices = max((int(e["vertices"]) for e in entries), default=0)
-    if all(e["consistent_topology"] for e in entries) and len({e["topology"] for e in entries}) <= 1:
+    consistent = all(e["consistent_topology"] for e in entries) and len({e["topology"] for e in entries}) <= 1
+    if consistent:
         check_disk(
             3.2 * 12.0 * vertices * frames + glb_weight_bytes(frames),
             out.parent,
             f"synthesizing {frames} frames of {vertices} vertices",
             lower,
         )
-        return
-    check_output_memory(
-        frames, vertices, lower, faces=max((int(e["faces"]) for e in entries), default=0), consistent=False
+    else:
+        check_output_memory(
+            frames, vertices, lower, faces=max((int(e["faces"]) for e in entries), default=0), consistent=False
+        )
+    # The result folder's GLB: refused now, not after the search and the frames (94 s at 30,000).
+    check_glb_size(
+        frames, vertices, f"synthesizing {frames} frames of {vertices} vertices", lower, consistent=consistent
     )
 
 

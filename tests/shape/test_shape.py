@@ -6,6 +6,7 @@ import pytest
 from conftest import box_mesh, shared
 from surfanim.data.geometry import rotation_y
 from surfanim.shape.histogram import (
+    _RINGS,
     HistogramParams,
     close_holes,
     coarse,
@@ -90,29 +91,56 @@ def test_interpenetrating_robot_agrees_with_exact_winding_numbers():
     assert occ.sum() > 0
 
 
+def _convex_fractions(v, f, voxel, origin, shape):
+    """Inside fraction of every voxel of a convex closed mesh, the mean over the three axes of
+    the length of the ray through its centre inside the mesh (each ray clipped by the faces'
+    planes), for the brute-force histogram."""
+    t = v[f]
+    normal = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    out = np.zeros(shape)
+    for axis in range(3):
+        e = np.eye(3)[axis]
+        for ijk in np.ndindex(*shape):
+            p = origin + (np.array(ijk) + 0.5) * voxel
+            lo, hi = -np.inf, np.inf  # ray p + s e inside where normal . (p + s e - corner) <= 0
+            for n, a in zip(normal, t[:, 0], strict=True):
+                num, den = -n @ (p - a), n @ e
+                if abs(den) < 1e-12:
+                    if num < 0:
+                        lo, hi = np.inf, -np.inf
+                elif den > 0:
+                    hi = min(hi, num / den)
+                else:
+                    lo = max(lo, num / den)
+            inside = min(hi, voxel / 2) - max(lo, -voxel / 2)
+            out[ijk] += max(inside, 0.0) / voxel / 3
+    return out
+
+
 def test_histogram_brute_force_reference():
     v, f = box_mesh(0.6, centre=(0.0, 0.5, 0.0))
-    v = (v.astype(np.float64) @ rotation_y(0.3).T) + [0.05, 0, 0]
+    v = (v.astype(np.float64) * [1.0, 0.8, 0.55] @ rotation_y(0.3).T) + [0.05, 0, 0]  # a cuboid, turned
     voxel, radius, S, T, P = 0.05, 0.6, 3, 4, 8
     h, total, heading = frame_histogram(v, f, radius=radius, voxel=voxel, shells=S, theta=T, phi_fine=P)
     assert heading == pytest.approx(frame_heading(v, f))
     local = (v - frame_anchor(v, f)) @ rotation_y(-heading).T  # the canonical pose (a closed box: no caps)
-    occ, origin = voxelize(local, f, voxel, anchor=np.zeros(3))
-    centres = [origin + (np.array(ijk) + 0.5) * voxel for ijk in np.argwhere(occ)]
-    com = np.mean(centres, axis=0)
+    occ, origin = voxelize(local, f, voxel, anchor=np.zeros(3))  # only for the grid
+    frac = _convex_fractions(local, f, voxel, origin, occ.shape)
+    assert frac.sum() * voxel**3 == pytest.approx(exact_volume(local, f), rel=1e-9)  # axis-aligned now
     ref = np.zeros((S, T, P))
-    for c in centres:  # plain loops: the definition
+    for ijk in np.argwhere(frac > 0):  # plain loops: the definition, about the anchor (0)
+        c = origin + (ijk + 0.5) * voxel
         for dx in (-0.25, 0.25):
             for dy in (-0.25, 0.25):
                 for dz in (-0.25, 0.25):
-                    d = c - com + np.array([dx, dy, dz]) * voxel
+                    d = c + np.array([dx, dy, dz]) * voxel
                     r = np.linalg.norm(d)
                     s = min(int(r / radius * S), S - 1)
                     t = min(int(np.arccos(d[1] / r) / np.pi * T), T - 1)
                     p = int(np.floor((np.arctan2(d[0], d[2]) + np.pi) / (2 * np.pi) * P + 0.5)) % P
-                    ref[s, t, p] += voxel**3 / 8
-    np.testing.assert_allclose(h, ref, atol=1e-12)
-    assert total == pytest.approx(occ.sum() * voxel**3)
+                    ref[s, t, p] += frac[tuple(ijk)] * voxel**3 / 8
+    np.testing.assert_allclose(h, ref, rtol=1e-6, atol=1e-12)
+    assert total == pytest.approx(frac.sum() * voxel**3, rel=1e-6)
 
 
 def brute_distance(ha, hb, sub):
@@ -375,10 +403,87 @@ def test_open_meshes_samba():
     frames = [v for v, _ in meshes]
     radius = 1.1 * max(np.linalg.norm(v - v.mean(0), axis=1).max() for v in frames)
     ratios = _holes_figures(frames, meshes[0][1], range(1, 11), radius, np.random.default_rng(0))
-    # Closed by domed caps, the holes move the volume's heading by at most 0.04 degrees
-    # (0.7 with the surface heading and no caps); 0.055x mean, 0.11x max.
-    assert np.mean(ratios) <= 0.2
-    assert ratios.max() <= 0.35
+    # Closed by curved caps, the holes move the volume's heading by hundredths of a degree;
+    # 0.004x mean, 0.02x max (0.04x / 0.13x with straight fans and whole voxels).
+    assert np.mean(ratios) <= 0.02
+    assert ratios.max() <= 0.06
+
+
+def _distance(a, b, sub=2):
+    """The similarity matrix's distance (the smallest over rotations of the coarse
+    histograms' difference), in float64: the matrix reports float32 noise, below 1e-6 of the
+    squared norms, as 0, which is ~0.15x of the stillest frames' adjacent distance."""
+    a = coarse(a, sub)
+    return min(np.linalg.norm(a - coarse(np.roll(b, s, axis=-1), sub)) for s in range(b.shape[-1]))
+
+
+def _still_holes_ratios(frames, faces, test, radius, seeds):
+    """(seeds, test frames): each test frame against itself with 6 holes of 33 faces cut, over
+    its mean distance to the frames before and after it (``frames`` holds every test frame's
+    neighbours: ``frames[i]`` is the frame ``i``)."""
+    P = dict(radius=radius, voxel=radius / 40, shells=5, theta=10, phi_fine=40)
+    base = {i: frame_histogram(v, faces, **P) for i, v in frames.items()}
+    mean_volume = np.mean([b[1] for b in base.values()])
+    h = {i: b[0] / mean_volume for i, b in base.items()}
+    adjacent = {i: np.mean([_distance(h[i], h[j]) for j in (i - 1, i + 1)]) for i in test}
+    out = np.zeros((len(seeds), len(test)))
+    for a, seed in enumerate(seeds):
+        rng = np.random.default_rng(seed)
+        for b, i in enumerate(test):
+            holed = frame_histogram(frames[i], _cut_holes(frames[i], faces, rng), **P)[0] / mean_volume
+            out[a, b] = _distance(h[i], holed) / adjacent[i]
+    return out, adjacent
+
+
+# Samba's ten stillest frames by their mean adjacent distance (standing at the start and the
+# end of the dance): 0.0005, a thirtieth of the moving frames 60-69's 0.015.
+SAMBA_STILL = (3, 4, 7, 8, 9, 10, 163, 164, 167, 168)
+
+
+@pytest.fixture(scope="module")
+def samba_still_holes():
+    need = sorted({j for i in SAMBA_STILL for j in (i - 1, i, i + 1)})
+    meshes = dict(zip(need, _samba(need), strict=True))
+    frames = {i: v for i, (v, _) in meshes.items()}
+    radius = 1.1 * max(np.linalg.norm(v - v.mean(0), axis=1).max() for v in frames.values())
+    closed_v, closed_f = meshes[SAMBA_STILL[0]]
+    cv, cf = close_holes(closed_v, closed_f)  # a closed frame is left as it is
+    assert np.array_equal(cv, closed_v) and np.array_equal(cf, closed_f)
+    return _still_holes_ratios(frames, closed_f, SAMBA_STILL, radius, seeds=(0, 1, 2))
+
+
+def test_open_meshes_samba_nearly_still(samba_still_holes):
+    """On the stillest frames a frame's own holes must stay small against the tiny distance to
+    its neighbours: 0.10x mean over 3 seeds, 0.42x max (0.17x / 0.48x with straight fans,
+    0.30x / 0.68x with straight fans and whole voxels)."""
+    ratios, adjacent = samba_still_holes
+    assert max(adjacent.values()) <= 0.001  # nearly still indeed (moving frames: ~0.015)
+    assert ratios.mean() <= 0.14
+    assert ratios.max() <= 0.5
+
+
+@pytest.mark.xfail(
+    reason="the goal, every still frame's 6 holes within 0.2x of its adjacent distance, is not met: "
+    "a hole of 33 faces on a foot (2.8 cm thick there) takes faces off its top and its sole, and "
+    "the cap across the foot's edge misses 7-13 cm3 (one such hole alone is 0.3-0.5x); worst 0.42x",
+    strict=False,
+)
+def test_open_meshes_samba_nearly_still_worst_case(samba_still_holes):
+    ratios, _ = samba_still_holes
+    assert ratios.max() <= 0.2
+
+
+def test_open_meshes_studio_standing():
+    """The studio character standing (its adjacent distance 0.00025, half samba's stillest), at
+    its default 10,000 vertices: 0.19x mean over 3 seeds, 0.59x max (0.37x / 1.07x with
+    straight fans, 0.54x / 1.06x with straight fans and whole voxels)."""
+    from surfanim.studio import build_studio
+
+    seq = build_studio(motions=["stand"])["stand"]
+    frames = {i: seq.vertices[i].astype(np.float64) for i in range(7, 17)}
+    ratios, _ = _still_holes_ratios(frames, seq.faces, range(8, 16), 1.1, seeds=(0, 1, 2))
+    assert ratios.mean() <= 0.3
+    assert ratios.max() <= 0.8
 
 
 @pytest.mark.xfail(
@@ -452,9 +557,10 @@ def test_unwelded_meshes_are_capped_like_welded_ones():
     f = f[np.argsort(np.linalg.norm(v[f].mean(1) - v[f[0]].mean(0), axis=1))[5:]]
     ref_v, ref_f = close_holes(v, f)
     sv, sf = close_holes(*_soup(v, f))
-    assert len(ref_v) - len(v) == 1 and len(sv) - 3 * len(f) == 1
+    rim = (len(ref_f) - len(f)) // (2 * _RINGS + 1)  # boundary edges of the one hole
+    assert len(ref_v) - len(v) == 1 + _RINGS * rim and len(sv) - 3 * len(f) == 1 + _RINGS * rim
     assert len(sf) - len(f) == len(ref_f) - len(f) > 0
-    np.testing.assert_allclose(sv[-1], ref_v[-1], atol=1e-7)
+    np.testing.assert_allclose(sv[3 * len(f)], ref_v[len(v)], atol=1e-7)  # the apex
     assert frame_heading(sv, sf) == pytest.approx(frame_heading(ref_v, ref_f), abs=1e-6)
     np.testing.assert_allclose(frame_anchor(sv, sf), frame_anchor(ref_v, ref_f), atol=1e-7)
     assert exact_volume(sv, sf) == pytest.approx(exact_volume(ref_v, ref_f), rel=1e-6)
@@ -479,7 +585,8 @@ def test_unwelded_characters_keep_their_volume():
         seq = read_source(shared(*name.split("/")), scale=scale)[0]
         v, f = seq.vertices[0].astype(np.float64), seq.faces
         cv, cf = close_holes(v, f)
-        assert len(cv) - len(v) == loops
+        rim = (len(cf) - len(f)) // (2 * _RINGS + 1)
+        assert len(cv) - len(v) - _RINGS * rim == loops  # one apex a loop
         assert exact_volume(cv, cf) == pytest.approx(exact_volume(v, f), rel=0.01)
         P = dict(radius=1.5, voxel=1.5 / 40, shells=5, theta=10, phi_fine=40)
         assert frame_histogram(v, f, **P)[1] == pytest.approx(exact_volume(v, f), rel=0.05)

@@ -22,7 +22,7 @@ import numpy as np
 
 from surfanim.data.geometry import rotation_y
 from surfanim.errors import ParameterError
-from surfanim.shape.voxel import voxelize
+from surfanim.shape.voxel import occupancy
 
 
 @dataclass(frozen=True)
@@ -84,11 +84,22 @@ class HistogramParams:
 _SUBSAMPLES = np.array([[x, y, z] for x in (-0.25, 0.25) for y in (-0.25, 0.25) for z in (-0.25, 0.25)])
 
 
-# Dome height of a hole's cap over the height a spherical patch meeting the rim's surface
-# tangentially would have: 1.5 would match a small spherical cap's volume with a cone; 2
-# measured best on the studio walker, whose holes are large against its limbs' curvature
-# (voxels lost and gained by capping balance there).
-_DOME = 2.0
+# Apex height of a hole's cap over the height of a spherical patch meeting the rim's surface
+# tangentially, for a cap without cross curves (a loop of two vertices): the spokes from the
+# rim to the apex are then cubics tangent to the surface, so the sphere's own height.
+_DOME = 1.0
+# Rings of points on each spoke of a cap, between the rim and the apex (2 rim-to-apex ring
+# bands of triangles and the fan at the apex); 4 and 8 measured alike on samba.
+_RINGS = 2
+# Cross curves: each rim vertex's spoke follows the Hermite cubic from it to the rim vertex
+# most opposite it, tangent to the surface at both ends (leaving each into the hole, across
+# its rim, with a circular arc's tangent length), and the apex is the mean of the curves'
+# middles. It follows a hole wrapping a limb (curved across, straight along) and one eating
+# the edge of a thin foot (a C across it), where one rotationally symmetric dome per hole
+# lost or added volume. Samba's 10 stillest frames, frame vs itself with 6 holes of 33
+# faces, 6 seeds: 0.117x the adjacent distance in the mean (0.133x with the spokes to a
+# sphere's apex, 0.18x with the straight fan); the studio standing, 0.22x (0.39x).
+_CROSS = True
 # Vertices closer than this times the diagonal of the mesh's bounding box are one vertex
 # (welded) when holes are looked for: copies split at UV seams or normal creases, and the
 # corners of a triangle soup, coincide to the bit or to float rounding (~1e-7 of the size),
@@ -205,20 +216,23 @@ def _weld_kernel():
 
 
 def close_holes(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The mesh with every hole closed by a domed fan of triangles.
+    """The mesh with every hole closed by a curved cap of triangles.
 
     Coincident vertices are welded first (:func:`weld`), so a mesh split at UV seams or
     normal creases, or a triangle soup, is taken for the surface it is in space: only real
     holes are capped. Each connected set of boundary edges (edges of one face only, after
-    welding) is closed by a fan from an apex above its rim's centroid, along the rim's
-    vector area, raised by :data:`_DOME` times the height of a spherical patch that would
-    meet the surface round the rim tangentially (from the tilt of the rim's vertex normals).
-    A flat cap loses the volume of the missing patch's bulge, which on a near-round
-    footprint turns the canonical heading by degrees; the dome recovers most of it. A mesh
-    with more than :data:`_MAX_BOUNDARY` (5 %) of its faces' sides still on the boundary
-    after welding is not a surface with a few holes (separate sheets, a soup whose triangles
-    do not meet) and is returned unchanged. Only referenced vertices are read, so a hole
-    whose vertices are missing too is closed the same way.
+    welding) is closed by a cap: from every rim vertex a spoke of :data:`_RINGS` points runs
+    to one apex, along the Hermite cubic to the rim vertex most opposite it about the rim's
+    vector area, tangent to the surface at both ends (:data:`_CROSS`); the apex is the mean
+    of those curves' middles. The cap meets the surface round the rim tangentially, so it
+    follows the missing patch's bulge, a limb's curvature across it and a thin part's edge;
+    a flat cap loses that volume, which on a near-round footprint turns the canonical
+    heading by degrees. A loop without cross curves gets cubic spokes to an apex
+    :data:`_DOME` times the height of a spherical patch meeting the rim tangentially. A
+    mesh with more than :data:`_MAX_BOUNDARY` (5 %) of its faces' sides still on the
+    boundary after welding is not a surface with a few holes (separate sheets, a soup whose
+    triangles do not meet) and is returned unchanged, as is a closed mesh. Only referenced
+    vertices are read, so a hole whose vertices are missing too is closed the same way.
 
     Parameters
     ----------
@@ -229,20 +243,21 @@ def close_holes(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np
 
     Returns
     -------
-    vertices : (V + L, 3) float64
-        ``vertices`` followed by one apex per hole (L holes).
-    faces : (T + B, 3) int64
-        ``faces`` (unchanged: welding only decides the topology) followed by one cap
-        triangle per boundary edge, wound like its face, on the welded vertices.
+    vertices : (V + L + R * B', 3) float64
+        ``vertices``, one apex per hole (L holes), then the spokes' points (``R`` =
+        :data:`_RINGS` per rim vertex, B' rim vertices).
+    faces : (T + (2 R + 1) B, 3) int64
+        ``faces`` (unchanged: welding only decides the topology) followed by the caps'
+        triangles, ``2 R + 1`` per boundary edge, wound like its face, on the welded vertices.
     """
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
     if not len(f):
         return v, f
-    if not len(_holes_kernel()(v, f, _DOME, True)[1]):
+    if not len(_holes_kernel()(v, f, _DOME, _RINGS, _CROSS, True)[1]):
         return v, f  # closed in its indices already: nothing to weld or cap
-    apex, cap = _holes_kernel()(v, weld(v, f)[f], _DOME, False)
-    if not len(cap) or len(cap) > _MAX_BOUNDARY * 3 * len(f):
+    apex, cap = _holes_kernel()(v, weld(v, f)[f], _DOME, _RINGS, _CROSS, False)
+    if not len(cap) or len(cap) // (2 * _RINGS + 1) > _MAX_BOUNDARY * 3 * len(f):
         return v, f
     return np.vstack([v, apex]), np.vstack([f, cap])
 
@@ -361,11 +376,12 @@ _HOLES: dict[str, Any] = {}
 
 
 def _holes_kernel():
-    """Domed fan caps of a mesh's holes (numba, O(T)): returns the apexes ``(L, 3)`` and the
-    cap triangles ``(B, 3)`` (apex indices from ``V``); with ``probe``, no apexes and at most
-    one row, as soon as the boundary edges are known (whether the mesh is closed). Boundary edges are found on a table
-    of each vertex's outgoing edges, grouped into holes by union-find and numbered in order
-    of their first edge (deterministic)."""
+    """Curved caps of a mesh's holes (numba; O(T) plus the square of each loop's length for
+    the cross curves' mates): returns the apexes and spoke points ``(L + R B', 3)`` and the
+    cap triangles ``((2 R + 1) B, 3)`` (new points' indices from ``V``); with ``probe``, no
+    points and at most one row, as soon as the boundary edges are known (whether the mesh is
+    closed). Boundary edges are found on a table of each vertex's outgoing edges, grouped
+    into holes by union-find and numbered in order of their first edge (deterministic)."""
     if _HOLES:
         return _HOLES["k"]
     import numba as nb
@@ -378,7 +394,7 @@ def _holes_kernel():
         return i
 
     @nb.njit(cache=True, nogil=True)
-    def holes(v, f, dome, probe):
+    def holes(v, f, dome, rings, cross, probe):
         nv, nt = v.shape[0], f.shape[0]
         # Outgoing edges a -> b per vertex, each with the face it belongs to.
         start = np.zeros(nv + 1, np.int64)
@@ -446,31 +462,178 @@ def _holes_kernel():
             n = np.sqrt(np.sum(axis[k] ** 2))
             if n > 0:
                 axis[k] /= n
-        # Height of a spherical patch meeting the rim tangentially: rho tan(alpha / 2), alpha
-        # the tilt of the rim's vertex normal away from the cap's axis (outward from its centre).
-        height = np.zeros(nl)
+        # Each rim vertex's spoke to the apex: its radial offset from the cap's axis (rho),
+        # its height along the axis over the rim's centroid, and the surface's slope there,
+        # tan(alpha), alpha the tilt of its vertex normal away from the axis (outward from the
+        # centre: the surface rises towards the middle of the hole).
+        spoke_r = np.zeros((nv, 3))
+        spoke_h = np.zeros(nv)
+        spoke_m = np.zeros(nv)
+        spoke_k = -np.ones(nv, np.int64)
+        spoke_n = np.zeros((nv, 3))
+        top = np.zeros(nl)  # the apex height: the mean of rho tan(alpha / 2), a sphere's
+        for e in range(nb_):
+            for a in (ba[e], bb[e]):
+                k = comp[e]
+                if spoke_k[a] >= 0:
+                    continue
+                spoke_k[a] = k
+                normal = np.zeros(3)
+                for g in range(start[a], start[a + 1]):
+                    t = face[g]
+                    p0, p1, p2 = v[f[t, 0]], v[f[t, 1]], v[f[t, 2]]
+                    normal += np.cross(p1 - p0, p2 - p0)
+                nn = np.sqrt(np.sum(normal**2))
+                if nn > 0.0:
+                    spoke_n[a] = normal / nn
+                d = v[a] - cen[k]
+                spoke_h[a] = np.sum(d * axis[k])
+                r = d - spoke_h[a] * axis[k]
+                spoke_r[a] = r
+                rho = np.sqrt(np.sum(r**2))
+                if nn == 0.0 or rho == 0.0:
+                    continue
+                sin_a = min(max(np.sum(normal * r) / (nn * rho), -0.99), 0.99)
+                spoke_m[a] = rho * np.tan(np.arcsin(sin_a))
         for e in range(nb_):
             a, k = ba[e], comp[e]
-            normal = np.zeros(3)
-            for g in range(start[a], start[a + 1]):
-                t = face[g]
-                p0, p1, p2 = v[f[t, 0]], v[f[t, 1]], v[f[t, 2]]
-                normal += np.cross(p1 - p0, p2 - p0)
-            nn = np.sqrt(np.sum(normal**2))
-            d = v[a] - cen[k]
-            r = d - np.sum(d * axis[k]) * axis[k]
-            rho = np.sqrt(np.sum(r**2))
-            if nn == 0.0 or rho == 0.0:
-                continue
-            s = min(max(np.sum(normal * r) / (nn * rho), -0.99), 0.99)
-            height[k] += rho * np.tan(0.5 * np.arcsin(s))
+            rho = np.sqrt(np.sum(spoke_r[a] ** 2))
+            sin_a = spoke_m[a] / np.sqrt(rho * rho + spoke_m[a] ** 2) if rho > 0.0 else 0.0
+            top[k] += rho * np.tan(0.5 * np.arcsin(sin_a))
+        # Cross curves: each rim vertex's Hermite cubic to the rim vertex most opposite it
+        # about the axis, leaving both tangent to the surface (tangents along the chord
+        # projected on each one's tangent plane, their length that of a circular arc's).
+        mate = -np.ones(nv, np.int64)
+        t0 = np.zeros((nv, 3))
+        t1 = np.zeros((nv, 3))
+        mid_sum = np.zeros((nl, 3))
+        mid_cnt = np.zeros(nl)
+        if cross:
+            first = np.zeros(nl + 1, np.int64)
+            for a in range(nv):
+                if spoke_k[a] >= 0:
+                    first[spoke_k[a] + 1] += 1
+            for k in range(nl):
+                first[k + 1] += first[k]
+            slot = first[:-1].copy()
+            members = np.empty(first[nl], np.int64)
+            for a in range(nv):
+                if spoke_k[a] >= 0:
+                    members[slot[spoke_k[a]]] = a
+                    slot[spoke_k[a]] += 1
+            # Into the hole from each rim vertex: in its tangent plane, across the rim (the
+            # boundary runs a -> next with the surface on its left, seen from outside).
+            nxt = -np.ones(nv, np.int64)
+            prv = -np.ones(nv, np.int64)
+            for e in range(nb_):
+                nxt[ba[e]] = bb[e]
+                prv[bb[e]] = ba[e]
+            inward = np.zeros((nv, 3))
+            inward_ok = np.zeros(nv, np.bool_)
+            for m in range(first[nl]):
+                a = members[m]
+                if nxt[a] < 0 or prv[a] < 0:
+                    continue
+                d = np.cross(v[nxt[a]] - v[prv[a]], spoke_n[a])
+                nd = np.sqrt(np.sum(d**2))
+                if nd > 0.0:
+                    inward[a] = d / nd
+                    inward_ok[a] = True
+            for k in range(nl):
+                for m in range(first[k], first[k + 1]):
+                    a = members[m]
+                    ra = np.sqrt(np.sum(spoke_r[a] ** 2))
+                    best = 2.0
+                    for m2 in range(first[k], first[k + 1]):
+                        b = members[m2]
+                        rb = np.sqrt(np.sum(spoke_r[b] ** 2))
+                        if b == a or ra == 0.0 or rb == 0.0:
+                            continue
+                        c_ = np.sum(spoke_r[a] * spoke_r[b]) / (ra * rb)
+                        if c_ < best:
+                            best, mate[a] = c_, b
+                    b = mate[a]
+                    if b < 0:
+                        continue
+                    chord = v[b] - v[a]
+                    ln = np.sqrt(np.sum(chord**2))
+                    if ln == 0.0:
+                        mate[a] = -1
+                        continue
+                    u = chord / ln
+                    da = inward[a] if inward_ok[a] else u
+                    db = -inward[b] if inward_ok[b] else u
+                    cos2b = min(max(np.sum(da * db), -0.95), 1.0)  # the arc's turn, 2 beta
+                    cos_b = np.sqrt(0.5 * (1.0 + cos2b))
+                    length = ln / (0.5 * (1.0 + cos_b))  # 4 R tan(beta / 2) for a circle's arc
+                    t0[a] = length * da
+                    t1[a] = length * db
+                    mid_sum[k] += 0.5 * (v[a] + v[b]) + 0.125 * (t0[a] - t1[a])
+                    mid_cnt[k] += 1.0
         apex = np.empty((nl, 3))
         for k in range(nl):
-            apex[k] = cen[k] + dome * (height[k] / cnt[k]) * axis[k]
-        cap = np.empty((nb_, 3), np.int64)
+            if mid_cnt[k] > 0:
+                apex[k] = mid_sum[k] / mid_cnt[k]
+            else:
+                apex[k] = cen[k] + dome * (top[k] / cnt[k]) * axis[k]
+        # Rings of points on the spokes at s = 1 - j / (rings + 1) (s = 1 at the rim, 0 at the
+        # apex): c + s r + y(s) axis, y the cubic with y(1) the rim vertex's height, slope
+        # -rho tan(alpha) there (tangent to the surface), y(0) the apex's and flat at the top.
+        ring = -np.ones((nv, max(rings, 1)), np.int64)
+        n_ring = 0
+        for a in range(nv):
+            if spoke_k[a] >= 0:
+                for j in range(rings):
+                    ring[a, j] = n_ring
+                    n_ring += 1
+        pts = np.empty((nl + n_ring, 3))
+        pts[:nl] = apex
+        for a in range(nv):
+            k = spoke_k[a]
+            if k < 0:
+                continue
+            y0 = dome * top[k] / cnt[k]
+            # Monotone between the rim and the apex (Fritsch and Carlson's limit, |slope| at
+            # most 3 times the rise): a steep rim (a hole wrapping a foot's sole edge) would
+            # otherwise overshoot the apex by its tan(alpha).
+            rise = 3.0 * (y0 - spoke_h[a])
+            slope = min(max(spoke_m[a], min(rise, 0.0)), max(rise, 0.0))
+            if mate[a] >= 0 and mid_cnt[k] > 0:
+                # On the cross curve, from the rim (t = 0) to its middle (t = 1/2), moved
+                # towards the apex (the mean of the middles) as it nears it.
+                b = mate[a]
+                mid = 0.5 * (v[a] + v[b]) + 0.125 * (t0[a] - t1[a])
+                for j in range(rings):
+                    sp = 1.0 - (j + 1.0) / (rings + 1.0)
+                    t = 0.5 * (1.0 - sp)
+                    h00 = 2 * t**3 - 3 * t**2 + 1
+                    h10 = t**3 - 2 * t**2 + t
+                    h01 = -2 * t**3 + 3 * t**2
+                    h11 = t**3 - t**2
+                    p = h00 * v[a] + h10 * t0[a] + h01 * v[b] + h11 * t1[a]
+                    pts[nl + ring[a, j]] = p + (1.0 - sp) * (apex[k] - mid)
+                continue
+            for j in range(rings):
+                sp = 1.0 - (j + 1.0) / (rings + 1.0)
+                h00 = 2 * sp**3 - 3 * sp**2 + 1
+                h01 = -2 * sp**3 + 3 * sp**2
+                h11 = sp**3 - sp**2
+                y = h00 * y0 + h01 * spoke_h[a] - h11 * slope
+                pts[nl + ring[a, j]] = cen[k] + sp * spoke_r[a] + y * axis[k]
+        cap = np.empty((nb_ * (2 * rings + 1), 3), np.int64)
+        c = 0
         for e in range(nb_):
-            cap[e, 0], cap[e, 1], cap[e, 2] = bb[e], ba[e], nv + comp[e]
-        return apex, cap
+            a, b = ba[e], bb[e]
+            pa, pb = a, b  # the previous ring's points (the rim's at first)
+            for j in range(rings):
+                qa, qb = nv + nl + ring[a, j], nv + nl + ring[b, j]
+                cap[c, 0], cap[c, 1], cap[c, 2] = pb, pa, qa
+                cap[c + 1, 0], cap[c + 1, 1], cap[c + 1, 2] = pb, qa, qb
+                c += 2
+                pa, pb = qa, qb
+            cap[c, 0], cap[c, 1], cap[c, 2] = pb, pa, nv + comp[e]
+            c += 1
+        return pts, cap
 
     _HOLES["k"] = holes
     return holes
@@ -521,22 +684,26 @@ def frame_histogram(
     v, f = close_holes(vertices, faces)
     heading, anchor = _volume_frame(v, f)
     local = (v - anchor) @ rotation_y(-heading).T  # canonical pose, anchor at the origin
-    # The closed mesh: its rays all return to zero, so only ties go to the winding numbers.
-    occupied, origin = voxelize(local, f, voxel, anchor=np.zeros(3))
+    # The closed mesh: its rays all return to zero, so no voxel needs a winding number.
+    fraction, origin = occupancy(local, f, voxel, anchor=np.zeros(3))
+    corner = np.round(origin / voxel)  # whole voxels: the grid has a corner on the anchor
     cos_edges = np.cos(np.arange(1, theta) * np.pi / theta)  # decreasing
-    h = _bin_kernel()(occupied, origin, float(voxel), float(radius), shells, theta, phi_fine, _SUBSAMPLES, cos_edges)
+    h = _bin_kernel()(fraction, corner, float(voxel), float(radius), shells, theta, phi_fine, _SUBSAMPLES, cos_edges)
     vol = voxel**3
-    return h * (vol / len(_SUBSAMPLES)), float(occupied.sum()) * vol, heading
+    return h * (vol / len(_SUBSAMPLES)), float(fraction.sum()) * vol, heading
 
 
 _BIN: dict[str, Any] = {}  # the compiled kernel, built on first use
 
 
 def _bin_kernel():
-    """Spherical binning of the occupied voxels (numba): each voxel is split into 2x2x2
-    samples, so one straddling a bin boundary counts partly on each side (far less sampling
-    noise); phi sub-bin k is centred on -pi + k * step, which keeps bin edges half a step off
-    the voxel grid's axes and diagonals."""
+    """Spherical binning of the voxels' inside fractions about the grid's anchor (numba):
+    ``corner`` is the integer lattice index of voxel (0, 0, 0)'s corner, the anchor at 0.
+    Each voxel is split into 2x2x2 samples of an eighth of its fraction, so one straddling a
+    bin boundary counts partly on each side (far less sampling noise); phi sub-bin k is
+    centred on -pi + k * step, which keeps bin edges half a step off the voxel grid's axes
+    and diagonals. The samples sit on a lattice fixed to the anchor, so each falls in the
+    same bin in every frame: the histogram is a fixed linear map of the fractions."""
     if _BIN:
         return _BIN["k"]
     import numba as nb
@@ -561,37 +728,25 @@ def _bin_kernel():
         return -a if y < 0.0 else a
 
     @nb.njit(cache=True, nogil=True)
-    def bin_voxels(occ, origin, voxel, radius, shells, theta, phi_fine, subs, cos_edges):
+    def bin_voxels(occ, corner, voxel, radius, shells, theta, phi_fine, subs, cos_edges):
         nx, ny, nz = occ.shape
-        n = 0
-        cx = cy = cz = 0.0
-        for i in range(nx):
-            for j in range(ny):
-                for k in range(nz):
-                    if occ[i, j, k]:
-                        n += 1
-                        cx += i
-                        cy += j
-                        cz += k
         h = np.zeros((shells, theta, phi_fine))
-        if n == 0:
-            return h
-        cx = origin[0] + (cx / n + 0.5) * voxel
-        cy = origin[1] + (cy / n + 0.5) * voxel
-        cz = origin[2] + (cz / n + 0.5) * voxel
         two_pi = 2.0 * np.pi
         for i in range(nx):
             for j in range(ny):
                 for k in range(nz):
-                    if not occ[i, j, k]:
+                    weight = occ[i, j, k]
+                    if weight == 0.0:
                         continue
-                    x0 = origin[0] + (i + 0.5) * voxel - cx
-                    y0 = origin[1] + (j + 0.5) * voxel - cy
-                    z0 = origin[2] + (k + 0.5) * voxel - cz
+                    # Sample positions from integer lattice indices: the same floats for a
+                    # point of space whatever the grid's extent.
+                    x0 = corner[0] + i + 0.5
+                    y0 = corner[1] + j + 0.5
+                    z0 = corner[2] + k + 0.5
                     for s in range(subs.shape[0]):
-                        dx = x0 + subs[s, 0] * voxel
-                        dy = y0 + subs[s, 1] * voxel
-                        dz = z0 + subs[s, 2] * voxel
+                        dx = (x0 + subs[s, 0]) * voxel
+                        dy = (y0 + subs[s, 1]) * voxel
+                        dz = (z0 + subs[s, 2]) * voxel
                         r = np.sqrt(dx * dx + dy * dy + dz * dz)
                         sh = min(int(r / radius * shells), shells - 1)
                         ct = dy / r if r > 0 else 1.0
@@ -599,7 +754,7 @@ def _bin_kernel():
                         while th < theta - 1 and ct < cos_edges[th]:
                             th += 1
                         ph = int(np.floor((fast_atan2(dx, dz) + np.pi) / two_pi * phi_fine + 0.5)) % phi_fine
-                        h[sh, th, ph] += 1.0
+                        h[sh, th, ph] += weight
         return h
 
     _BIN["k"] = bin_voxels

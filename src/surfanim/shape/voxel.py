@@ -38,15 +38,22 @@ def _kernels():
 
     @nb.njit(cache=True, nogil=True)
     def winding_along_axis(v, f, axis, origin, voxel, shape, jitter, tie):
-        """Winding numbers ``(shape) int16`` about the voxel centres, from rays along ``axis``,
-        and ``(shape) bool``: a crossing lies within ``tie`` voxels of the centre (the
-        estimate there is decided by rounding and by the rays' jitter, which a turned copy
-        does not share)."""
+        """Winding numbers ``(shape) int16`` about the voxel centres, from rays along ``axis``;
+        ``(shape) bool``: a crossing lies within ``tie`` voxels of the centre (the estimate
+        there is decided by rounding and by the rays' jitter, which a turned copy does not
+        share); and ``(shape) float32``: the winding number integrated along the ray over
+        each voxel's length (its inside fraction along that ray, for winding 0 or 1), a
+        continuous function of the crossings' depths."""
         a = axis
         u = (axis + 1) % 3
         w = (axis + 2) % 3
         nu, nw, na = shape[u], shape[w], shape[a]
         acc = np.zeros((nu, nw, na + 1), np.int16)
+        # Per voxel segment [k - 1/2, k + 1/2) along the ray: the crossings before it (step,
+        # at k + 1 for a crossing in segment k) and the part of the segment past each crossing
+        # in it (part), so the integral over segment k is sum(step[:k + 1]) + part[k].
+        step = np.zeros((nu, nw, na + 1), np.int16)
+        part = np.zeros((nu, nw, na))
         near = np.zeros((shape[0], shape[1], shape[2]), np.bool_)
         idx = np.zeros(3, np.int64)
         for t in range(f.shape[0]):
@@ -85,6 +92,11 @@ def _kernels():
                         idx[w] = iw
                         idx[a] = kr
                         near[idx[0], idx[1], idx[2]] = True
+                    if kr < 0:
+                        step[iu, iw, 0] += sign
+                    elif kr < na:
+                        step[iu, iw, kr + 1] += sign
+                        part[iu, iw, kr] += sign * (kr + 0.5 - depth)
                     k = int(np.ceil(depth))  # first voxel centre past the crossing
                     if k < 0:
                         k = 0
@@ -93,16 +105,20 @@ def _kernels():
                     acc[iu, iw, k] += sign
         # Running sums along each ray, written in (x, y, z) layout.
         out = np.zeros((shape[0], shape[1], shape[2]), np.int16)
+        frac = np.zeros((shape[0], shape[1], shape[2]), np.float32)
         for iu in range(nu):
             for iw in range(nw):
                 s = 0
+                before = 0
                 for k in range(na):
                     s += acc[iu, iw, k]
+                    before += step[iu, iw, k]
                     idx[u] = iu
                     idx[w] = iw
                     idx[a] = k
                     out[idx[0], idx[1], idx[2]] = s
-        return out, near
+                    frac[idx[0], idx[1], idx[2]] = before + part[iu, iw, k]
+        return out, near, frac
 
     @nb.njit(cache=True, nogil=True)
     def vote(gx, gy, gz):
@@ -142,6 +158,35 @@ def _kernels():
         return out
 
     @nb.njit(cache=True, nogil=True)
+    def fractions(gx, gy, gz, fx, fy, fz, sign):
+        """Inside fraction ``(shape) float64`` of every voxel: the mean, over the axes whose
+        ray through the voxel returns to zero (crossed no hole), of that ray's fraction
+        (sign-corrected, clipped to [0, 1]); and ``(shape) bool``, the voxels with fewer
+        than two such axes, left to the exact winding number."""
+        nx, ny, nz = gx.shape
+        occ = np.zeros(gx.shape)
+        need = np.zeros(gx.shape, np.bool_)
+        for i in range(nx):
+            for j in range(ny):
+                for k in range(nz):
+                    ok_x = gx[nx - 1, j, k] == 0  # the last voxel's count is the ray's total
+                    ok_y = gy[i, ny - 1, k] == 0
+                    ok_z = gz[i, j, nz - 1] == 0
+                    n = ok_x + ok_y + ok_z
+                    if n < 2:
+                        need[i, j, k] = True
+                        continue
+                    total = 0.0
+                    if ok_x:
+                        total += min(max(sign * fx[i, j, k], 0.0), 1.0)
+                    if ok_y:
+                        total += min(max(sign * fy[i, j, k], 0.0), 1.0)
+                    if ok_z:
+                        total += min(max(sign * fz[i, j, k], 0.0), 1.0)
+                    occ[i, j, k] = total / n
+        return occ, need
+
+    @nb.njit(cache=True, nogil=True)
     def solid_angle_winding(points, v, f):
         """Generalized winding numbers ``(P,)`` about ``points``: the signed solid angles of
         every triangle over 4 pi (van Oosterom and Strackee), exact for open meshes."""
@@ -171,6 +216,7 @@ def _kernels():
 
     _KERNELS["vote"] = vote
     _KERNELS["disputed"] = disputed
+    _KERNELS["fractions"] = fractions
     _KERNELS["gwn"] = solid_angle_winding
     _KERNELS["winding"] = winding_along_axis
     return _KERNELS
@@ -232,11 +278,12 @@ def winding_grids(vertices: np.ndarray, faces: np.ndarray, voxel: float, origin:
     list of three (nx, ny, nz) int16
         The estimates from rays along x, y and z.
     """
-    return [g for g, _ in _winding_and_ties(vertices, faces, voxel, origin, shape)]
+    return [g for g, _, _ in _winding_and_ties(vertices, faces, voxel, origin, shape)]
 
 
-def _winding_and_ties(vertices, faces, voxel, origin, shape) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per axis, the winding grid and the voxels with a crossing on their centre."""
+def _winding_and_ties(vertices, faces, voxel, origin, shape) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per axis, the winding grid, the voxels with a crossing on their centre, and the
+    winding integrated over each voxel's length along the axis."""
     k = _kernels()["winding"]
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
@@ -281,7 +328,7 @@ def voxelize(
     if origin is None or shape is None:
         origin, shape = grid_for(np.asarray(vertices, np.float64), voxel, anchor=anchor)
     k = _kernels()
-    (gx, tx), (gy, ty), (gz, tz) = _winding_and_ties(vertices, faces, voxel, origin, shape)
+    (gx, tx, _), (gy, ty, _), (gz, tz, _) = _winding_and_ties(vertices, faces, voxel, origin, shape)
     occupied = k["vote"](gx, gy, gz)
     # Settle the few voxels the vote may get wrong (at holes, thin parts, surfaces through a
     # voxel centre) by the exact generalized winding number: it needs no closed surface and
@@ -295,3 +342,65 @@ def voxelize(
         w = k["gwn"](centres, v, np.ascontiguousarray(faces, dtype=np.int64))
         occupied[tuple(idx.T)] = sign * w > 0.5
     return occupied, np.asarray(origin, np.float64)
+
+
+def occupancy(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    voxel: float,
+    origin: np.ndarray | None = None,
+    shape: tuple[int, int, int] | None = None,
+    anchor: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inside fraction of every voxel: a partial-volume :func:`voxelize` that moves
+    continuously with the mesh.
+
+    Along each axis, the ray through a voxel's centre gives the length of the voxel's
+    segment inside the surface (the winding number integrated over it, from the exact
+    depths of the crossings); a voxel's fraction is the mean over the axes whose ray returns
+    to zero (crossed no hole), each clipped to [0, 1]. Where the rays of two or more axes
+    are spoilt by holes, the voxel is decided by the exact generalized winding number about
+    its centre, 0 or 1, as in :func:`voxelize`. A crossing moving by a small distance moves
+    a fraction by as much, where a voxel centre flips all or nothing: a mesh barely changed
+    (a hole's cap, a heading moved by hundredths of a degree) barely changes the occupancy.
+    The sum over voxels is the volume by the midpoint rule on each axis's ray grid, far
+    closer than the count of centres inside. Where interpenetrating parts give winding 2
+    inside one voxel's segment, the clipped integral can exceed the fraction at winding
+    >= 1 (only in voxels two surfaces cross).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Vertex positions, metres.
+    faces : (T, 3) int
+        Triangles; open and interpenetrating surfaces are allowed.
+    voxel : float
+        Edge length of a voxel, metres.
+    origin : (3,) float, optional
+        Corner of voxel (0, 0, 0); with ``shape``, the grid (default :func:`grid_for`).
+    shape : (int, int, int), optional
+        Voxel counts ``(nx, ny, nz)``.
+    anchor : (3,) float, optional
+        For the default grid: a point on a voxel corner (:func:`grid_for`).
+
+    Returns
+    -------
+    fraction : (nx, ny, nz) float64
+        In [0, 1]; voxel centres at ``origin + (index + 0.5) * voxel``.
+    origin : (3,) float64
+        The grid's corner.
+    """
+    if origin is None or shape is None:
+        origin, shape = grid_for(np.asarray(vertices, np.float64), voxel, anchor=anchor)
+    k = _kernels()
+    (gx, _, fx), (gy, _, fy), (gz, _, fz) = _winding_and_ties(vertices, faces, voxel, origin, shape)
+    sign = -1 if int(gx.sum(dtype=np.int64) + gy.sum(dtype=np.int64) + gz.sum(dtype=np.int64)) < 0 else 1
+    fraction, need = k["fractions"](gx, gy, gz, fx, fy, fz, sign)
+    idx = np.argwhere(need)
+    if len(idx):
+        origin = np.asarray(origin, np.float64)
+        centres = origin + (idx + 0.5) * voxel
+        v = np.ascontiguousarray(vertices, dtype=np.float64)
+        w = k["gwn"](centres, v, np.ascontiguousarray(faces, dtype=np.int64))
+        fraction[tuple(idx.T)] = (sign * w > 0.5).astype(np.float64)
+    return fraction, np.asarray(origin, np.float64)

@@ -17,6 +17,7 @@ from surfanim.shape.histogram import (
     weld,
 )
 from surfanim.shape.similarity import (
+    NOISE,
     Spectra,
     pair_angle,
     prepare,
@@ -126,7 +127,17 @@ def test_histogram_brute_force_reference():
     local = (v - frame_anchor(v, f)) @ rotation_y(-heading).T  # the canonical pose (a closed box: no caps)
     occ, origin = voxelize(local, f, voxel, anchor=np.zeros(3))  # only for the grid
     frac = _convex_fractions(local, f, voxel, origin, occ.shape)
-    assert frac.sum() * voxel**3 == pytest.approx(exact_volume(local, f), rel=1e-9)  # axis-aligned now
+    # Axis-aligned now. Each axis's rays measure the box's length along it exactly but sample
+    # the two other sides at the voxel centres (the midpoint rule across the rays): the sum is
+    # the mean over axes of L_a times the centres inside along the other two, not the volume.
+    lo, hi = local.min(0), local.max(0)
+    centres = [origin[b] + (np.arange(occ.shape[b]) + 0.5) * voxel for b in range(3)]
+    inside = np.array([((c > lo[b]) & (c < hi[b])).sum() * voxel for b, c in enumerate(centres)])
+    midpoint = np.mean([(hi - lo)[a] * np.prod(np.delete(inside, a)) for a in range(3)])
+    assert frac.sum() * voxel**3 == pytest.approx(midpoint, rel=1e-9)
+    # Off the volume by at most half a voxel on each side of a face parallel to the rays.
+    area = 2 * ((hi - lo)[0] * (hi - lo)[1] + (hi - lo)[1] * (hi - lo)[2] + (hi - lo)[0] * (hi - lo)[2])
+    assert abs(midpoint - exact_volume(local, f)) < area * voxel / 2 * 2 / 3
     ref = np.zeros((S, T, P))
     for ijk in np.argwhere(frac > 0):  # plain loops: the definition, about the anchor (0)
         c = origin + (ijk + 0.5) * voxel
@@ -163,6 +174,30 @@ def brute_all_shifts(hist, sub):
         b = coarse(np.roll(hist.astype(np.float64), k, axis=-1), sub).reshape(len(hist), -1)
         out.append(np.sqrt(np.maximum(((a[:, None, :] - b[None, :, :]) ** 2).sum(-1), 0.0)))
     return np.stack(out)
+
+
+# Float32 epsilons of ||a||^2 + ||b||^2 that two evaluations of D^2 may differ by: each
+# kernel rounds its features to float32 once (eps/2 of each value, so at most eps ||a|| ||b||,
+# i.e. eps/2 of the sum, on a.b and eps on -2 a.b) and accumulates the ~1,000-term products in
+# float32 (blocked, with fused multiply-adds: a few eps in practice), and a comparison adds both
+# sides' errors. Measured on the studio frames: at most 2.1 (correlation) and 4.6 (direct)
+# against float64, 4.8 between the two kernels.
+F32_EPS_OF_NORMS = 8
+
+
+def assert_float32_close(dist, ref, norms, floor=True):
+    """``|dist^2 - ref^2| <= F32_EPS_OF_NORMS * eps32 * norms`` (norms: ``||a||^2 + ||b||^2`` of
+    the centred histograms); where ``floor`` and either side is 0 (the kernels' float32-noise
+    floor, ``NOISE * norms``), the other may be up to that floor plus the same margin."""
+    d2, r2 = np.asarray(dist, np.float64) ** 2, np.asarray(ref, np.float64) ** 2
+    tol = F32_EPS_OF_NORMS * np.finfo(np.float32).eps * norms
+    if floor:
+        tol = np.where((d2 == 0) | (r2 == 0), tol + NOISE * norms, tol)
+    bad = np.abs(d2 - r2) > tol
+    assert not bad.any(), (
+        f"{bad.sum()} of {bad.size} entries: worst |dD^2| / eps32 norms = "
+        f"{(np.abs(d2 - r2) / (np.finfo(np.float32).eps * norms)).max():.2f}"
+    )
 
 
 def assert_is_rotation_minimum(dist, shift, hist, sub, tol):
@@ -239,9 +274,19 @@ def test_correlation_kernel_on_studio_frames(studio_db):
     hist = hist[::3]
     dist, shift = similarity_matrix(hist, 2, block=32)
     ref, _ = similarity_matrix_direct(hist, 2, block=32)
-    scale = float(np.median(ref))
-    np.testing.assert_allclose(dist, ref, rtol=0, atol=1e-5 * scale)
-    assert_is_rotation_minimum(dist, shift, hist, 2, tol=1e-5 * scale)
+    # Both kernels expand ||a - b||^2 = ||a||^2 + ||b||^2 - 2 a.b in float32: their error is a
+    # few float32 epsilons of the squared norms, in D^2, whatever D is (near frames, with D
+    # small beside the norms, carry the most in D: 4e-7 at D = 7e-4 where sqrt(norms) = 0.038).
+    x = prepare(hist, 2).astype(np.float64)  # the centred values both kernels multiply
+    sq = (x.reshape(2, len(hist), -1) ** 2).sum(-1).max(0)
+    norms = sq[:, None] + sq[None, :]
+    assert_float32_close(dist, ref, norms)
+    every = brute_all_shifts(hist, 2)
+    best = every.min(axis=0)
+    at_shift = np.take_along_axis(every, shift[None].astype(np.int64), axis=0)[0]
+    off = np.triu(np.ones(dist.shape, bool), 1)
+    assert_float32_close(dist[off], best[off], norms[off])
+    assert_float32_close(at_shift[off], best[off], norms[off], floor=False)  # float64 both
 
 
 def test_similarity_block_needs_column_features():

@@ -645,16 +645,19 @@ def frame_histogram(
     """Raw histogram of the volume one mesh encloses, in its canonical heading.
 
     The mesh's holes are closed (:func:`close_holes`), it is turned about y by minus its
-    :func:`frame_heading` about its volume's centroid (:func:`frame_anchor`), voxelised on a
-    grid with a voxel corner on that centroid, and every occupied voxel, split in
-    2 x 2 x 2 samples, is binned about the voxels' centre of mass: shell by radius (beyond
-    ``radius`` counts in the last shell), polar bin by angle from +y, azimuth sub-bin by angle
-    about y. A copy turned by any angle about y and moved anywhere gives the same voxels (up
-    to the pi ambiguity of the heading, a symmetry of the lattice), so rotation invariance no
-    longer depends on the search step. The centre of mass is safe to bin about because the
-    voxels a turned copy could decide differently (crossings on a voxel centre, axes that
-    disagree) are settled by the exact winding number (:func:`~surfanim.shape.voxel.voxelize`):
-    one flipped voxel would move the centre and send many samples across bin edges.
+    :func:`frame_heading` about its volume's centroid (:func:`frame_anchor`), and it is
+    voxelised on a grid with a voxel corner on that centroid, each voxel weighted by its
+    inside fraction (:func:`~surfanim.shape.voxel.occupancy`: partial volume, which moves
+    continuously with the surface). Every voxel with a nonzero fraction, split in 2 x 2 x 2
+    samples of an eighth of it, is binned about the centroid (the grid's anchor, the origin
+    of the canonical pose): shell by radius (beyond ``radius`` counts in the last shell),
+    polar bin by angle from +y, azimuth sub-bin by angle about y. A copy turned by any angle
+    about y and moved anywhere gives the same mesh in the grid (up to the pi ambiguity of the
+    heading, a symmetry of the lattice), so the same fractions, and rotation invariance no
+    longer depends on the search step. The samples sit on a lattice fixed to the centroid, so
+    the histogram is a fixed linear map of the fractions: a small change of the surface (a
+    hole's cap) changes it by little, where binning about the voxels' own centre of mass
+    would move every sample when one voxel changed.
 
     Parameters
     ----------
@@ -674,9 +677,10 @@ def frame_histogram(
     Returns
     -------
     hist : (shells, theta, phi_fine) float64
-        Occupied volume per bin, m^3, of the frame turned to its canonical heading.
+        Enclosed volume per bin (inside fractions times the voxel volume), m^3, of the frame
+        turned to its canonical heading.
     volume : float
-        Total occupied volume, m^3.
+        Total enclosed volume (the sum of the fractions times the voxel volume), m^3.
     heading : float
         The canonical heading, radians (:func:`frame_heading`): the histogram is of the frame
         turned by ``-heading``.

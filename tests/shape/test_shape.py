@@ -41,6 +41,34 @@ def test_box_volume_exact_and_orientation_free():
         assert occ.sum() * 0.05**3 == pytest.approx(0.8**3, rel=1e-9)
 
 
+def test_occupancy_is_the_volume_in_each_voxel(studio_db):
+    """The clipped-column fractions are the volume inside each voxel: the sum is the mesh's
+    exact volume, columns along x, y or z give the same voxels (independent clippings), and
+    moving the mesh by d changes them by at most its area times d; a holed mesh falls back to
+    the rays there."""
+    from surfanim.shape.voxel import _kernels, grid_for, occupancy
+
+    seq = studio_db["walk"]
+    v, f = seq.vertices[10].astype(np.float64), seq.faces.astype(np.int64)
+    voxel = 0.03
+    origin, shape = grid_for(v, voxel, anchor=v.mean(0))
+    frac, _ = occupancy(v, f, voxel, origin, shape)
+    assert 0 < (frac > 1e-9).sum() - (frac > 1 - 1e-9).sum()  # partial voxels exist
+    per_axis = [_kernels()["columns"](v, f, a, origin, voxel, np.array(shape))[0] for a in range(3)]
+    for a in range(3):
+        # Unclipped: the winding number's integral (the arms cross the body: up to 1.6 in a voxel).
+        assert per_axis[a].sum() * voxel**3 == pytest.approx(exact_volume(v, f), rel=1e-9)
+        np.testing.assert_allclose(np.clip(per_axis[a], 0, 1), frac, rtol=0, atol=1e-9)
+    assert 0.99 * exact_volume(v, f) < frac.sum() * voxel**3 < exact_volume(v, f)  # overlaps once
+    d = 1e-4
+    moved, _ = occupancy(v + [d, 0.3 * d, -0.5 * d], f, voxel, origin, shape)
+    area = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum() / 2
+    assert 0 < np.abs(moved - frac).sum() * voxel**3 <= area * d * np.linalg.norm([1, 0.3, 0.5])
+    keep = np.random.default_rng(3).random(len(f)) > 0.01
+    holed, _ = occupancy(v, f[keep], voxel, origin, shape)
+    assert holed.sum() * voxel**3 == pytest.approx(exact_volume(v, f), rel=0.03)
+
+
 def test_character_volume_closed_open_and_overlapping(studio_db):
     seq = studio_db["stand"]
     v, f = seq.vertices[0], seq.faces
@@ -92,29 +120,14 @@ def test_interpenetrating_robot_agrees_with_exact_winding_numbers():
     assert occ.sum() > 0
 
 
-def _convex_fractions(v, f, voxel, origin, shape):
-    """Inside fraction of every voxel of a convex closed mesh, the mean over the three axes of
-    the length of the ray through its centre inside the mesh (each ray clipped by the faces'
-    planes), for the brute-force histogram."""
-    t = v[f]
-    normal = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-    out = np.zeros(shape)
+def _box_fractions(lo, hi, voxel, origin, shape):
+    """Inside fraction of every voxel of the axis-aligned box [lo, hi]: the product over the
+    axes of the overlap of the voxel's interval with the box's, for the brute-force histogram."""
+    out = np.ones(shape)
     for axis in range(3):
-        e = np.eye(3)[axis]
-        for ijk in np.ndindex(*shape):
-            p = origin + (np.array(ijk) + 0.5) * voxel
-            lo, hi = -np.inf, np.inf  # ray p + s e inside where normal . (p + s e - corner) <= 0
-            for n, a in zip(normal, t[:, 0], strict=True):
-                num, den = -n @ (p - a), n @ e
-                if abs(den) < 1e-12:
-                    if num < 0:
-                        lo, hi = np.inf, -np.inf
-                elif den > 0:
-                    hi = min(hi, num / den)
-                else:
-                    lo = max(lo, num / den)
-            inside = min(hi, voxel / 2) - max(lo, -voxel / 2)
-            out[ijk] += max(inside, 0.0) / voxel / 3
+        edges = origin[axis] + np.arange(shape[axis] + 1) * voxel
+        overlap = np.clip(np.minimum(edges[1:], hi[axis]) - np.maximum(edges[:-1], lo[axis]), 0, None) / voxel
+        out *= overlap.reshape([-1 if b == axis else 1 for b in range(3)])
     return out
 
 
@@ -126,18 +139,8 @@ def test_histogram_brute_force_reference():
     assert heading == pytest.approx(frame_heading(v, f))
     local = (v - frame_anchor(v, f)) @ rotation_y(-heading).T  # the canonical pose (a closed box: no caps)
     occ, origin = voxelize(local, f, voxel, anchor=np.zeros(3))  # only for the grid
-    frac = _convex_fractions(local, f, voxel, origin, occ.shape)
-    # Axis-aligned now. Each axis's rays measure the box's length along it exactly but sample
-    # the two other sides at the voxel centres (the midpoint rule across the rays): the sum is
-    # the mean over axes of L_a times the centres inside along the other two, not the volume.
-    lo, hi = local.min(0), local.max(0)
-    centres = [origin[b] + (np.arange(occ.shape[b]) + 0.5) * voxel for b in range(3)]
-    inside = np.array([((c > lo[b]) & (c < hi[b])).sum() * voxel for b, c in enumerate(centres)])
-    midpoint = np.mean([(hi - lo)[a] * np.prod(np.delete(inside, a)) for a in range(3)])
-    assert frac.sum() * voxel**3 == pytest.approx(midpoint, rel=1e-9)
-    # Off the volume by at most half a voxel on each side of a face parallel to the rays.
-    area = 2 * ((hi - lo)[0] * (hi - lo)[1] + (hi - lo)[1] * (hi - lo)[2] + (hi - lo)[0] * (hi - lo)[2])
-    assert abs(midpoint - exact_volume(local, f)) < area * voxel / 2 * 2 / 3
+    frac = _box_fractions(local.min(0), local.max(0), voxel, origin, occ.shape)  # axis-aligned now
+    assert frac.sum() * voxel**3 == pytest.approx(exact_volume(local, f), rel=1e-9)
     ref = np.zeros((S, T, P))
     for ijk in np.argwhere(frac > 0):  # plain loops: the definition, about the anchor (0)
         c = origin + (ijk + 0.5) * voxel
@@ -449,7 +452,8 @@ def test_open_meshes_samba():
     radius = 1.1 * max(np.linalg.norm(v - v.mean(0), axis=1).max() for v in frames)
     ratios = _holes_figures(frames, meshes[0][1], range(1, 11), radius, np.random.default_rng(0))
     # Closed by curved caps, the holes move the volume's heading by hundredths of a degree;
-    # 0.004x mean, 0.02x max (0.04x / 0.13x with straight fans and whole voxels).
+    # 0.001x mean, 0.005x max with exact voxel volumes (0.003x / 0.010x with ray fractions,
+    # 0.04x / 0.13x with straight fans and whole voxels).
     assert np.mean(ratios) <= 0.02
     assert ratios.max() <= 0.06
 
@@ -499,29 +503,27 @@ def samba_still_holes():
 
 def test_open_meshes_samba_nearly_still(samba_still_holes):
     """On the stillest frames a frame's own holes must stay small against the tiny distance to
-    its neighbours: 0.10x mean over 3 seeds, 0.42x max (0.17x / 0.48x with straight fans,
-    0.30x / 0.68x with straight fans and whole voxels)."""
+    its neighbours: 0.08x mean over 3 seeds, 0.18x max with exact voxel volumes (0.10x /
+    0.42x with ray fractions, 0.17x / 0.48x with straight fans and ray fractions, 0.30x /
+    0.68x with straight fans and whole voxels)."""
     ratios, adjacent = samba_still_holes
     assert max(adjacent.values()) <= 0.001  # nearly still indeed (moving frames: ~0.015)
-    assert ratios.mean() <= 0.14
-    assert ratios.max() <= 0.5
+    assert ratios.mean() <= 0.12
 
 
-@pytest.mark.xfail(
-    reason="the goal, every still frame's 6 holes within 0.2x of its adjacent distance, is not met: "
-    "a hole of 33 faces on a foot (2.8 cm thick there) takes faces off its top and its sole, and "
-    "the cap across the foot's edge misses 7-13 cm3 (one such hole alone is 0.3-0.5x); worst 0.42x",
-    strict=False,
-)
 def test_open_meshes_samba_nearly_still_worst_case(samba_still_holes):
+    """The goal: every still frame's 6 holes within 0.2x of its adjacent distance (0.18x;
+    0.42x with ray fractions, where a ray grazing a cap 1 mm off the missing patch moved one
+    voxel by 0.68, 16 cm^3 for 2 cm^3 of volume)."""
     ratios, _ = samba_still_holes
     assert ratios.max() <= 0.2
 
 
 def test_open_meshes_studio_standing():
     """The studio character standing (its adjacent distance 0.00025, half samba's stillest), at
-    its default 10,000 vertices: 0.19x mean over 3 seeds, 0.59x max (0.37x / 1.07x with
-    straight fans, 0.54x / 1.06x with straight fans and whole voxels)."""
+    its default 10,000 vertices: 0.18x mean over 3 seeds, 0.69x max with exact voxel volumes
+    (0.19x / 0.59x with ray fractions, 0.37x / 1.07x with straight fans, 0.54x / 1.06x with
+    straight fans and whole voxels)."""
     from surfanim.studio import build_studio
 
     seq = build_studio(motions=["stand"])["stand"]
@@ -531,15 +533,10 @@ def test_open_meshes_studio_standing():
     assert ratios.max() <= 0.8
 
 
-@pytest.mark.xfail(
-    reason="at 3,000 vertices the studio walker's 33-face holes are large against its limbs (one "
-    "wraps half a knee) and its footprint is near-round: with domed caps and the volume's heading "
-    "they still move the heading by up to 1 degree and lose 5-22 voxels, 0.255x mean, 0.43x max "
-    "(0.66x / 1.09x with the surface heading). At its default 10,000 vertices the same holes "
-    "give 0.11x / 0.15x (test_open_meshes_studio_fine).",
-    strict=False,
-)
 def test_open_meshes_studio(studio_db):
+    """At 3,000 vertices the walker's 33-face holes are large against its limbs (one wraps
+    half a knee): 0.11x mean, 0.30x max (0.11x / 0.27x with ray fractions; 0.255x / 0.43x
+    with domed caps and whole voxels)."""
     seq = studio_db["walk"]
     frames = [seq.vertices[i].astype(np.float64) for i in range(8, 16)]
     ratios = _holes_figures(frames, seq.faces, range(1, 7), 1.1, np.random.default_rng(1))
@@ -558,8 +555,8 @@ def studio_walk_fine():
 
 def test_open_meshes_studio_fine(studio_walk_fine):
     """A frame vs the same frame with ~200 faces removed in 6 holes (of ~20,000), against the
-    distance between adjacent frames: 0.11x mean, 0.15x max (0.39x / 1.0x with the surface
-    heading and no caps)."""
+    distance between adjacent frames: 0.002x mean, 0.007x max (0.002x / 0.006x with ray
+    fractions; 0.39x / 1.0x with the surface heading and no caps)."""
     frames, faces = studio_walk_fine
     ratios = _holes_figures(frames, faces, range(1, 7), 1.1, np.random.default_rng(1))
     assert np.mean(ratios) <= 0.2

@@ -688,7 +688,7 @@ def frame_histogram(
     v, f = close_holes(vertices, faces)
     heading, anchor = _volume_frame(v, f)
     local = (v - anchor) @ rotation_y(-heading).T  # canonical pose, anchor at the origin
-    # The closed mesh: its rays all return to zero, so no voxel needs a winding number.
+    # The closed mesh: every column closes, so every fraction is the exact volume in its voxel.
     fraction, origin = occupancy(local, f, voxel, anchor=np.zeros(3))
     corner = np.round(origin / voxel)  # whole voxels: the grid has a corner on the anchor
     cos_edges = np.cos(np.arange(1, theta) * np.pi / theta)  # decreasing

@@ -20,6 +20,8 @@ _RAY_JITTER = 1.37e-4  # fraction of a voxel: keeps rays off exact vertices and 
 # Fraction of a voxel: a crossing this close to a voxel centre leaves the voxel to the exact
 # winding number (well above the jitter's effect on a crossing's depth, and rare).
 _TIE = 2e-3
+# A column's total (projected area, in voxel faces) beyond rounding: the surface is open there.
+_OPEN_COLUMN = 1e-9
 
 
 def _numba():
@@ -214,6 +216,120 @@ def _kernels():
             out[p] = total / (4.0 * np.pi)
         return out
 
+    @nb.njit(cache=True, nogil=True, inline="always")
+    def clip(poly, n, out, axis, bound, keep_above):
+        """Sutherland-Hodgman: the ``n`` points of ``poly`` ((m, 3) rows u, w, depth) on the
+        side ``coordinate >= bound`` (``keep_above``) or ``<= bound`` of one coordinate,
+        into ``out``; returns their count."""
+        m = 0
+        for i in range(n):
+            j = (i + 1) % n
+            a = poly[i, axis] - bound
+            b = poly[j, axis] - bound
+            if not keep_above:
+                a, b = -a, -b
+            if a >= 0.0:
+                out[m, 0], out[m, 1], out[m, 2] = poly[i, 0], poly[i, 1], poly[i, 2]
+                m += 1
+            if (a >= 0.0) != (b >= 0.0):
+                t = a / (a - b)
+                for c in range(3):
+                    out[m, c] = poly[i, c] + t * (poly[j, c] - poly[i, c])
+                m += 1
+        return m
+
+    @nb.njit(cache=True, nogil=True)
+    def column_volumes(v, f, axis, origin, voxel, shape):
+        """Exact inside fraction ``(shape) float64`` of every voxel (winding 0 or 1; signed,
+        not clipped) and ``(nu, nw) float64``, each column's total (0 for a closed surface):
+        every triangle is clipped to the voxel columns along ``axis`` and to the voxels'
+        slabs along it; a piece of projected area A (signed: + entering) and mean depth d
+        in slab k adds A (k + 1 - d) to voxel k and A to every voxel past it. By the
+        divergence theorem the sum over a voxel is the volume inside it."""
+        a = axis
+        u = (axis + 1) % 3
+        w = (axis + 2) % 3
+        nu, nw, na = shape[u], shape[w], shape[a]
+        step = np.zeros((nu, nw, na + 1))
+        part = np.zeros((nu, nw, na))
+        p0 = np.empty((12, 3))
+        p1 = np.empty((12, 3))
+        for t in range(f.shape[0]):
+            for c in range(3):
+                q = f[t, c]
+                p0[c, 0] = (v[q, u] - origin[u]) / voxel
+                p0[c, 1] = (v[q, w] - origin[w]) / voxel
+                p0[c, 2] = (v[q, a] - origin[a]) / voxel
+            area = (p0[1, 0] - p0[0, 0]) * (p0[2, 1] - p0[0, 1]) - (p0[2, 0] - p0[0, 0]) * (p0[1, 1] - p0[0, 1])
+            if area == 0.0:
+                continue
+            lo_u = max(int(np.floor(min(p0[0, 0], p0[1, 0], p0[2, 0]))), 0)
+            hi_u = min(int(np.floor(max(p0[0, 0], p0[1, 0], p0[2, 0]))), nu - 1)
+            lo_w = max(int(np.floor(min(p0[0, 1], p0[1, 1], p0[2, 1]))), 0)
+            hi_w = min(int(np.floor(max(p0[0, 1], p0[1, 1], p0[2, 1]))), nw - 1)
+            for iu in range(lo_u, hi_u + 1):
+                for iw in range(lo_w, hi_w + 1):
+                    for c in range(3):
+                        p1[c, 0], p1[c, 1], p1[c, 2] = p0[c, 0], p0[c, 1], p0[c, 2]
+                    n = clip(p1, 3, p0[3:], 0, float(iu), True)
+                    # p0[3:] is scratch; copy the clipped polygon back to p1 in turn.
+                    for i in range(n):
+                        p1[i, 0], p1[i, 1], p1[i, 2] = p0[3 + i, 0], p0[3 + i, 1], p0[3 + i, 2]
+                    n = clip(p1, n, p0[3:], 0, float(iu + 1), False)
+                    for i in range(n):
+                        p1[i, 0], p1[i, 1], p1[i, 2] = p0[3 + i, 0], p0[3 + i, 1], p0[3 + i, 2]
+                    n = clip(p1, n, p0[3:], 1, float(iw), True)
+                    for i in range(n):
+                        p1[i, 0], p1[i, 1], p1[i, 2] = p0[3 + i, 0], p0[3 + i, 1], p0[3 + i, 2]
+                    n = clip(p1, n, p0[3:], 1, float(iw + 1), False)
+                    if n < 3:
+                        continue
+                    cell = p0[3 : 3 + n].copy()
+                    dmin, dmax = cell[0, 2], cell[0, 2]
+                    for i in range(1, n):
+                        dmin = min(dmin, cell[i, 2])
+                        dmax = max(dmax, cell[i, 2])
+                    k_lo = max(int(np.floor(dmin)), 0)
+                    k_hi = min(int(np.floor(dmax)), na - 1)
+                    for k in range(k_lo, k_hi + 1):
+                        if k_lo == k_hi:
+                            m = n
+                            piece = cell
+                        else:
+                            m = clip(cell, n, p1, 2, float(k), True)
+                            piece = p0[3:]
+                            m = clip(p1, m, piece, 2, float(k + 1), False)
+                        if m < 3:
+                            continue
+                        # Signed area and the integral of depth over the piece (a fan).
+                        s_area = 0.0
+                        s_depth = 0.0
+                        for i in range(1, m - 1):
+                            da = (piece[i, 0] - piece[0, 0]) * (piece[i + 1, 1] - piece[0, 1]) - (
+                                piece[i + 1, 0] - piece[0, 0]
+                            ) * (piece[i, 1] - piece[0, 1])
+                            s_area += da
+                            s_depth += da * (piece[0, 2] + piece[i, 2] + piece[i + 1, 2]) / 3.0
+                        s_area *= -0.5  # entering (+) where the projected area is negative
+                        s_depth *= -0.5
+                        step[iu, iw, k + 1] += s_area
+                        part[iu, iw, k] += s_area * (k + 1) - s_depth
+        frac = np.zeros((shape[0], shape[1], shape[2]))
+        total = np.zeros((nu, nw))
+        idx = np.zeros(3, np.int64)
+        for iu in range(nu):
+            for iw in range(nw):
+                before = 0.0
+                for k in range(na):
+                    before += step[iu, iw, k]
+                    idx[u] = iu
+                    idx[w] = iw
+                    idx[a] = k
+                    frac[idx[0], idx[1], idx[2]] = before + part[iu, iw, k]
+                total[iu, iw] = before + step[iu, iw, na]
+        return frac, total
+
+    _KERNELS["columns"] = column_volumes
     _KERNELS["vote"] = vote
     _KERNELS["disputed"] = disputed
     _KERNELS["fractions"] = fractions
@@ -352,21 +468,25 @@ def occupancy(
     shape: tuple[int, int, int] | None = None,
     anchor: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Inside fraction of every voxel: a partial-volume :func:`voxelize` that moves
-    continuously with the mesh.
+    """Inside fraction of every voxel: the volume of the enclosed region inside it, a
+    partial-volume :func:`voxelize` that moves continuously with the mesh.
 
-    Along each axis, the ray through a voxel's centre gives the length of the voxel's
-    segment inside the surface (the winding number integrated over it, from the exact
-    depths of the crossings); a voxel's fraction is the mean over the axes whose ray returns
-    to zero (crossed no hole), each clipped to [0, 1]. Where the rays of two or more axes
-    are spoilt by holes, the voxel is decided by the exact generalized winding number about
-    its centre, 0 or 1, as in :func:`voxelize`. A crossing moving by a small distance moves
-    a fraction by as much, where a voxel centre flips all or nothing: a mesh barely changed
-    (a hole's cap, a heading moved by hundredths of a degree) barely changes the occupancy.
-    The sum over voxels is the volume by the midpoint rule on each axis's ray grid, far
-    closer than the count of centres inside. Where interpenetrating parts give winding 2
-    inside one voxel's segment, the clipped integral can exceed the fraction at winding
-    >= 1 (only in voxels two surfaces cross).
+    Every triangle is clipped to the voxel columns along y and to the voxels' slabs along
+    them; by the divergence theorem each piece adds its projected area times the length of
+    the voxel past it, so a voxel's fraction is exactly the volume inside it (winding 0 or
+    1), and the fractions sum to the mesh's volume. A surface moved by ``d`` changes a
+    voxel's fraction by at most its area in the voxel times ``d``: no sampling at voxel
+    centres or along rays, whose inside length jumps where a ray grazes the surface (a
+    cap 1 mm off the missing patch moved one voxel of samba by 0.68 with rays through
+    voxel centres, 16 cm^3 where the volume changed by 2 cm^3).
+
+    A column whose pieces do not sum to zero (the surface is open there: a hole) keeps the
+    ray estimate: per axis, the inside length of the ray through the voxel's centre; the
+    mean over the axes whose ray returns to zero (crossed no hole), each clipped to [0, 1],
+    or where the rays of two or more axes are spoilt, the exact generalized winding number
+    about the centre, 0 or 1, as in :func:`voxelize`. Where interpenetrating parts give
+    winding 2 inside a voxel, its fraction is clipped to 1 (the union's fraction is at most
+    that).
 
     Parameters
     ----------
@@ -379,7 +499,7 @@ def occupancy(
     origin : (3,) float, optional
         Corner of voxel (0, 0, 0); with ``shape``, the grid (default :func:`grid_for`).
     shape : (int, int, int), optional
-        Voxel counts ``(nx, ny, nz)``.
+        Voxel counts ``(nx, ny, nz)``; the grid must cover the mesh.
     anchor : (3,) float, optional
         For the default grid: a point on a voxel corner (:func:`grid_for`).
 
@@ -393,14 +513,28 @@ def occupancy(
     if origin is None or shape is None:
         origin, shape = grid_for(np.asarray(vertices, np.float64), voxel, anchor=anchor)
     k = _kernels()
-    (gx, _, fx), (gy, _, fy), (gz, _, fz) = _winding_and_ties(vertices, faces, voxel, origin, shape)
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    origin = np.asarray(origin, np.float64)
+    exact, total = k["columns"](v, f, 1, origin, float(voxel), np.array(shape, np.int64))
+    sign = -1.0 if exact.sum() < 0 else 1.0
+    fraction = np.clip(sign * exact, 0.0, 1.0)
+    open_columns = np.abs(total).T > _OPEN_COLUMN  # (nx, nz): the kernel gives (u, w) = (z, x)
+    if open_columns.any():
+        rays = _ray_fractions(v, f, voxel, origin, shape)
+        fraction = np.where(open_columns[:, None, :], rays, fraction)
+    return fraction, origin
+
+
+def _ray_fractions(v, f, voxel, origin, shape) -> np.ndarray:
+    """The ray estimate of every voxel's inside fraction (:func:`occupancy`'s fallback)."""
+    k = _kernels()
+    (gx, _, fx), (gy, _, fy), (gz, _, fz) = _winding_and_ties(v, f, voxel, origin, shape)
     sign = -1 if int(gx.sum(dtype=np.int64) + gy.sum(dtype=np.int64) + gz.sum(dtype=np.int64)) < 0 else 1
     fraction, need = k["fractions"](gx, gy, gz, fx, fy, fz, sign)
     idx = np.argwhere(need)
     if len(idx):
-        origin = np.asarray(origin, np.float64)
         centres = origin + (idx + 0.5) * voxel
-        v = np.ascontiguousarray(vertices, dtype=np.float64)
-        w = k["gwn"](centres, v, np.ascontiguousarray(faces, dtype=np.int64))
+        w = k["gwn"](centres, v, f)
         fraction[tuple(idx.T)] = (sign * w > 0.5).astype(np.float64)
-    return fraction, np.asarray(origin, np.float64)
+    return fraction

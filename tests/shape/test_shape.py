@@ -555,8 +555,10 @@ def studio_walk_fine():
 
 def test_open_meshes_studio_fine(studio_walk_fine):
     """A frame vs the same frame with ~200 faces removed in 6 holes (of ~20,000), against the
-    distance between adjacent frames: 0.002x mean, 0.007x max (0.002x / 0.006x with ray
-    fractions; 0.39x / 1.0x with the surface heading and no caps)."""
+    distance between adjacent frames, through the float32 similarity matrix (most distances of
+    a frame to its holed copy fall below its noise floor and read 0): 0.002x mean, 0.007x max
+    (0.002x / 0.006x with ray fractions; 0.39x / 1.0x with the surface heading and no caps).
+    In float64, 3 seeds: 0.008x / 0.053x (0.010x / 0.054x with ray fractions)."""
     frames, faces = studio_walk_fine
     ratios = _holes_figures(frames, faces, range(1, 7), 1.1, np.random.default_rng(1))
     assert np.mean(ratios) <= 0.2

@@ -6,6 +6,7 @@ import pytest
 from conftest import box_mesh, shared
 from surfanim.data.geometry import rotation_y
 from surfanim.shape.histogram import (
+    _RINGS,
     HistogramParams,
     close_holes,
     coarse,
@@ -16,6 +17,7 @@ from surfanim.shape.histogram import (
     weld,
 )
 from surfanim.shape.similarity import (
+    NOISE,
     Spectra,
     pair_angle,
     prepare,
@@ -37,6 +39,34 @@ def test_box_volume_exact_and_orientation_free():
     for faces in (f, f[:, ::-1]):
         occ, _ = voxelize(v, faces, 0.05)
         assert occ.sum() * 0.05**3 == pytest.approx(0.8**3, rel=1e-9)
+
+
+def test_occupancy_is_the_volume_in_each_voxel(studio_db):
+    """The clipped-column fractions are the volume inside each voxel: the sum is the mesh's
+    exact volume, columns along x, y or z give the same voxels (independent clippings), and
+    moving the mesh by d changes them by at most its area times d; a holed mesh falls back to
+    the rays there."""
+    from surfanim.shape.voxel import _kernels, grid_for, occupancy
+
+    seq = studio_db["walk"]
+    v, f = seq.vertices[10].astype(np.float64), seq.faces.astype(np.int64)
+    voxel = 0.03
+    origin, shape = grid_for(v, voxel, anchor=v.mean(0))
+    frac, _ = occupancy(v, f, voxel, origin, shape)
+    assert 0 < (frac > 1e-9).sum() - (frac > 1 - 1e-9).sum()  # partial voxels exist
+    per_axis = [_kernels()["columns"](v, f, a, origin, voxel, np.array(shape))[0] for a in range(3)]
+    for a in range(3):
+        # Unclipped: the winding number's integral (the arms cross the body: up to 1.6 in a voxel).
+        assert per_axis[a].sum() * voxel**3 == pytest.approx(exact_volume(v, f), rel=1e-9)
+        np.testing.assert_allclose(np.clip(per_axis[a], 0, 1), frac, rtol=0, atol=1e-9)
+    assert 0.99 * exact_volume(v, f) < frac.sum() * voxel**3 < exact_volume(v, f)  # overlaps once
+    d = 1e-4
+    moved, _ = occupancy(v + [d, 0.3 * d, -0.5 * d], f, voxel, origin, shape)
+    area = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum() / 2
+    assert 0 < np.abs(moved - frac).sum() * voxel**3 <= area * d * np.linalg.norm([1, 0.3, 0.5])
+    keep = np.random.default_rng(3).random(len(f)) > 0.01
+    holed, _ = occupancy(v, f[keep], voxel, origin, shape)
+    assert holed.sum() * voxel**3 == pytest.approx(exact_volume(v, f), rel=0.03)
 
 
 def test_character_volume_closed_open_and_overlapping(studio_db):
@@ -90,29 +120,41 @@ def test_interpenetrating_robot_agrees_with_exact_winding_numbers():
     assert occ.sum() > 0
 
 
+def _box_fractions(lo, hi, voxel, origin, shape):
+    """Inside fraction of every voxel of the axis-aligned box [lo, hi]: the product over the
+    axes of the overlap of the voxel's interval with the box's, for the brute-force histogram."""
+    out = np.ones(shape)
+    for axis in range(3):
+        edges = origin[axis] + np.arange(shape[axis] + 1) * voxel
+        overlap = np.clip(np.minimum(edges[1:], hi[axis]) - np.maximum(edges[:-1], lo[axis]), 0, None) / voxel
+        out *= overlap.reshape([-1 if b == axis else 1 for b in range(3)])
+    return out
+
+
 def test_histogram_brute_force_reference():
     v, f = box_mesh(0.6, centre=(0.0, 0.5, 0.0))
-    v = (v.astype(np.float64) @ rotation_y(0.3).T) + [0.05, 0, 0]
+    v = (v.astype(np.float64) * [1.0, 0.8, 0.55] @ rotation_y(0.3).T) + [0.05, 0, 0]  # a cuboid, turned
     voxel, radius, S, T, P = 0.05, 0.6, 3, 4, 8
     h, total, heading = frame_histogram(v, f, radius=radius, voxel=voxel, shells=S, theta=T, phi_fine=P)
     assert heading == pytest.approx(frame_heading(v, f))
     local = (v - frame_anchor(v, f)) @ rotation_y(-heading).T  # the canonical pose (a closed box: no caps)
-    occ, origin = voxelize(local, f, voxel, anchor=np.zeros(3))
-    centres = [origin + (np.array(ijk) + 0.5) * voxel for ijk in np.argwhere(occ)]
-    com = np.mean(centres, axis=0)
+    occ, origin = voxelize(local, f, voxel, anchor=np.zeros(3))  # only for the grid
+    frac = _box_fractions(local.min(0), local.max(0), voxel, origin, occ.shape)  # axis-aligned now
+    assert frac.sum() * voxel**3 == pytest.approx(exact_volume(local, f), rel=1e-9)
     ref = np.zeros((S, T, P))
-    for c in centres:  # plain loops: the definition
+    for ijk in np.argwhere(frac > 0):  # plain loops: the definition, about the anchor (0)
+        c = origin + (ijk + 0.5) * voxel
         for dx in (-0.25, 0.25):
             for dy in (-0.25, 0.25):
                 for dz in (-0.25, 0.25):
-                    d = c - com + np.array([dx, dy, dz]) * voxel
+                    d = c + np.array([dx, dy, dz]) * voxel
                     r = np.linalg.norm(d)
                     s = min(int(r / radius * S), S - 1)
                     t = min(int(np.arccos(d[1] / r) / np.pi * T), T - 1)
                     p = int(np.floor((np.arctan2(d[0], d[2]) + np.pi) / (2 * np.pi) * P + 0.5)) % P
-                    ref[s, t, p] += voxel**3 / 8
-    np.testing.assert_allclose(h, ref, atol=1e-12)
-    assert total == pytest.approx(occ.sum() * voxel**3)
+                    ref[s, t, p] += frac[tuple(ijk)] * voxel**3 / 8
+    np.testing.assert_allclose(h, ref, rtol=1e-6, atol=1e-12)
+    assert total == pytest.approx(frac.sum() * voxel**3, rel=1e-6)
 
 
 def brute_distance(ha, hb, sub):
@@ -135,6 +177,30 @@ def brute_all_shifts(hist, sub):
         b = coarse(np.roll(hist.astype(np.float64), k, axis=-1), sub).reshape(len(hist), -1)
         out.append(np.sqrt(np.maximum(((a[:, None, :] - b[None, :, :]) ** 2).sum(-1), 0.0)))
     return np.stack(out)
+
+
+# Float32 epsilons of ||a||^2 + ||b||^2 that two evaluations of D^2 may differ by: each
+# kernel rounds its features to float32 once (eps/2 of each value, so at most eps ||a|| ||b||,
+# i.e. eps/2 of the sum, on a.b and eps on -2 a.b) and accumulates the ~1,000-term products in
+# float32 (blocked, with fused multiply-adds: a few eps in practice), and a comparison adds both
+# sides' errors. Measured on the studio frames: at most 2.1 (correlation) and 4.6 (direct)
+# against float64, 4.8 between the two kernels.
+F32_EPS_OF_NORMS = 8
+
+
+def assert_float32_close(dist, ref, norms, floor=True):
+    """``|dist^2 - ref^2| <= F32_EPS_OF_NORMS * eps32 * norms`` (norms: ``||a||^2 + ||b||^2`` of
+    the centred histograms); where ``floor`` and either side is 0 (the kernels' float32-noise
+    floor, ``NOISE * norms``), the other may be up to that floor plus the same margin."""
+    d2, r2 = np.asarray(dist, np.float64) ** 2, np.asarray(ref, np.float64) ** 2
+    tol = F32_EPS_OF_NORMS * np.finfo(np.float32).eps * norms
+    if floor:
+        tol = np.where((d2 == 0) | (r2 == 0), tol + NOISE * norms, tol)
+    bad = np.abs(d2 - r2) > tol
+    assert not bad.any(), (
+        f"{bad.sum()} of {bad.size} entries: worst |dD^2| / eps32 norms = "
+        f"{(np.abs(d2 - r2) / (np.finfo(np.float32).eps * norms)).max():.2f}"
+    )
 
 
 def assert_is_rotation_minimum(dist, shift, hist, sub, tol):
@@ -211,9 +277,19 @@ def test_correlation_kernel_on_studio_frames(studio_db):
     hist = hist[::3]
     dist, shift = similarity_matrix(hist, 2, block=32)
     ref, _ = similarity_matrix_direct(hist, 2, block=32)
-    scale = float(np.median(ref))
-    np.testing.assert_allclose(dist, ref, rtol=0, atol=1e-5 * scale)
-    assert_is_rotation_minimum(dist, shift, hist, 2, tol=1e-5 * scale)
+    # Both kernels expand ||a - b||^2 = ||a||^2 + ||b||^2 - 2 a.b in float32: their error is a
+    # few float32 epsilons of the squared norms, in D^2, whatever D is (near frames, with D
+    # small beside the norms, carry the most in D: 4e-7 at D = 7e-4 where sqrt(norms) = 0.038).
+    x = prepare(hist, 2).astype(np.float64)  # the centred values both kernels multiply
+    sq = (x.reshape(2, len(hist), -1) ** 2).sum(-1).max(0)
+    norms = sq[:, None] + sq[None, :]
+    assert_float32_close(dist, ref, norms)
+    every = brute_all_shifts(hist, 2)
+    best = every.min(axis=0)
+    at_shift = np.take_along_axis(every, shift[None].astype(np.int64), axis=0)[0]
+    off = np.triu(np.ones(dist.shape, bool), 1)
+    assert_float32_close(dist[off], best[off], norms[off])
+    assert_float32_close(at_shift[off], best[off], norms[off], floor=False)  # float64 both
 
 
 def test_similarity_block_needs_column_features():
@@ -375,21 +451,92 @@ def test_open_meshes_samba():
     frames = [v for v, _ in meshes]
     radius = 1.1 * max(np.linalg.norm(v - v.mean(0), axis=1).max() for v in frames)
     ratios = _holes_figures(frames, meshes[0][1], range(1, 11), radius, np.random.default_rng(0))
-    # Closed by domed caps, the holes move the volume's heading by at most 0.04 degrees
-    # (0.7 with the surface heading and no caps); 0.055x mean, 0.11x max.
-    assert np.mean(ratios) <= 0.2
-    assert ratios.max() <= 0.35
+    # Closed by curved caps, the holes move the volume's heading by hundredths of a degree;
+    # 0.001x mean, 0.005x max with exact voxel volumes (0.003x / 0.010x with ray fractions,
+    # 0.04x / 0.13x with straight fans and whole voxels).
+    assert np.mean(ratios) <= 0.02
+    assert ratios.max() <= 0.06
 
 
-@pytest.mark.xfail(
-    reason="at 3,000 vertices the studio walker's 33-face holes are large against its limbs (one "
-    "wraps half a knee) and its footprint is near-round: with domed caps and the volume's heading "
-    "they still move the heading by up to 1 degree and lose 5-22 voxels, 0.255x mean, 0.43x max "
-    "(0.66x / 1.09x with the surface heading). At its default 10,000 vertices the same holes "
-    "give 0.11x / 0.15x (test_open_meshes_studio_fine).",
-    strict=False,
-)
+def _distance(a, b, sub=2):
+    """The similarity matrix's distance (the smallest over rotations of the coarse
+    histograms' difference), in float64: the matrix reports float32 noise, below 1e-6 of the
+    squared norms, as 0, which is ~0.15x of the stillest frames' adjacent distance."""
+    a = coarse(a, sub)
+    return min(np.linalg.norm(a - coarse(np.roll(b, s, axis=-1), sub)) for s in range(b.shape[-1]))
+
+
+def _still_holes_ratios(frames, faces, test, radius, seeds):
+    """(seeds, test frames): each test frame against itself with 6 holes of 33 faces cut, over
+    its mean distance to the frames before and after it (``frames`` holds every test frame's
+    neighbours: ``frames[i]`` is the frame ``i``)."""
+    P = dict(radius=radius, voxel=radius / 40, shells=5, theta=10, phi_fine=40)
+    base = {i: frame_histogram(v, faces, **P) for i, v in frames.items()}
+    mean_volume = np.mean([b[1] for b in base.values()])
+    h = {i: b[0] / mean_volume for i, b in base.items()}
+    adjacent = {i: np.mean([_distance(h[i], h[j]) for j in (i - 1, i + 1)]) for i in test}
+    out = np.zeros((len(seeds), len(test)))
+    for a, seed in enumerate(seeds):
+        rng = np.random.default_rng(seed)
+        for b, i in enumerate(test):
+            holed = frame_histogram(frames[i], _cut_holes(frames[i], faces, rng), **P)[0] / mean_volume
+            out[a, b] = _distance(h[i], holed) / adjacent[i]
+    return out, adjacent
+
+
+# Samba's ten stillest frames by their mean adjacent distance (standing at the start and the
+# end of the dance): 0.0005, a thirtieth of the moving frames 60-69's 0.015.
+SAMBA_STILL = (3, 4, 7, 8, 9, 10, 163, 164, 167, 168)
+
+
+@pytest.fixture(scope="module")
+def samba_still_holes():
+    need = sorted({j for i in SAMBA_STILL for j in (i - 1, i, i + 1)})
+    meshes = dict(zip(need, _samba(need), strict=True))
+    frames = {i: v for i, (v, _) in meshes.items()}
+    radius = 1.1 * max(np.linalg.norm(v - v.mean(0), axis=1).max() for v in frames.values())
+    closed_v, closed_f = meshes[SAMBA_STILL[0]]
+    cv, cf = close_holes(closed_v, closed_f)  # a closed frame is left as it is
+    assert np.array_equal(cv, closed_v) and np.array_equal(cf, closed_f)
+    return _still_holes_ratios(frames, closed_f, SAMBA_STILL, radius, seeds=(0, 1, 2))
+
+
+def test_open_meshes_samba_nearly_still(samba_still_holes):
+    """On the stillest frames a frame's own holes must stay small against the tiny distance to
+    its neighbours: 0.08x mean over 3 seeds, 0.18x max with exact voxel volumes (0.10x /
+    0.42x with ray fractions, 0.17x / 0.48x with straight fans and ray fractions, 0.30x /
+    0.68x with straight fans and whole voxels)."""
+    ratios, adjacent = samba_still_holes
+    assert max(adjacent.values()) <= 0.001  # nearly still indeed (moving frames: ~0.015)
+    assert ratios.mean() <= 0.12
+
+
+def test_open_meshes_samba_nearly_still_worst_case(samba_still_holes):
+    """The goal: every still frame's 6 holes within 0.2x of its adjacent distance (0.18x;
+    0.42x with ray fractions, where a ray grazing a cap 1 mm off the missing patch moved one
+    voxel by 0.68, 16 cm^3 for 2 cm^3 of volume)."""
+    ratios, _ = samba_still_holes
+    assert ratios.max() <= 0.2
+
+
+def test_open_meshes_studio_standing():
+    """The studio character standing (its adjacent distance 0.00025, half samba's stillest), at
+    its default 10,000 vertices: 0.18x mean over 3 seeds, 0.69x max with exact voxel volumes
+    (0.19x / 0.59x with ray fractions, 0.37x / 1.07x with straight fans, 0.54x / 1.06x with
+    straight fans and whole voxels)."""
+    from surfanim.studio import build_studio
+
+    seq = build_studio(motions=["stand"])["stand"]
+    frames = {i: seq.vertices[i].astype(np.float64) for i in range(7, 17)}
+    ratios, _ = _still_holes_ratios(frames, seq.faces, range(8, 16), 1.1, seeds=(0, 1, 2))
+    assert ratios.mean() <= 0.3
+    assert ratios.max() <= 0.8
+
+
 def test_open_meshes_studio(studio_db):
+    """At 3,000 vertices the walker's 33-face holes are large against its limbs (one wraps
+    half a knee): 0.11x mean, 0.30x max (0.11x / 0.27x with ray fractions; 0.255x / 0.43x
+    with domed caps and whole voxels)."""
     seq = studio_db["walk"]
     frames = [seq.vertices[i].astype(np.float64) for i in range(8, 16)]
     ratios = _holes_figures(frames, seq.faces, range(1, 7), 1.1, np.random.default_rng(1))
@@ -408,8 +555,10 @@ def studio_walk_fine():
 
 def test_open_meshes_studio_fine(studio_walk_fine):
     """A frame vs the same frame with ~200 faces removed in 6 holes (of ~20,000), against the
-    distance between adjacent frames: 0.11x mean, 0.15x max (0.39x / 1.0x with the surface
-    heading and no caps)."""
+    distance between adjacent frames, through the float32 similarity matrix (most distances of
+    a frame to its holed copy fall below its noise floor and read 0): 0.002x mean, 0.007x max
+    (0.002x / 0.006x with ray fractions; 0.39x / 1.0x with the surface heading and no caps).
+    In float64, 3 seeds: 0.008x / 0.053x (0.010x / 0.054x with ray fractions)."""
     frames, faces = studio_walk_fine
     ratios = _holes_figures(frames, faces, range(1, 7), 1.1, np.random.default_rng(1))
     assert np.mean(ratios) <= 0.2
@@ -452,9 +601,10 @@ def test_unwelded_meshes_are_capped_like_welded_ones():
     f = f[np.argsort(np.linalg.norm(v[f].mean(1) - v[f[0]].mean(0), axis=1))[5:]]
     ref_v, ref_f = close_holes(v, f)
     sv, sf = close_holes(*_soup(v, f))
-    assert len(ref_v) - len(v) == 1 and len(sv) - 3 * len(f) == 1
+    rim = (len(ref_f) - len(f)) // (2 * _RINGS + 1)  # boundary edges of the one hole
+    assert len(ref_v) - len(v) == 1 + _RINGS * rim and len(sv) - 3 * len(f) == 1 + _RINGS * rim
     assert len(sf) - len(f) == len(ref_f) - len(f) > 0
-    np.testing.assert_allclose(sv[-1], ref_v[-1], atol=1e-7)
+    np.testing.assert_allclose(sv[3 * len(f)], ref_v[len(v)], atol=1e-7)  # the apex
     assert frame_heading(sv, sf) == pytest.approx(frame_heading(ref_v, ref_f), abs=1e-6)
     np.testing.assert_allclose(frame_anchor(sv, sf), frame_anchor(ref_v, ref_f), atol=1e-7)
     assert exact_volume(sv, sf) == pytest.approx(exact_volume(ref_v, ref_f), rel=1e-6)
@@ -479,7 +629,8 @@ def test_unwelded_characters_keep_their_volume():
         seq = read_source(shared(*name.split("/")), scale=scale)[0]
         v, f = seq.vertices[0].astype(np.float64), seq.faces
         cv, cf = close_holes(v, f)
-        assert len(cv) - len(v) == loops
+        rim = (len(cf) - len(f)) // (2 * _RINGS + 1)
+        assert len(cv) - len(v) - _RINGS * rim == loops  # one apex a loop
         assert exact_volume(cv, cf) == pytest.approx(exact_volume(v, f), rel=0.01)
         P = dict(radius=1.5, voxel=1.5 / 40, shells=5, theta=10, phi_fine=40)
         assert frame_histogram(v, f, **P)[1] == pytest.approx(exact_volume(v, f), rel=0.05)

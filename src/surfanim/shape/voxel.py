@@ -20,6 +20,8 @@ _RAY_JITTER = 1.37e-4  # fraction of a voxel: keeps rays off exact vertices and 
 # Fraction of a voxel: a crossing this close to a voxel centre leaves the voxel to the exact
 # winding number (well above the jitter's effect on a crossing's depth, and rare).
 _TIE = 2e-3
+# A column's total (projected area, in voxel faces) beyond rounding: the surface is open there.
+_OPEN_COLUMN = 1e-9
 
 
 def _numba():
@@ -38,15 +40,22 @@ def _kernels():
 
     @nb.njit(cache=True, nogil=True)
     def winding_along_axis(v, f, axis, origin, voxel, shape, jitter, tie):
-        """Winding numbers ``(shape) int16`` about the voxel centres, from rays along ``axis``,
-        and ``(shape) bool``: a crossing lies within ``tie`` voxels of the centre (the
-        estimate there is decided by rounding and by the rays' jitter, which a turned copy
-        does not share)."""
+        """Winding numbers ``(shape) int16`` about the voxel centres, from rays along ``axis``;
+        ``(shape) bool``: a crossing lies within ``tie`` voxels of the centre (the estimate
+        there is decided by rounding and by the rays' jitter, which a turned copy does not
+        share); and ``(shape) float32``: the winding number integrated along the ray over
+        each voxel's length (its inside fraction along that ray, for winding 0 or 1), a
+        continuous function of the crossings' depths."""
         a = axis
         u = (axis + 1) % 3
         w = (axis + 2) % 3
         nu, nw, na = shape[u], shape[w], shape[a]
         acc = np.zeros((nu, nw, na + 1), np.int16)
+        # Per voxel segment [k - 1/2, k + 1/2) along the ray: the crossings before it (step,
+        # at k + 1 for a crossing in segment k) and the part of the segment past each crossing
+        # in it (part), so the integral over segment k is sum(step[:k + 1]) + part[k].
+        step = np.zeros((nu, nw, na + 1), np.int16)
+        part = np.zeros((nu, nw, na))
         near = np.zeros((shape[0], shape[1], shape[2]), np.bool_)
         idx = np.zeros(3, np.int64)
         for t in range(f.shape[0]):
@@ -85,6 +94,11 @@ def _kernels():
                         idx[w] = iw
                         idx[a] = kr
                         near[idx[0], idx[1], idx[2]] = True
+                    if kr < 0:
+                        step[iu, iw, 0] += sign
+                    elif kr < na:
+                        step[iu, iw, kr + 1] += sign
+                        part[iu, iw, kr] += sign * (kr + 0.5 - depth)
                     k = int(np.ceil(depth))  # first voxel centre past the crossing
                     if k < 0:
                         k = 0
@@ -93,16 +107,20 @@ def _kernels():
                     acc[iu, iw, k] += sign
         # Running sums along each ray, written in (x, y, z) layout.
         out = np.zeros((shape[0], shape[1], shape[2]), np.int16)
+        frac = np.zeros((shape[0], shape[1], shape[2]), np.float32)
         for iu in range(nu):
             for iw in range(nw):
                 s = 0
+                before = 0
                 for k in range(na):
                     s += acc[iu, iw, k]
+                    before += step[iu, iw, k]
                     idx[u] = iu
                     idx[w] = iw
                     idx[a] = k
                     out[idx[0], idx[1], idx[2]] = s
-        return out, near
+                    frac[idx[0], idx[1], idx[2]] = before + part[iu, iw, k]
+        return out, near, frac
 
     @nb.njit(cache=True, nogil=True)
     def vote(gx, gy, gz):
@@ -142,6 +160,35 @@ def _kernels():
         return out
 
     @nb.njit(cache=True, nogil=True)
+    def fractions(gx, gy, gz, fx, fy, fz, sign):
+        """Inside fraction ``(shape) float64`` of every voxel: the mean, over the axes whose
+        ray through the voxel returns to zero (crossed no hole), of that ray's fraction
+        (sign-corrected, clipped to [0, 1]); and ``(shape) bool``, the voxels with fewer
+        than two such axes, left to the exact winding number."""
+        nx, ny, nz = gx.shape
+        occ = np.zeros(gx.shape)
+        need = np.zeros(gx.shape, np.bool_)
+        for i in range(nx):
+            for j in range(ny):
+                for k in range(nz):
+                    ok_x = gx[nx - 1, j, k] == 0  # the last voxel's count is the ray's total
+                    ok_y = gy[i, ny - 1, k] == 0
+                    ok_z = gz[i, j, nz - 1] == 0
+                    n = ok_x + ok_y + ok_z
+                    if n < 2:
+                        need[i, j, k] = True
+                        continue
+                    total = 0.0
+                    if ok_x:
+                        total += min(max(sign * fx[i, j, k], 0.0), 1.0)
+                    if ok_y:
+                        total += min(max(sign * fy[i, j, k], 0.0), 1.0)
+                    if ok_z:
+                        total += min(max(sign * fz[i, j, k], 0.0), 1.0)
+                    occ[i, j, k] = total / n
+        return occ, need
+
+    @nb.njit(cache=True, nogil=True)
     def solid_angle_winding(points, v, f):
         """Generalized winding numbers ``(P,)`` about ``points``: the signed solid angles of
         every triangle over 4 pi (van Oosterom and Strackee), exact for open meshes."""
@@ -169,8 +216,123 @@ def _kernels():
             out[p] = total / (4.0 * np.pi)
         return out
 
+    @nb.njit(cache=True, nogil=True, inline="always")
+    def clip(poly, n, out, axis, bound, keep_above):
+        """Sutherland-Hodgman: the ``n`` points of ``poly`` ((m, 3) rows u, w, depth) on the
+        side ``coordinate >= bound`` (``keep_above``) or ``<= bound`` of one coordinate,
+        into ``out``; returns their count."""
+        m = 0
+        for i in range(n):
+            j = (i + 1) % n
+            a = poly[i, axis] - bound
+            b = poly[j, axis] - bound
+            if not keep_above:
+                a, b = -a, -b
+            if a >= 0.0:
+                out[m, 0], out[m, 1], out[m, 2] = poly[i, 0], poly[i, 1], poly[i, 2]
+                m += 1
+            if (a >= 0.0) != (b >= 0.0):
+                t = a / (a - b)
+                for c in range(3):
+                    out[m, c] = poly[i, c] + t * (poly[j, c] - poly[i, c])
+                m += 1
+        return m
+
+    @nb.njit(cache=True, nogil=True)
+    def column_volumes(v, f, axis, origin, voxel, shape):
+        """Exact inside fraction ``(shape) float64`` of every voxel (winding 0 or 1; signed,
+        not clipped) and ``(nu, nw) float64``, each column's total (0 for a closed surface):
+        every triangle is clipped to the voxel columns along ``axis`` and to the voxels'
+        slabs along it; a piece of projected area A (signed: + entering) and mean depth d
+        in slab k adds A (k + 1 - d) to voxel k and A to every voxel past it. By the
+        divergence theorem the sum over a voxel is the volume inside it."""
+        a = axis
+        u = (axis + 1) % 3
+        w = (axis + 2) % 3
+        nu, nw, na = shape[u], shape[w], shape[a]
+        step = np.zeros((nu, nw, na + 1))
+        part = np.zeros((nu, nw, na))
+        p0 = np.empty((12, 3))
+        p1 = np.empty((12, 3))
+        for t in range(f.shape[0]):
+            for c in range(3):
+                q = f[t, c]
+                p0[c, 0] = (v[q, u] - origin[u]) / voxel
+                p0[c, 1] = (v[q, w] - origin[w]) / voxel
+                p0[c, 2] = (v[q, a] - origin[a]) / voxel
+            area = (p0[1, 0] - p0[0, 0]) * (p0[2, 1] - p0[0, 1]) - (p0[2, 0] - p0[0, 0]) * (p0[1, 1] - p0[0, 1])
+            if area == 0.0:
+                continue
+            lo_u = max(int(np.floor(min(p0[0, 0], p0[1, 0], p0[2, 0]))), 0)
+            hi_u = min(int(np.floor(max(p0[0, 0], p0[1, 0], p0[2, 0]))), nu - 1)
+            lo_w = max(int(np.floor(min(p0[0, 1], p0[1, 1], p0[2, 1]))), 0)
+            hi_w = min(int(np.floor(max(p0[0, 1], p0[1, 1], p0[2, 1]))), nw - 1)
+            for iu in range(lo_u, hi_u + 1):
+                for iw in range(lo_w, hi_w + 1):
+                    for c in range(3):
+                        p1[c, 0], p1[c, 1], p1[c, 2] = p0[c, 0], p0[c, 1], p0[c, 2]
+                    n = clip(p1, 3, p0[3:], 0, float(iu), True)
+                    # p0[3:] is scratch; copy the clipped polygon back to p1 in turn.
+                    for i in range(n):
+                        p1[i, 0], p1[i, 1], p1[i, 2] = p0[3 + i, 0], p0[3 + i, 1], p0[3 + i, 2]
+                    n = clip(p1, n, p0[3:], 0, float(iu + 1), False)
+                    for i in range(n):
+                        p1[i, 0], p1[i, 1], p1[i, 2] = p0[3 + i, 0], p0[3 + i, 1], p0[3 + i, 2]
+                    n = clip(p1, n, p0[3:], 1, float(iw), True)
+                    for i in range(n):
+                        p1[i, 0], p1[i, 1], p1[i, 2] = p0[3 + i, 0], p0[3 + i, 1], p0[3 + i, 2]
+                    n = clip(p1, n, p0[3:], 1, float(iw + 1), False)
+                    if n < 3:
+                        continue
+                    cell = p0[3 : 3 + n].copy()
+                    dmin, dmax = cell[0, 2], cell[0, 2]
+                    for i in range(1, n):
+                        dmin = min(dmin, cell[i, 2])
+                        dmax = max(dmax, cell[i, 2])
+                    k_lo = max(int(np.floor(dmin)), 0)
+                    k_hi = min(int(np.floor(dmax)), na - 1)
+                    for k in range(k_lo, k_hi + 1):
+                        if k_lo == k_hi:
+                            m = n
+                            piece = cell
+                        else:
+                            m = clip(cell, n, p1, 2, float(k), True)
+                            piece = p0[3:]
+                            m = clip(p1, m, piece, 2, float(k + 1), False)
+                        if m < 3:
+                            continue
+                        # Signed area and the integral of depth over the piece (a fan).
+                        s_area = 0.0
+                        s_depth = 0.0
+                        for i in range(1, m - 1):
+                            da = (piece[i, 0] - piece[0, 0]) * (piece[i + 1, 1] - piece[0, 1]) - (
+                                piece[i + 1, 0] - piece[0, 0]
+                            ) * (piece[i, 1] - piece[0, 1])
+                            s_area += da
+                            s_depth += da * (piece[0, 2] + piece[i, 2] + piece[i + 1, 2]) / 3.0
+                        s_area *= -0.5  # entering (+) where the projected area is negative
+                        s_depth *= -0.5
+                        step[iu, iw, k + 1] += s_area
+                        part[iu, iw, k] += s_area * (k + 1) - s_depth
+        frac = np.zeros((shape[0], shape[1], shape[2]))
+        total = np.zeros((nu, nw))
+        idx = np.zeros(3, np.int64)
+        for iu in range(nu):
+            for iw in range(nw):
+                before = 0.0
+                for k in range(na):
+                    before += step[iu, iw, k]
+                    idx[u] = iu
+                    idx[w] = iw
+                    idx[a] = k
+                    frac[idx[0], idx[1], idx[2]] = before + part[iu, iw, k]
+                total[iu, iw] = before + step[iu, iw, na]
+        return frac, total
+
+    _KERNELS["columns"] = column_volumes
     _KERNELS["vote"] = vote
     _KERNELS["disputed"] = disputed
+    _KERNELS["fractions"] = fractions
     _KERNELS["gwn"] = solid_angle_winding
     _KERNELS["winding"] = winding_along_axis
     return _KERNELS
@@ -232,11 +394,12 @@ def winding_grids(vertices: np.ndarray, faces: np.ndarray, voxel: float, origin:
     list of three (nx, ny, nz) int16
         The estimates from rays along x, y and z.
     """
-    return [g for g, _ in _winding_and_ties(vertices, faces, voxel, origin, shape)]
+    return [g for g, _, _ in _winding_and_ties(vertices, faces, voxel, origin, shape)]
 
 
-def _winding_and_ties(vertices, faces, voxel, origin, shape) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per axis, the winding grid and the voxels with a crossing on their centre."""
+def _winding_and_ties(vertices, faces, voxel, origin, shape) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per axis, the winding grid, the voxels with a crossing on their centre, and the
+    winding integrated over each voxel's length along the axis."""
     k = _kernels()["winding"]
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
@@ -281,7 +444,7 @@ def voxelize(
     if origin is None or shape is None:
         origin, shape = grid_for(np.asarray(vertices, np.float64), voxel, anchor=anchor)
     k = _kernels()
-    (gx, tx), (gy, ty), (gz, tz) = _winding_and_ties(vertices, faces, voxel, origin, shape)
+    (gx, tx, _), (gy, ty, _), (gz, tz, _) = _winding_and_ties(vertices, faces, voxel, origin, shape)
     occupied = k["vote"](gx, gy, gz)
     # Settle the few voxels the vote may get wrong (at holes, thin parts, surfaces through a
     # voxel centre) by the exact generalized winding number: it needs no closed surface and
@@ -295,3 +458,83 @@ def voxelize(
         w = k["gwn"](centres, v, np.ascontiguousarray(faces, dtype=np.int64))
         occupied[tuple(idx.T)] = sign * w > 0.5
     return occupied, np.asarray(origin, np.float64)
+
+
+def occupancy(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    voxel: float,
+    origin: np.ndarray | None = None,
+    shape: tuple[int, int, int] | None = None,
+    anchor: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inside fraction of every voxel: the volume of the enclosed region inside it, a
+    partial-volume :func:`voxelize` that moves continuously with the mesh.
+
+    Every triangle is clipped to the voxel columns along y and to the voxels' slabs along
+    them; by the divergence theorem each piece adds its projected area times the length of
+    the voxel past it, so a voxel's fraction is exactly the volume inside it (winding 0 or
+    1), and the fractions sum to the mesh's volume. A surface moved by ``d`` changes a
+    voxel's fraction by at most its area in the voxel times ``d``: no sampling at voxel
+    centres or along rays, whose inside length jumps where a ray grazes the surface (a
+    cap 1 mm off the missing patch moved one voxel of samba by 0.68 with rays through
+    voxel centres, 16 cm^3 where the volume changed by 2 cm^3).
+
+    A column whose pieces do not sum to zero (the surface is open there: a hole) keeps the
+    ray estimate: per axis, the inside length of the ray through the voxel's centre; the
+    mean over the axes whose ray returns to zero (crossed no hole), each clipped to [0, 1],
+    or where the rays of two or more axes are spoilt, the exact generalized winding number
+    about the centre, 0 or 1, as in :func:`voxelize`. Where interpenetrating parts give
+    winding 2 inside a voxel, its fraction is clipped to 1 (the union's fraction is at most
+    that).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Vertex positions, metres.
+    faces : (T, 3) int
+        Triangles; open and interpenetrating surfaces are allowed.
+    voxel : float
+        Edge length of a voxel, metres.
+    origin : (3,) float, optional
+        Corner of voxel (0, 0, 0); with ``shape``, the grid (default :func:`grid_for`).
+    shape : (int, int, int), optional
+        Voxel counts ``(nx, ny, nz)``; the grid must cover the mesh.
+    anchor : (3,) float, optional
+        For the default grid: a point on a voxel corner (:func:`grid_for`).
+
+    Returns
+    -------
+    fraction : (nx, ny, nz) float64
+        In [0, 1]; voxel centres at ``origin + (index + 0.5) * voxel``.
+    origin : (3,) float64
+        The grid's corner.
+    """
+    if origin is None or shape is None:
+        origin, shape = grid_for(np.asarray(vertices, np.float64), voxel, anchor=anchor)
+    k = _kernels()
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    origin = np.asarray(origin, np.float64)
+    exact, total = k["columns"](v, f, 1, origin, float(voxel), np.array(shape, np.int64))
+    sign = -1.0 if exact.sum() < 0 else 1.0
+    fraction = np.clip(sign * exact, 0.0, 1.0)
+    open_columns = np.abs(total).T > _OPEN_COLUMN  # (nx, nz): the kernel gives (u, w) = (z, x)
+    if open_columns.any():
+        rays = _ray_fractions(v, f, voxel, origin, shape)
+        fraction = np.where(open_columns[:, None, :], rays, fraction)
+    return fraction, origin
+
+
+def _ray_fractions(v, f, voxel, origin, shape) -> np.ndarray:
+    """The ray estimate of every voxel's inside fraction (:func:`occupancy`'s fallback)."""
+    k = _kernels()
+    (gx, _, fx), (gy, _, fy), (gz, _, fz) = _winding_and_ties(v, f, voxel, origin, shape)
+    sign = -1 if int(gx.sum(dtype=np.int64) + gy.sum(dtype=np.int64) + gz.sum(dtype=np.int64)) < 0 else 1
+    fraction, need = k["fractions"](gx, gy, gz, fx, fy, fz, sign)
+    idx = np.argwhere(need)
+    if len(idx):
+        centres = origin + (idx + 0.5) * voxel
+        w = k["gwn"](centres, v, f)
+        fraction[tuple(idx.T)] = (sign * w > 0.5).astype(np.float64)
+    return fraction

@@ -21,7 +21,7 @@ from surfanim.memory import check_memory
 from surfanim.shape.histogram import HistogramParams, database_histograms
 
 #: Bumped whenever a stage's algorithm changes, so results of older code are never reused.
-ALGORITHM = {"histograms": 5, "similarity": 3, "graph": 6}
+ALGORITHM = {"histograms": 6, "similarity": 3, "graph": 6}
 
 
 class _Sequences:

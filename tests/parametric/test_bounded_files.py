@@ -61,3 +61,43 @@ def test_repeated_links_count_once_in_linear_time(parametric_studio):
     }
     graph, _ = build_parametric_graph(parametric_studio, layout, log=None)
     assert list(graph.links) == [("stand", "locomotion"), ("locomotion", "stand")]
+
+
+@pytest.mark.parametrize(
+    ("script", "says"),
+    [
+        ({"commands": [{"t": 1, "speed": True}]}, "speed must be a number, got true"),
+        (
+            {"seconds": "10", "commands": [{"t": 1, "speed": 1.2}]},
+            'seconds must be a duration in \\(0, 3600\\], got "10"',
+        ),
+        ({"commands": [{"t": 1, "stop": "yes"}]}, 'stop must be true or false, got "yes"'),
+        ({"commands": [{"t": "1", "speed": 1.2}]}, 'non-numeric time t="1"'),
+        ({"commands": [{"t": 1, "jump": {"length": "far"}}]}, "jump must be an object"),
+        ({"commands": [{"t": 1, "space": 3}]}, "space must be a space's name"),
+        ({"commands": [{"t": 100000, "speed": 1.2}]}, "last command is at t=100000 s"),
+    ],
+)
+def test_script_values_are_checked_strictly(script, says):
+    """Before: ``"speed": true``, ``"seconds": "10"`` and ``"stop": "yes"`` were accepted
+    silently, and ``t: 100000`` said "got None"."""
+    from surfanim.parametric.controller import COMMANDS
+    from surfanim.parametric.run import check_commands, check_script
+
+    with pytest.raises(InputError, match=says):
+        checked = check_script(script, "run.json")
+        check_commands(checked["commands"], COMMANDS, "run.json")
+
+
+def test_a_well_formed_script_passes():
+    from surfanim.parametric.controller import COMMANDS
+    from surfanim.parametric.run import check_commands, check_script
+
+    script = {
+        "seconds": 12,
+        "commands": [{"t": 1, "speed": 1.3}, {"t": 4, "direction": 25}, {"t": 7, "jump": {"length": 0.8}}],
+    }
+    checked = check_script(script)
+    check_commands(checked["commands"], COMMANDS)
+    assert checked["seconds"] == 12.0
+    check_commands(check_script([{"t": 10, "stop": True}, {"t": 2, "space": "walk", "speed": 1}])["commands"], COMMANDS)

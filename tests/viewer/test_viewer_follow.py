@@ -346,8 +346,8 @@ async def framing_on_page(viewer, page, tmp_path) -> dict:
 def test_robot_expressive_page_offers_its_own_commands_and_says_it_cannot_turn(tmp_path):
     """RobotExpressive as a user sets it up (ingest, ``surfanim spaces``, unedited: one
     locomotion clip, no turn, no jump space): the page lists no direction or jump command, no
-    A/D keys; W walks (or, should the controller fail, the page shows the error and the viewer
-    goes on), and A says on the page that this graph cannot turn."""
+    A/D keys; W walks, with no error (before: the control loop died on the first W, numpy's
+    argmin of an empty sequence), and A says on the page that this graph cannot turn."""
     browser.need_chromium()
     from surfanim.cli import main
     from surfanim.data.store import Store
@@ -369,10 +369,12 @@ def test_robot_expressive_page_offers_its_own_commands_and_says_it_cannot_turn(t
         async def scenario(page):
             framed = await framing_on_page(v, page, tmp_path)
             text = await page.js("document.body.innerText")
+            x0 = (v.controller.state.x, v.controller.state.z)
             await page.key("keyDown", "KeyW", "w", 87)
             await asyncio.sleep(1.5)
             await page.key("keyUp", "KeyW", "w", 87)
             await asyncio.sleep(1.0)
+            moved = float(np.hypot(v.controller.state.x - x0[0], v.controller.state.z - x0[1]))
             await page.key("keyDown", "KeyA", "a", 65)
             await asyncio.sleep(1.0)  # held: a short tap can merge into one field update on a busy page
             await page.key("keyUp", "KeyA", "a", 65)
@@ -380,9 +382,9 @@ def test_robot_expressive_page_offers_its_own_commands_and_says_it_cannot_turn(t
             u0 = v.updates
             await asyncio.sleep(1.0)
             alive = v._thread.is_alive()
-            return text, framed, said, v.updates - u0, alive, await page.js("document.body.innerText")
+            return text, framed, said, v.updates - u0, alive, moved
 
-        text, framed, said, updates, alive, after = asyncio.run(browser.drive(f"http://127.0.0.1:{v.port}", scenario))
+        text, framed, said, updates, alive, moved = asyncio.run(browser.drive(f"http://127.0.0.1:{v.port}", scenario))
     finally:
         v.stop()
     commands = next(line for line in text.splitlines() if line.startswith("commands"))
@@ -401,7 +403,7 @@ def test_robot_expressive_page_offers_its_own_commands_and_says_it_cannot_turn(t
     assert np.allclose(framed["drawn"], framed["projected"], atol=0.05 * (cb - ct))
     assert dl > cl + 2 and dr < cr - 2 and dt > ct + 2 and db < cb - 2
     assert alive and updates >= 20  # the loop went on after W and A
-    assert not v.errors or "error in the control loop" in after
+    assert not v.errors and moved > 0.3  # W walked the robot
 
 
 def test_turn_keys_say_when_the_graph_cannot_turn_at_the_speed(parametric_graph, parametric_studio):

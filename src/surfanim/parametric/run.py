@@ -10,6 +10,7 @@ time) and ``report.json`` (transitions with their costs and query times, message
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -58,6 +59,32 @@ def check_commands(commands: list[dict], names, where: str = "script") -> None:
         odd = [k for k in jump if k not in JUMP_KEYS] if isinstance(jump, dict) else []
         if odd:
             raise InputError(f"{where}: command {i}: jump: unknown key {odd[0]!r} (known: {', '.join(JUMP_KEYS)})")
+        for key, value in c.items():  # the types, strictly: a script is checked before it runs
+            if key == "stop":
+                ok, want = isinstance(value, bool), "true or false"
+            elif key == "space":
+                ok, want = isinstance(value, str), "a space's name"
+            elif key == "jump":
+                ok = isinstance(value, dict) and bool(value) and all(map(is_number, value.values()))
+                want = 'an object such as {"length": 0.8}'
+            else:  # t, speed, direction and the spaces' own parameters
+                ok, want = is_number(value), "a number"
+            if not ok:
+                raise InputError(f"{where}: command {i}: {key} must be {want}, got {json.dumps(value)}")
+
+
+def is_number(value) -> bool:
+    """Whether a JSON value is a finite number (``true`` and ``"10"`` are not).
+
+    Parameters
+    ----------
+    value : any
+
+    Returns
+    -------
+    bool
+    """
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value))
 
 
 def read_script(path: str | Path) -> dict:
@@ -116,20 +143,23 @@ def check_script(script, where: str = "script") -> dict:
     for i, c in enumerate(script["commands"]):
         if not isinstance(c, dict):
             raise InputError(f"{where}: command {i} is not an object: {c!r}")
-        try:
-            t = float(c.get("t", 0.0))
-        except (TypeError, ValueError):
-            raise InputError(f"{where}: command {i} has a non-numeric time t={c.get('t')!r}") from None
-        if not (np.isfinite(t) and t >= 0):
-            raise InputError(f"{where}: command {i} has time t={c.get('t')!r}; times are seconds >= 0")
+        t = c.get("t", 0.0)
+        if not is_number(t):
+            raise InputError(f"{where}: command {i} has a non-numeric time t={json.dumps(t)}")
+        if t < 0:
+            raise InputError(f"{where}: command {i} has time t={t!r}; times are seconds >= 0")
     last = max([float(c.get("t", 0.0)) for c in script["commands"]], default=0.0)
-    seconds = script.get("seconds", last + 3.0)
-    try:
-        seconds = float(seconds)
-    except (TypeError, ValueError):
-        seconds = float("nan")
-    if not (np.isfinite(seconds) and 0 < seconds <= 3600):
-        raise InputError(f"{where}: seconds must be a duration in (0, 3600], got {script.get('seconds')!r}")
+    if "seconds" not in script:
+        seconds = last + 3.0
+        if seconds > 3600:
+            raise InputError(
+                f"{where}: the last command is at t={last:g} s, and a script runs at most 3600 s (3 s past its last "
+                "command unless seconds says otherwise)"
+            )
+    elif not is_number(script["seconds"]) or not 0 < script["seconds"] <= 3600:
+        raise InputError(f"{where}: seconds must be a duration in (0, 3600], got {json.dumps(script['seconds'])}")
+    else:
+        seconds = float(script["seconds"])
     return {"seconds": seconds, "commands": script["commands"]}
 
 

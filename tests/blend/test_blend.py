@@ -259,7 +259,8 @@ def test_repeated_blend_reuses_the_decomposition(studio_db, monkeypatch):
     assert len(calls) == 2
 
     # Timing: the best of five, to ride out a loaded machine. A fresh mesh pair each time for
-    # the from-scratch figure (the decomposition is ~2/3 of it at 3,000 vertices).
+    # the from-scratch figure (the decomposition is ~40 % of it at 3,000 vertices since the
+    # rigid alignment and the volume step: cached 0.53-0.62x measured quietly, 2-core VM).
     blender = NonlinearBlender(walk.vertices[0], walk.faces)
     scratch, cached = [], []
     for k in range(5):
@@ -270,7 +271,7 @@ def test_repeated_blend_reuses_the_decomposition(studio_db, monkeypatch):
         t = time.perf_counter()
         blender.blend(fresh, [0.3, 0.7])
         cached.append(time.perf_counter() - t)
-    assert min(cached) < 0.7 * min(scratch)
+    assert min(cached) < 0.8 * min(scratch)
 
 
 def test_decomposition_cache_is_bounded(monkeypatch):

@@ -175,7 +175,7 @@ def test_the_readme_quick_start_runs_as_written(tmp_path):
     report = json.loads((tmp_path / "stand_to_hit" / "report.json").read_text())
     assert report["achieved"]["distance_planned"] == pytest.approx(10, abs=0.5)
     cost = next(out for c, out in ran if "| jq .cost" in c)
-    assert float(cost) > 0  # jq printed the report's cost, a number
+    assert json.loads(cost)["total"] > 0  # jq printed the report's cost: C(P) and its terms
     run = json.loads((tmp_path / "run" / "report.json").read_text())
     assert run["outputs"] and all((tmp_path / "run" / name).exists() for name in run["outputs"])
     assert (tmp_path / "walk_fvv.mp4").stat().st_size > 10_000

@@ -9,7 +9,7 @@ import pytest
 from conftest import box_mesh
 from surfanim.cli import main
 from surfanim.data.store import Store
-from surfanim.errors import MemoryLimitError
+from surfanim.errors import InputError, MemoryLimitError
 from surfanim.memory import available_memory, check_memory, format_bytes
 
 
@@ -186,4 +186,6 @@ def test_a_synthesis_whose_glb_would_pass_4_gib_is_refused_before_the_search(sma
     v, f = box_mesh()
     seq = MeshSequence("box", np.stack([v * (1 + 0.01 * i) for i in range(50)]).astype(np.float32), f)
     assert len(glb_bytes(seq)) >= 9.0 * 50 * 8 + 4.0 * 50 * 51
-    check_glb_size(int(GLB_LIMIT**0.5) // 2, 8, "x", "y")  # well under the limit: no refusal
+    check_glb_size(20_000, 8, "x", "y")  # 1.6 GB of weights, under the limit: no refusal
+    with pytest.raises(InputError, match="4 GiB"):
+        check_glb_size(int(GLB_LIMIT**0.5), 8, "x", "y")

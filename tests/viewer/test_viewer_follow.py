@@ -347,7 +347,7 @@ def test_robot_expressive_page_offers_its_own_commands_and_says_it_cannot_turn(t
     """RobotExpressive as a user sets it up (ingest, ``surfanim spaces``, unedited: one
     locomotion clip, no turn, no jump space): the page lists no direction or jump command, no
     A/D keys; W walks, with no error (before: the control loop died on the first W, numpy's
-    argmin of an empty sequence), and A says on the page that this graph cannot turn."""
+    argmin of an empty sequence), and A says on the page that this graph has no turn space."""
     browser.need_chromium()
     from surfanim.cli import main
     from surfanim.data.store import Store
@@ -378,7 +378,7 @@ def test_robot_expressive_page_offers_its_own_commands_and_says_it_cannot_turn(t
             await page.key("keyDown", "KeyA", "a", 65)
             await asyncio.sleep(1.0)  # held: a short tap can merge into one field update on a busy page
             await page.key("keyUp", "KeyA", "a", 65)
-            said = await browser_wait(page, "document.body.innerText.includes('this graph cannot turn')", 10)
+            said = await browser_wait(page, "document.body.innerText.includes('no turn space')", 10)
             u0 = v.updates
             await asyncio.sleep(1.0)
             alive = v._thread.is_alive()

@@ -168,6 +168,12 @@ def _weld_kernel():
             i = parent[i]
         return i
 
+    # Module globals, not closure cells: numba keys a cached kernel by its closure's contents,
+    # and a dispatcher in a cell pickles differently in every process, so the kernel missed
+    # its cache and compiled again in every run (see shape/voxel.py's _clip).
+    global _find
+    _find = find
+
     @nb.njit(cache=True, nogil=True)
     def weld_(v, f, rel, u):
         nv = v.shape[0]
@@ -201,11 +207,11 @@ def _weld_kernel():
                 j = idx[order[b]]
                 dx, dy, dz = v[j, 0] - v[i, 0], v[j, 1] - v[i, 1], v[j, 2] - v[i, 2]
                 if dx * dx + dy * dy + dz * dz <= tol2:
-                    ri, rj = find(parent, i), find(parent, j)
+                    ri, rj = _find(parent, i), _find(parent, j)
                     if ri != rj:
                         parent[max(ri, rj)] = min(ri, rj)
         for i in range(nv):
-            parent[i] = find(parent, i)
+            parent[i] = _find(parent, i)
         return parent
 
     def kernel(v, f, rel):
@@ -373,6 +379,8 @@ def _moments_kernel():
 
 
 _HOLES: dict[str, Any] = {}
+_find = None  # union-find root, set by the kernels' factories
+_fast_atan2 = None  # set by _bin_kernel
 
 
 def _holes_kernel():
@@ -392,6 +400,12 @@ def _holes_kernel():
             parent[i] = parent[parent[i]]
             i = parent[i]
         return i
+
+    # Module globals, not closure cells: numba keys a cached kernel by its closure's contents,
+    # and a dispatcher in a cell pickles differently in every process, so the kernel missed
+    # its cache and compiled again in every run (see shape/voxel.py's _clip).
+    global _find
+    _find = find
 
     @nb.njit(cache=True, nogil=True)
     def holes(v, f, dome, rings, cross, probe):
@@ -434,14 +448,14 @@ def _holes_kernel():
             return np.zeros((0, 3)), np.zeros((min(nb_, 1), 3), np.int64)
         parent = np.arange(nv)
         for e in range(nb_):
-            ra, rb = find(parent, ba[e]), find(parent, bb[e])
+            ra, rb = _find(parent, ba[e]), _find(parent, bb[e])
             if ra != rb:
                 parent[max(ra, rb)] = min(ra, rb)
         label = -np.ones(nv, np.int64)
         comp = np.empty(nb_, np.int64)
         nl = 0
         for e in range(nb_):
-            r = find(parent, ba[e])
+            r = _find(parent, ba[e])
             if label[r] < 0:
                 label[r] = nl
                 nl += 1
@@ -731,6 +745,12 @@ def _bin_kernel():
             a = np.pi - a
         return -a if y < 0.0 else a
 
+    # Module globals, not closure cells: numba keys a cached kernel by its closure's contents,
+    # and a dispatcher in a cell pickles differently in every process, so the kernel missed
+    # its cache and compiled again in every run (see shape/voxel.py's _clip).
+    global _fast_atan2
+    _fast_atan2 = fast_atan2
+
     @nb.njit(cache=True, nogil=True)
     def bin_voxels(occ, corner, voxel, radius, shells, theta, phi_fine, subs, cos_edges):
         nx, ny, nz = occ.shape
@@ -757,7 +777,7 @@ def _bin_kernel():
                         th = 0
                         while th < theta - 1 and ct < cos_edges[th]:
                             th += 1
-                        ph = int(np.floor((fast_atan2(dx, dz) + np.pi) / two_pi * phi_fine + 0.5)) % phi_fine
+                        ph = int(np.floor((_fast_atan2(dx, dz) + np.pi) / two_pi * phi_fine + 0.5)) % phi_fine
                         h[sh, th, ph] += weight
         return h
 

@@ -31,6 +31,7 @@ def _numba():
 
 
 _KERNELS: dict = {}
+_clip = None  # set by _kernels() (see there)
 
 
 def _kernels():
@@ -216,7 +217,7 @@ def _kernels():
             out[p] = total / (4.0 * np.pi)
         return out
 
-    @nb.njit(cache=True, nogil=True, inline="always")
+    @nb.njit(cache=True, nogil=True)
     def clip(poly, n, out, axis, bound, keep_above):
         """Sutherland-Hodgman: the ``n`` points of ``poly`` ((m, 3) rows u, w, depth) on the
         side ``coordinate >= bound`` (``keep_above``) or ``<= bound`` of one coordinate,
@@ -237,6 +238,12 @@ def _kernels():
                     out[m, c] = poly[i, c] + t * (poly[j, c] - poly[i, c])
                 m += 1
         return m
+
+    # A module global, not a closure cell: numba keys a cached kernel by its closure's
+    # contents, and a dispatcher in a cell pickles differently in every process, so the
+    # kernel missed its cache and compiled again (~25 s) in every run.
+    global _clip
+    _clip = clip
 
     @nb.njit(cache=True, nogil=True)
     def column_volumes(v, f, axis, origin, voxel, shape):
@@ -271,17 +278,17 @@ def _kernels():
                 for iw in range(lo_w, hi_w + 1):
                     for c in range(3):
                         p1[c, 0], p1[c, 1], p1[c, 2] = p0[c, 0], p0[c, 1], p0[c, 2]
-                    n = clip(p1, 3, p0[3:], 0, float(iu), True)
+                    n = _clip(p1, 3, p0[3:], 0, float(iu), True)
                     # p0[3:] is scratch; copy the clipped polygon back to p1 in turn.
                     for i in range(n):
                         p1[i, 0], p1[i, 1], p1[i, 2] = p0[3 + i, 0], p0[3 + i, 1], p0[3 + i, 2]
-                    n = clip(p1, n, p0[3:], 0, float(iu + 1), False)
+                    n = _clip(p1, n, p0[3:], 0, float(iu + 1), False)
                     for i in range(n):
                         p1[i, 0], p1[i, 1], p1[i, 2] = p0[3 + i, 0], p0[3 + i, 1], p0[3 + i, 2]
-                    n = clip(p1, n, p0[3:], 1, float(iw), True)
+                    n = _clip(p1, n, p0[3:], 1, float(iw), True)
                     for i in range(n):
                         p1[i, 0], p1[i, 1], p1[i, 2] = p0[3 + i, 0], p0[3 + i, 1], p0[3 + i, 2]
-                    n = clip(p1, n, p0[3:], 1, float(iw + 1), False)
+                    n = _clip(p1, n, p0[3:], 1, float(iw + 1), False)
                     if n < 3:
                         continue
                     cell = p0[3 : 3 + n].copy()
@@ -296,9 +303,9 @@ def _kernels():
                             m = n
                             piece = cell
                         else:
-                            m = clip(cell, n, p1, 2, float(k), True)
+                            m = _clip(cell, n, p1, 2, float(k), True)
                             piece = p0[3:]
-                            m = clip(p1, m, piece, 2, float(k + 1), False)
+                            m = _clip(p1, m, piece, 2, float(k + 1), False)
                         if m < 3:
                             continue
                         # Signed area and the integral of depth over the piece (a fan).

@@ -101,3 +101,14 @@ def test_a_well_formed_script_passes():
     check_commands(checked["commands"], COMMANDS)
     assert checked["seconds"] == 12.0
     check_commands(check_script([{"t": 10, "stop": True}, {"t": 2, "space": "walk", "speed": 1}])["commands"], COMMANDS)
+
+
+def test_a_role_given_a_space_that_cannot_play_it_is_one_line(parametric_studio):
+    """Before: ``roles: {"locomotion": "hit"}`` (a clip) gave an AssertionError."""
+    layout = {
+        "spaces": {"stand": {"sources": ["stand"]}, "hop": {"sources": ["jump_short"], "cyclic": False}},
+        "links": [["stand", "hop"]],
+        "roles": {"locomotion": "hop"},
+    }
+    with pytest.raises(InputError, match=r"roles\.locomotion: 'hop' cannot steer it: locomotion needs a cyclic space"):
+        build_parametric_graph(parametric_studio, layout, log=None)

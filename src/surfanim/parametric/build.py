@@ -227,8 +227,26 @@ def layout_roles(layout: dict, specs: list[SpaceSpec]) -> Roles:
         "jump_length": first("length", False),
         "jump_height": first("height", False),
     }
+    by_name = {s.name: s for s in specs}
+    for role, (parameter, cyclic) in _ROLE_NEEDS.items():
+        spec = by_name.get(given.get(role))  # type: ignore[arg-type]
+        if spec is not None and (parameter not in spec.names or spec.cyclic != cyclic):
+            kind = "a cyclic space" if cyclic else "a one-shot space (cyclic: false)"
+            raise InputError(
+                f"spaces file: roles.{role}: {spec.name!r} cannot steer it: {role} needs {kind} with a {parameter!r} "
+                f"parameter ({spec.name!r} has {', '.join(map(repr, spec.names)) or 'no parameter'})"
+            )
     roles = {k: given[k] if given.get(k) in names else found[k] for k in found}
     return Roles(idle=idle, **roles)
+
+
+# What each steering role needs of its space: the parameter it sets, and whether it loops.
+_ROLE_NEEDS = {
+    "locomotion": ("speed", True),
+    "turn": ("direction", True),
+    "jump_length": ("length", False),
+    "jump_height": ("height", False),
+}
 
 
 #: Bump when a space's arrays would come out differently (invalidates cached spaces).

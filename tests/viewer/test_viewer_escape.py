@@ -55,3 +55,20 @@ def test_a_space_and_a_sequence_named_like_markup_stay_text(parametric_studio):
         v.stop()
     assert title != "PWNED" and injected == 0
     assert "onerror" in text  # the name is shown, as text
+
+
+@pytest.mark.parametrize("host", ["10.255.255.1", "no.such.host.invalid"])
+def test_a_host_this_machine_cannot_listen_on_is_one_line(tmp_path, capsys, studio_db, host):
+    """Before: "(viser) Server stopped", and the viewer stayed alive serving nothing."""
+    import time
+
+    from surfanim.cli import main
+    from surfanim.data.database import Database
+    from surfanim.data.store import save_database
+
+    db = save_database(Database([studio_db["walk"]]), tmp_path / "db").path
+    t = time.perf_counter()
+    code = main(["view", str(db), "--host", host, "--port", "0"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and f"--host {host}" in err, err
+    assert time.perf_counter() - t < 30

@@ -76,6 +76,9 @@ class SequenceViewer:
 
         self.seq = seq
         self.hz = float(min(seq.fps, max_hz))
+        from surfanim.viewer.server import check_host
+
+        check_host(host)
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.host, self.port = host, self.server.get_port()
         self.frame, self.playing, self.updates = 0.0, True, 0
@@ -234,8 +237,9 @@ def view(database: str, sequence: str | None = None, *, host: str = "127.0.0.1",
     """
     from surfanim.data.store import Store
     from surfanim.errors import InputError
-    from surfanim.viewer.server import warn_if_open
+    from surfanim.viewer.server import check_host, warn_if_open
 
+    check_host(host)
     warn_if_open(host, port)
     store = Store.open(database)
     if sequence is None:

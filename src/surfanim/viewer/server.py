@@ -279,6 +279,7 @@ class Viewer:
         self.controller = Controller(graph, roles, fps=fps, transition_options=dict(transition_options or {}))
         self.sequences = sequences or {}
         self.hz = float(hz)
+        check_host(host)
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.host, self.port = host, self.server.get_port()  # viser moves on when the port is busy
         self.updates = 0  # mesh updates sent
@@ -710,6 +711,38 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def check_host(host: str) -> None:
+    """Refuse a ``--host`` this machine cannot listen on, before a server is started (viser
+    reports the failed bind from its thread and the viewer would serve nothing).
+
+    Parameters
+    ----------
+    host : str
+        The address to bind.
+
+    Raises
+    ------
+    InputError
+        ``host`` does not resolve, or is not an address of this machine.
+    """
+    import socket
+
+    from surfanim.errors import InputError
+
+    try:
+        family, kind, _, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
+    except (socket.gaierror, UnicodeError) as exc:
+        raise InputError(f"--host {host}: not an address ({getattr(exc, 'strerror', None) or exc})") from None
+    with socket.socket(family, kind) as probe:
+        try:
+            probe.bind(address[:2])
+        except OSError as exc:
+            raise InputError(
+                f"--host {host}: cannot listen there ({exc.strerror}); give an address of this machine, "
+                "such as 127.0.0.1 or 0.0.0.0"
+            ) from None
+
+
 def warn_if_open(host: str, port: int) -> None:
     """Warn on stderr (not silenced by ``--quiet``: the user must see it) when ``host`` is not
     loopback: the viewer has no authentication.
@@ -794,6 +827,7 @@ def serve(
     from surfanim.data.store import Store
     from surfanim.parametric.build import build_parametric_graph
 
+    check_host(host)
     warn_if_open(host, port)
     from surfanim.viewer.surface import appearance_of
 

@@ -280,6 +280,126 @@ def write_calibration(path: str | Path, cameras: list[Camera]) -> None:
         tmp.write_text(json.dumps({"cameras": [c.to_json() for c in cameras]}, indent=1))
 
 
+#: Plausible calibration values (docs/formats.md, "Calibration files"): past these a value is a
+#: typo, a unit slip or a corrupt file, never a camera. Image sides in pixels; focal lengths in
+#: pixels per pixel of the image's larger side (0.05: a 169-degree view, 100: a 0.6-degree one);
+#: OpenCV's distortion terms k1, k2, p1, p2, k3 (the rational and thin-prism terms past them are
+#: not modelled, so they must be zero).
+MAX_IMAGE_SIDE = 16384
+FOCAL_PER_SIDE = (0.05, 100.0)
+MAX_DISTORTION = 100.0
+MAX_DISTORTION_TERMS = 14
+#: The least a camera must see of a sequence: its vertices in the image spanning this many pixels.
+MIN_SEEN_PIXELS = 4.0
+
+
+def _integer(value, where: str, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value).is_integer():
+        raise InputError(f"{where}: {name} must be a whole number of pixels, got {value!r}")
+    if not 1 <= value <= MAX_IMAGE_SIDE:
+        raise InputError(f"{where}: {name} {value:g} is outside 1-{MAX_IMAGE_SIDE} pixels")
+    return int(value)
+
+
+def check_camera(cam: Camera, where: str) -> None:
+    """Refuse values no real camera has, in one line naming the camera and the value.
+
+    Parameters
+    ----------
+    cam : Camera
+        As read.
+    where : str
+        The camera, for the message (``"calib.json: camera 2 (cam02)"``).
+
+    Raises
+    ------
+    InputError
+        A value that is not finite; a K whose last row is not [0, 0, 1] or with a lower
+        entry; focal lengths outside ``FOCAL_PER_SIDE`` of the larger image side; a principal
+        point more than one image away from the image; a skew larger than the focal length;
+        an R that is not a rotation; a distortion term past ``MAX_DISTORTION``, more than
+        ``MAX_DISTORTION_TERMS`` terms, or non-zero terms past k3.
+    """
+    K, R, t, dist = cam.K, cam.R, cam.t, cam.dist
+    for name, value in (("K", K), ("R", R), ("t", t), ("dist", dist)):
+        if not np.isfinite(value).all():
+            raise InputError(f"{where}: {name} holds a value that is not finite ({np.asarray(value).tolist()})")
+    if np.abs(K[2] - [0.0, 0.0, 1.0]).max() > 1e-9 or abs(K[1, 0]) > 1e-9:
+        raise InputError(f"{where}: K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got rows {K.tolist()}")
+    side = max(cam.width, cam.height)
+    lo, hi = FOCAL_PER_SIDE[0] * side, FOCAL_PER_SIDE[1] * side
+    for name, f in (("fx", K[0, 0]), ("fy", K[1, 1])):
+        if not lo <= f <= hi:
+            raise InputError(
+                f"{where}: focal length {name} = {f:.6g} pixels is outside {lo:g}-{hi:g} for a {cam.width}x{cam.height} "
+                "image (a field of view of 0.6-169 degrees); K is in pixels"
+            )
+    for name, c, n in (("cx", K[0, 2], cam.width), ("cy", K[1, 2], cam.height)):
+        if not -n <= c <= 2 * n:
+            raise InputError(
+                f"{where}: principal point {name} = {c:.6g} is more than one image from the {n}-pixel side"
+            )
+    if abs(K[0, 1]) > K[0, 0]:
+        raise InputError(f"{where}: skew K[0][1] = {K[0, 1]:.6g} is larger than the focal length {K[0, 0]:.6g}")
+    if abs(np.linalg.det(R) - 1) > 1e-3 or np.abs(R @ R.T - np.eye(3)).max() > 1e-3:
+        raise InputError(f"{where}: R is not a rotation (det {np.linalg.det(R):.4f}); OpenCV world-to-camera expected")
+    if dist.size > MAX_DISTORTION_TERMS:
+        raise InputError(f"{where}: dist has {dist.size} terms; OpenCV's models have at most {MAX_DISTORTION_TERMS}")
+    if np.abs(dist).max(initial=0.0) > MAX_DISTORTION:
+        raise InputError(f"{where}: distortion term {np.abs(dist).max():.6g} is beyond {MAX_DISTORTION:g}: not a lens")
+    if np.any(dist[5:]):
+        raise InputError(
+            f"{where}: dist terms past k1, k2, p1, p2, k3 (OpenCV's rational and thin-prism models) are not modelled; "
+            "calibrate with the 5-term model"
+        )
+
+
+def check_cameras_see(cameras: list[Camera], seq, *, samples: int = 2000) -> None:
+    """Refuse a camera that sees none of a sequence: its calibration does not belong to the
+    meshes (another world, unit or up axis; a wrong R or t).
+
+    A camera sees the sequence when its vertices, in some frame (up to 20 frames and
+    ``samples`` vertices looked at), project inside its image in front of it, spanning at
+    least ``MIN_SEEN_PIXELS``.
+
+    Parameters
+    ----------
+    cameras : list of Camera
+        In the meshes' world (after :func:`convert_cameras`).
+    seq : MeshSequence
+        One of the sequences the cameras filmed.
+    samples : int
+        Vertices per frame looked at.
+
+    Raises
+    ------
+    InputError
+        Naming the camera, the sequence and where the mesh lands.
+    """
+    frames = np.unique(np.linspace(0, seq.n_frames - 1, min(seq.n_frames, 20)).round().astype(int))
+    for cam in cameras:
+        seen = False
+        for f in frames:
+            v = np.asarray(seq.frame(int(f))[0], np.float64)
+            v = v[:: max(1, len(v) // samples)]
+            with np.errstate(all="ignore"):
+                uv, z = cam.project(v)
+            inside = (z > 0) & (uv[:, 0] >= -0.5) & (uv[:, 0] < cam.width - 0.5)
+            inside &= (uv[:, 1] >= -0.5) & (uv[:, 1] < cam.height - 0.5)
+            # A few pixels at least: a camera 1e300 m away sees every vertex at its centre.
+            if inside.sum() > 1 and np.ptp(uv[inside], axis=0).max() >= MIN_SEEN_PIXELS:
+                seen = True
+                break
+        if not seen:
+            with np.errstate(all="ignore"):
+                uv, z = cam.project(np.asarray(seq.bounds().mean(axis=0), np.float64)[None])
+            where = "behind it" if not z[0] > 0 else f"at pixel ({uv[0, 0]:.4g}, {uv[0, 1]:.4g}), {z[0]:.3g} m away"
+            raise InputError(
+                f"camera {cam.name} sees none of {seq.name} (its centre lands {where}; the image is "
+                f"{cam.width}x{cam.height}): the calibration is not of these meshes; check R, t and --up/--scale"
+            )
+
+
 def read_calibration(path: str | Path) -> list[Camera]:
     """Cameras from a calibration JSON (see the module docstring); one clear line on any problem.
 
@@ -297,8 +417,9 @@ def read_calibration(path: str | Path) -> list[Camera]:
     ------
     InputError
         Where the file cannot be read or parsed, has no ``"cameras"`` list, or a camera lacks
-        a field, has a non-finite or non-3x3 ``K`` or ``R``, an ``R`` that is not a rotation,
-        non-positive focal lengths or image size; or where two cameras share a name.
+        a field, has a non-3x3 ``K`` or ``R``, an image side that is not a whole number in
+        1-``MAX_IMAGE_SIDE``, or a value :func:`check_camera` refuses; or where two cameras
+        share a name.
     """
     from surfanim.io.jsonfile import read_json
 
@@ -314,25 +435,17 @@ def read_calibration(path: str | Path) -> list[Camera]:
             K = np.asarray(c["K"], np.float64)
             R = np.asarray(c["R"], np.float64)
             t = np.asarray(c["t"], np.float64).reshape(3)
-            w, h = int(c["width"]), int(c["height"])
+            w, h = _integer(c["width"], where, "width"), _integer(c["height"], where, "height")
             dist = np.asarray(c.get("dist", [0.0] * 5), np.float64).reshape(-1)
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(
                 f"{where}: {exc.__class__.__name__} {exc}: needs K (3x3), R (3x3), t (3), width, height"
             ) from None
-        if (
-            K.shape != (3, 3)
-            or R.shape != (3, 3)
-            or not (np.isfinite(K).all() and np.isfinite(R).all() and np.isfinite(t).all())
-        ):
-            raise InputError(f"{where}: K and R must be finite 3x3 matrices")
-        if abs(np.linalg.det(R) - 1) > 1e-3 or np.abs(R @ R.T - np.eye(3)).max() > 1e-3:
-            raise InputError(
-                f"{where}: R is not a rotation (det {np.linalg.det(R):.4f}); OpenCV world-to-camera expected"
-            )
-        if K[0, 0] <= 0 or K[1, 1] <= 0 or w < 1 or h < 1:
-            raise InputError(f"{where}: focal lengths and image size must be positive")
-        out.append(Camera(str(c.get("name", f"cam{i:02d}")), K, R, t, w, h, dist))
+        if K.shape != (3, 3) or R.shape != (3, 3):
+            raise InputError(f"{where}: K and R must be 3x3 matrices")
+        cam = Camera(str(c.get("name", f"cam{i:02d}")), K, R, t, w, h, dist)
+        check_camera(cam, where)
+        out.append(cam)
     names = [c.name for c in out]
     if len(set(names)) != len(names):
         raise InputError(f"{path}: camera names must be unique")

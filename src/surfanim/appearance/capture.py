@@ -88,8 +88,12 @@ CAPTURE_FORMAT = 1
 
 
 def _key(store, name: str) -> tuple[str, dict[str, Any], list[str], int]:
+    return _key_of(name, store.hash_of(name))
+
+
+def _key_of(name: str, sequence_hash: str) -> tuple[str, dict[str, Any], list[str], int]:
     # A capture belongs to one state of its sequence: re-ingesting the sequence orphans it.
-    return f"capture-{name}", {}, [store.hash_of(name)], CAPTURE_FORMAT
+    return f"capture-{name}", {}, [sequence_hash], CAPTURE_FORMAT
 
 
 def write_capture(
@@ -122,6 +126,12 @@ def write_capture(
     UnknownSequenceError
         ``name`` is not a sequence of ``store``.
     """
+    kind, params, inputs, version = _key(store, name)
+    store.stage(kind, params, inputs, version, _filler(name, cameras, frames, images, visibility, source), replace=True)
+
+
+def _filler(name: str, cameras: list[Camera], frames, images, visibility: np.ndarray, source: str):
+    """The stage's ``compute(group)`` writing one capture (see :func:`write_capture`)."""
     if isinstance(images, ViewFiles):
         shape = (len(images.cameras), images.n_frames, images.cameras[0].height, images.cameras[0].width, 3)
     else:
@@ -143,8 +153,7 @@ def write_capture(
         g.create_array("visibility", data=np.packbits(visibility, axis=-1))
         g.attrs["vertices"] = int(visibility.shape[-1])
 
-    kind, params, inputs, version = _key(store, name)
-    store.stage(kind, params, inputs, version, fill, replace=True)
+    return fill
 
 
 def load_capture(store, name: str) -> Capture | None:
@@ -207,12 +216,15 @@ class ViewFiles:
         F, one image per camera per frame.
     files : list of list of Path or Path
         Per camera its sorted image files, or its video.
+    progress : callable, optional
+        ``progress()`` after each image read.
     """
 
     folder: Path
     cameras: list[Camera]
     n_frames: int
     files: list
+    progress: Any = None
 
     def images(self):
         """``(camera, frame, image (H, W, 3) uint8)`` one image at a time (a video is decoded
@@ -224,32 +236,55 @@ class ViewFiles:
             An image or video frame cannot be read or is not the camera's size, or a video
             ends early.
         """
-        import imageio.v3 as iio
-
         for c, (cam, where) in enumerate(zip(self.cameras, self.files, strict=True)):
             stream = None if isinstance(where, list) else _video_frames(where)  # decoded once, in order
             try:
                 for f in range(self.n_frames):
                     path = where[f] if stream is None else where
                     try:
-                        im = np.asarray(iio.imread(path) if stream is None else next(stream))
+                        im = _read_image(path, cam) if stream is None else next(stream)
                     except StopIteration:
                         raise InputError(
                             f"{path}: the video ends at frame {f}, {self.n_frames} frames expected"
                         ) from None
-                    except (OSError, ValueError, IndexError) as exc:
-                        raise InputError(f"{path}: frame {f} cannot be read ({type(exc).__name__}: {exc})") from None
-                    if im.ndim == 2:
-                        im = np.repeat(im[..., None], 3, axis=2)
+                    except Exception as exc:  # noqa: BLE001 - any decoder's failure on a user file is one line
+                        raise InputError(
+                            f"{path}: frame {f} cannot be read as an image ({type(exc).__name__}: {exc})"
+                        ) from None
                     if im.shape[:2] != (cam.height, cam.width):
                         raise InputError(
                             f"{path}: frame {f} is {im.shape[1]}x{im.shape[0]}, camera {cam.name} is calibrated for "
                             f"{cam.width}x{cam.height}"
                         )
-                    yield c, f, im[..., :3]
+                    yield c, f, im
+                    if self.progress is not None:
+                        self.progress()
+                if stream is not None and next(stream, None) is not None:
+                    raise InputError(f"{where}: the video has more than the {self.n_frames} frames of its sequence")
             finally:
                 if stream is not None:
                     stream.close()  # the decoder, even when the video has frames to spare
+
+
+def _read_image(path: Path, cam: Camera) -> np.ndarray:
+    """One view image as (H, W, 3) uint8: grey becomes RGB, alpha is dropped, 16 bits keep
+    their top 8, palettes and other modes are converted. An image of another size than the
+    camera's is returned undecoded-size-checked (its header is read, its pixels are not)."""
+    from PIL import Image
+
+    with Image.open(path) as im:  # closed on any failure: a decoder must not leak the file
+        if im.size != (cam.width, cam.height):
+            return np.zeros((im.size[1], im.size[0], 3), np.uint8)  # the caller names the size
+        im.load()
+        if im.mode.startswith("I;16"):
+            a = (np.asarray(im).astype(np.uint16) >> 8).astype(np.uint8)
+        elif im.mode in ("L", "RGB"):
+            a = np.asarray(im)
+        else:
+            a = np.asarray(im.convert("RGB"))
+    if a.ndim == 2:
+        a = np.repeat(a[..., None], 3, axis=2)
+    return np.ascontiguousarray(a[..., :3])
 
 
 def _ffmpeg(path: Path) -> str:
@@ -303,7 +338,7 @@ def find_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where
 
     Per camera (by name) a folder ``CAMERA/`` of images (.png, .jpg, .jpeg, .tif, .tiff, .bmp;
     frame order = sorted file names) or a video ``CAMERA.mp4`` (.mov, .avi, .mkv); the folder
-    wins where there are both. One image per frame; grey images become RGB, alpha is dropped.
+    is refused where there are both. One image per frame; grey images become RGB, alpha is dropped.
 
     Parameters
     ----------
@@ -340,6 +375,10 @@ def find_views(views: str | Path, cameras: list[Camera], n_frames: int, *, where
             )
         folder = views / cam.name
         video = next((views / f"{cam.name}{e}" for e in VIDEO_SUFFIXES if (views / f"{cam.name}{e}").exists()), None)
+        if folder.is_dir() and video is not None:
+            raise InputError(
+                f"{views}: camera {cam.name!r} has both a folder {cam.name}/ and a video {video.name}; keep one"
+            )
         if folder.is_dir():
             found = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
             if len(found) != n_frames:
@@ -364,8 +403,11 @@ def _check_video_length(video: Path, n_frames: int, where: str) -> None:
     try:
         count, _ = imageio_ffmpeg.count_frames_and_secs(str(video))
     except (OSError, RuntimeError) as exc:
-        raise InputError(f"{video}: not a readable video ({type(exc).__name__}: {exc})") from None
-    if 0 < count < n_frames:
+        # imageio-ffmpeg puts ffmpeg's whole output in the message (its banner, 15-23 lines):
+        # the last line is ffmpeg's reason.
+        reason = next((line.strip() for line in reversed(str(exc).splitlines()) if line.strip()), type(exc).__name__)
+        raise InputError(f"{video}: not a readable video (ffmpeg: {reason})") from None
+    if count > 0 and count != n_frames:
         raise InputError(f"{video}: {count} frames for the {n_frames} frames{where}")
 
 
@@ -436,12 +478,47 @@ def attach_views(store, name: str, cameras: list[Camera], images, *, source: str
     RenderError
         No OpenGL context for the depth maps.
     """
+    w = views_write(store.load_sequence(name), cameras, images, source=source, progress=progress)
+    store.stage(w.kind, w.params, w.inputs, w.version, w.compute, replace=True)
+    capture = load_capture(store, name)
+    assert capture is not None  # just written
+    return capture
+
+
+def views_write(seq, cameras: list[Camera], images, *, source: str, progress=None):
+    """The capture of ``seq`` from user views, ready to commit with or after the sequence.
+
+    The visibility is computed now (a depth test of each frame against each camera); the
+    images are read when the result is filled, so a file that cannot be decoded then writes
+    nothing. :func:`surfanim.io.ingest.ingest` commits it in one step with the sequence
+    (all or nothing), :func:`attach_views` onto a stored sequence.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+        The sequence, 4D video.
+    cameras, images, source, progress
+        As :func:`attach_views`.
+
+    Returns
+    -------
+    DerivedWrite
+        For :meth:`Store.write_sequences` (``derived=``) or :meth:`Store.stage`.
+
+    Raises
+    ------
+    InputError
+        The sequence is not 4D video.
+    RenderError
+        No OpenGL context for the depth maps.
+    """
     from surfanim.appearance.fvv import vertex_visibility
     from surfanim.appearance.views import ViewRenderer
+    from surfanim.data.hashing import sequence_hash
+    from surfanim.data.store import DerivedWrite
 
-    seq = store.load_sequence(name)
     if not seq.consistent_topology:
-        raise InputError(f"{name}: multi-view texturing needs 4D video (one connectivity)")
+        raise InputError(f"{seq.name}: multi-view texturing needs 4D video (one connectivity)")
     F = seq.n_frames
     renderer = ViewRenderer()
     try:
@@ -453,7 +530,5 @@ def attach_views(store, name: str, cameras: list[Camera], images, *, source: str
                 progress(f + 1, F)
     finally:
         renderer.release()
-    write_capture(store, name, cameras, np.arange(F), images, vis, source=source)
-    capture = load_capture(store, name)
-    assert capture is not None  # just written
-    return capture
+    kind, params, inputs, version = _key_of(seq.name, sequence_hash(seq))
+    return DerivedWrite(kind, params, inputs, version, _filler(seq.name, cameras, np.arange(F), images, vis, source))

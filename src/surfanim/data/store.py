@@ -443,7 +443,9 @@ class Store:
                     shutil.rmtree(child, ignore_errors=True)
 
     # -- sequences --------------------------------------------------------------------------
-    def write_sequences(self, sequences: Iterable[MeshSequence], *, replace: bool = False) -> None:
+    def write_sequences(
+        self, sequences: Iterable[MeshSequence], *, replace: bool = False, derived: Iterable[DerivedWrite] = ()
+    ) -> None:
         """Add sequences in one atomic step; nothing is written when any is refused.
 
         New names are appended to the store's order; a replaced sequence keeps its place.
@@ -454,6 +456,10 @@ class Store:
             The sequences, with distinct names.
         replace : bool
             Replace stored sequences of the same names instead of refusing them.
+        derived : iterable of DerivedWrite
+            Results that belong with these sequences (a capture the user supplied with them),
+            filled first and committed in the same step: an exception while filling one
+            writes neither them nor the sequences.
 
         Raises
         ------
@@ -483,6 +489,13 @@ class Store:
                 _write_sequence_group(tmp / rel.replace("/", "_"), seq)
                 staged[rel] = tmp / rel.replace("/", "_")
                 entries.append(_sequence_entry(seq, rel, digest))
+            results = {}
+            for i, d in enumerate(derived):
+                rel, entry = self._fill_derived(
+                    tmp / f"derived{i}", d.kind, {**d.params, "algorithm": d.version}, d.inputs, d.compute
+                )
+                staged[rel] = tmp / f"derived{i}"
+                results[d.kind] = entry
 
             def change(manifest):
                 present = [e["name"] for e in manifest["sequences"]]
@@ -495,6 +508,7 @@ class Store:
                     by_name[e["name"]] = e
                 order = present + [e["name"] for e in entries if e["name"] not in present]
                 manifest["sequences"] = [by_name[n] for n in order]
+                manifest["derived"].update(results)
 
             self._commit(staged, change)
 
@@ -767,26 +781,12 @@ class Store:
         two runs of one analysis on one store both succeed and neither deletes the group the
         other is reading.
         """
-        import zarr
-
         inputs = list(inputs)
         key = self.derived_key(kind, params, inputs)
         with self._staging() as tmp:
-            group_path = tmp / "group"
-            group = zarr.open_group(str(group_path), mode="w")
-            group.attrs.update({"kind": kind, "params": json.loads(canonical_json(params)), "inputs": inputs})
+            rel, entry, group = self._open_derived(tmp / "group", kind, params, inputs)
             yield group
-            # A fresh path each time: a damaged group of the same key is replaced, not kept.
-            rel = f"derived/{_safe_id(kind)}-{key[:16]}-{uuid.uuid4().hex[:8]}"
-            entry = {
-                "kind": kind,
-                "key": key,
-                "params": json.loads(canonical_json(params)),
-                "inputs": inputs,
-                "path": rel,
-                "checksums": _write_checksums(group_path),
-                "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
-            }
+            entry["checksums"] = _write_checksums(tmp / "group")
 
             def change(manifest):
                 current = manifest["derived"].get(kind)
@@ -794,7 +794,35 @@ class Store:
                     return  # another writer's result of this key came first: it stands, ours is collected
                 manifest["derived"][kind] = entry
 
-            self._commit({rel: group_path}, change)
+            self._commit({rel: tmp / "group"}, change)
+
+    def _open_derived(self, group_path: Path, kind: str, params: dict[str, Any], inputs: list[str]):
+        """A fresh zarr group at ``group_path`` for a result of this key, with its manifest
+        entry (checksums still to be taken once it is filled) and its place in the store."""
+        import zarr
+
+        key = self.derived_key(kind, params, inputs)
+        group = zarr.open_group(str(group_path), mode="w")
+        group.attrs.update({"kind": kind, "params": json.loads(canonical_json(params)), "inputs": inputs})
+        # A fresh path each time: a damaged group of the same key is replaced, not kept.
+        rel = f"derived/{_safe_id(kind)}-{key[:16]}-{uuid.uuid4().hex[:8]}"
+        entry = {
+            "kind": kind,
+            "key": key,
+            "params": json.loads(canonical_json(params)),
+            "inputs": inputs,
+            "path": rel,
+            "checksums": None,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        }
+        return rel, entry, group
+
+    def _fill_derived(self, group_path: Path, kind: str, params: dict[str, Any], inputs, compute):
+        """Open, fill (``compute(group)``) and checksum one result in staging: its place and entry."""
+        rel, entry, group = self._open_derived(group_path, kind, params, list(inputs))
+        compute(group)
+        entry["checksums"] = _write_checksums(group_path)
+        return rel, entry
 
 
 # The per-file checksums of a derived group, written beside its chunks; the manifest holds
@@ -859,6 +887,25 @@ class StageResult:
     key: str  # the result's key: the input of the stages that read it
     cached: bool  # read from the store rather than computed
     seconds: float
+
+
+@dataclass(frozen=True)
+class DerivedWrite:
+    """A result to commit together with sequences (:meth:`Store.write_sequences`): what
+    :meth:`Store.stage` takes, for data that must not exist without them.
+
+    Attributes
+    ----------
+    kind, params, inputs, version, compute
+        As :meth:`Store.stage`; ``inputs`` may hold the content hashes of the sequences being
+        written (:func:`~surfanim.data.hashing.sequence_hash`).
+    """
+
+    kind: str
+    params: dict[str, Any]
+    inputs: list[str]
+    version: int
+    compute: Callable[[Any], None]
 
 
 def pid_alive(pid: int) -> bool:

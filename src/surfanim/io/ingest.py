@@ -659,7 +659,7 @@ def ingest(
         raise InputError("--views and --calibration go together (multi-view images and their cameras)")
     cameras = None
     if calibration is not None:
-        from surfanim.appearance.cameras import convert_cameras, read_calibration
+        from surfanim.appearance.cameras import check_cameras_see, convert_cameras, read_calibration
 
         # Calibrated in the source's world: converted like the meshes (--up, --scale).
         cameras = convert_cameras(read_calibration(calibration), up or "y", scale)
@@ -695,18 +695,51 @@ def ingest(
     if cameras is not None:
         assert views is not None  # checked above: --views and --calibration go together
         found_views = _views_of(Path(views), sequences, cameras)  # checked before anything is written
-    store = Store.open_or_create(output)
-    store.write_sequences(sequences, replace=replace)
-    report: dict = {}
-    if found_views:
-        from surfanim.appearance.capture import attach_views
+        for seq in sequences:
+            check_cameras_see(cameras, seq)
+        from surfanim.memory import check_disk, check_memory
 
-        assert cameras is not None  # views are only found with cameras
-        report["views"] = []
-        for seq, files in found_views:
-            with bar(seq.n_frames, f"views of {seq.name}") as step:
-                attach_views(store, seq.name, cameras, files, source=str(files.folder), progress=step)
-            report["views"].append({"sequence": seq.name, "cameras": len(cameras), "frames": seq.n_frames})
+        cam = cameras[0]
+        # The images as stored (compression aside: photographs barely compress), and the views
+        # one frame's depth test and decoding hold (colour, depth and the decoded image).
+        check_disk(
+            3.0 * cam.width * cam.height * len(cameras) * sum(s.n_frames for s in sequences),
+            output,
+            f"storing {len(cameras)} cameras of {cam.width}x{cam.height} images",
+            "free disk space or give fewer cameras",
+        )
+        check_memory(
+            16.0 * cam.width * cam.height * len(cameras),
+            f"the depth test of {len(cameras)} cameras of {cam.width}x{cam.height}",
+            "give smaller images or fewer cameras",
+        )
+    report: dict = {}
+    created = not Store.exists(output)
+    store = Store.open_or_create(output)
+    try:
+        captures = []
+        if found_views:
+            from surfanim.appearance.capture import views_write
+
+            assert cameras is not None  # views are only found with cameras
+            report["views"] = []
+            for seq, files in found_views:
+                with bar(seq.n_frames, f"visibility of {seq.name}") as step:
+                    captures.append(views_write(seq, cameras, files, source=str(files.folder), progress=step))
+                report["views"].append({"sequence": seq.name, "cameras": len(cameras), "frames": seq.n_frames})
+        # The sequences and their captures in one commit: images that cannot be decoded (read
+        # while the capture is filled) leave the store as it was, and the corrected rerun works.
+        n_images = sum(len(cameras or []) * seq.n_frames for seq, _ in found_views)
+        with bar(n_images or None, "images", unit="image") as step:
+            for _, files in found_views:
+                files.progress = step
+            store.write_sequences(sequences, replace=replace, derived=captures)
+    except BaseException:
+        if created:  # nothing of this ingest stays, not even an empty store
+            import shutil
+
+            shutil.rmtree(store.path, ignore_errors=True)
+        raise
     report["sequences"] = [
         {
             "name": s.name,

@@ -189,3 +189,27 @@ def test_a_synthesis_whose_glb_would_pass_4_gib_is_refused_before_the_search(sma
     check_glb_size(20_000, 8, "x", "y")  # 1.6 GB of weights, under the limit: no refusal
     with pytest.raises(InputError, match="4 GiB"):
         check_glb_size(int(GLB_LIMIT**0.5), 8, "x", "y")
+
+
+def test_a_space_that_does_not_fit_is_refused_before_its_arrays(parametric_studio, monkeypatch):
+    """Issue 25.3: each space of a spaces file is estimated before its poses and blends are
+    made (a 1 MB file of many spaces grew 4 GB a minute); the estimate names the space."""
+    from surfanim.errors import MemoryLimitError
+    from surfanim.parametric.build import build_parametric_graph
+
+    layout = {
+        "spaces": {
+            "stand": {"sources": ["stand"]},
+            "locomotion": {"sources": ["walk_slow", "walk", "jog"], "parameter": "speed"},
+        },
+        "links": [["stand", "locomotion"]],
+    }
+    # Each space is a few MB (stand: 100 samples of 1,990 vertices): 1 MB refuses the first.
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", "1M")
+    with pytest.raises(
+        MemoryLimitError, match=r"space '(stand|locomotion)' \(\d motions x \d+ samples of 1990 vertices"
+    ):
+        build_parametric_graph(parametric_studio, layout, log=None)
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", "2G")
+    graph, _ = build_parametric_graph(parametric_studio, layout, log=None)
+    assert set(graph.spaces) == {"stand", "locomotion"}

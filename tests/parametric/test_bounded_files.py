@@ -112,3 +112,72 @@ def test_a_role_given_a_space_that_cannot_play_it_is_one_line(parametric_studio)
     }
     with pytest.raises(InputError, match=r"roles\.locomotion: 'hop' cannot steer it: locomotion needs a cyclic space"):
         build_parametric_graph(parametric_studio, layout, log=None)
+
+
+@pytest.mark.parametrize(
+    ("space", "says"),
+    [
+        # Before: "cannot convert float NaN to integer".
+        (
+            {"sources": ["walk_slow", "walk", "jog"], "parameters": {"speed": [-1e308, 0, 1e308]}},
+            r"parameters.speed.\d: -?1e\+308 is (less than the minimum of -|greater than the maximum of )1000000 ",
+        ),
+        # Before: accepted, the space's range came out 0-4 m/s and a commanded 1.3 m/s played 0.89.
+        (
+            {"sources": ["walk_slow", "walk", "jog"], "parameters": {"speed": [1, 2, 1e308]}},
+            "parameters.speed.2: 1e\\+308 is greater than the maximum of 1000000",
+        ),
+        (
+            {"sources": ["walk_slow", "walk", "jog"], "parameters": {"speed": [1, 2, 50]}},
+            "parameters.speed reaches 50 m/s, beyond the 30 m/s any motion reaches",
+        ),
+        (
+            {"sources": ["walk_slow", "walk", "jog"], "parameter": "speed", "keys": {"KeyQ": 1e308}},
+            "keys.KeyQ: 1e\\+308 is greater than the maximum of 1000",
+        ),
+        (
+            {"sources": ["walk_slow", "walk", "jog"], "parameter": "speed", "keys": {"KeyQ": -1e308}},
+            "keys.KeyQ: -1e\\+308 is less than the minimum of -1000",
+        ),
+    ],
+)
+def test_annotated_values_and_key_rates_are_bounded(tmp_path, capsys, space, says):
+    """Each is one line naming the key, exit 2, before any space is built (spaces -> play,
+    with the file as a user would write it)."""
+    path = tmp_path / "spaces.json"
+    path.write_text(json.dumps({"spaces": {"stand": {"sources": ["stand"]}, "go": space}, "links": [["stand", "go"]]}))
+    with pytest.raises(InputError, match=says):
+        from surfanim.parametric.build import space_specs
+
+        space_specs(read_layout(path))
+    code = main(
+        ["play", str(tmp_path / "no-db"), "--spaces", str(path), "--script", str(path), "-o", str(tmp_path / "o")]
+    )
+    assert code == 2 and capsys.readouterr().err.count("\n") == 1 and not (tmp_path / "o").exists()
+
+
+def test_key_rates_from_a_layout_dict_are_bounded():
+    """The viewer's own check, for layouts given as dicts (the library's path): NaN and inf too."""
+    from surfanim.viewer.server import key_bindings
+
+    for rate in (float("nan"), float("-inf"), 1e308, True):
+        layout = {"spaces": {"go": {"sources": ["walk"], "parameter": "speed", "keys": {"KeyQ": rate}}}}
+        with pytest.raises(InputError, match="the rate must be a number within"):
+            key_bindings(layout)
+    assert key_bindings({"spaces": {"go": {"sources": ["walk"], "keys": {"KeyQ": 0.5}}}}) == {"KeyQ": ("go", 0.5)}
+
+
+def test_a_grid_of_one_motion_is_one_line(parametric_studio):
+    """Before: an 87-line QhullError traceback (the four measured points coincide)."""
+    layout = {
+        "spaces": {
+            "stand": {"sources": ["stand"]},
+            "grid": {"sources": [["walk", "walk"], ["walk", "walk"]], "parameter": ["speed", "direction"]},
+        },
+        "links": [["stand", "grid"]],
+    }
+    with pytest.raises(
+        InputError, match=r"space 'grid': its grid of sources measures speed .* do not span an area"
+    ) as info:
+        build_parametric_graph(parametric_studio, layout, log=None)
+    assert "\n" not in str(info.value) and "sources walk)" in str(info.value)

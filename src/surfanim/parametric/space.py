@@ -34,6 +34,18 @@ import numpy as np
 from surfanim.errors import InputError
 
 PARAMETERS = ("speed", "direction", "length", "height")
+PARAMETER_UNITS = {"speed": " m/s", "direction": " deg/s", "length": " m", "height": " m"}
+#: The largest annotated value taken (``parameters`` in a spaces file), by parameter; None: any
+#: other name. Past these a value is a typo or a unit slip (12.4 m/s is the fastest human
+#: sprint, 8.95 m the long-jump record): before, speeds up to 1e308 were accepted and the
+#: space's range came out as 0-4 m/s.
+PLAUSIBLE_VALUE: dict[str | None, float] = {
+    "speed": 30.0,
+    "direction": 720.0,
+    "length": 30.0,
+    "height": 10.0,
+    None: 1e6,
+}
 
 
 #: Annotated parameters that set the root motion (the others are labels).
@@ -96,6 +108,14 @@ class SpaceSpec:
                 raise InputError(
                     f"{where}: parameters.{self.parameter} needs one number per source "
                     f"({len(self.sources)}), got {self.values!r}"
+                )
+            bound = PLAUSIBLE_VALUE.get(self.parameter, PLAUSIBLE_VALUE[None])
+            if np.abs(v).max() > bound:
+                unit = PARAMETER_UNITS.get(self.parameter, "")
+                raise InputError(
+                    f"{where}: parameters.{self.parameter} reaches {np.abs(v).max():.6g}{unit}, beyond the "
+                    f"{bound:g}{unit} any {'motion' if self.parameter in PARAMETERS else 'parameter'} reaches here; "
+                    f"got {self.values!r}"
                 )
             if len(v) > 1 and not (np.diff(v) > 0).all():
                 raise InputError(
@@ -668,6 +688,7 @@ class Space:
             u1 = np.linspace(0.0, rows - 1, per_pair // 2 * (rows - 1) + 1)
             u2 = np.linspace(0.0, cols - 1, per_pair // 2 * (cols - 1) + 1)
             p = np.array([[[self.measure(np.array([x, y]))[a] for a in self.spec.axes] for y in u2] for x in u1])
+            _check_spans_area(p.reshape(-1, 2), self.spec)
             return GridMap(u1, u2, p, (self.spec.axes[0], self.spec.axes[1]))
         if self.spec.parameter is None:
             return None
@@ -677,6 +698,39 @@ class Space:
         u = np.linspace(0.0, self.u_max, per_pair * (self.n - 1) + 1)
         p = np.array([self.measure(x)[self.spec.parameter] for x in u])
         return ParameterMap(u, p)
+
+
+def _check_space_memory(spec: SpaceSpec, n: int, samples: int, vertices: int, hybrid: int) -> None:
+    """Refuse a space whose arrays will not fit, before they are made (each space of a spaces
+    file is checked in turn, against what the ones built before it left free)."""
+    from surfanim.memory import check_memory
+
+    if spec.grid is not None:
+        blends = (spec.grid[0] - 1) * (spec.grid[1] - 1) * hybrid * hybrid
+    else:
+        blends = max(n - 1, 0) * max(hybrid - 2, 0)
+    # float32 poses and velocities, the blends, and the float64 resampled poses and their warp.
+    need = 12.0 * vertices * samples * (2 * n + blends) + 2 * 24.0 * vertices * samples * n
+    check_memory(
+        need,
+        f"space {spec.name!r} ({n} motions x {samples} samples of {vertices} vertices, {blends} blends per sample)",
+        "give the space fewer sources, or the character fewer vertices",
+    )
+
+
+def _check_spans_area(points: np.ndarray, spec: SpaceSpec) -> None:
+    """Refuse a grid whose sources measure two parameters that do not vary independently
+    (one motion four times, or sources lined up): no triangulation inverts it."""
+    span = np.ptp(points, axis=0)
+    scaled = (points - points.mean(axis=0)) / np.maximum(span, 1e-12)
+    sv = np.linalg.svd(scaled, compute_uv=False) if len(points) >= 2 else np.zeros(2)
+    if not (span > 1e-9).all() or sv[-1] < 1e-3 * max(sv[0], 1e-12):
+        assert spec.axes is not None  # a grid's two parameters
+        ranges = ", ".join(f"{a} {points[:, i].min():.3g}-{points[:, i].max():.3g}" for i, a in enumerate(spec.axes))
+        raise InputError(
+            f"space {spec.name!r}: its grid of sources measures {ranges}, which do not span an area: a grid needs "
+            f"motions that differ in both {spec.axes[0]} and {spec.axes[1]} (sources {', '.join(dict.fromkeys(spec.sources))})"
+        )
 
 
 def build_space(
@@ -770,6 +824,7 @@ def build_space(
         frames_of.append(verts)
     if samples is None:
         samples = max(8, int(round(periods[0])))
+    _check_space_memory(spec, len(seqs), samples, len(canonical), hybrid)
     # Cycles start at the pose that best matches the first motion's first frame, so that
     # phases agree before the warp refines them.
     for i, local in enumerate(locals_):

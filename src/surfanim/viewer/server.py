@@ -118,8 +118,18 @@ def key_bindings(layout: dict | None) -> dict[str, tuple[str, float]]:
                 raise InputError(f"spaces.{name}.keys: {code!r} is not a key code (e.g. KeyQ, Digit1, ArrowUp)")
             if code in _KEYS or code in out:
                 raise InputError(f"spaces.{name}.keys: {code!r} is already bound")
+            if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not abs(rate) <= MAX_KEY_RATE:
+                raise InputError(
+                    f"spaces.{name}.keys.{code}: the rate must be a number within +-{MAX_KEY_RATE:g} per second, "
+                    f"got {rate!r}"
+                )
             out[code] = (name, float(rate))
     return out
+
+
+#: The largest rate a key binding may give (parameter units per second held): a key held for a
+#: tick must not throw the parameter past every range (NaN, inf and 1e308 were accepted).
+MAX_KEY_RATE = 1000.0
 
 
 #: Keyboard rates: speed change per second held, direction while a turn key is held.

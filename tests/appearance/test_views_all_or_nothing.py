@@ -227,3 +227,31 @@ def test_every_calibration_value_is_checked(capture, tmp_path, capsys):
         code, err = _ingest(root, db, root / "views", calib, capsys)
         assert code == 2 and len(err) == 1 and message in err[0], (how, err)
         assert ("cam01" in err[0] or "JSON" in message) and not db.exists(), (how, err)
+
+
+def test_views_of_3d_video_write_nothing(capture, tmp_path, capsys):
+    """Multi-view texturing needs one connectivity: views given with 3D video (every frame its
+    own triangulation) are one line and no store; before, the sequence was committed without
+    its capture and the corrected rerun needed --replace."""
+    from surfanim.io.export import export_sequence
+    from surfanim.studio import build_studio
+
+    root, _ = capture
+    if "studio" not in root.name:
+        pytest.skip("one connectivity check: the studio's views serve (samba's frames are 4D video)")
+    seq = build_studio(n_vertices=2000, motions=["walk"], remesh=True)["walk"]
+    frames = [seq.frame(f) for f in range(FRAMES)]
+    clip = tmp_path / "clip"
+    for f, (v, faces) in enumerate(frames):
+        one = type(seq)("clip", v[None], faces, fps=seq.fps)
+        export_sequence(one, tmp_path / f"f{f}", fmt="obj")
+        (tmp_path / f"f{f}" / "clip_0000.obj").rename(tmp_path / f"frame_{f:04d}.obj")
+    clip.mkdir()
+    for f in range(FRAMES):
+        (tmp_path / f"frame_{f:04d}.obj").rename(clip / f"frame_{f:04d}.obj")
+    db = tmp_path / "db"
+    argv = ["-q", "ingest", str(clip), "-o", str(db), "--topology", "per-frame", "--views", str(root / "views")]
+    code = main([*argv, "--calibration", str(root / "calib.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "needs 4D video" in err[0], err
+    assert not db.exists()

@@ -258,21 +258,38 @@ def split_seams(faces: np.ndarray, uv_faces: np.ndarray, uv: np.ndarray) -> tupl
     )
 
 
-def rotation_y(angle: float) -> np.ndarray:
-    """Rotation about the vertical (y) axis.
+def _axis_rotations(angle, rows) -> np.ndarray:
+    """``(..., 3, 3)`` matrices from ``rows``: per row, per column, a code (``c``, ``s``,
+    ``-s``, ``1`` or ``0``) of cos, sin, -sin, one or zero of the angles."""
+    c, s = np.cos(angle), np.sin(angle)
+    parts = {"c": c, "s": s, "-s": -s, "1": np.ones_like(c), "0": np.zeros_like(c)}
+    return np.stack([np.stack([parts[k] for k in row], -1) for row in rows], -2).astype(np.float64)
+
+
+def rotation_y(angle) -> np.ndarray:
+    """Rotations about the vertical (y) axis.
 
     Parameters
     ----------
-    angle : float
+    angle : float or (...,) float
         Radians; positive turns +z towards +x.
 
     Returns
     -------
-    (3, 3) float64
-        Rotation matrix acting on column vectors.
+    (3, 3) or (..., 3, 3) float64
+        Rotation matrices acting on column vectors.
     """
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return _axis_rotations(angle, (("c", "0", "s"), ("0", "1", "0"), ("-s", "0", "c")))
+
+
+def rotation_x(angle) -> np.ndarray:
+    """Rotations about x (positive tips +y towards +z), shaped as :func:`rotation_y`."""
+    return _axis_rotations(angle, (("1", "0", "0"), ("0", "c", "-s"), ("0", "s", "c")))
+
+
+def rotation_z(angle) -> np.ndarray:
+    """Rotations about z (positive turns +x towards +y), shaped as :func:`rotation_y`."""
+    return _axis_rotations(angle, (("c", "-s", "0"), ("s", "c", "0"), ("0", "0", "1")))
 
 
 def up_axis_matrix(up: str) -> np.ndarray:

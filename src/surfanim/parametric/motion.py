@@ -49,14 +49,6 @@ def headings(vertices: np.ndarray, canonical: np.ndarray, weights: np.ndarray | 
     return np.unwrap(np.arctan2(num, den))
 
 
-def _rot_y(angle: np.ndarray | float) -> np.ndarray:
-    """``(..., 3, 3)`` rotations about +y."""
-    c, s = np.cos(angle), np.sin(angle)
-    r = np.zeros(np.shape(angle) + (3, 3))
-    r[..., 0, 0], r[..., 0, 2], r[..., 1, 1], r[..., 2, 0], r[..., 2, 2] = c, s, 1.0, -s, c
-    return r
-
-
 def root_motion(vertices: np.ndarray, canonical: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The root of every frame: ground position and heading.
 
@@ -98,7 +90,7 @@ def local_poses(vertices: np.ndarray, ground: np.ndarray, heading: np.ndarray) -
     v[..., 0] -= ground[:, None, 0]
     v[..., 2] -= ground[:, None, 1]
     # v @ R(-h).T row-wise: R(-h).T = R(h)
-    return np.einsum("fvj,fij->fvi", v, _rot_y(-np.asarray(heading))).astype(np.float32)
+    return np.einsum("fvj,fij->fvi", v, rotation_y(-np.asarray(heading))).astype(np.float32)
 
 
 def place(local: np.ndarray, x: float, z: float, heading: float) -> np.ndarray:
@@ -118,7 +110,7 @@ def place(local: np.ndarray, x: float, z: float, heading: float) -> np.ndarray:
     (V, 3) float32
         The placed pose (a new array).
     """
-    out = local @ _rot_y(np.float64(heading)).T.astype(np.float32)
+    out = local @ rotation_y(np.float64(heading)).T.astype(np.float32)
     out[:, 0] += np.float32(x)
     out[:, 2] += np.float32(z)
     return out

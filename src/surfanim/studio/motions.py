@@ -15,13 +15,13 @@ from typing import Any
 
 import numpy as np
 
+from surfanim.data.geometry import rotation_x, rotation_y
 from surfanim.studio.skeleton import (
     REST_JOINTS,
     STAND_PELVIS_Y,
     J,
     apply,
     leg_reach_height,
-    rot_y,
 )
 
 G = 9.81
@@ -110,9 +110,7 @@ def _path(t: np.ndarray, speed: float, turn: float):
 
 def _foot_point(plant: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, pivot_local: np.ndarray):
     """Ankle position when the foot, yawed and pitched, rests on the ground pivot ``plant``."""
-    from surfanim.studio.skeleton import rot_x
-
-    rot = rot_y(yaw) @ rot_x(pitch)
+    rot = rotation_y(yaw) @ rotation_x(pitch)
     return plant + apply(rot, -pivot_local)
 
 
@@ -192,8 +190,8 @@ def locomotion(
         ankle_flat = mid_pos + sign * width * lat
         ankle_flat[:, 1] = ANKLE_Y
         # Pivots of heel strike and toe-off, on the ground, for every plant.
-        heel = ankle_flat + apply(rot_y(mid_head), FOOT_HEEL)
-        ball = ankle_flat + apply(rot_y(mid_head), FOOT_BALL)
+        heel = ankle_flat + apply(rotation_y(mid_head), FOOT_HEEL)
+        ball = ankle_flat + apply(rotation_y(mid_head), FOOT_BALL)
         idx = (k - ks[0]).astype(int)
         stance = u < duty
         su = np.clip(u / duty, 0, 1)

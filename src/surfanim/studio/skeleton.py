@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from surfanim.data.geometry import rotation_x, rotation_y, rotation_z
+
 # Rest skeleton (metres, y up, facing +z; the character's left is +x). Height 1.75 m.
 REST = {
     "pelvis": (0.0, 0.95, 0.0),
@@ -69,37 +71,6 @@ LEG_LOWER = float(np.linalg.norm(REST_POSITIONS[J["knee_l"]] - REST_POSITIONS[J[
 ARM_UPPER = float(np.linalg.norm(REST_POSITIONS[J["shoulder_l"]] - REST_POSITIONS[J["elbow_l"]]))
 ARM_LOWER = float(np.linalg.norm(REST_POSITIONS[J["elbow_l"]] - REST_POSITIONS[J["wrist_l"]]))
 STAND_PELVIS_Y = REST["pelvis"][1]
-
-
-def rot_y(a: np.ndarray) -> np.ndarray:
-    """Rotations about y (positive turns +z towards +x).
-
-    Parameters
-    ----------
-    a : (F,) float
-        Angles, radians.
-
-    Returns
-    -------
-    (F, 3, 3) float64
-    """
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
-
-
-def rot_x(a: np.ndarray) -> np.ndarray:
-    """Rotations about x (positive tips +y towards +z): ``(F,)`` radians to ``(F, 3, 3)`` as :func:`rot_y`."""
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
-
-
-def rot_z(a: np.ndarray) -> np.ndarray:
-    """Rotations about z (positive turns +x towards +y): ``(F,)`` radians to ``(F, 3, 3)`` as :func:`rot_y`."""
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
 
 
 def apply(m: np.ndarray, v) -> np.ndarray:
@@ -200,16 +171,16 @@ def joint_positions(pose: dict) -> tuple[np.ndarray, dict]:
     R = REST_POSITIONS
     out = np.zeros((F, len(JOINTS), 3))
     yaw = pose["yaw"]
-    r_pelvis = rot_y(yaw) @ rot_z(pose.get("pelvis_roll", np.zeros(F)))
-    r_chest = rot_y(yaw + pose.get("chest_yaw", np.zeros(F))) @ rot_x(pose.get("lean", np.zeros(F)))
+    r_pelvis = rotation_y(yaw) @ rotation_z(pose.get("pelvis_roll", np.zeros(F)))
+    r_chest = rotation_y(yaw + pose.get("chest_yaw", np.zeros(F))) @ rotation_x(pose.get("lean", np.zeros(F)))
     out[:, J["pelvis"]] = P
     out[:, J["spine"]] = P + apply(
-        r_pelvis @ rot_x(0.5 * pose.get("lean", np.zeros(F))), R[J["spine"]] - R[J["pelvis"]]
+        r_pelvis @ rotation_x(0.5 * pose.get("lean", np.zeros(F))), R[J["spine"]] - R[J["pelvis"]]
     )
     for name in ("chest", "neck", "head", "head_top"):
         out[:, J[name]] = out[:, J["spine"]] + apply(r_chest, R[J[name]] - R[J["spine"]])
     if "head_nod" in pose:
-        r_head = r_chest @ rot_x(pose["head_nod"])
+        r_head = r_chest @ rotation_x(pose["head_nod"])
         for name in ("head", "head_top"):
             out[:, J[name]] = out[:, J["neck"]] + apply(r_head, R[J[name]] - R[J["neck"]])
     axes = {
@@ -233,17 +204,17 @@ def joint_positions(pose: dict) -> tuple[np.ndarray, dict]:
             flex = pose.get("elbow" + s, np.zeros(F))
             up_rest = R[J["elbow" + s]] - R[J["shoulder" + s]]
             fo_rest = R[J["wrist" + s]] - R[J["elbow" + s]]
-            r_up = r_chest @ rot_z(sign * abduct) @ rot_x(-swing)
+            r_up = r_chest @ rotation_z(sign * abduct) @ rotation_x(-swing)
             elbow = shoulder + apply(r_up, up_rest)
-            wrist = elbow + apply(r_up @ rot_x(-flex), fo_rest)
-            hand_dir = apply(r_up @ rot_x(-flex), fo_rest)
+            wrist = elbow + apply(r_up @ rotation_x(-flex), fo_rest)
+            hand_dir = apply(r_up @ rotation_x(-flex), fo_rest)
         out[:, J["elbow" + s]] = elbow
         out[:, J["wrist" + s]] = wrist
         hand_len = np.linalg.norm(R[J["hand" + s]] - R[J["wrist" + s]])
         out[:, J["hand" + s]] = wrist + hand_len * hand_dir / np.linalg.norm(hand_dir, axis=1, keepdims=True)
 
         # Foot: rigid, yawed, pitched about a pivot on the ground (heel or toe).
-        foot_rot = rot_y(pose["foot_yaw" + s]) @ rot_x(pose.get("foot_pitch" + s, np.zeros(F)))
+        foot_rot = rotation_y(pose["foot_yaw" + s]) @ rotation_x(pose.get("foot_pitch" + s, np.zeros(F)))
         ankle_rest = R[J["ankle" + s]]
         toe_rest = R[J["toe" + s]]
         ankle = pose["ankle" + s]

@@ -278,12 +278,12 @@ def test_decomposition_cache_is_bounded(monkeypatch):
     import surfanim.blend.nonlinear as nonlinear
 
     v0, f = bent_cylinder(0.0)
-    b = NonlinearBlender(v0, f)
     per_pair = 2 * len(f) * (4 + 9) * 8
-    monkeypatch.setattr(nonlinear, "BLEND_CACHE_BYTES", int(2.5 * per_pair))
+    monkeypatch.setattr(nonlinear, "BLEND_CACHE_BYTES", int(2.5 * per_pair))  # read by each new blender
+    b = NonlinearBlender(v0, f)
     for k in range(5):
         b.blend(np.stack([v0, bent_cylinder(0.2 * k)[0]]), [0.5, 0.5])
-    assert len(b._cache) == 2 and b._cache_bytes == 2 * per_pair
+    assert len(b._cache) == 2 and b._cache.nbytes == 2 * per_pair
 
 
 def turned(x, rotation):

@@ -23,7 +23,6 @@ OpenGL context can be made, use the reference (``texture.texture_frame``).
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Iterator
 from typing import Any
 
@@ -33,6 +32,7 @@ from surfanim.appearance.cameras import Camera
 from surfanim.blend.align import align_rigid_y
 from surfanim.data.geometry import rotation_y
 from surfanim.errors import InputError
+from surfanim.lru import ByteBudgetLRU
 from surfanim.render.context import create_context, current, flush, require_moderngl, write_matrix
 
 __all__ = ["MAX_CAMERAS", "ProjectiveTexturer", "face_bits"]
@@ -212,8 +212,7 @@ class ProjectiveTexturer:
         )
         self._targets: dict = {}
         self._depths: dict = {}
-        self._cache: OrderedDict = OrderedDict()
-        self._cached_bytes = 0
+        self._cache: ByteBudgetLRU[dict] = ByteBudgetLRU(self.cache_bytes, on_evict=_release_source)
         self.uploads = 0  # source frames uploaded (cache misses), for figures
 
     def _program(self, cameras: int):
@@ -244,7 +243,6 @@ class ProjectiveTexturer:
         key = (id(source.capture), int(source.index))
         entry = self._cache.get(key)
         if entry is not None:
-            self._cache.move_to_end(key)
             return entry
         moderngl = require_moderngl()
         cams = source.capture.cameras
@@ -277,16 +275,9 @@ class ProjectiveTexturer:
             "vao": vao,
             "program": program,
             "cameras": _camera_uniforms(cams),
-            "bytes": images.nbytes + padded.nbytes + vbo.size,
         }
-        self._cache[key] = entry
-        self._cached_bytes += entry["bytes"]
+        self._cache.put(key, entry, images.nbytes + padded.nbytes + vbo.size)
         self.uploads += 1
-        while self._cached_bytes > self.cache_bytes and len(self._cache) > 1:
-            _, old = self._cache.popitem(last=False)
-            self._cached_bytes -= old["bytes"]
-            for name in ("vao", "vbo", "images", "seen"):
-                old[name].release()
         return entry
 
     @current
@@ -539,6 +530,12 @@ class ProjectiveTexturer:
         """Release the OpenGL context (and with it every buffer and texture)."""
         self._cache.clear()
         self.ctx.release()
+
+
+def _release_source(entry: dict) -> None:
+    """Free the GPU objects of a source frame dropped from the cache."""
+    for name in ("vao", "vbo", "images", "seen"):
+        entry[name].release()
 
 
 def _camera_uniforms(cameras: list[Camera]) -> dict[str, bytes]:

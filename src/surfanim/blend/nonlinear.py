@@ -32,7 +32,6 @@ caches them by the meshes' content.
 from __future__ import annotations
 
 import hashlib
-from collections import OrderedDict
 from typing import Literal
 
 import numpy as np
@@ -41,6 +40,7 @@ from numpy.typing import ArrayLike
 
 from surfanim.blend._volume import closed_surface
 from surfanim.errors import InputError, ParameterError, TopologyMismatchError
+from surfanim.lru import ByteBudgetLRU
 from surfanim.tolerances import BLEND_CACHE_BYTES
 
 
@@ -455,8 +455,7 @@ class NonlinearBlender:
 
         self._n_pieces, self._piece = connected_components(lap, directed=False)
         self._piece_size = np.bincount(self._piece, minlength=self._n_pieces).astype(np.float64)
-        self._cache: OrderedDict[bytes, tuple[np.ndarray, np.ndarray]] = OrderedDict()
-        self._cache_bytes = 0
+        self._cache: ByteBudgetLRU[tuple[np.ndarray, np.ndarray]] = ByteBudgetLRU(BLEND_CACHE_BYTES)
 
     def decompose(
         self, meshes: np.ndarray, *, method: Literal["quaternion", "svd"] = "quaternion"
@@ -504,16 +503,11 @@ class NonlinearBlender:
         key = h.digest()
         hit = self._cache.get(key)
         if hit is not None:
-            self._cache.move_to_end(key)
             return hit
         quats, stretch = self.decompose(meshes)
         quats.setflags(write=False)
         stretch.setflags(write=False)
-        self._cache[key] = (quats, stretch)
-        self._cache_bytes += quats.nbytes + stretch.nbytes
-        while self._cache_bytes > BLEND_CACHE_BYTES and len(self._cache) > 1:
-            _, (q_old, s_old) = self._cache.popitem(last=False)
-            self._cache_bytes -= q_old.nbytes + s_old.nbytes
+        self._cache.put(key, (quats, stretch), quats.nbytes + stretch.nbytes)
         return quats, stretch
 
     def volumes(self, meshes: np.ndarray) -> np.ndarray | None:

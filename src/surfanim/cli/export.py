@@ -17,6 +17,7 @@ def add_parser(sub, parents):
     )
     s.add_argument(
         "--format",
+        dest="fmt",  # the library's name, so its messages name the option (ParameterError)
         choices=["obj", "ply", "pc2", "mdd"],
         help="per-frame format when OUT is a folder (default obj); pc2|mdd: a point cache OUT.pc2|.mdd "
         "with the rest mesh OUT.obj beside it (y up, metres)",
@@ -45,7 +46,7 @@ def run(args) -> int:
     seq = store.load_sequence(args.sequence)
     with bar(seq.n_frames, "export") as step:
         written = export_sequence(
-            seq, args.output, fmt=args.format, compress=args.compress, replace=args.replace, progress=step
+            seq, args.output, fmt=args.fmt, compress=args.compress, replace=args.replace, progress=step
         )
     beside = f" (and beside it {', '.join(p.name for p in written[1:])})" if len(written) > 1 else ""
     print(f"{seq.name}: {seq.n_frames} frames -> {written[0]}{beside}")

@@ -7,13 +7,26 @@ import os
 import shutil
 from pathlib import Path
 
-from surfanim.errors import InputError, OutputError
+from surfanim.errors import InputError, OutputError, ParameterError
 from surfanim.io.glb import COMPRESS_CHOICES, Compress, glb_bytes, glb_weight_bytes, write_glb
 from surfanim.io.meshfile import write_obj, write_ply
 from surfanim.io.verify import check_written, sync_file
 from surfanim.outputs import WRITE_ERRORS, clean_partials, partial_path, write_failed
 
-__all__ = ["export_sequence", "glb_bytes", "glb_weight_bytes", "write_glb"]
+__all__ = ["EXPORT_FORMATS", "export_sequence", "glb_bytes", "glb_weight_bytes", "write_glb"]
+
+#: What each output suffix writes (no suffix: a folder of OBJ or PLY frames).
+EXPORT_FORMATS = {
+    ".usd": "usd",
+    ".usdc": "usd",
+    ".usda": "usd",
+    ".usdz": "usd",
+    ".glb": "glb",
+    ".pc2": "point cache",
+    ".mdd": "point cache",
+}
+#: Formats of a folder's frames, and of a point cache named by ``fmt``.
+FRAME_FORMATS = ("obj", "ply")
 
 
 def export_sequence(
@@ -72,31 +85,33 @@ def export_sequence(
     suffix = out.suffix.lower()
     if fmt in POINT_CACHE_FORMATS and suffix == "":
         out, suffix = out.with_suffix(f".{fmt}"), f".{fmt}"
-    if suffix not in ("", ".usd", ".usdc", ".usda", ".usdz", ".glb", ".pc2", ".mdd"):
-        raise InputError(f"{out}: output must end in .usd, .usdc, .usda, .usdz, .glb, .pc2 or .mdd, or be a folder")
-    if fmt is not None and fmt not in ("obj", "ply", *POINT_CACHE_FORMATS):
-        raise InputError(f"--format must be obj, ply, pc2 or mdd, not {fmt!r}")
+    kind = EXPORT_FORMATS.get(suffix, "frames" if suffix == "" else None)
+    if kind is None:
+        known = list(EXPORT_FORMATS)
+        raise InputError(f"{out}: output must end in {', '.join(known[:-1])} or {known[-1]}, or be a folder")
+    if fmt is not None and fmt not in (*FRAME_FORMATS, *POINT_CACHE_FORMATS):
+        raise ParameterError(f"fmt must be {', '.join((*FRAME_FORMATS, *POINT_CACHE_FORMATS))}, not {fmt!r}", "fmt")
     if fmt in POINT_CACHE_FORMATS and suffix != f".{fmt}":
-        raise InputError(f"{out}: --format {fmt} writes a .{fmt} file")
+        raise ParameterError(f"{out}: fmt {fmt} writes a .{fmt} file", "fmt")
     if compress is not None and compress not in COMPRESS_CHOICES:
-        raise InputError(f"--compress must be one of {', '.join(COMPRESS_CHOICES)}, not {compress!r}")
-    if compress is not None and suffix != ".glb":
-        raise InputError(f"{out}: --compress applies to GLB output only")
+        raise ParameterError(f"compress must be one of {', '.join(COMPRESS_CHOICES)}, not {compress!r}", "compress")
+    if compress is not None and kind != "glb":
+        raise ParameterError(f"{out}: compress applies to GLB output only", "compress")
     if suffix and out.is_dir():
         raise InputError(f"{out}: is a folder; give a file name")
-    written = _files_written(seq, out, suffix)
+    written = _files_written(seq, out, kind)
     taken = [p for p in written if p.exists() and (p != out or suffix != "" or not p.is_dir() or any(p.iterdir()))]
     if taken and not replace:
-        if suffix == "":
+        if kind == "frames":
             raise InputError(f"{out}: exists and is not an empty folder; use --replace to replace it")
         also = f" (written beside {out.name})" if taken[0] != out else ""
         raise InputError(f"{taken[0]}: exists{also}; use --replace to overwrite it")
-    if suffix in (".pc2", ".mdd"):
+    if kind == "point cache":
         from surfanim.io.pointcache import check_point_cache
 
         check_point_cache(seq, suffix[1:])
-    _check_export_memory(seq, suffix, out)
-    if suffix == ".glb":
+    _check_export_memory(seq, kind, suffix, out)
+    if kind == "glb":
         from surfanim.io.glb import check_glb_size
 
         check_glb_size(
@@ -110,7 +125,7 @@ def export_sequence(
     clean_partials(out.parent)
     tmp = partial_path(out)
     try:
-        if suffix == "":
+        if kind == "frames":
             _write_frames(seq, tmp, fmt or "obj", progress)
             for f in tmp.iterdir():
                 sync_file(f)
@@ -120,11 +135,11 @@ def export_sequence(
             return written
         # Every format writes into a hidden folder, checked whole before any file is renamed.
         tmp.mkdir()
-        if suffix in (".usd", ".usdc", ".usda", ".usdz"):
+        if kind == "usd":
             from surfanim.io.usd import write_usd
 
             write_usd(tmp / out.name, seq)  # the stage and its texture (STEM.png)
-        elif suffix == ".glb":
+        elif kind == "glb":
             with open(tmp / out.name, "wb") as fh:
                 write_glb(seq, fh, compress=compress or "quantize")
         else:
@@ -151,13 +166,13 @@ def export_sequence(
     return written
 
 
-def _files_written(seq, out: Path, suffix: str) -> list[Path]:
+def _files_written(seq, out: Path, kind: str) -> list[Path]:
     """The paths an export writes: ``out``, then what goes beside it (a stage's or a rest
     mesh's texture and material, a point cache's rest mesh)."""
     textured = seq.texture is not None
-    if suffix in (".usd", ".usdc", ".usda"):
+    if kind == "usd" and out.suffix.lower() != ".usdz":  # a .usdz packs its texture inside
         return [out, *([out.with_suffix(".png")] if textured else [])]
-    if suffix in (".pc2", ".mdd"):
+    if kind == "point cache":
         beside = [".obj", *([".mtl", ".png"] if textured else [])]
         return [out, *(out.with_suffix(x) for x in beside)]
     return [out]
@@ -170,19 +185,19 @@ def _move_beside(tmp: Path, out: Path) -> None:
         os.replace(f, out.parent / f.name)
 
 
-def _check_export_memory(seq, suffix: str, out: Path) -> None:
+def _check_export_memory(seq, kind: str, suffix: str, out: Path) -> None:
     from surfanim.memory import check_disk, check_memory
 
     size = float(seq.vertices.nbytes + (seq.faces.nbytes if not seq.consistent_topology else 0))
-    if suffix in (".glb", ".pc2", ".mdd"):  # streamed to the file: the disk is what it needs
-        glb = suffix == ".glb" and seq.consistent_topology
+    if kind in ("glb", "point cache"):  # streamed to the file: the disk is what it needs
+        glb = kind == "glb" and seq.consistent_topology
         check_disk(
             1.5 * size + (glb_weight_bytes(seq.n_frames) if glb else 0.0),
             out.parent,
             f"exporting {seq.name} ({seq.n_frames} frames) as {suffix[1:].upper()}",
             "export a shorter sequence",
         )
-    elif suffix != "":  # USD holds every time sample (points and normals) in memory until it saves
+    elif kind == "usd":  # USD holds every time sample (points and normals) in memory until it saves
         check_memory(
             4.5 * size,
             f"exporting {seq.name} ({seq.n_frames} frames) as {suffix}",

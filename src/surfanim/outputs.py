@@ -49,8 +49,9 @@ __all__ = [
 ]
 
 
-def check_output(out: Path, replace: bool) -> None:
-    """Refuse an output folder that exists and is not empty, unless ``replace``.
+def check_output(out: Path, replace: bool, *, remedy: str = "use --replace to overwrite it") -> None:
+    """Refuse an output folder that exists and is not empty, unless ``replace``: the one
+    wording of that refusal.
 
     Parameters
     ----------
@@ -58,6 +59,8 @@ def check_output(out: Path, replace: bool) -> None:
         The result folder asked for.
     replace : bool
         Allow an existing ``out`` (it is replaced when the new folder is complete).
+    remedy : str
+        What the user can do, ending the message.
 
     Raises
     ------
@@ -65,7 +68,7 @@ def check_output(out: Path, replace: bool) -> None:
         ``out`` is a file, or a folder with something in it, and ``replace`` is False.
     """
     if out.exists() and not replace and (not out.is_dir() or any(out.iterdir())):
-        raise InputError(f"{out}: exists and is not an empty folder (use --replace to overwrite it)")
+        raise InputError(f"{out}: exists and is not an empty folder; {remedy}")
 
 
 def check_name(name: str, option: str = "--name") -> str:

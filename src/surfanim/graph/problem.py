@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from surfanim.errors import InputError, NoPathError
+from surfanim.errors import InputError, NoPathError, ParameterError
 from surfanim.graph.records import Transition
 
 __all__ = [
@@ -93,7 +93,7 @@ class Targets:
     def __post_init__(self) -> None:
         distance, time, w_dist, w_time = self.distance, self.time, self.w_dist, self.w_time
         if distance is not None and not (np.isfinite(distance) and distance >= 0):
-            raise InputError(f"distance target must be a non-negative number of metres, got {distance}")
+            raise ParameterError(f"distance must be a non-negative number of metres, got {distance}", "distance")
         if time is not None and not time >= 1:
             raise InputError(f"time target must be at least 1 frame, got {time}")
         if not (w_dist >= 0 and w_time > 0 and np.isfinite(w_dist) and np.isfinite(w_time)):

@@ -11,7 +11,7 @@ from surfanim.errors import InputError, OutputError, ParameterError
 from surfanim.io.glb import COMPRESS_CHOICES, Compress, glb_bytes, glb_weight_bytes, write_glb
 from surfanim.io.meshfile import write_obj, write_ply
 from surfanim.io.verify import check_written, sync_file
-from surfanim.outputs import WRITE_ERRORS, clean_partials, partial_path, write_failed
+from surfanim.outputs import WRITE_ERRORS, check_output, clean_partials, partial_path, write_failed
 
 __all__ = ["EXPORT_FORMATS", "export_sequence", "glb_bytes", "glb_weight_bytes", "write_glb"]
 
@@ -103,7 +103,7 @@ def export_sequence(
     taken = [p for p in written if p.exists() and (p != out or suffix != "" or not p.is_dir() or any(p.iterdir()))]
     if taken and not replace:
         if kind == "frames":
-            raise InputError(f"{out}: exists and is not an empty folder; use --replace to replace it")
+            check_output(out, replace)
         also = f" (written beside {out.name})" if taken[0] != out else ""
         raise InputError(f"{taken[0]}: exists{also}; use --replace to overwrite it")
     if kind == "point cache":

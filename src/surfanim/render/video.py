@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from surfanim.errors import InputError, RenderError
-from surfanim.outputs import clean_partials, partial_path
+from surfanim.outputs import check_output, clean_partials, partial_path
 from surfanim.render.camera import CameraMode
 
 
@@ -151,12 +151,8 @@ def render_sequence(
 
     if camera not in ("follow", "fixed", "orbit") and not str(camera).lower().endswith(".json"):
         raise InputError(f"--camera must be follow, fixed, orbit or a .json camera path, not {camera!r}")
-    if (
-        frames_dir is not None
-        and Path(frames_dir).exists()
-        and (not Path(frames_dir).is_dir() or any(Path(frames_dir).iterdir()))
-    ):
-        raise InputError(f"{frames_dir}: exists and is not an empty folder; choose a new folder for the frames")
+    if frames_dir is not None:
+        check_output(Path(frames_dir), False, remedy="choose a new folder for the frames")
     own = renderer is None
     r = renderer or OffscreenRenderer(width, height)
     eyes, targets = _prepare(seq, r, camera)

@@ -1049,7 +1049,7 @@ def _read_sequence_group(path: Path) -> MeshSequence:
     keys = set(g.array_keys())
 
     def get(name):
-        return g[name][...] if name in keys else None
+        return np.asarray(g[name]) if name in keys else None
 
     layout = attrs.get("layout")
     if layout not in ("shared", "per-frame"):

@@ -210,8 +210,8 @@ def _weld_kernel():
                     ri, rj = _find(parent, i), _find(parent, j)
                     if ri != rj:
                         parent[max(ri, rj)] = min(ri, rj)
-        for i in range(nv):
-            parent[i] = _find(parent, i)
+        for k in range(nv):
+            parent[k] = _find(parent, k)
         return parent
 
     def kernel(v, f, rel):
@@ -867,6 +867,7 @@ def database_histograms(db, params: HistogramParams = HistogramParams(), *, prog
     """
     p = resolve_params(db, params)
     assert p.radius is not None and p.voxel is not None  # resolved
+    radius, voxel = p.radius, p.voxel
     n = db.n_frames
     fine = p.phi * p.sub
     raw = np.zeros((n, p.shells, p.theta, fine), np.float64)
@@ -880,8 +881,8 @@ def database_histograms(db, params: HistogramParams = HistogramParams(), *, prog
         return frame_histogram(
             seq.frame_vertices(i),
             seq.frame_faces(i),
-            radius=p.radius,
-            voxel=p.voxel,
+            radius=radius,
+            voxel=voxel,
             shells=p.shells,
             theta=p.theta,
             phi_fine=fine,

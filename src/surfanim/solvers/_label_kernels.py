@@ -604,7 +604,7 @@ def label_search(states, st_pos, bounds, limit, max_labels=1 << 25):
             if fin_dt[s] >= 0:
                 cost = _final_cost(c, x + fin_dx[s], t + fin_dt[s], bounds)
                 if cost < best:
-                    best, best_id, best_t, best_x = cost, lid, t + fin_dt[s], x + fin_dx[s]
+                    best, best_id, best_t, best_x = cost, int(lid), t + fin_dt[s], x + fin_dx[s]
             for a in range(arc_ptr[s], arc_ptr[s + 1]):
                 t2 = t + arc_dt[a]
                 if t2 > t_cap:

@@ -26,6 +26,7 @@ def attach(
     """
     where = {name: module for module, names in exports.items() for name in names}
     public = sorted(where)
+    REGISTRY[package] = (dict(exports), tuple(submodules))
 
     def __getattr__(name: str):
         if name in submodules:
@@ -46,3 +47,83 @@ def globals_of(package: str) -> dict:
     import sys
 
     return vars(sys.modules[package])
+
+
+#: Every package that :func:`attach` made lazy: its exports table and its submodules.
+REGISTRY: dict[str, tuple[dict[str, list[str]], tuple[str, ...]]] = {}
+
+STUB_HEADER = (
+    "# Written by `python -m surfanim._lazy` from this package's lazy exports, for type\n"
+    "# checkers and editors (the names resolve at run time through __getattr__): do not edit.\n"
+)
+
+
+def stub_text(package: str) -> str:
+    """The ``__init__.pyi`` of a lazy package: every public name imported from where it is
+    defined, so a type checker sees ``surfanim.synthesize``'s signature instead of ``Any``.
+
+    Parameters
+    ----------
+    package : str
+        A package whose ``__init__`` called :func:`attach` (imported first).
+
+    Returns
+    -------
+    str
+        The stub's text.
+    """
+    import importlib
+
+    module = importlib.import_module(package)
+    exports, submodules = REGISTRY[package]
+    lazy = {name for names in exports.values() for name in names}
+    imports, values = [], []
+    eager = [n for n in getattr(module, "__all__", []) if n not in lazy and n not in submodules]
+    for name in eager:
+        value = getattr(module, name)
+        if isinstance(value, (str, int, float)):
+            values.append(f"{name}: {type(value).__name__}")
+        else:
+            imports.append((value.__module__, name))
+    imports += [(f"{package}.{rel}", name) for rel, names in exports.items() for name in names]
+    imports += [(package, sub) for sub in submodules]
+    # In the order and layout ruff's isort and formatter give, so the stubs pass the linters.
+    lines = [STUB_HEADER] + [f"from {m} import {n} as {n}" for m, n in sorted(imports)]
+    if values:
+        lines += [""] + sorted(values)
+    lines += ["", "__all__ = ["] + [f'    "{n}",' for n in sorted({*eager, *lazy})] + ["]"]
+    return "\n".join(lines) + "\n"
+
+
+def lazy_packages() -> list[str]:
+    """Every lazy package of surfanim, imported (so that :data:`REGISTRY` holds them all)."""
+    import importlib
+    import pkgutil
+
+    import surfanim
+
+    for info in pkgutil.walk_packages(surfanim.__path__, "surfanim."):
+        if info.ispkg:
+            importlib.import_module(info.name)
+    return sorted(REGISTRY)
+
+
+def write_stubs() -> list[str]:
+    """Write the ``__init__.pyi`` of every lazy package; the paths written."""
+    import importlib
+    from pathlib import Path
+
+    written = []
+    for package in lazy_packages():
+        path = Path(importlib.import_module(package).__file__ or "").with_suffix(".pyi")
+        path.write_text(stub_text(package))
+        written.append(str(path))
+    return written
+
+
+if __name__ == "__main__":
+    # Run as a script this file is a second module, __main__: the packages register with the
+    # imported surfanim._lazy, whose functions must therefore do the writing.
+    from surfanim._lazy import write_stubs as _write_stubs
+
+    print("\n".join(_write_stubs()))

@@ -8,7 +8,9 @@ __getattr__, __dir__, __all__ = attach(
     {
         "export": ["export_sequence"],
         "gltf": ["load_gltf"],
-        "ingest": ["ingest", "read_source"],
+        # Not the function ingest: once its module is imported, Python binds the name
+        # surfanim.io.ingest to the module, so the re-export would give either by import order.
+        "ingest": ["read_source"],
         "meshfile": ["read_mesh", "read_obj", "read_ply", "write_obj", "write_ply"],
         "usd": ["read_usd", "write_usd"],
     },

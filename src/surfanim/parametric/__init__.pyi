@@ -1,0 +1,28 @@
+# Written by `python -m surfanim._lazy` from this package's lazy exports, for type
+# checkers and editors (the names resolve at run time through __getattr__): do not edit.
+
+from surfanim.parametric.build import build_parametric_graph as build_parametric_graph
+from surfanim.parametric.build import read_layout as read_layout
+from surfanim.parametric.controller import Controller as Controller
+from surfanim.parametric.controller import Roles as Roles
+from surfanim.parametric.controller import run_script as run_script
+from surfanim.parametric.graph import ParametricGraph as ParametricGraph
+from surfanim.parametric.run import play_script as play_script
+from surfanim.parametric.run import read_script as read_script
+from surfanim.parametric.space import Space as Space
+from surfanim.parametric.space import SpaceSpec as SpaceSpec
+from surfanim.parametric.space import build_space as build_space
+
+__all__ = [
+    "Controller",
+    "ParametricGraph",
+    "Roles",
+    "Space",
+    "SpaceSpec",
+    "build_parametric_graph",
+    "build_space",
+    "play_script",
+    "read_layout",
+    "read_script",
+    "run_script",
+]

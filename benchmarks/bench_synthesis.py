@@ -196,7 +196,7 @@ FIRST_SOLVE = """
 import pickle, sys, time
 t0 = time.perf_counter()
 if sys.argv[2] == "warm":
-    from surfanim.solvers.label import compile_kernels
+    from surfanim.warm import compile_kernels
     print(compile_kernels())
     raise SystemExit
 from surfanim.graph.path import optimal_path

@@ -21,21 +21,6 @@ from surfanim.solvers import Solver
 __all__ = ["Synthesis", "similarity", "synthesize", "transitions"]
 
 
-def _similarity(db: Database, histogram: HistogramParams, block: int):
-    from surfanim.errors import InputError
-    from surfanim.shape.histogram import database_histograms
-    from surfanim.shape.similarity import similarity_matrix
-
-    if not len(db):
-        raise InputError("the database has no sequences")
-    from surfanim.data.timing import common_rate
-
-    common_rate({s.name: s.fps for s in db})
-    hist, _, _, headings = database_histograms(db, histogram)
-    dist, shift = similarity_matrix(hist, histogram.sub, block=block)
-    return dist, shift, hist.shape[3], headings
-
-
 def similarity(
     db: Database, *, histogram: HistogramParams = HistogramParams(), block: int = 1024
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -65,9 +50,9 @@ def similarity(
     ParameterError
         The resolved voxel size or radius is not positive.
     """
-    from surfanim.shape.similarity import pair_angle
+    from surfanim.shape.similarity import database_similarity, pair_angle
 
-    dist, shift, fine, headings = _similarity(db, histogram, block)
+    dist, shift, fine, headings = database_similarity(db, histogram, block)
     return dist, pair_angle(shift, fine, headings[:, None], headings[None, :]).astype(np.float32)
 
 
@@ -101,17 +86,9 @@ def transitions(
         As :func:`similarity`: the database is empty; the resolved voxel size or radius is
         not positive.
     """
-    from surfanim.data.store import characters, topology_hash
-    from surfanim.graph.transitions import find_transitions
+    from surfanim.graph.transitions import database_transitions
 
-    dist, shift, fine, headings = _similarity(db, histogram, block)
-    allowed = None
-    if not params.across_characters:  # as the store pipeline: one performer never turns into another
-        entries = [{"name": s.name, "topology": topology_hash(s), "bounds": s.bounds().tolist()} for s in db]
-        of = characters(entries)
-        who = [of[s.name] for s in db]
-        allowed = np.equal.outer(who, who)
-    return find_transitions(dist, shift, db.frame_offsets, db.names, params, fine, allowed=allowed, headings=headings)
+    return database_transitions(db, histogram, params, block)
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,31 @@ from pathlib import Path
 import numpy as np
 
 
+def compile_kernels() -> float:
+    """Compile the label search's numba kernels into their cache now; returns the seconds taken.
+
+    numba compiles a kernel on its first call and keeps it in ``__pycache__`` beside the
+    source (or numba's user cache where that is read-only), keyed by the source and the CPU;
+    compiling them all takes ~20 s on a quiet 2-core machine, which the first path search of a
+    fresh install would otherwise spend (``surfanim warm`` and ``make`` call this once after
+    installing). Solves a two-sequence graph under each combination of targets, so every
+    kernel and branch the searches use is compiled with the argument types they pass.
+    """
+    from surfanim.graph.path import optimal_path
+    from surfanim.graph.records import Transition
+
+    t0 = time.perf_counter()
+    frames = {"a": 40, "b": 40}
+    steps = {"a": np.full(40, 0.03), "b": np.full(40, 0.05)}
+    trans = [
+        Transition(src, m, dst, n, L=2, cost=0.01, angle=0.0)
+        for src, m, dst, n in (("a", 30, "b", 5), ("b", 30, "a", 5), ("a", 35, "a", 4), ("b", 35, "b", 4))
+    ]
+    for kw in ({}, {"time": 120}, {"distance": 4.0}, {"distance": 4.0, "time": 120}):
+        optimal_path(frames, steps, trans, ("a", 0), ("b", 39), **kw)
+    return time.perf_counter() - t0
+
+
 def compile_all(log=None) -> dict[str, float]:
     """Compile the kernels of the path search, the shape stages and the blends.
 
@@ -31,8 +56,6 @@ def compile_all(log=None) -> dict[str, float]:
         Seconds per group: ``path search``, ``shape and graph``, ``blending`` and
         ``4D Video Textures``.
     """
-    from surfanim.solvers.label import compile_kernels
-
     seconds = {"path search": compile_kernels()}
     if log:
         log(f"path search kernels compiled ({seconds['path search']:.1f} s)")

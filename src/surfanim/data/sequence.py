@@ -162,14 +162,14 @@ class MeshSequence:
         InvalidMeshError
             No meshes, or one that is not a ``trimesh.Trimesh``.
         """
-        from surfanim.io.interop import sequence_from_trimesh
+        from surfanim.data.interop import sequence_from_trimesh
 
-        return sequence_from_trimesh(meshes, name=name, fps=fps)
+        return sequence_from_trimesh(meshes, name=name, fps=fps, cls=cls)
 
     def to_trimesh(self, frame: int = 0) -> Any:
         """Frame ``frame`` as a ``trimesh.Trimesh`` (``process=False``; a textured frame has
-        its seams split, see :func:`surfanim.io.interop.frame_to_trimesh`)."""
-        from surfanim.io.interop import frame_to_trimesh
+        its seams split, see :func:`surfanim.data.interop.frame_to_trimesh`)."""
+        from surfanim.data.interop import frame_to_trimesh
 
         return frame_to_trimesh(self, frame)
 

@@ -68,11 +68,11 @@ class SurfaceMotionGraph:
         InputError
             The database is empty.
         """
-        from surfanim.api import transitions
+        from surfanim.graph.transitions import database_transitions
 
         histogram = histogram or HistogramParams()
         params = params or TransitionParams()
-        found = transitions(db, histogram=histogram, params=params)
+        found = database_transitions(db, histogram, params)
         return cls([{"name": s.name, "frames": s.n_frames} for s in db], found, {"transitions": params.to_dict()})
 
     @property

@@ -486,3 +486,43 @@ def _cost_cuts(found: list[Transition], params: TransitionParams) -> list[Transi
         loops = [t.cost for t in found if t.source == t.target] or [t.cost for t in found]
         limit = min(limit, params.max_relative * float(np.median(loops)))
     return [t for t in found if t.cost <= limit]
+
+
+def database_transitions(db, histogram, params: TransitionParams, block: int = 1024) -> list[Transition]:
+    """Transitions between and within the sequences of an in-memory database (chapter Eq.
+    16.8-16.10): :func:`~surfanim.shape.similarity.database_similarity`, then
+    :func:`find_transitions`, one performer never turning into another unless
+    ``params.across_characters``.
+
+    Parameters
+    ----------
+    db : Database
+        The sequences, in memory.
+    histogram : HistogramParams
+        Shape histogram bins and the rotation search step.
+    params : TransitionParams
+        Blend window lengths, transitions kept per pair, shortest loop.
+    block : int
+        Frames per block of the matrix product.
+
+    Returns
+    -------
+    list of Transition
+
+    Raises
+    ------
+    InputError, ParameterError
+        As :func:`~surfanim.shape.similarity.database_similarity` and the histogram's
+        parameters.
+    """
+    from surfanim.data.store import characters, topology_hash
+    from surfanim.shape.similarity import database_similarity
+
+    dist, shift, fine, headings = database_similarity(db, histogram, block)
+    allowed = None
+    if not params.across_characters:  # as the store pipeline
+        entries = [{"name": s.name, "topology": topology_hash(s), "bounds": s.bounds().tolist()} for s in db]
+        of = characters(entries)
+        who = [of[s.name] for s in db]
+        allowed = np.equal.outer(who, who)
+    return find_transitions(dist, shift, db.frame_offsets, db.names, params, fine, allowed=allowed, headings=headings)

@@ -585,3 +585,43 @@ def pair_angle(shift, fine: int, heading_row, heading_col) -> np.ndarray:
     """
     a = shift_to_angle(shift, fine) + np.asarray(heading_row, np.float64) - np.asarray(heading_col, np.float64)
     return np.pi - np.mod(np.pi - a, 2 * np.pi)  # wrapped to (-pi, pi]
+
+
+def database_similarity(db, histogram, block: int = 1024):
+    """The similarity of every pair of frames of an in-memory database, from its histograms
+    (what the front door's :func:`surfanim.similarity` and the in-memory graph both use).
+
+    Parameters
+    ----------
+    db : Database
+        The sequences, in memory, of one frame rate.
+    histogram : HistogramParams
+        Shape histogram bins and the rotation search step.
+    block : int
+        Frames per block of the matrix product.
+
+    Returns
+    -------
+    dist : (N, N) float32
+    shift : (N, N) int
+        The best coarse shift of each pair.
+    fine : int
+        Fine azimuth bins (``hist.shape[3]``), for :func:`pair_angle`.
+    headings : (N,) float64
+        Each frame's canonical heading, radians.
+
+    Raises
+    ------
+    InputError
+        The database is empty, or its sequences differ in frame rate.
+    """
+    from surfanim.data.timing import common_rate
+    from surfanim.errors import InputError
+    from surfanim.shape.histogram import database_histograms
+
+    if not len(db):
+        raise InputError("the database has no sequences")
+    common_rate({s.name: s.fps for s in db})
+    hist, _, _, headings = database_histograms(db, histogram)
+    dist, shift = similarity_matrix(hist, histogram.sub, block=block)
+    return dist, shift, hist.shape[3], headings

@@ -18,7 +18,7 @@ from surfanim.errors import MemoryLimitError
 from surfanim.graph.problem import PathProblem, SolverResult, Targets
 from surfanim.memory import BUDGET_SHARE, available_memory, check_memory, format_bytes
 
-__all__ = ["BIN_METRES", "LIMIT_GROWTH", "MAX_BINS", "MAX_BIN_ENTRIES", "compile_kernels", "solve"]
+__all__ = ["BIN_METRES", "LIMIT_GROWTH", "MAX_BINS", "MAX_BIN_ENTRIES", "solve"]
 
 #: Binned bound (label search, distance and time targets): bins of at least this many metres,
 #: at most ``MAX_BINS`` of them, and no table over ``MAX_BIN_ENTRIES`` entries (uint16) -
@@ -173,28 +173,3 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
         if cap is not None and t_cap >= cap and limit > 1e12:
             return None
         limit = limit * LIMIT_GROWTH + 1e-6
-
-
-def compile_kernels() -> float:
-    """Compile the label search's numba kernels into their cache now; returns the seconds taken.
-
-    numba compiles a kernel on its first call and keeps it in ``__pycache__`` beside the
-    source (or numba's user cache where that is read-only), keyed by the source and the CPU;
-    compiling them all takes ~20 s on a quiet 2-core machine, which the first path search of a
-    fresh install would otherwise spend (``surfanim warm`` and ``make`` call this once after
-    installing). Solves a two-sequence graph under each combination of targets, so every
-    kernel and branch the searches use is compiled with the argument types they pass.
-    """
-    from surfanim.graph.path import optimal_path
-    from surfanim.graph.records import Transition
-
-    t0 = _time.perf_counter()
-    frames = {"a": 40, "b": 40}
-    steps = {"a": np.full(40, 0.03), "b": np.full(40, 0.05)}
-    trans = [
-        Transition(src, m, dst, n, L=2, cost=0.01, angle=0.0)
-        for src, m, dst, n in (("a", 30, "b", 5), ("b", 30, "a", 5), ("a", 35, "a", 4), ("b", 35, "b", 4))
-    ]
-    for kw in ({}, {"time": 120}, {"distance": 4.0}, {"distance": 4.0, "time": 120}):
-        optimal_path(frames, steps, trans, ("a", 0), ("b", 39), **kw)
-    return _time.perf_counter() - t0

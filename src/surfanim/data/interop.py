@@ -24,7 +24,7 @@ def _trimesh():
     return trimesh
 
 
-def sequence_from_trimesh(meshes: Sequence, *, name: str, fps: float):
+def sequence_from_trimesh(meshes: Sequence, *, name: str, fps: float, cls):
     """A sequence from one ``trimesh.Trimesh`` per frame.
 
     Parameters
@@ -35,6 +35,10 @@ def sequence_from_trimesh(meshes: Sequence, *, name: str, fps: float):
         Sequence name.
     fps : float
         Frames per second.
+    cls : type
+        ``MeshSequence`` (or a subclass): passed in by
+        :meth:`~surfanim.data.sequence.MeshSequence.from_trimesh`, so that this module need
+        not import the one that calls it.
 
     Returns
     -------
@@ -47,8 +51,6 @@ def sequence_from_trimesh(meshes: Sequence, *, name: str, fps: float):
     InvalidMeshError
         ``meshes`` is empty or holds something that is not a ``trimesh.Trimesh``.
     """
-    from surfanim.data.sequence import MeshSequence
-
     trimesh = _trimesh()
     meshes = list(meshes)
     if not meshes:
@@ -60,15 +62,15 @@ def sequence_from_trimesh(meshes: Sequence, *, name: str, fps: float):
     colors = [_vertex_colors(m) for m in meshes]
     shared = all(f.shape == faces[0].shape and np.array_equal(f, faces[0]) for f in faces)
     if not shared:
-        return MeshSequence.from_frames(
+        return cls.from_frames(
             name,
             [np.asarray(m.vertices, np.float32) for m in meshes],
             faces,
-            colors=None if any(c is None for c in colors) else colors,  # type: ignore[arg-type]
+            colors=None if any(c is None for c in colors) else colors,
             fps=fps,
         )
     uv, texture = _texture(meshes[0])
-    return MeshSequence(
+    return cls(
         name,
         np.stack([np.asarray(m.vertices, np.float32) for m in meshes]),
         faces[0],

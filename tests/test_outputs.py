@@ -11,7 +11,7 @@ import pytest
 from conftest import box_mesh
 from surfanim.cli import main
 from surfanim.errors import InputError
-from surfanim.outputs import atomic_file, clean_partials, partial_path
+from surfanim.files import atomic_file, clean_partials, partial_path
 
 
 def _dead_pid() -> int:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from surfanim.errors import MemoryLimitError
 
-__all__ = ["available_memory", "check_disk", "check_memory", "check_output_memory", "format_bytes"]
+__all__ = ["available_memory", "check_disk", "check_memory", "format_bytes"]
 
 #: The share of the available memory one computation may plan to use: the rest is headroom
 #: for the estimate's slack, the interpreter and the rest of the machine.
@@ -106,40 +106,6 @@ def check_memory(need: float, what: str, lower: str) -> None:
         raise MemoryLimitError(
             f"{what} needs about {format_bytes(need)} of memory and {format_bytes(have)} is available: {lower}"
         )
-
-
-#: Copies of a new sequence a command holds at its peak: the frames, the GLB and USD exports
-#: built from them, and the blending and measuring temporaries.
-OUTPUT_COPIES = 3.5
-
-
-def check_output_memory(frames: int, vertices: int, lower: str, *, faces: int = 0, consistent: bool = True) -> None:
-    """Refuse making a new sequence (synthesis, parametric run, blend) that cannot fit.
-
-    Parameters
-    ----------
-    frames : int
-        Its frame count.
-    vertices, faces : int
-        Per frame (``faces`` counts only for 3D video, which stores them per frame).
-    lower : str
-        The options that lower the figure, for the message.
-    consistent : bool
-        4D video (one connectivity): its GLB's morph weights grow with ``frames`` squared.
-
-    Raises
-    ------
-    MemoryLimitError
-        When the estimate exceeds the budget.
-    """
-    from surfanim.io.export import glb_weight_bytes
-    from surfanim.io.glb import check_glb_size
-
-    frames = max(int(frames), 0)
-    per_frame = 12 * vertices + (0 if consistent else 12 * faces + 4 * vertices)
-    need = OUTPUT_COPIES * per_frame * frames + (glb_weight_bytes(frames) if consistent else 0.0)
-    check_memory(need, f"making {frames} frames of {vertices} vertices", lower)
-    check_glb_size(frames, vertices, f"making {frames} frames of {vertices} vertices", lower, consistent=consistent)
 
 
 def check_disk(need: float, folder: str | os.PathLike, what: str, lower: str) -> None:

@@ -23,7 +23,7 @@ from surfanim.cli import main
 from surfanim.data.database import Database
 from surfanim.data.store import save_database
 from surfanim.errors import OutputError
-from surfanim.io.verify import check_written
+from surfanim.verify import check_written
 
 FORMATS = ["w.glb", "w.usdz", "w.usdc", "w.usda", "w.pc2", "w.mdd"]
 

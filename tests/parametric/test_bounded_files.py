@@ -9,7 +9,7 @@ import pytest
 
 from surfanim.cli import main
 from surfanim.errors import InputError
-from surfanim.io.jsonfile import read_json
+from surfanim.jsonfile import read_json
 from surfanim.parametric.build import build_parametric_graph, read_layout
 
 

@@ -274,7 +274,7 @@ def write_calibration(path: str | Path, cameras: list[Camera]) -> None:
     cameras : list of Camera
         The cameras, in order.
     """
-    from surfanim.outputs import atomic_file
+    from surfanim.files import atomic_file
 
     with atomic_file(path) as tmp:
         tmp.write_text(json.dumps({"cameras": [c.to_json() for c in cameras]}, indent=1))
@@ -421,7 +421,7 @@ def read_calibration(path: str | Path) -> list[Camera]:
         1-``MAX_IMAGE_SIDE``, or a value :func:`check_camera` refuses; or where two cameras
         share a name.
     """
-    from surfanim.io.jsonfile import read_json
+    from surfanim.jsonfile import read_json
 
     path = Path(path)
     data = read_json(path, "calibration")

@@ -9,7 +9,8 @@ from typing import Literal
 import numpy as np
 
 from surfanim.errors import InputError, ParameterError, TopologyMismatchError
-from surfanim.outputs import check_name, check_output, result_folder
+from surfanim.files import check_name, check_output
+from surfanim.outputs import result_folder
 
 __all__ = ["blend_run"]
 
@@ -109,7 +110,7 @@ def blend_run(
     common_rate({s.name: s.fps for s in seqs}, "--sequences")
     if not all(s.consistent_topology for s in seqs) or not all(np.array_equal(s.faces, seqs[0].faces) for s in seqs):
         raise TopologyMismatchError("blending needs sequences of one mesh connectivity (4D video of one character)")
-    from surfanim.memory import check_output_memory
+    from surfanim.io.export import check_output_memory
 
     # Time-warped to a common length: at most the longest input's frames, each input aligned.
     longest = max(s.n_frames for s in seqs)

@@ -114,7 +114,7 @@ def run(args) -> int:
 
         out = Path(args.plot)
         paths = plot_similarity(sim["dist"], graph, out) + plot_graph(graph, out)
-        from surfanim.outputs import atomic_file
+        from surfanim.files import atomic_file
 
         with atomic_file(out / "graph.json") as tmp:
             tmp.write_text(graph.to_json())

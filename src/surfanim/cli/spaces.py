@@ -33,7 +33,7 @@ def run(args) -> int:
 
     from surfanim.data.store import Store
     from surfanim.errors import InputError
-    from surfanim.outputs import atomic_file
+    from surfanim.files import atomic_file
     from surfanim.parametric.build import validate_layout
     from surfanim.parametric.suggest import suggest_for_store
     from surfanim.progress import bar

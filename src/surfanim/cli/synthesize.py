@@ -103,7 +103,7 @@ def run(args) -> int:
 
     from surfanim.cli.graph import build
     from surfanim.data.store import Store
-    from surfanim.outputs import check_name, check_output
+    from surfanim.files import check_name, check_output
     from surfanim.synthesis.plan import intervals_from_options
     from surfanim.synthesis.run import synthesize
 

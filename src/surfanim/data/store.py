@@ -44,6 +44,7 @@ from surfanim.data.database import Database
 from surfanim.data.hashing import canonical_json, combine, sequence_hash
 from surfanim.data.sequence import MeshSequence
 from surfanim.errors import InvalidMeshError, StoreError, StoreLockedError, UnknownSequenceError
+from surfanim.processes import pid_alive
 from surfanim.tolerances import SLAB_BYTES, STORE_FRAME_CHUNK, STORE_LOCK_TIMEOUT, UNITS, UP_AXIS
 
 MANIFEST = "surfanim.json"
@@ -906,19 +907,6 @@ class DerivedWrite:
     inputs: list[str]
     version: int
     compute: Callable[[Any], None]
-
-
-def pid_alive(pid: int) -> bool:
-    """Whether process ``pid`` is running on this machine (this process counts)."""
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def topology_hash(seq: MeshSequence) -> str | None:

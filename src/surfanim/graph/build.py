@@ -340,7 +340,7 @@ def export_similarity(sim, out, *, angles=None) -> int:
     """
     from pathlib import Path
 
-    from surfanim.outputs import atomic_file
+    from surfanim.files import atomic_file
     from surfanim.shape.similarity import pair_angle
 
     out = Path(out)

@@ -358,7 +358,7 @@ def _save(fig, stem: Path) -> list[Path]:
     plt = _plt()
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
-    from surfanim.outputs import atomic_file
+    from surfanim.files import atomic_file
 
     for p in paths:
         with atomic_file(p) as tmp:

@@ -8,12 +8,12 @@ import shutil
 from pathlib import Path
 
 from surfanim.errors import InputError, OutputError, ParameterError
+from surfanim.files import WRITE_ERRORS, check_output, clean_partials, partial_path, write_failed
 from surfanim.io.glb import COMPRESS_CHOICES, Compress, glb_bytes, glb_weight_bytes, write_glb
 from surfanim.io.meshfile import write_obj, write_ply
-from surfanim.io.verify import check_written, sync_file
-from surfanim.outputs import WRITE_ERRORS, check_output, clean_partials, partial_path, write_failed
+from surfanim.verify import check_written, sync_file
 
-__all__ = ["EXPORT_FORMATS", "export_sequence", "glb_bytes", "glb_weight_bytes", "write_glb"]
+__all__ = ["EXPORT_FORMATS", "check_output_memory", "export_sequence", "glb_bytes", "glb_weight_bytes", "write_glb"]
 
 #: What each output suffix writes (no suffix: a folder of OBJ or PLY frames).
 EXPORT_FORMATS = {
@@ -41,7 +41,7 @@ def export_sequence(
     """Write a sequence to USD, GLB, a PC2/MDD point cache, or a folder of OBJ/PLY frames.
 
     Output is written beside the target under a temporary name, flushed, checked from its own
-    bytes (:func:`~surfanim.io.verify.check_written`: a full disk that the writer did not
+    bytes (:func:`~surfanim.verify.check_written`: a full disk that the writer did not
     report leaves a short file) and moved into place when complete, so a failure leaves
     nothing half-written and the previous file at ``out`` intact. Files already there are
     refused unless ``replace``, the files written beside ``out`` (a point cache's rest mesh,
@@ -224,3 +224,37 @@ def _write_frames(seq, folder: Path, fmt: str, progress) -> None:
             write_ply(f, seq.frame_vertices(i), seq.frame_faces(i), colors=seq.frame_colors(i))
         if progress is not None:
             progress(i + 1, seq.n_frames)
+
+
+#: Copies of a new sequence a command holds at its peak: the frames, the GLB and USD exports
+#: built from them, and the blending and measuring temporaries.
+OUTPUT_COPIES = 3.5
+
+
+def check_output_memory(frames: int, vertices: int, lower: str, *, faces: int = 0, consistent: bool = True) -> None:
+    """Refuse making a new sequence (synthesis, parametric run, blend) that cannot fit.
+
+    Parameters
+    ----------
+    frames : int
+        Its frame count.
+    vertices, faces : int
+        Per frame (``faces`` counts only for 3D video, which stores them per frame).
+    lower : str
+        The options that lower the figure, for the message.
+    consistent : bool
+        4D video (one connectivity): its GLB's morph weights grow with ``frames`` squared.
+
+    Raises
+    ------
+    MemoryLimitError
+        When the estimate exceeds the budget.
+    """
+    from surfanim.io.glb import check_glb_size
+    from surfanim.memory import check_memory
+
+    frames = max(int(frames), 0)
+    per_frame = 12 * vertices + (0 if consistent else 12 * faces + 4 * vertices)
+    need = OUTPUT_COPIES * per_frame * frames + (glb_weight_bytes(frames) if consistent else 0.0)
+    check_memory(need, f"making {frames} frames of {vertices} vertices", lower)
+    check_glb_size(frames, vertices, f"making {frames} frames of {vertices} vertices", lower, consistent=consistent)

@@ -23,9 +23,9 @@ import numpy as np
 from surfanim.data.geometry import up_axis_matrix
 from surfanim.data.sequence import MeshSequence
 from surfanim.errors import FrameRateMismatchError, InputError, InvalidMeshError, TopologyMismatchError
+from surfanim.files import check_name
 from surfanim.io.meshfile import MESH_SUFFIXES, read_mesh
 from surfanim.io.usd import USD_SUFFIXES
-from surfanim.outputs import check_name
 from surfanim.tolerances import DEFAULT_FPS, MAX_ABS_COORDINATE, MIN_EXTENT
 
 GLTF_SUFFIXES = (".glb", ".gltf")

@@ -134,7 +134,7 @@ def read_layout(path: str | Path) -> dict:
         The file cannot be read or parsed, or does not follow the schema (one line naming the
         key).
     """
-    from surfanim.io.jsonfile import read_json
+    from surfanim.jsonfile import read_json
 
     path = Path(path)
     return validate_layout(read_json(path, "spaces file"), str(path))

@@ -19,7 +19,8 @@ import numpy as np
 
 from surfanim.data.records import FrameSource
 from surfanim.errors import InputError
-from surfanim.outputs import check_name, check_output, result_folder
+from surfanim.files import check_name, check_output
+from surfanim.outputs import result_folder
 
 #: The keys of a script object.
 SCRIPT_KEYS = ("seconds", "commands")
@@ -105,7 +106,7 @@ def read_script(path: str | Path) -> dict:
     InputError
         The file cannot be read or parsed, or the script is malformed.
     """
-    from surfanim.io.jsonfile import read_json
+    from surfanim.jsonfile import read_json
 
     return check_script(read_json(path, "script"), str(path))
 
@@ -380,7 +381,7 @@ def play_script(
     check_output(out, replace)
     check_name(name)
     script = check_script(script, where)
-    from surfanim.memory import check_output_memory
+    from surfanim.io.export import check_output_memory
 
     entries = store.manifest["sequences"]
     check_output_memory(  # before the graph is built: the run's length is known from the script

@@ -186,7 +186,7 @@ def read_camera_path(path, n_frames: int, fps: float) -> tuple[np.ndarray, np.nd
         (1, 170) degrees.
     """
     from surfanim.errors import InputError
-    from surfanim.io.jsonfile import read_json
+    from surfanim.jsonfile import read_json
 
     d = read_json(path, "camera path")
     where = f"{path}"

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from surfanim.errors import InputError, RenderError
-from surfanim.outputs import check_output, clean_partials, partial_path
+from surfanim.files import check_output, clean_partials, partial_path
 from surfanim.render.camera import CameraMode
 
 

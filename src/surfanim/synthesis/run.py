@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from surfanim.errors import InputError, ParameterError
-from surfanim.outputs import check_name, check_output, result_folder
+from surfanim.files import check_name, check_output
+from surfanim.outputs import result_folder
 from surfanim.solvers import Solver
 from surfanim.synthesis.concat import is_blendable
 from surfanim.synthesis.plan import (
@@ -72,7 +73,7 @@ def check_synthesis_budget(store, frames: int, out: Path, lower: str) -> None:
     A database of one connectivity streams its frames to disk (memory stays flat; the disk
     takes the frames twice while they are written, the GLB's morph targets and its weights,
     frames x (frames - 1) floats); 3D video is made in memory
-    (:func:`surfanim.memory.check_output_memory`). The largest per-frame mesh sizes both.
+    (:func:`surfanim.io.export.check_output_memory`). The largest per-frame mesh sizes both.
 
     Parameters
     ----------
@@ -90,9 +91,9 @@ def check_synthesis_budget(store, frames: int, out: Path, lower: str) -> None:
     MemoryLimitError
         When the memory or the disk would not hold it.
     """
-    from surfanim.io.export import glb_weight_bytes
+    from surfanim.io.export import check_output_memory, glb_weight_bytes
     from surfanim.io.glb import check_glb_size
-    from surfanim.memory import check_disk, check_output_memory
+    from surfanim.memory import check_disk
 
     entries = store.manifest["sequences"]
     vertices = max((int(e["vertices"]) for e in entries), default=0)

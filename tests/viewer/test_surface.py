@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from surfanim.viewer.surface import appearance_of, split_seams, srgb_to_linear
+from surfanim.data.colors import srgb_to_linear
+from surfanim.viewer.surface import appearance_of, split_seams
 
 
 def test_split_seams_gives_every_corner_its_position_and_uv():

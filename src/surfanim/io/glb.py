@@ -50,6 +50,7 @@ from typing import Any, BinaryIO, Literal
 
 import numpy as np
 
+from surfanim.data.colors import srgb_to_linear
 from surfanim.data.geometry import split_seams, vertex_normals
 from surfanim.errors import InputError
 
@@ -291,11 +292,6 @@ def _minmax(rows: np.ndarray) -> tuple[list, list]:
     return [int(x) for x in rows.min(0)], [int(x) for x in rows.max(0)]
 
 
-def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    c = c / 255.0
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
-
-
 def _int8_normals(n: np.ndarray) -> np.ndarray:
     """Unit normals ``(V, 3)`` as normalised int8 (glTF decodes ``max(c / 127, -1)``)."""
     return np.clip(np.round(n * 127.0), -127, 127).astype(np.int8)
@@ -435,9 +431,7 @@ def _write_4d(b: _GlbBuilder, seq, material: int | None, *, quantize: bool, reor
         else:
             prim["attributes"]["TEXCOORD_0"] = b.accessor(st, kind="VEC2", target=_ARRAY_BUFFER)
     if seq.colors is not None:
-        prim["attributes"]["COLOR_0"] = b.accessor(
-            _srgb_to_linear(seq.colors[index, :3].astype(np.float64)), kind="VEC3", target=_ARRAY_BUFFER
-        )
+        prim["attributes"]["COLOR_0"] = b.accessor(srgb_to_linear(seq.colors[index]), kind="VEC3", target=_ARRAY_BUFFER)
     prim["attributes"][VERTEX_ATTRIBUTE] = b.accessor(index.astype(np.float32), kind="SCALAR", target=_ARRAY_BUFFER)
     if material is not None:
         prim["material"] = material
@@ -599,9 +593,7 @@ def _write_3d(b: _GlbBuilder, seq, material: int | None, *, quantize: bool) -> N
                 "indices": indices[fkey],
             }
             if c is not None:
-                prim["attributes"]["COLOR_0"] = b.accessor(
-                    _srgb_to_linear(c[:, :3].astype(np.float64)), kind="VEC3", target=_ARRAY_BUFFER
-                )
+                prim["attributes"]["COLOR_0"] = b.accessor(srgb_to_linear(c), kind="VEC3", target=_ARRAY_BUFFER)
             if material is not None:
                 prim["material"] = material
             b.doc["meshes"].append({"primitives": [prim]})

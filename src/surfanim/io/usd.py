@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from surfanim.data.colors import srgb_to_linear
 from surfanim.errors import InputError, InvalidMeshError, OutputError
 from surfanim.io.meshfile import fan_triangulate
 
@@ -268,12 +269,12 @@ def _write_stage(path: Path, seq) -> None:
         _bind_texture(stage, mesh, f"./{texture}")
     elif seq.colors is not None and static:  # per-vertex colours of a changing mesh are not written
         col = api.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex)
-        col.Set(Vt.Vec3fArray.FromNumpy(_linear(seq.colors[:, :3])))
+        col.Set(Vt.Vec3fArray.FromNumpy(srgb_to_linear(seq.colors)))
     else:
-        from surfanim.viewer.surface import PLAIN_COLOR
+        from surfanim.data.colors import PLAIN_COLOR
 
         col = api.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.constant)
-        col.Set(Vt.Vec3fArray.FromNumpy(_linear(np.array([PLAIN_COLOR]))))
+        col.Set(Vt.Vec3fArray.FromNumpy(srgb_to_linear(np.array([PLAIN_COLOR]))))
     raised = ""
     with _captured_stderr() as said:  # a failed save prints a page of C++ errors to fd 2
         try:
@@ -283,12 +284,6 @@ def _write_stage(path: Path, seq) -> None:
     if not saved:
         reason = next((line for line in [raised, *said] if line), "")
         raise OutputError(f"{path}: USD could not save the stage" + (f" ({reason[:200]})" if reason else ""))
-
-
-def _linear(colors: np.ndarray) -> np.ndarray:
-    """sRGB 0-255 to linear 0-1 float32 (USD colour primvars are linear)."""
-    c = np.asarray(colors, np.float64) / 255.0
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
 def _bind_texture(stage, mesh, texture: str) -> None:

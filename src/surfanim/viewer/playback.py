@@ -26,6 +26,7 @@ from collections import deque
 
 import numpy as np
 
+from surfanim.data.colors import PLAIN_COLOR
 from surfanim.viewer.camera import (
     GROUND_CELL,
     GROUND_SECTION,
@@ -35,7 +36,7 @@ from surfanim.viewer.camera import (
     up_index,
 )
 from surfanim.viewer.escape import markdown_text
-from surfanim.viewer.surface import PLAIN_COLOR, Surface, appearance_of
+from surfanim.viewer.surface import Surface, appearance_of
 
 #: Seconds between updates of the frame slider and the status text while playing.
 GUI_PERIOD_S = 0.25

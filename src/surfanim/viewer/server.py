@@ -43,9 +43,10 @@ from typing import Any
 
 import numpy as np
 
+from surfanim.data.colors import PLAIN_COLOR
 from surfanim.viewer.camera import GROUND_CELL, GROUND_SECTION, GROUND_SIZE, Follower, ground_of
 from surfanim.viewer.escape import html_text, markdown_text
-from surfanim.viewer.surface import PLAIN_COLOR, Appearance, Surface
+from surfanim.viewer.surface import Appearance, Surface
 from surfanim.wording import plural
 
 KEY_PREFIX = "keys:"

@@ -23,29 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from surfanim.data.colors import PLAIN_COLOR, srgb_to_linear
 from surfanim.data.geometry import split_seams
 
-__all__ = ["PLAIN_COLOR", "Appearance", "Surface", "appearance_of", "split_seams", "srgb_to_linear"]
-
-#: The plain colour of a surface with neither texture nor vertex colours (RGB, 0-255).
-PLAIN_COLOR = (214, 160, 120)
-
-
-def srgb_to_linear(colors: np.ndarray) -> np.ndarray:
-    """sRGB 0-255 colours to linear 0-1, as three.js reads a vertex ``color`` attribute.
-
-    Parameters
-    ----------
-    colors : (V, 3|4) uint8
-        sRGB colours; an alpha channel is dropped.
-
-    Returns
-    -------
-    (V, 3) float32
-        Linear RGB (the IEC 61966-2-1 transfer curve).
-    """
-    c = np.asarray(colors, np.float32)[:, :3] / 255.0
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+__all__ = ["Appearance", "Surface", "appearance_of", "split_seams"]
 
 
 @dataclass(frozen=True)

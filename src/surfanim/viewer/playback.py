@@ -72,14 +72,14 @@ class SequenceViewer:
     """
 
     def __init__(self, seq, *, host: str = "127.0.0.1", port: int = 8080, up_axis: str = "y", max_hz: float = 60.0):
-        import viser
+        from surfanim.viewer.guard import guarded_viser_server
+        from surfanim.viewer.server import check_host
 
         self.seq = seq
         self.hz = float(min(seq.fps, max_hz))
-        from surfanim.viewer.server import check_host
-
         check_host(host)
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        # Bounded connections, one terminal line per kind of malformed message (viewer/guard.py).
+        self.server, self.guard = guarded_viser_server(host, port)
         self.host, self.port = host, self.server.get_port()
         self.frame, self.playing, self.updates = 0.0, True, 0
         self.shown = -1  # the frame last sent
@@ -129,7 +129,8 @@ class SequenceViewer:
 
         @self.slider.on_update
         def _(event):
-            value = int(self.slider.value)
+            # A page may send any frame: seeks stay on the timeline.
+            value = min(max(int(self.slider.value), 0), self.seq.n_frames - 1)
             with self._lock:
                 # Paused, nothing is echoed (the loop sends no frames): every change is a seek.
                 if event.client is not None and (not self.playing or value not in self._sent):
@@ -203,6 +204,7 @@ class SequenceViewer:
         if self._thread.is_alive():
             self._thread.join()
         self.server.stop()
+        self.guard.close()
 
 
 def view(database: str, sequence: str | None = None, *, host: str = "127.0.0.1", port: int = 8080, log=print) -> int:

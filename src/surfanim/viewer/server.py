@@ -268,9 +268,8 @@ class Viewer:
         textures=None,
         verbose: bool = False,
     ):
-        import viser
-
         from surfanim.parametric.controller import Controller
+        from surfanim.viewer.guard import guarded_viser_server
 
         self.graph, self.roles = graph, roles
         self.bindings = dict(keys or {})  # key code -> (space, rate): the spaces file's keys
@@ -280,7 +279,8 @@ class Viewer:
         self.sequences = sequences or {}
         self.hz = float(hz)
         check_host(host)
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        # Bounded connections, one terminal line per kind of malformed message (viewer/guard.py).
+        self.server, self.guard = guarded_viser_server(host, port, verbose=verbose)
         self.host, self.port = host, self.server.get_port()  # viser moves on when the port is busy
         self.updates = 0  # mesh updates sent
         self.textures = textures
@@ -352,6 +352,9 @@ class Viewer:
 
             @self.jump_kind.on_update
             def _(_):
+                if self.jump_kind.value not in kinds:  # a page may send any value: back to an option
+                    self.jump_kind.value = kinds[0]
+                    return
                 sp = g.spaces[r.jump_length if self.jump_kind.value == "length" else r.jump_height]
                 lo, hi = sp.map.range
                 self.jump_value.min, self.jump_value.max = round(lo, 2), round(hi, 2)
@@ -379,6 +382,9 @@ class Viewer:
             @self.play_list.on_update
             def _(_):
                 name = self.play_list.value
+                if name not in names:  # a page may send any value: back to what plays
+                    self.play_list.value = self.playback[0] if self.playback else names[0]
+                    return
                 with self._lock:
                     self.playback = None if name == "(interactive)" else (name, 0.0)
 
@@ -685,6 +691,7 @@ class Viewer:
         if self.textures is not None:
             self.textures.release()
         self.server.stop()
+        self.guard.close()
 
 
 def is_loopback(host: str) -> bool:

@@ -296,6 +296,26 @@ def test_malformed_messages_are_one_line_per_kind_and_the_viewer_serves_on(serve
     assert rate >= 10  # the viewer serves on (the sequence plays at 25 fps)
 
 
+def test_a_page_in_chromium_is_served_without_a_line(served_view):
+    """The bound and the lines are for hostile clients only: a browser's page (and the spare
+    connection Chromium opens with it, closed before any request) prints nothing."""
+    browser.need_chromium()
+
+    async def scenario(page):
+        t = time.perf_counter()
+        while not await page.js("window.__vertexUpdates > 10"):
+            assert time.perf_counter() - t < 30, "no mesh update reached the page"
+            await asyncio.sleep(0.1)
+        await page.call("Page.reload")
+        await asyncio.sleep(3.0)
+        return await page.js("window.__vertexUpdates")
+
+    after_reload = asyncio.run(browser.drive(f"http://127.0.0.1:{served_view.port}", scenario))
+    out = served_view.stop()
+    assert after_reload > 0
+    assert "viewer:" not in out and "Traceback" not in out, out
+
+
 def test_the_bound_and_the_address_it_counts():
     from surfanim.viewer.guard import CONNECTIONS_PER_ADDRESS, address_key, is_viser_page, raised_in, refusal
 

@@ -147,8 +147,9 @@ class ConnectionGuard:
     counts : Counter
         Events per kind: ``("refused", "address")``, ``("refused", "total")``,
         ``("refused", "version")``, ``("unreadable", TYPE)``, ``("not applied", TYPE)``,
-        ``("bad request", TYPE)``, ``("failed", TYPE)``; the first of each kind is a line on
-        stderr.
+        ``("bad request", TYPE)``, ``("failed", TYPE)``: the first of each kind is a line on
+        stderr; ``("no request", "EOFError")`` (a connection closed before its request, as a
+        browser's spare one is) is only counted.
     """
 
     def __init__(
@@ -293,6 +294,11 @@ class _HandshakeNoise(logging.Filter):
         if record.msg != "opening handshake failed" or server is None or server is not self.guard.websocket_server:
             return True  # another message, or another server's
         exc = record.exc_info[1] if record.exc_info else None
+        if exc is not None and isinstance(exc.__cause__, EOFError):
+            # Closed before a request: a browser's spare connection (Chromium opens one with
+            # each page), not a malformed request.
+            self.guard.counts[("no request", "EOFError")] += 1
+            return False
         kind = type(exc).__name__ if exc is not None else record.getMessage()
         address = address_key(getattr(connection, "remote_address", None))
         self.guard.note(("bad request", kind), f"refused a malformed request from {address} ({kind})")

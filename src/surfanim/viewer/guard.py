@@ -306,7 +306,7 @@ class _HandshakeNoise(logging.Filter):
 
 
 def _one_line(exc: BaseException) -> str:
-    from surfanim.viewer.server import error_line
+    from surfanim.wording import error_line
 
     return error_line(exc)
 

@@ -185,7 +185,7 @@ class SequenceViewer:
                     error = f"  \n**error** {markdown_text(self.errors[-1])}" if self.errors else ""
                     self.status_md.content = f"frame {f} / {self.seq.n_frames - 1}, {f / self.seq.fps:.2f} s{error}"
             except Exception as exc:  # noqa: BLE001 - one line on the terminal and the page; playback goes on
-                from surfanim.viewer.server import error_line
+                from surfanim.wording import error_line
 
                 line = error_line(exc)
                 if line not in self.errors:

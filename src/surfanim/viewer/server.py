@@ -47,7 +47,7 @@ from surfanim.data.colors import PLAIN_COLOR
 from surfanim.viewer.camera import GROUND_CELL, GROUND_SECTION, GROUND_SIZE, Follower, ground_of
 from surfanim.viewer.escape import html_text, markdown_text
 from surfanim.viewer.surface import Appearance, Surface
-from surfanim.wording import plural
+from surfanim.wording import error_line, plural
 
 KEY_PREFIX = "keys:"
 _KEYS = ("KeyW", "KeyA", "KeyS", "KeyD", "ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "Space")
@@ -184,28 +184,6 @@ def page_commands(graph, roles) -> tuple[str, ...]:
         "space": len(graph.spaces) > 1,
     }
     return tuple(dict.fromkeys([*(c for c, ok in obeyed.items() if ok), *own]))
-
-
-def error_line(exc: BaseException) -> str:
-    """An exception in one line: its type, message and the innermost surfanim frame.
-
-    Parameters
-    ----------
-    exc : BaseException
-
-    Returns
-    -------
-    str
-        E.g. ``ValueError: attempt to get argmin of an empty sequence (space.py:201 in inverse)``.
-    """
-    frames = traceback.extract_tb(exc.__traceback__)
-    ours = [f for f in frames if "surfanim" in f.filename] or frames
-    where = ""
-    if ours:
-        f = ours[-1]
-        where = f" ({f.filename.rsplit('/', 1)[-1]}:{f.lineno} in {f.name})"
-    text = " ".join(str(exc).split()) or "(no message)"
-    return f"{type(exc).__name__}: {text}{where}"
 
 
 class Viewer:
@@ -349,27 +327,30 @@ class Viewer:
             self.direction = s.gui.add_slider(
                 "direction (deg/s)", min=round(lo, 1), max=round(hi, 1), step=1.0, initial_value=0.0
             )
-        self.jump_kind = self.jump_value = None
+        # Any: viser types a handle's value as read-only, though setting it is how a page is updated.
+        self.jump_kind: Any = None
+        self.jump_value: Any = None
         kinds = [k for k, role in (("length", r.jump_length), ("height", r.jump_height)) if role]
         if kinds:
-            self.jump_kind = s.gui.add_dropdown("jump by", options=kinds, initial_value=kinds[0])
+            jump_kind: Any = s.gui.add_dropdown("jump by", options=kinds, initial_value=kinds[0])
             space = g.spaces[r.jump_length if kinds[0] == "length" else r.jump_height]
             lo, hi = space.map.range
-            self.jump_value = s.gui.add_slider(
+            jump_value: Any = s.gui.add_slider(
                 "jump (m)", min=round(lo, 2), max=round(hi, 2), step=0.01, initial_value=round((lo + hi) / 2, 2)
             )
+            self.jump_kind, self.jump_value = jump_kind, jump_value
             jump = s.gui.add_button("jump (space)")
             jump.on_click(lambda _: self._jump())
 
-            @self.jump_kind.on_update
+            @jump_kind.on_update
             def _(_):
-                if self.jump_kind.value not in kinds:  # a page may send any value: back to an option
-                    self.jump_kind.value = kinds[0]
+                if jump_kind.value not in kinds:  # a page may send any value: back to an option
+                    jump_kind.value = kinds[0]
                     return
-                sp = g.spaces[r.jump_length if self.jump_kind.value == "length" else r.jump_height]
+                sp = g.spaces[r.jump_length if jump_kind.value == "length" else r.jump_height]
                 lo, hi = sp.map.range
-                self.jump_value.min, self.jump_value.max = round(lo, 2), round(hi, 2)
-                self.jump_value.value = round((lo + hi) / 2, 2)
+                jump_value.min, jump_value.max = round(lo, 2), round(hi, 2)
+                jump_value.value = round((lo + hi) / 2, 2)
 
         stop = s.gui.add_button("stop")
         stop.on_click(lambda _: self._command({"stop": True}, sliders=True))
@@ -388,13 +369,14 @@ class Viewer:
                     self._space_control(name)
         if self.sequences:
             names = ["(interactive)"] + sorted(self.sequences)
-            self.play_list = s.gui.add_dropdown("play back", options=names, initial_value=names[0])
+            play_list: Any = s.gui.add_dropdown("play back", options=names, initial_value=names[0])
+            self.play_list = play_list
 
-            @self.play_list.on_update
+            @play_list.on_update
             def _(_):
-                name = self.play_list.value
+                name = play_list.value
                 if name not in names:  # a page may send any value: back to what plays
-                    self.play_list.value = self.playback[0] if self.playback else names[0]
+                    play_list.value = self.playback[0] if self.playback else names[0]
                     return
                 with self._lock:
                     self.playback = None if name == "(interactive)" else (name, 0.0)

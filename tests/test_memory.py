@@ -189,3 +189,90 @@ def test_a_synthesis_whose_glb_would_pass_4_gib_is_refused_before_the_search(sma
     check_glb_size(20_000, 8, "x", "y")  # 1.6 GB of weights, under the limit: no refusal
     with pytest.raises(InputError, match="4 GiB"):
         check_glb_size(int(GLB_LIMIT**0.5), 8, "x", "y")
+
+
+def _sheet(n: int, bend: float) -> tuple[np.ndarray, np.ndarray]:
+    """An n x n grid bent by ``bend``: (n^2, 3) vertices, 2 (n - 1)^2 faces."""
+    u, w = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n), indexing="ij")
+    v = np.stack([u, bend * np.sin(3 * u) * w, w], -1).reshape(-1, 3).astype(np.float32)
+    i = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None]).reshape(-1)
+    f = np.concatenate([np.stack([i, i + n, i + 1], 1), np.stack([i + 1, i + n, i + n + 1], 1)])
+    return v, f.astype(np.int32)
+
+
+def _glb_bake(path, monkeypatch) -> list[tuple[int, str, int]]:
+    """Read a glTF as ingest does; per memory check (the frames' least, then the bake's),
+    its estimate, its advice, and what the read really allocated from that check to the next
+    beyond what it held at the check (tracemalloc's peak less its current then)."""
+    import tracemalloc
+
+    import surfanim.io.gltf as gltf
+    from surfanim.io.ingest import read_source
+
+    checks = []
+
+    def record(need, what, lower):
+        if checks:
+            checks[-1][2] = tracemalloc.get_traced_memory()[1] - checks[-1][2]
+        checks.append([need, lower, tracemalloc.get_traced_memory()[0]])
+        tracemalloc.reset_peak()
+
+    started = not tracemalloc.is_tracing()
+    if started:
+        tracemalloc.start()
+    try:
+        with monkeypatch.context() as patch:
+            patch.setattr(gltf, "check_memory", record)
+            read_source(path)
+        checks[-1][2] = tracemalloc.get_traced_memory()[1] - checks[-1][2]
+    finally:
+        if started:
+            tracemalloc.stop()
+    return [tuple(c) for c in checks]
+
+
+def test_the_glb_bake_estimate_follows_the_layout(tmp_path, monkeypatch, capsys):
+    """A 3D-video GLB (a node per frame, shown in turn) holds one frame's mesh per frame, not
+    every node's: the estimate was frames x all nodes' vertices (this 300-frame video of ~2,100
+    vertices a frame: 6.1 GB for a read that adds 29 MB), and advised a lower --fps."""
+    from surfanim.data.sequence import MeshSequence
+    from surfanim.io.export import export_sequence
+
+    frames = [_sheet(44 + i % 5, 0.1 + 0.001 * i) for i in range(300)]
+    video = MeshSequence.from_frames("video", [v for v, _ in frames], [f for _, f in frames])
+    path = tmp_path / "video.glb"
+    export_sequence(video, path)
+    (least, _, _), (need, lower, added) = _glb_bake(path, monkeypatch)
+    assert added <= need <= 3 * added, (need, added)  # measured: 1.13x
+    assert "split the video into shorter files" in lower and "--fps" not in lower
+    total_vertices = int(video.vertex_counts.sum())
+    old = 2.0 * 12 * 300 * total_vertices + 64 * 48.0 * total_vertices  # the estimate before
+    limit = int(2.5 * need)  # 2x the estimate fits the 80% budget; the old estimate did not
+    assert old > 0.8 * limit
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", str(limit))
+    assert main(["ingest", str(path), "-o", str(tmp_path / "db"), "-q"]) == 0
+    # Between the frames' least (checked first) and the bake's estimate: refused, in its words.
+    assert least < need
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", str(int((least + need) / 2 / 0.8)))
+    assert main(["ingest", str(path), "-o", str(tmp_path / "db2"), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "(300 frames, each its own mesh: " in err and err.endswith("split the video into shorter files")
+    # Below even the frames' least (what a damaged key time's billions of frames meet first,
+    # before anything is sampled): the frame count and its duration, and a lower --fps.
+    monkeypatch.setenv("SURFANIM_MEMORY_LIMIT", "1M")
+    assert main(["ingest", str(path), "-o", str(tmp_path / "db3"), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "(300 frames over 12 s at 25 fps)" in err and err.endswith("give a lower --fps")
+
+
+@pytest.mark.parametrize("source", ["robot_expressive/RobotExpressive.glb", "fox/Fox.glb"])
+def test_the_glb_bake_estimate_covers_a_skinned_character(source, monkeypatch):
+    """One mesh posed in every frame (skinned, rigid parts and morph targets): the estimate
+    is at least what the read adds, and within 3x of it (measured: 1.14x and 1.18x; the
+    estimate before, 64 x 48 bytes a vertex for a chunk of posing, was 8.5 MB for Fox's
+    43 MB: skinning gathers a 4x4 matrix per vertex and frame)."""
+    from conftest import shared
+
+    *_, (need, lower, added) = _glb_bake(shared(*source.split("/")), monkeypatch)
+    assert added <= need <= 3 * added, (need, added)
+    assert lower == "give a lower --fps"

@@ -109,5 +109,19 @@ def test_a_glb_with_non_finite_coordinates_says_so(tmp_path, capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a leaked RuntimeWarning fails the test
         err = _one_line(capsys, main(["ingest", str(path), "-o", str(tmp_path / "db"), "--scale", "0.001"]))
-    assert ("not finite" in err or "NaN or infinite" in err) and "--scale" not in err
+    assert "holds values that are not finite" in err and "--scale" not in err
+    assert not (tmp_path / "db").exists()
+
+
+def test_a_scale_that_overflows_is_one_line_without_a_warning(tmp_path, capsys):
+    """The reach is the file's times the scale, known before the product: a --scale that
+    takes finite coordinates past float64 says so (inf m), with no 'overflow in matmul'."""
+    v, f = box_mesh(size=200.0)
+    write_obj(tmp_path / "big.obj", v, f)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a leaked RuntimeWarning fails the test
+        err = _one_line(
+            capsys, main(["ingest", str(tmp_path / "big.obj"), "-o", str(tmp_path / "db"), "--scale", "1e307"])
+        )
+    assert "coordinates reach inf m after --scale 1e+307" in err
     assert not (tmp_path / "db").exists()

@@ -21,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from surfanim.errors import InvalidMeshError
+from surfanim.errors import InvalidMeshError, SurfanimError
 from surfanim.memory import check_memory
+from surfanim.tolerances import SLAB_BYTES
 
 _COMPONENT = {5120: "i1", 5121: "u1", 5122: "i2", 5123: "u2", 5125: "u4", 5126: "f4"}
 _NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -33,6 +34,11 @@ SUPPORTED_EXTENSIONS = {"KHR_mesh_quantization", "EXT_meshopt_compression"}
 #: The attribute this project's GLB writer gives each vertex: the index of the sequence's
 #: position it was split from at a texture seam (surfanim.io.glb.VERTEX_ATTRIBUTE).
 _VERTEX_ATTRIBUTE = "_SURFANIM_VERTEX"
+#: glTF's floats are float32: a number beyond this in the JSON (which Python's json reads, as
+#: it reads NaN, Infinity and 1e999) is no float32, and posed coordinates beyond it have no
+#: float32 to be stored in. Bounding every value that enters the posing by it also keeps the
+#: float64 products of a node chain, skinning and morphing far from overflow.
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 class GltfFile:
@@ -176,6 +182,28 @@ class GltfFile:
             return self._decoded[index], 0, view["byteLength"], view.get("byteStride")
         return self.buffers[view["buffer"]], view.get("byteOffset", 0), view["byteLength"], view.get("byteStride")
 
+    def accessor_layout(self, index: int) -> tuple[dict, np.dtype, int, int]:
+        """Accessor ``index``'s entry, component type, components per element and count.
+
+        Raises
+        ------
+        InvalidMeshError
+            No such accessor (a negative index too: -1 would read the last one, as Python
+            indexes a list), or its type, component type or count is not valid.
+        """
+        try:
+            if isinstance(index, bool) or not isinstance(index, int) or index < 0:
+                raise TypeError
+            acc = self.doc["accessors"][index]
+            dtype = np.dtype("<" + _COMPONENT[acc["componentType"]])
+            ncomp = _NCOMP[acc["type"]]
+            count = acc["count"]
+            if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+                raise TypeError
+        except (KeyError, IndexError, TypeError):
+            raise InvalidMeshError(f"{self.path}: accessor {index} is malformed") from None
+        return acc, dtype, ncomp, count
+
     def accessor(self, index: int) -> np.ndarray:
         """One accessor's data, sparse substitution applied.
 
@@ -196,13 +224,7 @@ class GltfFile:
         InvalidMeshError
             The accessor is malformed or reads past the end of its buffer view.
         """
-        try:
-            acc = self.doc["accessors"][index]
-            dtype = np.dtype("<" + _COMPONENT[acc["componentType"]])
-            ncomp = _NCOMP[acc["type"]]
-            count = acc["count"]
-        except (KeyError, IndexError, TypeError):
-            raise InvalidMeshError(f"{self.path}: accessor {index} is malformed") from None
+        acc, dtype, ncomp, count = self.accessor_layout(index)
         if "bufferView" in acc:
             buf, off, length, stride = self.view_bytes(acc["bufferView"])
             off += acc.get("byteOffset", 0)
@@ -235,9 +257,36 @@ class GltfFile:
             with np.errstate(invalid="ignore"):  # signalling NaNs warn on any arithmetic
                 finite = bool(np.isfinite(arr).all())
             if not finite:
-                raise InvalidMeshError(f"{self.path}: accessor {index} holds NaN or infinite values")
+                raise InvalidMeshError(f"{self.path}: accessor {index} holds values that are not finite")
             return arr.astype(np.float32)
         return arr
+
+    def integers(self, index: int, what: str) -> np.ndarray:
+        """An accessor that numbers things (indices, joints, ids), as int64.
+
+        Parameters
+        ----------
+        index : int
+            Index into ``doc["accessors"]``.
+        what : str
+            What it numbers, for the message (``"indices"``).
+
+        Returns
+        -------
+        (count, components) int64
+
+        Raises
+        ------
+        InvalidMeshError
+            The accessor is malformed, or not of an integer type (a float's cast would wrap
+            or warn), or holds negative values.
+        """
+        arr = self.accessor(index)
+        if arr.dtype.kind not in "iu":
+            raise InvalidMeshError(f"{self.path}: accessor {index} ({what}) is not of an integer type")
+        if arr.size and arr.min() < 0:
+            raise InvalidMeshError(f"{self.path}: accessor {index} ({what}) holds negative values")
+        return arr.astype(np.int64)
 
     def image(self, index: int) -> np.ndarray:
         """Decode image ``index`` (embedded, ``data:`` URI or a file beside the document).
@@ -282,6 +331,56 @@ class GltfFile:
             Image.DecompressionBombError,
         ) as exc:  # PIL: SyntaxError on a broken chunk
             raise InvalidMeshError(f"{self.path}: image {index} cannot be decoded ({exc})") from None
+
+
+def _numbers(value, size: int | None, what: str, path) -> np.ndarray:
+    """Floats the JSON document gives (a node's TRS or matrix, morph weights, a colour factor).
+
+    Parameters
+    ----------
+    value : list of numbers
+        As the document has it.
+    size : int or None
+        How many there must be; None for any number.
+    what : str
+        Where they are, for the message (``"node 3 ('Hips'): rotation"``).
+    path : Path
+        The file, for the message.
+
+    Returns
+    -------
+    (size,) float64
+
+    Raises
+    ------
+    InvalidMeshError
+        Not a list of that many numbers, or one is not finite as a float32 (NaN, Infinity
+        and 1e999 parse in Python's json; nothing later may turn them into NaN coordinates).
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64).reshape(-1 if size is None else size)
+    except (TypeError, ValueError):
+        many = f"{size} " if size else ""
+        raise InvalidMeshError(f"{path}: {what} is not a list of {many}numbers") from None
+    if not (np.abs(arr) <= _FLOAT32_MAX).all():  # NaN fails the comparison too, without a warning
+        raise InvalidMeshError(f"{path}: {what} holds values that are not finite")
+    return arr
+
+
+def _unit_quaternions(q: np.ndarray, what: str, path) -> np.ndarray:
+    """Rotations normalised, a zero one refused: glTF's rotations are unit quaternions, and a
+    zero one (a damaged key, or an accessor that points into other data) has no direction
+    (0 / 0 would make the node and its whole subtree NaN). Any other length is normalised,
+    as readers do."""
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if not (norm > 0).all():
+        raise InvalidMeshError(f"{path}: {what} holds a rotation of length 0 (not a unit quaternion)")
+    return q / norm
+
+
+def _node_name(nodes: list[dict], n: int) -> str:
+    name = nodes[n].get("name") if isinstance(nodes[n], dict) else None
+    return f"node {n} ({name!r})" if isinstance(name, str) else f"node {n}"
 
 
 # --------------------------------------------------------------------------- transforms
@@ -343,10 +442,11 @@ def sample_channel(times: np.ndarray, values: np.ndarray, interpolation: str, pa
     Parameters
     ----------
     times : (n,) or (n, 1) float
-        Key times, seconds, increasing (the sampler's ``input`` accessor).
+        Key times, seconds, not decreasing (the sampler's ``input`` accessor).
     values : ndarray
         The sampler's ``output`` accessor: ``n`` key values, or ``3 n`` (in-tangent, value,
-        out-tangent) for ``CUBICSPLINE``.
+        out-tangent) for ``CUBICSPLINE``; rotations of non-zero length (see
+        :func:`_sampler_keys`).
     interpolation : {"LINEAR", "STEP", "CUBICSPLINE"}
         The sampler's interpolation.
     path : str
@@ -390,11 +490,61 @@ def sample_channel(times: np.ndarray, values: np.ndarray, interpolation: str, pa
             + (u3 - u2)[:, None] * m1
         )
         if path == "rotation":
-            out /= np.linalg.norm(out, axis=-1, keepdims=True)
+            # Unit keys rarely give a zero spline between them; where one does, no rotation.
+            norm = np.linalg.norm(out, axis=-1, keepdims=True)
+            out = np.where(norm > 0, out / np.where(norm > 0, norm, 1.0), [0.0, 0.0, 0.0, 1.0])
         return out
     if path == "rotation":
         return slerp(key[i].astype(np.float64), key[i + 1].astype(np.float64), u)
     return (1 - u)[:, None] * key[i] + u[:, None] * key[i + 1]
+
+
+def _sampler_keys(gl: GltfFile, sampler: dict, path: str, node: str) -> tuple[np.ndarray, np.ndarray]:
+    """One animation sampler's key times and values, checked where they enter the posing.
+
+    Parameters
+    ----------
+    gl : GltfFile
+        The file.
+    sampler : dict
+        The sampler (``input``, ``output``, ``interpolation``).
+    path : str
+        Its channel's target path (``"rotation"``, ...).
+    node : str
+        The target node, for the messages (``"node 3 ('Hips')"``).
+
+    Returns
+    -------
+    times : (n,) float64
+        Key times, not decreasing.
+    values : (n x C or 3 n x C) float
+        The output accessor's values; rotation keys normalised (float64).
+
+    Raises
+    ------
+    InvalidMeshError
+        Values that are not finite (see :meth:`GltfFile.accessor`), key times that go back
+        (the interpolation would extrapolate from the wrong keys, far beyond their values), or
+        a rotation key of length 0.
+    """
+    times = gl.accessor(sampler["input"]).reshape(-1).astype(np.float64)
+    if (np.diff(times) < 0).any():
+        raise InvalidMeshError(f"{gl.path}: accessor {sampler['input']} ({node}'s {path} key times) goes back in time")
+    values = gl.accessor(sampler["output"])  # float32: morph weights of a 4D-video GLB are frames^2
+    if path == "rotation":
+        what = f"accessor {sampler['output']} ({node}'s rotation keys)"
+        if sampler.get("interpolation", "LINEAR") == "CUBICSPLINE":  # in-tangent, value, out-tangent
+            values = values.reshape(len(times), 3, 4).astype(np.float64)
+            values[:, 1] = _unit_quaternions(values[:, 1], what, gl.path)
+        else:
+            values = _unit_quaternions(values.reshape(len(times), 4).astype(np.float64), what, gl.path)
+    return times, values.reshape(-1, values.shape[-1])
+
+
+def _values_of(gl: GltfFile, index: int) -> int:
+    """How many values accessor ``index`` holds (elements x components), from the document."""
+    _, _, ncomp, count = gl.accessor_layout(index)
+    return count * ncomp
 
 
 def _trs_matrix(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -406,6 +556,133 @@ def _trs_matrix(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- baking
+#: Bytes per node and time while node matrices are made (float64): the world matrix (128)
+#: and the translation, rotation and scale rows (80).
+_NODE_BYTES = 208
+
+
+def _pose_bytes(skinned: bool, morphed: bool) -> int:
+    """Bytes per vertex and time while one primitive is posed, at most (float64 but the
+    result): homogeneous positions (32), the matrix product (32) and the float32 result
+    (12); morph targets' blend (24); skinning's sum (24), one influence's joint matrices
+    gathered per vertex (128) and weighted (24). Their sum, though not all are held at once."""
+    return 76 + 24 * morphed + 176 * skinned
+
+
+#: The temporaries of one chunk of times at most: four slabs, so that a large mesh still
+#: poses several frames a chunk (each chunk samples every channel again).
+_CHUNK_BYTES = 4 * SLAB_BYTES
+
+
+#: Bytes per primitive and time while finding what is shown: its node's 3x3 matrices
+#: gathered (72) and the determinant's working copy (72), float64.
+_SHOWN_BYTES = 160
+
+
+def _chunk(bytes_per_time: int, most: int, budget: int = _CHUNK_BYTES) -> int:
+    """Times per chunk: as many as fit ``budget``, at least 1, at most ``most``."""
+    return int(max(1, min(most, budget // max(1, bytes_per_time))))
+
+
+def _clips_text(names: list[str]) -> str:
+    return f"clip {names[0]!r}" if len(names) == 1 else f"{len(names)} clips"
+
+
+@dataclass
+class _Sizes:
+    """What the memory of a glTF bake depends on, and its estimates.
+
+    The estimates are of what the bake and :func:`surfanim.io.ingest.read_gltf` allocate
+    after the check, where the file and its primitives are read (and so already out of the
+    available memory). The peak is the larger of two moments: the last clip baked (the
+    frames, the rest pose and a chunk's temporaries, beside the primitives), and the last
+    sequence made of them (the frames, their copies in metres and the packed 3D video, after
+    the file's buffers and the primitives are freed, so ``freed`` is counted back).
+
+    Attributes
+    ----------
+    vertices, faces : list of int
+        Per primitive.
+    nodes : int
+        Node count.
+    colors : bool
+        Whether vertex colours are kept (3 bytes a vertex).
+    posing : int
+        Bytes per time while the largest primitive (in :func:`_pose_bytes`) is posed.
+    keys : int
+        Values of the largest animation sampler (one is read at a time, per chunk).
+    freed : int
+        Bytes the reader holds at the check that are freed before the sequences are made:
+        the file's buffers and the primitives' arrays.
+    steps : (int, int, int)
+        Times per chunk while finding what is shown, posing one mesh and posing in turn.
+    """
+
+    vertices: list[int]
+    faces: list[int]
+    nodes: int
+    colors: bool
+    posing: int
+    keys: int
+    freed: int
+    steps: tuple[int, int, int]
+
+    def least(self, frames: int) -> int:
+        """The least a bake of ``frames`` frames needs (each shows a primitive, at least), and
+        finding what is shown: a chunk's node matrices and its primitives' 3x3 determinants."""
+        finding = self.steps[0] * (_NODE_BYTES * self.nodes + _SHOWN_BYTES * len(self.vertices))
+        return 12 * frames * min(self.vertices) + finding + 12 * self.keys
+
+    def bake(self, frames: list[int], shown: list[list[np.ndarray] | None]) -> tuple[int, str]:
+        """Bytes the bake of clips of ``frames`` frames needs, and those sizes in words.
+
+        Parameters
+        ----------
+        frames : list of int
+            Each clip's frame count.
+        shown : list of (list of int arrays) or None
+            Each clip's primitives shown per frame (nodes shown in turn), or None where every
+            primitive is in every frame (one mesh posed: 4D video).
+
+        Returns
+        -------
+        need : int
+            Bytes.
+        what : str
+            The frames and vertices, for the message.
+        """
+        _, pose_step, turn_step = self.steps
+        v_all = sum(self.vertices)
+        v = np.asarray(self.vertices, np.int64)
+        t = np.asarray(self.faces, np.int64)
+        c = 3 if self.colors else 0
+        posed = [f for f, s in zip(frames, shown, strict=True) if s is None]
+        in_turn = [s for s in shown if s is not None]
+        shown_v = sum(int(v[q].sum()) for s in in_turn for q in s)
+        shown_t = sum(int(t[q].sum()) for s in in_turn for q in s)
+        # The frames as baked: float32 vertices of the whole mesh (posed into one array), or
+        # of the shown primitives with their faces and colours; and the rest pose.
+        frames_bytes = 12 * v_all * sum(posed) + (12 + c) * shown_v + 12 * shown_t + 12 * v_all
+        # One chunk posing at a time: node matrices and one primitive's temporaries (a mesh
+        # shown in turn is posed one frame at a time), and the sampler being read.
+        chunk = max(
+            pose_step * (_NODE_BYTES * self.nodes + self.posing) if posed else 0,
+            turn_step * _NODE_BYTES * self.nodes + self.posing,
+        )
+        baking = frames_bytes + chunk + 12 * self.keys
+        # The sequences: 4D video's in metres (float32), beside the largest clip's float64
+        # slab of the conversion (a copy and the product) or, after it, the validation's |v|;
+        # 3D video's frames in metres and then packed (vertices, faces, colours).
+        sequences = 12 * v_all * sum(posed) + 12 * shown_v + (12 + c) * shown_v + 12 * shown_t
+        if posed:
+            sequences += max(2 * min(SLAB_BYTES, 24 * v_all * max(posed)), 12 * v_all * max(posed))
+        need = max(baking, frames_bytes + sequences - self.freed)
+        parts = [f"{sum(posed)} frames of {v_all} vertices"] if posed else []
+        if in_turn:
+            parts.append(f"{sum(len(s) for s in in_turn)} frames, each its own mesh: {shown_v} vertices in all")
+        return int(need), " and ".join(parts)
+
+
 @dataclass
 class BakedClip:
     """One animation baked at a frame rate.
@@ -470,7 +747,7 @@ class GltfCharacter:
 
 def _primitive_faces(prim: dict, gl: GltfFile, n_vertices: int) -> np.ndarray | None:
     mode = prim.get("mode", 4)
-    idx = gl.accessor(prim["indices"]).reshape(-1).astype(np.int64) if "indices" in prim else np.arange(n_vertices)
+    idx = gl.integers(prim["indices"], "indices").reshape(-1) if "indices" in prim else np.arange(n_vertices)
     if mode == 4:
         if idx.size % 3:
             raise InvalidMeshError(f"{gl.path}: triangle index count is not a multiple of 3")
@@ -515,7 +792,11 @@ def load_gltf(path: str | Path, *, fps: float, clips: list[str] | None = None, p
     """
     try:
         return _load_gltf(path, fps=fps, clips=clips, progress=progress)
-    except (KeyError, IndexError, TypeError) as exc:
+    except SurfanimError:
+        raise  # already one line naming the file (InvalidMeshError is a ValueError too)
+    except (KeyError, IndexError, TypeError, ValueError, OverflowError) as exc:
+        # ValueError: arrays the document sizes wrongly (a count that does not match the
+        # data's shape); OverflowError: an integer beyond C's (2**63 as a count or offset).
         what = f"no {exc.args[0]!r}" if isinstance(exc, KeyError) and exc.args else f"{type(exc).__name__}: {exc}"
         raise InvalidMeshError(f"{path}: malformed glTF document ({what})") from None
 
@@ -548,11 +829,16 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
     rest_s = np.ones((len(nodes), 3))
     rest_m: list[np.ndarray | None] = [None] * len(nodes)
     for i, node in enumerate(nodes):
+        where = _node_name(nodes, i)
         if "matrix" in node:
-            rest_m[i] = np.array(node["matrix"], dtype=np.float64).reshape(4, 4).T
-        rest_t[i] = node.get("translation", rest_t[i])
-        rest_r[i] = node.get("rotation", rest_r[i])
-        rest_s[i] = node.get("scale", rest_s[i])
+            rest_m[i] = _numbers(node["matrix"], 16, f"{where}: matrix", gl.path).reshape(4, 4).T
+        if "translation" in node:
+            rest_t[i] = _numbers(node["translation"], 3, f"{where}: translation", gl.path)
+        if "rotation" in node:
+            rotation = _numbers(node["rotation"], 4, f"{where}: rotation", gl.path)
+            rest_r[i] = _unit_quaternions(rotation, f"{where}: rotation", gl.path)
+        if "scale" in node:
+            rest_s[i] = _numbers(node["scale"], 3, f"{where}: scale", gl.path)
 
     # Primitives of mesh nodes, in scene order.
     prims = []
@@ -568,14 +854,23 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
             faces = _primitive_faces(prim, gl, len(pos))
             if faces is None or faces.size == 0:
                 continue
-            if faces.max() >= len(pos):
+            if faces.max() >= len(pos):  # negative ones are refused as the accessor is read
                 raise InvalidMeshError(
                     f"{gl.path}: mesh {mesh.get('name', node['mesh'])!r} has indices beyond its vertices"
                 )
-            targets = [
-                gl.accessor(t["POSITION"]).astype(np.float64) if "POSITION" in t else np.zeros_like(pos)
-                for t in prim.get("targets", [])
-            ]
+            faces = faces.astype(np.int32)  # within its vertices: half the bytes of int64
+            # Stacked once (T, V, 3): stacking them at each chunk posed copied them all each time.
+            listed = prim.get("targets", [])
+            targets = (
+                np.stack(
+                    [
+                        gl.accessor(t["POSITION"]).astype(np.float64) if "POSITION" in t else np.zeros_like(pos)
+                        for t in listed
+                    ]
+                )
+                if listed
+                else np.zeros((0, len(pos), 3))
+            )
             prims.append(
                 {
                     "node": n,
@@ -585,17 +880,27 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
                     "targets": targets,
                     "skin": node.get("skin"),
                     "prim": prim,
-                    "weights": np.array(
-                        node.get("weights", mesh.get("weights", [0.0] * len(targets))), dtype=np.float64
+                    "weights": _numbers(
+                        node.get("weights", mesh.get("weights", [0.0] * len(targets))),
+                        None,
+                        f"{_node_name(nodes, n)}: morph weights",
+                        gl.path,
                     ),
                 }
             )
     if not prims:
         raise InvalidMeshError(f"{gl.path}: no triangle meshes in the scene")
 
-    # Merge: faces, uv, appearance.
+    # Merge: faces, uv, appearance. The faces are written into one int32 array primitive by
+    # primitive: concatenating int64 copies held 6x the merged faces at once (for 3D video,
+    # where every frame is a primitive, the largest array of the read).
     offsets = np.cumsum([0] + [len(p["pos"]) for p in prims])
-    faces = np.concatenate([p["faces"] + o for p, o in zip(prims, offsets[:-1], strict=False)]).astype(np.int32)
+    if offsets[-1] >= 2**31:
+        raise InvalidMeshError(f"{gl.path}: {int(offsets[-1])} vertices in all, beyond int32 indices")
+    face_offsets = np.cumsum([0] + [len(p["faces"]) for p in prims])
+    faces = np.empty((int(face_offsets[-1]), 3), np.int32)
+    for p, o, a, b in zip(prims, offsets[:-1], face_offsets[:-1], face_offsets[1:], strict=True):
+        faces[a:b] = p["faces"] + np.int32(o)
     uv, texture, colors = _appearance(gl, prims)
 
     animations = doc.get("animations", [])
@@ -619,14 +924,9 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
             if "node" not in tgt:
                 continue
             smp = clip["samplers"][ch["sampler"]]
-            val = sample_channel(
-                gl.accessor(smp["input"]),
-                gl.accessor(smp["output"]),
-                smp.get("interpolation", "LINEAR"),
-                tgt["path"],
-                times,
-            )
             n = tgt["node"]
+            keys, values = _sampler_keys(gl, smp, tgt["path"], _node_name(nodes, n))
+            val = sample_channel(keys, values, smp.get("interpolation", "LINEAR"), tgt["path"], times)
             animated.add(n)
             if tgt["path"] == "translation":
                 t[:, n] = val
@@ -645,80 +945,165 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
                 else np.repeat(m_rest[None], k, 0)
             )
             world[n] = local if parent[n] < 0 else world[parent[n]] @ local
+            # Every value that enters is a float32, so one product cannot overflow float64;
+            # a chain of them could (scales of 1e38 at eight levels): each level is bounded.
+            reach = max(float(world[n].max(initial=0.0)), -float(world[n].min(initial=0.0)))  # no |world| copy
+            if not reach <= _FLOAT32_MAX:
+                during = f" in clip {clip.get('name', '?')!r}" if anim else ""
+                raise InvalidMeshError(
+                    f"{gl.path}: {_node_name(nodes, n)}'s transform reaches {reach:.3g}{during}, beyond float32: "
+                    "the file's transforms are damaged"
+                )
         return world, weights
 
     def posed(p: dict, world: np.ndarray, weights: dict) -> np.ndarray:
         """Primitive ``p``'s vertices (K, Vp, 3) under ``world``."""
         k = world.shape[1]
-        base = np.repeat(p["pos"][None], k, 0)
-        if p["targets"]:
+        # Homogeneous positions made in place: no repeated copy of the positions beside them.
+        homo = np.ones((k, len(p["pos"]), 4))
+        homo[..., :3] = p["pos"]
+        if len(p["targets"]):
             w = weights.get(p["node"], np.repeat(p["weights"][None], k, 0))
-            base = base + np.einsum("kt,tvc->kvc", w[:, : len(p["targets"])], np.stack(p["targets"]))
-        homo = np.concatenate([base, np.ones(base.shape[:2] + (1,))], axis=2)
+            homo[..., :3] += np.einsum("kt,tvc->kvc", w[:, : len(p["targets"])], p["targets"])
         if p["skin"] is not None:
             return _skin(gl, doc["skins"][p["skin"]], p["prim"], world, homo)
         return np.einsum("kij,kvj->kvi", world[p["node"]], homo)[..., :3]
 
-    def pose(times: np.ndarray, anim: dict | None) -> np.ndarray:
+    def float32_of(v: np.ndarray, anim: dict | None) -> np.ndarray:
+        """Posed vertices as float32, refused where there is none for them (not a cast to inf
+        with a warning, then 'not finite' for a file whose values all were)."""
+        reach = max(float(v.max(initial=0.0)), -float(v.min(initial=0.0)))  # no |v| copy
+        if not reach <= _FLOAT32_MAX:
+            during = f"clip {anim.get('name', '?')!r}" if anim else "the rest pose"
+            raise InvalidMeshError(
+                f"{gl.path}: {during} poses vertices at {reach:.3g}, beyond float32: "
+                "the file's positions, transforms or weights are damaged"
+            )
+        return v.astype(np.float32)
+
+    def pose(times: np.ndarray, anim: dict | None, out: np.ndarray | None = None) -> np.ndarray:
+        """The merged mesh's vertices (K, V, 3) float32 at ``times``, into ``out`` if given."""
         world, weights = world_of(times, anim)
-        out = np.zeros((len(times), offsets[-1], 3), np.float32)
+        out = np.zeros((len(times), offsets[-1], 3), np.float32) if out is None else out
         for p, o in zip(prims, offsets[:-1], strict=False):
-            out[:, o : o + len(p["pos"])] = posed(p, world, weights)
+            out[:, o : o + len(p["pos"])] = float32_of(posed(p, world, weights), anim)
         return out
 
     def shown(times: np.ndarray, anim: dict | None) -> np.ndarray:
         """(K, P) bool: primitive p is shown at time k (its node's world scale is not zero)."""
         world, _ = world_of(times, anim)
-        det = np.abs(np.linalg.det(world[[p["node"] for p in prims]][..., :3, :3]))  # (P, K)
+        det = np.abs(np.linalg.det(world[[p["node"] for p in prims], :, :3, :3]))  # (P, K)
         # Skinned primitives follow their joints, not their node: always shown.
         skinned = np.array([p["skin"] is not None for p in prims])
         # Hidden means a scale of exactly zero (what a frame-per-node export keys, STEP); a
         # small scale is not hiding: a quantized mesh's node scales by its grid step (1e-5).
         return ((det > 1e-30) | skinned[:, None]).T
 
-    def frames_of(times: np.ndarray, anim: dict | None, visible: np.ndarray, name: str) -> list:
+    def visible_of(times: np.ndarray, anim: dict | None, name: str) -> list[np.ndarray]:
+        """Per time, the primitives shown (indices): a chunk of times at a time, kept as
+        indices, not as a (times x primitives) mask: 3D video has a primitive per frame."""
+        out: list[np.ndarray] = []
+        for i in range(0, len(times), shown_step):
+            # A frame that shows everything refers to one array: 4D video allocates nothing.
+            out += [every if row.all() else np.flatnonzero(row) for row in shown(times[i : i + shown_step], anim)]
+        for j, show in enumerate(out):
+            if show.size == 0:
+                raise InvalidMeshError(f"{gl.path}: clip {name!r} shows no mesh at {times[j]:.3f} s")
+        return out
+
+    def frames_of(times: np.ndarray, anim: dict | None, visible: list[np.ndarray]) -> list:
         """3D video: per time, only the primitives shown then, posed one frame at a time."""
         out = []
         for j in range(len(times)):
-            show = np.flatnonzero(visible[j])
-            if show.size == 0:
-                raise InvalidMeshError(f"{gl.path}: clip {name!r} shows no mesh at {times[j]:.3f} s")
-            if j % 64 == 0:  # node matrices a chunk of times at a time; meshes one frame at a time
-                world, weights = world_of(times[j : j + 64], anim)
-            at = slice(j % 64, j % 64 + 1)
+            show = visible[j]
+            if j % turn_step == 0:  # node matrices a chunk of times at a time; meshes one frame at a time
+                world, weights = world_of(times[j : j + turn_step], anim)
+            at = slice(j % turn_step, j % turn_step + 1)
             w_j = {n: w[at] for n, w in weights.items()}
-            verts = [posed(prims[q], world[:, at], w_j)[0] for q in show]
+            verts = [float32_of(posed(prims[q], world[:, at], w_j)[0], anim) for q in show]
             starts = np.cumsum([0] + [len(v) for v in verts])
             f = np.concatenate([prims[q]["faces"] + o for q, o in zip(show, starts[:-1], strict=False)])
             c = None if colors is None else np.concatenate([colors[offsets[q] : offsets[q + 1]] for q in show])
-            out.append((np.concatenate(verts).astype(np.float32), f.astype(np.int32), c))
+            out.append((np.concatenate(verts), f.astype(np.int32), c))
         return out
 
-    baked = []
+    # Times a chunk: the node matrices (N, K, 4, 4) and the posing temporaries of K times stay
+    # within _CHUNK_BYTES, whatever the node count (3D video: a node per frame) or mesh size.
+    posing = max(_pose_bytes(p["skin"] is not None, len(p["targets"]) > 0) * len(p["pos"]) for p in prims)
+    # Finding what is shown is a pass before the bake's own check: one slab, not four.
+    shown_step = _chunk((_NODE_BYTES * len(nodes) + _SHOWN_BYTES * len(prims)), 256, SLAB_BYTES)
+    turn_step = _chunk(_NODE_BYTES * len(nodes), 64)
+    every = np.arange(len(prims))
+    pose_step = _chunk(_NODE_BYTES * len(nodes) + posing, 64)
+    sizes = _Sizes(
+        vertices=[len(p["pos"]) for p in prims],
+        faces=[len(p["faces"]) for p in prims],
+        nodes=len(nodes),
+        colors=colors is not None,
+        posing=posing,
+        keys=max(
+            (_values_of(gl, smp["output"]) for a in wanted for smp in a.get("samplers", [])),
+            default=0,
+        ),
+        freed=sum(len(b) for b in gl.buffers)
+        + sum(len(b) for b in gl._decoded.values())
+        + sum(p["pos"].nbytes + p["faces"].nbytes + p["targets"].nbytes for p in prims),
+        steps=(shown_step, pose_step, turn_step),
+    )
+
+    # Each clip's frame times, checked against the least the bake can hold before anything is
+    # sampled (a damaged key time asks for billions of frames), then what each frame shows.
+    plan = []
     for a_index, anim in enumerate(wanted):
         inputs = [gl.accessor(anim["samplers"][c["sampler"]]["input"]).reshape(-1) for c in anim["channels"]]
         t0 = min(float(x.min()) for x in inputs) if inputs else 0.0
         t1 = max(float(x.max()) for x in inputs) if inputs else 0.0
         n_frames = max(1, int(round((t1 - t0) * fps)) + 1)
         name = anim.get("name") or f"clip{a_index}"
-        check_memory(  # the baked frames, their copy into a sequence and one chunk of posing
-            2.0 * 12 * n_frames * int(offsets[-1]) + 64 * 48.0 * int(offsets[-1]),
-            f"baking clip {name!r} of {gl.path} ({n_frames} frames of {int(offsets[-1])} vertices)",
+        plan.append((anim, name, t0, t1, n_frames))
+    if plan:
+        frames = [n for *_, n in plan]
+        check_memory(
+            sizes.least(sum(frames)),
+            f"baking {_clips_text([n for _, n, *_ in plan])} of {gl.path} ({sum(frames)} frames "
+            f"over {sum(t1 - t0 for _, _, t0, t1, _ in plan):.3g} s at {fps:g} fps)",
             "give a lower --fps",
         )
-        times = t0 + np.arange(n_frames) / fps  # after the check: a damaged key time asks for billions
-        visible = np.concatenate([shown(times[i : i + 256], anim) for i in range(0, n_frames, 256)])
-        if visible.all():
-            chunks = [pose(times[i : i + 64], anim) for i in range(0, n_frames, 64)]
-            baked.append(BakedClip(name, np.concatenate(chunks), t1 - t0))
+    clips_shown = []
+    for anim, name, t0, _, n_frames in plan:
+        times = t0 + np.arange(n_frames) / fps
+        visible = visible_of(times, anim, name)
+        # Every primitive in every frame: 4D video, one mesh posed; else nodes shown in turn.
+        clips_shown.append(None if all(v is every for v in visible) else visible)
+    if plan:
+        need, what = sizes.bake([n for *_, n in plan], clips_shown)
+        in_turn = [v for v in clips_shown if v is not None]
+        check_memory(
+            need,
+            f"baking {_clips_text([n for _, n, *_ in plan])} of {gl.path} ({what})",
+            # Shown in turn, each frame holds its own mesh: fewer frames per file is what
+            # lowers it (a --fps below the video's rate would only drop frames of it).
+            "free memory or split the video into shorter files" if in_turn else "give a lower --fps",
+        )
+
+    baked = []
+    for (anim, name, t0, t1, n_frames), in_turn_of in zip(plan, clips_shown, strict=True):
+        times = t0 + np.arange(n_frames) / fps
+        if in_turn_of is None:  # posed into one array a chunk at a time: no list of chunks to join
+            vertices = np.empty((n_frames, int(offsets[-1]), 3), np.float32)
+            for i in range(0, n_frames, pose_step):
+                pose(times[i : i + pose_step], anim, out=vertices[i : i + pose_step])
+            baked.append(BakedClip(name, vertices, t1 - t0))
         else:  # nodes shown in turn (scale 0 hides): 3D video, e.g. this project's own export
-            baked.append(BakedClip(name, None, t1 - t0, frames=frames_of(times, anim, visible, name)))
+            baked.append(BakedClip(name, None, t1 - t0, frames=frames_of(times, anim, in_turn_of)))
         if progress is not None:
             progress(name)
     at_rest = shown(np.zeros(1), None)[0]
     rest = pose(np.zeros(1), None)[0]
     if not at_rest.all() and not baked:  # a still scene with hidden nodes: the shown ones only
-        baked.append(BakedClip("rest", None, 0.0, frames=frames_of(np.zeros(1), None, at_rest[None], "rest")))
+        baked.append(
+            BakedClip("rest", None, 0.0, frames=frames_of(np.zeros(1), None, visible_of(np.zeros(1), None, "rest")))
+        )
     char = GltfCharacter(faces, baked, uv, texture, colors, rest, {"source": str(gl.path)})
     if len(prims) == 1 and _VERTEX_ATTRIBUTE in prims[0]["prim"]["attributes"]:
         _weld(char, gl.accessor(prims[0]["prim"]["attributes"][_VERTEX_ATTRIBUTE])[:, 0], gl.path)
@@ -728,6 +1113,8 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
 def _weld(char: GltfCharacter, source: np.ndarray, path) -> None:
     """Join the vertices a writer split at texture seams: ``source[i]`` is glTF vertex i's
     position index. Faces move to the positions, uv stays per glTF vertex behind ``uv_faces``."""
+    if not (np.abs(source) < 2**31).all():  # before the cast: a huge float would wrap (with a warning)
+        raise InvalidMeshError(f"{path}: attribute {_VERTEX_ATTRIBUTE} does not number the positions 0..n-1")
     ids = source.astype(np.int64)
     n = int(ids.max()) + 1 if ids.size else 0
     if not np.array_equal(ids, source) or ids.min(initial=0) < 0 or np.unique(ids).size != n:
@@ -776,13 +1163,12 @@ def _skin(gl: GltfFile, skin: dict, prim: dict, world: np.ndarray, homo: np.ndar
     for set_index in range(4):
         if f"JOINTS_{set_index}" not in attrs:
             break
-        ji = gl.accessor(attrs[f"JOINTS_{set_index}"]).astype(np.int64)
+        ji = gl.integers(attrs[f"JOINTS_{set_index}"], "joints")
         wi = gl.accessor(attrs[f"WEIGHTS_{set_index}"]).astype(np.float64)
-        if ji.max() >= len(joints):
+        if ji.max(initial=0) >= len(joints):
             raise InvalidMeshError(f"{gl.path}: skin joint index out of range")
-        for c in range(ji.shape[1]):
-            m = jm[:, ji[:, c]]  # (K, V, 4, 4)
-            out += wi[None, :, c, None] * np.einsum("kvij,kvj->kvi", m, homo)[..., :3]
+        for c in range(ji.shape[1]):  # one influence's (K, V, 4, 4) gather at a time, freed at once
+            out += wi[None, :, c, None] * np.einsum("kvij,kvj->kvi", jm[:, ji[:, c]], homo)[..., :3]
             total += wi[:, c]
     total = np.where(total > 0, total, 1.0)
     return out / total[None, :, None]
@@ -801,7 +1187,12 @@ def _appearance(gl: GltfFile, prims: list[dict]):
             else {}
         )
         pbr = mat.get("pbrMetallicRoughness", {})
-        factor = np.array(pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]))
+        factor = _numbers(
+            pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]),
+            4,
+            f"material {p['prim'].get('material')}: baseColorFactor",
+            gl.path,
+        )
         image = None
         tex = pbr.get("baseColorTexture")
         if tex is not None and f"TEXCOORD_{tex.get('texCoord', 0)}" in p["prim"]["attributes"]:

@@ -26,7 +26,7 @@ from surfanim.errors import FrameRateMismatchError, InputError, InvalidMeshError
 from surfanim.io.meshfile import MESH_SUFFIXES, read_mesh
 from surfanim.io.usd import USD_SUFFIXES
 from surfanim.outputs import check_name
-from surfanim.tolerances import DEFAULT_FPS, MAX_ABS_COORDINATE, MIN_EXTENT
+from surfanim.tolerances import DEFAULT_FPS, MAX_ABS_COORDINATE, MIN_EXTENT, SLAB_BYTES
 
 GLTF_SUFFIXES = (".glb", ".gltf")
 
@@ -105,19 +105,28 @@ def _transform(vertices, up: str, scale: float, where):
     m = up_axis_matrix(up) * scale
 
     def one(v: np.ndarray) -> np.ndarray:
-        if not np.isfinite(v).all():  # a damaged file, not a unit problem: no --scale helps
-            bad = int(np.count_nonzero(~np.isfinite(v).all(axis=-1)))
+        with np.errstate(invalid="ignore"):  # a signalling NaN warns on any arithmetic, isfinite too
+            finite = np.isfinite(v).all(axis=-1)
+        if not finite.all():  # a damaged file, not a unit problem: no --scale helps
+            bad = int(np.count_nonzero(~finite))
             raise InvalidMeshError(
                 f"{where}: the file's coordinates are not finite (NaN or infinity at {bad} vertices)"
             )
-        out = v.astype(np.float64) @ m.T
-        reach = float(np.abs(out).max(initial=0.0))
-        if not reach <= MAX_ABS_COORDINATE:  # before the cast to float32 can overflow
+        # The axes are only permuted and negated, so the reach is the file's times the scale,
+        # known before the product: as a Python float it becomes inf without a warning where
+        # a huge --scale overflows (the product would warn, and so would the cast to float32).
+        reach = float(np.abs(v).max(initial=0.0)) * scale
+        if not reach <= MAX_ABS_COORDINATE:
             raise InputError(
                 f"{where}: coordinates reach {reach:.3g} m after --scale {scale:g} (beyond {MAX_ABS_COORDINATE:g} m): "
                 "give a --scale that makes them metres"
             )
-        return out.astype(np.float32)
+        # A slab of rows at a time: a whole clip's float64 copy and product were 4x its frames.
+        out = np.empty(v.shape, np.float32)
+        step = max(1, SLAB_BYTES // (8 * max(1, v[0].size))) if len(v) else 1
+        for a in range(0, len(v), step):
+            out[a : a + step] = v[a : a + step].astype(np.float64) @ m.T
+        return out
 
     if isinstance(vertices, list):
         return [one(v) for v in vertices]

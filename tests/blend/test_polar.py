@@ -7,7 +7,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from surfanim.blend import NonlinearBlender, linear_blend
-from surfanim.blend.nonlinear import matrix_to_quat, polar, polar_quat, quat_to_matrix
+from surfanim.blend.nonlinear import polar, polar_quat
+from surfanim.data.geometry import matrix_to_quat, quat_to_matrix
 
 
 def svd_matrices(u, sigma, vt):

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from surfanim.data.geometry import quat_to_matrix
 from surfanim.errors import InvalidMeshError, SurfanimError
 from surfanim.memory import check_memory
 from surfanim.tolerances import SLAB_BYTES
@@ -384,31 +385,6 @@ def _node_name(nodes: list[dict], n: int) -> str:
 
 
 # --------------------------------------------------------------------------- transforms
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Quaternions to rotation matrices.
-
-    Parameters
-    ----------
-    q : (..., 4) float
-        Quaternions (x, y, z, w), glTF order; normalised here.
-
-    Returns
-    -------
-    (..., 3, 3) float
-        Rotation matrices acting on column vectors.
-    """
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
 def slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Spherical linear interpolation of quaternions, along the shorter arc.
 
@@ -549,7 +525,8 @@ def _values_of(gl: GltfFile, index: int) -> int:
 
 def _trs_matrix(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
     m = np.zeros(t.shape[:-1] + (4, 4))
-    m[..., :3, :3] = quat_to_matrix(r) * s[..., None, :]
+    r = r / np.linalg.norm(r, axis=-1, keepdims=True)
+    m[..., :3, :3] = quat_to_matrix(r[..., [3, 0, 1, 2]]) * s[..., None, :]  # glTF's x, y, z, w
     m[..., :3, 3] = t
     m[..., 3, 3] = 1.0
     return m

@@ -67,7 +67,7 @@ def pair_dissimilarity(a: Space, b: Space, motion_weight: float = MOTION_WEIGHT)
 
 
 @dataclass
-class Transition:
+class SpaceTransition:
     """A switch between two parametric spaces, as found by :meth:`ParametricGraph.transition`.
 
     Attributes
@@ -167,7 +167,7 @@ class ParametricGraph:
         du: float = DU_PER_FRAME,
         lam: float = LATENCY_WEIGHT,
         entry: int | None = None,
-    ) -> Transition:
+    ) -> SpaceTransition:
         """The least E_S + lam E_L switch from the current pose to a target in ``destination``.
 
         Parameters
@@ -194,7 +194,7 @@ class ParametricGraph:
 
         Returns
         -------
-        Transition
+        SpaceTransition
 
         Raises
         ------
@@ -258,7 +258,7 @@ class ParametricGraph:
         ]
         if D.cyclic:
             backward = [(k % D.samples, u) for k, u in backward]
-        return Transition(
+        return SpaceTransition(
             source,
             destination,
             forward,

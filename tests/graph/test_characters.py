@@ -16,7 +16,12 @@ from surfanim.io.ingest import read_source
 
 
 def _entry(name, topology, height):
-    return {"name": name, "topology": topology, "bounds": [[0, 0, 0], [1, height, 1]]}
+    from surfanim.data.records import SequenceEntry
+
+    return SequenceEntry(
+        name, f"sequences/{name}", "0" * 32, 10, 100, 196, 25.0, 0.4, topology is not None, topology,
+        ((0.0, 0.0, 0.0), (1.0, height, 1.0)), 0.0,
+    )  # fmt: skip
 
 
 def test_characters_by_connectivity_and_by_height():

@@ -46,7 +46,7 @@ def run(args) -> int:
     store.require(names, option="--sequences")
     frames = None
     if args.every > 1:
-        counts = {s["name"]: s["frames"] for s in store.describe()["sequences"]}
+        counts = {e.name: e.frames for e in store.entries}
         frames = {n: list(range(0, counts[n], args.every)) for n in names}
     captured = studio_capture(store, names, cameras=args.cameras, size=args.size, frames=frames, log=quiet_log(args))
     from surfanim.wording import plural

@@ -115,7 +115,7 @@ def run(args) -> int:
     db = Store.open(args.database)
     db.require([seq for seq, _ in keys], option="--key")
     for key in keys:  # a frame outside its sequence costs nothing either
-        check_key({e["name"]: int(e["frames"]) for e in db.manifest["sequences"]}, key)
+        check_key({e.name: e.frames for e in db.entries}, key)
     store, graph, _ = build(args, say_stages=False)  # the graph options of `surfanim graph` apply here too
     report = synthesize(
         store,

@@ -36,3 +36,77 @@ class FrameSource:
     def to_dict(self) -> dict[str, Any]:
         """``{"sequence": ..., "frame": ..., "weight": ...}`` for JSON."""
         return asdict(self)
+
+
+@dataclass(frozen=True, slots=True)
+class SequenceEntry:
+    """What the store's manifest records of one sequence: enough to plan, check and answer
+    ``info`` without reading an array (:attr:`surfanim.data.store.Store.entries`).
+
+    Attributes
+    ----------
+    name, path, hash : str
+        The sequence, its group in the store, its content hash.
+    frames, vertices, faces : int
+        Frame count; per frame (3D video: the largest frame's counts).
+    fps, duration : float
+        Frames per second; seconds.
+    consistent_topology : bool
+        4D video (one connectivity).
+    topology : str or None
+        The connectivity's hash (None for 3D video).
+    bounds : ((float, float, float), (float, float, float))
+        Lower and upper corners, metres.
+    distance : float
+        Root distance travelled, metres.
+    in_place : bool or None
+        Root speed below ``IN_PLACE_SPEED`` (None in a store that predates it).
+    cyclic : bool or None
+        Declared at ingest (None: detected when the graph is built).
+    textured, colors : bool
+        Whether the sequence has a texture, vertex colours.
+    """
+
+    name: str
+    path: str
+    hash: str
+    frames: int
+    vertices: int
+    faces: int
+    fps: float
+    duration: float
+    consistent_topology: bool
+    topology: str | None
+    bounds: tuple
+    distance: float
+    in_place: bool | None = None
+    cyclic: bool | None = None
+    textured: bool = False
+    colors: bool = False
+
+    @property
+    def height(self) -> float:
+        """The vertical extent of the bounds, metres."""
+        return float(self.bounds[1][1] - self.bounds[0][1])
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SequenceEntry:
+        """From the manifest's JSON entry (keys a later version adds are ignored)."""
+        return cls(
+            name=d["name"],
+            path=d["path"],
+            hash=d["hash"],
+            frames=int(d["frames"]),
+            vertices=int(d["vertices"]),
+            faces=int(d["faces"]),
+            fps=float(d["fps"]),
+            duration=float(d["duration"]),
+            consistent_topology=bool(d["consistent_topology"]),
+            topology=d.get("topology"),
+            bounds=tuple(tuple(float(x) for x in corner) for corner in d["bounds"]),
+            distance=float(d.get("distance", 0.0)),
+            in_place=d.get("in_place"),
+            cyclic=d.get("cyclic"),
+            textured=bool(d.get("textured", False)),
+            colors=bool(d.get("colors", False)),
+        )

@@ -42,6 +42,7 @@ import numpy as np
 
 from surfanim.data.database import Database
 from surfanim.data.hashing import canonical_json, combine, sequence_hash
+from surfanim.data.records import SequenceEntry
 from surfanim.data.sequence import MeshSequence
 from surfanim.errors import InvalidMeshError, StoreError, StoreLockedError, UnknownSequenceError
 from surfanim.processes import pid_alive
@@ -287,6 +288,11 @@ class Store:
         return json.loads(json.dumps(self._manifest))
 
     @property
+    def entries(self) -> list[SequenceEntry]:
+        """What the manifest records of each sequence, in order, as typed records."""
+        return [SequenceEntry.from_dict(e) for e in self._manifest["sequences"]]
+
+    @property
     def sequence_names(self) -> list[str]:
         """Stored sequence names, in order."""
         return [e["name"] for e in self._manifest["sequences"]]
@@ -358,7 +364,7 @@ class Store:
         """
         keys = ("name", "frames", "vertices", "faces", "fps", "consistent_topology", "duration", "bounds", "distance")
         entries = self._manifest["sequences"]
-        who = characters(entries)
+        who = characters(self.entries)
         seqs = [
             # in_place: None for a store written before it was recorded (its distance is the
             # raw centroid path then; re-ingest to measure the root).
@@ -930,7 +936,7 @@ def topology_hash(seq: MeshSequence) -> str | None:
 CHARACTER_HEIGHT_RATIO = 1.15
 
 
-def characters(entries: list[dict[str, Any]]) -> dict[str, str]:
+def characters(entries) -> dict[str, str]:
     """Which character (performer) each sequence shows, from the manifest alone.
 
     4D video: one character per connectivity (the ``topology`` hash): a tracked mesh is one
@@ -941,8 +947,9 @@ def characters(entries: list[dict[str, Any]]) -> dict[str, str]:
 
     Parameters
     ----------
-    entries : list of dict
-        Manifest sequence entries (``name``, ``topology``, ``bounds``).
+    entries : list of SequenceEntry
+        The sequences (their ``name``, ``topology`` and ``height`` are read: any records with
+        those attributes).
 
     Returns
     -------
@@ -950,21 +957,20 @@ def characters(entries: list[dict[str, Any]]) -> dict[str, str]:
         Sequence name -> ``"c1"``, ``"c2"``, ... numbered in order of first appearance.
     """
     key: dict[str, Any] = {}
-    tracked = [e for e in entries if e.get("topology")]
-    for e in tracked:
-        key[e["name"]] = ("mesh", e["topology"])
-    loose = sorted((e for e in entries if not e.get("topology")), key=lambda e: e["bounds"][1][1] - e["bounds"][0][1])
+    for e in entries:
+        if e.topology:
+            key[e.name] = ("mesh", e.topology)
     group, last = 0, None
-    for e in loose:
-        height = max(e["bounds"][1][1] - e["bounds"][0][1], 1e-9)
+    for e in sorted((e for e in entries if not e.topology), key=lambda e: e.height):
+        height = max(e.height, 1e-9)
         if last is None or height > last * CHARACTER_HEIGHT_RATIO:
             group += 1
         last = height
-        key[e["name"]] = ("height", group)
+        key[e.name] = ("height", group)
     labels: dict[Any, str] = {}
     for e in entries:
-        labels.setdefault(key[e["name"]], f"c{len(labels) + 1}")
-    return {e["name"]: labels[key[e["name"]]] for e in entries}
+        labels.setdefault(key[e.name], f"c{len(labels) + 1}")
+    return {e.name: labels[key[e.name]] for e in entries}
 
 
 def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:

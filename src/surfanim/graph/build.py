@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from surfanim.data.store import StageResult
+from surfanim.data.store import StageResult, characters
 from surfanim.errors import InputError, ParameterError
 from surfanim.graph.motion_graph import SurfaceMotionGraph
 from surfanim.graph.transitions import TransitionParams, find_transitions
@@ -36,7 +36,7 @@ class _Sequences:
 
     @property
     def n_frames(self) -> int:
-        return sum(s["frames"] for s in self.store.describe()["sequences"])
+        return sum(e.frames for e in self.store.entries)
 
 
 def histograms_stage(store, params: HistogramParams, bar) -> StageResult:
@@ -219,20 +219,21 @@ def transitions_stage(store, similarity: StageResult, params: TransitionParams, 
     StoreError
         The store is locked by another writer, or the result was replaced while written.
     """
-    entries = store.describe()["sequences"]
-    declared = {e["name"]: e["cyclic"] for e in entries if e["cyclic"] is not None}
-    frames = {e["name"]: e["frames"] for e in entries}
+    entries = store.entries
+    declared = {e.name: e.cyclic for e in entries if e.cyclic is not None}
+    frames = {e.name: e.frames for e in entries}
 
     def compute(g):
-        names = [e["name"] for e in entries]
-        offsets = np.concatenate([[0], np.cumsum([e["frames"] for e in entries])])
+        names = [e.name for e in entries]
+        offsets = np.concatenate([[0], np.cumsum([e.frames for e in entries])])
         sim = similarity.group
         fine = int(sim.attrs["fine_bins"])
         n = int(offsets[-1])
         # The whole matrix, its shifts and the filtering's temporaries are held at once.
         check_memory(4.0 * 6 * n * n, f"finding transitions among {n} frames", "ingest fewer or shorter sequences")
         with bar(len(names) ** 2, "transitions", unit="pair") as step:
-            who = [e["character"] for e in entries]
+            of = characters(entries)
+            who = [of[e.name] for e in entries]
             # One performer never turns into another unless asked (different bodies, same cost scale).
             allowed = None if params.across_characters else np.equal.outer(who, who)
             trans = find_transitions(
@@ -249,7 +250,7 @@ def transitions_stage(store, similarity: StageResult, params: TransitionParams, 
             )
         cycles = {t.source: t.m - t.n for t in trans if t.is_loop and t.m == frames[t.source] - 1 and t.n <= 0}
         sequences = [
-            {"name": e["name"], "frames": e["frames"], **({"cycle": cycles[e["name"]]} if e["name"] in cycles else {})}
+            {"name": e.name, "frames": e.frames, **({"cycle": cycles[e.name]} if e.name in cycles else {})}
             for e in entries
         ]
         graph = SurfaceMotionGraph(sequences, trans, {"transitions": params.to_dict()})
@@ -310,7 +311,7 @@ def build_graph(
     from surfanim.data.timing import common_rate
 
     # Transitions join frames of one clock (a 5 fps clip among 25 fps ones would jump 5x).
-    common_rate({e["name"]: float(e["fps"]) for e in store.manifest["sequences"]}, str(store.path))
+    common_rate({e.name: e.fps for e in store.entries}, str(store.path))
     check_histogram_memory(_Sequences(store).n_frames, histogram, block, scheduler)
     hist = histograms_stage(store, histogram, bar)
     sim = similarity_stage(store, hist, sub=histogram.sub, scheduler=scheduler, block=block, bar=bar)

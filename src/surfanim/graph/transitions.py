@@ -521,7 +521,12 @@ def database_transitions(db, histogram, params: TransitionParams, block: int = 1
     dist, shift, fine, headings = database_similarity(db, histogram, block)
     allowed = None
     if not params.across_characters:  # as the store pipeline
-        entries = [{"name": s.name, "topology": topology_hash(s), "bounds": s.bounds().tolist()} for s in db]
+        from types import SimpleNamespace
+
+        # What characters() reads of each sequence: its name, connectivity and height.
+        entries = [
+            SimpleNamespace(name=s.name, topology=topology_hash(s), height=float(np.ptp(s.bounds()[:, 1]))) for s in db
+        ]
         of = characters(entries)
         who = [of[s.name] for s in db]
         allowed = np.equal.outer(who, who)

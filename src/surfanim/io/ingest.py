@@ -676,7 +676,7 @@ def ingest(
     # the stored sequences this ingest keeps, else of the first one read.
     kept = {}
     if Store.exists(output):
-        kept = {e["name"]: float(e["fps"]) for e in Store.open(output).manifest["sequences"]}
+        kept = {e.name: e.fps for e in Store.open(output).entries}
     sequences: list[MeshSequence] = []
     for src in sources:
         # glTF is baked at any rate: at the database's own when --fps does not say, not resampled.

@@ -383,10 +383,10 @@ def play_script(
     script = check_script(script, where)
     from surfanim.io.export import check_output_memory
 
-    entries = store.manifest["sequences"]
+    entries = store.entries
     check_output_memory(  # before the graph is built: the run's length is known from the script
-        int(np.ceil(script["seconds"] * max((float(e["fps"]) for e in entries), default=25.0))) + 1,
-        max((int(e["vertices"]) for e in entries), default=0),
+        int(np.ceil(script["seconds"] * max((e.fps for e in entries), default=25.0))) + 1,
+        max((e.vertices for e in entries), default=0),
         'shorten the script ("seconds")',
     )
     timings = {}

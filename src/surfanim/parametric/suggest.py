@@ -304,19 +304,17 @@ def suggest_for_store(store, *, progress=None) -> tuple[dict[str, Any], list[str
     """
     from surfanim.data.store import characters
 
-    entries = store.manifest["sequences"]
+    entries = store.entries
     who = characters(entries)
-    four_d = [e for e in entries if e["consistent_topology"]]
-    notes = [f"{e['name']}: 3D video (no vertex correspondence), left out" for e in entries if e not in four_d]
-    main = who[four_d[0]["name"]] if four_d else None
+    four_d = [e for e in entries if e.consistent_topology]
+    notes = [f"{e.name}: 3D video (no vertex correspondence), left out" for e in entries if e not in four_d]
+    main = who[four_d[0].name] if four_d else None
     measured = {}
     for i, e in enumerate(four_d):
-        if who[e["name"]] != main:
-            notes.append(
-                f"{e['name']}: another character than {four_d[0]['name']} (parametric blends need one), left out"
-            )
+        if who[e.name] != main:
+            notes.append(f"{e.name}: another character than {four_d[0].name} (parametric blends need one), left out")
         else:
-            measured[e["name"]] = measure_sequence(store.load_sequence(e["name"]))
+            measured[e.name] = measure_sequence(store.load_sequence(e.name))
         if progress is not None:
             progress(i + 1, len(four_d))
     layout = suggest_layout(measured)

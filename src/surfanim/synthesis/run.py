@@ -63,7 +63,7 @@ def database_steps(store, bar=None) -> dict[str, np.ndarray]:
             g.create_array(name, data=store.load_sequence(name).centroids())
 
     found = store.stage("centroids", {}, [store.content_hash], CENTROIDS_ALGORITHM, compute).group
-    fps = {e["name"]: float(e["fps"]) for e in store.manifest["sequences"]}
+    fps = {e.name: e.fps for e in store.entries}
     return {name: ground_steps(np.asarray(found[name][...]), fps[name]) for name in store.sequence_names}
 
 
@@ -95,9 +95,9 @@ def check_synthesis_budget(store, frames: int, out: Path, lower: str) -> None:
     from surfanim.io.glb import check_glb_size
     from surfanim.memory import check_disk
 
-    entries = store.manifest["sequences"]
-    vertices = max((int(e["vertices"]) for e in entries), default=0)
-    consistent = all(e["consistent_topology"] for e in entries) and len({e["topology"] for e in entries}) <= 1
+    entries = store.entries
+    vertices = max((e.vertices for e in entries), default=0)
+    consistent = all(e.consistent_topology for e in entries) and len({e.topology for e in entries}) <= 1
     if consistent:
         check_disk(
             3.2 * 12.0 * vertices * frames + glb_weight_bytes(frames),
@@ -106,9 +106,7 @@ def check_synthesis_budget(store, frames: int, out: Path, lower: str) -> None:
             lower,
         )
     else:
-        check_output_memory(
-            frames, vertices, lower, faces=max((int(e["faces"]) for e in entries), default=0), consistent=False
-        )
+        check_output_memory(frames, vertices, lower, faces=max((e.faces for e in entries), default=0), consistent=False)
     # The result folder's GLB: refused now, not after the search and the frames (94 s at 30,000).
     check_glb_size(
         frames, vertices, f"synthesizing {frames} frames of {vertices} vertices", lower, consistent=consistent
@@ -222,7 +220,7 @@ def synthesize(
     store.require([seq for seq, _ in keys], option="--key")
     from surfanim.graph.problem import check_key
 
-    frame_counts_of = {e["name"]: int(e["frames"]) for e in store.manifest["sequences"]}
+    frame_counts_of = {e.name: e.frames for e in store.entries}
     for key in keys:  # a frame outside its sequence is refused before the graph is built
         check_key(frame_counts_of, key)
     wanted = [iv.frames for iv in intervals]
@@ -230,7 +228,7 @@ def synthesize(
         check_synthesis_budget(store, sum(wanted) - (len(wanted) - 1), out, "lower --frames")  # type: ignore[arg-type]
     from surfanim.data.timing import common_rate
 
-    common_rate({e["name"]: float(e["fps"]) for e in store.manifest["sequences"]}, str(store.path))
+    common_rate({e.name: e.fps for e in store.entries}, str(store.path))
     timings = {}
     t = time.perf_counter()
     if graph is None:
@@ -243,7 +241,7 @@ def synthesize(
     if not graph.params.get("transitions", {}).get("across_characters", False):
         from surfanim.data.store import characters
 
-        who = characters(store.manifest["sequences"])
+        who = characters(store.entries)
         for (a, fa), (b, fb) in zip(keys, keys[1:], strict=False):
             if who[a] != who[b]:
                 raise InputError(

@@ -49,6 +49,16 @@ def similarity(
         The database is empty.
     ParameterError
         The resolved voxel size or radius is not positive.
+
+    Examples
+    --------
+    >>> import surfanim
+    >>> db = surfanim.build_studio(n_vertices=2000, motions=["stand", "walk"])  # a tiny studio
+    >>> dist, angle = surfanim.similarity(db)
+    >>> dist.shape == (db.n_frames, db.n_frames) and bool((dist.diagonal() == 0).all())
+    True
+    >>> bool((dist == dist.T).all())  # symmetric
+    True
     """
     from surfanim.shape.similarity import database_similarity, pair_angle
 
@@ -85,6 +95,14 @@ def transitions(
     InputError, ParameterError
         As :func:`similarity`: the database is empty; the resolved voxel size or radius is
         not positive.
+
+    Examples
+    --------
+    >>> import surfanim
+    >>> db = surfanim.build_studio(n_vertices=2000, motions=["stand", "walk"])
+    >>> found = surfanim.transitions(db)
+    >>> len(found) > 0 and all(t.cost >= 0 and t.L >= 1 for t in found)
+    True
     """
     from surfanim.graph.transitions import database_transitions
 
@@ -162,6 +180,16 @@ def synthesize(
     NoPathError
         A key-frame names an unknown sequence or a frame outside it, or no path joins two
         consecutive key-frames.
+
+    Examples
+    --------
+    >>> import surfanim
+    >>> db = surfanim.build_studio(n_vertices=2000, motions=["stand", "walk"])
+    >>> result = surfanim.synthesize(db, [("stand", 0), ("walk", 60)], frames=150)
+    >>> result.sequence.n_frames, result.plan.frames
+    (150, 150)
+    >>> result.sequence.n_vertices == db["walk"].n_vertices
+    True
     """
     from surfanim.data.timing import common_rate
     from surfanim.graph.motion_graph import SurfaceMotionGraph

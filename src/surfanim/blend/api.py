@@ -72,6 +72,16 @@ def blend(
         No ``faces`` for the non-linear or hybrid blend; not two meshes for the hybrid one.
     TopologyMismatchError
         As :meth:`NonlinearBlender.blend`.
+
+    Examples
+    --------
+    >>> import surfanim
+    >>> walk = surfanim.build_studio(n_vertices=2000, motions=["walk"])["walk"]
+    >>> mesh = surfanim.blend(walk.vertices[[0, 10]], [0.3, 0.7], faces=walk.faces)
+    >>> mesh.shape == walk.vertices[0].shape, mesh.dtype
+    (True, dtype('float32'))
+    >>> bool(abs(surfanim.blend(walk.vertices[[0, 10]], [1.0, 0.0], faces=walk.faces) - walk.vertices[0]).max() < 1e-3)
+    True
     """
     meshes = np.asarray(meshes, np.float32)
     w = _check_weights(weights, len(meshes))

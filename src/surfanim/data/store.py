@@ -1092,6 +1092,16 @@ def save_database(db: Database, path: str | os.PathLike, *, replace: bool = True
         Without ``replace``, a sequence name is already stored.
     StoreLockedError
         Another process held the lock too long.
+
+    Examples
+    --------
+    >>> import tempfile, surfanim
+    >>> db = surfanim.build_studio(n_vertices=2000, motions=["stand"])
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     store = surfanim.save_database(db, tmp + "/db")
+    ...     back = surfanim.load_database(tmp + "/db")  # hash-checked
+    >>> back.names == db.names and bool((back["stand"].vertices == db["stand"].vertices).all())
+    True
     """
     store = Store.open_or_create(path, units=db.units, up_axis=db.up_axis, metadata=db.metadata)
     if db.metadata:

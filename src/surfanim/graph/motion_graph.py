@@ -67,6 +67,16 @@ class SurfaceMotionGraph:
         ------
         InputError
             The database is empty.
+
+        Examples
+        --------
+        >>> import surfanim
+        >>> db = surfanim.build_studio(n_vertices=2000, motions=["stand", "walk"])
+        >>> graph = surfanim.SurfaceMotionGraph.from_database(db)
+        >>> graph.names
+        ['stand', 'walk']
+        >>> all(t.source in graph.names and t.target in graph.names for t in graph.edges())
+        True
         """
         from surfanim.graph.transitions import database_transitions
 

@@ -492,6 +492,17 @@ def read_source(
         The source is malformed (naming the file and frame).
     TopologyMismatchError
         With ``"consistent"``, frames that do not share one connectivity.
+
+    Examples
+    --------
+    >>> import tempfile, surfanim
+    >>> from surfanim.io.export import export_sequence
+    >>> walk = surfanim.build_studio(n_vertices=2000, motions=["walk"])["walk"]
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     _ = export_sequence(walk, tmp + "/frames")  # a folder of OBJ frames
+    ...     back = surfanim.read_source(tmp + "/frames")[0]
+    >>> (back.n_frames, back.n_vertices) == (walk.n_frames, walk.n_vertices), back.consistent_topology
+    (True, True)
     """
     path = Path(src)
     if topology not in TOPOLOGY_MODES:

@@ -135,6 +135,15 @@ def build_studio(
         An unknown motion name, or scikit-image (the ``studio`` extra) is missing.
     ParameterError
         ``n_vertices`` out of range.
+
+    Examples
+    --------
+    >>> import surfanim
+    >>> db = surfanim.build_studio(n_vertices=2000, motions=["stand", "walk"])
+    >>> db.names
+    ['stand', 'walk']
+    >>> db["walk"].metadata["ground_truth"]["speed"]  # m/s, exactly
+    1.3
     """
     from surfanim.studio.character import build_character
     from surfanim.studio.motions import extra_motions, motion_library

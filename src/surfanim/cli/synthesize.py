@@ -105,17 +105,12 @@ def run(args) -> int:
     from surfanim.data.store import Store
     from surfanim.files import check_name, check_output
     from surfanim.synthesis.plan import intervals_from_options
-    from surfanim.synthesis.run import synthesize
+    from surfanim.synthesis.run import check_keys, synthesize
 
     keys, intervals = intervals_from_options(args.ordered)
     check_output(Path(args.output), args.replace)  # before the graph: a mistake costs nothing
     check_name(args.name)
-    from surfanim.graph.problem import check_key
-
-    db = Store.open(args.database)
-    db.require([seq for seq, _ in keys], option="--key")
-    for key in keys:  # a frame outside its sequence costs nothing either
-        check_key({e.name: e.frames for e in db.entries}, key)
+    check_keys(Store.open(args.database), keys)  # a frame outside its sequence costs nothing either
     store, graph, _ = build(args, say_stages=False)  # the graph options of `surfanim graph` apply here too
     report = synthesize(
         store,

@@ -113,6 +113,29 @@ def check_synthesis_budget(store, frames: int, out: Path, lower: str) -> None:
     )
 
 
+def check_keys(store, keys: list[tuple[str, int]]) -> None:
+    """Refuse a key-frame whose sequence is not stored or whose frame lies outside it, before
+    any graph is built (the command line calls it before building the graph too).
+
+    Parameters
+    ----------
+    store : Store
+    keys : list of (str, int)
+        ``(sequence, frame)`` key-frames.
+
+    Raises
+    ------
+    UnknownSequenceError, NoPathError
+        Naming the ``--key``.
+    """
+    from surfanim.graph.problem import check_key
+
+    store.require([seq for seq, _ in keys], option="--key")
+    frames = {e.name: e.frames for e in store.entries}
+    for key in keys:
+        check_key(frames, key)
+
+
 def synthesize(
     store,
     keys: list[tuple[str, int]],
@@ -217,12 +240,7 @@ def synthesize(
             raise InputError(f"--distance must be a non-negative number of metres, got {iv.distance}")
         if iv.frames is not None and iv.frames < 1:
             raise InputError(f"--frames must be at least 1, got {iv.frames}")
-    store.require([seq for seq, _ in keys], option="--key")
-    from surfanim.graph.problem import check_key
-
-    frame_counts_of = {e.name: e.frames for e in store.entries}
-    for key in keys:  # a frame outside its sequence is refused before the graph is built
-        check_key(frame_counts_of, key)
+    check_keys(store, keys)
     wanted = [iv.frames for iv in intervals]
     if all(f is not None for f in wanted):  # the length is known before the search: refuse at once
         check_synthesis_budget(store, sum(wanted) - (len(wanted) - 1), out, "lower --frames")  # type: ignore[arg-type]

@@ -116,7 +116,7 @@ def studio_problem(path: Path):
         return None
     from surfanim.data.store import Store
     from surfanim.graph.build import build_graph
-    from surfanim.synthesis.run import database_steps
+    from surfanim.synthesis.database import database_steps
 
     store = Store.open(path)
     graph, _, _ = build_graph(store)
@@ -262,8 +262,8 @@ def synthesis_speed():
     from surfanim.graph.build import build_graph
     from surfanim.studio import build_studio
     from surfanim.synthesis.concat import concatenate
+    from surfanim.synthesis.database import database_steps
     from surfanim.synthesis.plan import Interval, plan_path
-    from surfanim.synthesis.run import database_steps
 
     db = build_studio(n_vertices=10000, motions=["stand", "walk", "jog", "hit"])
     with tempfile.TemporaryDirectory() as tmp:

@@ -16,7 +16,7 @@ LAYERS = [
     {"blend", "graph", "solvers"},
     {"synthesis", "parametric", "appearance", "render"},
     {"studio"},
-    {"api", "outputs", "viewer", "demo", "warm"},
+    {"api", "outputs", "app", "viewer", "demo", "warm"},
     {"cli", "__main__"},
 ]  # fmt: skip
 
@@ -24,12 +24,9 @@ LAYERS = [
 #: and capture the studio's sequences, ingest attaches views; they move to an application layer
 #: with the typed requests of issue 26.1.
 KNOWN_UPWARD = {
-    ("surfanim.blend.run", "surfanim.outputs"),
     ("surfanim.parametric.run", "surfanim.outputs"),
     ("surfanim.parametric.run", "surfanim.studio.capture"),
     ("surfanim.parametric.run", "surfanim.studio.layout"),
-    ("surfanim.synthesis.run", "surfanim.outputs"),
-    ("surfanim.synthesis.run", "surfanim.studio.capture"),
     ("surfanim.io.ingest", "surfanim.appearance.cameras"),
     ("surfanim.io.ingest", "surfanim.appearance.capture"),
 }

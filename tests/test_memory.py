@@ -111,23 +111,25 @@ def test_synthesis_memory_does_not_grow_with_the_output_length(studio_db, tmp_pa
     import tracemalloc
 
     import surfanim.outputs
+    from surfanim.app import SynthesisRequest, run_synthesis
     from surfanim.data.store import save_database
     from surfanim.synthesis.plan import Interval
-    from surfanim.synthesis.run import synthesize
+
+    def synthesize(frames, out):
+        request = SynthesisRequest(keys, (Interval(frames=frames),), out, video=False)
+        return run_synthesis(store, request, log=lambda _: None)
 
     monkeypatch.setattr(surfanim.outputs, "USD_MAX_STREAMED", 0)  # USD holds its samples in memory
     store = save_database(studio_db, tmp_path / "db")
     keys = [("stand", 0), ("walk", 20)]
-    synthesize(store, keys, [Interval(frames=100)], tmp_path / "warm", video=False, log=lambda _: None)  # graph
+    synthesize(100, tmp_path / "warm")  # the graph
     peaks = {}
     for frames in (400, 2400):
         tracemalloc.start()
-        report = synthesize(
-            store, keys, [Interval(frames=frames)], tmp_path / f"f{frames}", video=False, log=lambda _: None
-        )
+        result = synthesize(frames, tmp_path / f"f{frames}")
         peaks[frames] = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-        assert report["achieved"]["frames"] == frames
+        assert result.plan.frames == frames and "synthesis.usdc" not in result.files
         assert not (tmp_path / f"f{frames}" / "synthesis.usdc").exists()
         assert not (tmp_path / f"f{frames}" / ".frames.zarr").exists()  # the scratch frames are gone
     output_growth = 2000 * studio_db["walk"].n_vertices * 12  # bytes of the extra frames

@@ -46,6 +46,7 @@ __getattr__, __dir__, _lazy_all = attach(
         "studio": ["build_studio"],
     },
     submodules=(
+        "app",
         "appearance",
         "blend",
         "data",

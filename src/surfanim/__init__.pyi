@@ -1,6 +1,7 @@
 # Written by `python -m surfanim._lazy` from this package's lazy exports, for type
 # checkers and editors (the names resolve at run time through __getattr__): do not edit.
 
+from surfanim import app as app
 from surfanim import appearance as appearance
 from surfanim import blend as blend
 from surfanim import data as data

@@ -200,29 +200,27 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     renderer.release()
 
     # The chapter's example (Sec. 16.2.4): stand frame 0 to hit frame 45, 10 m in 250 frames.
+    from surfanim.app.synthesize import SynthesisRequest, run_synthesis
     from surfanim.synthesis.plan import Interval
-    from surfanim.synthesis.run import synthesize
 
     t_syn = time.perf_counter()
     syn_dir = out / "stand_to_hit"
-    report = synthesize(
-        store,
-        [("stand", 0), ("hit", 45)],
-        [Interval(distance=10.0, frames=250)],
+    request = SynthesisRequest(
+        (("stand", 0), ("hit", 45)),
+        (Interval(distance=10.0, frames=250),),
         syn_dir,
         name="stand_to_hit",
         width=width,
         height=height,
         replace=True,
-        graph=graph,
-        log=lambda m: None,
     )
-    a = report["achieved"]
-    route = " -> ".join(f"{s['sequence']}[{s['start']}..{s['end']}]" for s in report["segments"])
+    synthesis = run_synthesis(store, request, graph=graph, log=lambda m: None)
+    plan = synthesis.plan
+    route = " -> ".join(f"{s.sequence}[{s.start}..{s.end}]" for s in plan.segments)
     print(
-        f"[5/6] synthesis stand:0 -> hit:45, target 10 m in 250 frames: {a['distance']:.2f} m in {a['frames']} frames, "
-        f"{len(report['transitions'])} transitions, cost {report['cost']['total']:.4f} "
-        f"(solved in {report['solver']['seconds']:.2f} s): {route} -> {syn_dir}/ "
+        f"[5/6] synthesis stand:0 -> hit:45, target 10 m in 250 frames: {plan.distance:.2f} m in {plan.frames} "
+        f"frames, {len(synthesis.blends)} transitions, cost {plan.cost['total']:.4f} "
+        f"(solved in {synthesis.timings['solve']:.2f} s): {route} -> {syn_dir}/ "
         f"({time.perf_counter() - t_syn:.1f} s)"
     )
     # The interactive character, scripted: stand -> walk -> speed up -> turn left -> jump -> stop.
@@ -265,9 +263,9 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
         "studio_seconds": t_studio,
         "synthesis": {
             "folder": str(syn_dir),
-            "achieved": report["achieved"],
-            "cost": report["cost"],
-            "segments": report["segments"],
+            "achieved": synthesis.to_json()["achieved"],
+            "cost": plan.cost,
+            "segments": [seg.to_dict() for seg in plan.segments],
         },
         "ground_truth": {n: truth_summary(t) for n, t in db.metadata["ground_truth"].items()},
         "interactive": {"folder": str(play_dir), "transitions": play["transitions"], "messages": play["messages"]},

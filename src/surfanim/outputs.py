@@ -17,12 +17,13 @@ leaves nothing half-written at ``OUT``.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -30,6 +31,18 @@ from surfanim.errors import SurfanimError
 from surfanim.files import staged_folder
 
 __all__ = ["ResultFolder", "json_default", "result_folder"]
+
+
+class _Result(Protocol):
+    """An operation's result (:mod:`surfanim.app`): a frozen dataclass with these."""
+
+    @property
+    def files(self) -> tuple[str, ...] | None: ...
+
+    def to_json(self) -> dict: ...
+
+
+R = TypeVar("R", bound=_Result)
 
 
 def json_default(o: Any) -> Any:
@@ -165,9 +178,31 @@ class ResultFolder:
         report : dict
             JSON-serialisable with :func:`json_default`; ``outputs`` is added to it (in place).
         """
-        # Dot names are scratch (a synthesis's .frames.zarr), removed before the folder lands.
-        report["outputs"] = sorted(p.name for p in self.path.iterdir() if not p.name.startswith("."))
+        report["outputs"] = list(self._files())
         (self.path / "report.json").write_text(json.dumps(report, indent=1, default=json_default))
+
+    def add_result(self, result: R) -> R:
+        """``report.json`` of an operation's result (its ``to_json()``), listing the folder's
+        other files, which the returned copy of ``result`` carries as ``files``.
+
+        Call it last, so that the list is complete.
+
+        Parameters
+        ----------
+        result : frozen dataclass with ``files`` and ``to_json()``
+            A result of :mod:`surfanim.app` (``SynthesisResult``, ``BlendResult``, ...).
+
+        Returns
+        -------
+        The same result with ``files`` set.
+        """
+        result = dataclasses.replace(result, files=self._files())  # type: ignore[type-var]  # a dataclass
+        (self.path / "report.json").write_text(json.dumps(result.to_json(), indent=1, default=json_default))
+        return result
+
+    def _files(self) -> tuple[str, ...]:
+        # Dot names are scratch (a synthesis's .frames.zarr), removed before the folder lands.
+        return tuple(sorted(p.name for p in self.path.iterdir() if not p.name.startswith(".")))
 
 
 @contextlib.contextmanager

@@ -15,6 +15,7 @@ from surfanim.graph.build import build_graph
 from surfanim.graph.motion_graph import SurfaceMotionGraph
 from surfanim.graph.records import Segment, Transition
 from surfanim.synthesis.concat import blend_windows, concatenate
+from surfanim.synthesis.database import database_steps
 from surfanim.synthesis.plan import (
     Interval,
     Plan,
@@ -24,7 +25,6 @@ from surfanim.synthesis.plan import (
     plan_path,
     reach_warnings,
 )
-from surfanim.synthesis.run import database_steps
 
 
 @pytest.fixture(scope="module")

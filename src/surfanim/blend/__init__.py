@@ -16,7 +16,6 @@ __getattr__, __dir__, __all__ = attach(
         "align": ["align_rigid_y", "apply_rigid_y"],
         "api": ["blend"],
         "nonlinear": ["HybridBlender", "NonlinearBlender", "linear_blend"],
-        "run": ["blend_run"],
         "timewarp": ["blend_sequences", "time_warp"],
     },
 )

@@ -7,7 +7,6 @@ from surfanim.blend.api import blend as blend
 from surfanim.blend.nonlinear import HybridBlender as HybridBlender
 from surfanim.blend.nonlinear import NonlinearBlender as NonlinearBlender
 from surfanim.blend.nonlinear import linear_blend as linear_blend
-from surfanim.blend.run import blend_run as blend_run
 from surfanim.blend.timewarp import blend_sequences as blend_sequences
 from surfanim.blend.timewarp import time_warp as time_warp
 
@@ -17,7 +16,6 @@ __all__ = [
     "align_rigid_y",
     "apply_rigid_y",
     "blend",
-    "blend_run",
     "blend_sequences",
     "linear_blend",
     "time_warp",

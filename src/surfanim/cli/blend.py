@@ -41,19 +41,19 @@ def run(args) -> int:
     InputError
         ``--weights`` are not numbers separated by commas.
     """
-    from surfanim.blend.run import blend_run
+    from surfanim.app.blend import BlendRequest, run_blend
     from surfanim.data.store import Store
     from surfanim.errors import InputError
+    from surfanim.wording import folder, plural
 
     names = [n for n in args.sequences.split(",") if n]
     try:
         weights = [float(w) for w in args.weights.split(",")]
     except ValueError:
         raise InputError(f"--weights must be numbers separated by commas, got {args.weights!r}") from None
-    r = blend_run(
-        Store.open(args.database),
-        names,
-        weights,
+    request = BlendRequest(
+        tuple(names),
+        tuple(weights),
         args.output,
         method=args.method,
         name=args.name,
@@ -61,12 +61,11 @@ def run(args) -> int:
         width=args.width,
         height=args.height,
         replace=args.replace,
-        into=None if args.into is None else Store.open_or_create(args.into),
-        log=quiet_log(args),
     )
-    from surfanim.wording import folder, plural
-
+    store = Store.open(args.database)
+    into = None if args.into is None else Store.open_or_create(args.into)
+    result = run_blend(store, request, into=into, log=quiet_log(args))
     where = folder(args.output) + (f", store {args.into}" if args.into else "")
-    human(args)(f"{r['name']}: {plural(r['frames'], 'frame')} ({args.method}) -> {where}")
-    emit_json(args, r)
+    human(args)(f"{result.name}: {plural(result.frames, 'frame')} ({args.method}) -> {where}")
+    emit_json(args, result.to_json())
     return 0

@@ -97,25 +97,15 @@ def add_parser(sub, parents):
     return s
 
 
-def run(args) -> int:
-    """Synthesize the motion through the ``--key`` frames into the result folder ``-o``."""
-    from pathlib import Path
-
-    from surfanim.cli.graph import build
-    from surfanim.data.store import Store
-    from surfanim.files import check_name, check_output
+def request_from(args):
+    """The :class:`~surfanim.app.synthesize.SynthesisRequest` the options ask for."""
+    from surfanim.app.synthesize import SynthesisRequest
     from surfanim.synthesis.plan import intervals_from_options
-    from surfanim.synthesis.run import check_keys, synthesize
 
     keys, intervals = intervals_from_options(args.ordered)
-    check_output(Path(args.output), args.replace)  # before the graph: a mistake costs nothing
-    check_name(args.name)
-    check_keys(Store.open(args.database), keys)  # a frame outside its sequence costs nothing either
-    store, graph, _ = build(args, say_stages=False)  # the graph options of `surfanim graph` apply here too
-    report = synthesize(
-        store,
-        keys,
-        intervals,
+    return SynthesisRequest(
+        tuple(keys),
+        tuple(intervals),
         args.output,
         w_dist=args.w_dist,
         w_time=args.w_time,
@@ -127,18 +117,32 @@ def run(args) -> int:
         replace=args.replace,
         four_dvt=args.four_dvt,
         camera=args.camera,
-        graph=graph,
-        log=quiet_log(args),
-        warn=lambda line: print(line, file=sys.stderr),  # a target out of reach is said even with -q
     )
+
+
+def run(args) -> int:
+    """Synthesize the motion through the ``--key`` frames into the result folder ``-o``."""
+    from surfanim.app.synthesize import run_synthesis
+    from surfanim.cli.graph import build
+    from surfanim.data.store import Store
+    from surfanim.files import check_output
+    from surfanim.synthesis.database import check_keys
     from surfanim.wording import folder, plural
 
-    a, c = report["achieved"], report["cost"]
+    request = request_from(args)
+    check_output(request.out, request.replace)  # before the graph: a mistake costs nothing
+    check_keys(Store.open(args.database), list(request.keys))  # a frame outside its sequence costs nothing either
+    store, graph, _ = build(args, say_stages=False)  # the graph options of `surfanim graph` apply here too
+    # A target out of reach is said even with -q.
+    result = run_synthesis(
+        store, request, graph=graph, log=quiet_log(args), warn=lambda line: print(line, file=sys.stderr)
+    )
+    plan, c = result.plan, result.plan.cost
     human(args)(
-        f"{args.name}: {plural(a['frames'], 'frame')}, {a['distance']:.2f} m planned "
-        f"({a['distance_measured']:.2f} m measured), {plural(len(report['transitions']), 'transition')}, "
+        f"{request.name}: {plural(plan.frames, 'frame')}, {plan.distance:.2f} m planned "
+        f"({result.distance_measured:.2f} m measured), {plural(len(result.blends), 'transition')}, "
         f"cost {c['total']:.4f} (transitions {c['transition']:.4f}, distance {c['distance']:.4f}, "
         f"time {c['time']:.4f}) -> {folder(args.output)}"
     )
-    emit_json(args, report)
+    emit_json(args, result.to_json())
     return 0

@@ -9,7 +9,6 @@ __getattr__, __dir__, __all__ = attach(
         "plan": ["Interval", "Plan", "parse_key", "plan_path"],
         "plots": ["plot_synthesis"],
         "quality": ["foot_sliding", "quality_report"],
-        "run": ["synthesize"],
         "sources": ["frame_sources"],
     },
 )

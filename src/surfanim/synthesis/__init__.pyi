@@ -10,7 +10,6 @@ from surfanim.synthesis.plan import plan_path as plan_path
 from surfanim.synthesis.plots import plot_synthesis as plot_synthesis
 from surfanim.synthesis.quality import foot_sliding as foot_sliding
 from surfanim.synthesis.quality import quality_report as quality_report
-from surfanim.synthesis.run import synthesize as synthesize
 from surfanim.synthesis.sources import frame_sources as frame_sources
 
 __all__ = [
@@ -24,5 +23,4 @@ __all__ = [
     "plan_path",
     "plot_synthesis",
     "quality_report",
-    "synthesize",
 ]

@@ -1,0 +1,26 @@
+"""The operations a user runs, one module each, as the command line runs them.
+
+Each operation is a frozen request record that checks itself when it is made (a value out of
+range is a :class:`~surfanim.errors.ParameterError` naming the field, which the command line
+prints as its option), one function ``run(source, request) -> Result``, and a frozen result
+record that carries what the run made and gives its report with ``to_json()``. The command
+line parses its options into the request and calls the same ``run``; a result folder writes
+the result (:meth:`surfanim.outputs.ResultFolder.add_result`).
+
+===========  ==========================  =======================
+operation    request                     result
+===========  ==========================  =======================
+synthesize   :class:`SynthesisRequest`   :class:`SynthesisResult`
+blend        :class:`BlendRequest`       :class:`BlendResult`
+===========  ==========================  =======================
+"""
+
+from surfanim._lazy import attach
+
+__getattr__, __dir__, __all__ = attach(
+    __name__,
+    {
+        "synthesize": ["SynthesisRequest", "SynthesisResult", "run_synthesis"],
+        "blend": ["BlendRequest", "BlendResult", "run_blend"],
+    },
+)

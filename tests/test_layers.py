@@ -27,8 +27,6 @@ KNOWN_UPWARD = {
     ("surfanim.parametric.run", "surfanim.outputs"),
     ("surfanim.parametric.run", "surfanim.studio.capture"),
     ("surfanim.parametric.run", "surfanim.studio.layout"),
-    ("surfanim.io.ingest", "surfanim.appearance.cameras"),
-    ("surfanim.io.ingest", "surfanim.appearance.capture"),
 }
 
 #: The one cycle allowed: validate names MeshSequence in its annotations only.

@@ -12,6 +12,10 @@ operation    request                     result
 ===========  ==========================  =======================
 synthesize   :class:`SynthesisRequest`   :class:`SynthesisResult`
 blend        :class:`BlendRequest`       :class:`BlendResult`
+ingest       :class:`IngestRequest`      :class:`IngestResult`
+capture      :class:`CaptureRequest`     :class:`CaptureResult`
+spaces       :class:`SpacesRequest`      :class:`SpacesResult`
+render       :class:`RenderRequest`      :class:`RenderResult`
 ===========  ==========================  =======================
 """
 
@@ -22,5 +26,9 @@ __getattr__, __dir__, __all__ = attach(
     {
         "synthesize": ["SynthesisRequest", "SynthesisResult", "run_synthesis"],
         "blend": ["BlendRequest", "BlendResult", "run_blend"],
+        "capture": ["CaptureRequest", "CaptureResult", "run_capture"],
+        "render": ["RenderRequest", "RenderResult", "run_render"],
+        "spaces": ["SpacesRequest", "SpacesResult", "run_spaces"],
+        "ingest": ["IngestRequest", "IngestResult", "IngestedSequence", "run_ingest"],
     },
 )

@@ -25,47 +25,17 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    """Render the studio rig's views of the chosen sequences into the store.
-
-
-    Raises
-    ------
-    InputError
-        ``--cameras`` is outside 2..64 or ``--size`` outside 64..4096 pixels.
-    """
+    """Render the studio rig's views of the chosen sequences into the store."""
+    from surfanim.app.capture import CaptureRequest, run_capture
     from surfanim.data.store import Store
-    from surfanim.errors import InputError
-    from surfanim.studio.capture import studio_capture
-
-    if not 2 <= args.cameras <= 64:
-        raise InputError(f"--cameras must be 2..64, got {args.cameras}")
-    if not 64 <= args.size <= 4096:
-        raise InputError(f"--size must be 64..4096 pixels, got {args.size}")
-    store = Store.open(args.database)
-    names = args.sequences.split(",") if args.sequences else store.sequence_names
-    store.require(names, option="--sequences")
-    frames = None
-    if args.every > 1:
-        counts = {e.name: e.frames for e in store.entries}
-        frames = {n: list(range(0, counts[n], args.every)) for n in names}
-    captured = studio_capture(store, names, cameras=args.cameras, size=args.size, frames=frames, log=quiet_log(args))
     from surfanim.wording import plural
 
+    sequences = tuple(args.sequences.split(",")) if args.sequences else None
+    request = CaptureRequest(sequences, cameras=args.cameras, size=args.size, every=args.every)
+    result = run_capture(Store.open(args.database), request, log=quiet_log(args))
     human(args)(
-        f"captured {plural(len(names), 'sequence')} with {plural(args.cameras, 'camera')} at {args.size}x{args.size} "
-        f"-> {args.database}"
+        f"captured {plural(len(result.sequences), 'sequence')} with {plural(args.cameras, 'camera')} at "
+        f"{args.size}x{args.size} -> {args.database}"
     )
-    emit_json(
-        args,
-        {
-            "store": str(args.database),
-            "cameras": args.cameras,
-            "size": args.size,
-            "every": args.every,
-            "sequences": [
-                {"name": n, "cameras": len(c.cameras), "frames": [int(f) for f in c.frames]}
-                for n, c in captured.items()
-            ],
-        },
-    )
+    emit_json(args, result.to_json())
     return 0

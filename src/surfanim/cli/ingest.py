@@ -65,11 +65,11 @@ def run(args) -> int:
     """Ingest the sources into ``--output``, creating the store if needed."""
     import sys
 
-    from surfanim.io.ingest import ingest
+    from surfanim.app.ingest import IngestRequest, run_ingest
     from surfanim.wording import plural
 
-    r = ingest(
-        args.sources,
+    request = IngestRequest(
+        tuple(args.sources),
         args.output,
         name=args.name,
         fps=args.fps,
@@ -82,20 +82,21 @@ def run(args) -> int:
         cyclic=args.cyclic,
         acyclic=args.acyclic,
     )
+    result = run_ingest(request)
     say = human(args)
-    for v in r.get("views", []):
+    for v in result.views:
         say(
             f"{v['sequence']}: {plural(v['cameras'], 'camera')} x {plural(v['frames'], 'frame')} "
             "of multi-view images attached"
         )
-    for s in r["sequences"]:
-        kind = "4D video" if s["consistent_topology"] else "3D video (per-frame topology)"
+    for s in result.sequences:
+        kind = "4D video" if s.consistent_topology else "3D video (per-frame topology)"
         say(
-            f"{s['name']}: {plural(s['frames'], 'frame')}, {plural(s['vertices'], 'vertex', 'vertices')}, "
-            f"{plural(s['faces'], 'face')}, {kind}" + "".join(f" [{n}]" for n in s["notes"])
+            f"{s.name}: {plural(s.frames, 'frame')}, {plural(s.vertices, 'vertex', 'vertices')}, "
+            f"{plural(s.faces, 'face')}, {kind}" + "".join(f" [{n}]" for n in s.notes)
         )
-    for warning in r["warnings"]:
+    for warning in result.warnings:
         print(f"note: {warning}", file=sys.stderr)
-    say(f"-> {args.output} ({plural(r['stored'], 'sequence')} in the store)")
-    emit_json(args, {"store": str(args.output), **r})
+    say(f"-> {args.output} ({plural(result.stored, 'sequence')} in the store)")
+    emit_json(args, {"store": str(args.output), **result.to_json()})
     return 0

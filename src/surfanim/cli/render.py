@@ -30,60 +30,30 @@ def add_parser(sub, parents):
 
 
 def run(args) -> int:
-    """Render ``--sequence`` to ``--output`` (or its free-viewpoint video with ``--4dvt``).
-
-
-    Raises
-    ------
-    InputError
-        The output is not an .mp4 file.
-    """
-    from pathlib import Path
-
+    """Render ``--sequence`` to ``--output`` (or its free-viewpoint video with ``--4dvt``)."""
+    from surfanim.app.render import RenderRequest, run_render
     from surfanim.data.store import Store
-    from surfanim.errors import InputError
-    from surfanim.progress import bar
     from surfanim.wording import plural
 
-    out = Path(args.output)
-    if out.suffix.lower() != ".mp4":
-        raise InputError(f"{out}: output must be an .mp4 file")
-    store = Store.open(args.database)
-    store.require([args.sequence], option="--sequence")
+    request = RenderRequest(
+        args.sequence,
+        args.output,
+        width=args.width,
+        height=args.height,
+        camera=args.camera,
+        frames_dir=args.frames_dir,
+        four_dvt=args.four_dvt,
+    )
+    result = run_render(Store.open(args.database), request)
     if args.four_dvt:
-        from surfanim.appearance.texture import free_viewpoint_video
-
-        stats = free_viewpoint_video(store, args.sequence, out, size=args.width, camera=args.camera)
         human(args)(
-            f"{args.sequence}: {plural(stats['frames'], 'captured frame')} from a moving viewpoint at "
-            f"{args.width}x{args.width} -> {out} ({stats['frames_per_s']:.1f} frames/s)"
+            f"{args.sequence}: {plural(result.frames, 'captured frame')} from a moving viewpoint at "
+            f"{args.width}x{args.width} -> {request.output} ({result.frames_per_s:.1f} frames/s)"
         )
-        emit_json(
-            args,
-            {"sequence": args.sequence, "output": str(out), "kind": "4dvt", "width": args.width, "height": args.width}
-            | stats,
+    else:
+        human(args)(
+            f"{args.sequence}: {plural(result.frames, 'frame')} at {args.width}x{args.height} -> {request.output} "
+            f"({result.frames_per_s:.1f} frames/s)"
         )
-        return 0
-    from surfanim.render.video import render_sequence
-
-    seq = store.load_sequence(args.sequence)
-    with bar(seq.n_frames, "render") as step:
-        stats = render_sequence(
-            seq,
-            out,
-            width=args.width,
-            height=args.height,
-            camera=args.camera or "follow",
-            frames_dir=args.frames_dir,
-            progress=step,
-        )
-    human(args)(
-        f"{seq.name}: {plural(stats['frames'], 'frame')} at {args.width}x{args.height} -> {out} "
-        f"({stats['fps']:.1f} frames/s)"
-    )
-    emit_json(
-        args,
-        {"sequence": seq.name, "output": str(out), "kind": "surface", "width": args.width, "height": args.height}
-        | {"frames": stats["frames"], "seconds": stats["seconds"], "frames_per_s": stats["fps"]},
-    )
+    emit_json(args, result.to_json())
     return 0

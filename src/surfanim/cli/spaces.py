@@ -27,37 +27,21 @@ def add_parser(sub, parents):
 
 def run(args) -> int:
     """Measure the database and write the spaces file."""
-    import json
     import sys
-    from pathlib import Path
 
+    from surfanim.app.spaces import SpacesRequest, run_spaces
     from surfanim.data.store import Store
-    from surfanim.errors import InputError
-    from surfanim.files import atomic_file
-    from surfanim.parametric.build import validate_layout
-    from surfanim.parametric.suggest import suggest_for_store
-    from surfanim.progress import bar
 
-    out = Path(args.output)
-    if out.exists() and not args.replace:
-        raise InputError(f"{out} exists (give --replace to overwrite it)")
-    store = Store.open(args.database)
-    with bar(len(store.sequence_names), "measuring", unit="sequence") as step:
-        layout, notes = suggest_for_store(store, progress=step)
-    layout = {"$schema": "https://surfanim.org/schemas/spaces.schema.json", **layout}
-    validate_layout(layout, str(out))  # what is written is what play accepts
-    text = json.dumps(layout, indent=2, allow_nan=False)  # strict JSON: what was not measured is null
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_file(out) as tmp:
-        tmp.write_text(text + "\n")
+    result = run_spaces(Store.open(args.database), SpacesRequest(args.output, replace=args.replace))
     log = quiet_log(args)
-    for note in notes:  # what the user should check: shown even with -q
+    for note in result.notes:  # what the user should check: shown even with -q
         print(f"note: {note}", file=sys.stderr)
-    for name, d in layout["spaces"].items():
+    spaces = result.layout["spaces"]
+    for name, d in spaces.items():
         what = d.get("parameter") or ", ".join(f"{k} {v}" for k, v in d.get("parameters", {}).items()) or "-"
         kind = "cycle" if d.get("cyclic", True) else "clip"
         log(f"{name}: {', '.join(d['sources'])} ({kind}; {what})")
-    log(f"-> {out} ({len(layout['spaces'])} spaces, {len(layout['links'])} links)")
+    log(f"-> {result.request.output} ({len(spaces)} spaces, {len(result.layout['links'])} links)")
     if args.json:
-        print(text)
+        print(result.text())
     return 0

@@ -114,18 +114,53 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     InputError
         An odd video size.
     """
-    from PIL import Image
-
-    from surfanim.data.store import save_database
-    from surfanim.progress import bar
-    from surfanim.render.gl import OffscreenRenderer
-    from surfanim.render.video import render_sequence
-    from surfanim.studio import build_studio
-
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    db, store_path, t_studio = _studio(out, vertices)
+    _contact_sheet(db, out)
+    store, graph, graph_dir = _graph(store_path, out)
+    blended = _blend(db)
+    videos, render_fps = _videos(db, blended, out, width, height)
+    syn_dir, synthesis = _synthesis(store, graph, out, width, height)
+    play_dir, play = _play(store, out, width, height)
+    plan = synthesis.plan
+    summary = {
+        "store": str(store_path),
+        "contact_sheet": str(out / "contact_sheet.png"),
+        "graph": {
+            "json": str(graph_dir / "graph.json"),
+            "similarity": str(graph_dir / "similarity.png"),
+            "diagram": str(graph_dir / "graph.png"),
+            "transitions": len(graph.transitions),
+        },
+        "videos": {seq.name: str(videos / f"{seq.name}.mp4") for seq in [*db, blended]},
+        "render_fps": render_fps,
+        "studio_seconds": t_studio,
+        "synthesis": {
+            "folder": str(syn_dir),
+            "achieved": synthesis.to_json()["achieved"],
+            "cost": plan.cost,
+            "segments": [seg.to_dict() for seg in plan.segments],
+        },
+        "ground_truth": {n: truth_summary(t) for n, t in db.metadata["ground_truth"].items()},
+        "interactive": {"folder": str(play_dir), "transitions": play["transitions"], "messages": play["messages"]},
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(
+        f"done in {time.perf_counter() - t0:.0f} s: open {out / 'contact_sheet.png'}, {videos / 'walk.mp4'} and "
+        f"{syn_dir / 'animation.mp4'}, {play_dir / 'animation.mp4'}, {play_dir / 'animation_4dvt.mp4'}"
+    )
+    return summary
+
+
+def _studio(out: Path, vertices: int):
+    """[1/6] The studio's motions, saved as the store ``out/studio``."""
+    from surfanim.data.store import save_database
+    from surfanim.progress import bar
+    from surfanim.studio import build_studio
     from surfanim.studio.motions import motion_library
 
+    t0 = time.perf_counter()
     with bar(len(motion_library()), "studio", unit="motion") as step:
         db = build_studio(n_vertices=vertices, progress=step)
     store_path = out / "studio"
@@ -135,6 +170,14 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
         f"[1/6] studio: {len(db)} motions, {db.n_frames} frames, {db.metadata['studio']['vertices']} vertices "
         f"-> {store_path} ({t_studio:.1f} s)"
     )
+    return db, store_path, t_studio
+
+
+def _contact_sheet(db, out: Path) -> None:
+    """[2/6] ``contact_sheet.png``: a row of frames per motion."""
+    from PIL import Image
+
+    from surfanim.render.gl import OffscreenRenderer
 
     thumbs = OffscreenRenderer(256, 192)
     sheet = contact_sheet(db, thumbs)
@@ -142,6 +185,9 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
     Image.fromarray(sheet).save(out / "contact_sheet.png")
     print(f"[2/6] contact sheet -> {out / 'contact_sheet.png'}")
 
+
+def _graph(store_path: Path, out: Path):
+    """[3/6] The Surface Motion Graph of the store, its pictures and ``graph.json``."""
     from surfanim.data.store import Store
     from surfanim.graph.build import build_graph
     from surfanim.graph.plots import plot_graph, plot_similarity
@@ -159,9 +205,14 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
         f"[3/6] Surface Motion Graph: {len(graph.transitions)} transitions -> {graph_dir}/ "
         f"(similarity.png, graph.png, graph.json; {time.perf_counter() - t_graph:.1f} s){loop_note}"
     )
+    return store, graph, graph_dir
 
+
+def _blend(db):
+    """[3b] A time-warped non-linear blend of the slow and fast walks, half and half."""
     from surfanim.blend.timewarp import blend_sequences
     from surfanim.data.sequence import MeshSequence
+    from surfanim.progress import bar
 
     t_blend = time.perf_counter()
     slow, fast = db["walk_slow"], db["walk_fast"]
@@ -182,24 +233,34 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
         f"[3b] time-warped non-linear blend of walk_slow and walk_fast (0.5, 0.5): {blended.n_frames} frames, "
         f"{speed:.2f} m/s ({time.perf_counter() - t_blend:.1f} s)"
     )
+    return blended
+
+
+def _videos(db, blended, out: Path, width: int, height: int):
+    """[4/6] One MP4 per motion and for the blend, in ``out/videos``; the render rate."""
+    from surfanim.progress import bar
+    from surfanim.render.gl import OffscreenRenderer
+    from surfanim.render.video import render_sequence
 
     renderer = OffscreenRenderer(width, height)
     videos = out / "videos"
-    stats = {}
-    with bar(db.n_frames + blended.n_frames, "render") as step:
+    seconds = 0.0
+    frames = db.n_frames + blended.n_frames
+    with bar(frames, "render") as step:
         done = 0
-        for seq in list(db) + [blended]:
+        for seq in [*db, blended]:
             s = render_sequence(
                 seq, videos / f"{seq.name}.mp4", renderer=renderer, progress=lambda i, n, base=done: step(base + i)
             )
             done += seq.n_frames
-            stats[seq.name] = s
-    total = sum(s["seconds"] for s in stats.values())
-    frames = db.n_frames + blended.n_frames
-    print(f"[4/6] {len(stats)} videos -> {videos}/ ({frames / total:.1f} frames/s on {renderer.renderer_name})")
+            seconds += s["seconds"]
+    print(f"[4/6] {len(db) + 1} videos -> {videos}/ ({frames / seconds:.1f} frames/s on {renderer.renderer_name})")
     renderer.release()
+    return videos, frames / seconds
 
-    # The chapter's example (Sec. 16.2.4): stand frame 0 to hit frame 45, 10 m in 250 frames.
+
+def _synthesis(store, graph, out: Path, width: int, height: int):
+    """[5/6] The chapter's example (Sec. 16.2.4): stand frame 0 to hit frame 45, 10 m in 250 frames."""
     from surfanim.app.synthesize import SynthesisRequest, run_synthesis
     from surfanim.synthesis.plan import Interval
 
@@ -223,7 +284,12 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
         f"(solved in {synthesis.timings['solve']:.2f} s): {route} -> {syn_dir}/ "
         f"({time.perf_counter() - t_syn:.1f} s)"
     )
-    # The interactive character, scripted: stand -> walk -> speed up -> turn left -> jump -> stop.
+    return syn_dir, synthesis
+
+
+def _play(store, out: Path, width: int, height: int):
+    """[6/6] The interactive character, scripted: stand -> walk -> speed up -> turn left ->
+    jump -> stop, with 4D Video Textures."""
     from surfanim.parametric.run import play_script
     from surfanim.studio.scripts import DEMO_SCRIPT
 
@@ -249,30 +315,4 @@ def run_demo(out: Path, *, vertices: int = 10000, width: int = 640, height: int 
         f"({play['4dvt']['frames_per_s']:.1f} frames/s at 384x384, sources {', '.join(play['4dvt']['sources'])}) "
         f"-> {play_dir}/ ({time.perf_counter() - t_play:.1f} s)"
     )
-    summary = {
-        "store": str(store_path),
-        "contact_sheet": str(out / "contact_sheet.png"),
-        "graph": {
-            "json": str(graph_dir / "graph.json"),
-            "similarity": str(graph_dir / "similarity.png"),
-            "diagram": str(graph_dir / "graph.png"),
-            "transitions": len(graph.transitions),
-        },
-        "videos": {n: str(videos / f"{n}.mp4") for n in stats},
-        "render_fps": frames / total,
-        "studio_seconds": t_studio,
-        "synthesis": {
-            "folder": str(syn_dir),
-            "achieved": synthesis.to_json()["achieved"],
-            "cost": plan.cost,
-            "segments": [seg.to_dict() for seg in plan.segments],
-        },
-        "ground_truth": {n: truth_summary(t) for n, t in db.metadata["ground_truth"].items()},
-        "interactive": {"folder": str(play_dir), "transitions": play["transitions"], "messages": play["messages"]},
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    print(
-        f"done in {time.perf_counter() - t0:.0f} s: open {out / 'contact_sheet.png'}, {videos / 'walk.mp4'} and "
-        f"{syn_dir / 'animation.mp4'}, {play_dir / 'animation.mp4'}, {play_dir / 'animation_4dvt.mp4'}"
-    )
-    return summary
+    return play_dir, play

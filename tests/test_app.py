@@ -106,7 +106,7 @@ def studio_store(studio_db, tmp_path_factory):
     from surfanim.data.database import Database
     from surfanim.data.store import save_database
 
-    db = Database([studio_db["stand"], studio_db["walk"], studio_db["jog"]])
+    db = Database([studio_db[n] for n in ("stand", "walk", "jog", "hit")])
     return save_database(db, tmp_path_factory.mktemp("app") / "db")
 
 
@@ -176,3 +176,20 @@ def test_ingest_result_on_a_real_capture(tmp_path):
         "fps": seq.fps,
         "notes": list(seq.notes),
     }
+
+
+def test_the_guides_python_for_the_app_layer_runs_as_written(studio_store, tmp_path, monkeypatch, capsys):
+    """docs/guide.md's Python for `surfanim.app`, on a store of the studio where it says
+    out/demo/studio (the video left out: the suite renders videos elsewhere)."""
+    import re
+    from pathlib import Path
+
+    guide = (Path(__file__).resolve().parents[1] / "docs" / "guide.md").read_text()
+    (block,) = [b for b in re.findall(r"```python\n(.*?)```", guide, flags=re.S) if "run_synthesis" in b]
+    code = re.sub(r"(?m)^  ", "", block)
+    code = code.replace('"out/demo/studio"', repr(str(studio_store.path)))
+    code = code.replace('"out/stand_to_hit")', f"{str(tmp_path / 'stand_to_hit')!r}, video=False)")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "guide.md", "exec"), {})
+    frames, *_ = capsys.readouterr().out.split()
+    assert int(frames) > 100 and (tmp_path / "stand_to_hit" / "report.json").exists()

@@ -124,3 +124,27 @@ def test_one_import_cycle_for_type_checking_only():
 def test_the_cycle_finder_finds_cycles():
     graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
     assert cycles(graph) == [{"a", "b", "c"}]
+
+
+#: The most lines a function may span (issue 26.1), numba kernels and their factories apart:
+#: a compiled loop reads best whole, and its factory only declares kernels.
+MAX_FUNCTION_LINES = 80
+
+
+def _is_kernel(node: ast.AST) -> bool:
+    return any("jit" in ast.unparse(d) for d in getattr(node, "decorator_list", []))
+
+
+def _declares_kernels(node: ast.AST) -> bool:
+    return any(_is_kernel(n) for n in ast.walk(node) if n is not node and isinstance(n, ast.FunctionDef))
+
+
+def test_no_function_is_over_80_lines():
+    long = []
+    for f in sorted((SRC / "surfanim").rglob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                lines = node.end_lineno - node.lineno + 1  # type: ignore[operator]
+                if lines > MAX_FUNCTION_LINES and not (_is_kernel(node) or _declares_kernels(node)):
+                    long.append(f"{f.relative_to(SRC)}:{node.lineno} {node.name} ({lines} lines)")
+    assert not long, "\n".join(long)

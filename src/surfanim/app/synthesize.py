@@ -263,17 +263,11 @@ def run_synthesis(store, request: SynthesisRequest, *, graph=None, bar=None, log
     MemoryLimitError
         The output would not fit in memory or on disk.
     """
-    from surfanim.data.timing import common_rate
-
     if bar is None:
         from surfanim.progress import bar
     warn = log if warn is None else warn
     rq = request
-    check_output(rq.out, rq.replace)
-    check_keys(store, list(rq.keys))
-    if rq.target["frames"] is not None:  # the length is known before the search: refuse at once
-        check_synthesis_budget(store, rq.target["frames"], rq.out, "lower --frames")
-    common_rate({e.name: e.fps for e in store.entries}, str(store.path))
+    _check_before_work(store, rq)
     timings: dict = {}
     t = time.perf_counter()
     if graph is None:
@@ -304,6 +298,18 @@ def run_synthesis(store, request: SynthesisRequest, *, graph=None, bar=None, log
     graph_summary = {"sequences": graph.names, "transitions": len(graph.transitions), "params": graph.params}
     with result_folder(rq.out, log=log) as folder:
         return _make(store, rq, plan, steps, folder, graph_summary, timings, warnings, bar=bar, log=log, warn=warn)
+
+
+def _check_before_work(store, rq: SynthesisRequest) -> None:
+    """Refuse what needs no graph to refuse: the output folder, the key-frames, a length
+    known before the search that would not fit, and sequences of different frame rates."""
+    from surfanim.data.timing import common_rate
+
+    check_output(rq.out, rq.replace)
+    check_keys(store, list(rq.keys))
+    if rq.target["frames"] is not None:  # the length is known before the search: refuse at once
+        check_synthesis_budget(store, rq.target["frames"], rq.out, "lower --frames")
+    common_rate({e.name: e.fps for e in store.entries}, str(store.path))
 
 
 def _check_graph_keys(store, graph, keys) -> None:

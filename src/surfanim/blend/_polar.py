@@ -123,15 +123,7 @@ def polar_quat_kernel(j, quats, stretch, unsure):
             inv = -inv
         qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
         quats[t, 0], quats[t, 1], quats[t, 2], quats[t, 3] = qw, qx, qy, qz
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r01 = 2.0 * (qx * qy - qz * qw)
-        r02 = 2.0 * (qx * qz + qy * qw)
-        r10 = 2.0 * (qx * qy + qz * qw)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-        r12 = 2.0 * (qy * qz - qx * qw)
-        r20 = 2.0 * (qx * qz - qy * qw)
-        r21 = 2.0 * (qy * qz + qx * qw)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _quat_matrix(qw, qx, qy, qz)
         for c in range(3):
             stretch[t, 0, c] = r00 * a[0, c] + r10 * a[1, c] + r20 * a[2, c]
             stretch[t, 1, c] = r01 * a[0, c] + r11 * a[1, c] + r21 * a[2, c]
@@ -173,6 +165,22 @@ def _adjugate(m, out):
     return s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _quat_matrix(qw, qx, qy, qz):
+    """The rotation matrix of the unit quaternion ``(qw, qx, qy, qz)``, row by row as nine floats
+    (scalars, not an array, so the kernels that inline it allocate nothing per triangle)."""
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qz * qw)
+    r02 = 2.0 * (qx * qz + qy * qw)
+    r10 = 2.0 * (qx * qy + qz * qw)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qx * qw)
+    r20 = 2.0 * (qx * qz - qy * qw)
+    r21 = 2.0 * (qy * qz + qx * qw)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    return r00, r01, r02, r10, r11, r12, r20, r21, r22
+
+
 @nb.njit(cache=True, nogil=True)
 def gradients_kernel(vertices, faces, ref_inv, out):
     """Deformation gradients ``out (N, T, 3, 3)`` of ``vertices (N, V, 3) float64`` on
@@ -208,15 +216,7 @@ def mean_gradient_kernel(quats, stretch, area, out):
             if a == 0.0:
                 continue
             qw, qx, qy, qz = quats[n, t, 0], quats[n, t, 1], quats[n, t, 2], quats[n, t, 3]
-            r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-            r01 = 2.0 * (qx * qy - qz * qw)
-            r02 = 2.0 * (qx * qz + qy * qw)
-            r10 = 2.0 * (qx * qy + qz * qw)
-            r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-            r12 = 2.0 * (qy * qz - qx * qw)
-            r20 = 2.0 * (qx * qz - qy * qw)
-            r21 = 2.0 * (qy * qz + qx * qw)
-            r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _quat_matrix(qw, qx, qy, qz)
             s = stretch[n, t]
             for c in range(3):
                 acc[0, c] += a * (r00 * s[0, c] + r01 * s[1, c] + r02 * s[2, c])

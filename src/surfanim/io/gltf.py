@@ -780,8 +780,43 @@ def load_gltf(path: str | Path, *, fps: float, clips: list[str] | None = None, p
 
 def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
     gl = GltfFile(path)
+    nodes = gl.doc.get("nodes", [])
+    parent, order = _node_tree(gl, nodes)
+    rest_pose = _rest_trs(gl, nodes)
+    prims = _mesh_primitives(gl, nodes, order)
+    offsets, faces = _merged_faces(gl, prims)
+    uv, texture, colors = _appearance(gl, prims)
+    wanted = _wanted_clips(gl, clips)
+    scene = _Scene(gl, nodes, parent, order, rest_pose, prims, offsets, colors)
+    sizes = scene.sizes(wanted)
+    plan = _clip_plan(gl, wanted, fps)
+    clips_shown = _check_bake(scene, sizes, plan, fps)
+    baked = []
+    for (anim, name, t0, t1, n_frames), in_turn_of in zip(plan, clips_shown, strict=True):
+        times = t0 + np.arange(n_frames) / fps
+        if in_turn_of is None:  # posed into one array a chunk at a time: no list of chunks to join
+            vertices = np.empty((n_frames, int(offsets[-1]), 3), np.float32)
+            for i in range(0, n_frames, scene.pose_step):
+                scene.pose(times[i : i + scene.pose_step], anim, out=vertices[i : i + scene.pose_step])
+            baked.append(BakedClip(name, vertices, t1 - t0))
+        else:  # nodes shown in turn (scale 0 hides): 3D video, e.g. this project's own export
+            baked.append(BakedClip(name, None, t1 - t0, frames=scene.frames_of(times, anim, in_turn_of)))
+        if progress is not None:
+            progress(name)
+    at_rest = scene.shown(np.zeros(1), None)[0]
+    rest = scene.pose(np.zeros(1), None)[0]
+    if not at_rest.all() and not baked:  # a still scene with hidden nodes: the shown ones only
+        still = scene.frames_of(np.zeros(1), None, scene.visible_of(np.zeros(1), None, "rest"))
+        baked.append(BakedClip("rest", None, 0.0, frames=still))
+    char = GltfCharacter(faces, baked, uv, texture, colors, rest, {"source": str(gl.path)})
+    if len(prims) == 1 and _VERTEX_ATTRIBUTE in prims[0]["prim"]["attributes"]:
+        _weld(char, gl.accessor(prims[0]["prim"]["attributes"][_VERTEX_ATTRIBUTE])[:, 0], gl.path)
+    return char
+
+
+def _node_tree(gl: GltfFile, nodes: list[dict]) -> tuple[np.ndarray, list[int]]:
+    """Each node's parent (-1 for a root) and the scene's nodes, parents first; cycles refused."""
     doc = gl.doc
-    nodes = doc.get("nodes", [])
     parent = np.full(len(nodes), -1)
     for i, node in enumerate(nodes):
         for c in node.get("children", []):
@@ -798,9 +833,22 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
     )
     if nodes and not doc.get("scenes") and (parent >= 0).all():
         raise InvalidMeshError(f"{gl.path}: every node has a parent (the node tree has a cycle)")
-    order = _tree_order(nodes, scene.get("nodes", []), gl.path)
+    return parent, _tree_order(nodes, scene.get("nodes", []), gl.path)
 
-    # Rest TRS of every node.
+
+@dataclass(frozen=True)
+class _RestPose:
+    """Every node's rest translation (N, 3), rotation (N, 4) x y z w, scale (N, 3), and its
+    matrix (4, 4) where the node gives one instead (else None)."""
+
+    t: np.ndarray
+    r: np.ndarray
+    s: np.ndarray
+    m: list[np.ndarray | None]
+
+
+def _rest_trs(gl: GltfFile, nodes: list[dict]) -> _RestPose:
+    """Rest TRS of every node."""
     rest_t = np.zeros((len(nodes), 3))
     rest_r = np.tile([0.0, 0.0, 0.0, 1.0], (len(nodes), 1))
     rest_s = np.ones((len(nodes), 3))
@@ -816,8 +864,12 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
             rest_r[i] = _unit_quaternions(rotation, f"{where}: rotation", gl.path)
         if "scale" in node:
             rest_s[i] = _numbers(node["scale"], 3, f"{where}: scale", gl.path)
+    return _RestPose(rest_t, rest_r, rest_s, rest_m)
 
-    # Primitives of mesh nodes, in scene order.
+
+def _mesh_primitives(gl: GltfFile, nodes: list[dict], order: list[int]) -> list[dict]:
+    """Primitives of mesh nodes, in scene order (triangles only); none is refused."""
+    doc = gl.doc
     prims = []
     for n in order:
         node = nodes[n]
@@ -867,10 +919,14 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
             )
     if not prims:
         raise InvalidMeshError(f"{gl.path}: no triangle meshes in the scene")
+    return prims
 
-    # Merge: faces, uv, appearance. The faces are written into one int32 array primitive by
-    # primitive: concatenating int64 copies held 6x the merged faces at once (for 3D video,
-    # where every frame is a primitive, the largest array of the read).
+
+def _merged_faces(gl: GltfFile, prims: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """Each primitive's first vertex in the merged mesh (P + 1,), and its faces (T, 3) int32."""
+    # The faces are written into one int32 array primitive by primitive: concatenating int64
+    # copies held 6x the merged faces at once (for 3D video, where every frame is a primitive,
+    # the largest array of the read).
     offsets = np.cumsum([0] + [len(p["pos"]) for p in prims])
     if offsets[-1] >= 2**31:
         raise InvalidMeshError(f"{gl.path}: {int(offsets[-1])} vertices in all, beyond int32 indices")
@@ -878,21 +934,64 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
     faces = np.empty((int(face_offsets[-1]), 3), np.int32)
     for p, o, a, b in zip(prims, offsets[:-1], face_offsets[:-1], face_offsets[1:], strict=True):
         faces[a:b] = p["faces"] + np.int32(o)
-    uv, texture, colors = _appearance(gl, prims)
+    return offsets, faces
 
-    animations = doc.get("animations", [])
+
+def _wanted_clips(gl: GltfFile, clips: list[str] | None) -> list[dict]:
+    """The animations to bake (all, or the named ones); a missing name is refused."""
+    animations = gl.doc.get("animations", [])
     wanted = [a for a in animations if clips is None or a.get("name") in clips]
     if clips is not None and len(wanted) != len(set(clips)):
         have = [a.get("name") for a in animations]
         missing = sorted(set(clips) - set(have))
         raise InvalidMeshError(f"{gl.path}: no clip named {', '.join(missing)} (clips: {', '.join(map(str, have))})")
+    return wanted
 
-    def world_of(times: np.ndarray, anim: dict | None) -> tuple[np.ndarray, dict]:
-        """Every node's world matrix (N, K, 4, 4) at ``times`` and the animated morph weights."""
+
+class _Scene:
+    """The parsed scene (node tree, rest pose, primitives merged at ``offsets``) and its
+    posing at any times of a clip (or the rest pose, ``anim`` None)."""
+
+    def __init__(self, gl, nodes, parent, order, rest: _RestPose, prims, offsets, colors):
+        self.gl, self.nodes, self.parent, self.order = gl, nodes, parent, order
+        self.rest, self.prims, self.offsets, self.colors = rest, prims, offsets, colors
+        # Times a chunk: the node matrices (N, K, 4, 4) and the posing temporaries of K times
+        # stay within _CHUNK_BYTES, whatever the node count (3D video: a node per frame) or
+        # mesh size.
+        self.posing = max(_pose_bytes(p["skin"] is not None, len(p["targets"]) > 0) * len(p["pos"]) for p in prims)
+        # Finding what is shown is a pass before the bake's own check: one slab, not four.
+        self.shown_step = _chunk((_NODE_BYTES * len(nodes) + _SHOWN_BYTES * len(prims)), 256, SLAB_BYTES)
+        self.turn_step = _chunk(_NODE_BYTES * len(nodes), 64)
+        self.every = np.arange(len(prims))
+        self.pose_step = _chunk(_NODE_BYTES * len(nodes) + self.posing, 64)
+
+    def sizes(self, wanted: list[dict]) -> _Sizes:
+        """What the memory of baking the clips ``wanted`` depends on."""
+        gl, prims = self.gl, self.prims
+        return _Sizes(
+            vertices=[len(p["pos"]) for p in prims],
+            faces=[len(p["faces"]) for p in prims],
+            nodes=len(self.nodes),
+            colors=self.colors is not None,
+            posing=self.posing,
+            keys=max(
+                (_values_of(gl, smp["output"]) for a in wanted for smp in a.get("samplers", [])),
+                default=0,
+            ),
+            freed=sum(len(b) for b in gl.buffers)
+            + sum(len(b) for b in gl._decoded.values())
+            + sum(p["pos"].nbytes + p["faces"].nbytes + p["targets"].nbytes for p in prims),
+            steps=(self.shown_step, self.pose_step, self.turn_step),
+        )
+
+    def channels(self, times: np.ndarray, anim: dict | None):
+        """Every node's TRS (K, N, .) at ``times``, the animated morph weights and the nodes
+        animated."""
+        gl, nodes, rest = self.gl, self.nodes, self.rest
         k = len(times)
-        t = np.repeat(rest_t[None], k, 0)
-        r = np.repeat(rest_r[None], k, 0)
-        s = np.repeat(rest_s[None], k, 0)
+        t = np.repeat(rest.t[None], k, 0)
+        r = np.repeat(rest.r[None], k, 0)
+        s = np.repeat(rest.s[None], k, 0)
         weights = {}
         animated = set()
         clip: dict = anim or {}
@@ -913,9 +1012,17 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
                 s[:, n] = val
             elif tgt["path"] == "weights":
                 weights[n] = val
-        world = np.zeros((len(nodes), k, 4, 4))
-        for n in order:
-            m_rest = rest_m[n]
+        return (t, r, s), weights, animated
+
+    def world_of(self, times: np.ndarray, anim: dict | None) -> tuple[np.ndarray, dict]:
+        """Every node's world matrix (N, K, 4, 4) at ``times`` and the animated morph weights."""
+        (t, r, s), weights, animated = self.channels(times, anim)
+        clip: dict = anim or {}
+        k = len(times)
+        parent = self.parent
+        world = np.zeros((len(self.nodes), k, 4, 4))
+        for n in self.order:
+            m_rest = self.rest.m[n]
             local = (
                 _trs_matrix(t[:, n], r[:, n], s[:, n])
                 if (m_rest is None or n in animated)
@@ -928,12 +1035,12 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
             if not reach <= _FLOAT32_MAX:
                 during = f" in clip {clip.get('name', '?')!r}" if anim else ""
                 raise InvalidMeshError(
-                    f"{gl.path}: {_node_name(nodes, n)}'s transform reaches {reach:.3g}{during}, beyond float32: "
-                    "the file's transforms are damaged"
+                    f"{self.gl.path}: {_node_name(self.nodes, n)}'s transform reaches {reach:.3g}{during}, "
+                    "beyond float32: the file's transforms are damaged"
                 )
         return world, weights
 
-    def posed(p: dict, world: np.ndarray, weights: dict) -> np.ndarray:
+    def posed(self, p: dict, world: np.ndarray, weights: dict) -> np.ndarray:
         """Primitive ``p``'s vertices (K, Vp, 3) under ``world``."""
         k = world.shape[1]
         # Homogeneous positions made in place: no repeated copy of the positions beside them.
@@ -943,93 +1050,72 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
             w = weights.get(p["node"], np.repeat(p["weights"][None], k, 0))
             homo[..., :3] += np.einsum("kt,tvc->kvc", w[:, : len(p["targets"])], p["targets"])
         if p["skin"] is not None:
-            return _skin(gl, doc["skins"][p["skin"]], p["prim"], world, homo)
+            return _skin(self.gl, self.gl.doc["skins"][p["skin"]], p["prim"], world, homo)
         return np.einsum("kij,kvj->kvi", world[p["node"]], homo)[..., :3]
 
-    def float32_of(v: np.ndarray, anim: dict | None) -> np.ndarray:
+    def float32_of(self, v: np.ndarray, anim: dict | None) -> np.ndarray:
         """Posed vertices as float32, refused where there is none for them (not a cast to inf
         with a warning, then 'not finite' for a file whose values all were)."""
         reach = max(float(v.max(initial=0.0)), -float(v.min(initial=0.0)))  # no |v| copy
         if not reach <= _FLOAT32_MAX:
             during = f"clip {anim.get('name', '?')!r}" if anim else "the rest pose"
             raise InvalidMeshError(
-                f"{gl.path}: {during} poses vertices at {reach:.3g}, beyond float32: "
+                f"{self.gl.path}: {during} poses vertices at {reach:.3g}, beyond float32: "
                 "the file's positions, transforms or weights are damaged"
             )
         return v.astype(np.float32)
 
-    def pose(times: np.ndarray, anim: dict | None, out: np.ndarray | None = None) -> np.ndarray:
+    def pose(self, times: np.ndarray, anim: dict | None, out: np.ndarray | None = None) -> np.ndarray:
         """The merged mesh's vertices (K, V, 3) float32 at ``times``, into ``out`` if given."""
-        world, weights = world_of(times, anim)
-        out = np.zeros((len(times), offsets[-1], 3), np.float32) if out is None else out
-        for p, o in zip(prims, offsets[:-1], strict=False):
-            out[:, o : o + len(p["pos"])] = float32_of(posed(p, world, weights), anim)
+        world, weights = self.world_of(times, anim)
+        out = np.zeros((len(times), self.offsets[-1], 3), np.float32) if out is None else out
+        for p, o in zip(self.prims, self.offsets[:-1], strict=False):
+            out[:, o : o + len(p["pos"])] = self.float32_of(self.posed(p, world, weights), anim)
         return out
 
-    def shown(times: np.ndarray, anim: dict | None) -> np.ndarray:
+    def shown(self, times: np.ndarray, anim: dict | None) -> np.ndarray:
         """(K, P) bool: primitive p is shown at time k (its node's world scale is not zero)."""
-        world, _ = world_of(times, anim)
-        det = np.abs(np.linalg.det(world[[p["node"] for p in prims], :, :3, :3]))  # (P, K)
+        world, _ = self.world_of(times, anim)
+        det = np.abs(np.linalg.det(world[[p["node"] for p in self.prims], :, :3, :3]))  # (P, K)
         # Skinned primitives follow their joints, not their node: always shown.
-        skinned = np.array([p["skin"] is not None for p in prims])
+        skinned = np.array([p["skin"] is not None for p in self.prims])
         # Hidden means a scale of exactly zero (what a frame-per-node export keys, STEP); a
         # small scale is not hiding: a quantized mesh's node scales by its grid step (1e-5).
         return ((det > 1e-30) | skinned[:, None]).T
 
-    def visible_of(times: np.ndarray, anim: dict | None, name: str) -> list[np.ndarray]:
+    def visible_of(self, times: np.ndarray, anim: dict | None, name: str) -> list[np.ndarray]:
         """Per time, the primitives shown (indices): a chunk of times at a time, kept as
         indices, not as a (times x primitives) mask: 3D video has a primitive per frame."""
         out: list[np.ndarray] = []
-        for i in range(0, len(times), shown_step):
+        step, every = self.shown_step, self.every
+        for i in range(0, len(times), step):
             # A frame that shows everything refers to one array: 4D video allocates nothing.
-            out += [every if row.all() else np.flatnonzero(row) for row in shown(times[i : i + shown_step], anim)]
+            out += [every if row.all() else np.flatnonzero(row) for row in self.shown(times[i : i + step], anim)]
         for j, show in enumerate(out):
             if show.size == 0:
-                raise InvalidMeshError(f"{gl.path}: clip {name!r} shows no mesh at {times[j]:.3f} s")
+                raise InvalidMeshError(f"{self.gl.path}: clip {name!r} shows no mesh at {times[j]:.3f} s")
         return out
 
-    def frames_of(times: np.ndarray, anim: dict | None, visible: list[np.ndarray]) -> list:
+    def frames_of(self, times: np.ndarray, anim: dict | None, visible: list[np.ndarray]) -> list:
         """3D video: per time, only the primitives shown then, posed one frame at a time."""
+        prims, offsets, colors, turn_step = self.prims, self.offsets, self.colors, self.turn_step
         out = []
         for j in range(len(times)):
             show = visible[j]
             if j % turn_step == 0:  # node matrices a chunk of times at a time; meshes one frame at a time
-                world, weights = world_of(times[j : j + turn_step], anim)
+                world, weights = self.world_of(times[j : j + turn_step], anim)
             at = slice(j % turn_step, j % turn_step + 1)
             w_j = {n: w[at] for n, w in weights.items()}
-            verts = [float32_of(posed(prims[q], world[:, at], w_j)[0], anim) for q in show]
+            verts = [self.float32_of(self.posed(prims[q], world[:, at], w_j)[0], anim) for q in show]
             starts = np.cumsum([0] + [len(v) for v in verts])
             f = np.concatenate([prims[q]["faces"] + o for q, o in zip(show, starts[:-1], strict=False)])
             c = None if colors is None else np.concatenate([colors[offsets[q] : offsets[q + 1]] for q in show])
             out.append((np.concatenate(verts), f.astype(np.int32), c))
         return out
 
-    # Times a chunk: the node matrices (N, K, 4, 4) and the posing temporaries of K times stay
-    # within _CHUNK_BYTES, whatever the node count (3D video: a node per frame) or mesh size.
-    posing = max(_pose_bytes(p["skin"] is not None, len(p["targets"]) > 0) * len(p["pos"]) for p in prims)
-    # Finding what is shown is a pass before the bake's own check: one slab, not four.
-    shown_step = _chunk((_NODE_BYTES * len(nodes) + _SHOWN_BYTES * len(prims)), 256, SLAB_BYTES)
-    turn_step = _chunk(_NODE_BYTES * len(nodes), 64)
-    every = np.arange(len(prims))
-    pose_step = _chunk(_NODE_BYTES * len(nodes) + posing, 64)
-    sizes = _Sizes(
-        vertices=[len(p["pos"]) for p in prims],
-        faces=[len(p["faces"]) for p in prims],
-        nodes=len(nodes),
-        colors=colors is not None,
-        posing=posing,
-        keys=max(
-            (_values_of(gl, smp["output"]) for a in wanted for smp in a.get("samplers", [])),
-            default=0,
-        ),
-        freed=sum(len(b) for b in gl.buffers)
-        + sum(len(b) for b in gl._decoded.values())
-        + sum(p["pos"].nbytes + p["faces"].nbytes + p["targets"].nbytes for p in prims),
-        steps=(shown_step, pose_step, turn_step),
-    )
 
-    # Each clip's frame times, checked against the least the bake can hold before anything is
-    # sampled (a damaged key time asks for billions of frames), then what each frame shows.
+def _clip_plan(gl: GltfFile, wanted: list[dict], fps: float) -> list[tuple[dict, str, float, float, int]]:
+    """Each clip's animation, name, first and last key time and frame count at ``fps``."""
     plan = []
     for a_index, anim in enumerate(wanted):
         inputs = [gl.accessor(anim["samplers"][c["sampler"]]["input"]).reshape(-1) for c in anim["channels"]]
@@ -1038,6 +1124,15 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
         n_frames = max(1, int(round((t1 - t0) * fps)) + 1)
         name = anim.get("name") or f"clip{a_index}"
         plan.append((anim, name, t0, t1, n_frames))
+    return plan
+
+
+def _check_bake(scene: _Scene, sizes: _Sizes, plan: list, fps: float) -> list[list[np.ndarray] | None]:
+    """What each clip shows per frame (None: every primitive in every frame), with the bake's
+    memory checked before and after finding it."""
+    gl = scene.gl
+    # Each clip's frame times, checked against the least the bake can hold before anything is
+    # sampled (a damaged key time asks for billions of frames), then what each frame shows.
     if plan:
         frames = [n for *_, n in plan]
         check_memory(
@@ -1049,9 +1144,9 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
     clips_shown = []
     for anim, name, t0, _, n_frames in plan:
         times = t0 + np.arange(n_frames) / fps
-        visible = visible_of(times, anim, name)
+        visible = scene.visible_of(times, anim, name)
         # Every primitive in every frame: 4D video, one mesh posed; else nodes shown in turn.
-        clips_shown.append(None if all(v is every for v in visible) else visible)
+        clips_shown.append(None if all(v is scene.every for v in visible) else visible)
     if plan:
         need, what = sizes.bake([n for *_, n in plan], clips_shown)
         in_turn = [v for v in clips_shown if v is not None]
@@ -1062,29 +1157,7 @@ def _load_gltf(path, *, fps, clips, progress) -> GltfCharacter:
             # lowers it (a --fps below the video's rate would only drop frames of it).
             "free memory or split the video into shorter files" if in_turn else "give a lower --fps",
         )
-
-    baked = []
-    for (anim, name, t0, t1, n_frames), in_turn_of in zip(plan, clips_shown, strict=True):
-        times = t0 + np.arange(n_frames) / fps
-        if in_turn_of is None:  # posed into one array a chunk at a time: no list of chunks to join
-            vertices = np.empty((n_frames, int(offsets[-1]), 3), np.float32)
-            for i in range(0, n_frames, pose_step):
-                pose(times[i : i + pose_step], anim, out=vertices[i : i + pose_step])
-            baked.append(BakedClip(name, vertices, t1 - t0))
-        else:  # nodes shown in turn (scale 0 hides): 3D video, e.g. this project's own export
-            baked.append(BakedClip(name, None, t1 - t0, frames=frames_of(times, anim, in_turn_of)))
-        if progress is not None:
-            progress(name)
-    at_rest = shown(np.zeros(1), None)[0]
-    rest = pose(np.zeros(1), None)[0]
-    if not at_rest.all() and not baked:  # a still scene with hidden nodes: the shown ones only
-        baked.append(
-            BakedClip("rest", None, 0.0, frames=frames_of(np.zeros(1), None, visible_of(np.zeros(1), None, "rest")))
-        )
-    char = GltfCharacter(faces, baked, uv, texture, colors, rest, {"source": str(gl.path)})
-    if len(prims) == 1 and _VERTEX_ATTRIBUTE in prims[0]["prim"]["attributes"]:
-        _weld(char, gl.accessor(prims[0]["prim"]["attributes"][_VERTEX_ATTRIBUTE])[:, 0], gl.path)
-    return char
+    return clips_shown
 
 
 def _weld(char: GltfCharacter, source: np.ndarray, path) -> None:

@@ -79,9 +79,35 @@ def export_sequence(
     OutputError
         A write failed or a file did not read back whole (the previous files are kept).
     """
+    out, suffix, kind = _export_target(Path(out), fmt, compress)
+    written = _check_export(seq, out, suffix, kind, replace)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    clean_partials(out.parent)
+    tmp = partial_path(out)
+    try:
+        if kind == "frames":
+            _replace_with_frames(seq, tmp, out, fmt or "obj", progress)
+            return written
+        _write_checked(seq, tmp, out, kind, compress, written)
+    except OutputError as exc:
+        kept = "the previous files are kept" if any(p.exists() for p in written) else "nothing was written"
+        said = str(exc).replace(str(tmp / out.name), str(out))  # the name the user gave, not the hidden one
+        raise OutputError(f"{said}; {kept}") from None
+    except OSError as exc:
+        if exc.errno not in WRITE_ERRORS:
+            raise
+        raise write_failed(out, exc) from exc
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp) if tmp.is_dir() else tmp.unlink()
+    return written
+
+
+def _export_target(out: Path, fmt: str | None, compress: Compress | None) -> tuple[Path, str, str]:
+    """The path an export writes (a point cache's suffix added), its suffix and kind of
+    output; unknown suffixes and options that do not apply are refused."""
     from surfanim.io.pointcache import POINT_CACHE_FORMATS
 
-    out = Path(out)
     suffix = out.suffix.lower()
     if fmt in POINT_CACHE_FORMATS and suffix == "":
         out, suffix = out.with_suffix(f".{fmt}"), f".{fmt}"
@@ -99,6 +125,12 @@ def export_sequence(
         raise ParameterError(f"{out}: compress applies to GLB output only", "compress")
     if suffix and out.is_dir():
         raise InputError(f"{out}: is a folder; give a file name")
+    return out, suffix, kind
+
+
+def _check_export(seq, out: Path, suffix: str, kind: str, replace: bool) -> list[Path]:
+    """The paths the export will write, checked before anything is: files already there
+    (unless ``replace``), what the format can hold and the memory it needs."""
     written = _files_written(seq, out, kind)
     taken = [p for p in written if p.exists() and (p != out or suffix != "" or not p.is_dir() or any(p.iterdir()))]
     if taken and not replace:
@@ -121,49 +153,42 @@ def export_sequence(
             "export a shorter sequence, or USD (.usdc) or a point cache (.pc2), which have no such limit",
             consistent=seq.consistent_topology,
         )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    clean_partials(out.parent)
-    tmp = partial_path(out)
-    try:
-        if kind == "frames":
-            _write_frames(seq, tmp, fmt or "obj", progress)
-            for f in tmp.iterdir():
-                sync_file(f)
-            if out.exists():
-                shutil.rmtree(out) if out.is_dir() else out.unlink()
-            os.replace(tmp, out)
-            return written
-        # Every format writes into a hidden folder, checked whole before any file is renamed.
-        tmp.mkdir()
-        if kind == "usd":
-            from surfanim.io.usd import write_usd
-
-            write_usd(tmp / out.name, seq)  # the stage and its texture (STEM.png)
-        elif kind == "glb":
-            with open(tmp / out.name, "wb") as fh:
-                write_glb(seq, fh, compress=compress or "quantize")
-        else:
-            from surfanim.io.pointcache import write_point_cache
-
-            write_point_cache(tmp, seq, suffix[1:], out.stem)
-        made = sorted(p.name for p in tmp.iterdir())
-        assert made == sorted(p.name for p in written), f"export wrote {made}, not {[p.name for p in written]}"
-        for f in tmp.iterdir():
-            sync_file(f)
-            check_written(f, str(out.parent / f.name))
-        _move_beside(tmp, out)
-    except OutputError as exc:
-        kept = "the previous files are kept" if any(p.exists() for p in written) else "nothing was written"
-        said = str(exc).replace(str(tmp / out.name), str(out))  # the name the user gave, not the hidden one
-        raise OutputError(f"{said}; {kept}") from None
-    except OSError as exc:
-        if exc.errno not in WRITE_ERRORS:
-            raise
-        raise write_failed(out, exc) from exc
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp) if tmp.is_dir() else tmp.unlink()
     return written
+
+
+def _replace_with_frames(seq, tmp: Path, out: Path, fmt: str, progress) -> None:
+    """A folder of frame files written at ``tmp``, flushed, and moved to ``out``."""
+    _write_frames(seq, tmp, fmt, progress)
+    for f in tmp.iterdir():
+        sync_file(f)
+    if out.exists():
+        shutil.rmtree(out) if out.is_dir() else out.unlink()
+    os.replace(tmp, out)
+
+
+def _write_checked(seq, tmp: Path, out: Path, kind: str, compress: Compress | None, written: list[Path]) -> None:
+    """A USD, GLB or point cache and the files beside it, written into the hidden folder
+    ``tmp``, read back and moved beside ``out``."""
+    suffix = out.suffix.lower()
+    # Every format writes into a hidden folder, checked whole before any file is renamed.
+    tmp.mkdir()
+    if kind == "usd":
+        from surfanim.io.usd import write_usd
+
+        write_usd(tmp / out.name, seq)  # the stage and its texture (STEM.png)
+    elif kind == "glb":
+        with open(tmp / out.name, "wb") as fh:
+            write_glb(seq, fh, compress=compress or "quantize")
+    else:
+        from surfanim.io.pointcache import write_point_cache
+
+        write_point_cache(tmp, seq, suffix[1:], out.stem)
+    made = sorted(p.name for p in tmp.iterdir())
+    assert made == sorted(p.name for p in written), f"export wrote {made}, not {[p.name for p in written]}"
+    for f in tmp.iterdir():
+        sync_file(f)
+        check_written(f, str(out.parent / f.name))
+    _move_beside(tmp, out)
 
 
 def _files_written(seq, out: Path, kind: str) -> list[Path]:

@@ -17,6 +17,7 @@ import os
 import re
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,6 +28,9 @@ from surfanim.files import check_name
 from surfanim.io.meshfile import MESH_SUFFIXES, read_mesh
 from surfanim.io.usd import USD_SUFFIXES
 from surfanim.tolerances import DEFAULT_FPS, MAX_ABS_COORDINATE, MIN_EXTENT, SLAB_BYTES
+
+if TYPE_CHECKING:  # the glTF reader is imported when a glTF is read
+    from surfanim.io.gltf import BakedClip, GltfCharacter
 
 GLTF_SUFFIXES = (".glb", ".gltf")
 
@@ -256,7 +260,6 @@ def read_folder(
     frames = _read_frames(files, workers, progress)
     first = frames[0]
     same_faces = all(np.array_equal(m.faces, first.faces) for m in frames[1:])
-    same_count = all(len(m.vertices) == len(first.vertices) for m in frames[1:])
     meta = {"source": str(folder), "files": [f.name for f in files[:1]] + ([files[-1].name] if len(files) > 1 else [])}
     if not same_faces and topology == "consistent":
         differ = next(i for i, m in enumerate(frames) if not np.array_equal(m.faces, first.faces))
@@ -264,46 +267,8 @@ def read_folder(
             str(folder), files[0].name, files[differ].name, len(frames[differ].vertices) == len(first.vertices)
         )
     if same_faces and topology != "per-frame":
-        vertices = np.stack([m.vertices for m in frames])
-        uv, uv_faces, texture = first.uv, first.uv_faces, first.texture
-        if uv is not None and not all(m.uv is not None and np.array_equal(m.uv, uv) for m in frames[1:]):
-            meta["texture_note"] = (
-                "texture coordinates differ between frames (per-frame atlases); the first frame's are kept"
-            )
-        colors = (
-            first.colors
-            if all(m.colors is not None and np.array_equal(m.colors, first.colors) for m in frames)
-            else None
-        )
-        if colors is None and first.colors is not None:
-            meta["note"] = "per-frame vertex colours differ; the 4D sequence keeps none"
-        return MeshSequence(
-            name or folder.name,
-            _transform(vertices, up, scale, folder),
-            first.faces,
-            fps=fps,
-            uv=uv,
-            uv_faces=uv_faces,
-            texture=texture,
-            colors=colors,
-            metadata=meta,
-        )
-    if same_count and not same_faces:
-        # Same vertex count but different connectivity: independent reconstructions, not 4D video.
-        differ = next(i for i, m in enumerate(frames) if not np.array_equal(m.faces, first.faces))
-        meta["topology_note"] = (
-            f"frames share {len(first.vertices)} vertices but not connectivity "
-            f"(first difference at {files[differ].name}): treated as 3D video"
-        )
-    colors = [m.colors for m in frames] if all(m.colors is not None for m in frames) else None
-    return MeshSequence.from_frames(
-        name or folder.name,
-        _transform([m.vertices for m in frames], up, scale, folder),
-        [m.faces for m in frames],
-        fps=fps,
-        colors=colors,
-        metadata=meta,
-    )
+        return _frames_as_4d(frames, name or folder.name, folder, meta, fps=fps, up=up, scale=scale)
+    return _frames_as_3d(frames, files, same_faces, name or folder.name, folder, meta, fps=fps, up=up, scale=scale)
 
 
 def read_gltf(
@@ -360,37 +325,104 @@ def read_gltf(
     out = []
     for clip in char.clips:
         seq_name = f"{name}_{clip.name}" if name else clip.name
-        meta = {"source": str(path), "clip": clip.name, "clip_duration": clip.duration}
-        if clip.frames is not None:  # nodes shown in turn: 3D video
-            shown = clip.frames
-            colors = None if any(c is None for _, _, c in shown) else [c for _, _, c in shown]
-            seq_name = seq_name if clip.name != "rest" or len(char.clips) > 1 else base
-            out.append(
-                MeshSequence.from_frames(
-                    seq_name,
-                    _transform([v for v, _, _ in shown], up, scale, path),
-                    [f for _, f, _ in shown],
-                    colors=colors,  # type: ignore[arg-type]
-                    fps=fps,
-                    metadata=meta,
-                )
-            )
-            continue
-        assert clip.vertices is not None
-        out.append(
-            MeshSequence(
-                seq_name,
-                _transform(clip.vertices, up, scale, path),
-                char.faces,
-                fps=fps,
-                uv=char.uv,
-                uv_faces=char.uv_faces,
-                texture=char.texture,
-                colors=char.colors,
-                metadata=meta,
-            )
-        )
+        seq_name = seq_name if clip.frames is None or clip.name != "rest" or len(char.clips) > 1 else base
+        out.append(_clip_sequence(char, clip, seq_name, path, fps=fps, up=up, scale=scale))
     return out
+
+
+def _frames_as_3d(
+    frames: list,
+    files: list[Path],
+    same_faces: bool,
+    name: str,
+    folder: Path,
+    meta: dict,
+    *,
+    fps: float,
+    up: str,
+    scale: float,
+) -> MeshSequence:
+    """3D video of per-frame meshes (read from ``files``), their colours where every frame has
+    them (a note in ``meta`` where the vertex counts agree but the connectivity does not)."""
+    first = frames[0]
+    same_count = all(len(m.vertices) == len(first.vertices) for m in frames[1:])
+    if same_count and not same_faces:
+        # Same vertex count but different connectivity: independent reconstructions, not 4D video.
+        differ = next(i for i, m in enumerate(frames) if not np.array_equal(m.faces, first.faces))
+        meta["topology_note"] = (
+            f"frames share {len(first.vertices)} vertices but not connectivity "
+            f"(first difference at {files[differ].name}): treated as 3D video"
+        )
+    colors = [m.colors for m in frames] if all(m.colors is not None for m in frames) else None
+    return MeshSequence.from_frames(
+        name,
+        _transform([m.vertices for m in frames], up, scale, folder),
+        [m.faces for m in frames],
+        fps=fps,
+        colors=colors,
+        metadata=meta,
+    )
+
+
+def _frames_as_4d(
+    frames: list, name: str, folder: Path, meta: dict, *, fps: float, up: str, scale: float
+) -> MeshSequence:
+    """4D video of frames with identical faces: the vertex colours where every frame has the
+    same, the first frame's uv and texture (notes in ``meta`` on what was dropped)."""
+    first = frames[0]
+    vertices = np.stack([m.vertices for m in frames])
+    uv, uv_faces, texture = first.uv, first.uv_faces, first.texture
+    if uv is not None and not all(m.uv is not None and np.array_equal(m.uv, uv) for m in frames[1:]):
+        meta["texture_note"] = (
+            "texture coordinates differ between frames (per-frame atlases); the first frame's are kept"
+        )
+    colors = (
+        first.colors if all(m.colors is not None and np.array_equal(m.colors, first.colors) for m in frames) else None
+    )
+    if colors is None and first.colors is not None:
+        meta["note"] = "per-frame vertex colours differ; the 4D sequence keeps none"
+    return MeshSequence(
+        name,
+        _transform(vertices, up, scale, folder),
+        first.faces,
+        fps=fps,
+        uv=uv,
+        uv_faces=uv_faces,
+        texture=texture,
+        colors=colors,
+        metadata=meta,
+    )
+
+
+def _clip_sequence(
+    char: GltfCharacter, clip: BakedClip, seq_name: str, path: Path, *, fps: float, up: str, scale: float
+) -> MeshSequence:
+    """One baked glTF clip as a sequence: 4D video of the merged mesh, or 3D video where the
+    clip shows its nodes in turn."""
+    meta = {"source": str(path), "clip": clip.name, "clip_duration": clip.duration}
+    if clip.frames is not None:  # nodes shown in turn: 3D video
+        shown = clip.frames
+        colors = None if any(c is None for _, _, c in shown) else [c for _, _, c in shown]
+        return MeshSequence.from_frames(
+            seq_name,
+            _transform([v for v, _, _ in shown], up, scale, path),
+            [f for _, f, _ in shown],
+            colors=colors,  # type: ignore[arg-type]
+            fps=fps,
+            metadata=meta,
+        )
+    assert clip.vertices is not None
+    return MeshSequence(
+        seq_name,
+        _transform(clip.vertices, up, scale, path),
+        char.faces,
+        fps=fps,
+        uv=char.uv,
+        uv_faces=char.uv_faces,
+        texture=char.texture,
+        colors=char.colors,
+        metadata=meta,
+    )
 
 
 def read_usd_source(

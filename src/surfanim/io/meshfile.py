@@ -197,25 +197,7 @@ def read_obj(path: str | Path, *, load_texture: bool = True) -> MeshData:
     if not f_rows.size:
         raise InvalidMeshError(f"{path}: no faces (a point cloud is not a mesh)")
 
-    def table(rows, keyword, what, allowed):
-        counts = lines.tokens[rows] - 1
-        if counts.min() != counts.max() or counts[0] not in allowed:
-            bad = int(np.argmax(counts != counts[0])) if counts.min() != counts.max() else 0
-            raise InvalidMeshError(
-                f"{path}: malformed {what} on line {int(rows[bad]) + 1} "
-                f"({int(counts[bad])} values; expected {'/'.join(map(str, allowed))})"
-            )
-        text = lines.block(rows)
-        if text is None:  # interleaved records: fall back to a regular expression
-            text = b"\n".join(re.findall(rb"^" + keyword + rb"[ \t]+([^\r\n]*)", data, re.M))
-        else:
-            text = _strip_keyword(text, keyword)
-        values = _numbers(text, path, what)
-        if values.size != counts.sum():
-            raise InvalidMeshError(f"{path}: malformed {what} lines")
-        return values.reshape(len(rows), -1)
-
-    v = table(v_rows, b"v", "vertex", (3, 4, 6, 7))
+    v = _obj_table(lines, data, path, v_rows, b"v", "vertex", (3, 4, 6, 7))
     colors = None
     if v.shape[1] in (6, 7):  # x y z r g b (a common extension), w optional
         rgb = v[:, -3:]
@@ -223,29 +205,9 @@ def read_obj(path: str | Path, *, load_texture: bool = True) -> MeshData:
     vertices = v[:, :3]
 
     vt_rows = lines.select(b"vt")
-    uv = table(vt_rows, b"vt", "texture coordinate", (1, 2, 3))[:, :2] if vt_rows.size else None
+    uv = _obj_table(lines, data, path, vt_rows, b"vt", "texture coordinate", (1, 2, 3))[:, :2] if vt_rows.size else None
 
-    # Faces: corners "v", "v/vt", "v//vn" or "v/vt/vn"; polygons of any size.
-    counts = lines.tokens[f_rows] - 1
-    if counts.min() < 3:
-        raise InvalidMeshError(
-            f"{path}: malformed face on line {int(f_rows[np.argmin(counts)]) + 1} (fewer than 3 corners)"
-        )
-    text = lines.block(f_rows)
-    if text is None:
-        text = b"\n".join(re.findall(rb"^f[ \t]+([^\r\n]*)", data, re.M))
-    else:
-        text = _strip_keyword(text, b"f")
-    first = text.split(None, 1)[0]
-    slashes = first.count(b"/")
-    has_vt = slashes >= 1 and b"//" not in first
-    if b"//" in first:
-        text = text.replace(b"//", b"/0/")
-    numbers = _numbers(text.replace(b"/", b" "), path, "face")
-    stride = slashes + 1
-    if numbers.size != counts.sum() * stride:
-        raise InvalidMeshError(f"{path}: face corners mix index formats (v, v/vt, v//vn, v/vt/vn)")
-    corners = numbers.reshape(-1, stride)
+    counts, corners, has_vt = _obj_corners(lines, data, path, f_rows)
     faces = fan_triangulate(counts, _obj_index(corners[:, 0], len(vertices), path, "vertex"))
     uv_faces = None
     if has_vt and uv is not None:
@@ -267,6 +229,53 @@ def read_obj(path: str | Path, *, load_texture: bool = True) -> MeshData:
         colors,
         texture,
     )
+
+
+def _obj_table(lines: _ObjLines, data: bytes, path: Path, rows, keyword: bytes, what: str, allowed) -> np.ndarray:
+    """The numbers of the ``keyword`` records at line ``rows``, one row each: every record
+    with the same count of values, one of ``allowed``."""
+    counts = lines.tokens[rows] - 1
+    if counts.min() != counts.max() or counts[0] not in allowed:
+        bad = int(np.argmax(counts != counts[0])) if counts.min() != counts.max() else 0
+        raise InvalidMeshError(
+            f"{path}: malformed {what} on line {int(rows[bad]) + 1} "
+            f"({int(counts[bad])} values; expected {'/'.join(map(str, allowed))})"
+        )
+    text = lines.block(rows)
+    if text is None:  # interleaved records: fall back to a regular expression
+        text = b"\n".join(re.findall(rb"^" + keyword + rb"[ \t]+([^\r\n]*)", data, re.M))
+    else:
+        text = _strip_keyword(text, keyword)
+    values = _numbers(text, path, what)
+    if values.size != counts.sum():
+        raise InvalidMeshError(f"{path}: malformed {what} lines")
+    return values.reshape(len(rows), -1)
+
+
+def _obj_corners(lines: _ObjLines, data: bytes, path: Path, f_rows) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The faces' corner counts (F,), their corners' indices (C, 1|2|3) as written (1-based or
+    negative) and whether the second is a texture coordinate's."""
+    # Faces: corners "v", "v/vt", "v//vn" or "v/vt/vn"; polygons of any size.
+    counts = lines.tokens[f_rows] - 1
+    if counts.min() < 3:
+        raise InvalidMeshError(
+            f"{path}: malformed face on line {int(f_rows[np.argmin(counts)]) + 1} (fewer than 3 corners)"
+        )
+    text = lines.block(f_rows)
+    if text is None:
+        text = b"\n".join(re.findall(rb"^f[ \t]+([^\r\n]*)", data, re.M))
+    else:
+        text = _strip_keyword(text, b"f")
+    first = text.split(None, 1)[0]
+    slashes = first.count(b"/")
+    has_vt = slashes >= 1 and b"//" not in first
+    if b"//" in first:
+        text = text.replace(b"//", b"/0/")
+    numbers = _numbers(text.replace(b"/", b" "), path, "face")
+    stride = slashes + 1
+    if numbers.size != counts.sum() * stride:
+        raise InvalidMeshError(f"{path}: face corners mix index formats (v, v/vt, v//vn, v/vt/vn)")
+    return counts, numbers.reshape(-1, stride), has_vt
 
 
 def _obj_texture(path: Path, data: bytes) -> np.ndarray | None:

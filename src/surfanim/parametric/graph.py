@@ -206,48 +206,13 @@ class ParametricGraph:
             raise InputError(f"no link from space {source!r} to {destination!r}")
         S, D = self.spaces[source], self.spaces[destination]
         table = self.links[(source, destination)]
-        # Forward trellis: depth a, weight offset j (|j| <= a), frames advance at the blend's rate.
-        fa, fj = _trellis(l_max)
         # The weight moves along a line: a chain's own axis, or in a grid of sources the
         # straight line from the current weights towards the target's (a trellis over every
         # direction would grow with the dimension; this one stays the chain's).
         e_s, e_d = _direction(S, u_s, u_d if destination == source else None), _direction(D, u_d, None)
-        fu = _along(S, u_s, fj * du, e_s)
-        rate_s = S.samples / S.duration(u_s)
-        fk = k_s + fa * rate_s
-        if not S.cyclic:
-            keep = fk <= S.samples - 1
-            fa, fj, fu, fk = fa[keep], fj[keep], fu[keep], fk[keep]
-        # Backward trellis from the target. With a free phase (cyclic destination, k_d None)
-        # every sample is a target, so the landing poses are all phases at weight offsets j,
-        # reached at best with depth b = |j| (deeper nodes land on the same poses, later).
-        rate_d = D.samples / D.duration(u_d)
-        if D.cyclic and k_d is None:
-            j = np.arange(-l_max, l_max + 1, dtype=float)
-            ba_flat = np.tile(np.abs(j), D.samples)
-            bu_flat = _along(D, u_d, np.tile(j, D.samples) * du, e_d)
-            bk_flat = np.repeat(np.arange(D.samples, dtype=float), len(j))
-        else:
-            target = float(k_d) if k_d is not None else float(min(l_max, D.samples - 1) if entry is None else entry)
-            ba_flat, bj = _trellis(l_max)
-            bu_flat = _along(D, u_d, bj * du, e_d)
-            bk_flat = target - ba_flat * rate_d
-            if not D.cyclic:
-                ok = bk_flat >= 0
-                ba_flat, bu_flat, bk_flat = ba_flat[ok], bu_flat[ok], bk_flat[ok]
-        # E_S of every pair: sum over the two weights' non-zero motions (bilinear).
-        wi, ii = S.corners(fu)  # (F, C) weights and motion indices
-        wj, jj = D.corners(bu_flat)  # (B, C')
-        ks = np.rint(fk).astype(int) % S.samples
-        kd = np.rint(bk_flat).astype(int) % D.samples
-        es = np.zeros((len(fu), len(bu_flat)))
-        live_x = [x for x in range(wi.shape[1]) if wi[:, x].any()]  # a single motion's second corner is 0
-        live_y = [y for y in range(wj.shape[1]) if wj[:, y].any()]
-        for x in live_x:
-            for y in live_y:
-                es += (wi[:, x, None] * wj[None, :, y]) * table[
-                    ii[:, x, None], jj[None, :, y], ks[:, None], kd[None, :]
-                ]
+        fa, fu, fk, rate_s = _forward_trellis(S, k_s, u_s, e_s, l_max, du)
+        ba_flat, bu_flat, bk_flat, rate_d = _backward_trellis(D, u_d, e_d, k_d, entry, l_max, du)
+        es = _pair_smoothness(S, D, table, (fu, fk), (bu_flat, bk_flat))
         cost = es + lam * (fa[:, None] + ba_flat[None, :])
         f, b = np.unravel_index(int(np.argmin(cost)), cost.shape)
         a_f, a_b = int(fa[f]), int(ba_flat[b])
@@ -268,6 +233,60 @@ class ParametricGraph:
             a_f + a_b,
             time.perf_counter() - t0,
         )
+
+
+def _forward_trellis(S, k_s: float, u_s: float, e_s, l_max: int, du: float):
+    """The forward trellis from the current pose: each node's depth (frames), weight and
+    fractional sample, and the source's samples per frame."""
+    # Forward trellis: depth a, weight offset j (|j| <= a), frames advance at the blend's rate.
+    fa, fj = _trellis(l_max)
+    fu = _along(S, u_s, fj * du, e_s)
+    rate_s = S.samples / S.duration(u_s)
+    fk = k_s + fa * rate_s
+    if not S.cyclic:
+        keep = fk <= S.samples - 1
+        fa, fu, fk = fa[keep], fu[keep], fk[keep]
+    return fa, fu, fk, rate_s
+
+
+def _backward_trellis(D, u_d: float, e_d, k_d: float | None, entry: int | None, l_max: int, du: float):
+    """The backward trellis from the target: each node's depth (frames), weight and
+    fractional sample, and the destination's samples per frame."""
+    # Backward trellis from the target. With a free phase (cyclic destination, k_d None)
+    # every sample is a target, so the landing poses are all phases at weight offsets j,
+    # reached at best with depth b = |j| (deeper nodes land on the same poses, later).
+    rate_d = D.samples / D.duration(u_d)
+    if D.cyclic and k_d is None:
+        j = np.arange(-l_max, l_max + 1, dtype=float)
+        ba_flat = np.tile(np.abs(j), D.samples)
+        bu_flat = _along(D, u_d, np.tile(j, D.samples) * du, e_d)
+        bk_flat = np.repeat(np.arange(D.samples, dtype=float), len(j))
+    else:
+        target = float(k_d) if k_d is not None else float(min(l_max, D.samples - 1) if entry is None else entry)
+        ba_flat, bj = _trellis(l_max)
+        bu_flat = _along(D, u_d, bj * du, e_d)
+        bk_flat = target - ba_flat * rate_d
+        if not D.cyclic:
+            ok = bk_flat >= 0
+            ba_flat, bu_flat, bk_flat = ba_flat[ok], bu_flat[ok], bk_flat[ok]
+    return ba_flat, bu_flat, bk_flat, rate_d
+
+
+def _pair_smoothness(S, D, table: np.ndarray, forward, backward) -> np.ndarray:
+    """E_S (F, B) of every pair of a forward node (weight, sample) and a backward one."""
+    (fu, fk), (bu_flat, bk_flat) = forward, backward
+    # E_S of every pair: sum over the two weights' non-zero motions (bilinear).
+    wi, ii = S.corners(fu)  # (F, C) weights and motion indices
+    wj, jj = D.corners(bu_flat)  # (B, C')
+    ks = np.rint(fk).astype(int) % S.samples
+    kd = np.rint(bk_flat).astype(int) % D.samples
+    es = np.zeros((len(fu), len(bu_flat)))
+    live_x = [x for x in range(wi.shape[1]) if wi[:, x].any()]  # a single motion's second corner is 0
+    live_y = [y for y in range(wj.shape[1]) if wj[:, y].any()]
+    for x in live_x:
+        for y in live_y:
+            es += (wi[:, x, None] * wj[None, :, y]) * table[ii[:, x, None], jj[None, :, y], ks[:, None], kd[None, :]]
+    return es
 
 
 def _trellis(l_max: int) -> tuple[np.ndarray, np.ndarray]:

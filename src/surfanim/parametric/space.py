@@ -775,12 +775,29 @@ def build_space(
         (3D video) or another vertex count than ``canonical``, or a cyclic source is too short to hold
         two cycles.
     """
-    from surfanim.blend.nonlinear import NonlinearBlender
-    from surfanim.blend.timewarp import time_warp
-    from surfanim.parametric.motion import find_cycle, interp_frames, local_poses, resample, root_motion, unroll_cycle
-
     if hybrid < 2:
         raise InputError("hybrid must be at least 2 weights per pair (the two motions themselves)")
+    seqs = _space_sources(spec, sequences, canonical)
+    fps = float(seqs[0].fps)
+    cycles = _source_cycles(spec, seqs, canonical, fps)
+    if samples is None:
+        samples = max(8, int(round(cycles.periods[0])))
+    _check_space_memory(spec, len(seqs), samples, len(canonical), hybrid)
+    cycles.starts = _cycle_starts(spec, cycles)
+    raw = _resampled(spec, cycles, canonical, samples, fps)
+    poses, steps, heights, source_frames = _warped(spec, seqs, cycles, raw, samples, fps)
+    if spec.grid is not None:
+        mids = _grid_lattices(spec.grid, poses, canonical, faces, hybrid, progress)
+    else:
+        mids = _pair_lattices(poses, canonical, faces, hybrid, progress)
+    space = Space(spec, fps, poses, steps, heights, np.asarray(cycles.periods), mids, source_frames=source_frames)
+    space.velocities = local_velocities(space)
+    space.map = space.parameter_map()
+    return space
+
+
+def _space_sources(spec: SpaceSpec, sequences: dict, canonical: np.ndarray) -> list:
+    """The space's source sequences, in parameter order, each checked to be blendable."""
     seqs = []
     for name in spec.sources:
         if name not in sequences:
@@ -802,8 +819,25 @@ def build_space(
                 "motions without correspondence cannot be blended"
             )
         seqs.append(seq)
-    fps = float(seqs[0].fps)
-    periods, starts, locals_, frames_of = [], [], [], []
+    return seqs
+
+
+@dataclass
+class _Cycles:
+    """Per source: its period in frames (a clip: its length), root-free poses (F, V, 3), the
+    frames they came from (a single loop played twice) and where its cycle starts."""
+
+    periods: list[float]
+    locals_: list[np.ndarray]
+    frames_of: list[np.ndarray]
+    starts: list[float] = field(default_factory=list)
+
+
+def _source_cycles(spec: SpaceSpec, seqs: list, canonical: np.ndarray, fps: float) -> _Cycles:
+    """Each source's root removed and, for a cyclic space, its cycle found."""
+    from surfanim.parametric.motion import find_cycle, local_poses, root_motion, unroll_cycle
+
+    periods, locals_, frames_of = [], [], []
     for seq in seqs:
         verts = seq.vertices
         ground, heading = root_motion(verts, canonical)
@@ -822,11 +856,15 @@ def build_space(
             periods.append(float(seq.n_frames - 1))
         locals_.append(local)
         frames_of.append(verts)
-    if samples is None:
-        samples = max(8, int(round(periods[0])))
-    _check_space_memory(spec, len(seqs), samples, len(canonical), hybrid)
+    return _Cycles(periods, locals_, frames_of)
+
+
+def _cycle_starts(spec: SpaceSpec, cycles: _Cycles) -> list[float]:
+    """Where each source's cycle starts (frames; 0 for a clip)."""
     # Cycles start at the pose that best matches the first motion's first frame, so that
     # phases agree before the warp refines them.
+    starts = []
+    periods, locals_ = cycles.periods, cycles.locals_
     for i, local in enumerate(locals_):
         if not spec.cyclic or i == 0:
             starts.append(0.0)
@@ -834,12 +872,31 @@ def build_space(
         span = min(int(np.ceil(periods[i])), len(local) - int(np.ceil(periods[i])) - 1)
         d = pose_rms(locals_[0][0], local[: max(span, 1)])
         starts.append(float(np.argmin(d)))
+    return starts
+
+
+def _resampled(spec: SpaceSpec, cycles: _Cycles, canonical: np.ndarray, samples: int, fps: float) -> list[tuple]:
+    """Each source resampled at K samples over its cycle (or clip): local poses, root steps
+    and heights (an annotated root parameter matched)."""
+    from surfanim.parametric.motion import resample
+
     raw = []
-    for i, verts in enumerate(frames_of):
+    periods, starts = cycles.periods, cycles.starts
+    for i, verts in enumerate(cycles.frames_of):
         local, st, h = resample(verts, canonical, samples, start=starts[i], period=periods[i] if spec.cyclic else None)
         if spec.values is not None and spec.parameter in ROOT_PARAMETERS:
             st = annotated_root(st, spec, spec.values[i], periods[i] / samples / fps)
         raw.append((local, st, h))
+    return raw
+
+
+def _warped(spec: SpaceSpec, seqs: list, cycles: _Cycles, raw: list[tuple], samples: int, fps: float):
+    """Poses (M, K, V, 3) float32, root steps (M, K, 3), heights (M, K) and source frames
+    (M, K) of the sources time-warped onto the first."""
+    from surfanim.blend.timewarp import time_warp
+    from surfanim.parametric.motion import interp_frames
+
+    periods, starts = cycles.periods, cycles.starts
     # Time-warp every motion onto the first (over the K samples), then re-sample at the warp.
     warps = (
         time_warp([r[0] for r in raw], reference=0, samples=samples)
@@ -867,12 +924,18 @@ def build_space(
         if spec.values is not None and spec.parameter in ROOT_PARAMETERS:  # the warp moved steps: re-match
             steps[i] = match_annotation(steps[i], spec, spec.values[i], periods[i] / samples / fps)
         heights[i] = interp_frames(h, t)
-    n_pairs = len(raw) - 1
-    if spec.grid is not None:
-        mids = _grid_lattices(spec.grid, poses, canonical, faces, hybrid, progress)
-    else:
-        mids = np.zeros((max(n_pairs, 0), hybrid - 2, samples) + poses.shape[2:], np.float32)
-    if spec.grid is None and n_pairs and hybrid > 2:
+    return poses, steps, heights, source_frames
+
+
+def _pair_lattices(poses: np.ndarray, canonical, faces, hybrid: int, progress=None) -> np.ndarray:
+    """Non-linear blends between neighbouring sources at the S - 2 inner weights of each pair:
+    ``(M - 1, S - 2, K, V, 3) float32`` (zeros where S is 2: a linear blend)."""
+    from surfanim.blend.nonlinear import NonlinearBlender
+
+    n_pairs = len(poses) - 1
+    samples = poses.shape[1]
+    mids = np.zeros((max(n_pairs, 0), hybrid - 2, samples) + poses.shape[2:], np.float32)
+    if n_pairs and hybrid > 2:
         blender = NonlinearBlender(canonical_local(canonical), faces)
         alphas = np.linspace(0.0, 1.0, hybrid)[1:-1]
         total, done = n_pairs * samples, 0
@@ -881,7 +944,7 @@ def build_space(
             vol = blender.volumes(poses[:, k])
             for i in range(n_pairs):
                 for j, a in enumerate(alphas):
-                    w = np.zeros(len(raw))
+                    w = np.zeros(len(poses))
                     w[i], w[i + 1] = 1 - a, a
                     mids[i, j, k] = blender.blend_decomposed(
                         q, s, w, (w[:, None, None] * poses[:, k]).sum(0), volumes=vol
@@ -889,10 +952,7 @@ def build_space(
                 done += 1
                 if progress is not None:
                     progress(done, total)
-    space = Space(spec, fps, poses, steps, heights, np.asarray(periods), mids, source_frames=source_frames)
-    space.velocities = local_velocities(space)
-    space.map = space.parameter_map()
-    return space
+    return mids
 
 
 def _grid_lattices(grid, poses: np.ndarray, canonical, faces, hybrid: int, progress=None) -> np.ndarray:

@@ -194,17 +194,10 @@ def suggest_layout(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
         )
     info = {n: dict(m) for n, m in measured.items() if n not in poses}
     cyclic = {n for n, m in info.items() if m["cycle_frames"] is not None}
-
-    def travels(m) -> float:  # the speed it goes at, or would go at by its feet
-        return m["speed"] if not m["in_place"] else m["foot_speed"]
-
-    def steps_along(m) -> bool:  # a gait: no jump, and in place the planted feet slide one way
-        return m["rise"] < JUMP_RISE and (not m["in_place"] or m["foot_consistency"] >= GAIT_CONSISTENCY)
-
     rest = [n for n in cyclic if info[n]["in_place"] and info[n]["foot_speed"] < STILL_FEET]
-    moving = [n for n in cyclic if n not in rest and travels(info[n]) >= MOVING_SPEED and steps_along(info[n])]
+    moving = [n for n in cyclic if n not in rest and _travels(info[n]) >= MOVING_SPEED and _steps_along(info[n])]
     turning = [n for n in moving if not info[n]["in_place"] and abs(info[n]["turn_deg_s"]) >= TURNING_DEG_S]
-    straight = sorted((n for n in moving if n not in turning), key=lambda n: travels(info[n]))
+    straight = sorted((n for n in moving if n not in turning), key=lambda n: _travels(info[n]))
     idle = min(rest, key=lambda n: info[n]["body_motion"]) if rest else None
     spaces: dict[str, Any] = {}
     links: list[list[str]] = []
@@ -213,34 +206,66 @@ def suggest_layout(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
         info[idle].update(role="idle", space="idle")
     kept: list[str] = []
     for n in straight:  # speeds must increase along the space: near-equal ones are left out
-        if not kept or travels(info[n]) > 1.05 * travels(info[kept[-1]]):
+        if not kept or _travels(info[n]) > 1.05 * _travels(info[kept[-1]]):
             kept.append(n)
     if kept:
-        space: dict[str, Any] = {"sources": kept}
-        if any(info[n]["in_place"] for n in kept):  # game clips: the feet say how fast
-            space["parameters"] = {"speed": [round(travels(info[n]), 2) for n in kept]}
-            facing = {info[n]["forward"] for n in kept if info[n]["in_place"]}
-            if facing != {"+z"} and len(facing) == 1:
-                space["forward"] = facing.pop()
-        elif len(kept) > 1:
-            space["parameter"] = "speed"
-        else:
-            space["parameters"] = {"speed": [round(info[kept[0]]["speed"], 2)]}
-        spaces["locomotion"] = space
+        spaces["locomotion"] = _locomotion_space(info, kept)
         for n in kept:
             info[n].update(role="locomotion", space="locomotion")
         if idle is not None:
             links.append(["idle", "locomotion"])
-    if turning and kept:
-        ref = min(kept, key=lambda n: abs(travels(info[n]) - np.mean([info[t]["speed"] for t in turning])))
-        if not info[ref]["in_place"]:
-            order = sorted([*turning, ref], key=lambda n: info[n]["turn_deg_s"] if n != ref else 0.0)
-            rates = [info[n]["turn_deg_s"] if n != ref else 0.0 for n in order]
-            if all(b > a for a, b in zip(rates, rates[1:], strict=False)):
-                spaces["turn"] = {"sources": order, "parameter": "direction"}
-                links.append(["locomotion", "turn"])
-                for n in turning:
-                    info[n].update(role="turn", space="turn")
+    order = _turn_sources(info, turning, kept) if turning and kept else None
+    if order is not None:
+        spaces["turn"] = {"sources": order, "parameter": "direction"}
+        links.append(["locomotion", "turn"])
+        for n in turning:
+            info[n].update(role="turn", space="turn")
+    _add_clip_spaces(info, rest, spaces, links)
+    start = "idle" if "idle" in spaces else next(iter(spaces))
+    info = {n: info.get(n) or poses[n] for n in measured}  # database order, the poses left out included
+    return {"spaces": spaces, "links": links, "start": start, "measured": info}
+
+
+def _travels(m: dict[str, Any]) -> float:
+    """The speed it goes at, or would go at by its feet."""
+    return m["speed"] if not m["in_place"] else m["foot_speed"]
+
+
+def _steps_along(m: dict[str, Any]) -> bool:
+    """A gait: no jump, and in place the planted feet slide one way."""
+    return m["rise"] < JUMP_RISE and (not m["in_place"] or m["foot_consistency"] >= GAIT_CONSISTENCY)
+
+
+def _locomotion_space(info: dict[str, dict[str, Any]], kept: list[str]) -> dict[str, Any]:
+    """The locomotion space of the gaits ``kept`` (speeds increasing)."""
+    space: dict[str, Any] = {"sources": kept}
+    if any(info[n]["in_place"] for n in kept):  # game clips: the feet say how fast
+        space["parameters"] = {"speed": [round(_travels(info[n]), 2) for n in kept]}
+        facing = {info[n]["forward"] for n in kept if info[n]["in_place"]}
+        if facing != {"+z"} and len(facing) == 1:
+            space["forward"] = facing.pop()
+    elif len(kept) > 1:
+        space["parameter"] = "speed"
+    else:
+        space["parameters"] = {"speed": [round(info[kept[0]]["speed"], 2)]}
+    return space
+
+
+def _turn_sources(info: dict[str, dict[str, Any]], turning: list[str], kept: list[str]) -> list[str] | None:
+    """The turn space's sources, turn rates increasing through the straight gait nearest their
+    speed; None where that gait is in place or two rates tie."""
+    ref = min(kept, key=lambda n: abs(_travels(info[n]) - np.mean([info[t]["speed"] for t in turning])))
+    if info[ref]["in_place"]:
+        return None
+    order = sorted([*turning, ref], key=lambda n: info[n]["turn_deg_s"] if n != ref else 0.0)
+    rates = [info[n]["turn_deg_s"] if n != ref else 0.0 for n in order]
+    return order if all(b > a for a, b in zip(rates, rates[1:], strict=False)) else None
+
+
+def _add_clip_spaces(
+    info: dict[str, dict[str, Any]], rest: list[str], spaces: dict[str, Any], links: list[list[str]]
+) -> None:
+    """A clip space for every sequence in no space yet, linked from idle and locomotion."""
     for n in info:
         if "space" in info[n]:
             continue
@@ -252,9 +277,6 @@ def suggest_layout(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
         kind = "jump" if info[n]["rise"] >= JUMP_RISE else "action"
         info[n].update(role=kind if n not in rest else "rest (body moves: an action)", space=name)
         links += [[a, name] for a in ("idle", "locomotion") if a in spaces]
-    start = "idle" if "idle" in spaces else next(iter(spaces))
-    info = {n: info.get(n) or poses[n] for n in measured}  # database order, the poses left out included
-    return {"spaces": spaces, "links": links, "start": start, "measured": info}
 
 
 #: Clip names that say "a gait" (game and mocap libraries name them so).

@@ -3,7 +3,9 @@ chapter's Fig. 16.4) and the graph of sequences (like Fig. 16.2), as PNG and SVG
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -230,56 +232,14 @@ def plot_graph(graph, out_dir: Path, *, name: str = "graph") -> list[Path]:
     cmap = plt.get_cmap("viridis")
     costs = [c for _, c in pairs.values()] or [0.0, 1.0]
     norm = mcolors.Normalize(vmin=min(costs), vmax=max(max(costs), min(costs) + 1e-9))
-    most = max([n for n, _ in pairs.values()] or [1])
-
-    def width(count: int) -> float:
-        # By the logarithm: a pair of 1 transition stays visible beside one of 40.
-        return 0.5 + 2.3 * np.log1p(count) / np.log1p(most) if most > 1 else 1.5
-
-    def colour(cost: float):
-        return cmap(0.85 * norm(cost))  # viridis' last yellows are lost on white
-
+    style = _PairStyle(cmap, norm, max([n for n, _ in pairs.values()] or [1]))
     fig, ax = plt.subplots(figsize=(9.5, 9), dpi=110)
-    # The dearest first, so the cheap pairs (the ones a path takes) are drawn on top.
-    for (a, b), (count, cost) in sorted(pairs.items(), key=lambda kv: -kv[1][1]):
-        if a == b:
-            x, y = pos[a]
-            ring = plt.Circle((x * 1.13, y * 1.13), 0.06, fill=False, color=colour(cost), lw=width(count), zorder=2)
-            ax.add_patch(ring)
-            continue
-        (x0, y0), (x1, y1) = pos[a], pos[b]
-        ax.annotate(
-            "",
-            xy=(x1, y1),
-            xytext=(x0, y0),
-            arrowprops=dict(
-                arrowstyle="-|>",
-                color=colour(cost),
-                lw=width(count),
-                alpha=0.3 + 0.6 * (1 - float(norm(cost))),  # the dear pairs fade behind the cheap
-                shrinkA=14,
-                shrinkB=14,
-                connectionstyle="arc3,rad=0.12",
-            ),
-            zorder=1,
-        )
+    _draw_pairs(ax, plt, pairs, pos, style)
     frames = {s["name"]: s["frames"] for s in graph.sequences}
     for n, (x, y) in pos.items():
         ax.scatter([x], [y], s=200 + 3 * min(frames[n], 400), c="white", edgecolors="black", zorder=3)
         ax.text(x * 1.3, y * 1.3, f"{n}\n{frames[n]} frames", ha="center", va="center", fontsize=8)
-    sm = plt.cm.ScalarMappable(cmap=mcolors.ListedColormap(cmap(np.linspace(0, 0.85, 256))), norm=norm)
-    fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.02, label="cheapest transition of the pair (cost)")
-    from matplotlib.lines import Line2D
-
-    counts = sorted({1, max(1, most // 4), most})
-    ax.legend(
-        [Line2D([], [], color="0.3", lw=width(c)) for c in counts],
-        [plural(c, "transition") for c in counts],
-        title="width",
-        loc="lower left",
-        fontsize=8,
-        frameon=False,
-    )
+    _pair_keys(fig, ax, plt, style)
     ax.set_xlim(-1.6, 1.6)
     ax.set_ylim(-1.6, 1.6)
     ax.set_aspect("equal")
@@ -292,6 +252,73 @@ def plot_graph(graph, out_dir: Path, *, name: str = "graph") -> list[Path]:
     )
     fig.tight_layout()
     return _save(fig, out_dir / name)
+
+
+@dataclass(frozen=True)
+class _PairStyle:
+    """How :func:`plot_graph` draws a pair: width by its transition count (``most`` the
+    largest), colour by its cheapest cost (``norm`` over the pairs')."""
+
+    cmap: Any
+    norm: Any
+    most: int
+
+    def width(self, count: int) -> float:
+        """Line width of a pair of ``count`` transitions."""
+        # By the logarithm: a pair of 1 transition stays visible beside one of 40.
+        return 0.5 + 2.3 * np.log1p(count) / np.log1p(self.most) if self.most > 1 else 1.5
+
+    def colour(self, cost: float):
+        """Colour of a pair whose cheapest transition costs ``cost``."""
+        return self.cmap(0.85 * self.norm(cost))  # viridis' last yellows are lost on white
+
+
+def _draw_pairs(ax, plt, pairs: dict, pos: dict, style: _PairStyle) -> None:
+    """An arrow per ordered pair, a ring beside a sequence for its loops."""
+    # The dearest first, so the cheap pairs (the ones a path takes) are drawn on top.
+    for (a, b), (count, cost) in sorted(pairs.items(), key=lambda kv: -kv[1][1]):
+        if a == b:
+            x, y = pos[a]
+            ring = plt.Circle(
+                (x * 1.13, y * 1.13), 0.06, fill=False, color=style.colour(cost), lw=style.width(count), zorder=2
+            )
+            ax.add_patch(ring)
+            continue
+        (x0, y0), (x1, y1) = pos[a], pos[b]
+        ax.annotate(
+            "",
+            xy=(x1, y1),
+            xytext=(x0, y0),
+            arrowprops=dict(
+                arrowstyle="-|>",
+                color=style.colour(cost),
+                lw=style.width(count),
+                alpha=0.3 + 0.6 * (1 - float(style.norm(cost))),  # the dear pairs fade behind the cheap
+                shrinkA=14,
+                shrinkB=14,
+                connectionstyle="arc3,rad=0.12",
+            ),
+            zorder=1,
+        )
+
+
+def _pair_keys(fig, ax, plt, style: _PairStyle) -> None:
+    """The colour bar of the costs and the legend of the widths."""
+    import matplotlib.colors as mcolors
+    from matplotlib.lines import Line2D
+
+    cmap, norm, most = style.cmap, style.norm, style.most
+    sm = plt.cm.ScalarMappable(cmap=mcolors.ListedColormap(cmap(np.linspace(0, 0.85, 256))), norm=norm)
+    fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.02, label="cheapest transition of the pair (cost)")
+    counts = sorted({1, max(1, most // 4), most})
+    ax.legend(
+        [Line2D([], [], color="0.3", lw=style.width(c)) for c in counts],
+        [plural(c, "transition") for c in counts],
+        title="width",
+        loc="lower left",
+        fontsize=8,
+        frameon=False,
+    )
 
 
 def plot_loops(graph, out_dir: Path, *, name: str = "graph") -> list[Path]:

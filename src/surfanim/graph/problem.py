@@ -392,6 +392,32 @@ def build_problem(
     cost = np.array([float(e.cost) for e in transitions])
     if (cost < 0).any():
         raise InputError("transition costs must be non-negative")
+    table = _state_table(frames, steps, transitions, start, cost, windows)
+    states = _state_graph(table, end)
+    pos = _position_graph(table, states, frames, transitions)
+    return PathProblem(frames, table.cum, transitions, start, end, table.entry_dx, states, pos, windows)
+
+
+@dataclass(frozen=True)
+class _StateTable:
+    """The states of one interval (state 0 the start key-frame, state 1 + k transition k's
+    entry) and the transitions' exits, as :func:`build_problem` assembles its graphs from."""
+
+    names: list[str]
+    seq_of: dict[str, int]
+    cum: dict[str, np.ndarray]  # per sequence, metres from frame 0 to each frame
+    cost: np.ndarray  # (E,) per transition
+    state_seq: np.ndarray  # (n_states,) sequence index, -1 for an unusable transition's state
+    state_s0: np.ndarray  # (n_states,) the frame it enters at
+    state_ready: np.ndarray  # (n_states,) the frame its segment may leave or end from
+    exit_m: np.ndarray  # (E,) where each transition leaves
+    exit_w: np.ndarray  # (E,) where its window starts
+    entry_dx: np.ndarray  # (E,) metres of the step it enters on
+    out_k: dict[int, np.ndarray]  # per sequence index, its usable out-transitions
+
+
+def _state_table(frames, steps, transitions: list[Transition], start, cost: np.ndarray, windows: bool) -> _StateTable:
+    """The states and exits of :func:`build_problem`'s interval."""
     cum = {s: np.concatenate([[0.0], np.cumsum(np.asarray(steps[s], np.float64)[:-1])]) for s in frames}
     names = list(frames)
     seq_of = {s: i for i, s in enumerate(names)}
@@ -417,76 +443,33 @@ def build_problem(
     for k in usable:
         out[seq_of[transitions[k].source]].append(k)
     out_k = {i: np.array(ks, np.int64) for i, ks in out.items()}
+    return _StateTable(names, seq_of, cum, cost, state_seq, state_s0, state_ready, exit_m, exit_w, entry_dx, out_k)
+
+
+def _state_graph(t: _StateTable, end: tuple[str, int]) -> StateGraph:
+    """Every state's arcs (the usable exits of its segment) and its finish at ``end``."""
     ptr = [0]
     to, dt, dx, dc = [], [], [], []
-    for s in range(n_states):
-        i, s0 = int(state_seq[s]), int(state_s0[s])
+    for s in range(len(t.state_seq)):
+        i, s0 = int(t.state_seq[s]), int(t.state_s0[s])
         if i < 0:  # an unusable transition's state: no arcs
             ks = np.empty(0, np.int64)
             ms, along = ks, np.zeros(0)
         else:
-            ks = out_k[i]
-            ks = ks[(exit_m[ks] >= s0) & (exit_w[ks] >= state_ready[s])]
-            ms = exit_m[ks]
-            along = cum[names[i]][ms] - cum[names[i]][s0]
+            ks = t.out_k[i]
+            ks = ks[(t.exit_m[ks] >= s0) & (t.exit_w[ks] >= t.state_ready[s])]
+            ms = t.exit_m[ks]
+            along = t.cum[t.names[i]][ms] - t.cum[t.names[i]][s0]
         to.append(1 + ks)
         dt.append(ms - s0 + 1)
-        dx.append(along + entry_dx[ks])
-        dc.append(cost[ks])
+        dx.append(along + t.entry_dx[ks])
+        dc.append(t.cost[ks])
         ptr.append(ptr[-1] + len(ks))
     # Finishing, by the window rule: the end key-frame at or after the ready frame.
-    ok = (state_seq == seq_of[end[0]]) & (state_s0 <= end[1]) & (state_ready <= end[1])
-    fin_dt = np.where(ok, end[1] - state_s0 + 1, -1).astype(np.int64)
-    fin_dx = np.where(ok, cum[end[0]][end[1]] - cum[end[0]][np.where(ok, state_s0, 0)], 0.0)
-    # Position graph: per sequence its exits grouped by frame, latest first.
-    grp_m: list[np.int64] = []
-    grp_prev: list[int] = []
-    grp_ptr: list[int] = [0]
-    ex_list: list[np.int64] = []
-    st_grp = np.full(n_states, -1, np.int64)
-    for i in range(len(names)):
-        ks = out_k[i]
-        ms = np.unique(exit_m[ks])[::-1]
-        g0 = len(grp_m)
-        for j, m in enumerate(ms):
-            grp_m.append(m)
-            grp_prev.append(g0 + j - 1 if j else -1)
-            ex_list.extend(ks[exit_m[ks] == m])
-            grp_ptr.append(len(ex_list))
-        mine = np.flatnonzero(state_seq == i)
-        # The first group a state may leave by is the one with the smallest m >= its ready
-        # frame (>= s0; the window rule also needs m - L >= ready, which no suffix over m
-        # expresses: the tables relax only that).
-        n_at_or_after = np.searchsorted(-ms, -state_ready[mine], side="right")
-        st_grp[mine] = np.where(n_at_or_after > 0, g0 + n_at_or_after - 1, -1)
-    ex_k = np.asarray(ex_list, np.int64)
-    # States entering the same frame of the same sequence, ready at the same frame, have the
-    # same completions: one position (table row) each; unusable transitions' states share a
-    # dead row.
-    base = max(frames.values()) + 1
-    ready_off = np.clip(state_ready - state_s0, 0, base)  # 0 .. L - 1 (0 without windows)
-    key = np.where(state_seq >= 0, (state_seq * base + state_s0) * (base + 1) + ready_off, -1)
-    keys, st_pos = np.unique(key, return_inverse=True)
-    first_state = np.zeros(len(keys), np.int64)
-    first_state[st_pos[::-1]] = np.arange(n_states)[::-1]
-    pos_cum = np.array([cum[names[state_seq[s]]][state_s0[s]] if state_seq[s] >= 0 else 0.0 for s in first_state])
-    ex_x = np.array([cum[transitions[k].source][exit_m[k]] for k in ex_k]).reshape(-1) + entry_dx[ex_k]
-    pos = PositionGraph(
-        np.asarray(grp_m, np.int64),
-        np.asarray(grp_prev, np.int64),
-        np.asarray(grp_ptr, np.int64),
-        st_pos[1 + ex_k].astype(np.int64),
-        ex_x,
-        cost[ex_k],
-        st_grp[first_state],
-        state_s0[first_state].astype(np.int64),
-        pos_cum,
-        fin_dt[first_state],
-        fin_dx[first_state],
-        st_pos.astype(np.int64),
-        int(max(frames.values())) + 1,
-    )
-    states = StateGraph(
+    ok = (t.state_seq == t.seq_of[end[0]]) & (t.state_s0 <= end[1]) & (t.state_ready <= end[1])
+    fin_dt = np.where(ok, end[1] - t.state_s0 + 1, -1).astype(np.int64)
+    fin_dx = np.where(ok, t.cum[end[0]][end[1]] - t.cum[end[0]][np.where(ok, t.state_s0, 0)], 0.0)
+    return StateGraph(
         np.asarray(ptr, np.int64),
         np.concatenate(to),
         np.concatenate(dt),
@@ -495,7 +478,66 @@ def build_problem(
         fin_dt,
         fin_dx,
     )
-    return PathProblem(frames, cum, transitions, start, end, entry_dx, states, pos, windows)
+
+
+def _exit_groups(t: _StateTable):
+    """Per sequence its exits grouped by frame, latest first: each group's frame, the group
+    before it, its exits' span of ``ex_k`` (the transitions), and each state's first group."""
+    grp_m: list[np.int64] = []
+    grp_prev: list[int] = []
+    grp_ptr: list[int] = [0]
+    ex_list: list[np.int64] = []
+    st_grp = np.full(len(t.state_seq), -1, np.int64)
+    for i in range(len(t.names)):
+        ks = t.out_k[i]
+        ms = np.unique(t.exit_m[ks])[::-1]
+        g0 = len(grp_m)
+        for j, m in enumerate(ms):
+            grp_m.append(m)
+            grp_prev.append(g0 + j - 1 if j else -1)
+            ex_list.extend(ks[t.exit_m[ks] == m])
+            grp_ptr.append(len(ex_list))
+        mine = np.flatnonzero(t.state_seq == i)
+        # The first group a state may leave by is the one with the smallest m >= its ready
+        # frame (>= s0; the window rule also needs m - L >= ready, which no suffix over m
+        # expresses: the tables relax only that).
+        n_at_or_after = np.searchsorted(-ms, -t.state_ready[mine], side="right")
+        st_grp[mine] = np.where(n_at_or_after > 0, g0 + n_at_or_after - 1, -1)
+    return grp_m, grp_prev, grp_ptr, np.asarray(ex_list, np.int64), st_grp
+
+
+def _position_graph(t: _StateTable, states: StateGraph, frames, transitions: list[Transition]) -> PositionGraph:
+    """The position graph: one position per distinct (sequence, entry frame, ready frame)."""
+    # Position graph: per sequence its exits grouped by frame, latest first.
+    grp_m, grp_prev, grp_ptr, ex_k, st_grp = _exit_groups(t)
+    n_states = len(t.state_seq)
+    state_seq, state_s0, cum = t.state_seq, t.state_s0, t.cum
+    # States entering the same frame of the same sequence, ready at the same frame, have the
+    # same completions: one position (table row) each; unusable transitions' states share a
+    # dead row.
+    base = max(frames.values()) + 1
+    ready_off = np.clip(t.state_ready - state_s0, 0, base)  # 0 .. L - 1 (0 without windows)
+    key = np.where(state_seq >= 0, (state_seq * base + state_s0) * (base + 1) + ready_off, -1)
+    keys, st_pos = np.unique(key, return_inverse=True)
+    first_state = np.zeros(len(keys), np.int64)
+    first_state[st_pos[::-1]] = np.arange(n_states)[::-1]
+    pos_cum = np.array([cum[t.names[state_seq[s]]][state_s0[s]] if state_seq[s] >= 0 else 0.0 for s in first_state])
+    ex_x = np.array([cum[transitions[k].source][t.exit_m[k]] for k in ex_k]).reshape(-1) + t.entry_dx[ex_k]
+    return PositionGraph(
+        np.asarray(grp_m, np.int64),
+        np.asarray(grp_prev, np.int64),
+        np.asarray(grp_ptr, np.int64),
+        st_pos[1 + ex_k].astype(np.int64),
+        ex_x,
+        t.cost[ex_k],
+        st_grp[first_state],
+        state_s0[first_state].astype(np.int64),
+        pos_cum,
+        states.fin_dt[first_state],
+        states.fin_dx[first_state],
+        st_pos.astype(np.int64),
+        int(max(frames.values())) + 1,
+    )
 
 
 def path_cost(

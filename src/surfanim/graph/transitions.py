@@ -415,8 +415,6 @@ def find_transitions(
         (the rotation about y that aligns the incoming sequence's frame n to frame m). The
         cost cuts (``max_cost``, ``max_relative``) are applied.
     """
-    from surfanim.shape.similarity import pair_angle
-
     out = []
     S = len(names)
     offsets = np.asarray(offsets, np.int64)
@@ -425,57 +423,103 @@ def find_transitions(
     head = np.zeros(int(offsets[-1])) if headings is None else np.asarray(headings, np.float64)
     for i in range(S):
         a0, a1 = int(offsets[i]), int(offsets[i + 1])
-        band = np.ascontiguousarray(np.asarray(dist[a0:a1]), dtype=np.float32)  # sequence i's rows, read once
-        band_shift = np.asarray(shift[a0:a1])
-        ms, ns, ls, cs = _band_transitions(
-            band,
-            offsets,
+        band = _Band(
             i,
-            params.L_min,
-            params.L_max,
-            params.normalise == "mean",
-            float(params.tolerance),
-            params.min_gap,
-            params.nms_radius,
-            slots,
+            a0,
+            a1,
+            np.ascontiguousarray(np.asarray(dist[a0:a1]), dtype=np.float32),  # sequence i's rows, read once
+            np.asarray(shift[a0:a1]),
         )
-        rank = [
-            (j, r)
-            for j in range(S)
-            for r in range(slots)
-            if np.isfinite(cs[j][r]) and (allowed is None or allowed[i, j])
-        ]
-        chosen = {(j, r) for j, r in rank if r < params.top}  # the per-pair rule: cheapest first
-        for j, r in sorted(rank, key=lambda jr: cs[jr[0]][jr[1]]):  # then the floor, cheapest first
-            if len(chosen) >= params.floor:
-                break
-            chosen.add((j, r))
-        for j in range(S):
-            for r, (m, n, L, cost) in enumerate(zip(ms[j], ns[j], ls[j], cs[j], strict=False)):
-                if (j, r) not in chosen:
-                    continue
-                out.append(
-                    Transition(
-                        names[i],
-                        int(m),
-                        names[j],
-                        int(n),
-                        int(L),
-                        float(cost),
-                        float(pair_angle(band_shift[m, offsets[j] + n], fine, head[a0 + m], head[offsets[j] + n])),
-                    )
-                )
-        wrap = wrap_loop(band[:, a0:a1], params, (cyclic or {}).get(names[i]))
-        if wrap is not None:
-            period, cost = wrap
-            last = a1 - a0 - 1
-            # The window's own L: the seam's residual is spread over about half a cycle.
-            L = max(params.L_min, min(params.L_max, period // 4))
-            angle = pair_angle(band_shift[last, a0], fine, head[a1 - 1], head[a0])  # frame 0 onto the last
-            out.append(Transition(names[i], last, names[i], last - period, L, cost, float(angle)))
+        candidates = _band_candidates(band, offsets, params, slots, allowed)
+        out += _kept_transitions(band, candidates, offsets, names, fine, head)
+        loop = _loop_transition(band, names[i], params, fine, head, (cyclic or {}).get(names[i]))
+        if loop is not None:
+            out.append(loop)
         if progress is not None:
             progress((i + 1) * S, S * S)
     return _cost_cuts(out, params)
+
+
+@dataclass(frozen=True)
+class _Band:
+    """Sequence ``i``'s rows ``a0 .. a1`` of the similarity matrix (float32) and of the shifts."""
+
+    i: int
+    a0: int
+    a1: int
+    dist: np.ndarray
+    shift: np.ndarray
+
+
+def _band_candidates(band: _Band, offsets: np.ndarray, params: TransitionParams, slots: int, allowed):
+    """Per target sequence up to ``slots`` candidate transitions out of ``band``'s sequence
+    (frames m, n, windows L and costs, per j) and the (j, slot) pairs kept: the cheapest
+    ``params.top`` per pair, then more, cheapest first, up to ``params.floor`` in all."""
+    i = band.i
+    ms, ns, ls, cs = _band_transitions(
+        band.dist,
+        offsets,
+        i,
+        params.L_min,
+        params.L_max,
+        params.normalise == "mean",
+        float(params.tolerance),
+        params.min_gap,
+        params.nms_radius,
+        slots,
+    )
+    rank = [
+        (j, r)
+        for j in range(len(offsets) - 1)
+        for r in range(slots)
+        if np.isfinite(cs[j][r]) and (allowed is None or allowed[i, j])
+    ]
+    chosen = {(j, r) for j, r in rank if r < params.top}  # the per-pair rule: cheapest first
+    for j, r in sorted(rank, key=lambda jr: cs[jr[0]][jr[1]]):  # then the floor, cheapest first
+        if len(chosen) >= params.floor:
+            break
+        chosen.add((j, r))
+    return ms, ns, ls, cs, chosen
+
+
+def _kept_transitions(band: _Band, candidates, offsets: np.ndarray, names: list[str], fine: int, head) -> list:
+    """The chosen candidates as transitions, target-major, each with its angle."""
+    from surfanim.shape.similarity import pair_angle
+
+    ms, ns, ls, cs, chosen = candidates
+    out = []
+    for j in range(len(names)):
+        for r, (m, n, L, cost) in enumerate(zip(ms[j], ns[j], ls[j], cs[j], strict=False)):
+            if (j, r) not in chosen:
+                continue
+            out.append(
+                Transition(
+                    names[band.i],
+                    int(m),
+                    names[j],
+                    int(n),
+                    int(L),
+                    float(cost),
+                    float(pair_angle(band.shift[m, offsets[j] + n], fine, head[band.a0 + m], head[offsets[j] + n])),
+                )
+            )
+    return out
+
+
+def _loop_transition(band: _Band, name: str, params: TransitionParams, fine: int, head, declared) -> Transition | None:
+    """The sequence's end-to-start loop when it is cyclic (:func:`wrap_loop`), else None."""
+    from surfanim.shape.similarity import pair_angle
+
+    a0, a1 = band.a0, band.a1
+    wrap = wrap_loop(band.dist[:, a0:a1], params, declared)
+    if wrap is None:
+        return None
+    period, cost = wrap
+    last = a1 - a0 - 1
+    # The window's own L: the seam's residual is spread over about half a cycle.
+    L = max(params.L_min, min(params.L_max, period // 4))
+    angle = pair_angle(band.shift[last, a0], fine, head[a1 - 1], head[a0])  # frame 0 onto the last
+    return Transition(name, last, name, last - period, L, cost, float(angle))
 
 
 def _cost_cuts(found: list[Transition], params: TransitionParams) -> list[Transition]:

@@ -10,6 +10,7 @@ lower bound at or above the limit.
 from __future__ import annotations
 
 import time as _time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -92,41 +93,14 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
     lams = np.array(
         [0.0] + [sgn * w_dist * f for f in (1.0, 0.25, 0.0625, 0.015625) for sgn in (1, -1)] if has_d else [0.0]
     )
-    tables: np.ndarray | None = None
-    tables_cap = -1
-    tables_bytes = 0.0
-    binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0  # delta 0: no binned bound
+    tabs = _TimedTables(lams)
     while True:
         lo = np.zeros((1, 1, 1))
         t_cap = cap
         if timed:
-            # A path longer than T + limit / w_time frames costs more than the limit by itself.
-            t_cap = T + int(np.ceil((limit if limit is not None else reach) / w_time)) + 1
-            if cap is not None:
-                t_cap = min(t_cap, cap)
-            if t_cap > tables_cap:
-                # Built with room for the limit to double, so the next passes reuse them.
-                build_cap = T + int(np.ceil(2 * (limit if limit is not None else reach) / w_time)) + 1
-                if cap is not None:
-                    build_cap = min(build_cap, cap)
-                t_cap = max(t_cap, build_cap)
-                tables_bytes = 8.0 * len(p.pos.pos_fin_dt) * (t_cap + 1) * len(lams)
-                check_memory(
-                    tables_bytes + LABEL_BYTES * MIN_LABELS,
-                    f"the path search over {t_cap} frames",
-                    "lower --frames, add a key-frame between the two, or try --solver milp",
-                )
-                tables = kernels.timed_bound_tables(p.pos, t_cap, lams)
-                delta = max(BIN_METRES, (d + 1.0) / (MAX_BINS - 2)) if has_d else 0.0
-                nb = int((d + 1.0) / delta) + 2 if has_d else 0  # beyond d + 1 m one open-ended bin
-                if has_d and len(p.pos.pos_fin_dt) * (t_cap + 1) * nb <= MAX_BIN_ENTRIES:
-                    with numba_threads():  # parallel: as many threads as cores are free now
-                        binned = kernels.binned_tables(p.pos, t_cap, delta, nb)
-                else:
-                    binned, delta = np.zeros((1, 1, 1), np.uint16), 0.0
-                tables_cap = t_cap
-            assert tables is not None  # built on the first pass (tables_cap starts at -1)
-            lo = tables  # exact frame counts: a longer table serves a shorter cap
+            t_cap = _timed_cap(p, tabs, T, limit if limit is not None else reach, w_time, cap, has_d, d)
+            assert tabs.tables is not None  # built on the first pass (tabs.cap starts at -1)
+            lo = tabs.tables  # exact frame counts: a longer table serves a shorter cap
         # One argument for the kernels: the targets, this pass's cap and the tables.
         bounds = kernels.BoundTables(
             timed,
@@ -142,8 +116,8 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
             lopu,
             float(lam),
             lolam,
-            binned,
-            float(delta),
+            tabs.binned,
+            float(tabs.delta),
         )
         if limit is None:
             root = kernels._bound(0, p.pos.st_pos[0], 0, 0.0, 0.0, 1e300, bounds)
@@ -154,22 +128,77 @@ def _search(p: PathProblem, distance, time, w_dist, w_time, cap):
             else:
                 reach *= 4.0  # every path is longer than the tables reach: look further
             continue
-        # The label store may grow into the memory the tables leave (up to MAX_LABELS).
-        room = BUDGET_SHARE * available_memory() - (tables_bytes if timed else 0.0)
-        max_labels = int(min(MAX_LABELS, max(MIN_LABELS, room / LABEL_BYTES)))
-        # Its bucket loops are parallel: the thread count is chosen again each pass, so a pass
-        # that starts after another program does takes one thread (``surfanim.cpu``).
-        with numba_threads():
-            cost, n_frames, dist, arcs, n = kernels.label_search(p.states, p.pos.st_pos, bounds, limit, max_labels)
-        if n < 0:
-            raise MemoryLimitError(
-                f"the path search outgrew its memory budget ({max_labels} labels, "
-                f"{format_bytes(max_labels * LABEL_BYTES)}): add a key-frame between the two, loosen a target, "
-                "or try --solver milp"
-            )
+        cost, n_frames, dist, arcs, n = _label_pass(p, bounds, limit, tabs.nbytes if timed else 0.0)
         labels += int(n)
         if np.isfinite(cost):
             return [int(p.states.arc_to[a]) - 1 for a in arcs], int(n_frames), float(dist), labels
         if cap is not None and t_cap >= cap and limit > 1e12:
             return None
         limit = limit * LIMIT_GROWTH + 1e-6
+
+
+@dataclass
+class _TimedTables:
+    """The timed bound tables (per lam of ``lams``) the passes of one search share, rebuilt
+    only when a pass needs a longer cap, with their binned bound (``delta`` 0: none)."""
+
+    lams: np.ndarray
+    tables: np.ndarray | None = None
+    cap: int = -1
+    nbytes: float = 0.0
+    binned: np.ndarray = field(default_factory=lambda: np.zeros((1, 1, 1), np.uint16))
+    delta: float = 0.0
+
+
+def _timed_cap(p: PathProblem, tabs: _TimedTables, T: int, horizon: float, w_time: float, cap, has_d: bool, d: float):
+    """This pass's frame cap for a path of ``T`` frames whose cost may reach ``horizon``, the
+    tables in ``tabs`` (re)built where they do not reach it."""
+    from surfanim.solvers import _label_kernels as kernels
+
+    # A path longer than T + limit / w_time frames costs more than the limit by itself.
+    t_cap = T + int(np.ceil(horizon / w_time)) + 1
+    if cap is not None:
+        t_cap = min(t_cap, cap)
+    if t_cap <= tabs.cap:
+        return t_cap
+    # Built with room for the limit to double, so the next passes reuse them.
+    build_cap = T + int(np.ceil(2 * horizon / w_time)) + 1
+    if cap is not None:
+        build_cap = min(build_cap, cap)
+    t_cap = max(t_cap, build_cap)
+    tabs.nbytes = 8.0 * len(p.pos.pos_fin_dt) * (t_cap + 1) * len(tabs.lams)
+    check_memory(
+        tabs.nbytes + LABEL_BYTES * MIN_LABELS,
+        f"the path search over {t_cap} frames",
+        "lower --frames, add a key-frame between the two, or try --solver milp",
+    )
+    tabs.tables = kernels.timed_bound_tables(p.pos, t_cap, tabs.lams)
+    tabs.delta = max(BIN_METRES, (d + 1.0) / (MAX_BINS - 2)) if has_d else 0.0
+    nb = int((d + 1.0) / tabs.delta) + 2 if has_d else 0  # beyond d + 1 m one open-ended bin
+    if has_d and len(p.pos.pos_fin_dt) * (t_cap + 1) * nb <= MAX_BIN_ENTRIES:
+        with numba_threads():  # parallel: as many threads as cores are free now
+            tabs.binned = kernels.binned_tables(p.pos, t_cap, tabs.delta, nb)
+    else:
+        tabs.binned, tabs.delta = np.zeros((1, 1, 1), np.uint16), 0.0
+    tabs.cap = t_cap
+    return t_cap
+
+
+def _label_pass(p: PathProblem, bounds, limit: float, tables_bytes: float):
+    """One label search under the cost ``limit``: (cost, frames, metres, arcs, labels made)."""
+    from surfanim.solvers import _label_kernels as kernels
+
+    # The label store may grow into the memory the tables leave (up to MAX_LABELS).
+    room = BUDGET_SHARE * available_memory() - tables_bytes
+    max_labels = int(min(MAX_LABELS, max(MIN_LABELS, room / LABEL_BYTES)))
+    # Its bucket loops are parallel: the thread count is chosen again each pass, so a pass
+    # that starts after another program does takes one thread (``surfanim.cpu``).
+    with numba_threads():
+        cost, n_frames, dist, arcs, n = kernels.label_search(p.states, p.pos.st_pos, bounds, limit, max_labels)
+    if n < 0:
+        raise MemoryLimitError(
+            f"the path search outgrew its memory budget ({max_labels} labels, "
+            f"{format_bytes(max_labels * LABEL_BYTES)}): add a key-frame between the two, loosen a target, "
+            "or try --solver milp"
+        )
+    return cost, n_frames, dist, arcs, n

@@ -300,8 +300,6 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
     details : list of TransitionBlend
         One per transition of the plan, in order.
     """
-    from surfanim.data.sequence import MeshSequence
-
     first = seqs[plan.segments[0].sequence]
     blendable = is_blendable(plan, seqs)
     placements = _placements(plan, seqs, blendable)
@@ -314,22 +312,7 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
         frames = out
     else:
         frames = np.empty(shape if blendable else (0,), np.float32)
-    frame_list: list[np.ndarray] = []
-    faces: list[np.ndarray] = []
-    colors: list[np.ndarray | None] = []
-    for k, seg in enumerate(plan.segments):
-        src = seqs[seg.sequence]
-        angle, trans = placements[k]
-        if blendable:
-            for a in range(seg.start, seg.end + 1, SLAB):  # a slab at a time: bounded temporaries
-                b = min(a + SLAB, seg.end + 1)
-                at = int(offsets[k] + a - seg.start)
-                frames[at : at + b - a] = apply_rigid_y(src.vertices[a:b], angle, trans)
-        else:
-            for f in range(seg.start, seg.end + 1):
-                frame_list.append(apply_rigid_y(src.frame_vertices(f), angle, trans))
-                faces.append(src.frame_faces(f))
-                colors.append(src.frame_colors(f))
+    lists = _place_segments(plan, seqs, placements, offsets, frames if blendable else None)
     details = []
     windows = blend_windows(plan, seqs) if blendable else [0] * len(plan.transitions)
     # The window's end frames (alpha 0 and 1) are the placed sources, already in place.
@@ -346,38 +329,78 @@ def concatenate(plan, seqs: dict, *, name: str = "synthesis", blender=None, prog
         if blendable and L > 0:
             win_a, win_b = _windows(e, L, seqs[e.source], seqs[e.target], placements[k], placements[k + 1])
             gap = float(1000 * np.sqrt(((win_a[L] - win_b[L]) ** 2).sum(-1).mean()))
-            for kk in range(-L + 1, L):
-                alpha = (kk + L) / (2 * L)
-                pair = np.stack([win_a[kk + L], win_b[kk + L]])
-                # Every pair is new: decomposed here, not through blend()'s cache, which
-                # would only fill with meshes never blended again.
-                quats, stretch = blender.decompose(pair)
-                w = np.array([1 - alpha, alpha])
-                frames[centre + kk] = blender.blend_decomposed(
-                    quats, stretch, w, (w[:, None, None] * pair).sum(0), volumes=blender.volumes(pair)
-                )
+            for kk, blended in _blended_window(blender, win_a, win_b, L):
+                frames[centre + kk] = blended
                 done += 1
                 if progress is not None:
                     progress(done, n_blend)
         details.append(TransitionBlend(e, int(L), centre, "nonlinear blend" if blendable and L > 0 else "cut", gap))
-    fps = first.fps
     meta = {
         "synthesis": {"segments": [s.to_dict() for s in plan.segments], "transitions": [d.to_dict() for d in details]}
     }
-    if blendable:
-        seq = MeshSequence(
-            name,
-            frames,
-            first.faces,
-            fps=fps,
-            uv=first.uv,
-            uv_faces=first.uv_faces,
-            texture=first.texture,
-            colors=first.colors,
-            metadata=meta,
+    return _synthesized(name, first, meta, frames if blendable else None, lists), details
+
+
+def _place_segments(plan, seqs: dict, placements: list, offsets: np.ndarray, frames: np.ndarray | None):
+    """Every segment's frames placed on the path: written into ``frames`` (a blendable path),
+    else returned as per-frame lists of vertices, faces and colours."""
+    frame_list: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    colors: list[np.ndarray | None] = []
+    for k, seg in enumerate(plan.segments):
+        src = seqs[seg.sequence]
+        angle, trans = placements[k]
+        if frames is not None:
+            for a in range(seg.start, seg.end + 1, SLAB):  # a slab at a time: bounded temporaries
+                b = min(a + SLAB, seg.end + 1)
+                at = int(offsets[k] + a - seg.start)
+                frames[at : at + b - a] = apply_rigid_y(src.vertices[a:b], angle, trans)
+        else:
+            for f in range(seg.start, seg.end + 1):
+                frame_list.append(apply_rigid_y(src.frame_vertices(f), angle, trans))
+                faces.append(src.frame_faces(f))
+                colors.append(src.frame_colors(f))
+    return frame_list, faces, colors
+
+
+def _blended_window(blender, win_a: np.ndarray, win_b: np.ndarray, L: int):
+    """The inner frames of a transition's blend window, ``(kk, (V, 3) vertices)`` for kk in
+    -L + 1 .. L - 1, the weight of the incoming motion rising linearly."""
+    for kk in range(-L + 1, L):
+        alpha = (kk + L) / (2 * L)
+        pair = np.stack([win_a[kk + L], win_b[kk + L]])
+        # Every pair is new: decomposed here, not through blend()'s cache, which
+        # would only fill with meshes never blended again.
+        quats, stretch = blender.decompose(pair)
+        w = np.array([1 - alpha, alpha])
+        yield (
+            kk,
+            blender.blend_decomposed(
+                quats, stretch, w, (w[:, None, None] * pair).sum(0), volumes=blender.volumes(pair)
+            ),
         )
-    else:
+
+
+def _synthesized(name: str, first, meta: dict, frames: np.ndarray | None, lists: tuple):
+    """The path's MeshSequence: 4D video of ``frames`` (F, V, 3) on the first sequence's
+    connectivity and appearance, or (``frames`` None) 3D video of the per-frame ``lists``
+    of vertices, faces and colours."""
+    from surfanim.data.sequence import MeshSequence
+
+    fps = first.fps
+    if frames is None:
+        frame_list, faces, colors = lists
         present = [c for c in colors if c is not None]
         cols = present if len(present) == len(colors) else None
-        seq = MeshSequence.from_frames(name, frame_list, faces, fps=fps, colors=cols, metadata=meta)
-    return seq, details
+        return MeshSequence.from_frames(name, frame_list, faces, fps=fps, colors=cols, metadata=meta)
+    return MeshSequence(
+        name,
+        frames,
+        first.faces,
+        fps=fps,
+        uv=first.uv,
+        uv_faces=first.uv_faces,
+        texture=first.texture,
+        colors=first.colors,
+        metadata=meta,
+    )

@@ -177,14 +177,7 @@ def plan_path(
         the best without that rule, ``window_warnings``).
     """
     frames = {s["name"]: int(s["frames"]) for s in graph.sequences}
-    if len(keys) < 2:
-        raise InputError("give at least two --key SEQUENCE:FRAME key-frames (start and end)")
-    if len(intervals) != len(keys) - 1:
-        raise InputError(f"{len(keys)} key-frames make {len(keys) - 1} intervals, got targets for {len(intervals)}")
-    if not graph.transitions and len({k[0] for k in keys}) > 1:
-        raise InputError("the motion graph has no transitions: only a path within one sequence is possible")
-    for key in keys:
-        check_key(frames, key)
+    _check_request(graph, frames, keys, intervals)
     segments: list[Segment] = []
     transitions: list[Transition] = []
     info: list[dict[str, Any]] = []
@@ -211,30 +204,50 @@ def plan_path(
             # Only a path with a segment too short for a window joins these keys: take it, and
             # say so (``window_warnings``; the synthesis names each cut it makes).
             r, reach = _solve_interval(partial(solve, windows=False), iv, fastest)
-        segs = list(r.segments)
-        if segments:
-            # The shared key-frame ends the previous interval and starts this one.
-            prev = segments[-1]
-            assert prev.sequence == segs[0].sequence and prev.end == segs[0].start
-            segments[-1] = replace(prev, end=segs[0].end)
-            segs = segs[1:]
-        segments.extend(segs)
+        _join_segments(segments, list(r.segments))
         transitions.extend(r.transitions)
         for k in total:
             total[k] += r.cost[k]
-        info.append(
-            {
-                "from_key": f"{a[0]}:{a[1]}",
-                "to_key": f"{b[0]}:{b[1]}",
-                "target": {"distance": iv.distance, "frames": iv.frames},
-                "achieved": {"distance": r.distance, "frames": r.frames},
-                "cost": r.cost,
-                "solver": r.solver,
-                **({"unreachable": reach} if reach is not None else {}),
-            }
-        )
+        info.append(_interval_info(a, b, iv, r, reach))
     n_frames = sum(s.n_frames for s in segments)
     return Plan(segments, transitions, info, n_frames, float(sum(i["achieved"]["distance"] for i in info)), total)
+
+
+def _check_request(graph, frames: dict[str, int], keys: list[tuple[str, int]], intervals: list[Interval]) -> None:
+    """Refuse a plan request whose key-frames, targets or graph cannot make a path."""
+    if len(keys) < 2:
+        raise InputError("give at least two --key SEQUENCE:FRAME key-frames (start and end)")
+    if len(intervals) != len(keys) - 1:
+        raise InputError(f"{len(keys)} key-frames make {len(keys) - 1} intervals, got targets for {len(intervals)}")
+    if not graph.transitions and len({k[0] for k in keys}) > 1:
+        raise InputError("the motion graph has no transitions: only a path within one sequence is possible")
+    for key in keys:
+        check_key(frames, key)
+
+
+def _join_segments(segments: list[Segment], segs: list[Segment]) -> None:
+    """Append an interval's segments to the path's ``segments`` (in place)."""
+    if segments:
+        # The shared key-frame ends the previous interval and starts this one.
+        prev = segments[-1]
+        assert prev.sequence == segs[0].sequence and prev.end == segs[0].start
+        segments[-1] = replace(prev, end=segs[0].end)
+        segs = segs[1:]
+    segments.extend(segs)
+
+
+def _interval_info(a: tuple[str, int], b: tuple[str, int], iv: Interval, r, reach) -> dict[str, Any]:
+    """The report entry of the interval from key ``a`` to key ``b``: targets, achieved figures,
+    cost and solver stats."""
+    return {
+        "from_key": f"{a[0]}:{a[1]}",
+        "to_key": f"{b[0]}:{b[1]}",
+        "target": {"distance": iv.distance, "frames": iv.frames},
+        "achieved": {"distance": r.distance, "frames": r.frames},
+        "cost": r.cost,
+        "solver": r.solver,
+        **({"unreachable": reach} if reach is not None else {}),
+    }
 
 
 def misses_distance(metres: float, target: float, tolerance: float = MISS_TOLERANCE) -> bool:

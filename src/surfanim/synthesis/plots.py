@@ -98,18 +98,7 @@ def plot_synthesis(
     ax.set_title(f"ground trajectory (from above); triangles: blended transitions{zoom}", fontsize=10)
     ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
-    ax2.plot(velocity_changes, color="0.3", lw=1)
-    for t in quality["velocity_jump"]["transitions"]:
-        L = max(t["L_blend"], 1)
-        ax2.axvspan(t["output_frame"] - L, t["output_frame"] + L, color="tab:orange", alpha=0.3)
-    base = quality["velocity_jump"]["baseline_p95"]
-    if base is not None:
-        ax2.axhline(base, color="tab:blue", ls="--", label="95th percentile outside transitions")
-        ax2.legend(fontsize=8)
-    ax2.set_xlabel("output frame")
-    ax2.set_ylabel("velocity change (m/s per frame, RMS over vertices)")
-    ax2.set_title("smoothness: blend windows shaded")
-    ax2.grid(alpha=0.3)
+    _velocity_panel(ax2, quality, velocity_changes)
     _timeline(timeline, segments, offsets, names, cmap, quality["velocity_jump"]["transitions"])
     ax2.set_xlim(timeline.get_xlim())
     fig.tight_layout()
@@ -117,3 +106,19 @@ def plot_synthesis(
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def _velocity_panel(ax, quality: dict, velocity_changes: np.ndarray) -> None:
+    """The velocity change per output frame, blend windows shaded, the baseline dashed."""
+    ax.plot(velocity_changes, color="0.3", lw=1)
+    for t in quality["velocity_jump"]["transitions"]:
+        L = max(t["L_blend"], 1)
+        ax.axvspan(t["output_frame"] - L, t["output_frame"] + L, color="tab:orange", alpha=0.3)
+    base = quality["velocity_jump"]["baseline_p95"]
+    if base is not None:
+        ax.axhline(base, color="tab:blue", ls="--", label="95th percentile outside transitions")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("output frame")
+    ax.set_ylabel("velocity change (m/s per frame, RMS over vertices)")
+    ax.set_title("smoothness: blend windows shaded")
+    ax.grid(alpha=0.3)

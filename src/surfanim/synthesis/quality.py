@@ -162,19 +162,7 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray, *, still=fro
     baseline = float(np.percentile(outside, 95)) if outside.size else None
     # Where no frame lies outside a window, the whole motion's 95th percentile stands in.
     reference = baseline if baseline is not None else (float(np.percentile(dv[1:-1], 95)) if n > 2 else None)
-    transitions = []
-    for d in details:
-        L = max(d.L_blend, 1)
-        lo, hi = max(1, d.output_frame - L - 1), min(n - 1, d.output_frame + L + 2)
-        row = d.to_dict()
-        entry = {k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "method", "output_frame", "cost")}
-        entry["velocity_jump"] = float(dv[lo:hi].max()) if hi > lo else 0.0
-        # The frame of the largest jump, and whether it is a hard change (``JUMP_FLAG_FACTOR``).
-        entry["jump_frame"] = int(lo + np.argmax(dv[lo:hi])) if hi > lo else d.output_frame
-        entry["flagged"] = bool(reference is not None and entry["velocity_jump"] > JUMP_FLAG_FACTOR * reference)
-        if d.pose_gap_mm is not None:
-            entry["pose_gap_mm"] = d.pose_gap_mm
-        transitions.append(entry)
+    transitions = _transition_jumps(details, dv, n, reference)
     report = {
         "velocity_jump": {
             "measured_on": what,
@@ -183,18 +171,7 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray, *, still=fro
             "flag_factor": JUMP_FLAG_FACTOR,
             "transitions": transitions,
         },
-        "constraints": [
-            {
-                "interval": f"{i['from_key']} -> {i['to_key']}",
-                "distance_error": None
-                if i["target"]["distance"] is None
-                else i["achieved"]["distance"] - i["target"]["distance"],
-                "frames_error": None
-                if i["target"]["frames"] is None
-                else i["achieved"]["frames"] - i["target"]["frames"],
-            }
-            for i in plan.intervals
-        ],
+        "constraints": _constraint_errors(plan),
         # The raw centroid path counts every sway; the root (averaged over about a cycle, held
         # on in-place clips) is what the plan sums, and the net displacement what an in-place
         # path gives away.
@@ -211,6 +188,40 @@ def quality_report(seq, details: list, plan, centroids: np.ndarray, *, still=fro
             "transitions": foot_sliding(seq.vertices, fps, frames=np.flatnonzero(in_window)),
         }
     return report, dv
+
+
+def _transition_jumps(details: list, dv: np.ndarray, n: int, reference: float | None) -> list[dict]:
+    """Per transition its figures and the velocity change around its window (``dv`` (F,) per
+    frame of the ``n``): the peak, where it is, and whether it is a hard change beside
+    ``reference``."""
+    transitions = []
+    for d in details:
+        L = max(d.L_blend, 1)
+        lo, hi = max(1, d.output_frame - L - 1), min(n - 1, d.output_frame + L + 2)
+        row = d.to_dict()
+        entry = {k: row[k] for k in ("from", "m", "to", "n", "L", "L_blend", "method", "output_frame", "cost")}
+        entry["velocity_jump"] = float(dv[lo:hi].max()) if hi > lo else 0.0
+        # The frame of the largest jump, and whether it is a hard change (``JUMP_FLAG_FACTOR``).
+        entry["jump_frame"] = int(lo + np.argmax(dv[lo:hi])) if hi > lo else d.output_frame
+        entry["flagged"] = bool(reference is not None and entry["velocity_jump"] > JUMP_FLAG_FACTOR * reference)
+        if d.pose_gap_mm is not None:
+            entry["pose_gap_mm"] = d.pose_gap_mm
+        transitions.append(entry)
+    return transitions
+
+
+def _constraint_errors(plan) -> list[dict]:
+    """Per interval of ``plan`` how far its distance and frames fell from their targets."""
+    return [
+        {
+            "interval": f"{i['from_key']} -> {i['to_key']}",
+            "distance_error": None
+            if i["target"]["distance"] is None
+            else i["achieved"]["distance"] - i["target"]["distance"],
+            "frames_error": None if i["target"]["frames"] is None else i["achieved"]["frames"] - i["target"]["frames"],
+        }
+        for i in plan.intervals
+    ]
 
 
 #: Hard changes named one line each; beyond this many, one line counts the rest.

@@ -172,55 +172,94 @@ def locomotion(
     """
     n = int(round(duration * fps))
     t = np.arange(n) / fps
-    turn = np.radians(turn_deg_s)
+    gait = _Gait(speed, np.radians(turn_deg_s), stride_freq, duty, width, lift)
     pose: dict = {}
-    contacts = {}
-    strikes = {}
-    phase0 = 0.15  # start mid-gait, not at a standstill
-    hs_pitch, to_pitch = -0.25, 0.7
+    contacts, strikes, phases = {}, {}, {}  # per side: stance (n,) bool, strike times, cycle phase (n,)
     for side, offset, sign in (("l", 0.0, 1.0), ("r", 0.5, -1.0)):
-        phase = stride_freq * t + phase0 - offset
-        k = np.floor(phase)
-        u = phase - k  # 0..1 within the cycle; stance is u < duty
-        ks = np.arange(k.min() - 1, k.max() + 2)
-        t_on = (ks - phase0 + offset) / stride_freq
-        t_mid = t_on + 0.5 * duty / stride_freq
-        mid_pos, mid_head = _path(t_mid, speed, turn)
-        lat = np.stack([np.cos(mid_head), np.zeros_like(mid_head), -np.sin(mid_head)], 1)
-        ankle_flat = mid_pos + sign * width * lat
-        ankle_flat[:, 1] = ANKLE_Y
-        # Pivots of heel strike and toe-off, on the ground, for every plant.
-        heel = ankle_flat + apply(rotation_y(mid_head), FOOT_HEEL)
-        ball = ankle_flat + apply(rotation_y(mid_head), FOOT_BALL)
-        idx = (k - ks[0]).astype(int)
-        stance = u < duty
-        su = np.clip(u / duty, 0, 1)
-        # Stance: heel strike (rolls about the heel), flat, heel off (rolls about the ball).
-        p_hs = hs_pitch * (1 - ramp(su, 0.0, 0.15))
-        p_to = to_pitch * ramp(su, 0.55, 1.0)
-        a_hs = _foot_point(heel[idx], mid_head[idx], p_hs, FOOT_HEEL)
-        a_to = _foot_point(ball[idx], mid_head[idx], p_to, FOOT_BALL)
-        ankle_stance = np.where((su < 0.15)[:, None], a_hs, np.where((su > 0.55)[:, None], a_to, ankle_flat[idx]))
-        pitch_stance = np.where(su < 0.15, p_hs, np.where(su > 0.55, p_to, 0.0))
-        # Swing: from this plant's toe-off to the next plant's heel strike.
-        wu = np.clip((u - duty) / (1 - duty), 0, 1)
-        start = _foot_point(ball[idx], mid_head[idx], np.full(n, to_pitch), FOOT_BALL)
-        end = _foot_point(heel[idx + 1], mid_head[idx + 1], np.full(n, hs_pitch), FOOT_HEEL)
-        s = ease(wu)
-        swing = start + (end - start) * s[:, None]
-        swing[:, 1] += lift * np.sin(np.pi * wu) ** 1.5
-        ankle = np.where(stance[:, None], ankle_stance, swing)
-        pitch = np.where(stance, pitch_stance, to_pitch + (hs_pitch - to_pitch) * ease(wu))
-        yaw = np.where(stance, mid_head[idx], mid_head[idx] + (mid_head[idx + 1] - mid_head[idx]) * s)
+        ankle, yaw, pitch, contacts[side], strikes[side], phases[side] = _foot_track(gait, t, offset, sign, duration)
         pose[f"ankle_{side}"], pose[f"foot_yaw_{side}"], pose[f"foot_pitch_{side}"] = ankle, yaw, pitch
-        contacts[side] = stance
-        on = t_on[(t_on >= 0) & (t_on < duration)]
-        strikes[side] = [float(x) for x in on]
-        pose[f"_u_{side}"] = u
+    ul = phases["l"]
+    pelvis, pelvis_yaw, yaw_osc = _pelvis_track(gait, t, ul, pose, bob=bob, run=run)
+    pose.update({"pelvis": pelvis, "yaw": pelvis_yaw})
+    pose.update(_gait_upper_body(ul, yaw_osc, duty=duty, lean=lean, arm_swing=arm_swing, elbow=elbow))
+    truth = {
+        "motion": "run" if run else "walk",
+        "speed": speed,
+        "turn_rate_deg_s": turn_deg_s,
+        "stride_frequency": stride_freq,
+        "duty_factor": duty,
+        "cycle_frames": fps / stride_freq,
+        "foot_strikes_s": strikes,
+        "contacts": {s: contacts[s].astype(int).tolist() for s in contacts},
+    }
+    return Motion(name, pose, truth)
 
-    pos, head = _path(t, speed, turn)
-    ul = pose.pop("_u_l")
-    pose.pop("_u_r")
+
+@dataclass(frozen=True)
+class _Gait:
+    """A gait's timing and placement, as :func:`locomotion` takes them (``turn`` in rad/s)."""
+
+    speed: float
+    turn: float
+    stride_freq: float
+    duty: float
+    width: float
+    lift: float
+
+
+#: Foot pitch at heel strike and at toe-off, radians.
+_HS_PITCH, _TO_PITCH = -0.25, 0.7
+
+
+def _foot_track(gait: _Gait, t: np.ndarray, offset: float, sign: float, duration: float):
+    """One foot over times ``t``: ankle (n, 3), yaw and pitch (n,), stance (n,) bool, its heel
+    strikes (seconds, within ``duration``) and its phase within the cycle (n,)."""
+    n = len(t)
+    stride_freq, duty = gait.stride_freq, gait.duty
+    phase0 = 0.15  # start mid-gait, not at a standstill
+    hs_pitch, to_pitch = _HS_PITCH, _TO_PITCH
+    phase = stride_freq * t + phase0 - offset
+    k = np.floor(phase)
+    u = phase - k  # 0..1 within the cycle; stance is u < duty
+    ks = np.arange(k.min() - 1, k.max() + 2)
+    t_on = (ks - phase0 + offset) / stride_freq
+    t_mid = t_on + 0.5 * duty / stride_freq
+    mid_pos, mid_head = _path(t_mid, gait.speed, gait.turn)
+    lat = np.stack([np.cos(mid_head), np.zeros_like(mid_head), -np.sin(mid_head)], 1)
+    ankle_flat = mid_pos + sign * gait.width * lat
+    ankle_flat[:, 1] = ANKLE_Y
+    # Pivots of heel strike and toe-off, on the ground, for every plant.
+    heel = ankle_flat + apply(rotation_y(mid_head), FOOT_HEEL)
+    ball = ankle_flat + apply(rotation_y(mid_head), FOOT_BALL)
+    idx = (k - ks[0]).astype(int)
+    stance = u < duty
+    su = np.clip(u / duty, 0, 1)
+    # Stance: heel strike (rolls about the heel), flat, heel off (rolls about the ball).
+    p_hs = hs_pitch * (1 - ramp(su, 0.0, 0.15))
+    p_to = to_pitch * ramp(su, 0.55, 1.0)
+    a_hs = _foot_point(heel[idx], mid_head[idx], p_hs, FOOT_HEEL)
+    a_to = _foot_point(ball[idx], mid_head[idx], p_to, FOOT_BALL)
+    ankle_stance = np.where((su < 0.15)[:, None], a_hs, np.where((su > 0.55)[:, None], a_to, ankle_flat[idx]))
+    pitch_stance = np.where(su < 0.15, p_hs, np.where(su > 0.55, p_to, 0.0))
+    # Swing: from this plant's toe-off to the next plant's heel strike.
+    wu = np.clip((u - duty) / (1 - duty), 0, 1)
+    start = _foot_point(ball[idx], mid_head[idx], np.full(n, to_pitch), FOOT_BALL)
+    end = _foot_point(heel[idx + 1], mid_head[idx + 1], np.full(n, hs_pitch), FOOT_HEEL)
+    s = ease(wu)
+    swing = start + (end - start) * s[:, None]
+    swing[:, 1] += gait.lift * np.sin(np.pi * wu) ** 1.5
+    ankle = np.where(stance[:, None], ankle_stance, swing)
+    pitch = np.where(stance, pitch_stance, to_pitch + (hs_pitch - to_pitch) * ease(wu))
+    yaw = np.where(stance, mid_head[idx], mid_head[idx] + (mid_head[idx + 1] - mid_head[idx]) * s)
+    on = t_on[(t_on >= 0) & (t_on < duration)]
+    return ankle, yaw, pitch, stance, [float(x) for x in on], u
+
+
+def _pelvis_track(gait: _Gait, t: np.ndarray, ul: np.ndarray, pose: dict, *, bob: float, run: bool):
+    """The pelvis (n, 3) along the path (bobbing, swaying, low enough for both ankles of
+    ``pose`` to be reached), its yaw (n,) and the yaw's oscillation about the heading (n,)."""
+    duty = gait.duty
+    pos, head = _path(t, gait.speed, gait.turn)
     lat = np.stack([np.cos(head), np.zeros_like(head), -np.sin(head)], 1)
     if run:
         vertical = -bob * np.cos(4 * np.pi * (ul - duty / 2))
@@ -237,32 +276,23 @@ def locomotion(
         y = np.minimum(y, leg_reach_height(HIP_DROP, pose[f"ankle_{side}"], hip_xz))
     y = np.minimum(_smooth(y, 1.0), y + 0.004)
     pelvis[:, 1] = y
-    pose.update(
-        {
-            "pelvis": pelvis,
-            "yaw": pelvis_yaw,
-            "chest_yaw": -1.3 * yaw_osc,
-            "lean": np.full(n, lean) + 0.02 * np.cos(4 * np.pi * ul),
-            "pelvis_roll": 0.03 * np.cos(2 * np.pi * (ul - duty / 2)),
-            "arm_swing_l": -arm_swing * np.cos(2 * np.pi * ul),
-            "arm_swing_r": arm_swing * np.cos(2 * np.pi * ul),
-            "elbow_l": elbow + 0.5 * elbow * (1 - np.cos(2 * np.pi * ul)) * 0.5,
-            "elbow_r": elbow + 0.5 * elbow * (1 + np.cos(2 * np.pi * ul)) * 0.5,
-            "arm_abduct_l": np.full(n, 0.04),
-            "arm_abduct_r": np.full(n, 0.04),
-        }
-    )
-    truth = {
-        "motion": "run" if run else "walk",
-        "speed": speed,
-        "turn_rate_deg_s": turn_deg_s,
-        "stride_frequency": stride_freq,
-        "duty_factor": duty,
-        "cycle_frames": fps / stride_freq,
-        "foot_strikes_s": strikes,
-        "contacts": {s: contacts[s].astype(int).tolist() for s in contacts},
+    return pelvis, pelvis_yaw, yaw_osc
+
+
+def _gait_upper_body(ul: np.ndarray, yaw_osc: np.ndarray, *, duty: float, lean: float, arm_swing: float, elbow: float):
+    """The torso's and arms' channels over the left foot's phase ``ul`` (n,)."""
+    n = len(ul)
+    return {
+        "chest_yaw": -1.3 * yaw_osc,
+        "lean": np.full(n, lean) + 0.02 * np.cos(4 * np.pi * ul),
+        "pelvis_roll": 0.03 * np.cos(2 * np.pi * (ul - duty / 2)),
+        "arm_swing_l": -arm_swing * np.cos(2 * np.pi * ul),
+        "arm_swing_r": arm_swing * np.cos(2 * np.pi * ul),
+        "elbow_l": elbow + 0.5 * elbow * (1 - np.cos(2 * np.pi * ul)) * 0.5,
+        "elbow_r": elbow + 0.5 * elbow * (1 + np.cos(2 * np.pi * ul)) * 0.5,
+        "arm_abduct_l": np.full(n, 0.04),
+        "arm_abduct_r": np.full(n, 0.04),
     }
-    return Motion(name, pose, truth)
 
 
 def _standing_feet(pose: dict, n: int, *, left=(0.0, 0.0), right=(0.0, 0.0)):
@@ -353,21 +383,9 @@ def jump(name: str, *, length: float, height: float, fps: float) -> Motion:
     T = {p: (edges[i], edges[i + 1]) for i, (p, _) in enumerate(phases)}
     n = int(round(edges[-1] * fps)) + 1
     t = np.arange(n) / fps
-    y0 = STAND_PELVIS_Y - 0.012
-    crouch = 0.20 + 0.15 * height
+    pose: dict = {"pelvis": _jump_pelvis(t, T, t_flight, length, height)}
     t0, t1 = T["flight"]
-    vy = G * t_flight / 2
     tau = np.clip(t - t0, 0, t_flight)
-    y = np.where(t < T["crouch"][1], y0 - crouch * ramp(t, *T["crouch"]), y0 - crouch * (1 - ramp(t, *T["push"])))
-    y = np.where((t >= t0) & (t <= t1), y0 + vy * tau - 0.5 * G * tau**2, y)
-    land_depth = 0.15 + 0.15 * height
-    after = t > t1
-    y = np.where(after, y0 - land_depth * ramp(t, *T["land"]) * (1 - ramp(t, *T["recover"])), y)
-    z_back = -0.06 * min(length, 1.0)
-    z = z_back * ramp(t, *T["crouch"]) * (1 - ramp(t, *T["push"]))
-    z = np.where((t >= t0) & (t <= t1), length * tau / t_flight, z)
-    z = np.where(after, length + 0.06 * min(length, 1.0) * ramp(t, *T["land"]) * (1 - ramp(t, *T["recover"])), z)
-    pose: dict = {"pelvis": np.stack([np.zeros(n), y, z], 1)}
     # Feet: planted until take-off (heels rise during the push), tucked in flight, planted at landing.
     for side, sign in (("l", 1.0), ("r", -1.0)):
         a0 = RJ[J[f"ankle_{side}"]].astype(float)
@@ -383,27 +401,7 @@ def jump(name: str, *, length: float, height: float, fps: float) -> Motion:
         pose[f"ankle_{side}"] = ankle
         pose[f"foot_yaw_{side}"] = np.full(n, 0.06 * sign)
         pose[f"foot_pitch_{side}"] = np.where(t < t0, pitch, np.where(t <= t1, 0.6 * (1 - ease(fu)), 0.0))
-    swing = (
-        -0.7 * ramp(t, *T["crouch"])
-        + 2.1 * ramp(t, T["push"][0], t0 + 0.3 * t_flight)
-        - 1.4 * ramp(t, t0 + 0.3 * t_flight, T["land"][1])
-        - 0.0 * after
-    )
-    swing = np.where(after, 0.0 + (1 - ramp(t, *T["recover"])) * 0.2, swing)
-    pose.update(
-        {
-            "yaw": np.zeros(n),
-            "lean": 0.05
-            + 0.35 * ramp(t, *T["crouch"]) * (1 - ramp(t, *T["push"]))
-            + 0.25 * ramp(t, *T["land"]) * (1 - ramp(t, *T["recover"])),
-            "arm_swing_l": swing,
-            "arm_swing_r": swing,
-            "elbow_l": 0.2 + 0.3 * ramp(t, *T["push"]) * (1 - ramp(t, *T["recover"])),
-            "elbow_r": 0.2 + 0.3 * ramp(t, *T["push"]) * (1 - ramp(t, *T["recover"])),
-            "arm_abduct_l": np.full(n, 0.08),
-            "arm_abduct_r": np.full(n, 0.08),
-        }
-    )
+    pose.update(_jump_upper_body(t, T, t_flight))
     contact = ((t < t0) | (t > t1)).astype(int).tolist()
     truth = {
         "motion": "jump",
@@ -415,6 +413,54 @@ def jump(name: str, *, length: float, height: float, fps: float) -> Motion:
         "contacts": {"l": contact, "r": contact},
     }
     return Motion(name, pose, truth)
+
+
+def _jump_pelvis(t: np.ndarray, T: dict, t_flight: float, length: float, height: float) -> np.ndarray:
+    """The pelvis (n, 3) of a jump over times ``t`` with phases ``T`` (name -> (start, end) s):
+    down in the crouch, ballistic in flight, absorbing the landing."""
+    n = len(t)
+    t0, t1 = T["flight"]
+    y0 = STAND_PELVIS_Y - 0.012
+    crouch = 0.20 + 0.15 * height
+    vy = G * t_flight / 2
+    tau = np.clip(t - t0, 0, t_flight)
+    y = np.where(t < T["crouch"][1], y0 - crouch * ramp(t, *T["crouch"]), y0 - crouch * (1 - ramp(t, *T["push"])))
+    y = np.where((t >= t0) & (t <= t1), y0 + vy * tau - 0.5 * G * tau**2, y)
+    land_depth = 0.15 + 0.15 * height
+    after = t > t1
+    y = np.where(after, y0 - land_depth * ramp(t, *T["land"]) * (1 - ramp(t, *T["recover"])), y)
+    z_back = -0.06 * min(length, 1.0)
+    z = z_back * ramp(t, *T["crouch"]) * (1 - ramp(t, *T["push"]))
+    z = np.where((t >= t0) & (t <= t1), length * tau / t_flight, z)
+    z = np.where(after, length + 0.06 * min(length, 1.0) * ramp(t, *T["land"]) * (1 - ramp(t, *T["recover"])), z)
+    return np.stack([np.zeros(n), y, z], 1)
+
+
+def _jump_upper_body(t: np.ndarray, T: dict, t_flight: float) -> dict:
+    """The torso's and arms' channels of a jump: arms back in the crouch, swung up through the
+    take-off."""
+    n = len(t)
+    t0, t1 = T["flight"]
+    after = t > t1
+    swing = (
+        -0.7 * ramp(t, *T["crouch"])
+        + 2.1 * ramp(t, T["push"][0], t0 + 0.3 * t_flight)
+        - 1.4 * ramp(t, t0 + 0.3 * t_flight, T["land"][1])
+        - 0.0 * after
+    )
+    swing = np.where(after, 0.0 + (1 - ramp(t, *T["recover"])) * 0.2, swing)
+    return {
+        "yaw": np.zeros(n),
+        "lean": 0.05
+        + 0.35 * ramp(t, *T["crouch"]) * (1 - ramp(t, *T["push"]))
+        + 0.25 * ramp(t, *T["land"]) * (1 - ramp(t, *T["recover"])),
+        "arm_swing_l": swing,
+        "arm_swing_r": swing,
+        "elbow_l": 0.2 + 0.3 * ramp(t, *T["push"]) * (1 - ramp(t, *T["recover"])),
+        "elbow_r": 0.2 + 0.3 * ramp(t, *T["push"]) * (1 - ramp(t, *T["recover"])),
+        "arm_abduct_l": np.full(n, 0.08),
+        "arm_abduct_r": np.full(n, 0.08),
+    }
 
 
 def _arm_targets(n: int, keys: list[tuple[float, np.ndarray]], t: np.ndarray) -> np.ndarray:

@@ -146,43 +146,13 @@ def build_studio(
     1.3
     """
     from surfanim.studio.character import build_character
-    from surfanim.studio.motions import extra_motions, motion_library
 
     character = build_character(n_vertices)
-    library = motion_library(fps)
-    if motions is not None:
-        library += extra_motions(fps)  # performed only when named
-        known = {m.name for m in library}
-        unknown = [m for m in motions if m not in known]
-        if unknown:
-            raise InputError(f"unknown studio motion {unknown[0]!r} (known: {', '.join(sorted(known))})")
-        library = [m for m in library if m.name in motions]
+    library = _chosen_motions(fps, motions)
     rng = np.random.default_rng(seed)
     sequences = []
     for motion in library:
-        verts = perform(character, motion, fps)
-        truth = dict(motion.truth)
-        if remesh:
-            frames = [remesh_frame(v, character.faces, rng) for v in verts]
-            seq = MeshSequence.from_frames(
-                motion.name,
-                [v for v, _ in frames],
-                [f for _, f in frames],
-                fps=fps,
-                metadata={"ground_truth": truth, "source": "surfanim studio", "remeshed": True},
-            )
-        else:
-            seq = MeshSequence(
-                motion.name,
-                verts,
-                character.faces,
-                fps=fps,
-                uv=character.uv,
-                uv_faces=character.uv_faces,
-                texture=character.texture,
-                metadata={"ground_truth": truth, "source": "surfanim studio"},
-            )
-        sequences.append(seq)
+        sequences.append(_performed(character, motion, fps, remesh, rng))
         if progress is not None:
             progress(motion.name)
     meta = {
@@ -198,3 +168,44 @@ def build_studio(
         "ground_truth": {s.name: s.metadata["ground_truth"] for s in sequences},
     }
     return Database(sequences, metadata=meta)
+
+
+def _chosen_motions(fps: float, motions: list[str] | None) -> list:
+    """The library's motions at ``fps`` (the named ones, extras included, in library order)."""
+    from surfanim.studio.motions import extra_motions, motion_library
+
+    library = motion_library(fps)
+    if motions is not None:
+        library += extra_motions(fps)  # performed only when named
+        known = {m.name for m in library}
+        unknown = [m for m in motions if m not in known]
+        if unknown:
+            raise InputError(f"unknown studio motion {unknown[0]!r} (known: {', '.join(sorted(known))})")
+        library = [m for m in library if m.name in motions]
+    return library
+
+
+def _performed(character, motion, fps: float, remesh: bool, rng: np.random.Generator) -> MeshSequence:
+    """One motion performed by ``character``: 4D video on its textured mesh, or 3D video with
+    every frame remeshed (drawing from ``rng``)."""
+    verts = perform(character, motion, fps)
+    truth = dict(motion.truth)
+    if remesh:
+        frames = [remesh_frame(v, character.faces, rng) for v in verts]
+        return MeshSequence.from_frames(
+            motion.name,
+            [v for v, _ in frames],
+            [f for _, f in frames],
+            fps=fps,
+            metadata={"ground_truth": truth, "source": "surfanim studio", "remeshed": True},
+        )
+    return MeshSequence(
+        motion.name,
+        verts,
+        character.faces,
+        fps=fps,
+        uv=character.uv,
+        uv_faces=character.uv_faces,
+        texture=character.texture,
+        metadata={"ground_truth": truth, "source": "surfanim studio"},
+    )

@@ -242,28 +242,37 @@ def studio_capture(
         for name in names:
             seq = sequences[name] if sequences and name in sequences else store.load_sequence(name)
             chosen = None if frames is None or name not in frames else frames[name]
-            rig = capture_rig(
-                seq.vertices if chosen is None else seq.vertices[np.asarray(chosen, int)], cameras=cameras, size=size
-            )
-            # The drift stands for the changes a real capture has; it belongs to the studio's
-            # own sequences only: a user's textured sequence is captured as it is.
-            amplitude = drift_amplitude if is_studio(seq) else 0.0
-            offset = drift(name, seq.uv, amplitude)
-            with bar(None, f"capture {name}", unit="frame") as step:
-                images, vis = render_capture(seq, rig, renderer, frames=chosen, uv_offset=offset, progress=step)
-            idx = np.arange(seq.n_frames) if chosen is None else np.asarray(chosen, int)
-            write_capture(
-                store,
-                name,
-                rig,
-                idx,
-                images,
-                vis,
-                source=f"surfanim studio rig (appearance drift {amplitude} of the texture)",
+            n_cameras, n_frames = _capture_sequence(
+                store, name, seq, renderer, chosen, cameras=cameras, size=size, drift_amplitude=drift_amplitude, bar=bar
             )
             out[name] = load_capture(store, name)
             if log:
-                log(f"captured {name}: {plural(len(rig), 'camera')} x {plural(len(idx), 'frame')} at {size}x{size}")
+                log(f"captured {name}: {plural(n_cameras, 'camera')} x {plural(n_frames, 'frame')} at {size}x{size}")
     finally:
         renderer.release()
     return out
+
+
+def _capture_sequence(store, name: str, seq, renderer, chosen, *, cameras: int, size: int, drift_amplitude, bar):
+    """Render sequence ``name`` (its frames ``chosen``, or all) from its rig and write the
+    capture to ``store``; returns the rig's camera count and the frames captured."""
+    rig = capture_rig(
+        seq.vertices if chosen is None else seq.vertices[np.asarray(chosen, int)], cameras=cameras, size=size
+    )
+    # The drift stands for the changes a real capture has; it belongs to the studio's
+    # own sequences only: a user's textured sequence is captured as it is.
+    amplitude = drift_amplitude if is_studio(seq) else 0.0
+    offset = drift(name, seq.uv, amplitude)
+    with bar(None, f"capture {name}", unit="frame") as step:
+        images, vis = render_capture(seq, rig, renderer, frames=chosen, uv_offset=offset, progress=step)
+    idx = np.arange(seq.n_frames) if chosen is None else np.asarray(chosen, int)
+    write_capture(
+        store,
+        name,
+        rig,
+        idx,
+        images,
+        vis,
+        source=f"surfanim studio rig (appearance drift {amplitude} of the texture)",
+    )
+    return len(rig), len(idx)

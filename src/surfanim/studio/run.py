@@ -67,13 +67,7 @@ def make_studio(
     if bar is None:
         from surfanim.progress import bar
     out = Path(out)
-    # A store with no sequences is what an interrupted run leaves: it does not block the rerun.
-    if Store.exists(out) and not replace and Store.open(out).sequence_names:
-        raise InputError(f"{out}: a database store already exists (use --replace to overwrite its sequences)")
-    if not 2000 <= vertices <= 60000:
-        raise InputError(f"--vertices must be between 2000 and 60000, got {vertices}")
-    if capture and remesh:
-        raise InputError("--capture renders 4D video (one textured connectivity): not with --remesh")
+    _check_request(out, vertices=vertices, replace=replace, capture=capture, remesh=remesh)
     start = time.perf_counter()
     with bar(len(motion_library()), "studio", unit="motion") as step:
         db = build_studio(n_vertices=vertices, seed=seed, remesh=remesh, fps=fps, progress=step)
@@ -91,3 +85,16 @@ def make_studio(
         studio_capture(Store.open(out), [s.name for s in db], cameras=cameras, size=capture_size, log=log)
         report["capture"] = {"cameras": cameras, "size": capture_size, "seconds": time.perf_counter() - t}
     return report
+
+
+def _check_request(out: Path, *, vertices: int, replace: bool, capture: bool, remesh: bool) -> None:
+    """Refuse a studio run that would overwrite a store, or whose options cannot be met."""
+    from surfanim.data.store import Store
+
+    # A store with no sequences is what an interrupted run leaves: it does not block the rerun.
+    if Store.exists(out) and not replace and Store.open(out).sequence_names:
+        raise InputError(f"{out}: a database store already exists (use --replace to overwrite its sequences)")
+    if not 2000 <= vertices <= 60000:
+        raise InputError(f"--vertices must be between 2000 and 60000, got {vertices}")
+    if capture and remesh:
+        raise InputError("--capture renders 4D video (one textured connectivity): not with --remesh")

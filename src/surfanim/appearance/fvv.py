@@ -179,6 +179,23 @@ def render_view(
     face_seen = np.asarray(visibility[:, faces].all(-1))  # (C, T): a camera sees a triangle when it sees its corners
     to_eye = np.asarray(eye, np.float32)[None] - points
     to_eye /= np.linalg.norm(to_eye, axis=1, keepdims=True) + 1e-12
+    angles = _camera_angles(cameras, face_seen, tris, points, to_eye)
+    w = lumigraph_weights(angles, k)
+    colour = _weighted_colours(cameras, images, points, w)
+    total = w.sum(0)
+    covered_pts = total > 0
+    colour[covered_pts] /= total[covered_pts, None]
+    out = np.empty(tri.shape + (3,), np.uint8)
+    out[:] = background
+    out[ys[covered_pts], xs[covered_pts]] = np.clip(np.rint(colour[covered_pts]), 0, 255).astype(np.uint8)
+    covered = np.zeros(tri.shape, bool)
+    covered[ys[covered_pts], xs[covered_pts]] = True
+    return out, covered
+
+
+def _camera_angles(cameras: list[Camera], face_seen: np.ndarray, tris: np.ndarray, points: np.ndarray, to_eye):
+    """(C, N) float32: the angle at each of the N points between the ray to each camera and
+    the ray to the view's eye (``to_eye``, unit), inf where the camera does not see it."""
     C, n = len(cameras), len(points)
     angles = np.full((C, n), np.inf, np.float32)
     for c, cam in enumerate(cameras):
@@ -188,7 +205,14 @@ def render_view(
         ray = cam.centre.astype(np.float32)[None] - points[seen]
         ray /= np.linalg.norm(ray, axis=1, keepdims=True)
         angles[c, seen] = np.arccos(np.clip((ray * to_eye[seen]).sum(1), -1.0, 1.0))
-    w = lumigraph_weights(angles, k)
+    return angles
+
+
+def _weighted_colours(cameras: list[Camera], images: np.ndarray, points: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(N, 3) float32: the cameras' colours at the N points summed by the weights ``w``
+    (C, N), each camera projected only where its weight is not zero; a weight whose point
+    falls outside its camera's image is set to 0 in ``w``."""
+    n = len(points)
     colour = np.zeros((n, 3), np.float32)
     for c, cam in enumerate(cameras):
         idx = np.flatnonzero(w[c] > 0)
@@ -204,15 +228,7 @@ def render_view(
         )
         colour[idx[ok]] += w[c, idx[ok], None] * sample_bilinear(images[c], uv[ok])
         w[c, idx[~ok]] = 0.0  # outside its image after all (visibility said otherwise): no say
-    total = w.sum(0)
-    covered_pts = total > 0
-    colour[covered_pts] /= total[covered_pts, None]
-    out = np.empty(tri.shape + (3,), np.uint8)
-    out[:] = background
-    out[ys[covered_pts], xs[covered_pts]] = np.clip(np.rint(colour[covered_pts]), 0, 255).astype(np.uint8)
-    covered = np.zeros(tri.shape, bool)
-    covered[ys[covered_pts], xs[covered_pts]] = True
-    return out, covered
+    return colour
 
 
 #: DIS optical-flow preset (OpenCV): "medium" aligns the studio's drifted details about twice as

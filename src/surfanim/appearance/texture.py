@@ -389,38 +389,59 @@ def texture_video(
         ``size`` is odd.
     """
 
-    def job(f):
-        srcs, proxy = per_frame[f], vertices[f]
+    chosen = None if camera is None else camera_views(vertices, camera, size=size, fps=fps)
+    jobs = _TextureJobs(vertices, faces, per_frame, captures, sequences, headings, chosen, size, flow)
+    make = functools.partial(_make_renderer, method, faces, list(captures.values()))
+    return _write_video(out, size, fps, len(per_frame), jobs.draw, progress, make=make, stream=jobs.stream)
+
+
+@dataclass(frozen=True)
+class _TextureJobs:
+    """The frames of :func:`texture_video` (its arguments, the views chosen from ``camera``):
+    each frame's proxy, viewpoint and source views, drawn one at a time or streamed."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    per_frame: list[list[FrameSource]]
+    captures: dict
+    sequences: dict
+    headings: Any
+    chosen: Any
+    size: int
+    flow: bool
+
+    def job(self, f: int):
+        """Frame ``f``'s proxy mesh, viewpoint and source views."""
+        srcs, proxy = self.per_frame[f], self.vertices[f]
         views = source_views(
-            captures,
-            sequences,
+            self.captures,
+            self.sequences,
             [s.sequence for s in srcs],
             np.array([s.frame for s in srcs]),
             np.array([s.weight for s in srcs]),
         )
-        heading = 0.0 if headings is None else float(headings[f])
-        if chosen is not None:
-            view = chosen[f]
+        heading = 0.0 if self.headings is None else float(self.headings[f])
+        if self.chosen is not None:
+            view = self.chosen[f]
         else:
-            view = follow_view(proxy, heading, size=size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
+            view = follow_view(proxy, heading, size=self.size, azimuth_deg=35.0 + 40.0 * np.sin(f / 90.0))
         return proxy, view, views
 
-    def draw(renderer, f):
-        proxy, view, views = job(f)
-        image, mask, _ = texture_frame(renderer, proxy, faces, view, views, flow=flow)
+    def draw(self, renderer, f: int):
+        """Frame ``f``'s image and mask."""
+        proxy, view, views = self.job(f)
+        image, mask, _ = texture_frame(renderer, proxy, self.faces, view, views, flow=self.flow)
         return image, mask
 
-    def stream(renderer):
+    def stream(self, renderer):
+        """Every frame's image and mask from the shader's stream, or None where ``renderer``
+        does not stream."""
+        from surfanim.appearance.projective import ProjectiveTexturer
+
         if not isinstance(renderer, ProjectiveTexturer):
             return None
-        jobs = (job(f) for f in range(len(per_frame)))
-        return ((image, mask) for image, mask, _ in renderer.stream(jobs, flow=flow))
-
-    from surfanim.appearance.projective import ProjectiveTexturer
-
-    chosen = None if camera is None else camera_views(vertices, camera, size=size, fps=fps)
-    make = functools.partial(_make_renderer, method, faces, list(captures.values()))
-    return _write_video(out, size, fps, len(per_frame), draw, progress, make=make, stream=stream)
+        jobs = (self.job(f) for f in range(len(self.per_frame)))
+        return ((image, mask) for image, mask, _ in renderer.stream(jobs, flow=self.flow))
 
 
 def write_4dvt(

@@ -160,11 +160,37 @@ def render_sequence(
     frames_tmp = None
     if frames_dir is not None:
         frames_dir = Path(frames_dir)
-        frames_dir.parent.mkdir(parents=True, exist_ok=True)
-        clean_partials(frames_dir.parent)
-        frames_tmp = partial_path(frames_dir)
-        frames_tmp.mkdir()
+        frames_tmp = _hidden_folder(frames_dir)
     start = time.perf_counter()
+    try:
+        _render_frames(r, seq, (eyes, targets), writer, frames_tmp, progress)
+    finally:
+        if own:
+            r.release()
+    elapsed = time.perf_counter() - start
+    if writer is not None:
+        writer.close()
+    if frames_tmp is not None:
+        assert frames_dir is not None
+        if frames_dir.exists():
+            frames_dir.rmdir()  # empty: checked before rendering
+        os.replace(frames_tmp, frames_dir)
+    return {"frames": seq.n_frames, "seconds": elapsed, "fps": seq.n_frames / elapsed if elapsed > 0 else float("inf")}
+
+
+def _hidden_folder(frames_dir: Path) -> Path:
+    """A new hidden folder beside ``frames_dir`` for its frames (stale ones cleaned away)."""
+    frames_dir.parent.mkdir(parents=True, exist_ok=True)
+    clean_partials(frames_dir.parent)
+    frames_tmp = partial_path(frames_dir)
+    frames_tmp.mkdir()
+    return frames_tmp
+
+
+def _render_frames(r, seq, cameras: tuple, writer, frames_tmp: Path | None, progress) -> None:
+    """Every frame of ``seq`` rendered from ``cameras`` (eyes, targets) into the video
+    ``writer`` and PNGs in ``frames_tmp``; on any failure both are discarded."""
+    eyes, targets = cameras
     try:
         from PIL import Image
 
@@ -181,18 +207,6 @@ def render_sequence(
         if frames_tmp is not None:
             shutil.rmtree(frames_tmp, ignore_errors=True)
         raise
-    finally:
-        if own:
-            r.release()
-    elapsed = time.perf_counter() - start
-    if writer is not None:
-        writer.close()
-    if frames_tmp is not None:
-        assert frames_dir is not None
-        if frames_dir.exists():
-            frames_dir.rmdir()  # empty: checked before rendering
-        os.replace(frames_tmp, frames_dir)
-    return {"frames": seq.n_frames, "seconds": elapsed, "fps": seq.n_frames / elapsed if elapsed > 0 else float("inf")}
 
 
 def _prepare(seq, renderer, camera):

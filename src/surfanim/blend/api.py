@@ -92,19 +92,32 @@ def blend(
     if faces is None:
         raise InputError("the non-linear blend needs the shared faces")
     ref = meshes[0] if reference is None else np.asarray(reference, np.float32)
+    key, blender = _cached_blender(ref, faces)
+    if method == "nonlinear":
+        return blender.blend(meshes, w)
+    if len(meshes) != 2:
+        raise InputError("the hybrid blend interpolates between two meshes")
+    return _cached_hybrid(key, blender, meshes, samples).blend(w[1])
+
+
+def _cached_blender(ref: np.ndarray, faces) -> tuple:
+    """The content key of ``ref`` and ``faces`` and their NonlinearBlender, from the cache
+    when it holds them."""
     key = _digest(ref, np.asarray(faces))
     blender = _CACHE.get(key)
     if blender is None:
         _CACHE.clear()  # keep one connectivity: factorisations are large
         blender = _CACHE[key] = NonlinearBlender(ref, faces)
-    if method == "nonlinear":
-        return blender.blend(meshes, w)
-    if len(meshes) != 2:
-        raise InputError("the hybrid blend interpolates between two meshes")
+    return key, blender
+
+
+def _cached_hybrid(key, blender, meshes: np.ndarray, samples: int):
+    """The HybridBlender of the two ``meshes`` on ``blender`` (content key ``key``), from the
+    cache when it holds it (one mesh pair is kept)."""
     hkey = ("hybrid", key, _digest(meshes), samples)
     hybrid = _CACHE.get(hkey)
     if hybrid is None:
         for k in [k for k in _CACHE if isinstance(k, tuple)]:
             del _CACHE[k]
         hybrid = _CACHE[hkey] = HybridBlender(blender, meshes, samples=samples)
-    return hybrid.blend(w[1])
+    return hybrid

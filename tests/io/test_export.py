@@ -48,3 +48,27 @@ def test_refuses_non_empty_folder_and_unknown_format(studio_db, tmp_path):
     with pytest.raises(InputError, match=".fbx"):
         export_sequence(seq, tmp_path / "x.fbx")
     assert not list(tmp_path.glob(".partial*"))
+
+
+def test_every_sequence_format_export_writes_is_one_ingest_reads(tmp_path):
+    """The two format tables agree: each sequence file export writes (and a folder of frames)
+    has its reader in ingest's SOURCE_READERS, and reads back as the same motion."""
+    from surfanim.io.export import EXPORT_FORMATS, FRAME_FORMATS
+    from surfanim.io.ingest import SOURCE_READERS
+    from surfanim.studio import build_studio
+
+    walk = build_studio(n_vertices=2000, motions=["walk"])["walk"]
+    walk = type(walk)(walk.name, walk.vertices[:6], walk.faces, fps=walk.fps)
+    outputs = [tmp_path / f"walk{s}" for s, kind in EXPORT_FORMATS.items() if kind != "point cache"]
+    outputs += [tmp_path / f"frames_{fmt}" for fmt in FRAME_FORMATS]
+    for out in outputs:
+        fmt = out.name.removeprefix("frames_") if not out.suffix else None
+        try:
+            export_sequence(walk, out, fmt=fmt)
+        except InputError as exc:  # USD is an optional extra
+            assert "usd" in str(exc).lower(), exc
+            continue
+        assert out.is_dir() or out.suffix in SOURCE_READERS, out
+        (back,) = read_source(out)
+        assert back.n_frames == walk.n_frames and back.n_vertices == walk.n_vertices, out
+        np.testing.assert_allclose(np.asarray(back.vertices), np.asarray(walk.vertices), atol=2e-5, err_msg=str(out))

@@ -555,6 +555,43 @@ def read_source(
         raise InvalidMeshError(f"{path}: {exc}") from None
 
 
+def _gltf_clips(path: Path, *, name, fps, up, scale, topology, progress) -> list[MeshSequence]:
+    """One sequence per animation clip of a glTF/GLB, baked by skinning."""
+    return read_gltf(path, name=name, fps=fps or DEFAULT_FPS, up=up or "y", scale=scale)
+
+
+def _usd_sequence(path: Path, *, name, fps, up, scale, topology, progress) -> list[MeshSequence]:
+    """The time-sampled mesh of a USD file."""
+    return [read_usd_source(path, name=name, fps=fps, up=up, scale=scale, topology=topology)]
+
+
+def _one_mesh(path: Path, *, name, fps, up, scale, topology, progress) -> list[MeshSequence]:
+    """A single OBJ/PLY file as a one-frame sequence."""
+    m = read_mesh(path)
+    return [
+        MeshSequence(
+            name or path.stem,
+            _transform(m.vertices[None], up or "y", scale, path),
+            m.faces,
+            fps=fps or DEFAULT_FPS,
+            uv=m.uv,
+            uv_faces=m.uv_faces,
+            texture=m.texture,
+            colors=m.colors,
+            metadata={"source": str(path)},
+        )
+    ]
+
+
+#: Ingest's one table of file formats: suffix -> the reader of such a capture file (a folder
+#: is a sequence of per-frame mesh files, :func:`read_folder`), as trimesh's loader table.
+SOURCE_READERS: dict[str, Callable[..., list[MeshSequence]]] = {
+    **dict.fromkeys(GLTF_SUFFIXES, _gltf_clips),
+    **dict.fromkeys(USD_SUFFIXES, _usd_sequence),
+    **dict.fromkeys(MESH_SUFFIXES, _one_mesh),
+}
+
+
 def _read_kind(path: Path, *, name, fps, up, scale, topology, progress) -> list[MeshSequence]:
     if path.is_dir():
         return [
@@ -563,25 +600,9 @@ def _read_kind(path: Path, *, name, fps, up, scale, topology, progress) -> list[
             )
         ]
     suffix = path.suffix.lower()
-    if suffix in GLTF_SUFFIXES:
-        return read_gltf(path, name=name, fps=fps or DEFAULT_FPS, up=up or "y", scale=scale)
-    if suffix in USD_SUFFIXES:
-        return [read_usd_source(path, name=name, fps=fps, up=up, scale=scale, topology=topology)]
-    if suffix in MESH_SUFFIXES:
-        m = read_mesh(path)
-        return [
-            MeshSequence(
-                name or path.stem,
-                _transform(m.vertices[None], up or "y", scale, path),
-                m.faces,
-                fps=fps or DEFAULT_FPS,
-                uv=m.uv,
-                uv_faces=m.uv_faces,
-                texture=m.texture,
-                colors=m.colors,
-                metadata={"source": str(path)},
-            )
-        ]
+    reader = SOURCE_READERS.get(suffix)
+    if reader is not None:
+        return reader(path, name=name, fps=fps, up=up, scale=scale, topology=topology, progress=progress)
     if suffix in SKELETAL_SUFFIXES:
         raise InputError(skeletal_hint(path))
     raise InputError(

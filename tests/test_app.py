@@ -89,6 +89,11 @@ def test_requests_are_frozen_and_normalise_their_fields(tmp_path):
         (["capture", "{db}", "--size", "8000"], "--size must be 64..4096 pixels, got 8000"),
         (["blend", "{db}", "--sequences", "walk,jog", "--weights", "0,0", "-o", "{out}"], "--weights must be finite"),
         (["ingest", "a", "b", "--name", "x", "-o", "{out}"], "--name applies to a single source"),
+        (["studio", "-o", "{out}", "--vertices", "100"], "--vertices must be between 2000 and 60000, got 100"),
+        (
+            ["studio", "-o", "{out}", "--capture", "--remesh"],
+            "--capture renders 4D video (one textured connectivity): not with --remesh",
+        ),
         (["ingest", "a", "--views", "v", "-o", "{out}"], "--views and --calibration go together"),
     ],
 )
@@ -191,5 +196,5 @@ def test_the_guides_python_for_the_app_layer_runs_as_written(studio_store, tmp_p
     code = code.replace('"out/stand_to_hit")', f"{str(tmp_path / 'stand_to_hit')!r}, video=False)")
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "guide.md", "exec"), {})
-    frames, *_ = capsys.readouterr().out.split()
+    frames, *_ = capsys.readouterr().out.strip().splitlines()[-1].split()  # after the runner's notes
     assert int(frames) > 100 and (tmp_path / "stand_to_hit" / "report.json").exists()

@@ -102,8 +102,8 @@ def _message(exc: Exception, parser: argparse.ArgumentParser, command: str) -> s
     if isinstance(exc, ParameterError):
         options = _option_names(parser, command)
         for name in exc.names:
-            if name in options:
-                text = re.sub(rf"\b{re.escape(name)}\b", options[name], text)
+            if name in options:  # its first mention: the word may recur as a plain word
+                text = re.sub(rf"\b{re.escape(name)}\b", options[name], text, count=1)
     return text
 
 

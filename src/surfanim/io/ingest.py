@@ -23,7 +23,7 @@ import numpy as np
 
 from surfanim.data.geometry import up_axis_matrix
 from surfanim.data.sequence import MeshSequence
-from surfanim.errors import InputError, InvalidMeshError, TopologyMismatchError
+from surfanim.errors import InputError, InvalidMeshError, ParameterError, TopologyMismatchError
 from surfanim.io.meshfile import MESH_SUFFIXES, read_mesh
 from surfanim.io.usd import USD_SUFFIXES
 from surfanim.tolerances import DEFAULT_FPS, MAX_ABS_COORDINATE, SLAB_BYTES
@@ -537,15 +537,15 @@ def read_source(
     """
     path = Path(src)
     if topology not in TOPOLOGY_MODES:
-        raise InputError(f"--topology must be one of {', '.join(TOPOLOGY_MODES)}, not {topology!r}")
+        raise ParameterError(f"topology must be one of {', '.join(TOPOLOGY_MODES)}, not {topology!r}", "topology")
     if not path.exists():
         raise InputError(f"{path}: no such file or folder")
     if not (np.isfinite(scale) and scale > 0):
-        raise InputError(f"--scale must be positive, got {scale}")
+        raise ParameterError(f"scale must be positive, got {scale}", "scale")
     if fps is not None and not (np.isfinite(fps) and fps > 0):
-        raise InputError(f"--fps must be positive, got {fps}")
+        raise ParameterError(f"fps must be positive, got {fps}", "fps")
     if up is not None and up not in ("x", "y", "z"):
-        raise InputError(f"--up must be x, y or z, got {up!r}")
+        raise ParameterError(f"up must be x, y or z, got {up!r}", "up")
     try:
         return _read_kind(path, name=name, fps=fps, up=up, scale=scale, topology=topology, progress=progress)
     except InvalidMeshError as exc:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from surfanim.errors import InputError, RenderError
+from surfanim.errors import InputError, ParameterError, RenderError
 from surfanim.files import check_output, clean_partials, partial_path
 from surfanim.render.camera import CameraMode
 
@@ -150,7 +150,7 @@ def render_sequence(
     from surfanim.render.gl import OffscreenRenderer
 
     if camera not in ("follow", "fixed", "orbit") and not str(camera).lower().endswith(".json"):
-        raise InputError(f"--camera must be follow, fixed, orbit or a .json camera path, not {camera!r}")
+        raise ParameterError(f"camera must be follow, fixed, orbit or a .json camera path, not {camera!r}", "camera")
     if frames_dir is not None:
         check_output(Path(frames_dir), False, remedy="choose a new folder for the frames")
     own = renderer is None

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from surfanim.errors import InputError
+from surfanim.errors import InputError, ParameterError
 
 __all__ = ["make_studio"]
 
@@ -95,6 +95,6 @@ def _check_request(out: Path, *, vertices: int, replace: bool, capture: bool, re
     if Store.exists(out) and not replace and Store.open(out).sequence_names:
         raise InputError(f"{out}: a database store already exists (use --replace to overwrite its sequences)")
     if not 2000 <= vertices <= 60000:
-        raise InputError(f"--vertices must be between 2000 and 60000, got {vertices}")
+        raise ParameterError(f"vertices must be between 2000 and 60000, got {vertices}", "vertices")
     if capture and remesh:
-        raise InputError("--capture renders 4D video (one textured connectivity): not with --remesh")
+        raise ParameterError("capture renders 4D video (one textured connectivity): not with remesh", "capture", "remesh")

@@ -3,7 +3,8 @@ from surfanim.studio import build_studio
 from surfanim.registration import deform as D
 db = build_studio(n_vertices=4000, motions=["walk"])
 w = db["walk"]
-T = D.make_template(w.vertices[0], w.faces)
+import sys
+T = D.make_template(w.vertices[0], w.faces, D.FitParams(iterations=int(sys.argv[1])))
 h=T.height
 prev = w.vertices[0]; state = D.rigid_state(T, np.eye(3), np.zeros(3))
 for f in range(1, 8):

@@ -1,37 +1,54 @@
 """Non-rigid fitting of a template mesh to one reconstructed frame.
 
-Coarse to fine, as Sumner et al. (2007, "Embedded deformation") and Li et al. (2009) fit a
-template to scans:
+Coarse to fine, as Sumner et al. (2007, "Embedded deformation for shape manipulation") and
+Li et al. (2009, "Robust single-view geometry and motion reconstruction") fit a template to
+scans:
 
-1. **Embedded deformation graph.** A few hundred nodes spread over the template; each vertex
-   follows its nearest nodes (by distance *along the surface*, so a hand resting on a thigh
-   does not follow the thigh), each node a rotation and a position. The fit alternates
-   closest points (both ways: template to reconstruction pulls the template onto the
-   surface, reconstruction to template pulls it into limbs it has not reached), a linear
-   solve for the node positions with the rotations held (a small dense system: nodes x
-   nodes), and each node's rotation by Procrustes over its vertices and neighbours
-   (as-rigid-as-possible), from stiff to supple.
-2. **Detail.** The vertices themselves move onto their closest points while keeping the
+1. **Embedded deformation graph, by Gauss-Newton.** A few hundred nodes spread over the
+   template; each vertex follows its nearest nodes (by distance *along the surface*, so a hand
+   resting on a thigh does not follow the thigh), each node a rotation and a position. Every
+   iteration finds correspondences for a fixed sample of template vertices (both ways:
+   template to frame pulls the template onto the surface, frame to template pulls it into
+   limbs it has not reached) and takes one Gauss-Newton step on the point-to-plane distance
+   (plus a little point-to-point) and the graph's as-rigid-as-possible term, in the nodes'
+   rotation increments and translations: one sparse ``6N x 6N`` solve. The rigidity weight
+   falls stage by stage (stiff to supple) and the reach of a correspondence with it.
+2. **Detail.** The vertices themselves move onto their exact closest points while keeping the
    coarse fit's Laplacian coordinates: one sparse system, factorised once per template and
-   solved by back-substitution for every frame and iteration.
+   solved by back-substitution.
 
-Closest points are kept only where the normals agree (within ``MAX_NORMAL_ANGLE``) and the
-distance is below a bound that shrinks with the stiffness, so a limb is not pulled onto the
-wrong side of the body.
+Correspondences are kept only where the normals agree (within ``MAX_NORMAL_ANGLE``) and the
+distance is below the stage's reach, so a limb is not pulled onto the wrong side of the body.
+The coarse stages query the frame's *vertices* (a k-d tree built once per frame): with the
+point-to-plane distance a nearest vertex is as good as the nearest surface point, and ten
+times cheaper; the detail stage and the residuals use exact closest points.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from surfanim.registration.surface import MeshSurface, vertex_normals
 
-__all__ = ["FitParams", "FitResult", "NodeState", "Template", "fit_frame", "make_template", "rigid_state"]
+__all__ = [
+    "FitParams",
+    "FitResult",
+    "NodeState",
+    "Template",
+    "deformed",
+    "fit_frame",
+    "make_template",
+    "rigid_state",
+    "surface_residual",
+]
 
-#: Nodes each vertex follows, and neighbours a node keeps rigid with.
+#: Nodes each vertex follows.
 NODES_PER_VERTEX = 4
+#: Conjugate-gradient iterations per Gauss-Newton step.
+CG_ITERATIONS = 60
 #: Closest points whose normals differ by more than this are not correspondences, degrees.
 MAX_NORMAL_ANGLE = 60.0
 
@@ -44,12 +61,21 @@ class FitParams:
     ----------
     node_spacing : float
         Distance between deformation nodes.
+    samples : int
+        Template vertices (and as many frame vertices) the coarse stages fit.
     stiffness : tuple of float
-        The rigidity weight of each coarse stage, stiff to supple.
+        Weight of the graph's rigidity against the data at each coarse stage, stiff to supple.
     reach : tuple of float
         The farthest a correspondence may be at each stage.
     iterations : int
-        Iterations per coarse stage.
+        Gauss-Newton steps (each with fresh correspondences) per coarse stage.
+    point_weight : float
+        Share of the point-to-point distance in the data term (the rest point-to-plane).
+    inertia : float
+        Weight of the start pose (the prediction) against the data.
+    rigid_from : {"rest", "start"}
+        The shape of the graph that rigidity keeps: the template's, or the start pose's (a
+        frame-to-frame prior: what has stretched stays stretched).
     detail : float
         Weight of the Laplacian coordinates in the detail stage (0: no detail stage).
     detail_iterations : int
@@ -59,12 +85,16 @@ class FitParams:
     """
 
     node_spacing: float = 0.05
-    stiffness: tuple[float, ...] = (50.0, 20.0, 5.0, 1.0)
-    reach: tuple[float, ...] = (0.3, 0.15, 0.06, 0.025)
-    iterations: int = 5
+    samples: int = 2000
+    stiffness: tuple[float, ...] = (10.0, 1.0, 0.1)
+    reach: tuple[float, ...] = (0.15, 0.06, 0.02)
+    iterations: int = 3
+    point_weight: float = 0.1
+    inertia: float = 0.0
+    rigid_from: Literal["rest", "start"] = "rest"
     detail: float = 4.0
-    detail_iterations: int = 2
-    detail_reach: float = 0.015
+    detail_iterations: int = 1
+    detail_reach: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -86,6 +116,10 @@ class Template:
         Their weights, summing to 1.
     edges : (E, 2) int64
         Node pairs kept rigid with each other, both directions.
+    sample : (S,) int64
+        The template vertices the coarse stages fit.
+    normals : (V, 3) float64
+        Rest vertex normals.
     laplacian : scipy.sparse.csr_matrix
         The uniform Laplacian of the template (V x V).
     params : FitParams
@@ -98,6 +132,8 @@ class Template:
     node_of: np.ndarray
     weight: np.ndarray
     edges: np.ndarray
+    sample: np.ndarray
+    normals: np.ndarray
     laplacian: object
     params: FitParams
     _solve_detail: object = field(repr=False, default=None)
@@ -132,7 +168,7 @@ class FitResult:
     state : NodeState
         The coarse fit's node pose (where the next frames start from).
     residual_mean, residual_p95 : float
-        The two-way surface distance (template to reconstruction and back), metres.
+        The two-way surface distance (template to frame and back), metres.
     """
 
     vertices: np.ndarray
@@ -142,7 +178,7 @@ class FitResult:
 
 
 def make_template(vertices: np.ndarray, faces: np.ndarray, params: FitParams | None = None) -> Template:
-    """The template's deformation graph, skinning weights and detail factorisation.
+    """The template's deformation graph, skinning weights, samples and detail factorisation.
 
     Parameters
     ----------
@@ -165,9 +201,11 @@ def make_template(vertices: np.ndarray, faces: np.ndarray, params: FitParams | N
     nodes = _node_indices(v, params.node_spacing * height)
     node_of, weight = _skinning(v, f, nodes, params.node_spacing * height)
     edges = _node_edges(node_of, len(nodes))
+    sample = _spread_sample(len(v), params.samples)
     lap = _uniform_laplacian(f, len(v))
     system = (sp.identity(len(v)) + params.detail * (lap.T @ lap)).tocsc()
-    return Template(v, f, height, v[nodes], node_of, weight, edges, lap, params, factorized(system))
+    normals = vertex_normals(v, f)
+    return Template(v, f, height, v[nodes], node_of, weight, edges, sample, normals, lap, params, factorized(system))
 
 
 def rigid_state(template: Template, rotation: np.ndarray, translation: np.ndarray) -> NodeState:
@@ -176,50 +214,51 @@ def rigid_state(template: Template, rotation: np.ndarray, translation: np.ndarra
     return NodeState(np.broadcast_to(rotation, (n, 3, 3)).copy(), template.nodes @ rotation.T + translation)
 
 
-def deformed(template: Template, state: NodeState) -> np.ndarray:
-    """The template's vertices under a node pose (embedded deformation), ``(V, 3)``."""
-    j = template.node_of
-    rel = template.vertices[:, None, :] - template.nodes[j]  # (V, K, 3)
+def deformed(template: Template, state: NodeState, which: np.ndarray | None = None) -> np.ndarray:
+    """The template's vertices (or those of ``which``) under a node pose, ``(V, 3)``."""
+    which = slice(None) if which is None else which  # type: ignore[assignment]
+    j = template.node_of[which]
+    rel = template.vertices[which][:, None, :] - template.nodes[j]  # (V, K, 3)
     moved = np.einsum("vkab,vkb->vka", state.rotation[j], rel) + state.position[j]
-    return np.einsum("vk,vka->va", template.weight, moved)
+    return np.einsum("vk,vka->va", template.weight[which], moved)
 
 
 def fit_frame(template: Template, target_vertices: np.ndarray, target_faces: np.ndarray, start: NodeState) -> FitResult:
-    """Fit the template to one reconstructed frame, from a starting node pose.
+    """Fit the template to one frame, from a starting node pose.
 
     Parameters
     ----------
     template : Template
     target_vertices : (P, 3) float
     target_faces : (Q, 3) int
-        The reconstruction (any connectivity; open meshes are fine).
+        The frame (any connectivity; open meshes are fine).
     start : NodeState
-        Where to start: the most similar frame already fitted, turned and moved onto this
-        one (:func:`rigid_state` for the first).
+        Where to start: the previous frame's pose, predicted forward, or the most similar
+        frame already fitted, turned and moved onto this one (:func:`rigid_state` for the
+        first).
 
     Returns
     -------
     FitResult
     """
+    from scipy.spatial import cKDTree
+
     target = MeshSurface.of(target_vertices, target_faces)
     prm, h = template.params, template.height
+    frame = _FrameSide(target, cKDTree(target.vertices), _spread_sample(len(target.vertices), prm.samples))
+    e0, e1 = template.edges[:, 0], template.edges[:, 1]
+    if prm.rigid_from == "start":
+        arms = np.einsum("eba,eb->ea", start.rotation[e0], start.position[e1] - start.position[e0])
+    else:
+        arms = template.nodes[e1] - template.nodes[e0]
     state = start
     for stiffness, reach in zip(prm.stiffness, prm.reach, strict=True):
         for _ in range(prm.iterations):
-            v = deformed(template, state)
-            weights, goals = _correspondences(v, template.faces, target, reach * h)
-            state = _solve_nodes(template, state, weights, goals, stiffness)
-    coarse = deformed(template, state)
-    x = coarse
+            rows = _sample_pairs(template, state, frame, reach * h)
+            state = _gauss_newton_step(template, state, rows, stiffness, start, prm.inertia, arms)
+    x = deformed(template, state)
     if prm.detail > 0:
-        delta = template.laplacian @ coarse  # type: ignore[operator]
-        for _ in range(prm.detail_iterations):
-            weights, goals = _correspondences(x, template.faces, target, prm.detail_reach * h)
-            # Constant unit weights keep the factorisation: where no correspondence is kept
-            # the vertex's goal is where it is.
-            kept = weights > 0
-            goal = np.where(kept[:, None], goals, x)
-            x = template.detail_solve(goal + prm.detail * (template.laplacian.T @ delta))  # type: ignore[attr-defined]
+        x = _detail(template, x, target, prm.detail_reach * h)
     mean, p95 = surface_residual(x, template.faces, target)
     return FitResult(x, state, mean, p95)
 
@@ -233,76 +272,207 @@ def surface_residual(vertices: np.ndarray, faces: np.ndarray, target: MeshSurfac
     return float(d.mean()), float(np.percentile(d, 95))
 
 
-def _correspondences(v: np.ndarray, faces: np.ndarray, target: MeshSurface, reach: float):
-    """Per template vertex a weight and a goal: its closest point on the target (where the
-    normals agree and it is within ``reach``), averaged with the target vertices whose
-    nearest template vertex it is (the reverse direction)."""
+@dataclass(frozen=True)
+class _FrameSide:
+    """The frame as the coarse stages see it: its surface, a k-d tree over its vertices and
+    the sample of them that pulls the template."""
+
+    surface: MeshSurface
+    tree: object
+    sample: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Pairs:
+    """Correspondences as data rows: template sample ``row`` should lie on the plane through
+    ``point`` with normal ``normal``."""
+
+    row: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+
+
+def _sample_pairs(template: Template, state: NodeState, frame: _FrameSide, reach: float) -> _Pairs:
+    """Correspondences of the coarse stages, both ways, kept where the normals agree and
+    within ``reach``: each template sample's nearest frame vertex, and each frame sample's
+    nearest template sample (of the few nearest, the first whose normal agrees: the nearest
+    alone is often the other leg's)."""
     from scipy.spatial import cKDTree
 
     cos_max = np.cos(np.radians(MAX_NORMAL_ANGLE))
-    n_v = vertex_normals(v, faces)
-    q, d, tri, bary = target.closest(v, k=6)
-    n_q = target.normals_at(tri, bary)
-    fwd = (d < reach) & (np.einsum("ij,ij->i", n_v, n_q) > cos_max)
-    weight = fwd.astype(np.float64)
-    total = np.where(fwd[:, None], q, 0.0)
-    # Back: each target vertex pulls its nearest template vertex.
-    # Of its few nearest template vertices, the nearest whose normal agrees (the nearest
-    # alone is often the other leg's).
-    dist, cand = cKDTree(v).query(target.vertices, k=8)
-    agree = (np.einsum("pi,pki->pk", target.normals, n_v[cand]) > cos_max) & (dist < reach)
+    v = deformed(template, state, template.sample)
+    n = _deformed_normals(template, state, template.sample)
+    fv, fn = frame.surface.vertices, frame.surface.normals
+    # Forward: template sample -> frame vertex.
+    dist, cand = frame.tree.query(v, k=4)  # type: ignore[attr-defined]
+    agree = (np.einsum("pi,pki->pk", n, fn[cand]) > cos_max) & (dist < reach)
     first = np.argmax(agree, axis=1)
-    rows = np.arange(len(cand))
-    near, back = cand[rows, first], agree[rows, first]
-    count = np.bincount(near[back], minlength=len(v)).astype(np.float64)
-    for c in range(3):
-        total[:, c] += np.bincount(near[back], weights=target.vertices[back, c], minlength=len(v))
-    weight += count
-    goals = np.divide(total, weight[:, None], out=v.copy(), where=weight[:, None] > 0)
-    return weight, goals
+    rows = np.arange(len(v))
+    near, fwd = cand[rows, first], agree[rows, first]
+    # Back: frame sample -> template sample.
+    p, n_p = fv[frame.sample], fn[frame.sample]
+    dist, cand = cKDTree(v).query(p, k=4)
+    agree = (np.einsum("pi,pki->pk", n_p, n[cand]) > cos_max) & (dist < reach)
+    first = np.argmax(agree, axis=1)
+    rows = np.arange(len(p))
+    back_row, back = cand[rows, first], agree[rows, first]
+    return _Pairs(
+        np.concatenate([np.flatnonzero(fwd), back_row[back]]),
+        np.concatenate([fv[near[fwd]], p[back]]),
+        np.concatenate([fn[near[fwd]], n_p[back]]),
+    )
 
 
-def _solve_nodes(template: Template, state: NodeState, weights: np.ndarray, goals: np.ndarray, stiffness: float):
-    """One alternation: node positions by least squares with the rotations held, then each
-    node's rotation by Procrustes."""
+def _deformed_normals(template: Template, state: NodeState, which: np.ndarray) -> np.ndarray:
+    """Rest normals turned by the blend of their nodes' rotations, unit, ``(S, 3)``."""
+    j = template.node_of[which]
+    turned = np.einsum("sk,skab,sb->sa", template.weight[which], state.rotation[j], template.normals[which])
+    return turned / np.maximum(np.linalg.norm(turned, axis=1, keepdims=True), 1e-12)
+
+
+def _skew(u: np.ndarray) -> np.ndarray:
+    """``[u]_x``, the cross-product matrices of ``u : (..., 3)``, ``(..., 3, 3)``."""
+    z = np.zeros(u.shape[:-1])
+    x, y, w = u[..., 0], u[..., 1], u[..., 2]
+    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
+
+
+def _data_rows(template: Template, state: NodeState, pairs: _Pairs, point_weight: float):
+    """Residuals and Jacobian entries of the data term: per pair one point-to-plane row and
+    three point-to-point rows (weighted ``sqrt(point_weight)``), in the unknowns
+    ``(omega_k, dp_k)`` of the pair's nodes. Returns ``(residual (R,), cols (R, 6K), vals (R, 6K))``."""
+    i = template.sample[pairs.row]
+    j, w = template.node_of[i], template.weight[i]
+    u = np.einsum("mkab,mkb->mka", state.rotation[j], template.vertices[i][:, None, :] - template.nodes[j])
+    r = np.einsum("mk,mka->ma", w, u + state.position[j]) - pairs.point  # (M, 3)
+    nrm = pairs.normal
+    cols = ((6 * j)[..., None] + np.arange(6)).reshape(len(i), -1)  # (M, 6K)
+    # d v / d omega_k = -w_k [u_k]_x, d v / d dp_k = w_k I.
+    d_omega = -w[..., None, None] * _skew(u)  # (M, K, 3, 3): [m, k, axis, omega]
+    d_pos = w[..., None, None] * np.eye(3)
+    jac = np.concatenate([d_omega, d_pos], axis=3)  # (M, K, 3 axes, 6)
+    plane = np.einsum("ma,mkac->mkc", nrm, jac).reshape(len(i), -1)
+    point = np.sqrt(point_weight) * jac.transpose(0, 2, 1, 3).reshape(len(i), 3, -1)
+    residual = np.concatenate([np.einsum("ma,ma->m", nrm, r), np.sqrt(point_weight) * r.ravel()])
+    all_cols = np.concatenate([cols, np.repeat(cols, 3, axis=0)])
+    return residual, all_cols, np.concatenate([plane, point.reshape(3 * len(i), -1)])
+
+
+def _rigidity_rows(template: Template, state: NodeState, arms: np.ndarray):
+    """Residuals and Jacobian entries of the graph's rigidity: node ``e1`` where node ``e0``'s
+    pose puts it, against where it is. Returns ``(residual (3E,), cols (3E, 5), vals (3E, 5))``."""
+    e0, e1 = template.edges[:, 0], template.edges[:, 1]
+    arm = np.einsum("eab,eb->ea", state.rotation[e0], arms)
+    r = arm + state.position[e0] - state.position[e1]
+    axis = np.arange(3)
+    cols = np.concatenate(
+        [
+            np.broadcast_to((6 * e0)[:, None, None] + axis, (len(e0), 3, 3)),
+            (6 * e0 + 3)[:, None, None] + axis[:, None],
+            (6 * e1 + 3)[:, None, None] + axis[:, None],
+        ],
+        axis=2,
+    )
+    ones = np.ones((len(e0), 3, 1))
+    vals = np.concatenate([-_skew(arm), ones, -ones], axis=2)
+    return r.ravel(), cols.reshape(-1, 5), vals.reshape(-1, 5)
+
+
+def _gauss_newton_step(
+    template: Template,
+    state: NodeState,
+    pairs: _Pairs,
+    stiffness: float,
+    start: NodeState,
+    inertia: float,
+    arms: np.ndarray,
+) -> NodeState:
+    """One damped Gauss-Newton step on data + ``stiffness`` x rigidity, in each node's rotation
+    increment (left-multiplied) and translation: a sparse ``6N x 6N`` system, solved
+    inexactly by conjugate gradients (the next step corrects what this one leaves).
+
+    ``inertia`` weighs each node's distance from its pose in ``start``; ``arms`` ``(E, 3)``
+    are the graph's edges in the frame of their first node as rigidity keeps them."""
     import scipy.sparse as sp
 
-    j, w = template.node_of, template.weight
     n = len(template.nodes)
-    rel = template.vertices[:, None, :] - template.nodes[j]
-    # v = sum_k w_k (R_k rel_k + g'_k): linear in the positions g' once the rotations are held.
-    rotated = np.einsum("vk,vka->va", w, np.einsum("vkab,vkb->vka", state.rotation[j], rel))
-    wt = weights
-    rows = np.repeat(np.arange(len(j)), j.shape[1])
-    cols, vals = j.ravel(), w.ravel()
-    W = sp.csr_matrix((vals, (rows, cols)), shape=(len(j), n))
-    a = (W.T @ W.multiply(wt[:, None])).toarray()
-    b = W.T @ (wt[:, None] * (goals - rotated))
-    # Rigidity: node k seen from node j where j's rotation puts it.
-    e0, e1 = template.edges[:, 0], template.edges[:, 1]
-    arm = np.einsum("eab,eb->ea", state.rotation[e0], template.nodes[e1] - template.nodes[e0])
-    scale = stiffness * max(wt.sum(), 1.0) / max(len(e0), 1)
-    D = sp.csr_matrix(
-        (np.r_[np.ones(len(e0)), -np.ones(len(e0))], (np.r_[np.arange(len(e0)), np.arange(len(e0))], np.r_[e1, e0])),
-        shape=(len(e0), n),
-    )
-    a += scale * (D.T @ D).toarray()
-    b += scale * (D.T @ arm)
-    a[np.diag_indices(n)] += 1e-9 * max(scale, 1.0)  # nodes that nothing reaches stay defined
-    position = np.linalg.solve(a, b)
-    # Rotations: Procrustes of each node's rest neighbourhood onto where it now is.
-    cov = np.zeros((n, 9))
-    target_rel = goals[:, None, :] - position[j]  # (V, K, 3)
-    outer = np.einsum("vk,vka,vkb->vkab", w * wt[:, None], target_rel, rel).reshape(-1, 9)
-    for c in range(9):
-        cov[:, c] += np.bincount(j.ravel(), weights=outer[:, c], minlength=n)
-    edge_outer = np.einsum("ea,eb->eab", position[e1] - position[e0], template.nodes[e1] - template.nodes[e0])
-    for c in range(9):
-        cov[:, c] += scale * np.bincount(e0, weights=edge_outer.reshape(-1, 9)[:, c], minlength=n)
-    u, _, vt = np.linalg.svd(cov.reshape(n, 3, 3))
-    flip = np.sign(np.linalg.det(u @ vt))
-    u[:, :, 2] *= flip[:, None]
-    return NodeState(u @ vt, position)
+    r_d, c_d, v_d = _data_rows(template, state, pairs, template.params.point_weight)
+    r_r, c_r, v_r = _rigidity_rows(template, state, arms)
+    # Rigidity weighed against the data's size, so ``stiffness`` does not depend on the counts.
+    scale = np.sqrt(stiffness * max(len(pairs.row), 1) / max(len(template.edges), 1))
+
+    def normal(r, c, v):
+        rows = np.repeat(np.arange(len(r)), c.shape[1])
+        jac = sp.csr_matrix((v.ravel(), (rows, c.ravel())), shape=(len(r), 6 * n))
+        return (jac.T @ jac).tocsc(), jac.T @ r
+
+    a_d, b_d = normal(r_d, c_d, v_d)
+    a_r, b_r = normal(scale * r_r, c_r, scale * v_r)
+    a, b = a_d + a_r, b_d + b_r
+    if inertia > 0:
+        # Pull towards the start (the prediction): where the data leave the pose free (a
+        # surface sliding along itself, a limb twisting about its axis) it stays predicted.
+        c = inertia * max(len(pairs.row), 1) / n
+        reach = template.params.node_spacing * template.height
+        turn = np.einsum("nab,ncb->nac", start.rotation, state.rotation)
+        omega = 0.5 * np.stack(
+            [turn[:, 2, 1] - turn[:, 1, 2], turn[:, 0, 2] - turn[:, 2, 0], turn[:, 1, 0] - turn[:, 0, 1]], 1
+        )
+        diag = np.tile(np.r_[np.full(3, reach**2), np.ones(3)], n)
+        a = a + c * sp.diags(diag)
+        b = b - c * diag * np.column_stack([omega, start.position - state.position]).ravel()
+    step = _block_cg(a.tocsr(), -b, n).reshape(n, 6)
+    return NodeState(_rodrigues(step[:, :3]) @ state.rotation, state.position + step[:, 3:])
+
+
+def _block_cg(a, b: np.ndarray, n: int) -> np.ndarray:
+    """``a^-1 b`` by conjugate gradients preconditioned by the inverses of ``a``'s ``6 x 6``
+    diagonal blocks (a node each), from zero, ``CG_ITERATIONS`` at most.
+
+    Why not a factorisation: SuperLU takes 36-80 ms for the ``2016 x 2016`` system of 336
+    nodes (fill-in), 60 preconditioned iterations ~10 ms to 1 % of the exact step."""
+    from scipy.sparse.linalg import LinearOperator, cg
+
+    coo = a.tocoo()
+    on = coo.row // 6 == coo.col // 6
+    blocks = np.zeros((n, 6, 6))
+    blocks[coo.row[on] // 6, coo.row[on] % 6, coo.col[on] % 6] = coo.data[on]
+    inv = np.linalg.inv(blocks + 1e-12 * np.eye(6))
+    pre = LinearOperator(a.shape, matvec=lambda x: np.einsum("nab,nb->na", inv, x.reshape(n, 6)).ravel())
+    x, _ = cg(a, b, M=pre, maxiter=CG_ITERATIONS, rtol=1e-6)
+    return x
+
+
+def _rodrigues(omega: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``exp([omega]_x)``, ``(N, 3, 3)``."""
+    theta = np.linalg.norm(omega, axis=1)
+    k = _skew(omega / np.maximum(theta, 1e-12)[:, None])
+    s, c = np.sin(theta)[:, None, None], np.cos(theta)[:, None, None]
+    return np.eye(3) + s * k + (1 - c) * (k @ k)
+
+
+def _detail(template: Template, coarse: np.ndarray, target: MeshSurface, reach: float) -> np.ndarray:
+    """The detail stage: vertices onto their exact closest points (where the normals agree and
+    within ``reach``), keeping the coarse fit's Laplacian coordinates."""
+    prm = template.params
+    cos_max = np.cos(np.radians(MAX_NORMAL_ANGLE))
+    pull = prm.detail * (template.laplacian.T @ (template.laplacian @ coarse))  # type: ignore[attr-defined,operator]
+    x = coarse
+    for _ in range(prm.detail_iterations):
+        q, d, tri, bary = target.closest(x)
+        agree = np.einsum("ij,ij->i", vertex_normals(x, template.faces), target.normals_at(tri, bary)) > cos_max
+        # Constant unit weights keep the factorisation: where no correspondence is kept the
+        # vertex's goal is where it is.
+        goal = np.where(((d < reach) & agree)[:, None], q, x)
+        x = template.detail_solve(goal + pull)
+    return x
+
+
+def _spread_sample(n: int, count: int) -> np.ndarray:
+    """``count`` of ``n`` indices (all if fewer), drawn without replacement by a fixed seed."""
+    if count >= n:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(0).choice(n, count, replace=False))
 
 
 def _node_indices(v: np.ndarray, spacing: float) -> np.ndarray:

@@ -27,7 +27,6 @@ times cheaper; the detail stage and the residuals use exact closest points.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 
@@ -73,9 +72,9 @@ class FitParams:
         Share of the point-to-point distance in the data term (the rest point-to-plane).
     inertia : float
         Weight of the start pose (the prediction) against the data.
-    rigid_from : {"rest", "start"}
-        The shape of the graph that rigidity keeps: the template's, or the start pose's (a
-        frame-to-frame prior: what has stretched stays stretched).
+    rest_shape : float
+        The shape of the graph that rigidity keeps, from the start pose's (0: a frame-to-frame
+        prior, what has stretched stays stretched) to the template's (1).
     detail : float
         Weight of the Laplacian coordinates in the detail stage (0: no detail stage).
     detail_iterations : int
@@ -86,12 +85,12 @@ class FitParams:
 
     node_spacing: float = 0.05
     samples: int = 2000
-    stiffness: tuple[float, ...] = (10.0, 1.0, 0.1)
+    stiffness: tuple[float, ...] = (3.0, 0.3, 0.03)
     reach: tuple[float, ...] = (0.15, 0.06, 0.02)
     iterations: int = 3
     point_weight: float = 0.1
     inertia: float = 0.0
-    rigid_from: Literal["rest", "start"] = "rest"
+    rest_shape: float = 0.1
     detail: float = 4.0
     detail_iterations: int = 1
     detail_reach: float = 0.01
@@ -247,10 +246,10 @@ def fit_frame(template: Template, target_vertices: np.ndarray, target_faces: np.
     prm, h = template.params, template.height
     frame = _FrameSide(target, cKDTree(target.vertices), _spread_sample(len(target.vertices), prm.samples))
     e0, e1 = template.edges[:, 0], template.edges[:, 1]
-    if prm.rigid_from == "start":
-        arms = np.einsum("eba,eb->ea", start.rotation[e0], start.position[e1] - start.position[e0])
-    else:
-        arms = template.nodes[e1] - template.nodes[e0]
+    # Rigidity keeps the start's shape of the graph, drawn a little towards the template's
+    # (one term with blended arms: the same minimum as the two terms).
+    arms = np.einsum("eba,eb->ea", start.rotation[e0], start.position[e1] - start.position[e0])
+    arms += prm.rest_shape * (template.nodes[e1] - template.nodes[e0] - arms)
     state = start
     for stiffness, reach in zip(prm.stiffness, prm.reach, strict=True):
         for _ in range(prm.iterations):

@@ -84,7 +84,7 @@ class FitParams:
     """
 
     node_spacing: float = 0.05
-    samples: int = 2000
+    samples: int = 1000
     stiffness: tuple[float, ...] = (3.0, 0.3, 0.03)
     reach: tuple[float, ...] = (0.15, 0.06, 0.02)
     iterations: int = 3
@@ -122,6 +122,8 @@ class Template:
     laplacian : scipy.sparse.csr_matrix
         The uniform Laplacian of the template (V x V).
     params : FitParams
+    pattern : _BlockPattern
+        Where the Gauss-Newton system has blocks.
     """
 
     vertices: np.ndarray
@@ -135,6 +137,7 @@ class Template:
     normals: np.ndarray
     laplacian: object
     params: FitParams
+    pattern: _BlockPattern
     _solve_detail: object = field(repr=False, default=None)
 
     def detail_solve(self, rhs: np.ndarray) -> np.ndarray:
@@ -204,7 +207,10 @@ def make_template(vertices: np.ndarray, faces: np.ndarray, params: FitParams | N
     lap = _uniform_laplacian(f, len(v))
     system = (sp.identity(len(v)) + params.detail * (lap.T @ lap)).tocsc()
     normals = vertex_normals(v, f)
-    return Template(v, f, height, v[nodes], node_of, weight, edges, sample, normals, lap, params, factorized(system))
+    pattern = _BlockPattern.of(edges, len(nodes))
+    return Template(
+        v, f, height, v[nodes], node_of, weight, edges, sample, normals, lap, params, pattern, factorized(system)
+    )
 
 
 def rigid_state(template: Template, rotation: np.ndarray, translation: np.ndarray) -> NodeState:
@@ -337,44 +343,49 @@ def _skew(u: np.ndarray) -> np.ndarray:
 
 
 def _data_rows(template: Template, state: NodeState, pairs: _Pairs, point_weight: float):
-    """Residuals and Jacobian entries of the data term: per pair one point-to-plane row and
-    three point-to-point rows (weighted ``sqrt(point_weight)``), in the unknowns
-    ``(omega_k, dp_k)`` of the pair's nodes. Returns ``(residual (R,), cols (R, 6K), vals (R, 6K))``."""
+    """The data term's rows: per pair one point-to-plane row and three point-to-point rows
+    (weighted ``sqrt(point_weight)``), in the unknowns ``(omega_k, dp_k)`` of the pair's
+    nodes. Returns ``(nodes (M, K), jacobian (M, 4, K, 6), residual (M, 4))``."""
     i = template.sample[pairs.row]
     j, w = template.node_of[i], template.weight[i]
     u = np.einsum("mkab,mkb->mka", state.rotation[j], template.vertices[i][:, None, :] - template.nodes[j])
     r = np.einsum("mk,mka->ma", w, u + state.position[j]) - pairs.point  # (M, 3)
-    nrm = pairs.normal
-    cols = ((6 * j)[..., None] + np.arange(6)).reshape(len(i), -1)  # (M, 6K)
     # d v / d omega_k = -w_k [u_k]_x, d v / d dp_k = w_k I.
-    d_omega = -w[..., None, None] * _skew(u)  # (M, K, 3, 3): [m, k, axis, omega]
-    d_pos = w[..., None, None] * np.eye(3)
-    jac = np.concatenate([d_omega, d_pos], axis=3)  # (M, K, 3 axes, 6)
-    plane = np.einsum("ma,mkac->mkc", nrm, jac).reshape(len(i), -1)
-    point = np.sqrt(point_weight) * jac.transpose(0, 2, 1, 3).reshape(len(i), 3, -1)
-    residual = np.concatenate([np.einsum("ma,ma->m", nrm, r), np.sqrt(point_weight) * r.ravel()])
-    all_cols = np.concatenate([cols, np.repeat(cols, 3, axis=0)])
-    return residual, all_cols, np.concatenate([plane, point.reshape(3 * len(i), -1)])
+    d_omega = -w[..., None, None] * _skew(u)  # (M, K, 3 axes, 3)
+    d_pos = np.broadcast_to(w[..., None, None] * np.eye(3), d_omega.shape)
+    jac = np.concatenate([d_omega, d_pos], axis=3).transpose(0, 2, 1, 3)  # (M, 3 axes, K, 6)
+    plane = np.einsum("ma,makc->mkc", pairs.normal, jac)
+    root = np.sqrt(point_weight)
+    jacobian = np.concatenate([plane[:, None], root * jac], axis=1)
+    residual = np.column_stack([np.einsum("ma,ma->m", pairs.normal, r), root * r])
+    return j, jacobian, residual
 
 
 def _rigidity_rows(template: Template, state: NodeState, arms: np.ndarray):
-    """Residuals and Jacobian entries of the graph's rigidity: node ``e1`` where node ``e0``'s
-    pose puts it, against where it is. Returns ``(residual (3E,), cols (3E, 5), vals (3E, 5))``."""
+    """The graph's rigidity rows: node ``e1`` where node ``e0``'s pose puts it, against where
+    it is. Returns ``(nodes (E, 2), jacobian (E, 3, 2, 6), residual (E, 3))``."""
     e0, e1 = template.edges[:, 0], template.edges[:, 1]
     arm = np.einsum("eab,eb->ea", state.rotation[e0], arms)
     r = arm + state.position[e0] - state.position[e1]
-    axis = np.arange(3)
-    cols = np.concatenate(
-        [
-            np.broadcast_to((6 * e0)[:, None, None] + axis, (len(e0), 3, 3)),
-            (6 * e0 + 3)[:, None, None] + axis[:, None],
-            (6 * e1 + 3)[:, None, None] + axis[:, None],
-        ],
-        axis=2,
-    )
-    ones = np.ones((len(e0), 3, 1))
-    vals = np.concatenate([-_skew(arm), ones, -ones], axis=2)
-    return r.ravel(), cols.reshape(-1, 5), vals.reshape(-1, 5)
+    jac = np.zeros((len(e0), 3, 2, 6))
+    jac[:, :, 0, :3] = -_skew(arm)
+    jac[:, :, 0, 3:] = np.eye(3)
+    jac[:, :, 1, 3:] = -np.eye(3)
+    return template.edges, jac, r
+
+
+def _normal_blocks(pattern: _BlockPattern, nodes: np.ndarray, jac: np.ndarray, residual: np.ndarray):
+    """``J^T J`` as ``6 x 6`` blocks on ``pattern`` and ``J^T r`` ``(N, 6)`` from rows that
+    each touch a few nodes: ``nodes (M, K)``, ``jac (M, R, K, 6)``, ``residual (M, R)``."""
+    m, _, k, _ = jac.shape
+    n = pattern.n
+    outer = np.einsum("mrai,mrbj->mabij", jac, jac).reshape(-1, 36)  # (M K K, 36)
+    keys = (nodes[:, :, None] * n + nodes[:, None, :]).ravel()
+    slot = np.searchsorted(pattern.keys, keys)
+    blocks = np.stack([np.bincount(slot, weights=outer[:, c], minlength=len(pattern.keys)) for c in range(36)], 1)
+    g = np.einsum("mrai,mr->mai", jac, residual).reshape(-1, 6)
+    grad = np.stack([np.bincount(nodes.ravel(), weights=g[:, c], minlength=n) for c in range(6)], 1)
+    return blocks.reshape(-1, 6, 6), grad
 
 
 def _gauss_newton_step(
@@ -386,28 +397,19 @@ def _gauss_newton_step(
     inertia: float,
     arms: np.ndarray,
 ) -> NodeState:
-    """One damped Gauss-Newton step on data + ``stiffness`` x rigidity, in each node's rotation
-    increment (left-multiplied) and translation: a sparse ``6N x 6N`` system, solved
+    """One Gauss-Newton step on data + ``stiffness`` x rigidity, in each node's rotation
+    increment (left-multiplied) and translation: a block-sparse ``6N x 6N`` system, solved
     inexactly by conjugate gradients (the next step corrects what this one leaves).
 
     ``inertia`` weighs each node's distance from its pose in ``start``; ``arms`` ``(E, 3)``
     are the graph's edges in the frame of their first node as rigidity keeps them."""
-    import scipy.sparse as sp
-
-    n = len(template.nodes)
-    r_d, c_d, v_d = _data_rows(template, state, pairs, template.params.point_weight)
-    r_r, c_r, v_r = _rigidity_rows(template, state, arms)
+    pattern = template.pattern
+    n = pattern.n
+    a, b = _normal_blocks(pattern, *_data_rows(template, state, pairs, template.params.point_weight))
     # Rigidity weighed against the data's size, so ``stiffness`` does not depend on the counts.
-    scale = np.sqrt(stiffness * max(len(pairs.row), 1) / max(len(template.edges), 1))
-
-    def normal(r, c, v):
-        rows = np.repeat(np.arange(len(r)), c.shape[1])
-        jac = sp.csr_matrix((v.ravel(), (rows, c.ravel())), shape=(len(r), 6 * n))
-        return (jac.T @ jac).tocsc(), jac.T @ r
-
-    a_d, b_d = normal(r_d, c_d, v_d)
-    a_r, b_r = normal(scale * r_r, c_r, scale * v_r)
-    a, b = a_d + a_r, b_d + b_r
+    scale = stiffness * max(len(pairs.row), 1) / max(len(template.edges), 1)
+    a_r, b_r = _normal_blocks(pattern, *_rigidity_rows(template, state, arms))
+    a, b = a + scale * a_r, b + scale * b_r
     if inertia > 0:
         # Pull towards the start (the prediction): where the data leave the pose free (a
         # surface sliding along itself, a limb twisting about its axis) it stays predicted.
@@ -417,29 +419,49 @@ def _gauss_newton_step(
         omega = 0.5 * np.stack(
             [turn[:, 2, 1] - turn[:, 1, 2], turn[:, 0, 2] - turn[:, 2, 0], turn[:, 1, 0] - turn[:, 0, 1]], 1
         )
-        diag = np.tile(np.r_[np.full(3, reach**2), np.ones(3)], n)
-        a = a + c * sp.diags(diag)
-        b = b - c * diag * np.column_stack([omega, start.position - state.position]).ravel()
-    step = _block_cg(a.tocsr(), -b, n).reshape(n, 6)
+        diag = np.r_[np.full(3, reach**2), np.ones(3)]
+        a[pattern.diagonal] += c * np.diag(diag)
+        b -= c * diag * np.column_stack([omega, start.position - state.position])
+    step = _block_cg(pattern, a, -b.ravel()).reshape(n, 6)
     return NodeState(_rodrigues(step[:, :3]) @ state.rotation, state.position + step[:, 3:])
 
 
-def _block_cg(a, b: np.ndarray, n: int) -> np.ndarray:
-    """``a^-1 b`` by conjugate gradients preconditioned by the inverses of ``a``'s ``6 x 6``
-    diagonal blocks (a node each), from zero, ``CG_ITERATIONS`` at most.
+def _block_cg(pattern: _BlockPattern, blocks: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A^-1 b`` for the block-sparse ``A`` by conjugate gradients preconditioned by the
+    inverses of its diagonal blocks (a node each), from zero, ``CG_ITERATIONS`` at most.
 
     Why not a factorisation: SuperLU takes 36-80 ms for the ``2016 x 2016`` system of 336
     nodes (fill-in), 60 preconditioned iterations ~10 ms to 1 % of the exact step."""
+    import scipy.sparse as sp
     from scipy.sparse.linalg import LinearOperator, cg
 
-    coo = a.tocoo()
-    on = coo.row // 6 == coo.col // 6
-    blocks = np.zeros((n, 6, 6))
-    blocks[coo.row[on] // 6, coo.row[on] % 6, coo.col[on] % 6] = coo.data[on]
-    inv = np.linalg.inv(blocks + 1e-12 * np.eye(6))
+    n = pattern.n
+    a = sp.bsr_matrix((blocks, pattern.indices, pattern.indptr), shape=(6 * n, 6 * n))
+    inv = np.linalg.inv(blocks[pattern.diagonal] + 1e-12 * np.eye(6))
     pre = LinearOperator(a.shape, matvec=lambda x: np.einsum("nab,nb->na", inv, x.reshape(n, 6)).ravel())
     x, _ = cg(a, b, M=pre, maxiter=CG_ITERATIONS, rtol=1e-6)
     return x
+
+
+@dataclass(frozen=True)
+class _BlockPattern:
+    """Where the normal matrix has blocks: node pairs ``j * n + k`` sorted (the graph's edges
+    and the diagonal), as a BSR matrix's ``indptr`` and ``indices``, and the diagonal's slots."""
+
+    n: int
+    keys: np.ndarray
+    indptr: np.ndarray
+    indices: np.ndarray
+    diagonal: np.ndarray
+
+    @classmethod
+    def of(cls, edges: np.ndarray, n: int) -> _BlockPattern:
+        """The pattern of a graph with ``n`` nodes and ``edges (E, 2)`` (both directions)."""
+        own = np.arange(n)
+        keys = np.unique(np.r_[edges[:, 0] * n + edges[:, 1], own * n + own])
+        rows, cols = keys // n, keys % n
+        indptr = np.r_[0, np.cumsum(np.bincount(rows, minlength=n))]
+        return cls(n, keys, indptr, cols, np.searchsorted(keys, own * n + own))
 
 
 def _rodrigues(omega: np.ndarray) -> np.ndarray:

@@ -379,13 +379,14 @@ def _normal_blocks(pattern: _BlockPattern, nodes: np.ndarray, jac: np.ndarray, r
     each touch a few nodes: ``nodes (M, K)``, ``jac (M, R, K, 6)``, ``residual (M, R)``."""
     m, _, k, _ = jac.shape
     n = pattern.n
-    outer = np.einsum("mrai,mrbj->mabij", jac, jac).reshape(-1, 36)  # (M K K, 36)
-    keys = (nodes[:, :, None] * n + nodes[:, None, :]).ravel()
-    slot = np.searchsorted(pattern.keys, keys)
-    blocks = np.stack([np.bincount(slot, weights=outer[:, c], minlength=len(pattern.keys)) for c in range(36)], 1)
-    g = np.einsum("mrai,mr->mai", jac, residual).reshape(-1, 6)
-    grad = np.stack([np.bincount(nodes.ravel(), weights=g[:, c], minlength=n) for c in range(6)], 1)
-    return blocks.reshape(-1, 6, 6), grad
+    flat = jac.reshape(m, -1, 6 * k)
+    outer = (flat.transpose(0, 2, 1) @ flat).reshape(m, k, 6, k, 6).transpose(0, 1, 3, 2, 4)  # (M, K, K, 6, 6)
+    slot = np.searchsorted(pattern.keys, (nodes[:, :, None] * n + nodes[:, None, :]).ravel())
+    entry = (36 * slot[:, None] + np.arange(36)).ravel()
+    blocks = np.bincount(entry, weights=outer.ravel(), minlength=36 * len(pattern.keys))
+    g = (residual[:, None, :] @ flat).reshape(-1)  # (M K 6)
+    grad = np.bincount((6 * nodes[..., None] + np.arange(6)).ravel(), weights=g, minlength=6 * n)
+    return blocks.reshape(-1, 6, 6), grad.reshape(n, 6)
 
 
 def _gauss_newton_step(
@@ -438,7 +439,7 @@ def _block_cg(pattern: _BlockPattern, blocks: np.ndarray, b: np.ndarray) -> np.n
     n = pattern.n
     a = sp.bsr_matrix((blocks, pattern.indices, pattern.indptr), shape=(6 * n, 6 * n))
     inv = np.linalg.inv(blocks[pattern.diagonal] + 1e-12 * np.eye(6))
-    pre = LinearOperator(a.shape, matvec=lambda x: np.einsum("nab,nb->na", inv, x.reshape(n, 6)).ravel())
+    pre = LinearOperator(a.shape, matvec=lambda x: (inv @ x.reshape(n, 6, 1)).ravel())
     x, _ = cg(a, b, M=pre, maxiter=CG_ITERATIONS, rtol=1e-6)
     return x
 

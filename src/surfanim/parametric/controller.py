@@ -17,17 +17,36 @@ punch) once, after which the character goes back to what the other commands say.
 Bad commands (unknown names, parameters outside a space's range, a jump with neither height nor
 length) leave a message in ``messages`` and the character carries on with the last valid state:
 out-of-range values are clamped to the range, unknown commands ignored.
+
+The commands are records (``Speed``, ``Direction``, ``Jump``, ``Stop``, ``EnterSpace``,
+``SetParameter`` of :mod:`surfanim.parametric.commands`), decoded once where they come in (a
+script file, a JSON object given to :meth:`Controller.command`) or built by the viewer from its
+widgets. Each tick returns a frozen :class:`Status`, read as fields (the weights per source are
+computed there once); ``Status.to_json()`` is the dict the reports carry.
 """
 
 from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 
+from surfanim.parametric.commands import (
+    Command,
+    Direction,
+    EnterSpace,
+    Ignored,
+    Jump,
+    Scheduled,
+    SetParameter,
+    Speed,
+    Stop,
+    schedule,
+)
 from surfanim.parametric.graph import L_MAX, ParametricGraph
 from surfanim.parametric.motion import place
 
@@ -36,6 +55,8 @@ from surfanim.parametric.motion import place
 CROSSFADE, DU_FREE = 5, 0.04
 #: The commands every graph has; each space's parameter name is one more (module docstring).
 COMMANDS = ("speed", "direction", "jump", "stop", "space")
+#: The record types ``Controller.command`` takes as they are (anything else is decoded).
+COMMAND_TYPES = get_args(Command)
 
 
 @dataclass
@@ -103,6 +124,100 @@ class Fade:
     left: int
 
 
+@dataclass(frozen=True)
+class Clip:
+    """A clip (a jump, a punch) the commands asked to play once.
+
+    Attributes
+    ----------
+    space : str
+        The clip's space.
+    u : float
+        Its weight there.
+    values : dict
+        The parameter values asked for, by name (a jump's clamped ``length`` or ``height``).
+    """
+
+    space: str
+    u: Any  # as State.u
+    values: Mapping[str, float]
+
+    def to_json(self) -> dict:
+        """``{"space", "u", **values}``, as ``run_script``'s ``requested`` has it."""
+        return {"space": self.space, "u": self.u, **self.values}
+
+
+@dataclass(frozen=True, eq=False)  # eq=False: compared by identity, its arrays have no truth value
+class Status:
+    """What a tick shows: the character's space, pose in it, weights and root.
+
+    Attributes
+    ----------
+    frame : int
+        Frames stepped so far.
+    node : str
+        The current space.
+    k : float
+        Fractional sample in it.
+    u : float or (2,) float
+        Its weight (a ``(2,)`` array in a grid of sources; a copy).
+    weights : (S,) float
+        Per source of the space, summing to 1: the one computation of them that the reports,
+        the page and the 4D Video Textures read.
+    sources : tuple of str
+        The space's sources, in ``weights``' order.
+    x, z : float
+        The root's ground position, metres.
+    heading : float
+        The root's heading, radians about +y.
+    in_transition : bool
+        A transition is being played (its plan, or the cross-fade after it).
+    tick_ms : float
+        Wall time of the tick, milliseconds.
+    """
+
+    frame: int
+    node: str
+    k: float
+    u: Any
+    weights: np.ndarray
+    sources: tuple[str, ...]
+    x: float
+    z: float
+    heading: float
+    in_transition: bool
+    tick_ms: float
+
+    @property
+    def heading_deg(self) -> float:
+        """The root's heading, degrees about +y."""
+        return float(np.degrees(self.heading))
+
+    def to_json(self) -> dict:
+        """The status as a JSON dict.
+
+        Returns
+        -------
+        dict
+            ``frame``, ``node``, ``k``, ``u``, ``weights`` (per source, rounded to 3 decimals),
+            ``sources``, ``x``, ``z`` (metres), ``heading_deg``, ``in_transition`` and
+            ``tick_ms``.
+        """
+        return {
+            "frame": self.frame,
+            "node": self.node,
+            "k": self.k,
+            "u": self.u.tolist() if isinstance(self.u, np.ndarray) else self.u,
+            "weights": self.weights.round(3).tolist(),
+            "sources": list(self.sources),
+            "x": self.x,
+            "z": self.z,
+            "heading_deg": self.heading_deg,
+            "in_transition": self.in_transition,
+            "tick_ms": self.tick_ms,
+        }
+
+
 @dataclass
 class Controller:
     """A character driven by commands on a 4D Parametric Motion Graph (see the module docstring).
@@ -153,7 +268,7 @@ class Controller:
         self.speed = 0.0
         self.direction = 0.0
         self.stopped = True
-        self.jump: dict | None = None
+        self.jump: Clip | None = None
         self.plan: deque = deque()
         self.fade: Fade | None = None
         self.frame = 0
@@ -165,60 +280,72 @@ class Controller:
 
     # -- commands -----------------------------------------------------------------------------
 
-    def command(self, cmd: dict) -> None:
+    def command(self, cmd: Command | Mapping) -> None:
         """Apply one command; problems become ``messages`` rather than errors.
 
         Parameters
         ----------
-        cmd : dict
-            Any of ``{"speed": m/s}``, ``{"direction": deg/s}``, ``{"jump": {"length": m}}``
-            or ``{"jump": {"height": m}}``, ``{"stop": true}``; a ``"t"`` key is ignored.
-            Values outside a space's range are clamped to it.
+        cmd : Command or dict
+            A record of :mod:`surfanim.parametric.commands` (``Speed(1.2)``,
+            ``Jump(length=0.8)``, ``EnterSpace("punch", {"strength": 0.7})``...), or a JSON
+            object of them (``{"speed": m/s}``, ``{"direction": deg/s}``, ``{"jump":
+            {"length": m}}``, ``{"stop": true}``...; a ``"t"`` key is ignored), decoded here
+            (``decode_command(..., strict=False)``: what it refuses becomes a message). Values
+            outside a space's range are clamped to it.
         """
-        if not isinstance(cmd, dict) or not cmd:
-            self._say(f'ignored command {cmd!r}: expected an object such as {{"speed": 1.2}}')
+        if isinstance(cmd, COMMAND_TYPES):
+            self._apply(cmd)
             return
-        if "space" in cmd:
-            self._enter(cmd)
-            return
-        for key, value in cmd.items():
-            if key == "t":
-                continue
-            if key not in self.commands:
-                self._say(f"unknown command {key!r} (known: {', '.join(self.commands)}); ignored")
-            elif key == "stop":
+        for c in decode_command(cmd, self.commands, strict=False):
+            self._apply(c)
+
+    def _apply(self, cmd: Command) -> None:
+        match cmd:
+            case Ignored(message):
+                self._say(message)
+            case Stop():
                 self.stopped, self.speed, self.direction, self.goal = True, 0.0, 0.0, None
-            elif key == "speed":
-                loc = self.roles.locomotion
-                v = self._number(key, value)
-                if loc is None:
-                    self._say(
-                        "speed: this graph has no locomotion space (a cyclic space with a speed parameter); ignored"
-                    )
-                elif v is not None:
-                    self.speed = self._clamped(loc, "speed", v)
-                    self.stopped = self.speed <= 0
-                    self.goal = None
-                    self._note_turn_speed()
-            elif key == "direction":
-                v = self._number(key, value)
-                if v is None:
-                    pass
-                elif self.roles.turn is None:
-                    if v:
-                        self._say(
-                            f"direction {v:g}: this graph has no turn space (a cyclic space with a direction "
-                            "parameter): the character goes straight"
-                        )
+            case Speed(value):
+                self._set_speed(value)
+            case Direction(value):
+                self._set_direction(value)
+            case Jump():
+                self._jump(cmd)
+            case SetParameter(name, value):
+                space = self._space_with(name)
+                if space is None:
+                    self._say(f"unknown command {name!r} (known: {', '.join(self.commands)}); ignored")
                 else:
-                    self.direction = self._clamped(self.roles.turn, "direction", v)
-                    if self.stopped and self.direction:
-                        self._say("direction given while stopped: it applies once a speed is set")
-                    self._note_turn_speed()
-            elif key == "jump":
-                self._jump(value)
-            elif key != "direction":  # a space's own parameter
-                self._enter({"space": self._space_with(key), key: value})
+                    self._enter(EnterSpace(space, {name: value}))
+            case EnterSpace():
+                self._enter(cmd)
+
+    def _set_speed(self, value: float) -> None:
+        loc = self.roles.locomotion
+        v = self._number("speed", value)
+        if loc is None:
+            self._say("speed: this graph has no locomotion space (a cyclic space with a speed parameter); ignored")
+        elif v is not None:
+            self.speed = self._clamped(loc, "speed", v)
+            self.stopped = self.speed <= 0
+            self.goal = None
+            self._note_turn_speed()
+
+    def _set_direction(self, value: float) -> None:
+        v = self._number("direction", value)
+        if v is None:
+            pass
+        elif self.roles.turn is None:
+            if v:
+                self._say(
+                    f"direction {v:g}: this graph has no turn space (a cyclic space with a direction "
+                    "parameter): the character goes straight"
+                )
+        else:
+            self.direction = self._clamped(self.roles.turn, "direction", v)
+            if self.stopped and self.direction:
+                self._say("direction given while stopped: it applies once a speed is set")
+            self._note_turn_speed()
 
     def _note_turn_speed(self) -> None:
         """Say so when a turn is asked at a speed its space does not go at: a turn space plays
@@ -242,31 +369,31 @@ class Controller:
         own = [name for sp in self.graph.spaces.values() for name in sp.spec.names]
         return tuple(dict.fromkeys([*COMMANDS, *own]))
 
-    def _space_with(self, parameter: str) -> str:
-        """The space whose parameter is ``parameter``: the current one if it is, else the first."""
+    def _space_with(self, parameter: str) -> str | None:
+        """The space whose parameter is ``parameter``: the current one if it is, else the
+        first; None if none has it."""
         if parameter in self.graph.spaces[self.state.node].spec.names:
             return self.state.node
-        return next(n for n, sp in self.graph.spaces.items() if parameter in sp.spec.names)
+        return next((n for n, sp in self.graph.spaces.items() if parameter in sp.spec.names), None)
 
-    def _enter(self, cmd: dict) -> None:
-        """``{"space": NAME}`` with or without its parameter's value: go there (a cyclic space
-        until another command, a clip once)."""
-        name = cmd["space"]
+    def _enter(self, cmd: EnterSpace) -> None:
+        """Go to ``cmd.space`` with its parameters' values, if any (a cyclic space until
+        another command, a clip once)."""
+        name = cmd.space
         if name not in self.graph.spaces:
             self._say(f"unknown space {name!r} (spaces: {', '.join(self.graph.spaces)}); ignored")
             return
         sp = self.graph.spaces[name]
-        others = [k for k in cmd if k not in ("t", "space")]
-        wrong = [k for k in others if k not in sp.spec.names]
+        wrong = [k for k in cmd.parameters if k not in sp.spec.names]
         if wrong:
             has = f"its parameters are {list(sp.spec.names)}" if sp.spec.names else "it has no parameter"
             self._say(f"space {name!r}: {wrong[0]!r} is not its parameter ({has}); ignored")
             return
         u = self.state.u if name == self.state.node else sp.origin
-        if others:
+        if cmd.parameters:
             values = {}
-            for k in others:
-                v = self._number(k, cmd[k])
+            for k, given in cmd.parameters.items():
+                v = self._number(k, given)
                 if v is None:
                     return
                 values[k] = self._clamped(name, k, v)
@@ -274,29 +401,25 @@ class Controller:
         if sp.cyclic:
             self.goal, self.stopped = (name, u), False
         else:
-            self.jump = {"space": name, "u": u, **{k: cmd[k] for k in others}}
+            self.jump = Clip(name, u, dict(cmd.parameters))
 
-    def _jump(self, value) -> None:
-        if not isinstance(value, dict) or len({"length", "height"} & set(value)) != 1:
-            self._say(f'jump {value!r}: give exactly one of {{"length": m}} or {{"height": m}}; ignored')
-            return
-        kind = "length" if "length" in value else "height"
+    def _jump(self, cmd: Jump) -> None:
+        kind = cmd.kind
         role = self.roles.jump_length if kind == "length" else self.roles.jump_height
         if role is None or role not in self.graph.spaces:
             self._say(f"jump {kind}: this graph has no such jump space; ignored")
             return
-        v = self._number(f"jump {kind}", value[kind])
+        v = self._number(f"jump {kind}", cmd.value)
         if v is not None:
             value = self._clamped(role, kind, v)
             m = self.graph.spaces[role].map
             assert m is not None  # a jump space has a parameter
-            self.jump = {"space": role, "u": m.inverse(value)[0], kind: value}
+            self.jump = Clip(role, m.inverse(value)[0], {kind: value})
 
-    def _number(self, name, value):
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            v = float("nan")
+    def _number(self, name: str, value: float) -> float | None:
+        """``value``, or None with a message where it is not finite (a record built directly,
+        such as the page's ``Speed(nan)``: what is decoded is checked already)."""
+        v = float(value)
         if not np.isfinite(v):
             self._say(f"{name} {value!r} is not a number; ignored")
             return None
@@ -333,7 +456,7 @@ class Controller:
         """(space, weight) the current commands ask for."""
         r = self.roles
         if self.jump is not None:
-            return self.jump["space"], self.jump["u"]
+            return self.jump.space, self.jump.u
         if self.goal is not None:
             return self.goal
         if self.stopped or self.speed <= 0 or r.locomotion is None:
@@ -383,7 +506,7 @@ class Controller:
 
     # -- time -----------------------------------------------------------------------------------
 
-    def tick(self, dt: float) -> tuple[np.ndarray, dict]:
+    def tick(self, dt: float) -> tuple[np.ndarray, Status]:
         """Advance ``dt`` seconds, running the frames that fall due.
 
         Parameters
@@ -395,7 +518,7 @@ class Controller:
         -------
         mesh : (V, 3) float32
             The world-space mesh, interpolated between the last two frames, metres.
-        status : dict
+        status : Status
             As :meth:`status`, with this tick's wall time.
         """
         t0 = time.perf_counter()
@@ -407,8 +530,8 @@ class Controller:
         mesh = self._last if a < 1e-6 else ((1 - a) * self._prev + a * self._last).astype(np.float32)
         return mesh, self.status(time.perf_counter() - t0)
 
-    def status(self, seconds: float = 0.0) -> dict:
-        """The character's state as a JSON dict.
+    def status(self, seconds: float = 0.0) -> Status:
+        """The character's state now.
 
         Parameters
         ----------
@@ -417,25 +540,24 @@ class Controller:
 
         Returns
         -------
-        dict
-            ``frame``, ``node``, ``k``, ``u``, ``weights`` (per source), ``sources``, ``x``,
-            ``z`` (metres), ``heading_deg``, ``in_transition`` and ``tick_ms``.
+        Status
+            Its ``to_json()`` is the dict reports and scripts carry.
         """
         s = self.state
         sp = self.graph.spaces[s.node]
-        return {
-            "frame": self.frame,
-            "node": s.node,
-            "k": s.k,
-            "u": s.u.tolist() if isinstance(s.u, np.ndarray) else s.u,
-            "weights": sp.weights(s.u).round(3).tolist(),
-            "sources": sp.spec.sources,
-            "x": s.x,
-            "z": s.z,
-            "heading_deg": float(np.degrees(s.heading)),
-            "in_transition": bool(self.plan) or self.fade is not None,
-            "tick_ms": 1000 * seconds,
-        }
+        return Status(
+            frame=self.frame,
+            node=s.node,
+            k=s.k,
+            u=s.u.copy() if isinstance(s.u, np.ndarray) else s.u,
+            weights=sp.weights(s.u),
+            sources=tuple(sp.spec.sources),
+            x=s.x,
+            z=s.z,
+            heading=s.heading,
+            in_transition=bool(self.plan) or self.fade is not None,
+            tick_ms=1000 * seconds,
+        )
 
     def _rate(self, node: str, u: float) -> float:
         sp = self.graph.spaces[node]
@@ -541,15 +663,17 @@ class Controller:
         return place(p, s.x, s.z, s.heading)
 
 
-def run_script(controller: Controller, commands: list[dict], seconds: float, progress=None) -> dict:
+def run_script(controller: Controller, commands: Sequence[Mapping | Scheduled], seconds: float, progress=None) -> dict:
     """Drive ``controller`` offline at its frame rate.
 
     Parameters
     ----------
     controller : Controller
         Fresh or running; it is advanced in place.
-    commands : list of dict
-        Commands (:meth:`Controller.command`), each applied at its ``t`` (seconds, default 0).
+    commands : list of dict or Scheduled
+        Each applied at its ``t`` (seconds, default 0): script entries as JSON objects
+        (:meth:`Controller.command`'s, decoded here, what they get wrong becoming messages), or
+        decoded already (``commands.schedule``).
     seconds : float
         Length of the run; F = ``round(seconds * controller.fps)`` frames.
     progress : callable, optional
@@ -558,19 +682,20 @@ def run_script(controller: Controller, commands: list[dict], seconds: float, pro
     Returns
     -------
     dict
-        ``vertices`` ``(F, V, 3) float32`` (world space, metres), ``status`` (per frame, as
-        :meth:`Controller.status`) and ``requested`` (per frame: ``speed``, ``direction``,
-        ``jump``).
+        ``vertices`` ``(F, V, 3) float32`` (world space, metres), ``status`` (per frame, a
+        :class:`Status`) and ``requested`` (per frame: ``speed``, ``direction``, ``jump``).
     """
     n = int(round(seconds * controller.fps))
     dt = 1.0 / controller.fps
-    cmds = sorted(commands, key=lambda c: float(c.get("t", 0.0)))
+    entries = [c if isinstance(c, Scheduled) else schedule(c, controller.commands, strict=False) for c in commands]
+    entries.sort(key=lambda e: e.t)
     i = 0
     verts, status, requested = [], [], []
     for f in range(n):
         t = f * dt
-        while i < len(cmds) and float(cmds[i].get("t", 0.0)) <= t + 1e-9:
-            controller.command(cmds[i])
+        while i < len(entries) and entries[i].t <= t + 1e-9:
+            for c in entries[i].commands:
+                controller.command(c)
             i += 1
         mesh, st = controller.tick(dt) if f else (controller._last, controller.status())
         verts.append(mesh)
@@ -579,7 +704,7 @@ def run_script(controller: Controller, commands: list[dict], seconds: float, pro
             {
                 "speed": 0.0 if controller.stopped else controller.speed,
                 "direction": controller.direction,
-                "jump": dict(controller.jump) if controller.jump else None,
+                "jump": controller.jump.to_json() if controller.jump else None,
             }
         )
         if progress is not None:

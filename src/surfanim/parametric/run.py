@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,15 +23,27 @@ from surfanim.data.records import FrameSource
 from surfanim.errors import InputError
 from surfanim.files import check_name, check_output
 from surfanim.outputs import result_folder
+from surfanim.parametric.commands import (
+    JUMP_KEYS,  # noqa: F401 - where readers of the script format found it
+    Direction,
+    EnterSpace,
+    Scheduled,
+    SetParameter,
+    Speed,
+    is_number,
+    schedule,
+)
+
+if TYPE_CHECKING:
+    from surfanim.parametric.controller import Status
 
 #: The keys of a script object.
 SCRIPT_KEYS = ("seconds", "commands")
-#: The keys of a jump command's value.
-JUMP_KEYS = ("length", "height")
 
 
-def check_commands(commands: list[dict], names, where: str = "script") -> None:
-    """Refuse a command key the graph does not take, before anything is built or written.
+def check_commands(commands: list[dict], names, where: str = "script") -> list[Scheduled]:
+    """The script's commands decoded, refusing a key the graph does not take or a value of
+    the wrong type, before anything is built or written.
 
     The controller itself ignores such a key with a message (a live viewer carries on); a
     script is checked whole first, so a misspelt command is a one-line error, not a run that
@@ -45,47 +59,21 @@ def check_commands(commands: list[dict], names, where: str = "script") -> None:
     where : str
         What to name in the message (the script's path).
 
+    Returns
+    -------
+    list of Scheduled
+        Per command, in the script's order, its time and records
+        (``commands.decode_command`` with ``strict``).
+
     Raises
     ------
     InputError
-        A command with a key that is neither ``t`` nor one of ``names``, or a ``jump`` value
-        with a key other than ``JUMP_KEYS``; naming the command and the key.
+        A command with a key that is neither ``t`` nor one of ``names``, a ``jump`` value
+        with a key other than ``JUMP_KEYS``, or a value of the wrong type; naming the command
+        and the key.
     """
-    known = tuple(dict.fromkeys(("t", *names)))
-    for i, c in enumerate(commands):
-        unknown = [k for k in c if k not in known]
-        if unknown:
-            raise InputError(f"{where}: command {i}: unknown key {unknown[0]!r} (known: {', '.join(known)})")
-        jump = c.get("jump")
-        odd = [k for k in jump if k not in JUMP_KEYS] if isinstance(jump, dict) else []
-        if odd:
-            raise InputError(f"{where}: command {i}: jump: unknown key {odd[0]!r} (known: {', '.join(JUMP_KEYS)})")
-        for key, value in c.items():  # the types, strictly: a script is checked before it runs
-            if key == "stop":
-                ok, want = isinstance(value, bool), "true or false"
-            elif key == "space":
-                ok, want = isinstance(value, str), "a space's name"
-            elif key == "jump":
-                ok = isinstance(value, dict) and bool(value) and all(map(is_number, value.values()))
-                want = 'an object such as {"length": 0.8}'
-            else:  # t, speed, direction and the spaces' own parameters
-                ok, want = is_number(value), "a number"
-            if not ok:
-                raise InputError(f"{where}: command {i}: {key} must be {want}, got {json.dumps(value)}")
-
-
-def is_number(value) -> bool:
-    """Whether a JSON value is a finite number (``true`` and ``"10"`` are not).
-
-    Parameters
-    ----------
-    value : any
-
-    Returns
-    -------
-    bool
-    """
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value))
+    names = tuple(names)
+    return [schedule(c, names, f"{where}: command {i}") for i, c in enumerate(commands)]
 
 
 def read_script(path: str | Path) -> dict:
@@ -204,7 +192,7 @@ def achieved_parameters(vertices: np.ndarray, fps: float, window_s: float = 1.0)
 
 
 def commands_reached(
-    commands: list[dict], status: list[dict], achieved: dict, graph, fps: float, settle_s: float = 1.0
+    commands: list[Scheduled], status: list[Status], achieved: dict, graph, fps: float, settle_s: float = 1.0
 ) -> list[dict]:
     """How close the run came to each parameter command, over the second before the next one.
 
@@ -215,9 +203,9 @@ def commands_reached(
 
     Parameters
     ----------
-    commands : list of dict
-        The script's commands, with their ``t`` (seconds).
-    status : list of dict
+    commands : list of Scheduled
+        The script's commands with their times (:func:`check_commands`).
+    status : list of Status
         ``run_script``'s per-frame status (``node``, ``u``).
     achieved : dict
         :func:`achieved_parameters` of the run.
@@ -234,38 +222,20 @@ def commands_reached(
         Per command with a value: ``t``, ``parameter``, ``value``, ``achieved``, ``error_pct``
         (relative to the value; absolute difference for a value of 0), ``window_s``.
     """
-    times = sorted(float(c.get("t", 0.0)) for c in commands)
+    times = sorted(e.t for e in commands)
     n = len(status)
     out = []
-    for c in sorted(commands, key=lambda c: float(c.get("t", 0.0))):
-        t = float(c.get("t", 0.0))
+    for entry in sorted(commands, key=lambda e: e.t):
+        t = entry.t
         later = [x for x in times if x > t + 1e-9]
         end = min(later[0] if later else n / fps, n / fps)
         lo, hi = int(round(max(t, end - settle_s) * fps)), int(round(end * fps))
         if hi <= lo:
             continue
-        for key, value in c.items():
-            if key in ("t", "space", "stop", "jump") or not isinstance(value, (int, float)):
+        for key, value in parameter_values(entry.commands):
+            got = _reached(key, status[lo:hi], achieved, graph, lo, hi, fps)
+            if got is None:
                 continue
-            if key in ("speed", "direction"):
-                # From the window's first frame to its last, both played under this command (a
-                # centred window's mean would take in half a window of the next one).
-                if hi - 1 <= lo:
-                    continue
-                span = (hi - 1 - lo) / fps
-                if key == "speed":
-                    got = float(np.linalg.norm(achieved["ground"][hi - 1] - achieved["ground"][lo])) / span
-                else:
-                    got = float(achieved["heading"][hi - 1] - achieved["heading"][lo]) / span
-            else:
-                vals = []
-                for st in status[lo:hi]:
-                    sp = graph.spaces[st["node"]]
-                    if sp.spec.parameter == key and sp.map is not None:
-                        vals.append(float(np.interp(st["u"], sp.map.u, sp.map.p)))
-                if not vals:
-                    continue
-                got = float(np.mean(vals))
             err = 100 * abs(got - value) / abs(value) if value else abs(got - value)
             out.append(
                 {
@@ -280,7 +250,52 @@ def commands_reached(
     return out
 
 
-def frame_sources(graph, status: list[dict]) -> list[list[FrameSource]]:
+def parameter_values(commands) -> list[tuple[str, float]]:
+    """The (parameter, value) pairs a script entry's commands ask for, in their order: speed,
+    direction, a space's own parameter (a jump and a stop have none).
+
+    Parameters
+    ----------
+    commands : iterable of Command
+
+    Returns
+    -------
+    list of (str, float)
+    """
+    out: list[tuple[str, float]] = []
+    for c in commands:
+        if isinstance(c, Speed):
+            out.append(("speed", c.value))
+        elif isinstance(c, Direction):
+            out.append(("direction", c.value))
+        elif isinstance(c, SetParameter):
+            out.append((c.name, c.value))
+        elif isinstance(c, EnterSpace):
+            out.extend(c.parameters.items())
+    return out
+
+
+def _reached(key: str, window: list[Status], achieved: dict, graph, lo: int, hi: int, fps: float) -> float | None:
+    """The value of parameter ``key`` reached over frames ``lo:hi`` (their ``window`` of
+    status), or None where it cannot be told."""
+    if key in ("speed", "direction"):
+        # From the window's first frame to its last, both played under this command (a
+        # centred window's mean would take in half a window of the next one).
+        if hi - 1 <= lo:
+            return None
+        span = (hi - 1 - lo) / fps
+        if key == "speed":
+            return float(np.linalg.norm(achieved["ground"][hi - 1] - achieved["ground"][lo])) / span
+        return float(achieved["heading"][hi - 1] - achieved["heading"][lo]) / span
+    vals = []
+    for st in window:
+        sp = graph.spaces[st.node]
+        if sp.spec.parameter == key and sp.map is not None:
+            vals.append(float(np.interp(st.u, sp.map.u, sp.map.p)))
+    return float(np.mean(vals)) if vals else None
+
+
+def frame_sources(graph, status: list[Status]) -> list[list[FrameSource]]:
     """Per frame of a controller run, the source frames it shows (what 4D Video Textures
     colour it from).
 
@@ -288,9 +303,9 @@ def frame_sources(graph, status: list[dict]) -> list[list[FrameSource]]:
     ----------
     graph : ParametricGraph
         The graph the run was made on.
-    status : list of dict
+    status : list of Status
         ``run_script``'s per-frame status: the space (``node``), its fractional sample ``k``
-        (of the space's time-warped timeline) and its weight ``u``.
+        (of the space's time-warped timeline) and the weights of its sources.
 
     Returns
     -------
@@ -300,11 +315,11 @@ def frame_sources(graph, status: list[dict]) -> list[list[FrameSource]]:
     """
     out = []
     for st in status:
-        sp = graph.spaces[st["node"]]
+        sp = graph.spaces[st.node]
         out.append(
             [
                 FrameSource(n, float(f), float(w))
-                for n, f, w in zip(sp.spec.sources, sp.frames_at(st["k"]), sp.weights(st["u"]), strict=False)
+                for n, f, w in zip(st.sources, sp.frames_at(st.k), st.weights, strict=False)
                 if w > 0
             ]
         )
@@ -371,77 +386,189 @@ def play_script(
         without ``replace``, ``name`` not a plain file name, a layout the database cannot
         fill.
     """
-    from surfanim.data.sequence import MeshSequence
-    from surfanim.parametric.build import build_parametric_graph
-    from surfanim.parametric.controller import Controller, run_script
-
     if bar is None:
         from surfanim.progress import bar
     out = Path(out)
-    check_output(out, replace)
-    check_name(name)
-    script = check_script(script, where)
-    from surfanim.io.export import check_output_memory
+    script = _check_play(store, script, out, name, replace, where)
+    played = _play(store, script, layout, transition_options, bar=bar, log=log, where=where)
+    seq = _run_sequence(name, played, script)
+    achieved = achieved_parameters(played.run["vertices"], played.fps)
+    textures = _four_dvt_writer(store, played, view_size, camera, bar=bar, log=log) if four_dvt else None
+    report = _play_report(script, played, achieved)
+    for m in played.controller.messages:
+        log(f"note: t={m['time_s']:.2f} s: {m['message']}")
+    with result_folder(out, log=log) as folder:
+        report = _write_play(
+            folder, seq, played, achieved, report, textures, video=video, width=width, height=height, bar=bar
+        )
+    return report
 
-    entries = store.entries
-    check_output_memory(  # before the graph is built: the run's length is known from the script
-        int(np.ceil(script["seconds"] * max((e.fps for e in entries), default=25.0))) + 1,
-        max((e.vertices for e in entries), default=0),
-        'shorten the script ("seconds")',
-    )
-    timings = {}
+
+@dataclass
+class _Played:
+    """A scripted run and what it was made with (:func:`_play`)."""
+
+    sequences: dict
+    graph: Any  # ParametricGraph
+    roles: Any  # Roles
+    controller: Any  # Controller, advanced through the script
+    entries: list[Scheduled]
+    run: dict  # run_script's
+    timings: dict[str, float]
+
+    @property
+    def fps(self) -> float:
+        return self.controller.fps
+
+    @property
+    def first(self):
+        """The idle space's first source: the look (uv, texture, colours) the run is shown in."""
+        return self.sequences[self.graph.spaces[self.roles.idle].spec.sources[0]]
+
+
+def _play(
+    store, script: dict, layout: dict | None, transition_options: dict | None, *, bar, log, where: str
+) -> _Played:
+    """Build the graph of ``layout`` (the studio's by default) and drive its controller with
+    ``script``, its commands decoded (and refused whole if any is wrong) before the build."""
+    from surfanim.parametric.build import build_parametric_graph
+    from surfanim.parametric.controller import Controller, run_script
+
+    timings: dict[str, float] = {}
     t = time.perf_counter()
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}
     if layout is None:
         from surfanim.studio.layout import default_layout
 
         layout = default_layout(sequences)
-    from surfanim.parametric.build import space_specs
-    from surfanim.parametric.controller import COMMANDS
-
-    # Before the spaces are built (and cached in the store): the graph's commands are the
-    # fixed ones and its spaces' parameters, as Controller.commands.
-    check_commands(script["commands"], [*COMMANDS, *(n for spec in space_specs(layout) for n in spec.names)], where)
+    # Before the spaces are built (and cached in the store): decoded once, here.
+    entries = check_commands(script["commands"], layout_commands(layout), where)
     graph, roles = build_parametric_graph(sequences, layout, bar=bar, log=log, store=store)
     timings["build"] = time.perf_counter() - t
     fps = float(next(iter(graph.spaces.values())).fps)
     controller = Controller(graph, roles, fps=fps, transition_options=dict(transition_options or {}))
     t = time.perf_counter()
     with bar(None, "controller", unit="frame") as step:
-        run = run_script(controller, script["commands"], script["seconds"], progress=step)
+        run = run_script(controller, entries, script["seconds"], progress=step)
     timings["controller"] = time.perf_counter() - t
-    faces = sequences[graph.spaces[roles.idle].spec.sources[0]].faces
-    first = sequences[graph.spaces[roles.idle].spec.sources[0]]
-    seq = MeshSequence(
-        name,
+    return _Played(sequences, graph, roles, controller, entries, run, timings)
+
+
+def _four_dvt_writer(store, played: _Played, view_size: int, camera, *, bar, log) -> Callable[[Path], dict]:
+    """The captures of the source frames the run shows (made now for studio sequences that
+    have none), and the writer of its 4D Video Textures into a folder (``write_4dvt``)."""
+    from surfanim.appearance.texture import captures_for, frames_needed, write_4dvt
+    from surfanim.studio.capture import is_studio, studio_capture
+
+    run = played.run
+    per_frame = frame_sources(played.graph, run["status"])
+    captures = captures_for(
+        store,
+        frames_needed(per_frame),
+        played.sequences,
+        size=view_size,
+        bar=bar,
+        log=log,
+        make_missing=studio_capture,
+        makes=is_studio,
+    )
+    headings = np.array([s.heading for s in run["status"]])
+    return lambda path: write_4dvt(
+        path,
         run["vertices"],
-        faces,
-        fps=fps,
+        played.first.faces,
+        per_frame,
+        captures,
+        played.sequences,
+        size=view_size,
+        fps=played.fps,
+        headings=headings,
+        bar=bar,
+        camera=camera,
+    )
+
+
+def _write_play(
+    folder, seq, played: _Played, achieved: dict, report: dict, textures, *, video: bool, width: int, height: int, bar
+) -> dict:
+    """Into the result folder: the run's sequence, its parameters' plot, its video and 4D
+    Video Textures (``textures(path)``, if any) and the report, made strict JSON. Returns the
+    report written."""
+    run, timings = played.run, played.timings
+    folder.add_sequence(seq)
+    folder.add_picture(
+        "parameters.png", lambda path: plot_parameters(run["requested"], run["status"], achieved, played.fps, path)
+    )
+    if video:
+        timings["render"] = folder.add_video(seq, width=width, height=height, bar=bar)
+    if textures is not None:
+        report["4dvt"] = textures(folder.path)
+        timings["4dvt"] = report["4dvt"]["seconds"]
+    report = finite_report(report)  # strict JSON: a value that cannot be measured is null, not NaN
+    folder.add_report(report)
+    return report
+
+
+def _check_play(store, script, out: Path, name: str, replace: bool, where: str) -> dict:
+    """:func:`play_script`'s checks before anything is read: the output, the name, the
+    script, and the memory its run will take. Returns the checked script."""
+    from surfanim.io.export import check_output_memory
+
+    check_output(out, replace)
+    check_name(name)
+    script = check_script(script, where)
+    entries = store.entries
+    check_output_memory(  # before the graph is built: the run's length is known from the script
+        int(np.ceil(script["seconds"] * max((e.fps for e in entries), default=25.0))) + 1,
+        max((e.vertices for e in entries), default=0),
+        'shorten the script ("seconds")',
+    )
+    return script
+
+
+def layout_commands(layout: dict) -> list[str]:
+    """The command names a layout's graph will take, known before its spaces are built: the
+    fixed ones and its spaces' parameters, as ``Controller.commands``.
+
+    Parameters
+    ----------
+    layout : dict
+        Spaces, links and roles (``surfanim.parametric.build.read_layout``).
+
+    Returns
+    -------
+    list of str
+    """
+    from surfanim.parametric.build import space_specs
+    from surfanim.parametric.controller import COMMANDS
+
+    return [*COMMANDS, *(n for spec in space_specs(layout) for n in spec.names)]
+
+
+def _run_sequence(name: str, played: _Played, script: dict):
+    """The run as a MeshSequence, in the look (uv, texture, colours) of its idle source."""
+    from surfanim.data.sequence import MeshSequence
+
+    first = played.first
+    return MeshSequence(
+        name,
+        played.run["vertices"],
+        first.faces,
+        fps=played.fps,
         uv=first.uv,
         uv_faces=first.uv_faces,
         texture=first.texture,
         colors=first.colors,  # the character's vertex colours (a rigged GLB's), shared by every space
         metadata={"source": "surfanim play", "script": script},
     )
-    achieved = achieved_parameters(run["vertices"], fps)
-    captures = per_frame = None
-    if four_dvt:
-        from surfanim.appearance.texture import captures_for, frames_needed
-        from surfanim.studio.capture import is_studio, studio_capture
 
-        per_frame = frame_sources(graph, run["status"])
-        captures = captures_for(
-            store,
-            frames_needed(per_frame),
-            sequences,
-            size=view_size,
-            bar=bar,
-            log=log,
-            make_missing=studio_capture,
-            makes=is_studio,
-        )
-    ticks = np.array([s["tick_ms"] for s in run["status"][1:]])
-    report: dict[str, Any] = {
+
+def _play_report(script: dict, played: _Played, achieved: dict) -> dict:
+    """:func:`play_script`'s report (before its 4D Video Textures); the timings are kept by
+    reference, so what is timed later still lands in it."""
+    graph, controller, run, fps = played.graph, played.controller, played.run, played.fps
+    ticks = np.array([s.tick_ms for s in run["status"][1:]])
+    return {
         "script": script,
         "frames": len(run["vertices"]),
         "fps": fps,
@@ -457,44 +584,14 @@ def play_script(
         "links": sorted({tuple(sorted(k)) for k in graph.links}),
         "transition_options": controller.transition_options,
         "transitions": controller.transitions,
-        "commands_reached": commands_reached(script["commands"], run["status"], achieved, graph, fps),
+        "commands_reached": commands_reached(played.entries, run["status"], achieved, graph, fps),
         "messages": controller.messages,
         "tick_ms": {
             "mean": float(ticks.mean()) if len(ticks) else 0.0,
             "max": float(ticks.max()) if len(ticks) else 0.0,
         },
-        "timings": timings,
+        "timings": played.timings,
     }
-    for m in controller.messages:
-        log(f"note: t={m['time_s']:.2f} s: {m['message']}")
-    with result_folder(out, log=log) as folder:
-        folder.add_sequence(seq)
-        folder.add_picture(
-            "parameters.png", lambda path: plot_parameters(run["requested"], run["status"], achieved, fps, path)
-        )
-        if video:
-            timings["render"] = folder.add_video(seq, width=width, height=height, bar=bar)
-        if captures is not None:
-            from surfanim.appearance.texture import write_4dvt
-
-            assert per_frame is not None  # set with captures
-            report["4dvt"] = write_4dvt(
-                folder.path,
-                run["vertices"],
-                faces,
-                per_frame,
-                captures,
-                sequences,
-                size=view_size,
-                fps=fps,
-                headings=np.radians([s["heading_deg"] for s in run["status"]]),
-                bar=bar,
-                camera=camera,
-            )
-            timings["4dvt"] = report["4dvt"]["seconds"]
-        report = finite_report(report)  # strict JSON: a value that cannot be measured is null, not NaN
-        folder.add_report(report)
-    return report
 
 
 def finite_report(value):
@@ -527,7 +624,7 @@ def plot_parameters(requested: list, status: list, achieved: dict, fps: float, o
     ----------
     requested : list of dict
         Per frame, ``run_script``'s ``requested`` (``speed``, ``direction``, ``jump``).
-    status : list of dict
+    status : list of Status
         Per frame, ``run_script``'s ``status`` (its ``node`` shades the active space).
     achieved : dict
         As :func:`achieved_parameters` returns it.
@@ -563,7 +660,7 @@ def plot_parameters(requested: list, status: list, achieved: dict, fps: float, o
     ax[2].set_ylabel("height (m)")
     ax[2].set_xlabel("time (s)")
     # Shade the active space.
-    nodes = [s["node"] for s in status]
+    nodes = [s.node for s in status]
     names = list(dict.fromkeys(nodes))
     for a in ax:
         start = 0

@@ -154,8 +154,8 @@ def test_a_user_named_parameter_and_the_space_command(parametric_studio):
     assert "style" in c.commands and "space" in c.commands
     run = run_script(c, [{"t": 0.5, "style": 0.25}, {"t": 5, "space": "hop"}, {"t": 4, "speed": 2}], 9.0)
     at4 = run["status"][int(4.5 * 25)]
-    assert at4["node"] == "gait" and at4["weights"] == pytest.approx([0.75, 0.25], abs=0.02)
-    nodes = [s["node"] for s in run["status"]]
+    assert at4.node == "gait" and at4.weights == pytest.approx([0.75, 0.25], abs=0.02)
+    nodes = [s.node for s in run["status"]]
     assert "hop" in nodes and nodes[-1] == "gait"  # the clip played once, then back to what was asked
     assert any("no locomotion space" in m["message"] for m in c.messages)
     c.command({"space": "gait", "speed": 1})

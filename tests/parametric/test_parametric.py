@@ -146,7 +146,7 @@ def test_frame_sources_are_the_frames_each_run_frame_shows(pgraph, studio):
     per = frame_sources(graph, run["status"])
     assert len(per) == len(run["status"]) == len(run["vertices"])
     for st, srcs in zip(run["status"], per, strict=False):
-        assert srcs and {s.sequence for s in srcs} <= set(graph.spaces[st["node"]].spec.sources)
+        assert srcs and {s.sequence for s in srcs} <= set(graph.spaces[st.node].spec.sources)
         assert sum(s.weight for s in srcs) == pytest.approx(1.0)
         assert all(s.weight > 0 and 0 <= s.frame <= studio[s.sequence].n_frames - 1 for s in srcs)
     assert any(len(srcs) == 2 for srcs in per)
@@ -165,7 +165,7 @@ def test_scripted_run_follows_commands_smoothly(pgraph):
     assert abs(ach["speed"][fr(2.5)] - 1.3) < 0.1
     assert abs(ach["speed"][fr(5.0)] - 2.0) < 0.15
     assert ach["direction"][fr(7.5)] > 15  # turning left
-    nodes = [s["node"] for s in run["status"]]
+    nodes = [s.node for s in run["status"]]
     assert "jump_length" in nodes[fr(9.0) : fr(11.5)]
     jump = slice(nodes.index("jump_length"), len(nodes) - nodes[::-1].index("jump_length"))
     assert ach["height"][jump].max() > 0.1
@@ -191,7 +191,7 @@ def test_bad_commands_keep_the_character_running(pgraph):
         c.command(bad)
     assert len(c.messages) == 5
     mesh, status = c.tick(1.0)
-    assert np.isfinite(mesh).all() and status["node"] == "stand"
+    assert np.isfinite(mesh).all() and status.node == "stand"
 
 
 def test_spaces_without_correspondence_are_refused(studio):

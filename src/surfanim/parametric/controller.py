@@ -45,6 +45,7 @@ from surfanim.parametric.commands import (
     SetParameter,
     Speed,
     Stop,
+    decode_command,
     schedule,
 )
 from surfanim.parametric.graph import L_MAX, ParametricGraph

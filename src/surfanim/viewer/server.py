@@ -39,15 +39,21 @@ import time
 import traceback
 from collections import deque
 from collections.abc import Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from surfanim.data.colors import PLAIN_COLOR
+from surfanim.parametric.commands import JUMP_KEYS, Direction, EnterSpace, Jump, Speed, Stop
 from surfanim.viewer.camera import GROUND_CELL, GROUND_SECTION, GROUND_SIZE, Follower, ground_of
 from surfanim.viewer.escape import html_text, markdown_text
 from surfanim.viewer.surface import Appearance, Surface
 from surfanim.wording import error_line, plural
+
+if TYPE_CHECKING:
+    from surfanim.parametric.commands import Command
+    from surfanim.parametric.controller import Status
 
 KEY_PREFIX = "keys:"
 _KEYS = ("KeyW", "KeyA", "KeyS", "KeyD", "ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "Space")
@@ -142,6 +148,51 @@ MESSAGE_S = 5.0
 ERROR_S, ERROR_REPEAT_S = 15.0, 10.0
 _TURN_KEYS = frozenset({"KeyA", "KeyD", "ArrowLeft", "ArrowRight"})
 _LONG_FLOAT = re.compile(r"-?\d+\.\d{3,}")
+
+
+@dataclass(frozen=True)
+class PlaybackStatus:
+    """What a tick shows while a stored sequence plays back instead of the character (the
+    controller's ticks return a ``Status``).
+
+    Attributes
+    ----------
+    sequence : str
+        The sequence played, as the playback list names it.
+    frame : int
+        Its frame shown.
+    """
+
+    sequence: str
+    frame: int
+
+
+def status_markdown(status: Status | PlaybackStatus, rate: float) -> str:
+    """The page's status lines for a tick: the space and its weights, or the sequence played
+    back; the update rate and the tick's time.
+
+    Parameters
+    ----------
+    status : Status or PlaybackStatus
+    rate : float
+        Updates sent per second.
+
+    Returns
+    -------
+    str
+        Markdown, its names escaped.
+    """
+    if isinstance(status, PlaybackStatus):
+        space, weights, tick_ms = f"playback {status.sequence}", "", 0.0
+    else:
+        space, tick_ms = status.node, status.tick_ms
+        weights = ", ".join(
+            f"{markdown_text(n)} {w:.2f}" for n, w in zip(status.sources, status.weights, strict=False) if w > 0
+        )
+    return (
+        f"**space** {markdown_text(space)}  \n**weights** {weights or '-'}  \n"
+        f"**updates** {rate:.1f}/s, tick {tick_ms:.2f} ms  \n"
+    )
 
 
 def page_message(text: str) -> str:
@@ -318,6 +369,35 @@ class Viewer:
         s, g, r = self.server, self.graph, self.roles
         self.error_md = s.gui.add_markdown("", visible=False)
         self.status_md = s.gui.add_markdown("starting")
+        self._motion_controls()
+        kinds = self._jump_controls()
+        stop = s.gui.add_button("stop")
+        stop.on_click(lambda _: self._command(Stop(), sliders=True))
+        if self.speed is not None:
+            speed = self.speed
+            speed.on_update(lambda _: self._command(Speed(speed.value)))
+        if self.direction is not None:
+            direction = self.direction
+            direction.on_update(lambda _: self._command(Direction(direction.value)))
+        self.space_sliders: dict[str, Any] = {}
+        steered = {r.idle, r.locomotion, r.turn, r.jump_length, r.jump_height}
+        others = [n for n in g.spaces if n not in steered]
+        if others:
+            with s.gui.add_folder("spaces"):
+                for name in others:
+                    self._space_control(name)
+        if self.sequences:
+            self._playback_list()
+        self.follow = s.gui.add_checkbox("camera follows", initial_value=True)
+        self.video_texture = None
+        if self.textures is not None:
+            self.video_texture = s.gui.add_checkbox("4D Video Textures", initial_value=True)
+        self._keyboard(bool(kinds))
+        s.gui.add_markdown("**commands** " + ", ".join(markdown_text(c) for c in page_commands(g, r)))
+
+    def _motion_controls(self) -> None:
+        """The speed and direction sliders, where the graph has their spaces (else None)."""
+        s, g, r = self.server, self.graph, self.roles
         self.speed = self.direction = None
         if r.locomotion:
             lo, hi = g.spaces[r.locomotion].map.range_of("speed")
@@ -327,77 +407,70 @@ class Viewer:
             self.direction = s.gui.add_slider(
                 "direction (deg/s)", min=round(lo, 1), max=round(hi, 1), step=1.0, initial_value=0.0
             )
+
+    def _jump_controls(self) -> list[str]:
+        """The jump's kind, its slider and its button, where the graph has jump spaces;
+        returns the kinds offered (``length``, ``height``), none without."""
+        s, g, r = self.server, self.graph, self.roles
         # Any: viser types a handle's value as read-only, though setting it is how a page is updated.
         self.jump_kind: Any = None
         self.jump_value: Any = None
         kinds = [k for k, role in (("length", r.jump_length), ("height", r.jump_height)) if role]
-        if kinds:
-            jump_kind: Any = s.gui.add_dropdown("jump by", options=kinds, initial_value=kinds[0])
-            space = g.spaces[r.jump_length if kinds[0] == "length" else r.jump_height]
-            lo, hi = space.map.range
-            jump_value: Any = s.gui.add_slider(
-                "jump (m)", min=round(lo, 2), max=round(hi, 2), step=0.01, initial_value=round((lo + hi) / 2, 2)
-            )
-            self.jump_kind, self.jump_value = jump_kind, jump_value
-            jump = s.gui.add_button("jump (space)")
-            jump.on_click(lambda _: self._jump())
+        if not kinds:
+            return kinds
+        jump_kind: Any = s.gui.add_dropdown("jump by", options=kinds, initial_value=kinds[0])
+        space = g.spaces[r.jump_length if kinds[0] == "length" else r.jump_height]
+        lo, hi = space.map.range
+        jump_value: Any = s.gui.add_slider(
+            "jump (m)", min=round(lo, 2), max=round(hi, 2), step=0.01, initial_value=round((lo + hi) / 2, 2)
+        )
+        self.jump_kind, self.jump_value = jump_kind, jump_value
+        jump = s.gui.add_button("jump (space)")
+        jump.on_click(lambda _: self._jump())
 
-            @jump_kind.on_update
-            def _(_):
-                if jump_kind.value not in kinds:  # a page may send any value: back to an option
-                    jump_kind.value = kinds[0]
-                    return
-                sp = g.spaces[r.jump_length if jump_kind.value == "length" else r.jump_height]
-                lo, hi = sp.map.range
-                jump_value.min, jump_value.max = round(lo, 2), round(hi, 2)
-                jump_value.value = round((lo + hi) / 2, 2)
+        @jump_kind.on_update
+        def _(_):
+            if jump_kind.value not in kinds:  # a page may send any value: back to an option
+                jump_kind.value = kinds[0]
+                return
+            sp = g.spaces[r.jump_length if jump_kind.value == "length" else r.jump_height]
+            lo, hi = sp.map.range
+            jump_value.min, jump_value.max = round(lo, 2), round(hi, 2)
+            jump_value.value = round((lo + hi) / 2, 2)
 
-        stop = s.gui.add_button("stop")
-        stop.on_click(lambda _: self._command({"stop": True}, sliders=True))
-        if self.speed is not None:
-            speed = self.speed
-            speed.on_update(lambda _: self._command({"speed": speed.value}))
-        if self.direction is not None:
-            direction = self.direction
-            direction.on_update(lambda _: self._command({"direction": direction.value}))
-        self.space_sliders: dict[str, Any] = {}
-        steered = {r.idle, r.locomotion, r.turn, r.jump_length, r.jump_height}
-        others = [n for n in g.spaces if n not in steered]
-        if others:
-            with s.gui.add_folder("spaces"):
-                for name in others:
-                    self._space_control(name)
-        if self.sequences:
-            names = ["(interactive)"] + sorted(self.sequences)
-            play_list: Any = s.gui.add_dropdown("play back", options=names, initial_value=names[0])
-            self.play_list = play_list
+        return kinds
 
-            @play_list.on_update
-            def _(_):
-                name = play_list.value
-                if name not in names:  # a page may send any value: back to what plays
-                    play_list.value = self.playback[0] if self.playback else names[0]
-                    return
-                with self._lock:
-                    self.playback = None if name == "(interactive)" else (name, 0.0)
+    def _playback_list(self) -> None:
+        """The list of stored sequences to play back instead of the character."""
+        names = ["(interactive)"] + sorted(self.sequences)
+        play_list: Any = self.server.gui.add_dropdown("play back", options=names, initial_value=names[0])
+        self.play_list = play_list
 
-        self.follow = s.gui.add_checkbox("camera follows", initial_value=True)
-        self.video_texture = None
-        if self.textures is not None:
-            self.video_texture = s.gui.add_checkbox("4D Video Textures", initial_value=True)
+        @play_list.on_update
+        def _(_):
+            name = play_list.value
+            if name not in names:  # a page may send any value: back to what plays
+                play_list.value = self.playback[0] if self.playback else names[0]
+                return
+            with self._lock:
+                self.playback = None if name == "(interactive)" else (name, 0.0)
+
+    def _keyboard(self, jumps: bool) -> None:
+        """The key bridge (module docstring), its legend, and what the held keys do when they
+        change (``jumps``: the space key jumps)."""
+        s = self.server
         self.keys_field = s.gui.add_text("keyboard", initial_value=KEY_PREFIX)
         legend = []
         if self.speed is not None:
             legend.append("W/S or up/down speed")
         if self.direction is not None:
             legend.append("A/D or left/right turn")
-        if kinds:
+        if jumps:
             legend.append("space jump")
         legend += [
             f"{code.removeprefix('Key').removeprefix('Digit')} {name}" for code, (name, _) in self.bindings.items()
         ]
         s.gui.add_html(key_bridge_html(set(_KEYS) | set(self.bindings), "keys: " + (", ".join(legend) or "none")))
-        s.gui.add_markdown("**commands** " + ", ".join(markdown_text(c) for c in page_commands(g, r)))
 
         @self.keys_field.on_update
         def _(_):
@@ -414,7 +487,7 @@ class Viewer:
             for code in pressed:  # a clip's key plays it
                 name = self.bindings.get(code, (None, 0.0))[0]
                 if name is not None and not self.graph.spaces[name].spec.names:
-                    self._command({"space": name})
+                    self._command(EnterSpace(name))
 
     def _space_control(self, name: str) -> None:
         """A button entering space ``name``, with a slider for its parameter if it has one."""
@@ -428,12 +501,15 @@ class Viewer:
                 f"{name}: {parameter}", min=round(lo, 3), max=round(hi, 3), step=step, initial_value=round(lo, 3)
             )
             self.space_sliders[name] = slider
-            slider.on_update(lambda _: self._command({"space": name, parameter: float(slider.value)}))
-            button.on_click(lambda _: self._command({"space": name, parameter: float(slider.value)}))
+            slider.on_update(lambda _: self._command(EnterSpace(name, {parameter: float(slider.value)})))
+            button.on_click(lambda _: self._command(EnterSpace(name, {parameter: float(slider.value)})))
         else:
-            button.on_click(lambda _: self._command({"space": name}))
+            button.on_click(lambda _: self._command(EnterSpace(name)))
 
-    def _command(self, cmd: dict, sliders: bool = False) -> None:
+    def _command(self, cmd: Command, sliders: bool = False) -> None:
+        """Give the controller a command built from the page's widgets (their values typed by
+        viser: the records are built here, nothing is decoded); with ``sliders``, set the
+        speed and direction sliders back to 0."""
         try:
             with self._lock:
                 self.controller.command(cmd)
@@ -526,7 +602,9 @@ class Viewer:
     def _jump(self) -> None:
         if self.jump_kind is not None:
             assert self.jump_value is not None
-            self._command({"jump": {self.jump_kind.value: float(self.jump_value.value)}})
+            kind = self.jump_kind.value
+            if kind in JUMP_KEYS:  # else a page's stray value, which the dropdown snaps back from
+                self._command(Jump(**{kind: float(self.jump_value.value)}))
 
     # -- loop ---------------------------------------------------------------------------------
 
@@ -545,14 +623,13 @@ class Viewer:
             if (turn or self._turning) and self.direction.value != want:
                 self.direction.value = want  # type: ignore[misc]
         elif turn and not self._turning:  # no turn space: the controller says so, once per press
-            self._command({"direction": turn * TURN_DEG_S})
+            self._command(Direction(turn * TURN_DEG_S))
         self._turning = bool(turn)
 
     def _loop(self) -> None:
         period = 1.0 / self.hz
         next_t = last = time.perf_counter()
         count_t, count_n = last, 0
-        status: dict[str, Any] = {"node": "-", "weights": [], "tick_ms": 0.0, "sources": []}
         while not self._stop.is_set():
             now = time.perf_counter()
             dt = min(now - last, 0.25)
@@ -571,7 +648,7 @@ class Viewer:
                     # The commands that led here are dropped: the character goes back to idle,
                     # and the keys held (W, say) count again once released and pressed anew.
                     self._suspended = set(self.held)
-                    self._command({"stop": True}, sliders=True)
+                    self._command(Stop(), sliders=True)
             if now - self._error_t > ERROR_S and self.error_md.visible:
                 self.error_md.visible = False
             next_t += period
@@ -581,29 +658,21 @@ class Viewer:
             else:
                 next_t = time.perf_counter()
 
-    def _show_status(self, status: dict, now: float) -> None:
-        weights = ", ".join(
-            f"{markdown_text(n)} {w:.2f}" for n, w in zip(status["sources"], status["weights"], strict=False) if w > 0
-        )
-        self.status_md.content = (
-            f"**space** {markdown_text(status['node'])}  \n**weights** {weights or '-'}  \n"
-            f"**updates** {self.rate:.1f}/s, tick {status['tick_ms']:.2f} ms  \n" + self.message(now)
-        )
+    def _show_status(self, status: Status | PlaybackStatus, now: float) -> None:
+        self.status_md.content = status_markdown(status, self.rate) + self.message(now)
 
-    def _tick(self, dt: float) -> dict:
+    def _tick(self, dt: float) -> Status | PlaybackStatus:
         """One tick: keys, the controller (or the stored sequence played), the pages; returns
         the status."""
         self._keys(dt)
+        status: Status | PlaybackStatus
         with self._lock:
             if self.playback is not None:
                 name, f = self.playback
                 seq = self.sequences[name]
                 f = (f + dt * seq.fps) % seq.n_frames
                 self.playback = (name, f)
-                mesh, status = (
-                    seq.vertices[int(f)],
-                    {"node": f"playback {name}", "frame": int(f), "weights": [], "tick_ms": 0.0, "sources": []},
-                )
+                mesh, status = seq.vertices[int(f)], PlaybackStatus(name, int(f))
             else:
                 mesh, status = self.controller.tick(dt)
         if not self._textured:  # a hidden mesh's vertices would cost the pages for nothing
@@ -613,7 +682,7 @@ class Viewer:
         self._show_textures(mesh, status)
         return status
 
-    def _show_textures(self, mesh: np.ndarray, status: dict) -> None:
+    def _show_textures(self, mesh: np.ndarray, status: Status | PlaybackStatus) -> None:
         """Send each page the 4D Video Texture at its own viewpoint while the toggle is on
         (the interactive character only: a stored sequence plays as its mesh); hide the mesh
         meanwhile, and bring it back, the background cleared, when the toggle goes off."""
@@ -623,7 +692,7 @@ class Viewer:
             self.video_texture is not None
             and bool(self.video_texture.value)
             and self.playback is None
-            and "k" in status
+            and not isinstance(status, PlaybackStatus)
         )
         if want != self._textured:
             self._textured = want
@@ -824,14 +893,44 @@ def serve(
         The layout names no idle or locomotion space, or sequences the store lacks; with
         ``four_dvt``, a source without a capture that cannot be made.
     """
-    from surfanim.data.store import Store
-    from surfanim.parametric.build import build_parametric_graph
-
     check_host(host)
     warn_if_open(host, port)
+    keys = key_bindings(layout)  # a bad binding is refused before the long build
+    c = _character(database, layout, playback, log, view_size=view_size if four_dvt else None)
+    viewer = _start_viewer(
+        c, log, host=host, port=port, hz=hz, transition_options=transition_options, keys=keys, verbose=verbose
+    )
+    log(f"surfanim viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()
+    return 0
+
+
+@dataclass(frozen=True)
+class _Character:
+    """What :func:`serve` serves (:func:`_character`)."""
+
+    graph: Any  # ParametricGraph
+    roles: Any  # Roles
+    faces: np.ndarray  # (T, 3) int: the character's connectivity
+    appearance: Appearance
+    playable: dict  # name -> MeshSequence of that connectivity
+    textures: Any  # PageTextures, or None
+
+
+def _character(database: str, layout: dict | None, playback: Sequence[str], log, *, view_size: int | None):
+    """The graph of ``layout`` (the studio's by default) built from the store at
+    ``database`` (stored spaces read back), the character's look, the sequences to play
+    back, and its 4D Video Textures at ``view_size`` (None: without)."""
+    from surfanim.data.store import Store
+    from surfanim.parametric.build import build_parametric_graph
     from surfanim.viewer.surface import appearance_of
 
-    keys = key_bindings(layout)  # a bad binding is refused before the long build
     store = Store.open(database)
     log(f"reading {plural(len(store.sequence_names), 'sequence')} from {database}")
     sequences = {n: store.load_sequence(n) for n in store.sequence_names}
@@ -842,8 +941,24 @@ def serve(
     log(f"building {plural(len(layout.get('spaces', {})), 'parametric space')} (stored ones are read back)")
     graph, roles = build_parametric_graph(sequences, layout, log=log, store=store)
     idle = sequences[graph.spaces[roles.idle].spec.sources[0]]
-    faces = idle.faces
-    appearance = appearance_of(idle)
+    playable = _playable(sequences, playback, idle.faces, log)
+    textures = None if view_size is None else _page_textures(store, graph, sequences, idle.faces, view_size, log)
+    return _Character(graph, roles, idle.faces, appearance_of(idle), playable, textures)
+
+
+def _start_viewer(c: _Character, log, **options) -> Viewer:
+    """The viewer of ``c``, started; ``options`` as :class:`Viewer` takes them."""
+    log(f"starting the viewer ({c.appearance.kind} surface, {c.graph.spaces[c.roles.idle].fps:g} fps)")
+    return Viewer(
+        c.graph, c.roles, c.faces, sequences=c.playable, appearance=c.appearance, textures=c.textures, **options
+    ).start()
+
+
+def _playable(sequences: dict, playback: Sequence[str], faces: np.ndarray, log) -> dict:
+    """The sequences of the database and of the ``playback`` stores that have the
+    character's connectivity (a note logged for each other one left out)."""
+    from surfanim.data.store import Store
+
     extra = {}
     for path in playback:
         other = Store.open(path)
@@ -856,45 +971,26 @@ def serve(
     }
     for n in sorted(set(extra) - set(playable)):
         log(f"note: {n} has another connectivity than the character: not in the playback list")
-    textures = None
-    if four_dvt:
-        from surfanim.appearance.texture import captures_for
-        from surfanim.studio.capture import is_studio, studio_capture
-        from surfanim.viewer.video_texture import PageTextures
+    return playable
 
-        names = sorted({n for sp in graph.spaces.values() for n in sp.spec.sources})
-        captures = captures_for(
-            store,
-            {n: list(range(sequences[n].n_frames)) for n in names},
-            sequences,
-            size=view_size,
-            log=log,
-            make_missing=studio_capture,
-            makes=is_studio,
-        )
-        textures = PageTextures(graph, captures, sequences, faces, size=view_size)
-        log(f"4D Video Textures of {len(names)} sources at about {view_size}x{view_size} pixels a page")
-    log(f"starting the viewer ({appearance.kind} surface, {graph.spaces[roles.idle].fps:g} fps)")
-    viewer = Viewer(
-        graph,
-        roles,
-        faces,
-        sequences=playable,
-        host=host,
-        port=port,
-        hz=hz,
-        appearance=appearance,
-        transition_options=transition_options,
-        keys=keys,
-        textures=textures,
-        verbose=verbose,
-    ).start()
-    log(f"surfanim viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        viewer.stop()
-    return 0
+
+def _page_textures(store, graph, sequences: dict, faces: np.ndarray, view_size: int, log):
+    """The character's 4D Video Textures for the pages: every source's capture of every
+    frame (the studio's own made and stored where missing)."""
+    from surfanim.appearance.texture import captures_for
+    from surfanim.studio.capture import is_studio, studio_capture
+    from surfanim.viewer.video_texture import PageTextures
+
+    names = sorted({n for sp in graph.spaces.values() for n in sp.spec.sources})
+    captures = captures_for(
+        store,
+        {n: list(range(sequences[n].n_frames)) for n in names},
+        sequences,
+        size=view_size,
+        log=log,
+        make_missing=studio_capture,
+        makes=is_studio,
+    )
+    textures = PageTextures(graph, captures, sequences, faces, size=view_size)
+    log(f"4D Video Textures of {len(names)} sources at about {view_size}x{view_size} pixels a page")
+    return textures

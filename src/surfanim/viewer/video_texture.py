@@ -14,11 +14,14 @@ gets 512 x 288 at 384), so the picture lies on the canvas without distortion.
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from surfanim.appearance.cameras import Camera
+
+if TYPE_CHECKING:
+    from surfanim.parametric.controller import Status
 
 #: JPEG quality of the streamed images.
 JPEG_QUALITY = 85
@@ -92,27 +95,28 @@ class PageTextures:
         self.frames = 0  # images rendered
         self.seconds = 0.0  # spent rendering them
 
-    def sources(self, status: dict) -> list:
-        """The source frames a controller tick shows (``status`` of ``Controller.tick``)."""
+    def sources(self, status: Status) -> list:
+        """The source frames a controller tick shows (``status`` of ``Controller.tick``), in
+        the weights the controller computed for it."""
         from surfanim.appearance.texture import source_views
 
-        sp = self.graph.spaces[status["node"]]
+        sp = self.graph.spaces[status.node]
         return source_views(
             self.captures,
             self.sequences,
-            sp.spec.sources,
-            np.asarray(sp.frames_at(status["k"])),
-            sp.weights(status["u"]),
+            list(status.sources),
+            np.asarray(sp.frames_at(status.k)),
+            status.weights,
         )
 
-    def render(self, mesh: np.ndarray, status: dict, view: Camera) -> tuple[np.ndarray, np.ndarray]:
+    def render(self, mesh: np.ndarray, status: Status, view: Camera) -> tuple[np.ndarray, np.ndarray]:
         """The character at ``mesh`` in its 4D Video Texture, seen by ``view``, on the backdrop.
 
         Parameters
         ----------
         mesh : (V, 3) float32
             The tick's mesh, metres.
-        status : dict
+        status : Status
             The tick's status (its space, sample and weights).
         view : Camera
             The page's camera (:func:`page_camera`).
@@ -126,7 +130,7 @@ class PageTextures:
         """
         return self.collect(self.queue(mesh, status, view))
 
-    def queue(self, mesh: np.ndarray, status: dict, view: Camera) -> tuple:
+    def queue(self, mesh: np.ndarray, status: Status, view: Camera) -> tuple:
         """Start :meth:`render`'s GL passes; :meth:`collect` finishes it (CPU work in between,
         such as sending the previous image, runs while they rasterise)."""
         from surfanim.appearance.projective import ProjectiveTexturer

@@ -6,7 +6,8 @@ __getattr__, __dir__, __all__ = attach(
     __name__,
     {
         "build": ["build_parametric_graph", "read_layout"],
-        "controller": ["Controller", "Roles", "run_script"],
+        "commands": ["Direction", "EnterSpace", "Jump", "SetParameter", "Speed", "Stop", "decode_command"],
+        "controller": ["Controller", "Roles", "Status", "run_script"],
         "graph": ["ParametricGraph"],
         "run": ["play_script", "read_script"],
         "space": ["Space", "SpaceSpec", "build_space"],

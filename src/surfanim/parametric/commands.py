@@ -41,12 +41,20 @@ class Speed:
 
     value: float
 
+    def to_json(self) -> dict:
+        """``{"speed": value}``, the JSON object :func:`decode_command` reads back."""
+        return {"speed": self.value}
+
 
 @dataclass(frozen=True)
 class Direction:
     """Turn at ``value`` deg/s (positive to the left); steers the turn space."""
 
     value: float
+
+    def to_json(self) -> dict:
+        """``{"direction": value}``."""
+        return {"direction": self.value}
 
 
 @dataclass(frozen=True)
@@ -78,10 +86,18 @@ class Jump:
         assert value is not None  # __post_init__
         return value
 
+    def to_json(self) -> dict:
+        """``{"jump": {"length": m}}`` or ``{"jump": {"height": m}}``."""
+        return {"jump": {self.kind: self.value}}
+
 
 @dataclass(frozen=True)
 class Stop:
     """Stop: speed and direction to 0, the character back to its idle space."""
+
+    def to_json(self) -> dict:
+        """``{"stop": true}``."""
+        return {"stop": True}
 
 
 @dataclass(frozen=True)
@@ -96,6 +112,13 @@ class EnterSpace:
         # Read-only, as the record is: a caller's dict changed later does not change it.
         object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
 
+    def __repr__(self) -> str:
+        return f"EnterSpace(space={self.space!r}, parameters={dict(self.parameters)!r})"
+
+    def to_json(self) -> dict:
+        """``{"space": NAME, PARAMETER: value, ...}``."""
+        return {"space": self.space, **self.parameters}
+
 
 @dataclass(frozen=True)
 class SetParameter:
@@ -104,6 +127,10 @@ class SetParameter:
 
     name: str
     value: float
+
+    def to_json(self) -> dict:
+        """``{NAME: value}``."""
+        return {self.name: self.value}
 
 
 @dataclass(frozen=True)

@@ -70,7 +70,10 @@ def test_a_record_round_trips_through_its_json(record):
 @pytest.mark.parametrize(
     ("given", "says"),
     [
-        ({"sped": 1.0}, "run.json: command 2: unknown key 'sped' (known: t, speed, direction, jump, stop, space, length)"),
+        (
+            {"sped": 1.0},
+            "run.json: command 2: unknown key 'sped' (known: t, speed, direction, jump, stop, space, length)",
+        ),
         ({"jump": {"lenght": 1}}, "run.json: command 2: jump: unknown key 'lenght' (known: length, height)"),
         ({"stop": "yes"}, 'run.json: command 2: stop must be true or false, got "yes"'),
         ({"space": 3}, "run.json: command 2: space must be a space's name, got 3"),
@@ -81,15 +84,14 @@ def test_a_record_round_trips_through_its_json(record):
         ({"speed": "1.3"}, 'run.json: command 2: speed must be a number, got "1.3"'),
         ({"direction": None}, "run.json: command 2: direction must be a number, got null"),
         ({"t": "soon", "speed": 1}, 'run.json: command 2: t must be a number, got "soon"'),
-        ({"space": "locomotion", "speed": [1]}, "run.json: command 2: speed must be a number, got \\[1\\]"),
-        ([1, 2], "run.json: command 2 is not an object: \\[1, 2\\]"),
+        ({"space": "locomotion", "speed": [1]}, "run.json: command 2: speed must be a number, got [1]"),
+        ([1, 2], "run.json: command 2 is not an object: [1, 2]"),
     ],
 )
 def test_a_bad_script_command_is_one_error_naming_it(given, says):
-    with pytest.raises(InputError, match=says if "\\[" in says else None) as err:
+    with pytest.raises(InputError) as err:
         decode_command(given, NAMES, "run.json: command 2")
-    if "\\[" not in says:
-        assert str(err.value).startswith(says), str(err.value)
+    assert str(err.value).startswith(says), str(err.value)
 
 
 @pytest.mark.parametrize(

@@ -116,7 +116,7 @@ def main(quick: bool) -> None:
 
 def grid_section(n_vertices: int, quick: bool) -> None:
     """A speed x direction grid: walk and jog, each straight and turning both ways."""
-    from surfanim.parametric.run import achieved_parameters
+    from surfanim.parametric.script import achieved_parameters
     from surfanim.studio import build_studio
 
     print("\n## 2-D space: speed x direction (walk, jog; turning right, straight, left)")

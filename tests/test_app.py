@@ -198,3 +198,16 @@ def test_the_guides_python_for_the_app_layer_runs_as_written(studio_store, tmp_p
     exec(compile(code, "guide.md", "exec"), {})
     frames, *_ = capsys.readouterr().out.strip().splitlines()[-1].split()  # after the runner's notes
     assert int(frames) > 100 and (tmp_path / "stand_to_hit" / "report.json").exists()
+
+
+def test_play_result_is_the_report_it_wrote(studio_store, tmp_path):
+    from surfanim.app import PlayRequest, run_play
+
+    request = PlayRequest({"seconds": 3, "commands": [{"t": 0.5, "speed": 1.2}]}, tmp_path / "p", video=False)
+    result = run_play(studio_store, request, log=lambda _: None)
+    report = json.loads((tmp_path / "p" / "report.json").read_text())
+    assert json.loads(json.dumps(result.to_json())) == report
+    assert result.frames == report["frames"] == round(3 * result.fps)  # 3 s of frames
+    assert set(result.files) == {p.name for p in (tmp_path / "p").iterdir()} - {"report.json"}
+    with pytest.raises(InputError, match="unknown"):
+        PlayRequest([{"t": 0, "fly": 1}], tmp_path / "q")

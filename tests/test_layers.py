@@ -20,14 +20,8 @@ LAYERS = [
     {"cli", "__main__"},
 ]  # fmt: skip
 
-#: Upward imports still to go: the runners of synthesize, play and blend write result folders
-#: and capture the studio's sequences, ingest attaches views; they move to an application layer
-#: with the typed requests of issue 26.1.
-KNOWN_UPWARD = {
-    ("surfanim.parametric.run", "surfanim.outputs"),
-    ("surfanim.parametric.run", "surfanim.studio.capture"),
-    ("surfanim.parametric.run", "surfanim.studio.layout"),
-}
+#: Upward imports still to go (none: the runners are the application layer's, surfanim.app).
+KNOWN_UPWARD: set[tuple[str, str]] = set()
 
 #: The one cycle allowed: validate names MeshSequence in its annotations only.
 TYPE_CHECKING_CYCLE = {"surfanim.data.sequence", "surfanim.data.validate"}

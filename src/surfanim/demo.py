@@ -290,13 +290,12 @@ def _synthesis(store, graph, out: Path, width: int, height: int):
 def _play(store, out: Path, width: int, height: int):
     """[6/6] The interactive character, scripted: stand -> walk -> speed up -> turn left ->
     jump -> stop, with 4D Video Textures."""
-    from surfanim.parametric.run import play_script
+    from surfanim.app.play import PlayRequest, run_play
     from surfanim.studio.scripts import DEMO_SCRIPT
 
     t_play = time.perf_counter()
     play_dir = out / "interactive"
-    play = play_script(
-        store,
+    request = PlayRequest(
         DEMO_SCRIPT,
         play_dir,
         name="interactive",
@@ -305,8 +304,8 @@ def _play(store, out: Path, width: int, height: int):
         replace=True,
         four_dvt=True,
         view_size=384,
-        log=lambda m: None,
     )
+    play = run_play(store, request, log=lambda m: None).to_json()
     route = " -> ".join([t["from"] for t in play["transitions"][:1]] + [t["to"] for t in play["transitions"]])
     print(
         f"[6/6] 4D Parametric Motion Graph, scripted run: {play['frames']} frames, {len(play['transitions'])} "

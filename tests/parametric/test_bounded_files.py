@@ -82,7 +82,7 @@ def test_script_values_are_checked_strictly(script, says):
     """Before: ``"speed": true``, ``"seconds": "10"`` and ``"stop": "yes"`` were accepted
     silently, and ``t: 100000`` said "got None"."""
     from surfanim.parametric.controller import COMMANDS
-    from surfanim.parametric.run import check_commands, check_script
+    from surfanim.parametric.script import check_commands, check_script
 
     with pytest.raises(InputError, match=says):
         checked = check_script(script, "run.json")
@@ -91,7 +91,7 @@ def test_script_values_are_checked_strictly(script, says):
 
 def test_a_well_formed_script_passes():
     from surfanim.parametric.controller import COMMANDS
-    from surfanim.parametric.run import check_commands, check_script
+    from surfanim.parametric.script import check_commands, check_script
 
     script = {
         "seconds": 12,

@@ -82,7 +82,7 @@ def test_annotated_speeds_are_the_playable_range(robot_clips):
     shorter than its steps), and the character's centroid goes at the commanded speeds."""
     from surfanim.parametric.build import build_parametric_graph
     from surfanim.parametric.controller import Controller, run_script
-    from surfanim.parametric.run import achieved_parameters
+    from surfanim.parametric.script import achieved_parameters
 
     layout = {
         "spaces": {
@@ -248,7 +248,7 @@ def test_a_turn_at_another_speed_than_the_turn_spaces_says_so(parametric_graph):
     speed, measured on the output meshes, and the controller says so (before: silently); at the
     walk's own speed it says nothing."""
     from surfanim.parametric.controller import Controller, run_script
-    from surfanim.parametric.run import achieved_parameters
+    from surfanim.parametric.script import achieved_parameters
 
     graph, roles = parametric_graph
     turn = graph.spaces["turn"]

@@ -139,7 +139,7 @@ SCRIPT = [
 def test_frame_sources_are_the_frames_each_run_frame_shows(pgraph, studio):
     # Per output frame: sources of the frame's space only, positive weights summing to 1, at
     # frames inside their sequences; with a speed change there are frames that blend two.
-    from surfanim.parametric.run import frame_sources
+    from surfanim.parametric.script import frame_sources
 
     graph, roles = pgraph
     run = run_script(Controller(graph, roles), SCRIPT[:3], 7.0)
@@ -158,7 +158,7 @@ def test_scripted_run_follows_commands_smoothly(pgraph):
     run = run_script(c, SCRIPT, 14.0)
     again = run_script(Controller(graph, roles), SCRIPT, 14.0)
     np.testing.assert_array_equal(run["vertices"], again["vertices"])  # deterministic
-    from surfanim.parametric.run import achieved_parameters
+    from surfanim.parametric.script import achieved_parameters
 
     ach = achieved_parameters(run["vertices"], 25.0)
     fr = lambda t: int(t * 25)  # noqa: E731

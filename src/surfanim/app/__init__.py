@@ -16,6 +16,7 @@ ingest       :class:`IngestRequest`      :class:`IngestResult`
 capture      :class:`CaptureRequest`     :class:`CaptureResult`
 spaces       :class:`SpacesRequest`      :class:`SpacesResult`
 render       :class:`RenderRequest`      :class:`RenderResult`
+play         :class:`PlayRequest`        :class:`PlayResult`
 ===========  ==========================  =======================
 """
 
@@ -26,6 +27,7 @@ __getattr__, __dir__, __all__ = attach(
     {
         "synthesize": ["SynthesisRequest", "SynthesisResult", "run_synthesis"],
         "blend": ["BlendRequest", "BlendResult", "run_blend"],
+        "play": ["PlayRequest", "PlayResult", "run_play"],
         "capture": ["CaptureRequest", "CaptureResult", "run_capture"],
         "render": ["RenderRequest", "RenderResult", "run_render"],
         "spaces": ["SpacesRequest", "SpacesResult", "run_spaces"],

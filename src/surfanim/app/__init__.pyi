@@ -7,10 +7,13 @@ from surfanim.app.blend import run_blend as run_blend
 from surfanim.app.capture import CaptureRequest as CaptureRequest
 from surfanim.app.capture import CaptureResult as CaptureResult
 from surfanim.app.capture import run_capture as run_capture
-from surfanim.app.ingest import IngestedSequence as IngestedSequence
 from surfanim.app.ingest import IngestRequest as IngestRequest
 from surfanim.app.ingest import IngestResult as IngestResult
+from surfanim.app.ingest import IngestedSequence as IngestedSequence
 from surfanim.app.ingest import run_ingest as run_ingest
+from surfanim.app.play import PlayRequest as PlayRequest
+from surfanim.app.play import PlayResult as PlayResult
+from surfanim.app.play import run_play as run_play
 from surfanim.app.render import RenderRequest as RenderRequest
 from surfanim.app.render import RenderResult as RenderResult
 from surfanim.app.render import run_render as run_render
@@ -29,6 +32,8 @@ __all__ = [
     "IngestRequest",
     "IngestResult",
     "IngestedSequence",
+    "PlayRequest",
+    "PlayResult",
     "RenderRequest",
     "RenderResult",
     "SpacesRequest",
@@ -38,6 +43,7 @@ __all__ = [
     "run_blend",
     "run_capture",
     "run_ingest",
+    "run_play",
     "run_render",
     "run_spaces",
     "run_synthesis",

@@ -11,7 +11,7 @@ proxy onto it; the renders are aligned by optical flow and blended by the weight
 
 ``texture_video`` does it for every frame of any new motion whose frames are described by
 lists of ``FrameSource`` (source sequence, fractional frame, weight): each producer says which
-frames its output shows (``surfanim.parametric.run.frame_sources`` for a controller run,
+frames its output shows (``surfanim.parametric.script.frame_sources`` for a controller run,
 ``surfanim.synthesis.sources.frame_sources`` for a concatenative synthesis). The video is
 written to MP4 from a moving viewpoint.
 """

@@ -114,12 +114,12 @@ def run(args) -> int:
             verbose=args.verbose,
             log=log,
         )
-    from surfanim.parametric.run import play_script, read_script
+    from surfanim.app.play import PlayRequest, run_play
+    from surfanim.parametric.script import read_script
 
     if args.output is None:
         raise InputError("--script needs -o OUT for the stored run")
-    report = play_script(
-        Store.open(args.database),
+    request = PlayRequest(
         read_script(args.script),
         args.output,
         layout=layout,
@@ -131,15 +131,15 @@ def run(args) -> int:
         transition_options=options,
         four_dvt=args.four_dvt,
         camera=args.camera,
-        log=log,
         where=args.script,
     )
+    result = run_play(Store.open(args.database), request, log=log)
     from surfanim.wording import folder, plural
 
     human(args)(
-        f"{args.name}: {plural(report['frames'], 'frame')}, {plural(len(report['transitions']), 'transition')}, "
-        f"{plural(len(report['messages']), 'message')}, tick {report['tick_ms']['mean']:.2f} ms mean "
+        f"{args.name}: {plural(result.frames, 'frame')}, {plural(len(result.transitions), 'transition')}, "
+        f"{plural(len(result.messages), 'message')}, tick {result.tick_ms['mean']:.2f} ms mean "
         f"-> {folder(args.output)}"
     )
-    emit_json(args, report)
+    emit_json(args, result.to_json())
     return 0

@@ -9,7 +9,7 @@ __getattr__, __dir__, __all__ = attach(
         "commands": ["Direction", "EnterSpace", "Jump", "SetParameter", "Speed", "Stop", "decode_command"],
         "controller": ["Controller", "Roles", "Status", "run_script"],
         "graph": ["ParametricGraph"],
-        "run": ["play_script", "read_script"],
+        "script": ["check_script", "read_script"],
         "space": ["Space", "SpaceSpec", "build_space"],
     },
 )

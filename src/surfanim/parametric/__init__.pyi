@@ -15,8 +15,8 @@ from surfanim.parametric.controller import Roles as Roles
 from surfanim.parametric.controller import Status as Status
 from surfanim.parametric.controller import run_script as run_script
 from surfanim.parametric.graph import ParametricGraph as ParametricGraph
-from surfanim.parametric.run import play_script as play_script
-from surfanim.parametric.run import read_script as read_script
+from surfanim.parametric.script import check_script as check_script
+from surfanim.parametric.script import read_script as read_script
 from surfanim.parametric.space import Space as Space
 from surfanim.parametric.space import SpaceSpec as SpaceSpec
 from surfanim.parametric.space import build_space as build_space
@@ -36,8 +36,8 @@ __all__ = [
     "Stop",
     "build_parametric_graph",
     "build_space",
+    "check_script",
     "decode_command",
-    "play_script",
     "read_layout",
     "read_script",
     "run_script",

@@ -97,4 +97,6 @@ def _check_request(out: Path, *, vertices: int, replace: bool, capture: bool, re
     if not 2000 <= vertices <= 60000:
         raise ParameterError(f"vertices must be between 2000 and 60000, got {vertices}", "vertices")
     if capture and remesh:
-        raise ParameterError("capture renders 4D video (one textured connectivity): not with remesh", "capture", "remesh")
+        raise ParameterError(
+            "capture renders 4D video (one textured connectivity): not with remesh", "capture", "remesh"
+        )

@@ -1,5 +1,5 @@
 """Scripted runs of the studio's character (``surfanim play --script``, format in
-``surfanim.parametric.run``)."""
+``surfanim.parametric.script``)."""
 
 from __future__ import annotations
 

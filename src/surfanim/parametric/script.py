@@ -1,4 +1,7 @@
-"""``surfanim play DB --script S -o OUT``: a scripted interactive run, stored and rendered.
+"""What a scripted run of the 4D Parametric Motion Graph is made of and measured by: the
+script (read, checked, decoded into command records), the parameters a run achieved, which
+commands it reached, its frames' sources for 4D Video Textures, and its plot. The run itself
+(``surfanim play DB --script S -o OUT``) is :mod:`surfanim.app.play`.
 
 A script is JSON: ``{"seconds": 16, "commands": [{"t": 1.0, "speed": 1.3}, {"t": 7, "direction": 25},
 {"t": 11, "jump": {"length": 0.8}}, {"t": 14, "stop": true}]}`` (or just the list of commands,
@@ -11,18 +14,13 @@ time) and ``report.json`` (transitions with their costs and query times, message
 from __future__ import annotations
 
 import json
-import time
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from surfanim.data.records import FrameSource
 from surfanim.errors import InputError
-from surfanim.files import check_name, check_output
-from surfanim.outputs import result_folder
 from surfanim.parametric.commands import (
     JUMP_KEYS,  # noqa: F401 - where readers of the script format found it
     Direction,
@@ -326,206 +324,6 @@ def frame_sources(graph, status: list[Status]) -> list[list[FrameSource]]:
     return out
 
 
-def play_script(
-    store,
-    script: dict,
-    out: str | Path,
-    *,
-    layout: dict | None = None,
-    name: str = "play",
-    video: bool = True,
-    width: int = 640,
-    height: int = 480,
-    replace: bool = False,
-    transition_options: dict | None = None,
-    four_dvt: bool = False,
-    view_size: int = 384,
-    camera=None,
-    bar=None,
-    log=print,
-    where: str = "script",
-) -> dict:
-    """Drive the character with a script and write the run as a result folder.
-
-    Parameters
-    ----------
-    store : Store
-        The database the parametric spaces are built from (and cached in).
-    script : dict
-        ``{"seconds": s, "commands": [{"t": seconds, ...}, ...]}`` (see :func:`check_script`).
-    out : path
-        The result folder: ``store/``, ``NAME.glb``, ``NAME.usdc``, ``animation.mp4``,
-        ``parameters.png``, ``report.json`` (and ``animation_4dvt.mp4`` with ``four_dvt``).
-    layout : dict, optional
-        Spaces, links and roles; default the studio's layout for what the store holds.
-    name : str
-        The run's sequence name (a plain file name).
-    video, width, height, replace
-        As :func:`surfanim.synthesis.run.synthesize` (``animation.mp4`` and its size in
-        pixels; overwrite a non-empty ``out``).
-    transition_options : dict, optional
-        ``l_max`` (frames), ``du`` (weight per frame), ``lam`` (latency weight).
-    four_dvt : bool
-        Also ``animation_4dvt.mp4``, the run in its sources' multi-view video (4D Video
-        Textures; sequences without a capture get one).
-    view_size, camera, bar, log
-        As :func:`surfanim.synthesis.run.synthesize` (capture image size in pixels, the 4D
-        Video Textures' viewpoint, a progress-bar factory, ``log(message)`` for notes).
-    where : str
-        What to name in messages about the script (its path).
-
-    Returns
-    -------
-    dict
-        The report (also written as ``report.json``).
-
-    Raises
-    ------
-    InputError
-        A bad script (an unknown key included: :func:`check_commands`), ``out`` not empty
-        without ``replace``, ``name`` not a plain file name, a layout the database cannot
-        fill.
-    """
-    if bar is None:
-        from surfanim.progress import bar
-    out = Path(out)
-    script = _check_play(store, script, out, name, replace, where)
-    played = _play(store, script, layout, transition_options, bar=bar, log=log, where=where)
-    seq = _run_sequence(name, played, script)
-    achieved = achieved_parameters(played.run["vertices"], played.fps)
-    textures = _four_dvt_writer(store, played, view_size, camera, bar=bar, log=log) if four_dvt else None
-    report = _play_report(script, played, achieved)
-    for m in played.controller.messages:
-        log(f"note: t={m['time_s']:.2f} s: {m['message']}")
-    with result_folder(out, log=log) as folder:
-        report = _write_play(
-            folder, seq, played, achieved, report, textures, video=video, width=width, height=height, bar=bar
-        )
-    return report
-
-
-@dataclass
-class _Played:
-    """A scripted run and what it was made with (:func:`_play`)."""
-
-    sequences: dict
-    graph: Any  # ParametricGraph
-    roles: Any  # Roles
-    controller: Any  # Controller, advanced through the script
-    entries: list[Scheduled]
-    run: dict  # run_script's
-    timings: dict[str, float]
-
-    @property
-    def fps(self) -> float:
-        return self.controller.fps
-
-    @property
-    def first(self):
-        """The idle space's first source: the look (uv, texture, colours) the run is shown in."""
-        return self.sequences[self.graph.spaces[self.roles.idle].spec.sources[0]]
-
-
-def _play(
-    store, script: dict, layout: dict | None, transition_options: dict | None, *, bar, log, where: str
-) -> _Played:
-    """Build the graph of ``layout`` (the studio's by default) and drive its controller with
-    ``script``, its commands decoded (and refused whole if any is wrong) before the build."""
-    from surfanim.parametric.build import build_parametric_graph
-    from surfanim.parametric.controller import Controller, run_script
-
-    timings: dict[str, float] = {}
-    t = time.perf_counter()
-    sequences = {n: store.load_sequence(n) for n in store.sequence_names}
-    if layout is None:
-        from surfanim.studio.layout import default_layout
-
-        layout = default_layout(sequences)
-    # Before the spaces are built (and cached in the store): decoded once, here.
-    entries = check_commands(script["commands"], layout_commands(layout), where)
-    graph, roles = build_parametric_graph(sequences, layout, bar=bar, log=log, store=store)
-    timings["build"] = time.perf_counter() - t
-    fps = float(next(iter(graph.spaces.values())).fps)
-    controller = Controller(graph, roles, fps=fps, transition_options=dict(transition_options or {}))
-    t = time.perf_counter()
-    with bar(None, "controller", unit="frame") as step:
-        run = run_script(controller, entries, script["seconds"], progress=step)
-    timings["controller"] = time.perf_counter() - t
-    return _Played(sequences, graph, roles, controller, entries, run, timings)
-
-
-def _four_dvt_writer(store, played: _Played, view_size: int, camera, *, bar, log) -> Callable[[Path], dict]:
-    """The captures of the source frames the run shows (made now for studio sequences that
-    have none), and the writer of its 4D Video Textures into a folder (``write_4dvt``)."""
-    from surfanim.appearance.texture import captures_for, frames_needed, write_4dvt
-    from surfanim.studio.capture import is_studio, studio_capture
-
-    run = played.run
-    per_frame = frame_sources(played.graph, run["status"])
-    captures = captures_for(
-        store,
-        frames_needed(per_frame),
-        played.sequences,
-        size=view_size,
-        bar=bar,
-        log=log,
-        make_missing=studio_capture,
-        makes=is_studio,
-    )
-    headings = np.array([s.heading for s in run["status"]])
-    return lambda path: write_4dvt(
-        path,
-        run["vertices"],
-        played.first.faces,
-        per_frame,
-        captures,
-        played.sequences,
-        size=view_size,
-        fps=played.fps,
-        headings=headings,
-        bar=bar,
-        camera=camera,
-    )
-
-
-def _write_play(
-    folder, seq, played: _Played, achieved: dict, report: dict, textures, *, video: bool, width: int, height: int, bar
-) -> dict:
-    """Into the result folder: the run's sequence, its parameters' plot, its video and 4D
-    Video Textures (``textures(path)``, if any) and the report, made strict JSON. Returns the
-    report written."""
-    run, timings = played.run, played.timings
-    folder.add_sequence(seq)
-    folder.add_picture(
-        "parameters.png", lambda path: plot_parameters(run["requested"], run["status"], achieved, played.fps, path)
-    )
-    if video:
-        timings["render"] = folder.add_video(seq, width=width, height=height, bar=bar)
-    if textures is not None:
-        report["4dvt"] = textures(folder.path)
-        timings["4dvt"] = report["4dvt"]["seconds"]
-    report = finite_report(report)  # strict JSON: a value that cannot be measured is null, not NaN
-    folder.add_report(report)
-    return report
-
-
-def _check_play(store, script, out: Path, name: str, replace: bool, where: str) -> dict:
-    """:func:`play_script`'s checks before anything is read: the output, the name, the
-    script, and the memory its run will take. Returns the checked script."""
-    from surfanim.io.export import check_output_memory
-
-    check_output(out, replace)
-    check_name(name)
-    script = check_script(script, where)
-    entries = store.entries
-    check_output_memory(  # before the graph is built: the run's length is known from the script
-        int(np.ceil(script["seconds"] * max((e.fps for e in entries), default=25.0))) + 1,
-        max((e.vertices for e in entries), default=0),
-        'shorten the script ("seconds")',
-    )
-    return script
-
-
 def layout_commands(layout: dict) -> list[str]:
     """The command names a layout's graph will take, known before its spaces are built: the
     fixed ones and its spaces' parameters, as ``Controller.commands``.
@@ -543,55 +341,6 @@ def layout_commands(layout: dict) -> list[str]:
     from surfanim.parametric.controller import COMMANDS
 
     return [*COMMANDS, *(n for spec in space_specs(layout) for n in spec.names)]
-
-
-def _run_sequence(name: str, played: _Played, script: dict):
-    """The run as a MeshSequence, in the look (uv, texture, colours) of its idle source."""
-    from surfanim.data.sequence import MeshSequence
-
-    first = played.first
-    return MeshSequence(
-        name,
-        played.run["vertices"],
-        first.faces,
-        fps=played.fps,
-        uv=first.uv,
-        uv_faces=first.uv_faces,
-        texture=first.texture,
-        colors=first.colors,  # the character's vertex colours (a rigged GLB's), shared by every space
-        metadata={"source": "surfanim play", "script": script},
-    )
-
-
-def _play_report(script: dict, played: _Played, achieved: dict) -> dict:
-    """:func:`play_script`'s report (before its 4D Video Textures); the timings are kept by
-    reference, so what is timed later still lands in it."""
-    graph, controller, run, fps = played.graph, played.controller, played.run, played.fps
-    ticks = np.array([s.tick_ms for s in run["status"][1:]])
-    return {
-        "script": script,
-        "frames": len(run["vertices"]),
-        "fps": fps,
-        "spaces": {
-            n: {
-                "sources": sp.spec.sources,
-                "parameter": sp.spec.parameter,
-                "range": sp.map.range if sp.map else None,
-                "samples": sp.samples,
-            }
-            for n, sp in graph.spaces.items()
-        },
-        "links": sorted({tuple(sorted(k)) for k in graph.links}),
-        "transition_options": controller.transition_options,
-        "transitions": controller.transitions,
-        "commands_reached": commands_reached(played.entries, run["status"], achieved, graph, fps),
-        "messages": controller.messages,
-        "tick_ms": {
-            "mean": float(ticks.mean()) if len(ticks) else 0.0,
-            "max": float(ticks.max()) if len(ticks) else 0.0,
-        },
-        "timings": played.timings,
-    }
 
 
 def finite_report(value):

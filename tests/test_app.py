@@ -209,5 +209,6 @@ def test_play_result_is_the_report_it_wrote(studio_store, tmp_path):
     assert json.loads(json.dumps(result.to_json())) == report
     assert result.frames == report["frames"] == round(3 * result.fps)  # 3 s of frames
     assert set(result.files) == {p.name for p in (tmp_path / "p").iterdir()} - {"report.json"}
-    with pytest.raises(InputError, match="unknown"):
-        PlayRequest([{"t": 0, "fly": 1}], tmp_path / "q")
+    with pytest.raises(InputError, match="fly"):  # the layout's commands: known once the store is
+        run_play(studio_store, PlayRequest([{"t": 0, "fly": 1}], tmp_path / "q"), log=lambda _: None)
+    assert not (tmp_path / "q").exists()

@@ -19,7 +19,8 @@ def run(args) -> int:
     from surfanim.data.store import Store
     from surfanim.wording import plural
 
-    info = Store.open(args.database).describe()
+    store = Store.open(args.database)
+    info = store.describe()
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
@@ -43,6 +44,13 @@ def run(args) -> int:
             f"{'4D' if s['consistent_topology'] else '3D':8s}  "
             f"[{lo[0]:.2f} {lo[1]:.2f} {lo[2]:.2f}]..[{hi[0]:.2f} {hi[1]:.2f} {hi[2]:.2f}]"
             + ("  in place" if s["in_place"] else "")
+        )
+    made = store.manifest.get("metadata", {}).get("studio", {}).get("reconstruct")
+    if made:
+        print(
+            f"3D video reconstructed at {made['voxel']:g} m voxels (noise {made['noise']:g} m, "
+            f"{plural(made['holes'], 'hole')} a frame) from the studio's performance: "
+            "each vertex's closest true surface point is stored (truth-<sequence>)"
         )
     if any(s["in_place"] is None for s in seqs):
         print("note: this store predates the root distance: re-ingest to measure it and mark in-place clips")

@@ -18,6 +18,15 @@ def add_parser(sub, parents):
     s.add_argument("--vertices", type=positive_int, default=10000, help="approximate vertex count (default 10000)")
     s.add_argument("--seed", type=int, default=0, help="random seed (remeshing, fabric noise)")
     s.add_argument("--remesh", action="store_true", help="give every frame its own triangulation (3D video)")
+    s.add_argument(
+        "--reconstruct",
+        type=float,
+        metavar="VOXEL",
+        help="make every frame as a multi-view reconstruction at this voxel size in metres would "
+        "(3D video, e.g. 0.01), with each vertex's closest true surface point stored as ground truth",
+    )
+    s.add_argument("--noise", type=float, default=0.0, metavar="M", help="reconstruction noise along normals, metres")
+    s.add_argument("--holes", type=int, default=0, metavar="N", help="reconstruction holes per frame where no camera sees")
     s.add_argument("--fps", type=frame_rate, default=25.0, help="frame rate (default 25)")
     s.add_argument("--replace", action="store_true", help="overwrite sequences of an existing store")
     s.add_argument(
@@ -44,11 +53,19 @@ def run(args) -> int:
         replace=args.replace,
         capture=args.capture,
         capture_size=args.capture_size,
+        reconstruct=args.reconstruct,
+        noise=args.noise,
+        holes=args.holes,
         log=quiet_log(args),
     )
+    kind = "4D video"
+    if args.remesh:
+        kind = "3D video, remeshed"
+    elif args.reconstruct is not None:
+        kind = f"3D video, reconstructed at {args.reconstruct:g} m voxels"
     print(
         f"studio: {r['motions']} motions, {r['frames']} frames, {r['vertices']} vertices "
-        f"({'3D video, remeshed' if args.remesh else '4D video'}) -> {args.output} in {r['seconds']:.1f} s"
+        f"({kind}) -> {args.output} in {r['seconds']:.1f} s"
     )
     if "capture" in r:
         c = r["capture"]

@@ -52,6 +52,10 @@ HOLE_FACING = 0.0
 #: Voxels this many times the body's largest extent leave nothing to reconstruct.
 MAX_VOXEL_FRACTION = 0.25
 
+#: The coarsest voxel taken, metres: a performer's limbs are 5-15 cm across, a body part
+#: about 25 cm; beyond it a "reconstruction" is a few blobs.
+MAX_VOXEL = 0.25
+
 #: The store's record of a sequence's truth (kind ``truth-<name>``); bump on a format change.
 TRUTH_FORMAT = 1
 
@@ -119,33 +123,38 @@ class Reconstruction:
     truth: SurfaceTruth
 
 
-def check_options(voxel: float, noise: float = 0.0, holes: int = 0, extent: float | None = None) -> None:
+def check_options(
+    voxel: float, noise: float = 0.0, holes: int = 0, extent: float | None = None, *, voxel_name: str = "voxel"
+) -> None:
     """Refuse reconstruction options that cannot be met, naming the parameter.
 
     Parameters
     ----------
     voxel : float
-        Voxel edge, metres: positive, and (with ``extent``) below a quarter of it.
+        Voxel edge, metres: in (0, :data:`MAX_VOXEL`], and (with ``extent``) at most a
+        quarter of it.
     noise : float
-        Noise standard deviation, metres, non-negative and below ``voxel`` times 10.
+        Noise standard deviation, metres, 0 to ``voxel`` (more folds the surface over itself).
     holes : int
         Hole count, non-negative.
     extent : float, optional
         The body's largest extent, metres.
+    voxel_name : str
+        What the caller calls ``voxel`` (named in the message).
 
     Raises
     ------
     ParameterError
-        Naming ``voxel``, ``noise`` or ``holes``.
+        Naming ``voxel`` (as ``voxel_name``), ``noise`` or ``holes``.
     """
-    if not np.isfinite(voxel) or voxel <= 0 or voxel > 1.0:
-        raise ParameterError(f"voxel must be a size in metres in (0, 1], got {voxel}", "voxel")
+    if not np.isfinite(voxel) or voxel <= 0 or voxel > MAX_VOXEL:
+        raise ParameterError(f"{voxel_name} must be a voxel size in (0, {MAX_VOXEL}] metres, got {voxel}", voxel_name)
     if extent is not None and voxel > MAX_VOXEL_FRACTION * extent:
         raise ParameterError(
-            f"voxel {voxel} m is over a quarter of the body ({extent:.2f} m): nothing would be left", "voxel"
+            f"{voxel_name} {voxel} m is over a quarter of the body ({extent:.2f} m): nothing would be left", voxel_name
         )
-    if not np.isfinite(noise) or noise < 0 or noise > 10 * voxel:
-        raise ParameterError(f"noise must be 0 to 10 voxels in metres, got {noise}", "noise")
+    if not np.isfinite(noise) or noise < 0 or noise > voxel:
+        raise ParameterError(f"noise must be 0 to one voxel ({voxel} m), got {noise}", "noise")
     if int(holes) != holes or holes < 0:
         raise ParameterError(f"holes must be a count, 0 or more, got {holes}", "holes")
 

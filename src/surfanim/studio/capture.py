@@ -236,6 +236,7 @@ def studio_capture(
 
     if bar is None:
         from surfanim.progress import bar
+    _check_capturable(store, names)
     renderer = ViewRenderer()
     out = {}
     try:
@@ -253,12 +254,28 @@ def studio_capture(
     return out
 
 
+def _check_capturable(store, names: list[str]) -> None:
+    """Refuse 3D video (no one connectivity to texture) before anything is rendered or
+    written: the manifest says which sequences are, so no array is read."""
+    entries = {e.name: e for e in store.entries}
+    for name in names:
+        e = entries.get(name)
+        if e is None:
+            continue  # load_sequence names the unknown sequence
+        if not e.consistent_topology:
+            raise InputError(
+                f"capture renders 4D video (one textured connectivity): {name} is 3D video; register it first"
+            )
+
+
 def _capture_sequence(store, name: str, seq, renderer, chosen, *, cameras: int, size: int, drift_amplitude, bar):
     """Render sequence ``name`` (its frames ``chosen``, or all) from its rig and write the
     capture to ``store``; returns the rig's camera count and the frames captured."""
     rig = capture_rig(
         seq.vertices if chosen is None else seq.vertices[np.asarray(chosen, int)], cameras=cameras, size=size
     )
+    if seq.uv is None or seq.texture is None:  # before the drift, which reads the uv
+        raise InputError(f"capture renders textured 4D video: {name} has no texture")
     # The drift stands for the changes a real capture has; it belongs to the studio's
     # own sequences only: a user's textured sequence is captured as it is.
     amplitude = drift_amplitude if is_studio(seq) else 0.0

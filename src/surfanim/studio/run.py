@@ -21,6 +21,9 @@ def make_studio(
     capture: bool = False,
     capture_size: int = 512,
     cameras: int = 8,
+    reconstruct: float | None = None,
+    noise: float = 0.0,
+    holes: int = 0,
     bar=None,
     log=print,
 ) -> dict:
@@ -41,6 +44,13 @@ def make_studio(
         pixels square) into the store.
     capture_size, cameras : int
         The capture's square image size in pixels and its camera count.
+    reconstruct : float, optional
+        Make every frame as a multi-view reconstruction at this voxel size (metres) would
+        (3D video, :func:`surfanim.shape.reconstruct.reconstruct_sequence`), each sequence's
+        truth (per vertex the closest point on the performed mesh) stored beside it
+        (:func:`~surfanim.shape.reconstruct.load_truth`).
+    noise, holes
+        The reconstruction's noise (metres) and hole count per frame.
     bar : callable, optional
         A progress-bar factory like ``surfanim.progress.bar`` (the default).
     log : callable
@@ -56,7 +66,9 @@ def make_studio(
     ------
     InputError
         ``out`` is already a store and ``replace`` is False; ``vertices`` out of range;
-        ``capture`` with ``remesh`` (3D video has no single texture to capture).
+        ``capture`` with ``remesh`` or ``reconstruct`` (3D video has no single texture to
+        capture); ``reconstruct`` with ``remesh``, out of range, or ``noise`` or ``holes``
+        without it.
     RenderError
         With ``capture``, no headless OpenGL context can be made.
     """
@@ -68,10 +80,20 @@ def make_studio(
         from surfanim.progress import bar
     out = Path(out)
     _check_request(out, vertices=vertices, replace=replace, capture=capture, remesh=remesh)
+    _check_reconstruct(reconstruct, noise, holes, remesh=remesh, capture=capture)
     start = time.perf_counter()
     with bar(len(motion_library()), "studio", unit="motion") as step:
         db = build_studio(n_vertices=vertices, seed=seed, remesh=remesh, fps=fps, progress=step)
-    save_database(db, out)
+    truths = None
+    if reconstruct is not None:
+        with bar(db.n_frames, "reconstruct", unit="frame") as step:
+            db, truths = _reconstructed(db, reconstruct, noise, holes, seed, step)
+    store = save_database(db, out)
+    if truths is not None:
+        from surfanim.shape.reconstruct import write_truth
+
+        for name, truth in truths.items():
+            write_truth(store, name, truth)
     report = {
         "motions": len(db),
         "frames": db.n_frames,
@@ -98,3 +120,30 @@ def _check_request(out: Path, *, vertices: int, replace: bool, capture: bool, re
         raise ParameterError(f"vertices must be between 2000 and 60000, got {vertices}", "vertices")
     if capture and remesh:
         raise ParameterError("capture renders 4D video (one textured connectivity): not with remesh", "capture", "remesh")
+
+
+def _check_reconstruct(reconstruct: float | None, noise: float, holes: int, *, remesh: bool, capture: bool) -> None:
+    """Refuse reconstruction options that cannot be met, naming them as ``make_studio`` does."""
+    from surfanim.shape.reconstruct import check_options
+
+    if reconstruct is None:
+        if noise or holes:
+            raise ParameterError("noise and holes apply to a reconstruction: add reconstruct", "noise", "reconstruct")
+        return
+    if remesh:
+        raise ParameterError("reconstruct makes 3D video of its own: not with remesh", "reconstruct", "remesh")
+    if capture:
+        raise ParameterError(
+            "capture renders 4D video (one textured connectivity): not with reconstruct", "capture", "reconstruct"
+        )
+    check_options(reconstruct, noise, holes, voxel_name="reconstruct")
+
+
+def _reconstructed(db, voxel: float, noise: float, holes: int, seed: int, step):
+    """The studio database with every sequence reconstructed (3D video), and the truths."""
+    from surfanim.data.database import Database
+    from surfanim.shape.reconstruct import reconstruct_sequence
+
+    made = [reconstruct_sequence(s, voxel, noise=noise, holes=holes, seed=seed, progress=step) for s in db]
+    meta = {**db.metadata, "studio": {**db.metadata["studio"], "reconstruct": {"voxel": voxel, "noise": noise, "holes": holes}}}
+    return Database([r.sequence for r in made], metadata=meta), {r.sequence.name: r.truth for r in made}

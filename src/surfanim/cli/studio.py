@@ -26,7 +26,9 @@ def add_parser(sub, parents):
         "(3D video, e.g. 0.01), with each vertex's closest true surface point stored as ground truth",
     )
     s.add_argument("--noise", type=float, default=0.0, metavar="M", help="reconstruction noise along normals, metres")
-    s.add_argument("--holes", type=int, default=0, metavar="N", help="reconstruction holes per frame where no camera sees")
+    s.add_argument(
+        "--holes", type=int, default=0, metavar="N", help="reconstruction holes per frame where no camera sees"
+    )
     s.add_argument("--fps", type=frame_rate, default=25.0, help="frame rate (default 25)")
     s.add_argument("--replace", action="store_true", help="overwrite sequences of an existing store")
     s.add_argument(

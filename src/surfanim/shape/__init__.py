@@ -1,5 +1,5 @@
 """Shape histograms of every frame and the rotation-invariant similarity matrix (in process
-and on dask)."""
+and on dask); closest points on a mesh, and 3D video reconstructed from a known surface."""
 
 from surfanim._lazy import attach
 
@@ -15,6 +15,8 @@ __getattr__, __dir__, __all__ = attach(
             "frame_histogram",
             "weld",
         ],
+        "proximity": ["closest_points"],
+        "reconstruct": ["SurfaceTruth", "load_truth", "reconstruct_frame", "reconstruct_sequence", "write_truth"],
         "similarity": ["pair_angle", "shift_to_angle", "similarity_matrix", "similarity_matrix_direct"],
         "voxel": ["voxelize"],
     },

@@ -18,10 +18,14 @@ truth.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from surfanim.errors import InputError, ParameterError
+
+if TYPE_CHECKING:
+    from surfanim.data.sequence import MeshSequence
 
 __all__ = [
     "HOLE_RADIUS",
@@ -119,7 +123,7 @@ class Reconstruction:
         the sequence's ``vertex_offsets``.
     """
 
-    sequence: object
+    sequence: MeshSequence
     truth: SurfaceTruth
 
 
@@ -331,7 +335,9 @@ def reconstruct_sequence(
     rng = np.random.default_rng(seed)
     frames = []
     for i in range(seq.n_frames):
-        frames.append(reconstruct_frame(seq.frame_vertices(i), seq.frame_faces(i), voxel, noise=noise, holes=holes, rng=rng))
+        frames.append(
+            reconstruct_frame(seq.frame_vertices(i), seq.frame_faces(i), voxel, noise=noise, holes=holes, rng=rng)
+        )
         if progress is not None:
             progress()
     record = {"voxel": float(voxel), "noise": float(noise), "holes": int(holes), "seed": int(seed), "of": seq.name}

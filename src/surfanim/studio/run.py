@@ -119,7 +119,9 @@ def _check_request(out: Path, *, vertices: int, replace: bool, capture: bool, re
     if not 2000 <= vertices <= 60000:
         raise ParameterError(f"vertices must be between 2000 and 60000, got {vertices}", "vertices")
     if capture and remesh:
-        raise ParameterError("capture renders 4D video (one textured connectivity): not with remesh", "capture", "remesh")
+        raise ParameterError(
+            "capture renders 4D video (one textured connectivity): not with remesh", "capture", "remesh"
+        )
 
 
 def _check_reconstruct(reconstruct: float | None, noise: float, holes: int, *, remesh: bool, capture: bool) -> None:
@@ -145,5 +147,8 @@ def _reconstructed(db, voxel: float, noise: float, holes: int, seed: int, step):
     from surfanim.shape.reconstruct import reconstruct_sequence
 
     made = [reconstruct_sequence(s, voxel, noise=noise, holes=holes, seed=seed, progress=step) for s in db]
-    meta = {**db.metadata, "studio": {**db.metadata["studio"], "reconstruct": {"voxel": voxel, "noise": noise, "holes": holes}}}
+    meta = {
+        **db.metadata,
+        "studio": {**db.metadata["studio"], "reconstruct": {"voxel": voxel, "noise": noise, "holes": holes}},
+    }
     return Database([r.sequence for r in made], metadata=meta), {r.sequence.name: r.truth for r in made}

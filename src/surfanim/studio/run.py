@@ -39,16 +39,13 @@ def make_studio(
         As :func:`surfanim.studio.build_studio`.
     replace : bool
         Write into an existing store, replacing its sequences of the same names.
-    capture : bool
-        Also render every motion's multi-view capture (``cameras`` cameras, ``capture_size``
-        pixels square) into the store.
-    capture_size, cameras : int
-        The capture's square image size in pixels and its camera count.
+    capture, capture_size, cameras
+        Also render every motion's multi-view capture into the store, from ``cameras``
+        cameras of ``capture_size`` pixels square.
     reconstruct : float, optional
-        Make every frame as a multi-view reconstruction at this voxel size (metres) would
-        (3D video, :func:`surfanim.shape.reconstruct.reconstruct_sequence`), each sequence's
-        truth (per vertex the closest point on the performed mesh) stored beside it
-        (:func:`~surfanim.shape.reconstruct.load_truth`).
+        Voxel size (metres) of a multi-view reconstruction of every frame (3D video,
+        :func:`surfanim.shape.reconstruct.reconstruct_sequence`); each sequence's truth is
+        stored beside it (:func:`~surfanim.shape.reconstruct.load_truth`).
     noise, holes
         The reconstruction's noise (metres) and hole count per frame.
     bar : callable, optional
@@ -66,13 +63,11 @@ def make_studio(
     ------
     InputError
         ``out`` is already a store and ``replace`` is False; ``vertices`` out of range;
-        ``capture`` with ``remesh`` or ``reconstruct`` (3D video has no single texture to
-        capture); ``reconstruct`` with ``remesh``, out of range, or ``noise`` or ``holes``
-        without it.
+        ``capture`` with ``remesh`` or ``reconstruct`` (3D video); ``reconstruct`` with
+        ``remesh`` or out of range; ``noise`` or ``holes`` without it.
     RenderError
         With ``capture``, no headless OpenGL context can be made.
     """
-    from surfanim.data.store import Store, save_database
     from surfanim.studio import build_studio
     from surfanim.studio.motions import motion_library
 
@@ -80,33 +75,31 @@ def make_studio(
         from surfanim.progress import bar
     out = Path(out)
     _check_request(out, vertices=vertices, replace=replace, capture=capture, remesh=remesh)
-    _check_reconstruct(reconstruct, noise, holes, remesh=remesh, capture=capture)
+    _check_reconstruct(reconstruct, noise, holes, remesh=remesh, capture=capture)  # before any work
     start = time.perf_counter()
     with bar(len(motion_library()), "studio", unit="motion") as step:
         db = build_studio(n_vertices=vertices, seed=seed, remesh=remesh, fps=fps, progress=step)
-    truths = None
-    if reconstruct is not None:
-        with bar(db.n_frames, "reconstruct", unit="frame") as step:
-            db, truths = _reconstructed(db, reconstruct, noise, holes, seed, step)
-    store = save_database(db, out)
-    if truths is not None:
-        from surfanim.shape.reconstruct import write_truth
-
-        for name, truth in truths.items():
-            write_truth(store, name, truth)
+    db = _save(db, out, reconstruct, noise, holes, seed, bar)
+    seconds = time.perf_counter() - start
     report = {
         "motions": len(db),
         "frames": db.n_frames,
         "vertices": db.metadata["studio"]["vertices"],
-        "seconds": time.perf_counter() - start,
+        "seconds": seconds,
     }
     if capture:
-        from surfanim.studio.capture import studio_capture
-
-        t = time.perf_counter()
-        studio_capture(Store.open(out), [s.name for s in db], cameras=cameras, size=capture_size, log=log)
-        report["capture"] = {"cameras": cameras, "size": capture_size, "seconds": time.perf_counter() - t}
+        report["capture"] = _capture(out, [s.name for s in db], cameras=cameras, size=capture_size, log=log)
     return report
+
+
+def _capture(out: Path, names: list[str], *, cameras: int, size: int, log) -> dict:
+    """Render the studio capture of ``names`` into the store ``out``: the report's entry."""
+    from surfanim.data.store import Store
+    from surfanim.studio.capture import studio_capture
+
+    t = time.perf_counter()
+    studio_capture(Store.open(out), names, cameras=cameras, size=size, log=log)
+    return {"cameras": cameras, "size": size, "seconds": time.perf_counter() - t}
 
 
 def _check_request(out: Path, *, vertices: int, replace: bool, capture: bool, remesh: bool) -> None:
@@ -141,14 +134,24 @@ def _check_reconstruct(reconstruct: float | None, noise: float, holes: int, *, r
     check_options(reconstruct, noise, holes, voxel_name="reconstruct")
 
 
-def _reconstructed(db, voxel: float, noise: float, holes: int, seed: int, step):
-    """The studio database with every sequence reconstructed (3D video), and the truths."""
+def _save(db, out: Path, voxel: float | None, noise: float, holes: int, seed: int, bar):
+    """Save the studio database to ``out``; with a ``voxel``, every sequence reconstructed
+    (3D video) with its truth beside it. Returns the database saved."""
     from surfanim.data.database import Database
-    from surfanim.shape.reconstruct import reconstruct_sequence
+    from surfanim.data.store import save_database
+    from surfanim.shape.reconstruct import reconstruct_sequence, write_truth
 
-    made = [reconstruct_sequence(s, voxel, noise=noise, holes=holes, seed=seed, progress=step) for s in db]
+    if voxel is None:
+        save_database(db, out)
+        return db
+    with bar(db.n_frames, "reconstruct", unit="frame") as step:
+        made = [reconstruct_sequence(s, voxel, noise=noise, holes=holes, seed=seed, progress=step) for s in db]
     meta = {
         **db.metadata,
         "studio": {**db.metadata["studio"], "reconstruct": {"voxel": voxel, "noise": noise, "holes": holes}},
     }
-    return Database([r.sequence for r in made], metadata=meta), {r.sequence.name: r.truth for r in made}
+    made_db = Database([r.sequence for r in made], metadata=meta)
+    store = save_database(made_db, out)
+    for r in made:
+        write_truth(store, r.sequence.name, r.truth)
+    return made_db

@@ -139,14 +139,14 @@ SCRIPT = [
 def test_frame_sources_are_the_frames_each_run_frame_shows(pgraph, studio):
     # Per output frame: sources of the frame's space only, positive weights summing to 1, at
     # frames inside their sequences; with a speed change there are frames that blend two.
-    from surfanim.parametric.run import frame_sources
+    from surfanim.parametric.script import frame_sources
 
     graph, roles = pgraph
     run = run_script(Controller(graph, roles), SCRIPT[:3], 7.0)
     per = frame_sources(graph, run["status"])
     assert len(per) == len(run["status"]) == len(run["vertices"])
     for st, srcs in zip(run["status"], per, strict=False):
-        assert srcs and {s.sequence for s in srcs} <= set(graph.spaces[st["node"]].spec.sources)
+        assert srcs and {s.sequence for s in srcs} <= set(graph.spaces[st.node].spec.sources)
         assert sum(s.weight for s in srcs) == pytest.approx(1.0)
         assert all(s.weight > 0 and 0 <= s.frame <= studio[s.sequence].n_frames - 1 for s in srcs)
     assert any(len(srcs) == 2 for srcs in per)
@@ -158,14 +158,14 @@ def test_scripted_run_follows_commands_smoothly(pgraph):
     run = run_script(c, SCRIPT, 14.0)
     again = run_script(Controller(graph, roles), SCRIPT, 14.0)
     np.testing.assert_array_equal(run["vertices"], again["vertices"])  # deterministic
-    from surfanim.parametric.run import achieved_parameters
+    from surfanim.parametric.script import achieved_parameters
 
     ach = achieved_parameters(run["vertices"], 25.0)
     fr = lambda t: int(t * 25)  # noqa: E731
     assert abs(ach["speed"][fr(2.5)] - 1.3) < 0.1
     assert abs(ach["speed"][fr(5.0)] - 2.0) < 0.15
     assert ach["direction"][fr(7.5)] > 15  # turning left
-    nodes = [s["node"] for s in run["status"]]
+    nodes = [s.node for s in run["status"]]
     assert "jump_length" in nodes[fr(9.0) : fr(11.5)]
     jump = slice(nodes.index("jump_length"), len(nodes) - nodes[::-1].index("jump_length"))
     assert ach["height"][jump].max() > 0.1
@@ -191,7 +191,7 @@ def test_bad_commands_keep_the_character_running(pgraph):
         c.command(bad)
     assert len(c.messages) == 5
     mesh, status = c.tick(1.0)
-    assert np.isfinite(mesh).all() and status["node"] == "stand"
+    assert np.isfinite(mesh).all() and status.node == "stand"
 
 
 def test_spaces_without_correspondence_are_refused(studio):

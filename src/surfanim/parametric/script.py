@@ -1,4 +1,7 @@
-"""``surfanim play DB --script S -o OUT``: a scripted interactive run, stored and rendered.
+"""What a scripted run of the 4D Parametric Motion Graph is made of and measured by: the
+script (read, checked, decoded into command records), the parameters a run achieved, which
+commands it reached, its frames' sources for 4D Video Textures, and its plot. The run itself
+(``surfanim play DB --script S -o OUT``) is :mod:`surfanim.app.play`.
 
 A script is JSON: ``{"seconds": 16, "commands": [{"t": 1.0, "speed": 1.3}, {"t": 7, "direction": 25},
 {"t": 11, "jump": {"length": 0.8}}, {"t": 14, "stop": true}]}`` (or just the list of commands,
@@ -11,25 +14,34 @@ time) and ``report.json`` (transitions with their costs and query times, message
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from surfanim.data.records import FrameSource
 from surfanim.errors import InputError
-from surfanim.files import check_name, check_output
-from surfanim.outputs import result_folder
+from surfanim.parametric.commands import (
+    JUMP_KEYS,  # noqa: F401 - where readers of the script format found it
+    Direction,
+    EnterSpace,
+    Scheduled,
+    SetParameter,
+    Speed,
+    is_number,
+    schedule,
+)
+
+if TYPE_CHECKING:
+    from surfanim.parametric.controller import Status
 
 #: The keys of a script object.
 SCRIPT_KEYS = ("seconds", "commands")
-#: The keys of a jump command's value.
-JUMP_KEYS = ("length", "height")
 
 
-def check_commands(commands: list[dict], names, where: str = "script") -> None:
-    """Refuse a command key the graph does not take, before anything is built or written.
+def check_commands(commands: list[dict], names, where: str = "script") -> list[Scheduled]:
+    """The script's commands decoded, refusing a key the graph does not take or a value of
+    the wrong type, before anything is built or written.
 
     The controller itself ignores such a key with a message (a live viewer carries on); a
     script is checked whole first, so a misspelt command is a one-line error, not a run that
@@ -45,47 +57,21 @@ def check_commands(commands: list[dict], names, where: str = "script") -> None:
     where : str
         What to name in the message (the script's path).
 
+    Returns
+    -------
+    list of Scheduled
+        Per command, in the script's order, its time and records
+        (``commands.decode_command`` with ``strict``).
+
     Raises
     ------
     InputError
-        A command with a key that is neither ``t`` nor one of ``names``, or a ``jump`` value
-        with a key other than ``JUMP_KEYS``; naming the command and the key.
+        A command with a key that is neither ``t`` nor one of ``names``, a ``jump`` value
+        with a key other than ``JUMP_KEYS``, or a value of the wrong type; naming the command
+        and the key.
     """
-    known = tuple(dict.fromkeys(("t", *names)))
-    for i, c in enumerate(commands):
-        unknown = [k for k in c if k not in known]
-        if unknown:
-            raise InputError(f"{where}: command {i}: unknown key {unknown[0]!r} (known: {', '.join(known)})")
-        jump = c.get("jump")
-        odd = [k for k in jump if k not in JUMP_KEYS] if isinstance(jump, dict) else []
-        if odd:
-            raise InputError(f"{where}: command {i}: jump: unknown key {odd[0]!r} (known: {', '.join(JUMP_KEYS)})")
-        for key, value in c.items():  # the types, strictly: a script is checked before it runs
-            if key == "stop":
-                ok, want = isinstance(value, bool), "true or false"
-            elif key == "space":
-                ok, want = isinstance(value, str), "a space's name"
-            elif key == "jump":
-                ok = isinstance(value, dict) and bool(value) and all(map(is_number, value.values()))
-                want = 'an object such as {"length": 0.8}'
-            else:  # t, speed, direction and the spaces' own parameters
-                ok, want = is_number(value), "a number"
-            if not ok:
-                raise InputError(f"{where}: command {i}: {key} must be {want}, got {json.dumps(value)}")
-
-
-def is_number(value) -> bool:
-    """Whether a JSON value is a finite number (``true`` and ``"10"`` are not).
-
-    Parameters
-    ----------
-    value : any
-
-    Returns
-    -------
-    bool
-    """
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value))
+    names = tuple(names)
+    return [schedule(c, names, f"{where}: command {i}") for i, c in enumerate(commands)]
 
 
 def read_script(path: str | Path) -> dict:
@@ -204,7 +190,7 @@ def achieved_parameters(vertices: np.ndarray, fps: float, window_s: float = 1.0)
 
 
 def commands_reached(
-    commands: list[dict], status: list[dict], achieved: dict, graph, fps: float, settle_s: float = 1.0
+    commands: list[Scheduled], status: list[Status], achieved: dict, graph, fps: float, settle_s: float = 1.0
 ) -> list[dict]:
     """How close the run came to each parameter command, over the second before the next one.
 
@@ -215,9 +201,9 @@ def commands_reached(
 
     Parameters
     ----------
-    commands : list of dict
-        The script's commands, with their ``t`` (seconds).
-    status : list of dict
+    commands : list of Scheduled
+        The script's commands with their times (:func:`check_commands`).
+    status : list of Status
         ``run_script``'s per-frame status (``node``, ``u``).
     achieved : dict
         :func:`achieved_parameters` of the run.
@@ -234,38 +220,20 @@ def commands_reached(
         Per command with a value: ``t``, ``parameter``, ``value``, ``achieved``, ``error_pct``
         (relative to the value; absolute difference for a value of 0), ``window_s``.
     """
-    times = sorted(float(c.get("t", 0.0)) for c in commands)
+    times = sorted(e.t for e in commands)
     n = len(status)
     out = []
-    for c in sorted(commands, key=lambda c: float(c.get("t", 0.0))):
-        t = float(c.get("t", 0.0))
+    for entry in sorted(commands, key=lambda e: e.t):
+        t = entry.t
         later = [x for x in times if x > t + 1e-9]
         end = min(later[0] if later else n / fps, n / fps)
         lo, hi = int(round(max(t, end - settle_s) * fps)), int(round(end * fps))
         if hi <= lo:
             continue
-        for key, value in c.items():
-            if key in ("t", "space", "stop", "jump") or not isinstance(value, (int, float)):
+        for key, value in parameter_values(entry.commands):
+            got = _reached(key, status[lo:hi], achieved, graph, lo, hi, fps)
+            if got is None:
                 continue
-            if key in ("speed", "direction"):
-                # From the window's first frame to its last, both played under this command (a
-                # centred window's mean would take in half a window of the next one).
-                if hi - 1 <= lo:
-                    continue
-                span = (hi - 1 - lo) / fps
-                if key == "speed":
-                    got = float(np.linalg.norm(achieved["ground"][hi - 1] - achieved["ground"][lo])) / span
-                else:
-                    got = float(achieved["heading"][hi - 1] - achieved["heading"][lo]) / span
-            else:
-                vals = []
-                for st in status[lo:hi]:
-                    sp = graph.spaces[st["node"]]
-                    if sp.spec.parameter == key and sp.map is not None:
-                        vals.append(float(np.interp(st["u"], sp.map.u, sp.map.p)))
-                if not vals:
-                    continue
-                got = float(np.mean(vals))
             err = 100 * abs(got - value) / abs(value) if value else abs(got - value)
             out.append(
                 {
@@ -280,7 +248,52 @@ def commands_reached(
     return out
 
 
-def frame_sources(graph, status: list[dict]) -> list[list[FrameSource]]:
+def parameter_values(commands) -> list[tuple[str, float]]:
+    """The (parameter, value) pairs a script entry's commands ask for, in their order: speed,
+    direction, a space's own parameter (a jump and a stop have none).
+
+    Parameters
+    ----------
+    commands : iterable of Command
+
+    Returns
+    -------
+    list of (str, float)
+    """
+    out: list[tuple[str, float]] = []
+    for c in commands:
+        if isinstance(c, Speed):
+            out.append(("speed", c.value))
+        elif isinstance(c, Direction):
+            out.append(("direction", c.value))
+        elif isinstance(c, SetParameter):
+            out.append((c.name, c.value))
+        elif isinstance(c, EnterSpace):
+            out.extend(c.parameters.items())
+    return out
+
+
+def _reached(key: str, window: list[Status], achieved: dict, graph, lo: int, hi: int, fps: float) -> float | None:
+    """The value of parameter ``key`` reached over frames ``lo:hi`` (their ``window`` of
+    status), or None where it cannot be told."""
+    if key in ("speed", "direction"):
+        # From the window's first frame to its last, both played under this command (a
+        # centred window's mean would take in half a window of the next one).
+        if hi - 1 <= lo:
+            return None
+        span = (hi - 1 - lo) / fps
+        if key == "speed":
+            return float(np.linalg.norm(achieved["ground"][hi - 1] - achieved["ground"][lo])) / span
+        return float(achieved["heading"][hi - 1] - achieved["heading"][lo]) / span
+    vals = []
+    for st in window:
+        sp = graph.spaces[st.node]
+        if sp.spec.parameter == key and sp.map is not None:
+            vals.append(float(np.interp(st.u, sp.map.u, sp.map.p)))
+    return float(np.mean(vals)) if vals else None
+
+
+def frame_sources(graph, status: list[Status]) -> list[list[FrameSource]]:
     """Per frame of a controller run, the source frames it shows (what 4D Video Textures
     colour it from).
 
@@ -288,9 +301,9 @@ def frame_sources(graph, status: list[dict]) -> list[list[FrameSource]]:
     ----------
     graph : ParametricGraph
         The graph the run was made on.
-    status : list of dict
+    status : list of Status
         ``run_script``'s per-frame status: the space (``node``), its fractional sample ``k``
-        (of the space's time-warped timeline) and its weight ``u``.
+        (of the space's time-warped timeline) and the weights of its sources.
 
     Returns
     -------
@@ -300,201 +313,34 @@ def frame_sources(graph, status: list[dict]) -> list[list[FrameSource]]:
     """
     out = []
     for st in status:
-        sp = graph.spaces[st["node"]]
+        sp = graph.spaces[st.node]
         out.append(
             [
                 FrameSource(n, float(f), float(w))
-                for n, f, w in zip(sp.spec.sources, sp.frames_at(st["k"]), sp.weights(st["u"]), strict=False)
+                for n, f, w in zip(st.sources, sp.frames_at(st.k), st.weights, strict=False)
                 if w > 0
             ]
         )
     return out
 
 
-def play_script(
-    store,
-    script: dict,
-    out: str | Path,
-    *,
-    layout: dict | None = None,
-    name: str = "play",
-    video: bool = True,
-    width: int = 640,
-    height: int = 480,
-    replace: bool = False,
-    transition_options: dict | None = None,
-    four_dvt: bool = False,
-    view_size: int = 384,
-    camera=None,
-    bar=None,
-    log=print,
-    where: str = "script",
-) -> dict:
-    """Drive the character with a script and write the run as a result folder.
+def layout_commands(layout: dict) -> list[str]:
+    """The command names a layout's graph will take, known before its spaces are built: the
+    fixed ones and its spaces' parameters, as ``Controller.commands``.
 
     Parameters
     ----------
-    store : Store
-        The database the parametric spaces are built from (and cached in).
-    script : dict
-        ``{"seconds": s, "commands": [{"t": seconds, ...}, ...]}`` (see :func:`check_script`).
-    out : path
-        The result folder: ``store/``, ``NAME.glb``, ``NAME.usdc``, ``animation.mp4``,
-        ``parameters.png``, ``report.json`` (and ``animation_4dvt.mp4`` with ``four_dvt``).
-    layout : dict, optional
-        Spaces, links and roles; default the studio's layout for what the store holds.
-    name : str
-        The run's sequence name (a plain file name).
-    video, width, height, replace
-        As :func:`surfanim.synthesis.run.synthesize` (``animation.mp4`` and its size in
-        pixels; overwrite a non-empty ``out``).
-    transition_options : dict, optional
-        ``l_max`` (frames), ``du`` (weight per frame), ``lam`` (latency weight).
-    four_dvt : bool
-        Also ``animation_4dvt.mp4``, the run in its sources' multi-view video (4D Video
-        Textures; sequences without a capture get one).
-    view_size, camera, bar, log
-        As :func:`surfanim.synthesis.run.synthesize` (capture image size in pixels, the 4D
-        Video Textures' viewpoint, a progress-bar factory, ``log(message)`` for notes).
-    where : str
-        What to name in messages about the script (its path).
+    layout : dict
+        Spaces, links and roles (``surfanim.parametric.build.read_layout``).
 
     Returns
     -------
-    dict
-        The report (also written as ``report.json``).
-
-    Raises
-    ------
-    InputError
-        A bad script (an unknown key included: :func:`check_commands`), ``out`` not empty
-        without ``replace``, ``name`` not a plain file name, a layout the database cannot
-        fill.
+    list of str
     """
-    from surfanim.data.sequence import MeshSequence
-    from surfanim.parametric.build import build_parametric_graph
-    from surfanim.parametric.controller import Controller, run_script
-
-    if bar is None:
-        from surfanim.progress import bar
-    out = Path(out)
-    check_output(out, replace)
-    check_name(name)
-    script = check_script(script, where)
-    from surfanim.io.export import check_output_memory
-
-    entries = store.entries
-    check_output_memory(  # before the graph is built: the run's length is known from the script
-        int(np.ceil(script["seconds"] * max((e.fps for e in entries), default=25.0))) + 1,
-        max((e.vertices for e in entries), default=0),
-        'shorten the script ("seconds")',
-    )
-    timings = {}
-    t = time.perf_counter()
-    sequences = {n: store.load_sequence(n) for n in store.sequence_names}
-    if layout is None:
-        from surfanim.studio.layout import default_layout
-
-        layout = default_layout(sequences)
     from surfanim.parametric.build import space_specs
     from surfanim.parametric.controller import COMMANDS
 
-    # Before the spaces are built (and cached in the store): the graph's commands are the
-    # fixed ones and its spaces' parameters, as Controller.commands.
-    check_commands(script["commands"], [*COMMANDS, *(n for spec in space_specs(layout) for n in spec.names)], where)
-    graph, roles = build_parametric_graph(sequences, layout, bar=bar, log=log, store=store)
-    timings["build"] = time.perf_counter() - t
-    fps = float(next(iter(graph.spaces.values())).fps)
-    controller = Controller(graph, roles, fps=fps, transition_options=dict(transition_options or {}))
-    t = time.perf_counter()
-    with bar(None, "controller", unit="frame") as step:
-        run = run_script(controller, script["commands"], script["seconds"], progress=step)
-    timings["controller"] = time.perf_counter() - t
-    faces = sequences[graph.spaces[roles.idle].spec.sources[0]].faces
-    first = sequences[graph.spaces[roles.idle].spec.sources[0]]
-    seq = MeshSequence(
-        name,
-        run["vertices"],
-        faces,
-        fps=fps,
-        uv=first.uv,
-        uv_faces=first.uv_faces,
-        texture=first.texture,
-        colors=first.colors,  # the character's vertex colours (a rigged GLB's), shared by every space
-        metadata={"source": "surfanim play", "script": script},
-    )
-    achieved = achieved_parameters(run["vertices"], fps)
-    captures = per_frame = None
-    if four_dvt:
-        from surfanim.appearance.texture import captures_for, frames_needed
-        from surfanim.studio.capture import is_studio, studio_capture
-
-        per_frame = frame_sources(graph, run["status"])
-        captures = captures_for(
-            store,
-            frames_needed(per_frame),
-            sequences,
-            size=view_size,
-            bar=bar,
-            log=log,
-            make_missing=studio_capture,
-            makes=is_studio,
-        )
-    ticks = np.array([s["tick_ms"] for s in run["status"][1:]])
-    report: dict[str, Any] = {
-        "script": script,
-        "frames": len(run["vertices"]),
-        "fps": fps,
-        "spaces": {
-            n: {
-                "sources": sp.spec.sources,
-                "parameter": sp.spec.parameter,
-                "range": sp.map.range if sp.map else None,
-                "samples": sp.samples,
-            }
-            for n, sp in graph.spaces.items()
-        },
-        "links": sorted({tuple(sorted(k)) for k in graph.links}),
-        "transition_options": controller.transition_options,
-        "transitions": controller.transitions,
-        "commands_reached": commands_reached(script["commands"], run["status"], achieved, graph, fps),
-        "messages": controller.messages,
-        "tick_ms": {
-            "mean": float(ticks.mean()) if len(ticks) else 0.0,
-            "max": float(ticks.max()) if len(ticks) else 0.0,
-        },
-        "timings": timings,
-    }
-    for m in controller.messages:
-        log(f"note: t={m['time_s']:.2f} s: {m['message']}")
-    with result_folder(out, log=log) as folder:
-        folder.add_sequence(seq)
-        folder.add_picture(
-            "parameters.png", lambda path: plot_parameters(run["requested"], run["status"], achieved, fps, path)
-        )
-        if video:
-            timings["render"] = folder.add_video(seq, width=width, height=height, bar=bar)
-        if captures is not None:
-            from surfanim.appearance.texture import write_4dvt
-
-            assert per_frame is not None  # set with captures
-            report["4dvt"] = write_4dvt(
-                folder.path,
-                run["vertices"],
-                faces,
-                per_frame,
-                captures,
-                sequences,
-                size=view_size,
-                fps=fps,
-                headings=np.radians([s["heading_deg"] for s in run["status"]]),
-                bar=bar,
-                camera=camera,
-            )
-            timings["4dvt"] = report["4dvt"]["seconds"]
-        report = finite_report(report)  # strict JSON: a value that cannot be measured is null, not NaN
-        folder.add_report(report)
-    return report
+    return [*COMMANDS, *(n for spec in space_specs(layout) for n in spec.names)]
 
 
 def finite_report(value):
@@ -527,7 +373,7 @@ def plot_parameters(requested: list, status: list, achieved: dict, fps: float, o
     ----------
     requested : list of dict
         Per frame, ``run_script``'s ``requested`` (``speed``, ``direction``, ``jump``).
-    status : list of dict
+    status : list of Status
         Per frame, ``run_script``'s ``status`` (its ``node`` shades the active space).
     achieved : dict
         As :func:`achieved_parameters` returns it.
@@ -563,7 +409,7 @@ def plot_parameters(requested: list, status: list, achieved: dict, fps: float, o
     ax[2].set_ylabel("height (m)")
     ax[2].set_xlabel("time (s)")
     # Shade the active space.
-    nodes = [s["node"] for s in status]
+    nodes = [s.node for s in status]
     names = list(dict.fromkeys(nodes))
     for a in ax:
         start = 0

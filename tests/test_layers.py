@@ -13,7 +13,7 @@ LAYERS = [
      "jsonfile"},
     {"data"},
     {"io", "shape"},
-    {"blend", "graph", "solvers"},
+    {"blend", "graph", "solvers", "registration"},
     {"synthesis", "parametric", "appearance", "render"},
     {"studio"},
     {"api", "outputs", "app", "viewer", "demo", "warm"},

@@ -1,6 +1,8 @@
 """Registration: 3D video (a mesh per frame) onto one template, as 4D video.
 
-:mod:`~surfanim.registration.surface` finds closest points on a mesh;
 :mod:`~surfanim.registration.deform` fits the template to one frame, coarse (an embedded
-deformation graph) to fine (Laplacian detail).
+deformation graph, by Gauss-Newton) to fine (Laplacian detail); closest points come from
+:mod:`surfanim.shape.proximity`. :mod:`~surfanim.registration.order` orders the frames of a
+database along a minimum spanning tree of their shape distances, so each frame starts from its
+most similar registered one.
 """

@@ -30,18 +30,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from surfanim.registration.surface import MeshSurface, vertex_normals
+from surfanim.shape.proximity import closest_points
 
 __all__ = [
     "FitParams",
     "FitResult",
+    "MeshSurface",
     "NodeState",
     "Template",
     "deformed",
     "fit_frame",
     "make_template",
+    "predict",
     "rigid_state",
     "surface_residual",
+    "vertex_normals",
 ]
 
 #: Nodes each vertex follows.
@@ -142,7 +145,7 @@ class Template:
 
     def detail_solve(self, rhs: np.ndarray) -> np.ndarray:
         """``(I + mu L^T L)^-1 rhs`` by the factorisation made with the template."""
-        return np.column_stack([self._solve_detail(rhs[:, c]) for c in range(rhs.shape[1])])  # type: ignore[misc]
+        return np.column_stack([self._solve_detail(rhs[:, c]) for c in range(rhs.shape[1])])  # type: ignore[operator]
 
 
 @dataclass(frozen=True)
@@ -275,6 +278,49 @@ def surface_residual(vertices: np.ndarray, faces: np.ndarray, target: MeshSurfac
     _, d_back, _, _ = MeshSurface.of(vertices, faces).closest(target.vertices)
     d = np.concatenate([d_fwd, d_back])
     return float(d.mean()), float(np.percentile(d, 95))
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals ``(V, 3)`` (zero where a vertex has no area)."""
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # twice the area, along the normal
+    n = np.stack([np.bincount(f.ravel(), weights=np.repeat(fn[:, c], 3), minlength=len(v)) for c in range(3)], 1)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+@dataclass(frozen=True)
+class MeshSurface:
+    """A mesh with its vertex normals, for closest points (:func:`~surfanim.shape.proximity.closest_points`).
+
+    Attributes
+    ----------
+    vertices : (V, 3) float64
+    faces : (T, 3) int64
+    normals : (V, 3) float64
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray
+
+    @classmethod
+    def of(cls, vertices: np.ndarray, faces: np.ndarray) -> MeshSurface:
+        """The surface of a mesh."""
+        v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+        return cls(v, f, vertex_normals(v, f))
+
+    def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Each point's exact closest point: ``(point (P, 3), distance (P,), triangle (P,), barycentric (P, 3))``."""
+        tri, bary, dist = closest_points(points, self.vertices, self.faces)
+        q = np.einsum("pk,pki->pi", bary, self.vertices[self.faces[tri]])
+        return q, dist, tri, bary
+
+    def normals_at(self, triangle: np.ndarray, barycentric: np.ndarray) -> np.ndarray:
+        """Unit normals interpolated from the vertex normals at surface points."""
+        n = np.einsum("pk,pki->pi", barycentric, self.normals[self.faces[triangle]])
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
 @dataclass(frozen=True)
@@ -478,7 +524,7 @@ def _detail(template: Template, coarse: np.ndarray, target: MeshSurface, reach: 
     within ``reach``), keeping the coarse fit's Laplacian coordinates."""
     prm = template.params
     cos_max = np.cos(np.radians(MAX_NORMAL_ANGLE))
-    pull = prm.detail * (template.laplacian.T @ (template.laplacian @ coarse))  # type: ignore[attr-defined,operator]
+    pull = prm.detail * (template.laplacian.T @ (template.laplacian @ coarse))  # type: ignore[attr-defined]
     x = coarse
     for _ in range(prm.detail_iterations):
         q, d, tri, bary = target.closest(x)
@@ -555,3 +601,21 @@ def _uniform_laplacian(f: np.ndarray, n: int):
     adj.data[:] = 1.0  # duplicate edges summed: back to one
     deg = np.asarray(adj.sum(axis=1)).ravel()
     return sp.identity(n) - sp.diags(1.0 / np.maximum(deg, 1)) @ adj
+
+
+def predict(state: NodeState, previous: NodeState) -> NodeState:
+    """The next frame's start at constant velocity: each node turned and moved again as it
+    turned and moved from ``previous`` to ``state``.
+
+    Parameters
+    ----------
+    state, previous : NodeState
+        The last two frames' fitted poses.
+
+    Returns
+    -------
+    NodeState
+    """
+    turn = np.einsum("nab,ncb->nac", state.rotation, previous.rotation)  # R R_prev^T
+    u, _, vt = np.linalg.svd(turn @ state.rotation)
+    return NodeState(u @ vt, 2 * state.position - previous.position)

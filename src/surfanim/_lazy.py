@@ -88,11 +88,19 @@ def stub_text(package: str) -> str:
     imports += [(f"{package}.{rel}", name) for rel, names in exports.items() for name in names]
     imports += [(package, sub) for sub in submodules]
     # In the order and layout ruff's isort and formatter give, so the stubs pass the linters.
-    lines = [STUB_HEADER] + [f"from {m} import {n} as {n}" for m, n in sorted(imports)]
+    lines = [STUB_HEADER] + [f"from {m} import {n} as {n}" for m, n in sorted(imports, key=_isort_key)]
     if values:
         lines += [""] + sorted(values)
     lines += ["", "__all__ = ["] + [f'    "{n}",' for n in sorted({*eager, *lazy})] + ["]"]
     return "\n".join(lines) + "\n"
+
+
+def _isort_key(item: tuple[str, str]) -> tuple:
+    """isort's order of ``from module import name`` lines (ruff's ``order-by-type``): by
+    module, then constants, classes and the rest, each case-insensitively."""
+    module, name = item
+    kind = 0 if name.isupper() and len(name) > 1 else 1 if name[:1].isupper() else 2
+    return module, kind, name.lower(), name
 
 
 def lazy_packages() -> list[str]:

@@ -7,9 +7,9 @@ from surfanim.app.blend import run_blend as run_blend
 from surfanim.app.capture import CaptureRequest as CaptureRequest
 from surfanim.app.capture import CaptureResult as CaptureResult
 from surfanim.app.capture import run_capture as run_capture
+from surfanim.app.ingest import IngestedSequence as IngestedSequence
 from surfanim.app.ingest import IngestRequest as IngestRequest
 from surfanim.app.ingest import IngestResult as IngestResult
-from surfanim.app.ingest import IngestedSequence as IngestedSequence
 from surfanim.app.ingest import run_ingest as run_ingest
 from surfanim.app.play import PlayRequest as PlayRequest
 from surfanim.app.play import PlayResult as PlayResult

@@ -17,6 +17,7 @@ capture      :class:`CaptureRequest`     :class:`CaptureResult`
 spaces       :class:`SpacesRequest`      :class:`SpacesResult`
 render       :class:`RenderRequest`      :class:`RenderResult`
 play         :class:`PlayRequest`        :class:`PlayResult`
+register     :class:`RegisterRequest`    :class:`RegisterResult`
 ===========  ==========================  =======================
 """
 
@@ -27,6 +28,7 @@ __getattr__, __dir__, __all__ = attach(
     {
         "synthesize": ["SynthesisRequest", "SynthesisResult", "run_synthesis"],
         "blend": ["BlendRequest", "BlendResult", "run_blend"],
+        "register": ["RegisterRequest", "RegisterResult", "RegisteredSequence", "run_register"],
         "play": ["PlayRequest", "PlayResult", "run_play"],
         "capture": ["CaptureRequest", "CaptureResult", "run_capture"],
         "render": ["RenderRequest", "RenderResult", "run_render"],

@@ -14,6 +14,10 @@ from surfanim.app.ingest import run_ingest as run_ingest
 from surfanim.app.play import PlayRequest as PlayRequest
 from surfanim.app.play import PlayResult as PlayResult
 from surfanim.app.play import run_play as run_play
+from surfanim.app.register import RegisteredSequence as RegisteredSequence
+from surfanim.app.register import RegisterRequest as RegisterRequest
+from surfanim.app.register import RegisterResult as RegisterResult
+from surfanim.app.register import run_register as run_register
 from surfanim.app.render import RenderRequest as RenderRequest
 from surfanim.app.render import RenderResult as RenderResult
 from surfanim.app.render import run_render as run_render
@@ -34,6 +38,9 @@ __all__ = [
     "IngestedSequence",
     "PlayRequest",
     "PlayResult",
+    "RegisterRequest",
+    "RegisterResult",
+    "RegisteredSequence",
     "RenderRequest",
     "RenderResult",
     "SpacesRequest",
@@ -44,6 +51,7 @@ __all__ = [
     "run_capture",
     "run_ingest",
     "run_play",
+    "run_register",
     "run_render",
     "run_spaces",
     "run_synthesis",

@@ -21,6 +21,7 @@ from surfanim.cli import (
     info,
     ingest,
     play,
+    register,
     render,
     similarity,
     spaces,
@@ -40,6 +41,7 @@ EXIT_ERROR = 2
 COMMANDS = (
     studio,
     ingest,
+    register,
     info,
     export,
     render,

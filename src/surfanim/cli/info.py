@@ -52,8 +52,30 @@ def run(args) -> int:
             f"{plural(made['holes'], 'hole')} a frame) from the studio's performance: "
             "each vertex's closest true surface point is stored (truth-<sequence>)"
         )
+    registered = store.manifest.get("metadata", {}).get("registration")
+    if registered:
+        _say_registration(registered)
     if any(s["in_place"] is None for s in seqs):
         print("note: this store predates the root distance: re-ingest to measure it and mark in-place clips")
     if info["derived"]:
         print(f"cached results: {', '.join(info['derived'])}")
     return 0
+
+
+def _say_registration(registered: dict) -> None:
+    """The residuals of a registered store (``surfanim register``) and its flagged frames."""
+    from surfanim.wording import plural
+
+    per = registered["sequences"]
+    means = [m for s in per.values() for m in s["residual_mean"]]
+    worst = max((p for s in per.values() for p in s["residual_p95"]), default=0.0)
+    flagged = {n: s["flagged"] for n, s in per.items() if s["flagged"]}
+    print(
+        f"registered onto one template of {registered['template_vertices']} vertices: residual "
+        f"{1000 * sum(means) / max(len(means), 1):.1f} mm mean, {1000 * worst:.1f} mm p95 at worst; "
+        + (
+            "flagged frames (over the bound): " + "; ".join(f"{n} {', '.join(map(str, f))}" for n, f in flagged.items())
+            if flagged
+            else f"no frame over the bound ({plural(len(means), 'frame')})"
+        )
+    )

@@ -6,3 +6,22 @@ deformation graph, by Gauss-Newton) to fine (Laplacian detail); closest points c
 database along a minimum spanning tree of their shape distances, so each frame starts from its
 most similar registered one.
 """
+
+from surfanim._lazy import attach
+
+__getattr__, __dir__, __all__ = attach(
+    __name__,
+    {
+        "deform": [
+            "FitParams",
+            "FitResult",
+            "NodeState",
+            "Template",
+            "fit_frame",
+            "make_template",
+            "predict",
+            "rigid_state",
+        ],
+        "order": ["registration_order"],
+    },
+)

@@ -169,3 +169,33 @@ def test_register_the_samba_capture_made_3d_video(tmp_path, capsys):
     err = np.linalg.norm(np.asarray(reg.vertices) - np.asarray(true.vertices), axis=2)
     assert err.mean() < 0.01 * height, err.mean() / height
     assert np.percentile(err, 95) < 0.03 * height, np.percentile(err, 95) / height
+
+
+def test_the_guides_reconstruction_commands_run_as_written(tmp_path):
+    """docs/guide.md's block "From per-frame reconstructions (3D video)", line by line, on a
+    smaller and sparser studio (the one adaptation, which must still match the guide)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from test_documented import GUIDE, shell_block
+
+    said, run = "--reconstruct 0.01", "--vertices 2000 --fps 2 --reconstruct 0.04"
+    commands = shell_block(GUIDE, "surfanim studio -o recon")
+    assert any(said in c for c in commands)
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[2] / "src")
+    for command in commands:
+        done = subprocess.run(
+            ["bash", "-c", command.replace(said, run)], cwd=tmp_path, env=env, capture_output=True, text=True
+        )
+        assert done.returncode == 0, (command, done.stderr[-2000:])
+        if command.startswith("surfanim info"):
+            assert "registered onto one template" in done.stdout, done.stdout
+    assert (
+        "registered onto one template" in done.stdout
+        or (tmp_path / "out" / "registered_synthesis" / "report.json").exists()
+    )
+    report = json.loads((tmp_path / "out" / "registered_synthesis" / "report.json").read_text())
+    assert report["blending"] == "non-linear"

@@ -2,7 +2,9 @@
 one template, scored against where each template point truly is; and, on the same frames,
 plain time-order tracking and trimesh's non-rigid ICP (Amberg et al. 2007) for comparison.
 
-Figures per run: mean and 95th-percentile vertex error as % of the performer's height, drift
+The template is the studio performer's true mesh (stand, frame 0), so each registered vertex
+is scored against the true vertex it is. Figures per run: mean and 95th-percentile vertex
+error as % of the performer's height, drift
 (the last 50 frames' mean error over the first 50 frames', per sequence, the worst), surface
 residual mean (mm), frames/s of the fits.
 
@@ -27,18 +29,13 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _machine import header  # noqa: E402
 
 
-def score(registered, true, truth, template=("stand", 0)) -> dict:
-    """Errors of every registered vertex against its true point, per sequence (metres)."""
-    t_name, t_frame = template
-    points = truth[t_name].frame(t_frame)
-    out = {}
-    for name, verts in registered.items():
-        t = true[name]
-        e = np.stack(
-            [np.linalg.norm(verts[f] - points.points(t.vertices[f], t.faces), axis=1) for f in range(len(verts))]
-        )
-        out[name] = e
-    return out
+def score(registered, true) -> dict:
+    """Errors of every registered vertex against the true vertex it is (the template is the
+    true mesh of stand's first frame: same vertices), per sequence, metres."""
+    return {
+        name: np.linalg.norm(verts - np.asarray(true[name].vertices[: len(verts)]), axis=2)
+        for name, verts in registered.items()
+    }
 
 
 def summary(errors: dict, height: float, residuals: np.ndarray, seconds: float, frames: int) -> str:
@@ -84,27 +81,29 @@ def main() -> None:
         store = save_database(Database([r.sequence for r in made]), Path(tmp) / "recon")
         for r in made:
             write_truth(store, r.sequence.name, r.truth)
-        truth = {r.sequence.name: r.truth for r in made}
-        result = run_register(store, RegisterRequest(Path(tmp) / "reg"), log=lambda _: None)
+        from surfanim.io.meshfile import write_obj
+
+        template = Path(tmp) / "template.obj"  # the performer's true mesh, as a studio would scan it
+        write_obj(template, true["stand"].vertices[0], true["stand"].faces)
+        result = run_register(store, RegisterRequest(Path(tmp) / "reg", template=template), log=lambda _: None)
         reg = Store.open(Path(tmp) / "reg")
         registered = {n: np.asarray(reg.load_sequence(n).vertices) for n in reg.sequence_names}
         residuals = np.concatenate([s.residual_mean for s in result.sequences])
-        errors = score(registered, true, truth)
+        errors = score(registered, true)
         print(
-            f"tree order, {a.vertices}-vertex template (a reconstructed frame): "
+            f"tree order, the {a.vertices}-vertex true mesh as template: "
             + summary(errors, height, residuals, result.seconds, result.frames)
         )
-        time_order(store, true, truth, height, made)
-        amberg(true, truth, height, made, a.amberg_frames)
+        time_order(true, height, made)
+        amberg(true, height, made, a.amberg_frames)
 
 
-def time_order(store, true, truth, height, made) -> None:
+def time_order(true, height, made) -> None:
     """Each sequence tracked frame after frame from the template frame (walk and the rest
     start from the template pose moved onto their first frame), constant-velocity prediction."""
     from surfanim.registration import fit_frame, make_template, predict, rigid_state
 
-    stand = made[0].sequence
-    template = make_template(stand.frame_vertices(0), stand.frame_faces(0))
+    template = make_template(true["stand"].vertices[0], true["stand"].faces)
     t = time.perf_counter()
     registered, res, n = {}, [], 0
     for r in made:
@@ -125,17 +124,16 @@ def time_order(store, true, truth, height, made) -> None:
             n += 1
         registered[s.name] = np.stack(out)
     seconds = time.perf_counter() - t
-    print("time order, same template: " + summary(score(registered, true, truth), height, np.array(res), seconds, n))
+    print("time order, same template: " + summary(score(registered, true), height, np.array(res), seconds, n))
 
 
-def amberg(true, truth, height, made, count: int) -> None:
+def amberg(true, height, made, count: int) -> None:
     """trimesh's nricp_amberg on the first ``count`` walk frames, each from the template (its
     API fits one frame from the template's own pose)."""
     import trimesh
     from trimesh.registration import nricp_amberg
 
-    stand = made[0].sequence
-    source = trimesh.Trimesh(stand.frame_vertices(0), stand.frame_faces(0), process=False)
+    source = trimesh.Trimesh(true["stand"].vertices[0], true["stand"].faces, process=False)
     walk = next(r for r in made if r.sequence.name == "walk").sequence
     t = time.perf_counter()
     fitted = []
@@ -145,7 +143,7 @@ def amberg(true, truth, height, made, count: int) -> None:
         moved.apply_translation(target.vertices.mean(axis=0) - source.vertices.mean(axis=0))
         fitted.append(np.asarray(nricp_amberg(moved, target)))
     seconds = time.perf_counter() - t
-    errors = score({"walk": np.stack(fitted)}, true, truth)
+    errors = score({"walk": np.stack(fitted)}, true)
     e = errors["walk"]
     print(
         f"trimesh nricp_amberg, first {len(fitted)} walk frames from the template: error mean "

@@ -206,3 +206,17 @@ def test_capture_refuses_3d_video_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "walk is 3D video; register it first" in err[0], err
     assert not (db / "derived").exists() or not any((db / "derived").iterdir())
+
+
+def test_closest_points_on_degenerate_triangles():
+    """A triangle with a repeated corner (an edge of no length) or of one point, as marching
+    cubes can make: closest points found, no division by zero (the registration of a 1 cm
+    studio reconstruction stopped on one)."""
+    from surfanim.shape.proximity import closest_points
+
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 0], [0, 0, 0]], float)
+    f = np.array([[0, 1, 2], [3, 4, 5]])
+    p = np.array([[0.5, 0.2, 0.3], [1, 0, 0], [0, 0, 0], [2, 0, 0], [0, 1, 0], [-1, 0, 0]], float)
+    tri, bary, d = closest_points(p, v, f)
+    np.testing.assert_allclose(d, [np.hypot(0.2, 0.3), 0, 0, 1, 0, 1], atol=1e-9)
+    assert np.isfinite(bary).all() and np.allclose(bary.sum(axis=1), 1) and (bary >= -1e-12).all()

@@ -27,9 +27,6 @@ __all__ = ["RegisterRequest", "RegisterResult", "RegisteredSequence", "run_regis
 #: the template's height (9 mm and 3.5 cm for a 1.75 m performer): a fit that missed a limb,
 #: another body, a failed reconstruction.
 FLAG_MEAN, FLAG_P95 = 0.005, 0.02
-#: Below this step a frame (a fraction of the template's height, 9 mm for a 1.75 m performer)
-#: the body counts as still: consecutive frames start from their parent, not from its motion.
-MIN_MOTION = float("inf")  # carrying motion on is off: it grew drift on slow motion (see _start)
 
 
 @dataclass(frozen=True)
@@ -319,8 +316,7 @@ class _Fitted:
 
 
 def _fit_all(template, seqs: dict, frames: list[tuple[str, int]], dist, angle, root: int, start0, bar) -> _Fitted:
-    """Fit every frame along the tree, each from its parent's fit turned and moved onto it
-    (and, along a run of consecutive frames, from the constant-velocity prediction)."""
+    """Fit every frame along the tree, each from its parent's fit turned and moved onto it."""
     from surfanim.registration import fit_frame, registration_order
 
     order = registration_order(dist, root)
@@ -329,39 +325,28 @@ def _fit_all(template, seqs: dict, frames: list[tuple[str, int]], dist, angle, r
     out = {n: np.empty((s.n_frames, len(template.vertices), 3), np.float32) for n, s in seqs.items()}
     residual = np.zeros((len(frames), 2))
     states: dict[int, object] = {}
-    parent_of = dict(order)
     centre = {}
     with bar(len(order), "register", unit="frame") as step:
         for k, (i, p) in enumerate(order):
             name, f = frames[i]
             verts, faces = seqs[name].frame_vertices(f), seqs[name].frame_faces(f)
             centre[i] = verts.mean(axis=0)
-            if p < 0:
-                start = start0(verts, faces)
-            else:
-                start = _start(states, parent_of, frames, i, p, angle, centre, MIN_MOTION * template.height)
+            start = start0(verts, faces) if p < 0 else _start(states, frames, i, p, angle, centre)
             r = fit_frame(template, verts, faces, start)
             states[i], out[name][f], residual[i] = r.state, r.vertices, (r.residual_mean, r.residual_p95)
             step(k + 1)
     return _Fitted(out, residual)
 
 
-def _start(states, parent_of, frames, i: int, p: int, angle, centre, min_motion: float):
+def _start(states, frames, i: int, p: int, angle, centre):
     """Where frame ``i`` starts: its parent's fit turned by the histograms' rotation between
-    the two frames about the parent's centre and moved onto its own; where the parent and
-    grandparent are the two frames before it in time and moved (their nodes' 90th-percentile
-    step over ``min_motion``), their motion carried on instead. On a still body the step is
-    the fits' own noise, which carried on frame after frame would grow into drift (a standing
-    performer's residual crept from 0.5 to 2.4 mm over 30 frames with it, stayed at 0.7 without)."""
+    the two frames about the parent's centre and moved onto its own. (Carrying the motion of
+    the two frames before it on, constant velocity, was tried: on a still body the step is the
+    fits' own noise, and a standing performer's residual crept from 0.5 to 2.4 mm over 30
+    frames with it; 0.7 mm, flat, without.)"""
     from surfanim.data.geometry import rotation_y
-    from surfanim.registration import NodeState, predict
+    from surfanim.registration import NodeState
 
-    g = parent_of.get(p, -1)
-    (n, f), (pn, pf) = frames[i], frames[p]
-    if g >= 0 and frames[g] == (n, f - 2) and (pn, pf) == (n, f - 1):
-        step = np.linalg.norm(states[p].position - states[g].position, axis=1)
-        if np.percentile(step, 90) > min_motion:
-            return predict(states[p], states[g])
     s = states[p]
     rot = rotation_y(angle[i, p])
     return NodeState(rot @ s.rotation, (s.position - centre[p]) @ rot.T + centre[i])

@@ -215,7 +215,8 @@ def _kernels() -> dict:
             return 0.0, 1.0, 0.0
         vc = d1 * d4 - d3 * d2
         if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-            s = d1 / (d1 - d3)
+            den = d1 - d3  # zero on an edge of no length (a degenerate triangle): its first end
+            s = d1 / den if den != 0.0 else 0.0
             return 1.0 - s, s, 0.0
         d5 = ab0 * (p[0] - c[0]) + ab1 * (p[1] - c[1]) + ab2 * (p[2] - c[2])
         d6 = ac0 * (p[0] - c[0]) + ac1 * (p[1] - c[1]) + ac2 * (p[2] - c[2])
@@ -223,11 +224,13 @@ def _kernels() -> dict:
             return 0.0, 0.0, 1.0
         vb = d5 * d2 - d1 * d6
         if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-            s = d2 / (d2 - d6)
+            den = d2 - d6
+            s = d2 / den if den != 0.0 else 0.0
             return 1.0 - s, 0.0, s
         va = d3 * d6 - d5 * d4
         if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
-            s = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+            den = (d4 - d3) + (d5 - d6)
+            s = (d4 - d3) / den if den != 0.0 else 0.0
             return 0.0, 1.0 - s, s
         total = va + vb + vc
         if total <= 0.0:  # no area, so no face region: its first corner

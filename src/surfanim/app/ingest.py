@@ -7,7 +7,6 @@ atomic step, so a bad source leaves the store as it was.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import numpy as np
 from surfanim.data.sequence import MeshSequence
 from surfanim.errors import FrameRateMismatchError, InputError, ParameterError
 from surfanim.files import check_name
-from surfanim.io.ingest import GLTF_SUFFIXES, TOPOLOGY_MODES, read_source
+from surfanim.io.ingest import GLTF_SUFFIXES, check_read_options, read_source
 from surfanim.tolerances import MIN_EXTENT
 
 __all__ = ["IngestRequest", "IngestResult", "IngestedSequence", "run_ingest"]
@@ -109,16 +108,7 @@ class IngestRequest:
             raise ParameterError(
                 "views and calibration go together (multi-view images and their cameras)", "views", "calibration"
             )
-        if self.topology not in TOPOLOGY_MODES:
-            raise ParameterError(
-                f"topology must be one of {', '.join(TOPOLOGY_MODES)}, got {self.topology!r}", "topology"
-            )
-        if self.up not in (None, "x", "y", "z"):
-            raise ParameterError(f"up must be x, y or z, got {self.up!r}", "up")
-        if not (math.isfinite(self.scale) and self.scale > 0):
-            raise ParameterError(f"scale must be a positive number, got {self.scale}", "scale")
-        if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
-            raise ParameterError(f"fps must be a positive number of frames per second, got {self.fps}", "fps")
+        check_read_options(topology=self.topology, scale=self.scale, fps=self.fps, up=self.up)
 
 
 @dataclass(frozen=True)

@@ -477,6 +477,25 @@ def read_usd_source(
     )
 
 
+def check_read_options(*, topology: str, scale: float, fps: float | None, up: str | None) -> None:
+    """Refuse reading options out of range (:func:`read_source`'s, and ingest's request's).
+
+    Raises
+    ------
+    ParameterError
+        Naming the option: an unknown ``topology`` or ``up``, ``scale`` or ``fps`` not a
+        positive number.
+    """
+    if topology not in TOPOLOGY_MODES:
+        raise ParameterError(f"topology must be one of {', '.join(TOPOLOGY_MODES)}, not {topology!r}", "topology")
+    if not (np.isfinite(scale) and scale > 0):
+        raise ParameterError(f"scale must be positive, got {scale}", "scale")
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise ParameterError(f"fps must be positive, got {fps}", "fps")
+    if up is not None and up not in ("x", "y", "z"):
+        raise ParameterError(f"up must be x, y or z, got {up!r}", "up")
+
+
 def read_source(
     src: str | Path,
     *,
@@ -536,16 +555,9 @@ def read_source(
     (True, True)
     """
     path = Path(src)
-    if topology not in TOPOLOGY_MODES:
-        raise ParameterError(f"topology must be one of {', '.join(TOPOLOGY_MODES)}, not {topology!r}", "topology")
+    check_read_options(topology=topology, scale=scale, fps=fps, up=up)
     if not path.exists():
         raise InputError(f"{path}: no such file or folder")
-    if not (np.isfinite(scale) and scale > 0):
-        raise ParameterError(f"scale must be positive, got {scale}", "scale")
-    if fps is not None and not (np.isfinite(fps) and fps > 0):
-        raise ParameterError(f"fps must be positive, got {fps}", "fps")
-    if up is not None and up not in ("x", "y", "z"):
-        raise ParameterError(f"up must be x, y or z, got {up!r}", "up")
     try:
         return _read_kind(path, name=name, fps=fps, up=up, scale=scale, topology=topology, progress=progress)
     except InvalidMeshError as exc:

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from surfanim.data.geometry import vertex_normals as _unit_normals
 from surfanim.shape.proximity import closest_points
 
 __all__ = [
@@ -281,13 +282,8 @@ def surface_residual(vertices: np.ndarray, faces: np.ndarray, target: MeshSurfac
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals ``(V, 3)`` (zero where a vertex has no area)."""
-    v = np.asarray(vertices, np.float64)
-    f = np.asarray(faces, np.int64)
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # twice the area, along the normal
-    n = np.stack([np.bincount(f.ravel(), weights=np.repeat(fn[:, c], 3), minlength=len(v)) for c in range(3)], 1)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    """:func:`surfanim.data.geometry.vertex_normals` in float64 (the fits' precision)."""
+    return _unit_normals(vertices, np.asarray(faces, np.int64)).astype(np.float64)
 
 
 @dataclass(frozen=True)

@@ -102,3 +102,33 @@ def test_order_is_prims_tree_depth_first(seed):
 def test_order_refuses_a_non_square_matrix():
     with pytest.raises(ValueError, match="square"):
         registration_order(np.zeros((3, 4)))
+
+
+def test_normal_blocks_equal_the_dense_normal_matrix(template):
+    """The block kernel against ``J^T J`` and ``J^T r`` of the dense Jacobian."""
+    rng = np.random.default_rng(3)
+    pattern = template.pattern
+    n = pattern.n
+    rows = rng.choice(len(template.sample), 300)
+    nodes = template.node_of[template.sample[rows]]
+    jac = rng.normal(size=(len(rows), 4, nodes.shape[1], 6))
+    res = rng.normal(size=(len(rows), 4))
+    dense = np.zeros((len(rows) * 4, 6 * n))
+    for m in range(len(rows)):  # brute force: every row into its nodes' columns
+        for k in range(nodes.shape[1]):
+            dense[4 * m : 4 * m + 4, 6 * nodes[m, k] : 6 * nodes[m, k] + 6] += jac[m, :, k]
+    blocks, grad = D._normal_blocks(pattern, nodes, jac, res)
+    import scipy.sparse as sp
+
+    got = sp.bsr_matrix((blocks, pattern.indices, pattern.indptr), shape=(6 * n, 6 * n)).toarray()
+    np.testing.assert_allclose(got, dense.T @ dense, atol=1e-9)
+    np.testing.assert_allclose(grad.ravel(), dense.T @ res.ravel(), atol=1e-9)
+
+
+def test_sampled_residual_matches_the_full_one(template, walk):
+    """The residual from a sample of the target's vertices is the full one within 2 %."""
+    target = D.MeshSurface.of(walk.vertices[3], walk.faces)
+    moved = walk.vertices[2]
+    full = D.surface_residual(moved, walk.faces, target)
+    sampled = D.surface_residual(moved, walk.faces, target, most=600)
+    np.testing.assert_allclose(sampled, full, rtol=0.02)

@@ -27,11 +27,13 @@ times cheaper; the detail stage and the residuals use exact closest points.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
+import numba as nb
 import numpy as np
 
 from surfanim.data.geometry import vertex_normals as _unit_normals
-from surfanim.shape.proximity import closest_points
+from surfanim.shape.proximity import SurfaceIndex
 
 __all__ = [
     "FitParams",
@@ -52,6 +54,8 @@ __all__ = [
 NODES_PER_VERTEX = 4
 #: Conjugate-gradient iterations per Gauss-Newton step.
 CG_ITERATIONS = 60
+#: Reconstruction vertices a fit's residual measures at most (:func:`surface_residual`).
+RESIDUAL_SAMPLE = 10_000
 #: Closest points whose normals differ by more than this are not correspondences, degrees.
 MAX_NORMAL_ANGLE = 60.0
 
@@ -250,11 +254,18 @@ def fit_frame(template: Template, target_vertices: np.ndarray, target_faces: np.
     -------
     FitResult
     """
+    from concurrent.futures import ThreadPoolExecutor
+
     from scipy.spatial import cKDTree
 
     target = MeshSurface.of(target_vertices, target_faces)
     prm, h = template.params, template.height
-    frame = _FrameSide(target, cKDTree(target.vertices), _spread_sample(len(target.vertices), prm.samples))
+    tree = cKDTree(target.vertices, balanced_tree=False, compact_nodes=False)
+    frame = _FrameSide(target, tree, _spread_sample(len(target.vertices), prm.samples))
+    # The frame's exact closest-point index (for the detail stage) is built on another core
+    # while the coarse stages run, which query the vertex tree only.
+    indexing = ThreadPoolExecutor(1, thread_name_prefix="surfanim-index")
+    ready = indexing.submit(lambda: target.index)
     e0, e1 = template.edges[:, 0], template.edges[:, 1]
     # Rigidity keeps the start's shape of the graph, drawn a little towards the template's
     # (one term with blended arms: the same minimum as the two terms).
@@ -265,20 +276,34 @@ def fit_frame(template: Template, target_vertices: np.ndarray, target_faces: np.
         for _ in range(prm.iterations):
             rows = _sample_pairs(template, state, frame, reach * h)
             state = _gauss_newton_step(template, state, rows, stiffness, start, prm.inertia, arms)
+    ready.result()
+    indexing.shutdown()
     x = deformed(template, state)
     if prm.detail > 0:
         x = _detail(template, x, target, prm.detail_reach * h)
-    mean, p95 = surface_residual(x, template.faces, target)
+    mean, p95 = surface_residual(x, template.faces, target, RESIDUAL_SAMPLE)
     return FitResult(x, state, mean, p95)
 
 
-def surface_residual(vertices: np.ndarray, faces: np.ndarray, target: MeshSurface) -> tuple[float, float]:
+def surface_residual(
+    vertices: np.ndarray, faces: np.ndarray, target: MeshSurface, most: int | None = None
+) -> tuple[float, float]:
     """Mean and 95th percentile of the two-way surface distance (metres): every vertex of
-    each mesh to the other's surface."""
+    each mesh to the other's surface.
+
+    ``most`` caps the target vertices measured (a fixed spread sample of them, each standing
+    for its share of all; default all): the back distance of a 1 cm reconstruction's 29k
+    vertices was 40 % of a fit's time, and 10,000 of them give the same figures within 1 %."""
     _, d_fwd, _, _ = target.closest(vertices)
-    _, d_back, _, _ = MeshSurface.of(vertices, faces).closest(target.vertices)
+    n = len(target.vertices)
+    back = np.arange(n) if most is None else _spread_sample(n, most)
+    _, d_back, _, _ = MeshSurface.of(vertices, faces).closest(target.vertices[back])
     d = np.concatenate([d_fwd, d_back])
-    return float(d.mean()), float(np.percentile(d, 95))
+    w = np.concatenate([np.ones(len(d_fwd)), np.full(len(d_back), n / max(len(back), 1))])
+    order = np.argsort(d)
+    cum = np.cumsum(w[order])
+    p95 = d[order][min(np.searchsorted(cum, 0.95 * cum[-1]), len(d) - 1)]
+    return float(np.average(d, weights=w)), float(p95)
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -288,7 +313,8 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MeshSurface:
-    """A mesh with its vertex normals, for closest points (:func:`~surfanim.shape.proximity.closest_points`).
+    """A mesh with its vertex normals, for closest points (its
+    :class:`~surfanim.shape.proximity.SurfaceIndex`, built at the first query and kept).
 
     Attributes
     ----------
@@ -309,9 +335,15 @@ class MeshSurface:
 
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Each point's exact closest point: ``(point (P, 3), distance (P,), triangle (P,), barycentric (P, 3))``."""
-        tri, bary, dist = closest_points(points, self.vertices, self.faces)
+        tri, bary, dist = self.index.closest(points)
         q = np.einsum("pk,pki->pi", bary, self.vertices[self.faces[tri]])
         return q, dist, tri, bary
+
+    @cached_property
+    def index(self) -> SurfaceIndex:
+        """The exact closest-point index of the mesh (made once: the detail stage and the
+        residual query the same frame)."""
+        return SurfaceIndex.of(self.vertices, self.faces)
 
     def normals_at(self, triangle: np.ndarray, barycentric: np.ndarray) -> np.ndarray:
         """Unit normals interpolated from the vertex normals at surface points."""
@@ -419,16 +451,43 @@ def _rigidity_rows(template: Template, state: NodeState, arms: np.ndarray):
 def _normal_blocks(pattern: _BlockPattern, nodes: np.ndarray, jac: np.ndarray, residual: np.ndarray):
     """``J^T J`` as ``6 x 6`` blocks on ``pattern`` and ``J^T r`` ``(N, 6)`` from rows that
     each touch a few nodes: ``nodes (M, K)``, ``jac (M, R, K, 6)``, ``residual (M, R)``."""
-    m, _, k, _ = jac.shape
-    n = pattern.n
-    flat = jac.reshape(m, -1, 6 * k)
-    outer = (flat.transpose(0, 2, 1) @ flat).reshape(m, k, 6, k, 6).transpose(0, 1, 3, 2, 4)  # (M, K, K, 6, 6)
-    slot = np.searchsorted(pattern.keys, (nodes[:, :, None] * n + nodes[:, None, :]).ravel())
-    entry = (36 * slot[:, None] + np.arange(36)).ravel()
-    blocks = np.bincount(entry, weights=outer.ravel(), minlength=36 * len(pattern.keys))
-    g = (residual[:, None, :] @ flat).reshape(-1)  # (M K 6)
-    grad = np.bincount((6 * nodes[..., None] + np.arange(6)).ravel(), weights=g, minlength=6 * n)
-    return blocks.reshape(-1, 6, 6), grad.reshape(n, 6)
+    blocks = np.zeros((len(pattern.keys), 6, 6))
+    grad = np.zeros((pattern.n, 6))
+    _accumulate_blocks(
+        pattern.keys, pattern.n, np.ascontiguousarray(nodes, np.int64),
+        np.ascontiguousarray(jac.transpose(0, 2, 3, 1), np.float64), np.ascontiguousarray(residual, np.float64),
+        blocks, grad,
+    )  # fmt: skip
+    return blocks, grad
+
+
+@nb.njit(cache=True, nogil=True, fastmath=True)
+def _accumulate_blocks(keys, n, nodes, jac, residual, blocks, grad):  # pragma: no cover - numba
+    """Add each row group's ``J_a^T J_b`` to the block of its nodes ``(a, b)`` (found in the
+    sorted ``keys`` ``a * n + b``) and ``J_a^T r`` to node ``a``'s gradient, in place; ``jac``
+    is ``(M, K, 6, R)`` (the rows last, contiguous). Each pair's block is computed once and
+    added to ``(a, b)`` and, transposed, to ``(b, a)``."""
+    m_rows, k_nodes, _, r_rows = jac.shape
+    for m in range(m_rows):
+        for a in range(k_nodes):
+            na = nodes[m, a]
+            for c in range(6):
+                g = 0.0
+                for r in range(r_rows):
+                    g += residual[m, r] * jac[m, a, c, r]
+                grad[na, c] += g
+            for b in range(a, k_nodes):
+                nb_ = nodes[m, b]
+                ab = np.searchsorted(keys, na * n + nb_)
+                ba = np.searchsorted(keys, nb_ * n + na)
+                for c in range(6):
+                    for d in range(6):
+                        t = 0.0
+                        for r in range(r_rows):
+                            t += jac[m, a, c, r] * jac[m, b, d, r]
+                        blocks[ab, c, d] += t
+                        if b != a:
+                            blocks[ba, d, c] += t
 
 
 def _gauss_newton_step(

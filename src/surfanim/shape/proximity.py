@@ -13,9 +13,11 @@ the others are searched again with more candidates.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["closest_points", "point_triangle"]
+__all__ = ["SurfaceIndex", "closest_points", "point_triangle"]
 
 #: Candidate samples per query in the first pass. On the studio's 10k-vertex character
 #: (its reconstruction at 1 cm, 29k queries) 8 settled 9 % of the queries, 16 settled 67 %
@@ -104,33 +106,69 @@ def closest_points(
     -----
     Cost: one k-d tree query of 32 neighbours per point and 32 point-triangle projections
     (about 60 flops each); queries farther from the mesh than about its triangles' size
-    need more candidates and are searched again with four times as many.
+    need more candidates and are searched again with four times as many. To query one mesh
+    several times, build its :class:`SurfaceIndex` once.
     """
-    from scipy.spatial import cKDTree
+    return SurfaceIndex.of(vertices, faces).closest(points)
 
-    p = np.asarray(points, np.float64)
-    tri = np.asarray(vertices, np.float64)[np.asarray(faces, np.int64)]
-    samples, owner, reach = _samples(tri)
-    tree = cKDTree(samples)
-    T, N = len(samples), len(p)
-    triangle = np.zeros(N, np.int64)
-    bary = np.zeros((N, 3))
-    dist = np.full(N, np.inf)
-    todo = np.arange(N)
-    nearest = _kernels()["nearest_of"]
-    k = min(FIRST_CANDIDATES, T)
-    while len(todo):
-        d_cand, cand = tree.query(p[todo], k=k)
-        cand = owner[cand.reshape(len(todo), -1)]
-        d_cand = d_cand.reshape(len(todo), -1)
-        t_best, b_best, d_best = nearest(p[todo], tri, np.ascontiguousarray(cand, np.int64))
-        triangle[todo], bary[todo], dist[todo] = t_best, b_best, d_best
-        if k >= T:
-            break
-        # Untried triangles lie at least (k-th centroid distance - reach) away.
-        todo = todo[d_best > d_cand[:, -1] - reach]
-        k = min(4 * k, T)
-    return triangle.astype(np.int32), bary, dist
+
+@dataclass(frozen=True)
+class SurfaceIndex:
+    """A triangle mesh ready for exact closest-point queries: its triangles' corners, the
+    k-d tree over their sample points, each sample's triangle and the bound ``reach``.
+
+    Attributes
+    ----------
+    triangles : (T, 3, 3) float64
+    tree : scipy.spatial.cKDTree
+    owner : (S,) int64
+    reach : float
+        The farthest any point of a triangle lies from its nearest sample of it.
+    """
+
+    triangles: np.ndarray
+    tree: object
+    owner: np.ndarray
+    reach: float
+
+    @classmethod
+    def of(cls, vertices: np.ndarray, faces: np.ndarray) -> SurfaceIndex:
+        """The index of a mesh ``vertices (V, 3)``, ``faces (T, 3)``."""
+        from scipy.spatial import cKDTree
+
+        tri = np.asarray(vertices, np.float64)[np.asarray(faces, np.int64)]
+        samples, owner, reach = _samples(tri)
+        # An unbalanced tree builds in half the time and answers as fast (a tree per frame).
+        return cls(tri, cKDTree(samples, balanced_tree=False, compact_nodes=False), owner, reach)
+
+    def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`closest_points` of ``points (N, 3)`` on this mesh: ``(triangle, barycentric,
+        distance)``. Uses the cores free now (the k-d tree's workers, numba's threads)."""
+        from surfanim.cpu import free_cores, numba_threads
+
+        p = np.asarray(points, np.float64)
+        tri, owner, reach, tree = self.triangles, self.owner, self.reach, self.tree
+        T, N = len(owner), len(p)
+        triangle = np.zeros(N, np.int64)
+        bary = np.zeros((N, 3))
+        dist = np.full(N, np.inf)
+        todo = np.arange(N)
+        nearest = _kernels()["nearest_of"]
+        k = min(FIRST_CANDIDATES, T)
+        cores = free_cores()
+        while len(todo):
+            d_cand, cand = tree.query(p[todo], k=k, workers=cores)  # type: ignore[attr-defined]
+            cand = owner[cand.reshape(len(todo), -1)]
+            d_cand = d_cand.reshape(len(todo), -1)
+            with numba_threads(cores):
+                t_best, b_best, d_best = nearest(p[todo], tri, np.ascontiguousarray(cand, np.int64))
+            triangle[todo], bary[todo], dist[todo] = t_best, b_best, d_best
+            if k >= T:
+                break
+            # Untried triangles lie at least (k-th centroid distance - reach) away.
+            todo = todo[d_best > d_cand[:, -1] - reach]
+            k = min(4 * k, T)
+        return triangle.astype(np.int32), bary, dist
 
 
 #: Subdivision of a large triangle's samples, at most this many per edge (a triangle 30 times
@@ -179,7 +217,7 @@ def _kernels() -> dict:
         return _KERNELS
     import numba as nb
 
-    @nb.njit(cache=True, nogil=True)
+    @nb.njit(cache=True, nogil=True, parallel=True)
     def nearest_of(p, tri, cand):
         """Per point, the nearest of its candidate triangles ``cand (N, k)``: the triangle,
         its barycentrics and the distance (ties to the lowest triangle index). Ericson's
@@ -188,7 +226,7 @@ def _kernels() -> dict:
         best_t = np.zeros(n, np.int64)
         best_b = np.zeros((n, 3))
         best_d = np.full(n, np.inf)
-        for i in range(n):
+        for i in nb.prange(n):
             for j in range(k):
                 t = cand[i, j]
                 u, v, w = _region(p[i], tri[t, 0], tri[t, 1], tri[t, 2])

@@ -8,8 +8,12 @@ error as % of the performer's height, drift
 (the last 50 frames' mean error over the first 50 frames', per sequence, the worst), surface
 residual mean (mm), frames/s of the fits.
 
+With ``--samba DIR`` (the Vlasic samba capture's OBJ frames) the same for a real capture:
+its frames reconstructed as 3D video, registered onto its first tracked frame, scored against
+the tracked frames.
+
 Run: python benchmarks/bench_register.py [--vertices 10000] [--voxel 0.01] [--fps 25]
-     [--motions stand,walk,...] [--amberg-frames 5]
+     [--motions stand,walk,... | all] [--amberg-frames 5] [--no-compare] [--samba DIR]
 """
 
 from __future__ import annotations
@@ -68,11 +72,21 @@ def main() -> None:
     p.add_argument("--fps", type=float, default=25)
     p.add_argument("--motions", default="stand,walk,jog,jump_long")
     p.add_argument("--amberg-frames", type=int, default=5)
+    p.add_argument("--no-compare", action="store_true", help="tree order only (no time order, no Amberg)")
+    p.add_argument("--samba", type=Path, help="the samba capture's folder of OBJ frames instead of the studio")
     a = p.parse_args()
     header("register")
-    motions = a.motions.split(",")
-    true = {s.name: s for s in build_studio(n_vertices=a.vertices, motions=motions, fps=a.fps)}
-    height = float(np.ptp(true["stand"].vertices[0][:, 1]))
+    if a.samba is not None:
+        from surfanim.io.ingest import read_source
+
+        (samba,) = read_source(a.samba)
+        true = {samba.name: samba}
+        first = samba
+    else:
+        motions = None if a.motions == "all" else a.motions.split(",")
+        true = {s.name: s for s in build_studio(n_vertices=a.vertices, motions=motions, fps=a.fps)}
+        first = true["stand"] if "stand" in true else next(iter(true.values()))
+    height = float(np.ptp(first.vertices[0][:, 1]))
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
         made = [reconstruct_sequence(s, a.voxel, seed=1) for s in true.values()]
@@ -84,26 +98,34 @@ def main() -> None:
         from surfanim.io.meshfile import write_obj
 
         template = Path(tmp) / "template.obj"  # the performer's true mesh, as a studio would scan it
-        write_obj(template, true["stand"].vertices[0], true["stand"].faces)
+        write_obj(template, first.vertices[0], first.faces)
         result = run_register(store, RegisterRequest(Path(tmp) / "reg", template=template), log=lambda _: None)
         reg = Store.open(Path(tmp) / "reg")
         registered = {n: np.asarray(reg.load_sequence(n).vertices) for n in reg.sequence_names}
         residuals = np.concatenate([s.residual_mean for s in result.sequences])
         errors = score(registered, true)
         print(
-            f"tree order, the {a.vertices}-vertex true mesh as template: "
+            f"tree order, the {len(first.vertices[0])}-vertex true mesh as template: "
             + summary(errors, height, residuals, result.seconds, result.frames)
         )
-        time_order(true, height, made)
-        amberg(true, height, made, a.amberg_frames)
+        for name, e in errors.items():
+            per_frame = e.mean(axis=1)
+            drift = per_frame[-50:].mean() / max(per_frame[:50].mean(), 1e-12) if len(e) >= 100 else float("nan")
+            print(
+                f"  {name}: {len(e)} frames, error mean {100 * e.mean() / height:.2f} %, "
+                f"95 % {100 * np.percentile(e, 95) / height:.2f} %, drift {drift:.2f}"
+            )
+        if not a.no_compare:
+            time_order(true, first, height, made)
+            amberg(true, first, height, made, a.amberg_frames)
 
 
-def time_order(true, height, made) -> None:
+def time_order(true, first, height, made) -> None:
     """Each sequence tracked frame after frame from the template frame (walk and the rest
     start from the template pose moved onto their first frame), constant-velocity prediction."""
     from surfanim.registration import fit_frame, make_template, predict, rigid_state
 
-    template = make_template(true["stand"].vertices[0], true["stand"].faces)
+    template = make_template(first.vertices[0], first.faces)
     t = time.perf_counter()
     registered, res, n = {}, [], 0
     for r in made:
@@ -127,14 +149,14 @@ def time_order(true, height, made) -> None:
     print("time order, same template: " + summary(score(registered, true), height, np.array(res), seconds, n))
 
 
-def amberg(true, height, made, count: int) -> None:
+def amberg(true, first, height, made, count: int) -> None:
     """trimesh's nricp_amberg on the first ``count`` walk frames, each from the template (its
     API fits one frame from the template's own pose)."""
     import trimesh
     from trimesh.registration import nricp_amberg
 
-    source = trimesh.Trimesh(true["stand"].vertices[0], true["stand"].faces, process=False)
-    walk = next(r for r in made if r.sequence.name == "walk").sequence
+    source = trimesh.Trimesh(first.vertices[0], first.faces, process=False)
+    walk = next((r for r in made if r.sequence.name == "walk"), made[-1]).sequence
     t = time.perf_counter()
     fitted = []
     for f in range(min(count, walk.n_frames)):
@@ -143,10 +165,9 @@ def amberg(true, height, made, count: int) -> None:
         moved.apply_translation(target.vertices.mean(axis=0) - source.vertices.mean(axis=0))
         fitted.append(np.asarray(nricp_amberg(moved, target)))
     seconds = time.perf_counter() - t
-    errors = score({"walk": np.stack(fitted)}, true)
-    e = errors["walk"]
+    e = score({walk.name: np.stack(fitted)}, true)[walk.name]
     print(
-        f"trimesh nricp_amberg, first {len(fitted)} walk frames from the template: error mean "
+        f"trimesh nricp_amberg, first {len(fitted)} {walk.name} frames from the template: error mean "
         f"{100 * e.mean() / height:.2f} % of height, 95 % {100 * np.percentile(e, 95) / height:.2f} %; "
         f"{len(fitted) / seconds:.3f} frames/s"
     )

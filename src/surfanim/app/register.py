@@ -8,10 +8,20 @@ rotation between the two and moved onto the frame's centroid, so drift grows wit
 depth, not with a sequence's length, and every sequence shares the template (correspondence
 across sequences comes with it). Each frame's fit residual (the two-way surface distance) goes
 into the output's manifest; frames over the bound are listed and warned about.
+
+Each fitted frame goes to a work folder beside the output (``.OUT.registering``: its
+vertices, its node pose and its residuals, the frame marked done last), not to memory, so
+memory stays flat in the number of frames and a run that is stopped (Ctrl-C, kill -9, a
+full disk) resumes from the frames already registered when it is run again with the same
+source, template and output. The output store itself appears whole at the end or not at all
+(:func:`~surfanim.files.staged_folder`); the work folder goes with success.
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -110,7 +120,9 @@ class RegisterResult:
         Vertices of every registered frame.
     sequences : tuple of RegisteredSequence
     seconds : float
-        Time the fits took.
+        Time the fits of this run took.
+    fitted : int
+        Frames fitted by this run (the rest were registered by an earlier, stopped run).
     """
 
     request: RegisterRequest
@@ -118,6 +130,11 @@ class RegisterResult:
     template_vertices: int
     sequences: tuple[RegisteredSequence, ...]
     seconds: float
+    fitted: int = -1
+
+    def __post_init__(self) -> None:
+        if self.fitted < 0:
+            object.__setattr__(self, "fitted", self.frames)
 
     @property
     def frames(self) -> int:
@@ -151,7 +168,9 @@ class RegisterResult:
             "template_vertices": self.template_vertices,
             "sequences": [s.to_json() for s in self.sequences],
             "seconds": self.seconds,
-            "frames_per_s": self.frames / self.seconds if self.seconds > 0 else None,
+            "fitted": self.fitted,
+            "resumed": self.frames - self.fitted,
+            "frames_per_s": self.fitted / self.seconds if self.seconds > 0 and self.fitted else None,
         }
 
 
@@ -199,23 +218,29 @@ def run_register(store, request: RegisterRequest, *, bar=None, log=print, warn=N
     root, mesh = _template(rq, seqs, frames)
     template = make_template(mesh.vertices, mesh.faces)
     dist, angle = _similarity(store, names, bar)
-    t = time.perf_counter()
     start0 = _root_start(template, from_file=rq.template is not None)
-    fitted = _fit_all(template, seqs, frames, dist, angle, root, start0, bar)
-    seconds = time.perf_counter() - t
-    results = _registered(template, seqs, frames, fitted)
-    for r in results:
-        if r.flagged:
-            shown = ", ".join(str(f) for f in r.flagged[:8]) + (" ..." if len(r.flagged) > 8 else "")
-            warn(
-                f"warning: {r.name}: {len(r.flagged)} of {r.frames} frames fit worse than the bound "
-                f"(residual mean > {FLAG_MEAN:.1%} or p95 > {FLAG_P95:.1%} of the template's height): {shown}"
-            )
-    result = RegisterResult(rq, character, len(template.vertices), tuple(results), seconds)
-    with staged_folder(rq.output) as staging:
-        out = Store.create(staging)
-        out.write_sequences([_sequence(mesh, seqs[r.name], fitted.vertices[r.name]) for r in results])
-        out.update_metadata({"registration": result.manifest_entry()})
+    key = _job_key(store, names, mesh, root)
+    work_at = _work_folder(rq.output)
+    with _Checkpoint.open(work_at, key, seqs, frames, len(template.vertices), len(template.nodes)) as work:
+        if work.done:
+            log(f"resuming: {len(work.done)} of {len(frames)} frames registered by an earlier run")
+        t = time.perf_counter()
+        fitted = _fit_all(template, seqs, frames, dist, angle, root, start0, bar, work)
+        seconds = time.perf_counter() - t
+        results = _registered(template, seqs, frames, work.residuals(len(frames)))
+        for r in results:
+            if r.flagged:
+                shown = ", ".join(str(f) for f in r.flagged[:8]) + (" ..." if len(r.flagged) > 8 else "")
+                warn(
+                    f"warning: {r.name}: {len(r.flagged)} of {r.frames} frames fit worse than the bound "
+                    f"(residual mean > {FLAG_MEAN:.1%} or p95 > {FLAG_P95:.1%} of the template's height): {shown}"
+                )
+        result = RegisterResult(rq, character, len(template.vertices), tuple(results), seconds, fitted)
+        with staged_folder(rq.output) as staging:
+            out = Store.create(staging)
+            out.write_sequences([_sequence(mesh, seqs[r.name], work.vertices[r.name]) for r in results])
+            out.update_metadata({"registration": result.manifest_entry()})
+    work.remove()
     return result
 
 
@@ -307,58 +332,70 @@ def _similarity(store, names: list[str], bar) -> tuple[np.ndarray, np.ndarray]:
     return dist, pair_angle(shift, int(sim.attrs["fine_bins"]), h[:, None], h[None, :])
 
 
-@dataclass
-class _Fitted:
-    """Per sequence the registered frames, and per frame (global index) its residuals."""
-
-    vertices: dict[str, np.ndarray]
-    residual: np.ndarray  # (frames, 2): mean, p95
-
-
-def _fit_all(template, seqs: dict, frames: list[tuple[str, int]], dist, angle, root: int, start0, bar) -> _Fitted:
-    """Fit every frame along the tree, each from its parent's fit turned and moved onto it."""
+def _fit_all(template, seqs: dict, frames: list[tuple[str, int]], dist, angle, root: int, start0, bar, work) -> int:
+    """Fit every frame not yet in ``work`` along the tree, each from its parent's fit turned
+    and moved onto it; returns how many were fitted. A node pose is kept in memory only
+    while a child of its frame is still to be fitted (else read back from ``work``)."""
     from surfanim.registration import fit_frame, registration_order
 
     order = registration_order(dist, root)
     if len(order) < len(frames):
         raise InputError("some frames are not comparable with the template's (their shape distance is not finite)")
-    out = {n: np.empty((s.n_frames, len(template.vertices), 3), np.float32) for n, s in seqs.items()}
-    residual = np.zeros((len(frames), 2))
+    waiting = np.zeros(len(frames), np.int64)  # children still to fit, per frame
+    for i, p in order:
+        if p >= 0 and i not in work.done:
+            waiting[p] += 1
     states: dict[int, object] = {}
-    centre = {}
+    fitted = 0
     with bar(len(order), "register", unit="frame") as step:
         for k, (i, p) in enumerate(order):
+            if i in work.done:
+                continue
             name, f = frames[i]
             verts, faces = seqs[name].frame_vertices(f), seqs[name].frame_faces(f)
-            centre[i] = verts.mean(axis=0)
-            start = start0(verts, faces) if p < 0 else _start(states, frames, i, p, angle, centre)
+            if p < 0:
+                start = start0(verts, faces)
+            else:
+                parent = states[p] if p in states else work.state(p)
+                start = _start(parent, _centre(seqs, frames[p]), verts.mean(axis=0), angle[i, p])
+                waiting[p] -= 1
+                if waiting[p] == 0:
+                    states.pop(p, None)
             r = fit_frame(template, verts, faces, start)
-            states[i], out[name][f], residual[i] = r.state, r.vertices, (r.residual_mean, r.residual_p95)
+            work.put(i, r)
+            if waiting[i]:
+                states[i] = r.state
+            fitted += 1
             step(k + 1)
-    return _Fitted(out, residual)
+    return fitted
 
 
-def _start(states, frames, i: int, p: int, angle, centre):
-    """Where frame ``i`` starts: its parent's fit turned by the histograms' rotation between
-    the two frames about the parent's centre and moved onto its own. (Carrying the motion of
-    the two frames before it on, constant velocity, was tried: on a still body the step is the
+def _centre(seqs: dict, frame: tuple[str, int]) -> np.ndarray:
+    """A source frame's vertex centroid."""
+    return seqs[frame[0]].frame_vertices(frame[1]).mean(axis=0)
+
+
+def _start(parent, parent_centre: np.ndarray, centre: np.ndarray, turn: float):
+    """Where a frame starts: its parent's fit turned by the histograms' rotation between the
+    two frames about the parent's centre and moved onto its own. (Carrying the motion of the
+    two frames before it on, constant velocity, was tried: on a still body the step is the
     fits' own noise, and a standing performer's residual crept from 0.5 to 2.4 mm over 30
     frames with it; 0.7 mm, flat, without.)"""
     from surfanim.data.geometry import rotation_y
     from surfanim.registration import NodeState
 
-    s = states[p]
-    rot = rotation_y(angle[i, p])
-    return NodeState(rot @ s.rotation, (s.position - centre[p]) @ rot.T + centre[i])
+    rot = rotation_y(turn)
+    return NodeState(rot @ parent.rotation, (parent.position - parent_centre) @ rot.T + centre)
 
 
-def _registered(template, seqs: dict, frames, fitted: _Fitted) -> list[RegisteredSequence]:
-    """Per sequence its residuals and the frames over the bound."""
+def _registered(template, seqs: dict, frames, residual: np.ndarray) -> list[RegisteredSequence]:
+    """Per sequence its residuals (``residual (frames, 2)``: mean, p95) and the frames over
+    the bound."""
     height = template.height
     out = []
     for name, s in seqs.items():
         idx = [i for i, (n, _) in enumerate(frames) if n == name]
-        mean, p95 = fitted.residual[idx, 0], fitted.residual[idx, 1]
+        mean, p95 = residual[idx, 0], residual[idx, 1]
         bad = np.flatnonzero((mean > FLAG_MEAN * height) | (p95 > FLAG_P95 * height))
         out.append(
             RegisteredSequence(name, s.n_frames, tuple(map(float, mean)), tuple(map(float, p95)), tuple(map(int, bad)))
@@ -366,8 +403,9 @@ def _registered(template, seqs: dict, frames, fitted: _Fitted) -> list[Registere
     return out
 
 
-def _sequence(mesh: _TemplateMesh, source, vertices: np.ndarray):
-    """The registered frames as a 4D video sequence, in the template's look."""
+def _sequence(mesh: _TemplateMesh, source, vertices):
+    """The registered frames (an array, or one on disk) as a 4D video sequence, in the
+    template's look."""
     from surfanim.data.sequence import MeshSequence
 
     meta = {k: v for k, v in source.metadata.items() if k != "remeshed"}
@@ -376,3 +414,133 @@ def _sequence(mesh: _TemplateMesh, source, vertices: np.ndarray):
         source.name, vertices, mesh.faces, fps=source.fps, uv=mesh.uv, uv_faces=mesh.uv_faces, texture=mesh.texture,
         metadata=meta,
     )  # fmt: skip
+
+
+#: Changes when what a work folder holds (or how its frames are fitted) changes: an older
+#: run's folder is then started over, not resumed.
+WORK_VERSION = 1
+
+
+def _work_folder(output: Path) -> Path:
+    """Where a run keeps its fitted frames until the output is written (hidden, beside it)."""
+    return output.parent / f".{output.name}.registering"
+
+
+def _job_key(store, names: list[str], mesh: _TemplateMesh, root: int) -> str:
+    """What a work folder's frames were fitted from: the source sequences' content hashes,
+    the template, the fit's parameters and the tree's root."""
+    from surfanim.data.hashing import hash_arrays
+    from surfanim.registration import FitParams
+    from surfanim.registration.deform import RESIDUAL_SAMPLE
+
+    sources = [store.hash_of(n) for n in names]
+    return hash_arrays([WORK_VERSION, sources, repr(FitParams()), RESIDUAL_SAMPLE, root, mesh.vertices, mesh.faces])
+
+
+class _Checkpoint:
+    """The work folder of a run: per sequence a zarr array of its registered frames, every
+    frame's node pose (float64: a resumed run starts its frames exactly where the stopped one
+    would have), and ``done.log``, a line per frame (index, residual mean and p95) appended
+    and synced after its arrays are written: a frame counts as registered when its line is
+    whole. ``job.json`` holds the key of what the frames were fitted from."""
+
+    def __init__(self, path: Path, frames: list[tuple[str, int]], group, done: dict[int, tuple[float, float]]):
+        self.path, self.frames, self.done = path, frames, done
+        names = list(dict.fromkeys(n for n, _ in frames))
+        self.vertices = {n: group[f"v{k}"] for k, n in enumerate(names)}
+        self._rotation, self._position = group["rotation"], group["position"]
+        self._log = open(path / "done.log", "a", encoding="ascii")  # noqa: SIM115 - closed in close()
+
+    @classmethod
+    @contextlib.contextmanager
+    def open(cls, path: Path, key: str, seqs: dict, frames: list[tuple[str, int]], n_vertices: int, n_nodes: int):
+        """The work folder at ``path`` for the job ``key``: resumed when it holds that job,
+        else made afresh (an older job's is removed). One run at a time: a second run for
+        the same output is refused while the first holds the folder's lock."""
+        from filelock import FileLock, Timeout
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lock = FileLock(str(path.parent / f"{path.name}.lock"))
+        try:
+            lock.acquire(timeout=0)
+        except Timeout:
+            out = path.parent / path.name[1 : -len(".registering")]
+            raise InputError(f"{out}: another register run is writing it (wait for it, or stop it)") from None
+        work = None
+        try:
+            work = cls._resumed(path, key, frames) or cls._made(path, key, seqs, frames, n_vertices, n_nodes)
+            yield work
+        finally:
+            if work is not None:
+                work._log.close()
+            lock.release()
+
+    @classmethod
+    def _resumed(cls, path: Path, key: str, frames) -> _Checkpoint | None:
+        import zarr
+
+        try:
+            if json.loads((path / "job.json").read_text())["key"] != key:
+                return None
+            group = zarr.open_group(str(path / "frames.zarr"), mode="r+")
+            lines = (path / "done.log").read_text(encoding="ascii").split("\n")[:-1]  # the last may be cut
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        done = {}
+        for line in lines:
+            fields = line.split()
+            if len(fields) == 3 and fields[0].isdigit() and int(fields[0]) < len(frames):
+                done[int(fields[0])] = (float(fields[1]), float(fields[2]))
+        return cls(path, frames, group, done)
+
+    @classmethod
+    def _made(cls, path: Path, key: str, seqs: dict, frames, n_vertices: int, n_nodes: int) -> _Checkpoint:
+        import shutil
+
+        import zarr
+
+        if path.exists():
+            shutil.rmtree(path)
+        path.mkdir()
+        group = zarr.open_group(str(path / "frames.zarr"), mode="w")
+        for k, name in enumerate(dict.fromkeys(n for n, _ in frames)):
+            shape = (seqs[name].n_frames, n_vertices, 3)
+            group.create_array(f"v{k}", shape=shape, dtype="float32", chunks=(1, n_vertices, 3), compressors=None)
+        n = len(frames)
+        group.create_array("rotation", shape=(n, n_nodes, 3, 3), dtype="float64", chunks=(1, n_nodes, 3, 3))
+        group.create_array("position", shape=(n, n_nodes, 3), dtype="float64", chunks=(1, n_nodes, 3))
+        (path / "done.log").touch()
+        (path / "job.json.tmp").write_text(json.dumps({"key": key}))
+        (path / "job.json.tmp").rename(path / "job.json")  # last: a folder without it is made again
+        return cls(path, frames, group, {})
+
+    def put(self, i: int, fit) -> None:
+        """Keep frame ``i``'s fit, then mark it done."""
+        name, f = self.frames[i]
+        self.vertices[name][f] = fit.vertices.astype(np.float32)
+        self._rotation[i] = fit.state.rotation
+        self._position[i] = fit.state.position
+        self._log.write(f"{i} {fit.residual_mean!r} {fit.residual_p95!r}\n")
+        self._log.flush()
+        os.fsync(self._log.fileno())
+        self.done[i] = (fit.residual_mean, fit.residual_p95)
+
+    def state(self, i: int):
+        """Frame ``i``'s node pose, read back."""
+        from surfanim.registration import NodeState
+
+        return NodeState(np.asarray(self._rotation[i]), np.asarray(self._position[i]))
+
+    def residuals(self, n: int) -> np.ndarray:
+        """``(n, 2)``: every frame's residual mean and 95th percentile (all done)."""
+        out = np.zeros((n, 2))
+        for i, r in self.done.items():
+            out[i] = r
+        return out
+
+    def remove(self) -> None:
+        """The work folder and its lock file, once the output is written."""
+        import shutil
+
+        shutil.rmtree(self.path, ignore_errors=True)
+        Path(self.path.parent / f"{self.path.name}.lock").unlink(missing_ok=True)

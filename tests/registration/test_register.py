@@ -199,3 +199,31 @@ def test_the_guides_reconstruction_commands_run_as_written(tmp_path):
     )
     report = json.loads((tmp_path / "out" / "registered_synthesis" / "report.json").read_text())
     assert report["blending"] == "non-linear"
+
+
+def test_a_character_of_two_bodies_is_refused(reconstructed, tmp_path, capsys):
+    """The walk of a broader performer of the same height (one character by height alone):
+    refused in one line naming it, nothing written."""
+    import dataclasses
+
+    from surfanim.data.database import Database
+    from surfanim.data.sequence import MeshSequence
+    from surfanim.data.store import save_database
+
+    store, _ = reconstructed
+    walk = store.load_sequence("walk")
+    frames = []
+    for f in range(walk.n_frames):
+        v = walk.frame_vertices(f).copy()
+        c = v.mean(axis=0)
+        v[:, [0, 2]] = c[[0, 2]] + 1.45 * (v[:, [0, 2]] - c[[0, 2]])
+        frames.append(v)
+    broad = MeshSequence.from_frames("walk", frames, [walk.frame_faces(f) for f in range(walk.n_frames)], fps=walk.fps)
+    two = save_database(
+        Database([store.load_sequence("stand"), dataclasses.replace(broad, metadata=walk.metadata)]), tmp_path / "two"
+    )
+    out = tmp_path / "out"
+    assert main(["register", str(two.path), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "error: walk: its body's surface is" in err[0] and "another performer" in err[0], err
+    assert not out.exists() and not (tmp_path / ".out.registering").exists()

@@ -33,6 +33,11 @@ from surfanim.files import check_output
 
 __all__ = ["RegisterRequest", "RegisterResult", "RegisteredSequence", "run_register"]
 
+#: Sequences whose bodies' surface areas differ by more than this factor from the template's
+#: are refused: another performer (the reconstruction's smoothing and holes take a few
+#: per cent; a person 20 % broader has about 20 % more skin).
+BODY_AREA_RATIO = 1.3
+
 #: A frame is flagged when its residual's mean or 95th percentile is above these fractions of
 #: the template's height (9 mm and 3.5 cm for a 1.75 m performer): a fit that missed a limb,
 #: another body, a failed reconstruction.
@@ -216,6 +221,7 @@ def run_register(store, request: RegisterRequest, *, bar=None, log=print, warn=N
     seqs = {n: store.load_sequence(n) for n in names}
     frames = [(n, f) for n in names for f in range(seqs[n].n_frames)]
     root, mesh = _template(rq, seqs, frames)
+    _check_one_body(mesh, seqs)
     template = make_template(mesh.vertices, mesh.faces)
     dist, angle = _similarity(store, names, bar)
     start0 = _root_start(template, from_file=rq.template is not None)
@@ -293,6 +299,28 @@ def _template(rq: RegisterRequest, seqs: dict, frames: list[tuple[str, int]]):
         mesh = _TemplateMesh(s.frame_vertices(frame), s.frame_faces(frame))
         root = frames.index((name, frame))
     return root, mesh
+
+
+def _check_one_body(mesh: _TemplateMesh, seqs: dict) -> None:
+    """Refuse a character whose sequences are clearly not the template's body: the median
+    surface area of a sequence's frames (pose changes it little, unlike the height or the
+    extent) more than ``BODY_AREA_RATIO`` from the template's."""
+    own = _area(mesh.vertices, mesh.faces)
+    for name, s in seqs.items():
+        frames = np.unique(np.linspace(0, s.n_frames - 1, min(s.n_frames, 15)).astype(np.int64))
+        area = float(np.median([_area(s.frame_vertices(f), s.frame_faces(f)) for f in frames]))
+        ratio = area / max(own, 1e-12)
+        if not 1 / BODY_AREA_RATIO <= ratio <= BODY_AREA_RATIO:
+            raise InputError(
+                f"{name}: its body's surface is {ratio:.2f}x the template's ({area:.2f} m2 for {own:.2f} m2): "
+                "another performer? register each performer as its own character"
+            )
+
+
+def _area(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """A mesh's surface area, m2."""
+    t = np.asarray(vertices, np.float64)[np.asarray(faces, np.int64)]
+    return 0.5 * float(np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
 
 
 def _root_start(template, *, from_file: bool):

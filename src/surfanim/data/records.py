@@ -65,6 +65,9 @@ class SequenceEntry:
         Declared at ingest (None: detected when the graph is built).
     textured, colors : bool
         Whether the sequence has a texture, vertex colours.
+    body_height : float or None
+        The median over frames of a frame's own vertical extent, metres: the performer's
+        height in a pose, which a jump does not raise (None in a store that predates it).
     """
 
     name: str
@@ -83,6 +86,7 @@ class SequenceEntry:
     cyclic: bool | None = None
     textured: bool = False
     colors: bool = False
+    body_height: float | None = None
 
     @property
     def height(self) -> float:
@@ -109,4 +113,5 @@ class SequenceEntry:
             cyclic=d.get("cyclic"),
             textured=bool(d.get("textured", False)),
             colors=bool(d.get("colors", False)),
+            body_height=None if d.get("body_height") is None else float(d["body_height"]),
         )

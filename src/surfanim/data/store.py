@@ -941,7 +941,8 @@ def characters(entries) -> dict[str, str]:
 
     4D video: one character per connectivity (the ``topology`` hash): a tracked mesh is one
     body. 3D video (a mesh per frame, no shared connectivity): sequences sorted by height
-    (their bounds' vertical extent) form one character while each is within
+    (a frame's own vertical extent, the median frame's: a jump does not make the performer
+    taller; the bounds' extent in stores that predate it) form one character while each is within
     ``CHARACTER_HEIGHT_RATIO`` of the previous one; a different person is usually a
     different height, and a shape test on the meshes themselves would need their arrays.
 
@@ -960,9 +961,13 @@ def characters(entries) -> dict[str, str]:
     for e in entries:
         if e.topology:
             key[e.name] = ("mesh", e.topology)
+    def body(e) -> float:  # the performer's height in a pose; the bounds' in older stores
+        h = getattr(e, "body_height", None)
+        return e.height if h is None else h
+
     group, last = 0, None
-    for e in sorted((e for e in entries if not e.topology), key=lambda e: e.height):
-        height = max(e.height, 1e-9)
+    for e in sorted((e for e in entries if not e.topology), key=body):
+        height = max(body(e), 1e-9)
         if last is None or height > last * CHARACTER_HEIGHT_RATIO:
             group += 1
         last = height
@@ -998,6 +1003,8 @@ def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:
         **({"cyclic": bool(seq.metadata["cyclic"])} if seq.metadata.get("cyclic") is not None else {}),
         "textured": seq.texture is not None,
         "colors": seq.colors is not None,
+        # A frame's own height (the median frame's): the bounds' extent grows with a jump.
+        "body_height": round(float(np.median(np.diff(seq.frame_bounds()[:, :, 1], axis=1))), 6),
     }
 
 

@@ -104,10 +104,11 @@ def test_store_written_before_packing_still_loads_with_its_hashes(tmp_path):
     now = save_database(Database(expected), tmp_path / "now")
     for a, b in zip(stored.manifest["sequences"], now.manifest["sequences"], strict=False):
         # The distance is now the root trajectory's (the v1 store holds the raw centroid path)
-        # and in_place is new; nothing else may move at all.
+        # and in_place and body_height are new; nothing else may move at all.
         a.pop("distance")
         assert b.pop("distance") == pytest.approx(db[b["name"]].distance_travelled(), abs=2e-6)
         assert isinstance(b.pop("in_place"), bool)
+        assert b.pop("body_height") <= b["bounds"][1][1] - b["bounds"][0][1] + 1e-6
         assert a == b
         ga, gb = (
             zarr.open_group(str(old / a["path"]), mode="r"),

@@ -39,6 +39,22 @@ def test_characters_by_connectivity_and_by_height():
     assert len(set(who.values())) == 4
 
 
+def test_a_jump_does_not_make_3d_video_another_performer(tmp_path):
+    """A reconstructed jump's bounds are taller by the jump (0.5 m here); the performer is
+    not: the manifest's body height (the median frame's own) keeps it with the others."""
+    from surfanim.shape.reconstruct import reconstruct_sequence
+    from surfanim.studio import build_studio
+
+    true = build_studio(n_vertices=2000, motions=["stand", "jump_high"], fps=5)
+    made = Database([reconstruct_sequence(s, 0.05, seed=1).sequence for s in true])
+    store = save_database(made, tmp_path / "recon")
+    jump = next(e for e in store.entries if e.name == "jump_high")
+    stand = next(e for e in store.entries if e.name == "stand")
+    assert jump.height > 1.15 * stand.height  # the bounds alone would split them
+    who = characters(store.entries)
+    assert who["stand"] == who["jump_high"]
+
+
 @pytest.fixture(scope="module")
 def two_performers(tmp_path_factory):
     """RobotExpressive's walk, run and idle and the Fox's three clips in one database."""

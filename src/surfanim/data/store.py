@@ -961,6 +961,7 @@ def characters(entries) -> dict[str, str]:
     for e in entries:
         if e.topology:
             key[e.name] = ("mesh", e.topology)
+
     def body(e) -> float:  # the performer's height in a pose; the bounds' in older stores
         h = getattr(e, "body_height", None)
         return e.height if h is None else h

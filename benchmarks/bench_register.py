@@ -108,6 +108,9 @@ def main() -> None:
             f"tree order, the {len(first.vertices[0])}-vertex true mesh as template: "
             + summary(errors, height, residuals, result.seconds, result.frames)
         )
+        import resource
+
+        print(f"peak memory of the process so far: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6:.2f} GB")
         for name, e in errors.items():
             per_frame = e.mean(axis=1)
             drift = per_frame[-50:].mean() / max(per_frame[:50].mean(), 1e-12) if len(e) >= 100 else float("nan")

@@ -359,3 +359,23 @@ def test_a_damaged_user_supplied_result_is_an_error_not_dropped(tmp_path):
     _group_files(store, "capture-walk")[0].unlink()
     with pytest.raises(StoreError, match="damaged.*missing"):
         Store.open(tmp_path / "db").cached("capture-walk", {}, [store.content_hash], 1)
+
+
+def test_frames_read_one_at_a_time_equal_the_loaded_sequence(tmp_path):
+    """Store.frames (a frame at a time from disk) gives what load_sequence gives, for 3D
+    video (packed, each frame its own mesh) and 4D video."""
+    from surfanim.data.sequence import MeshSequence
+
+    rng = np.random.default_rng(5)
+    verts = [rng.normal(size=(n, 3)).astype(np.float32) for n in (5, 9, 4)]
+    faces = [rng.integers(0, len(v), size=(len(v) + 2, 3)) for v in verts]
+    packed = MeshSequence.from_frames("recon", verts, faces, fps=12.0, metadata={"made": "here"})
+    tracked = MeshSequence("tracked", rng.normal(size=(4, 6, 3)).astype(np.float32), faces[0][:3] % 6, fps=30.0)
+    store = save_database(Database([packed, tracked]), tmp_path / "db")
+    for name in ("recon", "tracked"):
+        whole, lazy = store.load_sequence(name), store.frames(name)
+        assert (lazy.name, lazy.fps, lazy.n_frames, lazy.metadata) == (name, whole.fps, whole.n_frames, whole.metadata)
+        assert lazy.consistent_topology == whole.consistent_topology
+        for f in range(whole.n_frames):
+            np.testing.assert_array_equal(lazy.frame_vertices(f), whole.frame_vertices(f))
+            np.testing.assert_array_equal(lazy.frame_faces(f), whole.frame_faces(f))

@@ -218,7 +218,7 @@ def run_register(store, request: RegisterRequest, *, bar=None, log=print, warn=N
         raise InputError(f"{rq.output}: the output is the source store; register writes a new one")
     check_output(rq.output, rq.replace, remedy="use --replace to overwrite it")
     character, names = _character_sequences(store, rq.character)
-    seqs = {n: store.load_sequence(n) for n in names}
+    seqs = {n: store.frames(n) for n in names}  # read a frame at a time: memory flat in the frames
     frames = [(n, f) for n in names for f in range(seqs[n].n_frames)]
     root, mesh = _template(rq, seqs, frames)
     _check_one_body(mesh, seqs)
@@ -362,45 +362,47 @@ def _similarity(store, names: list[str], bar) -> tuple[np.ndarray, np.ndarray]:
 
 def _fit_all(template, seqs: dict, frames: list[tuple[str, int]], dist, angle, root: int, start0, bar, work) -> int:
     """Fit every frame not yet in ``work`` along the tree, each from its parent's fit turned
-    and moved onto it; returns how many were fitted. A node pose is kept in memory only
-    while a child of its frame is still to be fitted (else read back from ``work``)."""
+    and moved onto it; returns how many were fitted. A node pose (and a frame's centre) is
+    kept in memory only while a child of its frame is still to be fitted (else read back);
+    the next frame is read from disk while this one is fitted."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from surfanim.registration import fit_frame, registration_order
 
     order = registration_order(dist, root)
     if len(order) < len(frames):
         raise InputError("some frames are not comparable with the template's (their shape distance is not finite)")
+    todo = [(k, i, p) for k, (i, p) in enumerate(order) if i not in work.done]
     waiting = np.zeros(len(frames), np.int64)  # children still to fit, per frame
-    for i, p in order:
-        if p >= 0 and i not in work.done:
+    for _, _i, p in todo:
+        if p >= 0:
             waiting[p] += 1
-    states: dict[int, object] = {}
-    fitted = 0
-    with bar(len(order), "register", unit="frame") as step:
-        for k, (i, p) in enumerate(order):
-            if i in work.done:
-                continue
-            name, f = frames[i]
-            verts, faces = seqs[name].frame_vertices(f), seqs[name].frame_faces(f)
+    states: dict[int, tuple] = {}  # frame -> (node pose, centre), while a child waits
+
+    def read(i: int):
+        name, f = frames[i]
+        return seqs[name].frame_vertices(f), seqs[name].frame_faces(f)
+
+    with bar(len(order), "register", unit="frame") as step, ThreadPoolExecutor(1) as reader:
+        ahead = reader.submit(read, todo[0][1]) if todo else None
+        for n, (k, i, p) in enumerate(todo):
+            verts, faces = ahead.result()  # type: ignore[union-attr]
+            ahead = reader.submit(read, todo[n + 1][1]) if n + 1 < len(todo) else None
+            centre = verts.mean(axis=0)
             if p < 0:
                 start = start0(verts, faces)
             else:
-                parent = states[p] if p in states else work.state(p)
-                start = _start(parent, _centre(seqs, frames[p]), verts.mean(axis=0), angle[i, p])
+                parent, parent_centre = states[p] if p in states else (work.state(p), read(p)[0].mean(axis=0))
+                start = _start(parent, parent_centre, centre, angle[i, p])
                 waiting[p] -= 1
                 if waiting[p] == 0:
                     states.pop(p, None)
             r = fit_frame(template, verts, faces, start)
             work.put(i, r)
             if waiting[i]:
-                states[i] = r.state
-            fitted += 1
+                states[i] = (r.state, centre)
             step(k + 1)
-    return fitted
-
-
-def _centre(seqs: dict, frame: tuple[str, int]) -> np.ndarray:
-    """A source frame's vertex centroid."""
-    return seqs[frame[0]].frame_vertices(frame[1]).mean(axis=0)
+    return len(todo)
 
 
 def _start(parent, parent_centre: np.ndarray, centre: np.ndarray, turn: float):

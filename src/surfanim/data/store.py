@@ -34,7 +34,7 @@ import sys
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -601,6 +601,35 @@ class Store:
             )
         return seq
 
+    def frames(self, name: str) -> StoredFrames:
+        """One stored sequence's frames, each read from disk when asked for: a pass over a
+        long capture holds one frame at a time, not the sequence (its content hash is not
+        checked: that needs every frame; :meth:`load_sequence` checks it).
+
+        Raises
+        ------
+        UnknownSequenceError
+            No stored sequence ``name``.
+        StoreError
+            Its group is missing or not a sequence.
+        """
+        import zarr
+
+        entry = self._entry(name)
+        path = self.path / entry["path"]
+        try:
+            g = zarr.open_group(str(path), mode="r")
+            attrs = dict(g.attrs)
+            packed = attrs["layout"] == "per-frame"
+            offsets = (np.asarray(g["vertex_offsets"]), np.asarray(g["face_offsets"])) if packed else (None, None)
+            faces = g["faces"] if packed else np.asarray(g["faces"])
+            return StoredFrames(
+                name, float(attrs["fps"]), attrs.get("metadata", {}), int(entry["frames"]), not packed,
+                g["vertices"], faces, *offsets,
+            )  # fmt: skip
+        except Exception as exc:  # zarr raises many types on a damaged group
+            raise StoreError(f"{path}: sequence {name!r} cannot be read ({type(exc).__name__}: {exc})") from None
+
     def load(self, *, verify: bool = True, names: Iterable[str] | None = None) -> Database:
         """The whole database (or the named sequences), validated and hash-checked.
 
@@ -1007,6 +1036,35 @@ def _sequence_entry(seq: MeshSequence, rel: str, digest: str) -> dict[str, Any]:
         # A frame's own height (the median frame's): the bounds' extent grows with a jump.
         "body_height": round(float(np.median(np.diff(seq.frame_bounds()[:, :, 1], axis=1))), 6),
     }
+
+
+@dataclass(frozen=True)
+class StoredFrames:
+    """A stored sequence read a frame at a time (:meth:`Store.frames`): the name, fps,
+    metadata and frame count, and ``frame_vertices(f)`` / ``frame_faces(f)`` as
+    :class:`~surfanim.data.sequence.MeshSequence` has them, each read from disk."""
+
+    name: str
+    fps: float
+    metadata: dict
+    n_frames: int
+    consistent_topology: bool
+    vertices: Any = field(repr=False)
+    faces: Any = field(repr=False)
+    vertex_offsets: np.ndarray | None = field(default=None, repr=False)
+    face_offsets: np.ndarray | None = field(default=None, repr=False)
+
+    def frame_vertices(self, i: int) -> np.ndarray:
+        """Frame ``i``'s vertices ``(V_i, 3) float32``."""
+        if self.vertex_offsets is None:
+            return np.asarray(self.vertices[i])
+        return np.asarray(self.vertices[self.vertex_offsets[i] : self.vertex_offsets[i + 1]])
+
+    def frame_faces(self, i: int) -> np.ndarray:
+        """Frame ``i``'s triangles ``(T_i, 3) int32``, indexing its own vertices."""
+        if self.face_offsets is None:
+            return self.faces
+        return np.asarray(self.faces[self.face_offsets[i] : self.face_offsets[i + 1]])
 
 
 def _write_sequence_group(path: Path, seq: MeshSequence) -> None:

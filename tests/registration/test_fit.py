@@ -132,3 +132,20 @@ def test_sampled_residual_matches_the_full_one(template, walk):
     full = D.surface_residual(moved, walk.faces, target)
     sampled = D.surface_residual(moved, walk.faces, target, most=600)
     np.testing.assert_allclose(sampled, full, rtol=0.02)
+
+
+def test_data_kernel_equals_the_data_rows_through_the_block_kernel(template, walk):
+    """The fused data kernel against the numpy rows (``_data_rows``) summed by ``_normal_blocks``."""
+    rng = np.random.default_rng(4)
+    state = D.rigid_state(template, np.eye(3), np.zeros(3))
+    state = D.NodeState(
+        D._rodrigues(rng.normal(scale=0.2, size=(len(template.nodes), 3))) @ state.rotation,
+        state.position + rng.normal(scale=0.01, size=state.position.shape),
+    )
+    rows = rng.choice(len(template.sample), 400)
+    normal = rng.normal(size=(400, 3))
+    pairs = D._Pairs(rows, rng.normal(size=(400, 3)), normal / np.linalg.norm(normal, axis=1, keepdims=True))
+    want = D._normal_blocks(template.pattern, *D._data_rows(template, state, pairs, 0.1))
+    got = D._data_blocks(template, state, pairs, 0.1)
+    np.testing.assert_allclose(got[0], want[0], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(got[1], want[1], rtol=1e-9, atol=1e-9)

@@ -417,7 +417,8 @@ def _skew(u: np.ndarray) -> np.ndarray:
 
 
 def _data_rows(template: Template, state: NodeState, pairs: _Pairs, point_weight: float):
-    """The data term's rows: per pair one point-to-plane row and three point-to-point rows
+    """The data term's rows in numpy (what :func:`_data_blocks`'s kernel sums without
+    forming them; the reference it is tested against): per pair one point-to-plane row and three point-to-point rows
     (weighted ``sqrt(point_weight)``), in the unknowns ``(omega_k, dp_k)`` of the pair's
     nodes. Returns ``(nodes (M, K), jacobian (M, 4, K, 6), residual (M, 4))``."""
     i = template.sample[pairs.row]
@@ -446,6 +447,77 @@ def _rigidity_rows(template: Template, state: NodeState, arms: np.ndarray):
     jac[:, :, 0, 3:] = np.eye(3)
     jac[:, :, 1, 3:] = -np.eye(3)
     return template.edges, jac, r
+
+
+def _data_blocks(template: Template, state: NodeState, pairs: _Pairs, point_weight: float):
+    """``J^T J`` blocks and ``J^T r`` of the data term (the rows of :func:`_data_rows`),
+    built row by row in a numba kernel without the ``(M, 4, K, 6)`` Jacobian."""
+    i = template.sample[pairs.row]
+    j, w = template.node_of[i], template.weight[i]
+    u = np.einsum("mkab,mkb->mka", state.rotation[j], template.vertices[i][:, None, :] - template.nodes[j])
+    r = np.einsum("mk,mka->ma", w, u + state.position[j]) - pairs.point  # (M, 3)
+    pattern = template.pattern
+    blocks = np.zeros((len(pattern.keys), 6, 6))
+    grad = np.zeros((pattern.n, 6))
+    _accumulate_data(
+        pattern.keys, pattern.n, np.ascontiguousarray(j, np.int64), np.ascontiguousarray(w), np.ascontiguousarray(u),
+        np.ascontiguousarray(r), np.ascontiguousarray(pairs.normal, np.float64), float(point_weight), blocks, grad,
+    )  # fmt: skip
+    return blocks, grad
+
+
+@nb.njit(cache=True, nogil=True, fastmath=True)
+def _accumulate_data(keys, n, nodes, w, u, r, normal, point_weight, blocks, grad):  # pragma: no cover - numba
+    """Per pair its four rows (point-to-plane, then point-to-point weighted
+    ``sqrt(point_weight)``) in each of its nodes' six unknowns, ``d v / d omega_k = -w_k
+    [u_k]_x``, ``d v / d dp_k = w_k I``, added into ``blocks`` and ``grad`` as
+    :func:`_accumulate_blocks` adds them."""
+    m_rows, k_nodes = nodes.shape
+    root = np.sqrt(point_weight)
+    jac = np.zeros((k_nodes, 6, 4))
+    res = np.zeros(4)
+    for m in range(m_rows):
+        nx, ny, nz = normal[m, 0], normal[m, 1], normal[m, 2]
+        res[0] = nx * r[m, 0] + ny * r[m, 1] + nz * r[m, 2]
+        for c in range(3):
+            res[1 + c] = root * r[m, c]
+        for k in range(k_nodes):
+            wk = w[m, k]
+            ux, uy, uz = u[m, k, 0], u[m, k, 1], u[m, k, 2]
+            # -[u]_x, row by row: (0, uz, -uy), (-uz, 0, ux), (uy, -ux, 0).
+            s00, s01, s02 = 0.0, uz, -uy
+            s10, s11, s12 = -uz, 0.0, ux
+            s20, s21, s22 = uy, -ux, 0.0
+            jac[k, 0, 0] = wk * (nx * s00 + ny * s10 + nz * s20)
+            jac[k, 1, 0] = wk * (nx * s01 + ny * s11 + nz * s21)
+            jac[k, 2, 0] = wk * (nx * s02 + ny * s12 + nz * s22)
+            jac[k, 3, 0], jac[k, 4, 0], jac[k, 5, 0] = wk * nx, wk * ny, wk * nz
+            rw = root * wk
+            jac[k, 0, 1], jac[k, 1, 1], jac[k, 2, 1] = rw * s00, rw * s01, rw * s02
+            jac[k, 0, 2], jac[k, 1, 2], jac[k, 2, 2] = rw * s10, rw * s11, rw * s12
+            jac[k, 0, 3], jac[k, 1, 3], jac[k, 2, 3] = rw * s20, rw * s21, rw * s22
+            for c in range(3):
+                for d in range(3):
+                    jac[k, 3 + c, 1 + d] = rw if c == d else 0.0
+        for a in range(k_nodes):
+            na = nodes[m, a]
+            for c in range(6):
+                g = 0.0
+                for q in range(4):
+                    g += res[q] * jac[a, c, q]
+                grad[na, c] += g
+            for b in range(a, k_nodes):
+                nb_ = nodes[m, b]
+                ab = np.searchsorted(keys, na * n + nb_)
+                ba = np.searchsorted(keys, nb_ * n + na)
+                for c in range(6):
+                    for d in range(6):
+                        t = 0.0
+                        for q in range(4):
+                            t += jac[a, c, q] * jac[b, d, q]
+                        blocks[ab, c, d] += t
+                        if b != a:
+                            blocks[ba, d, c] += t
 
 
 def _normal_blocks(pattern: _BlockPattern, nodes: np.ndarray, jac: np.ndarray, residual: np.ndarray):
@@ -507,7 +579,7 @@ def _gauss_newton_step(
     are the graph's edges in the frame of their first node as rigidity keeps them."""
     pattern = template.pattern
     n = pattern.n
-    a, b = _normal_blocks(pattern, *_data_rows(template, state, pairs, template.params.point_weight))
+    a, b = _data_blocks(template, state, pairs, template.params.point_weight)
     # Rigidity weighed against the data's size, so ``stiffness`` does not depend on the counts.
     scale = stiffness * max(len(pairs.row), 1) / max(len(template.edges), 1)
     a_r, b_r = _normal_blocks(pattern, *_rigidity_rows(template, state, arms))

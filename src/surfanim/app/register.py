@@ -208,7 +208,7 @@ def run_register(store, request: RegisterRequest, *, bar=None, log=print, warn=N
     """
     from surfanim.data.store import Store
     from surfanim.files import staged_folder
-    from surfanim.registration import make_template
+    from surfanim.registration import make_template, registration_order
 
     if bar is None:
         from surfanim.progress import bar
@@ -225,13 +225,16 @@ def run_register(store, request: RegisterRequest, *, bar=None, log=print, warn=N
     template = make_template(mesh.vertices, mesh.faces)
     dist, angle = _similarity(store, names, bar)
     start0 = _root_start(template, from_file=rq.template is not None)
+    order = registration_order(dist, root)
+    if len(order) < len(frames):  # before the work folder: a refusal leaves nothing behind
+        raise InputError("some frames are not comparable with the template's (their shape distance is not finite)")
     key = _job_key(store, names, mesh, root)
     work_at = _work_folder(rq.output)
     with _Checkpoint.open(work_at, key, seqs, frames, len(template.vertices), len(template.nodes)) as work:
         if work.done:
             log(f"resuming: {len(work.done)} of {len(frames)} frames registered by an earlier run")
         t = time.perf_counter()
-        fitted = _fit_all(template, seqs, frames, dist, angle, root, start0, bar, work)
+        fitted = _fit_all(template, seqs, frames, order, angle, start0, bar, work)
         seconds = time.perf_counter() - t
         results = _registered(template, seqs, frames, work.residuals(len(frames)))
         for r in results:
@@ -360,18 +363,15 @@ def _similarity(store, names: list[str], bar) -> tuple[np.ndarray, np.ndarray]:
     return dist, pair_angle(shift, int(sim.attrs["fine_bins"]), h[:, None], h[None, :])
 
 
-def _fit_all(template, seqs: dict, frames: list[tuple[str, int]], dist, angle, root: int, start0, bar, work) -> int:
-    """Fit every frame not yet in ``work`` along the tree, each from its parent's fit turned
+def _fit_all(template, seqs: dict, frames: list[tuple[str, int]], order, angle, start0, bar, work) -> int:
+    """Fit every frame not yet in ``work`` along the tree ``order`` (frame, parent), each from its parent's fit turned
     and moved onto it; returns how many were fitted. A node pose (and a frame's centre) is
     kept in memory only while a child of its frame is still to be fitted (else read back);
     the next frame is read from disk while this one is fitted."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from surfanim.registration import fit_frame, registration_order
+    from surfanim.registration import fit_frame
 
-    order = registration_order(dist, root)
-    if len(order) < len(frames):
-        raise InputError("some frames are not comparable with the template's (their shape distance is not finite)")
     todo = [(k, i, p) for k, (i, p) in enumerate(order) if i not in work.done]
     waiting = np.zeros(len(frames), np.int64)  # children still to fit, per frame
     for _, _i, p in todo:

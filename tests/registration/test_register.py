@@ -227,3 +227,36 @@ def test_a_character_of_two_bodies_is_refused(reconstructed, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "error: walk: its body's surface is" in err[0] and "another performer" in err[0], err
     assert not out.exists() and not (tmp_path / ".out.registering").exists()
+
+
+def test_a_template_in_another_pose_and_heading_starts_at_its_most_similar_frame(reconstructed, tmp_path):
+    """A scan of the performer mid-stride, turned 100 degrees and moved away: the tree starts
+    at the walk frame most like it, turned by the histograms' rotation, and every frame still
+    lands on the true surface (the template's vertex i is the true vertex i)."""
+    from surfanim.app.register import RegisterRequest, _similarity, _template_root, run_register
+    from surfanim.data.geometry import rotation_y
+    from surfanim.data.store import Store
+    from surfanim.io.meshfile import write_obj
+    from surfanim.progress import bar
+
+    store, true = reconstructed
+    walk = true["walk"]
+    turn = np.radians(100.0)
+    scan = walk.vertices[6] @ rotation_y(turn).T + np.array([3.0, 0.0, -2.0])
+    template = tmp_path / "scan.obj"
+    write_obj(template, scan, walk.faces)
+    names = store.sequence_names
+    _, _, hist, idx = _similarity(store, names, bar)
+
+    class Mesh:
+        vertices, faces = scan, walk.faces
+
+    root, angle = _template_root(hist, idx, Mesh)
+    frames = [(n, f) for n in names for f in range(store.frames(n).n_frames)]
+    assert frames[root][0] == "walk" and abs(frames[root][1] - 6) <= 1, frames[root]
+    assert abs(np.angle(np.exp(1j * (angle + turn)))) < np.radians(10), np.degrees(angle)  # back by -100
+    run_register(store, RegisterRequest(tmp_path / "reg", template=template), log=lambda _: None)
+    reg = Store.open(tmp_path / "reg")
+    height = np.ptp(walk.vertices[0][:, 1])
+    err = np.linalg.norm(np.asarray(reg.load_sequence("walk").vertices) - np.asarray(walk.vertices), axis=2)
+    assert err.mean() < MEAN_ERROR * height, err.mean() / height

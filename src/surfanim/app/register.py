@@ -223,8 +223,12 @@ def run_register(store, request: RegisterRequest, *, bar=None, log=print, warn=N
     root, mesh = _template(rq, seqs, frames)
     _check_one_body(mesh, seqs)
     template = make_template(mesh.vertices, mesh.faces)
-    dist, angle = _similarity(store, names, bar)
-    start0 = _root_start(template, from_file=rq.template is not None)
+    dist, angle, hist, idx = _similarity(store, names, bar)
+    if rq.template is None:
+        start0 = _frame_start(template)
+    else:  # a scan in its own pose: start where the character looks most like it
+        root, turn = _template_root(hist, idx, mesh)
+        start0 = _file_start(template, turn)
     order = registration_order(dist, root)
     if len(order) < len(frames):  # before the work folder: a refusal leaves nothing behind
         raise InputError("some frames are not comparable with the template's (their shape distance is not finite)")
@@ -326,26 +330,53 @@ def _area(vertices: np.ndarray, faces: np.ndarray) -> float:
     return 0.5 * float(np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
 
 
-def _root_start(template, *, from_file: bool):
-    """How the first frame starts: where the template is (a frame of the character's), or a
-    template file turned by the difference of the two canonical headings and moved onto the
-    frame's centre."""
+def _frame_start(template):
+    """How the root frame starts when the template is that frame: where it is."""
+    from surfanim.registration import rigid_state
+
+    return lambda verts, faces: rigid_state(template, np.eye(3), np.zeros(3))
+
+
+def _file_start(template, turn: float):
+    """How the root frame starts from a template file: turned about y by ``turn`` (the
+    histograms' rotation from the template to the frame) and moved onto the frame's centre."""
     from surfanim.data.geometry import rotation_y
     from surfanim.registration import rigid_state
-    from surfanim.shape.histogram import frame_heading
+
+    rot = rotation_y(turn)
 
     def start(verts, faces):
-        if not from_file:
-            return rigid_state(template, np.eye(3), np.zeros(3))
-        turn = rotation_y(frame_heading(verts, faces) - frame_heading(template.vertices, template.faces))
-        return rigid_state(template, turn, verts.mean(axis=0) - template.vertices.mean(axis=0) @ turn.T)
+        return rigid_state(template, rot, verts.mean(axis=0) - template.vertices.mean(axis=0) @ rot.T)
 
     return start
 
 
-def _similarity(store, names: list[str], bar) -> tuple[np.ndarray, np.ndarray]:
+def _template_root(hist, idx: np.ndarray, mesh: _TemplateMesh) -> tuple[int, float]:
+    """For a template file: the character's frame most like it in shape (its index among the
+    character's frames, where the tree starts) and the rotation about y from the template to
+    it, by the Surface Motion Graph's own histograms and similarity (the template histogrammed
+    as the store's frames were)."""
+    from surfanim.shape.histogram import frame_histogram
+    from surfanim.shape.similarity import pair_angle, similarity_matrix
+
+    p = hist.attrs["resolved"]
+    fine = int(p["phi"]) * int(p["sub"])
+    own, _, heading = frame_histogram(
+        mesh.vertices, mesh.faces, radius=float(p["radius"]), voxel=float(p["voxel"]),
+        shells=int(p["shells"]), theta=int(p["theta"]), phi_fine=fine,
+    )  # fmt: skip
+    mean_volume = float(np.mean(hist["volumes"][...])) or 1.0
+    both = np.concatenate([(own / mean_volume)[None].astype(np.float32), np.asarray(hist["hist"][...])[idx]])
+    dist, shift = similarity_matrix(both, int(p["sub"]))
+    k = int(np.argmin(dist[1:, 0]))
+    headings = np.asarray(hist["headings"][...], np.float64)[idx]
+    return k, float(pair_angle(shift[1 + k, 0], fine, headings[k], heading))
+
+
+def _similarity(store, names: list[str], bar):
     """The shape distance and the rotation about y between every two frames of ``names``
-    (the Surface Motion Graph's cached histograms and similarity: ``graph`` reuses them)."""
+    (the Surface Motion Graph's cached histograms and similarity: ``graph`` reuses them),
+    the histograms' group and the frames' indices in it."""
     from surfanim.graph.build import histograms_stage, similarity_stage
     from surfanim.shape.histogram import HistogramParams
     from surfanim.shape.similarity import pair_angle
@@ -360,7 +391,7 @@ def _similarity(store, names: list[str], bar) -> tuple[np.ndarray, np.ndarray]:
     dist = np.asarray(sim["dist"][...])[np.ix_(idx, idx)].astype(np.float64)
     h = np.asarray(sim["headings"][...], np.float64)[idx]
     shift = np.asarray(sim["shift"][...])[np.ix_(idx, idx)]
-    return dist, pair_angle(shift, int(sim.attrs["fine_bins"]), h[:, None], h[None, :])
+    return dist, pair_angle(shift, int(sim.attrs["fine_bins"]), h[:, None], h[None, :]), hist.group, idx
 
 
 def _fit_all(template, seqs: dict, frames: list[tuple[str, int]], order, angle, start0, bar, work) -> int:

@@ -619,7 +619,7 @@ class Store:
         path = self.path / entry["path"]
         try:
             g = zarr.open_group(str(path), mode="r")
-            attrs = dict(g.attrs)
+            attrs: dict[str, Any] = dict(g.attrs)
             packed = attrs["layout"] == "per-frame"
             offsets = (np.asarray(g["vertex_offsets"]), np.asarray(g["face_offsets"])) if packed else (None, None)
             faces = g["faces"] if packed else np.asarray(g["faces"])

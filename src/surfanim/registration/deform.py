@@ -74,8 +74,8 @@ class FitParams:
         Weight of the graph's rigidity against the data at each coarse stage, stiff to supple.
     reach : tuple of float
         The farthest a correspondence may be at each stage.
-    iterations : int
-        Gauss-Newton steps (each with fresh correspondences) per coarse stage.
+    iterations : tuple of int
+        Gauss-Newton steps (each with fresh correspondences) at each coarse stage.
     point_weight : float
         Share of the point-to-point distance in the data term (the rest point-to-plane).
     inertia : float
@@ -92,10 +92,13 @@ class FitParams:
     """
 
     node_spacing: float = 0.05
-    samples: int = 1000
+    # 2,500 samples and two steps at the supple stages rather than 1,000 and three: all 14
+    # studio motions at 1 cm 1.37 -> 1.11 % mean error, the samba 1.26 -> 1.00 %, as fast;
+    # the stiff stage keeps three (a start 25 degrees off needs them).
+    samples: int = 2500
     stiffness: tuple[float, ...] = (3.0, 0.3, 0.03)
     reach: tuple[float, ...] = (0.15, 0.06, 0.02)
-    iterations: int = 3
+    iterations: tuple[int, ...] = (3, 2, 2)
     point_weight: float = 0.1
     inertia: float = 0.0
     rest_shape: float = 0.1
@@ -272,8 +275,8 @@ def fit_frame(template: Template, target_vertices: np.ndarray, target_faces: np.
     arms = np.einsum("eba,eb->ea", start.rotation[e0], start.position[e1] - start.position[e0])
     arms += prm.rest_shape * (template.nodes[e1] - template.nodes[e0] - arms)
     state = start
-    for stiffness, reach in zip(prm.stiffness, prm.reach, strict=True):
-        for _ in range(prm.iterations):
+    for stiffness, reach, steps in zip(prm.stiffness, prm.reach, prm.iterations, strict=True):
+        for _ in range(steps):
             rows = _sample_pairs(template, state, frame, reach * h)
             state = _gauss_newton_step(template, state, rows, stiffness, start, prm.inertia, arms)
     ready.result()

@@ -357,7 +357,7 @@ def _template_root(hist, idx: np.ndarray, mesh: _TemplateMesh) -> tuple[int, flo
     it, by the Surface Motion Graph's own histograms and similarity (the template histogrammed
     as the store's frames were)."""
     from surfanim.shape.histogram import frame_histogram
-    from surfanim.shape.similarity import pair_angle, similarity_matrix
+    from surfanim.shape.similarity import pair_angle, rotation_invariant_mean, similarity_block, spectra
 
     p = hist.attrs["resolved"]
     fine = int(p["phi"]) * int(p["sub"])
@@ -367,10 +367,12 @@ def _template_root(hist, idx: np.ndarray, mesh: _TemplateMesh) -> tuple[int, flo
     )  # fmt: skip
     mean_volume = float(np.mean(hist["volumes"][...])) or 1.0
     both = np.concatenate([(own / mean_volume)[None].astype(np.float32), np.asarray(hist["hist"][...])[idx]])
-    dist, shift = similarity_matrix(both, int(p["sub"]))
-    k = int(np.argmin(dist[1:, 0]))
+    sub, mean = int(p["sub"]), rotation_invariant_mean(both)
+    # One column (the template) against every frame: N products, not the (N + 1)^2 matrix.
+    dist, shift = similarity_block(spectra(both[1:], sub, mean), spectra(both[:1], sub, mean))
+    k = int(np.argmin(dist[:, 0]))
     headings = np.asarray(hist["headings"][...], np.float64)[idx]
-    return k, float(pair_angle(shift[1 + k, 0], fine, headings[k], heading))
+    return k, float(pair_angle(shift[k, 0], fine, headings[k], heading))
 
 
 def _similarity(store, names: list[str], bar):

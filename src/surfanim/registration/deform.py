@@ -473,8 +473,8 @@ def _data_blocks(template: Template, state: NodeState, pairs: _Pairs, point_weig
 def _accumulate_data(keys, n, nodes, w, u, r, normal, point_weight, blocks, grad):  # pragma: no cover - numba
     """Per pair its four rows (point-to-plane, then point-to-point weighted
     ``sqrt(point_weight)``) in each of its nodes' six unknowns, ``d v / d omega_k = -w_k
-    [u_k]_x``, ``d v / d dp_k = w_k I``, added into ``blocks`` and ``grad`` as
-    :func:`_accumulate_blocks` adds them."""
+    [u_k]_x``, ``d v / d dp_k = w_k I``, added into ``blocks`` and ``grad`` by
+    :func:`_add_row_group`."""
     m_rows, k_nodes = nodes.shape
     root = np.sqrt(point_weight)
     jac = np.zeros((k_nodes, 6, 4))
@@ -502,25 +502,7 @@ def _accumulate_data(keys, n, nodes, w, u, r, normal, point_weight, blocks, grad
             for c in range(3):
                 for d in range(3):
                     jac[k, 3 + c, 1 + d] = rw if c == d else 0.0
-        for a in range(k_nodes):
-            na = nodes[m, a]
-            for c in range(6):
-                g = 0.0
-                for q in range(4):
-                    g += res[q] * jac[a, c, q]
-                grad[na, c] += g
-            for b in range(a, k_nodes):
-                nb_ = nodes[m, b]
-                ab = np.searchsorted(keys, na * n + nb_)
-                ba = np.searchsorted(keys, nb_ * n + na)
-                for c in range(6):
-                    for d in range(6):
-                        t = 0.0
-                        for q in range(4):
-                            t += jac[a, c, q] * jac[b, d, q]
-                        blocks[ab, c, d] += t
-                        if b != a:
-                            blocks[ba, d, c] += t
+        _add_row_group(keys, n, nodes[m], jac, res, blocks, grad)
 
 
 def _normal_blocks(pattern: _BlockPattern, nodes: np.ndarray, jac: np.ndarray, residual: np.ndarray):
@@ -540,29 +522,37 @@ def _normal_blocks(pattern: _BlockPattern, nodes: np.ndarray, jac: np.ndarray, r
 def _accumulate_blocks(keys, n, nodes, jac, residual, blocks, grad):  # pragma: no cover - numba
     """Add each row group's ``J_a^T J_b`` to the block of its nodes ``(a, b)`` (found in the
     sorted ``keys`` ``a * n + b``) and ``J_a^T r`` to node ``a``'s gradient, in place; ``jac``
-    is ``(M, K, 6, R)`` (the rows last, contiguous). Each pair's block is computed once and
-    added to ``(a, b)`` and, transposed, to ``(b, a)``."""
-    m_rows, k_nodes, _, r_rows = jac.shape
-    for m in range(m_rows):
-        for a in range(k_nodes):
-            na = nodes[m, a]
+    is ``(M, K, 6, R)`` (the rows last, contiguous)."""
+    for m in range(jac.shape[0]):
+        _add_row_group(keys, n, nodes[m], jac[m], residual[m], blocks, grad)
+
+
+@nb.njit(cache=True, nogil=True, fastmath=True, inline="always")
+def _add_row_group(keys, n, nodes, jac, residual, blocks, grad):  # pragma: no cover - numba
+    """One group of rows (a pair's four, an edge's three) into the normal matrix: ``nodes
+    (K,)``, ``jac (K, 6, R)``, ``residual (R,)``; each node pair's ``J_a^T J_b`` computed
+    once and added to block ``(a, b)`` and, transposed, to ``(b, a)``; ``J_a^T r`` to node
+    ``a``'s gradient."""
+    k_nodes, _, r_rows = jac.shape
+    for a in range(k_nodes):
+        na = nodes[a]
+        for c in range(6):
+            g = 0.0
+            for r in range(r_rows):
+                g += residual[r] * jac[a, c, r]
+            grad[na, c] += g
+        for b in range(a, k_nodes):
+            nb_ = nodes[b]
+            ab = np.searchsorted(keys, na * n + nb_)
+            ba = np.searchsorted(keys, nb_ * n + na)
             for c in range(6):
-                g = 0.0
-                for r in range(r_rows):
-                    g += residual[m, r] * jac[m, a, c, r]
-                grad[na, c] += g
-            for b in range(a, k_nodes):
-                nb_ = nodes[m, b]
-                ab = np.searchsorted(keys, na * n + nb_)
-                ba = np.searchsorted(keys, nb_ * n + na)
-                for c in range(6):
-                    for d in range(6):
-                        t = 0.0
-                        for r in range(r_rows):
-                            t += jac[m, a, c, r] * jac[m, b, d, r]
-                        blocks[ab, c, d] += t
-                        if b != a:
-                            blocks[ba, d, c] += t
+                for d in range(6):
+                    t = 0.0
+                    for r in range(r_rows):
+                        t += jac[a, c, r] * jac[b, d, r]
+                    blocks[ab, c, d] += t
+                    if b != a:
+                        blocks[ba, d, c] += t
 
 
 def _gauss_newton_step(
